@@ -1,0 +1,37 @@
+# tpc: a replication package for multi-UAV joint trajectory and power control.
+# Needs only python3 and make; everything else is installed into .venv from requirements.lock.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-stamp
+
+.DEFAULT_GOAL := help
+.PHONY: help install replicate test test-fast lock clean
+
+help: ## list the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*## "} {printf "  make %-11s %s\n", $$1, $$2}'
+
+$(STAMP): pyproject.toml requirements.lock
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.lock
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@touch $@
+
+install: $(STAMP) ## create .venv and install the pinned versions
+
+replicate: $(STAMP) ## solve seed-k4 end to end, write results/ and figures/, print the summary
+	$(BIN)/python -m replication.run_all
+
+test: $(STAMP) ## run the whole test suite (property tests derandomised)
+	$(BIN)/python -m pytest -p no:cacheprovider
+
+test-fast: $(STAMP) ## the test suite without the slow end-to-end tests
+	$(BIN)/python -m pytest -p no:cacheprovider -m "not slow"
+
+lock: ## re-pin requirements.lock from a fresh resolve of pyproject.toml
+	rm -rf .lock-venv && $(PYTHON) -m venv .lock-venv
+	.lock-venv/bin/pip install --quiet '.[test]'
+	.lock-venv/bin/pip freeze --exclude tpc > requirements.lock && rm -rf .lock-venv
+
+clean: ## remove the venv and build outputs (keeps committed figures)
+	rm -rf $(VENV) results recordings build *.egg-info

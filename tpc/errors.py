@@ -1,0 +1,41 @@
+"""Error hierarchy.
+
+Every error the package raises on purpose derives from :class:`TPCError`, carries a one-line
+message that names the field or stage at fault and says what to try, and is printed by the CLI
+without a traceback.
+"""
+
+from __future__ import annotations
+
+
+class TPCError(Exception):
+    """Base class of every deliberate error in ``tpc``."""
+
+
+class ScenarioError(TPCError, ValueError):
+    """A scenario file or value is malformed or breaks a rule (names the field)."""
+
+
+class InputError(TPCError, ValueError):
+    """An array or file handed to the package has the wrong shape, type or content."""
+
+
+class SettingsError(TPCError, ValueError):
+    """A solver setting is out of its documented range (names the setting)."""
+
+
+class InfeasibleScenarioError(TPCError):
+    """The scenario admits no solution of the fly-hover-fly form (names the stage)."""
+
+
+class SolverError(TPCError):
+    """A convex subproblem failed in a way the stage cannot recover from (names stage, iteration,
+    raw solver status)."""
+
+
+class CheckFailedError(TPCError):
+    """A trajectory failed the exact constraint checker; it is never returned silently."""
+
+
+class OutputExistsError(TPCError):
+    """The output folder exists already; pass ``--overwrite`` to replace it."""

@@ -1,0 +1,318 @@
+"""Scenario: the frozen, validated description of one TPC instance (model §1).
+
+The TOML schema (table ``[scenario]``) is a public interface: fields may be added, never renamed.
+All values are SI, with the unit in the field name; dB/dBm fields are converted once, in
+:mod:`tpc.units`. Every rule is enforced at construction, and a broken rule raises
+:class:`~tpc.errors.ScenarioError` with one line naming the field, the value and the rule.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tpc import units
+from tpc.errors import ScenarioError
+
+#: Field name -> (python type accepted, required). Order is the documented order.
+_SCALAR_FIELDS: dict[str, tuple[type, bool]] = {
+    "name": (str, True),
+    "slots": (int, True),
+    "slot_s": (float, False),
+    "h_min_m": (float, True),
+    "h_max_m": (float, True),
+    "v_level_mps": (float, True),
+    "v_ascend_mps": (float, True),
+    "v_descend_mps": (float, True),
+    "d_min_m": (float, True),
+    "p_max_w": (float, True),
+    "bandwidth_hz": (float, True),
+    "noise_psd_dbm_per_hz": (float, True),
+    "gain_1m_db": (float, True),
+    "allow_slot_above_bound": (bool, False),
+}
+_ARRAY_FIELDS = ("uav_start_m", "bs_m")
+#: Largest K accepted: the solver's cone count grows as K^2 per slot.
+MAX_UAVS = 64
+#: Largest N accepted (keeps a typo like 3e9 from allocating the machine away).
+MAX_SLOTS = 100_000
+
+
+def slot_bound_s(d_min_m: float, v_level_mps: float, v_ascend_mps: float, v_descend_mps: float) -> float:
+    """Eq. (6.2): the longest slot for which two UAVs cannot pass through each other within one
+    slot, ``d_min / sqrt(4 V_L^2 + (V_A + V_D)^2)``."""
+    return d_min_m / math.sqrt(4.0 * v_level_mps**2 + (v_ascend_mps + v_descend_mps) ** 2)
+
+
+def _fail(field: str, value: Any, rule: str) -> ScenarioError:
+    text = repr(value)
+    if len(text) > 80:
+        text = text[:77] + "..."
+    return ScenarioError(f"scenario field '{field}' = {text}: {rule}")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class Scenario:
+    """One TPC instance. Construct with keywords, or load with :func:`load_scenario`.
+
+    Arrays: ``uav_start_m`` and ``bs_m`` have shape (K, 3) in metres; UAV k starts and ends at
+    ``uav_start_m[k]`` and serves the BS at ``bs_m[k]``. ``slot_s`` defaults to the (6.2) bound.
+    """
+
+    name: str
+    slots: int
+    h_min_m: float
+    h_max_m: float
+    v_level_mps: float
+    v_ascend_mps: float
+    v_descend_mps: float
+    d_min_m: float
+    p_max_w: float
+    bandwidth_hz: float
+    noise_psd_dbm_per_hz: float
+    gain_1m_db: float
+    uav_start_m: np.ndarray  # [K, 3]
+    bs_m: np.ndarray  # [K, 3]
+    slot_s: float | None = None
+    allow_slot_above_bound: bool = False
+
+    def __post_init__(self) -> None:
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise _fail("name", self.name, "must be a non-empty string")
+        if "\n" in self.name or len(self.name) > 200:
+            raise _fail("name", self.name, "must be one line of at most 200 characters")
+        if not isinstance(self.slots, (int, np.integer)) or isinstance(self.slots, bool):
+            raise _fail("slots", self.slots, "must be an integer (number of decision slots N)")
+        set_("slots", int(self.slots))
+        if not 1 <= self.slots <= MAX_SLOTS:
+            raise _fail("slots", self.slots, f"must satisfy 1 <= slots <= {MAX_SLOTS}")
+        if not isinstance(self.allow_slot_above_bound, (bool, np.bool_)):
+            raise _fail("allow_slot_above_bound", self.allow_slot_above_bound, "must be true or false")
+        set_("allow_slot_above_bound", bool(self.allow_slot_above_bound))
+        for field in ("h_min_m", "h_max_m", "v_level_mps", "v_ascend_mps", "v_descend_mps",
+                      "d_min_m", "p_max_w", "bandwidth_hz", "noise_psd_dbm_per_hz", "gain_1m_db"):
+            set_(field, _as_finite_float(field, getattr(self, field)))
+        for field in ("v_level_mps", "v_ascend_mps", "v_descend_mps", "d_min_m", "p_max_w",
+                      "bandwidth_hz"):
+            if getattr(self, field) <= 0.0:
+                raise _fail(field, getattr(self, field), "must be > 0")
+        if self.h_min_m < 0.0:
+            raise _fail("h_min_m", self.h_min_m, "must be >= 0 (altitude above ground)")
+        if self.h_min_m >= self.h_max_m:
+            raise _fail("h_min_m", self.h_min_m, f"must be < h_max_m = {self.h_max_m}")
+        if not -250.0 <= self.noise_psd_dbm_per_hz <= 0.0:
+            raise _fail("noise_psd_dbm_per_hz", self.noise_psd_dbm_per_hz,
+                        "must lie in [-250, 0] dBm/Hz (thermal noise is about -174)")
+        if not -200.0 <= self.gain_1m_db <= 0.0:
+            raise _fail("gain_1m_db", self.gain_1m_db, "must lie in [-200, 0] dB (a gain at 1 m)")
+
+        bound = slot_bound_s(self.d_min_m, self.v_level_mps, self.v_ascend_mps, self.v_descend_mps)
+        if self.slot_s is None:
+            set_("slot_s", bound)
+        else:
+            set_("slot_s", _as_finite_float("slot_s", self.slot_s))
+            if self.slot_s <= 0.0:
+                raise _fail("slot_s", self.slot_s, "must be > 0")
+            if self.slot_s > bound * (1.0 + 1e-9) and not self.allow_slot_above_bound:
+                raise _fail("slot_s", self.slot_s,
+                            f"exceeds the eq. (6.2) bound {bound:.11g} s; lower it, omit it for "
+                            "the default, or set allow_slot_above_bound = true")
+
+        starts = _as_points("uav_start_m", self.uav_start_m)
+        bss = _as_points("bs_m", self.bs_m)
+        if starts.shape[0] != bss.shape[0]:
+            raise _fail("bs_m", f"{bss.shape[0]} rows",
+                        f"must have one row per UAV (uav_start_m has {starts.shape[0]} rows)")
+        set_("uav_start_m", starts)
+        set_("bs_m", bss)
+        tol = 1e-9 * max(1.0, self.h_max_m)
+        for k, z in enumerate(starts[:, 2]):
+            if not self.h_min_m - tol <= z <= self.h_max_m + tol:
+                raise _fail(f"uav_start_m[{k}]", starts[k].tolist(),
+                            f"altitude must lie in [h_min_m, h_max_m] = [{self.h_min_m}, {self.h_max_m}]")
+        for k, z in enumerate(bss[:, 2]):
+            if z >= self.h_min_m:
+                raise _fail(f"bs_m[{k}]", bss[k].tolist(),
+                            f"BS altitude must be below h_min_m = {self.h_min_m} (a ground station)")
+        gaps = np.linalg.norm(starts[:, None, :] - starts[None, :, :], axis=-1)
+        j, k = np.triu_indices(starts.shape[0], 1)
+        close = np.flatnonzero(gaps[j, k] < self.d_min_m * (1.0 - 1e-9))
+        if close.size:
+            i = close[0]
+            raise _fail(f"uav_start_m[{k[i]}]", starts[k[i]].tolist(),
+                        f"is {gaps[j[i], k[i]]:.6g} m from uav_start_m[{j[i]}]; starts must be at "
+                        f"least d_min_m = {self.d_min_m} m apart")
+
+    # ---- derived quantities (SI) -------------------------------------------------------------
+    @property
+    def K(self) -> int:  # noqa: N802 (the paper's symbol)
+        """Number of UAV-BS pairs."""
+        return int(self.uav_start_m.shape[0])
+
+    @property
+    def N(self) -> int:  # noqa: N802
+        """Number of decision slots."""
+        return self.slots
+
+    @property
+    def noise_w(self) -> float:
+        """Noise power B * N_0 in watts."""
+        return units.noise_power_w(self.noise_psd_dbm_per_hz, self.bandwidth_hz)
+
+    @property
+    def gain_1m(self) -> float:
+        """Channel power gain at 1 m, linear."""
+        return units.db_to_linear(self.gain_1m_db)
+
+    @property
+    def gamma0_per_w(self) -> float:
+        """gamma_0 = G_0 / (B N_0) in 1/W (m^2 folded in: SNR = gamma0 * p / d^2)."""
+        return self.gain_1m / self.noise_w
+
+    @property
+    def slot_bound_s(self) -> float:
+        """The eq. (6.2) bound for this scenario."""
+        return slot_bound_s(self.d_min_m, self.v_level_mps, self.v_ascend_mps, self.v_descend_mps)
+
+    @property
+    def horizon_s(self) -> float:
+        """T = N * T_s."""
+        return self.slots * self.slot_s
+
+    @property
+    def half_slots(self) -> int:
+        """c = ceil(N / 2): the most slots a UAV may spend flying out (model §5)."""
+        return (self.slots + 1) // 2
+
+    @property
+    def symmetric(self) -> bool:
+        """Lemma 1 applies (V_A = V_D; start = end always holds here)."""
+        return self.v_ascend_mps == self.v_descend_mps
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Scenario):
+            return NotImplemented
+        return self.to_dict() == other.to_dict()
+
+    __hash__ = object.__hash__
+
+    def replace(self, **changes: Any) -> "Scenario":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-Python form, the same keys as the TOML ``[scenario]`` table."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+        return out
+
+    def to_toml(self) -> str:
+        """TOML text that :func:`load_scenario` reads back to an equal scenario."""
+        lines = ["[scenario]"]
+        for key, value in self.to_dict().items():
+            lines.append(f"{key} = {_toml_value(value)}")
+        return "\n".join(lines) + "\n"
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return str(value)
+
+
+def _as_finite_float(field: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise _fail(field, value, "must be a number")
+    out = float(value)
+    if not math.isfinite(out):
+        raise _fail(field, value, "must be finite (no NaN or inf)")
+    return out
+
+
+def _as_points(field: str, value: Any) -> np.ndarray:
+    """A (K, 3) read-only float array of finite numbers, 1 <= K <= MAX_UAVS."""
+    if isinstance(value, np.ndarray):
+        rows = value.tolist()
+    else:
+        rows = value
+    if not isinstance(rows, (list, tuple)) or len(rows) == 0:
+        raise _fail(field, value, "must be a non-empty list of [x, y, z] rows")
+    if len(rows) > MAX_UAVS:
+        raise _fail(field, f"{len(rows)} rows", f"at most {MAX_UAVS} UAVs are supported")
+    for i, row in enumerate(rows):
+        if not isinstance(row, (list, tuple)) or len(row) != 3:
+            raise _fail(f"{field}[{i}]", row, "must be a list of 3 numbers [x, y, z] in metres")
+        for c in row:
+            if isinstance(c, bool) or not isinstance(c, (int, float, np.integer, np.floating)):
+                raise _fail(f"{field}[{i}]", row, "must hold numbers only")
+            if not math.isfinite(float(c)):
+                raise _fail(f"{field}[{i}]", row, "must be finite (no NaN or inf)")
+            if abs(float(c)) > 1e7:
+                raise _fail(f"{field}[{i}]", row, "coordinates must be within 1e7 m")
+    arr = np.array(rows, dtype=float).reshape(len(rows), 3)
+    arr.setflags(write=False)
+    return arr
+
+
+def scenario_from_dict(table: dict[str, Any]) -> Scenario:
+    """Build a :class:`Scenario` from the ``[scenario]`` table of a TOML file."""
+    if not isinstance(table, dict):
+        raise ScenarioError("scenario: the [scenario] table is missing or not a table")
+    known = set(_SCALAR_FIELDS) | set(_ARRAY_FIELDS)
+    unknown = sorted(set(table) - known)
+    if unknown:
+        raise _fail(unknown[0], table[unknown[0]],
+                    f"is not a scenario field (known: {', '.join(sorted(known))})")
+    kwargs: dict[str, Any] = {}
+    for key, (typ, required) in _SCALAR_FIELDS.items():
+        if key not in table:
+            if required:
+                raise ScenarioError(f"scenario field '{key}' is missing; it is required")
+            continue
+        value = table[key]
+        if typ is int and (isinstance(value, bool) or not isinstance(value, int)):
+            raise _fail(key, value, "must be an integer")
+        if typ is str and not isinstance(value, str):
+            raise _fail(key, value, "must be a string")
+        if typ is bool and not isinstance(value, bool):
+            raise _fail(key, value, "must be true or false")
+        kwargs[key] = value
+    for key in _ARRAY_FIELDS:
+        if key not in table:
+            raise ScenarioError(f"scenario field '{key}' is missing; it is required")
+        kwargs[key] = table[key]
+    return Scenario(**kwargs)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file; every failure is one :class:`ScenarioError` line."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ScenarioError(f"scenario file '{path}': cannot be read ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ScenarioError(f"scenario file '{path}': is not UTF-8 text") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"scenario file '{path}': invalid TOML ({exc})".replace("\n", " ")) from None
+    if "scenario" not in data:
+        raise ScenarioError(f"scenario file '{path}': has no [scenario] table")
+    return scenario_from_dict(data["scenario"])

@@ -1,0 +1,89 @@
+"""Solver settings: one keyword-only, frozen, validated dataclass with documented defaults.
+
+Ranges are enforced at construction (like Clarabel's settings), and a value out of range raises
+:class:`~tpc.errors.SettingsError` naming the setting.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+from tpc.errors import SettingsError
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Settings:
+    """Tolerances, iteration caps and numerical scaling for every stage.
+
+    Attributes (default, allowed range):
+        sca_tol: 1e-4, (0, 1). Stop an SCA stage when the relative change of the TRUE objective
+            between iterates is at most this (seed Algorithm 1, line 9).
+        sca_max_iter: 50, [1, 10000]. Iteration cap for the flight-phase and full-horizon SCA.
+        hover_tol: 1e-6, (0, 1). Stopping tolerance of the hover-point SCA (step 1).
+        hover_max_iter: 100, [1, 10000]. Iteration cap of the hover-point SCA.
+        fpp_max_iter: 30, [1, 10000]. Iteration cap of one FPP-SCA feasibility check (step 2).
+        fpp_slack_tol_m2: 1e-6, (0, inf). delta of seed Algorithm 2: total slack (m^2) below which
+            a candidate m counts as feasible (the iterate must also pass the exact checker).
+        fpp_stall_tol: 1e-3, (0, 1). FPP-SCA gives up on a candidate m when the slack sum's
+            relative decrease between iterations falls below this while still above delta.
+        margin: 1e-7, [0, 1e-3). Relative margin by which each convex subproblem tightens
+            altitude, speed and separation bounds, so a solution within solver tolerance still
+            passes the exact checker (tolerance 1e-6).
+        check_tol: 1e-6, (0, 1e-2). Relative tolerance of the exact checker.
+        length_scale_m: 100.0, (0, inf). Lengths are divided by this before cones are built
+            (model §8); results are always reported in metres.
+        solver_tol: 1e-8, (0, 1e-3). Clarabel's feasibility and gap tolerances.
+        solver_max_iter: 200, [1, 10000]. Clarabel's iteration cap per subproblem.
+        run_benchmark: True. Also run the full-horizon SCA "benchmark strategy" (seed §V) in
+            :func:`tpc.pipeline.solve_with_benchmark`.
+    """
+
+    sca_tol: float = 1e-4
+    sca_max_iter: int = 50
+    hover_tol: float = 1e-6
+    hover_max_iter: int = 100
+    fpp_max_iter: int = 30
+    fpp_slack_tol_m2: float = 1e-6
+    fpp_stall_tol: float = 1e-3
+    margin: float = 1e-7
+    check_tol: float = 1e-6
+    length_scale_m: float = 100.0
+    solver_tol: float = 1e-8
+    solver_max_iter: int = 200
+    run_benchmark: bool = True
+
+    def __post_init__(self) -> None:
+        _open("sca_tol", self.sca_tol, 0.0, 1.0)
+        _int("sca_max_iter", self.sca_max_iter, 1, 10000)
+        _open("hover_tol", self.hover_tol, 0.0, 1.0)
+        _int("hover_max_iter", self.hover_max_iter, 1, 10000)
+        _int("fpp_max_iter", self.fpp_max_iter, 1, 10000)
+        _open("fpp_slack_tol_m2", self.fpp_slack_tol_m2, 0.0, math.inf)
+        _open("fpp_stall_tol", self.fpp_stall_tol, 0.0, 1.0)
+        if not isinstance(self.margin, (int, float)) or not 0.0 <= self.margin < 1e-3:
+            raise SettingsError(f"setting 'margin' = {self.margin!r}: must lie in [0, 1e-3)")
+        _open("check_tol", self.check_tol, 0.0, 1e-2)
+        _open("length_scale_m", self.length_scale_m, 0.0, math.inf)
+        _open("solver_tol", self.solver_tol, 0.0, 1e-3)
+        _int("solver_max_iter", self.solver_max_iter, 1, 10000)
+        if not isinstance(self.run_benchmark, bool):
+            raise SettingsError(f"setting 'run_benchmark' = {self.run_benchmark!r}: must be a bool")
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def replace(self, **changes: Any) -> "Settings":
+        return dataclasses.replace(self, **changes)
+
+
+def _open(name: str, value: Any, lo: float, hi: float) -> None:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or not lo < value < hi:
+        raise SettingsError(f"setting '{name}' = {value!r}: must be a number in ({lo:g}, {hi:g})")
+
+
+def _int(name: str, value: Any, lo: int, hi: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise SettingsError(f"setting '{name}' = {value!r}: must be an integer in [{lo}, {hi}]")
