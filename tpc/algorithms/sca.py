@@ -1,0 +1,258 @@
+"""The two SCA loops every stage uses: rate maximisation (seed Algorithm 1) and FPP-SCA
+feasibility (seed Algorithm 2). Both keep their last iterate that passed the exact checks, so they
+never hand back an infeasible point; a solver failure ends the loop with a reason, it does not
+raise, and the caller decides whether the stage can go on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import time
+from typing import Any
+
+import numpy as np
+
+from tpc import model
+from tpc.convex import Block, SolveInfo, solve_fpp_step, solve_rate_step
+from tpc.observe import Observer
+from tpc.settings import Settings
+
+#: Slack, relative to the objective, by which an SCA step may lose true objective before it is
+#: rejected as a solver inaccuracy (the surrogate is a global minoriser: exact steps never lose).
+MONOTONE_SLACK = 1e-9
+
+_ACCEPTED = ("optimal", "optimal_inaccurate")
+
+
+class Outcome(str, enum.Enum):
+    """How an SCA or FPP-SCA loop ended. "Did not converge" is never reported as "infeasible"."""
+
+    CONVERGED = "converged"  # relative change of the true objective <= tolerance
+    MAX_ITER = "max_iter"  # iteration cap reached; last iterate is feasible
+    STALLED = "stalled"  # a step lost objective (solver inaccuracy); previous iterate kept
+    SOLVER_FAILED = "solver_failed"  # the convex solver returned no usable solution; last iterate kept
+    REJECTED = "rejected_iterate"  # the solver's point failed the exact check; last iterate kept
+    FEASIBLE = "feasible"  # FPP-SCA reached a collision-free point
+    INFEASIBLE = "infeasible"  # FPP-SCA slack stalled above delta (or cap reached)
+    SKIPPED = "skipped"  # nothing to optimise (e.g. zero flight slots)
+
+
+@dataclasses.dataclass
+class IterationRecord:
+    """One iteration. Objectives are sums over the block's slots in bit/s/Hz (slack in m^2)."""
+
+    iteration: int
+    true_objective: float | None
+    surrogate_objective: float | None
+    slack_m2: float | None
+    min_separation_m: float
+    solver_status: str
+    accepted: bool
+    solve_time_s: float
+    compile_time_s: float
+    wall_time_s: float
+    solver_iterations: int | None
+
+    def describe(self) -> str:
+        parts = []
+        if self.true_objective is not None:
+            parts.append(f"objective {self.true_objective:.6f}")
+        if self.surrogate_objective is not None:
+            parts.append(f"surrogate {self.surrogate_objective:.6f}")
+        if self.slack_m2 is not None:
+            parts.append(f"slack {self.slack_m2:.3e} m^2")
+        parts.append(f"min sep {self.min_separation_m:.2f} m")
+        parts.append(f"{self.solver_status}{'' if self.accepted else ' (rejected)'}")
+        parts.append(f"solve {self.solve_time_s * 1e3:.0f} ms / wall {self.wall_time_s * 1e3:.0f} ms")
+        return ", ".join(parts)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass
+class LoopResult:
+    """The outcome, the final (feasible) iterate and the history of one loop."""
+
+    stage: str
+    outcome: Outcome
+    q: np.ndarray  # [3, K, M] metres (free slots only)
+    p: np.ndarray | None  # [K, M] watts
+    history: list[IterationRecord]
+    reason: str = ""
+    slack: np.ndarray | None = None  # [pairs, M] m^2, FPP-SCA only
+
+    @property
+    def iterations(self) -> int:
+        """Convex subproblems solved (accepted or not), excluding the initial point."""
+        return sum(1 for r in self.history if r.iteration > 0)
+
+    def timing(self) -> dict[str, float]:
+        return {
+            "solve_time_s": float(sum(r.solve_time_s for r in self.history)),
+            "compile_time_s": float(sum(r.compile_time_s for r in self.history)),
+            "wall_time_s": float(sum(r.wall_time_s for r in self.history)),
+        }
+
+    def objective_history(self) -> list[float]:
+        """True objective of every accepted iterate, the initial point first."""
+        return [r.true_objective for r in self.history if r.accepted and r.true_objective is not None]
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {
+            "stage": self.stage,
+            "outcome": self.outcome.value,
+            "reason": self.reason,
+            "iterations": self.iterations,
+            "objective_history": self.objective_history(),
+            "history": [r.to_dict() for r in self.history],
+        }
+        out.update(self.timing())
+        return out
+
+
+def block_objective(block: Block, q: np.ndarray, p: np.ndarray) -> float:
+    """True objective sum_n w_n S[n] (bit/s/Hz) over the block's free slots."""
+    return float(np.dot(block.w(), model.sum_rate_bps_hz(block.scenario, q, p)))
+
+
+def block_worst_residual(block: Block, q: np.ndarray, p: np.ndarray | None) -> float:
+    """Worst relative residual of (1)-(4) over the free slots and their transitions."""
+    full = block.with_anchors(q)
+    pf = None
+    if p is not None:
+        pad = [np.zeros((p.shape[0], 1)), p] + ([np.zeros((p.shape[0], 1))] if block.right is not None else [])
+        pf = np.concatenate(pad, axis=1)
+    return model.residuals(block.scenario, full, pf, free=block.free_slice(), steps=block.steps()).worst()
+
+
+def _min_sep(q: np.ndarray) -> float:
+    return float(np.min(model.min_separation_m(q))) if q.shape[2] else float("inf")
+
+
+def _record(it, info: SolveInfo | None, accepted, true_obj=None, sur=None, slack=None, min_sep=np.inf, wall=None):
+    return IterationRecord(
+        iteration=it,
+        true_objective=true_obj,
+        surrogate_objective=sur,
+        slack_m2=slack,
+        min_separation_m=float(min_sep),
+        solver_status="initial" if info is None else info.status,
+        accepted=accepted,
+        solve_time_s=0.0 if info is None else info.solve_time_s,
+        compile_time_s=0.0 if info is None else info.compile_time_s,
+        wall_time_s=0.0 if wall is None else wall,
+        solver_iterations=None if info is None else info.solver_iterations,
+    )
+
+
+def rate_sca(
+    block: Block,
+    q0: np.ndarray,
+    p0: np.ndarray,
+    settings: Settings,
+    *,
+    stage: str,
+    tol: float,
+    max_iter: int,
+    observer: Observer,
+    fix_power: bool = False,
+    fix_trajectory: bool = False,
+) -> LoopResult:
+    """Seed Algorithm 1 on a block from a feasible (q0 [3,K,M], p0 [K,M]).
+
+    Each step maximises the concave surrogate (a global minoriser, tight at the expansion point),
+    so the true objective cannot decrease except by solver inaccuracy; a step that loses more
+    than ``MONOTONE_SLACK`` relative, or fails the exact check, is rejected and the loop stops
+    with the previous iterate. Stops when the relative change of the true objective is <= tol.
+    """
+    q, p = q0.copy(), p0.copy()
+    f = block_objective(block, q, p)
+    hist = [_record(0, None, True, true_obj=f, min_sep=_min_sep(q))]
+    observer.stage_started(stage, {"free_slots": block.M})
+    observer.iteration(stage, hist[0], block.with_anchors(q), p)
+    outcome, reason = Outcome.MAX_ITER, f"reached {max_iter} iterations"
+    for it in range(1, max_iter + 1):
+        t0 = time.perf_counter()
+        qn, pn, info = solve_rate_step(
+            block, q, p, settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
+        )
+        wall = time.perf_counter() - t0
+        if qn is None:
+            hist.append(_record(it, info, False, sur=info.objective, min_sep=_min_sep(q), wall=wall))
+            observer.iteration(stage, hist[-1], block.with_anchors(q), p)
+            outcome = Outcome.SOLVER_FAILED
+            reason = f"iteration {it}: Clarabel status '{info.status}'"
+            break
+        if fix_trajectory:
+            qn = q.copy()
+        if fix_power:
+            pn = p0.copy()
+        fn = block_objective(block, qn, pn)
+        worst = block_worst_residual(block, qn, pn)
+        if not worst <= settings.check_tol:
+            hist.append(_record(it, info, False, true_obj=fn, sur=info.objective, min_sep=_min_sep(qn), wall=wall))
+            observer.iteration(stage, hist[-1], block.with_anchors(q), p)
+            outcome = Outcome.REJECTED
+            reason = f"iteration {it}: solver point violates a constraint by {worst:.2e} (relative)"
+            break
+        if fn < f - MONOTONE_SLACK * max(1.0, abs(f)):
+            hist.append(_record(it, info, False, true_obj=fn, sur=info.objective, min_sep=_min_sep(qn), wall=wall))
+            observer.iteration(stage, hist[-1], block.with_anchors(q), p)
+            outcome = Outcome.STALLED
+            reason = f"iteration {it}: true objective fell {f - fn:.3e} (solver inaccuracy); kept iteration {it - 1}"
+            break
+        hist.append(_record(it, info, True, true_obj=fn, sur=info.objective, min_sep=_min_sep(qn), wall=wall))
+        change = abs(fn - f) / max(abs(f), 1e-12)
+        q, p, f = qn, pn, fn
+        observer.iteration(stage, hist[-1], block.with_anchors(q), p)
+        if change <= tol:
+            outcome, reason = Outcome.CONVERGED, f"relative change {change:.2e} <= {tol:g} at iteration {it}"
+            break
+    result = LoopResult(stage=stage, outcome=outcome, q=q, p=p, history=hist, reason=reason)
+    observer.stage_finished(stage, outcome.value, {"iterations": result.iterations, "objective": round(f, 6)})
+    return result
+
+
+def fpp_sca(block: Block, q0: np.ndarray, settings: Settings, *, stage: str, observer: Observer) -> LoopResult:
+    """Seed Algorithm 2 (FPP-SCA, Mehanna et al., IEEE SPL 2015) on a block from q0 [3,K,M].
+
+    ``q0`` must satisfy (1) and (2) but may violate (3). Feasible as soon as an iterate passes the
+    exact checks (including true separation >= d_min); infeasible when the slack sum stalls
+    above delta (relative decrease < fpp_stall_tol) or the cap is reached.
+    """
+    q = q0.copy()
+    worst0 = block_worst_residual(block, q, None)
+    hist = [_record(0, None, True, min_sep=_min_sep(q))]
+    observer.stage_started(stage, {"free_slots": block.M})
+    observer.iteration(stage, hist[0], block.with_anchors(q), None)
+    if worst0 <= settings.check_tol:
+        result = LoopResult(stage, Outcome.FEASIBLE, q, None, hist, "initial point is already feasible")
+        observer.stage_finished(stage, "feasible", {"iterations": 0})
+        return result
+    prev = np.inf
+    outcome, reason, slack = Outcome.INFEASIBLE, f"slack still positive after {settings.fpp_max_iter} iterations", None
+    for it in range(1, settings.fpp_max_iter + 1):
+        t0 = time.perf_counter()
+        qn, sn, info = solve_fpp_step(block, q, settings)
+        wall = time.perf_counter() - t0
+        if qn is None:
+            hist.append(_record(it, info, False, min_sep=_min_sep(q), wall=wall))
+            observer.iteration(stage, hist[-1], block.with_anchors(q), None)
+            outcome, reason = Outcome.SOLVER_FAILED, f"iteration {it}: Clarabel status '{info.status}'"
+            break
+        total = float(sn.sum())
+        q, slack = qn, sn
+        hist.append(_record(it, info, True, slack=total, min_sep=_min_sep(q), wall=wall))
+        observer.iteration(stage, hist[-1], block.with_anchors(q), None)
+        if total <= settings.fpp_slack_tol_m2 and block_worst_residual(block, q, None) <= settings.check_tol:
+            outcome, reason = Outcome.FEASIBLE, f"slack {total:.2e} m^2 <= delta at iteration {it}"
+            break
+        if total > settings.fpp_slack_tol_m2 and prev < np.inf and (prev - total) <= settings.fpp_stall_tol * prev:
+            outcome, reason = Outcome.INFEASIBLE, f"slack stalled at {total:.3e} m^2 at iteration {it}"
+            break
+        prev = total
+    result = LoopResult(stage, outcome, q, None, hist, reason, slack=slack)
+    observer.stage_finished(stage, outcome.value, {"iterations": result.iterations})
+    return result

@@ -1,0 +1,305 @@
+"""Convex building blocks (model §4): the concave rate surrogate, the linearised separation, and
+the convex subproblems of each SCA step, built as vectorised CVXPY problems on scaled data.
+
+Scaling (model §8): lengths are divided by ``L = settings.length_scale_m`` and powers by P_max, so
+positions are O(1-10), squared distances O(1-100) and gamma_hat = gamma_0 P_max / L^2 is O(1e3)
+instead of 1e7 against distances of 1e4-1e6 m^2. Amplitudes are a = sqrt(p / P_max) in [0, 1].
+
+A :class:`Block` is a run of M consecutive free slots between fixed anchors: the flight phase
+(anchors: start and hover point), the whole horizon (start and start), or one hover slot (start
+and start, with ``steps = c`` slots of travel allowed on each side).
+
+Cone count per slot: K exponential cones (one log per link), K second-order cones of size 5 (one
+epigraph of ||q_j - q_bar_j||^2 per UAV, shared by every BS), K(K-1) rotated cones of size 3 (the
+interference quad-over-lin terms), 1 cone per UAV and transition for the level speed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import cvxpy as cp
+import numpy as np
+
+from tpc.scenario import Scenario
+from tpc.settings import Settings
+
+
+@dataclasses.dataclass(frozen=True)
+class Block:
+    """M free slots between anchors (metres).
+
+    left: [3, K] position before the first free slot; right: [3, K] after the last, or None.
+    left_steps/right_steps: slots of travel the first/last transition may take.
+    weights: [M] objective weight of each free slot.
+    """
+
+    scenario: Scenario
+    M: int
+    left: np.ndarray  # [3, K]
+    right: np.ndarray | None  # [3, K]
+    left_steps: int = 1
+    right_steps: int = 1
+    weights: np.ndarray | None = None  # [M]
+
+    def w(self) -> np.ndarray:
+        return np.ones(self.M) if self.weights is None else np.asarray(self.weights, dtype=float)
+
+    def with_anchors(self, q_free: np.ndarray) -> np.ndarray:
+        """[3, K, M + 1 (+1)]: the free slots with their anchors attached."""
+        parts = [self.left[:, :, None], q_free]
+        if self.right is not None:
+            parts.append(self.right[:, :, None])
+        return np.concatenate(parts, axis=2)
+
+    def steps(self) -> np.ndarray:
+        """[transitions]: slots each transition may take."""
+        n = self.M + (1 if self.right is not None else 0)
+        s = np.ones(n)
+        s[0] = self.left_steps
+        if self.right is not None:
+            s[-1] = self.right_steps if self.M > 0 else max(self.left_steps, self.right_steps)
+        return s
+
+    def free_slice(self) -> slice:
+        return slice(1, 1 + self.M)
+
+
+@dataclasses.dataclass
+class SolveInfo:
+    """What one convex subproblem cost and returned."""
+
+    status: str
+    objective: float | None
+    solve_time_s: float
+    compile_time_s: float
+    wall_time_s: float
+    solver_iterations: int | None
+
+
+# ---- NumPy reference of the surrogate (model §4), SI units ---------------------------------------
+
+
+def surrogate_rates_nats(
+    q: np.ndarray, a: np.ndarray, q_bar: np.ndarray, a_bar: np.ndarray, gamma0: float, bs_m: np.ndarray
+) -> np.ndarray:
+    """R_tilde[k, t] in nats (model §4), for q, q_bar: [3, K, T] metres and a, a_bar: [K, T] in
+    sqrt(W). Returns NaN where the surrogate is outside its domain (first log argument <= 0 or
+    some l_jk <= 0)."""
+    from tpc.model import sq_distances_m2
+
+    d_bar = sq_distances_m2(q_bar, bs_m)  # [j, k, T]
+    d = sq_distances_m2(q, bs_m)
+    K = q.shape[1]
+    off = ~np.eye(K, dtype=bool)[:, :, None]  # j != k
+    i_bar = gamma0 * np.sum(np.where(off, a_bar[:, None, :] ** 2 / d_bar, 0.0), axis=0)  # [k, T]
+    first = 1.0 + gamma0 * np.sum(
+        2.0 * a_bar[:, None, :] * a[:, None, :] / d_bar - a_bar[:, None, :] ** 2 * d / d_bar**2, axis=0
+    )
+    g = q_bar[:, :, None, :] - bs_m.T[:, None, :, None]  # [3, j, k, T]
+    ell = d_bar + 2.0 * np.einsum("cjkt,cjkt->jkt", g, (q - q_bar)[:, :, None, :])
+    valid_ell = np.all(np.where(off, ell > 0.0, True), axis=0)
+    interf = np.sum(np.where(off, a[:, None, :] ** 2 / np.where(ell > 0, ell, 1.0), 0.0), axis=0)
+    out = (
+        np.log(np.where(first > 0, first, np.nan))
+        - np.log1p(i_bar)
+        + i_bar / (1.0 + i_bar)
+        - gamma0 / (1.0 + i_bar) * interf
+    )
+    return np.where(valid_ell, out, np.nan)
+
+
+def linearised_separation_m2(q: np.ndarray, q_bar: np.ndarray) -> np.ndarray:
+    """[pairs, T]: 2 (q_bar_k - q_bar_j)^T (q_k - q_j) - ||q_bar_k - q_bar_j||^2 for j < k (eq. 17);
+    >= d_min^2 implies ||q_k - q_j|| >= d_min, with equality of both sides at q = q_bar."""
+    K = q.shape[1]
+    j, k = np.triu_indices(K, 1)
+    db = q_bar[:, k, :] - q_bar[:, j, :]
+    return 2.0 * np.einsum("cpt,cpt->pt", db, q[:, k, :] - q[:, j, :]) - np.einsum("cpt,cpt->pt", db, db)
+
+
+# ---- CVXPY subproblems -------------------------------------------------------------------------
+
+
+class _Scaled:
+    """The block's data in solver units (lengths / L)."""
+
+    def __init__(self, block: Block, settings: Settings):
+        sc = block.scenario
+        L = settings.length_scale_m
+        self.L = L
+        self.K = sc.K
+        self.M = block.M
+        self.m = settings.margin
+        self.bs = sc.bs_m / L  # [K, 3]
+        self.gamma = sc.gamma0_per_w * sc.p_max_w / L**2
+        self.left = block.left / L
+        self.right = None if block.right is None else block.right / L
+        steps = block.steps()
+        self.step_level = sc.v_level_mps * sc.slot_s * steps / L * (1.0 - self.m)  # [transitions]
+        self.step_up = sc.v_ascend_mps * sc.slot_s * steps / L * (1.0 - self.m)
+        self.step_down = sc.v_descend_mps * sc.slot_s * steps / L * (1.0 - self.m)
+        self.z_lo = (sc.h_min_m + self.m * sc.h_max_m) / L
+        self.z_hi = sc.h_max_m * (1.0 - self.m) / L
+        self.dmin2 = (sc.d_min_m * (1.0 + self.m) / L) ** 2
+
+
+def _motion_constraints(s: _Scaled, X: list[cp.Variable]) -> list[cp.Constraint]:
+    """Altitude (1), level speed (2a) and vertical speed (2b) on free slots and anchors."""
+    cons: list[cp.Constraint] = [X[2] >= s.z_lo, X[2] <= s.z_hi]
+    seq = []
+    for c in range(3):
+        parts = [s.left[c][:, None], X[c]]
+        if s.right is not None:
+            parts.append(s.right[c][:, None])
+        seq.append(cp.hstack(parts))
+    diffs = [seq[c][:, 1:] - seq[c][:, :-1] for c in range(3)]  # [K, transitions]
+    n_tr = diffs[0].shape[1]
+    bound = np.tile(s.step_level, (s.K, 1))  # [K, transitions]
+    cons.append(
+        cp.SOC(cp.vec(bound, order="F"),
+               cp.vstack([cp.vec(diffs[0], order="F"), cp.vec(diffs[1], order="F")]), axis=0)
+    )
+    cons.append(diffs[2] <= np.tile(s.step_up, (s.K, 1)))
+    cons.append(diffs[2] >= -np.tile(s.step_down, (s.K, 1)))
+    assert n_tr == len(s.step_level)
+    return cons
+
+
+def _separation_expr(s: _Scaled, X: list[cp.Variable], x_bar: np.ndarray) -> cp.Expression:
+    """[pairs, M] linearised separation (eq. 17) in scaled units."""
+    j, k = np.triu_indices(s.K, 1)
+    db = x_bar[:, k, :] - x_bar[:, j, :]  # [3, P, M]
+    expr = -np.einsum("cpm,cpm->pm", db, db)
+    for c in range(3):
+        expr = expr + cp.multiply(2.0 * db[c], X[c][k, :] - X[c][j, :])
+    return expr
+
+
+def _solve(problem: cp.Problem, settings: Settings) -> SolveInfo:
+    t0 = time.perf_counter()
+    try:
+        problem.solve(
+            solver=cp.CLARABEL,
+            tol_gap_abs=settings.solver_tol,
+            tol_gap_rel=settings.solver_tol,
+            tol_feas=settings.solver_tol,
+            max_iter=settings.solver_max_iter,
+        )
+        status = problem.status
+    except cp.error.SolverError as exc:  # Clarabel raised, or returned no usable status
+        status = f"solver_error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
+    wall = time.perf_counter() - t0
+    stats = problem.solver_stats
+    solve_t = float(getattr(stats, "solve_time", None) or 0.0) if stats is not None else 0.0
+    iters = getattr(stats, "num_iters", None) if stats is not None else None
+    compile_t = float(getattr(problem, "compilation_time", None) or 0.0)
+    value = problem.value if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) else None
+    return SolveInfo(status=str(status), objective=None if value is None else float(value),
+                     solve_time_s=solve_t, compile_time_s=compile_t, wall_time_s=wall,
+                     solver_iterations=iters)
+
+
+def solve_rate_step(
+    block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
+    fix_trajectory: bool = False,
+) -> tuple[np.ndarray | None, np.ndarray | None, SolveInfo]:
+    """One SCA step of problem (18) on a block, expanded at (q_bar [3,K,M] m, p_bar [K,M] W).
+
+    Maximises sum_n w_n sum_k R_tilde_k[n] subject to (1), (2a), (2b), (4) and the linearised (3).
+    ``fix_power`` ([K, M] W) holds the power fixed (trajectory-only ablation); ``fix_trajectory``
+    holds the positions at q_bar (power-only ablation). Returns (q [3,K,M] m, p [K,M] W, info);
+    q and p are None when the solver did not return a solution. ``info.objective`` is the
+    surrogate's optimal value, sum_n w_n sum_k R_tilde in bit/s/Hz.
+    """
+    s = _Scaled(block, settings)
+    K, M = s.K, s.M
+    sc = block.scenario
+    x_bar = q_bar / s.L  # [3, K, M]
+    a_bar = np.sqrt(np.clip(p_bar / sc.p_max_w, 0.0, 1.0))  # [K, M]
+    w = block.w()
+
+    X = [cp.Variable((K, M), name=f"x{c}") for c in range(3)]
+    A = cp.Variable((K, M), name="a")
+    cons: list[cp.Constraint] = []
+    if fix_trajectory:
+        cons += [X[c] == x_bar[c] for c in range(3)]
+    else:
+        cons += _motion_constraints(s, X)
+        if K > 1:
+            cons.append(_separation_expr(s, X, x_bar) >= s.dmin2)
+    if fix_power is not None:
+        cons.append(A == np.sqrt(np.clip(fix_power / sc.p_max_w, 0.0, 1.0)))
+    else:
+        cons += [A >= 0.0, A <= 1.0]
+
+    delta = [X[c] - x_bar[c] for c in range(3)]  # [K, M] each
+    # W[j, n] >= ||delta_j[n]||^2  as  ||(2 delta, W - 1)|| <= W + 1
+    Wv = cp.Variable((K, M), name="w")
+    cons.append(
+        cp.SOC(cp.vec(Wv + 1.0, order="F"),
+               cp.vstack([cp.vec(2.0 * delta[c], order="F") for c in range(3)] + [cp.vec(Wv - 1.0, order="F")]),
+               axis=0)
+    )
+    bs = s.bs
+    g = x_bar[:, :, None, :] - bs.T[:, None, :, None]  # [3, j, k, M]
+    d_bar = np.einsum("cjkm,cjkm->jkm", g, g)  # [j, k, M]
+    off = ~np.eye(K, dtype=bool)
+    i_bar = s.gamma * np.sum(np.where(off[:, :, None], a_bar[:, None, :] ** 2 / d_bar, 0.0), axis=0)  # [k, M]
+    c1 = 2.0 * s.gamma * a_bar[:, None, :] / d_bar  # [j, k, M]
+    c2 = s.gamma * a_bar[:, None, :] ** 2 / d_bar**2  # [j, k, M]
+
+    obj_terms = []
+    const = float(np.sum(w[None, :] * (-np.log1p(i_bar) + i_bar / (1.0 + i_bar))))
+    V = cp.Variable((K * max(K - 1, 1), M), name="v") if K > 1 else None
+    for k in range(K):
+        lin = 2.0 * sum(cp.multiply(c2[:, k, :] * g[c, :, k, :], delta[c]) for c in range(3))  # [j, M]
+        u = 1.0 + cp.sum(cp.multiply(c1[:, k, :], A) - cp.multiply(c2[:, k, :], Wv) - lin, axis=0) \
+            - np.sum(c2[:, k, :] * d_bar[:, k, :], axis=0)
+        obj_terms.append(cp.sum(cp.multiply(w, cp.log(u))))
+        if K > 1:
+            js = np.flatnonzero(off[:, k])
+            ell = d_bar[js, k, :] + 2.0 * sum(cp.multiply(g[c, js, k, :], delta[c][js, :]) for c in range(3))
+            Vk = V[k * (K - 1):(k + 1) * (K - 1), :]
+            cons.append(
+                cp.SOC(cp.vec(Vk + ell, order="F"),
+                       cp.vstack([cp.vec(2.0 * A[js, :], order="F"), cp.vec(Vk - ell, order="F")]), axis=0)
+            )
+            coef = s.gamma / (1.0 + i_bar[k])  # [M]
+            obj_terms.append(-cp.sum(cp.multiply(np.tile(w * coef, (K - 1, 1)), Vk)))
+    norm = 1.0 / (K * float(np.sum(w)))
+    problem = cp.Problem(cp.Maximize(norm * cp.sum(cp.hstack(obj_terms))), cons)
+    info = _solve(problem, settings)
+    if info.objective is not None:
+        info.objective = (info.objective / norm + const) / np.log(2.0)
+    if info.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or A.value is None:
+        return None, None, info
+    q = np.stack([X[c].value for c in range(3)]) * s.L
+    a = np.clip(A.value, 0.0, 1.0)
+    return q, sc.p_max_w * a**2, info
+
+
+def solve_fpp_step(
+    block: Block, q_bar: np.ndarray, settings: Settings
+) -> tuple[np.ndarray | None, np.ndarray | None, SolveInfo]:
+    """One FPP-SCA step (seed eq. 22, Mehanna et al. 2015): minimise the total slack s >= 0 of the
+    linearised separation (eq. 21) subject to (1), (2a), (2b). Returns (q [3,K,M] m,
+    slack [pairs, M] in m^2, info); ``info.objective`` is the slack sum in m^2."""
+    s = _Scaled(block, settings)
+    K, M = s.K, s.M
+    x_bar = q_bar / s.L
+    X = [cp.Variable((K, M), name=f"x{c}") for c in range(3)]
+    cons = _motion_constraints(s, X)
+    P = K * (K - 1) // 2
+    S = cp.Variable((P, M), name="slack", nonneg=True)
+    cons.append(_separation_expr(s, X, x_bar) >= s.dmin2 - S)
+    # Normalise by d_min^2 so the objective is O(1) per violated pair and slot.
+    problem = cp.Problem(cp.Minimize(cp.sum(S) / s.dmin2), cons)
+    info = _solve(problem, settings)
+    if info.objective is not None:
+        info.objective = info.objective * s.dmin2 * s.L**2
+    if info.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or S.value is None:
+        return None, None, info
+    q = np.stack([X[c].value for c in range(3)]) * s.L
+    return q, np.maximum(S.value, 0.0) * s.L**2, info

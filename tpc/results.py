@@ -1,0 +1,144 @@
+"""Result folders: ``result.npz`` (q, p and the initial trajectory) and ``summary.json``.
+
+A folder is written into a temporary sibling and renamed into place, so an interrupted run leaves
+no half-written result; an existing folder is refused unless ``overwrite=True``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tpc.errors import OutputExistsError
+from tpc.pipeline import Solution
+
+SCHEMA_VERSION = 1
+_PACKAGES = ("tpc", "numpy", "scipy", "cvxpy", "clarabel", "pandas", "matplotlib", "rerun-sdk")
+
+
+def versions() -> dict[str, str]:
+    """Python and package versions in this environment."""
+    out = {"python": platform.python_version(), "platform": platform.platform()}
+    for name in _PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def git_commit(path: Path | None = None) -> str | None:
+    """The commit of the source tree ``tpc`` runs from (with '-dirty' if modified), if any."""
+    here = Path(path or Path(__file__).resolve().parent)
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True,
+                             timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return sha + ("-dirty" if dirty else "")
+
+
+def jsonable(value: Any) -> Any:
+    """Plain JSON values: numpy scalars and arrays to Python, non-finite floats to strings."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        return v if math.isfinite(v) else ("inf" if v > 0 else "-inf" if v < 0 else "nan")
+    if isinstance(value, (np.bool_,)):
+        return bool(value)
+    return value
+
+
+def summary_of(solution: Solution) -> dict[str, Any]:
+    """The ``summary.json`` content of a solution."""
+    ex = solution.extra
+    hover = ex.get("hover")
+    out: dict[str, Any] = {
+        "schema_version": SCHEMA_VERSION,
+        "scheme": solution.scheme,
+        "scenario": solution.scenario.to_dict(),
+        "settings": solution.settings.to_dict(),
+        "versions": versions(),
+        "git_commit": git_commit(),
+        "stages": {name: st.to_dict() for name, st in solution.stages.items()},
+        "m_L": ex.get("m_L"),
+        "m": ex.get("m"),
+        "forced_by_pairs": solution.stages["fewest_slots"].info.get("forced_by_pairs")
+        if "fewest_slots" in solution.stages else None,
+        "hover_sum_rate_bps_hz": None if hover is None else hover.sum_rate_bps_hz,
+        "hover_sum_rate_at_p_max_bps_hz": None if hover is None else hover.sum_rate_at_p_max_bps_hz,
+        "initial_average_sum_rate_bps_hz": ex.get("initial_average_sum_rate_bps_hz",
+                                                  ex.get("start_average_sum_rate_bps_hz")),
+        "final_average_sum_rate_bps_hz": solution.average_sum_rate_bps_hz,
+        "final_peak_sum_rate_bps_hz": float(np.max(solution.check.sum_rate_bps_hz)),
+        "check": solution.check.to_dict(),
+        "wall_time_s": float(sum(st.wall_time_s for st in solution.stages.values())),
+        "solver_time_s": float(sum(st.to_dict()["solver_time_s"] for st in solution.stages.values())),
+    }
+    return jsonable(out)
+
+
+def save_npz_deterministic(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Like ``np.savez`` (loadable by ``np.load``), but byte-identical for identical arrays: zip
+    entries carry a fixed timestamp instead of the wall clock."""
+    import zipfile
+
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_STORED) as zf:
+        for name in sorted(arrays):
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.external_attr = 0o644 << 16
+            with zf.open(info, "w", force_zip64=True) as fh:
+                np.lib.format.write_array(fh, np.ascontiguousarray(arrays[name]), allow_pickle=False)
+
+
+def write_result(out_dir: str | Path, solution: Solution, *, overwrite: bool = False,
+                 extra: dict[str, Any] | None = None) -> Path:
+    """Write ``out_dir/result.npz`` and ``out_dir/summary.json`` atomically; returns the folder."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not overwrite:
+        raise OutputExistsError(f"output folder '{out_dir}' exists; pass --overwrite to replace it")
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.partial-", dir=out_dir.parent))
+    try:
+        arrays = {"q": solution.q, "p": solution.p}
+        if solution.initial_q is not None:
+            arrays["initial_q"] = solution.initial_q
+            arrays["initial_p"] = solution.initial_p
+        save_npz_deterministic(tmp / "result.npz", arrays)
+        summary = summary_of(solution)
+        if extra:
+            summary.update(jsonable(extra))
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+        for f in tmp.iterdir():
+            with open(f, "rb") as fh:
+                os.fsync(fh.fileno())
+        if out_dir.exists():
+            trash = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old-", dir=out_dir.parent))
+            os.replace(out_dir, trash / "old")
+            os.replace(tmp, out_dir)
+            shutil.rmtree(trash, ignore_errors=True)
+        else:
+            os.replace(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_dir
