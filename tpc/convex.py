@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import warnings
 
 import cvxpy as cp
 import numpy as np
@@ -180,13 +181,15 @@ def _separation_expr(s: _Scaled, X: list[cp.Variable], x_bar: np.ndarray) -> cp.
 def _solve(problem: cp.Problem, settings: Settings) -> SolveInfo:
     t0 = time.perf_counter()
     try:
-        problem.solve(
-            solver=cp.CLARABEL,
-            tol_gap_abs=settings.solver_tol,
-            tol_gap_rel=settings.solver_tol,
-            tol_feas=settings.solver_tol,
-            max_iter=settings.solver_max_iter,
-        )
+        with warnings.catch_warnings():  # "may be inaccurate": the status is recorded instead
+            warnings.simplefilter("ignore", UserWarning)
+            problem.solve(
+                solver=cp.CLARABEL,
+                tol_gap_abs=settings.solver_tol,
+                tol_gap_rel=settings.solver_tol,
+                tol_feas=settings.solver_tol,
+                max_iter=settings.solver_max_iter,
+            )
         status = problem.status
     except cp.error.SolverError as exc:  # Clarabel raised, or returned no usable status
         status = f"solver_error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"

@@ -67,6 +67,8 @@ class Solution:
     extra: dict[str, Any] = dataclasses.field(default_factory=dict)
     initial_q: np.ndarray | None = None  # [3, K, N+2] layered full-power initial trajectory
     initial_p: np.ndarray | None = None
+    start_q: np.ndarray | None = None  # [3, K, N+2] the feasible trajectory the SCA started from
+    start_p: np.ndarray | None = None
 
     @property
     def average_sum_rate_bps_hz(self) -> float:
@@ -344,8 +346,6 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
     t0 = time.perf_counter()
     q_out, p_out = solved["flight"]
     q_b, p_b = solved.get("flight-back", (None, None))
-    if scheme == "power-only":  # trajectory stays at the SCA start; hover power stays optimised
-        pass
     q, p = assemble(scenario, q_out, p_out, hp.q_h, hp.p_h, m, q_b, p_b)
     report = check(scenario, q, p, tol=settings.check_tol)
     stages["assembly"] = StageReport("assembly", "checked" if report.ok else "failed", time.perf_counter() - t0,
@@ -355,7 +355,7 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
                     extra={"m": m, "m_L": m_l, "hover": hp,
                            "initial_average_sum_rate_bps_hz": init_check.average_sum_rate_bps_hz,
                            "sca_start_average_sum_rate_bps_hz": start_check.average_sum_rate_bps_hz},
-                    initial_q=init_q, initial_p=init_p)
+                    initial_q=init_q, initial_p=init_p, start_q=start_q, start_p=start_p)
 
 
 def solve_full_horizon(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, settings: Settings | None = None,

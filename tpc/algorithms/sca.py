@@ -215,32 +215,71 @@ def rate_sca(
     return result
 
 
+def symmetry_breaking_offsets(block: Block) -> np.ndarray:
+    """[3, K, M] a "keep left" bulge: UAV k is shifted by 0.6 d_min sin(pi n / (M+1)) to the left of
+    its own travel direction (and, with no horizontal travel, vertically by its rank). It moves an
+    FPP-SCA expansion point off a degenerate configuration, e.g. a head-on pair on one line whose
+    linearisation can never let them pass; only the expansion point moves, no constraint is
+    relaxed."""
+    sc = block.scenario
+    K, M = sc.K, block.M
+    end = block.right if block.right is not None else block.left
+    travel = end[0:2] - block.left[0:2]  # [2, K]
+    norm = np.linalg.norm(travel, axis=0)
+    left = np.stack([-travel[1], travel[0]]) / np.where(norm > 0, norm, 1.0)  # [2, K]
+    shape = np.sin(np.pi * np.arange(1, M + 1) / (M + 1))  # [M]
+    out = np.zeros((3, K, M))
+    out[0:2] = 0.6 * sc.d_min_m * left[:, :, None] * shape[None, None, :]
+    still = norm <= 1e-9
+    out[2, still] = ((np.arange(K) - (K - 1) / 2.0)[still])[:, None] * sc.d_min_m * shape[None, :]
+    return out
+
+
 def fpp_sca(block: Block, q0: np.ndarray, settings: Settings, *, stage: str, observer: Observer) -> LoopResult:
     """Seed Algorithm 2 (FPP-SCA, Mehanna et al., IEEE SPL 2015) on a block from q0 [3,K,M].
 
-    ``q0`` must satisfy (1) and (2) but may violate (3). Feasible as soon as an iterate passes the
-    exact checks (including true separation >= d_min); infeasible when the slack sum stalls
-    above delta (relative decrease < fpp_stall_tol) or the cap is reached.
+    ``q0`` is an expansion point; it may violate any constraint. Feasible as soon as an iterate
+    passes the exact checks (including true separation >= d_min); infeasible when the slack sum
+    stalls above delta (relative decrease < fpp_stall_tol) or the cap is reached. A stalled run
+    is retried once from a symmetry-broken expansion point (:func:`symmetry_breaking_offsets`).
     """
+    observer.stage_started(stage, {"free_slots": block.M})
+    first = _fpp_run(block, q0, settings, stage, observer, start_iteration=0)
+    result = first
+    if first.outcome is Outcome.INFEASIBLE and block.M > 0 and "stalled" in first.reason:
+        q1 = q0 + symmetry_breaking_offsets(block)
+        second = _fpp_run(block, q1, settings, stage, observer, start_iteration=len(first.history))
+        second.history = first.history + second.history
+        if second.outcome is not Outcome.FEASIBLE:
+            second.reason = f"{first.reason}; retry from a symmetry-broken start: {second.reason}"
+        else:
+            second.reason = f"{second.reason} (after a retry from a symmetry-broken start)"
+        result = second
+    observer.stage_finished(stage, result.outcome.value, {"iterations": result.iterations})
+    return result
+
+
+def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, observer: Observer,
+             start_iteration: int) -> LoopResult:
     q = q0.copy()
     worst0 = block_worst_residual(block, q, None)
-    hist = [_record(0, None, True, min_sep=_min_sep(q))]
-    observer.stage_started(stage, {"free_slots": block.M})
+    hist = [_record(start_iteration, None, True, min_sep=_min_sep(q))]
     observer.iteration(stage, hist[0], block.with_anchors(q), None)
     if worst0 <= settings.check_tol:
-        result = LoopResult(stage, Outcome.FEASIBLE, q, None, hist, "initial point is already feasible")
-        observer.stage_finished(stage, "feasible", {"iterations": 0})
-        return result
+        return LoopResult(stage, Outcome.FEASIBLE, q, None, hist, "initial point is already feasible")
     prev = np.inf
     outcome, reason, slack = Outcome.INFEASIBLE, f"slack still positive after {settings.fpp_max_iter} iterations", None
-    for it in range(1, settings.fpp_max_iter + 1):
+    for it in range(start_iteration + 1, start_iteration + settings.fpp_max_iter + 1):
         t0 = time.perf_counter()
         qn, sn, info = solve_fpp_step(block, q, settings)
         wall = time.perf_counter() - t0
         if qn is None:
             hist.append(_record(it, info, False, min_sep=_min_sep(q), wall=wall))
             observer.iteration(stage, hist[-1], block.with_anchors(q), None)
-            outcome, reason = Outcome.SOLVER_FAILED, f"iteration {it}: Clarabel status '{info.status}'"
+            if info.status == "infeasible":  # (1)-(2) alone admit no path: no slack can help
+                outcome, reason = Outcome.INFEASIBLE, "the altitude and speed limits alone admit no path"
+            else:
+                outcome, reason = Outcome.SOLVER_FAILED, f"iteration {it}: Clarabel status '{info.status}'"
             break
         total = float(sn.sum())
         q, slack = qn, sn
@@ -253,6 +292,4 @@ def fpp_sca(block: Block, q0: np.ndarray, settings: Settings, *, stage: str, obs
             outcome, reason = Outcome.INFEASIBLE, f"slack stalled at {total:.3e} m^2 at iteration {it}"
             break
         prev = total
-    result = LoopResult(stage, outcome, q, None, hist, reason, slack=slack)
-    observer.stage_finished(stage, outcome.value, {"iterations": result.iterations})
-    return result
+    return LoopResult(stage, outcome, q, None, hist, reason, slack=slack)

@@ -1,0 +1,97 @@
+"""SCA and FPP-SCA loops on small instances: feasibility of every iterate, monotone objective."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tests.helpers import tiny
+from tpc import model
+from tpc.algorithms.initial import layered_path
+from tpc.algorithms.slots import lower_bound_m
+from tpc.algorithms.sca import MONOTONE_SLACK, Outcome, block_worst_residual, fpp_sca, rate_sca
+from tpc.convex import Block
+from tpc.observe import Observer
+from tpc.pipeline import leg_block
+from tpc.scenario import Scenario
+from tpc.settings import Settings
+
+CHECK_TOL = Settings().check_tol
+
+
+class Collect(Observer):
+    def __init__(self):
+        self.iterates = []
+
+    def iteration(self, stage, record, q, p):
+        self.iterates.append((record, q.copy(), None if p is None else p.copy()))
+
+
+def crossing_scenario(K: int, bs_xy: list[tuple[float, float]], N: int = 41) -> Scenario:
+    """K UAVs on a line 25 m apart whose BSs ask them to cross each other's paths."""
+    starts = [[25.0 * k, 0.0, 100.0] for k in range(K)]
+    bss = [[x, y, 0.0] for x, y in bs_xy]
+    return tiny(K=K, N=N, uav_start_m=starts, bs_m=bss, name="crossing")
+
+
+bs_coord = st.floats(-120.0, 120.0, allow_nan=False)
+
+
+@settings(max_examples=6)
+@given(st.lists(st.tuples(bs_coord, bs_coord), min_size=2, max_size=3, unique=True))
+def test_rate_sca_iterates_feasible_and_monotone(bs_xy):
+    """Property: from a feasible start, every accepted SCA iterate passes the exact constraint
+    check and the true objective never decreases by more than MONOTONE_SLACK (relative)."""
+    sc = crossing_scenario(len(bs_xy), bs_xy, N=41)
+    q_h = np.array([[x, y, 100.0] for x, y in bs_xy]).T  # hover above the BSs,
+    q_h[2] = 100.0 + 20.0 * np.arange(sc.K)  # in layers, so hover points are d_min apart
+    m = lower_bound_m(sc, q_h) + 2
+    block = leg_block(sc, q_h, m)
+    q0 = layered_path(sc, q_h, m, None)[:, :, 1:m]
+    if block_worst_residual(block, q0, None) > CHECK_TOL:
+        fix = fpp_sca(block, q0, Settings(), stage="fpp", observer=Observer())
+        assert fix.outcome is Outcome.FEASIBLE, fix.reason
+        q0 = fix.q
+    p0 = np.full((sc.K, m - 1), sc.p_max_w)
+    obs = Collect()
+    res = rate_sca(block, q0, p0, Settings(), stage="flight", tol=1e-6, max_iter=8, observer=obs)
+    accepted = [(r, q, p) for r, q, p in obs.iterates if r.accepted]
+    assert len(accepted) >= 2
+    last = -np.inf
+    for rec, q, p in accepted:
+        free = q[:, :, 1:m]
+        assert block_worst_residual(block, free, p) <= CHECK_TOL
+        f = rec.true_objective
+        assert f >= last - MONOTONE_SLACK * max(1.0, abs(last))
+        last = f
+    assert res.objective_history()[-1] >= res.objective_history()[0]
+
+
+def test_fpp_sca_repairs_an_infeasible_start():
+    """Two UAVs whose straight paths cross in the middle at the same altitude: the straight-line
+    start violates (3); FPP-SCA returns a collision-free trajectory with the same endpoints."""
+    sc = crossing_scenario(2, [(125.0, 0.0), (-100.0, 0.0)])
+    q_h = np.array([[100.0, 0.0, 100.0], [-75.0, 0.0, 100.0]]).T
+    m = 14
+    block = leg_block(sc, q_h, m)
+    q0 = layered_path(sc, q_h, m, None)[:, :, 1:m]
+    assert np.min(model.min_separation_m(q0)) < sc.d_min_m  # really infeasible
+    res = fpp_sca(block, q0, Settings(), stage="fpp", observer=Observer())
+    assert res.outcome is Outcome.FEASIBLE, res.reason
+    assert np.min(model.min_separation_m(res.q)) >= sc.d_min_m * (1 - 1e-9)
+    assert block_worst_residual(block, res.q, None) <= CHECK_TOL
+
+
+def test_fpp_sca_reports_infeasible_when_no_room():
+    """Two UAVs that must swap places in too few slots (no room to pass at d_min): FPP-SCA says
+    infeasible rather than returning a colliding path."""
+    sc = tiny(K=2, N=21, uav_start_m=[[0.0, 0.0, 100.0], [25.0, 0.0, 100.0]],
+              bs_m=[[25.0, 0.0, 0.0], [0.0, 0.0, 0.0]], h_max_m=101.0)
+    q_h = np.array([[25.0, 0.0, 100.5], [0.0, 0.0, 100.5]]).T  # swapped; 1 m of altitude band
+    m = 3
+    block = Block(scenario=sc, M=m - 1, left=sc.uav_start_m.T.copy(), right=q_h)
+    q0 = layered_path(sc, q_h, m, None)[:, :, 1:m]
+    res = fpp_sca(block, q0, Settings(), stage="fpp", observer=Observer())
+    assert res.outcome in (Outcome.INFEASIBLE, Outcome.SOLVER_FAILED)
+    assert res.outcome is not Outcome.FEASIBLE
