@@ -24,10 +24,13 @@ def rates_nats(q: np.ndarray, p_w: np.ndarray, gamma0_per_w: float, bs_m: np.nda
     """R[k, t] in nat/s/Hz: ln(1 + gamma0 p_k/d_kk / (1 + gamma0 sum_{j!=k} p_j/d_jk)) (model §3)."""
     d = sq_distances_m2(q, bs_m)  # [K_j, K_k, T]
     rx = gamma0_per_w * p_w[:, None, :] / d  # [K_j, K_k, T] received SNR of j at BS k
-    total = rx.sum(axis=0)  # [K_k, T]
-    own = np.einsum("kkt->kt", rx)
-    # ln(1 + S/(1+I)) = ln(1 + S + I) - ln(1 + I), with I = total - own: stable for S >> 1.
-    return np.log1p(total) - np.log1p(total - own)
+    own = np.einsum("kkt->kt", rx)  # [K_k, T]
+    # I_k summed over j != k directly (not total - own, which cancels), and ln(1 + S/(1+I)) by
+    # log1p: accurate to a few ulps relative for strong links and for weak links under strong
+    # interference alike (ln(1+S+I) - ln(1+I) loses all relative accuracy when S << I).
+    off = ~np.eye(rx.shape[0], dtype=bool)  # [K_j, K_k]
+    interference = np.where(off[:, :, None], rx, 0.0).sum(axis=0)  # [K_k, T]
+    return np.log1p(own / (1.0 + interference))
 
 
 def rates_bps_hz(scenario: Scenario, q: np.ndarray, p_w: np.ndarray) -> np.ndarray:

@@ -120,9 +120,9 @@ def write_result(out_dir: str | Path, solution: Solution, *, overwrite: bool = F
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.partial-", dir=out_dir.parent))
     try:
         arrays = {"q": solution.q, "p": solution.p}
-        if solution.initial_q is not None:
-            arrays["initial_q"] = solution.initial_q
-            arrays["initial_p"] = solution.initial_p
+        for name in ("initial_q", "initial_p", "start_q", "start_p"):
+            if getattr(solution, name) is not None:
+                arrays[name] = getattr(solution, name)
         save_npz_deterministic(tmp / "result.npz", arrays)
         summary = summary_of(solution)
         if extra:

@@ -200,7 +200,10 @@ class Scenario:
             return NotImplemented
         return self.to_dict() == other.to_dict()
 
-    __hash__ = object.__hash__
+    def __hash__(self) -> int:
+        # Equal scenarios (same to_dict()) must hash equal; the fields are frozen and read-only.
+        freeze = lambda v: tuple(map(freeze, v)) if isinstance(v, list) else v  # noqa: E731
+        return hash(tuple((k, freeze(v)) for k, v in self.to_dict().items()))
 
     def replace(self, **changes: Any) -> "Scenario":
         """A copy with some fields changed (validated again)."""
@@ -226,7 +229,12 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        # TOML basic strings: escape backslash, quote and every control character but tab.
+        return '"' + "".join(
+            "\\\\" if c == "\\" else '\\"' if c == '"' else
+            f"\\u{ord(c):04X}" if (ord(c) < 0x20 and c != "\t") or ord(c) == 0x7F else c
+            for c in value
+        ) + '"'
     if isinstance(value, float):
         return repr(value)
     if isinstance(value, list):

@@ -1,0 +1,56 @@
+"""Small named scenarios, trajectory builders and tolerance helpers shared by the tests."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from tpc.scenario import Scenario, load_scenario
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+SEED_K4 = REPO_ROOT / "replication" / "scenarios" / "seed-k4.toml"
+
+#: Relative tolerance of the exact checker (Settings.check_tol default).
+CHECK_TOL = 1e-6
+#: Relative tolerance for comparing two floating-point evaluations of the same formula.
+RTOL_SAME_FORMULA = 1e-10
+
+
+def seed_k4() -> Scenario:
+    """The seed report's K=4 scenario (replication/scenarios/seed-k4.toml)."""
+    return load_scenario(SEED_K4)
+
+
+def tiny(K: int = 2, N: int = 4, *, z: float = 150.0, spacing: float = 100.0, **overrides) -> Scenario:
+    """A small valid scenario: UAV k starts at (k*spacing, 0, z), its BS at (k*spacing + 40, 60, 0);
+    band [100, 200] m, V_L = 20, V_A = V_D = 5 m/s, d_min = 20 m, P_max = 1 W, seed radio values,
+    slot_s = the (6.2) bound. Keyword overrides replace any field."""
+    starts = [[k * spacing, 0.0, z] for k in range(K)]
+    bss = [[k * spacing + 40.0, 60.0, 0.0] for k in range(K)]
+    fields = dict(
+        name=f"tiny-k{K}-n{N}", slots=N, h_min_m=100.0, h_max_m=200.0, v_level_mps=20.0,
+        v_ascend_mps=5.0, v_descend_mps=5.0, d_min_m=20.0, p_max_w=1.0, bandwidth_hz=1e7,
+        noise_psd_dbm_per_hz=-160.0, gain_1m_db=-50.0, uav_start_m=starts, bs_m=bss,
+    )
+    fields.update(overrides)
+    return Scenario(**fields)
+
+
+def hover_at_start(scenario: Scenario, power_w: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The trivially feasible trajectory: every UAV stays at its start for all N+2 slots, at
+    ``power_w`` (default P_max / 2). Returns q [3, K, N+2], p [K, N+2]."""
+    K, N = scenario.K, scenario.N
+    q = np.repeat(scenario.uav_start_m.T[:, :, None], N + 2, axis=2).copy()  # [3, K, N+2]
+    p = np.full((K, N + 2), scenario.p_max_w / 2 if power_w is None else power_w)  # [K, N+2]
+    return q, p
+
+
+def objective(report) -> float:
+    """Sum of S over the decision slots, from a CheckReport."""
+    return float(np.sum(report.sum_rate_bps_hz))
+
+
+def rel_ge(a: float, b: float, rtol: float) -> bool:
+    """a >= b up to a relative tolerance on the larger magnitude."""
+    return a >= b - rtol * max(abs(a), abs(b), 1e-300)
