@@ -1,0 +1,1 @@
+"""Replication of the seed report's results: `make replicate` runs :mod:`replication.run_all`."""

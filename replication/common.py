@@ -1,0 +1,101 @@
+"""Paths and the compute cache shared by the replication scripts.
+
+Every solve is cached in ``results/<name>/`` (``result.npz``, ``summary.json`` and ``meta.json``:
+scenario, settings, scheme, versions, git commit and a hash of the ``tpc`` sources). Plot scripts
+only read these folders, so re-plotting never re-solves; a cached run is reused only when its
+key (scenario, settings, scheme, solver source hash) matches.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+import tpc
+from tpc.pipeline import Solution
+from tpc.results import git_commit, jsonable, versions, write_result
+from tpc.scenario import Scenario, load_scenario
+from tpc.settings import Settings
+
+REPO = Path(__file__).resolve().parents[1]
+RESULTS = REPO / "results"
+FIGURES = REPO / "figures"
+RECORDINGS = REPO / "recordings"
+SEED_SCENARIO = REPO / "replication" / "scenarios" / "seed-k4.toml"
+
+
+def seed_scenario() -> Scenario:
+    return load_scenario(SEED_SCENARIO)
+
+
+def source_hash() -> str:
+    """SHA-256 over the tpc package sources: a cached result is stale when the solver changed."""
+    h = hashlib.sha256()
+    root = Path(tpc.__file__).resolve().parent
+    for f in sorted(root.rglob("*.py")):
+        h.update(f.relative_to(root).as_posix().encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def cache_key(scenario: Scenario, settings: Settings, scheme: str) -> str:
+    blob = json.dumps(jsonable({"scenario": scenario.to_dict(), "settings": settings.to_dict(),
+                                "scheme": scheme, "source": source_hash()}), sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+class Run:
+    """A cached run: its arrays and summary, loaded from ``results/<name>/``."""
+
+    def __init__(self, folder: Path):
+        self.folder = folder
+        with np.load(folder / "result.npz", allow_pickle=False) as z:
+            self.arrays = {k: z[k] for k in z.files}
+        self.summary = json.loads((folder / "summary.json").read_text())
+        self.meta = json.loads((folder / "meta.json").read_text())
+        self.scenario = Scenario(**{k: v for k, v in self.summary["scenario"].items()})
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.arrays["q"]
+
+    @property
+    def p(self) -> np.ndarray:
+        return self.arrays["p"]
+
+
+def cached(name: str, scenario: Scenario, settings: Settings, scheme: str,
+           compute: Callable[[], Solution], extra: Callable[[Solution], dict] | None = None) -> Run:
+    """Load ``results/<name>`` if its key matches, else run ``compute`` and write it atomically."""
+    folder = RESULTS / name
+    key = cache_key(scenario, settings, scheme)
+    meta_path = folder / "meta.json"
+    if meta_path.is_file():
+        try:
+            if json.loads(meta_path.read_text()).get("key") == key:
+                print(f"  {name}: cached ({folder.relative_to(REPO)})")
+                return Run(folder)
+        except (OSError, ValueError):
+            pass
+    print(f"  {name}: solving ...", flush=True)
+    sol = compute()
+    more = extra(sol) if extra else {}
+    out = write_result(folder, sol, overwrite=True, extra=more)
+    meta = {"key": key, "name": name, "scheme": scheme, "versions": versions(), "git_commit": git_commit(),
+            "source_hash": source_hash()}
+    (out / "meta.json").write_text(json.dumps(jsonable(meta), indent=2) + "\n")
+    run = Run(out)
+    print(f"  {name}: S-bar {run.summary['final_average_sum_rate_bps_hz']:.4f} bit/s/Hz, "
+          f"{run.summary['wall_time_s']:.1f} s")
+    return run
+
+
+def load(name: str) -> Run:
+    folder = RESULTS / name
+    if not (folder / "meta.json").is_file():
+        raise SystemExit(f"replication: results/{name} is missing; run 'make replicate' first")
+    return Run(folder)

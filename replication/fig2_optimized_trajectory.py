@@ -1,0 +1,18 @@
+"""Fig. 2: the optimised fly-hover-fly trajectory, hover points annotated with their coordinates."""
+
+import numpy as np
+
+from replication.common import FIGURES, load
+from tpc.plots import trajectory_figure
+
+
+def main() -> None:
+    run = load("seed-k4/pipeline")
+    m = run.summary["m"]
+    hover = np.asarray(run.q[:, :, m])
+    trajectory_figure(run.scenario, run.q, "Fig. 2: optimised trajectory (seed-k4, fly-hover-fly SCA)",
+                      FIGURES / "fig2_optimized_trajectory.png", hover=hover, m=m)
+
+
+if __name__ == "__main__":
+    main()

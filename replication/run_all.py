@@ -1,0 +1,29 @@
+"""`make replicate`: every compute step (cached), every figure, the claims table and REPLICATION.md."""
+
+from __future__ import annotations
+
+import json
+import time
+
+from replication import claims, figures, report, run_seed, run_sensitivity
+from replication.common import RESULTS
+
+
+def main() -> None:
+    t0 = time.perf_counter()
+    run_seed.main()
+    run_sensitivity.main()
+    t_compute = time.perf_counter() - t0
+    figures.main()
+    claims.main()
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / "runtime.json").write_text(json.dumps({
+        "replicate_wall_s": time.perf_counter() - t0,
+        "compute_wall_s_this_run": t_compute,
+    }, indent=2) + "\n")
+    report.main()
+    print(f"make replicate: done in {time.perf_counter() - t0:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
