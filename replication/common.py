@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import shutil
 from pathlib import Path
 from typing import Callable
 
@@ -81,6 +83,19 @@ def cached(name: str, scenario: Scenario, settings: Settings, scheme: str,
                 return Run(folder)
         except (OSError, ValueError):
             pass
+    for other in sorted(RESULTS.rglob("meta.json")) if RESULTS.is_dir() else []:
+        try:
+            same = json.loads(other.read_text()).get("key") == key
+        except (OSError, ValueError):
+            same = False
+        if same and other.parent != folder:  # the same computation under another name
+            tmp = folder.with_name(f".{folder.name}.copy")
+            shutil.rmtree(tmp, ignore_errors=True)
+            shutil.copytree(other.parent, tmp)
+            shutil.rmtree(folder, ignore_errors=True)
+            os.replace(tmp, folder)
+            print(f"  {name}: same computation as {other.parent.relative_to(RESULTS)}, reused")
+            return Run(folder)
     print(f"  {name}: solving ...", flush=True)
     sol = compute()
     more = extra(sol) if extra else {}

@@ -15,12 +15,13 @@ def main() -> None:
     run_sensitivity.main()
     t_compute = time.perf_counter() - t0
     figures.main()
-    claims.main()
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "runtime.json").write_text(json.dumps({
         "replicate_wall_s": time.perf_counter() - t0,
         "compute_wall_s_this_run": t_compute,
+        "n_runs": len(claims.all_names()),
     }, indent=2) + "\n")
+    claims.main()
     report.main()
     print(f"make replicate: done in {time.perf_counter() - t0:.1f} s")
 

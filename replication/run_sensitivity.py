@@ -23,7 +23,7 @@ def main() -> None:
     base = seed_scenario()
     print("sensitivity:")
     for name, changes in runs():
-        sc = base.replace(name=f"seed-k4 {name}", **changes)
+        sc = base.replace(**changes)  # same name: a run equal to seed-k4 is reused, not re-solved
         cached(name, sc, SETTINGS, "pipeline", lambda sc=sc: solve(sc, SETTINGS))
 
 

@@ -106,11 +106,11 @@ def test_full_horizon_benchmark_from_the_same_start(small_solution):
 
 
 @pytest.mark.slow
-def test_seed_k4_end_to_end(tmp_path):
+def test_seed_k4_end_to_end(tmp_path, seed_solution):
     """Issue 2's bar on seed-k4: feasible; final S-bar above the layered full-power initial
     trajectory's; hover sum rate with optimised power above the same points at P_max; m >= m_L."""
     sc = seed_k4()
-    sol = solve(sc)
+    sol = seed_solution
     assert check(sc, sol.q, sol.p).ok
     assert sol.average_sum_rate_bps_hz > sol.extra["initial_average_sum_rate_bps_hz"]
     hover = sol.extra["hover"]

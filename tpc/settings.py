@@ -20,7 +20,7 @@ class Settings:
     Attributes (default, allowed range):
         sca_tol: 1e-4, (0, 1). Stop an SCA stage when the relative change of the TRUE objective
             between iterates is at most this (seed Algorithm 1, line 9).
-        sca_max_iter: 50, [1, 10000]. Iteration cap for the flight-phase and full-horizon SCA.
+        sca_max_iter: 200, [1, 10000]. Iteration cap for the flight-phase and full-horizon SCA.
         hover_tol: 1e-6, (0, 1). Stopping tolerance of the hover-point SCA (step 1).
         hover_max_iter: 100, [1, 10000]. Iteration cap of the hover-point SCA.
         fpp_max_iter: 30, [1, 10000]. Iteration cap of one FPP-SCA feasibility check (step 2).
@@ -41,7 +41,7 @@ class Settings:
     """
 
     sca_tol: float = 1e-4
-    sca_max_iter: int = 50
+    sca_max_iter: int = 200
     hover_tol: float = 1e-6
     hover_max_iter: int = 100
     fpp_max_iter: int = 30

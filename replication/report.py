@@ -1,0 +1,91 @@
+"""REPLICATION.md from its template and the numbers `make replicate` computed.
+
+The template ``replication/REPLICATION.md.in`` holds the prose; every number comes from
+``results/numbers.json`` through a placeholder ``{{dotted.path|format}}`` (e.g.
+``{{seed.final_sbar|.3f}}``; list items by index, ``{{sensitivity.0.m}}``) or a generated table
+(``{{table:claims}}``, ``{{table:sensitivity}}``, ``{{table:versions}}``). A copy of the numbers is
+kept in ``replication/numbers.json`` (committed), and ``tests/test_replication_doc.py`` fails when
+REPLICATION.md is not exactly the rendering of the template with those numbers.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from pathlib import Path
+from typing import Any
+
+from replication.claims import claims_markdown
+from replication.common import REPO, RESULTS
+
+TEMPLATE = REPO / "replication" / "REPLICATION.md.in"
+NUMBERS = REPO / "replication" / "numbers.json"
+OUTPUT = REPO / "REPLICATION.md"
+_PLACEHOLDER = re.compile(r"\{\{([^{}|]+)(?:\|([^{}]+))?\}\}")
+
+
+def lookup(numbers: dict[str, Any], path: str) -> Any:
+    value: Any = numbers
+    for part in path.strip().split("."):
+        if isinstance(value, list):
+            value = value[int(part)]
+        elif isinstance(value, dict) and part in value:
+            value = value[part]
+        else:
+            raise KeyError(f"REPLICATION.md.in: no number '{path}' in numbers.json")
+    return value
+
+
+def _table(name: str, numbers: dict[str, Any]) -> str:
+    if name == "claims":
+        return claims_markdown(numbers["claims"])
+    if name == "sensitivity":
+        rows = ["| run | P_max (W) | N | m | S-bar initial | S-bar final | hover rate (P_max) | links off | "
+                "UAV 1 waits | descend together | hover near BS at H_min | wall (s) |",
+                "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        yn = lambda b: "yes" if b else "no"  # noqa: E731
+        for r in numbers["sensitivity"]:
+            rows.append(
+                f"| {r['name']} | {r['p_max_w']:g} | {r['slots']} | {r['m']} | {r['initial_sbar']:.3f} | "
+                f"{r['final_sbar']:.3f} | {r['hover_sum_rate']:.3f} ({r['hover_sum_rate_p_max']:.3f}) | "
+                f"{r['links_off']} | {yn(r['uav1_waits_at_altitude'])} | {yn(r['descend_almost_together'])} | "
+                f"{yn(r['hover_near_bs_at_h_min'])} | {r['wall_time_s']:.1f} |")
+        return "\n".join(rows)
+    if name == "versions":
+        rows = ["| component | version |", "|---|---|"]
+        rows += [f"| {k} | {v} |" for k, v in numbers["versions"].items()]
+        return "\n".join(rows)
+    if name == "settings":
+        rows = ["| setting | value |", "|---|---|"]
+        rows += [f"| `{k}` | {v} |" for k, v in numbers["settings"].items()]
+        return "\n".join(rows)
+    raise KeyError(f"REPLICATION.md.in: unknown table '{name}'")
+
+
+def render(template: str, numbers: dict[str, Any]) -> str:
+    def sub(match: re.Match) -> str:
+        path, fmt = match.group(1).strip(), match.group(2)
+        if path.startswith("table:"):
+            return _table(path[len("table:"):], numbers)
+        value = lookup(numbers, path)
+        return format(value, fmt) if fmt else str(value)
+
+    return _PLACEHOLDER.sub(sub, template)
+
+
+def main() -> None:
+    numbers_path = RESULTS / "numbers.json"
+    numbers = json.loads(numbers_path.read_text())
+    shutil.copyfile(numbers_path, NUMBERS)
+    OUTPUT.write_text(render(TEMPLATE.read_text(), numbers))
+    print(f"report: wrote {OUTPUT.relative_to(REPO)} from {TEMPLATE.relative_to(REPO)} and {NUMBERS.relative_to(REPO)}")
+
+
+if __name__ == "__main__":
+    main()
+
+
+def rendered_matches(doc: Path = OUTPUT, numbers_file: Path = NUMBERS) -> bool:
+    """True when ``doc`` is exactly the template rendered with ``numbers_file``."""
+    return doc.read_text() == render(TEMPLATE.read_text(), json.loads(numbers_file.read_text()))
