@@ -198,7 +198,10 @@ def sentences(n: dict[str, Any]) -> dict[str, str]:
     overview = (f"Of the {len(verdicts)} claims checked, {verdicts.count('reproduced')} reproduce, "
                 f"{verdicts.count('reproduced qualitatively')} reproduce qualitatively and "
                 f"{verdicts.count('not reproduced')} do not.")
-    return {"links_off": links, "ablations": abl, "sensitivity": sens_text, "overview": overview}
+    gain = n["benchmark"]["sbar_gain_pipeline_over_benchmark"]
+    rate = ("better in rate" if gain > 1e-3 else "equal in rate (within 0.1%)" if gain >= -1e-3 else "lower in rate")
+    return {"links_off": links, "ablations": abl, "sensitivity": sens_text, "overview": overview,
+            "benchmark_rate": f"{rate}, {100 * gain:+.2f}%"}
 
 
 def all_names() -> list[str]:
@@ -259,12 +262,17 @@ def claims_rows(n: dict[str, Any]) -> list[dict[str, str]]:
         f"min separation {s['final_min_separation_m']:.3f} m, continuous-time clearance {s['final_clearance_m']:.2f} m",
         "reproduced" if s["final_min_separation_m"] >= 20.0 * (1 - 1e-6) else "not reproduced",
         "the exact linearisation (eq. 17 with the -||q_bar_k - q_bar_j||^2 term) is an inner approximation")
-    better_rate = b["sbar_gain_pipeline_over_benchmark"] > 1e-3
+    gain = b["sbar_gain_pipeline_over_benchmark"]
+    if gain > 1e-3:
+        verdict, why = "reproduced", "the reduction also ends at a better local optimum here"
+    elif gain >= -1e-3:
+        verdict, why = "not reproduced", ("equal within 0.1%: both are SCA from the same start, and the full-horizon "
+                                          "SCA optimises a superset (it may also move the hover points)")
+    else:
+        verdict, why = "not reproduced", ("the full-horizon SCA ends higher: it optimises a superset of the "
+                                          "pipeline's variables (it may also move the hover points)")
     row("Fly-hover-fly achieves a higher rate than the benchmark strategy (abstract)", "yes",
-        f"S-bar {s['final_sbar']:.4f} vs {b['sbar']:.4f} bit/s/Hz ({100 * b['sbar_gain_pipeline_over_benchmark']:+.2f}%)",
-        "reproduced" if better_rate else "not reproduced",
-        "both are SCA from the same start; the full-horizon SCA may also move the hover points, so it ends at an "
-        "equal or slightly better local optimum; the reduction buys time, not rate")
+        f"S-bar {s['final_sbar']:.4f} vs {b['sbar']:.4f} bit/s/Hz ({100 * gain:+.2f}%)", verdict, why)
     row("Fly-hover-fly is computationally more efficient than the benchmark (abstract)", "yes",
         f"{s['wall_time_s']:.1f} s vs {b['wall_time_s']:.1f} s wall (x{b['speedup_wall']:.1f}); "
         f"solver {s['solver_time_s']:.1f} s vs {b['solver_time_s']:.1f} s",

@@ -147,6 +147,30 @@ def _record(it, info: SolveInfo | None, accepted, true_obj=None, sur=None, slack
     )
 
 
+#: Largest extrapolation factor beta (doubled after each successful extrapolation, reset to 1).
+EXTRAPOLATION_MAX = 8.0
+
+
+def _extrapolate(block: Block, q, p, prev, beta, fix_power, fix_trajectory):
+    """An expansion point ahead of the current iterate: positions moved on by beta times the last
+    step, powers scaled geometrically, p * (p / p_prev)^beta (a link being switched off decays
+    geometrically under the sqrt(p) surrogate; this skips ahead along that decay). Returned only
+    if it satisfies every constraint exactly; the caller uses it only if its TRUE objective beats
+    the current iterate's, so the objective stays monotone."""
+    q_prev, p_prev = prev
+    if fix_power:
+        pc = p
+    else:
+        ratio = np.divide(p, p_prev, out=np.ones_like(p), where=p_prev > 0)
+        pc = np.clip(p * ratio**beta, 0.0, block.scenario.p_max_w)
+    if not fix_trajectory:
+        qc = q + beta * (q - q_prev)
+        if block_worst_residual(block, qc, pc) <= 0.0:
+            return qc, pc
+    # positions on the speed limits rarely extrapolate feasibly: move the powers alone
+    return (q, pc) if not fix_power else None
+
+
 def rate_sca(
     block: Block,
     q0: np.ndarray,
@@ -173,10 +197,20 @@ def rate_sca(
     observer.stage_started(stage, {"free_slots": block.M})
     observer.iteration(stage, hist[0], block.with_anchors(q), p)
     outcome, reason = Outcome.MAX_ITER, f"reached {max_iter} iterations"
+    prev: tuple[np.ndarray, np.ndarray] | None = None
+    beta = 1.0
     for it in range(1, max_iter + 1):
         t0 = time.perf_counter()
+        q_exp, p_exp = q, p
+        if settings.extrapolate and prev is not None:
+            cand = _extrapolate(block, q, p, prev, beta, fix_power, fix_trajectory)
+            if cand is not None and block_objective(block, *cand) > f:
+                q_exp, p_exp = cand
+                beta = min(2.0 * beta, EXTRAPOLATION_MAX)
+            else:
+                beta = 1.0
         qn, pn, info = solve_rate_step(
-            block, q, p, settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
+            block, q_exp, p_exp, settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
         )
         wall = time.perf_counter() - t0
         if qn is None:
@@ -205,6 +239,7 @@ def rate_sca(
             break
         hist.append(_record(it, info, True, true_obj=fn, sur=info.objective, min_sep=_min_sep(qn), wall=wall))
         change = abs(fn - f) / max(abs(f), 1e-12)
+        prev = (q, p)
         q, p, f = qn, pn, fn
         observer.iteration(stage, hist[-1], block.with_anchors(q), p)
         if change <= tol:
