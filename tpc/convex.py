@@ -77,6 +77,8 @@ class SolveInfo:
     compile_time_s: float
     wall_time_s: float
     solver_iterations: int | None
+    retries: list[dict[str, str]] = dataclasses.field(default_factory=list)
+    solver: str | None = None  # the attempt whose point was used
 
 
 # ---- NumPy reference of the surrogate (model §4), SI units ---------------------------------------
@@ -178,30 +180,79 @@ def _separation_expr(s: _Scaled, X: list[cp.Variable], x_bar: np.ndarray) -> cp.
     return expr
 
 
-def _solve(problem: cp.Problem, settings: Settings) -> SolveInfo:
+#: What a stage does with each solver status (CVXPY's names for Clarabel's raw statuses:
+#: Solved -> optimal, AlmostSolved -> optimal_inaccurate, MaxIterations/MaxTime -> user_limit,
+#: NumericalError/InsufficientProgress/Unsolved -> solver_error, (Almost)PrimalInfeasible ->
+#: infeasible(_inaccurate), (Almost)DualInfeasible -> unbounded(_inaccurate)).
+#: "accept": use the point (it must still pass the exact checker and, for SCA, not lose
+#: objective); "retry": next attempt of SOLVE_ATTEMPTS; "stop": no retry can help (FPP-SCA reads
+#: "infeasible" as "the speed and altitude limits admit no path"). Every SCA subproblem expanded
+#: at a feasible point is feasible and bounded, so infeasible/unbounded there are numerical
+#: trouble and are retried too.
+STATUS_POLICY: dict[str, str] = {
+    "optimal": "accept",
+    "optimal_inaccurate": "accept",
+    "user_limit": "retry",
+    "solver_error": "retry",
+    "infeasible": "retry",
+    "infeasible_inaccurate": "retry",
+    "unbounded": "retry",
+    "unbounded_inaccurate": "retry",
+}
+
+#: The attempts, in order: Clarabel as configured; Clarabel with 4x the iterations and 100x looser
+#: tolerances; SCS (a first-order method, robust but less accurate: its point usually needs the
+#: exact checker's blessing, which the SCA loops ask for anyway).
+SOLVE_ATTEMPTS = ("clarabel", "clarabel-relaxed", "scs")
+
+
+def _call_solver(problem: cp.Problem, attempt: str, settings: Settings) -> str:
+    """Run one attempt; returns CVXPY's status string (fault-injection tests patch this)."""
+    with warnings.catch_warnings():  # "may be inaccurate": the status is recorded instead
+        warnings.simplefilter("ignore", UserWarning)
+        if attempt == "clarabel":
+            problem.solve(solver=cp.CLARABEL, tol_gap_abs=settings.solver_tol, tol_gap_rel=settings.solver_tol,
+                          tol_feas=settings.solver_tol, max_iter=settings.solver_max_iter)
+        elif attempt == "clarabel-relaxed":
+            tol = min(1e-4, settings.solver_tol * 100)
+            problem.solve(solver=cp.CLARABEL, tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol,
+                          max_iter=4 * settings.solver_max_iter)
+        else:
+            problem.solve(solver=cp.SCS, eps_abs=1e-7, eps_rel=1e-7, max_iters=20000)
+    return str(problem.status)
+
+
+def _solve(problem: cp.Problem, settings: Settings, *, stop_on_infeasible: bool = False) -> SolveInfo:
+    """Solve with the retry policy; ``info.retries`` lists every failed attempt."""
     t0 = time.perf_counter()
-    try:
-        with warnings.catch_warnings():  # "may be inaccurate": the status is recorded instead
-            warnings.simplefilter("ignore", UserWarning)
-            problem.solve(
-                solver=cp.CLARABEL,
-                tol_gap_abs=settings.solver_tol,
-                tol_gap_rel=settings.solver_tol,
-                tol_feas=settings.solver_tol,
-                max_iter=settings.solver_max_iter,
-            )
-        status = problem.status
-    except cp.error.SolverError as exc:  # Clarabel raised, or returned no usable status
-        status = f"solver_error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
+    retries: list[dict[str, str]] = []
+    status, solve_t, iters, compile_t = "not run", 0.0, None, 0.0
+    for attempt in SOLVE_ATTEMPTS:
+        try:
+            status = _call_solver(problem, attempt, settings)
+        except cp.error.SolverError as exc:  # the solver raised, or returned no usable status
+            status = "solver_error"
+            detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        else:
+            detail = ""
+        stats = problem.solver_stats
+        solve_t += float(getattr(stats, "solve_time", None) or 0.0) if stats is not None else 0.0
+        iters = getattr(stats, "num_iters", None) if stats is not None else None
+        compile_t += float(getattr(problem, "compilation_time", None) or 0.0)
+        decision = STATUS_POLICY.get(status, "retry")
+        if stop_on_infeasible and status == "infeasible":
+            decision = "stop"
+        if decision == "accept" and problem.value is not None:
+            break
+        retries.append({"attempt": attempt, "status": status, "detail": detail, "decision": decision})
+        if decision == "stop":
+            break
     wall = time.perf_counter() - t0
-    stats = problem.solver_stats
-    solve_t = float(getattr(stats, "solve_time", None) or 0.0) if stats is not None else 0.0
-    iters = getattr(stats, "num_iters", None) if stats is not None else None
-    compile_t = float(getattr(problem, "compilation_time", None) or 0.0)
-    value = problem.value if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) else None
-    return SolveInfo(status=str(status), objective=None if value is None else float(value),
+    ok = status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and problem.value is not None
+    return SolveInfo(status=str(status), objective=float(problem.value) if ok else None,
                      solve_time_s=solve_t, compile_time_s=compile_t, wall_time_s=wall,
-                     solver_iterations=iters)
+                     solver_iterations=iters, retries=retries,
+                     solver=SOLVE_ATTEMPTS[min(len(retries), len(SOLVE_ATTEMPTS) - 1)] if ok else None)
 
 
 def solve_rate_step(
@@ -299,7 +350,7 @@ def solve_fpp_step(
     cons.append(_separation_expr(s, X, x_bar) >= s.dmin2 - S)
     # Normalise by d_min^2 so the objective is O(1) per violated pair and slot.
     problem = cp.Problem(cp.Minimize(cp.sum(S) / s.dmin2), cons)
-    info = _solve(problem, settings)
+    info = _solve(problem, settings, stop_on_infeasible=True)
     if info.objective is not None:
         info.objective = info.objective * s.dmin2 * s.L**2
     if info.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or S.value is None:

@@ -53,6 +53,7 @@ class IterationRecord:
     compile_time_s: float
     wall_time_s: float
     solver_iterations: int | None
+    retries: list = dataclasses.field(default_factory=list)  # failed solve attempts before this point
 
     def describe(self) -> str:
         parts = []
@@ -64,6 +65,8 @@ class IterationRecord:
             parts.append(f"slack {self.slack_m2:.3e} m^2")
         parts.append(f"min sep {self.min_separation_m:.2f} m")
         parts.append(f"{self.solver_status}{'' if self.accepted else ' (rejected)'}")
+        if self.retries:
+            parts.append("retries: " + "; ".join(f"{r['attempt']} -> {r['status']}" for r in self.retries))
         parts.append(f"solve {self.solve_time_s * 1e3:.0f} ms / wall {self.wall_time_s * 1e3:.0f} ms")
         return ", ".join(parts)
 
@@ -107,6 +110,7 @@ class LoopResult:
             "iterations": self.iterations,
             "objective_history": self.objective_history(),
             "history": [r.to_dict() for r in self.history],
+            "retries": [{"iteration": r.iteration, **x} for r in self.history for x in r.retries],
         }
         out.update(self.timing())
         return out
@@ -144,6 +148,7 @@ def _record(it, info: SolveInfo | None, accepted, true_obj=None, sur=None, slack
         compile_time_s=0.0 if info is None else info.compile_time_s,
         wall_time_s=0.0 if wall is None else wall,
         solver_iterations=None if info is None else info.solver_iterations,
+        retries=[] if info is None else list(info.retries),
     )
 
 
