@@ -22,8 +22,9 @@ install: $(STAMP) ## create .venv and install the pinned versions
 replicate: $(STAMP) ## solve seed-k4 end to end, write results/ and figures/, print the summary
 	$(BIN)/python -m replication.run_all
 
-test: $(STAMP) ## run the whole test suite (property tests derandomised)
+test: $(STAMP) ## run the whole test suite (property tests derandomised), then regenerate RELIABILITY.md
 	$(BIN)/python -m pytest -p no:cacheprovider
+	$(BIN)/python -m replication.reliability
 
 test-fast: $(STAMP) ## the test suite without the slow end-to-end tests
 	$(BIN)/python -m pytest -p no:cacheprovider -m "not slow"

@@ -4,7 +4,7 @@ import os
 
 from hypothesis import settings
 
-settings.register_profile("ci", derandomize=True, deadline=None, max_examples=60, print_blob=True)
+settings.register_profile("ci", derandomize=True, database=None, deadline=None, max_examples=60, print_blob=True)
 settings.register_profile("dev", deadline=None, max_examples=300, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
@@ -19,3 +19,32 @@ def seed_solution():
     from tpc.pipeline import solve
 
     return solve(seed_k4())
+
+
+_RELIABILITY: dict[str, dict[str, int]] = {}
+
+
+@pytest.fixture(scope="session")
+def reliability():  # session-scoped: a tally shared by every generated input
+    """Tally one tried input of a failure class and its outcome, for RELIABILITY.md: the counts
+    are written to results/reliability.json when the session ends."""
+
+    def tally(failure_class: str, outcome: str) -> None:
+        per = _RELIABILITY.setdefault(failure_class, {})
+        per[outcome] = per.get(outcome, 0) + 1
+
+    return tally
+
+
+def pytest_sessionfinish(session, exitstatus):
+    if not _RELIABILITY:
+        return
+    import json
+    from pathlib import Path
+
+    out = Path(__file__).resolve().parents[1] / "results"
+    out.mkdir(exist_ok=True)
+    data = {"exit_status": int(exitstatus), "classes": _RELIABILITY}
+    tmp = out / "reliability.json.tmp"
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    tmp.replace(out / "reliability.json")

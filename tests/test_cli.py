@@ -59,13 +59,14 @@ def test_check_reports_a_violation_with_exit_1(solved, tmp_path, capsys):
     assert "power" in capsys.readouterr().out
 
 
-def test_existing_output_folder_is_refused(solved, capsys):
+def test_existing_output_folder_is_refused(solved, capsys, reliability):
     scen, out = solved
     before = (out / "result.npz").read_bytes()
     assert main(["solve", str(scen), "--out", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--overwrite" in err
     assert (out / "result.npz").read_bytes() == before
+    reliability("output folder exists", "refused (exit 2) unless --overwrite; old result untouched")
 
 
 @pytest.mark.parametrize("text, field", [
@@ -100,7 +101,7 @@ def test_help_shows_examples():
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_interrupted_solve_leaves_nothing_behind(tmp_path, sig):
+def test_interrupted_solve_leaves_nothing_behind(tmp_path, reliability, sig):
     """A run stopped by SIGINT/SIGTERM mid-solve writes no result folder and no temporary one;
     the stop is observed by reading progress lines, not by sleeping."""
     out = tmp_path / "out"
@@ -115,3 +116,4 @@ def test_interrupted_solve_leaves_nothing_behind(tmp_path, sig):
     assert proc.wait(timeout=120) == 130, rest
     assert "interrupted" in rest
     assert list(tmp_path.iterdir()) == []
+    reliability(f"run interrupted by {signal.Signals(sig).name}", "exit 130, no result or temporary folder left")

@@ -52,7 +52,7 @@ class Injector:
 
 
 @pytest.mark.parametrize("status", BAD)
-def test_bad_status_is_retried_and_logged(monkeypatch, status):
+def test_bad_status_is_retried_and_logged(monkeypatch, reliability, status):
     """A bad status on the first attempt of the 3rd subproblem is retried with the next attempt;
     the run succeeds, passes the checker, and the retry is logged in the stage history."""
     inj = Injector(status, at_call=3)
@@ -62,10 +62,11 @@ def test_bad_status_is_retried_and_logged(monkeypatch, status):
     assert check(sol.scenario, sol.q, sol.p).ok
     logged = [r for st in sol.stages.values() for lp in st.loops for rec in lp.history for r in rec.retries]
     assert logged and logged[0]["status"] == status and logged[0]["attempt"] == "clarabel"
+    reliability(f"solver status '{status}' on one attempt", "retried, run checked feasible, retry logged")
 
 
 @pytest.mark.parametrize("status", BAD)
-def test_failure_on_every_attempt_keeps_the_last_feasible_iterate(monkeypatch, status):
+def test_failure_on_every_attempt_keeps_the_last_feasible_iterate(monkeypatch, reliability, status):
     """Every attempt fails at the flight stage's 2nd subproblem: the stage stops with
     'solver_failed', keeps its last feasible iterate, and the assembled result still passes."""
     sc = scenario()
@@ -85,9 +86,10 @@ def test_failure_on_every_attempt_keeps_the_last_feasible_iterate(monkeypatch, s
     from tpc.pipeline import leg_block
     block = leg_block(sc, sol.extra["hover"].q_h, sol.extra["m"])
     assert block_objective(block, flight.q, flight.p) == pytest.approx(flight.history[1].true_objective, rel=1e-12)
+    reliability(f"solver status '{status}' on every attempt", "stage stops 'solver_failed', last feasible iterate kept")
 
 
-def test_inaccurate_point_that_breaks_a_constraint_is_rejected(monkeypatch):
+def test_inaccurate_point_that_breaks_a_constraint_is_rejected(monkeypatch, reliability):
     """'optimal_inaccurate' with a point that violates the constraints: the exact check rejects it
     and the stage keeps its previous iterate (outcome 'rejected_iterate')."""
     sc = scenario()
@@ -99,3 +101,4 @@ def test_inaccurate_point_that_breaks_a_constraint_is_rejected(monkeypatch):
     flight = sol.stages["flight_sca"].loops[0]
     assert flight.outcome is Outcome.REJECTED
     assert check(sc, sol.q, sol.p).ok
+    reliability("'optimal_inaccurate' with a constraint-violating point", "rejected by the exact check, previous iterate kept")
