@@ -117,3 +117,19 @@ def test_interrupted_solve_leaves_nothing_behind(tmp_path, reliability, sig):
     assert "interrupted" in rest
     assert list(tmp_path.iterdir()) == []
     reliability(f"run interrupted by {signal.Signals(sig).name}", "exit 130, no result or temporary folder left")
+
+
+def test_infeasible_scenario_exits_3_naming_the_stage(tmp_path, capsys, reliability):
+    """Two UAVs that must swap places in a 0.5 m altitude band with 3 flying slots: no
+    collision-free flight exists; the CLI says which stage and what to change, exit 3."""
+    text = (SMALL.replace("slots = 41", "slots = 7").replace("h_max_m = 200.0", "h_max_m = 100.5")
+            .replace("[[0, 0, 100], [30, 0, 100]]", "[[0, 0, 100], [20, 0, 100]]")
+            .replace("[[100, 0, 0], [-40, 80, 0]]", "[[20, 0, 0], [0, 0, 0]]"))
+    scen = tmp_path / "swap.toml"
+    scen.write_text(text)
+    assert main(["solve", str(scen), "--out", str(tmp_path / "o"), "--quiet"]) == 3
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "stage 'fewest slots'" in err and "slots" in err
+    assert not (tmp_path / "o").exists()
+    reliability("infeasible scenario (no collision-free flight in half the horizon)",
+                "exit 3, one line naming the stage and the remedy")
