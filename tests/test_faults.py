@@ -22,33 +22,29 @@ def scenario():
 
 
 class Injector:
-    """Replaces the solver's answer at the n-th call (1-based) and, with ``every_attempt``, also at
-    all its retries; otherwise the real solver runs."""
+    """Replaces the solver's answer at the n-th subproblem (1-based) and, with ``every_attempt``,
+    also at all its retries; otherwise the real solver runs."""
 
     def __init__(self, status: str, at_call: int, every_attempt: bool = False, corrupt: bool = False):
         self.status, self.at, self.every, self.corrupt = status, at_call, every_attempt, corrupt
         self.calls = 0
         self.injected = 0
-        self.real = convex._call_solver
+        self.real = convex._run_attempt
         self.hit = False
 
-    def __call__(self, problem, attempt, settings):
+    def __call__(self, job, attempt):
         if attempt == convex.SOLVE_ATTEMPTS[0]:
             self.calls += 1
             self.hit = self.calls == self.at
         if self.hit and (attempt == convex.SOLVE_ATTEMPTS[0] or self.every):
             self.injected += 1
             if self.corrupt:  # a real solve whose point is then damaged, reported as inaccurate
-                self.real(problem, attempt, settings)
-                for v in problem.variables():
-                    if v.value is not None:
-                        v.value = v.value + 5.0
-                return "optimal_inaccurate"
-            for v in problem.variables():
-                v.value = None
-            problem._value = None
-            return self.status
-        return self.real(problem, attempt, settings)
+                res = self.real(job, attempt)
+                res.x = res.x + 5.0
+                res.status = "optimal_inaccurate"
+                return res
+            return convex.Attempt(self.status, detail="injected")
+        return self.real(job, attempt)
 
 
 @pytest.mark.parametrize("status", BAD)
@@ -56,7 +52,7 @@ def test_bad_status_is_retried_and_logged(monkeypatch, reliability, status):
     """A bad status on the first attempt of the 3rd subproblem is retried with the next attempt;
     the run succeeds, passes the checker, and the retry is logged in the stage history."""
     inj = Injector(status, at_call=3)
-    monkeypatch.setattr(convex, "_call_solver", inj)
+    monkeypatch.setattr(convex, "_run_attempt", inj)
     sol = solve(scenario(), FAST)
     assert inj.injected == 1
     assert check(sol.scenario, sol.q, sol.p).ok
@@ -73,7 +69,7 @@ def test_failure_on_every_attempt_keeps_the_last_feasible_iterate(monkeypatch, r
     clean = solve(sc, FAST)
     calls_before_flight = sum(lp.iterations for name in ("hover", "fewest_slots") for lp in clean.stages[name].loops)
     inj = Injector(status, at_call=calls_before_flight + 2, every_attempt=True)
-    monkeypatch.setattr(convex, "_call_solver", inj)
+    monkeypatch.setattr(convex, "_run_attempt", inj)
     sol = solve(sc, FAST)
     flight = sol.stages["flight_sca"].loops[0]
     assert flight.outcome is Outcome.SOLVER_FAILED
@@ -96,7 +92,7 @@ def test_inaccurate_point_that_breaks_a_constraint_is_rejected(monkeypatch, reli
     clean = solve(sc, FAST)
     calls_before_flight = sum(lp.iterations for name in ("hover", "fewest_slots") for lp in clean.stages[name].loops)
     inj = Injector("optimal_inaccurate", at_call=calls_before_flight + 1, corrupt=True)
-    monkeypatch.setattr(convex, "_call_solver", inj)
+    monkeypatch.setattr(convex, "_run_attempt", inj)
     sol = solve(sc, FAST)
     flight = sol.stages["flight_sca"].loops[0]
     assert flight.outcome is Outcome.REJECTED

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import example, given
+import pytest
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from tests.helpers import seed_k4
@@ -108,3 +109,24 @@ def test_cvxpy_surrogate_value_matches_numpy_reference():
     assert model.sum_rate_bps_hz(SC, q, p).sum() >= ref - 1e-6
     # and the step improved the true objective (the minorise-maximise property)
     assert model.sum_rate_bps_hz(SC, q, p).sum() > model.sum_rate_bps_hz(SC, qb, pb).sum()
+
+
+@given(points(T=3), st.integers(0, 2**32 - 1))
+@settings(max_examples=15)
+def test_direct_clarabel_assembly_matches_cvxpy(x, seed):
+    """Property: the directly assembled cone program (tpc.clarabel_direct) and the CVXPY reference
+    reach the same optimal surrogate value and points (tolerance 1e-5 relative) on a flight block."""
+    qb, ab = x
+    rng = np.random.default_rng(seed)
+    sc = SC.replace(d_min_m=1.0, slot_s=0.02)  # loose separation so random expansion points are feasible-ish
+    start = qb[:, :, 0].copy()
+    end = qb[:, :, -1].copy()
+    block = Block(scenario=sc, M=1, left=start, right=end, left_steps=10**6, right_steps=10**6)
+    q_bar = qb[:, :, 1:2] + rng.normal(0, 1.0, (3, K, 1))
+    q_bar[2] = np.clip(q_bar[2], 101.0, 199.0)
+    p_bar = np.maximum(ab[:, 1:2], 0.05) ** 2
+    q1, p1, i1 = solve_rate_step(block, q_bar, p_bar, Settings(backend="cvxpy"))
+    q2, p2, i2 = solve_rate_step(block, q_bar, p_bar, Settings(backend="clarabel"))
+    assert q1 is not None and q2 is not None, (i1.status, i2.status)
+    assert i2.objective == pytest.approx(i1.objective, rel=1e-5, abs=1e-6)
+    np.testing.assert_allclose(p2, p1, atol=1e-4)

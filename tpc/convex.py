@@ -206,88 +206,122 @@ STATUS_POLICY: dict[str, str] = {
 SOLVE_ATTEMPTS = ("clarabel", "clarabel-relaxed", "scs")
 
 
-def _call_solver(problem: cp.Problem, attempt: str, settings: Settings) -> str:
-    """Run one attempt; returns CVXPY's status string (fault-injection tests patch this)."""
-    with warnings.catch_warnings():  # "may be inaccurate": the status is recorded instead
-        warnings.simplefilter("ignore", UserWarning)
-        if attempt == "clarabel":
-            problem.solve(solver=cp.CLARABEL, tol_gap_abs=settings.solver_tol, tol_gap_rel=settings.solver_tol,
-                          tol_feas=settings.solver_tol, max_iter=settings.solver_max_iter)
-        elif attempt == "clarabel-relaxed":
-            tol = min(1e-4, settings.solver_tol * 100)
-            problem.solve(solver=cp.CLARABEL, tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol,
-                          max_iter=4 * settings.solver_max_iter)
+@dataclasses.dataclass
+class Attempt:
+    """One solver attempt on a subproblem, in scaled units (lengths / L)."""
+
+    status: str
+    x: np.ndarray | None = None  # [3, K, M]
+    second: np.ndarray | None = None  # a [K, M] (rate step) or slack [P, M] (FPP step)
+    objective: float | None = None  # rate: sum_n w_n sum_k R_tilde in nats; FPP: sum(slack) / dmin2
+    solve_time_s: float = 0.0
+    iterations: int | None = None
+    compile_time_s: float = 0.0
+    detail: str = ""
+
+
+class _Job:
+    """A subproblem that can be tried by several attempts (direct Clarabel, or CVXPY + a solver)."""
+
+    def __init__(self, kind: str, block: Block, x_bar: np.ndarray, a_bar: np.ndarray | None, settings: Settings,
+                 fix_power_a: np.ndarray | None = None, fix_trajectory: bool = False):
+        self.kind, self.block, self.x_bar, self.a_bar = kind, block, x_bar, a_bar
+        self.settings, self.fix_power_a, self.fix_trajectory = settings, fix_power_a, fix_trajectory
+        self.s = _Scaled(block, settings)
+        self._cvx = None
+
+    def run(self, attempt: str) -> Attempt:
+        if self.settings.backend == "clarabel" and attempt != "scs":
+            return self._direct(attempt)
+        return self._cvxpy(attempt)
+
+    def _direct(self, attempt: str) -> Attempt:
+        from tpc import clarabel_direct as cd
+
+        if self.kind == "rate":
+            st, x, a, obj, t, it, build = cd.rate_step(self.s, self.block, self.x_bar, self.a_bar, self.block.w(),
+                                                       self.settings, self.fix_power_a, self.fix_trajectory, attempt)
         else:
-            problem.solve(solver=cp.SCS, eps_abs=1e-7, eps_rel=1e-7, max_iters=20000)
-    return str(problem.status)
+            st, x, a, obj, t, it, build = cd.fpp_step(self.s, self.x_bar, self.settings, attempt)
+        return Attempt(st, x, a, obj, t, it, build)
+
+    def _cvxpy(self, attempt: str) -> Attempt:
+        if self._cvx is None:
+            t0 = time.perf_counter()
+            self._cvx = (_build_rate if self.kind == "rate" else _build_fpp)(self)
+            self._build_s = time.perf_counter() - t0
+        problem, X, second, finish = self._cvx
+        try:
+            with warnings.catch_warnings():  # "may be inaccurate": the status is recorded instead
+                warnings.simplefilter("ignore", UserWarning)
+                if attempt == "scs":
+                    problem.solve(solver=cp.SCS, eps_abs=1e-7, eps_rel=1e-7, max_iters=20000)
+                else:
+                    tol = self.settings.solver_tol if attempt == "clarabel" else min(1e-4, self.settings.solver_tol * 100)
+                    it = self.settings.solver_max_iter * (1 if attempt == "clarabel" else 4)
+                    problem.solve(solver=cp.CLARABEL, tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, max_iter=it)
+            status, detail = str(problem.status), ""
+        except cp.error.SolverError as exc:  # the solver raised, or returned no usable status
+            status, detail = "solver_error", (str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+        stats = problem.solver_stats
+        t = float(getattr(stats, "solve_time", None) or 0.0) if stats is not None else 0.0
+        iters = getattr(stats, "num_iters", None) if stats is not None else None
+        comp = float(getattr(problem, "compilation_time", None) or 0.0) + self._build_s
+        self._build_s = 0.0
+        if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or problem.value is None or second.value is None:
+            return Attempt(status, solve_time_s=t, iterations=iters, compile_time_s=comp, detail=detail)
+        x = np.stack([X[c].value for c in range(3)])
+        return Attempt(status, x, np.asarray(second.value), finish(float(problem.value)), t, iters, comp, detail)
 
 
-def _solve(problem: cp.Problem, settings: Settings, *, stop_on_infeasible: bool = False) -> SolveInfo:
-    """Solve with the retry policy; ``info.retries`` lists every failed attempt."""
+def _run_attempt(job: _Job, attempt: str) -> Attempt:
+    """The one place an attempt reaches a solver (fault-injection tests patch this)."""
+    return job.run(attempt)
+
+
+def _solve(job: _Job, *, stop_on_infeasible: bool = False) -> tuple[Attempt | None, SolveInfo]:
+    """Run the attempts under :data:`STATUS_POLICY`; ``info.retries`` lists every failed one."""
     t0 = time.perf_counter()
     retries: list[dict[str, str]] = []
-    status, solve_t, iters, compile_t = "not run", 0.0, None, 0.0
+    solve_t, comp_t, used, last = 0.0, 0.0, None, None
     for attempt in SOLVE_ATTEMPTS:
-        try:
-            status = _call_solver(problem, attempt, settings)
-        except cp.error.SolverError as exc:  # the solver raised, or returned no usable status
-            status = "solver_error"
-            detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        else:
-            detail = ""
-        stats = problem.solver_stats
-        solve_t += float(getattr(stats, "solve_time", None) or 0.0) if stats is not None else 0.0
-        iters = getattr(stats, "num_iters", None) if stats is not None else None
-        compile_t += float(getattr(problem, "compilation_time", None) or 0.0)
-        decision = STATUS_POLICY.get(status, "retry")
-        if stop_on_infeasible and status == "infeasible":
+        res = _run_attempt(job, attempt)
+        last = res
+        solve_t += res.solve_time_s
+        comp_t += res.compile_time_s
+        decision = STATUS_POLICY.get(res.status, "retry")
+        if stop_on_infeasible and res.status == "infeasible":
             decision = "stop"
-        if decision == "accept" and problem.value is not None:
+        if decision == "accept" and res.x is not None:
+            used = attempt
             break
-        retries.append({"attempt": attempt, "status": status, "detail": detail, "decision": decision})
+        retries.append({"attempt": attempt, "status": res.status, "detail": res.detail, "decision": decision})
         if decision == "stop":
             break
-    wall = time.perf_counter() - t0
-    ok = status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and problem.value is not None
-    return SolveInfo(status=str(status), objective=float(problem.value) if ok else None,
-                     solve_time_s=solve_t, compile_time_s=compile_t, wall_time_s=wall,
-                     solver_iterations=iters, retries=retries,
-                     solver=SOLVE_ATTEMPTS[min(len(retries), len(SOLVE_ATTEMPTS) - 1)] if ok else None)
+    info = SolveInfo(status=last.status, objective=None, solve_time_s=solve_t, compile_time_s=comp_t,
+                     wall_time_s=time.perf_counter() - t0, solver_iterations=last.iterations,
+                     retries=retries, solver=used)
+    return (last if used else None), info
 
 
-def solve_rate_step(
-    block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
-    fix_trajectory: bool = False,
-) -> tuple[np.ndarray | None, np.ndarray | None, SolveInfo]:
-    """One SCA step of problem (18) on a block, expanded at (q_bar [3,K,M] m, p_bar [K,M] W).
-
-    Maximises sum_n w_n sum_k R_tilde_k[n] subject to (1), (2a), (2b), (4) and the linearised (3).
-    ``fix_power`` ([K, M] W) holds the power fixed (trajectory-only ablation); ``fix_trajectory``
-    holds the positions at q_bar (power-only ablation). Returns (q [3,K,M] m, p [K,M] W, info);
-    q and p are None when the solver did not return a solution. ``info.objective`` is the
-    surrogate's optimal value, sum_n w_n sum_k R_tilde in bit/s/Hz.
-    """
-    s = _Scaled(block, settings)
+def _build_rate(job: _Job):
+    """The CVXPY form of problem (18) on a block (the readable reference of the direct assembly)."""
+    s, block, x_bar, a_bar = job.s, job.block, job.x_bar, job.a_bar
     K, M = s.K, s.M
-    sc = block.scenario
-    x_bar = q_bar / s.L  # [3, K, M]
-    a_bar = np.sqrt(np.clip(p_bar / sc.p_max_w, 0.0, 1.0))  # [K, M]
     w = block.w()
-
     X = [cp.Variable((K, M), name=f"x{c}") for c in range(3)]
     A = cp.Variable((K, M), name="a")
     cons: list[cp.Constraint] = []
-    if fix_trajectory:
+    if job.fix_trajectory:
         cons += [X[c] == x_bar[c] for c in range(3)]
     else:
         cons += _motion_constraints(s, X)
         if K > 1:
             cons.append(_separation_expr(s, X, x_bar) >= s.dmin2)
-    if fix_power is not None:
-        cons.append(A == np.sqrt(np.clip(fix_power / sc.p_max_w, 0.0, 1.0)))
+    if job.fix_power_a is not None:
+        cons.append(A == job.fix_power_a)
     else:
         cons += [A >= 0.0, A <= 1.0]
-
     delta = [X[c] - x_bar[c] for c in range(3)]  # [K, M] each
     # W[j, n] >= ||delta_j[n]||^2  as  ||(2 delta, W - 1)|| <= W + 1
     Wv = cp.Variable((K, M), name="w")
@@ -296,14 +330,12 @@ def solve_rate_step(
                cp.vstack([cp.vec(2.0 * delta[c], order="F") for c in range(3)] + [cp.vec(Wv - 1.0, order="F")]),
                axis=0)
     )
-    bs = s.bs
-    g = x_bar[:, :, None, :] - bs.T[:, None, :, None]  # [3, j, k, M]
+    g = x_bar[:, :, None, :] - s.bs.T[:, None, :, None]  # [3, j, k, M]
     d_bar = np.einsum("cjkm,cjkm->jkm", g, g)  # [j, k, M]
     off = ~np.eye(K, dtype=bool)
     i_bar = s.gamma * np.sum(np.where(off[:, :, None], a_bar[:, None, :] ** 2 / d_bar, 0.0), axis=0)  # [k, M]
     c1 = 2.0 * s.gamma * a_bar[:, None, :] / d_bar  # [j, k, M]
     c2 = s.gamma * a_bar[:, None, :] ** 2 / d_bar**2  # [j, k, M]
-
     obj_terms = []
     const = float(np.sum(w[None, :] * (-np.log1p(i_bar) + i_bar / (1.0 + i_bar))))
     V = cp.Variable((K * max(K - 1, 1), M), name="v") if K > 1 else None
@@ -324,14 +356,44 @@ def solve_rate_step(
             obj_terms.append(-cp.sum(cp.multiply(np.tile(w * coef, (K - 1, 1)), Vk)))
     norm = 1.0 / (K * float(np.sum(w)))
     problem = cp.Problem(cp.Maximize(norm * cp.sum(cp.hstack(obj_terms))), cons)
-    info = _solve(problem, settings)
-    if info.objective is not None:
-        info.objective = (info.objective / norm + const) / np.log(2.0)
-    if info.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or A.value is None:
+    return problem, X, A, lambda value: value / norm + const
+
+
+def _build_fpp(job: _Job):
+    s, x_bar = job.s, job.x_bar
+    K, M = s.K, s.M
+    X = [cp.Variable((K, M), name=f"x{c}") for c in range(3)]
+    cons = _motion_constraints(s, X)
+    S = cp.Variable((K * (K - 1) // 2, M), name="slack", nonneg=True)
+    cons.append(_separation_expr(s, X, x_bar) >= s.dmin2 - S)
+    # Normalise by d_min^2 so the objective is O(1) per violated pair and slot.
+    problem = cp.Problem(cp.Minimize(cp.sum(S) / s.dmin2), cons)
+    return problem, X, S, lambda value: value
+
+
+def solve_rate_step(
+    block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
+    fix_trajectory: bool = False,
+) -> tuple[np.ndarray | None, np.ndarray | None, SolveInfo]:
+    """One SCA step of problem (18) on a block, expanded at (q_bar [3,K,M] m, p_bar [K,M] W).
+
+    Maximises sum_n w_n sum_k R_tilde_k[n] subject to (1), (2a), (2b), (4) and the linearised (3).
+    ``fix_power`` ([K, M] W) holds the power fixed (trajectory-only ablation); ``fix_trajectory``
+    holds the positions at q_bar (power-only ablation). Returns (q [3,K,M] m, p [K,M] W, info);
+    q and p are None when no attempt returned a solution. ``info.objective`` is the surrogate's
+    optimal value, sum_n w_n sum_k R_tilde in bit/s/Hz.
+    """
+    sc = block.scenario
+    L = settings.length_scale_m
+    a_bar = np.sqrt(np.clip(p_bar / sc.p_max_w, 0.0, 1.0))  # [K, M]
+    fix_a = None if fix_power is None else np.sqrt(np.clip(fix_power / sc.p_max_w, 0.0, 1.0))
+    job = _Job("rate", block, q_bar / L, a_bar, settings, fix_a, fix_trajectory)
+    res, info = _solve(job)
+    if res is None:
         return None, None, info
-    q = np.stack([X[c].value for c in range(3)]) * s.L
-    a = np.clip(A.value, 0.0, 1.0)
-    return q, sc.p_max_w * a**2, info
+    info.objective = res.objective / np.log(2.0)
+    a = np.clip(res.second, 0.0, 1.0)
+    return res.x * L, sc.p_max_w * a**2, info
 
 
 def solve_fpp_step(
@@ -340,20 +402,10 @@ def solve_fpp_step(
     """One FPP-SCA step (seed eq. 22, Mehanna et al. 2015): minimise the total slack s >= 0 of the
     linearised separation (eq. 21) subject to (1), (2a), (2b). Returns (q [3,K,M] m,
     slack [pairs, M] in m^2, info); ``info.objective`` is the slack sum in m^2."""
-    s = _Scaled(block, settings)
-    K, M = s.K, s.M
-    x_bar = q_bar / s.L
-    X = [cp.Variable((K, M), name=f"x{c}") for c in range(3)]
-    cons = _motion_constraints(s, X)
-    P = K * (K - 1) // 2
-    S = cp.Variable((P, M), name="slack", nonneg=True)
-    cons.append(_separation_expr(s, X, x_bar) >= s.dmin2 - S)
-    # Normalise by d_min^2 so the objective is O(1) per violated pair and slot.
-    problem = cp.Problem(cp.Minimize(cp.sum(S) / s.dmin2), cons)
-    info = _solve(problem, settings, stop_on_infeasible=True)
-    if info.objective is not None:
-        info.objective = info.objective * s.dmin2 * s.L**2
-    if info.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or S.value is None:
+    L = settings.length_scale_m
+    job = _Job("fpp", block, q_bar / L, None, settings)
+    res, info = _solve(job, stop_on_infeasible=True)
+    if res is None:
         return None, None, info
-    q = np.stack([X[c].value for c in range(3)]) * s.L
-    return q, np.maximum(S.value, 0.0) * s.L**2, info
+    info.objective = res.objective * job.s.dmin2 * L**2
+    return res.x * L, np.maximum(res.second, 0.0) * L**2, info

@@ -36,6 +36,9 @@ class Settings:
             (model §8); results are always reported in metres.
         solver_tol: 1e-8, (0, 1e-3). Clarabel's feasibility and gap tolerances.
         solver_max_iter: 200, [1, 10000]. Clarabel's iteration cap per subproblem.
+        backend: "clarabel", one of "clarabel" (cone programs assembled directly for Clarabel,
+            :mod:`tpc.clarabel_direct`) or "cvxpy" (the same problems through CVXPY, the readable
+            reference). The SCS fallback always goes through CVXPY.
         extrapolate: True. Expand each SCA step at an extrapolated point (positions moved on by
             beta times the last step, powers scaled geometrically) when that point is feasible and
             has a higher true objective; beta doubles up to 8 while this succeeds. Keeps the
@@ -56,6 +59,7 @@ class Settings:
     length_scale_m: float = 100.0
     solver_tol: float = 1e-8
     solver_max_iter: int = 200
+    backend: str = "clarabel"
     extrapolate: bool = True
     run_benchmark: bool = True
 
@@ -73,6 +77,8 @@ class Settings:
         _open("length_scale_m", self.length_scale_m, 0.0, math.inf)
         _open("solver_tol", self.solver_tol, 0.0, 1e-3)
         _int("solver_max_iter", self.solver_max_iter, 1, 10000)
+        if self.backend not in ("clarabel", "cvxpy"):
+            raise SettingsError(f"setting 'backend' = {self.backend!r}: must be 'clarabel' or 'cvxpy'")
         if not isinstance(self.extrapolate, bool):
             raise SettingsError(f"setting 'extrapolate' = {self.extrapolate!r}: must be a bool")
         if not isinstance(self.run_benchmark, bool):
