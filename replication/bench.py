@@ -1,0 +1,188 @@
+"""`make bench`: performance measurements, as ratios or side by side in one run (the machine is
+shared and noisy), written to results/bench/*.json and rendered into BENCHMARKS.md.
+
+Measured:
+- overhead: wall time per flight-phase SCA iteration / Clarabel's own solve time, from the 2nd
+  iteration on, at K = 4 (seed-k4) and K = 8 (random layout), both backends side by side;
+- pipeline versus full-horizon SCA on seed-k4: wall, solver time and S-bar;
+- iterations to converge with and without extrapolation (flight phase, seed-k4);
+- scaling: time per flight iteration for K in {2, 4, 8, 16} x flight slots in {50, 100, 200},
+  with fitted exponents (time ~ K^a slots^b);
+- a random K = 16, N = 401 scenario end to end (wall time, peak memory).
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import resource
+import sys
+import time
+from datetime import date
+
+import numpy as np
+
+from replication.common import REPO, RESULTS, seed_scenario
+from tpc.algorithms.sca import rate_sca
+from tpc.observe import Observer
+from tpc.pipeline import leg_block, solve, solve_full_horizon
+from tpc.results import jsonable, versions
+from tpc.scenario import Scenario
+from tpc.settings import Settings
+
+OUT = RESULTS / "bench"
+
+
+def random_scenario(K: int, slots: int, seed: int, side_m: float = 800.0, name: str | None = None) -> Scenario:
+    """K BSs uniform in a square of ``side_m``; starts on a 30 m grid at 100 m (seed-k4 style)."""
+    rng = np.random.default_rng(seed)
+    base = seed_scenario()
+    cols = int(np.ceil(np.sqrt(K)))
+    starts = [[30.0 * (k % cols), 30.0 * (k // cols), 100.0] for k in range(K)]
+    bss = np.column_stack([rng.uniform(0, side_m, K), rng.uniform(0, side_m, K), np.zeros(K)]).tolist()
+    return base.replace(name=name or f"random-k{K}-n{slots}-s{seed}", slots=slots, uav_start_m=starts, bs_m=bss)
+
+
+def flight_iterations(sc: Scenario, settings: Settings, iters: int, slots: int | None = None):
+    """Per-iteration records of the flight-phase SCA on ``sc`` (hover and m from the pipeline's
+    first two steps; with ``slots`` the leg is cut to that many free slots by moving the hover
+    point along the start's straight line, keeping it reachable)."""
+    from tpc.pipeline import fewest_slots, find_hover_points
+
+    hp, _ = find_hover_points(sc, settings, Observer())
+    m, _, out, _, _ = fewest_slots(sc, hp.q_h, settings, Observer())
+    block = leg_block(sc, hp.q_h, m)
+    res = rate_sca(block, out.q, np.full((sc.K, m - 1), sc.p_max_w), settings, stage="flight", tol=1e-12,
+                   max_iter=iters, observer=Observer())
+    return m, [r for r in res.history if r.iteration >= 2]
+
+
+def overhead() -> dict:
+    out = {}
+    for label, sc in (("K=4 seed-k4", seed_scenario()), ("K=8 random", random_scenario(8, 321, 1))):
+        for backend in ("clarabel", "cvxpy"):
+            m, recs = flight_iterations(sc, Settings(backend=backend), 6)
+            ratio = [r.wall_time_s / r.solve_time_s for r in recs if r.solve_time_s > 0]
+            out[f"{label} / {backend}"] = {
+                "flight_slots": m - 1, "median_ratio": float(np.median(ratio)),
+                "median_wall_s": float(np.median([r.wall_time_s for r in recs])),
+                "median_solve_s": float(np.median([r.solve_time_s for r in recs])),
+                "median_compile_s": float(np.median([r.compile_time_s for r in recs])),
+            }
+            print(f"  overhead {label} {backend}: {out[f'{label} / {backend}']}")
+    return out
+
+
+def pipeline_vs_full() -> dict:
+    sc = seed_scenario()
+    out = {}
+    for ex in (True, False):
+        st = Settings(extrapolate=ex)
+        t0 = time.perf_counter()
+        sol = solve(sc, st)
+        t_pipe = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        bench = solve_full_horizon(sc, sol.start_q, sol.start_p, st)
+        t_full = time.perf_counter() - t0
+        key = "extrapolation" if ex else "plain SCA"
+        out[key] = {
+            "pipeline_wall_s": t_pipe, "full_horizon_wall_s": t_full, "speedup": t_full / t_pipe,
+            "pipeline_sbar": sol.average_sum_rate_bps_hz, "full_horizon_sbar": bench.average_sum_rate_bps_hz,
+            "pipeline_solver_s": float(sum(s.to_dict()["solver_time_s"] for s in sol.stages.values())),
+            "full_horizon_solver_s": float(bench.stages["full_horizon_sca"].to_dict()["solver_time_s"]),
+            "flight_iterations": int(sum(lp.iterations for lp in sol.stages["flight_sca"].loops)),
+            "full_horizon_iterations": int(bench.stages["full_horizon_sca"].loops[0].iterations),
+            "stage_wall_s": {k: v.wall_time_s for k, v in sol.stages.items()},
+        }
+        print(f"  pipeline vs full ({key}): {out[key]}")
+    return out
+
+
+def scaling() -> dict:
+    rows = []
+    for K in (2, 4, 8, 16):
+        for slots in (50, 100, 200):
+            sc = random_scenario(K, 2 * slots + 41, 7, side_m=9.7 * slots * 0.9)
+            m, recs = flight_iterations(sc, Settings(), 3)
+            t = float(np.median([r.wall_time_s for r in recs]))
+            rows.append({"K": K, "target_slots": slots, "flight_slots": m - 1, "wall_per_iter_s": t,
+                         "solve_per_iter_s": float(np.median([r.solve_time_s for r in recs]))})
+            print(f"  scaling K={K} slots={m - 1}: {t:.3f} s/iter")
+    X = np.column_stack([np.ones(len(rows)), np.log([r["K"] for r in rows]), np.log([r["flight_slots"] for r in rows])])
+    y = np.log([r["wall_per_iter_s"] for r in rows])
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    return {"rows": rows, "exponent_K": float(coef[1]), "exponent_slots": float(coef[2])}
+
+
+def k16() -> dict:
+    sc = random_scenario(16, 401, 3, side_m=1200.0)
+    t0 = time.perf_counter()
+    sol = solve(sc)
+    wall = time.perf_counter() - t0
+    peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return {"wall_s": wall, "peak_rss_mib": peak_mib, "sbar": sol.average_sum_rate_bps_hz, "m": sol.extra["m"],
+            "flight_iterations": int(sum(lp.iterations for lp in sol.stages["flight_sca"].loops))}
+
+
+def render(data: dict) -> str:
+    o, pv, sc, k = data["overhead"], data["pipeline_vs_full"], data["scaling"], data["k16"]
+    lines = [
+        "<!-- Generated by `make bench` (replication/bench.py) from results/bench/bench.json. -->",
+        "# Benchmarks",
+        "",
+        f"Machine: {data['machine']}; measured {data['date']}; versions: "
+        + ", ".join(f"{n} {v}" for n, v in data["versions"].items() if n in ("numpy", "cvxpy", "clarabel")) + ".",
+        "Every figure is a ratio or a side-by-side pair from one run (the machine is shared and noisy).",
+        "",
+        "## Targets (issue 5)",
+        "",
+        "| target | measured | met |",
+        "|---|---|---|",
+    ]
+    ok = lambda b: "yes" if b else "no"  # noqa: E731
+    r4, r8 = o["K=4 seed-k4 / clarabel"]["median_ratio"], o["K=8 random / clarabel"]["median_ratio"]
+    lines.append(f"| wall per SCA iteration <= 1.2 x Clarabel solve time (K=4, K=8) | {r4:.2f}, {r8:.2f} | {ok(max(r4, r8) <= 1.2)} |")
+    e = pv["extrapolation"]
+    lines.append(f"| seed-k4 pipeline < 5 s wall | {e['pipeline_wall_s']:.1f} s | {ok(e['pipeline_wall_s'] < 5)} |")
+    lines.append(f"| pipeline S-bar >= full-horizon S-bar | {e['pipeline_sbar']:.4f} vs {e['full_horizon_sbar']:.4f} | {ok(e['pipeline_sbar'] >= e['full_horizon_sbar'])} |")
+    lines.append(f"| pipeline >= 5x faster than full-horizon SCA | {e['speedup']:.1f}x | {ok(e['speedup'] >= 5)} |")
+    lines.append(f"| flight SCA converges (1e-4) in <= 15 iterations | {e['flight_iterations']} (plain SCA: {pv['plain SCA']['flight_iterations']}) | {ok(e['flight_iterations'] <= 15)} |")
+    lines.append(f"| K=16, N=401 end to end < 10 min, < 4 GiB | {k['wall_s']:.0f} s, {k['peak_rss_mib']:.0f} MiB peak RSS | {ok(k['wall_s'] < 600 and k['peak_rss_mib'] < 4096)} |")
+    lines += ["", "## Modelling overhead (flight phase, median from the 2nd iteration)", "",
+              "| case / backend | flight slots | wall/iter (s) | Clarabel solve (s) | build/compile (s) | ratio |",
+              "|---|---|---|---|---|---|"]
+    for key, v in o.items():
+        lines.append(f"| {key} | {v['flight_slots']} | {v['median_wall_s']:.3f} | {v['median_solve_s']:.3f} | "
+                     f"{v['median_compile_s']:.3f} | {v['median_ratio']:.2f} |")
+    lines += ["", "## Pipeline versus full-horizon SCA (seed-k4, same start and settings)", "",
+              "| SCA variant | pipeline wall (s) | full-horizon wall (s) | speedup | pipeline S-bar | full-horizon S-bar | flight iterations | full-horizon iterations |",
+              "|---|---|---|---|---|---|---|---|"]
+    for key, v in pv.items():
+        lines.append(f"| {key} | {v['pipeline_wall_s']:.1f} | {v['full_horizon_wall_s']:.1f} | {v['speedup']:.1f}x | "
+                     f"{v['pipeline_sbar']:.4f} | {v['full_horizon_sbar']:.4f} | {v['flight_iterations']} | {v['full_horizon_iterations']} |")
+    lines += ["", f"## Scaling (time per flight iteration ~ K^{sc['exponent_K']:.2f} x slots^{sc['exponent_slots']:.2f})", "",
+              "| K | flight slots | wall/iter (s) | solve/iter (s) |", "|---|---|---|---|"]
+    for r in sc["rows"]:
+        lines.append(f"| {r['K']} | {r['flight_slots']} | {r['wall_per_iter_s']:.3f} | {r['solve_per_iter_s']:.3f} |")
+    lines += ["", f"K = 16, N = 401 random layout: m = {k['m']}, {k['flight_iterations']} flight iterations, "
+              f"S-bar {k['sbar']:.3f} bit/s/Hz.", ""]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    OUT.mkdir(parents=True, exist_ok=True)
+    only = sys.argv[1:]
+    data = json.loads((OUT / "bench.json").read_text()) if (OUT / "bench.json").is_file() else {}
+    for name, fn in (("overhead", overhead), ("pipeline_vs_full", pipeline_vs_full), ("scaling", scaling), ("k16", k16)):
+        if not only or name in only:
+            print(f"bench: {name}")
+            data[name] = fn()
+    data.update({"machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, 2 cores",
+                 "date": date.today().isoformat(), "versions": versions()})
+    (OUT / "bench.json").write_text(json.dumps(jsonable(data), indent=2) + "\n")
+    (REPO / "BENCHMARKS.md").write_text(render(data))
+    print("bench: wrote results/bench/bench.json and BENCHMARKS.md")
+
+
+if __name__ == "__main__":
+    main()

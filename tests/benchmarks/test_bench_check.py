@@ -1,0 +1,79 @@
+"""Quick benchmark checks run by `make test` (CI): ratios measured within one run, with margins
+wide enough for a shared, noisy machine, so that a 2x regression fails and noise does not.
+The full set, with the issue's targets, is `make bench` (replication/bench.py -> BENCHMARKS.md)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from tests.helpers import tiny
+from tpc.algorithms.sca import rate_sca
+from tpc.observe import Observer
+from tpc.pipeline import fewest_slots, find_hover_points, leg_block, solve, solve_full_horizon
+from tpc.settings import Settings
+
+#: Target (issue 5) is 1.2; the check fails at 1.6, which a 2x slower modelling layer would exceed.
+OVERHEAD_LIMIT = 1.6
+
+
+def k4(N=121):
+    starts = [[0.0, 0.0, 100.0], [30.0, 0.0, 100.0], [0.0, 30.0, 100.0], [30.0, 30.0, 100.0]]
+    bss = [[250.0, 0.0, 0.0], [60.0, 300.0, 0.0], [330.0, 330.0, 0.0], [-150.0, 200.0, 0.0]]
+    return tiny(K=4, N=N, uav_start_m=starts, bs_m=bss, name="bench-k4")
+
+
+def test_modelling_overhead_ratio(benchmark):
+    """Wall time per flight-phase SCA iteration over Clarabel's own solve time, median from the
+    2nd iteration on (the direct Clarabel backend)."""
+    sc = k4()
+    st = Settings()
+    hp, _ = find_hover_points(sc, st, Observer())
+    m, _, out, _, _ = fewest_slots(sc, hp.q_h, st, Observer())
+    block = leg_block(sc, hp.q_h, m)
+
+    def run():
+        return rate_sca(block, out.q, np.full((sc.K, m - 1), sc.p_max_w), st, stage="flight", tol=1e-12,
+                        max_iter=6, observer=Observer())
+
+    res = benchmark.pedantic(run, rounds=1, iterations=1)
+    recs = [r for r in res.history if r.iteration >= 2 and r.solve_time_s > 0]
+    ratio = float(np.median([r.wall_time_s / r.solve_time_s for r in recs]))
+    benchmark.extra_info.update({"flight_slots": m - 1, "overhead_ratio": ratio})
+    assert ratio <= OVERHEAD_LIMIT, f"modelling overhead {ratio:.2f} x solve time (target 1.2)"
+
+
+def test_pipeline_faster_than_full_horizon_at_equal_rate(benchmark):
+    """Fly-hover-fly versus the full-horizon SCA from the same start, side by side."""
+    sc = k4(N=121)
+    st = Settings()
+
+    def both():
+        t0 = time.perf_counter()
+        sol = solve(sc, st)
+        t1 = time.perf_counter()
+        full = solve_full_horizon(sc, sol.start_q, sol.start_p, st)
+        return sol, full, t1 - t0, time.perf_counter() - t1
+
+    sol, full, t_pipe, t_full = benchmark.pedantic(both, rounds=1, iterations=1)
+    speedup = t_full / t_pipe
+    benchmark.extra_info.update({"speedup": speedup, "pipeline_sbar": sol.average_sum_rate_bps_hz,
+                                 "full_horizon_sbar": full.average_sum_rate_bps_hz})
+    assert speedup >= 1.2, f"pipeline only {speedup:.2f}x faster than the full-horizon SCA"
+    assert sol.average_sum_rate_bps_hz >= full.average_sum_rate_bps_hz * (1 - 5e-3)
+
+
+def test_extrapolation_saves_iterations(benchmark):
+    """Iterations to converge (1e-4) on the flight phase, plain versus extrapolated SCA, side by side."""
+    sc = k4()
+
+    def both():
+        return solve(sc, Settings(extrapolate=False)), solve(sc, Settings(extrapolate=True))
+
+    plain, fast = benchmark.pedantic(both, rounds=1, iterations=1)
+    its = {name: sum(lp.iterations for lp in sol.stages["flight_sca"].loops)
+           for name, sol in (("plain", plain), ("extrapolated", fast))}
+    benchmark.extra_info.update({f"flight_iterations_{k}": v for k, v in its.items()})
+    assert its["extrapolated"] <= its["plain"]
+    assert fast.average_sum_rate_bps_hz >= plain.average_sum_rate_bps_hz * (1 - 1e-3)
