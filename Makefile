@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
 .DEFAULT_GOAL := help
-.PHONY: help install replicate test test-fast lock clean
+.PHONY: help install replicate test test-fast bench lock clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*## "} {printf "  make %-11s %s\n", $$1, $$2}'
@@ -28,6 +28,9 @@ test: $(STAMP) ## run the whole test suite (property tests derandomised), then r
 
 test-fast: $(STAMP) ## the test suite without the slow end-to-end tests
 	$(BIN)/python -m pytest -p no:cacheprovider -m "not slow"
+
+bench: $(STAMP) ## full benchmarks (overhead, pipeline vs full horizon, scaling, K=16): results/bench/, BENCHMARKS.md
+	$(BIN)/python -m replication.bench
 
 lock: ## re-pin requirements.lock from a fresh resolve of pyproject.toml
 	rm -rf .lock-venv && $(PYTHON) -m venv .lock-venv

@@ -124,6 +124,25 @@ def k16() -> dict:
             "flight_iterations": int(sum(lp.iterations for lp in sol.stages["flight_sca"].loops))}
 
 
+def profile() -> dict:
+    """cProfile of the seed-k4 pipeline: the share of time inside Clarabel's solve."""
+    import cProfile
+    import io
+    import pstats
+
+    pr = cProfile.Profile()
+    pr.enable()
+    solve(seed_scenario())
+    pr.disable()
+    stats = pstats.Stats(pr)
+    total = stats.total_tt
+    solver = sum(v[3] for k, v in stats.stats.items() if k[0] == "~" and k[2] == "<method 'solve' of 'builtins.DefaultSolver' objects>")
+    buf = io.StringIO()
+    pstats.Stats(pr, stream=buf).sort_stats("tottime").print_stats(15)
+    (OUT / "profile.txt").write_text(buf.getvalue())
+    return {"total_s": total, "clarabel_solve_s": solver, "clarabel_share": solver / total if total else 0.0}
+
+
 def render(data: dict) -> str:
     o, pv, sc, k = data["overhead"], data["pipeline_vs_full"], data["scaling"], data["k16"]
     lines = [
@@ -148,6 +167,10 @@ def render(data: dict) -> str:
     lines.append(f"| pipeline >= 5x faster than full-horizon SCA | {e['speedup']:.1f}x | {ok(e['speedup'] >= 5)} |")
     lines.append(f"| flight SCA converges (1e-4) in <= 15 iterations | {e['flight_iterations']} (plain SCA: {pv['plain SCA']['flight_iterations']}) | {ok(e['flight_iterations'] <= 15)} |")
     lines.append(f"| K=16, N=401 end to end < 10 min, < 4 GiB | {k['wall_s']:.0f} s, {k['peak_rss_mib']:.0f} MiB peak RSS | {ok(k['wall_s'] < 600 and k['peak_rss_mib'] < 4096)} |")
+    if "profile" in data:
+        pf = data["profile"]
+        lines.append(f"| profile: the solver, not Python, dominates the seed-k4 pipeline | Clarabel {100 * pf['clarabel_share']:.0f}% "
+                     f"of {pf['total_s']:.1f} s (cProfile, results/bench/profile.txt) | {ok(pf['clarabel_share'] > 0.5)} |")
     lines += ["", "## Modelling overhead (flight phase, median from the 2nd iteration)", "",
               "| case / backend | flight slots | wall/iter (s) | Clarabel solve (s) | build/compile (s) | ratio |",
               "|---|---|---|---|---|---|"]
@@ -173,7 +196,8 @@ def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     only = sys.argv[1:]
     data = json.loads((OUT / "bench.json").read_text()) if (OUT / "bench.json").is_file() else {}
-    for name, fn in (("overhead", overhead), ("pipeline_vs_full", pipeline_vs_full), ("scaling", scaling), ("k16", k16)):
+    for name, fn in (("overhead", overhead), ("pipeline_vs_full", pipeline_vs_full), ("profile", profile),
+                     ("scaling", scaling), ("k16", k16)):
         if not only or name in only:
             print(f"bench: {name}")
             data[name] = fn()
