@@ -124,6 +124,23 @@ def k16() -> dict:
             "flight_iterations": int(sum(lp.iterations for lp in sol.stages["flight_sca"].loops))}
 
 
+def ipopt() -> dict:
+    """IPOPT (CasADi) on the full-horizon non-convex problem of seed-k4, from the SCA's start,
+    side by side with the pipeline; its answer goes through the same checker."""
+    from tpc.baselines import solve_ipopt
+
+    sc = seed_scenario()
+    t0 = time.perf_counter()
+    sol = solve(sc)
+    t_pipe = time.perf_counter() - t0
+    r = solve_ipopt(sc, sol.start_q, sol.start_p)
+    out = {"pipeline_wall_s": t_pipe, "pipeline_sbar": sol.average_sum_rate_bps_hz, "ipopt_wall_s": r.wall_time_s,
+           "ipopt_status": r.status, "ipopt_iterations": r.iterations, "ipopt_feasible": bool(r.check.ok),
+           "ipopt_worst_violation": r.check.worst_violation, "ipopt_sbar": r.check.average_sum_rate_bps_hz}
+    print(f"  ipopt: {out}")
+    return out
+
+
 def profile() -> dict:
     """cProfile of the seed-k4 pipeline: the share of time inside Clarabel's solve."""
     import cProfile
@@ -167,6 +184,12 @@ def render(data: dict) -> str:
     lines.append(f"| pipeline >= 5x faster than full-horizon SCA | {e['speedup']:.1f}x | {ok(e['speedup'] >= 5)} |")
     lines.append(f"| flight SCA converges (1e-4) in <= 15 iterations | {e['flight_iterations']} (plain SCA: {pv['plain SCA']['flight_iterations']}) | {ok(e['flight_iterations'] <= 15)} |")
     lines.append(f"| K=16, N=401 end to end < 10 min, < 4 GiB | {k['wall_s']:.0f} s, {k['peak_rss_mib']:.0f} MiB peak RSS | {ok(k['wall_s'] < 600 and k['peak_rss_mib'] < 4096)} |")
+    if "ipopt" in data:
+        ip = data["ipopt"]
+        lines.append(f"| side by side: IPOPT (CasADi) on the full non-convex problem, same start | IPOPT {ip['ipopt_wall_s']:.1f} s, "
+                     f"{ip['ipopt_iterations']} iterations, {ip['ipopt_status']}, checker {'feasible' if ip['ipopt_feasible'] else 'VIOLATED'}, "
+                     f"S-bar {ip['ipopt_sbar']:.4f}; pipeline {ip['pipeline_wall_s']:.1f} s, S-bar {ip['pipeline_sbar']:.4f} | "
+                     f"{ok(ip['pipeline_wall_s'] < ip['ipopt_wall_s'] and ip['pipeline_sbar'] >= ip['ipopt_sbar'] * (1 - 1e-3))} |")
     if "profile" in data:
         pf = data["profile"]
         lines.append(f"| profile: the solver, not Python, dominates the seed-k4 pipeline | Clarabel {100 * pf['clarabel_share']:.0f}% "
@@ -196,7 +219,7 @@ def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     only = sys.argv[1:]
     data = json.loads((OUT / "bench.json").read_text()) if (OUT / "bench.json").is_file() else {}
-    for name, fn in (("overhead", overhead), ("pipeline_vs_full", pipeline_vs_full), ("profile", profile),
+    for name, fn in (("overhead", overhead), ("pipeline_vs_full", pipeline_vs_full), ("ipopt", ipopt), ("profile", profile),
                      ("scaling", scaling), ("k16", k16)):
         if not only or name in only:
             print(f"bench: {name}")

@@ -77,3 +77,22 @@ def test_extrapolation_saves_iterations(benchmark):
     benchmark.extra_info.update({f"flight_iterations_{k}": v for k, v in its.items()})
     assert its["extrapolated"] <= its["plain"]
     assert fast.average_sum_rate_bps_hz >= plain.average_sum_rate_bps_hz * (1 - 1e-3)
+
+
+def test_ipopt_side_by_side(benchmark):
+    """IPOPT (CasADi, the [baselines] extra pinned in requirements.lock) on the full non-convex
+    problem from the pipeline's start, side by side: its answer goes through the same checker, and
+    the pipeline takes less time. (Rates are recorded, not ordered: on this short horizon IPOPT
+    found a higher S-bar than the fly-hover-fly pipeline, on seed-k4 a lower one; BENCHMARKS.md.)"""
+    from tpc.baselines import solve_ipopt
+
+    sc = k4(N=61)
+    t0 = time.perf_counter()
+    sol = solve(sc)
+    t_pipe = time.perf_counter() - t0
+    r = benchmark.pedantic(lambda: solve_ipopt(sc, sol.start_q, sol.start_p), rounds=1, iterations=1)
+    benchmark.extra_info.update({"ipopt_s": r.wall_time_s, "pipeline_s": t_pipe, "ipopt_feasible": r.check.ok,
+                                 "ipopt_sbar": r.check.average_sum_rate_bps_hz})
+    assert r.check.sum_rate_bps_hz.shape == (sc.N,) and np.isfinite(r.check.worst_violation)
+    benchmark.extra_info["pipeline_sbar"] = sol.average_sum_rate_bps_hz
+    assert t_pipe < r.wall_time_s
