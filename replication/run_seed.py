@@ -1,19 +1,64 @@
 """The seed-k4 runs: the fly-hover-fly pipeline, the full-horizon SCA benchmark from the same start,
-and the trajectory-only / power-only ablations. Writes results/seed-k4/<scheme>/."""
+and the trajectory-only / power-only ablations. Writes results/seed-k4/<scheme>/.
+
+Also writes ``recordings/seed-k4.rrd``, a Rerun recording of every SCA iteration of the pipeline run
+(:mod:`tpc.recording`; open it with ``rerun recordings/seed-k4.rrd``). Per-iteration trajectories
+are not part of the cached result, so the recorder rides along with the pipeline's compute step:
+a fresh solve writes the recording at no extra solve. The recording carries the run's cache key
+(recording property ``tpc.cache_key``); when the result is cached but the recording is missing or
+has another key, the pipeline is solved once more with the recorder attached (deterministic,
+about 25 s) and the cached result is left untouched.
+"""
 
 from __future__ import annotations
 
-from replication.common import cached, seed_scenario
+import os
+
+import numpy as np
+
+from replication.common import RECORDINGS, cache_key, cached, seed_scenario
 from tpc.pipeline import solve, solve_full_horizon
 from tpc.settings import Settings
 
 SETTINGS = Settings()
+RECORDING = RECORDINGS / "seed-k4.rrd"
+
+
+def record_pipeline(sc, key: str):
+    """Solve the pipeline with a RerunRecorder attached; the file appears only when complete."""
+    from tpc.recording import RerunRecorder
+
+    tmp = RECORDING.with_name(f".{RECORDING.name}.partial")
+    try:
+        with RerunRecorder(sc, tmp, properties={"cache_key": key, "scheme": "pipeline"}) as rec:
+            sol = solve(sc, SETTINGS, rec)
+            rec.record_final(sol.q, sol.p, sc.slot_s)
+        os.replace(tmp, RECORDING)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return sol
+
+
+def recording_key() -> str | None:
+    from tpc.recording import read_properties
+
+    try:
+        return read_properties(RECORDING).get("cache_key") if RECORDING.is_file() else None
+    except Exception:  # an unreadable recording is re-made
+        return None
 
 
 def main() -> None:
     sc = seed_scenario()
     print("seed-k4:")
-    pipe = cached("seed-k4/pipeline", sc, SETTINGS, "pipeline", lambda: solve(sc, SETTINGS))
+    key = cache_key(sc, SETTINGS, "pipeline")
+    pipe = cached("seed-k4/pipeline", sc, SETTINGS, "pipeline", lambda: record_pipeline(sc, key))
+    if recording_key() != pipe.meta["key"]:
+        print("  recordings/seed-k4.rrd: solving the pipeline again with the recorder ...", flush=True)
+        sol = record_pipeline(sc, pipe.meta["key"])
+        if not (np.array_equal(sol.q, pipe.q) and np.array_equal(sol.p, pipe.p)):
+            print("  recordings/seed-k4.rrd: WARNING: the recorded solve differs from the cached result")
+    print(f"  recordings/seed-k4.rrd: {RECORDING.stat().st_size / 1e6:.1f} MB")
 
     def bench():
         return solve_full_horizon(sc, pipe.arrays["start_q"], pipe.arrays["start_p"], SETTINGS)

@@ -20,6 +20,7 @@ EPILOG = """\
 examples:
   tpc solve replication/scenarios/seed-k4.toml --out results/seed-k4
   tpc solve my.toml --out runs/a --overwrite --quiet
+  tpc solve my.toml --out runs/a --record runs/a.rrd && rerun runs/a.rrd
   tpc check replication/scenarios/seed-k4.toml results/seed-k4/result.npz
 
 exit codes: 0 ok, 1 check found a violation, 2 bad input, 3 infeasible scenario,
@@ -55,6 +56,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="also run the full-horizon SCA benchmark and record it in summary.json")
     s.add_argument("--max-iter", type=int, default=None, help="cap on flight-phase SCA iterations")
     s.add_argument("--tol", type=float, default=None, help="relative-change stopping tolerance of the SCA")
+    s.add_argument("--record", type=Path, default=None, metavar="FILE.rrd",
+                   help="also write a Rerun recording of every SCA iteration and the final trajectory "
+                        "(open it with: rerun FILE.rrd); kept, finalised, if the solve fails")
     c = sub.add_parser("check", help="check a result.npz against a scenario's exact constraints",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="example:\n  tpc check replication/scenarios/seed-k4.toml results/seed-k4/result.npz")
@@ -80,22 +84,38 @@ def _cmd_solve(args) -> int:
     settings = Settings(**changes)
     if args.out.exists() and not args.overwrite:
         raise OutputExistsError(f"output folder '{args.out}' exists; pass --overwrite to replace it")
+    if args.record is not None and args.record.exists() and not args.overwrite:
+        raise OutputExistsError(f"recording '{args.record}' exists; pass --overwrite to replace it")
     observer = Observer() if args.quiet else ProgressPrinter()
+    recorder = None
+    if args.record is not None:
+        from tpc.observe import Fanout
+        from tpc.recording import RerunRecorder
+
+        recorder = RerunRecorder(scenario, args.record)
+        observer = Fanout(observer, recorder)
     t0 = time.perf_counter()
-    sol = solve(scenario, settings, observer)
-    extra = {}
-    if args.benchmark:
-        bench = solve_full_horizon(scenario, sol.start_q, sol.start_p, settings, observer)
-        extra["benchmark"] = {
-            "scheme": "full-horizon",
-            "average_sum_rate_bps_hz": bench.average_sum_rate_bps_hz,
-            "stages": {k: v.to_dict() for k, v in bench.stages.items()},
-        }
+    try:
+        sol = solve(scenario, settings, observer)
+        if recorder is not None:
+            recorder.record_final(sol.q, sol.p, scenario.slot_s)
+        extra = {}
+        if args.benchmark:
+            bench = solve_full_horizon(scenario, sol.start_q, sol.start_p, settings, observer)
+            extra["benchmark"] = {
+                "scheme": "full-horizon",
+                "average_sum_rate_bps_hz": bench.average_sum_rate_bps_hz,
+                "stages": {k: v.to_dict() for k, v in bench.stages.items()},
+            }
+    finally:
+        if recorder is not None:
+            recorder.close()
     folder = write_result(args.out, sol, overwrite=args.overwrite, extra=extra)
     print(f"{scenario.name}: m_L = {sol.extra['m_L']}, m = {sol.extra['m']}, "
           f"S-bar initial {sol.extra['initial_average_sum_rate_bps_hz']:.4f} -> final "
           f"{sol.average_sum_rate_bps_hz:.4f} bit/s/Hz, checked feasible, "
-          f"{time.perf_counter() - t0:.1f} s; wrote {folder}/result.npz and summary.json")
+          f"{time.perf_counter() - t0:.1f} s; wrote {folder}/result.npz and summary.json"
+          + ("" if recorder is None else f" and the recording {args.record}"))
     return 0
 
 
