@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -129,7 +130,11 @@ def test_infeasible_scenario_exits_3_naming_the_stage(tmp_path, capsys, reliabil
     scen.write_text(text)
     assert main(["solve", str(scen), "--out", str(tmp_path / "o"), "--quiet"]) == 3
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "stage 'fewest slots'" in err and "slots" in err
+    assert len(err.splitlines()) == 1 and "stage 'fewest slots'" in err
+    suggested = int(re.search(r"slots = (\d+) is solvable", err).group(1))
     assert not (tmp_path / "o").exists()
+    # and the suggested horizon really suffices
+    scen.write_text(text.replace("slots = 7", f"slots = {suggested}"))
+    assert main(["solve", str(scen), "--out", str(tmp_path / "o"), "--quiet"]) == 0
     reliability("infeasible scenario (no collision-free flight in half the horizon)",
                 "exit 3, one line naming the stage and the remedy")

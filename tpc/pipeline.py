@@ -200,7 +200,26 @@ def _blocking_pairs(loop: LoopResult | None, settings: Settings) -> list[dict[st
     return out
 
 
-def fewest_slots(scenario: Scenario, q_h: np.ndarray, settings: Settings, observer: Observer):
+def _sufficient_slots(scenario: Scenario, settings: Settings, try_m, c: int) -> int | None:
+    """A horizon N that works: the flight with these hover points needs some m > c; N = 2m - 1
+    re-optimises the hover points, so each candidate N is checked by steps 1-2 themselves."""
+    m_ok = next((m for m in candidate_order(c + 1, 4 * c + 8) if try_m(m) is not None), None)
+    if m_ok is None:
+        return None
+    n = 2 * m_ok - 1
+    for _ in range(4):
+        sc = scenario.replace(slots=n)
+        try:
+            hp, _ = find_hover_points(sc, settings, Observer())
+            fewest_slots(sc, hp.q_h, settings, Observer(), suggest=False)
+            return n
+        except InfeasibleScenarioError:
+            n = int(np.ceil(1.5 * n)) | 1
+    return None
+
+
+def fewest_slots(scenario: Scenario, q_h: np.ndarray, settings: Settings, observer: Observer, *,
+                 suggest: bool = True):
     """Step 2 (seed eq. 12): m_L in closed form, then the smallest m >= m_L whose layered path, or
     FPP-SCA from it, is collision-free (galloping m_L, m_L+1, m_L+3, ... then bisection).
 
@@ -251,10 +270,14 @@ def fewest_slots(scenario: Scenario, q_h: np.ndarray, settings: Settings, observ
         lo_bad = m
     if found is None:
         pairs = attempts[-1]["blocking_pairs"] if attempts else []
+        remedy = "lower d_min_m, spread the starts, or lengthen the horizon (slots)"
+        if suggest:
+            n_ok = _sufficient_slots(scenario, settings, try_m, c)
+            if n_ok is not None:
+                remedy = f"slots = {n_ok} is solvable (checked), or lower d_min_m / spread the starts"
         raise InfeasibleScenarioError(
             f"stage 'fewest slots': FPP-SCA found no collision-free flight for any m in [{m_l}, {c}] "
-            f"(blocking pairs {[p['pair'] for p in pairs[:3]]}); lower d_min_m, spread the starts, "
-            "or lengthen the horizon (slots)"
+            f"(blocking pairs {[p['pair'] for p in pairs[:3]]}); {remedy}"
         )
     while found - lo_bad > 1:  # bisection between the last infeasible and the first feasible m
         mid = (lo_bad + found) // 2
