@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
 .DEFAULT_GOAL := help
-.PHONY: help install replicate test test-fast bench lock clean
+.PHONY: help install replicate test test-fast bench sweep lock clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*## "} {printf "  make %-11s %s\n", $$1, $$2}'
@@ -32,10 +32,13 @@ test-fast: $(STAMP) ## the test suite without the slow end-to-end tests
 bench: $(STAMP) ## full benchmarks (overhead, pipeline vs full horizon, scaling, K=16): results/bench/, BENCHMARKS.md
 	$(BIN)/python -m replication.bench
 
+sweep: $(STAMP) ## Monte-Carlo and K x P_max sweeps on dask (hours on 2 cores; resumable): results/sweep/, figures/sweep_*.png
+	$(BIN)/python -m replication.run_sweep
+
 lock: ## re-pin requirements.lock from a fresh resolve of pyproject.toml
 	rm -rf .lock-venv && $(PYTHON) -m venv .lock-venv
-	.lock-venv/bin/pip install --quiet '.[test]'
-	.lock-venv/bin/pip freeze --exclude tpc > requirements.lock && rm -rf .lock-venv
+	.lock-venv/bin/pip install --quiet '.[test,baselines]' setuptools wheel
+	.lock-venv/bin/pip freeze --all --exclude tpc --exclude pip > requirements.lock && rm -rf .lock-venv
 
 clean: ## remove the venv and build outputs (keeps committed figures)
 	rm -rf $(VENV) results recordings build *.egg-info

@@ -22,6 +22,8 @@ examples:
   tpc solve my.toml --out runs/a --overwrite --quiet
   tpc solve my.toml --out runs/a --record runs/a.rrd && rerun runs/a.rrd
   tpc check replication/scenarios/seed-k4.toml results/seed-k4/result.npz
+  tpc sweep replication/sweeps/smoke.toml --out results/sweep-smoke
+  tpc sweep replication/sweeps/monte-carlo-k4.toml --out results/sweep --scheduler tcp://127.0.0.1:8786
 
 exit codes: 0 ok, 1 check found a violation, 2 bad input, 3 infeasible scenario,
             4 solver failure, 130 interrupted
@@ -65,6 +67,9 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("scenario", type=Path)
     c.add_argument("result", type=Path, help="npz file with arrays q [3, K, N+2] (m) and p [K, N+2] (W)")
     c.add_argument("--tol", type=float, default=1e-6, help="relative tolerance (default 1e-6)")
+    from tpc import sweep  # argparse only; dask is imported when a sweep runs
+
+    sweep.add_parser(sub)
     return ap
 
 
@@ -140,6 +145,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "solve":
             return _cmd_solve(args)
+        if args.command == "sweep":
+            from tpc import sweep
+
+            return sweep.run(args)
         return _cmd_check(args)
     except (ScenarioError, SettingsError, InputError, OutputExistsError) as exc:
         print(f"tpc: error: {exc}", file=sys.stderr)

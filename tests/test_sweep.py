@@ -1,0 +1,489 @@
+"""Sweeps on dask (issue 6): the sweep file, task isolation, the Parquet table, kill and resume,
+an external scheduler.
+
+Failures are injected with the test-only schemes of :mod:`tpc.sweep` (``_test-raise`` etc.),
+which the sweep accepts only when ``TPC_SWEEP_TEST_SCHEMES=1`` is set for the client and the
+workers; ``_test-wait`` blocks until the file named by ``TPC_SWEEP_TEST_GATE`` exists, so the
+kill test is sure to kill a sweep that has not finished.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tpc import sweep as sw
+from tpc.scenario import Scenario, slot_bound_s
+
+REPO = Path(__file__).resolve().parents[1]
+
+BASE = """\
+[scenario]
+name = "tiny-base"
+slots = 21
+h_min_m = 100.0
+h_max_m = 200.0
+v_level_mps = 20.0
+v_ascend_mps = 5.0
+v_descend_mps = 5.0
+d_min_m = 20.0
+p_max_w = 1.0
+bandwidth_hz = 1.0e7
+noise_psd_dbm_per_hz = -160.0
+gain_1m_db = -50.0
+uav_start_m = [[0.0, 0.0, 100.0], [30.0, 0.0, 100.0]]
+bs_m = [[40.0, 60.0, 0.0], [70.0, 60.0, 0.0]]
+"""
+
+SETTINGS = """\
+[settings]
+sca_max_iter = 5
+hover_max_iter = 10
+"""
+
+
+def write_sweep(folder: Path, *, name="t", schemes=("pipeline", "initial", "orthogonal"), draws=3,
+                grid='p_max_w = [0.1, 1.0]', draw='bs_square_m = 160.0\nstart_spacing_m = 30.0',
+                timeout_s=120.0, extra_sweep="", settings=SETTINGS, file="sweep.toml") -> Path:
+    """A small sweep (K = 2, N = 21, BSs within ~80 m of the starts) next to its base scenario."""
+    (folder / "base.toml").write_text(BASE)
+    parts = ["[sweep]", f'name = "{name}"', 'base = "base.toml"',
+             "schemes = [" + ", ".join(f'"{s}"' for s in schemes) + "]",
+             f"draws = {draws}", "seed = 11", f"timeout_s = {timeout_s}", extra_sweep, ""]
+    if grid is not None:
+        parts += ["[grid]", grid, ""]
+    if draw is not None:
+        parts += ["[draw]", draw, ""]
+    parts.append(settings)
+    path = folder / file
+    path.write_text("\n".join(parts))
+    return path
+
+
+@pytest.fixture
+def test_schemes(monkeypatch):
+    monkeypatch.setenv(sw.TEST_SCHEMES_ENV, "1")
+
+
+# ---- the sweep file ----------------------------------------------------------------------------------
+
+
+def test_sweep_builds_validated_drawn_scenarios(tmp_path):
+    s = sw.load_sweep(write_sweep(tmp_path, grid="p_max_w = [0.1, 1.0]\nK = [2, 3]", draws=4))
+    assert len(s.scenarios) == 2 * 2 * 4
+    assert len(s.tasks()) == 16 * 3
+    by = {(d, p["K"], p["p_max_w"]): sc for d, p, sc in s.scenarios}
+    for (d, K, p), sc in by.items():
+        assert isinstance(sc, Scenario) and sc.K == K and sc.p_max_w == p and sc.N == 21
+        starts, bss = sc.uav_start_m, sc.bs_m
+        assert np.all(starts[:, 2] == sc.h_min_m) and np.all(bss[:, 2] == 0.0)
+        gaps = np.linalg.norm(starts[:, None] - starts[None], axis=-1)[np.triu_indices(K, 1)]
+        assert gaps.min() >= 30.0 - 1e-9
+        centre = starts[:, 0:2].mean(axis=0)
+        assert np.all(np.abs(bss[:, 0:2] - centre) <= 80.0)
+        # the same draw is the same layout at every P_max; draws differ from each other
+        np.testing.assert_array_equal(sc.bs_m, by[(d, K, 0.1)].bs_m)
+    assert not np.array_equal(by[(0, 2, 1.0)].bs_m, by[(1, 2, 1.0)].bs_m)
+    again = sw.load_sweep(tmp_path / "sweep.toml")
+    assert [t.task_id for t in again.tasks()] == [t.task_id for t in s.tasks()]
+
+
+def test_task_ids_are_stable_unique_and_order_free(tmp_path):
+    a = sw.load_sweep(write_sweep(tmp_path, grid="p_max_w = [0.1, 1.0]\nslots = [21, 25]", file="a.toml"))
+    b = sw.load_sweep(write_sweep(tmp_path, grid="slots = [25, 21]\np_max_w = [1.0, 0.1]", file="b.toml"))
+    ids_a = [t.task_id for t in a.tasks()]
+    assert len(set(ids_a)) == len(ids_a) == 2 * 2 * 3 * 3
+    assert set(ids_a) == {t.task_id for t in b.tasks()}
+    assert all(len(i) == 16 and int(i, 16) >= 0 for i in ids_a)
+    c = sw.load_sweep(write_sweep(tmp_path, name="other", grid="p_max_w = [0.1, 1.0]\nslots = [21, 25]",
+                                  file="c.toml"))
+    assert not set(ids_a) & {t.task_id for t in c.tasks()}
+
+
+def test_base_layout_and_slot_bound_follow_d_min(tmp_path):
+    s = sw.load_sweep(write_sweep(tmp_path, draws=1, draw=None, grid="d_min_m = [10.0, 20.0]"))
+    assert [sc.name for _, _, sc in s.scenarios] == ["tiny-base", "tiny-base"]
+    for _, point, sc in s.scenarios:
+        assert sc.d_min_m == point["d_min_m"]
+        assert sc.slot_s == pytest.approx(slot_bound_s(sc.d_min_m, 20.0, 5.0, 5.0), rel=1e-12)
+        np.testing.assert_array_equal(sc.bs_m, [[40.0, 60.0, 0.0], [70.0, 60.0, 0.0]])
+    assert {t.meta["layout"] for t in s.tasks()} == {"base"}
+
+
+@pytest.mark.parametrize("edit, needle", [
+    (dict(name=""), "'sweep.name'"),
+    (dict(schemes=("pipeline", "nope")), "'sweep.schemes' = 'nope'"),
+    (dict(schemes=()), "'sweep.schemes'"),
+    (dict(schemes=("pipeline", "pipeline")), "lists a scheme twice"),
+    (dict(draws=0), "'sweep.draws'"),
+    (dict(draws=3, draw=None), "'sweep.draws' = 3: needs a [draw] table"),
+    (dict(draws=1, draw=None, grid="K = [2, 3]"), "'grid.K'"),
+    (dict(grid="p_max_w = []"), "'grid.p_max_w'"),
+    (dict(grid='p_max_w = ["a"]'), "'grid.p_max_w' = 'a'"),
+    (dict(grid="slots = [2.5]"), "'grid.slots' = 2.5"),
+    (dict(grid="colour = [1]"), "'grid.colour'"),
+    (dict(grid="K = [0]"), "'grid.K' = 0"),
+    (dict(timeout_s=-1.0), "'sweep.timeout_s' = -1.0"),
+    (dict(extra_sweep="colour = 1"), "'sweep.colour'"),
+    (dict(draw="start_spacing_m = 30.0"), "'draw.bs_square_m' is missing"),
+    (dict(draw="bs_square_m = 100.0\nstart_spacing_m = 10.0"), "'draw.start_spacing_m' = 10.0"),
+    (dict(draw="bs_square_m = -5.0"), "'draw.bs_square_m' = -5.0"),
+    (dict(settings="[settings]\nsca_tol = 2.0"), "setting 'sca_tol' = 2.0"),
+    (dict(settings="[settings]\nwarp = 1"), "'settings.warp'"),
+    (dict(grid="h_min_m = [250.0]"), "grid point (h_min_m=250), draw 0: scenario field 'h_min_m'"),
+])
+def test_sweep_file_errors_are_one_line_naming_the_field(tmp_path, edit, needle):
+    path = write_sweep(tmp_path, **edit)
+    with pytest.raises(sw.SweepError) as err:
+        sw.load_sweep(path)
+    msg = str(err.value)
+    assert needle in msg and "\n" not in msg, msg
+
+
+def test_sweep_file_level_errors(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[sweep\nname = 1")
+    with pytest.raises(sw.SweepError, match="invalid TOML"):
+        sw.load_sweep(bad)
+    with pytest.raises(sw.SweepError, match="cannot be read"):
+        sw.load_sweep(tmp_path / "missing.toml")
+    path = write_sweep(tmp_path)
+    path.write_text(path.read_text().replace('base = "base.toml"', 'base = "nowhere.toml"'))
+    with pytest.raises(sw.SweepError, match=r"'sweep.base' = 'nowhere.toml': scenario file"):
+        sw.load_sweep(path)
+    with pytest.raises(sw.SweepError, match="'sweep.schemes' = '_test-raise'"):
+        sw.load_sweep(write_sweep(tmp_path, schemes=("_test-raise",)))  # no env var: not allowed
+
+
+def test_replication_sweep_files_load():
+    smoke = sw.load_sweep(REPO / "replication" / "sweeps" / "smoke.toml")
+    assert len(smoke.tasks()) <= 6
+    mc = sw.load_sweep(REPO / "replication" / "sweeps" / "monte-carlo-k4.toml")
+    assert mc.draws >= 100 and {sc.K for _, _, sc in mc.scenarios} == {4}
+    grid = sw.load_sweep(REPO / "replication" / "sweeps" / "grid-k-pmax.toml")
+    assert len({sc.K for _, _, sc in grid.scenarios}) > 1 and len({sc.p_max_w for _, _, sc in grid.scenarios}) > 1
+
+
+def test_tdma_power_is_round_robin_at_p_max():
+    sc = Scenario(**_tiny_fields(K=3, N=7))
+    p = sw.tdma_power(sc)
+    assert p.shape == (3, 9)
+    assert np.all(p[:, 0] == 0) and np.all(p[:, -1] == 0)
+    for n in range(1, 8):
+        assert p[n % 3, n] == sc.p_max_w and np.count_nonzero(p[:, n]) == 1
+
+
+def _tiny_fields(K: int, N: int) -> dict:
+    return dict(name="t", slots=N, h_min_m=100.0, h_max_m=200.0, v_level_mps=20.0, v_ascend_mps=5.0,
+                v_descend_mps=5.0, d_min_m=20.0, p_max_w=0.5, bandwidth_hz=1e7, noise_psd_dbm_per_hz=-160.0,
+                gain_1m_db=-50.0, uav_start_m=[[30.0 * k, 0.0, 100.0] for k in range(K)],
+                bs_m=[[30.0 * k, 50.0, 0.0] for k in range(K)])
+
+
+# ---- one task in its own process ------------------------------------------------------------------------
+
+
+def _spec(scheme: str, timeout_s: float = 60.0, **over) -> dict:
+    spec = {"task_id": "x", "scheme": scheme, "scenario": Scenario(**_tiny_fields(2, 21)).to_dict(),
+            "settings": sw.Settings(sca_max_iter=8, hover_max_iter=15).to_dict(), "timeout_s": timeout_s,
+            "cache_dir": None}
+    spec.update(over)
+    return spec
+
+
+def test_task_failures_become_one_line_rows(test_schemes):
+    out = sw.run_isolated(_spec("_test-hang"), 1.5)
+    assert out == {"status": "timeout", "error": "timeout after 1.5 s", "task_wall_time_s": out["task_wall_time_s"]}
+    out = sw.run_isolated(_spec("_test-exit"), 60)
+    assert out["status"] == "failed" and "exited with code 3 before reporting a result" in out["error"]
+    out = sw.run_isolated(_spec("_test-tpcerror"), 60)
+    assert out["status"] == "failed" and out["error"].startswith("SolverError: injected solver failure")
+    out = sw.run_task(_spec("_test-raise"))
+    assert out["status"] == "failed" and out["worker"]
+    assert out["error"].startswith("RuntimeError: injected failure") and "(at sweep.py:" in out["error"]
+    assert "\n" not in out["error"]
+
+
+def test_task_failure_on_a_bad_spec_and_a_missing_env(monkeypatch):
+    monkeypatch.delenv(sw.TEST_SCHEMES_ENV, raising=False)
+    out = sw.run_isolated(_spec("_test-raise"), 60)
+    assert out["status"] == "failed" and "is test-only" in out["error"]
+    bad = _spec("pipeline")
+    bad["scenario"] = {**bad["scenario"], "p_max_w": -1.0}
+    out = sw.run_isolated(bad, 60)
+    assert out["status"] == "failed" and out["error"].startswith("ScenarioError: scenario field 'p_max_w'")
+
+
+def test_orthogonal_and_initial_from_one_pipeline_solution(tmp_path):
+    """In-process: the derived schemes reuse the cached pipeline solution and check their own
+    trajectories; orthogonal is TDMA at P_max on the pipeline's q."""
+    from tpc.checker import check
+    from tpc.pipeline import solve
+
+    spec = _spec("pipeline", cache_dir=str(tmp_path))
+    pipe = sw.execute(spec)
+    assert pipe["check_ok"] and pipe["iterations"] > 0 and pipe["m"] >= pipe["m_L"]
+    assert len(list(tmp_path.glob("*.npz"))) == 1
+    orth = sw.execute({**spec, "scheme": "orthogonal"})
+    init = sw.execute({**spec, "scheme": "initial"})
+    assert orth["pipeline_source"] == init["pipeline_source"] == "cache"
+    sc = Scenario(**spec["scenario"])
+    sol = solve(sc, sw.Settings(**spec["settings"]))
+    assert orth["sbar_bps_hz"] == pytest.approx(check(sc, sol.q, sw.tdma_power(sc)).average_sum_rate_bps_hz, rel=1e-9)
+    assert init["sbar_bps_hz"] == pytest.approx(check(sc, sol.initial_q, sol.initial_p).average_sum_rate_bps_hz,
+                                                rel=1e-9)
+    assert orth["wall_time_s"] == pytest.approx(pipe["wall_time_s"])
+    stages = json.loads(init["stages_json"])
+    assert set(stages) == {"hover", "fewest_slots", "init"}
+    nocache = sw.execute({**spec, "scheme": "initial", "cache_dir": None})
+    assert nocache["pipeline_source"] == "computed" and nocache["sbar_bps_hz"] == pytest.approx(init["sbar_bps_hz"])
+
+
+def test_infeasible_scenario_is_a_failed_row_and_its_error_is_cached(tmp_path):
+    """An honest failure: two UAVs that must swap places in a 0.5 m altitude band with 3 flying
+    slots (as in test_cli). The pipeline row carries the InfeasibleScenarioError line; a derived
+    scheme then fails with the same line from the cache instead of solving again."""
+    fields = {**_tiny_fields(2, 7), "h_max_m": 100.5, "uav_start_m": [[0, 0, 100], [20, 0, 100]],
+              "bs_m": [[20, 0, 0], [0, 0, 0]]}
+    spec = _spec("pipeline", scenario=Scenario(**fields).to_dict(), settings=sw.Settings().to_dict(),
+                 cache_dir=str(tmp_path))
+    out = sw.run_task(spec)
+    assert out["status"] == "failed" and "\n" not in out["error"]
+    assert out["error"].startswith("InfeasibleScenarioError: stage 'fewest slots'")
+    derived = sw.run_isolated({**spec, "scheme": "orthogonal"}, 60)
+    assert derived["status"] == "failed"
+    assert derived["error"] == f"PipelinePrerequisiteError: the pipeline failed on this scenario (cached): {out['error']}"
+
+
+# ---- the results table -------------------------------------------------------------------------------------
+
+
+def test_result_table_is_locked_atomic_and_resumable(tmp_path):
+    out = tmp_path / "out"
+    with sw.ResultTable(out) as table:
+        (out / f".{sw.RESULTS_FILE}.999.tmp").write_bytes(b"half a table")
+        with pytest.raises(sw.SweepError, match="another sweep is writing to it"):
+            sw.ResultTable(out)
+        table.put({"task_id": "a", "status": "ok", "sbar_bps_hz": 1.5, "check_ok": True, "K": 2})
+        table.put({"task_id": "b", "status": "failed", "error": "boom"})
+        table.put({"task_id": "b", "status": "ok", "sbar_bps_hz": 2.0})
+        assert sorted(p.name for p in out.iterdir()) == sorted([f".{sw.RESULTS_FILE}.999.tmp", ".lock", sw.RESULTS_FILE])
+    df = sw.read_table(out)
+    assert list(df.columns) == list(sw.COLUMN_NAMES)
+    assert df.task_id.tolist() == ["a", "b"] and df.status.tolist() == ["ok", "ok"]
+    with sw.ResultTable(out) as again:  # reopened: rows back, the stale temp file gone
+        assert again.row("a")["sbar_bps_hz"] == 1.5 and again.row("b")["sbar_bps_hz"] == 2.0
+        assert not list(out.glob(f".{sw.RESULTS_FILE}.*.tmp"))
+    (out / sw.RESULTS_FILE).write_bytes(b"not parquet")
+    with pytest.raises(sw.SweepError, match="cannot be read"):
+        sw.ResultTable(out)
+
+
+# ---- whole sweeps on dask ---------------------------------------------------------------------------------
+
+
+def test_local_cluster_sweep_records_rows_verdicts_and_failures(tmp_path, test_schemes):
+    path = write_sweep(tmp_path, schemes=("pipeline", "initial", "orthogonal", "_test-raise"))
+    tasks = sw.load_sweep(path).tasks()
+    assert len(tasks) == 6 * 4
+    log = io.StringIO()
+    rc = sw.run_sweep(path, tmp_path / "out", workers=2, stream=log)
+    assert rc == 1, log.getvalue()  # completed, but the injected failures are rows
+    df = sw.read_table(tmp_path / "out")
+    assert len(df) == len(tasks) and df.task_id.is_unique
+    assert set(df.task_id) == {t.task_id for t in tasks}
+    real = df[df.scheme != "_test-raise"]
+    assert (real.status == "ok").all(), real[real.status != "ok"].error.tolist()
+    assert real.check_ok.notna().all() and real.worst_violation.notna().all()
+    assert real[real.scheme != "initial"].check_ok.all()  # returned solutions passed the checker
+    assert (real.sbar_bps_hz > 0).all() and (real.K == 2).all() and (real.N == 21).all()
+    assert set(real.draw) == {0, 1, 2} and set(real.p_max_w) == {0.1, 1.0}
+    assert set(real[real.scheme != "pipeline"].pipeline_source) <= {"cache", "computed"}
+    for row in real.itertuples():
+        assert json.loads(row.stages_json) and len(json.loads(row.bs_m_json)) == 2
+        assert Scenario(**json.loads(row.scenario_json)).p_max_w == row.p_max_w
+    bad = df[df.scheme == "_test-raise"]
+    assert (bad.status == "failed").all() and bad.sbar_bps_hz.isna().all()
+    assert all(e.startswith("RuntimeError: injected failure") and "\n" not in e for e in bad.error)
+    out = log.getvalue()
+    assert f"[{len(tasks)}/{len(tasks)}]" in out and "ETA" in out and "6 failed" in out
+    assert f"{len(tasks) - 6} ok, 6 failed, 0 timeout" in out
+
+    log = io.StringIO()  # rerun: nothing to do
+    assert sw.run_sweep(path, tmp_path / "out", stream=log) == 1
+    assert f"{len(tasks)} already in" in log.getvalue() and "0 to run" in log.getvalue()
+    before = sw.read_table(tmp_path / "out").set_index("task_id")
+    log = io.StringIO()  # --retry-failed: the failed rows are rerun and replaced, the rest untouched
+    assert sw.run_sweep(path, tmp_path / "out", retry_failed=True, workers=1, stream=log) == 1
+    assert f"{len(tasks) - 6} already in" in log.getvalue()
+    after = sw.read_table(tmp_path / "out").set_index("task_id")
+    assert after.index.is_unique and set(after.index) == set(before.index)
+    ok = before.status == "ok"
+    pd.testing.assert_frame_equal(after[ok.reindex(after.index)], before[ok], check_like=True)
+
+
+def _sweep_cmd(path: Path, out: Path) -> list[str]:
+    return [sys.executable, "-m", "tpc.sweep", str(path), "--out", str(out), "--workers", "2"]
+
+
+def _rows(out: Path) -> pd.DataFrame | None:
+    return sw.read_table(out) if (out / sw.RESULTS_FILE).is_file() else None
+
+
+def test_killed_sweep_resumes_without_lost_or_duplicated_rows(tmp_path, test_schemes):
+    gate = tmp_path / "gate"
+    env = {**os.environ, sw.TEST_SCHEMES_ENV: "1", "TPC_SWEEP_TEST_GATE": str(gate)}
+    # 2 scenarios x (pipeline, initial) + one task per scenario that waits for the gate file: the
+    # first run cannot finish, so the kill always lands mid-sweep.
+    path = write_sweep(tmp_path, schemes=("pipeline", "initial", "_test-wait"), grid="p_max_w = [1.0]",
+                       draws=2)
+    tasks = sw.load_sweep(path).tasks()
+    out = tmp_path / "out"
+    proc = subprocess.Popen(_sweep_cmd(path, out), cwd=REPO, env=env, start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 300  # a safety net against a hang, not a timing assertion
+        while time.monotonic() < deadline and proc.poll() is None:
+            df = _rows(out)
+            if df is not None and len(df) >= 1:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.stdout.read().decode()
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        proc.stdout.close()
+    killed = sw.read_table(out)
+    assert len(killed) >= 1 and killed.task_id.is_unique
+    assert "_test-wait" not in set(killed.scheme)  # the gate was closed
+
+    gate.write_text("open")
+    done = subprocess.run(_sweep_cmd(path, out), cwd=REPO, env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert f"{len(killed)} already in" in done.stdout
+    final = sw.read_table(out)
+    assert len(final) == len(tasks) == 6 and final.task_id.is_unique
+    assert set(final.task_id) == {t.task_id for t in tasks}
+    assert (final.status == "ok").all(), final.error.tolist()
+    # rows finished before the kill were kept as they were, not recomputed
+    kept = final.set_index("task_id").loc[killed.task_id, "finished_at"]
+    assert kept.tolist() == killed.finished_at.tolist()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def external_cluster():
+    dask_cli = Path(sys.executable).with_name("dask")
+    if not dask_cli.is_file():
+        pytest.skip("the 'dask' command is not installed next to this Python")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    logs = []
+    procs = []
+    try:
+        for args in (["scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                     ["worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard",
+                      "--host", "127.0.0.1"]):
+            log = open(os.devnull, "wb")
+            logs.append(log)
+            procs.append(subprocess.Popen([str(dask_cli), *args], cwd=REPO, stdout=log, stderr=log,
+                                          start_new_session=True))
+        import distributed
+
+        with distributed.Client(address, timeout="60s") as client:
+            client.wait_for_workers(1, timeout=60)
+        yield address, procs
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in reversed(procs):
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+        for log in logs:
+            log.close()
+
+
+def test_external_scheduler_is_used_and_left_unchanged(tmp_path, external_cluster):
+    import distributed
+
+    address, procs = external_cluster
+    path = write_sweep(tmp_path, schemes=("pipeline", "orthogonal"), draws=2, grid="p_max_w = [1.0]")
+    log = io.StringIO()
+    rc = sw.run_sweep(path, tmp_path / "out", scheduler=address, stream=log)
+    assert rc == 0, log.getvalue()
+    assert f"the cluster at {address}: 1 worker(s)" in log.getvalue()
+    df = sw.read_table(tmp_path / "out")
+    assert len(df) == 4 and (df.status == "ok").all() and df.check_ok.all()
+    assert df.worker.nunique() == 1
+    assert all(p.poll() is None for p in procs)  # the scheduler and worker still run
+    with distributed.Client(address, timeout="30s") as client:
+        assert len(client.scheduler_info()["workers"]) == 1
+
+
+# ---- command line -----------------------------------------------------------------------------------------
+
+
+def test_add_parser_and_run_exit_codes(tmp_path, capsys):
+    ap = argparse.ArgumentParser(prog="tpc")
+    sub = ap.add_subparsers(dest="command")
+    sw.add_parser(sub)
+    args = ap.parse_args(["sweep", "s.toml", "--out", "d", "--scheduler", "tcp://127.0.0.1:1"])
+    assert args.sweep == Path("s.toml") and args.out == Path("d") and args.workers is None
+    assert sw.run(ap.parse_args(["sweep", "s.toml", "--out", "d", "--scheduler", "x", "--workers", "2"])) == 2
+    assert "--workers applies to the embedded LocalCluster only" in capsys.readouterr().err
+    bad = write_sweep(tmp_path, draws=0)
+    assert sw.run(ap.parse_args(["sweep", str(bad), "--out", str(tmp_path / "o")])) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("tpc sweep: error: sweep file") and "'sweep.draws'" in err and "\n" not in err
+    assert not (tmp_path / "o").exists()  # nothing is created for a bad sweep file
+    with pytest.raises(SystemExit) as exc:
+        sw.main(["--help"])
+    assert exc.value.code == 0
+
+
+def test_sweep_figures_render_from_a_table(tmp_path):
+    """replication.fig_sweep on a small synthetic table with every scheme and status."""
+    from replication import fig_sweep
+
+    rng = np.random.default_rng(0)
+    rows = []
+    for K in (2, 3):
+        for P in (0.1, 1.0):
+            for d in range(3):
+                for scheme in fig_sweep.ORDER:
+                    status = "timeout" if (scheme == "full-horizon" and d == 2) else "ok"
+                    rows.append({"sweep": "s", "scenario_json": f"{K}-{P}-{d}", "scheme": scheme, "K": K,
+                                 "N": 21, "p_max_w": P, "status": status,
+                                 "check_ok": None if status != "ok" else scheme != "initial" or d != 1,
+                                 "sbar_bps_hz": None if status != "ok" else float(rng.uniform(2, 9)),
+                                 "wall_time_s": None if status != "ok" else float(rng.uniform(0.1, 3))})
+    df = pd.DataFrame(rows)
+    paths = fig_sweep.make_all(df, tmp_path)
+    assert [p.name for p in paths] == ["sweep_sbar_cdf.png", "sweep_gain.png", "sweep_sbar_vs_pmax.png",
+                                       "sweep_sbar_vs_k.png", "sweep_runtime_vs_k.png"]
+    assert all(p.stat().st_size > 10_000 for p in paths)
+    assert fig_sweep._excluded_note(df) == "left out: 4 timed out, 4 checker-violating"
+    table = fig_sweep.paired(df)
+    assert len(table) == 12 and table["full-horizon"].isna().sum() == 4
