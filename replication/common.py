@@ -57,6 +57,10 @@ def cache_key(scenario: Scenario, settings: Settings, scheme: str) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
+#: How many runs this process solved and how many it took from the cache (for the runtime note).
+COUNTS = {"solved": 0, "cached": 0}
+
+
 class Run:
     """A cached run: its arrays and summary, loaded from ``results/<name>/``."""
 
@@ -87,6 +91,7 @@ def cached(name: str, scenario: Scenario, settings: Settings, scheme: str,
         try:
             if json.loads(meta_path.read_text()).get("key") == key:
                 print(f"  {name}: cached ({folder.relative_to(REPO)})")
+                COUNTS["cached"] += 1
                 return Run(folder)
         except (OSError, ValueError):
             pass
@@ -102,8 +107,10 @@ def cached(name: str, scenario: Scenario, settings: Settings, scheme: str,
             shutil.rmtree(folder, ignore_errors=True)
             os.replace(tmp, folder)
             print(f"  {name}: same computation as {other.parent.relative_to(RESULTS)}, reused")
+            COUNTS["cached"] += 1
             return Run(folder)
     print(f"  {name}: solving ...", flush=True)
+    COUNTS["solved"] += 1
     sol = compute()
     more = extra(sol) if extra else {}
     out = write_result(folder, sol, overwrite=True, extra=more)

@@ -6,7 +6,7 @@ import json
 import time
 
 from replication import claims, figures, report, run_seed, run_sensitivity
-from replication.common import RESULTS
+from replication.common import COUNTS, RESULTS
 
 
 def main() -> None:
@@ -20,6 +20,8 @@ def main() -> None:
         "replicate_wall_s": time.perf_counter() - t0,
         "compute_wall_s_this_run": t_compute,
         "n_runs": len(claims.all_names()),
+        "runs_solved": COUNTS["solved"],
+        "runs_cached": COUNTS["cached"],
     }, indent=2) + "\n")
     claims.main()
     report.main()
