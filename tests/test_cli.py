@@ -104,11 +104,14 @@ def test_help_shows_examples():
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_interrupted_solve_leaves_nothing_behind(tmp_path, reliability, sig):
     """A run stopped by SIGINT/SIGTERM mid-solve writes no result folder and no temporary one;
-    the stop is observed by reading progress lines, not by sleeping."""
+    the stop is observed by reading progress lines, not by sleeping. The child gets the default
+    SIGINT disposition, as in a terminal: a shell without job control starts background jobs
+    (e.g. a CI runner's) with SIGINT ignored, and children inherit that."""
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "tpc.cli", "solve", str(SEED_K4), "--out", str(out)],
                             stderr=subprocess.PIPE, text=True, cwd=REPO_ROOT,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     for line in proc.stderr:
         if line.startswith("[flight] it"):
             break
