@@ -171,6 +171,9 @@ def compute() -> dict[str, Any]:
                "units": units, "nonconvexity": witness, "versions": S["versions"], "settings": S["settings"],
                "compute_wall_s_uncached": float(sum(load(n).summary["wall_time_s"] for n in all_names())),
                "runtime": runtime}
+    from replication import sweep_numbers
+
+    numbers["sweep"] = sweep_numbers.compute()
     numbers["claims"] = claims_rows(numbers)
     numbers["text"] = sentences(numbers)
     return jsonable(numbers)

@@ -52,6 +52,10 @@ def _table(name: str, numbers: dict[str, Any]) -> str:
                 f"{r['links_off']} | {yn(r['uav1_waits_at_altitude'])} | {yn(r['descend_almost_together'])} | "
                 f"{yn(r['hover_near_bs_at_h_min'])} | {r['wall_time_s']:.1f} |")
         return "\n".join(rows)
+    if name == "sweep":
+        from replication.sweep_numbers import markdown
+
+        return markdown(numbers["sweep"])
     if name == "versions":
         rows = ["| component | version |", "|---|---|"]
         rows += [f"| {k} | {v} |" for k, v in numbers["versions"].items()]

@@ -57,6 +57,13 @@ def main(argv: list[str] | None = None) -> int:
     if failed:
         print(f"run_sweep: {failed} sweep(s) have failed or timed-out rows (kept in the table, counted "
               "in the figures)")
+    if args.out == OUT and (OUT / RESULTS_FILE).is_file():  # the cached copy make replicate reads
+        import shutil
+
+        from replication.sweep_numbers import TABLE
+
+        shutil.copyfile(OUT / RESULTS_FILE, TABLE)
+        print(f"run_sweep: cached the table as {TABLE.relative_to(REPO)}")
     if not args.no_figures:
         from replication import fig_sweep
 

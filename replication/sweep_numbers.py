@@ -1,0 +1,89 @@
+"""Numbers REPLICATION.md quotes from the sweep table (`make sweep`), and its summary table.
+
+The table is cached in ``replication/sweep-results.parquet`` (committed; `make sweep` rewrites
+it), so `make replicate` can regenerate the sweep figures and numbers without re-running hours
+of solves. Without that file the sweep section is reported as not run.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from replication.common import REPO
+
+TABLE = REPO / "replication" / "sweep-results.parquet"
+MC, GRID = "monte-carlo-k4", "grid-k-pmax"
+BASELINES = ("full-horizon", "initial", "trajectory-only", "power-only", "orthogonal")
+
+
+def load():
+    import pandas as pd
+
+    return pd.read_parquet(TABLE) if TABLE.is_file() else None
+
+
+def compute() -> dict[str, Any]:
+    df = load()
+    if df is None:
+        return {"available": False}
+    out: dict[str, Any] = {"available": True, "rows": int(len(df)),
+                           "failed": int((df["status"] == "failed").sum()),
+                           "timeout": int((df["status"] == "timeout").sum())}
+    mc = df[df["sweep"] == MC]
+    ok = mc[(mc["status"] == "ok")]
+    schemes = []
+    for scheme, g in ok.groupby("scheme"):
+        feas = g[g["check_ok"]]
+        schemes.append({"scheme": scheme, "rows": int(len(g)), "checker_ok": int(g["check_ok"].sum()),
+                        "median_sbar": float(feas["sbar_bps_hz"].median()) if len(feas) else float("nan"),
+                        "mean_sbar": float(feas["sbar_bps_hz"].mean()) if len(feas) else float("nan"),
+                        "median_wall_s": float(g["wall_time_s"].median())})
+    out["mc_layouts"] = int(mc["draw"].nunique())
+    out["mc_K"] = sorted(int(k) for k in mc["K"].unique())
+    out["mc_N"] = sorted(int(k) for k in mc["N"].unique())
+    out["mc_schemes"] = schemes
+    pipe = ok[(ok["scheme"] == "pipeline") & ok["check_ok"]].set_index("draw")["sbar_bps_hz"]
+    gains = []
+    for base in BASELINES:
+        b = ok[(ok["scheme"] == base) & ok["check_ok"]].set_index("draw")["sbar_bps_hz"]
+        both = pipe.index.intersection(b.index)
+        if len(both) == 0:
+            continue
+        ratio = pipe.loc[both] / b.loc[both]
+        gains.append({"baseline": base, "pairs": int(len(both)), "median_gain": float(ratio.median() - 1.0),
+                      "pipeline_wins": int((ratio > 1.0 + 1e-3).sum()), "ties": int(((ratio - 1.0).abs() <= 1e-3).sum()),
+                      "baseline_wins": int((ratio < 1.0 - 1e-3).sum())})
+    out["mc_gains"] = gains
+    grid = df[(df["sweep"] == GRID) & (df["status"] == "ok") & df["check_ok"]]
+    out["grid_by_k"] = [{"K": int(k), **{s: float(g[g["scheme"] == s]["sbar_bps_hz"].mean()) for s in sorted(g["scheme"].unique())}}
+                        for k, g in grid.groupby("K")]
+    out["grid_by_pmax"] = [{"p_max_w": float(p), **{s: float(g[g["scheme"] == s]["sbar_bps_hz"].mean()) for s in sorted(g["scheme"].unique())}}
+                           for p, g in grid.groupby("p_max_w")]
+    return out
+
+
+def markdown(n: dict[str, Any]) -> str:
+    if not n.get("available"):
+        return "_The sweep has not been run (`make sweep`); no table is cached._"
+    lines = [f"{n['mc_layouts']} random layouts with K = {', '.join(map(str, n['mc_K']))} (BSs uniform in a square, "
+             f"seed per draw), N = {', '.join(map(str, n['mc_N']))}; "
+             f"{n['rows']} rows in all, {n['failed']} failed, {n['timeout']} timed out.", "",
+             "| scheme | rows | checker ok | median S-bar | mean S-bar | median wall (s) |", "|---|---|---|---|---|---|"]
+    for r in n["mc_schemes"]:
+        lines.append(f"| {r['scheme']} | {r['rows']} | {r['checker_ok']} | {r['median_sbar']:.3f} | {r['mean_sbar']:.3f} | {r['median_wall_s']:.1f} |")
+    lines += ["", "Pipeline against each baseline on the same layouts (feasible pairs; a tie is within 0.1%):", "",
+              "| baseline | pairs | median gain of the pipeline | pipeline better | ties | baseline better |", "|---|---|---|---|---|---|"]
+    for g in n["mc_gains"]:
+        lines.append(f"| {g['baseline']} | {g['pairs']} | {100 * g['median_gain']:+.1f}% | {g['pipeline_wins']} | {g['ties']} | {g['baseline_wins']} |")
+    for key, label in (("grid_by_k", "K"), ("grid_by_pmax", "p_max_w")):
+        rows = n[key]
+        if not rows:
+            continue
+        schemes = sorted({s for r in rows for s in r if s not in ("K", "p_max_w")})
+        lines += ["", f"Grid sweep, mean S-bar (bit/s/Hz) by {label}:", "",
+                  "| " + label + " | " + " | ".join(schemes) + " |", "|---" * (len(schemes) + 1) + "|"]
+        for r in rows:
+            lines.append(f"| {r[label]:g} | " + " | ".join(f"{r.get(s, np.nan):.3f}" for s in schemes) + " |")
+    return "\n".join(lines)
