@@ -54,3 +54,25 @@ def objective(report) -> float:
 def rel_ge(a: float, b: float, rtol: float) -> bool:
     """a >= b up to a relative tolerance on the larger magnitude."""
     return a >= b - rtol * max(abs(a), abs(b), 1e-300)
+
+
+def small_toml(name: str = "small", slots: int = 41, uav_start_m: str = "[[0, 0, 100], [30, 0, 100]]",
+               bs_m: str = "[[100, 0, 0], [-40, 80, 0]]") -> str:
+    """A small K=2 scenario as TOML text, seed radio values (for CLI, recording and sweep tests)."""
+    return f"""\
+[scenario]
+name = "{name}"
+slots = {slots}
+h_min_m = 100.0
+h_max_m = 200.0
+v_level_mps = 20.0
+v_ascend_mps = 5.0
+v_descend_mps = 5.0
+d_min_m = 20.0
+p_max_w = 1.0
+bandwidth_hz = 1.0e7
+noise_psd_dbm_per_hz = -160.0
+gain_1m_db = -50.0
+uav_start_m = {uav_start_m}
+bs_m = {bs_m}
+"""

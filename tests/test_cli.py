@@ -12,26 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.helpers import REPO_ROOT, SEED_K4
+from tests.helpers import REPO_ROOT, SEED_K4, small_toml
 from tpc.cli import main
 
-SMALL = """\
-[scenario]
-name = "cli-small"
-slots = 41
-h_min_m = 100.0
-h_max_m = 200.0
-v_level_mps = 20.0
-v_ascend_mps = 5.0
-v_descend_mps = 5.0
-d_min_m = 20.0
-p_max_w = 1.0
-bandwidth_hz = 1.0e7
-noise_psd_dbm_per_hz = -160.0
-gain_1m_db = -50.0
-uav_start_m = [[0, 0, 100], [30, 0, 100]]
-bs_m = [[100, 0, 0], [-40, 80, 0]]
-"""
+SMALL = small_toml("cli-small")
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.helpers import tiny
+from tests.helpers import small_toml, tiny
 from tpc.pipeline import solve
 from tpc.results import write_result
 from tpc.settings import Settings
@@ -27,23 +27,7 @@ from tpc.recording import (  # noqa: E402
 )
 
 FAST = Settings(sca_max_iter=10, hover_max_iter=20)
-SMALL_TOML = """\
-[scenario]
-name = "rec-small"
-slots = 41
-h_min_m = 100.0
-h_max_m = 200.0
-v_level_mps = 20.0
-v_ascend_mps = 5.0
-v_descend_mps = 5.0
-d_min_m = 20.0
-p_max_w = 1.0
-bandwidth_hz = 1.0e7
-noise_psd_dbm_per_hz = -160.0
-gain_1m_db = -50.0
-uav_start_m = [[0, 0, 100], [30, 0, 100]]
-bs_m = [[100, 0, 0], [-40, 80, 0]]
-"""
+SMALL_TOML = small_toml("rec-small")
 RERUN = Path(sys.executable).with_name("rerun")
 
 

@@ -24,28 +24,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from tests.helpers import small_toml
 from tpc import sweep as sw
 from tpc.scenario import Scenario, slot_bound_s
 
 REPO = Path(__file__).resolve().parents[1]
 
-BASE = """\
-[scenario]
-name = "tiny-base"
-slots = 21
-h_min_m = 100.0
-h_max_m = 200.0
-v_level_mps = 20.0
-v_ascend_mps = 5.0
-v_descend_mps = 5.0
-d_min_m = 20.0
-p_max_w = 1.0
-bandwidth_hz = 1.0e7
-noise_psd_dbm_per_hz = -160.0
-gain_1m_db = -50.0
-uav_start_m = [[0.0, 0.0, 100.0], [30.0, 0.0, 100.0]]
-bs_m = [[40.0, 60.0, 0.0], [70.0, 60.0, 0.0]]
-"""
+BASE = small_toml("tiny-base", 21, "[[0.0, 0.0, 100.0], [30.0, 0.0, 100.0]]", "[[40.0, 60.0, 0.0], [70.0, 60.0, 0.0]]")
 
 SETTINGS = """\
 [settings]
