@@ -19,10 +19,10 @@ from tpc import model
 from tpc.algorithms.assembly import assemble
 from tpc.algorithms.initial import layer_altitudes_m, layered_path
 from tpc.algorithms.sca import LoopResult, Outcome, block_worst_residual, fpp_sca, rate_sca
-from tpc.algorithms.slots import candidate_order, lower_bound_m, slots_needed
+from tpc.algorithms.slots import candidate_order, slots_needed
 from tpc.checker import CheckReport, check, require_feasible
 from tpc.convex import Block
-from tpc.errors import InfeasibleScenarioError, SolverError
+from tpc.errors import InfeasibleScenarioError
 from tpc.observe import Observer
 from tpc.scenario import Scenario
 from tpc.settings import Settings
@@ -407,4 +407,4 @@ def solve_full_horizon(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, setti
                     extra={"start_average_sum_rate_bps_hz": start_check.average_sum_rate_bps_hz})
 
 
-__all__ = ["solve", "solve_full_horizon", "Solution", "StageReport", "HoverPoints", "SolverError"]
+__all__ = ["solve", "solve_full_horizon", "Solution", "StageReport", "HoverPoints"]

@@ -22,7 +22,6 @@ from tpc.settings import Settings
 #: rejected as a solver inaccuracy (the surrogate is a global minoriser: exact steps never lose).
 MONOTONE_SLACK = 1e-9
 
-_ACCEPTED = ("optimal", "optimal_inaccurate")
 
 
 class Outcome(str, enum.Enum):
