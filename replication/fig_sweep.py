@@ -183,40 +183,37 @@ def _lines(ax, good: pd.DataFrame, x: str, schemes: list[str], value: str = "sba
         ax.fill_between(s[x], s["q25"], s["q75"], color=_colour(scheme), alpha=0.15, lw=0)
 
 
-def vs_pmax_figure(df: pd.DataFrame, path: Path) -> Path:
+def _panels(df: pd.DataFrame, path: Path, panel: str, x: str, title, xlabel: str, suptitle: str,
+            log_x: bool = False) -> Path:
+    """One panel per value of ``panel``, S-bar versus ``x`` per scheme (median and IQR)."""
     good = usable(df)
-    Ks = sorted(df.K.unique().tolist())
-    fig, axes = plt.subplots(1, len(Ks), figsize=(3.4 * len(Ks) + 1.0, 4.0), squeeze=False, sharey=True)
-    for ax, K in zip(axes[0], Ks):
-        _lines(ax, good[good.K == K], "p_max_w", _schemes(df))
-        ax.set_xscale("log")
-        ax.set_xlabel("P_max (W)")
-        ax.set_title(f"K = {K}", fontsize=10)
+    values = sorted(df[panel].unique().tolist())
+    fig, axes = plt.subplots(1, len(values), figsize=(3.4 * len(values) + 1.0, 4.0), squeeze=False, sharey=True)
+    for ax, v in zip(axes[0], values):
+        _lines(ax, good[good[panel] == v], x, _schemes(df))
+        if log_x:
+            ax.set_xscale("log")
+        else:
+            ax.set_xticks(sorted(df[x].unique().tolist()))
+        ax.set_xlabel(xlabel)
+        ax.set_title(title(v), fontsize=10)
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("S-bar (bit/s/Hz), median and IQR")
     axes[0][0].legend(fontsize=7, loc="upper left")
-    fig.suptitle("average sum rate versus the power budget", fontsize=11)
+    fig.suptitle(suptitle, fontsize=11)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
     fig.text(0.99, 0.01, _excluded_note(df), ha="right", va="bottom", fontsize=7, color="0.35")
     return _save(fig, path)
+
+
+def vs_pmax_figure(df: pd.DataFrame, path: Path) -> Path:
+    return _panels(df, path, "K", "p_max_w", lambda K: f"K = {K}", "P_max (W)",
+                   "average sum rate versus the power budget", log_x=True)
 
 
 def vs_k_figure(df: pd.DataFrame, path: Path) -> Path:
-    good = usable(df)
-    Ps = sorted(df.p_max_w.unique().tolist())
-    fig, axes = plt.subplots(1, len(Ps), figsize=(3.4 * len(Ps) + 1.0, 4.0), squeeze=False, sharey=True)
-    for ax, P in zip(axes[0], Ps):
-        _lines(ax, good[good.p_max_w == P], "K", _schemes(df))
-        ax.set_xlabel("K (UAV-BS pairs)")
-        ax.set_xticks(sorted(df.K.unique().tolist()))
-        ax.set_title(f"P_max = {P:g} W", fontsize=10)
-        ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("S-bar (bit/s/Hz), median and IQR")
-    axes[0][0].legend(fontsize=7, loc="upper left")
-    fig.suptitle("average sum rate versus the number of UAV-BS pairs", fontsize=11)
-    fig.tight_layout(rect=(0, 0.04, 1, 1))
-    fig.text(0.99, 0.01, _excluded_note(df), ha="right", va="bottom", fontsize=7, color="0.35")
-    return _save(fig, path)
+    return _panels(df, path, "p_max_w", "K", lambda P: f"P_max = {P:g} W", "K (UAV-BS pairs)",
+                   "average sum rate versus the number of UAV-BS pairs")
 
 
 def runtime_figure(df: pd.DataFrame, path: Path) -> Path:
