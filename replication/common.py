@@ -17,9 +17,8 @@ from typing import Callable
 
 import numpy as np
 
-import tpc
 from tpc.pipeline import Solution
-from tpc.results import git_commit, jsonable, versions, write_result
+from tpc.results import git_commit, jsonable, solver_source_hash, versions, write_result
 from tpc.scenario import Scenario, load_scenario
 from tpc.settings import Settings
 
@@ -34,21 +33,10 @@ def seed_scenario() -> Scenario:
     return load_scenario(SEED_SCENARIO)
 
 
-#: Modules whose code can change a result; output-only modules (plots, recording, CLI, sweeps,
-#: baselines) are left out so that editing them does not invalidate the cache.
-SOLVER_MODULES = ("scenario.py", "units.py", "model.py", "settings.py", "convex.py", "clarabel_direct.py",
-                  "checker.py", "pipeline.py", "results.py", "algorithms")
-
-
 def source_hash() -> str:
-    """SHA-256 over the solver's sources: a cached result is stale when the solver changed."""
-    h = hashlib.sha256()
-    root = Path(tpc.__file__).resolve().parent
-    files = [f for f in sorted(root.rglob("*.py")) if f.relative_to(root).parts[0] in SOLVER_MODULES]
-    for f in files:
-        h.update(f.relative_to(root).as_posix().encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()
+    """The solver's source hash (:func:`tpc.results.solver_source_hash`): a cached result is
+    stale when the solver changed."""
+    return solver_source_hash()
 
 
 def cache_key(scenario: Scenario, settings: Settings, scheme: str) -> str:

@@ -50,6 +50,27 @@ def git_commit(path: Path | None = None) -> str | None:
     return sha + ("-dirty" if dirty else "")
 
 
+#: Modules whose code can change a solution; output-only modules (plots, recording, CLI, sweeps,
+#: baselines) are left out, so editing them does not invalidate cached results.
+SOLVER_MODULES = ("scenario.py", "units.py", "model.py", "settings.py", "convex.py", "clarabel_direct.py",
+                  "checker.py", "pipeline.py", "results.py", "algorithms")
+
+
+def solver_source_hash(extra_modules: tuple[str, ...] = ()) -> str:
+    """SHA-256 over the solver's sources (plus ``extra_modules``): the key that says whether a
+    cached solution was made by the same code."""
+    import hashlib
+
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent
+    keep = SOLVER_MODULES + tuple(extra_modules)
+    for f in sorted(root.rglob("*.py")):
+        if f.relative_to(root).parts[0] in keep:
+            h.update(f.relative_to(root).as_posix().encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()
+
+
 def jsonable(value: Any) -> Any:
     """Plain JSON values: numpy scalars and arrays to Python, non-finite floats to strings."""
     if isinstance(value, dict):

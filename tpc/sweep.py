@@ -539,14 +539,11 @@ def _solve_columns(sol, wall_s: float) -> dict[str, Any]:
 
 
 def source_hash() -> str:
-    """SHA-256 (16 hex digits) over this tpc package's sources: a cached pipeline solution is
-    reused only by the same solver code."""
-    h = hashlib.sha256()
-    root = Path(__file__).resolve().parent
-    for f in sorted(root.rglob("*.py")):
-        h.update(f.relative_to(root).as_posix().encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
+    """SHA-256 (16 hex digits) over the solver's sources and this module: a cached pipeline
+    solution is reused only by the same code (:func:`tpc.results.solver_source_hash`)."""
+    from tpc.results import solver_source_hash
+
+    return solver_source_hash(("sweep.py",))[:16]
 
 
 def _cache_key(spec: dict[str, Any]) -> str:
