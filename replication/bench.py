@@ -57,6 +57,12 @@ def flight_iterations(sc: Scenario, settings: Settings, iters: int, slots: int |
     return m, [r for r in res.history if r.iteration >= 2]
 
 
+def mean_ipm_iterations(stage) -> float:
+    """Mean Clarabel iterations per convex subproblem of a pipeline stage (accepted or not)."""
+    its = [r.solver_iterations for lp in stage.loops for r in lp.history if r.iteration > 0 and r.solver_iterations]
+    return float(np.mean(its)) if its else 0.0
+
+
 def overhead() -> dict:
     out = {}
     for label, sc in (("K=4 seed-k4", seed_scenario()), ("K=8 random", random_scenario(8, 321, 1))):
@@ -93,8 +99,46 @@ def pipeline_vs_full() -> dict:
             "flight_iterations": int(sum(lp.iterations for lp in sol.stages["flight_sca"].loops)),
             "full_horizon_iterations": int(bench.stages["full_horizon_sca"].loops[0].iterations),
             "stage_wall_s": {k: v.wall_time_s for k, v in sol.stages.items()},
+            "flight_ipm_iterations": mean_ipm_iterations(sol.stages["flight_sca"]),
+            "full_horizon_ipm_iterations": mean_ipm_iterations(bench.stages["full_horizon_sca"]),
+            "flight_slots": int(sum(lp.q.shape[2] for lp in sol.stages["flight_sca"].loops)),
+            "horizon_slots": int(sc.N),
+            "full_horizon_wall_per_iteration_s": bench.stages["full_horizon_sca"].wall_time_s
+            / max(1, bench.stages["full_horizon_sca"].loops[0].iterations),
         }
         print(f"  pipeline vs full ({key}): {out[key]}")
+    return out
+
+
+#: The layouts of the iteration trade-off: seed-k4 and eight random K = 4 layouts (seeds 1-8).
+TRADEOFF_SEEDS = tuple(range(1, 9))
+
+#: Variants measured side by side: plain SCA, the default extrapolated SCA, and the default with
+#: the solver's length unit changed (a mathematically equivalent cone program: only the
+#: interior-point path differs, so any change in S-bar shows how sensitive the local optimum
+#: reached is to solver-level perturbations).
+TRADEOFF_VARIANTS = {
+    "plain SCA": {"extrapolate": False},
+    "extrapolation (default)": {},
+    "extrapolation, length unit 50 m": {"length_scale_m": 50.0},
+    "extrapolation, length unit 200 m": {"length_scale_m": 200.0},
+}
+
+
+def tradeoff() -> dict:
+    """Flight iterations, flight wall time and S-bar per variant on each layout, side by side."""
+    layouts = [("seed-k4", seed_scenario())] + [(f"random-k4-s{s}", random_scenario(4, 321, s)) for s in TRADEOFF_SEEDS]
+    out: dict[str, dict] = {}
+    for name, kwargs in TRADEOFF_VARIANTS.items():
+        rows = {}
+        for label, sc in layouts:
+            sol = solve(sc, Settings(**kwargs))
+            fl = sol.stages["flight_sca"]
+            rows[label] = {"flight_iterations": int(sum(lp.iterations for lp in fl.loops)),
+                           "flight_wall_s": fl.wall_time_s, "sbar": sol.average_sum_rate_bps_hz,
+                           "ipm_iterations": mean_ipm_iterations(fl)}
+            print(f"  tradeoff {name} {label}: {rows[label]}")
+        out[name] = rows
     return out
 
 
@@ -180,19 +224,38 @@ def render(data: dict) -> str:
     e = pv["extrapolation"]
     fl = e["flight_iterations"]
     per_it = e["stage_wall_s"]["flight_sca"] / max(fl, 1)
+    ipm = e.get("flight_ipm_iterations")
+    ipm_txt = f"{ipm:.0f} interior-point iterations per subproblem on average" if ipm else "interior-point iterations"
+    full_per_it = e.get("full_horizon_wall_per_iteration_s")
+    if full_per_it:
+        cost_ratio = full_per_it / per_it
+        need = int(np.floor(cost_ratio * e["full_horizon_iterations"] / 5.0))
+        ratio_why = (f"one full-horizon iteration costs {cost_ratio:.1f}x a flight iteration (N = {e['horizon_slots']} "
+                     f"against {e['flight_slots']} flight slots, both linear in slots) and the two need "
+                     f"{e['full_horizon_iterations']} and {fl} iterations; at this cost ratio 5x would need the flight "
+                     f"phase to converge in {need} iterations, so the fly-hover-fly reduction alone gives about "
+                     f"{cost_ratio:.0f}x")
+    else:
+        ratio_why = "per iteration the full horizon costs about N / (m - 1) times a flight iteration"
+    to = data.get("tradeoff", {})
+    dflt = to.get("extrapolation (default)", {})
+    if dflt:
+        its_all = [r["flight_iterations"] for r in dflt.values()]
+        its_why = (f"{fl - 15} over on seed-k4; on the {len(its_all)} trade-off layouts the default needs median "
+                   f"{np.median(its_all):.0f} (range {min(its_all)}-{max(its_all)}) iterations; the trade-off table "
+                   "below shows the alternatives measured")
+    else:
+        its_why = f"{fl - 15} over"
     rows = [
         ("wall per SCA iteration <= 1.2 x Clarabel solve time (K=4, K=8)", f"{r4:.2f}, {r8:.2f}", max(r4, r8) <= 1.2, ""),
         ("seed-k4 pipeline < 5 s wall", f"{e['pipeline_wall_s']:.1f} s", e["pipeline_wall_s"] < 5,
          f"{e['pipeline_wall_s'] - 5:.1f} s over: {fl} flight iterations x {per_it:.2f} s, almost all inside Clarabel "
-         "(about 50 interior-point iterations per subproblem); fewer iterations or a cheaper cone program are what is left"),
+         f"({ipm_txt})"),
         ("pipeline S-bar >= full-horizon S-bar", f"{e['pipeline_sbar']:.4f} vs {e['full_horizon_sbar']:.4f}",
          e["pipeline_sbar"] >= e["full_horizon_sbar"], "the full-horizon SCA optimises a superset and may end higher"),
-        ("pipeline >= 5x faster than full-horizon SCA", f"{e['speedup']:.1f}x", e["speedup"] >= 5,
-         f"the extrapolation speeds up both alike ({e['full_horizon_iterations']} full-horizon iterations); per iteration "
-         f"the full horizon costs about 3x (N = 321 versus m - 1 = 100 slots), so the ratio stays near 3x"),
+        ("pipeline >= 5x faster than full-horizon SCA", f"{e['speedup']:.1f}x", e["speedup"] >= 5, ratio_why),
         ("flight SCA converges (1e-4) in <= 15 iterations", f"{fl} (plain SCA: {pv['plain SCA']['flight_iterations']})",
-         fl <= 15, f"{fl - 15} over; which variables still move in the last iterations is not yet analysed "
-         "(a looser tolerance early, or a per-link power schedule, are the next things to try)"),
+         fl <= 15, its_why),
         ("K=16, N=401 end to end < 10 min, < 4 GiB", f"{k['wall_s']:.0f} s, {k['peak_rss_mib']:.0f} MiB peak RSS",
          k["wall_s"] < 600 and k["peak_rss_mib"] < 4096, "measured on a loaded machine: a quiet run is faster"),
     ]
@@ -222,6 +285,21 @@ def render(data: dict) -> str:
     for key, v in pv.items():
         lines.append(f"| {key} | {v['pipeline_wall_s']:.1f} | {v['full_horizon_wall_s']:.1f} | {v['speedup']:.1f}x | "
                      f"{v['pipeline_sbar']:.4f} | {v['full_horizon_sbar']:.4f} | {v['flight_iterations']} | {v['full_horizon_iterations']} |")
+    if to:
+        lines += ["", f"## Flight-phase iterations: the trade-off measured (seed-k4 and {len(dflt) - 1} random K = 4 layouts)", "",
+                  "Each variant solves the same layouts with the same settings otherwise. The length-unit rows are the "
+                  "same cone program in another unit (mathematically equivalent): their S-bar changes show how much the "
+                  "local optimum reached depends on solver-level perturbations.", "",
+                  "| variant | seed-k4 iterations | seed-k4 S-bar | median iterations | total flight wall (s) | "
+                  "mean S-bar | S-bar vs default per layout (min / max) | interior-point iterations per subproblem |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for name, rows_ in to.items():
+            its_v = [r["flight_iterations"] for r in rows_.values()]
+            rel = [100 * (rows_[lab]["sbar"] / dflt[lab]["sbar"] - 1) for lab in rows_ if lab in dflt]
+            w_ipm = sum(r["ipm_iterations"] * r["flight_iterations"] for r in rows_.values()) / max(1, sum(its_v))
+            lines.append(f"| {name} | {rows_['seed-k4']['flight_iterations']} | {rows_['seed-k4']['sbar']:.4f} | "
+                         f"{np.median(its_v):.0f} | {sum(r['flight_wall_s'] for r in rows_.values()):.1f} | "
+                         f"{np.mean([r['sbar'] for r in rows_.values()]):.4f} | {min(rel):+.2f}% / {max(rel):+.2f}% | {w_ipm:.0f} |")
     lines += ["", f"## Scaling (time per flight iteration ~ K^{sc['exponent_K']:.2f} x slots^{sc['exponent_slots']:.2f})", "",
               "| K | flight slots | wall/iter (s) | solve/iter (s) |", "|---|---|---|---|"]
     for r in sc["rows"]:
@@ -239,7 +317,7 @@ def main() -> None:
         return
     data = json.loads((OUT / "bench.json").read_text()) if (OUT / "bench.json").is_file() else {}
     for name, fn in (("overhead", overhead), ("pipeline_vs_full", pipeline_vs_full), ("ipopt", ipopt), ("profile", profile),
-                     ("scaling", scaling), ("k16", k16)):
+                     ("tradeoff", tradeoff), ("scaling", scaling), ("k16", k16)):
         if not only or name in only:
             print(f"bench: {name}")
             data[name] = fn()

@@ -93,7 +93,9 @@ def test_single_uav():
     assert check(sc, sol.q, sol.p).ok
     # alone, the UAV hovers straight above its BS at h_min with full power
     m = sol.extra["m"]
-    np.testing.assert_allclose(sol.q[0:2, 0, m], sc.bs_m[0, 0:2], atol=1e-3)
+    # the rate is flat to second order there, so a 1e-8 solver gap fixes the point only to about
+    # sqrt(1e-8) x the 100 m length scale = 1 cm
+    np.testing.assert_allclose(sol.q[0:2, 0, m], sc.bs_m[0, 0:2], atol=1e-2)
     assert sol.q[2, 0, m] == pytest.approx(sc.h_min_m, abs=1e-3)
     assert sol.p[0, m] == pytest.approx(sc.p_max_w, rel=1e-6)
 

@@ -82,8 +82,8 @@ def test_extrapolation_saves_iterations(benchmark):
 def test_ipopt_side_by_side(benchmark):
     """IPOPT (CasADi, the [baselines] extra pinned in requirements.lock) on the full non-convex
     problem from the pipeline's start, side by side: its answer goes through the same checker, and
-    the pipeline takes less time. (Rates are recorded, not ordered: on this short horizon IPOPT
-    found a higher S-bar than the fly-hover-fly pipeline, on seed-k4 a lower one; BENCHMARKS.md.)"""
+    the pipeline takes less time. (Rates are recorded, not ordered: IPOPT is not tied to the
+    fly-hover-fly form and may end higher or lower; BENCHMARKS.md has seed-k4's pair.)"""
     from tpc.baselines import solve_ipopt
 
     sc = k4(N=61)
