@@ -39,10 +39,11 @@ bs_coord = st.floats(-120.0, 120.0, allow_nan=False)
 
 
 @settings(max_examples=6)
-@given(st.lists(st.tuples(bs_coord, bs_coord), min_size=2, max_size=3, unique=True))
-def test_rate_sca_iterates_feasible_and_monotone(bs_xy):
+@given(st.lists(st.tuples(bs_coord, bs_coord), min_size=2, max_size=3, unique=True), st.booleans())
+def test_rate_sca_iterates_feasible_and_monotone(bs_xy, polish):
     """Property: from a feasible start, every accepted SCA iterate passes the exact constraint
-    check and the true objective never decreases by more than MONOTONE_SLACK (relative)."""
+    check and the true objective never decreases by more than MONOTONE_SLACK (relative), with
+    and without the power polish."""
     sc = crossing_scenario(len(bs_xy), bs_xy, N=41)
     q_h = np.array([[x, y, 100.0] for x, y in bs_xy]).T  # hover above the BSs,
     q_h[2] = 100.0 + 20.0 * np.arange(sc.K)  # in layers, so hover points are d_min apart
@@ -55,7 +56,7 @@ def test_rate_sca_iterates_feasible_and_monotone(bs_xy):
         q0 = fix.q
     p0 = np.full((sc.K, m - 1), sc.p_max_w)
     obs = Collect()
-    res = rate_sca(block, q0, p0, Settings(), stage="flight", tol=1e-6, max_iter=8, observer=obs)
+    res = rate_sca(block, q0, p0, Settings(), stage="flight", tol=1e-6, max_iter=8, observer=obs, polish=polish)
     accepted = [(r, q, p) for r, q, p in obs.iterates if r.accepted]
     assert len(accepted) >= 2
     last = -np.inf

@@ -359,7 +359,7 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
             continue
         res = rate_sca(block, leg.q, p0, settings, stage=name, tol=settings.sca_tol,
                        max_iter=settings.sca_max_iter, observer=observer,
-                       fix_power=scheme == "trajectory-only", fix_trajectory=scheme == "power-only")
+                       fix_power=scheme == "trajectory-only", fix_trajectory=scheme == "power-only", polish=True)
         loops.append(res)
         solved[name] = (res.q, res.p)
     outcome = "skipped" if m == 1 else ",".join(lp.outcome.value for lp in loops)
@@ -394,7 +394,7 @@ def solve_full_horizon(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, setti
     start = scenario.uav_start_m.T.copy()
     block = Block(scenario=scenario, M=N, left=start, right=start)
     res = rate_sca(block, q0[:, :, 1:N + 1], p0[:, 1:N + 1], settings, stage="full-horizon",
-                   tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=observer)
+                   tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=observer, polish=True)
     q = q0.copy()
     p = np.zeros_like(p0)
     q[:, :, 1:N + 1] = res.q

@@ -43,6 +43,17 @@ class Settings:
             beta times the last step, powers scaled geometrically) when that point is feasible and
             has a higher true objective; beta doubles up to 8 while this succeeds. Keeps the
             objective monotone; cuts iterations roughly threefold on seed-k4.
+        power_polish_steps: 50, [0, 10000]. Before an SCA step, up to this many projected-
+            gradient steps on the exact sum rate in the powers alone, positions fixed
+            (:mod:`tpc.algorithms.power`); each slot's sum rate can only rise. It removes the
+            slow geometric power tail of the sqrt(p) surrogate; 0 turns it off. Used in the
+            flight phase and the full-horizon SCA, not in the hover stage: there a link that
+            fades fast leaves its UAV's hover point to the interior-point solver's tie-breaking
+            (on seed-k4 the switched-off UAV 2's hover point then drifts about 200 m).
+        power_polish_below: 1e-2, (0, inf]. Polish only once the last SCA step changed the true
+            objective by at most this (relative): in the tail. Polishing from the first step
+            (inf) converges fastest but commits early to switching links off, which the sqrt(p)
+            surrogate cannot undo, and ends lower on average (BENCHMARKS.md, trade-off table).
         run_benchmark: True. Also run the full-horizon SCA "benchmark strategy" (seed §V) in
             :func:`tpc.pipeline.solve_with_benchmark`.
     """
@@ -61,6 +72,8 @@ class Settings:
     solver_max_iter: int = 200
     backend: str = "clarabel"
     extrapolate: bool = True
+    power_polish_steps: int = 50
+    power_polish_below: float = 1e-2
     run_benchmark: bool = True
 
     def __post_init__(self) -> None:
@@ -79,6 +92,11 @@ class Settings:
         _int("solver_max_iter", self.solver_max_iter, 1, 10000)
         if self.backend not in ("clarabel", "cvxpy"):
             raise SettingsError(f"setting 'backend' = {self.backend!r}: must be 'clarabel' or 'cvxpy'")
+        _int("power_polish_steps", self.power_polish_steps, 0, 10000)
+        if not (isinstance(self.power_polish_below, (int, float)) and not isinstance(self.power_polish_below, bool)
+                and self.power_polish_below > 0):
+            raise SettingsError(f"setting 'power_polish_below' = {self.power_polish_below!r}: must be a number > 0 "
+                                "(inf polishes before every step)")
         if not isinstance(self.extrapolate, bool):
             raise SettingsError(f"setting 'extrapolate' = {self.extrapolate!r}: must be a bool")
         if not isinstance(self.run_benchmark, bool):

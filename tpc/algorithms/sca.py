@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from tpc import model
+from tpc.algorithms.power import polish_power
 from tpc.convex import Block, SolveInfo, solve_fpp_step, solve_rate_step
 from tpc.observe import Observer
 from tpc.settings import Settings
@@ -187,8 +188,13 @@ def rate_sca(
     observer: Observer,
     fix_power: bool = False,
     fix_trajectory: bool = False,
+    polish: bool = False,
 ) -> LoopResult:
     """Seed Algorithm 1 on a block from a feasible (q0 [3,K,M], p0 [K,M]).
+
+    With ``polish`` (and ``settings.power_polish_steps`` > 0), once a step has changed the true
+    objective by at most ``settings.power_polish_below`` (relative), the powers of each expansion
+    point are first moved uphill on the exact objective (:func:`tpc.algorithms.power.polish_power`).
 
     Each step maximises the concave surrogate (a global minoriser, tight at the expansion point),
     so the true objective cannot decrease except by solver inaccuracy; a step that loses more
@@ -203,6 +209,7 @@ def rate_sca(
     outcome, reason = Outcome.MAX_ITER, f"reached {max_iter} iterations"
     prev: tuple[np.ndarray, np.ndarray] | None = None
     beta = 1.0
+    last_change = np.inf
     for it in range(1, max_iter + 1):
         t0 = time.perf_counter()
         q_exp, p_exp = q, p
@@ -213,6 +220,8 @@ def rate_sca(
                 beta = min(2.0 * beta, EXTRAPOLATION_MAX)
             else:
                 beta = 1.0
+        if polish and settings.power_polish_steps and not fix_power and last_change <= settings.power_polish_below:
+            p_exp = polish_power(block.scenario, q_exp, p_exp, settings.power_polish_steps)
         qn, pn, info = solve_rate_step(
             block, q_exp, p_exp, settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
         )
@@ -243,6 +252,7 @@ def rate_sca(
             break
         hist.append(_record(it, info, True, true_obj=fn, sur=info.objective, min_sep=_min_sep(qn), wall=wall))
         change = abs(fn - f) / max(abs(f), 1e-12)
+        last_change = change
         prev = (q, p)
         q, p, f = qn, pn, fn
         observer.iteration(stage, hist[-1], block.with_anchors(q), p)

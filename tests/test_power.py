@@ -1,0 +1,85 @@
+"""The power polish (tpc.algorithms.power): exact gradient, box-feasible and per-slot monotone
+output, and the known optimum of a single link."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from tests.helpers import tiny
+from tpc import model
+from tpc.algorithms.power import _gradient, polish_power
+
+
+def _gains(sc, q):
+    return sc.gamma0_per_w / model.sq_distances_m2(q, sc.bs_m)
+
+
+def _slot_sum_rate_nats(sc, q, p):
+    return model.rates_nats(q, p, sc.gamma0_per_w, sc.bs_m).sum(axis=0)
+
+
+coord = st.floats(-300.0, 300.0, allow_nan=False)
+frac = st.floats(0.0, 1.0, allow_nan=False)
+
+
+@settings(max_examples=25)
+@given(K=st.integers(1, 4), T=st.integers(1, 5), data=st.data())
+def test_polish_is_box_feasible_and_never_lowers_a_slot(K, T, data):
+    """Property: for any positions and powers in [0, P_max], every slot's exact sum rate after the
+    polish is at least its rate before, and the powers stay in [0, P_max]."""
+    sc = tiny(K=K, N=4)
+    xy = data.draw(arrays(float, (2, K, T), elements=coord))
+    z = data.draw(arrays(float, (1, K, T), elements=st.floats(100.0, 200.0)))
+    q = np.concatenate([xy, z])
+    p = data.draw(arrays(float, (K, T), elements=frac)) * sc.p_max_w
+    out = polish_power(sc, q, p, steps=30)
+    assert out.shape == p.shape
+    assert np.all(out >= 0.0) and np.all(out <= sc.p_max_w)
+    before, after = _slot_sum_rate_nats(sc, q, p), _slot_sum_rate_nats(sc, q, out)
+    assert np.all(after >= before - 1e-12 * np.abs(before))
+
+
+def test_gradient_matches_central_differences():
+    sc = tiny(K=3, N=4)
+    rng = np.random.default_rng(5)
+    q = np.concatenate([rng.uniform(-100, 300, (2, 3, 4)), rng.uniform(100, 200, (1, 3, 4))])
+    p = rng.uniform(0.2, 0.8, (3, 4))
+    g = _gains(sc, q)
+    grad = _gradient(sc, g, p)
+    h = 1e-6
+    for j in range(3):
+        e = np.zeros_like(p)
+        e[j] = h
+        fd = (_slot_sum_rate_nats(sc, q, p + e) - _slot_sum_rate_nats(sc, q, p - e)) / (2 * h)
+        np.testing.assert_allclose(grad[j], fd, rtol=1e-5)
+
+
+def test_single_link_goes_to_full_power():
+    """Alone, the rate grows with power, so the optimum is P_max in every slot."""
+    sc = tiny(K=1, N=4)
+    q = np.array([[[40.0, 0.0, 300.0]], [[60.0, 0.0, 0.0]], [[100.0, 150.0, 200.0]]])
+    out = polish_power(sc, q, np.full((1, 3), 0.01 * sc.p_max_w), steps=20)
+    np.testing.assert_array_equal(out, np.full((1, 3), sc.p_max_w))
+
+
+def test_strong_cross_interference_switches_a_link_off():
+    """Two UAVs each right above the OTHER's BS (and far from their own): either link alone is
+    worth more than both together, so from equal powers the polish ends at one link off, with
+    the other at P_max; its sum rate beats both links on."""
+    sc = tiny(K=2, N=4, bs_m=[[0.0, 0.0, 0.0], [50.0, 0.0, 0.0]], uav_start_m=[[0.0, 0.0, 150.0], [100.0, 0.0, 150.0]])
+    q = np.array([[[50.0], [0.0]], [[0.0], [0.0]], [[100.0], [100.0]]])  # UAV 0 above BS 1 and vice versa
+    out = polish_power(sc, q, np.array([[0.6], [0.5]]) * sc.p_max_w, steps=200)
+    assert sorted(out[:, 0].tolist()) == [0.0, sc.p_max_w]
+    both = _slot_sum_rate_nats(sc, q, np.full((2, 1), sc.p_max_w))
+    assert _slot_sum_rate_nats(sc, q, out)[0] > both[0]
+
+
+def test_zero_steps_returns_the_clipped_input():
+    sc = tiny(K=2, N=4)
+    q = np.zeros((3, 2, 2)) + np.array([0.0, 0.0, 150.0])[:, None, None]
+    q[0, 1] = 100.0
+    p = np.array([[0.5, 2.0], [-1.0, 0.3]])
+    np.testing.assert_array_equal(polish_power(sc, q, p, steps=0), np.clip(p, 0.0, sc.p_max_w))
