@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
 .DEFAULT_GOAL := help
-.PHONY: help install replicate test test-fast bench sweep lock clean
+.PHONY: help install replicate test test-fast bench bench-scaling sweep lock clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*## "} {printf "  make %-11s %s\n", $$1, $$2}'
@@ -27,7 +27,10 @@ test: $(STAMP) ## run the whole test suite (property tests derandomised), then r
 	$(BIN)/python -m replication.reliability
 
 test-fast: $(STAMP) ## the test suite without the slow end-to-end tests
-	$(BIN)/python -m pytest -p no:cacheprovider -m "not slow"
+	$(BIN)/python -m pytest -p no:cacheprovider -m "not slow and not scaling"
+
+bench-scaling: $(STAMP) ## the scaling grid and the K=16 run as pytest-benchmarks (not in make test), timed
+	mkdir -p results/bench && $(BIN)/python -m pytest -p no:cacheprovider -m scaling tests/benchmarks --benchmark-enable --benchmark-json results/bench/pytest-scaling.json
 
 bench: $(STAMP) ## full benchmarks (overhead, pipeline vs full horizon, scaling, K=16): results/bench/, BENCHMARKS.md
 	$(BIN)/python -m replication.bench

@@ -43,17 +43,17 @@ def random_scenario(K: int, slots: int, seed: int, side_m: float = 800.0, name: 
     return base.replace(name=name or f"random-k{K}-n{slots}-s{seed}", slots=slots, uav_start_m=starts, bs_m=bss)
 
 
-def flight_iterations(sc: Scenario, settings: Settings, iters: int, slots: int | None = None):
+def flight_iterations(sc: Scenario, settings: Settings, iters: int):
     """Per-iteration records of the flight-phase SCA on ``sc`` (hover and m from the pipeline's
-    first two steps; with ``slots`` the leg is cut to that many free slots by moving the hover
-    point along the start's straight line, keeping it reachable)."""
+    first two steps), with the power polish run before EVERY step (an upper bound on its cost
+    per iteration; the pipeline runs it in the tail only)."""
     from tpc.pipeline import fewest_slots, find_hover_points
 
     hp, _ = find_hover_points(sc, settings, Observer())
     m, _, out, _, _ = fewest_slots(sc, hp.q_h, settings, Observer())
     block = leg_block(sc, hp.q_h, m)
-    res = rate_sca(block, out.q, np.full((sc.K, m - 1), sc.p_max_w), settings, stage="flight", tol=1e-12,
-                   max_iter=iters, observer=Observer())
+    res = rate_sca(block, out.q, np.full((sc.K, m - 1), sc.p_max_w), settings.replace(power_polish_below=float("inf")),
+                   stage="flight", tol=1e-12, max_iter=iters, observer=Observer(), polish=True)
     return m, [r for r in res.history if r.iteration >= 2]
 
 
@@ -79,50 +79,80 @@ def overhead() -> dict:
     return out
 
 
+#: SCA variants compared with the full-horizon SCA under the same settings: the seed's Algorithm 1,
+#: with the extrapolated expansion points, and the default (extrapolation and the tail power polish).
+PVF_VARIANTS = {
+    "plain SCA (seed Algorithm 1)": {"extrapolate": False, "power_polish_steps": 0},
+    "extrapolation": {"power_polish_steps": 0},
+    "extrapolation + tail power polish (default)": {},
+}
+DEFAULT_VARIANT = "extrapolation + tail power polish (default)"
+
+
+def _pipeline_and_full(sc: Scenario, st: Settings) -> dict:
+    t0 = time.perf_counter()
+    sol = solve(sc, st)
+    t_pipe = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    bench = solve_full_horizon(sc, sol.start_q, sol.start_p, st)
+    t_full = time.perf_counter() - t0
+    fh = bench.stages["full_horizon_sca"]
+    return {
+        "pipeline_wall_s": t_pipe, "full_horizon_wall_s": t_full, "speedup": t_full / t_pipe,
+        "pipeline_sbar": sol.average_sum_rate_bps_hz, "full_horizon_sbar": bench.average_sum_rate_bps_hz,
+        "pipeline_solver_s": float(sum(s.to_dict()["solver_time_s"] for s in sol.stages.values())),
+        "full_horizon_solver_s": float(fh.to_dict()["solver_time_s"]),
+        "flight_iterations": int(sum(lp.iterations for lp in sol.stages["flight_sca"].loops)),
+        "full_horizon_iterations": int(fh.loops[0].iterations),
+        "stage_wall_s": {k: v.wall_time_s for k, v in sol.stages.items()},
+        "flight_ipm_iterations": mean_ipm_iterations(sol.stages["flight_sca"]),
+        "full_horizon_ipm_iterations": mean_ipm_iterations(fh),
+        "flight_slots": int(sum(lp.q.shape[2] for lp in sol.stages["flight_sca"].loops)),
+        "horizon_slots": int(sc.N),
+        "full_horizon_wall_per_iteration_s": fh.wall_time_s / max(1, fh.loops[0].iterations),
+    }
+
+
 def pipeline_vs_full() -> dict:
     sc = seed_scenario()
     out = {}
-    for ex in (True, False):
-        st = Settings(extrapolate=ex)
-        t0 = time.perf_counter()
-        sol = solve(sc, st)
-        t_pipe = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        bench = solve_full_horizon(sc, sol.start_q, sol.start_p, st)
-        t_full = time.perf_counter() - t0
-        key = "extrapolation" if ex else "plain SCA"
-        out[key] = {
-            "pipeline_wall_s": t_pipe, "full_horizon_wall_s": t_full, "speedup": t_full / t_pipe,
-            "pipeline_sbar": sol.average_sum_rate_bps_hz, "full_horizon_sbar": bench.average_sum_rate_bps_hz,
-            "pipeline_solver_s": float(sum(s.to_dict()["solver_time_s"] for s in sol.stages.values())),
-            "full_horizon_solver_s": float(bench.stages["full_horizon_sca"].to_dict()["solver_time_s"]),
-            "flight_iterations": int(sum(lp.iterations for lp in sol.stages["flight_sca"].loops)),
-            "full_horizon_iterations": int(bench.stages["full_horizon_sca"].loops[0].iterations),
-            "stage_wall_s": {k: v.wall_time_s for k, v in sol.stages.items()},
-            "flight_ipm_iterations": mean_ipm_iterations(sol.stages["flight_sca"]),
-            "full_horizon_ipm_iterations": mean_ipm_iterations(bench.stages["full_horizon_sca"]),
-            "flight_slots": int(sum(lp.q.shape[2] for lp in sol.stages["flight_sca"].loops)),
-            "horizon_slots": int(sc.N),
-            "full_horizon_wall_per_iteration_s": bench.stages["full_horizon_sca"].wall_time_s
-            / max(1, bench.stages["full_horizon_sca"].loops[0].iterations),
-        }
+    for key, kwargs in PVF_VARIANTS.items():
+        out[key] = _pipeline_and_full(sc, Settings(**kwargs))
         print(f"  pipeline vs full ({key}): {out[key]}")
     return out
 
 
-#: The layouts of the iteration trade-off: seed-k4 and eight random K = 4 layouts (seeds 1-8).
-TRADEOFF_SEEDS = tuple(range(1, 9))
+#: Random K = 4 layouts on which the pipeline and the full-horizon SCA are compared (default settings).
+PVF_RANDOM_SEEDS = tuple(range(1, 9))
 
-#: Variants measured side by side: plain SCA, the default extrapolated SCA, and the default with
-#: the solver's length unit changed (a mathematically equivalent cone program: only the
-#: interior-point path differs, so any change in S-bar shows how sensitive the local optimum
-#: reached is to solver-level perturbations).
+
+def pipeline_vs_full_random() -> dict:
+    """The same side-by-side comparison on random K = 4 layouts: is either S-bar higher by rule?"""
+    rows = {}
+    for seed in PVF_RANDOM_SEEDS:
+        r = _pipeline_and_full(random_scenario(4, 321, seed), Settings())
+        rows[f"random-k4-s{seed}"] = {k: r[k] for k in ("pipeline_wall_s", "full_horizon_wall_s", "pipeline_sbar",
+                                                      "full_horizon_sbar", "flight_iterations", "full_horizon_iterations")}
+        print(f"  pipeline vs full random s{seed}: {rows[f'random-k4-s{seed}']}")
+    return rows
+
+
+#: The layouts of the iteration trade-off: seed-k4 and random K = 4 layouts (seeds 1-20). The
+#: default power_polish_below was chosen on seed-k4 and seeds 1-8 and checked on seeds 11-30.
+TRADEOFF_SEEDS = tuple(range(1, 21))
+
+#: Variants measured side by side. The length-unit rows are the default's cone programs in another
+#: unit (mathematically equivalent: only the interior-point path differs), so their S-bar changes
+#: show how sensitive the local optimum reached is to solver-level perturbations.
 TRADEOFF_VARIANTS = {
-    "plain SCA": {"extrapolate": False},
-    "extrapolation (default)": {},
-    "extrapolation, length unit 50 m": {"length_scale_m": 50.0},
-    "extrapolation, length unit 200 m": {"length_scale_m": 200.0},
+    "extrapolation, no power polish": {"power_polish_steps": 0},
+    "tail power polish, from change <= 1e-2 (default)": {},
+    "power polish from change <= 3e-2": {"power_polish_below": 3e-2},
+    "power polish before every step": {"power_polish_below": float("inf")},
+    "default, length unit 50 m": {"length_scale_m": 50.0},
+    "default, length unit 200 m": {"length_scale_m": 200.0},
 }
+TRADEOFF_DEFAULT = "tail power polish, from change <= 1e-2 (default)"
 
 
 def tradeoff() -> dict:
@@ -221,7 +251,7 @@ def render(data: dict) -> str:
     ]
     ok = lambda b: "yes" if b else "no"  # noqa: E731
     r4, r8 = o["K=4 seed-k4 / clarabel"]["median_ratio"], o["K=8 random / clarabel"]["median_ratio"]
-    e = pv["extrapolation"]
+    e = pv[DEFAULT_VARIANT]
     fl = e["flight_iterations"]
     per_it = e["stage_wall_s"]["flight_sca"] / max(fl, 1)
     ipm = e.get("flight_ipm_iterations")
@@ -238,7 +268,7 @@ def render(data: dict) -> str:
     else:
         ratio_why = "per iteration the full horizon costs about N / (m - 1) times a flight iteration"
     to = data.get("tradeoff", {})
-    dflt = to.get("extrapolation (default)", {})
+    dflt = to.get(TRADEOFF_DEFAULT, {})
     if dflt:
         its_all = [r["flight_iterations"] for r in dflt.values()]
         its_why = (f"{fl - 15} over on seed-k4; on the {len(its_all)} trade-off layouts the default needs median "
@@ -246,15 +276,24 @@ def render(data: dict) -> str:
                    "below shows the alternatives measured")
     else:
         its_why = f"{fl - 15} over"
+    rnd = data.get("pipeline_vs_full_random", {})
+    sbar_why = "the full-horizon SCA optimises a superset and may end higher"
+    if rnd:
+        diffs = [100 * (r["pipeline_sbar"] / r["full_horizon_sbar"] - 1) for r in rnd.values()]
+        wins, losses = sum(d > 1e-3 for d in diffs), sum(d < -1e-3 for d in diffs)
+        sbar_why = (f"{100 * (e['pipeline_sbar'] / e['full_horizon_sbar'] - 1):+.2f}% on seed-k4; on {len(diffs)} random "
+                    f"layouts the pipeline ends higher in {wins} and lower in {losses} (median {np.median(diffs):+.2f}%, "
+                    f"range {min(diffs):+.2f}% to {max(diffs):+.2f}%): both are SCA from the same start and stop at "
+                    "different local optima, and neither is higher by rule")
     rows = [
         ("wall per SCA iteration <= 1.2 x Clarabel solve time (K=4, K=8)", f"{r4:.2f}, {r8:.2f}", max(r4, r8) <= 1.2, ""),
         ("seed-k4 pipeline < 5 s wall", f"{e['pipeline_wall_s']:.1f} s", e["pipeline_wall_s"] < 5,
          f"{e['pipeline_wall_s'] - 5:.1f} s over: {fl} flight iterations x {per_it:.2f} s, almost all inside Clarabel "
          f"({ipm_txt})"),
         ("pipeline S-bar >= full-horizon S-bar", f"{e['pipeline_sbar']:.4f} vs {e['full_horizon_sbar']:.4f}",
-         e["pipeline_sbar"] >= e["full_horizon_sbar"], "the full-horizon SCA optimises a superset and may end higher"),
+         e["pipeline_sbar"] >= e["full_horizon_sbar"], sbar_why),
         ("pipeline >= 5x faster than full-horizon SCA", f"{e['speedup']:.1f}x", e["speedup"] >= 5, ratio_why),
-        ("flight SCA converges (1e-4) in <= 15 iterations", f"{fl} (plain SCA: {pv['plain SCA']['flight_iterations']})",
+        ("flight SCA converges (1e-4) in <= 15 iterations", f"{fl} (plain SCA: {pv['plain SCA (seed Algorithm 1)']['flight_iterations']})",
          fl <= 15, its_why),
         ("K=16, N=401 end to end < 10 min, < 4 GiB", f"{k['wall_s']:.0f} s, {k['peak_rss_mib']:.0f} MiB peak RSS",
          k["wall_s"] < 600 and k["peak_rss_mib"] < 4096, "measured on a loaded machine: a quiet run is faster"),
@@ -279,17 +318,31 @@ def render(data: dict) -> str:
     for key, v in o.items():
         lines.append(f"| {key} | {v['flight_slots']} | {v['median_wall_s']:.3f} | {v['median_solve_s']:.3f} | "
                      f"{v['median_compile_s']:.3f} | {v['median_ratio']:.2f} |")
-    lines += ["", "## Pipeline versus full-horizon SCA (seed-k4, same start and settings)", "",
+    lines += ["", "## Pipeline versus full-horizon SCA (seed-k4, same start; each row one settings variant for both)", "",
               "| SCA variant | pipeline wall (s) | full-horizon wall (s) | speedup | pipeline S-bar | full-horizon S-bar | flight iterations | full-horizon iterations |",
               "|---|---|---|---|---|---|---|---|"]
     for key, v in pv.items():
         lines.append(f"| {key} | {v['pipeline_wall_s']:.1f} | {v['full_horizon_wall_s']:.1f} | {v['speedup']:.1f}x | "
                      f"{v['pipeline_sbar']:.4f} | {v['full_horizon_sbar']:.4f} | {v['flight_iterations']} | {v['full_horizon_iterations']} |")
+    if rnd:
+        lines += ["", f"## Pipeline versus full-horizon SCA on {len(rnd)} random K = 4 layouts (default settings)", "",
+                  "| layout | pipeline wall (s) | full-horizon wall (s) | pipeline S-bar | full-horizon S-bar | difference | "
+                  "flight iterations | full-horizon iterations |", "|---|---|---|---|---|---|---|---|"]
+        for lab, r in rnd.items():
+            lines.append(f"| {lab} | {r['pipeline_wall_s']:.1f} | {r['full_horizon_wall_s']:.1f} | {r['pipeline_sbar']:.4f} | "
+                         f"{r['full_horizon_sbar']:.4f} | {100 * (r['pipeline_sbar'] / r['full_horizon_sbar'] - 1):+.2f}% | "
+                         f"{r['flight_iterations']} | {r['full_horizon_iterations']} |")
+        tp = sum(r["pipeline_wall_s"] for r in rnd.values())
+        tf = sum(r["full_horizon_wall_s"] for r in rnd.values())
+        lines.append(f"| total | {tp:.1f} | {tf:.1f} | | | | | |")
+        lines += ["", f"Over these layouts the pipeline takes {tp:.1f} s against {tf:.1f} s ({tf / tp:.1f}x)."]
     if to:
         lines += ["", f"## Flight-phase iterations: the trade-off measured (seed-k4 and {len(dflt) - 1} random K = 4 layouts)", "",
                   "Each variant solves the same layouts with the same settings otherwise. The length-unit rows are the "
                   "same cone program in another unit (mathematically equivalent): their S-bar changes show how much the "
-                  "local optimum reached depends on solver-level perturbations.", "",
+                  "local optimum reached depends on solver-level perturbations. The default threshold of the power "
+                  "polish was chosen among 3e-3, 1e-2, 3e-2, 1e-1 and every step on seed-k4 and random layouts 1-8, "
+                  "then checked on layouts 11-30 (not in this table).", "",
                   "| variant | seed-k4 iterations | seed-k4 S-bar | median iterations | total flight wall (s) | "
                   "mean S-bar | S-bar vs default per layout (min / max) | interior-point iterations per subproblem |",
                   "|---|---|---|---|---|---|---|---|"]
@@ -316,7 +369,8 @@ def main() -> None:
         (REPO / "BENCHMARKS.md").write_text(render(json.loads((OUT / "bench.json").read_text())))
         return
     data = json.loads((OUT / "bench.json").read_text()) if (OUT / "bench.json").is_file() else {}
-    for name, fn in (("overhead", overhead), ("pipeline_vs_full", pipeline_vs_full), ("ipopt", ipopt), ("profile", profile),
+    for name, fn in (("overhead", overhead), ("pipeline_vs_full", pipeline_vs_full),
+                     ("pipeline_vs_full_random", pipeline_vs_full_random), ("ipopt", ipopt), ("profile", profile),
                      ("tradeoff", tradeoff), ("scaling", scaling), ("k16", k16)):
         if not only or name in only:
             print(f"bench: {name}")

@@ -26,7 +26,7 @@ def k4(N=121):
 
 def test_modelling_overhead_ratio(benchmark):
     """Wall time per flight-phase SCA iteration over Clarabel's own solve time, median from the
-    2nd iteration on (the direct Clarabel backend)."""
+    2nd iteration on (the direct Clarabel backend), with the power polish before every step."""
     sc = k4()
     st = Settings()
     hp, _ = find_hover_points(sc, st, Observer())
@@ -34,8 +34,8 @@ def test_modelling_overhead_ratio(benchmark):
     block = leg_block(sc, hp.q_h, m)
 
     def run():
-        return rate_sca(block, out.q, np.full((sc.K, m - 1), sc.p_max_w), st, stage="flight", tol=1e-12,
-                        max_iter=6, observer=Observer())
+        return rate_sca(block, out.q, np.full((sc.K, m - 1), sc.p_max_w), st.replace(power_polish_below=float("inf")),
+                        stage="flight", tol=1e-12, max_iter=6, observer=Observer(), polish=True)
 
     res = benchmark.pedantic(run, rounds=1, iterations=1)
     recs = [r for r in res.history if r.iteration >= 2 and r.solve_time_s > 0]
@@ -96,3 +96,20 @@ def test_ipopt_side_by_side(benchmark):
     assert r.check.sum_rate_bps_hz.shape == (sc.N,) and np.isfinite(r.check.worst_violation)
     benchmark.extra_info["pipeline_sbar"] = sol.average_sum_rate_bps_hz
     assert t_pipe < r.wall_time_s
+
+
+def test_per_stage_times_account_for_the_pipeline(benchmark):
+    """Per-stage wall times (hover, fewest slots, init, flight SCA, assembly), recorded; together
+    they account for the pipeline's wall time (nothing slow happens between stages)."""
+    sc = k4()
+
+    def run():
+        t0 = time.perf_counter()
+        sol = solve(sc, Settings())
+        return sol, time.perf_counter() - t0
+
+    sol, wall = benchmark.pedantic(run, rounds=1, iterations=1)
+    stages = {k: v.wall_time_s for k, v in sol.stages.items()}
+    benchmark.extra_info.update({"wall_s": wall, **{f"{k}_s": v for k, v in stages.items()}})
+    assert set(stages) == {"hover", "fewest_slots", "init", "flight_sca", "assembly"}
+    assert 0.8 * wall <= sum(stages.values()) <= wall
