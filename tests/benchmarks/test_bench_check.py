@@ -113,3 +113,18 @@ def test_per_stage_times_account_for_the_pipeline(benchmark):
     benchmark.extra_info.update({"wall_s": wall, **{f"{k}_s": v for k, v in stages.items()}})
     assert set(stages) == {"hover", "fewest_slots", "init", "flight_sca", "assembly"}
     assert 0.8 * wall <= sum(stages.values()) <= wall
+
+
+def test_power_polish_saves_iterations(benchmark):
+    """Flight-phase iterations to converge (1e-4), with and without the tail power polish, side by
+    side; the polish must not cost S-bar beyond the SCA's own tolerance here."""
+    sc = k4()
+
+    def both():
+        return solve(sc, Settings(power_polish_steps=0)), solve(sc, Settings())
+
+    off, on = benchmark.pedantic(both, rounds=1, iterations=1)
+    its = {name: sum(lp.iterations for lp in sol.stages["flight_sca"].loops) for name, sol in (("off", off), ("on", on))}
+    benchmark.extra_info.update({f"flight_iterations_polish_{k}": v for k, v in its.items()})
+    assert its["on"] < its["off"]
+    assert on.average_sum_rate_bps_hz >= off.average_sum_rate_bps_hz * (1 - 1e-3)
