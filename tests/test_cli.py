@@ -107,9 +107,12 @@ def test_interrupted_solve_leaves_nothing_behind(tmp_path, reliability, sig):
 
 
 def test_infeasible_scenario_exits_3_naming_the_stage(tmp_path, capsys, reliability):
-    """Two UAVs that must swap places in a 0.5 m altitude band with 3 flying slots: no
-    collision-free flight exists; the CLI says which stage and what to change, exit 3."""
-    text = (SMALL.replace("slots = 41", "slots = 7").replace("h_max_m = 200.0", "h_max_m = 100.5")
+    """Two UAVs that must swap places in a 0.5 m altitude band with 2 flying slots: no
+    collision-free flight exists; the CLI says which stage and what to change, exit 3. (P_max is
+    low enough for the links to be noise-limited, so the best hover has both links on and the
+    swap is needed: with one link off the off UAV could simply stay.)"""
+    text = (SMALL.replace("slots = 41", "slots = 5").replace("h_max_m = 200.0", "h_max_m = 100.5")
+            .replace("p_max_w = 1.0", "p_max_w = 1.0e-4")
             .replace("[[0, 0, 100], [30, 0, 100]]", "[[0, 0, 100], [20, 0, 100]]")
             .replace("[[100, 0, 0], [-40, 80, 0]]", "[[20, 0, 0], [0, 0, 0]]"))
     scen = tmp_path / "swap.toml"
@@ -120,7 +123,7 @@ def test_infeasible_scenario_exits_3_naming_the_stage(tmp_path, capsys, reliabil
     suggested = int(re.search(r"slots = (\d+) is solvable", err).group(1))
     assert not (tmp_path / "o").exists()
     # and the suggested horizon really suffices
-    scen.write_text(text.replace("slots = 7", f"slots = {suggested}"))
+    scen.write_text(text.replace("slots = 5", f"slots = {suggested}"))
     assert main(["solve", str(scen), "--out", str(tmp_path / "o"), "--quiet"]) == 0
     reliability("infeasible scenario (no collision-free flight in half the horizon)",
                 "exit 3, one line naming the stage and the remedy")

@@ -4,6 +4,7 @@ output, and the known optimum of a single link."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -83,3 +84,53 @@ def test_zero_steps_returns_the_clipped_input():
     q[0, 1] = 100.0
     p = np.array([[0.5, 2.0], [-1.0, 0.3]])
     np.testing.assert_array_equal(polish_power(sc, q, p, steps=0), np.clip(p, 0.0, sc.p_max_w))
+
+
+def test_best_on_off_is_the_brute_force_best_pattern():
+    import itertools
+
+    from tpc.algorithms.power import best_on_off
+
+    sc = tiny(K=3, N=4, bs_m=[[0.0, 0.0, 0.0], [60.0, 0.0, 0.0], [0.0, 70.0, 0.0]],
+              uav_start_m=[[0.0, 0.0, 150.0], [100.0, 0.0, 150.0], [0.0, 100.0, 150.0]])
+    q = np.array([[[60.0], [0.0], [10.0]], [[0.0], [70.0], [5.0]], [[100.0], [100.0], [100.0]]])
+    rate, p = best_on_off(sc, q)
+    brute = max(model.sum_rate_bps_hz(sc, q, np.array(pat, float)[:, None] * sc.p_max_w)[0]
+                for pat in itertools.product([0, 1], repeat=3) if any(pat))
+    assert rate == pytest.approx(brute, rel=1e-12)
+    assert set(np.unique(p)) <= {0.0, sc.p_max_w}
+    assert model.sum_rate_bps_hz(sc, q, p)[0] == pytest.approx(rate, rel=1e-12)
+
+
+def test_on_off_starts_find_the_two_link_time_sharing_optimum():
+    """A two-link layout (draw 2 of the K x P_max grid sweep at 1 W) on which the full-power hover
+    SCA keeps both links on although one link alone is worth far more: with the on/off starts
+    the hover sum rate reaches at least the best on/off pattern at the initial guess."""
+    from replication.common import seed_scenario
+    from tpc.algorithms.power import best_on_off
+    from tpc.observe import Observer
+    from tpc.pipeline import find_hover_points, initial_hover_guess
+    from tpc.settings import Settings
+    from tpc.sweep import draw_layout
+
+    base = seed_scenario()
+    starts, bss = draw_layout(2025, 2, 2, {"bs_square_m": 800.0, "start_spacing_m": 30.0}, base.h_min_m)
+    sc = base.replace(uav_start_m=starts.tolist(), bs_m=bss.tolist(), name="grid-k2-draw2")
+    plain, _ = find_hover_points(sc, Settings(hover_on_off_starts=False), Observer())
+    hp, rep = find_hover_points(sc, Settings(), Observer())
+    target, _ = best_on_off(sc, initial_hover_guess(sc))
+    assert plain.sum_rate_bps_hz < 0.9 * target  # the defect the starts fix
+    assert hp.sum_rate_bps_hz >= target * (1 - 1e-6)
+    assert rep.info["on_off_start"] is not None and sum(rep.info["on_off_start"]) == 1
+
+
+def test_greedy_on_off_above_the_exhaustive_limit_never_loses_to_all_on():
+    from tpc.algorithms.power import EXHAUSTIVE_ON_OFF_MAX_K, best_on_off
+
+    K = EXHAUSTIVE_ON_OFF_MAX_K + 1
+    sc = tiny(K=K, N=4, spacing=30.0)
+    rng = np.random.default_rng(2)
+    q = np.concatenate([rng.uniform(0, 400, (2, K, 1)), np.full((1, K, 1), 120.0)])
+    rate, p = best_on_off(sc, q)
+    assert rate >= model.sum_rate_bps_hz(sc, q, np.full((K, 1), sc.p_max_w))[0]
+    assert model.sum_rate_bps_hz(sc, q, p)[0] == pytest.approx(rate, rel=1e-12) and np.any(p > 0)

@@ -26,6 +26,7 @@ BAD = {
     "extrapolate": [1, "yes"],
     "power_polish_steps": [-1, 10001, 5.0, True],
     "power_polish_below": [0.0, -1e-2, float("nan"), "0.01", True],
+    "hover_on_off_starts": [1, "yes"],
     "run_benchmark": [0, "no"],
 }
 

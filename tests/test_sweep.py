@@ -237,11 +237,11 @@ def test_orthogonal_and_initial_from_one_pipeline_solution(tmp_path):
 
 
 def test_infeasible_scenario_is_a_failed_row_and_its_error_is_cached(tmp_path):
-    """An honest failure: two UAVs that must swap places in a 0.5 m altitude band with 3 flying
-    slots (as in test_cli). The pipeline row carries the InfeasibleScenarioError line; a derived
-    scheme then fails with the same line from the cache instead of solving again."""
-    fields = {**_tiny_fields(2, 7), "h_max_m": 100.5, "uav_start_m": [[0, 0, 100], [20, 0, 100]],
-              "bs_m": [[20, 0, 0], [0, 0, 0]]}
+    """An honest failure: two noise-limited UAVs that must swap places in a 0.5 m altitude band
+    with 2 flying slots (as in test_cli). The pipeline row carries the InfeasibleScenarioError
+    line; a derived scheme then fails with the same line from the cache instead of solving again."""
+    fields = {**_tiny_fields(2, 5), "h_max_m": 100.5, "uav_start_m": [[0, 0, 100], [20, 0, 100]],
+              "bs_m": [[20, 0, 0], [0, 0, 0]], "p_max_w": 1e-4}
     spec = _spec("pipeline", scenario=Scenario(**fields).to_dict(), settings=sw.Settings().to_dict(),
                  cache_dir=str(tmp_path))
     out = sw.run_task(spec)

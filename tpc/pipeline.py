@@ -18,6 +18,7 @@ import numpy as np
 from tpc import model
 from tpc.algorithms.assembly import assemble
 from tpc.algorithms.initial import layer_altitudes_m, layered_path
+from tpc.algorithms.power import best_on_off
 from tpc.algorithms.sca import LoopResult, Outcome, block_worst_residual, fpp_sca, rate_sca
 from tpc.algorithms.slots import candidate_order, slots_needed
 from tpc.checker import CheckReport, check, require_feasible
@@ -128,21 +129,39 @@ def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer
     res = rate_sca(block, q0, p0, settings, stage="hover", tol=settings.hover_tol,
                    max_iter=settings.hover_max_iter, observer=observer)
     loops.append(res)
-    q_h, p_h = res.q[:, :, 0], res.p[:, 0]
+
+    def rate_of(r: LoopResult) -> float:
+        return float(model.sum_rate_bps_hz(scenario, r.q, r.p)[0])
+
+    best, on_off = res, None
+    if settings.hover_on_off_starts and scenario.K > 1:
+        # the SCA keeps a link that starts on, on (and one that starts off, off): also start from
+        # the best on/off power pattern at the initial guess and at the SCA's hover points
+        for where, q_start in (("guess", q0), ("sca", res.q)):
+            _, p_start = best_on_off(scenario, q_start)
+            if np.all(p_start > 0) or block_worst_residual(block, q_start, p_start) > settings.check_tol:
+                continue
+            alt = rate_sca(block, q_start, p_start, settings, stage=f"hover/on-off-at-{where}", tol=settings.hover_tol,
+                           max_iter=settings.hover_max_iter, observer=observer)
+            loops.append(alt)
+            if rate_of(alt) > rate_of(best) * (1.0 + settings.hover_tol):
+                best, on_off = alt, (p_start[:, 0] > 0).astype(int).tolist()
+    q_h, p_h = best.q[:, :, 0], best.p[:, 0]
     hp = HoverPoints(
         q_h=q_h,
         p_h=p_h,
-        sum_rate_bps_hz=float(model.sum_rate_bps_hz(scenario, res.q, res.p)[0]),
-        sum_rate_at_p_max_bps_hz=float(model.sum_rate_bps_hz(scenario, res.q, p0)[0]),
+        sum_rate_bps_hz=rate_of(best),
+        sum_rate_at_p_max_bps_hz=float(model.sum_rate_bps_hz(scenario, best.q, p0)[0]),
     )
     info = {
         "q_h_m": q_h.T.tolist(),
         "p_h_w": p_h.tolist(),
         "sum_rate_bps_hz": hp.sum_rate_bps_hz,
         "sum_rate_at_p_max_bps_hz": hp.sum_rate_at_p_max_bps_hz,
-        "reason": res.reason,
+        "on_off_start": on_off,
+        "reason": best.reason,
     }
-    return hp, StageReport("hover", res.outcome.value, time.perf_counter() - t0, loops, info)
+    return hp, StageReport("hover", best.outcome.value, time.perf_counter() - t0, loops, info)
 
 
 # ---- step 2: fewest flying slots, and the initial trajectory ----------------------------------------

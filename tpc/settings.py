@@ -54,6 +54,12 @@ class Settings:
             objective by at most this (relative): in the tail. Polishing from the first step
             (inf) converges fastest but commits early to switching links off, which the sqrt(p)
             surrogate cannot undo, and ends lower on average (BENCHMARKS.md, trade-off table).
+        hover_on_off_starts: True. The hover SCA also starts from the best on/off power pattern
+            (each link at 0 or P_max; :func:`tpc.algorithms.power.best_on_off`) at its initial
+            guess and at its own answer, and keeps whichever hover solution has the higher sum
+            rate. The sqrt(p) surrogate never switches a link from on to off or back, so a
+            full-power start alone misses time-sharing-like optima (on two-link layouts the
+            pipeline then lost to TDMA).
         run_benchmark: True. Also run the full-horizon SCA "benchmark strategy" (seed §V) in
             :func:`tpc.pipeline.solve_with_benchmark`.
     """
@@ -74,6 +80,7 @@ class Settings:
     extrapolate: bool = True
     power_polish_steps: int = 50
     power_polish_below: float = 1e-2
+    hover_on_off_starts: bool = True
     run_benchmark: bool = True
 
     def __post_init__(self) -> None:
@@ -99,6 +106,8 @@ class Settings:
                                 "(inf polishes before every step)")
         if not isinstance(self.extrapolate, bool):
             raise SettingsError(f"setting 'extrapolate' = {self.extrapolate!r}: must be a bool")
+        if not isinstance(self.hover_on_off_starts, bool):
+            raise SettingsError(f"setting 'hover_on_off_starts' = {self.hover_on_off_starts!r}: must be a bool")
         if not isinstance(self.run_benchmark, bool):
             raise SettingsError(f"setting 'run_benchmark' = {self.run_benchmark!r}: must be a bool")
 

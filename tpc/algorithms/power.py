@@ -71,3 +71,39 @@ def polish_power(scenario: Scenario, q: np.ndarray, p: np.ndarray, steps: int) -
         if ok.any():
             grad[:, ok] = _gradient(scenario, g[:, :, ok], p[:, ok])
     return p
+
+
+#: Up to this many UAVs every on/off pattern is tried (2^K - 1); above it, greedy switch-offs.
+EXHAUSTIVE_ON_OFF_MAX_K = 12
+
+
+def best_on_off(scenario: Scenario, q: np.ndarray) -> tuple[float, np.ndarray]:
+    """The binary power allocation (each link at 0 or P_max, at least one on) with the highest
+    sum rate at positions q [3, K, 1]: (sum rate in bit/s/Hz, powers [K, 1]). Exhaustive for
+    K <= EXHAUSTIVE_ON_OFF_MAX_K; above that, from all on, the best single switch-off is taken
+    while it helps. For two links binary power control is the sum-rate optimum (Gjendemsjo et
+    al., IEEE Trans. Wireless Commun. 7(5), 2008), which a full-power SCA start can miss."""
+    K = scenario.K
+    g = scenario.gamma0_per_w / model.sq_distances_m2(q[:, :, :1], scenario.bs_m)  # [j, k, 1]
+
+    def rate(on: np.ndarray) -> np.ndarray:  # on: [K, P] patterns -> [P] sum rates in nats
+        return _slot_rates(scenario, np.broadcast_to(g, (K, K, on.shape[1])), on * scenario.p_max_w)
+
+    if K <= EXHAUSTIVE_ON_OFF_MAX_K:
+        codes = np.arange(1, 2**K)
+        on = ((codes[None, :] >> np.arange(K)[:, None]) & 1).astype(float)  # [K, 2^K - 1]
+        r = rate(on)
+        best = int(np.argmax(r))
+        return float(r[best] / np.log(2.0)), on[:, best:best + 1] * scenario.p_max_w
+    on = np.ones(K)
+    current = float(rate(on[:, None])[0])
+    while on.sum() > 1:
+        trials = np.repeat(on[:, None], K, axis=1)
+        trials[np.arange(K), np.arange(K)] = 0.0  # column i: link i switched off
+        live = on > 0
+        r = np.where(live, rate(trials), -np.inf)
+        i = int(np.argmax(r))
+        if not r[i] > current:
+            break
+        on[i], current = 0.0, float(r[i])
+    return current / np.log(2.0), on[:, None] * scenario.p_max_w
