@@ -23,7 +23,11 @@ def sq_distances_m2(q: np.ndarray, bs_m: np.ndarray) -> np.ndarray:
 def rates_nats(q: np.ndarray, p_w: np.ndarray, gamma0_per_w: float, bs_m: np.ndarray) -> np.ndarray:
     """R[k, t] in nat/s/Hz: ln(1 + gamma0 p_k/d_kk / (1 + gamma0 sum_{j!=k} p_j/d_jk)) (model §3)."""
     d = sq_distances_m2(q, bs_m)  # [K_j, K_k, T]
-    rx = gamma0_per_w * p_w[:, None, :] / d  # [K_j, K_k, T] received SNR of j at BS k
+    return rates_from_received(gamma0_per_w * p_w[:, None, :] / d)
+
+
+def rates_from_received(rx: np.ndarray) -> np.ndarray:
+    """R[k, t] in nat/s/Hz from rx[j, k, t], the SNR of UAV j's signal at BS k (gamma0 p_j / d_jk)."""
     own = np.einsum("kkt->kt", rx)  # [K_k, T]
     # I_k summed over j != k directly (not total - own, which cancels), and ln(1 + S/(1+I)) by
     # log1p: accurate to a few ulps relative for strong links and for weak links under strong

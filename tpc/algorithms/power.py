@@ -22,13 +22,9 @@ from tpc.scenario import Scenario
 MIN_GAIN = 1e-13
 
 
-def _slot_rates(scenario: Scenario, g: np.ndarray, p: np.ndarray) -> np.ndarray:
+def _slot_rates(g: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Sum rate per slot in nats, [T], from gains g [j, k, T] (gamma0 / d) and powers p [K, T]."""
-    rx = g * p[:, None, :]  # [j, k, T]
-    own = np.einsum("kkt->kt", rx)
-    off = ~np.eye(scenario.K, dtype=bool)
-    interference = np.where(off[:, :, None], rx, 0.0).sum(axis=0)
-    return np.log1p(own / (1.0 + interference)).sum(axis=0)
+    return model.rates_from_received(g * p[:, None, :]).sum(axis=0)
 
 
 def _gradient(scenario: Scenario, g: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -52,14 +48,14 @@ def polish_power(scenario: Scenario, q: np.ndarray, p: np.ndarray, steps: int) -
     if steps <= 0 or p.size == 0:
         return p
     g = scenario.gamma0_per_w / model.sq_distances_m2(q, scenario.bs_m)  # [j, k, T]
-    f = _slot_rates(scenario, g, p)
+    f = _slot_rates(g, p)
     grad = _gradient(scenario, g, p)
     # first trial step: the largest gradient entry moves by P_max
     step = scenario.p_max_w / np.maximum(np.abs(grad).max(axis=0), 1e-300)  # [T]
     active = np.ones(p.shape[1], dtype=bool)
     for _ in range(steps):
         trial = np.clip(p + step[None, :] * grad, 0.0, scenario.p_max_w)
-        ft = _slot_rates(scenario, g, trial)
+        ft = _slot_rates(g, trial)
         moved = np.any(trial != p, axis=0)
         ok = active & moved & (ft > f + MIN_GAIN * np.abs(f))
         p = np.where(ok[None, :], trial, p)
@@ -87,7 +83,7 @@ def best_on_off(scenario: Scenario, q: np.ndarray) -> tuple[float, np.ndarray]:
     g = scenario.gamma0_per_w / model.sq_distances_m2(q[:, :, :1], scenario.bs_m)  # [j, k, 1]
 
     def rate(on: np.ndarray) -> np.ndarray:  # on: [K, P] patterns -> [P] sum rates in nats
-        return _slot_rates(scenario, np.broadcast_to(g, (K, K, on.shape[1])), on * scenario.p_max_w)
+        return _slot_rates(np.broadcast_to(g, (K, K, on.shape[1])), on * scenario.p_max_w)
 
     if K <= EXHAUSTIVE_ON_OFF_MAX_K:
         codes = np.arange(1, 2**K)
