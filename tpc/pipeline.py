@@ -18,7 +18,7 @@ import numpy as np
 from tpc import model
 from tpc.algorithms.assembly import assemble
 from tpc.algorithms.initial import layer_altitudes_m, layered_path
-from tpc.algorithms.power import best_on_off
+from tpc.algorithms.power import top_on_off
 from tpc.algorithms.sca import LoopResult, Outcome, block_worst_residual, fpp_sca, rate_sca
 from tpc.algorithms.slots import candidate_order, slots_needed
 from tpc.checker import CheckReport, check, require_feasible
@@ -82,6 +82,15 @@ class HoverPoints:
     p_h: np.ndarray  # [K]
     sum_rate_bps_hz: float
     sum_rate_at_p_max_bps_hz: float
+    #: the distinct hover solutions found (different on/off patterns), best hover sum rate first;
+    #: ``candidates[0]`` is this one. Each is a HoverPoints with an empty candidates list.
+    candidates: list["HoverPoints"] = dataclasses.field(default_factory=list)
+    label: str = "sca"
+
+    @property
+    def on_pattern(self) -> tuple[int, ...]:
+        """1 for each link on at the hover (power above 1e-3 P_max), else 0."""
+        return tuple(int(x) for x in (self.p_h > 1e-3 * float(np.max(self.p_h, initial=0.0) or 1.0)))
 
 
 # ---- step 1: hover points ------------------------------------------------------------------------
@@ -109,9 +118,14 @@ def initial_hover_guess(scenario: Scenario) -> np.ndarray:
     return np.concatenate([xy, z[None]], axis=0)[:, :, None]
 
 
-def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer) -> tuple[HoverPoints, StageReport]:
+def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer, *,
+                      power_pass: bool = False, extra_patterns: int = 0) -> tuple[HoverPoints, StageReport]:
     """Step 1 (seed eq. 10): maximise the one-slot sum rate by SCA (the problem is NOT convex,
-    contrary to seed §V.B), subject to (1), (4), (3) between hover points and reachability."""
+    contrary to seed §V.B), subject to (1), (4), (3) between hover points and reachability.
+
+    With ``power_pass`` each SCA step is preceded by the per-slot power allocation
+    (:func:`tpc.algorithms.power.allocate_power`). The returned HoverPoints lists every distinct
+    hover solution found (by on/off pattern) in ``candidates``, best hover sum rate first."""
     t0 = time.perf_counter()
     block = hover_block(scenario)
     q0 = initial_hover_guess(scenario)
@@ -127,8 +141,9 @@ def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer
         q0 = fix.q
     p0 = np.full((scenario.K, 1), scenario.p_max_w)
     res = rate_sca(block, q0, p0, settings, stage="hover", tol=settings.hover_tol,
-                   max_iter=settings.hover_max_iter, observer=observer)
+                   max_iter=settings.hover_max_iter, observer=observer, power_pass=power_pass)
     loops.append(res)
+    found = [("sca", res)]
 
     def rate_of(r: LoopResult) -> float:
         return float(model.sum_rate_bps_hz(scenario, r.q, r.p)[0])
@@ -136,23 +151,33 @@ def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer
     best, on_off = res, None
     if settings.hover_on_off_starts and scenario.K > 1:
         # the SCA keeps a link that starts on, on (and one that starts off, off): also start from
-        # the best on/off power pattern at the initial guess and at the SCA's hover points
+        # the best on/off power pattern at the initial guess and at the SCA's hover points (and,
+        # with extra_patterns, from the next best ones: candidates for the end-to-end choice)
         for where, q_start in (("guess", q0), ("sca", res.q)):
-            _, p_start = best_on_off(scenario, q_start)
-            if np.all(p_start > 0) or block_worst_residual(block, q_start, p_start) > settings.check_tol:
-                continue
-            alt = rate_sca(block, q_start, p_start, settings, stage=f"hover/on-off-at-{where}", tol=settings.hover_tol,
-                           max_iter=settings.hover_max_iter, observer=observer)
-            loops.append(alt)
-            if rate_of(alt) > rate_of(best) * (1.0 + settings.hover_tol):
-                best, on_off = alt, (p_start[:, 0] > 0).astype(int).tolist()
-    q_h, p_h = best.q[:, :, 0], best.p[:, 0]
-    hp = HoverPoints(
-        q_h=q_h,
-        p_h=p_h,
-        sum_rate_bps_hz=rate_of(best),
-        sum_rate_at_p_max_bps_hz=float(model.sum_rate_bps_hz(scenario, best.q, p0)[0]),
-    )
+            for rank, p_start in enumerate(top_on_off(scenario, q_start, 1 + extra_patterns)):
+                if np.all(p_start > 0) or block_worst_residual(block, q_start, p_start) > settings.check_tol:
+                    continue
+                label = f"on-off-at-{where}" + (f"-{rank + 1}" if rank else "")
+                alt = rate_sca(block, q_start, p_start, settings, stage=f"hover/{label}", tol=settings.hover_tol,
+                               max_iter=settings.hover_max_iter, observer=observer, power_pass=power_pass)
+                loops.append(alt)
+                found.append((label, alt))
+                if rank == 0 and rate_of(alt) > rate_of(best) * (1.0 + settings.hover_tol):
+                    best, on_off = alt, (p_start[:, 0] > 0).astype(int).tolist()
+    def points(r: LoopResult, label: str) -> HoverPoints:
+        return HoverPoints(q_h=r.q[:, :, 0], p_h=r.p[:, 0], sum_rate_bps_hz=rate_of(r),
+                           sum_rate_at_p_max_bps_hz=float(model.sum_rate_bps_hz(scenario, r.q, p0)[0]), label=label)
+
+    ranked = sorted(enumerate(found), key=lambda t: (-rate_of(t[1][1]), t[0]))
+    distinct: list[HoverPoints] = []
+    for _, (label, r) in ranked:
+        cand = points(r, label)
+        if all(cand.on_pattern != d.on_pattern for d in distinct):
+            distinct.append(cand)
+    best_label = next(label for label, r in found if r is best)
+    hp = dataclasses.replace(points(best, best_label), candidates=[])
+    hp.candidates = [hp] + [d for d in distinct if d.on_pattern != hp.on_pattern]
+    q_h, p_h = hp.q_h, hp.p_h
     info = {
         "q_h_m": q_h.T.tolist(),
         "p_h_w": p_h.tolist(),
@@ -160,6 +185,8 @@ def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer
         "sum_rate_at_p_max_bps_hz": hp.sum_rate_at_p_max_bps_hz,
         "on_off_start": on_off,
         "reason": best.reason,
+        "candidates": [{"label": c.label, "on": list(c.on_pattern), "sum_rate_bps_hz": c.sum_rate_bps_hz}
+                       for c in hp.candidates],
     }
     return hp, StageReport("hover", best.outcome.value, time.perf_counter() - t0, loops, info)
 
@@ -330,18 +357,33 @@ def _full_initial(scenario: Scenario, hp: HoverPoints, m: int, out_q: np.ndarray
                     back_q, None if back_q is None else pm)
 
 
-def solve(scenario: Scenario, settings: Settings | None = None, observer: Observer | None = None,
-          *, scheme: str = "pipeline") -> Solution:
-    """Run the fly-hover-fly pipeline (model §6) on ``scenario``; the result is checked.
+#: The schemes :func:`solve` runs. ``joint`` is the default (the best method, :mod:`tpc.joint`);
+#: ``pipeline`` is the seed's three-step method (``seed`` is the same scheme under the name the
+#: issue tracker uses); the ablations hold one part fixed.
+SCHEMES = ("joint", "pipeline", "seed", "trajectory-only", "power-only")
+DEFAULT_SCHEME = "joint"
 
-    ``scheme`` also selects the ablations of the replication: ``"trajectory-only"`` (power held at
+
+def solve(scenario: Scenario, settings: Settings | None = None, observer: Observer | None = None,
+          *, scheme: str = DEFAULT_SCHEME) -> Solution:
+    """Solve ``scenario`` with ``scheme``; the result is checked.
+
+    ``"joint"`` (default): :func:`tpc.joint.solve_joint`. ``"pipeline"`` (alias ``"seed"``): the
+    seed's fly-hover-fly pipeline (model §6): hover points by SCA, fewest slots, flight SCA with
+    the hover points fixed. The ablations of the replication: ``"trajectory-only"`` (power held at
     P_max in the flight phase and at the hover points) and ``"power-only"`` (trajectory held at the
-    initial one, power optimised).
+    initial one, power optimised: the per-slot power allocation of every flight slot).
     """
     settings = settings or Settings()
     observer = observer or Observer()
-    if scheme not in ("pipeline", "trajectory-only", "power-only"):
-        raise ValueError(f"solve: unknown scheme '{scheme}' (pipeline, trajectory-only, power-only)")
+    if scheme not in SCHEMES:
+        raise ValueError(f"solve: unknown scheme '{scheme}' ({', '.join(SCHEMES)})")
+    if scheme == "joint":
+        from tpc.joint import solve_joint
+
+        return solve_joint(scenario, settings, observer)
+    if scheme == "seed":
+        scheme = "pipeline"
     stages: dict[str, StageReport] = {}
     hp, stages["hover"] = find_hover_points(scenario, settings, observer)
     if scheme == "trajectory-only":
@@ -378,7 +420,8 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
             continue
         res = rate_sca(block, leg.q, p0, settings, stage=name, tol=settings.sca_tol,
                        max_iter=settings.sca_max_iter, observer=observer,
-                       fix_power=scheme == "trajectory-only", fix_trajectory=scheme == "power-only", polish=True)
+                       fix_power=scheme == "trajectory-only", fix_trajectory=scheme == "power-only", polish=True,
+                       power_pass=scheme == "power-only")
         loops.append(res)
         solved[name] = (res.q, res.p)
     outcome = "skipped" if m == 1 else ",".join(lp.outcome.value for lp in loops)
@@ -401,9 +444,11 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
 
 
 def solve_full_horizon(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, settings: Settings | None = None,
-                       observer: Observer | None = None) -> Solution:
+                       observer: Observer | None = None, *, power_pass: bool = False) -> Solution:
     """The seed's "benchmark strategy": SCA over all N slots at once from (q0 [3, K, N+2],
-    p0 [K, N+2]), without the fly-hover-fly reduction. The result is checked."""
+    p0 [K, N+2]), without the fly-hover-fly reduction. The result is checked. With
+    ``power_pass`` every step is preceded by the per-slot power allocation (off by default: the
+    replication measures the seed's benchmark as the seed describes it)."""
     settings = settings or Settings()
     observer = observer or Observer()
     N = scenario.slots
@@ -413,7 +458,8 @@ def solve_full_horizon(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, setti
     start = scenario.uav_start_m.T.copy()
     block = Block(scenario=scenario, M=N, left=start, right=start)
     res = rate_sca(block, q0[:, :, 1:N + 1], p0[:, 1:N + 1], settings, stage="full-horizon",
-                   tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=observer, polish=True)
+                   tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=observer, polish=True,
+                   power_pass=power_pass)
     q = q0.copy()
     p = np.zeros_like(p0)
     q[:, :, 1:N + 1] = res.q

@@ -60,6 +60,16 @@ class Settings:
             rate. The sqrt(p) surrogate never switches a link from on to off or back, so a
             full-power start alone misses time-sharing-like optima (on two-link layouts the
             pipeline then lost to TDMA).
+        hover_candidates: 3, [1, 64]. Scheme ``joint``: how many distinct hover solutions (by
+            on/off pattern, best hover sum rate first) are carried through steps 2-3 and the
+            refinement; the one with the best final S-bar is returned (:mod:`tpc.joint`).
+        candidate_workers: 0, [0, 256]. Scheme ``joint``: worker processes for the hover
+            candidates; 0 means one per CPU core (at most one per candidate), 1 solves them in
+            this process. Results are identical for every value.
+        joint_refine: True. Scheme ``joint``: finish each candidate with an SCA over the whole
+            horizon (its symmetric half, Lemma 1, when V_A = V_D) with the power pass, from the
+            assembled fly-hover-fly result, and keep it when its S-bar is higher; this lets the
+            hover points and the switch slot m move.
         run_benchmark: True. Also run the full-horizon SCA "benchmark strategy" (seed §V) in
             :func:`tpc.pipeline.solve_with_benchmark`.
     """
@@ -81,6 +91,9 @@ class Settings:
     power_polish_steps: int = 50
     power_polish_below: float = 1e-2
     hover_on_off_starts: bool = True
+    hover_candidates: int = 3
+    candidate_workers: int = 0
+    joint_refine: bool = True
     run_benchmark: bool = True
 
     def __post_init__(self) -> None:
@@ -108,6 +121,10 @@ class Settings:
             raise SettingsError(f"setting 'extrapolate' = {self.extrapolate!r}: must be a bool")
         if not isinstance(self.hover_on_off_starts, bool):
             raise SettingsError(f"setting 'hover_on_off_starts' = {self.hover_on_off_starts!r}: must be a bool")
+        _int("hover_candidates", self.hover_candidates, 1, 64)
+        _int("candidate_workers", self.candidate_workers, 0, 256)
+        if not isinstance(self.joint_refine, bool):
+            raise SettingsError(f"setting 'joint_refine' = {self.joint_refine!r}: must be a bool")
         if not isinstance(self.run_benchmark, bool):
             raise SettingsError(f"setting 'run_benchmark' = {self.run_benchmark!r}: must be a bool")
 

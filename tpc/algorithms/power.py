@@ -103,3 +103,100 @@ def best_on_off(scenario: Scenario, q: np.ndarray) -> tuple[float, np.ndarray]:
             break
         on[i], current = 0.0, float(r[i])
     return current / np.log(2.0), on[:, None] * scenario.p_max_w
+
+
+# ---- per-slot power allocation at fixed positions ------------------------------------------------
+
+#: Binary patterns polished per slot (the best ones by their binary sum rate); all of them for
+#: K <= 5 (at most 31), so small problems are searched from every vertex of the power box.
+POLISHED_PATTERNS = 32
+
+#: Projected-gradient steps per candidate in :func:`allocate_power`.
+ALLOCATION_POLISH_STEPS = 200
+
+
+def _patterns(K: int) -> np.ndarray:
+    """[K, 2^K - 1] every on/off pattern with at least one link on (bit i of code = link i)."""
+    codes = np.arange(1, 2**K)
+    return ((codes[None, :] >> np.arange(K)[:, None]) & 1).astype(float)
+
+
+def _binary_candidates(scenario: Scenario, g: np.ndarray, keep: int) -> np.ndarray:
+    """[K, keep, T] 0/1 patterns: per slot the ``keep`` best by binary sum rate. Exhaustive for
+    K <= EXHAUSTIVE_ON_OFF_MAX_K (in chunks of patterns, to bound memory); above it a greedy
+    switch-off from all on followed by single-link flips while they help (one pattern, repeated)."""
+    K, T = scenario.K, g.shape[2]
+    pm = scenario.p_max_w
+    if K <= EXHAUSTIVE_ON_OFF_MAX_K:
+        on = _patterns(K)  # [K, P]
+        P = on.shape[1]
+        rates = np.empty((P, T))
+        chunk = max(1, int(2e7 // max(1, K * K * T)))
+        for s in range(0, P, chunk):
+            o = on[:, s:s + chunk]  # [K, c]
+            rx = g[:, :, None, :] * (o[:, None, :, None] * pm)  # [j, k, c, T]
+            c = o.shape[1]
+            rates[s:s + c] = model.rates_from_received(rx.reshape(K, K, c * T)).sum(axis=0).reshape(c, T)
+        keep = min(keep, P)
+        top = np.argsort(-rates, axis=0, kind="stable")[:keep]  # [keep, T]
+        return on[:, top]  # [K, keep, T]
+    on = np.ones((K, T))
+    cur = _slot_rates(g, on * pm)
+    improved = True
+    while improved:  # best single flip per slot while it helps (starts with switch-offs from all on)
+        trials = np.repeat(on[:, None, :], K, axis=1)  # [K, K(flip i), T]
+        idx = np.arange(K)
+        trials[idx, idx, :] = 1.0 - trials[idx, idx, :]
+        valid = trials.sum(axis=0) > 0  # [K, T]
+        r = np.stack([_slot_rates(g, trials[:, i, :] * pm) for i in range(K)])  # [K, T]
+        r = np.where(valid, r, -np.inf)
+        best = np.argmax(r, axis=0)
+        gain = r[best, np.arange(T)] > cur * (1.0 + 1e-12)
+        improved = bool(gain.any())
+        cols = np.flatnonzero(gain)
+        on[best[cols], cols] = 1.0 - on[best[cols], cols]
+        cur = np.where(gain, r[best, np.arange(T)], cur)
+    return on[:, None, :]
+
+
+def allocate_power(scenario: Scenario, q: np.ndarray, p: np.ndarray, *,
+                   patterns: int = POLISHED_PATTERNS, steps: int = ALLOCATION_POLISH_STEPS) -> np.ndarray:
+    """Sum-rate power allocation per slot at fixed positions, all slots at once.
+
+    With positions q [3, K, T] fixed the problem separates over slots: each is the K-link
+    sum-rate maximisation over the box [0, P_max]^K. Candidates per slot: the current powers
+    p [K, T] and the ``patterns`` best on/off patterns (every pattern is scored for
+    K <= EXHAUSTIVE_ON_OFF_MAX_K; a greedy flip search above), each followed by ``steps``
+    projected-gradient steps on the exact sum rate (:func:`polish_power`). Returns, per slot, the
+    best candidate: watts [K, T] whose sum rate is never below p's in any slot (p itself is a
+    candidate and the polish only accepts gains). For K = 2 the binary optimum is the global one
+    (Gjendemsjo et al. 2008), and it is among the candidates.
+    """
+    p = np.clip(np.asarray(p, dtype=float), 0.0, scenario.p_max_w)
+    K, T = p.shape
+    if T == 0:
+        return p
+    g = scenario.gamma0_per_w / model.sq_distances_m2(q, scenario.bs_m)  # [j, k, T]
+    on = _binary_candidates(scenario, g, patterns)  # [K, C, T]
+    C = on.shape[1]
+    cand = np.concatenate([p[:, None, :], on * scenario.p_max_w], axis=1)  # [K, C + 1, T]
+    flat = cand.reshape(K, (C + 1) * T)
+    qq = np.broadcast_to(q[:, :, None, :], (3, K, C + 1, T)).reshape(3, K, (C + 1) * T)
+    polished = polish_power(scenario, qq, flat, steps)  # [K, (C + 1) T]
+    gg = np.broadcast_to(g[:, :, None, :], (K, K, C + 1, T)).reshape(K, K, (C + 1) * T)
+    r = _slot_rates(gg, polished).reshape(C + 1, T)
+    best = np.argmax(r, axis=0)  # ties keep the earliest: the current powers first
+    out = polished.reshape(K, C + 1, T)[:, best, np.arange(T)]
+    base = _slot_rates(g, p)
+    return np.where((r[best, np.arange(T)] >= base)[None, :], out, p)
+
+
+def top_on_off(scenario: Scenario, q: np.ndarray, n: int) -> list[np.ndarray]:
+    """The ``n`` best binary power allocations at positions q [3, K, 1] by sum rate, best first:
+    a list of powers [K, 1] in watts (0 or P_max). The first is :func:`best_on_off`'s for
+    K <= EXHAUSTIVE_ON_OFF_MAX_K; above it only the greedy pattern is returned."""
+    if scenario.K > EXHAUSTIVE_ON_OFF_MAX_K or n <= 1:
+        return [best_on_off(scenario, q)[1]]
+    g = scenario.gamma0_per_w / model.sq_distances_m2(q[:, :, :1], scenario.bs_m)  # [j, k, 1]
+    on = _binary_candidates(scenario, g, n)  # [K, n, 1]
+    return [on[:, i, :] * scenario.p_max_w for i in range(on.shape[1])]

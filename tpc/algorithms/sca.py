@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from tpc import model
-from tpc.algorithms.power import polish_power
+from tpc.algorithms.power import allocate_power, polish_power
 from tpc.convex import Block, SolveInfo, solve_fpp_step, solve_rate_step
 from tpc.observe import Observer
 from tpc.settings import Settings
@@ -23,6 +23,10 @@ from tpc.settings import Settings
 #: rejected as a solver inaccuracy (the surrogate is a global minoriser: exact steps never lose).
 MONOTONE_SLACK = 1e-9
 
+
+
+#: solver_status of the record of the final power pass (positions fixed, no convex solve).
+POWER_PASS = "power_pass"
 
 
 class Outcome(str, enum.Enum):
@@ -89,7 +93,7 @@ class LoopResult:
     @property
     def iterations(self) -> int:
         """Convex subproblems solved (accepted or not), excluding the initial point."""
-        return sum(1 for r in self.history if r.iteration > 0)
+        return sum(1 for r in self.history if r.iteration > 0 and r.solver_status != POWER_PASS)
 
     def timing(self) -> dict[str, float]:
         return {
@@ -189,6 +193,7 @@ def rate_sca(
     fix_power: bool = False,
     fix_trajectory: bool = False,
     polish: bool = False,
+    power_pass: bool = False,
 ) -> LoopResult:
     """Seed Algorithm 1 on a block from a feasible (q0 [3,K,M], p0 [K,M]).
 
@@ -220,7 +225,9 @@ def rate_sca(
                 beta = min(2.0 * beta, EXTRAPOLATION_MAX)
             else:
                 beta = 1.0
-        if polish and settings.power_polish_steps and not fix_power and last_change <= settings.power_polish_below:
+        if power_pass and not fix_power:
+            p_exp = allocate_power(block.scenario, q_exp, p_exp)
+        elif polish and settings.power_polish_steps and not fix_power and last_change <= settings.power_polish_below:
             p_exp = polish_power(block.scenario, q_exp, p_exp, settings.power_polish_steps)
         qn, pn, info = solve_rate_step(
             block, q_exp, p_exp, settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
@@ -259,6 +266,15 @@ def rate_sca(
         if change <= tol:
             outcome, reason = Outcome.CONVERGED, f"relative change {change:.2e} <= {tol:g} at iteration {it}"
             break
+    if power_pass and not fix_power:  # the last iterate's powers, re-allocated per slot
+        t0 = time.perf_counter()
+        pn = allocate_power(block.scenario, q, p)
+        fn = block_objective(block, q, pn)
+        if fn > f:
+            hist.append(dataclasses.replace(_record(it, None, True, true_obj=fn, min_sep=_min_sep(q),
+                                                    wall=time.perf_counter() - t0), solver_status=POWER_PASS))
+            p, f = pn, fn
+            observer.iteration(stage, hist[-1], block.with_anchors(q), p)
     result = LoopResult(stage=stage, outcome=outcome, q=q, p=p, history=hist, reason=reason)
     observer.stage_finished(stage, outcome.value, {"iterations": result.iterations, "objective": round(f, 6)})
     return result

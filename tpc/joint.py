@@ -1,0 +1,272 @@
+"""The default scheme, ``joint``: the fly-hover-fly pipeline with exact per-slot power, hover
+points chosen jointly with the flight, hover candidates judged end to end, and a final
+refinement over the whole (symmetric) horizon.
+
+    hover candidates (step 1, several on/off patterns)
+      -> for each, in parallel worker processes:
+           fewest flying slots m (step 2) -> flight SCA over slots 1..m with the hover slot m
+           free and weighted by its (N + 2 - 2m)/2 hover slots, a power pass before every step
+           -> assembly (Lemmas 1-2) -> refinement: SCA over the half horizon 1..ceil(N/2)
+           (Lemma 1) with the power pass, kept when better -> exact check
+      -> the candidate with the best S-bar (ties: the earlier candidate)
+
+Why each part (issue 11):
+- positions fixed, the power problem separates over slots and is small (K variables in a box):
+  :func:`tpc.algorithms.power.allocate_power` solves it nearly exactly, where the sqrt(p)
+  surrogate can neither switch a link on nor off;
+- the hover slot free in the flight SCA: the hover point, the hover power and a silent UAV's
+  waiting place are chosen by the same objective as the flight (2 sum_{n<m} S[n] +
+  (N + 2 - 2m) S_h), not by the hover rate alone; a UAV silent at the hover has no endpoint;
+- several hover candidates: patterns with almost the same hover rate can differ in flight
+  length, which the hover rate alone does not see;
+- the refinement lets m and the hover points move (the fly-hover-fly form is not imposed).
+
+Results do not depend on the number of worker processes: each candidate is solved by the same
+deterministic code in its own process, and the choice among them is by (S-bar, index).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from tpc.algorithms.assembly import assemble
+from tpc.algorithms.sca import LoopResult, rate_sca
+from tpc.checker import check, require_feasible
+from tpc.convex import Block
+from tpc.errors import InfeasibleScenarioError
+from tpc.observe import Observer
+from tpc.pipeline import (HoverPoints, Solution, StageReport, _full_initial, fewest_slots, find_hover_points,
+                          leg_block, swapped_vertical)
+from tpc.scenario import Scenario
+from tpc.settings import Settings
+
+
+class Recorded(Observer):
+    """Buffers every observer event (picklable), to be replayed in the parent process in order."""
+
+    def __init__(self) -> None:
+        self.events: list[tuple[str, tuple]] = []
+
+    def stage_started(self, stage, info):
+        self.events.append(("stage_started", (stage, info)))
+
+    def iteration(self, stage, record, q, p):
+        self.events.append(("iteration", (stage, record, np.array(q), None if p is None else np.array(p))))
+
+    def stage_finished(self, stage, outcome, info):
+        self.events.append(("stage_finished", (stage, outcome, info)))
+
+    def replay(self, observer: Observer) -> None:
+        for name, args in self.events:
+            getattr(observer, name)(*args)
+
+
+def hover_block_weights(scenario: Scenario, m: int) -> np.ndarray:
+    """[m] objective weights of slots 1..m of the out leg: 1 per flight slot, (N + 2 - 2m)/2 for
+    the hover slot m (half of the hover slots; the other half of the objective is the mirror)."""
+    w = np.ones(m)
+    w[-1] = (scenario.slots + 2 - 2 * m) / 2.0
+    return w
+
+
+def half_horizon_weights(scenario: Scenario) -> np.ndarray:
+    """[c] weights of slots 1..c = ceil(N/2) under Lemma 1: 1 each, 1/2 for the middle slot of
+    an odd N (it is not mirrored)."""
+    c = scenario.half_slots
+    w = np.ones(c)
+    if scenario.slots % 2 == 1:
+        w[-1] = 0.5
+    return w
+
+
+def mirror_half(scenario: Scenario, q_half: np.ndarray, p_half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Full (q [3, K, N+2], p [K, N+2]) from slots 1..c (Lemma 1: slot N+1-n mirrors slot n)."""
+    N, K, c = scenario.slots, scenario.K, scenario.half_slots
+    start = scenario.uav_start_m.T
+    q = np.empty((3, K, N + 2))
+    p = np.zeros((K, N + 2))
+    q[:, :, 0] = q[:, :, N + 1] = start
+    q[:, :, 1:c + 1] = q_half
+    p[:, 1:c + 1] = p_half
+    h = N // 2
+    q[:, :, N + 1 - np.arange(1, h + 1)] = q_half[:, :, :h]
+    p[:, N + 1 - np.arange(1, h + 1)] = p_half[:, :h]
+    return q, p
+
+
+@dataclasses.dataclass
+class CandidateResult:
+    """What one hover candidate gave (picklable: it crosses process boundaries)."""
+
+    index: int
+    label: str
+    ok: bool
+    error: str
+    q: np.ndarray | None = None  # [3, K, N+2]
+    p: np.ndarray | None = None  # [K, N+2]
+    sbar_bps_hz: float = -np.inf
+    m: int = 0
+    m_l: int = 0
+    stages: dict[str, StageReport] = dataclasses.field(default_factory=dict)
+    start_q: np.ndarray | None = None
+    start_p: np.ndarray | None = None
+    initial_q: np.ndarray | None = None
+    initial_p: np.ndarray | None = None
+    initial_sbar: float = float("nan")
+    start_sbar: float = float("nan")
+    refined: bool = False
+    events: list = dataclasses.field(default_factory=list)
+
+
+def _solve_candidate(scenario: Scenario, settings: Settings, hp: HoverPoints, index: int,
+                     record: bool) -> CandidateResult:
+    """Steps 2-3 and the refinement for one hover candidate."""
+    obs = Recorded() if record else Observer()
+    tag = f"candidate-{index + 1}"
+    try:
+        m, m_l, out, back, fs = fewest_slots(scenario, hp.q_h, settings, obs)
+    except InfeasibleScenarioError as exc:
+        return CandidateResult(index, hp.label, False, str(exc), events=getattr(obs, "events", []))
+    stages: dict[str, StageReport] = {"fewest_slots": fs}
+    init_q, init_p = _full_initial(scenario, hp, m, out.layered_q, None if back is None else back.layered_q)
+    start_q, start_p = _full_initial(scenario, hp, m, out.q, None if back is None else back.q)
+    start_q[:, :, m:scenario.slots + 2 - m] = hp.q_h[:, :, None]
+    start_p[:, m:scenario.slots + 2 - m] = hp.p_h[:, None]
+    init_check = check(scenario, init_q, init_p, tol=settings.check_tol)
+    start_check = check(scenario, start_q, start_p, tol=settings.check_tol)
+    require_feasible(start_check, f"{tag} init")
+    K = scenario.K
+    t0 = time.perf_counter()
+    loops: list[LoopResult] = []
+    if m == 1:
+        q, p = start_q, start_p
+    elif back is None:  # V_A = V_D: one leg, the hover slot m free
+        block = Block(scenario=scenario, M=m, left=scenario.uav_start_m.T.copy(), right=None,
+                      weights=hover_block_weights(scenario, m))
+        q0 = np.concatenate([out.q, hp.q_h[:, :, None]], axis=2)
+        p0 = np.concatenate([np.full((K, m - 1), scenario.p_max_w), hp.p_h[:, None]], axis=1)
+        res = rate_sca(block, q0, p0, settings, stage=f"{tag}/flight", tol=settings.sca_tol,
+                       max_iter=settings.sca_max_iter, observer=obs, polish=True, power_pass=True)
+        loops.append(res)
+        q, p = assemble(scenario, res.q[:, :, :m - 1], res.p[:, :m - 1], res.q[:, :, m - 1], res.p[:, m - 1], m)
+    else:  # V_A != V_D: both legs must meet at the same hover point, which stays fixed
+        legs = {}
+        for name, sc, leg in (("flight", scenario, out), ("flight-back", swapped_vertical(scenario), back)):
+            res = rate_sca(leg_block(sc, hp.q_h, m), leg.q, np.full((K, m - 1), scenario.p_max_w), settings,
+                           stage=f"{tag}/{name}", tol=settings.sca_tol, max_iter=settings.sca_max_iter,
+                           observer=obs, polish=True, power_pass=True)
+            loops.append(res)
+            legs[name] = res
+        from tpc.algorithms.power import allocate_power
+
+        p_h = allocate_power(scenario, hp.q_h[:, :, None], hp.p_h[:, None])[:, 0]
+        q, p = assemble(scenario, legs["flight"].q, legs["flight"].p, hp.q_h, p_h, m,
+                        legs["flight-back"].q, legs["flight-back"].p)
+    report = check(scenario, q, p, tol=settings.check_tol)
+    require_feasible(report, f"{tag} assembly")
+    stages["flight_sca"] = StageReport("flight_sca", ",".join(lp.outcome.value for lp in loops) or "skipped",
+                                       time.perf_counter() - t0, loops,
+                                       {"reason": "; ".join(lp.reason for lp in loops), "hover_slot_free": back is None})
+    refined = False
+    if settings.joint_refine:
+        t0 = time.perf_counter()
+        N = scenario.slots
+        if scenario.symmetric:
+            c = scenario.half_slots
+            block = Block(scenario=scenario, M=c, left=scenario.uav_start_m.T.copy(), right=None,
+                          weights=half_horizon_weights(scenario))
+            res = rate_sca(block, q[:, :, 1:c + 1], p[:, 1:c + 1], settings, stage=f"{tag}/refine",
+                           tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=obs, polish=True,
+                           power_pass=True)
+            q2, p2 = mirror_half(scenario, res.q, res.p)
+        else:
+            start = scenario.uav_start_m.T.copy()
+            block = Block(scenario=scenario, M=N, left=start, right=start)
+            res = rate_sca(block, q[:, :, 1:N + 1], p[:, 1:N + 1], settings, stage=f"{tag}/refine",
+                           tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=obs, polish=True,
+                           power_pass=True)
+            q2, p2 = q.copy(), np.zeros_like(p)
+            q2[:, :, 1:N + 1], p2[:, 1:N + 1] = res.q, res.p
+        rep2 = check(scenario, q2, p2, tol=settings.check_tol)
+        refined = bool(rep2.ok and rep2.average_sum_rate_bps_hz > report.average_sum_rate_bps_hz)
+        if refined:
+            q, p, report = q2, p2, rep2
+        stages["refine"] = StageReport("refine", res.outcome.value, time.perf_counter() - t0, [res],
+                                       {"reason": res.reason, "kept": refined})
+    return CandidateResult(index, hp.label, True, "", q, p, report.average_sum_rate_bps_hz, m, m_l, stages,
+                           start_q, start_p, init_q, init_p, init_check.average_sum_rate_bps_hz,
+                           start_check.average_sum_rate_bps_hz, refined, getattr(obs, "events", []))
+
+
+def _candidate_task(args) -> CandidateResult:
+    return _solve_candidate(*args)
+
+
+def _workers(settings: Settings, n: int) -> int:
+    w = settings.candidate_workers or (os.cpu_count() or 1)
+    return max(1, min(w, n))
+
+
+def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> Solution:
+    """The ``joint`` scheme (module docstring). Every returned trajectory has passed the exact
+    checker; with no candidate solvable the first candidate's error is raised."""
+    stages: dict[str, StageReport] = {}
+    hp, stages["hover"] = find_hover_points(scenario, settings, observer,
+                                            extra_patterns=max(0, settings.hover_candidates - 1))
+    cands = hp.candidates[:settings.hover_candidates]
+    record = type(observer) is not Observer
+    tasks = [(scenario, settings, c, i, record) for i, c in enumerate(cands)]
+    workers = _workers(settings, len(tasks))
+    t0 = time.perf_counter()
+    if workers > 1:
+        ctx = multiprocessing.get_context("fork") if "fork" in multiprocessing.get_all_start_methods() else None
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            results = list(pool.map(_candidate_task, tasks))
+    else:
+        results = [_candidate_task(t) for t in tasks]
+    for r in results:  # replay in candidate order: the recording does not depend on the workers
+        for name, args in r.events:
+            getattr(observer, name)(*args)
+    good = [r for r in results if r.ok]
+    if not good:
+        raise InfeasibleScenarioError(results[0].error)
+    best = max(good, key=lambda r: (r.sbar_bps_hz, -r.index))
+    report = check(scenario, best.q, best.p, tol=settings.check_tol)
+    require_feasible(report, "joint")
+    stages.update(best.stages)
+    stages["candidates"] = StageReport("candidates", f"best {best.index + 1} of {len(results)}",
+                                       time.perf_counter() - t0, [], {
+        "workers": workers,
+        "chosen": best.index + 1,
+        "table": [{"candidate": r.index + 1, "label": r.label, "on": list(cands[r.index].on_pattern),
+                   "hover_sum_rate_bps_hz": cands[r.index].sum_rate_bps_hz, "ok": r.ok, "error": r.error,
+                   "m": r.m, "sbar_bps_hz": r.sbar_bps_hz if r.ok else None, "refined": r.refined}
+                  for r in results],
+    })
+    chosen_hover = cands[best.index]
+    extra: dict[str, Any] = {"m": best.m, "m_L": best.m_l, "hover": chosen_hover,
+                             "initial_average_sum_rate_bps_hz": best.initial_sbar,
+                             "sca_start_average_sum_rate_bps_hz": best.start_sbar,
+                             "refined": best.refined}
+    return Solution(scenario, settings, "joint", best.q, best.p, report, stages, extra=extra,
+                    initial_q=best.initial_q, initial_p=best.initial_p, start_q=best.start_q, start_p=best.start_p)
+
+
+__all__ = ["solve_joint", "allocate_power_solution"]
+
+
+def allocate_power_solution(scenario: Scenario, q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """p [K, N+2] re-allocated per decision slot at positions q [3, K, N+2] (slots 0, N+1 stay 0)."""
+    from tpc.algorithms.power import allocate_power
+
+    N = scenario.slots
+    out = np.zeros_like(p)
+    out[:, 1:N + 1] = allocate_power(scenario, q[:, :, 1:N + 1], p[:, 1:N + 1])
+    return out
