@@ -31,7 +31,7 @@ def record_pipeline(sc, key: str):
     tmp = RECORDING.with_name(f".{RECORDING.name}.partial")
     try:
         with RerunRecorder(sc, tmp, properties={"cache_key": key, "scheme": "pipeline"}) as rec:
-            sol = solve(sc, SETTINGS, rec)
+            sol = solve(sc, SETTINGS, rec, scheme="pipeline")
             rec.record_final(sol.q, sol.p, sc.slot_s)
         os.replace(tmp, RECORDING)
     finally:

@@ -24,7 +24,7 @@ def main() -> None:
     print("sensitivity:")
     for name, changes in runs():
         sc = base.replace(**changes)  # same name: a run equal to seed-k4 is reused, not re-solved
-        cached(name, sc, SETTINGS, "pipeline", lambda sc=sc: solve(sc, SETTINGS))
+        cached(name, sc, SETTINGS, "pipeline", lambda sc=sc: solve(sc, SETTINGS, scheme="pipeline"))
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ def seed_solution():
     from tests.helpers import seed_k4
     from tpc.pipeline import solve
 
-    return solve(seed_k4())
+    return solve(seed_k4(), scheme="pipeline")
 
 
 _RELIABILITY: dict[str, dict[str, int]] = {}

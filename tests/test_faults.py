@@ -53,7 +53,7 @@ def test_bad_status_is_retried_and_logged(monkeypatch, reliability, status):
     the run succeeds, passes the checker, and the retry is logged in the stage history."""
     inj = Injector(status, at_call=3)
     monkeypatch.setattr(convex, "_run_attempt", inj)
-    sol = solve(scenario(), FAST)
+    sol = solve(scenario(), FAST, scheme="pipeline")
     assert inj.injected == 1
     assert check(sol.scenario, sol.q, sol.p).ok
     logged = [r for st in sol.stages.values() for lp in st.loops for rec in lp.history for r in rec.retries]
@@ -66,11 +66,11 @@ def test_failure_on_every_attempt_keeps_the_last_feasible_iterate(monkeypatch, r
     """Every attempt fails at the flight stage's 2nd subproblem: the stage stops with
     'solver_failed', keeps its last feasible iterate, and the assembled result still passes."""
     sc = scenario()
-    clean = solve(sc, FAST)
+    clean = solve(sc, FAST, scheme="pipeline")
     calls_before_flight = sum(lp.iterations for name in ("hover", "fewest_slots") for lp in clean.stages[name].loops)
     inj = Injector(status, at_call=calls_before_flight + 2, every_attempt=True)
     monkeypatch.setattr(convex, "_run_attempt", inj)
-    sol = solve(sc, FAST)
+    sol = solve(sc, FAST, scheme="pipeline")
     flight = sol.stages["flight_sca"].loops[0]
     assert flight.outcome is Outcome.SOLVER_FAILED
     assert status in flight.reason and "iteration 2" in flight.reason
@@ -89,11 +89,11 @@ def test_inaccurate_point_that_breaks_a_constraint_is_rejected(monkeypatch, reli
     """'optimal_inaccurate' with a point that violates the constraints: the exact check rejects it
     and the stage keeps its previous iterate (outcome 'rejected_iterate')."""
     sc = scenario()
-    clean = solve(sc, FAST)
+    clean = solve(sc, FAST, scheme="pipeline")
     calls_before_flight = sum(lp.iterations for name in ("hover", "fewest_slots") for lp in clean.stages[name].loops)
     inj = Injector("optimal_inaccurate", at_call=calls_before_flight + 1, corrupt=True)
     monkeypatch.setattr(convex, "_run_attempt", inj)
-    sol = solve(sc, FAST)
+    sol = solve(sc, FAST, scheme="pipeline")
     flight = sol.stages["flight_sca"].loops[0]
     assert flight.outcome is Outcome.REJECTED
     assert check(sc, sol.q, sol.p).ok

@@ -28,7 +28,7 @@ FAST = Settings(sca_max_iter=15, hover_max_iter=40)
 
 @pytest.fixture(scope="module")
 def small_solution():
-    return solve(small_k3(), FAST)
+    return solve(small_k3(), FAST, scheme="pipeline")
 
 
 def test_small_solution_is_checked_and_shaped(small_solution):
@@ -71,7 +71,7 @@ def test_result_folder_round_trip(small_solution, tmp_path):
 
 def test_result_is_bit_identical_when_rerun(small_solution, tmp_path):
     """Determinism: the same scenario and settings give a byte-identical result.npz."""
-    again = solve(small_solution.scenario, FAST)
+    again = solve(small_solution.scenario, FAST, scheme="pipeline")
     a = write_result(tmp_path / "a", small_solution) / "result.npz"
     b = write_result(tmp_path / "b", again) / "result.npz"
     assert a.read_bytes() == b.read_bytes()
@@ -81,7 +81,7 @@ def test_asymmetric_vertical_speeds_solve_the_return_leg_apart():
     """With V_A != V_D Lemma 1 does not apply: the return leg is solved on its own and the whole
     horizon still passes the checker."""
     sc = small_k3(N=61, v_ascend_mps=5.0, v_descend_mps=3.0, slot_s=0.45)
-    sol = solve(sc, FAST)
+    sol = solve(sc, FAST, scheme="pipeline")
     assert sol.stages["assembly"].info["lemma1_mirrored"] is False
     assert "flight-back" in [lp.stage for lp in sol.stages["flight_sca"].loops]
     assert check(sc, sol.q, sol.p).ok
@@ -89,7 +89,7 @@ def test_asymmetric_vertical_speeds_solve_the_return_leg_apart():
 
 def test_single_uav():
     sc = tiny(K=1, N=31, z=100.0)
-    sol = solve(sc, FAST)
+    sol = solve(sc, FAST, scheme="pipeline")
     assert check(sc, sol.q, sol.p).ok
     # alone, the UAV hovers straight above its BS at h_min with full power
     m = sol.extra["m"]
@@ -127,7 +127,7 @@ def test_seed_k4_end_to_end(tmp_path, seed_solution):
 def test_short_horizon_limits_hover_points_to_reach():
     """A short horizon is not an error: the hover point is what the UAV can reach in c slots."""
     sc = tiny(K=1, N=31, z=150.0)  # 50 m above h_min but only c = 16 slots of 2.43 m descent
-    sol = solve(sc, FAST)
+    sol = solve(sc, FAST, scheme="pipeline")
     assert check(sc, sol.q, sol.p).ok
     m = sol.extra["m"]
     reach = sc.v_descend_mps * sc.slot_s * sc.half_slots

@@ -44,7 +44,7 @@ def recorded(tmp_path_factory):
     sc = small_k3_asymmetric()
     path = d / "run.rrd"
     with RerunRecorder(sc, path, properties={"purpose": "test"}) as rec:
-        sol = solve(sc, FAST, rec)
+        sol = solve(sc, FAST, rec, scheme="pipeline")
         rec.record_final(sol.q, sol.p, sc.slot_s)
     out = write_result(d / "out", sol)
     summary = json.loads((out / "summary.json").read_text())

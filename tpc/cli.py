@@ -56,6 +56,10 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="no per-iteration progress")
     s.add_argument("--benchmark", action="store_true",
                    help="also run the full-horizon SCA benchmark and record it in summary.json")
+    s.add_argument("--scheme", default="joint", choices=("joint", "pipeline", "seed", "trajectory-only", "power-only"),
+                   help="joint (default, the best method: hover candidates judged end to end, per-slot power, "
+                        "refinement); pipeline or seed (the seed report's three-step method); "
+                        "trajectory-only / power-only (ablations)")
     s.add_argument("--max-iter", type=int, default=None, help="cap on flight-phase SCA iterations")
     s.add_argument("--tol", type=float, default=None, help="relative-change stopping tolerance of the SCA")
     s.add_argument("--record", type=Path, default=None, metavar="FILE.rrd",
@@ -101,7 +105,7 @@ def _cmd_solve(args) -> int:
         observer = Fanout(observer, recorder)
     t0 = time.perf_counter()
     try:
-        sol = solve(scenario, settings, observer)
+        sol = solve(scenario, settings, observer, scheme=args.scheme)
         if recorder is not None:
             recorder.record_final(sol.q, sol.p, scenario.slot_s)
         extra = {}
@@ -116,7 +120,7 @@ def _cmd_solve(args) -> int:
         if recorder is not None:
             recorder.close()
     folder = write_result(args.out, sol, overwrite=args.overwrite, extra=extra)
-    print(f"{scenario.name}: m_L = {sol.extra['m_L']}, m = {sol.extra['m']}, "
+    print(f"{scenario.name} [{sol.scheme}]: m_L = {sol.extra['m_L']}, m = {sol.extra['m']}, "
           f"S-bar initial {sol.extra['initial_average_sum_rate_bps_hz']:.4f} -> final "
           f"{sol.average_sum_rate_bps_hz:.4f} bit/s/Hz, checked feasible, "
           f"{time.perf_counter() - t0:.1f} s; wrote {folder}/result.npz and summary.json"

@@ -217,6 +217,7 @@ def _workers(settings: Settings, n: int) -> int:
 def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> Solution:
     """The ``joint`` scheme (module docstring). Every returned trajectory has passed the exact
     checker; with no candidate solvable the first candidate's error is raised."""
+    t_start = time.perf_counter()
     stages: dict[str, StageReport] = {}
     hp, stages["hover"] = find_hover_points(scenario, settings, observer,
                                             extra_patterns=max(0, settings.hover_candidates - 1))
@@ -254,7 +255,7 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
     extra: dict[str, Any] = {"m": best.m, "m_L": best.m_l, "hover": chosen_hover,
                              "initial_average_sum_rate_bps_hz": best.initial_sbar,
                              "sca_start_average_sum_rate_bps_hz": best.start_sbar,
-                             "refined": best.refined}
+                             "refined": best.refined, "wall_time_s": time.perf_counter() - t_start}
     return Solution(scenario, settings, "joint", best.q, best.p, report, stages, extra=extra,
                     initial_q=best.initial_q, initial_p=best.initial_p, start_q=best.start_q, start_p=best.start_p)
 

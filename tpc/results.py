@@ -112,7 +112,7 @@ def summary_of(solution: Solution) -> dict[str, Any]:
         "final_average_sum_rate_bps_hz": solution.average_sum_rate_bps_hz,
         "final_peak_sum_rate_bps_hz": float(np.max(solution.check.sum_rate_bps_hz)),
         "check": solution.check.to_dict(),
-        "wall_time_s": float(sum(st.wall_time_s for st in solution.stages.values())),
+        "wall_time_s": float(ex.get("wall_time_s", sum(st.wall_time_s for st in solution.stages.values()))),
         "solver_time_s": float(sum(st.to_dict()["solver_time_s"] for st in solution.stages.values())),
     }
     return jsonable(out)

@@ -51,7 +51,7 @@ def test_pipeline_faster_than_full_horizon_at_equal_rate(benchmark):
 
     def both():
         t0 = time.perf_counter()
-        sol = solve(sc, st)
+        sol = solve(sc, st, scheme="pipeline")
         t1 = time.perf_counter()
         full = solve_full_horizon(sc, sol.start_q, sol.start_p, st)
         return sol, full, t1 - t0, time.perf_counter() - t1
@@ -69,7 +69,7 @@ def test_extrapolation_saves_iterations(benchmark):
     sc = k4()
 
     def both():
-        return solve(sc, Settings(extrapolate=False)), solve(sc, Settings(extrapolate=True))
+        return solve(sc, Settings(extrapolate=False), scheme="pipeline"), solve(sc, Settings(extrapolate=True), scheme="pipeline")
 
     plain, fast = benchmark.pedantic(both, rounds=1, iterations=1)
     its = {name: sum(lp.iterations for lp in sol.stages["flight_sca"].loops)
@@ -88,7 +88,7 @@ def test_ipopt_side_by_side(benchmark):
 
     sc = k4(N=61)
     t0 = time.perf_counter()
-    sol = solve(sc)
+    sol = solve(sc, scheme="pipeline")
     t_pipe = time.perf_counter() - t0
     r = benchmark.pedantic(lambda: solve_ipopt(sc, sol.start_q, sol.start_p), rounds=1, iterations=1)
     benchmark.extra_info.update({"ipopt_s": r.wall_time_s, "pipeline_s": t_pipe, "ipopt_feasible": r.check.ok,
@@ -105,7 +105,7 @@ def test_per_stage_times_account_for_the_pipeline(benchmark):
 
     def run():
         t0 = time.perf_counter()
-        sol = solve(sc, Settings())
+        sol = solve(sc, Settings(), scheme="pipeline")
         return sol, time.perf_counter() - t0
 
     sol, wall = benchmark.pedantic(run, rounds=1, iterations=1)
@@ -121,7 +121,7 @@ def test_power_polish_saves_iterations(benchmark):
     sc = k4()
 
     def both():
-        return solve(sc, Settings(power_polish_steps=0)), solve(sc, Settings())
+        return solve(sc, Settings(power_polish_steps=0), scheme="pipeline"), solve(sc, Settings(), scheme="pipeline")
 
     off, on = benchmark.pedantic(both, rounds=1, iterations=1)
     its = {name: sum(lp.iterations for lp in sol.stages["flight_sca"].loops) for name, sol in (("off", off), ("on", on))}

@@ -37,7 +37,7 @@ def test_recording_off_costs_nothing(benchmark, tmp_path):
 
     def recorded(i):
         with RerunRecorder(sc, tmp_path / f"run{i}.rrd") as rec:
-            sol = solve(sc, SETTINGS, rec)
+            sol = solve(sc, SETTINGS, rec, scheme="pipeline")
             rec.record_final(sol.q, sol.p, sc.slot_s)
 
     # warm-up: CVXPY/Clarabel first compilations, and the Rerun SDK's one-time start (~0.25 s)
@@ -45,8 +45,8 @@ def test_recording_off_costs_nothing(benchmark, tmp_path):
 
     times = {"none": [], "observer": [], "recorder": []}
     for i in range(ROUNDS):  # interleaved, so drift in machine load hits all three alike
-        times["none"].append(_timed(lambda: solve(sc, SETTINGS, None)))
-        times["observer"].append(_timed(lambda: solve(sc, SETTINGS, Observer())))
+        times["none"].append(_timed(lambda: solve(sc, SETTINGS, None, scheme="pipeline")))
+        times["observer"].append(_timed(lambda: solve(sc, SETTINGS, Observer(), scheme="pipeline")))
         times["recorder"].append(_timed(lambda i=i: recorded(i)))
     med = {k: statistics.median(v) for k, v in times.items()}
     off_ratio = med["observer"] / med["none"]

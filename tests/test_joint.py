@@ -1,0 +1,169 @@
+"""Issue 11: the per-slot power allocation (tpc.algorithms.power.allocate_power) and the default
+scheme ``joint`` (tpc.joint): exactness of the power pass, never below the seed's method,
+checked output, independence from the worker count."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from tests.helpers import tiny
+from tpc import model
+from tpc.algorithms.power import _patterns, allocate_power
+from tpc.joint import half_horizon_weights, hover_block_weights, mirror_half
+from tpc.pipeline import DEFAULT_SCHEME, SCHEMES, solve
+from tpc.settings import Settings
+
+#: Relative tolerance of the power pass against a dense grid of the power box (issue 11).
+RTOL_GRID = 1e-6
+
+coord = st.floats(-300.0, 300.0, allow_nan=False)
+frac = st.floats(0.0, 1.0, allow_nan=False)
+
+
+def _positions(data, K, T):
+    xy = data.draw(arrays(float, (2, K, T), elements=coord))
+    z = data.draw(arrays(float, (1, K, T), elements=st.floats(100.0, 200.0)))
+    return np.concatenate([xy, z])
+
+
+def _slot_rate(sc, q, p):
+    return model.sum_rate_bps_hz(sc, q, p)
+
+
+@settings(max_examples=30)
+@given(K=st.integers(1, 6), T=st.integers(1, 6), data=st.data())
+def test_power_pass_never_lowers_a_slot_and_stays_in_the_box(K, T, data):
+    """Property: for any positions and powers in [0, P_max], the power pass returns powers in
+    [0, P_max] whose sum rate is at least the input's in every slot."""
+    sc = tiny(K=K, N=4)
+    q = _positions(data, K, T)
+    p = data.draw(arrays(float, (K, T), elements=frac)) * sc.p_max_w
+    out = allocate_power(sc, q, p)
+    assert out.shape == p.shape
+    assert np.all(out >= 0.0) and np.all(out <= sc.p_max_w)
+    assert np.all(_slot_rate(sc, q, out) >= _slot_rate(sc, q, p) - 1e-12 * np.abs(_slot_rate(sc, q, p)))
+
+
+@settings(max_examples=30)
+@given(T=st.integers(1, 6), data=st.data())
+def test_power_pass_reaches_the_binary_optimum_for_two_links(T, data):
+    """Property: for K = 2 (where binary power control is the sum-rate optimum) the pass is at
+    least as good as every on/off pattern in every slot, from any start."""
+    sc = tiny(K=2, N=4)
+    q = _positions(data, 2, T)
+    p = data.draw(arrays(float, (2, T), elements=frac)) * sc.p_max_w
+    out = _slot_rate(sc, q, allocate_power(sc, q, p))
+    on = _patterns(2)
+    best = np.max([_slot_rate(sc, q, np.repeat(on[:, i:i + 1], T, axis=1) * sc.p_max_w) for i in range(3)], axis=0)
+    assert np.all(out >= best * (1 - 1e-12))
+
+
+def _grid_best(sc, q, points):
+    """Per-slot best sum rate over a dense grid of [0, P_max]^K (bit/s/Hz), positions q [3, K, T]."""
+    K, T = q.shape[1], q.shape[2]
+    axis = np.linspace(0.0, sc.p_max_w, points)
+    grid = np.array(list(itertools.product(axis, repeat=K))).T  # [K, G]
+    G = grid.shape[1]
+    best = np.empty(T)
+    for t in range(T):
+        qq = np.repeat(q[:, :, t:t + 1], G, axis=2)
+        best[t] = _slot_rate(sc, qq, grid).max()
+    return best
+
+
+@settings(max_examples=12, deadline=None)
+@given(K=st.integers(2, 3), data=st.data())
+@example(K=3, data=None)
+def test_power_pass_matches_a_dense_grid_for_up_to_three_links(K, data):
+    """Property: for K <= 3 the pass is within 1e-6 (relative) of the best point of a dense grid
+    of the power box (201^2 points for K = 2, 61^3 for K = 3), or above it."""
+    sc = tiny(K=K, N=4, spacing=60.0)
+    if data is None:  # a crowded layout: interference-limited, interior optima possible
+        q = np.array([[[0.0], [40.0], [80.0]], [[0.0], [10.0], [-10.0]], [[120.0], [150.0], [180.0]]])[:, :K]
+    else:
+        q = _positions(data, K, 2)
+    p = np.full((K, q.shape[2]), 0.5 * sc.p_max_w)
+    out = _slot_rate(sc, q, allocate_power(sc, q, p))
+    grid = _grid_best(sc, q, 201 if K == 2 else 61)
+    assert np.all(out >= grid * (1 - RTOL_GRID)), (out, grid)
+
+
+def test_weights_and_mirror_follow_lemmas_1_and_2():
+    """The hover-slot weight makes 2 * block objective the full objective; the half-horizon
+    mirror reproduces slots N+1-n from n and keeps the middle slot of an odd N once."""
+    sc = tiny(K=2, N=9)
+    w = hover_block_weights(sc, 3)
+    assert w.tolist() == [1.0, 1.0, (9 + 2 - 6) / 2.0]
+    hw = half_horizon_weights(sc)
+    assert hw.shape == (5,) and hw[-1] == 0.5 and 2 * hw.sum() == 9
+    rng = np.random.default_rng(0)
+    qh = rng.uniform(100, 200, (3, 2, 5))
+    ph = rng.uniform(0, 1, (2, 5))
+    q, p = mirror_half(sc, qh, ph)
+    for n in range(1, 5):
+        assert np.array_equal(q[:, :, 10 - n], q[:, :, n]) and np.array_equal(p[:, 10 - n], p[:, n])
+    assert np.array_equal(q[:, :, 5], qh[:, :, 4])
+
+
+def test_schemes_and_cli_choices_agree():
+    from tpc.cli import _parser
+
+    ap = _parser()
+    solve_parser = ap._subparsers._group_actions[0].choices["solve"]
+    action = next(a for a in solve_parser._actions if a.dest == "scheme")
+    assert tuple(action.choices) == SCHEMES and action.default == DEFAULT_SCHEME == "joint"
+
+
+# ---- the joint scheme end to end -----------------------------------------------------------------
+
+FAST = Settings(sca_max_iter=30, hover_max_iter=40)
+
+
+def _small(K, seed, N=41):
+    """A fixed small instance: starts on a 30 m grid at 100 m, BSs uniform in a 240 m square."""
+    rng = np.random.default_rng(seed)
+    starts = [[30.0 * (k % 2), 30.0 * (k // 2), 100.0] for k in range(K)]
+    bss = np.column_stack([rng.uniform(-60, 180, K), rng.uniform(-60, 180, K), np.zeros(K)]).tolist()
+    return tiny(K=K, N=N, uav_start_m=starts, bs_m=bss, name=f"joint-k{K}-s{seed}")
+
+
+SMALL = [(2, 1), (2, 2), (3, 3), (3, 4)]
+
+
+@pytest.mark.parametrize("K,seed", SMALL)
+def test_joint_is_never_below_the_seed_scheme(K, seed):
+    """On a fixed set of small scenarios the default scheme's S-bar is at least the seed
+    method's (pipeline), and both results passed the exact checker."""
+    sc = _small(K, seed)
+    joint = solve(sc, FAST)
+    seed_sol = solve(sc, FAST, scheme="seed")
+    assert joint.scheme == "joint" and seed_sol.scheme == "pipeline"
+    assert joint.check.ok and seed_sol.check.ok
+    assert joint.average_sum_rate_bps_hz >= seed_sol.average_sum_rate_bps_hz * (1 - 1e-9)
+
+
+def test_joint_result_does_not_depend_on_the_worker_count():
+    """The same answer, bit for bit, with the candidates solved in this process or in two
+    worker processes; and the candidate table lists every candidate."""
+    sc = _small(3, 3)
+    one = solve(sc, FAST.replace(candidate_workers=1))
+    two = solve(sc, FAST.replace(candidate_workers=2))
+    assert np.array_equal(one.q, two.q) and np.array_equal(one.p, two.p)
+    table = two.stages["candidates"].info["table"]
+    assert two.stages["candidates"].info["workers"] == min(2, len(table))
+    assert max(r["sbar_bps_hz"] for r in table if r["ok"]) == pytest.approx(two.average_sum_rate_bps_hz)
+
+
+def test_joint_with_unequal_vertical_speeds_is_checked():
+    """V_A != V_D: the legs are solved apart with the hover point fixed, the refinement runs over
+    the full horizon; the result passes the exact checker."""
+    sc = _small(2, 1).replace(v_descend_mps=3.0)
+    sol = solve(sc, FAST.replace(candidate_workers=1))
+    assert sol.check.ok
+    assert sol.stages["flight_sca"].info["hover_slot_free"] is False
