@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from replication.common import REPO, RESULTS, Run, load
-from replication.run_sensitivity import runs as sensitivity_runs
+from replication.run_sensitivity import joint_name, runs as sensitivity_runs
 from tpc import model
 from tpc.results import jsonable
 from tpc.scenario import Scenario
@@ -166,15 +166,17 @@ def compute() -> dict[str, Any]:
         "code_final": seed_code_units(sc, pipe.q),
     }
     witness = nonconcavity_witness(sc, pipe.q, pipe.p, m)
+    numbers_default = default_scheme(pipe, bench, load("seed-k4/joint"), sens)
     runtime = json.loads((RESULTS / "runtime.json").read_text()) if (RESULTS / "runtime.json").is_file() else {}
     numbers = {"seed": seed, "benchmark": benchmark, "ablations": ablations, "sensitivity": sens,
-               "units": units, "nonconvexity": witness, "versions": S["versions"], "settings": S["settings"],
+               "units": units, "nonconvexity": witness, "default": numbers_default, "versions": S["versions"], "settings": S["settings"],
                "compute_wall_s_uncached": float(sum(load(n).summary["wall_time_s"] for n in all_names())),
                "runtime": runtime}
     from replication import sweep_numbers
 
     numbers["sweep"] = sweep_numbers.compute()
     numbers["claims"] = claims_rows(numbers)
+    numbers["claims_default"] = default_claims_rows(numbers)
     numbers["text"] = sentences(numbers)
     return jsonable(numbers)
 
@@ -208,8 +210,71 @@ def sentences(n: dict[str, Any]) -> dict[str, str]:
 
 
 def all_names() -> list[str]:
-    return ["seed-k4/pipeline", "seed-k4/full-horizon", "seed-k4/trajectory-only", "seed-k4/power-only"] + [
-        n for n, _ in sensitivity_runs()]
+    return ["seed-k4/pipeline", "seed-k4/full-horizon", "seed-k4/joint", "seed-k4/trajectory-only",
+            "seed-k4/power-only"] + [n for n, _ in sensitivity_runs()] + [joint_name(n) for n, _ in sensitivity_runs()]
+
+
+def default_scheme(pipe: Run, bench: Run, joint: Run, sens: list[dict[str, Any]]) -> dict[str, Any]:
+    """The default scheme (joint) beside the seed's method (pipeline): seed-k4 and every
+    sensitivity run, and what claims 3, 9 and 10 become with it."""
+    sc = joint.scenario
+    J, S, B = joint.summary, pipe.summary, bench.summary
+    m = J["m"]
+    s_j = _sum_rate(joint, joint.q, joint.p)
+    # the hover slot m: its rate with the scheme's powers and with every link at P_max
+    hover_q, hover_p = joint.q[:, :, m:m + 1], joint.p[:, m:m + 1]
+    hover_rate = float(model.sum_rate_bps_hz(sc, hover_q, hover_p)[0])
+    hover_rate_pmax = float(model.sum_rate_bps_hz(sc, hover_q, np.full_like(hover_p, sc.p_max_w))[0])
+    rows = []
+    for r in sens:
+        jr = load(joint_name(r["name"])).summary
+        rows.append({"name": r["name"], "p_max_w": r["p_max_w"], "slots": r["slots"],
+                     "seed_sbar": r["final_sbar"], "joint_sbar": jr["final_average_sum_rate_bps_hz"],
+                     "gain": jr["final_average_sum_rate_bps_hz"] / r["final_sbar"] - 1.0,
+                     "seed_m": r["m"], "joint_m": jr["m"],
+                     "seed_wall_s": r["wall_time_s"], "joint_wall_s": jr["wall_time_s"]})
+    cand = J["stages"]["candidates"]
+    return {
+        "sbar": J["final_average_sum_rate_bps_hz"], "peak": float(s_j.max()), "m": m, "m_L": J["m_L"],
+        "seed_sbar": S["final_average_sum_rate_bps_hz"],
+        "gain_over_seed": J["final_average_sum_rate_bps_hz"] / S["final_average_sum_rate_bps_hz"] - 1.0,
+        "gain_over_benchmark": J["final_average_sum_rate_bps_hz"] / B["final_average_sum_rate_bps_hz"] - 1.0,
+        "wall_time_s": J["wall_time_s"], "seed_wall_time_s": S["wall_time_s"],
+        "speedup_over_benchmark": B["wall_time_s"] / J["wall_time_s"],
+        "hover_rate": hover_rate, "hover_rate_p_max": hover_rate_pmax,
+        "links_off_at_hover": int(np.sum(joint.p[:, m] < 1e-3 * sc.p_max_w)),
+        "candidates": len(cand["table"]), "chosen_candidate": cand["chosen"],
+        "refined": bool(J["stages"].get("refine", {}).get("kept", False)),
+        "flight_iterations": J["stages"]["flight_sca"]["iterations"],
+        "sensitivity": rows, "sensitivity_runs": len(rows),
+        "sensitivity_joint_ge_seed": int(sum(r["joint_sbar"] >= r["seed_sbar"] * (1 - 1e-9) for r in rows)),
+    }
+
+
+def default_claims_rows(n: dict[str, Any]) -> list[dict[str, str]]:
+    """Claims 3, 9 and 10 re-computed with the default scheme (same rules as the seed-method rows)."""
+    d, b = n["default"], n["benchmark"]
+    rows = []
+
+    def row(claim, ours, verdict, reason):
+        rows.append({"claim": claim, "seed": "yes", "ours": ours, "verdict": verdict, "reason": reason})
+
+    hov = d["hover_rate"] > d["hover_rate_p_max"]
+    row("3. Power control at the hover points beats full power",
+        f"{d['hover_rate']:.3f} vs {d['hover_rate_p_max']:.3f} bit/s/Hz at P_max at the hover slot m = {d['m']}; "
+        f"{d['links_off_at_hover']} links off", "reproduced" if hov else "not reproduced",
+        "per-slot power allocation at the joint scheme's hover positions")
+    g = d["gain_over_benchmark"]
+    row("9. Fly-hover-fly achieves a higher rate than the benchmark strategy",
+        f"S-bar {d['sbar']:.4f} vs {b['sbar']:.4f} bit/s/Hz ({100 * g:+.2f}%)",
+        "reproduced" if g > 1e-3 else "not reproduced",
+        "rule: more than 0.1% higher; the benchmark is the seed's full-horizon SCA from the seed method's start")
+    row("10. Fly-hover-fly is computationally more efficient than the benchmark",
+        f"{d['wall_time_s']:.1f} s vs {b['wall_time_s']:.1f} s wall (x{d['speedup_over_benchmark']:.1f})",
+        "reproduced" if d["speedup_over_benchmark"] > 1.0 else "not reproduced",
+        f"the joint scheme solves {d['candidates']} hover candidates in parallel worker processes and refines; "
+        "rule: less wall time than the benchmark")
+    return rows
 
 
 def claims_rows(n: dict[str, Any]) -> list[dict[str, str]]:

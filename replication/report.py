@@ -40,6 +40,16 @@ def lookup(numbers: dict[str, Any], path: str) -> Any:
 def _table(name: str, numbers: dict[str, Any]) -> str:
     if name == "claims":
         return claims_markdown(numbers["claims"])
+    if name == "claims_default":
+        return claims_markdown(numbers["claims_default"])
+    if name == "default_sensitivity":
+        rows = ["| run | P_max (W) | N | S-bar seed method | S-bar default | gain | m (seed / default) | "
+                "wall seed / default (s) |", "|---|---|---|---|---|---|---|---|"]
+        for r in numbers["default"]["sensitivity"]:
+            rows.append(f"| {r['name']} | {r['p_max_w']:g} | {r['slots']} | {r['seed_sbar']:.3f} | "
+                        f"{r['joint_sbar']:.3f} | {100 * r['gain']:+.2f}% | {r['seed_m']} / {r['joint_m']} | "
+                        f"{r['seed_wall_s']:.1f} / {r['joint_wall_s']:.1f} |")
+        return "\n".join(rows)
     if name == "sensitivity":
         rows = ["| run | P_max (W) | N | m | S-bar initial | S-bar final | hover rate (P_max) | links off | "
                 "UAV 1 waits | descend together | hover near BS at H_min | wall (s) |",

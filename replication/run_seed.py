@@ -1,5 +1,5 @@
-"""The seed-k4 runs: the fly-hover-fly pipeline, the full-horizon SCA benchmark from the same start,
-and the trajectory-only / power-only ablations. Writes results/seed-k4/<scheme>/.
+"""The seed-k4 runs: the fly-hover-fly pipeline (the seed's method), the full-horizon SCA benchmark
+from the same start, the default scheme ``joint`` and the trajectory-only / power-only ablations. Writes results/seed-k4/<scheme>/.
 
 Also writes ``recordings/seed-k4.rrd``, a Rerun recording of every SCA iteration of the pipeline run
 (:mod:`tpc.recording`; open it with ``rerun recordings/seed-k4.rrd``). Per-iteration trajectories
@@ -64,6 +64,7 @@ def main() -> None:
         return solve_full_horizon(sc, pipe.arrays["start_q"], pipe.arrays["start_p"], SETTINGS)
 
     cached("seed-k4/full-horizon", sc, SETTINGS, "full-horizon", bench)
+    cached("seed-k4/joint", sc, SETTINGS, "joint", lambda: solve(sc, SETTINGS, scheme="joint"))
     for scheme in ("trajectory-only", "power-only"):
         cached(f"seed-k4/{scheme}", sc, SETTINGS, scheme, lambda s=scheme: solve(sc, SETTINGS, scheme=s))
 

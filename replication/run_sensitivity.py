@@ -1,5 +1,6 @@
 """Sensitivity to the parameters the seed never states: P_max and the horizon N.
-Writes results/sensitivity/p_max=<W>/ and results/sensitivity/slots=<N>/ (pipeline runs)."""
+Writes results/sensitivity/p_max=<W>/ and results/sensitivity/slots=<N>/ (pipeline runs, the seed's
+method) and results/sensitivity-joint/<run>/ (the default scheme, side by side)."""
 
 from __future__ import annotations
 
@@ -25,6 +26,12 @@ def main() -> None:
     for name, changes in runs():
         sc = base.replace(**changes)  # same name: a run equal to seed-k4 is reused, not re-solved
         cached(name, sc, SETTINGS, "pipeline", lambda sc=sc: solve(sc, SETTINGS, scheme="pipeline"))
+        cached(joint_name(name), sc, SETTINGS, "joint", lambda sc=sc: solve(sc, SETTINGS, scheme="joint"))
+
+
+def joint_name(name: str) -> str:
+    """The cache folder of the default scheme's run beside the pipeline run ``name``."""
+    return name.replace("sensitivity/", "sensitivity-joint/", 1)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ import numpy as np
 from replication.common import REPO
 
 TABLE = REPO / "replication" / "sweep-results.parquet"
-MC, GRID = "monte-carlo-k4", "grid-k-pmax"
+MC, GRID, JOINT = "monte-carlo-k4", "grid-k-pmax", "joint-vs-seed-k4"
 BASELINES = ("full-horizon", "initial", "trajectory-only", "power-only", "orthogonal")
 
 
@@ -56,12 +56,40 @@ def compute() -> dict[str, Any]:
                       "pipeline_wins": int((ratio > 1.0 + 1e-3).sum()), "ties": int(((ratio - 1.0).abs() <= 1e-3).sum()),
                       "baseline_wins": int((ratio < 1.0 - 1e-3).sum())})
     out["mc_gains"] = gains
+    out["joint_vs_seed"] = joint_vs_seed(df)
     grid = df[(df["sweep"] == GRID) & (df["status"] == "ok") & df["check_ok"]]
     out["grid_by_k"] = [{"K": int(k), **{s: float(g[g["scheme"] == s]["sbar_bps_hz"].mean()) for s in sorted(g["scheme"].unique())}}
                         for k, g in grid.groupby("K")]
     out["grid_by_pmax"] = [{"p_max_w": float(p), **{s: float(g[g["scheme"] == s]["sbar_bps_hz"].mean()) for s in sorted(g["scheme"].unique())}}
                            for p, g in grid.groupby("p_max_w")]
     return out
+
+
+def joint_vs_seed(df) -> dict[str, Any] | None:
+    """The default scheme (joint) against the seed's method (pipeline) on the same layouts of the
+    joint-vs-seed-k4 sweep: pairs, wins / ties / losses (a tie is within 0.1%), median and worst
+    gain, median walls. None when the sweep has no such rows."""
+    js = df[(df["sweep"] == JOINT) & (df["status"] == "ok") & df["check_ok"]]
+    if js.empty:
+        return None
+    a = js[js["scheme"] == "joint"].set_index("draw")
+    b = js[js["scheme"] == "pipeline"].set_index("draw")
+    both = a.index.intersection(b.index)
+    if len(both) == 0:
+        return None
+    ratio = a.loc[both, "sbar_bps_hz"] / b.loc[both, "sbar_bps_hz"]
+    rows = df[df["sweep"] == JOINT]
+    return {"pairs": int(len(both)), "rows": int(len(rows)), "failed": int((rows["status"] != "ok").sum()),
+            "median_gain": float(ratio.median() - 1.0), "mean_gain": float(ratio.mean() - 1.0),
+            "worst_gain": float(ratio.min() - 1.0), "best_gain": float(ratio.max() - 1.0),
+            "joint_wins": int((ratio > 1.0 + 1e-3).sum()), "ties": int(((ratio - 1.0).abs() <= 1e-3).sum()),
+            "seed_wins": int((ratio < 1.0 - 1e-3).sum()),
+            "joint_ge_seed": int((ratio >= 1.0 - 1e-9).sum()),
+            "worst_draws": [int(d) for d in ratio.sort_values().index[:3]],
+            "joint_median_wall_s": float(a.loc[both, "wall_time_s"].median()),
+            "seed_median_wall_s": float(b.loc[both, "wall_time_s"].median()),
+            "joint_mean_sbar": float(a.loc[both, "sbar_bps_hz"].mean()),
+            "seed_mean_sbar": float(b.loc[both, "sbar_bps_hz"].mean())}
 
 
 def markdown(n: dict[str, Any]) -> str:
@@ -77,6 +105,17 @@ def markdown(n: dict[str, Any]) -> str:
               "| baseline | pairs | median gain of the pipeline | pipeline better | ties | baseline better |", "|---|---|---|---|---|---|"]
     for g in n["mc_gains"]:
         lines.append(f"| {g['baseline']} | {g['pairs']} | {100 * g['median_gain']:+.1f}% | {g['pipeline_wins']} | {g['ties']} | {g['baseline_wins']} |")
+    j = n.get("joint_vs_seed")
+    if j:
+        lines += ["", f"The default scheme (joint) against the seed's method (pipeline) on the same {j['pairs']} K = 4 "
+                  f"layouts (sweep joint-vs-seed-k4, {j['rows']} rows, {j['failed']} not ok):", "",
+                  "| mean S-bar seed / default | median gain | mean gain | worst gain | best gain | default better | "
+                  "ties | seed better | default >= seed | median wall seed / default (s) |",
+                  "|---|---|---|---|---|---|---|---|---|---|",
+                  f"| {j['seed_mean_sbar']:.3f} / {j['joint_mean_sbar']:.3f} | {100 * j['median_gain']:+.2f}% | "
+                  f"{100 * j['mean_gain']:+.2f}% | {100 * j['worst_gain']:+.2f}% | {100 * j['best_gain']:+.2f}% | "
+                  f"{j['joint_wins']} | {j['ties']} | {j['seed_wins']} | {j['joint_ge_seed']} of {j['pairs']} | "
+                  f"{j['seed_median_wall_s']:.1f} / {j['joint_median_wall_s']:.1f} |"]
     for key, label in (("grid_by_k", "K"), ("grid_by_pmax", "p_max_w")):
         rows = n[key]
         if not rows:

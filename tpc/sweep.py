@@ -49,6 +49,10 @@ Schemes (:data:`SCHEMES`)
 -------------------------
 ``pipeline``
     :func:`tpc.pipeline.solve`, fly-hover-fly.
+``joint``
+    :func:`tpc.pipeline.solve` with the default scheme (:mod:`tpc.joint`): hover candidates judged
+    end to end, per-slot power, refinement. Its own solve; set ``candidate_workers = 1`` in the
+    sweep's [settings] so that each task uses one core (results do not depend on it).
 ``trajectory-only``, ``power-only``
     the ablations of :func:`tpc.pipeline.solve` (their own solve).
 ``full-horizon``
@@ -141,7 +145,7 @@ class SweepError(TPCError, ValueError):
 
 
 #: Schemes a sweep can run (see the module docstring).
-SCHEMES = ("pipeline", "full-horizon", "initial", "trajectory-only", "power-only", "orthogonal")
+SCHEMES = ("pipeline", "full-horizon", "initial", "trajectory-only", "power-only", "orthogonal", "joint")
 #: Test-only schemes, accepted only when the environment has ``TPC_SWEEP_TEST_SCHEMES=1`` (in the
 #: client AND on the workers): ``_test-raise`` raises an unexpected RuntimeError inside the task,
 #: ``_test-tpcerror`` a deliberate SolverError, ``_test-hang`` sleeps forever (times out),
@@ -670,7 +674,7 @@ def execute(spec: dict[str, Any]) -> dict[str, Any]:
 
     sc = Scenario(**spec["scenario"])
     settings = Settings(**spec["settings"])
-    if scheme in ("pipeline", "trajectory-only", "power-only"):
+    if scheme in ("pipeline", "trajectory-only", "power-only", "joint"):
         from tpc.pipeline import solve
 
         key = _cache_key(spec)
