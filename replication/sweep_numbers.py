@@ -79,7 +79,12 @@ def joint_vs_seed(df) -> dict[str, Any] | None:
         return None
     ratio = a.loc[both, "sbar_bps_hz"] / b.loc[both, "sbar_bps_hz"]
     rows = df[df["sweep"] == JOINT]
-    return {"pairs": int(len(both)), "rows": int(len(rows)), "failed": int((rows["status"] != "ok").sum()),
+    # the seed method's rows of this sweep (new code) against the same draws of monte-carlo-k4
+    mc = df[(df["sweep"] == MC) & (df["scheme"] == "pipeline") & (df["status"] == "ok")].set_index("draw")
+    same = b.index.intersection(mc.index)
+    unchanged = int((np.abs(b.loc[same, "sbar_bps_hz"] - mc.loc[same, "sbar_bps_hz"])
+                     <= 1e-9 * mc.loc[same, "sbar_bps_hz"].abs()).sum())
+    return {"pipeline_rows_compared": int(len(same)), "pipeline_rows_unchanged": unchanged,"pairs": int(len(both)), "rows": int(len(rows)), "failed": int((rows["status"] != "ok").sum()),
             "median_gain": float(ratio.median() - 1.0), "mean_gain": float(ratio.mean() - 1.0),
             "worst_gain": float(ratio.min() - 1.0), "best_gain": float(ratio.max() - 1.0),
             "joint_wins": int((ratio > 1.0 + 1e-3).sum()), "ties": int(((ratio - 1.0).abs() <= 1e-3).sum()),
@@ -115,7 +120,9 @@ def markdown(n: dict[str, Any]) -> str:
                   f"| {j['seed_mean_sbar']:.3f} / {j['joint_mean_sbar']:.3f} | {100 * j['median_gain']:+.2f}% | "
                   f"{100 * j['mean_gain']:+.2f}% | {100 * j['worst_gain']:+.2f}% | {100 * j['best_gain']:+.2f}% | "
                   f"{j['joint_wins']} | {j['ties']} | {j['seed_wins']} | {j['joint_ge_seed']} of {j['pairs']} | "
-                  f"{j['seed_median_wall_s']:.1f} / {j['joint_median_wall_s']:.1f} |"]
+                  f"{j['seed_median_wall_s']:.1f} / {j['joint_median_wall_s']:.1f} |", "",
+                  f"The pipeline's S-bar in this sweep equals its S-bar in monte-carlo-k4 (computed by older code) on "
+                  f"{j['pipeline_rows_unchanged']} of {j['pipeline_rows_compared']} layouts (within 1e-9 relative)."]
     for key, label in (("grid_by_k", "K"), ("grid_by_pmax", "p_max_w")):
         rows = n[key]
         if not rows:

@@ -95,8 +95,8 @@ def test_interrupted_solve_leaves_nothing_behind(tmp_path, reliability, sig):
                             stderr=subprocess.PIPE, text=True, cwd=REPO_ROOT,
                             env={**os.environ, "PYTHONUNBUFFERED": "1"},
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    for line in proc.stderr:
-        if line.startswith("[flight] it"):
+    for line in proc.stderr:  # the hover stage runs in this process; the candidates follow in workers
+        if line.startswith("[hover] it"):
             break
     proc.send_signal(sig)
     rest = proc.stderr.read()

@@ -31,7 +31,6 @@ import dataclasses
 import multiprocessing
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -209,6 +208,29 @@ def _candidate_task(args) -> CandidateResult:
     return _solve_candidate(*args)
 
 
+def _worker_init() -> None:
+    """Worker processes leave Ctrl-C to the parent (which terminates them) and die on SIGTERM."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _run_parallel(tasks: list, workers: int) -> list[CandidateResult]:
+    """The candidates in ``workers`` forked processes, results in task order. On any exception
+    in the parent (Ctrl-C, SIGTERM) the workers are terminated at once, not waited for."""
+    methods = multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("fork" if "fork" in methods else None)
+    pool = ctx.Pool(workers, initializer=_worker_init)
+    try:
+        results = pool.map(_candidate_task, tasks, chunksize=1)
+        pool.close()
+        return results
+    finally:
+        pool.terminate()
+        pool.join()
+
+
 def _workers(settings: Settings, n: int) -> int:
     w = settings.candidate_workers or (os.cpu_count() or 1)
     return max(1, min(w, n))
@@ -227,9 +249,7 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
     workers = _workers(settings, len(tasks))
     t0 = time.perf_counter()
     if workers > 1:
-        ctx = multiprocessing.get_context("fork") if "fork" in multiprocessing.get_all_start_methods() else None
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            results = list(pool.map(_candidate_task, tasks))
+        results = _run_parallel(tasks, workers)
     else:
         results = [_candidate_task(t) for t in tasks]
     for r in results:  # replay in candidate order: the recording does not depend on the workers
