@@ -27,6 +27,9 @@ BAD = {
     "power_polish_steps": [-1, 10001, 5.0, True],
     "power_polish_below": [0.0, -1e-2, float("nan"), "0.01", True],
     "hover_on_off_starts": [1, "yes"],
+    "hover_candidates": [0, 65, 2.0, True],
+    "candidate_workers": [-1, 257, 1.5],
+    "joint_refine": [1, "no"],
     "run_benchmark": [0, "no"],
 }
 

@@ -225,7 +225,7 @@ def test_orthogonal_and_initial_from_one_pipeline_solution(tmp_path):
     init = sw.execute({**spec, "scheme": "initial"})
     assert orth["pipeline_source"] == init["pipeline_source"] == "cache"
     sc = Scenario(**spec["scenario"])
-    sol = solve(sc, sw.Settings(**spec["settings"]))
+    sol = solve(sc, sw.Settings(**spec["settings"]), scheme="pipeline")
     assert orth["sbar_bps_hz"] == pytest.approx(check(sc, sol.q, sw.tdma_power(sc)).average_sum_rate_bps_hz, rel=1e-9)
     assert init["sbar_bps_hz"] == pytest.approx(check(sc, sol.initial_q, sol.initial_p).average_sum_rate_bps_hz,
                                                 rel=1e-9)
