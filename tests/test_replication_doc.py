@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from replication import report
-from tests.helpers import REPO_ROOT
+from tests.helpers import REPO_ROOT, seed_k4
 
 RTOL = 1e-4
 
@@ -61,3 +61,16 @@ def test_numbers_match_a_fresh_seed_k4_run(seed_solution):
     for key, value in pairs.items():
         assert value == pytest.approx(numbers[key], rel=RTOL), key
     np.testing.assert_allclose(sol.q[:, :, m].T, numbers["hover_points_m"], rtol=RTOL, atol=1e-2)
+
+
+@pytest.mark.slow
+def test_default_scheme_numbers_match_a_fresh_joint_run():
+    """The default scheme's seed-k4 numbers in REPLICATION.md come from the code as it is."""
+    from tpc.pipeline import solve
+
+    numbers = json.loads((REPO_ROOT / "replication" / "numbers.json").read_text())["default"]
+    sol = solve(seed_k4())
+    assert sol.scheme == "joint" and sol.check.ok
+    assert sol.average_sum_rate_bps_hz == pytest.approx(numbers["sbar"], rel=RTOL)
+    assert sol.extra["m"] == numbers["m"]
+    assert sol.average_sum_rate_bps_hz >= numbers["seed_sbar"]

@@ -30,6 +30,7 @@ BAD = {
     "hover_candidates": [0, 65, 2.0, True],
     "candidate_workers": [-1, 257, 1.5],
     "joint_refine": [1, "no"],
+    "detour_rounds": [-1, 65, 1.0],
     "run_benchmark": [0, "no"],
 }
 

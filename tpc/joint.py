@@ -154,6 +154,8 @@ def _solve_candidate(scenario: Scenario, settings: Settings, hp: HoverPoints, in
         res = rate_sca(block, q0, p0, settings, stage=f"{tag}/flight", tol=settings.sca_tol,
                        max_iter=settings.sca_max_iter, observer=obs, polish=True, power_pass=True)
         loops.append(res)
+        res, detours, extra_loops = _detour_rounds(block, res, settings, obs, tag)
+        loops.extend(extra_loops)
         q, p = assemble(scenario, res.q[:, :, :m - 1], res.p[:, :m - 1], res.q[:, :, m - 1], res.p[:, m - 1], m)
     else:  # V_A != V_D: both legs must meet at the same hover point, which stays fixed
         legs = {}
@@ -172,7 +174,8 @@ def _solve_candidate(scenario: Scenario, settings: Settings, hp: HoverPoints, in
     require_feasible(report, f"{tag} assembly")
     stages["flight_sca"] = StageReport("flight_sca", ",".join(lp.outcome.value for lp in loops) or "skipped",
                                        time.perf_counter() - t0, loops,
-                                       {"reason": "; ".join(lp.reason for lp in loops), "hover_slot_free": back is None})
+                                       {"reason": "; ".join(lp.reason for lp in loops), "hover_slot_free": back is None,
+                                        "detours": detours if back is None else []})
     refined = False
     if settings.joint_refine:
         t0 = time.perf_counter()
@@ -202,6 +205,42 @@ def _solve_candidate(scenario: Scenario, settings: Settings, hp: HoverPoints, in
     return CandidateResult(index, hp.label, True, "", q, p, report.average_sum_rate_bps_hz, m, m_l, stages,
                            start_q, start_p, init_q, init_p, init_check.average_sum_rate_bps_hz,
                            start_check.average_sum_rate_bps_hz, refined, getattr(obs, "events", []))
+
+
+def _detour_rounds(block: Block, res: LoopResult, settings: Settings, obs: Observer,
+                   tag: str) -> tuple[LoopResult, list[dict[str, Any]], list[LoopResult]]:
+    """While a UAV silent at the hover slot has a detour that raises the objective
+    (:mod:`tpc.algorithms.silent`), take it and run the flight SCA again from there; each UAV
+    at most ``settings.detour_rounds`` times in all. Returns the last loop and what was taken."""
+    from tpc.algorithms.sca import block_objective
+    from tpc.algorithms.silent import best_detour
+
+    taken: list[dict[str, Any]] = []
+    loops: list[LoopResult] = []
+    sc = block.scenario
+    for _ in range(settings.detour_rounds):
+        f = block_objective(block, res.q, res.p)
+        silent = np.flatnonzero(res.p[:, -1] < 1e-3 * sc.p_max_w)
+        found = None
+        for k in silent:
+            d = best_detour(block, res.q, res.p, int(k), f)
+            if d is not None and d.objective > f * (1.0 + settings.sca_tol) and (
+                    found is None or d.objective > found.objective):
+                found = d
+        if found is None:
+            break
+        nxt = rate_sca(block, found.q, found.p, settings, stage=f"{tag}/flight-detour-uav{found.uav + 1}",
+                       tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=obs, polish=True,
+                       power_pass=True)
+        loops.append(nxt)
+        f_new = block_objective(block, nxt.q, nxt.p)
+        taken.append({"uav": found.uav + 1, "depart_slot": found.depart_slot + 1,
+                      "objective_before_bps_hz": 2 * f / sc.slots, "detour_bps_hz": 2 * found.objective / sc.slots,
+                      "after_sca_bps_hz": 2 * f_new / sc.slots})
+        if f_new <= f:
+            break
+        res = nxt
+    return res, taken, loops
 
 
 def _candidate_task(args) -> CandidateResult:

@@ -66,6 +66,10 @@ class Settings:
         candidate_workers: 0, [0, 256]. Scheme ``joint``: worker processes for the hover
             candidates; 0 means one per CPU core (at most one per candidate), 1 solves them in
             this process. Results are identical for every value.
+        detour_rounds: 2, [0, 64]. Scheme ``joint``: rounds of the silent-link detour move
+            (:mod:`tpc.algorithms.silent`): a UAV silent at the hover flies straight to its own BS
+            from some slot on, when that raises the exact objective, and the flight SCA restarts
+            from there. 0 turns it off.
         joint_refine: True. Scheme ``joint``: finish each candidate with an SCA over the whole
             horizon (its symmetric half, Lemma 1, when V_A = V_D) with the power pass, from the
             assembled fly-hover-fly result, and keep it when its S-bar is higher; this lets the
@@ -93,6 +97,7 @@ class Settings:
     hover_on_off_starts: bool = True
     hover_candidates: int = 3
     candidate_workers: int = 0
+    detour_rounds: int = 2
     joint_refine: bool = True
     run_benchmark: bool = True
 
@@ -123,6 +128,7 @@ class Settings:
             raise SettingsError(f"setting 'hover_on_off_starts' = {self.hover_on_off_starts!r}: must be a bool")
         _int("hover_candidates", self.hover_candidates, 1, 64)
         _int("candidate_workers", self.candidate_workers, 0, 256)
+        _int("detour_rounds", self.detour_rounds, 0, 64)
         if not isinstance(self.joint_refine, bool):
             raise SettingsError(f"setting 'joint_refine' = {self.joint_refine!r}: must be a bool")
         if not isinstance(self.run_benchmark, bool):
