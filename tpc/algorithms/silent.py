@@ -101,7 +101,7 @@ def best_detour(block: Block, q: np.ndarray, p: np.ndarray, uav: int, current: f
         return None
     best.p = allocate_power(sc, best.q, best.p)
     best.objective = block_objective(block, best.q, best.p)
-    return best
+    return best if best.objective > current else None  # the screening estimate was optimistic
 
 
 __all__ = ["best_detour", "straight_path", "Detour"]
