@@ -224,3 +224,13 @@ def test_seed_k4_default_reaches_the_issue_11_target():
     sol = solve(seed_k4())
     assert sol.check.ok and sol.average_sum_rate_bps_hz >= 11.94
     assert sol.stages["flight_sca"].info["detours"]
+
+
+@pytest.mark.parametrize("K,N", [(1, 4), (2, 1), (3, 2), (2, 3)])
+def test_joint_on_degenerate_horizons(K, N):
+    """One UAV, no flight slots (m = 1) or a horizon of a few slots: checked, and not below the
+    seed's method."""
+    sc = tiny(K=K, N=N)
+    sol = solve(sc, FAST)
+    assert sol.check.ok
+    assert sol.average_sum_rate_bps_hz >= solve(sc, FAST, scheme="pipeline").average_sum_rate_bps_hz * (1 - 1e-9)

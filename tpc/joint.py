@@ -144,6 +144,7 @@ def _solve_candidate(scenario: Scenario, settings: Settings, hp: HoverPoints, in
     K = scenario.K
     t0 = time.perf_counter()
     loops: list[LoopResult] = []
+    detours: list[dict[str, Any]] = []
     if m == 1:
         q, p = start_q, start_p
     elif back is None:  # V_A = V_D: one leg, the hover slot m free
