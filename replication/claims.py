@@ -210,7 +210,7 @@ def sentences(n: dict[str, Any]) -> dict[str, str]:
 
 
 def all_names() -> list[str]:
-    return ["seed-k4/pipeline", "seed-k4/full-horizon", "seed-k4/joint", "seed-k4/trajectory-only",
+    return ["seed-k4/pipeline", "seed-k4/full-horizon", "seed-k4/joint", "seed-k4/pipeline-bare", "seed-k4/trajectory-only",
             "seed-k4/power-only"] + [n for n, _ in sensitivity_runs()] + [joint_name(n) for n, _ in sensitivity_runs()]
 
 
@@ -234,7 +234,17 @@ def default_scheme(pipe: Run, bench: Run, joint: Run, sens: list[dict[str, Any]]
                      "seed_m": r["m"], "joint_m": jr["m"],
                      "seed_wall_s": r["wall_time_s"], "joint_wall_s": jr["wall_time_s"]})
     cand = J["stages"]["candidates"]
+    bare = load("seed-k4/pipeline-bare").summary
+    schemes = []
+    for label, summ in (("seed, bare (no on/off hover starts, no extrapolation, no polish)", bare),
+                        ("pipeline (the seed's method as run here)", S), ("full-horizon benchmark", B),
+                        ("joint (default)", J)):
+        st = summ["stages"]
+        flight = st.get("flight_sca", st.get("full_horizon_sca", {}))
+        schemes.append({"scheme": label, "sbar": summ["final_average_sum_rate_bps_hz"], "m": summ.get("m"),
+                        "flight_iterations": flight.get("iterations"), "wall_time_s": summ["wall_time_s"]})
     return {
+        "schemes": schemes,
         "sbar": J["final_average_sum_rate_bps_hz"], "peak": float(s_j.max()), "m": m, "m_L": J["m_L"],
         "seed_sbar": S["final_average_sum_rate_bps_hz"],
         "gain_over_seed": J["final_average_sum_rate_bps_hz"] / S["final_average_sum_rate_bps_hz"] - 1.0,

@@ -42,6 +42,12 @@ def _table(name: str, numbers: dict[str, Any]) -> str:
         return claims_markdown(numbers["claims"])
     if name == "claims_default":
         return claims_markdown(numbers["claims_default"])
+    if name == "schemes":
+        rows = ["| scheme | S-bar (bit/s/Hz) | m | flight-phase iterations | wall (s) |", "|---|---|---|---|---|"]
+        for r in numbers["default"]["schemes"]:
+            m = "-" if r["m"] is None else r["m"]
+            rows.append(f"| {r['scheme']} | {r['sbar']:.4f} | {m} | {r['flight_iterations']} | {r['wall_time_s']:.1f} |")
+        return "\n".join(rows)
     if name == "default_sensitivity":
         rows = ["| run | P_max (W) | N | S-bar seed method | S-bar default | gain | m (seed / default) | "
                 "wall seed / default (s) |", "|---|---|---|---|---|---|---|---|"]

@@ -21,6 +21,9 @@ from tpc.pipeline import solve, solve_full_horizon
 from tpc.settings import Settings
 
 SETTINGS = Settings()
+#: The seed's algorithm with none of this package's additions: hover SCA from P_max only, flight
+#: SCA expanded at the current iterate, no power polish.
+BARE = Settings(hover_on_off_starts=False, power_polish_steps=0, extrapolate=False)
 RECORDING = RECORDINGS / "seed-k4.rrd"
 
 
@@ -65,6 +68,7 @@ def main() -> None:
 
     cached("seed-k4/full-horizon", sc, SETTINGS, "full-horizon", bench)
     cached("seed-k4/joint", sc, SETTINGS, "joint", lambda: solve(sc, SETTINGS, scheme="joint"))
+    cached("seed-k4/pipeline-bare", sc, BARE, "pipeline", lambda: solve(sc, BARE, scheme="pipeline"))
     for scheme in ("trajectory-only", "power-only"):
         cached(f"seed-k4/{scheme}", sc, SETTINGS, scheme, lambda s=scheme: solve(sc, SETTINGS, scheme=s))
 
