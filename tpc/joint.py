@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from tpc.algorithms.assembly import assemble
+from tpc.algorithms.power import allocate_power
 from tpc.algorithms.sca import LoopResult, rate_sca
 from tpc.checker import check, require_feasible
 from tpc.convex import Block
@@ -136,8 +137,6 @@ def _solve_candidate(scenario: Scenario, settings: Settings, hp: HoverPoints, in
     stages: dict[str, StageReport] = {"fewest_slots": fs}
     init_q, init_p = _full_initial(scenario, hp, m, out.layered_q, None if back is None else back.layered_q)
     start_q, start_p = _full_initial(scenario, hp, m, out.q, None if back is None else back.q)
-    start_q[:, :, m:scenario.slots + 2 - m] = hp.q_h[:, :, None]
-    start_p[:, m:scenario.slots + 2 - m] = hp.p_h[:, None]
     init_check = check(scenario, init_q, init_p, tol=settings.check_tol)
     start_check = check(scenario, start_q, start_p, tol=settings.check_tol)
     require_feasible(start_check, f"{tag} init")
@@ -166,8 +165,6 @@ def _solve_candidate(scenario: Scenario, settings: Settings, hp: HoverPoints, in
                            observer=obs, polish=True, power_pass=True)
             loops.append(res)
             legs[name] = res
-        from tpc.algorithms.power import allocate_power
-
         p_h = allocate_power(scenario, hp.q_h[:, :, None], hp.p_h[:, None])[:, 0]
         q, p = assemble(scenario, legs["flight"].q, legs["flight"].p, hp.q_h, p_h, m,
                         legs["flight-back"].q, legs["flight-back"].p)
@@ -211,8 +208,10 @@ def _solve_candidate(scenario: Scenario, settings: Settings, hp: HoverPoints, in
 def _detour_rounds(block: Block, res: LoopResult, settings: Settings, obs: Observer,
                    tag: str) -> tuple[LoopResult, list[dict[str, Any]], list[LoopResult]]:
     """While a UAV silent at the hover slot has a detour that raises the objective
-    (:mod:`tpc.algorithms.silent`), take it and run the flight SCA again from there; each UAV
-    at most ``settings.detour_rounds`` times in all. Returns the last loop and what was taken."""
+    (:mod:`tpc.algorithms.silent`), take the best one and run the flight SCA again from there,
+    for at most ``settings.detour_rounds`` rounds; a round whose SCA does not end above the
+    iterate it started from ends the search. Returns the last loop, what was taken and the
+    loops run."""
     from tpc.algorithms.sca import block_objective
     from tpc.algorithms.silent import best_detour
 
@@ -325,8 +324,6 @@ __all__ = ["solve_joint", "allocate_power_solution"]
 
 def allocate_power_solution(scenario: Scenario, q: np.ndarray, p: np.ndarray) -> np.ndarray:
     """p [K, N+2] re-allocated per decision slot at positions q [3, K, N+2] (slots 0, N+1 stay 0)."""
-    from tpc.algorithms.power import allocate_power
-
     N = scenario.slots
     out = np.zeros_like(p)
     out[:, 1:N + 1] = allocate_power(scenario, q[:, :, 1:N + 1], p[:, 1:N + 1])
