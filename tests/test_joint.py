@@ -234,3 +234,20 @@ def test_joint_on_degenerate_horizons(K, N):
     sol = solve(sc, FAST)
     assert sol.check.ok
     assert sol.average_sum_rate_bps_hz >= solve(sc, FAST, scheme="pipeline").average_sum_rate_bps_hz * (1 - 1e-9)
+
+
+def test_joint_recording_has_every_candidate_stage(tmp_path):
+    """A Rerun recording of the default scheme holds the hover stage and, replayed from the
+    worker processes in candidate order, every candidate's flight and refinement."""
+    from tpc.recording import RerunRecorder, read_rrd
+
+    sc = _small(3, 3)
+    path = tmp_path / "joint.rrd"
+    with RerunRecorder(sc, path) as rec:
+        sol = solve(sc, FAST.replace(candidate_workers=2), rec)
+        rec.record_final(sol.q, sol.p, sc.slot_s)
+    timelines = {t for row in read_rrd(path) for t in row.times}
+    n = len(sol.stages["candidates"].info["table"])
+    assert "iter_hover" in timelines
+    for i in range(1, n + 1):
+        assert f"iter_candidate_{i}_flight" in timelines and f"iter_candidate_{i}_refine" in timelines
