@@ -173,11 +173,17 @@ def layouts() -> list[dict]:
 
 
 def quality() -> dict:
-    out = {"date": date.today().isoformat()}
+    import os
+
+    from tpc.results import git_commit
+
+    out = {"date": date.today().isoformat(), "load_average_before": os.getloadavg(), "code_before": git_commit()}
     out["seed_k4"] = seed_k4()
     print(f"  quality seed-k4: { {k: {kk: vv for kk, vv in v.items() if kk in ('sbar', 'wall_s', 'ok', 'error')} for k, v in out['seed_k4'].items()} }",
           flush=True)
     out["layouts"] = layouts()
+    out["load_average_after"] = os.getloadavg()
+    out["code_after"] = git_commit()
     return out
 
 
@@ -212,14 +218,17 @@ def _seed_k4_rows(s: dict) -> tuple[list[str], list[str]]:
             top = wins[:2]
             half = gap["half_gap_sum"]
             share = sum(w["gap_sum"] for w in top) / half if half else float("nan")
-            uav = [int(np.argmax(w["gap_sum_per_uav"])) for w in top]
+            def who(w):
+                per = w["gap_sum_per_uav"]
+                up = [f"UAV {k + 1} {v:+.3f}" for k, v in enumerate(per) if v > 1e-3]
+                down = [f"UAV {k + 1} {v:+.3f}" for k, v in enumerate(per) if v < -1e-3]
+                return f"{w['gap_sum']:+.3f}: " + ", ".join(up + down)
             why += (f"; the reference IPOPT answer with per-slot powers reaches {a['sbar']:.4f} "
                     f"({a['sbar'] - j['sbar']:+.4f} over the default); of the gap over the first half (slots 1-{gap['half']}, "
                     f"sum of per-slot sum-rate differences {half:+.3f}, {100 * half / gap['total_gap_sum']:.0f}% of the "
                     f"whole horizon's {gap['total_gap_sum']:+.3f}) the two largest {gap['window']}-slot windows, slots "
-                    f"{_slots(top[0])} ({top[0]['gap_sum']:+.3f}, mostly UAV {uav[0] + 1}: "
-                    f"{top[0]['gap_sum_per_uav'][uav[0]]:+.3f}) and {_slots(top[1])} ({top[1]['gap_sum']:+.3f}, mostly UAV "
-                    f"{uav[1] + 1}: {top[1]['gap_sum_per_uav'][uav[1]]:+.3f}), carry {100 * share:.0f}%")
+                    f"{_slots(top[0])} ({who(top[0])}) and {_slots(top[1])} ({who(top[1])}), carry {100 * share:.0f}% of it "
+                    "(per-UAV rate sums, reference minus default)")
             if gap["total_gap_sum"] < 0:
                 why += " (the default is above the anchor: no gap to decompose)"
         elif "missing" in a:
@@ -238,9 +247,12 @@ def _seed_k4_rows(s: dict) -> tuple[list[str], list[str]]:
             r = j["wall_s"] / p["wall_s"]
             rows.append((f"seed-k4: default wall <= {WALL_VS_PIPELINE:.0f}x the pipeline's (same run)",
                          f"{r:.2f}x ({j['wall_s']:.1f} s vs {p['wall_s']:.1f} s)", r <= WALL_VS_PIPELINE,
-                         f"{r - WALL_VS_PIPELINE:.2f}x over; {c.get('count', '?')} candidates each solved end to end "
-                         f"on {c.get('workers', '?')} workers, each with a power pass before every flight step and a "
-                         f"half-horizon refinement (stages: {st_txt})"))
+                         f"{r - WALL_VS_PIPELINE:.2f}x over; {c.get('count', '?')} hover candidates each solved end to end "
+                         f"on {c.get('workers', '?')} worker processes (candidate pool {st.get('candidates', float('nan')):.1f} s); "
+                         f"in the chosen one the flight SCA (a power pass before every step) takes "
+                         f"{st.get('flight_sca', float('nan')):.1f} s against the pipeline's "
+                         f"{p.get('stage_wall_s', {}).get('flight_sca', float('nan')):.1f} s, and the half-horizon refinement "
+                         f"{st.get('refine', 0.0):.1f} s more"))
     else:
         rows.append((f"seed-k4: default S-bar >= {SBAR_TARGET}", f"error: {j.get('error')}", False, "the default scheme failed"))
     extra.append("| seed-k4 | S-bar | wall (s) | note |")
@@ -290,7 +302,10 @@ def _layout_rows(L: list[dict]) -> tuple[list, list[str]]:
         why.append("IPOPT higher on " + "; ".join(ipopt_wins))
     if errs:
         why.append("errors: " + "; ".join(errs))
-    txt = f"{d_ge_i} of {n}; {med}" + (f"; IPOPT infeasible (default wins) on {', '.join(infeas)}" if infeas else "")
+    ties = [f"K={r['K']} seed {r['seed']}" for r in L if ok(r["joint"]) and feas(r["ipopt"])
+            and abs(r["joint"]["sbar"] / r["ipopt"]["sbar"] - 1) < 1e-5]
+    txt = (f"{d_ge_i} of {n}; {med}" + (f"; within 1e-5 relative (tied): {', '.join(ties)}" if ties else "")
+           + (f"; IPOPT infeasible (default wins) on {', '.join(infeas)}" if infeas else ""))
     rows.append((f"random layouts: default >= IPOPT on >= {need} of {n}", txt, d_ge_i >= need, "; ".join(why)))
     # default >= pipeline
     d_ge_p, pipe_wins, errs_p = 0, [], []
@@ -313,8 +328,11 @@ def _layout_rows(L: list[dict]) -> tuple[list, list[str]]:
         why.append("the pipeline is higher on " + "; ".join(pipe_wins))
     if errs_p:
         why.append("errors: " + "; ".join(errs_p))
+    ties = [f"K={r['K']} seed {r['seed']}" for r in L if ok(r["joint"]) and ok(r["pipeline"])
+            and abs(r["joint"]["sbar"] / r["pipeline"]["sbar"] - 1) < 1e-5]
     rows.append((f"random layouts: default >= seed scheme (pipeline) on {n} of {n}",
-                 f"{d_ge_p} of {n}" + (f"; median gain {np.median(gp):+.2f}%" if gp else ""), d_ge_p == n, "; ".join(why)))
+                 f"{d_ge_p} of {n}" + (f"; median gain {np.median(gp):+.2f}%, range {min(gp):+.2f}% to {max(gp):+.2f}%" if gp else "")
+                 + (f"; within 1e-5 relative (tied): {', '.join(ties)}" if ties else ""), d_ge_p == n, "; ".join(why)))
     # time
     both = [r for r in L if ok(r["joint"]) and "wall_s" in r["ipopt"]]
     if both:
@@ -325,10 +343,16 @@ def _layout_rows(L: list[dict]) -> tuple[list, list[str]]:
         for K in sorted({r["K"] for r in both}):
             bk = [r for r in both if r["K"] == K]
             per_k.append(f"K={K} {sum(r['joint']['wall_s'] for r in bk) / sum(r['ipopt']['wall_s'] for r in bk):.2f}")
-        worst = sorted(both, key=lambda r: -r["joint"]["wall_s"] / r["ipopt"]["wall_s"])[:3]
-        why = (f"{ratio / TIME_RATIO_TARGET:.1f}x the allowed ratio; default/IPOPT wall by K: {', '.join(per_k)}; highest "
-               "per layout: " + ", ".join(f"K={r['K']} seed {r['seed']} {r['joint']['wall_s']:.1f} s vs "
-                                          f"{r['ipopt']['wall_s']:.1f} s" for r in worst))
+        ratios = [r["joint"]["wall_s"] / r["ipopt"]["wall_s"] for r in both]
+        big = [r for r in both if r["K"] >= 6]
+        tp = sum(r["pipeline"]["wall_s"] for r in both if "wall_s" in r["pipeline"])
+        why = (f"{ratio / TIME_RATIO_TARGET:.1f}x the allowed ratio: the default would need <= {TIME_RATIO_TARGET * ti:.1f} s "
+               f"in total; default/IPOPT wall by K: {', '.join(per_k)}; per layout {min(ratios):.2f} to {max(ratios):.2f} "
+               f"(layouts at or below {TIME_RATIO_TARGET:g}: {sum(x <= TIME_RATIO_TARGET for x in ratios)})"
+               + (f"; the K >= 6 layouts take {sum(r['joint']['wall_s'] for r in big):.1f} s of the default's {tj:.1f} s"
+                  if big else "")
+               + (f"; even the seed's pipeline takes {tp / ti:.2f} of IPOPT's wall ({tp:.1f} s), and the default "
+                  f"{tj / tp:.1f}x the pipeline's" if tp else ""))
         rows.append((f"random layouts: total default wall <= 1/{1 / TIME_RATIO_TARGET:.0f} of total IPOPT wall",
                      f"{ratio:.3f} ({tj:.1f} s vs {ti:.1f} s over {len(both)} layouts)", ratio <= TIME_RATIO_TARGET, why))
     table = ["| K | seed | S-bar default | S-bar seed scheme | S-bar IPOPT | wall default (s) | wall seed scheme (s) | "
@@ -354,7 +378,13 @@ def render_quality(q: dict, carried: bool = False) -> list[str]:
     lines += [f"Measured {q.get('date', '?')}. Default scheme `joint` (`tpc.pipeline.solve`), the seed's method "
               "`pipeline`, and IPOPT (CasADi, full horizon, from the default's SCA start, `tpc.baselines.solve_ipopt`); "
               "every answer through the exact checker; walls by `time.perf_counter` around each call, in one run. "
-              f"A tie within a relative {REL_TIE:g} counts as >=.", "",
+              f"A tie within a relative {REL_TIE:g} counts as >=."
+              + (f" Load average (1 min) {q['load_average_before'][0]:.1f} before and {q['load_average_after'][0]:.1f} after "
+                 "the section, on 2 cores." if "load_average_after" in q else "")
+              + (f" Source tree: {q['code_before']}" + ("" if q.get("code_after") == q["code_before"]
+                                                       else f" at the start, {q.get('code_after')} at the end") + "."
+                 if q.get("code_before") else "")
+              + (f" {q['code_note']}" if q.get("code_note") else ""), "",
               "| target | measured | met | distance and reason where not met |", "|---|---|---|---|"]
     rows, extra = _seed_k4_rows(q.get("seed_k4", {}))
     L = q.get("layouts", [])
