@@ -52,20 +52,23 @@ def polish_power(scenario: Scenario, q: np.ndarray, p: np.ndarray, steps: int) -
     grad = _gradient(scenario, g, p)
     # first trial step: the largest gradient entry moves by P_max
     step = scenario.p_max_w / np.maximum(np.abs(grad).max(axis=0), 1e-300)  # [T]
-    active = np.ones(p.shape[1], dtype=bool)
+    live = np.arange(p.shape[1])  # slots still moving; each iteration works on these alone
     for _ in range(steps):
-        trial = np.clip(p + step[None, :] * grad, 0.0, scenario.p_max_w)
-        ft = _slot_rates(g, trial)
-        moved = np.any(trial != p, axis=0)
-        ok = active & moved & (ft > f + MIN_GAIN * np.abs(f))
-        p = np.where(ok[None, :], trial, p)
-        f = np.where(ok, ft, f)
-        step = np.where(ok, 2.0 * step, 0.5 * step)
-        active &= moved & (step * np.abs(grad).max(axis=0) > 1e-9 * scenario.p_max_w)
-        if not active.any():
+        gl, pl, sl = grad[:, live], p[:, live], step[live]
+        trial = np.clip(pl + sl[None, :] * gl, 0.0, scenario.p_max_w)
+        ft = _slot_rates(g[:, :, live], trial)
+        moved = np.any(trial != pl, axis=0)
+        ok = moved & (ft > f[live] + MIN_GAIN * np.abs(f[live]))
+        idx = live[ok]
+        p[:, idx] = trial[:, ok]
+        f[idx] = ft[ok]
+        step[live] = np.where(ok, 2.0 * sl, 0.5 * sl)
+        if idx.size:
+            grad[:, idx] = _gradient(scenario, g[:, :, idx], p[:, idx])
+        keep = moved & (step[live] * np.abs(grad[:, live]).max(axis=0) > 1e-9 * scenario.p_max_w)
+        live = live[keep]
+        if live.size == 0:
             break
-        if ok.any():
-            grad[:, ok] = _gradient(scenario, g[:, :, ok], p[:, ok])
     return p
 
 
