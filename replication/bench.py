@@ -1,7 +1,8 @@
 """`make bench`: performance measurements, as ratios or side by side in one run (the machine is
 shared and noisy), written to results/bench/*.json and rendered into BENCHMARKS.md.
 
-Measured:
+Measured (the issue-5 sections on the seed's method, scheme "pipeline", as when they were set;
+the issue-11 section ``quality`` compares the default scheme "joint" with it and with IPOPT):
 - overhead: wall time per flight-phase SCA iteration / Clarabel's own solve time, from the 2nd
   iteration on, at K = 4 (seed-k4) and K = 8 (random layout), both backends side by side;
 - pipeline versus full-horizon SCA on seed-k4: wall, solver time and S-bar;
@@ -98,7 +99,7 @@ DEFAULT_VARIANT = "extrapolation + tail power polish (default)"
 
 def _pipeline_and_full(sc: Scenario, st: Settings) -> dict:
     t0 = time.perf_counter()
-    sol = solve(sc, st)
+    sol = solve(sc, st, scheme="pipeline")
     t_pipe = time.perf_counter() - t0
     t0 = time.perf_counter()
     bench = solve_full_horizon(sc, sol.start_q, sol.start_p, st)
@@ -169,7 +170,7 @@ def tradeoff() -> dict:
     for name, kwargs in TRADEOFF_VARIANTS.items():
         rows = {}
         for label, sc in layouts:
-            sol = solve(sc, Settings(**kwargs))
+            sol = solve(sc, Settings(**kwargs), scheme="pipeline")
             fl = sol.stages["flight_sca"]
             rows[label] = {"flight_iterations": int(sum(lp.iterations for lp in fl.loops)),
                            "flight_wall_s": fl.wall_time_s, "sbar": sol.average_sum_rate_bps_hz,
@@ -198,7 +199,7 @@ def scaling() -> dict:
 def k16() -> dict:
     sc = random_scenario(16, 401, 3, side_m=1200.0)
     t0 = time.perf_counter()
-    sol = solve(sc)
+    sol = solve(sc, scheme="pipeline")
     wall = time.perf_counter() - t0
     peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return {"wall_s": wall, "peak_rss_mib": peak_mib, "sbar": sol.average_sum_rate_bps_hz, "m": sol.extra["m"],
@@ -212,7 +213,7 @@ def ipopt() -> dict:
 
     sc = seed_scenario()
     t0 = time.perf_counter()
-    sol = solve(sc)
+    sol = solve(sc, scheme="pipeline")
     t_pipe = time.perf_counter() - t0
     r = solve_ipopt(sc, sol.start_q, sol.start_p)
     out = {"pipeline_wall_s": t_pipe, "pipeline_sbar": sol.average_sum_rate_bps_hz, "ipopt_wall_s": r.wall_time_s,
@@ -230,7 +231,7 @@ def profile() -> dict:
 
     pr = cProfile.Profile()
     pr.enable()
-    solve(seed_scenario())
+    solve(seed_scenario(), scheme="pipeline")
     pr.disable()
     stats = pstats.Stats(pr)
     total = stats.total_tt
