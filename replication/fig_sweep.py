@@ -40,6 +40,7 @@ SCHEME_COLOURS = {
     "orthogonal": "#d62728",
     "power-only": "#9467bd",
     "initial": "#7f7f7f",
+    "joint": "#000000",
 }
 SCHEME_LABELS = {
     "pipeline": "pipeline (fly-hover-fly)",
@@ -48,6 +49,7 @@ SCHEME_LABELS = {
     "orthogonal": "TDMA on pipeline trajectory",
     "power-only": "power only (initial trajectory)",
     "initial": "layered initial, P_max",
+    "joint": "joint (default scheme)",
 }
 ORDER = tuple(SCHEME_COLOURS)
 #: Schemes whose wall time is their own computation (initial and orthogonal reuse the pipeline's).
@@ -239,8 +241,18 @@ def runtime_figure(df: pd.DataFrame, path: Path) -> Path:
 
 
 def make_all(df: pd.DataFrame, out: Path, mc_sweep: str = "monte-carlo-k4",
-             grid_sweep: str = "grid-k-pmax") -> list[Path]:
+             grid_sweep: str = "grid-k-pmax", joint_sweep: str = "joint-vs-seed-k4") -> list[Path]:
     mc, grid = pick(df, mc_sweep), pick(df, grid_sweep)
+    # the default scheme ran in a sweep of its own on the same layouts (same draw rule and seed):
+    # its rows join the Monte-Carlo figures, keyed by the same scenario
+    # (the BS positions of draw d agree; the scenario's name differs), so rows are matched by draw
+    joint = df[(df.sweep == joint_sweep) & (df.scheme == "joint")]
+    if len(joint) and (mc.sweep == mc_sweep).any():
+        layout = mc.drop_duplicates("draw").set_index("draw")
+        joint = joint[joint.draw.isin(layout.index)]
+        joint = joint[joint.bs_m_json.to_numpy() == layout.loc[joint.draw, "bs_m_json"].to_numpy()]
+        joint = joint.assign(sweep=mc_sweep, scenario_json=layout.loc[joint.draw, "scenario_json"].to_numpy())
+        mc = pd.concat([mc, joint], ignore_index=True)
     return [
         cdf_figure(mc, out / "sweep_sbar_cdf.png"),
         gain_figure(mc, out / "sweep_gain.png"),
