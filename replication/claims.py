@@ -256,6 +256,7 @@ def default_scheme(pipe: Run, bench: Run, joint: Run, sens: list[dict[str, Any]]
         "candidates": len(cand["table"]), "chosen_candidate": cand["chosen"],
         "refined": bool(J["stages"].get("refine", {}).get("kept", False)),
         "flight_iterations": J["stages"]["flight_sca"]["iterations"],
+        "refine_iterations": J["stages"].get("refine", {}).get("iterations", 0), "half_slots": sc.half_slots,
         "sensitivity": rows, "sensitivity_runs": len(rows),
         "sensitivity_joint_ge_seed": int(sum(r["joint_sbar"] >= r["seed_sbar"] * (1 - 1e-9) for r in rows)),
     }
@@ -267,12 +268,14 @@ def default_claims_rows(n: dict[str, Any]) -> list[dict[str, str]]:
     rows = []
 
     def row(claim, ours, verdict, reason):
-        rows.append({"claim": claim, "seed": "yes", "ours": ours, "verdict": verdict, "reason": reason})
+        number, text = claim.split(". ", 1)
+        rows.append({"number": int(number), "claim": text, "seed": "yes", "ours": ours, "verdict": verdict,
+                     "reason": reason})
 
     hov = d["hover_rate"] > d["hover_rate_p_max"]
     row("3. Power control at the hover points beats full power",
         f"{d['hover_rate']:.3f} vs {d['hover_rate_p_max']:.3f} bit/s/Hz at P_max at the hover slot m = {d['m']}; "
-        f"{d['links_off_at_hover']} links off", "reproduced" if hov else "not reproduced",
+        f"{d['links_off_at_hover']} of {len(n['seed']['hover_power_w'])} links off", "reproduced" if hov else "not reproduced",
         "per-slot power allocation at the joint scheme's hover positions")
     g = d["gain_over_benchmark"]
     row("9. Fly-hover-fly achieves a higher rate than the benchmark strategy",
@@ -282,8 +285,10 @@ def default_claims_rows(n: dict[str, Any]) -> list[dict[str, str]]:
     row("10. Fly-hover-fly is computationally more efficient than the benchmark",
         f"{d['wall_time_s']:.1f} s vs {b['wall_time_s']:.1f} s wall (x{d['speedup_over_benchmark']:.1f})",
         "reproduced" if d["speedup_over_benchmark"] > 1.0 else "not reproduced",
-        f"the joint scheme solves {d['candidates']} hover candidates in parallel worker processes and refines; "
-        "rule: less wall time than the benchmark")
+        f"rule: less wall time than the benchmark; the default ran {d['candidates']} hover candidates (in worker "
+        f"processes), the chosen one {d['flight_iterations']} flight iterations on m = {d['m']} slots and "
+        f"{d['refine_iterations']} refinement iterations on {d['half_slots']} slots; the benchmark "
+        f"{b['iterations']} iterations on N = {n['seed']['N']} slots")
     return rows
 
 

@@ -41,7 +41,10 @@ def _table(name: str, numbers: dict[str, Any]) -> str:
     if name == "claims":
         return claims_markdown(numbers["claims"])
     if name == "claims_default":
-        return claims_markdown(numbers["claims_default"])
+        out = ["| # (claims table) | seed claim | seed | ours, default scheme | verdict | why |", "|---|---|---|---|---|---|"]
+        for r in numbers["claims_default"]:
+            out.append(f"| {r['number']} | {r['claim']} | {r['seed']} | {r['ours']} | **{r['verdict']}** | {r['reason']} |")
+        return "\n".join(out)
     if name == "schemes":
         rows = ["| scheme | S-bar (bit/s/Hz) | m | flight-phase iterations | wall (s) |", "|---|---|---|---|---|"]
         for r in numbers["default"]["schemes"]:
