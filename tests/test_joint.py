@@ -251,3 +251,32 @@ def test_joint_recording_has_every_candidate_stage(tmp_path):
     assert "iter_hover" in timelines
     for i in range(1, n + 1):
         assert f"iter_candidate_{i}_flight" in timelines and f"iter_candidate_{i}_refine" in timelines
+
+
+def test_a_failing_candidate_leaves_the_others_and_all_failing_keeps_the_error_type(monkeypatch):
+    """A candidate whose steps raise a package error is recorded as failed and the best of the
+    others is returned; when every candidate fails, the first one's error is raised as it was
+    (so the CLI's exit code still tells a solver failure from an infeasible scenario)."""
+    import tpc.joint as joint
+    from tpc.errors import SolverError
+
+    sc = _small(3, 3)
+    real = joint._candidate_steps
+
+    def second_fails(scenario, settings, hp, index, obs):
+        if index == 1:
+            raise SolverError("injected: stage 'flight' failed")
+        return real(scenario, settings, hp, index, obs)
+
+    monkeypatch.setattr(joint, "_candidate_steps", second_fails)
+    sol = solve(sc, FAST.replace(candidate_workers=1))
+    table = sol.stages["candidates"].info["table"]
+    assert len(table) >= 2 and table[1]["ok"] is False and "injected" in table[1]["error"]
+    assert sol.check.ok and sol.stages["candidates"].info["chosen"] != 2
+
+    def all_fail(scenario, settings, hp, index, obs):
+        raise SolverError(f"injected: candidate {index + 1}")
+
+    monkeypatch.setattr(joint, "_candidate_steps", all_fail)
+    with pytest.raises(SolverError, match="candidate 1"):
+        solve(sc, FAST.replace(candidate_workers=1))

@@ -40,7 +40,7 @@ from tpc.algorithms.power import allocate_power
 from tpc.algorithms.sca import LoopResult, rate_sca
 from tpc.checker import check, require_feasible
 from tpc.convex import Block
-from tpc.errors import InfeasibleScenarioError
+from tpc.errors import InfeasibleScenarioError, TPCError
 from tpc.observe import Observer
 from tpc.pipeline import (HoverPoints, Solution, StageReport, _full_initial, fewest_slots, find_hover_points,
                           leg_block, swapped_vertical)
@@ -123,17 +123,23 @@ class CandidateResult:
     start_sbar: float = float("nan")
     refined: bool = False
     events: list = dataclasses.field(default_factory=list)
+    exception: Exception | None = None  # why the candidate failed (re-raised when all fail)
 
 
 def _solve_candidate(scenario: Scenario, settings: Settings, hp: HoverPoints, index: int,
                      record: bool) -> CandidateResult:
     """Steps 2-3 and the refinement for one hover candidate."""
     obs = Recorded() if record else Observer()
-    tag = f"candidate-{index + 1}"
     try:
-        m, m_l, out, back, fs = fewest_slots(scenario, hp.q_h, settings, obs)
-    except InfeasibleScenarioError as exc:
-        return CandidateResult(index, hp.label, False, str(exc), events=getattr(obs, "events", []))
+        return _candidate_steps(scenario, settings, hp, index, obs)
+    except TPCError as exc:  # this candidate failed (infeasible m, solver failure): the others may not
+        return CandidateResult(index, hp.label, False, str(exc), events=getattr(obs, "events", []), exception=exc)
+
+
+def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, index: int,
+                     obs: Observer) -> CandidateResult:
+    tag = f"candidate-{index + 1}"
+    m, m_l, out, back, fs = fewest_slots(scenario, hp.q_h, settings, obs)
     stages: dict[str, StageReport] = {"fewest_slots": fs}
     init_q, init_p = _full_initial(scenario, hp, m, out.layered_q, None if back is None else back.layered_q)
     start_q, start_p = _full_initial(scenario, hp, m, out.q, None if back is None else back.q)
@@ -295,8 +301,8 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
         for name, args in r.events:
             getattr(observer, name)(*args)
     good = [r for r in results if r.ok]
-    if not good:
-        raise InfeasibleScenarioError(results[0].error)
+    if not good:  # every candidate failed: the first one's error, with its type (exit code)
+        raise results[0].exception or InfeasibleScenarioError(results[0].error)
     best = max(good, key=lambda r: (r.sbar_bps_hz, -r.index))
     report = check(scenario, best.q, best.p, tol=settings.check_tol)
     require_feasible(report, "joint")
