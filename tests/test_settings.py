@@ -1,13 +1,15 @@
-"""Settings: every field documented, bad values refused with an error that names the field."""
+"""Settings: every field documented (one table, SPECS), bad values refused with an error that names
+the field, NAME=VALUE strings parsed to the field's type."""
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import pytest
 
 from tpc.errors import SettingsError
-from tpc.settings import Settings
+from tpc.settings import SPECS, Settings, defaults, parse_assignment, settings_from_table, table_text
 
 BAD = {
     "sca_tol": [0.0, 1.0, -1e-4, float("nan"), "1e-4", True],
@@ -53,3 +55,68 @@ def test_bad_value_names_the_field(name, value):
 
 def test_inf_polishes_every_step_and_is_accepted():
     assert Settings(power_polish_below=float("inf")).power_polish_below == float("inf")
+
+
+def test_specs_cover_every_field_in_order():
+    """One table (SPECS) documents and checks every field; the docstring is written from it."""
+    assert list(SPECS) == [f.name for f in dataclasses.fields(Settings)]
+    for name, default in defaults().items():
+        spec = SPECS[name]
+        assert spec.help and spec.range_text()
+        assert f"{name}: " in Settings.__doc__ and spec.range_text() in table_text()
+        spec.check(name, default)  # every default lies in its documented range
+
+
+@pytest.mark.parametrize("name", [n for n, s in SPECS.items() if s.kind in (int, float)])
+def test_documented_range_is_the_enforced_range(name):
+    """Property: each numeric field accepts its closed ends and a value inside, refuses its open
+    ends and the values just outside, exactly as range_text() says."""
+    spec = SPECS[name]
+
+    def accepted(value) -> bool:
+        try:
+            Settings(**{name: value})
+        except SettingsError:
+            return False
+        return True
+
+    for end, is_open in ((spec.lo, spec.lo_open), (spec.hi, spec.hi_open)):
+        assert accepted(spec.kind(end) if math.isfinite(end) else end) == (not is_open), (end, spec.range_text())
+    if spec.kind is int:
+        assert not accepted(int(spec.lo) - 1) and not accepted(int(spec.hi) + 1)
+        assert accepted(int(spec.lo) + 1)
+    else:
+        assert not accepted(math.nextafter(spec.lo, -math.inf))
+        if math.isfinite(spec.hi):
+            assert not accepted(math.nextafter(spec.hi, math.inf))
+        assert accepted(spec.lo + (min(spec.hi, spec.lo + 2.0) - spec.lo) / 2)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("sca_max_iter=50", ("sca_max_iter", 50)),
+    ("sca_tol = 1e-3", ("sca_tol", 1e-3)),
+    ("power_polish_below=inf", ("power_polish_below", math.inf)),
+    ("extrapolate=False", ("extrapolate", False)),
+    ("backend=cvxpy", ("backend", "cvxpy")),
+])
+def test_assignments_parse_to_the_field_type(text, expected):
+    assert parse_assignment(text) == expected
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("sca_max_iter=2.5", "'sca_max_iter'"),
+    ("sca_tol=small", "'sca_tol'"),
+    ("extrapolate=1", "'extrapolate'"),
+    ("warp=9", "'warp' is not a setting"),
+    ("sca_max_iter", "NAME=VALUE"),
+])
+def test_bad_assignments_name_the_setting(text, needle):
+    with pytest.raises(SettingsError) as err:
+        parse_assignment(text)
+    assert needle in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_settings_table_refuses_unknown_names():
+    assert settings_from_table({"sca_max_iter": 5}).sca_max_iter == 5
+    with pytest.raises(SettingsError, match="'warp' is not a setting"):
+        settings_from_table({"warp": 1})

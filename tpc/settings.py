@@ -1,81 +1,193 @@
 """Solver settings: one keyword-only, frozen, validated dataclass with documented defaults.
 
-Ranges are enforced at construction (like Clarabel's settings), and a value out of range raises
-:class:`~tpc.errors.SettingsError` naming the setting.
+Every field is described once, in :data:`SPECS` (type, allowed range, unit, meaning). That table
+checks values at construction (like Clarabel's settings: a value out of range raises
+:class:`~tpc.errors.SettingsError` naming the setting), writes the ``Attributes`` section of the
+:class:`Settings` docstring, and is what ``tpc settings`` prints. The defaults are the dataclass's.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import textwrap
 from typing import Any
 
 from tpc.errors import SettingsError
+
+
+@dataclasses.dataclass(frozen=True)
+class Spec:
+    """How one setting is documented and checked.
+
+    ``kind`` is int, float, bool or str. Numbers lie between ``lo`` and ``hi`` (open ends where
+    ``lo_open``/``hi_open``; a float may be inf only when ``hi`` is inf and closed); a str is one
+    of ``choices``. ``unit`` is "" for counts and flags, "relative" for relative tolerances.
+    """
+
+    kind: type
+    help: str
+    unit: str = ""
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    choices: tuple[str, ...] = ()
+    note: str = ""  # appended to the out-of-range message
+
+    def range_text(self) -> str:
+        """The allowed values in words: ``(0, 1)``, ``[1, 10000]``, ``true or false``, ..."""
+        if self.kind is bool:
+            return "true or false"
+        if self.kind is str:
+            return "one of " + ", ".join(f'"{c}"' for c in self.choices)
+        return (f"{'(' if self.lo_open else '['}{_num(self.lo)}, "
+                f"{_num(self.hi)}{')' if self.hi_open else ']'}")
+
+    def check(self, name: str, value: Any) -> None:
+        """Raise :class:`SettingsError` (one line naming ``name``) unless ``value`` is allowed."""
+        def fail(rule: str) -> SettingsError:
+            return SettingsError(f"setting '{name}' = {value!r}: {rule}" + (f" {self.note}" if self.note else ""))
+
+        if self.kind is bool:
+            if not isinstance(value, bool):
+                raise fail("must be true or false (a bool)")
+            return
+        if self.kind is str:
+            if value not in self.choices:
+                raise fail("must be " + " or ".join(repr(c) for c in self.choices))
+            return
+        if self.kind is int:
+            if isinstance(value, bool) or not isinstance(value, int) or not self._within(value):
+                raise fail(f"must be an integer in {self.range_text()}")
+            return
+        number = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not number or math.isnan(value) or (math.isinf(value) and not (value > 0 and self.hi == math.inf
+                                                                          and not self.hi_open)):
+            raise fail(f"must be a number in {self.range_text()}")
+        if not self._within(value):
+            raise fail(f"must be a number in {self.range_text()}")
+
+    def _within(self, value: float) -> bool:
+        above = value > self.lo if self.lo_open else value >= self.lo
+        below = value < self.hi if self.hi_open else value <= self.hi
+        return above and below
+
+    def parse(self, name: str, text: str) -> Any:
+        """The value of a ``KEY=VALUE`` string for this setting (range not checked here)."""
+        try:
+            if self.kind is bool:
+                low = text.strip().lower()
+                if low not in ("true", "false"):
+                    raise ValueError
+                return low == "true"
+            if self.kind is int:
+                return int(text)
+            if self.kind is float:
+                return float(text)
+        except ValueError:
+            kind = {bool: "true or false", int: "an integer", float: "a number"}[self.kind]
+            raise SettingsError(f"setting '{name}' = {text!r}: must be {kind}") from None
+        return text
+
+
+def _num(x: float | None) -> str:
+    return "inf" if x == math.inf else f"{x:g}"
+
+
+def _float(help: str, lo: float, hi: float, *, unit: str = "", lo_open: bool = True, hi_open: bool = True,
+           note: str = "") -> Spec:
+    return Spec(float, help, unit, lo, hi, lo_open, hi_open, note=note)
+
+
+def _int(help: str, lo: int, hi: int, *, unit: str = "") -> Spec:
+    return Spec(int, help, unit, lo, hi)
+
+
+#: Every setting: type, range, unit and meaning (the order of the dataclass fields).
+SPECS: dict[str, Spec] = {
+    "sca_tol": _float(
+        "Stop an SCA stage when the relative change of the TRUE objective between iterates is at "
+        "most this (seed Algorithm 1, line 9).", 0.0, 1.0, unit="relative"),
+    "sca_max_iter": _int("Iteration cap for the flight-phase and full-horizon SCA.", 1, 10000, unit="iterations"),
+    "hover_tol": _float("Stopping tolerance of the hover-point SCA (step 1).", 0.0, 1.0, unit="relative"),
+    "hover_max_iter": _int("Iteration cap of the hover-point SCA.", 1, 10000, unit="iterations"),
+    "fpp_max_iter": _int("Iteration cap of one FPP-SCA feasibility check (step 2).", 1, 10000, unit="iterations"),
+    "fpp_slack_tol_m2": _float(
+        "delta of seed Algorithm 2: total slack below which a candidate m counts as feasible (the "
+        "iterate must also pass the exact checker).", 0.0, math.inf, unit="m^2"),
+    "fpp_stall_tol": _float(
+        "FPP-SCA gives up on a candidate m when the slack sum's relative decrease between "
+        "iterations falls below this while still above delta.", 0.0, 1.0, unit="relative"),
+    "margin": _float(
+        "Relative margin by which each convex subproblem tightens altitude, speed and separation "
+        "bounds, so a solution within solver tolerance still passes the exact checker (tolerance "
+        "1e-6).", 0.0, 1e-3, unit="relative", lo_open=False),
+    "check_tol": _float("Relative tolerance of the exact checker.", 0.0, 1e-2, unit="relative"),
+    "length_scale_m": _float(
+        "Lengths are divided by this before cones are built (model §8); results are always "
+        "reported in metres.", 0.0, math.inf, unit="m"),
+    "solver_tol": _float("Clarabel's feasibility and gap tolerances.", 0.0, 1e-3, unit="relative"),
+    "solver_max_iter": _int("Clarabel's iteration cap per subproblem.", 1, 10000, unit="iterations"),
+    "backend": Spec(
+        str, '"clarabel": cone programs assembled directly for Clarabel (tpc.clarabel_direct); '
+        '"cvxpy": the same problems through CVXPY, the readable reference. The SCS fallback '
+        "always goes through CVXPY.", choices=("clarabel", "cvxpy")),
+    "extrapolate": Spec(
+        bool, "Expand each SCA step at an extrapolated point (positions moved on by beta times "
+        "the last step, powers scaled geometrically) when that point is feasible and has a higher "
+        "true objective; beta doubles up to 8 while this succeeds. Keeps the objective monotone; "
+        "cuts iterations roughly threefold on seed-k4."),
+    "power_polish_steps": _int(
+        "Before an SCA step, up to this many projected-gradient steps on the exact sum rate in the "
+        "powers alone, positions fixed (tpc.algorithms.power); each slot's sum rate can only rise. "
+        "It removes the slow geometric power tail of the sqrt(p) surrogate; 0 turns it off. Used "
+        "in the flight phase and the full-horizon SCA, not in the hover stage: there a link that "
+        "fades fast leaves its UAV's hover point to the interior-point solver's tie-breaking (on "
+        "seed-k4 the switched-off UAV 2's hover point then drifts about 200 m).", 0, 10000, unit="steps"),
+    "power_polish_below": _float(
+        "Polish only once the last SCA step changed the true objective by at most this: in the "
+        "tail. Polishing from the first step (inf) converges fastest but commits early to "
+        "switching links off, which the sqrt(p) surrogate cannot undo, and ends lower on average "
+        "(BENCHMARKS.md, trade-off table).", 0.0, math.inf, unit="relative", hi_open=False,
+        note="(inf polishes before every step)"),
+    "hover_on_off_starts": Spec(
+        bool, "The hover SCA also starts from the best on/off power pattern (each link at 0 or "
+        "P_max; tpc.algorithms.power.best_on_off) at its initial guess and at its own answer, and "
+        "keeps whichever hover solution has the higher sum rate. The sqrt(p) surrogate never "
+        "switches a link from on to off or back, so a full-power start alone misses "
+        "time-sharing-like optima (on two-link layouts the pipeline then lost to TDMA)."),
+    "hover_candidates": _int(
+        "Scheme joint: how many distinct hover solutions (by on/off pattern, best hover sum rate "
+        "first) are carried through steps 2-3 and the refinement; the one with the best final "
+        "S-bar is returned (tpc.joint).", 1, 64, unit="candidates"),
+    "candidate_workers": _int(
+        "Scheme joint: worker processes for the hover candidates; 0 means one per CPU core (at "
+        "most one per candidate), 1 solves them in this process. Results are identical for every "
+        "value.", 0, 256, unit="processes"),
+    "detour_rounds": _int(
+        "Scheme joint: rounds of the silent-link detour move (tpc.algorithms.silent): a UAV silent "
+        "at the hover flies straight to its own BS from some slot on, when that raises the exact "
+        "objective, and the flight SCA restarts from there. 0 turns it off.", 0, 64, unit="rounds"),
+    "joint_refine": Spec(
+        bool, "Scheme joint: finish each candidate with an SCA over the whole horizon (its "
+        "symmetric half, Lemma 1, when V_A = V_D) with the power pass, from the assembled "
+        "fly-hover-fly result, and keep it when its S-bar is higher; this lets the hover points "
+        "and the switch slot m move."),
+    "run_benchmark": Spec(
+        bool, 'Also run the full-horizon SCA "benchmark strategy" (seed §V) in '
+        "tpc.pipeline.solve_with_benchmark."),
+}
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Settings:
     """Tolerances, iteration caps and numerical scaling for every stage.
 
-    Attributes (default, allowed range):
-        sca_tol: 1e-4, (0, 1). Stop an SCA stage when the relative change of the TRUE objective
-            between iterates is at most this (seed Algorithm 1, line 9).
-        sca_max_iter: 200, [1, 10000]. Iteration cap for the flight-phase and full-horizon SCA.
-        hover_tol: 1e-6, (0, 1). Stopping tolerance of the hover-point SCA (step 1).
-        hover_max_iter: 100, [1, 10000]. Iteration cap of the hover-point SCA.
-        fpp_max_iter: 30, [1, 10000]. Iteration cap of one FPP-SCA feasibility check (step 2).
-        fpp_slack_tol_m2: 1e-6, (0, inf). delta of seed Algorithm 2: total slack (m^2) below which
-            a candidate m counts as feasible (the iterate must also pass the exact checker).
-        fpp_stall_tol: 1e-3, (0, 1). FPP-SCA gives up on a candidate m when the slack sum's
-            relative decrease between iterations falls below this while still above delta.
-        margin: 1e-7, [0, 1e-3). Relative margin by which each convex subproblem tightens
-            altitude, speed and separation bounds, so a solution within solver tolerance still
-            passes the exact checker (tolerance 1e-6).
-        check_tol: 1e-6, (0, 1e-2). Relative tolerance of the exact checker.
-        length_scale_m: 100.0, (0, inf). Lengths are divided by this before cones are built
-            (model §8); results are always reported in metres.
-        solver_tol: 1e-8, (0, 1e-3). Clarabel's feasibility and gap tolerances.
-        solver_max_iter: 200, [1, 10000]. Clarabel's iteration cap per subproblem.
-        backend: "clarabel", one of "clarabel" (cone programs assembled directly for Clarabel,
-            :mod:`tpc.clarabel_direct`) or "cvxpy" (the same problems through CVXPY, the readable
-            reference). The SCS fallback always goes through CVXPY.
-        extrapolate: True. Expand each SCA step at an extrapolated point (positions moved on by
-            beta times the last step, powers scaled geometrically) when that point is feasible and
-            has a higher true objective; beta doubles up to 8 while this succeeds. Keeps the
-            objective monotone; cuts iterations roughly threefold on seed-k4.
-        power_polish_steps: 50, [0, 10000]. Before an SCA step, up to this many projected-
-            gradient steps on the exact sum rate in the powers alone, positions fixed
-            (:mod:`tpc.algorithms.power`); each slot's sum rate can only rise. It removes the
-            slow geometric power tail of the sqrt(p) surrogate; 0 turns it off. Used in the
-            flight phase and the full-horizon SCA, not in the hover stage: there a link that
-            fades fast leaves its UAV's hover point to the interior-point solver's tie-breaking
-            (on seed-k4 the switched-off UAV 2's hover point then drifts about 200 m).
-        power_polish_below: 1e-2, (0, inf]. Polish only once the last SCA step changed the true
-            objective by at most this (relative): in the tail. Polishing from the first step
-            (inf) converges fastest but commits early to switching links off, which the sqrt(p)
-            surrogate cannot undo, and ends lower on average (BENCHMARKS.md, trade-off table).
-        hover_on_off_starts: True. The hover SCA also starts from the best on/off power pattern
-            (each link at 0 or P_max; :func:`tpc.algorithms.power.best_on_off`) at its initial
-            guess and at its own answer, and keeps whichever hover solution has the higher sum
-            rate. The sqrt(p) surrogate never switches a link from on to off or back, so a
-            full-power start alone misses time-sharing-like optima (on two-link layouts the
-            pipeline then lost to TDMA).
-        hover_candidates: 3, [1, 64]. Scheme ``joint``: how many distinct hover solutions (by
-            on/off pattern, best hover sum rate first) are carried through steps 2-3 and the
-            refinement; the one with the best final S-bar is returned (:mod:`tpc.joint`).
-        candidate_workers: 0, [0, 256]. Scheme ``joint``: worker processes for the hover
-            candidates; 0 means one per CPU core (at most one per candidate), 1 solves them in
-            this process. Results are identical for every value.
-        detour_rounds: 2, [0, 64]. Scheme ``joint``: rounds of the silent-link detour move
-            (:mod:`tpc.algorithms.silent`): a UAV silent at the hover flies straight to its own BS
-            from some slot on, when that raises the exact objective, and the flight SCA restarts
-            from there. 0 turns it off.
-        joint_refine: True. Scheme ``joint``: finish each candidate with an SCA over the whole
-            horizon (its symmetric half, Lemma 1, when V_A = V_D) with the power pass, from the
-            assembled fly-hover-fly result, and keep it when its S-bar is higher; this lets the
-            hover points and the switch slot m move.
-        run_benchmark: True. Also run the full-horizon SCA "benchmark strategy" (seed §V) in
-            :func:`tpc.pipeline.solve_with_benchmark`.
+    Construct with keywords (``Settings(sca_max_iter=50)``), change with :meth:`replace`; a value
+    outside its range raises :class:`~tpc.errors.SettingsError` naming the field. In a scenario or
+    sweep file the same names go in a ``[settings]`` table; on the command line,
+    ``tpc solve ... --set NAME=VALUE``; ``tpc settings`` lists them all.
     """
 
     sca_tol: float = 1e-4
@@ -102,37 +214,8 @@ class Settings:
     run_benchmark: bool = True
 
     def __post_init__(self) -> None:
-        _open("sca_tol", self.sca_tol, 0.0, 1.0)
-        _int("sca_max_iter", self.sca_max_iter, 1, 10000)
-        _open("hover_tol", self.hover_tol, 0.0, 1.0)
-        _int("hover_max_iter", self.hover_max_iter, 1, 10000)
-        _int("fpp_max_iter", self.fpp_max_iter, 1, 10000)
-        _open("fpp_slack_tol_m2", self.fpp_slack_tol_m2, 0.0, math.inf)
-        _open("fpp_stall_tol", self.fpp_stall_tol, 0.0, 1.0)
-        if not isinstance(self.margin, (int, float)) or not 0.0 <= self.margin < 1e-3:
-            raise SettingsError(f"setting 'margin' = {self.margin!r}: must lie in [0, 1e-3)")
-        _open("check_tol", self.check_tol, 0.0, 1e-2)
-        _open("length_scale_m", self.length_scale_m, 0.0, math.inf)
-        _open("solver_tol", self.solver_tol, 0.0, 1e-3)
-        _int("solver_max_iter", self.solver_max_iter, 1, 10000)
-        if self.backend not in ("clarabel", "cvxpy"):
-            raise SettingsError(f"setting 'backend' = {self.backend!r}: must be 'clarabel' or 'cvxpy'")
-        _int("power_polish_steps", self.power_polish_steps, 0, 10000)
-        if not (isinstance(self.power_polish_below, (int, float)) and not isinstance(self.power_polish_below, bool)
-                and self.power_polish_below > 0):
-            raise SettingsError(f"setting 'power_polish_below' = {self.power_polish_below!r}: must be a number > 0 "
-                                "(inf polishes before every step)")
-        if not isinstance(self.extrapolate, bool):
-            raise SettingsError(f"setting 'extrapolate' = {self.extrapolate!r}: must be a bool")
-        if not isinstance(self.hover_on_off_starts, bool):
-            raise SettingsError(f"setting 'hover_on_off_starts' = {self.hover_on_off_starts!r}: must be a bool")
-        _int("hover_candidates", self.hover_candidates, 1, 64)
-        _int("candidate_workers", self.candidate_workers, 0, 256)
-        _int("detour_rounds", self.detour_rounds, 0, 64)
-        if not isinstance(self.joint_refine, bool):
-            raise SettingsError(f"setting 'joint_refine' = {self.joint_refine!r}: must be a bool")
-        if not isinstance(self.run_benchmark, bool):
-            raise SettingsError(f"setting 'run_benchmark' = {self.run_benchmark!r}: must be a bool")
+        for f in dataclasses.fields(self):
+            SPECS[f.name].check(f.name, getattr(self, f.name))
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -141,12 +224,67 @@ class Settings:
         return dataclasses.replace(self, **changes)
 
 
-def _open(name: str, value: Any, lo: float, hi: float) -> None:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or not lo < value < hi:
-        raise SettingsError(f"setting '{name}' = {value!r}: must be a number in ({lo:g}, {hi:g})")
+def defaults() -> dict[str, Any]:
+    """Field name -> default value, in field order."""
+    return {f.name: f.default for f in dataclasses.fields(Settings)}
 
 
-def _int(name: str, value: Any, lo: int, hi: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise SettingsError(f"setting '{name}' = {value!r}: must be an integer in [{lo}, {hi}]")
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return f'"{value}"'
+    if value == math.inf:
+        return "inf"
+    return f"{value:g}" if isinstance(value, float) else repr(value)
+
+
+def _attributes_doc() -> str:
+    lines = ["", "    Attributes (default, allowed range, unit; from :data:`SPECS`):"]
+    for name, default in defaults().items():
+        spec = SPECS[name]
+        head = f"{name}: {_toml_value(default)}, {spec.range_text()}" + (f", {spec.unit}" if spec.unit else "")
+        lines += textwrap.wrap(f"{head}. {spec.help}", width=96, initial_indent=" " * 8,
+                               subsequent_indent=" " * 12)
+    return "\n".join(lines) + "\n"
+
+
+if Settings.__doc__ is not None:  # None under python -OO
+    Settings.__doc__ += _attributes_doc()
+
+
+def settings_from_table(table: Any) -> Settings:
+    """:class:`Settings` from a ``[settings]`` table (a scenario's or a sweep's): unknown names and
+    bad values raise :class:`SettingsError` naming the setting."""
+    if not isinstance(table, dict):
+        raise SettingsError(f"[settings] = {table!r}: must be a table of NAME = VALUE")
+    for key in table:
+        if key not in SPECS:
+            raise SettingsError(f"setting '{key}' is not a setting (known: {', '.join(SPECS)}; "
+                                "see `tpc settings`)")
+    return Settings(**table)
+
+
+def parse_assignment(text: str) -> tuple[str, Any]:
+    """``"NAME=VALUE"`` -> (name, value parsed to the setting's type; range not checked yet)."""
+    name, sep, raw = text.partition("=")
+    name = name.strip()
+    if not sep or not name:
+        raise SettingsError(f"'{text}' is not NAME=VALUE (e.g. sca_max_iter=50)")
+    if name not in SPECS:
+        raise SettingsError(f"'{name}' is not a setting (known: {', '.join(SPECS)}; see `tpc settings`)")
+    return name, SPECS[name].parse(name, raw.strip())
+
+
+def table_text(width: int = 100) -> str:
+    """Every setting with its default, range, unit and meaning (what ``tpc settings`` prints)."""
+    rows = [(name, _toml_value(default), SPECS[name].range_text(), SPECS[name].unit or "-")
+            for name, default in defaults().items()]
+    heads = ("setting", "default", "range", "unit")
+    cols = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(heads)]
+    fmt = "  ".join(f"{{:<{c}}}" for c in cols)
+    out = [fmt.format(*heads), fmt.format(*("-" * c for c in cols))]
+    for row in rows:
+        out.append(fmt.format(*row).rstrip())
+        out += textwrap.wrap(SPECS[row[0]].help, width=width, initial_indent="    ", subsequent_indent="    ")
+    return "\n".join(out)
