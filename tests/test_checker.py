@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import io
 import json
 import math
+import zipfile
 
 import numpy as np
 import pytest
@@ -114,7 +116,7 @@ def test_altitude_below():
     q[2, 1, 1] = 99.0  # 1 m below H_min: within one vertical step
     r = _single(sc, q, p, "altitude")
     assert r.residuals["altitude"] == pytest.approx(1.0 / 200.0)
-    assert "UAV 1 at slot 1" in r.failures()[0]
+    assert "UAV 2 at slot 1" in r.failures()[0]  # UAVs are numbered 1..K in messages
 
 
 def test_altitude_above():
@@ -124,7 +126,7 @@ def test_altitude_above():
     q[2, 0, 1] = 200.5
     q[2, 0, 3] = 200.5
     r = _single(sc, q, p, "altitude")
-    assert "UAV 0 at slot 2" in r.failures()[0]
+    assert "UAV 1 at slot 2" in r.failures()[0]
 
 
 def test_altitude_just_within_tolerance_passes():
@@ -160,7 +162,7 @@ def test_vertical_speed_up():
     q[2, 1, 1:4] += [1.5 * up, 0.75 * up, 0.0]  # fast climb, two slow descents
     r = _single(sc, q, p, "speed_vertical")
     assert r.residuals["speed_vertical"] == pytest.approx(0.5, rel=1e-9)
-    assert "ascent" in r.failures()[0] and "UAV 1 from slot 0 to 1" in r.failures()[0]
+    assert "ascent" in r.failures()[0] and "UAV 2 from slot 0 to 1" in r.failures()[0]
 
 
 def test_vertical_speed_down():
@@ -180,12 +182,12 @@ def test_vertical_speed_down():
 def test_separation():
     sc = tiny(K=2, N=1, spacing=25.0)
     q, p = hover_at_start(sc)
-    q[0, 1, 1] -= 6.0  # 19 m from UAV 0; the segment stays >= 19 m > (sqrt 3/2) 20 m
+    q[0, 1, 1] -= 6.0  # 19 m from UAV 1 (q[:, 0]); the segment stays >= 19 m > (sqrt 3/2) 20 m
     r = _single(sc, q, p, "separation")
     assert r.min_separation_m == pytest.approx(19.0)
     assert r.residuals["separation"] == pytest.approx(1.0 / 20.0)
     assert r.continuous_clearance_m == pytest.approx(19.0)
-    assert "UAVs 0 and 1 at slot 1" in r.failures()[0]
+    assert "UAVs 1 and 2 at slot 1" in r.failures()[0]
 
 
 @pytest.mark.parametrize("value, rel", [(1.5, 0.5), (-0.1, 0.1)])
@@ -195,7 +197,7 @@ def test_power(value, rel):
     p[1, 2] = value
     r = _single(sc, q, p, "power")
     assert r.residuals["power"] == pytest.approx(rel)
-    assert "UAV 1 at slot 2" in r.failures()[0]
+    assert "UAV 2 at slot 2" in r.failures()[0]
 
 
 def test_power_at_fixed_slots_not_checked():
@@ -246,7 +248,7 @@ def test_continuous_clearance_swap_within_bound_is_flagged():
     assert flagged(r) == {"speed_level", CLEARANCE_KEY}
     assert r.continuous_clearance_required_m == pytest.approx(SQRT3_2 * 20.0)
     line = [f for f in r.failures() if f.startswith(CLEARANCE_KEY)][0]
-    assert "UAVs 0 and 1" in line and "required" in line
+    assert "UAVs 1 and 2" in line and "required" in line
     with pytest.raises(CheckFailedError):
         require_feasible(r, "swap")
 
@@ -379,11 +381,51 @@ def test_check_file_missing_key(tmp_path, missing):
 
 
 def test_check_file_not_npz(tmp_path):
+    """Issue 13 item 10: a text file is "not an .npz archive" (not NumPy's allow_pickle hint), a
+    cut-off zip is "truncated or damaged"."""
     path = tmp_path / "result.npz"
     path.write_text("q = 1\n", encoding="utf-8")
-    _input_error(lambda: check_file(tiny(), path), "result.npz", "cannot be read")
+    msg = _input_error(lambda: check_file(tiny(), path), "result.npz", "not an .npz archive")
+    assert "pickle" not in msg
     path.write_bytes(b"PK\x03\x04 truncated zip")
-    _input_error(lambda: check_file(tiny(), path), "result.npz")
+    _input_error(lambda: check_file(tiny(), path), "result.npz", "truncated or damaged")
+    path.write_bytes(b"")
+    _input_error(lambda: check_file(tiny(), path), "empty")
+
+
+def test_check_file_truncated_messages_never_blame_pickle(tmp_path):
+    """Issue 13 item 10: a result.npz cut short anywhere, or with a damaged member, is reported as
+    truncated or damaged, never as "cannot be loaded without pickle"."""
+    sc = tiny(K=2, N=4)
+    q, p = hover_at_start(sc)
+    good = tmp_path / "good.npz"
+    np.savez(good, q=q, p=p)
+    raw = good.read_bytes()
+    member = tmp_path / "member.npz"  # a valid zip whose q.npy is cut in half
+    buf = io.BytesIO()
+    np.save(buf, q)
+    with zipfile.ZipFile(member, "w") as zf:
+        zf.writestr("q.npy", buf.getvalue()[: len(buf.getvalue()) // 2])
+        zf.writestr("p.npy", buf.getvalue())
+    crc = bytearray(raw)
+    crc[200:204] = b"xxxx"  # inside q.npy's data: the CRC check fails
+    (tmp_path / "crc.npz").write_bytes(bytes(crc))
+    cases = [member, tmp_path / "crc.npz"]
+    for cut in (len(raw) // 3, len(raw) // 2, len(raw) - 10):
+        cases.append(tmp_path / f"cut{cut}.npz")
+        cases[-1].write_bytes(raw[:cut])
+    for path in cases:
+        msg = _input_error(lambda: check_file(sc, path), path.name)
+        assert ("truncated" in msg or "damaged" in msg) and "pickle" not in msg, msg
+
+
+def test_check_accepts_a_result_folder(tmp_path):
+    sc = tiny(K=2, N=4)
+    q, p = hover_at_start(sc)
+    np.savez(tmp_path / "result.npz", q=q, p=p)
+    assert check_file(sc, tmp_path).ok
+    (tmp_path / "empty").mkdir()
+    _input_error(lambda: check_file(sc, tmp_path / "empty"), "result folder", "has no result.npz")
 
 
 def test_check_file_single_npy(tmp_path):

@@ -7,6 +7,9 @@ reports, per constraint, the worst RELATIVE violation (<= 0 means satisfied; the
 distance between two UAVs at any instant when each flies straight between consecutive slots.
 With ``slot_s`` within the eq. (6.2) bound, slot-wise feasibility implies a clearance of at least
 (sqrt(3)/2) d_min (model §7), and the checker enforces that too.
+
+Messages number UAVs 1..K, as every figure, recording and document does (UAV k is ``q[:, k-1]``);
+slots are numbered as the arrays hold them (0 = start, 1..N decisions, N+1 = end).
 """
 
 from __future__ import annotations
@@ -203,14 +206,14 @@ def check(scenario: Scenario, q: np.ndarray, p_w: np.ndarray, *, tol: float = 1e
             n = int(np.argmin(dist))
             if dist[n] < min_sep:
                 min_sep = float(dist[n])
-                locations["separation"] = (f"UAVs {j} and {k} at slot {n + 1}: {min_sep:.6g} m "
+                locations["separation"] = (f"UAVs {j + 1} and {k + 1} at slot {n + 1}: {min_sep:.6g} m "
                                            f"apart, d_min = {scenario.d_min_m:g} m")
             s = _closest_s(r[:, :-1], r[:, 1:])  # [N+1], segment t -> t+1
             seg = np.linalg.norm(r[:, :-1] + s * (r[:, 1:] - r[:, :-1]), axis=0)
             t = int(np.argmin(seg))
             if seg[t] < clearance:
                 clearance = float(seg[t])
-                locations[CLEARANCE_KEY] = (f"UAVs {j} and {k} between slots {t} and {t + 1} at "
+                locations[CLEARANCE_KEY] = (f"UAVs {j + 1} and {k + 1} between slots {t} and {t + 1} at "
                                             f"fraction {float(s[t]):.3f} of the step")
     within_bound = scenario.slot_s <= scenario.slot_bound_s * (1.0 + _BOUND_SLACK)
     required = (math.sqrt(3.0) / 2.0) * scenario.d_min_m if within_bound else 0.0
@@ -242,12 +245,12 @@ def _locations(scenario: Scenario, q: np.ndarray, p_w: np.ndarray, gap0: np.ndar
     z = q[2, :, 1:N + 1]  # [K, N]
     alt = np.maximum(scenario.h_min_m - z, z - scenario.h_max_m)
     k, n = np.unravel_index(int(np.argmax(alt)), alt.shape)
-    out["altitude"] = (f"UAV {k} at slot {n + 1}: z = {z[k, n]:.6g} m, band "
+    out["altitude"] = (f"UAV {k + 1} at slot {n + 1}: z = {z[k, n]:.6g} m, band "
                        f"[{scenario.h_min_m:g}, {scenario.h_max_m:g}] m")
     step_l = scenario.v_level_mps * scenario.slot_s
     dxy = np.linalg.norm(np.diff(q[0:2], axis=2), axis=0)  # [K, N+1]
     k, t = np.unravel_index(int(np.argmax(dxy)), dxy.shape)
-    out["speed_level"] = (f"UAV {k} from slot {t} to {t + 1}: level step {dxy[k, t]:.6g} m, "
+    out["speed_level"] = (f"UAV {k + 1} from slot {t} to {t + 1}: level step {dxy[k, t]:.6g} m, "
                           f"limit {step_l:.6g} m")
     up = scenario.v_ascend_mps * scenario.slot_s
     down = scenario.v_descend_mps * scenario.slot_s
@@ -255,50 +258,89 @@ def _locations(scenario: Scenario, q: np.ndarray, p_w: np.ndarray, gap0: np.ndar
     vert = np.maximum((dz - up) / up, (-dz - down) / down)
     k, t = np.unravel_index(int(np.argmax(vert)), vert.shape)
     kind, limit = ("ascent", up) if dz[k, t] > 0 else ("descent", down)
-    out["speed_vertical"] = (f"UAV {k} from slot {t} to {t + 1}: {kind} of {abs(dz[k, t]):.6g} m, "
+    out["speed_vertical"] = (f"UAV {k + 1} from slot {t} to {t + 1}: {kind} of {abs(dz[k, t]):.6g} m, "
                              f"limit {limit:.6g} m")
     pf = p_w[:, 1:N + 1]  # [K, N]
     pw = np.maximum(pf - scenario.p_max_w, -pf)
     k, n = np.unravel_index(int(np.argmax(pw)), pw.shape)
-    out["power"] = (f"UAV {k} at slot {n + 1}: p = {pf[k, n]:.6g} W, range "
+    out["power"] = (f"UAV {k + 1} at slot {n + 1}: p = {pf[k, n]:.6g} W, range "
                     f"[0, {scenario.p_max_w:g}] W")
     if gap0.max() >= gap1.max():
         k, slot, gap = int(np.argmax(gap0)), 0, float(gap0.max())
     else:
         k, slot, gap = int(np.argmax(gap1)), N + 1, float(gap1.max())
-    out["endpoints"] = f"UAV {k} at slot {slot} is {gap:.6g} m from its start"
+    out["endpoints"] = f"UAV {k + 1} at slot {slot} is {gap:.6g} m from its start"
     return out
 
 
-def check_file(scenario: Scenario, path: str | Path, *, tol: float = 1e-6) -> CheckReport:
-    """Load ``q`` and ``p`` from a ``result.npz`` (no pickles) and :func:`check` them."""
+#: File name of the arrays in a result folder (:func:`tpc.results.write_result`).
+RESULT_NPZ = "result.npz"
+_ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")  # a zip with members; an empty zip
+_NPY_MAGIC = b"\x93NUMPY"
+
+
+def result_npz_path(path: str | Path) -> Path:
+    """``path`` itself, or ``path/result.npz`` when ``path`` is a result folder."""
     path = Path(path)
+    if path.is_dir():
+        npz = path / RESULT_NPZ
+        if not npz.is_file():
+            raise InputError(f"result folder '{path}': has no {RESULT_NPZ} (is it a `tpc solve --out` folder?)")
+        return npz
     if not path.is_file():
         raise InputError(f"result file '{path}': does not exist or is not a file")
+    return path
+
+
+def read_result_arrays(path: str | Path, keys: tuple[str, ...] = ("q", "p")) -> dict[str, np.ndarray]:
+    """The arrays ``keys`` (``q`` and ``p`` are required) of a ``result.npz``, or of a result
+    folder, without ever unpickling; :class:`InputError` (one line saying what is wrong with the
+    file) otherwise. Keys other than q and p that the file lacks are left out."""
+    path = result_npz_path(path)
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(8)
+    except OSError as exc:
+        raise InputError(f"result file '{path}': cannot be read ({exc.strerror or exc})") from None
+    if head.startswith(_NPY_MAGIC):
+        raise InputError(f"result file '{path}': is a single .npy array, not an .npz archive "
+                         "with arrays 'q' and 'p'")
+    if not head.startswith(_ZIP_MAGIC):
+        raise InputError(f"result file '{path}': is not an .npz archive (no zip signature"
+                         f"{'; it is empty' if not head else ''}); expected arrays 'q' and 'p' as written by tpc solve")
     try:
         data = np.load(path, allow_pickle=False)
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, pickle.UnpicklingError) as exc:
-        raise InputError(f"result file '{path}': cannot be read as .npz "
+        raise InputError(f"result file '{path}': is a truncated or damaged .npz archive "
                          f"({_one_line(exc)})") from None
-    if not isinstance(data, np.lib.npyio.NpzFile):
-        raise InputError(f"result file '{path}': is a single .npy array, not an .npz archive "
-                         "with arrays 'q' and 'p'")
     with data:
         missing = [key for key in ("q", "p") if key not in data.files]
         if missing:
             raise InputError(f"result file '{path}': has no array '{missing[0]}' "
                              f"(found: {', '.join(data.files) or 'nothing'})")
         arrays = {}
-        for key in ("q", "p"):
+        for key in (k for k in keys if k in data.files):
             try:
                 arrays[key] = data[key]
-            except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-                raise InputError(f"result file '{path}': array '{key}' cannot be loaded without "
-                                 f"pickle ({_one_line(exc)})") from None
+            except ValueError as exc:
+                if "allow_pickle" in str(exc) or "pickle" in str(exc):
+                    raise InputError(f"result file '{path}': array '{key}' holds Python objects (dtype "
+                                     "object), which are never unpickled; store numbers") from None
+                raise InputError(f"result file '{path}': array '{key}' is damaged ({_one_line(exc)})") from None
+            except (OSError, EOFError, zipfile.BadZipFile) as exc:
+                raise InputError(f"result file '{path}': array '{key}' is truncated or damaged "
+                                 f"({_one_line(exc)})") from None
+    return arrays
+
+
+def check_file(scenario: Scenario, path: str | Path, *, tol: float = 1e-6) -> CheckReport:
+    """Load ``q`` and ``p`` from a ``result.npz`` or a result folder (no pickles) and
+    :func:`check` them."""
+    arrays = read_result_arrays(path)
     try:
         return check(scenario, arrays["q"], arrays["p"], tol=tol)
     except InputError as exc:
-        raise InputError(f"result file '{path}': {exc}") from None
+        raise InputError(f"result file '{result_npz_path(path)}': {exc}") from None
 
 
 def _one_line(exc: BaseException) -> str:
