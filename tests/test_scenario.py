@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from helpers import SEED_K4, seed_k4, tiny
 from tpc.errors import ScenarioError
-from tpc.scenario import Scenario, load_scenario, scenario_from_dict, slot_bound_s
+from tpc.scenario import Scenario, load_scenario, read_scenario_file, scenario_from_dict, slot_bound_s
 
 SEED_TABLE = tomllib.loads(SEED_K4.read_text(encoding="utf-8"))["scenario"]
 REQUIRED = [k for k in SEED_TABLE if k != "slot_s"]
@@ -118,17 +118,17 @@ def test_wrong_type(tmp_path, field, value):
 def test_wrong_type_in_array_row(tmp_path):
     starts = [list(r) for r in SEED_TABLE["uav_start_m"]]
     starts[2][1] = "30"
-    expect_error(tmp_path, "uav_start_m[2]", uav_start_m=starts)
+    expect_error(tmp_path, "uav_start_m' row 3", uav_start_m=starts)
     bss = [list(r) for r in SEED_TABLE["bs_m"]]
     bss[0][0] = True
-    expect_error(tmp_path, "bs_m[0]", bs_m=bss)
+    expect_error(tmp_path, "bs_m' row 1", bs_m=bss)
 
 
 @pytest.mark.parametrize("row", [[0, 0], [0, 0, 100, 1], 7, []])
 def test_wrong_row_shape(tmp_path, row):
     starts = [list(r) for r in SEED_TABLE["uav_start_m"]]
     starts[1] = row
-    expect_error(tmp_path, "uav_start_m[1]", uav_start_m=starts)
+    expect_error(tmp_path, "uav_start_m' row 2", uav_start_m=starts)
 
 
 def test_empty_array(tmp_path):
@@ -153,20 +153,20 @@ def test_negative_h_min(tmp_path):
 def test_start_outside_altitude_band(tmp_path, z):
     starts = [list(r) for r in SEED_TABLE["uav_start_m"]]
     starts[3][2] = z
-    expect_error(tmp_path, "uav_start_m[3]", uav_start_m=starts)
+    expect_error(tmp_path, "uav_start_m' row 4", uav_start_m=starts)
 
 
 def test_bs_not_below_band(tmp_path):
     bss = [list(r) for r in SEED_TABLE["bs_m"]]
     bss[1][2] = 100.0
-    expect_error(tmp_path, "bs_m[1]", bs_m=bss)
+    expect_error(tmp_path, "bs_m' row 2", bs_m=bss)
 
 
 def test_starts_closer_than_d_min(tmp_path):
     starts = [list(r) for r in SEED_TABLE["uav_start_m"]]
-    starts[1] = [19.0, 0.0, 100.0]  # 19 m from UAV 0
-    msg = expect_error(tmp_path, "uav_start_m[1]", uav_start_m=starts)
-    assert "uav_start_m[0]" in msg
+    starts[1] = [19.0, 0.0, 100.0]  # 19 m from UAV 1
+    msg = expect_error(tmp_path, "uav_start_m' row 2", uav_start_m=starts)
+    assert "from row 1 (UAV 1)" in msg and "row 2 (UAV 2)" in msg  # 1-based, as a person counts
 
 
 def test_starts_exactly_d_min_apart_accepted(tmp_path):
@@ -272,7 +272,7 @@ def test_non_finite_scalar(tmp_path, field, value):
 def test_non_finite_coordinate(tmp_path, value):
     bss = [list(r) for r in SEED_TABLE["bs_m"]]
     bss[2][0] = value
-    msg = expect_error(tmp_path, "bs_m[2]", bs_m=bss)
+    msg = expect_error(tmp_path, "bs_m' row 3", bs_m=bss)
     assert "finite" in msg
 
 
@@ -281,7 +281,7 @@ def test_constructor_validates_too():
         tiny(d_min_m=0.0)
     with pytest.raises(ScenarioError, match="'slots'"):
         tiny(N=0)
-    with pytest.raises(ScenarioError, match=r"'uav_start_m\[0\]'"):
+    with pytest.raises(ScenarioError, match=r"'uav_start_m' row 1 \(UAV 1\)"):
         tiny(uav_start_m=np.zeros((2, 2)))
     assert tiny(uav_start_m=np.array([[0.0, 0.0, 150.0], [50.0, 0.0, 150.0]])).K == 2
 
@@ -339,3 +339,37 @@ def test_equal_scenarios_hash_equal():
     assert a != a.replace(slots=10)
     signed_zero = tiny(uav_start_m=[[-0.0, 0.0, 150.0], [100.0, 0.0, 150.0]])
     assert signed_zero == tiny() and hash(signed_zero) == hash(tiny())
+
+
+# ---- the other tables of a scenario file (issue 13 items 1 and 10) -------------------------------
+
+def test_settings_table_is_read_and_validated(tmp_path):
+    path = write_table(tmp_path, SEED_TABLE, "\n[settings]\nsca_max_iter = 1\nextrapolate = false\n")
+    sc, table = read_scenario_file(path)
+    assert sc == seed_k4() and table == {"sca_max_iter": 1, "extrapolate": False}
+    assert load_scenario(path) == sc
+    assert read_scenario_file(SEED_K4)[1] == {}
+
+
+@pytest.mark.parametrize("extra, needle", [
+    ("[settings]\nsca_max_iter = 0\n", "[settings]: setting 'sca_max_iter' = 0"),
+    ("[settings]\nsca_max_iter = 2.5\n", "setting 'sca_max_iter' = 2.5: must be an integer"),
+    ("[settings]\nwarp = 1\n", "setting 'warp' is not a setting"),
+    ("[setings]\nsca_max_iter = 1\n", "table 'setings' is not part of a scenario file"),
+    ("[scenarios]\nname = 'x'\n", "table 'scenarios' is not part of a scenario file"),
+])
+def test_bad_settings_and_unknown_tables_are_one_line(tmp_path, extra, needle):
+    _one_line_file_error(write_table(tmp_path, SEED_TABLE, "\n" + extra), needle)
+
+
+def test_top_level_key_is_refused(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('slots = 3\n' + SEED_K4.read_text(encoding="utf-8"), encoding="utf-8")
+    _one_line_file_error(path, "top-level key 'slots' is not part of a scenario file")
+
+
+def test_utf8_byte_order_mark_is_accepted(tmp_path):
+    """Issue 13 item 10: a BOM (Notepad's UTF-8) used to give "Invalid statement (line 1, column 1)"."""
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + SEED_K4.read_bytes())
+    assert load_scenario(path) == seed_k4()

@@ -472,3 +472,21 @@ def test_sweep_figures_render_from_a_table(tmp_path):
     assert fig_sweep._excluded_note(df) == "left out: 4 timed out, 4 checker-violating"
     table = fig_sweep.paired(df)
     assert len(table) == 12 and table["full-horizon"].isna().sum() == 4
+
+
+def test_base_scenario_settings_apply_under_the_sweeps_own(tmp_path):
+    """The base scenario file's [settings] are the sweep's defaults; the sweep's [settings] win."""
+    path = write_sweep(tmp_path, settings="[settings]\nsca_max_iter = 7\n")
+    (tmp_path / "base.toml").write_text(BASE + "\n[settings]\nsca_max_iter = 3\nhover_max_iter = 4\n")
+    loaded = sw.load_sweep(path)
+    assert (loaded.settings.sca_max_iter, loaded.settings.hover_max_iter) == (7, 4)
+    (tmp_path / "base.toml").write_text(BASE + "\n[settings]\nhover_max_iter = 0\n")
+    with pytest.raises(sw.SweepError, match=r"'sweep.base'.*\[settings\]: setting 'hover_max_iter' = 0"):
+        sw.load_sweep(path)
+
+
+def test_sweep_file_with_byte_order_mark_loads(tmp_path):
+    path = write_sweep(tmp_path)
+    path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    (tmp_path / "base.toml").write_bytes(b"\xef\xbb\xbf" + (tmp_path / "base.toml").read_bytes())
+    assert sw.load_sweep(path).name == "t"

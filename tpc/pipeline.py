@@ -323,7 +323,8 @@ def fewest_slots(scenario: Scenario, q_h: np.ndarray, settings: Settings, observ
                 remedy = f"slots = {n_ok} is solvable (checked), or lower d_min_m / spread the starts"
         raise InfeasibleScenarioError(
             f"stage 'fewest slots': FPP-SCA found no collision-free flight for any m in [{m_l}, {c}] "
-            f"(blocking pairs {[p['pair'] for p in pairs[:3]]}); {remedy}"
+            f"(blocking UAV pairs: {', '.join(f'{j + 1}-{k + 1}' for j, k in (p['pair'] for p in pairs[:3])) or 'none'}); "
+            f"{remedy}"
         )
     while found - lo_bad > 1:  # bisection between the last infeasible and the first feasible m
         mid = (lo_bad + found) // 2

@@ -1,6 +1,8 @@
 """Scenario: the frozen, validated description of one TPC instance (model §1).
 
-The TOML schema (table ``[scenario]``) is a public interface: fields may be added, never renamed.
+The TOML schema (table ``[scenario]``, and an optional ``[settings]`` table of
+:class:`tpc.settings.Settings` fields; docs/scenario-and-sweep-files.md) is a public interface:
+fields may be added, never renamed.
 All values are SI, with the unit in the field name; dB/dBm fields are converted once, in
 :mod:`tpc.units`. Every rule is enforced at construction, and a broken rule raises
 :class:`~tpc.errors.ScenarioError` with one line naming the field, the value and the rule.
@@ -17,7 +19,8 @@ from typing import Any
 import numpy as np
 
 from tpc import units
-from tpc.errors import ScenarioError
+from tpc.errors import ScenarioError, SettingsError
+from tpc.settings import settings_from_table
 
 #: Field name -> (python type accepted, required). Order is the documented order.
 _SCALAR_FIELDS: dict[str, tuple[type, bool]] = {
@@ -49,11 +52,19 @@ def slot_bound_s(d_min_m: float, v_level_mps: float, v_ascend_mps: float, v_desc
     return d_min_m / math.sqrt(4.0 * v_level_mps**2 + (v_ascend_mps + v_descend_mps) ** 2)
 
 
-def _fail(field: str, value: Any, rule: str) -> ScenarioError:
+def _fail(field: str, value: Any, rule: str, row: int | None = None) -> ScenarioError:
+    """One line naming the field (and, for ``uav_start_m``/``bs_m``, the 0-based ``row`` as the
+    1-based row and UAV/BS number a person reads), the value and the rule."""
     text = repr(value)
     if len(text) > 80:
         text = text[:77] + "..."
-    return ScenarioError(f"scenario field '{field}' = {text}: {rule}")
+    where = "" if row is None else f" {_row_name(field, row)}"
+    return ScenarioError(f"scenario field '{field}'{where} = {text}: {rule}")
+
+
+def _row_name(field: str, row: int) -> str:
+    """Row ``row`` (0-based) of a (K, 3) field in words: ``row 3 (UAV 3)``."""
+    return f"row {row + 1} ({'BS' if field == 'bs_m' else 'UAV'} {row + 1})"
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
@@ -134,20 +145,20 @@ class Scenario:
         tol = 1e-9 * max(1.0, self.h_max_m)
         for k, z in enumerate(starts[:, 2]):
             if not self.h_min_m - tol <= z <= self.h_max_m + tol:
-                raise _fail(f"uav_start_m[{k}]", starts[k].tolist(),
-                            f"altitude must lie in [h_min_m, h_max_m] = [{self.h_min_m}, {self.h_max_m}]")
+                raise _fail("uav_start_m", starts[k].tolist(),
+                            f"altitude must lie in [h_min_m, h_max_m] = [{self.h_min_m}, {self.h_max_m}]", k)
         for k, z in enumerate(bss[:, 2]):
             if z >= self.h_min_m:
-                raise _fail(f"bs_m[{k}]", bss[k].tolist(),
-                            f"BS altitude must be below h_min_m = {self.h_min_m} (a ground station)")
+                raise _fail("bs_m", bss[k].tolist(),
+                            f"BS altitude must be below h_min_m = {self.h_min_m} (a ground station)", k)
         gaps = np.linalg.norm(starts[:, None, :] - starts[None, :, :], axis=-1)
         j, k = np.triu_indices(starts.shape[0], 1)
         close = np.flatnonzero(gaps[j, k] < self.d_min_m * (1.0 - 1e-9))
         if close.size:
             i = close[0]
-            raise _fail(f"uav_start_m[{k[i]}]", starts[k[i]].tolist(),
-                        f"is {gaps[j[i], k[i]]:.6g} m from uav_start_m[{j[i]}]; starts must be at "
-                        f"least d_min_m = {self.d_min_m} m apart")
+            raise _fail("uav_start_m", starts[k[i]].tolist(),
+                        f"is {gaps[j[i], k[i]]:.6g} m from {_row_name('uav_start_m', int(j[i]))}; starts must be "
+                        f"at least d_min_m = {self.d_min_m} m apart", int(k[i]))
 
     # ---- derived quantities (SI) -------------------------------------------------------------
     @property
@@ -263,14 +274,14 @@ def _as_points(field: str, value: Any) -> np.ndarray:
         raise _fail(field, f"{len(rows)} rows", f"at most {MAX_UAVS} UAVs are supported")
     for i, row in enumerate(rows):
         if not isinstance(row, (list, tuple)) or len(row) != 3:
-            raise _fail(f"{field}[{i}]", row, "must be a list of 3 numbers [x, y, z] in metres")
+            raise _fail(field, row, "must be a list of 3 numbers [x, y, z] in metres", i)
         for c in row:
             if isinstance(c, bool) or not isinstance(c, (int, float, np.integer, np.floating)):
-                raise _fail(f"{field}[{i}]", row, "must hold numbers only")
+                raise _fail(field, row, "must hold numbers only", i)
             if not math.isfinite(float(c)):
-                raise _fail(f"{field}[{i}]", row, "must be finite (no NaN or inf)")
+                raise _fail(field, row, "must be finite (no NaN or inf)", i)
             if abs(float(c)) > 1e7:
-                raise _fail(f"{field}[{i}]", row, "coordinates must be within 1e7 m")
+                raise _fail(field, row, "coordinates must be within 1e7 m", i)
     arr = np.array(rows, dtype=float).reshape(len(rows), 3)
     arr.setflags(write=False)
     return arr
@@ -306,8 +317,15 @@ def scenario_from_dict(table: dict[str, Any]) -> Scenario:
     return Scenario(**kwargs)
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario TOML file; every failure is one :class:`ScenarioError` line."""
+#: The tables a scenario file may hold.
+FILE_TABLES = ("scenario", "settings")
+
+
+def read_scenario_file(path: str | Path) -> tuple[Scenario, dict[str, Any]]:
+    """Read and validate a scenario TOML file: the :class:`Scenario` of its ``[scenario]`` table and
+    its optional ``[settings]`` table (``{}`` when absent), already checked by building
+    :class:`tpc.settings.Settings` from it. Any other top-level table or key is an error. Every
+    failure is one :class:`ScenarioError` line."""
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -317,10 +335,28 @@ def load_scenario(path: str | Path) -> Scenario:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise ScenarioError(f"scenario file '{path}': is not UTF-8 text") from None
+    text = text.removeprefix("\ufeff")  # a UTF-8 byte-order mark (some Windows editors write one)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"scenario file '{path}': invalid TOML ({exc})".replace("\n", " ")) from None
+    unknown = [key for key in data if key not in FILE_TABLES]
+    if unknown:
+        kind = "table" if isinstance(data[unknown[0]], dict) else "top-level key"
+        raise ScenarioError(f"scenario file '{path}': {kind} '{unknown[0]}' is not part of a scenario file "
+                            f"(known tables: [{'], ['.join(FILE_TABLES)}]; scenario fields go under [scenario])")
     if "scenario" not in data:
         raise ScenarioError(f"scenario file '{path}': has no [scenario] table")
-    return scenario_from_dict(data["scenario"])
+    scenario = scenario_from_dict(data["scenario"])
+    table = data.get("settings", {})
+    try:
+        settings_from_table(table)
+    except SettingsError as exc:
+        raise ScenarioError(f"scenario file '{path}': [settings]: {exc}") from None
+    return scenario, dict(table)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file (its ``[settings]`` table too, see
+    :func:`read_scenario_file`); every failure is one :class:`ScenarioError` line."""
+    return read_scenario_file(path)[0]

@@ -25,8 +25,8 @@ Sweep file (TOML)
     start_spacing_m = 30.0                  #   centred on the start grid; starts on a square grid
     # bs_center_m = [15.0, 15.0]            #   with this spacing (default 30 m) at altitude h_min
 
-    [settings]                              # optional: tpc.settings.Settings(**table)
-    sca_max_iter = 50
+    [settings]                              # optional: tpc.settings.Settings(**table), over the
+    sca_max_iter = 50                       #   base scenario file's own [settings], if it has one
 
 Every rule is checked at load, and a broken one is one :class:`SweepError` line naming the field
 (``sweep.draws``, ``grid.p_max_w``, ``settings.sca_tol``, ...). Every scenario of the sweep is then
@@ -136,7 +136,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from tpc.errors import ScenarioError, SettingsError, TPCError
-from tpc.scenario import _SCALAR_FIELDS, MAX_UAVS, Scenario, load_scenario
+from tpc.scenario import _SCALAR_FIELDS, MAX_UAVS, Scenario, read_scenario_file
 from tpc.settings import Settings
 
 
@@ -326,7 +326,7 @@ def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file; build and validate every scenario. Errors: one SweepError line."""
     path = Path(path)
     try:
-        text = path.read_bytes().decode("utf-8")
+        text = path.read_bytes().decode("utf-8").removeprefix("\ufeff")  # a byte-order mark is fine
     except OSError as exc:
         raise SweepError(f"sweep file '{path}': cannot be read ({exc.strerror or exc})") from None
     except UnicodeDecodeError:
@@ -359,10 +359,10 @@ def load_sweep(path: str | Path) -> Sweep:
         raise _err(path, "sweep.base", sw["base"], "must be a path to a scenario file, relative to the sweep file")
     base_path = (path.parent / sw["base"])
     try:
-        base = load_scenario(base_path)
+        base, base_settings = read_scenario_file(base_path)
     except ScenarioError as exc:
         raise SweepError(f"sweep file '{path}': field 'sweep.base' = {sw['base']!r}: {exc}") from None
-    base_raw = tomllib.loads(base_path.read_text(encoding="utf-8")).get("scenario", {})
+    base_raw = tomllib.loads(base_path.read_text(encoding="utf-8-sig")).get("scenario", {})
 
     schemes = sw["schemes"]
     allowed = SCHEMES + (TEST_SCHEMES if os.environ.get(TEST_SCHEMES_ENV) == "1" else ())
@@ -384,7 +384,7 @@ def load_sweep(path: str | Path) -> Sweep:
     grid = _load_grid(path, data.get("grid", {}), draw_table is not None)
     if draw_table is not None:
         draw_table = _load_draw(path, draw_table, grid, base)
-    settings = _load_settings(path, data.get("settings", {}))
+    settings = _load_settings(path, {**base_settings, **data.get("settings", {})})
 
     base_dict = base.to_dict()
     follow_bound = "slot_s" not in grid and (
