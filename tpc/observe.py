@@ -31,24 +31,59 @@ class Observer:
 
 
 class ProgressPrinter(Observer):
-    """One line per stage and per iteration, on stderr by default."""
+    """One line per stage and per iteration, on stderr by default.
+
+    Rate stages print their objective per slot: the stage's objective (a weighted sum of the sum
+    rate S[n] over its free slots; in the default scheme the hover slot carries the weight of the
+    (N + 2 - 2m)/2 hover slots it stands for) divided by the sum of those weights, the
+    ``slot_weight`` of the stage's start. That is an S-bar over the slots the stage optimises, in
+    bit/s/Hz, comparable across the hover, flight and refinement stages and with the final S-bar;
+    each iteration also shows its change from the last accepted iterate.
+    """
 
     def __init__(self, stream: TextIO | None = None, every: int = 1):
         self.stream = stream or sys.stderr
         self.every = max(1, every)
+        self._weight: dict[str, float] = {}
+        self._last: dict[str, float] = {}
+        self._explained = False
 
     def stage_started(self, stage: str, info: dict[str, Any]) -> None:
-        extra = ", ".join(f"{k}={v}" for k, v in info.items())
+        if not self._explained:
+            print("progress: S/slot = a stage's objective over its slots' total weight, in bit/s/Hz "
+                  "(an S-bar over the slots it optimises); change = from the last accepted iterate",
+                  file=self.stream, flush=True)
+            self._explained = True
+        self._last.pop(stage, None)
+        if info.get("slot_weight"):
+            self._weight[stage] = float(info["slot_weight"])
+        else:
+            self._weight.pop(stage, None)
+        extra = ", ".join(f"{k}={_fmt(v)}" for k, v in info.items())
         print(f"[{stage}] start {extra}".rstrip(), file=self.stream, flush=True)
 
     def iteration(self, stage: str, record: "IterationRecord", q: np.ndarray, p: np.ndarray | None) -> None:
+        weight = self._weight.get(stage)
+        line = record.describe(weight, self._last.get(stage))
+        if weight and record.accepted and record.true_objective is not None:
+            self._last[stage] = record.true_objective / weight
         if record.iteration % self.every:
             return
-        print(f"[{stage}] it {record.iteration:3d}  {record.describe()}", file=self.stream, flush=True)
+        print(f"[{stage}] it {record.iteration:3d}  {line}", file=self.stream, flush=True)
 
     def stage_finished(self, stage: str, outcome: str, info: dict[str, Any]) -> None:
-        extra = ", ".join(f"{k}={v}" for k, v in info.items())
-        print(f"[{stage}] {outcome} {extra}".rstrip(), file=self.stream, flush=True)
+        weight = self._weight.get(stage)
+        parts = []
+        for k, v in info.items():
+            if k == "objective" and weight and isinstance(v, (int, float)):
+                parts.append(f"S/slot {v / weight:.6f} bit/s/Hz")
+            else:
+                parts.append(f"{k}={_fmt(v)}")
+        print(f"[{stage}] {outcome} {', '.join(parts)}".rstrip(), file=self.stream, flush=True)
+
+
+def _fmt(value: Any) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 class Fanout(Observer):

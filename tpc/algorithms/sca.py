@@ -59,12 +59,23 @@ class IterationRecord:
     solver_iterations: int | None
     retries: list = dataclasses.field(default_factory=list)  # failed solve attempts before this point
 
-    def describe(self) -> str:
+    def describe(self, slot_weight: float | None = None, previous: float | None = None) -> str:
+        """One line. With ``slot_weight`` (the sum of the block's slot weights) the objectives are
+        shown per slot, objective / slot_weight in bit/s/Hz (an S-bar over the block's slots), with
+        the change from ``previous`` (the last accepted per-slot value)."""
         parts = []
-        if self.true_objective is not None:
-            parts.append(f"objective {self.true_objective:.6f}")
-        if self.surrogate_objective is not None:
-            parts.append(f"surrogate {self.surrogate_objective:.6f}")
+        if slot_weight:
+            if self.true_objective is not None:
+                per = self.true_objective / slot_weight
+                change = "" if previous is None else f" (change {per - previous:+.3e})"
+                parts.append(f"S/slot {per:.6f} bit/s/Hz{change}")
+            if self.surrogate_objective is not None:
+                parts.append(f"surrogate {self.surrogate_objective / slot_weight:.6f} bit/s/Hz")
+        else:
+            if self.true_objective is not None:
+                parts.append(f"objective {self.true_objective:.6f}")
+            if self.surrogate_objective is not None:
+                parts.append(f"surrogate {self.surrogate_objective:.6f}")
         if self.slack_m2 is not None:
             parts.append(f"slack {self.slack_m2:.3e} m^2")
         parts.append(f"min sep {self.min_separation_m:.2f} m")
@@ -209,7 +220,7 @@ def rate_sca(
     q, p = q0.copy(), p0.copy()
     f = block_objective(block, q, p)
     hist = [_record(0, None, True, true_obj=f, min_sep=_min_sep(q))]
-    observer.stage_started(stage, {"free_slots": block.M})
+    observer.stage_started(stage, {"free_slots": block.M, "slot_weight": float(np.sum(block.w()))})
     observer.iteration(stage, hist[0], block.with_anchors(q), p)
     outcome, reason = Outcome.MAX_ITER, f"reached {max_iter} iterations"
     prev: tuple[np.ndarray, np.ndarray] | None = None
