@@ -1,7 +1,10 @@
 """Result folders: ``result.npz`` (q, p and the initial trajectory) and ``summary.json``.
 
 A folder is written into a temporary sibling and renamed into place, so an interrupted run leaves
-no half-written result; an existing folder is refused unless ``overwrite=True``.
+no half-written result; an existing folder is refused unless ``overwrite=True``. The folder and its
+files get the usual permissions of the process's umask (0755 and 0644 under umask 022), not the
+private 0700 of a temporary folder. :func:`load_result` reads a folder (or a bare ``result.npz``)
+back with its scenario.
 """
 
 from __future__ import annotations
@@ -14,13 +17,20 @@ import shutil
 import subprocess
 import tempfile
 from importlib import metadata
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tpc.errors import OutputExistsError
-from tpc.pipeline import Solution
+from tpc.checker import RESULT_NPZ, read_result_arrays, result_npz_path, validate_trajectory
+from tpc.errors import InputError, OutputExistsError, ScenarioError
+from tpc.scenario import Scenario
+
+if TYPE_CHECKING:  # pragma: no cover - the solver is not needed to read or write a folder
+    from tpc.pipeline import Solution
+
+SUMMARY_JSON = "summary.json"
 
 SCHEMA_VERSION = 1
 _PACKAGES = ("tpc", "numpy", "scipy", "cvxpy", "clarabel", "pandas", "matplotlib", "rerun-sdk")
@@ -89,7 +99,7 @@ def jsonable(value: Any) -> Any:
     return value
 
 
-def summary_of(solution: Solution) -> dict[str, Any]:
+def summary_of(solution: "Solution") -> dict[str, Any]:
     """The ``summary.json`` content of a solution."""
     ex = solution.extra
     hover = ex.get("hover")
@@ -131,7 +141,7 @@ def save_npz_deterministic(path: Path, arrays: dict[str, np.ndarray]) -> None:
                 np.lib.format.write_array(fh, np.ascontiguousarray(arrays[name]), allow_pickle=False)
 
 
-def write_result(out_dir: str | Path, solution: Solution, *, overwrite: bool = False,
+def write_result(out_dir: str | Path, solution: "Solution", *, overwrite: bool = False,
                  extra: dict[str, Any] | None = None) -> Path:
     """Write ``out_dir/result.npz`` and ``out_dir/summary.json`` atomically; returns the folder."""
     out_dir = Path(out_dir)
@@ -144,14 +154,15 @@ def write_result(out_dir: str | Path, solution: Solution, *, overwrite: bool = F
         for name in ("initial_q", "initial_p", "start_q", "start_p"):
             if getattr(solution, name) is not None:
                 arrays[name] = getattr(solution, name)
-        save_npz_deterministic(tmp / "result.npz", arrays)
+        save_npz_deterministic(tmp / RESULT_NPZ, arrays)
         summary = summary_of(solution)
         if extra:
             summary.update(jsonable(extra))
-        (tmp / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+        (tmp / SUMMARY_JSON).write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
         for f in tmp.iterdir():
             with open(f, "rb") as fh:
                 os.fsync(fh.fileno())
+        os.chmod(tmp, 0o777 & ~current_umask())  # mkdtemp made it 0700
         if out_dir.exists():
             trash = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old-", dir=out_dir.parent))
             os.replace(out_dir, trash / "old")
@@ -163,3 +174,65 @@ def write_result(out_dir: str | Path, solution: Solution, *, overwrite: bool = F
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return out_dir
+
+
+def current_umask() -> int:
+    """The process's umask (read from /proc on Linux, else set and restored at once)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+@dataclass(frozen=True)
+class LoadedResult:
+    """A result read back: the arrays checked against the scenario's shapes, and summary.json."""
+
+    npz: Path
+    scenario: Scenario
+    q: np.ndarray  # [3, K, N+2] metres
+    p: np.ndarray  # [K, N+2] watts
+    summary: dict[str, Any] | None  # summary.json beside the npz, if there is one
+
+
+def read_summary(npz: Path) -> dict[str, Any] | None:
+    """``summary.json`` beside ``npz`` (None when there is none); InputError if it is unreadable."""
+    path = Path(npz).parent / SUMMARY_JSON
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise InputError(f"summary file '{path}': cannot be read as JSON ({str(exc).splitlines()[0]})") from None
+    if not isinstance(data, dict):
+        raise InputError(f"summary file '{path}': is not a JSON object")
+    return data
+
+
+def load_result(path: str | Path, scenario: Scenario | None = None) -> LoadedResult:
+    """A result folder of ``tpc solve`` (or its ``result.npz``) with its scenario: ``scenario`` when
+    given, else the one recorded in ``summary.json`` beside the npz. A bare npz without a summary
+    needs ``scenario``. Every failure is one :class:`InputError` line."""
+    npz = result_npz_path(path)
+    summary = read_summary(npz)
+    if scenario is None:
+        if summary is None:
+            raise InputError(f"result file '{npz}': has no {SUMMARY_JSON} beside it to say its scenario; "
+                             "pass the scenario file (--scenario FILE.toml)")
+        try:
+            scenario = Scenario(**summary["scenario"])
+        except (KeyError, TypeError, ScenarioError) as exc:
+            raise InputError(f"summary file '{npz.parent / SUMMARY_JSON}': its 'scenario' is not a valid "
+                             f"scenario ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+    arrays = read_result_arrays(npz)
+    try:
+        q, p = validate_trajectory(scenario, arrays["q"], arrays["p"])
+    except InputError as exc:
+        raise InputError(f"result file '{npz}': {exc} (is it a result of scenario '{scenario.name}'?)") from None
+    return LoadedResult(npz=npz, scenario=scenario, q=q, p=p, summary=summary)
