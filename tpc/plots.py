@@ -1,5 +1,11 @@
 """Figures (Agg backend): trajectories, rates and SCA convergence. One colour per UAV, the same in
-every figure and recording (:data:`UAV_COLOURS`)."""
+every figure and recording (:data:`UAV_COLOURS`); UAVs and BSs are labelled 1..K.
+
+:func:`trajectory_figure` (the seed's Fig. 1/2), :func:`rate_figure` (Fig. 3) and
+:func:`convergence_figure` (Fig. 4) are what ``make replicate`` draws; :func:`result_figure` puts a
+trajectory and its rates on one page (``tpc plot``). Each takes a :class:`~tpc.scenario.Scenario`,
+arrays in SI units and an output path, and returns the path.
+"""
 
 from __future__ import annotations
 
@@ -41,7 +47,44 @@ def trajectory_figure(scenario: Scenario, q: np.ndarray, title: str, path: Path,
     """3-D trajectories with the BSs (left) and altitude versus slot (right), the seed's Fig. 1/2
     layout. q: [3, K, N+2] metres; hover: [3, K] hover points to annotate."""
     fig = plt.figure(figsize=(12, 5.2))
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    _draw_trajectory(fig.add_subplot(1, 2, 1, projection="3d"), scenario, q, title, hover)
+    _draw_altitude(fig.add_subplot(1, 2, 2), scenario, q, m)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def rate_figure(scenario: Scenario, runs: Sequence[tuple[str, np.ndarray, np.ndarray]], path: Path) -> Path:
+    """Per-UAV and aggregate rate (bit/s/Hz) versus slot over the whole horizon, one panel per
+    (label, q [3,K,N+2], p [K,N+2]) run, on a shared y axis (the seed's Fig. 3)."""
+    fig, axes = plt.subplots(1, len(runs), figsize=(6 * len(runs), 4.4), sharey=True, squeeze=False)
+    for ax, (label, q, p) in zip(axes[0], runs):
+        _draw_rates(ax, scenario, label, q, p)
+    axes[0][0].set_ylabel("achievable rate (bit/s/Hz)")
+    axes[0][0].legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def result_figure(scenario: Scenario, q: np.ndarray, p: np.ndarray, title: str, path: Path,
+                  m: int | None = None) -> Path:
+    """One result on one page (what ``tpc plot`` draws): the 3-D trajectories and the altitude
+    versus slot of :func:`trajectory_figure` above the per-UAV and aggregate rates of
+    :func:`rate_figure`. q: [3, K, N+2] metres, p: [K, N+2] watts; m: the slot the hover starts,
+    marked on the altitude panel when given."""
+    fig = plt.figure(figsize=(12, 9.6))
+    grid = fig.add_gridspec(2, 2, height_ratios=(5.2, 4.4))
+    _draw_trajectory(fig.add_subplot(grid[0, 0], projection="3d"), scenario, q, title)
+    _draw_altitude(fig.add_subplot(grid[0, 1]), scenario, q, m)
+    ax = fig.add_subplot(grid[1, :])
+    _draw_rates(ax, scenario, "sum rate (bit/s/Hz)", q, p)
+    ax.set_ylabel("achievable rate (bit/s/Hz)")
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _draw_trajectory(ax, scenario: Scenario, q: np.ndarray, title: str, hover: np.ndarray | None = None) -> None:
+    """3-D paths q [3, K, N+2], the BSs (triangles), the starts (dots), hover points [3, K] (stars)."""
     for k in range(scenario.K):
         col = uav_colour(k)
         ax.plot(q[0, k], q[1, k], q[2, k], color=col, lw=1.4, label=f"UAV {k + 1}")
@@ -58,7 +101,10 @@ def trajectory_figure(scenario: Scenario, q: np.ndarray, title: str, path: Path,
     ax.set_zlim(0.0, scenario.h_max_m * 1.05)
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title(title, fontsize=10)
-    ax2 = fig.add_subplot(1, 2, 2)
+
+
+def _draw_altitude(ax2, scenario: Scenario, q: np.ndarray, m: int | None) -> None:
+    """Altitude of every UAV versus slot 0..N+1, the altitude band, the hover slots m..N+1-m."""
     slots = np.arange(q.shape[2])
     for k in range(scenario.K):
         ax2.plot(slots, q[2, k], color=uav_colour(k), lw=1.4, label=f"UAV {k + 1}")
@@ -72,27 +118,18 @@ def trajectory_figure(scenario: Scenario, q: np.ndarray, title: str, path: Path,
     ax2.set_ylim(scenario.h_min_m - 10, scenario.h_max_m + 10)
     ax2.legend(fontsize=8, loc="upper right")
     ax2.set_title("altitude versus slot", fontsize=10)
-    fig.tight_layout()
-    return _save(fig, path)
 
 
-def rate_figure(scenario: Scenario, runs: Sequence[tuple[str, np.ndarray, np.ndarray]], path: Path) -> Path:
-    """Per-UAV and aggregate rate (bit/s/Hz) versus slot over the whole horizon, one panel per
-    (label, q [3,K,N+2], p [K,N+2]) run, on a shared y axis (the seed's Fig. 3)."""
-    fig, axes = plt.subplots(1, len(runs), figsize=(6 * len(runs), 4.4), sharey=True, squeeze=False)
+def _draw_rates(ax, scenario: Scenario, label: str, q: np.ndarray, p: np.ndarray) -> None:
+    """Per-UAV and aggregate rate over the decision slots 1..N of q [3, K, N+2], p [K, N+2]."""
     slots = np.arange(1, scenario.slots + 1)
-    for ax, (label, q, p) in zip(axes[0], runs):
-        r = rates_bps_hz(scenario, q[:, :, 1:-1], p[:, 1:-1])  # [K, N]
-        for k in range(scenario.K):
-            ax.plot(slots, r[k], color=uav_colour(k), lw=1.0, label=f"UAV {k + 1}")
-        ax.plot(slots, r.sum(axis=0), color="k", lw=1.8, label="aggregate")
-        ax.set_title(f"{label}: average {r.sum(axis=0).mean():.3f}, peak {r.sum(axis=0).max():.3f}", fontsize=10)
-        ax.set_xlabel("slot n")
-        ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("achievable rate (bit/s/Hz)")
-    axes[0][0].legend(fontsize=8, loc="upper left")
-    fig.tight_layout()
-    return _save(fig, path)
+    r = rates_bps_hz(scenario, q[:, :, 1:-1], p[:, 1:-1])  # [K, N]
+    for k in range(scenario.K):
+        ax.plot(slots, r[k], color=uav_colour(k), lw=1.0, label=f"UAV {k + 1}")
+    ax.plot(slots, r.sum(axis=0), color="k", lw=1.8, label="aggregate")
+    ax.set_title(f"{label}: average {r.sum(axis=0).mean():.3f}, peak {r.sum(axis=0).max():.3f}", fontsize=10)
+    ax.set_xlabel("slot n")
+    ax.grid(alpha=0.3)
 
 
 def convergence_figure(stages: Sequence[tuple[str, list[float], list[float | None]]], path: Path) -> Path:
