@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import signal
+import stat
 import subprocess
 import sys
 
@@ -127,3 +129,175 @@ def test_infeasible_scenario_exits_3_naming_the_stage(tmp_path, capsys, reliabil
     assert main(["solve", str(scen), "--out", str(tmp_path / "o"), "--quiet"]) == 0
     reliability("infeasible scenario (no collision-free flight in half the horizon)",
                 "exit 3, one line naming the stage and the remedy")
+
+
+# ---- issue 13: the conventions a user expects, each run as a user runs it ---------------------------
+
+def tpc(*args: str, cwd=REPO_ROOT, timeout: float = 300, module: str = "tpc.cli") -> subprocess.CompletedProcess:
+    """``python -m tpc.cli ARGS`` (or ``-m tpc``) in the repository, as a user types it."""
+    return subprocess.run([sys.executable, "-m", module, *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, timeout=timeout)
+
+
+def one_line_error(proc: subprocess.CompletedProcess, code: int, *needles: str) -> str:
+    err = proc.stderr.strip()
+    assert proc.returncode == code, (proc.returncode, proc.stdout[-500:], err[-2000:])
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    for needle in needles:
+        assert needle in err, err
+    return err
+
+
+def test_version_everywhere():
+    """Item 2: ``tpc --version``, ``python -m tpc --version`` and ``tpc.__version__`` agree with
+    the package metadata."""
+    from importlib import metadata
+
+    import tpc as package
+
+    assert package.__version__ == metadata.version("tpc")
+    for module in ("tpc.cli", "tpc"):
+        out = tpc("--version", module=module)
+        assert out.returncode == 0 and out.stdout.strip() == f"tpc {package.__version__}", out
+    assert tpc("--help", module="tpc").stdout == tpc("--help").stdout
+
+
+def test_settings_command_lists_every_field_with_default_range_and_unit():
+    """Item 1: ``tpc settings`` prints every Settings field, its default, range and unit (from
+    the one table tpc.settings.SPECS); ``--toml`` a [settings] table that loads as the defaults."""
+    import tomllib
+
+    from tpc.settings import SPECS, Settings, defaults
+
+    out = tpc("settings")
+    assert out.returncode == 0, out.stderr
+    rows = {line.split()[0]: line.split() for line in out.stdout.splitlines() if line and not line.startswith(" ")}
+    for name, default in defaults().items():
+        assert name in rows, name
+        assert SPECS[name].range_text() in out.stdout
+        if SPECS[name].unit:
+            assert rows[name][-1] == SPECS[name].unit, rows[name]
+    toml = tpc("settings", "--toml").stdout
+    uncommented = "\n".join(line.split("#")[1].strip() if line.startswith("# ") else line.split("#")[0]
+                            for line in toml.splitlines())
+    table = tomllib.loads(uncommented)["settings"]
+    assert Settings(**table) == Settings() and set(table) == set(SPECS)
+
+
+@pytest.fixture(scope="module")
+def settings_run(tmp_path_factory):
+    """One solve with a [settings] table in the scenario and a --set on top (the cheap scheme)."""
+    d = tmp_path_factory.mktemp("settings-run")
+    scen = d / "s.toml"
+    scen.write_text(SMALL + "\n[settings]\nsca_max_iter = 1\nhover_max_iter = 3\nextrapolate = false\n")
+    proc = tpc("solve", scen, "--out", d / "out", "--scheme", "pipeline", "--set", "hover_max_iter=4",
+               "--set", "power_polish_below=inf")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return scen, d / "out", proc
+
+
+def test_scenario_settings_table_is_used_and_set_overrides_it(settings_run):
+    """Item 1: the scenario file's [settings] reach the solver (sca_max_iter = 1 ran 200 before);
+    ``--set`` overrides them, parsed to the field's type."""
+    _, out, _ = settings_run
+    summary = json.loads((out / "summary.json").read_text())
+    got = summary["settings"]
+    assert (got["sca_max_iter"], got["hover_max_iter"], got["extrapolate"]) == (1, 4, False)
+    assert got["power_polish_below"] == "inf"  # summary.json writes non-finite floats as strings
+    assert summary["stages"]["flight_sca"]["loops"][0]["iterations"] <= 1
+
+
+@pytest.mark.parametrize("args, needles", [
+    (["--set", "sca_max_iter=0"], ["option '--set sca_max_iter=0'", "setting 'sca_max_iter' = 0"]),
+    (["--set", "sca_max_iter=lots"], ["option '--set sca_max_iter=lots'", "must be an integer"]),
+    (["--set", "extrapolate=yes"], ["option '--set extrapolate=yes'", "true or false"]),
+    (["--set", "warp=9"], ["option '--set warp=9'", "'warp' is not a setting"]),
+    (["--set", "sca_max_iter"], ["option '--set sca_max_iter'", "NAME=VALUE"]),
+    (["--max-iter", "0"], ["option '--max-iter 0'", "'sca_max_iter'"]),
+    (["--tol", "2"], ["option '--tol 2'", "'sca_tol'"]),
+    (["--max-iter", "5", "--set", "sca_max_iter=6"], ["already given by '--max-iter 5'"]),
+])
+def test_bad_settings_on_the_command_line_name_the_flag(tmp_path, args, needles):
+    """Item 1: one line, exit 2, naming the flag as typed and the setting; nothing written."""
+    scen = tmp_path / "s.toml"
+    scen.write_text(SMALL)
+    one_line_error(tpc("solve", scen, "--out", tmp_path / "o", *args), 2, *needles)
+    assert not (tmp_path / "o").exists()
+
+
+def test_bad_scenario_settings_and_unknown_tables_exit_2(tmp_path):
+    scen = tmp_path / "s.toml"
+    scen.write_text(SMALL + "\n[settings]\nsca_max_iter = 0\n")
+    one_line_error(tpc("solve", scen, "--out", tmp_path / "o"), 2, "[settings]: setting 'sca_max_iter' = 0")
+    scen.write_text(SMALL + "\n[setings]\nsca_max_iter = 1\n")
+    one_line_error(tpc("check", scen, tmp_path), 2, "table 'setings' is not part of a scenario file")
+
+
+def test_check_accepts_a_result_folder_and_explains_its_arguments(settings_run):
+    """Item 4: ``tpc check SCEN DIR`` as well as ``tpc check SCEN DIR/result.npz``; item 11: both
+    arguments have help text."""
+    scen, out, _ = settings_run
+    for target in (out, out / "result.npz"):
+        proc = tpc("check", scen, target)
+        assert proc.returncode == 0 and "FEASIBLE" in proc.stdout, proc.stderr
+    help_text = tpc("check", "--help").stdout
+    assert re.search(r"scenario\s+scenario TOML file", help_text), help_text
+    assert re.search(r"result\s+result folder", help_text), help_text
+
+
+def test_result_folder_follows_the_umask(settings_run):
+    """Item 8: the folder is 0755 under umask 022 (mkdtemp's 0700 before), like its files."""
+    _, out, _ = settings_run
+    assert stat.S_IMODE(out.stat().st_mode) == 0o777 & ~_umask()
+    for f in out.iterdir():
+        assert stat.S_IMODE(f.stat().st_mode) == 0o666 & ~_umask()
+
+
+def test_result_folder_follows_a_strict_umask_too(tmp_path):
+    scen = tmp_path / "s.toml"
+    scen.write_text(SMALL)
+    proc = subprocess.run(["sh", "-c", f'umask 077 && "{sys.executable}" -m tpc.cli solve "{scen}" --out '
+                           f'"{tmp_path / "o"}" --quiet --scheme pipeline --set sca_max_iter=2'],
+                          capture_output=True, text=True, cwd=REPO_ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert stat.S_IMODE((tmp_path / "o").stat().st_mode) == 0o700
+    assert stat.S_IMODE((tmp_path / "o" / "summary.json").stat().st_mode) == 0o600
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def test_progress_shows_objectives_per_slot_with_unit_and_change(settings_run):
+    """Item 3: every rate stage prints S/slot in bit/s/Hz with the change per iteration; the flight
+    stage's values are on the scale of the final S-bar, not a sum over slots."""
+    _, out, proc = settings_run
+    lines = proc.stderr.splitlines()
+    its = [line for line in lines if re.match(r"\[(hover|flight)[^\]]*\] it ", line)]
+    assert its and all("bit/s/Hz" in line for line in its), its[:3]
+    assert any("(change +" in line for line in its)
+    flight = [float(re.search(r"S/slot ([0-9.]+) bit/s/Hz", line).group(1))
+              for line in lines if line.startswith("[flight] it")]
+    final = json.loads((out / "summary.json").read_text())["final_average_sum_rate_bps_hz"]
+    assert flight and all(0.2 * final < v < 2.0 * final for v in flight), (flight, final)
+    assert lines[0].startswith("progress: S/slot")
+
+
+def test_recording_has_its_own_overwrite_rule(tmp_path):
+    """Item 9: a recording left by an earlier (e.g. interrupted) run is refused with a pointer to
+    --overwrite-record, which replaces it and leaves an existing result folder alone."""
+    scen = tmp_path / "s.toml"
+    scen.write_text(SMALL)
+    rrd = tmp_path / "run.rrd"
+    rrd.write_bytes(b"left over by an interrupted run")
+    common = ("--quiet", "--scheme", "pipeline", "--set", "sca_max_iter=2", "--record", rrd)
+    one_line_error(tpc("solve", scen, "--out", tmp_path / "a", *common), 2, "--overwrite-record")
+    assert not (tmp_path / "a").exists()
+    assert tpc("solve", scen, "--out", tmp_path / "a", *common, "--overwrite-record").returncode == 0
+    assert rrd.read_bytes() != b"left over by an interrupted run"
+    before = (tmp_path / "a" / "result.npz").read_bytes()
+    one_line_error(tpc("solve", scen, "--out", tmp_path / "a", *common, "--overwrite-record"), 2,
+                   "output folder", "--overwrite")
+    assert (tmp_path / "a" / "result.npz").read_bytes() == before

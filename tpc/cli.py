@@ -1,13 +1,16 @@
-"""The ``tpc`` command line.
+"""The ``tpc`` command line (also ``python -m tpc``).
 
+Commands: ``solve``, ``check``, ``export``, ``plot``, ``settings``, ``sweep``; ``tpc --version``.
 Exit codes: 0 success (``check``: feasible); 1 ``check``: a constraint is violated; 2 bad input
 (scenario, settings, result file, existing output folder); 3 the scenario is infeasible for the
 method; 4 a solver stage failed; 130 interrupted (nothing half-written is left behind).
+Everything printed numbers UAVs 1..K (the arrays index them from 0).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import time
@@ -19,9 +22,12 @@ from tpc.errors import (CheckFailedError, InfeasibleScenarioError, InputError, O
 EPILOG = """\
 examples:
   tpc solve replication/scenarios/seed-k4.toml --out results/seed-k4
-  tpc solve my.toml --out runs/a --overwrite --quiet
+  tpc solve my.toml --out runs/a --overwrite --quiet --set sca_max_iter=50
   tpc solve my.toml --out runs/a --record runs/a.rrd && rerun runs/a.rrd
-  tpc check replication/scenarios/seed-k4.toml results/seed-k4/result.npz
+  tpc check replication/scenarios/seed-k4.toml results/seed-k4
+  tpc export results/seed-k4 --format csv --out seed-k4.csv
+  tpc plot replication/scenarios/seed-k4.toml results/seed-k4 --out seed-k4.png
+  tpc settings
   tpc sweep replication/sweeps/smoke.toml --out results/sweep-smoke
   tpc sweep replication/sweeps/monte-carlo-k4.toml --out results/sweep --scheduler tcp://127.0.0.1:8786
 
@@ -39,6 +45,8 @@ def _on_sigterm(signum, frame):  # pragma: no cover - exercised by a subprocess 
 
 
 def _parser() -> argparse.ArgumentParser:
+    from tpc import __version__
+
     ap = argparse.ArgumentParser(
         prog="tpc",
         description="Joint trajectory and power control for multi-UAV interference channels "
@@ -46,13 +54,18 @@ def _parser() -> argparse.ArgumentParser:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    ap.add_argument("--version", action="version", version=f"tpc {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     s = sub.add_parser("solve", help="solve a scenario and write a result folder",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
-                       epilog="example:\n  tpc solve replication/scenarios/seed-k4.toml --out results/seed-k4")
-    s.add_argument("scenario", type=Path, help="scenario TOML file ([scenario] table)")
+                       epilog="examples:\n  tpc solve replication/scenarios/seed-k4.toml --out results/seed-k4\n"
+                              "  tpc solve my.toml --out runs/a --set sca_max_iter=50 --set extrapolate=false\n\n"
+                              "settings: the scenario file's [settings] table, then --max-iter, --tol and --set\n"
+                              "(each name once); `tpc settings` lists every setting with its default and range")
+    s.add_argument("scenario", type=Path, help="scenario TOML file ([scenario] table, optional [settings])")
     s.add_argument("--out", type=Path, required=True, help="result folder to create")
-    s.add_argument("--overwrite", action="store_true", help="replace the result folder if it exists")
+    s.add_argument("--overwrite", action="store_true",
+                   help="replace the result folder (and the --record file) if it exists")
     s.add_argument("--quiet", action="store_true", help="no per-iteration progress")
     s.add_argument("--benchmark", action="store_true",
                    help="also run the full-horizon SCA benchmark and record it in summary.json")
@@ -60,41 +73,102 @@ def _parser() -> argparse.ArgumentParser:
                    help="joint (default, the best method: hover candidates judged end to end, per-slot power, "
                         "refinement); pipeline or seed (the seed report's three-step method); "
                         "trajectory-only / power-only (ablations)")
-    s.add_argument("--max-iter", type=int, default=None, help="cap on flight-phase SCA iterations")
-    s.add_argument("--tol", type=float, default=None, help="relative-change stopping tolerance of the SCA")
+    s.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="assignments",
+                   help="set any solver setting, e.g. --set sca_max_iter=50 (repeatable; see `tpc settings`)")
+    s.add_argument("--max-iter", type=int, default=None,
+                   help="cap on flight-phase SCA iterations (the same as --set sca_max_iter=N)")
+    s.add_argument("--tol", type=float, default=None,
+                   help="relative-change stopping tolerance of the SCA (the same as --set sca_tol=X)")
     s.add_argument("--record", type=Path, default=None, metavar="FILE.rrd",
                    help="also write a Rerun recording of every SCA iteration and the final trajectory "
                         "(open it with: rerun FILE.rrd); kept, finalised, if the solve fails")
-    c = sub.add_parser("check", help="check a result.npz against a scenario's exact constraints",
+    s.add_argument("--overwrite-record", action="store_true",
+                   help="replace an existing --record file (e.g. left by an interrupted run) without "
+                        "touching the result folder")
+    c = sub.add_parser("check", help="check a result against a scenario's exact constraints",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
-                       epilog="example:\n  tpc check replication/scenarios/seed-k4.toml results/seed-k4/result.npz")
-    c.add_argument("scenario", type=Path)
-    c.add_argument("result", type=Path, help="npz file with arrays q [3, K, N+2] (m) and p [K, N+2] (W)")
+                       epilog="examples:\n  tpc check replication/scenarios/seed-k4.toml results/seed-k4\n"
+                              "  tpc check replication/scenarios/seed-k4.toml results/seed-k4/result.npz")
+    c.add_argument("scenario", type=Path, help="scenario TOML file the result is checked against")
+    c.add_argument("result", type=Path, help="result folder of `tpc solve`, or an npz file with arrays "
+                   "q [3, K, N+2] (m) and p [K, N+2] (W)")
     c.add_argument("--tol", type=float, default=1e-6, help="relative tolerance (default 1e-6)")
+    e = sub.add_parser("export", help="write a result as a table: one row per UAV and slot (CSV, Parquet, JSON)",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="columns: uav (1..K), slot (0..N+1; 1..N are decisions), time_s, decision, x_m, y_m,\n"
+                              "z_m, power_w, rate_bps_hz (the UAV's own rate; empty at slots 0 and N+1)\n\n"
+                              "examples:\n  tpc export results/seed-k4 --format csv --out seed-k4.csv\n"
+                              "  tpc export results/seed-k4 --format json | head\n"
+                              "  tpc export copy.npz --scenario my.toml --format parquet --out copy.parquet")
+    e.add_argument("result", type=Path, help="result folder of `tpc solve` (or its result.npz)")
+    e.add_argument("--format", default="csv", choices=("csv", "parquet", "json"), help="default csv")
+    e.add_argument("--out", type=Path, default=None, metavar="FILE",
+                   help="file to write (replaced if it exists); default: standard output (csv, json)")
+    e.add_argument("--scenario", type=Path, default=None, metavar="FILE.toml",
+                   help="the scenario of the result; needed for an npz without summary.json beside it")
+    pl = sub.add_parser("plot", help="draw a result: 3-D trajectories, altitude and rates per slot (PNG)",
+                        formatter_class=argparse.RawDescriptionHelpFormatter,
+                        epilog="example:\n  tpc plot replication/scenarios/seed-k4.toml results/seed-k4 --out seed-k4.png")
+    pl.add_argument("scenario", type=Path, help="scenario TOML file of the result")
+    pl.add_argument("result", type=Path, help="result folder of `tpc solve` (or an npz with q and p)")
+    pl.add_argument("--out", type=Path, required=True, metavar="FIG.png",
+                    help="image to write (replaced if it exists); the format follows the suffix (png, pdf, svg)")
+    pl.add_argument("--title", default=None, help="figure title (default: the scenario name and S-bar)")
+    st = sub.add_parser("settings", help="list every solver setting with its default, range and unit",
+                        formatter_class=argparse.RawDescriptionHelpFormatter,
+                        epilog="set them in a scenario file's [settings] table, a sweep file's [settings]\n"
+                               "table, or with tpc solve --set NAME=VALUE")
+    st.add_argument("--toml", action="store_true",
+                    help="print a commented [settings] table with every default, to paste into a scenario file")
     from tpc import sweep  # argparse only; dask is imported when a sweep runs
 
     sweep.add_parser(sub)
     return ap
 
 
+def _solver_settings(args, file_table: dict):
+    """The run's Settings: the scenario file's [settings], then --max-iter, --tol and --set; an
+    error names the flag and the setting."""
+    from tpc.settings import Settings, parse_assignment
+
+    given: dict[str, tuple[str, object]] = {}  # setting -> (flag as typed, value)
+
+    def put(flag: str, name: str, value: object) -> None:
+        if name in given:
+            raise SettingsError(f"option '{flag}': setting '{name}' is already given by '{given[name][0]}'")
+        given[name] = (flag, value)
+
+    if args.max_iter is not None:
+        put(f"--max-iter {args.max_iter}", "sca_max_iter", args.max_iter)
+    if args.tol is not None:
+        put(f"--tol {args.tol:g}", "sca_tol", args.tol)
+    for text in args.assignments:
+        try:
+            name, value = parse_assignment(text)
+        except SettingsError as exc:
+            raise SettingsError(f"option '--set {text}': {exc}") from None
+        put(f"--set {text}", name, value)
+    for name, (flag, value) in given.items():  # one at a time, so that an error names its flag
+        try:
+            Settings(**{**file_table, name: value})
+        except SettingsError as exc:
+            raise SettingsError(f"option '{flag}': {exc}") from None
+    return Settings(**{**file_table, **{name: value for name, (_, value) in given.items()}})
+
+
 def _cmd_solve(args) -> int:
     from tpc.observe import Observer, ProgressPrinter
     from tpc.pipeline import solve, solve_full_horizon
     from tpc.results import write_result
-    from tpc.scenario import load_scenario
-    from tpc.settings import Settings
+    from tpc.scenario import read_scenario_file
 
-    scenario = load_scenario(args.scenario)
-    changes = {}
-    if args.max_iter is not None:
-        changes["sca_max_iter"] = args.max_iter
-    if args.tol is not None:
-        changes["sca_tol"] = args.tol
-    settings = Settings(**changes)
+    scenario, file_settings = read_scenario_file(args.scenario)
+    settings = _solver_settings(args, file_settings)
     if args.out.exists() and not args.overwrite:
         raise OutputExistsError(f"output folder '{args.out}' exists; pass --overwrite to replace it")
-    if args.record is not None and args.record.exists() and not args.overwrite:
-        raise OutputExistsError(f"recording '{args.record}' exists; pass --overwrite to replace it")
+    if args.record is not None and args.record.exists() and not (args.overwrite or args.overwrite_record):
+        raise OutputExistsError(f"recording '{args.record}' exists (from an earlier or interrupted run); pass "
+                                "--overwrite-record to replace it (the result folder is not touched)")
     observer = Observer() if args.quiet else ProgressPrinter()
     recorder = None
     if args.record is not None:
@@ -143,17 +217,65 @@ def _cmd_check(args) -> int:
     return 1
 
 
+def _cmd_export(args) -> int:
+    from tpc.export import to_text, trajectory_table, write_table
+    from tpc.results import load_result
+    from tpc.scenario import load_scenario
+
+    scenario = None if args.scenario is None else load_scenario(args.scenario)
+    result = load_result(args.result, scenario)
+    df = trajectory_table(result.scenario, result.q, result.p)
+    if args.out is None:
+        if args.format == "parquet":
+            raise InputError("export --format parquet: Parquet is binary; pass --out FILE.parquet")
+        sys.stdout.write(to_text(df, args.format))
+        return 0
+    write_table(df, args.out, args.format)
+    print(f"wrote {args.out}: {len(df)} rows (K = {result.scenario.K} UAVs x {result.scenario.N + 2} slots), "
+          f"{args.format}", file=sys.stderr)
+    return 0
+
+
+def _cmd_plot(args) -> int:
+    from tpc.plots import result_figure
+    from tpc.results import load_result
+    from tpc.scenario import load_scenario
+
+    result = load_result(args.result, load_scenario(args.scenario))
+    summary = result.summary or {}
+    sc = result.scenario
+    m = summary.get("m") if summary.get("scheme") in ("pipeline", "seed") else None
+    from tpc.checker import check
+
+    sbar = check(sc, result.q, result.p).average_sum_rate_bps_hz
+    title = args.title or f"{sc.name}: K = {sc.K}, N = {sc.N}, S-bar {sbar:.4f} bit/s/Hz"
+    if args.out.is_dir():
+        raise InputError(f"output file '{args.out}': is a folder")
+    try:
+        result_figure(sc, result.q, result.p, title, args.out, m=m if isinstance(m, int) else None)
+    except ValueError as exc:  # e.g. an image format matplotlib does not know
+        raise InputError(f"output file '{args.out}': {str(exc).splitlines()[0]}") from None
+    print(f"wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+def _cmd_settings(args) -> int:
+    from tpc.settings import table_text, toml_text
+
+    print(toml_text() if args.toml else table_text(), end="" if args.toml else "\n")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        if args.command == "solve":
-            return _cmd_solve(args)
         if args.command == "sweep":
             from tpc import sweep
 
             return sweep.run(args)
-        return _cmd_check(args)
+        return {"solve": _cmd_solve, "check": _cmd_check, "export": _cmd_export, "plot": _cmd_plot,
+                "settings": _cmd_settings}[args.command](args)
     except (ScenarioError, SettingsError, InputError, OutputExistsError) as exc:
         print(f"tpc: error: {exc}", file=sys.stderr)
         return 2
@@ -163,6 +285,10 @@ def main(argv: list[str] | None = None) -> int:
     except (SolverError, CheckFailedError, TPCError) as exc:
         print(f"tpc: solver failure: {exc}", file=sys.stderr)
         return 4
+    except BrokenPipeError:  # e.g. `tpc export ... | head`: the reader left; say nothing more
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, as a shell reports a writer killed by the closed pipe
     except (KeyboardInterrupt, _Terminated):
         print("tpc: interrupted; no partial result was written", file=sys.stderr)
         return 130

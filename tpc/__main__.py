@@ -1,0 +1,7 @@
+"""``python -m tpc``: the ``tpc`` command line."""
+
+import sys
+
+from tpc.cli import main
+
+sys.exit(main())
