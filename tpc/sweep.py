@@ -28,7 +28,8 @@ Sweep file (TOML)
     [settings]                              # optional: tpc.settings.Settings(**table), over the
     sca_max_iter = 50                       #   base scenario file's own [settings], if it has one
 
-Every rule is checked at load, and a broken one is one :class:`SweepError` line naming the field
+Every field, its unit and rule: docs/scenario-and-sweep-files.md (a test keeps that page and this
+parser in step). Every rule is checked at load, and a broken one is one :class:`SweepError` line naming the field
 (``sweep.draws``, ``grid.p_max_w``, ``settings.sca_tol``, ...). Every scenario of the sweep is then
 built with :class:`tpc.scenario.Scenario`, so each is validated before any task runs.
 
@@ -164,6 +165,10 @@ DEFAULT_START_SPACING_M = 30.0
 MAX_TASKS = 200_000
 MAX_DRAWS = 100_000
 
+#: Tables of a sweep file, the fields of [sweep] and of [draw] (docs/scenario-and-sweep-files.md).
+SWEEP_TABLES = ("sweep", "grid", "draw", "settings")
+SWEEP_FIELDS = ("name", "base", "schemes", "draws", "seed", "timeout_s")
+DRAW_FIELDS = ("bs_square_m", "start_spacing_m", "bs_center_m")
 #: Grid keys: every scalar scenario field but the name and the opt-in flag, plus K.
 GRID_FIELDS = tuple(k for k in _SCALAR_FIELDS if k not in ("name", "allow_slot_above_bound")) + ("K",)
 _INT_GRID = ("slots", "K")
@@ -335,19 +340,18 @@ def load_sweep(path: str | Path) -> Sweep:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SweepError(_one_line(f"sweep file '{path}': invalid TOML ({exc})")) from None
-    unknown = sorted(set(data) - {"sweep", "grid", "draw", "settings"})
+    unknown = sorted(set(data) - set(SWEEP_TABLES))
     if unknown:
-        raise _err(path, unknown[0], data[unknown[0]], "is not a sweep table (known: sweep, grid, draw, settings)")
-    for table in ("sweep", "grid", "draw", "settings"):
+        raise _err(path, unknown[0], data[unknown[0]], f"is not a sweep table (known: {', '.join(SWEEP_TABLES)})")
+    for table in SWEEP_TABLES:
         if table in data and not isinstance(data[table], dict):
             raise _err(path, table, data[table], f"must be a table [{table}]")
     if "sweep" not in data:
         raise SweepError(f"sweep file '{path}': has no [sweep] table")
     sw = data["sweep"]
-    known = ("name", "base", "schemes", "draws", "seed", "timeout_s")
     for key in sw:
-        if key not in known:
-            raise _err(path, f"sweep.{key}", sw[key], f"is not a sweep field (known: {', '.join(known)})")
+        if key not in SWEEP_FIELDS:
+            raise _err(path, f"sweep.{key}", sw[key], f"is not a sweep field (known: {', '.join(SWEEP_FIELDS)})")
     for key in ("name", "base", "schemes"):
         if key not in sw:
             raise SweepError(f"sweep file '{path}': field 'sweep.{key}' is missing; it is required")
@@ -441,10 +445,9 @@ def _load_grid(path: Path, table: dict[str, Any], has_draw: bool) -> dict[str, l
 
 
 def _load_draw(path: Path, table: dict[str, Any], grid: dict[str, list[Any]], base: Scenario) -> dict[str, Any]:
-    known = ("bs_square_m", "start_spacing_m", "bs_center_m")
     for key in table:
-        if key not in known:
-            raise _err(path, f"draw.{key}", table[key], f"is not a draw field (known: {', '.join(known)})")
+        if key not in DRAW_FIELDS:
+            raise _err(path, f"draw.{key}", table[key], f"is not a draw field (known: {', '.join(DRAW_FIELDS)})")
     if "bs_square_m" not in table:
         raise SweepError(f"sweep file '{path}': field 'draw.bs_square_m' is missing; it is required")
     out: dict[str, Any] = {
