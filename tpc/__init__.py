@@ -24,6 +24,11 @@ def _version() -> str:
         return "0+unknown"
 
 
-__version__ = _version()
+def __getattr__(name: str) -> str:  # PEP 562: looked up on first use, so importing tpc stays free
+    if name == "__version__":
+        globals()["__version__"] = version = _version()
+        return version
+    raise AttributeError(f"module 'tpc' has no attribute {name!r}")
+
 
 __all__ = ["__version__"]

@@ -229,21 +229,22 @@ def defaults() -> dict[str, Any]:
     return {f.name: f.default for f in dataclasses.fields(Settings)}
 
 
-def _toml_value(value: Any) -> str:
+def toml_value(value: Any) -> str:
+    """A setting's value as TOML writes it (``true``, ``"clarabel"``, ``1e-06``, ``inf``)."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
         return f'"{value}"'
     if value == math.inf:
         return "inf"
-    return f"{value:g}" if isinstance(value, float) else repr(value)
+    return repr(value)
 
 
 def _attributes_doc() -> str:
     lines = ["", "    Attributes (default, allowed range, unit; from :data:`SPECS`):"]
     for name, default in defaults().items():
         spec = SPECS[name]
-        head = f"{name}: {_toml_value(default)}, {spec.range_text()}" + (f", {spec.unit}" if spec.unit else "")
+        head = f"{name}: {toml_value(default)}, {spec.range_text()}" + (f", {spec.unit}" if spec.unit else "")
         lines += textwrap.wrap(f"{head}. {spec.help}", width=96, initial_indent=" " * 8,
                                subsequent_indent=" " * 12)
     return "\n".join(lines) + "\n"
@@ -276,9 +277,21 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     return name, SPECS[name].parse(name, raw.strip())
 
 
+def toml_text() -> str:
+    """A ``[settings]`` table with every setting at its default, each line commented out and
+    annotated with its range and unit (``tpc settings --toml``): paste it under a scenario and
+    uncomment what you change."""
+    lines = ["[settings]  # every line is the default; uncomment and edit (see `tpc settings`)"]
+    for name, default in defaults().items():
+        spec = SPECS[name]
+        lines.append(f"# {name} = {toml_value(default)}".ljust(40)
+                     + f"# {spec.range_text()}" + (f", {spec.unit}" if spec.unit else ""))
+    return "\n".join(lines) + "\n"
+
+
 def table_text(width: int = 100) -> str:
     """Every setting with its default, range, unit and meaning (what ``tpc settings`` prints)."""
-    rows = [(name, _toml_value(default), SPECS[name].range_text(), SPECS[name].unit or "-")
+    rows = [(name, toml_value(default), SPECS[name].range_text(), SPECS[name].unit or "-")
             for name, default in defaults().items()]
     heads = ("setting", "default", "range", "unit")
     cols = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(heads)]
