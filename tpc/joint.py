@@ -277,7 +277,7 @@ def _run_parallel(tasks: list, workers: int) -> list[CandidateResult]:
 
 
 def _workers(settings: Settings, n: int) -> int:
-    w = settings.candidate_workers or (os.cpu_count() or 1)
+    w = settings.candidate_workers or 2 * (os.cpu_count() or 1)
     return max(1, min(w, n))
 
 

@@ -162,8 +162,9 @@ SPECS: dict[str, Spec] = {
         "first) are carried through steps 2-3 and the refinement; the one with the best final "
         "S-bar is returned (tpc.joint).", 1, 64, unit="candidates"),
     "candidate_workers": _int(
-        "Scheme joint: worker processes for the hover candidates; 0 means one per CPU core (at "
-        "most one per candidate), 1 solves them in this process. Results are identical for every "
+        "Scheme joint: worker processes for the hover candidates; 0 means one per candidate (at "
+        "most twice the CPU cores: with 3 candidates on 2 cores that finishes in 1.5 candidate "
+        "times instead of 2), 1 solves them in this process. Results are identical for every "
         "value.", 0, 256, unit="processes"),
     "detour_rounds": _int(
         "Scheme joint: rounds of the silent-link detour move (tpc.algorithms.silent): a UAV silent "

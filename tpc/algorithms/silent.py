@@ -21,6 +21,7 @@ import dataclasses
 
 import numpy as np
 
+from tpc import model
 from tpc.algorithms.power import allocate_power
 from tpc.convex import Block
 from tpc.scenario import Scenario
@@ -29,8 +30,8 @@ from tpc.scenario import Scenario
 #: subproblems, which tighten the limits by Settings.margin, accept it as it is).
 DETOUR_MARGIN = 1e-5
 
-#: Screening settings of the power pass while detours are compared (the winner gets a full one).
-SCREEN_PATTERNS = 8
+#: Projected-gradient steps of the screening power pass while detours are compared (the winner
+#: gets the full per-slot allocation).
 SCREEN_STEPS = 30
 
 #: Stop scanning later departures after this many in a row that do not beat the best so far.
@@ -65,12 +66,31 @@ def straight_path(scenario: Scenario, start: np.ndarray, target: np.ndarray, n: 
     return out
 
 
+def screen_power(scenario: Scenario, q: np.ndarray, p: np.ndarray, uav: int) -> np.ndarray:
+    """A cheap power pass for comparing detours of ``uav``: per slot the better of the current
+    powers p [K, T] with that UAV off and with it at P_max, each after SCREEN_STEPS projected-
+    gradient steps (positions q [3, K, T]); never below p in any slot. The question a detour asks
+    is whether that one link is worth switching on along the new path; the full allocation
+    (every on/off pattern) is left to the winner."""
+    from tpc.algorithms.power import _slot_rates, polish_power
+
+    K, T = p.shape
+    off, on = p.copy(), p.copy()
+    off[uav], on[uav] = 0.0, scenario.p_max_w
+    cand = np.concatenate([p, off, on], axis=1)  # [K, 3T]
+    qq = np.concatenate([q, q, q], axis=2)
+    pol = polish_power(scenario, qq, cand, SCREEN_STEPS)
+    g = scenario.gamma0_per_w / model.sq_distances_m2(qq, scenario.bs_m)
+    r = _slot_rates(g, pol).reshape(3, T)
+    best = np.argmax(r, axis=0)  # ties keep the current powers
+    return pol.reshape(K, 3, T)[:, best, np.arange(T)]
+
+
 def best_detour(block: Block, q: np.ndarray, p: np.ndarray, uav: int, current: float, *,
                 stride: int = 3) -> Detour | None:
     """The best feasible detour of ``uav`` (module docstring) on a block without a right anchor
     (slots 1..M, the last the hover slot), from the iterate (q [3, K, M], p [K, M]) whose block
     objective is ``current``; None when no detour is feasible and better."""
-    from tpc import model
     from tpc.algorithms.sca import block_objective, block_worst_residual
 
     sc = block.scenario
@@ -89,7 +109,7 @@ def best_detour(block: Block, q: np.ndarray, p: np.ndarray, uav: int, current: f
             continue
         # only slots n0.. change: score them alone (the power pass separates over slots)
         pt = p.copy()
-        pt[:, n0:] = allocate_power(sc, trial[:, :, n0:], p[:, n0:], patterns=SCREEN_PATTERNS, steps=SCREEN_STEPS)
+        pt[:, n0:] = screen_power(sc, trial[:, :, n0:], p[:, n0:], uav)
         f = current - tail[n0] + float(np.dot(w[n0:], model.sum_rate_bps_hz(sc, trial[:, :, n0:], pt[:, n0:])))
         if f > (current if best is None else best.objective):
             best, misses = Detour(uav, n0, trial, pt, f), 0
