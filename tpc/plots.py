@@ -45,7 +45,8 @@ def _save(fig, path: Path) -> Path:
 def trajectory_figure(scenario: Scenario, q: np.ndarray, title: str, path: Path,
                       hover: np.ndarray | None = None, m: int | None = None) -> Path:
     """3-D trajectories with the BSs (left) and altitude versus slot (right), the seed's Fig. 1/2
-    layout. q: [3, K, N+2] metres; hover: [3, K] hover points to annotate."""
+    layout. q: [3, K, N+2] metres; hover: [3, K] hover points, marked with a star and given in the
+    legend (labels next to the stars would overlap the axis labels)."""
     fig = plt.figure(figsize=(12, 5.2))
     _draw_trajectory(fig.add_subplot(1, 2, 1, projection="3d"), scenario, q, title, hover)
     _draw_altitude(fig.add_subplot(1, 2, 2), scenario, q, m)
@@ -87,19 +88,20 @@ def _draw_trajectory(ax, scenario: Scenario, q: np.ndarray, title: str, hover: n
     """3-D paths q [3, K, N+2], the BSs (triangles), the starts (dots), hover points [3, K] (stars)."""
     for k in range(scenario.K):
         col = uav_colour(k)
-        ax.plot(q[0, k], q[1, k], q[2, k], color=col, lw=1.4, label=f"UAV {k + 1}")
+        label = f"UAV {k + 1}"
+        if hover is not None:
+            label += f", hover ({hover[0, k]:.0f}, {hover[1, k]:.0f}, {hover[2, k]:.1f}) m"
+        ax.plot(q[0, k], q[1, k], q[2, k], color=col, lw=1.4, label=label)
         ax.scatter(*scenario.bs_m[k], color=col, marker="^", s=50)
         ax.text(*scenario.bs_m[k], f" BS {k + 1}", color=col, fontsize=8)
         ax.scatter(*scenario.uav_start_m[k], color=col, marker="o", s=14)
         if hover is not None:
             ax.scatter(*hover[:, k], color=col, marker="*", s=90, edgecolor="k", linewidths=0.4)
-            ax.text(*hover[:, k], f"  ({hover[0, k]:.0f}, {hover[1, k]:.0f}, {hover[2, k]:.1f})",
-                    color=col, fontsize=7)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_zlabel("altitude (m)")
+    ax.set_zlabel("altitude (m)", labelpad=8)
     ax.set_zlim(0.0, scenario.h_max_m * 1.05)
-    ax.legend(loc="upper left", fontsize=8)
+    ax.legend(loc="upper left", fontsize=7 if hover is not None else 8)
     ax.set_title(title, fontsize=10)
 
 
