@@ -37,60 +37,82 @@ def lookup(numbers: dict[str, Any], path: str) -> Any:
     return value
 
 
+def _yn(b: bool) -> str:
+    return "yes" if b else "no"
+
+
 def _table(name: str, numbers: dict[str, Any]) -> str:
     if name == "claims":
         return claims_markdown(numbers["claims"])
     if name == "claims_default":
-        out = ["| # (claims table) | seed claim | seed | ours, default scheme | verdict | why |", "|---|---|---|---|---|---|"]
-        for r in numbers["claims_default"]:
-            out.append(f"| {r['number']} | {r['claim']} | {r['seed']} | {r['ours']} | **{r['verdict']}** | {r['reason']} |")
-        return "\n".join(out)
+        return claims_markdown(numbers["claims_default"], "ours, default scheme")
+    if name == "errata":
+        from replication.errata import markdown
+
+        return markdown(numbers["errata"])
     if name == "schemes":
-        rows = ["| scheme | S-bar (bit/s/Hz) | m | flight-phase iterations | wall (s) |", "|---|---|---|---|---|"]
+        rows = ["| scheme | S-bar (bit/s/Hz) | m | flight-phase SCA subproblems |", "|---|---|---|---|"]
         for r in numbers["default"]["schemes"]:
             m = "-" if r["m"] is None else r["m"]
-            rows.append(f"| {r['scheme']} | {r['sbar']:.4f} | {m} | {r['flight_iterations']} | {r['wall_time_s']:.1f} |")
+            rows.append(f"| {r['scheme']} | {r['sbar']:.4f} | {m} | {r['flight_iterations']} |")
         return "\n".join(rows)
     if name == "default_sensitivity":
-        rows = ["| run | P_max (W) | N | S-bar seed method | S-bar default | gain | m (seed / default) | "
-                "wall seed / default (s) |", "|---|---|---|---|---|---|---|---|"]
-        for r in numbers["default"]["sensitivity"]:
-            rows.append(f"| {r['name']} | {r['p_max_w']:g} | {r['slots']} | {r['seed_sbar']:.3f} | "
-                        f"{r['joint_sbar']:.3f} | {100 * r['gain']:+.2f}% | {r['seed_m']} / {r['joint_m']} | "
-                        f"{r['seed_wall_s']:.1f} / {r['joint_wall_s']:.1f} |")
+        rows = ["| run | P_max (W) | N | S-bar seed method | S-bar default | gain | m (seed / default) |",
+                "|---|---|---|---|---|---|---|"]
+        for r in numbers["sensitivity"]["pairs"]:
+            note = "" if r["distinct"] else " (same run as above)"
+            rows.append(f"| {r['name']}{note} | {r['p_max_w']:g} | {r['slots']} | {r['seed_sbar']:.3f} | "
+                        f"{r['joint_sbar']:.3f} | {100 * r['gain']:+.2f}% | {r['seed_m']} / {r['joint_m']} |")
         return "\n".join(rows)
-    if name == "sensitivity":
+    if name in ("sensitivity", "sensitivity_default"):
+        key = "rows" if name == "sensitivity" else "joint_rows"
         rows = ["| run | P_max (W) | N | m | S-bar initial | S-bar final | hover rate (P_max) | links off | "
-                "UAV 1 waits | descend together | hover near BS at H_min | wall (s) |",
-                "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-        yn = lambda b: "yes" if b else "no"  # noqa: E731
-        for r in numbers["sensitivity"]:
+                "silent UAVs | UAV 1 waits | start descending together | hover near BS at H_min | "
+                "hover / flight slots | distinct |",
+                "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in numbers["sensitivity"][key]:
+            distinct = ("copy of " + r["copy_of"] if r["copy_of"] else
+                        "flight phase of " + r["flight_phase_of"] if r["flight_phase_of"] else "yes")
             rows.append(
                 f"| {r['name']} | {r['p_max_w']:g} | {r['slots']} | {r['m']} | {r['initial_sbar']:.3f} | "
-                f"{r['final_sbar']:.3f} | {r['hover_sum_rate']:.3f} ({r['hover_sum_rate_p_max']:.3f}) | "
-                f"{r['links_off']} | {yn(r['uav1_waits_at_altitude'])} | {yn(r['descend_almost_together'])} | "
-                f"{yn(r['hover_near_bs_at_h_min'])} | {r['wall_time_s']:.1f} |")
+                f"{r['final_sbar']:.3f} | {r['hover_rate']:.3f} ({r['hover_rate_p_max']:.3f}) | "
+                f"{r['links_off']} | {', '.join(map(str, r['silent'])) or '-'} | {_yn(r['uav1_waits_at_altitude'])} | "
+                f"{_yn(r['descend_almost_together'])} | {_yn(r['hover_near_bs_at_h_min'])} | "
+                f"{r['hover_slots']} / {r['flight_slots']} | {distinct} |")
         return "\n".join(rows)
     if name == "sweep":
         from replication.sweep_numbers import markdown
 
         return markdown(numbers["sweep"])
+    if name == "sweep_commits":
+        c = numbers["sweep"].get("commits")
+        if not c:
+            return "_No sweep table is cached._"
+        rows = ["| sweep | rows | computed by commit |", "|---|---|---|"]
+        rows += [f"| {r['sweep']} | {r['rows']} | {', '.join(f'`{x}`' for x in r['git_commit'])} |" for r in c]
+        return "\n".join(rows)
     if name == "versions":
-        rows = ["| component | version |", "|---|---|"]
-        rows += [f"| {k} | {v} |" for k, v in numbers["versions"].items()]
+        rows = ["| component | version | pinned in requirements.lock |", "|---|---|---|"]
+        pinned = numbers["versions_pinned"]
+        rows += [f"| {k} | {v} | {_yn(pinned[k]) if k in pinned else '(this package)'} |"
+                 for k, v in numbers["versions"].items()]
         return "\n".join(rows)
     if name == "settings":
         rows = ["| setting | value |", "|---|---|"]
         rows += [f"| `{k}` | {v} |" for k, v in numbers["settings"].items()]
         return "\n".join(rows)
-    raise KeyError(f"REPLICATION.md.in: unknown table '{name}'")
+    raise KeyError(f"unknown table '{name}'")
 
 
-def render(template: str, numbers: dict[str, Any]) -> str:
+def render(template: str, numbers: dict[str, Any], table=None) -> str:
+    """``template`` with every placeholder filled from ``numbers``; ``table(name, numbers)`` makes
+    the generated tables (default: REPLICATION.md's)."""
+    table = table or _table
+
     def sub(match: re.Match) -> str:
         path, fmt = match.group(1).strip(), match.group(2)
         if path.startswith("table:"):
-            return _table(path[len("table:"):], numbers)
+            return table(path[len("table:"):], numbers)
         value = lookup(numbers, path)
         return format(value, fmt) if fmt else str(value)
 

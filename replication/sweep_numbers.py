@@ -3,6 +3,9 @@
 The table is cached in ``replication/sweep-results.parquet`` (committed; `make sweep` rewrites
 it), so `make replicate` can regenerate the sweep figures and numbers without re-running hours
 of solves. Without that file the sweep section is reported as not run.
+
+Wall times are left out of these numbers (they are the sweep machine's, and REPLICATION.md holds
+only what a re-run reproduces); :func:`timing` gives them to TIMINGS.md (`make timings`).
 """
 
 from __future__ import annotations
@@ -38,8 +41,7 @@ def compute() -> dict[str, Any]:
         feas = g[g["check_ok"]]
         schemes.append({"scheme": scheme, "rows": int(len(g)), "checker_ok": int(g["check_ok"].sum()),
                         "median_sbar": float(feas["sbar_bps_hz"].median()) if len(feas) else float("nan"),
-                        "mean_sbar": float(feas["sbar_bps_hz"].mean()) if len(feas) else float("nan"),
-                        "median_wall_s": float(g["wall_time_s"].median())})
+                        "mean_sbar": float(feas["sbar_bps_hz"].mean()) if len(feas) else float("nan")})
     out["mc_layouts"] = int(mc["draw"].nunique())
     out["mc_K"] = sorted(int(k) for k in mc["K"].unique())
     out["mc_N"] = sorted(int(k) for k in mc["N"].unique())
@@ -57,6 +59,9 @@ def compute() -> dict[str, Any]:
                       "baseline_wins": int((ratio < 1.0 - 1e-3).sum())})
     out["mc_gains"] = gains
     out["joint_vs_seed"] = joint_vs_seed(df)
+    out["joint_gains"] = joint_vs_baselines(df)
+    out["commits"] = [{"sweep": str(sw), "git_commit": sorted(str(c) for c in g["git_commit"].dropna().unique()),
+                       "rows": int(len(g))} for sw, g in df.groupby("sweep")]
     grid = df[(df["sweep"] == GRID) & (df["status"] == "ok") & df["check_ok"]]
     out["grid_by_k"] = [{"K": int(k), **{s: float(g[g["scheme"] == s]["sbar_bps_hz"].mean()) for s in sorted(g["scheme"].unique())}}
                         for k, g in grid.groupby("K")]
@@ -84,17 +89,56 @@ def joint_vs_seed(df) -> dict[str, Any] | None:
     same = b.index.intersection(mc.index)
     unchanged = int((np.abs(b.loc[same, "sbar_bps_hz"] - mc.loc[same, "sbar_bps_hz"])
                      <= 1e-9 * mc.loc[same, "sbar_bps_hz"].abs()).sum())
-    return {"pipeline_rows_compared": int(len(same)), "pipeline_rows_unchanged": unchanged,"pairs": int(len(both)), "rows": int(len(rows)), "failed": int((rows["status"] != "ok").sum()),
+    return {"pipeline_rows_compared": int(len(same)), "pipeline_rows_unchanged": unchanged, "pairs": int(len(both)), "rows": int(len(rows)), "failed": int((rows["status"] != "ok").sum()),
             "median_gain": float(ratio.median() - 1.0), "mean_gain": float(ratio.mean() - 1.0),
             "worst_gain": float(ratio.min() - 1.0), "best_gain": float(ratio.max() - 1.0),
             "joint_wins": int((ratio > 1.0 + 1e-3).sum()), "ties": int(((ratio - 1.0).abs() <= 1e-3).sum()),
             "seed_wins": int((ratio < 1.0 - 1e-3).sum()),
             "joint_ge_seed": int((ratio >= 1.0 - 1e-9).sum()),
             "worst_draws": [int(d) for d in ratio.sort_values().index[:3]],
-            "joint_median_wall_s": float(a.loc[both, "wall_time_s"].median()),
-            "seed_median_wall_s": float(b.loc[both, "wall_time_s"].median()),
             "joint_mean_sbar": float(a.loc[both, "sbar_bps_hz"].mean()),
             "seed_mean_sbar": float(b.loc[both, "sbar_bps_hz"].mean())}
+
+
+def _matched(df, sweep: str, scheme: str):
+    """S-bar of one scheme's feasible rows of a sweep, indexed by (draw, BS positions)."""
+    rows = df[(df["sweep"] == sweep) & (df["scheme"] == scheme) & (df["status"] == "ok") & df["check_ok"]]
+    return rows.set_index(["draw", "bs_m_json"])["sbar_bps_hz"]
+
+
+def joint_vs_baselines(df) -> list[dict[str, Any]]:
+    """The default scheme's rows (sweep joint-vs-seed-k4) against each baseline of monte-carlo-k4
+    on the same layouts (matched by draw and BS positions): wins / ties / losses, a tie within 0.1%."""
+    a = _matched(df, JOINT, "joint")
+    out = []
+    for base in BASELINES:
+        b = _matched(df, MC, base)
+        both = a.index.intersection(b.index)
+        if len(both) == 0:
+            continue
+        ratio = a.loc[both] / b.loc[both]
+        out.append({"baseline": base, "pairs": int(len(both)), "median_gain": float(ratio.median() - 1.0),
+                    "joint_wins": int((ratio > 1.0 + 1e-3).sum()), "ties": int(((ratio - 1.0).abs() <= 1e-3).sum()),
+                    "baseline_wins": int((ratio < 1.0 - 1e-3).sum())})
+    return out
+
+
+def timing(df=None) -> dict[str, Any]:
+    """The sweep table's wall times (one run per row, on the machine and at the commit that ran
+    the sweep): median per scheme of monte-carlo-k4, and of joint-vs-seed-k4 per scheme."""
+    df = load() if df is None else df
+    if df is None:
+        return {"available": False}
+    ok = df[df["status"] == "ok"]
+    out: dict[str, Any] = {"available": True, "schemes": []}
+    for sweep in (MC, JOINT):
+        for scheme, g in ok[ok["sweep"] == sweep].groupby("scheme"):
+            out["schemes"].append({"sweep": sweep, "scheme": str(scheme), "rows": int(len(g)),
+                                   "median_wall_s": float(g["wall_time_s"].median()),
+                                   "q25_wall_s": float(g["wall_time_s"].quantile(0.25)),
+                                   "q75_wall_s": float(g["wall_time_s"].quantile(0.75)),
+                                   "git_commit": sorted(str(c) for c in g["git_commit"].dropna().unique())})
+    return out
 
 
 def markdown(n: dict[str, Any]) -> str:
@@ -103,9 +147,9 @@ def markdown(n: dict[str, Any]) -> str:
     lines = [f"{n['mc_layouts']} random layouts with K = {', '.join(map(str, n['mc_K']))} (BSs uniform in a square, "
              f"seed per draw), N = {', '.join(map(str, n['mc_N']))}; "
              f"{n['rows']} rows in all, {n['failed']} failed, {n['timeout']} timed out.", "",
-             "| scheme | rows | checker ok | median S-bar | mean S-bar | median wall (s) |", "|---|---|---|---|---|---|"]
+             "| scheme | rows | checker ok | median S-bar | mean S-bar |", "|---|---|---|---|---|"]
     for r in n["mc_schemes"]:
-        lines.append(f"| {r['scheme']} | {r['rows']} | {r['checker_ok']} | {r['median_sbar']:.3f} | {r['mean_sbar']:.3f} | {r['median_wall_s']:.1f} |")
+        lines.append(f"| {r['scheme']} | {r['rows']} | {r['checker_ok']} | {r['median_sbar']:.3f} | {r['mean_sbar']:.3f} |")
     lines += ["", "Pipeline against each baseline on the same layouts (feasible pairs; a tie is within 0.1%):", "",
               "| baseline | pairs | median gain of the pipeline | pipeline better | ties | baseline better |", "|---|---|---|---|---|---|"]
     for g in n["mc_gains"]:
@@ -115,14 +159,21 @@ def markdown(n: dict[str, Any]) -> str:
         lines += ["", f"The default scheme (joint) against the seed's method (pipeline) on the same {j['pairs']} K = 4 "
                   f"layouts (sweep joint-vs-seed-k4, {j['rows']} rows, {j['failed']} not ok):", "",
                   "| mean S-bar seed / default | median gain | mean gain | worst gain | best gain | default better | "
-                  "ties | seed better | default >= seed | median wall seed / default (s) |",
-                  "|---|---|---|---|---|---|---|---|---|---|",
+                  "ties | seed better | default >= seed |",
+                  "|---|---|---|---|---|---|---|---|---|",
                   f"| {j['seed_mean_sbar']:.3f} / {j['joint_mean_sbar']:.3f} | {100 * j['median_gain']:+.2f}% | "
                   f"{100 * j['mean_gain']:+.2f}% | {100 * j['worst_gain']:+.2f}% | {100 * j['best_gain']:+.2f}% | "
-                  f"{j['joint_wins']} | {j['ties']} | {j['seed_wins']} | {j['joint_ge_seed']} of {j['pairs']} | "
-                  f"{j['seed_median_wall_s']:.1f} / {j['joint_median_wall_s']:.1f} |", "",
+                  f"{j['joint_wins']} | {j['ties']} | {j['seed_wins']} | {j['joint_ge_seed']} of {j['pairs']} |", "",
                   f"The pipeline's S-bar in this sweep equals its S-bar in monte-carlo-k4 (computed by older code) on "
                   f"{j['pipeline_rows_unchanged']} of {j['pipeline_rows_compared']} layouts (within 1e-9 relative)."]
+    if n.get("joint_gains"):
+        lines += ["", "The default scheme against each baseline of monte-carlo-k4 on the same layouts (matched by draw "
+                  "and BS positions; feasible pairs; a tie is within 0.1%):", "",
+                  "| baseline | pairs | median gain of the default | default better | ties | baseline better |",
+                  "|---|---|---|---|---|---|"]
+        for g in n["joint_gains"]:
+            lines.append(f"| {g['baseline']} | {g['pairs']} | {100 * g['median_gain']:+.1f}% | {g['joint_wins']} | "
+                         f"{g['ties']} | {g['baseline_wins']} |")
     for key, label in (("grid_by_k", "K"), ("grid_by_pmax", "p_max_w")):
         rows = n[key]
         if not rows:

@@ -1,16 +1,22 @@
-"""Errata of the seed report and its authors' code that a test can demonstrate (REPLICATION.md)."""
+"""Errata of the seed report and its authors' code that a test can demonstrate (REPLICATION.md).
+
+Each test of an error evaluates the seed's printed form and shows that it fails, beside the
+corrected form passing (replication/errata.py names the tests)."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from tests.helpers import seed_k4, tiny
+from tests.helpers import REPO_ROOT, hover_at_start, objective, seed_k4, tiny
 from tpc import model
 from tpc.algorithms.initial import layered_path
 from tpc.algorithms.slots import lower_bound_m, slots_needed
-from tpc.convex import linearised_separation_m2
+from tpc.checker import check
+from tpc.convex import linearised_separation_m2, surrogate_rates_nats
+from tpc.lemmas import mirror_better_half
 
 
 def test_linearisation_without_the_norm_term_admits_collisions():
@@ -66,3 +72,221 @@ def test_closed_form_m_l_is_the_relaxed_minimum(target):
         fits = (dxy <= sc.v_level_mps * ts * (m - 1) * (1 + 1e-9)
                 and -sc.v_descend_mps * ts * (m - 1) * (1 + 1e-9) <= dz <= sc.v_ascend_mps * ts * (m - 1) * (1 + 1e-9))
         assert not fits
+
+
+# ---- the seed's printed forms, evaluated: each fails where the corrected form holds ------------
+
+def _printed_rates_nats(q, a, gamma0, bs_m, reading):
+    """Eqs. (13c) and (14) as printed: R_k = ln(1 + g sum_j a[k,j]^2 / d_jk) - ln(1 + g sum_{j!=k}
+    a[k,j]^2 / d_jk). ``reading`` "own": a[k,j] is UAV k's amplitude in the same slot (the index j
+    dropped); "matrix": a[k,j] is element (k, j) of the amplitude matrix [K, T] (UAV k in slot j)."""
+    d = model.sq_distances_m2(q, bs_m)  # [j, k, T]
+    K, T = a.shape
+    amp = np.empty((K, K, T))  # amp[j, k, t] = the printed a[k, j] in slot t
+    for k in range(K):
+        for j in range(K):
+            amp[j, k] = a[k] if reading == "own" else a[k, j]
+    off = ~np.eye(K, dtype=bool)[:, :, None]
+    total = 1.0 + gamma0 * np.sum(amp**2 / d, axis=0)
+    interf = 1.0 + gamma0 * np.sum(np.where(off, amp**2 / d, 0.0), axis=0)
+    return np.log(total) - np.log(interf)
+
+
+@pytest.mark.parametrize("reading", ["own", "matrix"])
+def test_printed_interference_ignores_the_other_uavs(reading):
+    """Erratum 1: read as printed, the interference I_k (13c) and the rate (14) of UAV k depend on
+    UAV k's amplitudes only: raising another UAV's power leaves the printed rate unchanged, while
+    the true rate (model §3) falls. With a_j in place of a[k,j] the formula is the true rate."""
+    sc = seed_k4()
+    K = sc.K
+    q = np.repeat(sc.bs_m.T[:, :, None], K, axis=2).copy()  # [3, K, K]: slots 0..K-1
+    q[2] = sc.h_min_m
+    a = np.full((K, K), 0.5)
+    louder = a.copy()
+    louder[1:, 0] = 1.0  # UAVs 2..K louder in slot 0; UAV 1's row unchanged
+    printed = _printed_rates_nats(q, a, sc.gamma0_per_w, sc.bs_m, reading)[0, 0]
+    printed_louder = _printed_rates_nats(q, louder, sc.gamma0_per_w, sc.bs_m, reading)[0, 0]
+    true = model.rates_nats(q, a**2, sc.gamma0_per_w, sc.bs_m)[0, 0]
+    true_louder = model.rates_nats(q, louder**2, sc.gamma0_per_w, sc.bs_m)[0, 0]
+    assert printed_louder == printed  # the printed form does not see the interferers' powers
+    assert true_louder < true * (1 - 1e-3)  # the true rate does
+    # corrected (a_j): the printed structure with the right index is the true rate
+    d = model.sq_distances_m2(q, sc.bs_m)
+    off = ~np.eye(K, dtype=bool)[:, :, None]
+    fixed = (np.log1p(sc.gamma0_per_w * np.sum((a**2)[:, None, :] / d, axis=0))
+             - np.log1p(sc.gamma0_per_w * np.sum(np.where(off, (a**2)[:, None, :] / d, 0.0), axis=0)))
+    np.testing.assert_allclose(fixed, model.rates_nats(q, a**2, sc.gamma0_per_w, sc.bs_m), rtol=1e-12)
+
+
+def _eq16(q, a, qb, ab, gamma0, bs_m, printed_first=False, printed_last=False):
+    """Eq. (16) in NumPy; ``printed_first``: its first term with a_bar[k,j] read as a_bar_k (as
+    printed) in place of a_bar_j; ``printed_last``: its last term with the printed numerator
+    a_[j,k,n] + 2 (q_bar_j - s_k)^T (q_j - q_bar_j), a_[j,k,n] read as a_j, in place of a_j^2.
+    Both off: the corrected surrogate (model §4)."""
+    d_bar = model.sq_distances_m2(qb, bs_m)  # [j, k, T]
+    d = model.sq_distances_m2(q, bs_m)
+    K = q.shape[1]
+    off = ~np.eye(K, dtype=bool)[:, :, None]
+    w = np.broadcast_to(ab[None, :, :], d.shape) if printed_first else np.broadcast_to(ab[:, None, :], d.shape)
+    first = 1.0 + gamma0 * np.sum(2.0 * ab[:, None, :] * a[:, None, :] / d_bar - w**2 * d / d_bar**2, axis=0)
+    i_bar = gamma0 * np.sum(np.where(off, ab[:, None, :] ** 2 / d_bar, 0.0), axis=0)
+    g = qb[:, :, None, :] - bs_m.T[:, None, :, None]
+    lin = 2.0 * np.einsum("cjkt,cjkt->jkt", g, (q - qb)[:, :, None, :])
+    num = (a[:, None, :] + lin) if printed_last else np.broadcast_to(a[:, None, :] ** 2, d.shape)
+    last = np.sum(np.where(off, num / (d_bar + lin), 0.0), axis=0)
+    return np.log(first) - np.log1p(i_bar) + i_bar / (1.0 + i_bar) - gamma0 / (1.0 + i_bar) * last
+
+
+def _expansion_point(p_w):
+    """seed-k4, every UAV 100 m above a point 150 m from its BS, powers p_w [K] (W), one slot."""
+    sc = seed_k4()
+    q = sc.bs_m.T.copy()[:, :, None]
+    q[0] += 150.0
+    q[2] = sc.h_min_m
+    return sc, q, np.sqrt(np.asarray(p_w, dtype=float))[:, None]
+
+
+def test_printed_eq16_first_term_is_not_tight():
+    """Erratum 1 (eq. 16): with a_bar_k in place of a_bar_j in the first term, the surrogate at its
+    own expansion point is 1 + g sum_j (2 a_bar_j^2 - a_bar_k^2)/d_bar_jk inside the first log, not
+    the true 1 + g sum_j a_bar_j^2/d_bar_jk: it is not tight, and for a UAV quieter than another it
+    lies above the true rate, so it is not a lower bound either. The corrected form is tight."""
+    sc, q, a = _expansion_point([0.1, 1.0, 0.5, 0.25])
+    true = model.rates_nats(q, a**2, sc.gamma0_per_w, sc.bs_m)
+    fixed = _eq16(q, a, q, a, sc.gamma0_per_w, sc.bs_m)
+    np.testing.assert_allclose(fixed, true, rtol=1e-12)
+    np.testing.assert_allclose(fixed, surrogate_rates_nats(q, a, q, a, sc.gamma0_per_w, sc.bs_m), rtol=1e-12)
+    printed = _eq16(q, a, q, a, sc.gamma0_per_w, sc.bs_m, printed_first=True)
+    assert np.all(np.abs(printed - true) > 1e-3 * np.abs(true))  # not tight at its expansion point
+    assert printed[0, 0] > true[0, 0]  # UAV 1 is the quietest: above the true rate
+
+
+def test_printed_eq16_last_term_is_neither_tight_nor_a_bound():
+    """Erratum 2: with the printed last term (numerator a_j + 2 (q_bar_j - s_k)^T (q_j - q_bar_j)),
+    the surrogate at its expansion point subtracts g/(1 + I_bar) sum a_bar_j/d_bar in place of
+    sum a_bar_j^2/d_bar: below the true rate for amplitudes under 1 sqrt(W) (not tight) and above
+    it for amplitudes over 1 (P_max = 10 W: not a lower bound). The corrected form is tight."""
+    for p_w, above in (([0.25, 0.25, 0.25, 0.25], False), ([9.0, 9.0, 9.0, 9.0], True)):
+        sc, q, a = _expansion_point(p_w)
+        true = model.rates_nats(q, a**2, sc.gamma0_per_w, sc.bs_m)
+        np.testing.assert_allclose(_eq16(q, a, q, a, sc.gamma0_per_w, sc.bs_m), true, rtol=1e-12)
+        printed = _eq16(q, a, q, a, sc.gamma0_per_w, sc.bs_m, printed_last=True)
+        gap = printed - true
+        assert np.all(np.abs(gap) > 1e-6 * np.abs(true))
+        assert np.all(gap > 0) if above else np.all(gap < 0)
+
+
+def _k1(N, **overrides):
+    """One UAV hovering at (0, 0, 150) m above ground, its BS at (40, 60, 0) unless overridden."""
+    fields = dict(uav_start_m=[[0.0, 0.0, 150.0]], bs_m=[[40.0, 60.0, 0.0]])
+    fields.update(overrides)
+    return tiny(K=1, N=N, **fields)
+
+
+def test_printed_lemma1_halves_are_unequal_and_can_pick_the_worse_half():
+    """Erratum 4: the proof's R_1 sums paper slots 2..(N+1)/2 and R_2 slots (N+1)/2+1..N+1, that is
+    array slots 1..(N-1)/2 and (N+1)/2..N: one slot apart in length for every odd N (the middle
+    slot is in R_2). Mirroring the half with the larger printed sum can then lower the objective:
+    with N = 3 and rates (S1, S2, S3), R_1 = S1 < R_2 = S2 + S3, and mirroring R_2's half gives
+    2 S3 + S2 < S1 + S2 + S3 whenever S3 < S1. The corrected rule (equal halves) does not."""
+    for N in range(3, 42, 2):
+        r1 = np.arange(1, (N - 1) // 2 + 1)
+        r2 = np.arange((N + 1) // 2, N + 1)
+        assert len(r2) == len(r1) + 1
+    sc = _k1(3)
+    q, p = hover_at_start(sc)
+    p[0, 1:4] = [0.5, 1.0, 0.1]  # S1 > S3, S2 largest
+    before = check(sc, q, p)
+    assert before.ok
+    s = before.sum_rate_bps_hz
+    r1, r2 = s[0], s[1] + s[2]
+    assert r2 > r1  # the printed comparison picks the second half
+    q2, p2 = q.copy(), p.copy()
+    for n in (2, 3):  # the printed construction: slot n's values to slot N+1-n (array), n in R_2's half
+        q2[:, :, sc.N + 1 - n], p2[:, sc.N + 1 - n] = q[:, :, n], p[:, n]
+    printed = check(sc, q2, p2)
+    assert printed.ok and objective(printed) < objective(before) * (1 - 1e-3)
+    fixed = check(sc, *mirror_better_half(sc, q, p))
+    assert fixed.ok and objective(fixed) >= objective(before)
+
+
+def test_printed_lemma2_construction_breaks_the_speed_limit():
+    """Erratum 5: the proof holds slot M (the best slot up to M0) until M0 and keeps slot M0+1,
+    claiming this 'will not violate any constraints'. A UAV flying 9 m per slot (V_L T_s = 9.70 m)
+    out to x = 36 m and back, its BS under x = 18 m: with M0 = 3 (any M0 is allowed there) the
+    best slot is M = 2 (x = 18); holding it through slot 3 leaves an 18 m step to slot 4. The
+    corrected construction (model §5: in the symmetric solution hold slot m through N+1-m) is
+    feasible and no worse."""
+    sc = _k1(7, bs_m=[[18.0, 0.0, 0.0]])
+    assert 9.0 < sc.v_level_mps * sc.slot_s < 18.0
+    q, p = hover_at_start(sc)
+    q[0, 0, :] = [0.0, 9.0, 18.0, 27.0, 36.0, 27.0, 18.0, 9.0, 0.0]
+    before = check(sc, q, p)
+    assert before.ok, before.failures()
+    s = before.sum_rate_bps_hz  # slot n at index n-1
+    m0 = 3
+    m = int(np.argmax(s[:m0])) + 1
+    assert m == 2
+    q2, p2 = q.copy(), p.copy()
+    q2[:, :, m + 1:m0 + 1] = q[:, :, m:m + 1]
+    p2[:, m + 1:m0 + 1] = p[:, m:m + 1]
+    printed = check(sc, q2, p2)
+    assert printed.failed_items() == ["speed_level"]
+    assert objective(printed) >= objective(before)  # better, but infeasible
+    # corrected: symmetric solution, m = first slot of the maximum over 1..ceil(N/2)
+    c = sc.half_slots
+    m = int(np.argmax(s[:c])) + 1
+    q3, p3 = q.copy(), p.copy()
+    q3[:, :, m:sc.N + 2 - m] = q[:, :, m:m + 1]
+    p3[:, m:sc.N + 2 - m] = p[:, m:m + 1]
+    fixed = check(sc, q3, p3)
+    assert fixed.ok, fixed.failures()
+    assert objective(fixed) >= objective(before)
+
+
+def test_printed_eq9_weight_is_not_the_full_horizon_objective():
+    """Erratum 11: in array slots, the printed (9) is sum_{n<m} S[n] + ((N+1)/2 - m) S_h, while a
+    fly-hover-fly trajectory's full objective is 2 sum_{n<m} S[n] + (N + 2 - 2m) S_h = 2 x (9) + S_h.
+    So (9) is not a rescaling of the full objective, and with the hover point free (as in (9)) they
+    rank two trajectories differently: A (better flight, worse hover) wins by (9), B by the full
+    objective. With the hover point fixed, as in (11), S_h is a constant and the argmax agrees."""
+    sc = _k1(5)
+    N, m = sc.N, 2  # flight slot 1, hover slots 2..4, return slot 5
+    snr_per_w = sc.gamma0_per_w / float(model.sq_distances_m2(sc.uav_start_m.T[:, :, None], sc.bs_m)[0, 0, 0])
+
+    def fly_hover_fly(s_flight, s_hover):  # powers giving these rates at the start position
+        q, p = hover_at_start(sc)
+        p[0, 1:N + 1] = (2.0 ** np.array([s_flight, s_hover, s_hover, s_hover, s_flight]) - 1.0) / snr_per_w
+        rep = check(sc, q, p)
+        assert rep.ok
+        return rep
+
+    def printed_eq9(s):
+        return float(s[:m - 1].sum() + ((N + 1) / 2 - m) * s[m - 1])
+
+    a, b = fly_hover_fly(5.0, 3.0), fly_hover_fly(4.0, 3.8)
+    for rep in (a, b):
+        s = rep.sum_rate_bps_hz
+        assert objective(rep) == pytest.approx(2 * printed_eq9(s) + s[m - 1], rel=1e-12)
+        assert abs(objective(rep) - 2 * printed_eq9(s)) > 1.0  # not twice (9)
+        assert objective(rep) == pytest.approx(2 * s[:m - 1].sum() + (N + 2 - 2 * m) * s[m - 1], rel=1e-12)
+    assert printed_eq9(a.sum_rate_bps_hz) > printed_eq9(b.sum_rate_bps_hz)
+    assert objective(a) < objective(b)
+
+
+def test_every_test_the_errata_table_names_exists():
+    """The errata table (replication/errata.py, rendered into REPLICATION.md) names tests that
+    exist: every `tests/<file>.py::<name>` it cites is defined in that file."""
+    import json
+    import re
+
+    numbers = json.loads((REPO_ROOT / "replication" / "numbers.json").read_text())
+    cited = set()
+    for row in numbers["errata"]:
+        cited.update(re.findall(r"(tests/[\w/]+\.py)::(\w+)", row["shown"]))
+    assert cited
+    for path, name in sorted(cited):
+        assert re.search(rf"^def {name}\(", (REPO_ROOT / path).read_text(), re.M), f"{path}::{name} is missing"
+    for row in numbers["errata"]:
+        if row["kind"] == "error" and row["verifiable"] == "yes":
+            assert "tests/test_errata.py::" in row["shown"] or "measures.py" in row["shown"], row["where"]

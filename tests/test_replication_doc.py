@@ -4,11 +4,14 @@
    edited by hand in REPLICATION.md fails this test.
 2. Re-solving seed-k4 must give the numbers the document quotes (relative tolerance RTOL; the run
    is deterministic on one machine, the tolerance covers other BLAS/CPU builds).
+3. Nothing machine-dependent reaches the tracked outputs (so `make replicate` leaves a clean tree).
 """
 
 from __future__ import annotations
 
 import json
+import platform
+import re
 
 import numpy as np
 import pytest
@@ -71,6 +74,68 @@ def test_default_scheme_numbers_match_a_fresh_joint_run():
     numbers = json.loads((REPO_ROOT / "replication" / "numbers.json").read_text())["default"]
     sol = solve(seed_k4())
     assert sol.scheme == "joint" and sol.check.ok
-    assert sol.average_sum_rate_bps_hz == pytest.approx(numbers["sbar"], rel=RTOL)
+    assert sol.average_sum_rate_bps_hz == pytest.approx(numbers["final_sbar"], rel=RTOL)
     assert sol.extra["m"] == numbers["m"]
-    assert sol.average_sum_rate_bps_hz >= numbers["seed_sbar"]
+    assert sol.average_sum_rate_bps_hz >= json.loads((REPO_ROOT / "replication" / "numbers.json").read_text())["seed"]["final_sbar"]
+
+
+# ---- a clean tree after `make replicate`: nothing machine-dependent in the tracked outputs ------
+
+#: Keys whose values depend on the machine or the moment: times, platform, interpreter, load.
+MACHINE_KEY = re.compile(r"(wall|time|solver|compile|cpu)(_time)?_s$|^(platform|python|hostname|processor|"
+                         r"runtime|date|date_utc|load_average.*|runs_solved|runs_cached)$")
+
+
+def _walk(value, path=()):
+    """(path, key, value) of every entry of a JSON value."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield path, k, v
+            yield from _walk(v, path + (k,))
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            yield from _walk(v, path + (str(i),))
+
+
+def test_tracked_numbers_hold_nothing_machine_dependent():
+    """replication/numbers.json and REPLICATION.md (both tracked, both rewritten by `make replicate`)
+    hold no time, platform or interpreter field, and every float is rounded to claims.SIGNIFICANT
+    digits: a second `make replicate`, or one on another machine with the pinned versions, leaves
+    them as they are. Times go to TIMINGS.md, written only by `make timings`."""
+    from replication.claims import SIGNIFICANT
+
+    numbers = json.loads((REPO_ROOT / "replication" / "numbers.json").read_text())
+    bad = [".".join(p + (k,)) for p, k, _ in _walk(numbers) if MACHINE_KEY.search(k)]
+    assert not bad, f"machine-dependent fields in replication/numbers.json: {bad[:10]}"
+    for p, k, v in _walk(numbers):
+        if isinstance(v, float):
+            assert v == float(f"{v:.{SIGNIFICANT}g}"), ".".join(p + (k,))
+    doc = (REPO_ROOT / "REPLICATION.md").read_text()
+    assert platform.platform() not in doc
+    assert not re.search(r"\b\d+(\.\d+)? s wall\b", doc)
+
+
+@pytest.mark.skipif(not (REPO_ROOT / "results" / "seed-k4" / "pipeline" / "meta.json").is_file(),
+                    reason="needs the cached runs of `make replicate`")
+def test_numbers_do_not_depend_on_the_recorded_times(monkeypatch):
+    """Every number make replicate writes is the same when every recorded time of every cached run
+    is replaced: the tracked outputs cannot change with the machine's speed or load."""
+    from replication import claims, common
+
+    plain = claims.compute()
+    original = common.Run.__init__
+
+    def scramble(value):
+        if isinstance(value, dict):
+            return {k: (7.0 * v + 1.0 if isinstance(v, (int, float)) and not isinstance(v, bool) and MACHINE_KEY.search(k)
+                        else scramble(v)) for k, v in value.items()}
+        if isinstance(value, list):
+            return [scramble(v) for v in value]
+        return value
+
+    def init(self, folder):
+        original(self, folder)
+        self.summary = scramble(self.summary)
+
+    monkeypatch.setattr(common.Run, "__init__", init)
+    assert claims.compute() == plain
