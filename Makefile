@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
 .DEFAULT_GOAL := help
-.PHONY: help install replicate test test-fast bench bench-scaling sweep lock clean
+.PHONY: help install replicate timings test test-fast bench bench-scaling sweep lock clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*## "} \
@@ -23,6 +23,9 @@ install: $(STAMP) ## create .venv and install the pinned versions
 
 replicate: $(STAMP) ## solve seed-k4 end to end, write results/ and figures/, print the summary
 	$(BIN)/python -m replication.run_all
+
+timings: $(STAMP) ## time the seed-k4 solves (3 fresh runs each; machine-dependent): TIMINGS.md, claim 10
+	$(BIN)/python -m replication.timings
 
 test: $(STAMP) ## run the whole test suite (property tests derandomised), then regenerate RELIABILITY.md
 	$(BIN)/python -m pytest -p no:cacheprovider

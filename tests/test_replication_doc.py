@@ -4,7 +4,8 @@
    edited by hand in REPLICATION.md fails this test.
 2. Re-solving seed-k4 must give the numbers the document quotes (relative tolerance RTOL; the run
    is deterministic on one machine, the tolerance covers other BLAS/CPU builds).
-3. Nothing machine-dependent reaches the tracked outputs (so `make replicate` leaves a clean tree).
+3. Nothing machine-dependent reaches the tracked outputs (so `make replicate` leaves a clean tree);
+   TIMINGS.md, the one place for times, is the rendering of replication/timings.json.
 """
 
 from __future__ import annotations
@@ -115,6 +116,16 @@ def test_tracked_numbers_hold_nothing_machine_dependent():
     assert not re.search(r"\b\d+(\.\d+)? s wall\b", doc)
 
 
+def test_machine_dependent_outputs_are_written_by_an_explicit_target_only():
+    """`make replicate` and `make test` never run the timings; only `make timings` does."""
+    makefile = (REPO_ROOT / "Makefile").read_text()
+    rules = re.split(r"\n(?=[a-z-]+:)", makefile)
+    writers = [r.split(":", 1)[0] for r in rules if "replication.timings" in r]
+    assert writers == ["timings"]
+    run_all = (REPO_ROOT / "replication" / "run_all.py").read_text()
+    assert "timings" not in run_all
+
+
 @pytest.mark.skipif(not (REPO_ROOT / "results" / "seed-k4" / "pipeline" / "meta.json").is_file(),
                     reason="needs the cached runs of `make replicate`")
 def test_numbers_do_not_depend_on_the_recorded_times(monkeypatch):
@@ -139,3 +150,10 @@ def test_numbers_do_not_depend_on_the_recorded_times(monkeypatch):
 
     monkeypatch.setattr(common.Run, "__init__", init)
     assert claims.compute() == plain
+
+
+@pytest.mark.skipif(not (REPO_ROOT / "replication" / "timings.json").is_file(), reason="`make timings` has not run")
+def test_timings_document_is_the_rendering_of_its_numbers():
+    from replication import timings
+
+    assert timings.rendered_matches(), "TIMINGS.md differs from its template + replication/timings.json: run `make timings`"

@@ -1,0 +1,191 @@
+"""`make timings`: wall times of the seed-k4 solves, which depend on the machine and its load, so
+they are kept out of REPLICATION.md and written only by this explicit target.
+
+Each timed solve runs ``TPC_TIMING_RUNS`` times (at least 3, default 3), interleaved round by
+round so that a change of machine load touches every solve alike; every run is solved afresh (no
+cache). The numbers are the median and the range. Claim 10 ("fly-hover-fly is computationally
+more efficient than the benchmark") is decided here for both schemes, by the rule in
+:func:`verdict`. Writes ``results/timings.json``, a copy in ``replication/timings.json`` and
+``TIMINGS.md`` (from ``replication/TIMINGS.md.in``); ``tests/test_replication_doc.py`` checks that
+TIMINGS.md is the rendering of that copy.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import statistics
+import time
+from typing import Any, Callable
+
+from replication.common import REPO, RESULTS, seed_scenario
+from replication.run_seed import BARE, SETTINGS
+from tpc.pipeline import solve, solve_full_horizon
+from tpc.results import git_commit, jsonable, versions
+
+TEMPLATE = REPO / "replication" / "TIMINGS.md.in"
+COPY = REPO / "replication" / "timings.json"
+OUTPUT = REPO / "TIMINGS.md"
+#: Stages of the pipeline that produce the benchmark's start (it cannot run without one).
+START_STAGES = ("hover", "fewest_slots", "init")
+
+
+def n_runs() -> int:
+    return max(3, int(os.environ.get("TPC_TIMING_RUNS", "3")))
+
+
+def _machine() -> dict[str, Any]:
+    info: dict[str, Any] = {"platform": platform.platform(), "python": platform.python_version(),
+                            "cpu_count": os.cpu_count(), "processor": platform.processor() or None}
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                info["processor"] = line.split(":", 1)[1].strip()
+                break
+        for line in open("/proc/meminfo"):
+            if line.startswith("MemTotal"):
+                info["memory_gib"] = int(line.split()[1]) / 2**20
+                break
+    except OSError:
+        pass
+    return info
+
+
+def _timed(fn: Callable[[], Any]) -> tuple[Any, float]:
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
+
+
+def one_round() -> dict[str, dict[str, float]]:
+    """Every timed solve once: wall seconds from the call to the checked answer, and S-bar."""
+    sc = seed_scenario()
+    pipe, t_pipe = _timed(lambda: solve(sc, SETTINGS, scheme="pipeline"))
+    start_s = sum(pipe.stages[s].wall_time_s for s in START_STAGES if s in pipe.stages)
+    bench, t_bench = _timed(lambda: solve_full_horizon(sc, pipe.start_q, pipe.start_p, SETTINGS))
+    joint, t_joint = _timed(lambda: solve(sc, SETTINGS, scheme="joint"))
+    bare, t_bare = _timed(lambda: solve(sc, BARE, scheme="pipeline"))
+    return {
+        "pipeline": {"wall_s": t_pipe, "sbar": pipe.average_sum_rate_bps_hz},
+        "full-horizon": {"wall_s": t_bench, "sbar": bench.average_sum_rate_bps_hz},
+        "full-horizon-from-scenario": {"wall_s": t_bench + start_s, "sbar": bench.average_sum_rate_bps_hz},
+        "joint": {"wall_s": t_joint, "sbar": joint.average_sum_rate_bps_hz},
+        "pipeline-bare": {"wall_s": t_bare, "sbar": bare.average_sum_rate_bps_hz},
+    }
+
+
+def verdict(scheme: list[float], benchmark: list[float]) -> str:
+    """Claim 10's rule: reproduced when the scheme's slowest run is faster than the benchmark's
+    fastest; not reproduced when its fastest is slower than the benchmark's slowest; otherwise
+    the ranges overlap and the runs do not decide."""
+    if max(scheme) < min(benchmark):
+        return "reproduced"
+    if min(scheme) > max(benchmark):
+        return "not reproduced"
+    return "undecided (the ranges overlap)"
+
+
+def summarise(rounds: list[dict[str, dict[str, float]]]) -> dict[str, Any]:
+    cases = {}
+    for name in rounds[0]:
+        walls = [r[name]["wall_s"] for r in rounds]
+        sbars = [r[name]["sbar"] for r in rounds]
+        cases[name] = {"runs": len(walls), "median_wall_s": statistics.median(walls), "min_wall_s": min(walls),
+                       "max_wall_s": max(walls), "walls_s": walls, "sbar": sbars[0],
+                       "sbar_same_every_run": bool(max(sbars) - min(sbars) <= 1e-9 * abs(sbars[0]))}
+    bench = cases["full-horizon-from-scenario"]["walls_s"]
+    claims = []
+    for scheme, label in (("pipeline", "the seed's method"), ("joint", "the default scheme")):
+        w = cases[scheme]["walls_s"]
+        claims.append({"scheme": scheme, "label": label, "verdict": verdict(w, bench),
+                       "median_ratio": statistics.median(bench) / statistics.median(w),
+                       "median_ratio_sca_only": cases["full-horizon"]["median_wall_s"] / statistics.median(w)})
+    return {"cases": cases, "claim10": claims}
+
+
+def render_table(name: str, t: dict[str, Any]) -> str:
+    if name == "cases":
+        rows = ["| solve | runs | median wall (s) | range (s) | S-bar (bit/s/Hz) | same S-bar every run |",
+                "|---|---|---|---|---|---|"]
+        for k, c in t["cases"].items():
+            rows.append(f"| {k} | {c['runs']} | {c['median_wall_s']:.2f} | {c['min_wall_s']:.2f} - {c['max_wall_s']:.2f} | "
+                        f"{c['sbar']:.4f} | {'yes' if c['sbar_same_every_run'] else 'no'} |")
+        return "\n".join(rows)
+    if name == "claim10":
+        rows = ["| scheme | benchmark median / scheme median (from the scenario) | same, benchmark SCA only | verdict |",
+                "|---|---|---|---|"]
+        for c in t["claim10"]:
+            rows.append(f"| {c['label']} (`{c['scheme']}`) | x{c['median_ratio']:.2f} | x{c['median_ratio_sca_only']:.2f} | "
+                        f"**{c['verdict']}** |")
+        return "\n".join(rows)
+    if name == "machine":
+        rows = ["| item | value |", "|---|---|"]
+        rows += [f"| {k} | {v if not isinstance(v, float) else f'{v:.1f}'} |" for k, v in t["machine"].items()]
+        return "\n".join(rows)
+    if name == "versions":
+        rows = ["| component | version |", "|---|---|"]
+        rows += [f"| {k} | {v} |" for k, v in t["versions"].items()]
+        return "\n".join(rows)
+    if name == "replicate":
+        r = t.get("last_replicate")
+        if not r:
+            return "_No `make replicate` has run in this checkout (results/runtime.json is missing)._"
+        return (f"The last `make replicate` in this checkout took {r['replicate_wall_s']:.0f} s, solving "
+                f"{r['runs_solved']} runs and taking {r['runs_cached']} from the cache (of {r['n_runs']}).")
+    if name == "sweep":
+        sw = t["sweep"]
+        if not sw.get("available"):
+            return "_No sweep table is cached._"
+        rows = ["| sweep | scheme | rows | median wall (s) | quartiles (s) | commit |", "|---|---|---|---|---|---|"]
+        for r in sw["schemes"]:
+            rows.append(f"| {r['sweep']} | {r['scheme']} | {r['rows']} | {r['median_wall_s']:.2f} | "
+                        f"{r['q25_wall_s']:.2f} - {r['q75_wall_s']:.2f} | {', '.join(c[:10] for c in r['git_commit'])} |")
+        return "\n".join(rows)
+    raise KeyError(f"TIMINGS.md.in: unknown table '{name}'")
+
+
+def render(template: str, t: dict[str, Any]) -> str:
+    from replication import report
+
+    return report.render(template, t, table=render_table)
+
+
+def main() -> None:
+    from replication import sweep_numbers
+
+    runs = n_runs()
+    load_before = os.getloadavg() if hasattr(os, "getloadavg") else None
+    rounds = []
+    t0 = time.perf_counter()
+    for i in range(runs):
+        print(f"timings: round {i + 1} of {runs} ...", flush=True)
+        rounds.append(one_round())
+    total = time.perf_counter() - t0
+    load_after = os.getloadavg() if hasattr(os, "getloadavg") else None
+    machine = _machine()
+    machine["load_average_1min_before"] = None if load_before is None else load_before[0]
+    machine["load_average_1min_after"] = None if load_after is None else load_after[0]
+    runtime = RESULTS / "runtime.json"
+    t = {"commit": git_commit(), "date_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+         "runs": runs, "total_s": total, "machine": machine, "versions": versions(),
+         "last_replicate": json.loads(runtime.read_text()) if runtime.is_file() else None,
+         "sweep": sweep_numbers.timing(), **summarise(rounds)}
+    t = jsonable(t)
+    RESULTS.mkdir(exist_ok=True)
+    text = json.dumps(t, indent=2, allow_nan=False) + "\n"
+    (RESULTS / "timings.json").write_text(text)
+    COPY.write_text(text)
+    OUTPUT.write_text(render(TEMPLATE.read_text(), t))
+    for c in t["claim10"]:
+        print(f"  claim 10, {c['label']}: {c['verdict']} (x{c['median_ratio']:.2f})")
+    print(f"timings: wrote {OUTPUT.relative_to(REPO)} and {COPY.relative_to(REPO)} in {total:.0f} s")
+
+
+def rendered_matches() -> bool:
+    """True when TIMINGS.md is exactly the template rendered with replication/timings.json."""
+    return OUTPUT.read_text() == render(TEMPLATE.read_text(), json.loads(COPY.read_text()))
+
+
+if __name__ == "__main__":
+    main()
