@@ -19,6 +19,8 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
+from tpc.convex import interference_scaling
+
 #: Clarabel's raw statuses in CVXPY's names, so :data:`tpc.convex.STATUS_POLICY` applies to both.
 STATUS_NAMES = {
     "Solved": "optimal",
@@ -192,11 +194,16 @@ def rate_step(s, block, x_bar, a_bar, w, settings, fix_power_a=None, fix_traject
         _motion_rows(s, M, K, col_x, nonneg, soc3)
         if K > 1:
             _separation_rows(s, M, K, col_x, x_bar, nonneg)
+    inter = interference_scaling(s, x_bar, a_bar, fix_power=fix_power_a is not None)
     if fix_power_a is not None:
         zero.add(KM, fix_power_a.ravel(), [(np.arange(KM), col_a.ravel(), 1.0)])
     else:
-        nonneg.add(KM, 0.0, [(np.arange(KM), col_a.ravel(), -1.0)])
-        nonneg.add(KM, 1.0, [(np.arange(KM), col_a.ravel(), 1.0)])
+        free_a = col_a[~inter.silent]  # 0 <= a <= 1; a silent link's a = 0 (interference_scaling)
+        nonneg.add(free_a.size, 0.0, [(np.arange(free_a.size), free_a, -1.0)])
+        nonneg.add(free_a.size, 1.0, [(np.arange(free_a.size), free_a, 1.0)])
+        n_silent = int(inter.silent.sum())
+        if n_silent:
+            zero.add(n_silent, 0.0, [(np.arange(n_silent), col_a[inter.silent], 1.0)])
 
     # W epigraph: (W+1, 2dx, 2dy, 2dz, W-1) in SOC5, cone index k*M+n
     cone = idx.ravel()
@@ -218,21 +225,31 @@ def rate_step(s, block, x_bar, a_bar, w, settings, fix_power_a=None, fix_traject
     c2 = s.gamma * a_bar[:, None, :] ** 2 / d_bar**2
     gx = np.einsum("cjkm,cjm->jkm", g, x_bar)  # g . x_bar_j  [j, k, M]
 
-    # V: rotated cones (V + l, 2 a_j, V - l), l = d_bar - 2 g.x_bar + 2 g.x ; cone order (k, j != k, n)
+    # V: rotated cones (V + l, 2 sqrt(s_k) a_j, V - l), l = d_bar - 2 g.x_bar + 2 g.x, cone order
+    # (k, j != k, n), V here being V_hat = s_k V (s = 1 unless interference_scaling rewrote the
+    # step); a silent transmitter's cones are replaced by the rows l >= 0.
     if K > 1:
         jj = np.array([[j for j in range(K) if j != k] for k in range(K)])  # [K, K-1]
         kk = np.repeat(np.arange(K)[:, None], K - 1, axis=1)
-        cone_v = (np.arange(K)[:, None, None] * (K - 1) + np.arange(K - 1)[None, :, None]) * M + np.arange(M)[None, None, :]
         lconst = (d_bar - 2.0 * gx)[jj, kk, :]  # [K, K-1, M]
-        b3 = np.stack([lconst, np.zeros_like(lconst), -lconst], axis=-1)  # [K, K-1, M, 3]
-        colv = col_v
-        ent3 = [(3 * cone_v + 0, colv, -1.0), (3 * cone_v + 2, colv, -1.0),
-                (3 * cone_v + 1, col_a[jj, :], -2.0)]
+        gl = [g[c][jj, kk, :] for c in range(3)]  # [K, K-1, M] each
+        keep = ~inter.silent[jj, :]  # [K, K-1, M]
+        nk = int(keep.sum())
+        cone_v = np.arange(nk)  # kept cones, in (k, j, n) order
+        root = np.broadcast_to(np.sqrt(inter.scale)[:, None, :], keep.shape)
+        b3 = np.stack([lconst[keep], np.zeros(nk), -lconst[keep]], axis=-1)  # [nk, 3]
+        ent3 = [(3 * cone_v + 0, col_v[keep], -1.0), (3 * cone_v + 2, col_v[keep], -1.0),
+                (3 * cone_v + 1, col_a[jj, :][keep], -2.0 * root[keep])]
         for c in range(3):
-            gc = g[c][jj, kk, :]  # [K, K-1, M]
-            ent3.append((3 * cone_v + 0, col_x[c][jj, :], -2.0 * gc))
-            ent3.append((3 * cone_v + 2, col_x[c][jj, :], 2.0 * gc))
-        soc3.add(3 * K * (K - 1) * M, b3.ravel(), ent3)
+            ent3.append((3 * cone_v + 0, col_x[c][jj, :][keep], -2.0 * gl[c][keep]))
+            ent3.append((3 * cone_v + 2, col_x[c][jj, :][keep], 2.0 * gl[c][keep]))
+        soc3.add(3 * nk, b3.ravel(), ent3)
+        drop = ~keep
+        n_drop = int(drop.sum())
+        if n_drop:  # l >= 0 (-2 g.x + s = lconst) and V = 0
+            rows = np.arange(n_drop)
+            nonneg.add(n_drop, lconst[drop], [(rows, col_x[c][jj, :][drop], -2.0 * gl[c][drop]) for c in range(3)])
+            zero.add(n_drop, 0.0, [(rows, col_v[drop], 1.0)])
 
     # exp cones (t - ln u_bar, 1, u / u_bar) with u = 1 + sum_j [c1 a_j - c2 W_j - 2 c2 g.x_j
     # + 2 c2 g.x_bar_j - c2 d_bar], i.e. t <= ln u. u_bar = 1 + gamma sum_j a_bar_j^2 / d_bar_jk is
@@ -259,7 +276,7 @@ def rate_step(s, block, x_bar, a_bar, w, settings, fix_power_a=None, fix_traject
     qv = np.zeros(n_var)
     qv[col_t.ravel()] = -norm * np.tile(w, K)
     if K > 1:
-        coef = s.gamma / (1.0 + i_bar)  # [k, M]
+        coef = s.gamma / (1.0 + i_bar) / inter.scale  # [k, M]
         qv[col_v.ravel()] = (norm * np.broadcast_to((w[None, :] * coef)[:, None, :], (K, K - 1, M))).ravel()
     A, b, cones = _assemble([("zero", zero), ("nonneg", nonneg), ("soc3", soc3), ("soc5", soc5), ("exp", expc)], n_var)
     P = sp.csc_matrix((n_var, n_var))

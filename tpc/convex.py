@@ -170,6 +170,61 @@ def _motion_constraints(s: _Scaled, X: list[cp.Variable]) -> list[cp.Constraint]
     return cons
 
 
+#: Largest objective coefficient gamma_hat / (1 + I_bar_k) an interference term may carry before
+#: the rate step is rewritten (:func:`interference_scaling`). Clarabel's equilibration rescales
+#: rows and columns by at most 1e4 (``equilibrate_max_scaling``), so coefficients beyond that
+#: relative to the rate terms (O(1)) cannot be balanced. gamma_hat = gamma_0 P_max / L^2 is 1e3
+#: for the seed's radio values, so no ordinary scenario reaches it.
+INTERFERENCE_COEF_MAX = 1e4
+
+
+@dataclasses.dataclass(frozen=True)
+class InterferenceScaling:
+    """How the interference terms of one rate step are posed (:func:`interference_scaling`).
+
+    scale: [K, M] factor s_k[n]: the solver variable is V_hat = s V, so the objective carries
+    gamma_hat / ((1 + I_bar) s) per term and the cone V_hat ell >= s a_j^2. silent: [K, M] links
+    with a_bar exactly 0 at the expansion point (only marked when rewritten): their a_j is fixed
+    to 0 and their interference cones are replaced by ell_jk >= 0."""
+
+    rewritten: bool
+    scale: np.ndarray  # [K, M]
+    silent: np.ndarray  # [K, M] bool
+
+
+def interference_scaling(s: _Scaled, x_bar: np.ndarray, a_bar: np.ndarray,
+                         fix_power: bool = False) -> InterferenceScaling:
+    """Pose the interference terms of a rate step so the cone program stays well scaled; the
+    mathematics (optimal value, and an optimal point of the original program) is unchanged.
+
+    The linearised interference term of link k costs gamma_hat / (1 + I_bar_k) per unit of
+    V_jk >= a_j^2 / ell_jk. With a huge gamma_hat (P_max = 1e10 W, noise -250 dBm/Hz, ...) and
+    the interferers of k (nearly) silent, that coefficient is ~gamma_hat = 1e13 while V is
+    ~1e-13 or 0, and Clarabel reports 'unbounded' or a numerical error. When some coefficient
+    exceeds :data:`INTERFERENCE_COEF_MAX`, every interference term is rewritten:
+
+    - V_hat = coef_k V (a change of variables): each term's objective coefficient becomes the
+      slot weight, and the cone reads V_hat ell >= coef_k a_j^2;
+    - a link with a_bar_j = 0 exactly: its amplitude enters no rate term (c1 = 2 gamma a_bar /
+      d_bar = 0) and only costs interference, so every optimum has a_j = 0 and V_jk = 0; a_j is
+      fixed to 0 and its cones become the one constraint they still imposed, ell_jk >= 0.
+
+    Below the threshold nothing changes (the program is bit-identical), so every result on
+    ordinary inputs is as before."""
+    K, M = a_bar.shape
+    ones, none = np.ones((K, M)), np.zeros((K, M), dtype=bool)
+    if K < 2:
+        return InterferenceScaling(False, ones, none)
+    g = x_bar[:, :, None, :] - s.bs.T[:, None, :, None]  # [3, j, k, M]
+    d_bar = np.einsum("cjkm,cjkm->jkm", g, g)  # [j, k, M]
+    off = ~np.eye(K, dtype=bool)[:, :, None]
+    i_bar = s.gamma * np.sum(np.where(off, a_bar[:, None, :] ** 2 / d_bar, 0.0), axis=0)  # [k, M]
+    coef = s.gamma / (1.0 + i_bar)  # [k, M]
+    if not coef.max() > INTERFERENCE_COEF_MAX:
+        return InterferenceScaling(False, ones, none)
+    return InterferenceScaling(True, coef, none if fix_power else (a_bar == 0.0))
+
+
 def _separation_expr(s: _Scaled, X: list[cp.Variable], x_bar: np.ndarray) -> cp.Expression:
     """[pairs, M] linearised separation (eq. 17) in scaled units."""
     j, k = np.triu_indices(s.K, 1)
@@ -186,7 +241,8 @@ def _separation_expr(s: _Scaled, X: list[cp.Variable], x_bar: np.ndarray) -> cp.
 #: infeasible(_inaccurate), (Almost)DualInfeasible -> unbounded(_inaccurate)).
 #: "accept": use the point (it must still pass the exact checker and, for SCA, not lose
 #: objective); "retry": next attempt of SOLVE_ATTEMPTS; "stop": no retry can help (FPP-SCA reads
-#: "infeasible" as "the speed and altitude limits admit no path"). Every SCA subproblem expanded
+#: "infeasible" as "the margin-tightened speed and altitude limits admit no path": not a proof for
+#: the scenario, whose stay-at-start trajectory is always feasible). Every SCA subproblem expanded
 #: at a feasible point is feasible and bounded, so infeasible/unbounded there are numerical
 #: trouble and are retried too.
 STATUS_POLICY: dict[str, str] = {
@@ -318,10 +374,13 @@ def _build_rate(job: _Job):
         cons += _motion_constraints(s, X)
         if K > 1:
             cons.append(_separation_expr(s, X, x_bar) >= s.dmin2)
+    inter = interference_scaling(s, x_bar, a_bar, fix_power=job.fix_power_a is not None)
     if job.fix_power_a is not None:
         cons.append(A == job.fix_power_a)
     else:
         cons += [A >= 0.0, A <= 1.0]
+        if inter.silent.any():  # (the direct assembly also drops their interference cones)
+            cons.append(cp.multiply(inter.silent.astype(float), A) == 0.0)
     delta = [X[c] - x_bar[c] for c in range(3)]  # [K, M] each
     # W[j, n] >= ||delta_j[n]||^2  as  ||(2 delta, W - 1)|| <= W + 1
     Wv = cp.Variable((K, M), name="w")
@@ -348,11 +407,14 @@ def _build_rate(job: _Job):
             js = np.flatnonzero(off[:, k])
             ell = d_bar[js, k, :] + 2.0 * sum(cp.multiply(g[c, js, k, :], delta[c][js, :]) for c in range(3))
             Vk = V[k * (K - 1):(k + 1) * (K - 1), :]
+            amp = A[js, :]  # V_hat = s_k V when interference_scaling rewrote the step
+            if inter.rewritten:
+                amp = cp.multiply(np.tile(np.sqrt(inter.scale[k]), (K - 1, 1)), amp)
             cons.append(
                 cp.SOC(cp.vec(Vk + ell, order="F"),
-                       cp.vstack([cp.vec(2.0 * A[js, :], order="F"), cp.vec(Vk - ell, order="F")]), axis=0)
+                       cp.vstack([cp.vec(2.0 * amp, order="F"), cp.vec(Vk - ell, order="F")]), axis=0)
             )
-            coef = s.gamma / (1.0 + i_bar[k])  # [M]
+            coef = s.gamma / (1.0 + i_bar[k]) / inter.scale[k]  # [M]
             obj_terms.append(-cp.sum(cp.multiply(np.tile(w * coef, (K - 1, 1)), Vk)))
     norm = 1.0 / (K * float(np.sum(w)))
     problem = cp.Problem(cp.Maximize(norm * cp.sum(cp.hstack(obj_terms))), cons)

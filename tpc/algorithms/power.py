@@ -34,6 +34,9 @@ def _gradient(scenario: Scenario, g: np.ndarray, p: np.ndarray) -> np.ndarray:
     own = np.einsum("kkt->kt", rx)
     interference = total - own
     off = ~np.eye(scenario.K, dtype=bool)
+    lost = interference < 0.5  # >= 1 in exact arithmetic (noise); cancelled when own >> 1e15
+    if lost.any():
+        interference = np.where(lost, 1.0 + np.where(off[:, :, None], rx, 0.0).sum(axis=0), interference)
     # R_k = ln(total_k) - ln(interference_k); p_j enters both, except its own link's interference
     d = g / total[None, :, :] - np.where(off[:, :, None], g / interference[None, :, :], 0.0)
     return d.sum(axis=1)
