@@ -20,6 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from tpc.convex import interference_scaling
+from tpc.interrupt import native_call
 
 #: Clarabel's raw statuses in CVXPY's names, so :data:`tpc.convex.STATUS_POLICY` applies to both.
 STATUS_NAMES = {
@@ -138,8 +139,11 @@ def _solve(P, q, A, b, cones, settings, attempt: str):
     st.tol_gap_abs = tol
     st.tol_gap_rel = tol
     st.tol_feas = tol
-    solver = clarabel.DefaultSolver(P, q, A, b, cones, st)
-    sol = solver.solve()
+    with native_call() as stop:  # Ctrl-C / SIGTERM stop the solve after one IPM iteration
+        solver = clarabel.DefaultSolver(P, q, A, b, cones, st)
+        if stop is not None:
+            solver.set_termination_callback(stop)
+        sol = solver.solve()
     return sol
 
 
