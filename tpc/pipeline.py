@@ -75,6 +75,14 @@ class Solution:
     def average_sum_rate_bps_hz(self) -> float:
         return self.check.average_sum_rate_bps_hz
 
+    @property
+    def outcome(self):
+        """The run's :class:`tpc.outcome.RunOutcome`: ok, degraded (a stage failed on the way) or
+        fallback (no flight found; the stay-at-start trajectory)."""
+        from tpc.outcome import assess
+
+        return assess(self.stages, self.extra.get("fallback_reason"))
+
 
 @dataclasses.dataclass
 class HoverPoints:
@@ -365,9 +373,37 @@ SCHEMES = ("joint", "pipeline", "seed", "trajectory-only", "power-only")
 DEFAULT_SCHEME = "joint"
 
 
+def stay_at_start(scenario: Scenario, settings: Settings, scheme: str, reason: str) -> Solution:
+    """The trivially feasible trajectory: every UAV stays at its start for all N slots, with the
+    per-slot power allocation there (:func:`tpc.algorithms.power.allocate_power`). Starts are
+    validated to lie in the altitude band and d_min apart, so it passes the checker for every
+    scenario; a method that finds no flight returns it (outcome "fallback", ``reason`` kept)."""
+    from tpc.algorithms.power import allocate_power
+
+    t0 = time.perf_counter()
+    K, N = scenario.K, scenario.slots
+    q = np.repeat(scenario.uav_start_m.T[:, :, None], N + 2, axis=2)  # [3, K, N+2]
+    p = np.zeros((K, N + 2))
+    p[:, 1:N + 1] = allocate_power(scenario, q[:, :, 1:N + 1], np.full((K, N), scenario.p_max_w))
+    report = check(scenario, q, p, tol=settings.check_tol)
+    require_feasible(report, "stay-at-start fallback")
+    stages = {"fallback": StageReport("fallback", "stay_at_start", time.perf_counter() - t0, [],
+                                      {"reason": reason})}
+    return Solution(scenario, settings, scheme, q, p, report, stages,
+                    extra={"m": None, "m_L": None, "hover": None, "fallback_reason": reason,
+                           "initial_average_sum_rate_bps_hz": report.average_sum_rate_bps_hz},
+                    initial_q=q, initial_p=p, start_q=q, start_p=p)
+
+
 def solve(scenario: Scenario, settings: Settings | None = None, observer: Observer | None = None,
-          *, scheme: str = DEFAULT_SCHEME) -> Solution:
+          *, scheme: str = DEFAULT_SCHEME, fallback: bool = True) -> Solution:
     """Solve ``scenario`` with ``scheme``; the result is checked.
+
+    When the method finds no flight (an :class:`InfeasibleScenarioError` from a stage: FPP-SCA
+    gave up, or its convex step was infeasible under the solver margins; neither is a proof that
+    the scenario has no solution) the stay-at-start trajectory is returned instead,
+    ``sol.outcome.outcome == "fallback"`` with the stage's message as the reason; with
+    ``fallback=False`` the error is raised.
 
     ``"joint"`` (default): :func:`tpc.joint.solve_joint`. ``"pipeline"`` (alias ``"seed"``): the
     seed's fly-hover-fly pipeline (model §6): hover points by SCA, fewest slots, flight SCA with
@@ -379,6 +415,15 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
     observer = observer or Observer()
     if scheme not in SCHEMES:
         raise ValueError(f"solve: unknown scheme '{scheme}' ({', '.join(SCHEMES)})")
+    try:
+        return _solve_scheme(scenario, settings, observer, scheme)
+    except InfeasibleScenarioError as exc:
+        if not fallback:
+            raise
+        return stay_at_start(scenario, settings, "pipeline" if scheme == "seed" else scheme, str(exc))
+
+
+def _solve_scheme(scenario: Scenario, settings: Settings, observer: Observer, scheme: str) -> Solution:
     if scheme == "joint":
         from tpc.joint import solve_joint
 
@@ -473,4 +518,4 @@ def solve_full_horizon(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, setti
                     extra={"start_average_sum_rate_bps_hz": start_check.average_sum_rate_bps_hz})
 
 
-__all__ = ["solve", "solve_full_horizon", "Solution", "StageReport", "HoverPoints"]
+__all__ = ["solve", "solve_full_horizon", "stay_at_start", "Solution", "StageReport", "HoverPoints"]

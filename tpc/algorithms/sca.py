@@ -352,8 +352,10 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
         if qn is None:
             hist.append(_record(it, info, False, min_sep=_min_sep(q), wall=wall))
             observer.iteration(stage, hist[-1], block.with_anchors(q), None)
-            if info.status == "infeasible":  # (1)-(2) alone admit no path: no slack can help
-                outcome, reason = Outcome.INFEASIBLE, "the altitude and speed limits alone admit no path"
+            if info.status == "infeasible":  # no slack can help; not a proof for the scenario:
+                # the bounds are tightened by settings.margin, and the anchors are fixed
+                outcome, reason = (Outcome.INFEASIBLE, "the convex step is infeasible: the altitude and speed "
+                                   "limits, tightened by the solver margin, admit no path between the anchors")
             else:
                 outcome, reason = Outcome.SOLVER_FAILED, f"iteration {it}: Clarabel status '{info.status}'"
             break
