@@ -39,3 +39,8 @@ class CheckFailedError(TPCError):
 
 class OutputExistsError(TPCError):
     """The output folder exists already; pass ``--overwrite`` to replace it."""
+
+
+class OutputError(TPCError, ValueError):
+    """The result folder or recording cannot, or must not, be written (one line: the path and why);
+    checked before any compute (:mod:`tpc.outputs`)."""

@@ -1,10 +1,13 @@
 """Result folders: ``result.npz`` (q, p and the initial trajectory) and ``summary.json``.
 
 A folder is written into a temporary sibling and renamed into place, so an interrupted run leaves
-no half-written result; an existing folder is refused unless ``overwrite=True``. The folder and its
-files get the usual permissions of the process's umask (0755 and 0644 under umask 022), not the
-private 0700 of a temporary folder. :func:`load_result` reads a folder (or a bare ``result.npz``)
-back with its scenario.
+no half-written result; an existing folder is refused unless ``overwrite=True``, and then replaced
+only when it is a tpc result folder (:mod:`tpc.outputs`, which also claims it exclusively before
+the solve). The folder and its files get the usual permissions of the process's umask (0755 and
+0644 under umask 022), not the private 0700 of a temporary folder. ``result.npz`` also carries the
+scenario it was computed for (``scenario_json``, and its ``scenario_fingerprint``), so ``tpc
+check`` can warn when it is checked against another one. :func:`load_result` reads a folder (or
+a bare ``result.npz``) back with its scenario.
 """
 
 from __future__ import annotations
@@ -13,9 +16,7 @@ import json
 import math
 import os
 import platform
-import shutil
 import subprocess
-import tempfile
 from importlib import metadata
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from tpc.checker import RESULT_NPZ, read_result_arrays, result_npz_path, validate_trajectory
-from tpc.errors import InputError, OutputExistsError, ScenarioError
+from tpc.errors import InputError, ScenarioError
 from tpc.scenario import Scenario
 
 if TYPE_CHECKING:  # pragma: no cover - the solver is not needed to read or write a folder
@@ -99,14 +100,30 @@ def jsonable(value: Any) -> Any:
     return value
 
 
-def summary_of(solution: "Solution") -> dict[str, Any]:
-    """The ``summary.json`` content of a solution."""
+def scenario_json(scenario: Scenario) -> str:
+    """The scenario as canonical JSON (sorted keys): what a result records it was computed for."""
+    return json.dumps(jsonable(scenario.to_dict()), sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def scenario_fingerprint(scenario: Scenario) -> str:
+    """16 hex digits of SHA-256 over :func:`scenario_json`: equal for equal scenarios."""
+    import hashlib
+
+    return hashlib.sha256(scenario_json(scenario).encode("utf-8")).hexdigest()[:16]
+
+
+def summary_of(solution: "Solution", outcome=None) -> dict[str, Any]:
+    """The ``summary.json`` content of a solution; ``outcome`` (a tpc.outcome.RunOutcome) defaults
+    to the solution's own."""
     ex = solution.extra
     hover = ex.get("hover")
+    outcome = outcome or solution.outcome
     out: dict[str, Any] = {
         "schema_version": SCHEMA_VERSION,
+        **outcome.to_dict(),
         "scheme": solution.scheme,
         "scenario": solution.scenario.to_dict(),
+        "scenario_fingerprint": scenario_fingerprint(solution.scenario),
         "settings": solution.settings.to_dict(),
         "versions": versions(),
         "git_commit": git_commit(),
@@ -142,38 +159,38 @@ def save_npz_deterministic(path: Path, arrays: dict[str, np.ndarray]) -> None:
 
 
 def write_result(out_dir: str | Path, solution: "Solution", *, overwrite: bool = False,
-                 extra: dict[str, Any] | None = None) -> Path:
-    """Write ``out_dir/result.npz`` and ``out_dir/summary.json`` atomically; returns the folder."""
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not overwrite:
-        raise OutputExistsError(f"output folder '{out_dir}' exists; pass --overwrite to replace it")
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.partial-", dir=out_dir.parent))
-    try:
-        arrays = {"q": solution.q, "p": solution.p}
-        for name in ("initial_q", "initial_p", "start_q", "start_p"):
-            if getattr(solution, name) is not None:
-                arrays[name] = getattr(solution, name)
+                 extra: dict[str, Any] | None = None, claim=None, outcome=None) -> Path:
+    """Write ``out_dir/result.npz`` and ``out_dir/summary.json`` atomically; returns the folder.
+
+    ``claim``: a :class:`tpc.outputs.OutputClaim` taken before the solve (the CLI does); without
+    one the folder is claimed here. ``outcome``: the run's outcome when it differs from the
+    solution's own (e.g. with a benchmark run)."""
+    from tpc.outputs import OutputClaim
+
+    own = claim is None
+    if own:
+        claim = OutputClaim(out_dir, overwrite=overwrite)
+    arrays = {"q": solution.q, "p": solution.p}
+    for name in ("initial_q", "initial_p", "start_q", "start_p"):
+        if getattr(solution, name) is not None:
+            arrays[name] = getattr(solution, name)
+    arrays["scenario_json"] = np.array([scenario_json(solution.scenario)])  # [1] string
+    arrays["scenario_fingerprint"] = np.array([scenario_fingerprint(solution.scenario)])  # [1] string
+    summary = summary_of(solution, outcome)
+    if extra:
+        summary.update(jsonable(extra))
+    text = json.dumps(summary, indent=2, allow_nan=False) + "\n"
+
+    def fill(tmp: Path) -> None:
         save_npz_deterministic(tmp / RESULT_NPZ, arrays)
-        summary = summary_of(solution)
-        if extra:
-            summary.update(jsonable(extra))
-        (tmp / SUMMARY_JSON).write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
-        for f in tmp.iterdir():
-            with open(f, "rb") as fh:
-                os.fsync(fh.fileno())
+        (tmp / SUMMARY_JSON).write_text(text)
         os.chmod(tmp, 0o777 & ~current_umask())  # mkdtemp made it 0700
-        if out_dir.exists():
-            trash = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old-", dir=out_dir.parent))
-            os.replace(out_dir, trash / "old")
-            os.replace(tmp, out_dir)
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            os.replace(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out_dir
+
+    try:
+        return claim.commit(fill)
+    finally:
+        if own:
+            claim.release()
 
 
 def current_umask() -> int:
