@@ -14,8 +14,8 @@ slots are numbered as the arrays hold them (0 = start, 1..N decisions, N+1 = end
 
 from __future__ import annotations
 
+import dataclasses
 import math
-import pickle
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -77,6 +77,9 @@ class CheckReport:
     average_sum_rate_bps_hz: float
     rates_bps_hz: np.ndarray  # [K, N]
     locations: dict[str, str] = field(default_factory=dict)
+    #: notes on the checked file that do not change the verdict (check_file: a result recorded
+    #: for another scenario)
+    warnings: tuple[str, ...] = ()
 
     def clearance_ok(self) -> bool:
         """The continuous-time clearance meets its requirement (within the relative tol)."""
@@ -142,15 +145,22 @@ def _json_float(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
+#: Largest coordinate magnitude (m) a checked trajectory may have: squared distances of larger
+#: ones overflow, and an overflowed clearance would read "inf, ok".
+MAX_COORDINATE_M = 1e100
+
+
 def validate_trajectory(scenario: Scenario, q: Any, p_w: Any) -> tuple[np.ndarray, np.ndarray]:
     """Float copies of ``q`` [3, K, N+2] and ``p_w`` [K, N+2]; :class:`InputError` (one line
     naming the array, the expected and the actual shape) on a wrong shape, a non-numeric dtype,
-    or NaN/inf."""
+    NaN/inf, or coordinates beyond :data:`MAX_COORDINATE_M`."""
     K, N = scenario.K, scenario.N
-    return (
-        _as_array("q", q, (3, K, N + 2), f"(3, K, N+2) with K={K}, N={N}"),
-        _as_array("p", p_w, (K, N + 2), f"(K, N+2) with K={K}, N={N}"),
-    )
+    q = _as_array("q", q, (3, K, N + 2), f"(3, K, N+2) with K={K}, N={N}")
+    big = float(np.max(np.abs(q)))
+    if big > MAX_COORDINATE_M:
+        raise InputError(f"array 'q' has a coordinate of {big:.3g} m, beyond {MAX_COORDINATE_M:g} m: squared "
+                         "distances would overflow; this is not a trajectory in metres")
+    return q, _as_array("p", p_w, (K, N + 2), f"(K, N+2) with K={K}, N={N}")
 
 
 def _as_array(name: str, value: Any, shape: tuple[int, ...], symbolic: str) -> np.ndarray:
@@ -292,14 +302,52 @@ def result_npz_path(path: str | Path) -> Path:
     return path
 
 
-def read_result_arrays(path: str | Path, keys: tuple[str, ...] = ("q", "p")) -> dict[str, np.ndarray]:
+#: Largest .npy header (bytes) read from a result file.
+_MAX_NPY_HEADER = 10_000
+#: Largest scenario record (characters) a result file may carry.
+_MAX_SCENARIO_JSON = 2_000_000
+
+
+def _shapes(scenario: Scenario | None) -> dict[str, tuple[tuple[int, ...] | None, str, int]]:
+    """Per key: (the shape it must have, or None: any within the model's limits; dtype kinds;
+    largest item size)."""
+    if scenario is None:
+        return {"q": (None, "fiu", 8), "p": (None, "fiu", 8), "scenario_json": ((1,), "U", 4 * _MAX_SCENARIO_JSON)}
+    K, N = scenario.K, scenario.N
+    return {"q": ((3, K, N + 2), "fiu", 8), "p": ((K, N + 2), "fiu", 8), "initial_q": ((3, K, N + 2), "fiu", 8),
+            "initial_p": ((K, N + 2), "fiu", 8), "start_q": ((3, K, N + 2), "fiu", 8),
+            "start_p": ((K, N + 2), "fiu", 8), "scenario_json": ((1,), "U", 4 * _MAX_SCENARIO_JSON)}
+
+
+def _max_elements() -> int:
+    """The most elements an array of any valid scenario's result has: q at K = 64, N = 100,000."""
+    from tpc.scenario import MAX_SLOTS, MAX_UAVS
+
+    return 3 * MAX_UAVS * (MAX_SLOTS + 2)
+
+
+def result_file_limit_bytes(scenario: Scenario | None) -> int:
+    """The largest result.npz read: room for q, p and the four initial / start arrays of the
+    scenario's shape (float64; of the largest valid scenario without one), the scenario record,
+    and zip overhead."""
+    elements = (4 * scenario.K * (scenario.N + 2)) if scenario is not None else 4 * _max_elements() // 3
+    return 8 * elements * 3 + 4 * _MAX_SCENARIO_JSON + 2**20
+
+
+def read_result_arrays(path: str | Path, keys: tuple[str, ...] = ("q", "p"),
+                       scenario: Scenario | None = None) -> dict[str, np.ndarray]:
     """The arrays ``keys`` (``q`` and ``p`` are required) of a ``result.npz``, or of a result
-    folder, without ever unpickling; :class:`InputError` (one line saying what is wrong with the
-    file) otherwise. Keys other than q and p that the file lacks are left out."""
+    folder, never unpickling and bounded: the file's size against :func:`result_file_limit_bytes`,
+    and each array's .npy header (shape, dtype) checked BEFORE its data is inflated, which is then
+    read only up to the declared size. With ``scenario`` the shapes must be the scenario's (a
+    deflate bomb or a header declaring 48 TB is refused from its header); without, within the
+    model's limits (K <= 64, N <= 100,000). Keys other than q and p that the file lacks are left
+    out. :class:`InputError` (one line saying what is wrong with the file) otherwise."""
     path = result_npz_path(path)
     try:
         with open(path, "rb") as fh:
             head = fh.read(8)
+        size = path.stat().st_size
     except OSError as exc:
         raise InputError(f"result file '{path}': cannot be read ({exc.strerror or exc})") from None
     if head.startswith(_NPY_MAGIC):
@@ -308,39 +356,112 @@ def read_result_arrays(path: str | Path, keys: tuple[str, ...] = ("q", "p")) -> 
     if not head.startswith(_ZIP_MAGIC):
         raise InputError(f"result file '{path}': is not an .npz archive (no zip signature"
                          f"{'; it is empty' if not head else ''}); expected arrays 'q' and 'p' as written by tpc solve")
+    limit = result_file_limit_bytes(scenario)
+    if size > limit:
+        what = f"this scenario (K={scenario.K}, N={scenario.N})" if scenario is not None else "any valid scenario"
+        raise InputError(f"result file '{path}': is {size} bytes, more than a result of {what} can be ({limit} bytes)")
     try:
-        data = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, pickle.UnpicklingError) as exc:
+        zf = zipfile.ZipFile(path)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise InputError(f"result file '{path}': is a truncated or damaged .npz archive "
                          f"({_one_line(exc)})") from None
-    with data:
-        missing = [key for key in ("q", "p") if key not in data.files]
+    with zf:
+        members = {info.filename[:-4]: info for info in zf.infolist() if info.filename.endswith(".npy")}
+        missing = [key for key in ("q", "p") if key not in members]
         if missing:
             raise InputError(f"result file '{path}': has no array '{missing[0]}' "
-                             f"(found: {', '.join(data.files) or 'nothing'})")
+                             f"(found: {', '.join(sorted(members)) or 'nothing'})")
+        rules = _shapes(scenario)
         arrays = {}
-        for key in (k for k in keys if k in data.files):
-            try:
-                arrays[key] = data[key]
-            except ValueError as exc:
-                if "allow_pickle" in str(exc) or "pickle" in str(exc):
-                    raise InputError(f"result file '{path}': array '{key}' holds Python objects (dtype "
-                                     "object), which are never unpickled; store numbers") from None
-                raise InputError(f"result file '{path}': array '{key}' is damaged ({_one_line(exc)})") from None
-            except (OSError, EOFError, zipfile.BadZipFile) as exc:
-                raise InputError(f"result file '{path}': array '{key}' is truncated or damaged "
-                                 f"({_one_line(exc)})") from None
+        for key in (k for k in keys if k in members):
+            shape, kinds, itemsize = rules.get(key, (None, "fiub", 8))
+            arrays[key] = _read_member(path, zf, members[key], key, shape, kinds, itemsize, scenario)
     return arrays
 
 
-def check_file(scenario: Scenario, path: str | Path, *, tol: float = 1e-6) -> CheckReport:
-    """Load ``q`` and ``p`` from a ``result.npz`` or a result folder (no pickles) and
-    :func:`check` them."""
-    arrays = read_result_arrays(path)
+def _read_member(path: Path, zf: zipfile.ZipFile, info: zipfile.ZipInfo, key: str, shape: tuple[int, ...] | None,
+                 kinds: str, max_itemsize: int, scenario: Scenario | None) -> np.ndarray:
+    fmt = np.lib.format
+    where = f"result file '{path}': array '{key}'"
     try:
-        return check(scenario, arrays["q"], arrays["p"], tol=tol)
+        with zf.open(info) as fh:
+            version = fmt.read_magic(fh)
+            if version == (1, 0):
+                got, fortran, dtype = fmt.read_array_header_1_0(fh, max_header_size=_MAX_NPY_HEADER)
+            elif version in ((2, 0), (3, 0)):
+                got, fortran, dtype = fmt.read_array_header_2_0(fh, max_header_size=_MAX_NPY_HEADER)
+            else:
+                raise ValueError(f"unsupported .npy format version {version}")
+            got = tuple(int(n) for n in got)
+            if dtype.hasobject:
+                raise InputError(f"{where} holds Python objects (dtype object), which are never unpickled; "
+                                 "store numbers")
+            if dtype.kind not in kinds or dtype.itemsize > max_itemsize:
+                raise InputError(f"{where} has dtype {dtype} with shape {got} (non-numeric); it must hold real numbers")
+            count = int(np.prod(got, dtype=object)) if got else 1
+            if shape is not None and got != shape:
+                K, N = scenario.K, scenario.N
+                symbolic = (f"(3, K, N+2) with K={K}, N={N}" if len(shape) == 3 else f"(K, N+2) with K={K}, N={N}"
+                            if len(shape) == 2 else "one string")
+                raise InputError(f"{where} must be a finite real array of shape {shape} = {symbolic}; "
+                                 f"got shape {got}")
+            if shape is None and count > _max_elements():
+                raise InputError(f"{where} declares shape {got}, more elements than a result of any valid "
+                                 f"scenario has ({_max_elements()})")
+            nbytes = count * dtype.itemsize
+            data = fh.read(nbytes)
+            if len(data) != nbytes or fh.read(1):
+                raise EOFError(f"{len(data)} of {nbytes} data bytes" if len(data) != nbytes else "trailing data")
+    except InputError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, RuntimeError, NotImplementedError,
+            SyntaxError, TypeError) as exc:
+        raise InputError(f"{where} is truncated or damaged ({_one_line(exc)})") from None
+    return np.frombuffer(data, dtype=dtype).reshape(got, order="F" if fortran else "C").copy()
+
+
+def check_file(scenario: Scenario, path: str | Path, *, tol: float = 1e-6) -> CheckReport:
+    """Load ``q`` and ``p`` from a ``result.npz`` or a result folder (bounded, no pickles:
+    :func:`read_result_arrays`) and :func:`check` them. When the file records the scenario it was
+    computed for and that is not ``scenario``, the report carries a warning naming the fields
+    that differ."""
+    try:
+        arrays = read_result_arrays(path, ("q", "p", "scenario_json"), scenario=scenario)
+    except InputError as exc:
+        if "scenario_json" not in str(exc):
+            raise
+        arrays = read_result_arrays(path, scenario=scenario)  # a damaged record: no warning, never a false verdict
+    try:
+        report = check(scenario, arrays["q"], arrays["p"], tol=tol)
     except InputError as exc:
         raise InputError(f"result file '{result_npz_path(path)}': {exc}") from None
+    notes = _scenario_mismatch(scenario, arrays.get("scenario_json"))
+    return dataclasses.replace(report, warnings=tuple(notes)) if notes else report
+
+
+def _scenario_mismatch(scenario: Scenario, recorded: np.ndarray | None) -> list[str]:
+    """[a warning] if the result's recorded scenario differs from ``scenario``, else []."""
+    if recorded is None:
+        return []
+    import hashlib
+    import json
+
+    from tpc.results import scenario_fingerprint, scenario_json
+
+    text = str(recorded.ravel()[0]) if recorded.size else ""
+    try:
+        theirs = json.loads(text)
+    except ValueError:
+        return ["the result's scenario record is not valid JSON; cannot tell which scenario it was made for"]
+    if not isinstance(theirs, dict):
+        return ["the result's scenario record is not a table; cannot tell which scenario it was made for"]
+    ours = json.loads(scenario_json(scenario))
+    differ = sorted(k for k in set(ours) | set(theirs) if ours.get(k) != theirs.get(k))
+    if not differ:
+        return []
+    fp = hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+    return [f"the result was computed for another scenario (fingerprint {fp}, this one "
+            f"{scenario_fingerprint(scenario)}): {', '.join(differ[:6])}{' ...' if len(differ) > 6 else ''} differ"]
 
 
 def _one_line(exc: BaseException) -> str:

@@ -44,6 +44,9 @@ _ARRAY_FIELDS = ("uav_start_m", "bs_m")
 MAX_UAVS = 64
 #: Largest N accepted (keeps a typo like 3e9 from allocating the machine away).
 MAX_SLOTS = 100_000
+#: Largest scenario file read (a K = 64 scenario is about 10 kB): /dev/zero or a huge file is
+#: refused after this many bytes instead of filling the memory.
+MAX_FILE_BYTES = 4 * 2**20
 
 
 def slot_bound_s(d_min_m: float, v_level_mps: float, v_ascend_mps: float, v_descend_mps: float) -> float:
@@ -321,25 +324,38 @@ def scenario_from_dict(table: dict[str, Any]) -> Scenario:
 FILE_TABLES = ("scenario", "settings")
 
 
+def read_toml_bounded(path: Path, what: str, error: type[Exception], limit: int = MAX_FILE_BYTES) -> dict[str, Any]:
+    """A TOML file as a dict, read at most ``limit`` bytes (a larger file, or an endless one like
+    /dev/zero, is refused), nesting-bounded (tomllib recurses: a 5,000-deep array is refused); a
+    UTF-8 byte-order mark (some Windows editors write one) is accepted. Every failure is one
+    ``error(...)`` line naming ``what`` and the path."""
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read(limit + 1)
+    except OSError as exc:
+        raise error(f"{what} '{path}': cannot be read ({exc.strerror or exc})") from None
+    if len(raw) > limit:
+        raise error(f"{what} '{path}': is larger than {limit} bytes; not a {what.split()[0]} file")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise error(f"{what} '{path}': is not UTF-8 text") from None
+    text = text.removeprefix("\ufeff")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{what} '{path}': invalid TOML ({exc})".replace("\n", " ")) from None
+    except RecursionError:
+        raise error(f"{what} '{path}': arrays or tables nested too deeply to read") from None
+
+
 def read_scenario_file(path: str | Path) -> tuple[Scenario, dict[str, Any]]:
     """Read and validate a scenario TOML file: the :class:`Scenario` of its ``[scenario]`` table and
     its optional ``[settings]`` table (``{}`` when absent), already checked by building
     :class:`tpc.settings.Settings` from it. Any other top-level table or key is an error. Every
     failure is one :class:`ScenarioError` line."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ScenarioError(f"scenario file '{path}': cannot be read ({exc.strerror or exc})") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ScenarioError(f"scenario file '{path}': is not UTF-8 text") from None
-    text = text.removeprefix("\ufeff")  # a UTF-8 byte-order mark (some Windows editors write one)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"scenario file '{path}': invalid TOML ({exc})".replace("\n", " ")) from None
+    data = read_toml_bounded(path, "scenario file", ScenarioError)
     unknown = [key for key in data if key not in FILE_TABLES]
     if unknown:
         kind = "table" if isinstance(data[unknown[0]], dict) else "top-level key"
