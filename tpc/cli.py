@@ -1,23 +1,25 @@
 """The ``tpc`` command line (also ``python -m tpc``).
 
 Commands: ``solve``, ``check``, ``export``, ``plot``, ``settings``, ``sweep``; ``tpc --version``.
-Exit codes: 0 success (``check``: feasible); 1 ``check``: a constraint is violated; 2 bad input
-(scenario, settings, result file, existing output folder); 3 the scenario is infeasible for the
-method; 4 a solver stage failed; 130 interrupted (nothing half-written is left behind).
-Everything printed numbers UAVs 1..K (the arrays index them from 0).
+Exit codes (:mod:`tpc.exits`, the README's table; every command follows it): 0 success
+(``check``: feasible); 1 ``check``: a constraint is violated (``sweep``: some rows failed); 2 bad
+input (scenario, settings, result file, option, output location); 3 no flight found, the
+stay-at-start trajectory was written; 4 a solver stage failed, nothing written; 5 degraded: a
+checked result was written but a solver stage failed on the way; 70 unexpected error (traceback
+with ``--debug``); 130 interrupted (nothing half-written is left behind); 141 standard output
+closed by its reader. Everything printed numbers UAVs 1..K (the arrays index them from 0).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import sys
 import time
 from pathlib import Path
 
-from tpc.errors import (CheckFailedError, InfeasibleScenarioError, InputError, OutputExistsError,
-                        ScenarioError, SettingsError, SolverError, TPCError)
+from tpc import exits
+from tpc.errors import InputError, SettingsError
 
 EPILOG = """\
 examples:
@@ -31,9 +33,7 @@ examples:
   tpc sweep replication/sweeps/smoke.toml --out results/sweep-smoke
   tpc sweep replication/sweeps/monte-carlo-k4.toml --out results/sweep --scheduler tcp://127.0.0.1:8786
 
-exit codes: 0 ok, 1 check found a violation, 2 bad input, 3 infeasible scenario,
-            4 solver failure, 130 interrupted
-"""
+""" + exits.epilog_lines() + "\n"
 
 
 class _Terminated(BaseException):
@@ -123,6 +123,9 @@ def _parser() -> argparse.ArgumentParser:
     from tpc import sweep  # argparse only; dask is imported when a sweep runs
 
     sweep.add_parser(sub)
+    for parser in sub.choices.values():  # --debug on every subcommand (sweep adds its own)
+        if "--debug" not in parser._option_string_actions:
+            exits.add_debug_flag(parser)
     return ap
 
 
@@ -157,18 +160,23 @@ def _solver_settings(args, file_table: dict):
 
 
 def _cmd_solve(args) -> int:
-    from tpc.observe import Observer, ProgressPrinter
-    from tpc.pipeline import solve, solve_full_horizon
-    from tpc.results import write_result
+    from tpc.outputs import OutputClaim
     from tpc.scenario import read_scenario_file
 
     scenario, file_settings = read_scenario_file(args.scenario)
     settings = _solver_settings(args, file_settings)
-    if args.out.exists() and not args.overwrite:
-        raise OutputExistsError(f"output folder '{args.out}' exists; pass --overwrite to replace it")
-    if args.record is not None and args.record.exists() and not (args.overwrite or args.overwrite_record):
-        raise OutputExistsError(f"recording '{args.record}' exists (from an earlier or interrupted run); pass "
-                                "--overwrite-record to replace it (the result folder is not touched)")
+    # claimed (exclusively) and checked writable before any compute; released at the end
+    with OutputClaim(args.out, overwrite=args.overwrite, record=args.record,
+                     overwrite_record=args.overwrite or args.overwrite_record) as claim:
+        return _solve_into(args, scenario, settings, claim)
+
+
+def _solve_into(args, scenario, settings, claim) -> int:
+    from tpc.observe import Observer, ProgressPrinter
+    from tpc.outcome import assess
+    from tpc.pipeline import solve, solve_full_horizon
+    from tpc.results import write_result
+
     observer = Observer() if args.quiet else ProgressPrinter()
     recorder = None
     if args.record is not None:
@@ -183,8 +191,10 @@ def _cmd_solve(args) -> int:
         if recorder is not None:
             recorder.record_final(sol.q, sol.p, scenario.slot_s)
         extra = {}
+        stages = dict(sol.stages)
         if args.benchmark:
             bench = solve_full_horizon(scenario, sol.start_q, sol.start_p, settings, observer)
+            stages.update({f"benchmark/{k}": v for k, v in bench.stages.items()})
             extra["benchmark"] = {
                 "scheme": "full-horizon",
                 "average_sum_rate_bps_hz": bench.average_sum_rate_bps_hz,
@@ -193,13 +203,19 @@ def _cmd_solve(args) -> int:
     finally:
         if recorder is not None:
             recorder.close()
-    folder = write_result(args.out, sol, overwrite=args.overwrite, extra=extra)
-    print(f"{scenario.name} [{sol.scheme}]: m_L = {sol.extra['m_L']}, m = {sol.extra['m']}, "
+    outcome = assess(stages, sol.extra.get("fallback_reason"))
+    folder = write_result(args.out, sol, extra=extra, claim=claim, outcome=outcome)
+    if outcome.outcome == "fallback":
+        print(f"tpc: no flight found: {exits.one_line(outcome.reason)}; wrote the stay-at-start trajectory "
+              "instead (checked feasible)", file=sys.stderr)
+    print(exits.safe_text(
+          f"{scenario.name} [{sol.scheme}]: m_L = {sol.extra['m_L']}, m = {sol.extra['m']}, "
           f"S-bar initial {sol.extra['initial_average_sum_rate_bps_hz']:.4f} -> final "
           f"{sol.average_sum_rate_bps_hz:.4f} bit/s/Hz, checked feasible, "
           f"{time.perf_counter() - t0:.1f} s; wrote {folder}/result.npz and summary.json"
-          + ("" if recorder is None else f" and the recording {args.record}"))
-    return 0
+          + ("" if recorder is None else f" and the recording {args.record}")
+          + f"; {outcome.line()}"))
+    return exits.code_of_outcome(outcome.outcome)
 
 
 def _cmd_check(args) -> int:
@@ -208,6 +224,8 @@ def _cmd_check(args) -> int:
 
     scenario = load_scenario(args.scenario)
     report = check_file(scenario, args.result, tol=args.tol)
+    for warning in report.warnings:
+        print(f"tpc check: warning: {exits.safe_text(warning)}", file=sys.stderr)
     print(report.format_table())
     if report.ok:
         print(f"feasible: every constraint within {args.tol:g} (relative)")
@@ -270,30 +288,19 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        if args.command == "sweep":
-            from tpc import sweep
-
-            return sweep.run(args)
-        return {"solve": _cmd_solve, "check": _cmd_check, "export": _cmd_export, "plot": _cmd_plot,
-                "settings": _cmd_settings}[args.command](args)
-    except (ScenarioError, SettingsError, InputError, OutputExistsError) as exc:
-        print(f"tpc: error: {exc}", file=sys.stderr)
-        return 2
-    except InfeasibleScenarioError as exc:
-        print(f"tpc: infeasible: {exc}", file=sys.stderr)
-        return 3
-    except (SolverError, CheckFailedError, TPCError) as exc:
-        print(f"tpc: solver failure: {exc}", file=sys.stderr)
-        return 4
-    except BrokenPipeError:  # e.g. `tpc export ... | head`: the reader left; say nothing more
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 141  # 128 + SIGPIPE, as a shell reports a writer killed by the closed pipe
-    except (KeyboardInterrupt, _Terminated):
-        print("tpc: interrupted; no partial result was written", file=sys.stderr)
-        return 130
+        return exits.run_guarded(lambda: _dispatch(args), prog="tpc", debug=getattr(args, "debug", False),
+                                 interrupts=(KeyboardInterrupt, _Terminated))
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def _dispatch(args) -> int:
+    if args.command == "sweep":
+        from tpc import sweep
+
+        return sweep.run(args)
+    return {"solve": _cmd_solve, "check": _cmd_check, "export": _cmd_export, "plot": _cmd_plot,
+            "settings": _cmd_settings}[args.command](args)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -16,14 +16,16 @@ code   name                meaning
                            ``sweep``: every row is "ok" but some are degraded
 70     INTERNAL_ERROR      an unexpected error (a bug): one line; the traceback with ``--debug``
 130    INTERRUPTED         Ctrl-C or SIGTERM; nothing half-written is left (a sweep keeps its rows)
+141    BROKEN_PIPE         the reader of standard output went away (``tpc export ... | head``)
 =====  ==================  ==========================================================================
 
-70 is EX_SOFTWARE of BSD's sysexits.h; 130 is the shell's 128 + SIGINT.
+70 is EX_SOFTWARE of BSD's sysexits.h; 130 and 141 are the shell's 128 + SIGINT / SIGPIPE.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import traceback
 from typing import Callable
@@ -39,6 +41,7 @@ SOLVER_FAILURE = 4
 DEGRADED = 5
 INTERNAL_ERROR = 70
 INTERRUPTED = 130
+BROKEN_PIPE = 141
 
 #: (code, short meaning), in the README's order.
 TABLE: tuple[tuple[int, str], ...] = (
@@ -50,6 +53,7 @@ TABLE: tuple[tuple[int, str], ...] = (
     (DEGRADED, "solve: result written, but a solver stage failed; sweep: some rows degraded"),
     (INTERNAL_ERROR, "unexpected error (a bug): one line, traceback with --debug"),
     (INTERRUPTED, "interrupted (Ctrl-C / SIGTERM); nothing half-written"),
+    (BROKEN_PIPE, "the reader of standard output went away (e.g. tpc export | head)"),
 )
 
 
@@ -104,6 +108,10 @@ def run_guarded(command: Callable[[], int], *, prog: str = "tpc", debug: bool = 
     except interrupts:
         print(f"{prog}: {interrupted_text}", file=sys.stderr)
         return INTERRUPTED
+    except BrokenPipeError:  # e.g. `tpc export ... | head`: the reader left; say nothing more
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return BROKEN_PIPE
     except MemoryError:
         print(f"{prog}: internal error: out of memory (MemoryError); rerun with --debug for the traceback",
               file=sys.stderr)
@@ -123,7 +131,7 @@ def _say(prog: str, kind: str, exc: BaseException) -> None:
 
 
 __all__ = ["OK", "VIOLATION", "BAD_INPUT", "NO_FLIGHT", "SOLVER_FAILURE", "DEGRADED", "INTERNAL_ERROR",
-           "INTERRUPTED", "TABLE", "epilog_lines", "add_debug_flag", "safe_text", "one_line", "run_guarded"]
+           "INTERRUPTED", "BROKEN_PIPE", "TABLE", "epilog_lines", "add_debug_flag", "safe_text", "one_line", "run_guarded"]
 
 
 def code_of_outcome(outcome: str) -> int:

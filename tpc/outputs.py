@@ -108,9 +108,11 @@ class OutputClaim:
     """An exclusive claim on a result folder (and optionally a recording), from before the solve
     until the result is committed. Use as a context manager; see the module docstring."""
 
-    def __init__(self, out_dir: str | Path, *, overwrite: bool = False, record: str | Path | None = None):
+    def __init__(self, out_dir: str | Path, *, overwrite: bool = False, record: str | Path | None = None,
+                 overwrite_record: bool | None = None):
         self.out = Path(os.path.abspath(os.fspath(out_dir)))
         self.overwrite = overwrite
+        self.overwrite_record = overwrite if overwrite_record is None else overwrite_record
         self.record = None if record is None else Path(os.path.abspath(os.fspath(record)))
         self._lock_fd: int | None = None
         self._lock_path: Path | None = None
@@ -207,8 +209,9 @@ class OutputClaim:
             raise OutputError(f"recording '{rec}': is a symbolic link; give the file itself")
         existed = rec.exists()
         if existed:
-            if not self.overwrite:
-                raise OutputExistsError(f"recording '{rec}' exists; pass --overwrite to replace it")
+            if not self.overwrite_record:
+                raise OutputExistsError(f"recording '{rec}' exists (from an earlier or interrupted run); pass "
+                                        "--overwrite-record to replace it (the result folder is not touched)")
             if not rec.is_file():
                 raise OutputExistsError(f"recording '{rec}' exists and is not a file; it is not replaced")
             try:

@@ -109,9 +109,12 @@ failed and timed-out ones and replaces their rows). Rows of other sweeps in the 
 A lock (``flock`` on ``DIR/.lock``, released by the kernel even on SIGKILL) refuses a second
 concurrent sweep on the same DIR.
 
-Exit codes of :func:`run`: 0 every task of the sweep has an "ok" row; 1 the sweep completed but some
-rows are "failed" or "timeout" (they are in the table); 2 bad input (sweep file, scenario,
-settings, output folder, unreachable scheduler); 130 interrupted (finished rows are kept).
+Exit codes of :func:`run` (:mod:`tpc.exits`): 0 every task of the sweep has an "ok" row; 1 the
+sweep completed but some rows are "failed" or "timeout" (they are in the table); 2 bad input
+(sweep file, scenario, settings, output folder, --workers beyond 4 per core, a scheduler address
+that is malformed, unreachable, silent for 10 s or not dask); 5 every row is "ok" but some are
+degraded (``outcome`` column: a solver stage failed on the way); 70 an unexpected error; 130
+interrupted (finished rows are kept).
 """
 
 from __future__ import annotations
@@ -129,7 +132,6 @@ import socket
 import sys
 import threading
 import time
-import tomllib
 import traceback
 from pathlib import Path
 from typing import Any, Iterable
@@ -137,7 +139,8 @@ from typing import Any, Iterable
 import numpy as np
 
 from tpc.errors import ScenarioError, SettingsError, TPCError
-from tpc.scenario import _SCALAR_FIELDS, MAX_UAVS, Scenario, read_scenario_file
+from tpc.exits import DEGRADED, OK, VIOLATION, run_guarded, safe_text
+from tpc.scenario import _SCALAR_FIELDS, MAX_UAVS, Scenario, read_scenario_file, read_toml_bounded
 from tpc.settings import Settings
 
 
@@ -211,6 +214,7 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("iterations", "int64"),      # convex subproblems solved within it
     ("task_wall_time_s", "float64"),  # the whole task process, prerequisites included
     ("stages_json", "string"),    # {stage: {outcome, iterations, wall_time_s, solver_time_s}}
+    ("outcome", "string"),        # solving schemes: "ok" or "degraded" (a stage's solver failed; tpc.outcome)
     ("m", "int64"),               # flying slots of the pipeline (pipeline-based schemes)
     ("m_L", "int64"),
     ("pipeline_source", "string"),  # derived schemes: "cache" or "computed"
@@ -330,16 +334,7 @@ def draw_layout(seed: int, draw: int, K: int, draw_table: dict[str, Any], h_min_
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file; build and validate every scenario. Errors: one SweepError line."""
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8").removeprefix("\ufeff")  # a byte-order mark is fine
-    except OSError as exc:
-        raise SweepError(f"sweep file '{path}': cannot be read ({exc.strerror or exc})") from None
-    except UnicodeDecodeError:
-        raise SweepError(f"sweep file '{path}': is not UTF-8 text") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(_one_line(f"sweep file '{path}': invalid TOML ({exc})")) from None
+    data = read_toml_bounded(path, "sweep file", SweepError)  # bounded; a byte-order mark is fine
     unknown = sorted(set(data) - set(SWEEP_TABLES))
     if unknown:
         raise _err(path, unknown[0], data[unknown[0]], f"is not a sweep table (known: {', '.join(SWEEP_TABLES)})")
@@ -366,7 +361,7 @@ def load_sweep(path: str | Path) -> Sweep:
         base, base_settings = read_scenario_file(base_path)
     except ScenarioError as exc:
         raise SweepError(f"sweep file '{path}': field 'sweep.base' = {sw['base']!r}: {exc}") from None
-    base_raw = tomllib.loads(base_path.read_text(encoding="utf-8-sig")).get("scenario", {})
+    base_raw = read_toml_bounded(base_path, "scenario file", SweepError).get("scenario", {})
 
     schemes = sw["schemes"]
     allowed = SCHEMES + (TEST_SCHEMES if os.environ.get(TEST_SCHEMES_ENV) == "1" else ())
@@ -540,7 +535,7 @@ def _check_columns(report) -> dict[str, Any]:
 def _solve_columns(sol, wall_s: float) -> dict[str, Any]:
     stages = _stage_summary(sol.stages)
     out = {**_check_columns(sol.check), **_totals(stages), "wall_time_s": wall_s,
-           "stages_json": json.dumps(stages, sort_keys=True)}
+           "stages_json": json.dumps(stages, sort_keys=True), "outcome": sol.outcome.outcome}
     out["m"], out["m_L"] = sol.extra.get("m"), sol.extra.get("m_L")
     return out
 
@@ -630,7 +625,7 @@ def _pipeline_record(sc: Scenario, settings: Settings, spec: dict[str, Any]) -> 
 
     t0 = time.perf_counter()
     try:
-        sol = solve(sc, settings, scheme="pipeline")
+        sol = solve(sc, settings, scheme="pipeline", fallback=False)
     except TPCError as exc:
         _cache_store(spec.get("cache_dir"), key, None, error_line(exc))
         raise
@@ -683,7 +678,7 @@ def execute(spec: dict[str, Any]) -> dict[str, Any]:
         key = _cache_key(spec)
         t0 = time.perf_counter()
         try:
-            sol = solve(sc, settings, scheme=scheme)
+            sol = solve(sc, settings, scheme=scheme, fallback=False)
         except TPCError as exc:
             if scheme == "pipeline":
                 _cache_store(spec.get("cache_dir"), key, None, error_line(exc))
@@ -734,6 +729,9 @@ def _child_main() -> None:
     """Entry point of a task process: the spec as JSON on stdin, the result as JSON on the
     original stdout; anything a library prints goes to stderr instead."""
     _set_pdeathsig()
+    parent = os.environ.get(_PARENT_ENV)
+    if parent and parent.isdigit() and os.getppid() != int(parent):
+        os._exit(1)  # the worker died before the death signal was armed: do not run as an orphan
     t0 = time.perf_counter()
     result_fd = os.dup(1)
     os.dup2(2, 1)
@@ -753,8 +751,13 @@ def _child_main() -> None:
 _CHILD_CODE = "import tpc.sweep as s; s._child_main()"
 
 
+#: The worker's PID, given to its task process, which checks it after arming PR_SET_PDEATHSIG.
+_PARENT_ENV = "TPC_SWEEP_PARENT_PID"
+
+
 def _child_env() -> dict[str, str]:
     env = dict(os.environ)
+    env[_PARENT_ENV] = str(os.getpid())
     root = str(Path(__file__).resolve().parents[1])  # the folder holding this tpc package
     env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -961,18 +964,71 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
-def _connect(scheduler: str | None, workers: int):
+#: Seconds to reach a scheduler and hear its handshake before the sweep gives up.
+CONNECT_TIMEOUT_S = 10.0
+#: --workers is capped at this many per CPU core (each worker also runs one task process).
+MAX_WORKERS_PER_CORE = 4
+
+
+def max_workers() -> int:
+    """The largest --workers accepted on this machine."""
+    return MAX_WORKERS_PER_CORE * (os.cpu_count() or 1)
+
+
+def probe_scheduler(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+    """Check that ``address`` is a dask scheduler before handing it to distributed, whose client
+    waits forever on a listener that never answers and allocates whatever an HTTP server's first
+    bytes read as a frame length. For tcp://: connect, then read the scheduler's first frame
+    header (dask speaks first, a little-endian uint64 byte count); tls://: connect only.
+    :class:`SweepError` (one line) if it is malformed, unreachable, silent or not dask."""
+    from distributed.comm import parse_address, parse_host_port
+
+    try:
+        scheme, loc = parse_address(address)
+        host, port = parse_host_port(loc) if scheme in ("tcp", "tls") else (None, None)
+    except (ValueError, TypeError) as exc:
+        raise SweepError(f"option '--scheduler' = {address!r}: not a scheduler address like "
+                         f"tcp://HOST:PORT ({_one_line(str(exc))})") from None
+    if scheme not in ("tcp", "tls"):
+        return
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s) as sock:
+            if scheme == "tls":
+                return
+            sock.settimeout(timeout_s)
+            head = b""
+            while len(head) < 8:
+                chunk = sock.recv(8 - len(head))
+                if not chunk:
+                    raise SweepError(f"scheduler '{address}': closed the connection without a dask handshake")
+                head += chunk
+    except socket.timeout:
+        raise SweepError(f"scheduler '{address}': no dask handshake within {timeout_s:g} s "
+                         "(is it a dask scheduler?)") from None
+    except OSError as exc:
+        raise SweepError(f"scheduler '{address}': cannot connect ({exc.strerror or exc})") from None
+    n = int.from_bytes(head, "little")
+    if not 0 < n < 64 * 2**20:
+        raise SweepError(f"scheduler '{address}': does not speak the dask protocol (first bytes {head!r})")
+
+
+def _connect(scheduler: str | None, workers: int, say=None):
     """(client, cluster or None, description)."""
     import distributed
 
     if scheduler:
+        if say is not None:
+            say(f"connecting to the scheduler at {scheduler} (timeout {CONNECT_TIMEOUT_S:g} s) ...")
+        probe_scheduler(scheduler)
         try:
-            client = distributed.Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as exc:
-            raise SweepError(f"scheduler '{scheduler}': cannot connect ({_one_line(exc)})") from None
+            client = distributed.Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S:g}s")
+        except (OSError, TimeoutError, ValueError, TypeError, MemoryError) as exc:
+            raise SweepError(f"scheduler '{scheduler}': cannot connect ({_one_line(str(exc))})") from None
         return client, None, f"the cluster at {scheduler}"
+    # preload: each worker process dies with this driver, even on SIGKILL (tpc.sweep_preload);
+    # its task processes die with it in turn (_set_pdeathsig)
     cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=None)
+                                       dashboard_address=None, preload=["tpc.sweep_preload"])
     client = distributed.Client(cluster)
     return client, cluster, f"an embedded LocalCluster ({workers} workers x 1 thread)"
 
@@ -985,12 +1041,13 @@ def run_sweep(sweep_path: str | Path, out_dir: str | Path, *, scheduler: str | N
     stream = stream or sys.stdout
 
     def say(text: str) -> None:
-        print(text, file=stream, flush=True)
+        print(safe_text(text), file=stream, flush=True)
 
+    if not 1 <= workers <= max_workers():
+        raise SweepError(f"option '--workers' = {workers}: must lie in [1, {max_workers()}] "
+                         f"({MAX_WORKERS_PER_CORE} per CPU core on this machine)")
     sweep = load_sweep(sweep_path)
     tasks = sweep.tasks()
-    if workers < 1:
-        raise SweepError(f"option '--workers' = {workers}: must be >= 1")
     with ResultTable(out_dir) as table:
         todo = [t for t in tasks if table.row(t.task_id) is None
                 or (retry_failed and table.row(t.task_id)["status"] != "ok")]
@@ -1000,17 +1057,20 @@ def run_sweep(sweep_path: str | Path, out_dir: str | Path, *, scheduler: str | N
         if todo:
             _execute(sweep, todo, table, scheduler, workers, len(tasks), skipped, git_commit(), say)
         statuses = [table.row(t.task_id)["status"] for t in tasks]
+        degraded = sum(1 for t in tasks if table.row(t.task_id).get("outcome") == "degraded")
     n_ok, n_fail, n_to = statuses.count("ok"), statuses.count("failed"), statuses.count("timeout")
     say(f"sweep '{sweep.name}': {len(tasks)}/{len(tasks)} rows in {Path(out_dir) / RESULTS_FILE}: "
-        f"{n_ok} ok, {n_fail} failed, {n_to} timeout")
-    return 0 if n_ok == len(tasks) else 1
+        f"{n_ok} ok, {n_fail} failed, {n_to} timeout" + (f", {degraded} degraded (a solver stage failed)" if degraded else ""))
+    if n_ok != len(tasks):
+        return VIOLATION
+    return DEGRADED if degraded else OK
 
 
 def _execute(sweep: Sweep, todo: list[Task], table: ResultTable, scheduler: str | None, workers: int,
              total: int, skipped: int, commit: str | None, say) -> None:
     import distributed
 
-    client, cluster, where = _connect(scheduler, workers)
+    client, cluster, where = _connect(scheduler, workers, say)
     try:
         try:
             probes = client.run(_worker_probe)
@@ -1053,7 +1113,8 @@ def _execute(sweep: Sweep, todo: list[Task], table: ResultTable, scheduler: str 
                 what = "no numbers (test scheme)"
             elif row["status"] == "ok":
                 what = (f"S-bar {row['sbar_bps_hz']:.4f} bit/s/Hz, checker "
-                        f"{'ok' if row['check_ok'] else 'VIOLATED'}, {row['wall_time_s']:.1f} s")
+                        f"{'ok' if row['check_ok'] else 'VIOLATED'}, {row['wall_time_s']:.1f} s"
+                        + (", DEGRADED (a solver stage failed)" if row.get("outcome") == "degraded" else ""))
             else:
                 what = row["error"]
             say(f"[{skipped + done}/{total}] {row['status']:<7} {task.label()}: {what} | "
@@ -1076,6 +1137,7 @@ examples:
 results: DIR/results.parquet, one row per (scenario, scheme), rewritten atomically after every
 finished task; rerunning the same command skips the tasks that have a row.
 exit codes: 0 all tasks ok, 1 some tasks failed or timed out (recorded as rows), 2 bad input,
+            5 all tasks ok but some degraded (a solver stage failed), 70 unexpected error,
             130 interrupted
 """
 
@@ -1100,6 +1162,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="worker processes of the embedded LocalCluster (default 2)")
     p.add_argument("--retry-failed", action="store_true",
                    help="also rerun tasks whose row is 'failed' or 'timeout' (their rows are replaced)")
+    p.add_argument("--debug", action="store_true",
+                   help="on an unexpected error (exit 70) also print its traceback")
 
 
 class _Terminated(BaseException):
@@ -1111,8 +1175,9 @@ def _on_sigterm(signum, frame):  # pragma: no cover - exercised by hand
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the ``sweep`` subcommand from parsed arguments; returns the exit code. TPCErrors are
-    printed as one line (exit 2); Ctrl-C / SIGTERM give 130 with every finished row kept."""
+    """Run the ``sweep`` subcommand from parsed arguments; returns the exit code (tpc.exits):
+    TPCErrors are one line (exit 2), Ctrl-C / SIGTERM give 130 with every finished row kept, an
+    unexpected error is one line and exit 70 (its traceback with --debug)."""
     if args.scheduler and args.workers is not None:
         print("tpc sweep: error: --workers applies to the embedded LocalCluster only, not with --scheduler",
               file=sys.stderr)
@@ -1121,16 +1186,11 @@ def run(args: argparse.Namespace) -> int:
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        return run_sweep(args.sweep, args.out, scheduler=args.scheduler,
-                         workers=2 if args.workers is None else args.workers,
-                         retry_failed=args.retry_failed)
-    except TPCError as exc:
-        print(f"tpc sweep: error: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, _Terminated):
-        print("tpc sweep: interrupted; finished rows are kept, rerun the same command to resume",
-              file=sys.stderr)
-        return 130
+        return run_guarded(
+            lambda: run_sweep(args.sweep, args.out, scheduler=args.scheduler,
+                              workers=2 if args.workers is None else args.workers, retry_failed=args.retry_failed),
+            prog="tpc sweep", debug=getattr(args, "debug", False), interrupts=(KeyboardInterrupt, _Terminated),
+            interrupted_text="interrupted; finished rows are kept, rerun the same command to resume")
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
