@@ -108,11 +108,13 @@ def test_interrupted_solve_leaves_nothing_behind(tmp_path, reliability, sig):
     reliability(f"run interrupted by {signal.Signals(sig).name}", "exit 130, no result or temporary folder left")
 
 
-def test_infeasible_scenario_exits_3_naming_the_stage(tmp_path, capsys, reliability):
+def test_no_flight_found_exits_3_naming_the_stage_and_writes_the_fallback(tmp_path, capsys, reliability):
     """Two UAVs that must swap places in a 0.5 m altitude band with 2 flying slots: no
-    collision-free flight exists; the CLI says which stage and what to change, exit 3. (P_max is
-    low enough for the links to be noise-limited, so the best hover has both links on and the
-    swap is needed: with one link off the off UAV could simply stay.)"""
+    collision-free flight exists; the CLI says which stage and what to change, exit 3, and writes
+    the stay-at-start trajectory (always feasible: it is not a proof of infeasibility that the
+    method found no flight) with outcome "fallback". (P_max is low enough for the links to be
+    noise-limited, so the best hover has both links on and the swap is needed: with one link off
+    the off UAV could simply stay.)"""
     text = (SMALL.replace("slots = 41", "slots = 5").replace("h_max_m = 200.0", "h_max_m = 100.5")
             .replace("p_max_w = 1.0", "p_max_w = 1.0e-4")
             .replace("[[0, 0, 100], [30, 0, 100]]", "[[0, 0, 100], [20, 0, 100]]")
@@ -120,15 +122,22 @@ def test_infeasible_scenario_exits_3_naming_the_stage(tmp_path, capsys, reliabil
     scen = tmp_path / "swap.toml"
     scen.write_text(text)
     assert main(["solve", str(scen), "--out", str(tmp_path / "o"), "--quiet"]) == 3
-    err = capsys.readouterr().err.strip()
+    cap = capsys.readouterr()
+    err, out = cap.err.strip(), cap.out
     assert len(err.splitlines()) == 1 and "stage 'fewest slots'" in err
     suggested = int(re.search(r"slots = (\d+) is solvable", err).group(1))
-    assert not (tmp_path / "o").exists()
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["outcome"] == "fallback" and "stage 'fewest slots'" in summary["fallback_reason"]
+    assert main(["check", str(scen), str(tmp_path / "o" / "result.npz")]) == 0
+    q = np.load(tmp_path / "o" / "result.npz")["q"]
+    assert np.all(q == q[:, :, :1])  # every UAV stayed at its start
     # and the suggested horizon really suffices
     scen.write_text(text.replace("slots = 5", f"slots = {suggested}"))
-    assert main(["solve", str(scen), "--out", str(tmp_path / "o"), "--quiet"]) == 0
-    reliability("infeasible scenario (no collision-free flight in half the horizon)",
-                "exit 3, one line naming the stage and the remedy")
+    assert main(["solve", str(scen), "--out", str(tmp_path / "o2"), "--quiet"]) == 0
+    assert json.loads((tmp_path / "o2" / "summary.json").read_text())["outcome"] == "ok"
+    assert "outcome FALLBACK" in out.strip().splitlines()[-1]
+    reliability("no collision-free flight found in half the horizon",
+                "exit 3, one line naming the stage and the remedy, stay-at-start fallback written (checked)")
 
 
 # ---- issue 13: the conventions a user expects, each run as a user runs it ---------------------------
@@ -291,13 +300,177 @@ def test_recording_has_its_own_overwrite_rule(tmp_path):
     scen = tmp_path / "s.toml"
     scen.write_text(SMALL)
     rrd = tmp_path / "run.rrd"
-    rrd.write_bytes(b"left over by an interrupted run")
+    rrd.write_bytes(b"RRF2 left over by an interrupted run")  # a Rerun file's magic (tpc.outputs)
     common = ("--quiet", "--scheme", "pipeline", "--set", "sca_max_iter=2", "--record", rrd)
     one_line_error(tpc("solve", scen, "--out", tmp_path / "a", *common), 2, "--overwrite-record")
     assert not (tmp_path / "a").exists()
     assert tpc("solve", scen, "--out", tmp_path / "a", *common, "--overwrite-record").returncode == 0
-    assert rrd.read_bytes() != b"left over by an interrupted run"
+    assert rrd.read_bytes() != b"RRF2 left over by an interrupted run"
     before = (tmp_path / "a" / "result.npz").read_bytes()
     one_line_error(tpc("solve", scen, "--out", tmp_path / "a", *common, "--overwrite-record"), 2,
                    "output folder", "--overwrite")
     assert (tmp_path / "a" / "result.npz").read_bytes() == before
+
+
+
+# ---- the exit-code table (issue 12): one test per code and command ------------------------------------------
+
+SWAP = (SMALL.replace("slots = 41", "slots = 5").replace("h_max_m = 200.0", "h_max_m = 100.5")
+        .replace("p_max_w = 1.0", "p_max_w = 1.0e-4")
+        .replace("[[0, 0, 100], [30, 0, 100]]", "[[0, 0, 100], [20, 0, 100]]")
+        .replace("[[100, 0, 0], [-40, 80, 0]]", "[[20, 0, 0], [0, 0, 0]]"))
+
+
+def _fake_sweep_rows(monkeypatch, rows):
+    """run_sweep with _execute replaced: the rows below are what the tasks 'returned'."""
+    from tpc import sweep as sw
+
+    def fake(sweep, todo, table, *args, **kwargs):
+        for task, (status, outcome) in zip(todo, rows * len(todo)):
+            table.put({"task_id": task.task_id, "scheme": task.scheme, "status": status, "outcome": outcome,
+                       "error": None if status == "ok" else "injected"})
+
+    monkeypatch.setattr(sw, "_execute", fake)
+
+
+def _raise(monkeypatch, target, name, exc):
+    def boom(*args, **kwargs):
+        raise exc
+
+    monkeypatch.setattr(target, name, boom)
+
+
+EXIT_CASES = [(0, "solve"), (0, "check"), (0, "sweep"), (1, "check"), (1, "sweep"), (2, "solve"), (2, "check"),
+              (2, "sweep"), (3, "solve"), (4, "solve"), (5, "solve"), (5, "sweep"), (70, "solve"), (70, "check"),
+              (70, "sweep"), (130, "solve"), (130, "check"), (130, "sweep")]
+
+
+@pytest.mark.parametrize("code, command", EXIT_CASES, ids=[f"{c}-{m}" for c, m in EXIT_CASES])
+def test_exit_code_table(tmp_path, capsys, monkeypatch, solved, reliability, code, command):
+    """Each code of the README's table, from each command that can give it; every non-zero code
+    comes with exactly one stderr line and no traceback."""
+    import tpc.checker
+    import tpc.pipeline
+    from tpc import sweep as sw
+    from tpc.errors import SolverError
+
+    scen, out = solved
+    sweep_file = tmp_path / "w.toml"
+    (tmp_path / "s.toml").write_text(SMALL.replace("slots = 41", "slots = 11"))
+    sweep_file.write_text('[sweep]\nname = "codes"\nbase = "s.toml"\nschemes = ["pipeline", "initial"]\n')
+    argv = {"solve": ["solve", str(scen), "--out", str(tmp_path / "o"), "--quiet", "--scheme", "pipeline"],
+            "check": ["check", str(scen), str(out / "result.npz")],
+            "sweep": ["sweep", str(sweep_file), "--out", str(tmp_path / "o")]}[command]
+    if (code, command) == (1, "check"):
+        data = dict(np.load(out / "result.npz"))
+        data["p"] = data["p"] * 3.0
+        np.savez(tmp_path / "bad.npz", **data)
+        argv[2] = str(tmp_path / "bad.npz")
+    elif code == 2:
+        (tmp_path / "broken.toml").write_text("[scenario\n")
+        if command == "sweep":
+            argv[1] = str(tmp_path / "broken.toml")
+        elif command == "check":
+            np.savez(tmp_path / "bad.npz", q=np.zeros((3, 2, 5)))
+            argv[2] = str(tmp_path / "bad.npz")
+        else:
+            argv[1] = str(tmp_path / "broken.toml")
+    elif code == 3:
+        (tmp_path / "swap.toml").write_text(SWAP)
+        argv[1] = str(tmp_path / "swap.toml")
+    elif code == 4:
+        _raise(monkeypatch, tpc.pipeline, "solve", SolverError("stage 'flight': injected, nothing usable"))
+    elif (code, command) == (5, "solve"):
+        from tests.test_faults import FailStage
+        import tpc.convex as convex
+
+        monkeypatch.setattr(convex, "_run_attempt", FailStage("solver_error", "flight"))
+    elif command == "sweep" and code in (0, 1, 5):
+        _fake_sweep_rows(monkeypatch, {0: [("ok", "ok")], 1: [("ok", "ok"), ("failed", None)],
+                                       5: [("ok", "ok"), ("ok", "degraded")]}[code])
+    elif code in (70, 130):
+        exc = RuntimeError("injected") if code == 70 else KeyboardInterrupt()
+        target, name = {"solve": (tpc.pipeline, "solve"), "check": (tpc.checker, "check_file"),
+                        "sweep": (sw, "run_sweep")}[command]
+        _raise(monkeypatch, target, name, exc)
+    assert main(argv) == code
+    err = capsys.readouterr().err.strip()
+    if code not in (0, 1, 5):
+        assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    if code == 4:
+        assert not (tmp_path / "o").exists()
+    if code in (3, 5) and command == "solve":
+        assert (tmp_path / "o" / "result.npz").is_file()
+    reliability(f"[12.5] exit code {code}", f"given by {command} as the README table says")
+
+
+def test_readme_exit_code_table_is_the_one_the_code_follows():
+    from tpc import exits
+
+    readme = (REPO_ROOT / "README.md").read_text()
+    table = readme.split("### Exit codes", 1)[1].split("\n\n", 2)[2]
+    codes = [int(m) for m in re.findall(r"^\| (\d+) \|", table, re.M)]
+    assert codes == [c for c, _ in exits.TABLE] == [0, 1, 2, 3, 4, 5, 70, 130, 141]
+    help_text = subprocess.run([sys.executable, "-m", "tpc.cli", "--help"], capture_output=True, text=True,
+                               cwd=REPO_ROOT).stdout
+    for code, _ in exits.TABLE:
+        assert re.search(rf"^\s+{code}\s", help_text, re.M), code
+
+
+_LONG_SOLVE = """
+import sys, time
+import numpy as np
+from tpc.convex import Block, solve_rate_step
+from tpc.scenario import Scenario
+from tpc.settings import Settings
+K, M = 24, 40  # one rate step of ~5-10 s: 24 (24 - 1) 40 interference cones
+rng = np.random.default_rng(1)
+starts = [[30.0 * (k % 5), 30.0 * (k // 5), 100.0] for k in range(K)]
+bss = np.column_stack([rng.uniform(0, 800, K), rng.uniform(0, 800, K), np.zeros(K)]).tolist()
+sc = Scenario(name="long", slots=2 * M + 1, h_min_m=100.0, h_max_m=200.0, v_level_mps=20.0, v_ascend_mps=5.0,
+              v_descend_mps=5.0, d_min_m=20.0, p_max_w=1.0, bandwidth_hz=1e7, noise_psd_dbm_per_hz=-160.0,
+              gain_1m_db=-50.0, uav_start_m=starts, bs_m=bss)
+start = sc.uav_start_m.T.copy()
+q = np.repeat(start[:, :, None], M, axis=2)
+q[2] += 1.0
+print("solving", flush=True)
+t0 = time.perf_counter()
+try:
+    _, _, info = solve_rate_step(Block(scenario=sc, M=M, left=start, right=start), q, np.ones((K, M)), Settings())
+except KeyboardInterrupt:
+    print("interrupted", flush=True)
+    sys.exit(130)
+print(f"done {time.perf_counter() - t0:.3f} {info.solver_iterations}", flush=True)
+"""
+
+
+@pytest.mark.slow
+def test_sigint_stops_a_long_clarabel_solve_within_an_interior_point_iteration(reliability):
+    """Ctrl-C during one long Clarabel solve (tpc.interrupt): the process stops after about one
+    interior-point iteration, not at the end of the solve. Measured as a ratio to the same
+    solve run to completion (no absolute time is asserted: the machine may be loaded): the
+    stop comes well before the remaining solve time, and within a few iterations' time."""
+    import time
+
+    def start():
+        proc = subprocess.Popen([sys.executable, "-c", _LONG_SOLVE], cwd=REPO_ROOT, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        assert proc.stdout.readline().strip() == "solving"
+        return proc
+
+    full = start()
+    out, err = full.communicate(timeout=600)
+    seconds, iterations = out.split()[1:3]
+    total, per_iteration = float(seconds), float(seconds) / int(iterations)
+    proc = start()
+    wait = 0.3 * total
+    time.sleep(wait)
+    t0 = time.perf_counter()
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=600)
+    latency = time.perf_counter() - t0
+    assert proc.returncode == 130 and "interrupted" in out, (out, err)
+    assert latency < 0.5 * (total - wait), (latency, total)
+    assert latency < 5 * per_iteration + 1.0, (latency, per_iteration)
+    reliability("[12] SIGINT during a long Clarabel solve (K = 24, 40 slots)", "stops within about one interior-point iteration")

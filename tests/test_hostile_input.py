@@ -180,3 +180,440 @@ def test_non_npz_and_pickled_result_files(reliability, tmp_path):
             reliability("result file: not a zip, pickled objects, missing file", "one-line InputError (exit 2)")
         else:  # pragma: no cover
             raise AssertionError(path)
+
+
+# ---- issue 12 ----------------------------------------------------------------------------------------------
+# Each class of the issue, with several inputs (hypothesis where it fits), tallied for RELIABILITY.md.
+
+import io  # noqa: E402
+import json  # noqa: E402
+import os  # noqa: E402
+import struct  # noqa: E402
+import time  # noqa: E402
+import zipfile  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
+from hypothesis import example  # noqa: E402
+
+from tests.helpers import small_toml  # noqa: E402
+from tpc.settings import Settings  # noqa: E402
+
+SMALL = scenario_from_dict(tomllib.loads(small_toml("hostile-small", slots=41))["scenario"])
+
+
+def _last_line(text: str) -> str:
+    lines = [ln for ln in text.strip().splitlines() if ln.strip()]
+    return lines[-1] if lines else ""
+
+
+# class 1: extreme powers, gains and noise solve (power and gain ranges enter the cone program)
+
+@settings(max_examples=12, deadline=None)
+@given(st.sampled_from(["p_max_w", "noise_psd_dbm_per_hz", "bandwidth_hz", "gain_1m_db"]), st.floats(0.0, 1.0),
+       st.sampled_from(["pipeline", "joint"]))
+@example("p_max_w", 1.0, "pipeline")  # 1e10 W: hover and flight ended 'solver_failed' before
+@example("noise_psd_dbm_per_hz", 0.0, "pipeline")  # -250 dBm/Hz
+@example("bandwidth_hz", 0.0, "joint")  # 1e-30 Hz
+def test_extreme_radio_values_solve_with_no_failed_stage(reliability, field, u, scheme):
+    """Property: with P_max up to 1e10 W, noise down to -250 dBm/Hz, bandwidth down to 1e-30 Hz,
+    or a 0 dB gain at 1 m (SNRs up to 1e40), every stage's convex solves succeed (outcome "ok")
+    and the result beats staying at the start; the interference terms are rescaled when they
+    would exceed what Clarabel's equilibration can balance (tpc.convex.interference_scaling)."""
+    from tpc.pipeline import solve, stay_at_start
+
+    value = {"p_max_w": 10 ** (4 + 6 * u), "noise_psd_dbm_per_hz": -250.0 + 50.0 * u,
+             "bandwidth_hz": 10 ** (-30 + 20 * u), "gain_1m_db": -20.0 * u}[field]
+    over = {field: value}
+    if field == "gain_1m_db":
+        over["noise_psd_dbm_per_hz"] = -250.0
+    sc = SMALL.replace(**over)
+    sol = solve(sc, Settings(candidate_workers=1), scheme=scheme)
+    assert sol.outcome.outcome == "ok", sol.outcome.failures
+    assert sol.check.ok
+    assert sol.average_sum_rate_bps_hz > stay_at_start(sc, Settings(), scheme, "").average_sum_rate_bps_hz
+    reliability("[12.1] extreme radio values: P_max to 1e10 W, noise to -250 dBm/Hz, B to 1e-30 Hz, G0 0 dB",
+                "solved, every stage's solves succeeded, checked, beats staying at the start")
+
+
+def test_the_1e10_watt_run_is_not_worse_than_the_1e6_watt_run(reliability):
+    """The issue's reproduction in miniature: at 1e10 W the stages failed and S-bar fell below the
+    1e6 W value; now the higher power gives the higher rate."""
+    from tpc.pipeline import solve
+
+    low = solve(SMALL.replace(p_max_w=1e6), scheme="pipeline")
+    high = solve(SMALL.replace(p_max_w=1e10), scheme="pipeline")
+    assert low.outcome.outcome == high.outcome.outcome == "ok"
+    assert high.average_sum_rate_bps_hz > low.average_sum_rate_bps_hz
+    reliability("[12.1] extreme radio values: P_max to 1e10 W, noise to -250 dBm/Hz, B to 1e-30 Hz, G0 0 dB",
+                "solved, every stage's solves succeeded, checked, beats staying at the start")
+
+
+def test_ordinary_inputs_are_unchanged_by_the_rescaling():
+    """The rescaling is off below the threshold, so ordinary results are bit-for-bit as before:
+    the pipeline S-bar of a small scenario equals the value computed before it existed (to
+    1e-9 relative; measured at commit afa5df3)."""
+    from tpc.pipeline import solve
+
+    assert solve(SMALL.replace(name="small"), scheme="pipeline").average_sum_rate_bps_hz == \
+        pytest.approx(9.780848391825142, rel=1e-9)
+
+
+# class 2: no false "infeasible" verdicts
+
+NO_CERTIFICATE = [dict(v_ascend_mps=1e-6), dict(v_descend_mps=1e-6), dict(d_min_m=1e-7, slot_s=None),
+                  dict(slot_s=1e-7), dict(v_level_mps=1e-9), dict(v_ascend_mps=1e-6, v_descend_mps=1e-6)]
+
+
+@pytest.mark.parametrize("over", NO_CERTIFICATE, ids=lambda d: ",".join(f"{k}={v}" for k, v in d.items()))
+def test_tiny_limits_never_give_a_false_infeasible_verdict(reliability, tmp_path, capsys, over):
+    """Tiny speeds, d_min or slot length with the starts at h_min: the solve returns a checked
+    trajectory (a flight, or the stay-at-start fallback when the method found none: FPP-SCA's
+    'infeasible' is a verdict on the margin-tightened convex step, not on the scenario), and the
+    CLI writes it (exit 0 or 3), never "infeasible" without a result."""
+    from tpc.cli import main
+    from tpc.pipeline import solve
+
+    sc = SMALL.replace(**over)
+    sol = solve(sc, Settings(candidate_workers=1), scheme="pipeline")
+    assert sol.check.ok
+    path = tmp_path / "s.toml"
+    path.write_text(sc.to_toml())
+    code = main(["solve", str(path), "--out", str(tmp_path / "o"), "--quiet", "--scheme", "pipeline"])
+    cap = capsys.readouterr()
+    assert code == {"ok": 0, "fallback": 3, "degraded": 5}[sol.outcome.outcome], cap.err
+    assert (tmp_path / "o" / "result.npz").is_file()
+    assert main(["check", str(path), str(tmp_path / "o" / "result.npz")]) == 0
+    how = {0: "flight", 3: "stay-at-start fallback, exit 3",
+           5: "flight, a stage's solver failed: outcome 'degraded', exit 5"}[code]
+    reliability("[12.2] tiny V_A / V_D / V_L, d_min 1e-7 m, slot 1e-7 s (starts at h_min)",
+                f"checked trajectory written ({how})")
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.sampled_from(["v_ascend_mps", "v_descend_mps", "v_level_mps"]), st.floats(-12.0, -3.0))
+def test_tiny_speeds_property(reliability, field, log10):
+    """Property: any speed limit down to 1e-12 m/s gives a checked trajectory, never an error;
+    a stage whose solver could not meet such tiny bounds says so (outcome "degraded")."""
+    from tpc.pipeline import solve
+
+    sol = solve(SMALL.replace(**{field: 10.0 ** log10}), Settings(candidate_workers=1), scheme="pipeline")
+    assert sol.check.ok
+    how = {"ok": "flight", "fallback": "stay-at-start fallback, exit 3",
+           "degraded": "flight, a stage's solver failed: outcome 'degraded', exit 5"}[sol.outcome.outcome]
+    reliability("[12.2] tiny V_A / V_D / V_L, d_min 1e-7 m, slot 1e-7 s (starts at h_min)",
+                f"checked trajectory written ({how})")
+
+
+# class 5: crashes are one line and their own exit code; deep nesting is bad input
+
+def _nested(depth: int) -> str:
+    return "[" * depth + "]" * depth
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.sampled_from(["uav_start_m", "bs_m", "name", "slots"]), st.integers(50, 6000),
+       st.sampled_from(["solve", "check", "sweep-base", "sweep-file"]))
+@example("uav_start_m", 5000, "solve")
+@example("bs_m", 5000, "check")
+@example("uav_start_m", 5000, "sweep-base")
+def test_deeply_nested_toml_is_one_line_bad_input(reliability, tmp_path_factory, capsys, field, depth, command):
+    """Property: a TOML array nested up to 6,000 deep anywhere, given to solve, check or sweep:
+    exit 2 with one stderr line (tomllib recurses; RecursionError became a traceback, exit 1)."""
+    from tpc.cli import main
+
+    d = tmp_path_factory.mktemp("deep")
+    table = dict(BASE)
+    table[field] = None
+    lines = ["[scenario]"] + [f"{k} = {_to_toml({'x': v}).splitlines()[1].split(' = ', 1)[1]}"
+                              for k, v in table.items() if v is not None] + [f"{field} = {_nested(depth)}"]
+    scen = d / "s.toml"
+    scen.write_text("\n".join(lines) + "\n")
+    if command == "solve":
+        argv = ["solve", str(scen), "--out", str(d / "o"), "--quiet"]
+    elif command == "check":
+        argv = ["check", str(scen), str(d / "r.npz")]
+    else:
+        sweep = d / "w.toml"
+        body = f'[sweep]\nname = "deep"\nbase = "s.toml"\nschemes = ["pipeline"]\n'
+        if command == "sweep-file":
+            (d / "s.toml").write_text(SEED_K4.read_text())
+            body += f"[grid]\np_max_w = {_nested(depth)}\n"
+        sweep.write_text(body)
+        argv = ["sweep", str(sweep), "--out", str(d / "o")]
+    code = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "Traceback" not in err, err
+    reliability("[12.5] TOML nested 50-6,000 deep (solve, check, sweep file and base)", "exit 2, one stderr line")
+
+
+def _crash(monkeypatch, command, exc):
+    if command == "solve":
+        import tpc.pipeline as target
+        name = "solve"
+    elif command == "check":
+        import tpc.checker as target
+        name = "check_file"
+    else:
+        import tpc.sweep as target
+        name = "run_sweep"
+
+    def boom(*args, **kwargs):
+        raise exc
+
+    monkeypatch.setattr(target, name, boom)
+
+
+@pytest.mark.parametrize("exc", [RuntimeError("boom"), ZeroDivisionError("float division by zero"),
+                                 KeyError("x"), MemoryError(), RecursionError("maximum recursion depth exceeded"),
+                                 AssertionError()], ids=lambda e: type(e).__name__)
+@pytest.mark.parametrize("command", ["solve", "check", "sweep"])
+def test_unexpected_errors_are_one_line_exit_70_traceback_with_debug(monkeypatch, tmp_path, capsys, reliability,
+                                                                     exc, command):
+    from tpc.cli import main
+
+    (tmp_path / "s.toml").write_text(SEED_K4.read_text())
+    argv = {"solve": ["solve", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--quiet"],
+            "check": ["check", str(tmp_path / "s.toml"), str(tmp_path / "r.npz")],
+            "sweep": ["sweep", str(tmp_path / "w.toml"), "--out", str(tmp_path / "o")]}[command]
+    _crash(monkeypatch, command, exc)
+    assert main(argv) == 70
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "internal error" in err and "Traceback" not in err, err
+    assert main(argv + ["--debug"]) == 70
+    err = capsys.readouterr().err
+    assert "internal error" in err and "Traceback" in err
+    assert not (tmp_path / "o").exists()
+    reliability("[12.5] unexpected exceptions in solve, check, sweep (RuntimeError, MemoryError, ...)",
+                "exit 70 (not 1), one line; traceback only with --debug")
+
+
+def _npy_header(shape, descr="<f8") -> bytes:
+    header = repr({"descr": descr, "fortran_order": False, "shape": tuple(shape)}).encode("latin1")
+    pad = 64 - (10 + len(header) + 1) % 64
+    header += b" " * pad + b"\n"
+    return b"\x93NUMPY\x01\x00" + struct.pack("<H", len(header)) + header
+
+
+def _zip(path, members: dict[str, bytes], compression=zipfile.ZIP_STORED):
+    with zipfile.ZipFile(path, "w", compression=compression) as zf:
+        for name, data in members.items():
+            zf.writestr(name, data)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.integers(0, 10**15), min_size=0, max_size=5), st.sampled_from(["<f8", "<i8", "|b1", "<U10", "|O"]),
+       st.sampled_from(["q", "p"]))
+@example([3, 4, 2 * 10**12], "<f8", "q")  # 48 TB declared: _ArrayMemoryError before
+def test_npy_headers_declaring_any_shape_are_refused_before_allocation(reliability, tmp_path_factory, shape, descr, key):
+    """Property: a result whose q or p header declares any other shape or dtype (up to 1e15 per
+    axis) is one InputError before anything is allocated."""
+    sc = load_scenario(SEED_K4)
+    good = {"q": (3, sc.K, sc.N + 2), "p": (sc.K, sc.N + 2)}
+    if tuple(shape) == good[key] and descr in ("<f8", "<i8"):
+        shape = list(shape) + [1]
+    d = tmp_path_factory.mktemp("hdr")
+    path = d / "r.npz"
+    other = "p" if key == "q" else "q"
+    _zip(path, {f"{key}.npy": _npy_header(shape, descr) + b"\x00" * 64,
+                f"{other}.npy": _npy_header(good[other]) + b"\x00" * (8 * int(np.prod(good[other])))})
+    with pytest.raises(InputError) as info:
+        check_file(sc, path)
+    assert _one_line(info.value)
+    reliability("[12.6] npy headers declaring any shape/dtype (up to 1e15 per axis, 48 TB)",
+                "one-line InputError before allocating (exit 2)")
+
+
+def test_deflate_bomb_is_refused_from_its_header_without_inflating(reliability, tmp_path):
+    """A 200 MB array of zeros compressed to a few hundred kB: the declared shape is checked
+    before inflating (peak Python allocation stays small)."""
+    import tracemalloc
+
+    sc = load_scenario(SEED_K4)
+    path = tmp_path / "bomb.npz"
+    n = 25_000_000  # 200 MB of float64
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        with zf.open("q.npy", "w", force_zip64=True) as fh:
+            fh.write(_npy_header((3, sc.K, n // (3 * sc.K))))
+            chunk = b"\x00" * 2**22
+            for _ in range(n * 8 // len(chunk)):
+                fh.write(chunk)
+        zf.writestr("p.npy", _npy_header((sc.K, sc.N + 2)) + b"\x00" * (8 * sc.K * (sc.N + 2)))
+    assert path.stat().st_size < 2**20
+    tracemalloc.start()
+    with pytest.raises(InputError, match="shape"):
+        check_file(sc, path)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 16 * 2**20, peak
+    reliability("[12.6] deflate bomb npz (200 MB in < 1 MB)", "refused from its header, nothing inflated (exit 2)")
+
+
+@pytest.mark.parametrize("what", ["scenario", "sweep-base", "sweep-file", "result"])
+def test_endless_or_huge_input_files_are_refused_by_size(reliability, tmp_path, capsys, what):
+    """/dev/zero (endless) or a file over the size limit as any input: exit 2 after reading at
+    most the limit."""
+    from tpc.cli import main
+
+    if what == "scenario":
+        argv = ["solve", "/dev/zero", "--out", str(tmp_path / "o"), "--quiet"]
+    elif what == "result":
+        big = tmp_path / "big.npz"
+        with open(big, "wb") as fh:
+            fh.truncate(2**33)  # a sparse 8 GiB file
+        argv = ["check", str(SEED_K4), str(big)]
+    else:
+        sweep = tmp_path / "w.toml"
+        base = "/dev/zero" if what == "sweep-base" else str(SEED_K4)
+        sweep.write_text(f'[sweep]\nname = "z"\nbase = "{base}"\nschemes = ["pipeline"]\n')
+        if what == "sweep-file":
+            sweep = Path("/dev/zero")
+        argv = ["sweep", str(sweep), "--out", str(tmp_path / "o")]
+    code = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    reliability("[12.6] /dev/zero or an 8 GiB file as scenario, sweep, sweep base, result", "refused by size (exit 2)")
+
+
+@pytest.mark.parametrize("workers", [0, -3, 10**3, 10**6])
+def test_sweep_workers_beyond_a_sane_multiple_of_the_cores_are_refused(reliability, tmp_path, capsys, workers):
+    from tpc.cli import main
+
+    (tmp_path / "s.toml").write_text(SEED_K4.read_text())
+    (tmp_path / "w.toml").write_text('[sweep]\nname = "w"\nbase = "s.toml"\nschemes = ["pipeline"]\n')
+    assert main(["sweep", str(tmp_path / "w.toml"), "--out", str(tmp_path / "o"), "--workers", str(workers)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--workers" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+    reliability("[12.6] sweep --workers 0, negative, 1000, 1e6", "refused (exit 2), no process started")
+
+
+class _Listener:
+    """A TCP listener on loopback that accepts and then is silent, or answers like an HTTP server."""
+
+    def __init__(self, kind: str):
+        import socket
+        import threading
+
+        self.kind = kind
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(8)
+        self.port = self.sock.getsockname()[1]
+        self.conns = []
+        threading.Thread(target=self._serve, daemon=True).start()
+
+    def _serve(self):
+        while True:
+            try:
+                c, _ = self.sock.accept()
+            except OSError:
+                return
+            self.conns.append(c)
+            if self.kind == "http":
+                c.sendall(b"HTTP/1.1 200 OK\r\nContent-Length: 2\r\n\r\nhi")
+            elif self.kind == "close":
+                c.close()
+
+    def close(self):
+        for c in self.conns:
+            c.close()
+        self.sock.close()
+
+
+@pytest.mark.parametrize("kind", ["silent", "http", "close", "garbage", "unreachable", "no port"])
+def test_scheduler_that_is_not_dask_fails_fast(reliability, tmp_path, capsys, monkeypatch, kind):
+    """--scheduler at a silent listener, an HTTP server, a closing one, a malformed or unreachable
+    address: one line, exit 2, within the connect timeout (1 s here), never a hang or a
+    multi-exabyte allocation."""
+    from tpc import sweep as sw
+    from tpc.cli import main
+
+    monkeypatch.setattr(sw, "CONNECT_TIMEOUT_S", 1.0)
+    listener = _Listener(kind) if kind in ("silent", "http", "close") else None
+    address = {"garbage": "garbage", "no port": "tcp://127.0.0.1", "unreachable": "tcp://127.0.0.1:1"}.get(
+        kind, f"tcp://127.0.0.1:{listener.port if listener else 0}")
+    (tmp_path / "s.toml").write_text(SEED_K4.read_text())
+    (tmp_path / "w.toml").write_text('[sweep]\nname = "w"\nbase = "s.toml"\nschemes = ["pipeline"]\n')
+    t0 = time.perf_counter()
+    try:
+        code = main(["sweep", str(tmp_path / "w.toml"), "--out", str(tmp_path / "o"), "--scheduler", address])
+    finally:
+        if listener:
+            listener.close()
+    elapsed = time.perf_counter() - t0
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "scheduler" in err, err
+    assert elapsed < 30.0  # a generous bound: it used to hang until killed
+    reliability("[12.6] --scheduler silent, HTTP, closing, garbage, unreachable", "exit 2 within the connect timeout")
+
+
+# class 7: output that lies
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(101, 307), st.sampled_from(["q", "q-one-uav", "q-xy"]))
+@example(300, "q")
+def test_huge_coordinates_never_read_as_inf_ok(reliability, tmp_path_factory, exponent, how):
+    """Property: a result scaled by 10^101..10^307 is refused in one line (squared distances
+    would overflow), never checked as 'continuous_clearance inf ok'."""
+    from tpc.pipeline import stay_at_start
+
+    sc = SMALL
+    sol = stay_at_start(sc, Settings(), "pipeline", "")
+    q = sol.q.copy()
+    if how == "q":
+        q *= 10.0 ** exponent
+    elif how == "q-one-uav":
+        q[:, 1, 5] = 10.0 ** exponent
+    else:
+        q[0:2] *= 10.0 ** exponent
+    path = tmp_path_factory.mktemp("big") / "r.npz"
+    np.savez(path, q=q, p=sol.p)
+    with pytest.raises(InputError, match="overflow"):
+        check_file(sc, path)
+    reliability("[12.7] result coordinates scaled by 1e101-1e307", "one-line InputError (exit 2), never 'inf ok'")
+
+
+@pytest.mark.parametrize("name", ["\x1b[31mred\x1b[0m", "\x1b]0;owned\x07title", "back\rover", "bell\x07\x9bc1"])
+def test_control_characters_in_names_are_never_printed_raw(reliability, tmp_path, capsys, name):
+    """Terminal escapes in a scenario or sweep name: every line tpc prints shows them escaped."""
+    from tpc.cli import main
+
+    sc = SMALL.replace(name=name, slots=21)
+    (tmp_path / "s.toml").write_text(sc.to_toml())
+    assert main(["solve", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--scheme", "pipeline",
+                 "--max-iter", "3"]) == 0
+    cap = capsys.readouterr()
+    for text in (cap.out, cap.err):
+        assert not any(ord(c) < 0x20 and c not in "\n\t" or 0x7F <= ord(c) < 0xA0 for c in text), repr(text[-300:])
+    assert "\\x1b" in cap.out or "\\r" in cap.out or "\\x07" in cap.out
+    reliability("[12.7] terminal escapes in the scenario name", "printed escaped, never raw")
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.sampled_from(["bs_m", "uav_start_m", "p_max_w", "noise_psd_dbm_per_hz", "name", None]))
+def test_checking_against_another_scenario_warns(reliability, tmp_path_factory, capsys, field):
+    """Property: `tpc check` of a result against a scenario that differs from the one it was
+    computed for (other BS positions, P_max, ...) warns on stderr naming the fields; the same
+    scenario gives no warning. The verdict itself is still the checker's."""
+    from tpc.cli import main
+    from tpc.pipeline import stay_at_start
+    from tpc.results import write_result
+
+    d = tmp_path_factory.mktemp("fp")
+    sc = SMALL
+    write_result(d / "r", stay_at_start(sc, Settings(), "pipeline", "test"))
+    other = {"bs_m": dict(bs_m=[[300.0, 0.0, 0.0], [-40.0, 80.0, 0.0]]),
+             "uav_start_m": dict(uav_start_m=[[0.0, 0.0, 100.0], [40.0, 0.0, 100.0]]),
+             "p_max_w": dict(p_max_w=2.0), "noise_psd_dbm_per_hz": dict(noise_psd_dbm_per_hz=-150.0),
+             "name": dict(name="renamed"), None: {}}[field]
+    (d / "s.toml").write_text(sc.replace(**other).to_toml())
+    main(["check", str(d / "s.toml"), str(d / "r" / "result.npz")])
+    err = capsys.readouterr().err
+    if field is None:
+        assert "warning" not in err
+        outcome = "same scenario: no warning"
+    else:
+        assert "computed for another scenario" in err and field in err and len(err.strip().splitlines()) == 1
+        outcome = "warning naming the differing fields"
+    reliability("[12.7] tpc check against a scenario other than the result's (BS, starts, P_max, ...)", outcome)
