@@ -845,13 +845,19 @@ def _fsync_dir(path: Path) -> None:
 
 
 def read_table(out_dir: str | Path):
-    """``DIR/results.parquet`` as a pandas DataFrame (empty with the columns if there is none)."""
+    """``DIR/results.parquet`` as a pandas DataFrame (empty with the columns if there is none).
+
+    The file is read into memory with one open() and parsed from there: pyarrow opens a path
+    more than once (footer, then pages), and a running sweep's os.replace between two opens
+    gave a torn read ("Couldn't deserialize thrift") although each file is whole."""
+    import io
+
     import pandas as pd
 
     path = Path(out_dir) / RESULTS_FILE
     if not path.is_file():
         return pd.DataFrame({c: pd.Series(dtype=object) for c in COLUMN_NAMES})
-    return pd.read_parquet(path)
+    return pd.read_parquet(io.BytesIO(path.read_bytes()))
 
 
 class ResultTable:
