@@ -143,7 +143,8 @@ def test_joint_is_never_below_the_seed_scheme(K, seed):
     sc = _small(K, seed)
     joint = solve(sc, FAST)
     seed_sol = solve(sc, FAST, scheme="seed")
-    assert joint.scheme == "joint" and seed_sol.scheme == "pipeline"
+    assert joint.scheme == "joint" and seed_sol.scheme == "seed"
+    assert not seed_sol.settings.hover_on_off_starts and seed_sol.settings.power_polish_steps == 0
     assert joint.check.ok and seed_sol.check.ok
     assert joint.average_sum_rate_bps_hz >= seed_sol.average_sum_rate_bps_hz * (1 - 1e-9)
 

@@ -71,7 +71,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="also run the full-horizon SCA benchmark and record it in summary.json")
     s.add_argument("--scheme", default="joint", choices=("joint", "pipeline", "seed", "trajectory-only", "power-only"),
                    help="joint (default, the best method: hover candidates judged end to end, per-slot power, "
-                        "refinement); pipeline or seed (the seed report's three-step method); "
+                        "refinement); pipeline (the seed report's three-step method with this package's on/off hover "
+                        "starts and accelerations); seed (the same, exactly as the seed report describes it); "
                         "trajectory-only / power-only (ablations)")
     s.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="assignments",
                    help="set any solver setting, e.g. --set sca_max_iter=50 (repeatable; see `tpc settings`)")

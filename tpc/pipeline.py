@@ -367,10 +367,14 @@ def _full_initial(scenario: Scenario, hp: HoverPoints, m: int, out_q: np.ndarray
 
 
 #: The schemes :func:`solve` runs. ``joint`` is the default (the best method, :mod:`tpc.joint`);
-#: ``pipeline`` is the seed's three-step method (``seed`` is the same scheme under the name the
-#: issue tracker uses); the ablations hold one part fixed.
+#: ``pipeline`` is the seed's three-step method as this package runs it (with its on/off hover starts
+#: and accelerations, each a setting); ``seed`` is the same three steps exactly as the seed report
+#: describes them (those settings forced off: :data:`SEED_EXACT`); the ablations hold one part fixed.
 SCHEMES = ("joint", "pipeline", "seed", "trajectory-only", "power-only")
 DEFAULT_SCHEME = "joint"
+#: The settings that make ``pipeline`` the seed's algorithm as published: hover SCA from P_max only,
+#: every SCA step expanded at the current iterate, no power polish.
+SEED_EXACT = {"hover_on_off_starts": False, "power_polish_steps": 0, "extrapolate": False}
 
 
 def stay_at_start(scenario: Scenario, settings: Settings, scheme: str, reason: str) -> Solution:
@@ -405,9 +409,10 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
     ``sol.outcome.outcome == "fallback"`` with the stage's message as the reason; with
     ``fallback=False`` the error is raised.
 
-    ``"joint"`` (default): :func:`tpc.joint.solve_joint`. ``"pipeline"`` (alias ``"seed"``): the
-    seed's fly-hover-fly pipeline (model §6): hover points by SCA, fewest slots, flight SCA with
-    the hover points fixed. The ablations of the replication: ``"trajectory-only"`` (power held at
+    ``"joint"`` (default): :func:`tpc.joint.solve_joint`. ``"pipeline"``: the seed's fly-hover-fly
+    pipeline (model §6): hover points by SCA, fewest slots, flight SCA with the hover points
+    fixed, with this package's on/off hover starts and accelerations as ``settings`` say.
+    ``"seed"``: the same pipeline with :data:`SEED_EXACT` (the seed's algorithm as published). The ablations of the replication: ``"trajectory-only"`` (power held at
     P_max in the flight phase and at the hover points) and ``"power-only"`` (trajectory held at the
     initial one, power optimised: the per-slot power allocation of every flight slot).
     """
@@ -420,7 +425,7 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
     except InfeasibleScenarioError as exc:
         if not fallback:
             raise
-        return stay_at_start(scenario, settings, "pipeline" if scheme == "seed" else scheme, str(exc))
+        return stay_at_start(scenario, settings, scheme, str(exc))
 
 
 def _solve_scheme(scenario: Scenario, settings: Settings, observer: Observer, scheme: str) -> Solution:
@@ -428,8 +433,9 @@ def _solve_scheme(scenario: Scenario, settings: Settings, observer: Observer, sc
         from tpc.joint import solve_joint
 
         return solve_joint(scenario, settings, observer)
+    label = scheme
     if scheme == "seed":
-        scheme = "pipeline"
+        settings, scheme = settings.replace(**SEED_EXACT), "pipeline"
     stages: dict[str, StageReport] = {}
     hp, stages["hover"] = find_hover_points(scenario, settings, observer)
     if scheme == "trajectory-only":
@@ -482,7 +488,7 @@ def _solve_scheme(scenario: Scenario, settings: Settings, observer: Observer, sc
     stages["assembly"] = StageReport("assembly", "checked" if report.ok else "failed", time.perf_counter() - t0,
                                      [], {"lemma1_mirrored": back is None, "hover_slots": scenario.slots + 2 - 2 * m})
     require_feasible(report, "assembly")
-    return Solution(scenario, settings, scheme, q, p, report, stages,
+    return Solution(scenario, settings, label, q, p, report, stages,
                     extra={"m": m, "m_L": m_l, "hover": hp,
                            "initial_average_sum_rate_bps_hz": init_check.average_sum_rate_bps_hz,
                            "sca_start_average_sum_rate_bps_hz": start_check.average_sum_rate_bps_hz},
