@@ -159,7 +159,7 @@ def test_interference_rescaling_keeps_the_optimum(monkeypatch_module, x, seed, n
             assert q is not None, (backend, info.status)
             assert info.objective == pytest.approx(ref[2].objective, rel=1e-5, abs=1e-6)
             np.testing.assert_allclose(p, ref[1], atol=1e-4)
-            assert np.all(p[:n_silent] == 0.0)
+            assert np.all(p[:n_silent] <= 1e-12 * sc.p_max_w)  # fixed to 0 (CVXPY's equality: to ~1e-18 in a)
 
 
 @pytest.fixture(scope="module")
