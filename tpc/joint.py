@@ -261,11 +261,24 @@ def _worker_init() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def _run_parallel(tasks: list, workers: int) -> list[CandidateResult]:
-    """The candidates in ``workers`` forked processes, results in task order. On any exception
-    in the parent (Ctrl-C, SIGTERM) the workers are terminated at once, not waited for."""
+def _start_method(record: bool) -> str | None:
+    """"fork" (cheap), except while a recording is open: its Rerun sink runs threads of its own,
+    and forking then can copy a lock another thread holds and hang the child (seen once in a
+    fresh-clone `make test`), so a single-threaded fork server starts the workers instead. (NumPy's
+    OpenBLAS threads are fork-safe: OpenBLAS registers fork handlers.) None: the platform default."""
     methods = multiprocessing.get_all_start_methods()
-    ctx = multiprocessing.get_context("fork" if "fork" in methods else None)
+    if not record and "fork" in methods:
+        return "fork"
+    return "forkserver" if "forkserver" in methods else None
+
+
+def _run_parallel(tasks: list, workers: int, record: bool = False) -> list[CandidateResult]:
+    """The candidates in ``workers`` processes, results in task order. On any exception in the
+    parent (Ctrl-C, SIGTERM) the workers are terminated at once, not waited for."""
+    method = _start_method(record)
+    ctx = multiprocessing.get_context(method)
+    if method == "forkserver":
+        ctx.set_forkserver_preload(["tpc.joint"])
     pool = ctx.Pool(workers, initializer=_worker_init)
     try:
         results = pool.map(_candidate_task, tasks, chunksize=1)
@@ -294,7 +307,7 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
     workers = _workers(settings, len(tasks))
     t0 = time.perf_counter()
     if workers > 1:
-        results = _run_parallel(tasks, workers)
+        results = _run_parallel(tasks, workers, record)
     else:
         results = [_candidate_task(t) for t in tasks]
     for r in results:  # replay in candidate order: the recording does not depend on the workers
