@@ -285,7 +285,7 @@ class OutputClaim:
                 shutil.rmtree(trash, ignore_errors=True)
             else:
                 os.replace(tmp, out)
-            _fsync_dir(out.parent)
+            fsync_dir(out.parent)
         except OSError as exc:
             shutil.rmtree(tmp, ignore_errors=True)
             raise _oserror("output folder", out, exc) from None
@@ -328,7 +328,8 @@ def _only_tpc_files(folder: Path) -> bool:
     return True
 
 
-def _fsync_dir(path: Path) -> None:
+def fsync_dir(path: Path) -> None:
+    """fsync a folder (so a rename in it is durable); best effort, errors ignored."""
     try:
         fd = os.open(path, os.O_RDONLY)
     except OSError:
@@ -341,4 +342,4 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-__all__ = ["OutputClaim", "OutputError", "is_tpc_result", "RESULT_FILES", "RRD_MAGIC"]
+__all__ = ["fsync_dir", "OutputClaim", "OutputError", "is_tpc_result", "RESULT_FILES", "RRD_MAGIC"]

@@ -140,6 +140,7 @@ import numpy as np
 
 from tpc.errors import ScenarioError, SettingsError, TPCError
 from tpc.exits import DEGRADED, OK, VIOLATION, run_guarded, safe_text
+from tpc.outputs import fsync_dir
 from tpc.scenario import _SCALAR_FIELDS, MAX_UAVS, Scenario, read_scenario_file, read_toml_bounded
 from tpc.settings import Settings
 
@@ -831,19 +832,6 @@ def _schema():
     return pa.schema([(name, types[t]) for name, t in COLUMNS])
 
 
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
 def read_table(out_dir: str | Path):
     """``DIR/results.parquet`` as a pandas DataFrame (empty with the columns if there is none).
 
@@ -924,7 +912,7 @@ class ResultTable:
         except BaseException:
             tmp.unlink(missing_ok=True)
             raise
-        _fsync_dir(self.dir)
+        fsync_dir(self.dir)
 
     def close(self) -> None:
         if not self._lock.closed:

@@ -92,8 +92,7 @@ def best_on_off(scenario: Scenario, q: np.ndarray) -> tuple[float, np.ndarray]:
         return _slot_rates(np.broadcast_to(g, (K, K, on.shape[1])), on * scenario.p_max_w)
 
     if K <= EXHAUSTIVE_ON_OFF_MAX_K:
-        codes = np.arange(1, 2**K)
-        on = ((codes[None, :] >> np.arange(K)[:, None]) & 1).astype(float)  # [K, 2^K - 1]
+        on = _patterns(K)  # [K, 2^K - 1]
         r = rate(on)
         best = int(np.argmax(r))
         return float(r[best] / np.log(2.0)), on[:, best:best + 1] * scenario.p_max_w
