@@ -382,9 +382,9 @@ def test_exit_code_table(tmp_path, capsys, monkeypatch, solved, reliability, cod
         _raise(monkeypatch, tpc.pipeline, "solve", SolverError("stage 'flight': injected, nothing usable"))
     elif (code, command) == (5, "solve"):
         from tests.test_faults import FailStage
-        import tpc.convex as convex
+        import tpc.subproblem as subproblem
 
-        monkeypatch.setattr(convex, "_run_attempt", FailStage("solver_error", "flight"))
+        monkeypatch.setattr(subproblem, "_run_attempt", FailStage("solver_error", "flight"))
     elif command == "sweep" and code in (0, 1, 5):
         _fake_sweep_rows(monkeypatch, {0: [("ok", "ok")], 1: [("ok", "ok"), ("failed", None)],
                                        5: [("ok", "ok"), ("ok", "degraded")]}[code])
@@ -420,7 +420,8 @@ def test_readme_exit_code_table_is_the_one_the_code_follows():
 _LONG_SOLVE = """
 import sys, time
 import numpy as np
-from tpc.convex import Block, solve_rate_step
+from tpc.block import Block
+from tpc.subproblem import solve_rate_step
 from tpc.scenario import Scenario
 from tpc.settings import Settings
 K, M = 24, 40  # one rate step of ~5-10 s: 24 (24 - 1) 40 interference cones
@@ -436,7 +437,7 @@ q[2] += 1.0
 print("solving", flush=True)
 t0 = time.perf_counter()
 try:
-    _, _, info = solve_rate_step(Block(scenario=sc, M=M, left=start, right=start), q, np.ones((K, M)), Settings())
+    info = solve_rate_step(Block(scenario=sc, M=M, left=start, right=start), q, np.ones((K, M)), Settings()).info
 except KeyboardInterrupt:
     print("interrupted", flush=True)
     sys.exit(130)

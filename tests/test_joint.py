@@ -200,7 +200,7 @@ def test_a_detour_is_feasible_and_better_or_none(K, seed):
     true objective beats the iterate's, for every UAV of a solved small layout."""
     from tpc.algorithms.sca import block_objective, block_worst_residual
     from tpc.algorithms.silent import best_detour
-    from tpc.convex import Block
+    from tpc.block import Block
 
     sc = _small(K, seed)
     sol = solve(sc, FAST.replace(candidate_workers=1, detour_rounds=0))

@@ -11,7 +11,7 @@ from tpc import model
 from tpc.algorithms.initial import layered_path
 from tpc.algorithms.slots import lower_bound_m
 from tpc.algorithms.sca import MONOTONE_SLACK, Outcome, block_worst_residual, fpp_sca, rate_sca
-from tpc.convex import Block
+from tpc.block import Block
 from tpc.observe import Observer
 from tpc.pipeline import leg_block
 from tpc.scenario import Scenario

@@ -9,7 +9,9 @@ from hypothesis import strategies as st
 
 from tests.helpers import seed_k4
 from tpc import model
-from tpc.convex import Block, linearised_separation_m2, solve_rate_step, surrogate_rates_nats
+from tpc.block import Block
+from tpc.convex import linearised_separation_m2, surrogate_rates_nats
+from tpc.subproblem import solve_rate_step
 from tpc.settings import Settings
 
 SC = seed_k4()
@@ -102,7 +104,8 @@ def test_cvxpy_surrogate_value_matches_numpy_reference():
     qb = SC.bs_m.T.copy()[:, :, None]
     qb[2] = 120.0
     pb = np.full((K, 1), 0.7)
-    q, p, info = solve_rate_step(block, qb, pb, Settings())
+    step = solve_rate_step(block, qb, pb, Settings())
+    q, p, info = step.q, step.p, step.info
     assert info.status == "optimal"
     ref = surrogate_rates_nats(q, np.sqrt(p), qb, np.sqrt(pb), G0, BS).sum() / np.log(2)
     assert abs(info.objective - ref) <= 1e-5 * abs(ref)
@@ -125,21 +128,21 @@ def test_direct_clarabel_assembly_matches_cvxpy(x, seed):
     q_bar = qb[:, :, 1:2] + rng.normal(0, 1.0, (3, K, 1))
     q_bar[2] = np.clip(q_bar[2], 101.0, 199.0)
     p_bar = np.maximum(ab[:, 1:2], 0.05) ** 2
-    q1, p1, i1 = solve_rate_step(block, q_bar, p_bar, Settings(backend="cvxpy"))
-    q2, p2, i2 = solve_rate_step(block, q_bar, p_bar, Settings(backend="clarabel"))
-    assert q1 is not None and q2 is not None, (i1.status, i2.status)
-    assert i2.objective == pytest.approx(i1.objective, rel=1e-5, abs=1e-6)
-    np.testing.assert_allclose(p2, p1, atol=1e-4)
+    r1 = solve_rate_step(block, q_bar, p_bar, Settings(backend="cvxpy"))
+    r2 = solve_rate_step(block, q_bar, p_bar, Settings(backend="clarabel"))
+    assert r1.ok and r2.ok, (r1.info.status, r2.info.status)
+    assert r2.objective == pytest.approx(r1.objective, rel=1e-5, abs=1e-6)
+    np.testing.assert_allclose(r2.p, r1.p, atol=1e-4)
 
 
 @given(points(T=3), st.integers(0, 2**32 - 1), st.integers(0, 3))
 @settings(max_examples=15)
 def test_interference_rescaling_keeps_the_optimum(monkeypatch_module, x, seed, n_silent):
-    """Property: the rewritten rate step (tpc.convex.interference_scaling, forced here on ordinary
+    """Property: the rewritten rate step (tpc.subproblem.interference_scaling, forced here on ordinary
     data by a threshold of 0: V_hat = coef V, silent links' a fixed to 0 and their cones replaced by
     ell >= 0) has the same optimal surrogate value and powers as the original program (1e-5
     relative), in the direct assembly and the CVXPY reference alike."""
-    import tpc.convex as convex
+    import tpc.subproblem as subproblem
 
     qb, ab = x
     rng = np.random.default_rng(seed)
@@ -151,14 +154,15 @@ def test_interference_rescaling_keeps_the_optimum(monkeypatch_module, x, seed, n
     p_bar = np.maximum(ab[:, 1:2], 0.05) ** 2
     p_bar[:n_silent] = 0.0  # exactly silent links at the expansion point
     ref = solve_rate_step(block, q_bar, p_bar, Settings())
-    assert ref[0] is not None, ref[2].status
+    assert ref.ok, ref.info.status
     with monkeypatch_module.context() as m:
-        m.setattr(convex, "INTERFERENCE_COEF_MAX", 0.0)
+        m.setattr(subproblem, "INTERFERENCE_COEF_MAX", 0.0)
         for backend in ("clarabel", "cvxpy"):
-            q, p, info = solve_rate_step(block, q_bar, p_bar, Settings(backend=backend))
-            assert q is not None, (backend, info.status)
-            assert info.objective == pytest.approx(ref[2].objective, rel=1e-5, abs=1e-6)
-            np.testing.assert_allclose(p, ref[1], atol=1e-4)
+            step = solve_rate_step(block, q_bar, p_bar, Settings(backend=backend))
+            p = step.p
+            assert step.ok, (backend, step.info.status)
+            assert step.objective == pytest.approx(ref.objective, rel=1e-5, abs=1e-6)
+            np.testing.assert_allclose(p, ref.p, atol=1e-4)
             assert np.all(p[:n_silent] <= 1e-12 * sc.p_max_w)  # fixed to 0 (CVXPY's equality: to ~1e-18 in a)
 
 
@@ -171,13 +175,13 @@ def monkeypatch_module():
 def test_rescaling_is_off_for_ordinary_data():
     """gamma_hat = 1e3 for the seed's radio values: no interference coefficient reaches the
     threshold, so ordinary programs are the original ones, bit for bit."""
-    from tpc.convex import INTERFERENCE_COEF_MAX, _Scaled, interference_scaling
+    from tpc.subproblem import INTERFERENCE_COEF_MAX, Scaled, interference_scaling
 
     block = Block(scenario=SC, M=1, left=SC.uav_start_m.T.copy(), right=SC.uav_start_m.T.copy())
-    s = _Scaled(block, Settings())
+    s = Scaled.from_block(block, Settings())
     assert s.gamma < INTERFERENCE_COEF_MAX
     q = SC.uav_start_m.T[:, :, None] / Settings().length_scale_m
     for a in (np.ones((K, 1)), np.zeros((K, 1)), np.eye(K)[:, :1]):
         assert not interference_scaling(s, q, a).rewritten
-    big = _Scaled(Block(scenario=SC.replace(p_max_w=1e10), M=1, left=block.left, right=block.right), Settings())
+    big = Scaled.from_block(Block(scenario=SC.replace(p_max_w=1e10), M=1, left=block.left, right=block.right), Settings())
     assert interference_scaling(big, q, np.eye(K)[:, :1]).rewritten

@@ -38,8 +38,8 @@ import numpy as np
 from tpc.algorithms.assembly import assemble
 from tpc.algorithms.power import allocate_power
 from tpc.algorithms.sca import LoopResult, rate_sca
+from tpc.block import Block
 from tpc.checker import check, require_feasible
-from tpc.convex import Block
 from tpc.errors import InfeasibleScenarioError, TPCError
 from tpc.observe import Observer
 from tpc.pipeline import (HoverPoints, Solution, StageReport, _full_initial, fewest_slots, find_hover_points,

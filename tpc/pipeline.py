@@ -21,8 +21,8 @@ from tpc.algorithms.initial import layer_altitudes_m, layered_path
 from tpc.algorithms.power import top_on_off
 from tpc.algorithms.sca import LoopResult, Outcome, block_worst_residual, fpp_sca, rate_sca
 from tpc.algorithms.slots import candidate_order, slots_needed
+from tpc.block import Block
 from tpc.checker import CheckReport, check, require_feasible
-from tpc.convex import Block
 from tpc.errors import InfeasibleScenarioError
 from tpc.observe import Observer
 from tpc.scenario import Scenario

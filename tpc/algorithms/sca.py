@@ -15,9 +15,10 @@ import numpy as np
 
 from tpc import model
 from tpc.algorithms.power import allocate_power, polish_power
-from tpc.convex import Block, SolveInfo, solve_fpp_step, solve_rate_step
+from tpc.block import Block, SolveInfo
 from tpc.observe import Observer
 from tpc.settings import Settings
+from tpc.subproblem import solve_fpp_step, solve_rate_step
 
 #: Slack, relative to the objective, by which an SCA step may lose true objective before it is
 #: rejected as a solver inaccuracy (the surrogate is a global minoriser: exact steps never lose).
@@ -240,9 +241,10 @@ def rate_sca(
             p_exp = allocate_power(block.scenario, q_exp, p_exp)
         elif polish and settings.power_polish_steps and not fix_power and last_change <= settings.power_polish_below:
             p_exp = polish_power(block.scenario, q_exp, p_exp, settings.power_polish_steps)
-        qn, pn, info = solve_rate_step(
+        step = solve_rate_step(
             block, q_exp, p_exp, settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
         )
+        qn, pn, info = step.q, step.p, step.info
         wall = time.perf_counter() - t0
         if qn is None:
             hist.append(_record(it, info, False, sur=info.objective, min_sep=_min_sep(q), wall=wall))
@@ -347,7 +349,8 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
     outcome, reason, slack = Outcome.INFEASIBLE, f"slack still positive after {settings.fpp_max_iter} iterations", None
     for it in range(start_iteration + 1, start_iteration + settings.fpp_max_iter + 1):
         t0 = time.perf_counter()
-        qn, sn, info = solve_fpp_step(block, q, settings)
+        step = solve_fpp_step(block, q, settings)
+        qn, sn, info = step.q, step.slack, step.info
         wall = time.perf_counter() - t0
         if qn is None:
             hist.append(_record(it, info, False, min_sep=_min_sep(q), wall=wall))

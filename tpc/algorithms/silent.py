@@ -23,7 +23,7 @@ import numpy as np
 
 from tpc import model
 from tpc.algorithms.power import allocate_power
-from tpc.convex import Block
+from tpc.block import Block
 from tpc.scenario import Scenario
 
 #: Relative margin by which a detour stays inside the speed and altitude limits (so the convex

@@ -1,0 +1,603 @@
+"""One backend-neutral description of each convex subproblem of the SCA (model §4, §8), and the
+one solve policy (attempts, statuses, retries) that runs it.
+
+A description holds everything the cone program is made of, computed once: the block's data in
+solver units (:class:`Scaled`: lengths / L, powers / P_max), the variable layout, and for each
+constraint family its coefficients and cone kind, with every rescaling already applied (the
+exponential cones see u / u_bar, the interference terms V_hat = s V of
+:func:`interference_scaling`). Both backends consume the same object: :mod:`tpc.clarabel_direct`
+lays it out as ``min c'x  s.t.  A x + s = b,  s in K`` for Clarabel, :mod:`tpc.convex` writes it
+as a readable ``cvxpy.Problem`` (and hands that to Clarabel or SCS). So the two are one cone
+program, and a catalogue test (``tests/test_subproblems.py``) checks that they agree.
+
+Subproblem kinds:
+
+- :class:`RateStep`, problem (18) linearised at (q_bar, p_bar): maximise sum_n w_n sum_k R_tilde
+  subject to (1), (2a), (2b), (4) and the linearised (3); ``fix_power`` and ``fix_trajectory``
+  give the trajectory-only and power-only variants.
+- :class:`FppStep`, the FPP-SCA step (seed eq. 22): minimise the slack of the linearised
+  separation subject to (1), (2a), (2b).
+
+Separation rows are built over ``Block.pairs`` (all pairs by default).
+
+Variable layout (column blocks, each in (k, n) row-major order, index k*M + n):
+    rate: x, y, z (K M each) | a (K M) | w (K M) | v (K (K-1) M, order (k, j != k, n)) | t (K M)
+    FPP:  x, y, z | slack (P M) for the P pairs of the block.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any
+
+import numpy as np
+
+from tpc.block import Block, SolveInfo
+from tpc.settings import Settings
+
+# ---- the block in solver units -------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Scaled:
+    """A block's data in solver units: lengths / L (``settings.length_scale_m``), powers / P_max.
+
+    Margins (``settings.margin``) are applied here, once: speed and altitude limits are tightened
+    by it and the separation distance is widened by it.
+    """
+
+    L: float  # m, the length unit
+    K: int
+    M: int
+    margin: float  # relative solver margin
+    bs: np.ndarray  # [K, 3] BS positions / L
+    gamma: float  # gamma_hat = gamma_0 P_max / L^2
+    left: np.ndarray  # [3, K] / L
+    right: np.ndarray | None  # [3, K] / L
+    step_level: np.ndarray  # [transitions] level distance per transition / L
+    step_up: np.ndarray  # [transitions]
+    step_down: np.ndarray  # [transitions]
+    z_lo: float
+    z_hi: float
+    dmin2: float  # (d_min (1 + margin) / L)^2
+
+    @classmethod
+    def from_block(cls, block: Block, settings: Settings) -> "Scaled":
+        """Scale ``block`` by ``settings.length_scale_m`` and apply ``settings.margin``."""
+        sc = block.scenario
+        L = settings.length_scale_m
+        margin = settings.margin
+        steps = block.steps()
+        return cls(
+            L=L, K=sc.K, M=block.M, margin=margin, bs=sc.bs_m / L, gamma=sc.gamma0_per_w * sc.p_max_w / L**2,
+            left=block.left / L, right=None if block.right is None else block.right / L,
+            step_level=sc.v_level_mps * sc.slot_s * steps / L * (1.0 - margin),
+            step_up=sc.v_ascend_mps * sc.slot_s * steps / L * (1.0 - margin),
+            step_down=sc.v_descend_mps * sc.slot_s * steps / L * (1.0 - margin),
+            z_lo=(sc.h_min_m + margin * sc.h_max_m) / L, z_hi=sc.h_max_m * (1.0 - margin) / L,
+            dmin2=(sc.d_min_m * (1.0 + margin) / L) ** 2,
+        )
+
+
+# ---- interference scaling (model §8) -----------------------------------------------------------
+
+#: Largest objective coefficient gamma_hat / (1 + I_bar_k) an interference term may carry before
+#: the rate step is rewritten (:func:`interference_scaling`). Clarabel's equilibration rescales
+#: rows and columns by at most 1e4 (``equilibrate_max_scaling``), so coefficients beyond that
+#: relative to the rate terms (O(1)) cannot be balanced. gamma_hat = gamma_0 P_max / L^2 is 1e3
+#: for the seed's radio values, so no ordinary scenario reaches it.
+INTERFERENCE_COEF_MAX = 1e4
+
+
+@dataclasses.dataclass(frozen=True)
+class InterferenceScaling:
+    """How the interference terms of one rate step are posed (:func:`interference_scaling`).
+
+    scale: [K, M] factor s_k[n]: the solver variable is V_hat = s V, so the objective carries
+    gamma_hat / ((1 + I_bar) s) per term and the cone V_hat ell >= s a_j^2. silent: [K, M] links
+    with a_bar exactly 0 at the expansion point (only marked when rewritten): their a_j is fixed
+    to 0 and their interference cones are replaced by ell_jk >= 0."""
+
+    rewritten: bool
+    scale: np.ndarray  # [K, M]
+    silent: np.ndarray  # [K, M] bool
+
+
+def interference_scaling(s: Scaled, x_bar: np.ndarray, a_bar: np.ndarray,
+                         fix_power: bool = False) -> InterferenceScaling:
+    """Pose the interference terms of a rate step so the cone program stays well scaled; the
+    mathematics (optimal value, and an optimal point of the original program) is unchanged.
+
+    The linearised interference term of link k costs gamma_hat / (1 + I_bar_k) per unit of
+    V_jk >= a_j^2 / ell_jk. With a huge gamma_hat (P_max = 1e10 W, noise -250 dBm/Hz, ...) and
+    the interferers of k (nearly) silent, that coefficient is ~gamma_hat = 1e13 while V is
+    ~1e-13 or 0, and Clarabel reports 'unbounded' or a numerical error. When some coefficient
+    exceeds :data:`INTERFERENCE_COEF_MAX`, every interference term is rewritten:
+
+    - V_hat = coef_k V (a change of variables): each term's objective coefficient becomes the
+      slot weight, and the cone reads V_hat ell >= coef_k a_j^2;
+    - a link with a_bar_j = 0 exactly: its amplitude enters no rate term (c1 = 2 gamma a_bar /
+      d_bar = 0) and only costs interference, so every optimum has a_j = 0 and V_jk = 0; a_j is
+      fixed to 0 and its cones become the one constraint they still imposed, ell_jk >= 0.
+
+    Below the threshold nothing changes (the program is bit-identical), so every result on
+    ordinary inputs is as before.
+
+    Parameters
+    ----------
+    s : Scaled
+        The block in solver units.
+    x_bar : np.ndarray
+        [3, K, M] expansion point, scaled positions.
+    a_bar : np.ndarray
+        [K, M] expansion amplitudes sqrt(p / P_max) in [0, 1].
+    fix_power : bool
+        The amplitudes are held fixed (no link is marked silent).
+
+    Returns
+    -------
+    InterferenceScaling
+    """
+    K, M = a_bar.shape
+    ones, none = np.ones((K, M)), np.zeros((K, M), dtype=bool)
+    if K < 2:
+        return InterferenceScaling(False, ones, none)
+    g = x_bar[:, :, None, :] - s.bs.T[:, None, :, None]  # [3, j, k, M]
+    d_bar = np.einsum("cjkm,cjkm->jkm", g, g)  # [j, k, M]
+    off = ~np.eye(K, dtype=bool)[:, :, None]
+    i_bar = s.gamma * np.sum(np.where(off, a_bar[:, None, :] ** 2 / d_bar, 0.0), axis=0)  # [k, M]
+    coef = s.gamma / (1.0 + i_bar)  # [k, M]
+    if not coef.max() > INTERFERENCE_COEF_MAX:
+        return InterferenceScaling(False, ones, none)
+    return InterferenceScaling(True, coef, none if fix_power else (a_bar == 0.0))
+
+
+# ---- variable layout and constraint families ---------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Layout:
+    """Column indices of each variable block (see the module docstring); None = block absent."""
+
+    n_var: int
+    x: tuple[np.ndarray, np.ndarray, np.ndarray]  # [K, M] each: scaled x, y, z
+    a: np.ndarray | None = None  # [K, M] amplitudes
+    w: np.ndarray | None = None  # [K, M] epigraph of ||x_k - x_bar_k||^2
+    v: np.ndarray | None = None  # [K, K-1, M] interference epigraphs V_hat (k, j != k, n)
+    t: np.ndarray | None = None  # [K, M] log terms, t <= ln u
+    slack: np.ndarray | None = None  # [P, M] separation slack (FPP)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Separation:
+    """Linearised separation (eq. 17) over the block's pairs, one nonnegative row per (pair, slot):
+
+    sum_c 2 db[c] (x_k - x_j)[c] - sq >= dmin2 (- slack in the FPP step),
+    with db = x_bar_k - x_bar_j and sq = ||db||^2."""
+
+    j: np.ndarray  # [P] int
+    k: np.ndarray  # [P] int
+    db: np.ndarray  # [3, P, M]
+    sq: np.ndarray  # [P, M]
+    dmin2: float
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Interference:
+    """The linearised interference terms (model §4) for K > 1, after :func:`interference_scaling`.
+
+    For each (k, j != k, n), ell = lconst + 2 sum_c gl[c] x_j[c] (the tangent of d_jk). Where
+    ``keep``: a rotated cone (V_hat + ell, 2 root a_j, V_hat - ell) in SOC3, i.e.
+    V_hat ell >= root^2 a_j^2. Elsewhere (a silent transmitter): ell >= 0 and V_hat = 0.
+    Objective: minus sum cost[k, n] V_hat[k, j, n] (cost includes the slot weight and norm)."""
+
+    jj: np.ndarray  # [K, K-1] int, the transmitters j != k of each receiver k
+    lconst: np.ndarray  # [K, K-1, M]
+    gl: tuple[np.ndarray, np.ndarray, np.ndarray]  # [K, K-1, M] each
+    keep: np.ndarray  # [K, K-1, M] bool
+    root: np.ndarray  # [K, K-1, M] sqrt(scale_k)
+    coef: np.ndarray  # [K, M] gamma_hat / (1 + I_bar_k) / scale_k
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RateCones:
+    """The rate terms: one exponential cone (t - ln u_bar, 1, u / u_bar) per (k, n), i.e.
+    t <= ln u, where u / u_bar = u0 + sum_j (ca a_j - cw w_j - sum_c cx[c] x_j[c]) is the first
+    log argument of the surrogate divided by its value u_bar at the expansion point (model §8)."""
+
+    u_bar: np.ndarray  # [K, M]
+    log_u_bar: np.ndarray  # [K, M]
+    u0: np.ndarray  # [K, M]
+    ca: np.ndarray  # [j, k, M]
+    cw: np.ndarray  # [j, k, M]
+    cx: tuple[np.ndarray, np.ndarray, np.ndarray]  # [j, k, M] each
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RateStep:
+    """Problem (18) on a block, linearised at (x_bar, a_bar), in solver units.
+
+    The objective is ``norm * (sum_{k,n} w_n t_kn - sum cost V_hat)`` (maximised); its optimal
+    value ``raw`` maps to sum_n w_n sum_k R_tilde in nats as ``raw / norm + const``.
+    """
+
+    block: Block
+    settings: Settings
+    scaled: Scaled
+    x_bar: np.ndarray  # [3, K, M] scaled
+    a_bar: np.ndarray  # [K, M]
+    weights: np.ndarray  # [M]
+    layout: Layout
+    fix_a: np.ndarray | None  # [K, M] amplitudes held fixed, or None
+    fix_trajectory: bool
+    silent: np.ndarray  # [K, M] bool, amplitudes fixed to 0 (interference_scaling)
+    separation: Separation | None  # None when fix_trajectory or K = 1
+    interference: Interference | None  # None when K = 1
+    rates: RateCones
+    norm: float  # 1 / (K sum w)
+    const: float  # nats
+    scaling: InterferenceScaling
+    cache: dict[str, Any] = dataclasses.field(default_factory=dict, repr=False)  # per-backend builds
+    kind: str = "rate"
+
+    def objective_nats(self, raw: float) -> float:
+        """sum_n w_n sum_k R_tilde in nats from the scaled program's optimal (maximised) value."""
+        return raw / self.norm + self.const
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FppStep:
+    """The FPP-SCA step (seed eq. 22) on a block, linearised at x_bar, in solver units: minimise
+    sum(slack) / dmin2 over (1), (2a), (2b) and the slackened separation, slack >= 0."""
+
+    block: Block
+    settings: Settings
+    scaled: Scaled
+    x_bar: np.ndarray  # [3, K, M] scaled
+    layout: Layout
+    separation: Separation
+    cache: dict[str, Any] = dataclasses.field(default_factory=dict, repr=False)
+    kind: str = "fpp"
+
+
+def _separation(s: Scaled, block: Block, x_bar: np.ndarray) -> Separation:
+    j, k = block.pair_index()
+    db = x_bar[:, k, :] - x_bar[:, j, :]  # [3, P, M]
+    return Separation(j=j, k=k, db=db, sq=np.einsum("cpm,cpm->pm", db, db), dmin2=s.dmin2)
+
+
+def _check_point(name: str, x: np.ndarray, shape: tuple[int, ...]) -> None:
+    """A wrong shape would otherwise surface as a broadcasting error deep in the assembly."""
+    if np.shape(x) != shape:
+        raise ValueError(f"{name}: expected shape {shape}, got {np.shape(x)}")
+
+
+def describe_rate_step(
+    block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
+    fix_trajectory: bool = False,
+) -> RateStep:
+    """The rate step (problem 18) on ``block``, linearised at (q_bar, p_bar).
+
+    Parameters
+    ----------
+    block : Block
+        The free slots, their anchors, weights and separation pairs.
+    q_bar : np.ndarray
+        [3, K, M] expansion positions in metres.
+    p_bar : np.ndarray
+        [K, M] expansion powers in W.
+    settings : Settings
+        Length scale, margin, solver tolerances and backend.
+    fix_power : np.ndarray or None
+        [K, M] powers in W held fixed (trajectory-only variant).
+    fix_trajectory : bool
+        Hold the positions at q_bar (power-only variant).
+
+    Returns
+    -------
+    RateStep
+        The cone program, with its coefficients computed once.
+    """
+    sc = block.scenario
+    K, M = sc.K, block.M
+    _check_point("q_bar", q_bar, (3, K, M))
+    _check_point("p_bar", p_bar, (K, M))
+    if fix_power is not None:
+        _check_point("fix_power", fix_power, (K, M))
+    s = Scaled.from_block(block, settings)
+    x_bar = q_bar / s.L
+    a_bar = np.sqrt(np.clip(p_bar / sc.p_max_w, 0.0, 1.0))  # [K, M]
+    fix_a = None if fix_power is None else np.sqrt(np.clip(fix_power / sc.p_max_w, 0.0, 1.0))
+    w = block.w()
+
+    KM = K * M
+    idx = np.arange(KM).reshape(K, M)
+    nV = K * (K - 1) * M
+    layout = Layout(
+        n_var=6 * KM + nV, x=tuple(idx + c * KM for c in range(3)), a=idx + 3 * KM, w=idx + 4 * KM,
+        v=(np.arange(nV) + 5 * KM).reshape(K, K - 1, M) if K > 1 else None, t=idx + 5 * KM + nV,
+    )
+    separation = _separation(s, block, x_bar) if (not fix_trajectory and K > 1) else None
+    scaling = interference_scaling(s, x_bar, a_bar, fix_power=fix_a is not None)
+
+    g = x_bar[:, :, None, :] - s.bs.T[:, None, :, None]  # [3, j, k, M]
+    d_bar = np.einsum("cjkm,cjkm->jkm", g, g)  # [j, k, M]
+    off = ~np.eye(K, dtype=bool)
+    i_bar = s.gamma * np.sum(np.where(off[:, :, None], a_bar[:, None, :] ** 2 / d_bar, 0.0), axis=0)  # [k, M]
+    c1 = 2.0 * s.gamma * a_bar[:, None, :] / d_bar  # [j, k, M]
+    c2 = s.gamma * a_bar[:, None, :] ** 2 / d_bar**2  # [j, k, M]
+    gx = np.einsum("cjkm,cjm->jkm", g, x_bar)  # g . x_bar_j  [j, k, M]
+
+    interference = None
+    if K > 1:
+        jj = np.array([[j for j in range(K) if j != k] for k in range(K)])  # [K, K-1]
+        kk = np.repeat(np.arange(K)[:, None], K - 1, axis=1)
+        keep = ~scaling.silent[jj, :]  # [K, K-1, M]
+        interference = Interference(
+            jj=jj, lconst=(d_bar - 2.0 * gx)[jj, kk, :], gl=tuple(g[c][jj, kk, :] for c in range(3)), keep=keep,
+            root=np.broadcast_to(np.sqrt(scaling.scale)[:, None, :], keep.shape),
+            coef=s.gamma / (1.0 + i_bar) / scaling.scale,
+        )
+
+    # u / u_bar: u_bar = 1 + gamma sum_j a_bar_j^2 / d_bar_jk is u at the expansion point (1 +
+    # SNR-like, up to ~1e3), so the cone sees u / u_bar ~ 1: the same feasible set, better
+    # conditioned (Clarabel's equilibration scales a whole exp cone by one factor, so it cannot do
+    # this per entry); about 20% fewer interior-point iterations.
+    u_bar = 1.0 + s.gamma * np.sum(a_bar[:, None, :] ** 2 / d_bar, axis=0)  # [k, M]
+    inv = (1.0 / u_bar)[None, :, :]  # [1, k, M]
+    rates = RateCones(
+        u_bar=u_bar, log_u_bar=np.log(u_bar), u0=(1.0 + np.sum(2.0 * c2 * gx - c2 * d_bar, axis=0)) / u_bar,
+        ca=c1 * inv, cw=c2 * inv, cx=tuple(2.0 * c2 * g[c] * inv for c in range(3)),
+    )
+    return RateStep(
+        block=block, settings=settings, scaled=s, x_bar=x_bar, a_bar=a_bar, weights=w, layout=layout, fix_a=fix_a,
+        fix_trajectory=fix_trajectory, silent=scaling.silent, separation=separation, interference=interference,
+        rates=rates, norm=1.0 / (K * float(np.sum(w))),
+        const=float(np.sum(w[None, :] * (-np.log1p(i_bar) + i_bar / (1.0 + i_bar)))), scaling=scaling,
+    )
+
+
+def describe_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> FppStep:
+    """The FPP-SCA step (seed eq. 22) on ``block``, linearised at q_bar.
+
+    Parameters
+    ----------
+    block : Block
+        The free slots, their anchors and separation pairs.
+    q_bar : np.ndarray
+        [3, K, M] expansion positions in metres.
+    settings : Settings
+        Length scale, margin, solver tolerances and backend.
+
+    Returns
+    -------
+    FppStep
+    """
+    K, M = block.scenario.K, block.M
+    _check_point("q_bar", q_bar, (3, K, M))
+    s = Scaled.from_block(block, settings)
+    x_bar = q_bar / s.L
+    separation = _separation(s, block, x_bar)
+    KM = K * M
+    idx = np.arange(KM).reshape(K, M)
+    P = separation.j.size
+    layout = Layout(n_var=3 * KM + P * M, x=tuple(idx + c * KM for c in range(3)),
+                    slack=(np.arange(P * M) + 3 * KM).reshape(P, M))
+    return FppStep(block=block, settings=settings, scaled=s, x_bar=x_bar, layout=layout, separation=separation)
+
+
+# ---- the solve policy --------------------------------------------------------------------------
+
+#: What a stage does with each solver status (CVXPY's names for Clarabel's raw statuses:
+#: Solved -> optimal, AlmostSolved -> optimal_inaccurate, MaxIterations/MaxTime -> user_limit,
+#: NumericalError/InsufficientProgress/Unsolved -> solver_error, (Almost)PrimalInfeasible ->
+#: infeasible(_inaccurate), (Almost)DualInfeasible -> unbounded(_inaccurate)).
+#: "accept": use the point (it must still pass the exact checker and, for SCA, not lose
+#: objective); "retry": next attempt of SOLVE_ATTEMPTS; "stop": no retry can help (FPP-SCA reads
+#: "infeasible" as "the margin-tightened speed and altitude limits admit no path": not a proof for
+#: the scenario, whose stay-at-start trajectory is always feasible). Every SCA subproblem expanded
+#: at a feasible point is feasible and bounded, so infeasible/unbounded there are numerical
+#: trouble and are retried too.
+STATUS_POLICY: dict[str, str] = {
+    "optimal": "accept",
+    "optimal_inaccurate": "accept",
+    "user_limit": "retry",
+    "solver_error": "retry",
+    "infeasible": "retry",
+    "infeasible_inaccurate": "retry",
+    "unbounded": "retry",
+    "unbounded_inaccurate": "retry",
+}
+
+#: The attempts, in order: Clarabel as configured; Clarabel with 4x the iterations and 100x looser
+#: tolerances; SCS (a first-order method, robust but less accurate: its point usually needs the
+#: exact checker's blessing, which the SCA loops ask for anyway).
+SOLVE_ATTEMPTS = ("clarabel", "clarabel-relaxed", "scs")
+
+
+@dataclasses.dataclass(frozen=True)
+class AttemptOptions:
+    """Solver options of one attempt: Clarabel's ``tol_gap_abs = tol_gap_rel = tol_feas = tol`` and
+    ``max_iter``, or SCS's ``eps_abs = eps_rel = tol`` and ``max_iters``."""
+
+    solver: str  # "clarabel" or "scs"
+    tol: float
+    max_iter: int
+
+
+def attempt_options(attempt: str, settings: Settings) -> AttemptOptions:
+    """The one definition of what each entry of :data:`SOLVE_ATTEMPTS` asks of its solver."""
+    if attempt == "clarabel":
+        return AttemptOptions("clarabel", settings.solver_tol, settings.solver_max_iter)
+    if attempt == "clarabel-relaxed":
+        return AttemptOptions("clarabel", min(1e-4, settings.solver_tol * 100), 4 * settings.solver_max_iter)
+    if attempt == "scs":
+        return AttemptOptions("scs", 1e-7, 20000)
+    raise ValueError(f"solve attempt: unknown attempt {attempt!r}; expected one of {SOLVE_ATTEMPTS}")
+
+
+@dataclasses.dataclass
+class Attempt:
+    """One solver attempt on a description, in solver units (lengths / L). ``objective`` is the
+    scaled program's optimal value: rate step maximised ``norm * (...)``, FPP step
+    sum(slack) / dmin2. Mutable on purpose: fault-injection tests damage a real attempt's point."""
+
+    status: str
+    x: np.ndarray | None = None  # [3, K, M]
+    a: np.ndarray | None = None  # [K, M] (rate step)
+    slack: np.ndarray | None = None  # [P, M] (FPP step)
+    objective: float | None = None
+    solve_time_s: float = 0.0
+    iterations: int | None = None
+    compile_time_s: float = 0.0
+    detail: str = ""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class StepResult:
+    """The answer of one convex step, in SI units.
+
+    q: [3, K, M] positions in m; p: [K, M] powers in W (rate step); slack: [P, M] separation slack
+    in m^2 (FPP step, over the block's pairs); all None when no attempt returned a usable point.
+    objective: sum_n w_n sum_k R_tilde in bit/s/Hz (rate step) or the slack sum in m^2 (FPP step),
+    None without a point. info: status, times, retries.
+    """
+
+    q: np.ndarray | None
+    p: np.ndarray | None
+    slack: np.ndarray | None
+    objective: float | None
+    info: SolveInfo
+
+    @property
+    def ok(self) -> bool:
+        """A usable point was returned."""
+        return self.q is not None
+
+
+Description = RateStep | FppStep
+
+
+def _run_attempt(desc: Description, attempt: str) -> Attempt:
+    """The one place an attempt reaches a solver (fault-injection tests patch this). SCS attempts,
+    and every attempt under ``backend = "cvxpy"``, go through CVXPY; the others through the
+    direct Clarabel assembly."""
+    if desc.settings.backend == "clarabel" and attempt != "scs":
+        from tpc import clarabel_direct
+
+        return clarabel_direct.solve_attempt(desc, attempt)
+    from tpc import convex
+
+    return convex.solve_attempt(desc, attempt)
+
+
+def _attempts(desc: Description, *, stop_on_infeasible: bool) -> tuple[Attempt | None, SolveInfo]:
+    """Run the attempts under :data:`STATUS_POLICY`; ``info.retries`` lists every failed one."""
+    t0 = time.perf_counter()
+    retries: list[dict[str, str]] = []
+    solve_t, comp_t, used, last = 0.0, 0.0, None, None
+    for attempt in SOLVE_ATTEMPTS:
+        res = _run_attempt(desc, attempt)
+        last = res
+        solve_t += res.solve_time_s
+        comp_t += res.compile_time_s
+        decision = STATUS_POLICY.get(res.status, "retry")
+        if stop_on_infeasible and res.status == "infeasible":
+            decision = "stop"
+        if decision == "accept" and res.x is not None:
+            used = attempt
+            break
+        retries.append({"attempt": attempt, "status": res.status, "detail": res.detail, "decision": decision})
+        if decision == "stop":
+            break
+    info = SolveInfo(status=last.status, objective=None, solve_time_s=solve_t, compile_time_s=comp_t,
+                     wall_time_s=time.perf_counter() - t0, solver_iterations=last.iterations,
+                     retries=retries, solver=used)
+    return (last if used else None), info
+
+
+def solve_step(desc: Description, *, backend: str | None = None) -> StepResult:
+    """Solve a description under the one attempt policy and return the answer in SI units.
+
+    Parameters
+    ----------
+    desc : RateStep or FppStep
+        From :func:`describe_rate_step` or :func:`describe_fpp_step`.
+    backend : {"clarabel", "cvxpy"} or None
+        Overrides ``desc.settings.backend`` (the same description, solved by the other backend).
+
+    Returns
+    -------
+    StepResult
+    """
+    if backend is not None and backend != desc.settings.backend:
+        desc = dataclasses.replace(desc, settings=desc.settings.replace(backend=backend), cache={})
+    sc = desc.block.scenario
+    L = desc.scaled.L
+    if desc.kind == "rate":
+        res, info = _attempts(desc, stop_on_infeasible=False)
+        if res is None:
+            return StepResult(None, None, None, None, info)
+        objective = desc.objective_nats(res.objective) / np.log(2.0)
+        a = np.clip(res.a, 0.0, 1.0)
+        return StepResult(res.x * L, sc.p_max_w * a**2, None, objective,
+                          dataclasses.replace(info, objective=objective))
+    res, info = _attempts(desc, stop_on_infeasible=True)
+    if res is None:
+        return StepResult(None, None, None, None, info)
+    objective = res.objective * desc.scaled.dmin2 * L**2
+    return StepResult(res.x * L, None, np.maximum(res.slack, 0.0) * L**2, objective,
+                      dataclasses.replace(info, objective=objective))
+
+
+def solve_rate_step(
+    block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
+    fix_trajectory: bool = False,
+) -> StepResult:
+    """One SCA step of problem (18) on a block, expanded at (q_bar, p_bar).
+
+    Maximises sum_n w_n sum_k R_tilde_k[n] subject to (1), (2a), (2b), (4) and the linearised (3)
+    over ``block.pairs``.
+
+    Parameters
+    ----------
+    block : Block
+    q_bar : np.ndarray
+        [3, K, M] expansion positions in m.
+    p_bar : np.ndarray
+        [K, M] expansion powers in W.
+    settings : Settings
+    fix_power : np.ndarray or None
+        [K, M] W held fixed (trajectory-only ablation).
+    fix_trajectory : bool
+        Hold the positions at q_bar (power-only ablation).
+
+    Returns
+    -------
+    StepResult
+        q [3, K, M] m, p [K, M] W, objective (the surrogate's optimal value, sum_n w_n sum_k
+        R_tilde in bit/s/Hz), info; q and p are None when no attempt returned a solution.
+    """
+    return solve_step(describe_rate_step(block, q_bar, p_bar, settings, fix_power=fix_power,
+                                         fix_trajectory=fix_trajectory))
+
+
+def solve_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> StepResult:
+    """One FPP-SCA step (seed eq. 22, Mehanna et al. 2015): minimise the total slack >= 0 of the
+    linearised separation (eq. 21) over ``block.pairs`` subject to (1), (2a), (2b).
+
+    Parameters
+    ----------
+    block : Block
+    q_bar : np.ndarray
+        [3, K, M] expansion positions in m.
+    settings : Settings
+
+    Returns
+    -------
+    StepResult
+        q [3, K, M] m, slack [P, M] m^2, objective (the slack sum in m^2), info; "infeasible"
+        stops the attempts (no retry can help).
+    """
+    return solve_step(describe_fpp_step(block, q_bar, settings))
