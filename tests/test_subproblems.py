@@ -1,0 +1,246 @@
+"""A catalogue of convex steps, in the style of cvxpy's ``solver_test_helpers``: each case is one
+backend-neutral description (tpc.subproblem) solved by both backends (direct Clarabel assembly
+and CVXPY + Clarabel); their objective, positions and powers must agree to the stated tolerances,
+and every returned point must satisfy the block's constraints exactly (model.residuals).
+
+The catalogue is solved with tight solver tolerances (TIGHT: 1e-11), so a disagreement means two
+different programs, not two stopping points: objective 1e-8 relative, positions 2e-3 m, powers
+1e-5 P_max (measured worst gaps: 4e-10, 1.3e-4 m, 4e-7 P_max; positions are the loosest because
+some directions are nearly flat, e.g. a UAV far from every BS). At the default tolerance (1e-8)
+the objectives agree to 2e-6 relative (measured worst: 2e-7).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+import numpy as np
+import pytest
+
+from tests.helpers import seed_k4, tiny
+from tpc import model
+from tpc.algorithms.sca import block_worst_residual
+from tpc.block import Block, all_pairs
+from tpc.pipeline import hover_block
+from tpc.settings import Settings
+from tpc.subproblem import (FppStep, RateStep, describe_fpp_step, describe_rate_step, solve_rate_step, solve_step)
+
+TIGHT = Settings(solver_tol=1e-11, solver_max_iter=500)
+OBJ_RTOL = 1e-8
+Q_ATOL_M = 2e-3
+P_ATOL_REL = 1e-5  # of P_max
+OBJ_RTOL_DEFAULT = 2e-6  # at Settings()'s solver_tol
+CHECK_TOL = Settings().check_tol
+
+
+def _line(K: int, spacing: float = 60.0, **overrides):
+    """K UAVs on a line, each BS 150 m away diagonally (so every link wants to move)."""
+    starts = [[spacing * k, 0.0, 150.0] for k in range(K)]
+    bss = [[spacing * k + 150.0 * (-1) ** k, 150.0, 0.0] for k in range(K)]
+    return tiny(K=K, N=21, uav_start_m=starts, bs_m=bss, **overrides)
+
+
+def _hover(K: int, settings: Settings) -> RateStep:
+    """One free slot reachable from the start and back (the hover stage), K = 1, 2 or 4."""
+    sc = seed_k4() if K == 4 else _line(K)
+    block = hover_block(sc)
+    start = sc.uav_start_m.T[:, :, None].copy()
+    return describe_rate_step(block, start, np.full((K, 1), 0.5 * sc.p_max_w), settings)
+
+
+def _flight(K: int, settings: Settings, M: int = 5) -> RateStep:
+    """M free slots after the start, no right anchor, expanded at the start: every UAV flies toward
+    its far BS, so the level-speed rows bind."""
+    sc = _line(K)
+    start = sc.uav_start_m.T.copy()
+    block = Block(scenario=sc, M=M, left=start, right=None)
+    q_bar = np.repeat(start[:, :, None], M, axis=2)
+    return describe_rate_step(block, q_bar, np.full((K, M), sc.p_max_w), settings)
+
+
+def _fix_power(settings: Settings) -> RateStep:
+    d = _flight(2, settings, M=3)
+    p = np.array([[1.0, 0.4, 0.7], [0.2, 0.9, 0.5]]) * d.block.scenario.p_max_w
+    return describe_rate_step(d.block, d.x_bar * d.scaled.L, p, settings, fix_power=p)
+
+
+def _fix_trajectory(settings: Settings) -> RateStep:
+    d = _flight(4, settings, M=3)
+    q_bar = d.x_bar * d.scaled.L
+    q_bar[0] += np.array([1.0, 2.0, 3.0])[None, :]  # a move within the speed limits
+    return describe_rate_step(d.block, q_bar, np.full((4, 3), 0.3), settings, fix_trajectory=True)
+
+
+def _fpp(settings: Settings) -> FppStep:
+    """Two UAVs 25 m apart, d_min = 20 m, one free slot between fixed anchors and 0.1 s slots,
+    linearised at a point where they are 5.4 m apart: the linearised separation cannot be reached,
+    so the slack is positive and the optimal point is unique (each UAV at the far edge of its
+    reachable set along the pair direction, z at a bound)."""
+    sc = tiny(K=2, N=3, slot_s=0.1, uav_start_m=[[0.0, 0.0, 150.0], [25.0, 0.0, 150.0]],
+              bs_m=[[50.0, 50.0, 0.0], [-50.0, 50.0, 0.0]])
+    start = sc.uav_start_m.T.copy()
+    block = Block(scenario=sc, M=1, left=start, right=start)
+    q_bar = np.array([[0.0, 0.0, 150.0], [5.0, 0.0, 152.0]]).T[:, :, None]  # [3, K, 1] m
+    return describe_fpp_step(block, q_bar, settings)
+
+
+def _pairs_subset(settings: Settings) -> RateStep:
+    """K = 4 where only the close pair (0, 1) has separation rows; the others are far apart."""
+    starts = [[0.0, 0.0, 150.0], [22.0, 0.0, 150.0], [400.0, 0.0, 150.0], [800.0, 0.0, 150.0]]
+    bss = [[-100.0, 80.0, 0.0], [120.0, 80.0, 0.0], [450.0, -90.0, 0.0], [700.0, 90.0, 0.0]]
+    sc = tiny(K=4, N=21, uav_start_m=starts, bs_m=bss)
+    start = sc.uav_start_m.T.copy()
+    M = 3
+    block = Block(scenario=sc, M=M, left=start, right=None, pairs=np.array([[0, 1]]))
+    return describe_rate_step(block, np.repeat(start[:, :, None], M, axis=2), np.full((4, M), 0.8), settings)
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    name: str
+    build: Callable[[Settings], RateStep | FppStep]
+
+
+CATALOGUE = [
+    Case("hover-k1", lambda settings: _hover(1, settings)),
+    Case("hover-k2", lambda settings: _hover(2, settings)),
+    Case("hover-k4", lambda settings: _hover(4, settings)),
+    Case("flight-k1-m5", lambda settings: _flight(1, settings)),
+    Case("flight-k2-m5", lambda settings: _flight(2, settings)),
+    Case("flight-k4-m4", lambda settings: _flight(4, settings, M=4)),
+    Case("fix-power-k2", _fix_power),
+    Case("fix-trajectory-k4", _fix_trajectory),
+    Case("fpp-k2", _fpp),
+    Case("pairs-subset-k4", _pairs_subset),
+]
+
+
+@pytest.fixture(scope="module")
+def solved():
+    """Each case's description solved by both backends (solved once for the whole module)."""
+    out = {}
+    for case in CATALOGUE:
+        desc = case.build(TIGHT)
+        out[case.name] = (desc, solve_step(desc, backend="clarabel"), solve_step(desc, backend="cvxpy"))
+    return out
+
+
+@pytest.mark.parametrize("case", CATALOGUE, ids=lambda c: c.name)
+def test_both_backends_agree(solved, case):
+    """Property: the direct assembly and the CVXPY form of one description reach the same optimum:
+    objective (OBJ_RTOL), positions (Q_ATOL_M) and powers (P_ATOL_REL P_max)."""
+    desc, direct, cvx = solved[case.name]
+    assert direct.ok and cvx.ok, (direct.info.status, cvx.info.status)
+    assert direct.info.solver == "clarabel" and cvx.info.solver == "clarabel", (direct.info, cvx.info)
+    assert direct.objective == pytest.approx(cvx.objective, rel=OBJ_RTOL, abs=1e-9)
+    np.testing.assert_allclose(direct.q, cvx.q, rtol=0, atol=Q_ATOL_M)
+    if desc.kind == "rate":
+        p_max = desc.block.scenario.p_max_w
+        np.testing.assert_allclose(direct.p, cvx.p, rtol=0, atol=P_ATOL_REL * p_max)
+    else:
+        assert direct.slack.shape == cvx.slack.shape == desc.layout.slack.shape
+        np.testing.assert_allclose(direct.slack, cvx.slack, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("case", CATALOGUE, ids=lambda c: c.name)
+def test_both_backends_agree_at_the_default_tolerance(case):
+    """The same description under Settings(): both backends' objectives within OBJ_RTOL_DEFAULT."""
+    desc = case.build(Settings())
+    direct, cvx = solve_step(desc, backend="clarabel"), solve_step(desc, backend="cvxpy")
+    assert direct.ok and cvx.ok, (direct.info.status, cvx.info.status)
+    assert direct.objective == pytest.approx(cvx.objective, rel=OBJ_RTOL_DEFAULT, abs=1e-9)
+
+
+@pytest.mark.parametrize("case", CATALOGUE, ids=lambda c: c.name)
+def test_every_point_passes_the_exact_check(solved, case):
+    """Both backends' points satisfy (1)-(4) on the block, in SI units, within check_tol."""
+    desc, direct, cvx = solved[case.name]
+    for res in (direct, cvx):
+        assert block_worst_residual(desc.block, res.q, res.p) <= CHECK_TOL
+
+
+@pytest.mark.parametrize("K", [1, 2, 4])
+def test_flight_speed_rows_bind(solved, K):
+    """The flight cases are the ones they claim to be: every UAV has a level-speed transition at
+    its (margin-tightened) limit, so the speed rows are active in the compared optimum."""
+    name = {1: "flight-k1-m5", 2: "flight-k2-m5", 4: "flight-k4-m4"}[K]
+    desc, direct, _ = solved[name]
+    full = desc.block.with_anchors(direct.q)
+    hop = np.hypot(*np.diff(full[:2], axis=2))  # [K, transitions] m
+    limit = desc.scaled.step_level * desc.scaled.L  # [transitions] m
+    np.testing.assert_allclose(np.max(hop / limit[None, :], axis=1), 1.0, rtol=0, atol=1e-6)
+
+
+def test_fpp_case_has_positive_slack(solved):
+    """The FPP case cannot reach d_min: a positive optimal slack that both backends agree on."""
+    desc, direct, cvx = solved["fpp-k2"]
+    assert direct.objective > 1.0 and cvx.objective > 1.0  # m^2
+
+
+def test_fixed_variants_hold_what_they_fix(solved):
+    desc, direct, cvx = solved["fix-power-k2"]
+    p_fixed = desc.block.scenario.p_max_w * desc.fix_a**2
+    for res in (direct, cvx):
+        np.testing.assert_allclose(res.p, p_fixed, rtol=1e-7, atol=1e-9)
+    desc, direct, cvx = solved["fix-trajectory-k4"]
+    for res in (direct, cvx):
+        np.testing.assert_allclose(res.q, desc.x_bar * desc.scaled.L, rtol=0, atol=1e-6)
+
+
+def test_pairs_subset_builds_only_those_rows(solved):
+    """pairs=[[0, 1]]: one separation row per slot, in both backends; pair (0, 1) keeps d_min."""
+    desc, direct, cvx = solved["pairs-subset-k4"]
+    assert desc.separation.j.tolist() == [0] and desc.separation.k.tolist() == [1]
+    for res in (direct, cvx):
+        gap = np.linalg.norm(res.q[:, 1, :] - res.q[:, 0, :], axis=0)  # [M] m
+        assert np.all(gap >= desc.block.scenario.d_min_m * (1.0 - 1e-9))
+    full = describe_rate_step(dataclasses.replace(desc.block, pairs=None), desc.x_bar * desc.scaled.L,
+                              desc.block.scenario.p_max_w * desc.a_bar**2, TIGHT)
+    assert full.separation.j.size == 6
+    from tpc.clarabel_direct import rate_program
+
+    n_sub = rate_program(desc).A.shape[0]
+    n_all = rate_program(full).A.shape[0]
+    assert n_all - n_sub == 5 * desc.block.M  # five pairs fewer, one row per slot each
+
+
+@pytest.mark.parametrize("backend", ["clarabel", "cvxpy"])
+def test_pairs_none_and_all_pairs_give_the_same_step(backend):
+    """Block.pairs = None and = every pair (j < k, triu order) pose the same program: the same
+    step, bit for bit."""
+    sc = _line(3, spacing=25.0)
+    start = sc.uav_start_m.T.copy()
+    M = 3
+    q_bar = np.repeat(start[:, :, None], M, axis=2)
+    p_bar = np.full((3, M), 0.6)
+    settings = Settings(backend=backend)
+    steps = [solve_rate_step(Block(scenario=sc, M=M, left=start, right=None, pairs=pairs), q_bar, p_bar, settings)
+             for pairs in (None, all_pairs(3))]
+    assert steps[0].ok and steps[1].ok
+    np.testing.assert_array_equal(steps[0].q, steps[1].q)
+    np.testing.assert_array_equal(steps[0].p, steps[1].p)
+    assert steps[0].objective == steps[1].objective
+    assert model.min_separation_m(Block(scenario=sc, M=M, left=start, right=None).with_anchors(steps[0].q)).min() \
+        >= sc.d_min_m * (1.0 - 1e-9)
+
+
+@pytest.mark.parametrize("pairs, message", [
+    (np.array([[1, 0]]), "j < k"),
+    (np.array([[0, 3]]), "j < k"),
+    (np.array([0, 1]), "shape"),
+    (np.array([[0.0, 1.0]]), "integer"),
+    (np.array([[0, 1], [0, 1]]), "twice"),
+])
+def test_bad_pairs_are_refused_with_the_field_name(pairs, message):
+    sc = _line(3)
+    with pytest.raises(ValueError, match="Block.pairs") as err:
+        Block(scenario=sc, M=1, left=sc.uav_start_m.T.copy(), right=None, pairs=pairs)
+    assert message in str(err.value)
+
+
+def test_a_wrong_expansion_shape_names_the_argument():
+    sc = _line(2)
+    block = Block(scenario=sc, M=2, left=sc.uav_start_m.T.copy(), right=None)
+    with pytest.raises(ValueError, match="q_bar"):
+        describe_rate_step(block, np.zeros((3, 2, 3)), np.ones((2, 2)), Settings())
