@@ -382,9 +382,9 @@ def test_exit_code_table(tmp_path, capsys, monkeypatch, solved, reliability, cod
         _raise(monkeypatch, tpc.pipeline, "solve", SolverError("stage 'flight': injected, nothing usable"))
     elif (code, command) == (5, "solve"):
         from tests.test_faults import FailStage
-        import tpc.subproblem as subproblem
+        import tpc.steps as steps
 
-        monkeypatch.setattr(subproblem, "_run_attempt", FailStage("solver_error", "flight"))
+        monkeypatch.setattr(steps, "_run_attempt", FailStage("solver_error", "flight"))
     elif command == "sweep" and code in (0, 1, 5):
         _fake_sweep_rows(monkeypatch, {0: [("ok", "ok")], 1: [("ok", "ok"), ("failed", None)],
                                        5: [("ok", "ok"), ("ok", "degraded")]}[code])
@@ -421,9 +421,9 @@ _LONG_SOLVE = """
 import sys, time
 import numpy as np
 from tpc.block import Block
-from tpc.subproblem import solve_rate_step
 from tpc.scenario import Scenario
 from tpc.settings import Settings
+from tpc.steps import solve_rate_step
 K, M = 24, 40  # one rate step of ~5-10 s: 24 (24 - 1) 40 interference cones
 rng = np.random.default_rng(1)
 starts = [[30.0 * (k % 5), 30.0 * (k // 5), 100.0] for k in range(K)]

@@ -1,5 +1,5 @@
 """A catalogue of convex steps, in the style of cvxpy's ``solver_test_helpers``: each case is one
-backend-neutral description (tpc.subproblem) solved by both backends (direct Clarabel assembly
+backend-neutral description (tpc.subproblem) solved by both backends through tpc.steps.solve_step (direct Clarabel assembly
 and CVXPY + Clarabel); their objective, positions and powers must agree to the stated tolerances,
 and every returned point must satisfy the block's constraints exactly (model.residuals).
 
@@ -24,7 +24,8 @@ from tpc.algorithms.sca import block_worst_residual
 from tpc.block import Block, all_pairs
 from tpc.pipeline import hover_block
 from tpc.settings import Settings
-from tpc.subproblem import (FppStep, RateStep, describe_fpp_step, describe_rate_step, solve_rate_step, solve_step)
+from tpc.steps import solve_rate_step, solve_step
+from tpc.subproblem import FppStep, RateStep, describe_fpp_step, describe_rate_step
 
 TIGHT = Settings(solver_tol=1e-11, solver_max_iter=500)
 OBJ_RTOL = 1e-8

@@ -11,8 +11,8 @@ from tests.helpers import seed_k4
 from tpc import model
 from tpc.block import Block
 from tpc.convex import linearised_separation_m2, surrogate_rates_nats
-from tpc.subproblem import solve_rate_step
 from tpc.settings import Settings
+from tpc.steps import solve_rate_step
 
 SC = seed_k4()
 G0 = SC.gamma0_per_w

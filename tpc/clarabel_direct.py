@@ -20,9 +20,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from tpc.interrupt import native_call
-from tpc.subproblem import Attempt, Description, FppStep, RateStep, Scaled, Separation, attempt_options
+from tpc.subproblem import Attempt, AttemptOptions, Description, FppStep, RateStep, Scaled, Separation
 
-#: Clarabel's raw statuses in CVXPY's names, so :data:`tpc.subproblem.STATUS_POLICY` applies to both.
+#: Clarabel's raw statuses in CVXPY's names, so :data:`tpc.steps.STATUS_POLICY` applies to both.
 STATUS_NAMES = {
     "Solved": "optimal",
     "AlmostSolved": "optimal_inaccurate",
@@ -290,9 +290,8 @@ def fpp_program(desc: FppStep) -> ConeProgram:
     return ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, time.perf_counter() - t0)
 
 
-def _clarabel_solve(prog: ConeProgram, attempt: str, settings) -> object:
-    """Clarabel on ``prog`` with the options of ``attempt`` (:func:`tpc.subproblem.attempt_options`)."""
-    opts = attempt_options(attempt, settings)
+def _clarabel_solve(prog: ConeProgram, opts: AttemptOptions) -> object:
+    """Clarabel on ``prog`` with one attempt's tolerance and iteration cap."""
     solver_opts = clarabel.DefaultSettings()
     solver_opts.verbose = False
     solver_opts.max_iter = opts.max_iter
@@ -306,14 +305,15 @@ def _clarabel_solve(prog: ConeProgram, attempt: str, settings) -> object:
         return solver.solve()
 
 
-def solve_attempt(desc: Description, attempt: str) -> Attempt:
+def solve_attempt(desc: Description, opts: AttemptOptions) -> Attempt:
     """One Clarabel attempt on a description (the program is laid out once and cached on it).
 
     Parameters
     ----------
     desc : RateStep or FppStep
-    attempt : str
-        "clarabel" or "clarabel-relaxed" (:data:`tpc.subproblem.SOLVE_ATTEMPTS`).
+    opts : AttemptOptions
+        Tolerance and iteration cap (:func:`tpc.steps.attempt_options`); ``opts.solver`` must be
+        "clarabel".
 
     Returns
     -------
@@ -327,7 +327,7 @@ def solve_attempt(desc: Description, attempt: str) -> Attempt:
         prog = (rate_program if desc.kind == "rate" else fpp_program)(desc)
         desc.cache["clarabel"] = prog
         build_s = prog.build_time_s
-    sol = _clarabel_solve(prog, attempt, desc.settings)
+    sol = _clarabel_solve(prog, opts)
     status = STATUS_NAMES.get(str(sol.status), "solver_error")
     solve_s, iters = float(sol.solve_time), int(sol.iterations)
     x = np.asarray(sol.x)

@@ -24,7 +24,7 @@ import warnings
 import cvxpy as cp
 import numpy as np
 
-from tpc.subproblem import Attempt, Description, FppStep, RateStep, Scaled, Separation, attempt_options
+from tpc.subproblem import Attempt, AttemptOptions, Description, FppStep, RateStep, Scaled, Separation
 
 
 # ---- NumPy reference of the surrogate (model §4), SI units ---------------------------------------
@@ -205,15 +205,15 @@ def fpp_problem(desc: FppStep) -> CvxpyProgram:
     return CvxpyProgram(problem, X, slack, time.perf_counter() - t0)
 
 
-def solve_attempt(desc: Description, attempt: str) -> Attempt:
+def solve_attempt(desc: Description, opts: AttemptOptions) -> Attempt:
     """One attempt on a description through CVXPY (the problem is built once and cached on it).
 
     Parameters
     ----------
     desc : RateStep or FppStep
-    attempt : str
-        An entry of :data:`tpc.subproblem.SOLVE_ATTEMPTS`; its solver and options come from
-        :func:`tpc.subproblem.attempt_options`.
+    opts : AttemptOptions
+        The solver ("clarabel" or "scs"), tolerance and iteration cap of the attempt
+        (:func:`tpc.steps.attempt_options`).
 
     Returns
     -------
@@ -227,7 +227,6 @@ def solve_attempt(desc: Description, attempt: str) -> Attempt:
         desc.cache["cvxpy"] = prog
         build_s = prog.build_time_s
     problem = prog.problem
-    opts = attempt_options(attempt, desc.settings)
     try:
         with warnings.catch_warnings():  # "may be inaccurate": the status is recorded instead
             warnings.simplefilter("ignore", UserWarning)

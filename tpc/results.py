@@ -64,7 +64,8 @@ def git_commit(path: Path | None = None) -> str | None:
 #: Modules whose code can change a solution; output-only modules (plots, recording, CLI, sweeps,
 #: baselines) are left out, so editing them does not invalidate cached results.
 SOLVER_MODULES = ("scenario.py", "units.py", "model.py", "settings.py", "block.py", "subproblem.py", "convex.py",
-                  "clarabel_direct.py", "checker.py", "pipeline.py", "joint.py", "results.py", "algorithms")
+                  "clarabel_direct.py", "steps.py", "checker.py", "pipeline.py", "joint.py", "results.py",
+                  "algorithms")
 
 
 def solver_source_hash(extra_modules: tuple[str, ...] = ()) -> str:

@@ -1,5 +1,4 @@
-"""One backend-neutral description of each convex subproblem of the SCA (model §4, §8), and the
-one solve policy (attempts, statuses, retries) that runs it.
+"""One backend-neutral description of each convex subproblem of the SCA (model §4, §8).
 
 A description holds everything the cone program is made of, computed once: the block's data in
 solver units (:class:`Scaled`: lengths / L, powers / P_max), the variable layout, and for each
@@ -8,7 +7,8 @@ exponential cones see u / u_bar, the interference terms V_hat = s V of
 :func:`interference_scaling`). Both backends consume the same object: :mod:`tpc.clarabel_direct`
 lays it out as ``min c'x  s.t.  A x + s = b,  s in K`` for Clarabel, :mod:`tpc.convex` writes it
 as a readable ``cvxpy.Problem`` (and hands that to Clarabel or SCS). So the two are one cone
-program, and a catalogue test (``tests/test_subproblems.py``) checks that they agree.
+program, and a catalogue test (``tests/test_subproblems.py``) checks that they agree. Which
+attempts run, and what their statuses mean, is :mod:`tpc.steps`.
 
 Subproblem kinds:
 
@@ -28,12 +28,11 @@ Variable layout (column blocks, each in (k, n) row-major order, index k*M + n):
 from __future__ import annotations
 
 import dataclasses
-import time
 from typing import Any
 
 import numpy as np
 
-from tpc.block import Block, SolveInfo
+from tpc.block import Block
 from tpc.settings import Settings
 
 # ---- the block in solver units -------------------------------------------------------------------
@@ -387,33 +386,7 @@ def describe_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> Fp
     return FppStep(block=block, settings=settings, scaled=s, x_bar=x_bar, layout=layout, separation=separation)
 
 
-# ---- the solve policy --------------------------------------------------------------------------
-
-#: What a stage does with each solver status (CVXPY's names for Clarabel's raw statuses:
-#: Solved -> optimal, AlmostSolved -> optimal_inaccurate, MaxIterations/MaxTime -> user_limit,
-#: NumericalError/InsufficientProgress/Unsolved -> solver_error, (Almost)PrimalInfeasible ->
-#: infeasible(_inaccurate), (Almost)DualInfeasible -> unbounded(_inaccurate)).
-#: "accept": use the point (it must still pass the exact checker and, for SCA, not lose
-#: objective); "retry": next attempt of SOLVE_ATTEMPTS; "stop": no retry can help (FPP-SCA reads
-#: "infeasible" as "the margin-tightened speed and altitude limits admit no path": not a proof for
-#: the scenario, whose stay-at-start trajectory is always feasible). Every SCA subproblem expanded
-#: at a feasible point is feasible and bounded, so infeasible/unbounded there are numerical
-#: trouble and are retried too.
-STATUS_POLICY: dict[str, str] = {
-    "optimal": "accept",
-    "optimal_inaccurate": "accept",
-    "user_limit": "retry",
-    "solver_error": "retry",
-    "infeasible": "retry",
-    "infeasible_inaccurate": "retry",
-    "unbounded": "retry",
-    "unbounded_inaccurate": "retry",
-}
-
-#: The attempts, in order: Clarabel as configured; Clarabel with 4x the iterations and 100x looser
-#: tolerances; SCS (a first-order method, robust but less accurate: its point usually needs the
-#: exact checker's blessing, which the SCA loops ask for anyway).
-SOLVE_ATTEMPTS = ("clarabel", "clarabel-relaxed", "scs")
+# ---- what a backend is asked and answers ------------------------------------------------------
 
 
 @dataclasses.dataclass(frozen=True)
@@ -424,17 +397,6 @@ class AttemptOptions:
     solver: str  # "clarabel" or "scs"
     tol: float
     max_iter: int
-
-
-def attempt_options(attempt: str, settings: Settings) -> AttemptOptions:
-    """The one definition of what each entry of :data:`SOLVE_ATTEMPTS` asks of its solver."""
-    if attempt == "clarabel":
-        return AttemptOptions("clarabel", settings.solver_tol, settings.solver_max_iter)
-    if attempt == "clarabel-relaxed":
-        return AttemptOptions("clarabel", min(1e-4, settings.solver_tol * 100), 4 * settings.solver_max_iter)
-    if attempt == "scs":
-        return AttemptOptions("scs", 1e-7, 20000)
-    raise ValueError(f"solve attempt: unknown attempt {attempt!r}; expected one of {SOLVE_ATTEMPTS}")
 
 
 @dataclasses.dataclass
@@ -454,150 +416,4 @@ class Attempt:
     detail: str = ""
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
-class StepResult:
-    """The answer of one convex step, in SI units.
-
-    q: [3, K, M] positions in m; p: [K, M] powers in W (rate step); slack: [P, M] separation slack
-    in m^2 (FPP step, over the block's pairs); all None when no attempt returned a usable point.
-    objective: sum_n w_n sum_k R_tilde in bit/s/Hz (rate step) or the slack sum in m^2 (FPP step),
-    None without a point. info: status, times, retries.
-    """
-
-    q: np.ndarray | None
-    p: np.ndarray | None
-    slack: np.ndarray | None
-    objective: float | None
-    info: SolveInfo
-
-    @property
-    def ok(self) -> bool:
-        """A usable point was returned."""
-        return self.q is not None
-
-
 Description = RateStep | FppStep
-
-
-def _run_attempt(desc: Description, attempt: str) -> Attempt:
-    """The one place an attempt reaches a solver (fault-injection tests patch this). SCS attempts,
-    and every attempt under ``backend = "cvxpy"``, go through CVXPY; the others through the
-    direct Clarabel assembly."""
-    if desc.settings.backend == "clarabel" and attempt != "scs":
-        from tpc import clarabel_direct
-
-        return clarabel_direct.solve_attempt(desc, attempt)
-    from tpc import convex
-
-    return convex.solve_attempt(desc, attempt)
-
-
-def _attempts(desc: Description, *, stop_on_infeasible: bool) -> tuple[Attempt | None, SolveInfo]:
-    """Run the attempts under :data:`STATUS_POLICY`; ``info.retries`` lists every failed one."""
-    t0 = time.perf_counter()
-    retries: list[dict[str, str]] = []
-    solve_t, comp_t, used, last = 0.0, 0.0, None, None
-    for attempt in SOLVE_ATTEMPTS:
-        res = _run_attempt(desc, attempt)
-        last = res
-        solve_t += res.solve_time_s
-        comp_t += res.compile_time_s
-        decision = STATUS_POLICY.get(res.status, "retry")
-        if stop_on_infeasible and res.status == "infeasible":
-            decision = "stop"
-        if decision == "accept" and res.x is not None:
-            used = attempt
-            break
-        retries.append({"attempt": attempt, "status": res.status, "detail": res.detail, "decision": decision})
-        if decision == "stop":
-            break
-    info = SolveInfo(status=last.status, objective=None, solve_time_s=solve_t, compile_time_s=comp_t,
-                     wall_time_s=time.perf_counter() - t0, solver_iterations=last.iterations,
-                     retries=retries, solver=used)
-    return (last if used else None), info
-
-
-def solve_step(desc: Description, *, backend: str | None = None) -> StepResult:
-    """Solve a description under the one attempt policy and return the answer in SI units.
-
-    Parameters
-    ----------
-    desc : RateStep or FppStep
-        From :func:`describe_rate_step` or :func:`describe_fpp_step`.
-    backend : {"clarabel", "cvxpy"} or None
-        Overrides ``desc.settings.backend`` (the same description, solved by the other backend).
-
-    Returns
-    -------
-    StepResult
-    """
-    if backend is not None and backend != desc.settings.backend:
-        desc = dataclasses.replace(desc, settings=desc.settings.replace(backend=backend), cache={})
-    sc = desc.block.scenario
-    L = desc.scaled.L
-    if desc.kind == "rate":
-        res, info = _attempts(desc, stop_on_infeasible=False)
-        if res is None:
-            return StepResult(None, None, None, None, info)
-        objective = desc.objective_nats(res.objective) / np.log(2.0)
-        a = np.clip(res.a, 0.0, 1.0)
-        return StepResult(res.x * L, sc.p_max_w * a**2, None, objective,
-                          dataclasses.replace(info, objective=objective))
-    res, info = _attempts(desc, stop_on_infeasible=True)
-    if res is None:
-        return StepResult(None, None, None, None, info)
-    objective = res.objective * desc.scaled.dmin2 * L**2
-    return StepResult(res.x * L, None, np.maximum(res.slack, 0.0) * L**2, objective,
-                      dataclasses.replace(info, objective=objective))
-
-
-def solve_rate_step(
-    block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
-    fix_trajectory: bool = False,
-) -> StepResult:
-    """One SCA step of problem (18) on a block, expanded at (q_bar, p_bar).
-
-    Maximises sum_n w_n sum_k R_tilde_k[n] subject to (1), (2a), (2b), (4) and the linearised (3)
-    over ``block.pairs``.
-
-    Parameters
-    ----------
-    block : Block
-    q_bar : np.ndarray
-        [3, K, M] expansion positions in m.
-    p_bar : np.ndarray
-        [K, M] expansion powers in W.
-    settings : Settings
-    fix_power : np.ndarray or None
-        [K, M] W held fixed (trajectory-only ablation).
-    fix_trajectory : bool
-        Hold the positions at q_bar (power-only ablation).
-
-    Returns
-    -------
-    StepResult
-        q [3, K, M] m, p [K, M] W, objective (the surrogate's optimal value, sum_n w_n sum_k
-        R_tilde in bit/s/Hz), info; q and p are None when no attempt returned a solution.
-    """
-    return solve_step(describe_rate_step(block, q_bar, p_bar, settings, fix_power=fix_power,
-                                         fix_trajectory=fix_trajectory))
-
-
-def solve_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> StepResult:
-    """One FPP-SCA step (seed eq. 22, Mehanna et al. 2015): minimise the total slack >= 0 of the
-    linearised separation (eq. 21) over ``block.pairs`` subject to (1), (2a), (2b).
-
-    Parameters
-    ----------
-    block : Block
-    q_bar : np.ndarray
-        [3, K, M] expansion positions in m.
-    settings : Settings
-
-    Returns
-    -------
-    StepResult
-        q [3, K, M] m, slack [P, M] m^2, objective (the slack sum in m^2), info; "infeasible"
-        stops the attempts (no retry can help).
-    """
-    return solve_step(describe_fpp_step(block, q_bar, settings))

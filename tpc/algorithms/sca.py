@@ -18,7 +18,7 @@ from tpc.algorithms.power import allocate_power, polish_power
 from tpc.block import Block, SolveInfo
 from tpc.observe import Observer
 from tpc.settings import Settings
-from tpc.subproblem import solve_fpp_step, solve_rate_step
+from tpc.steps import solve_fpp_step, solve_rate_step
 
 #: Slack, relative to the objective, by which an SCA step may lose true objective before it is
 #: rejected as a solver inaccuracy (the surrogate is a global minoriser: exact steps never lose).
