@@ -1,7 +1,8 @@
 """A catalogue of convex steps, in the style of cvxpy's ``solver_test_helpers``: each case is one
-backend-neutral description (tpc.subproblem) solved by both backends through tpc.steps.solve_step (direct Clarabel assembly
-and CVXPY + Clarabel); their objective, positions and powers must agree to the stated tolerances,
-and every returned point must satisfy the block's constraints exactly (model.residuals).
+backend-neutral description (tpc.subproblem) solved by both backends (tpc.steps.solve_step with
+the direct Clarabel assembly, and with CVXPY + Clarabel); their objective, positions and powers
+must agree to the stated tolerances, and every returned point must satisfy the block's
+constraints exactly (model.residuals).
 
 The catalogue is solved with tight solver tolerances (TIGHT: 1e-11), so a disagreement means two
 different programs, not two stopping points: objective 1e-8 relative, positions 2e-3 m, powers

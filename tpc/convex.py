@@ -33,9 +33,26 @@ from tpc.subproblem import Attempt, AttemptOptions, Description, FppStep, RateSt
 def surrogate_rates_nats(
     q: np.ndarray, a: np.ndarray, q_bar: np.ndarray, a_bar: np.ndarray, gamma0: float, bs_m: np.ndarray
 ) -> np.ndarray:
-    """R_tilde[k, t] in nats (model §4), for q, q_bar: [3, K, T] metres and a, a_bar: [K, T] in
-    sqrt(W). Returns NaN where the surrogate is outside its domain (first log argument <= 0 or
-    some l_jk <= 0)."""
+    """The concave rate surrogate R_tilde (model §4), evaluated in NumPy: the independent reference
+    the cone programs are tested against.
+
+    Parameters
+    ----------
+    q, q_bar : np.ndarray
+        [3, K, T] positions and expansion positions in m.
+    a, a_bar : np.ndarray
+        [K, T] amplitudes and expansion amplitudes in sqrt(W).
+    gamma0 : float
+        Reference SNR gamma_0 in 1/W (``Scenario.gamma0_per_w``).
+    bs_m : np.ndarray
+        [K, 3] BS positions in m.
+
+    Returns
+    -------
+    np.ndarray
+        [K, T] R_tilde in nats; NaN where the surrogate is outside its domain (first log argument
+        <= 0 or some l_jk <= 0).
+    """
     from tpc.model import sq_distances_m2
 
     d_bar = sq_distances_m2(q_bar, bs_m)  # [j, k, T]
@@ -60,8 +77,19 @@ def surrogate_rates_nats(
 
 
 def linearised_separation_m2(q: np.ndarray, q_bar: np.ndarray) -> np.ndarray:
-    """[pairs, T]: 2 (q_bar_k - q_bar_j)^T (q_k - q_j) - ||q_bar_k - q_bar_j||^2 for j < k (eq. 17);
-    >= d_min^2 implies ||q_k - q_j|| >= d_min, with equality of both sides at q = q_bar."""
+    """The linearised separation (eq. 17) in NumPy, over every pair j < k (``np.triu_indices``).
+
+    Parameters
+    ----------
+    q, q_bar : np.ndarray
+        [3, K, T] positions and expansion positions in m.
+
+    Returns
+    -------
+    np.ndarray
+        [K (K - 1) / 2, T] in m^2: 2 (q_bar_k - q_bar_j)^T (q_k - q_j) - ||q_bar_k - q_bar_j||^2;
+        >= d_min^2 implies ||q_k - q_j|| >= d_min, with equality of both sides at q = q_bar.
+    """
     K = q.shape[1]
     j, k = np.triu_indices(K, 1)
     db = q_bar[:, k, :] - q_bar[:, j, :]

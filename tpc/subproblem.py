@@ -5,7 +5,7 @@ solver units (:class:`Scaled`: lengths / L, powers / P_max), the variable layout
 constraint family its coefficients and cone kind, with every rescaling already applied (the
 exponential cones see u / u_bar, the interference terms V_hat = s V of
 :func:`interference_scaling`). Both backends consume the same object: :mod:`tpc.clarabel_direct`
-lays it out as ``min c'x  s.t.  A x + s = b,  s in K`` for Clarabel, :mod:`tpc.convex` writes it
+lays it out as ``min c'x  s.t.  A x + slk = b,  slk in K`` for Clarabel, :mod:`tpc.convex` writes it
 as a readable ``cvxpy.Problem`` (and hands that to Clarabel or SCS). So the two are one cone
 program, and a catalogue test (``tests/test_subproblems.py``) checks that they agree. Which
 attempts run, and what their statuses mean, is :mod:`tpc.steps`.
@@ -103,7 +103,7 @@ class InterferenceScaling:
     silent: np.ndarray  # [K, M] bool
 
 
-def interference_scaling(s: Scaled, x_bar: np.ndarray, a_bar: np.ndarray,
+def interference_scaling(sd: Scaled, x_bar: np.ndarray, a_bar: np.ndarray,
                          fix_power: bool = False) -> InterferenceScaling:
     """Pose the interference terms of a rate step so the cone program stays well scaled; the
     mathematics (optimal value, and an optimal point of the original program) is unchanged.
@@ -125,7 +125,7 @@ def interference_scaling(s: Scaled, x_bar: np.ndarray, a_bar: np.ndarray,
 
     Parameters
     ----------
-    s : Scaled
+    sd : Scaled
         The block in solver units.
     x_bar : np.ndarray
         [3, K, M] expansion point, scaled positions.
@@ -142,11 +142,11 @@ def interference_scaling(s: Scaled, x_bar: np.ndarray, a_bar: np.ndarray,
     ones, none = np.ones((K, M)), np.zeros((K, M), dtype=bool)
     if K < 2:
         return InterferenceScaling(False, ones, none)
-    g = x_bar[:, :, None, :] - s.bs.T[:, None, :, None]  # [3, j, k, M]
+    g = x_bar[:, :, None, :] - sd.bs.T[:, None, :, None]  # [3, j, k, M]
     d_bar = np.einsum("cjkm,cjkm->jkm", g, g)  # [j, k, M]
     off = ~np.eye(K, dtype=bool)[:, :, None]
-    i_bar = s.gamma * np.sum(np.where(off, a_bar[:, None, :] ** 2 / d_bar, 0.0), axis=0)  # [k, M]
-    coef = s.gamma / (1.0 + i_bar)  # [k, M]
+    i_bar = sd.gamma * np.sum(np.where(off, a_bar[:, None, :] ** 2 / d_bar, 0.0), axis=0)  # [k, M]
+    coef = sd.gamma / (1.0 + i_bar)  # [k, M]
     if not coef.max() > INTERFERENCE_COEF_MAX:
         return InterferenceScaling(False, ones, none)
     return InterferenceScaling(True, coef, none if fix_power else (a_bar == 0.0))
@@ -260,10 +260,10 @@ class FppStep:
     kind: str = "fpp"
 
 
-def _separation(s: Scaled, block: Block, x_bar: np.ndarray) -> Separation:
+def _separation(sd: Scaled, block: Block, x_bar: np.ndarray) -> Separation:
     j, k = block.pair_index()
     db = x_bar[:, k, :] - x_bar[:, j, :]  # [3, P, M]
-    return Separation(j=j, k=k, db=db, sq=np.einsum("cpm,cpm->pm", db, db), dmin2=s.dmin2)
+    return Separation(j=j, k=k, db=db, sq=np.einsum("cpm,cpm->pm", db, db), dmin2=sd.dmin2)
 
 
 def _check_point(name: str, x: np.ndarray, shape: tuple[int, ...]) -> None:
@@ -304,8 +304,8 @@ def describe_rate_step(
     _check_point("p_bar", p_bar, (K, M))
     if fix_power is not None:
         _check_point("fix_power", fix_power, (K, M))
-    s = Scaled.from_block(block, settings)
-    x_bar = q_bar / s.L
+    sd = Scaled.from_block(block, settings)
+    x_bar = q_bar / sd.L
     a_bar = np.sqrt(np.clip(p_bar / sc.p_max_w, 0.0, 1.0))  # [K, M]
     fix_a = None if fix_power is None else np.sqrt(np.clip(fix_power / sc.p_max_w, 0.0, 1.0))
     w = block.w()
@@ -317,15 +317,15 @@ def describe_rate_step(
         n_var=6 * KM + nV, x=tuple(idx + c * KM for c in range(3)), a=idx + 3 * KM, w=idx + 4 * KM,
         v=(np.arange(nV) + 5 * KM).reshape(K, K - 1, M) if K > 1 else None, t=idx + 5 * KM + nV,
     )
-    separation = _separation(s, block, x_bar) if (not fix_trajectory and K > 1) else None
-    scaling = interference_scaling(s, x_bar, a_bar, fix_power=fix_a is not None)
+    separation = _separation(sd, block, x_bar) if (not fix_trajectory and K > 1) else None
+    scaling = interference_scaling(sd, x_bar, a_bar, fix_power=fix_a is not None)
 
-    g = x_bar[:, :, None, :] - s.bs.T[:, None, :, None]  # [3, j, k, M]
+    g = x_bar[:, :, None, :] - sd.bs.T[:, None, :, None]  # [3, j, k, M]
     d_bar = np.einsum("cjkm,cjkm->jkm", g, g)  # [j, k, M]
     off = ~np.eye(K, dtype=bool)
-    i_bar = s.gamma * np.sum(np.where(off[:, :, None], a_bar[:, None, :] ** 2 / d_bar, 0.0), axis=0)  # [k, M]
-    c1 = 2.0 * s.gamma * a_bar[:, None, :] / d_bar  # [j, k, M]
-    c2 = s.gamma * a_bar[:, None, :] ** 2 / d_bar**2  # [j, k, M]
+    i_bar = sd.gamma * np.sum(np.where(off[:, :, None], a_bar[:, None, :] ** 2 / d_bar, 0.0), axis=0)  # [k, M]
+    c1 = 2.0 * sd.gamma * a_bar[:, None, :] / d_bar  # [j, k, M]
+    c2 = sd.gamma * a_bar[:, None, :] ** 2 / d_bar**2  # [j, k, M]
     gx = np.einsum("cjkm,cjm->jkm", g, x_bar)  # g . x_bar_j  [j, k, M]
 
     interference = None
@@ -336,21 +336,21 @@ def describe_rate_step(
         interference = Interference(
             jj=jj, lconst=(d_bar - 2.0 * gx)[jj, kk, :], gl=tuple(g[c][jj, kk, :] for c in range(3)), keep=keep,
             root=np.broadcast_to(np.sqrt(scaling.scale)[:, None, :], keep.shape),
-            coef=s.gamma / (1.0 + i_bar) / scaling.scale,
+            coef=sd.gamma / (1.0 + i_bar) / scaling.scale,
         )
 
     # u / u_bar: u_bar = 1 + gamma sum_j a_bar_j^2 / d_bar_jk is u at the expansion point (1 +
     # SNR-like, up to ~1e3), so the cone sees u / u_bar ~ 1: the same feasible set, better
     # conditioned (Clarabel's equilibration scales a whole exp cone by one factor, so it cannot do
     # this per entry); about 20% fewer interior-point iterations.
-    u_bar = 1.0 + s.gamma * np.sum(a_bar[:, None, :] ** 2 / d_bar, axis=0)  # [k, M]
+    u_bar = 1.0 + sd.gamma * np.sum(a_bar[:, None, :] ** 2 / d_bar, axis=0)  # [k, M]
     inv = (1.0 / u_bar)[None, :, :]  # [1, k, M]
     rates = RateCones(
         u_bar=u_bar, log_u_bar=np.log(u_bar), u0=(1.0 + np.sum(2.0 * c2 * gx - c2 * d_bar, axis=0)) / u_bar,
         ca=c1 * inv, cw=c2 * inv, cx=tuple(2.0 * c2 * g[c] * inv for c in range(3)),
     )
     return RateStep(
-        block=block, settings=settings, scaled=s, x_bar=x_bar, a_bar=a_bar, weights=w, layout=layout, fix_a=fix_a,
+        block=block, settings=settings, scaled=sd, x_bar=x_bar, a_bar=a_bar, weights=w, layout=layout, fix_a=fix_a,
         fix_trajectory=fix_trajectory, silent=scaling.silent, separation=separation, interference=interference,
         rates=rates, norm=1.0 / (K * float(np.sum(w))),
         const=float(np.sum(w[None, :] * (-np.log1p(i_bar) + i_bar / (1.0 + i_bar)))), scaling=scaling,
@@ -375,15 +375,15 @@ def describe_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> Fp
     """
     K, M = block.scenario.K, block.M
     _check_point("q_bar", q_bar, (3, K, M))
-    s = Scaled.from_block(block, settings)
-    x_bar = q_bar / s.L
-    separation = _separation(s, block, x_bar)
+    sd = Scaled.from_block(block, settings)
+    x_bar = q_bar / sd.L
+    separation = _separation(sd, block, x_bar)
     KM = K * M
     idx = np.arange(KM).reshape(K, M)
     P = separation.j.size
     layout = Layout(n_var=3 * KM + P * M, x=tuple(idx + c * KM for c in range(3)),
                     slack=(np.arange(P * M) + 3 * KM).reshape(P, M))
-    return FppStep(block=block, settings=settings, scaled=s, x_bar=x_bar, layout=layout, separation=separation)
+    return FppStep(block=block, settings=settings, scaled=sd, x_bar=x_bar, layout=layout, separation=separation)
 
 
 # ---- what a backend is asked and answers ------------------------------------------------------
