@@ -246,3 +246,18 @@ def test_a_wrong_expansion_shape_names_the_argument():
     block = Block(scenario=sc, M=2, left=sc.uav_start_m.T.copy(), right=None)
     with pytest.raises(ValueError, match="q_bar"):
         describe_rate_step(block, np.zeros((3, 2, 3)), np.ones((2, 2)), Settings())
+
+
+@pytest.mark.parametrize("backend", ["clarabel", "cvxpy"])
+def test_no_pairs_builds_no_separation_rows(backend):
+    """pairs = an empty [0, 2] array: no separation rows; the FPP step has no slack (objective 0)
+    and the rate step still solves."""
+    sc = _line(3, spacing=25.0)
+    start = sc.uav_start_m.T.copy()
+    M = 2
+    block = Block(scenario=sc, M=M, left=start, right=None, pairs=np.zeros((0, 2), dtype=int))
+    q_bar = np.repeat(start[:, :, None], M, axis=2)
+    fpp = solve_step(describe_fpp_step(block, q_bar, TIGHT), backend=backend)
+    assert fpp.ok and fpp.slack.shape == (0, M) and fpp.objective == 0.0
+    rate = solve_step(describe_rate_step(block, q_bar, np.full((3, M), 0.5), TIGHT), backend=backend)
+    assert rate.ok and rate.objective > 0.0
