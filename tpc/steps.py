@@ -79,7 +79,6 @@ class StepResult:
         return self.q is not None
 
 
-
 def _run_attempt(desc: Description, attempt: str) -> Attempt:
     """The one place an attempt reaches a solver (fault-injection tests patch this). SCS attempts,
     and every attempt under ``backend = "cvxpy"``, go through CVXPY; the others through the
@@ -91,10 +90,11 @@ def _run_attempt(desc: Description, attempt: str) -> Attempt:
 
 
 def _attempts(desc: Description, *, stop_on_infeasible: bool) -> tuple[Attempt | None, SolveInfo]:
-    """Run the attempts under :data:`STATUS_POLICY`; ``info.retries`` lists every failed one."""
-    t0 = time.perf_counter()
+    """Run the attempts under :data:`STATUS_POLICY`; ``info.retries`` lists every failed one. The
+    description's own build time counts as compile time (and wall time) of the step."""
+    t0 = time.perf_counter() - desc.build_time_s
     retries: list[dict[str, str]] = []
-    solve_t, comp_t, used, last = 0.0, 0.0, None, None
+    solve_t, comp_t, used, last = 0.0, desc.build_time_s, None, None
     for attempt in SOLVE_ATTEMPTS:
         res = _run_attempt(desc, attempt)
         last = res

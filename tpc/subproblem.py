@@ -28,6 +28,7 @@ Variable layout (column blocks, each in (k, n) row-major order, index k*M + n):
 from __future__ import annotations
 
 import dataclasses
+import time
 from typing import Any
 
 import numpy as np
@@ -237,6 +238,7 @@ class RateStep:
     norm: float  # 1 / (K sum w)
     const: float  # nats
     scaling: InterferenceScaling
+    build_time_s: float = 0.0  # s, computing this description
     cache: dict[str, Any] = dataclasses.field(default_factory=dict, repr=False)  # per-backend builds
     kind: str = "rate"
 
@@ -256,7 +258,8 @@ class FppStep:
     x_bar: np.ndarray  # [3, K, M] scaled
     layout: Layout
     separation: Separation
-    cache: dict[str, Any] = dataclasses.field(default_factory=dict, repr=False)
+    build_time_s: float = 0.0  # s, computing this description
+    cache: dict[str, Any] = dataclasses.field(default_factory=dict, repr=False)  # per-backend builds
     kind: str = "fpp"
 
 
@@ -298,6 +301,7 @@ def describe_rate_step(
     RateStep
         The cone program, with its coefficients computed once.
     """
+    t0 = time.perf_counter()
     sc = block.scenario
     K, M = sc.K, block.M
     _check_point("q_bar", q_bar, (3, K, M))
@@ -354,6 +358,7 @@ def describe_rate_step(
         fix_trajectory=fix_trajectory, silent=scaling.silent, separation=separation, interference=interference,
         rates=rates, norm=1.0 / (K * float(np.sum(w))),
         const=float(np.sum(w[None, :] * (-np.log1p(i_bar) + i_bar / (1.0 + i_bar)))), scaling=scaling,
+        build_time_s=time.perf_counter() - t0,
     )
 
 
@@ -373,6 +378,7 @@ def describe_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> Fp
     -------
     FppStep
     """
+    t0 = time.perf_counter()
     K, M = block.scenario.K, block.M
     _check_point("q_bar", q_bar, (3, K, M))
     sd = Scaled.from_block(block, settings)
@@ -383,7 +389,8 @@ def describe_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> Fp
     P = separation.j.size
     layout = Layout(n_var=3 * KM + P * M, x=tuple(idx + c * KM for c in range(3)),
                     slack=(np.arange(P * M) + 3 * KM).reshape(P, M))
-    return FppStep(block=block, settings=settings, scaled=sd, x_bar=x_bar, layout=layout, separation=separation)
+    return FppStep(block=block, settings=settings, scaled=sd, x_bar=x_bar, layout=layout, separation=separation,
+                   build_time_s=time.perf_counter() - t0)
 
 
 # ---- what a backend is asked and answers ------------------------------------------------------
