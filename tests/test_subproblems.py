@@ -98,6 +98,22 @@ def _pairs_subset(settings: Settings) -> RateStep:
     return describe_rate_step(block, np.repeat(start[:, :, None], M, axis=2), np.full((4, M), 0.8), settings)
 
 
+def _rewritten(settings: Settings) -> RateStep:
+    """P_max = 1e10 W and UAVs 0 and 2 silent at the expansion point: link 1 sees no
+    interference, its coefficient gamma_hat is far above INTERFERENCE_COEF_MAX, so the terms are
+    rewritten (V_hat = coef V) and the silent UAVs' amplitudes are fixed to 0, their cones
+    replaced by ell >= 0."""
+    sc = _line(3, p_max_w=1e10)
+    start = sc.uav_start_m.T.copy()
+    M = 2
+    p_bar = np.zeros((3, M))
+    p_bar[1] = 0.5 * sc.p_max_w
+    block = Block(scenario=sc, M=M, left=start, right=None)
+    desc = describe_rate_step(block, np.repeat(start[:, :, None], M, axis=2), p_bar, settings)
+    assert desc.scaling.rewritten and desc.silent[[0, 2]].all() and not desc.silent[1].any()
+    return desc
+
+
 @dataclasses.dataclass(frozen=True)
 class Case:
     name: str
@@ -115,6 +131,7 @@ CATALOGUE = [
     Case("fix-trajectory-k4", _fix_trajectory),
     Case("fpp-k2", _fpp),
     Case("pairs-subset-k4", _pairs_subset),
+    Case("rewritten-k3", _rewritten),
 ]
 
 
@@ -131,18 +148,42 @@ def solved():
 @pytest.mark.parametrize("case", CATALOGUE, ids=lambda c: c.name)
 def test_both_backends_agree(solved, case):
     """Property: the direct assembly and the CVXPY form of one description reach the same optimum:
-    objective (OBJ_RTOL), positions (Q_ATOL_M) and powers (P_ATOL_REL P_max)."""
+    objective (OBJ_RTOL), positions of every UAV not silent at the expansion point (Q_ATOL_M) and
+    powers (P_ATOL_REL P_max)."""
     desc, direct, cvx = solved[case.name]
     assert direct.ok and cvx.ok, (direct.info.status, cvx.info.status)
     assert direct.info.solver == "clarabel" and cvx.info.solver == "clarabel", (direct.info, cvx.info)
     assert direct.objective == pytest.approx(cvx.objective, rel=OBJ_RTOL, abs=1e-9)
-    np.testing.assert_allclose(direct.q, cvx.q, rtol=0, atol=Q_ATOL_M)
+    # A UAV silent at the expansion point (a_bar = 0) enters no objective term of a rate step, so
+    # its position there is not unique; every other position is compared.
+    placed = np.ones(direct.q.shape[1:], dtype=bool) if desc.kind == "fpp" else desc.a_bar > 0.0  # [K, M]
+    assert placed.any()
+    np.testing.assert_allclose(direct.q[:, placed], cvx.q[:, placed], rtol=0, atol=Q_ATOL_M)
     if desc.kind == "rate":
         p_max = desc.block.scenario.p_max_w
         np.testing.assert_allclose(direct.p, cvx.p, rtol=0, atol=P_ATOL_REL * p_max)
     else:
         assert direct.slack.shape == cvx.slack.shape == desc.layout.slack.shape
         np.testing.assert_allclose(direct.slack, cvx.slack, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("case", CATALOGUE, ids=lambda c: c.name)
+def test_both_backends_pose_the_same_cone_program(case):
+    """What CVXPY hands Clarabel for the description has the direct assembly's shape: the same
+    number of variables and rows, zero and nonnegative rows, exponential cones and second-order
+    cone sizes (so neither backend has a cone or row family the other lacks)."""
+    import cvxpy as cp
+
+    from tpc import clarabel_direct, convex
+
+    desc = case.build(TIGHT)
+    cvx = (convex.rate_problem if desc.kind == "rate" else convex.fpp_problem)(desc).problem
+    data, _, _ = cvx.get_problem_data(cp.CLARABEL)
+    direct = (clarabel_direct.rate_program if desc.kind == "rate" else clarabel_direct.fpp_program)(desc)
+    assert data["A"].shape == direct.A.shape
+    dims = data["dims"]
+    assert (dims.zero, dims.nonneg, dims.exp) == (direct.dims["zero"], direct.dims["nonneg"], direct.dims["exp"])
+    assert sorted(dims.soc) == sorted(direct.dims["soc"])
 
 
 @pytest.mark.parametrize("case", CATALOGUE, ids=lambda c: c.name)

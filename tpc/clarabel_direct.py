@@ -47,6 +47,7 @@ class ConeProgram:
     A: sp.csc_matrix  # [m, n]
     b: np.ndarray  # [m]
     cones: list  # Clarabel cone objects, in row order
+    dims: dict  # {"zero": rows, "nonneg": rows, "soc": [size of each cone], "exp": cones}
     build_time_s: float
 
 
@@ -142,8 +143,9 @@ def _separation_rows(sep: Separation, col_x, nonneg: _Rows, slack_cols=None) -> 
 
 
 def _assemble(parts: list[tuple[str, _Rows]], n_var: int):
-    """Stack the row families in cone order; returns (A csc, b, cones)."""
+    """Stack the row families in cone order; returns (A csc, b, cones, dims)."""
     r, c, v, b, cones = [], [], [], [], []
+    dims = {"zero": 0, "nonneg": 0, "soc": [], "exp": 0}
     base = 0
     for kind, rows in parts:
         if rows.n == 0:
@@ -154,16 +156,20 @@ def _assemble(parts: list[tuple[str, _Rows]], n_var: int):
         b += rows.b
         if kind == "zero":
             cones.append(clarabel.ZeroConeT(rows.n))
+            dims["zero"] += rows.n
         elif kind == "nonneg":
             cones.append(clarabel.NonnegativeConeT(rows.n))
+            dims["nonneg"] += rows.n
         elif kind.startswith("soc"):
             dim = int(kind[3:])
             cones += [clarabel.SecondOrderConeT(dim)] * (rows.n // dim)
+            dims["soc"] += [dim] * (rows.n // dim)
         elif kind == "exp":
             cones += [clarabel.ExponentialConeT()] * (rows.n // 3)
+            dims["exp"] += rows.n // 3
         base += rows.n
     A = sp.csc_matrix((np.concatenate(v), (np.concatenate(r), np.concatenate(c))), shape=(base, n_var))
-    return A, np.concatenate(b), cones
+    return A, np.concatenate(b), cones, dims
 
 
 def rate_program(desc: RateStep) -> ConeProgram:
@@ -259,9 +265,9 @@ def rate_program(desc: RateStep) -> ConeProgram:
     cost[col_t.ravel()] = -norm * np.tile(w, K)
     if inter is not None:
         cost[col_v.ravel()] = (norm * np.broadcast_to((w[None, :] * inter.coef)[:, None, :], (K, K - 1, M))).ravel()
-    A, b, cones = _assemble([("zero", zero), ("nonneg", nonneg), ("soc3", soc3), ("soc5", soc5), ("exp", expc)],
-                            lay.n_var)
-    return ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, time.perf_counter() - t0)
+    A, b, cones, dims = _assemble([("zero", zero), ("nonneg", nonneg), ("soc3", soc3), ("soc5", soc5),
+                                   ("exp", expc)], lay.n_var)
+    return ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, dims, time.perf_counter() - t0)
 
 
 def fpp_program(desc: FppStep) -> ConeProgram:
@@ -284,10 +290,10 @@ def fpp_program(desc: FppStep) -> ConeProgram:
     _motion_rows(desc.scaled, lay.x, nonneg, soc3)
     _separation_rows(desc.separation, lay.x, nonneg, slack_cols=lay.slack)
     nonneg.add(n_slack, 0.0, [(np.arange(n_slack), lay.slack.ravel(), -1.0)])
-    A, b, cones = _assemble([("nonneg", nonneg), ("soc3", soc3)], lay.n_var)
+    A, b, cones, dims = _assemble([("nonneg", nonneg), ("soc3", soc3)], lay.n_var)
     cost = np.zeros(lay.n_var)
     cost[lay.slack.ravel()] = 1.0 / desc.scaled.dmin2
-    return ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, time.perf_counter() - t0)
+    return ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, dims, time.perf_counter() - t0)
 
 
 def _clarabel_solve(prog: ConeProgram, opts: AttemptOptions) -> object:
