@@ -44,7 +44,10 @@ class Scaled:
     """A block's data in solver units: lengths / L (``settings.length_scale_m``), powers / P_max.
 
     Margins (``settings.margin``) are applied here, once: speed and altitude limits are tightened
-    by it and the separation distance is widened by it.
+    by it and the separation distance is widened by it. The motion constraints (1), (2a), (2b)
+    are read from these fields by both backends: altitude rows z_lo <= z <= z_hi, one SOC3
+    (step_level, dx, dy) per UAV and transition, vertical rows -step_down <= dz <= step_up, with
+    the anchors ``left`` / ``right`` as fixed ends of each UAV's sequence.
     """
 
     L: float  # m, the length unit
@@ -190,7 +193,7 @@ class Interference:
     For each (k, j != k, n), ell = lconst + 2 sum_c gl[c] x_j[c] (the tangent of d_jk). Where
     ``keep``: a rotated cone (V_hat + ell, 2 root a_j, V_hat - ell) in SOC3, i.e.
     V_hat ell >= root^2 a_j^2. Elsewhere (a silent transmitter): ell >= 0 and V_hat = 0.
-    Objective: minus sum cost[k, n] V_hat[k, j, n] (cost includes the slot weight and norm)."""
+    Objective: minus norm sum w_n coef[k, n] V_hat[k, j, n]."""
 
     jj: np.ndarray  # [K, K-1] int, the transmitters j != k of each receiver k
     lconst: np.ndarray  # [K, K-1, M]
