@@ -3,20 +3,20 @@
 Every solve is cached in ``results/<name>/`` (``result.npz``, ``summary.json`` and ``meta.json``:
 scenario, settings, scheme, versions, git commit and a hash of the ``tpc`` sources). Plot scripts
 only read these folders, so re-plotting never re-solves; a cached run is reused only when its
-key (scenario, settings, scheme, solver source hash) matches.
+key (scenario, settings, scheme, solver source hash; :func:`tpc.storage.cache_key`) matches. A
+folder and its ``meta.json`` are written in one atomic step (:func:`tpc.results.write_result`).
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
 import shutil
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from tpc import storage
 from tpc.pipeline import Solution
 from tpc.results import git_commit, jsonable, solver_source_hash, versions, write_result
 from tpc.scenario import Scenario, load_scenario
@@ -40,9 +40,10 @@ def source_hash() -> str:
 
 
 def cache_key(scenario: Scenario, settings: Settings, scheme: str) -> str:
-    blob = json.dumps(jsonable({"scenario": scenario.to_dict(), "settings": settings.to_dict(),
-                                "scheme": scheme, "source": source_hash()}), sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()
+    """The key of a cached run (:func:`tpc.storage.cache_key`): scenario, settings, scheme and the
+    solver's source hash."""
+    return storage.cache_key({"scenario": scenario.to_dict(), "settings": settings.to_dict(),
+                              "scheme": scheme, "source": source_hash()})
 
 
 #: How many runs this process solved and how many it took from the cache (for the runtime note).
@@ -92,8 +93,10 @@ def cached(name: str, scenario: Scenario, settings: Settings, scheme: str,
             tmp = folder.with_name(f".{folder.name}.copy")
             shutil.rmtree(tmp, ignore_errors=True)
             shutil.copytree(other.parent, tmp)
+            for f in tmp.iterdir():
+                storage.fsync_file(f)
             shutil.rmtree(folder, ignore_errors=True)
-            os.replace(tmp, folder)
+            storage.replace(tmp, folder)
             print(f"  {name}: same computation as {other.parent.relative_to(RESULTS)}, reused")
             COUNTS["cached"] += 1
             return Run(folder)
@@ -101,10 +104,10 @@ def cached(name: str, scenario: Scenario, settings: Settings, scheme: str,
     COUNTS["solved"] += 1
     sol = compute()
     more = extra(sol) if extra else {}
-    out = write_result(folder, sol, overwrite=True, extra=more)
     meta = {"key": key, "name": name, "scheme": scheme, "versions": versions(), "git_commit": git_commit(),
             "source_hash": source_hash()}
-    (out / "meta.json").write_text(json.dumps(jsonable(meta), indent=2) + "\n")
+    out = write_result(folder, sol, overwrite=True, extra=more,
+                       files={"meta.json": json.dumps(jsonable(meta), indent=2) + "\n"})  # one atomic step
     run = Run(out)
     print(f"  {name}: S-bar {run.summary['final_average_sum_rate_bps_hz']:.4f} bit/s/Hz, "
           f"{run.summary['wall_time_s']:.1f} s")

@@ -12,13 +12,14 @@ about 25 s) and the cached result is left untouched.
 
 from __future__ import annotations
 
-import os
+from pathlib import Path
 
 import numpy as np
 
 from replication.common import RECORDINGS, cache_key, cached, seed_scenario
 from tpc.pipeline import solve, solve_full_horizon
 from tpc.settings import Settings
+from tpc.storage import write_atomic
 
 SETTINGS = Settings()
 #: The seed's algorithm with none of this package's additions: hover SCA from P_max only, flight
@@ -28,18 +29,21 @@ RECORDING = RECORDINGS / "seed-k4.rrd"
 
 
 def record_pipeline(sc, key: str):
-    """Solve the pipeline with a RerunRecorder attached; the file appears only when complete."""
+    """Solve the pipeline with a RerunRecorder attached; the file appears only when complete
+    (:func:`tpc.storage.write_atomic`)."""
     from tpc.recording import RerunRecorder
 
-    tmp = RECORDING.with_name(f".{RECORDING.name}.partial")
-    try:
+    solved = []
+
+    def fill(tmp: Path) -> None:
         with RerunRecorder(sc, tmp, properties={"cache_key": key, "scheme": "pipeline"}) as rec:
             sol = solve(sc, SETTINGS, rec, scheme="pipeline")
             rec.record_final(sol.q, sol.p, sc.slot_s)
-        os.replace(tmp, RECORDING)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return sol
+        solved.append(sol)
+
+    RECORDING.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(RECORDING, fill)
+    return solved[0]
 
 
 def recording_key() -> str | None:

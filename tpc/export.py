@@ -29,8 +29,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +36,7 @@ import numpy as np
 from tpc import model
 from tpc.errors import InputError
 from tpc.scenario import Scenario
+from tpc.storage import write_atomic
 
 #: Output formats of :func:`write_table`.
 FORMATS = ("csv", "parquet", "json")
@@ -71,28 +70,22 @@ def trajectory_table(scenario: Scenario, q: np.ndarray, p: np.ndarray):
 
 
 def write_table(df, path: str | Path, fmt: str) -> Path:
-    """Write ``df`` as ``fmt`` (one of :data:`FORMATS`) to ``path``, atomically (temporary file in
-    the same folder, then renamed)."""
+    """Write ``df`` as ``fmt`` (one of :data:`FORMATS`) to ``path``, atomically
+    (:func:`tpc.storage.write_atomic`)."""
     if fmt not in FORMATS:
         raise InputError(f"export format '{fmt}': must be one of {', '.join(FORMATS)}")
     path = Path(path)
     if path.is_dir():
         raise InputError(f"output file '{path}': is a folder")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
+
+    def fill(tmp: Path) -> None:
         if fmt == "parquet":
             df.to_parquet(tmp, index=False)
         else:
             tmp.write_text(to_text(df, fmt), encoding="utf-8")
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp made it 0600
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
+
+    return write_atomic(path, fill)
 
 
 def to_text(df, fmt: str) -> str:
@@ -106,9 +99,3 @@ def to_text(df, fmt: str) -> str:
         rows = [dict(zip(columns, values)) for values in zip(*columns.values())]
         return json.dumps(rows, allow_nan=False) + "\n"
     raise InputError(f"export format '{fmt}': has no text form (use --out FILE for parquet)")
-
-
-def _umask() -> int:
-    from tpc.results import current_umask
-
-    return current_umask()

@@ -19,7 +19,8 @@ and two runs cannot both write the same folder:
   if they hold nothing but tpc's own files.
 
 The result itself is written into ``.NAME.partial-PID-XXXX`` and renamed into place
-(:meth:`OutputClaim.commit`), so readers see no result or a whole one.
+(:meth:`OutputClaim.commit`, with :func:`tpc.storage.replace`), so readers see no result or a
+whole one.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from pathlib import Path
 from typing import Callable
 
 from tpc.errors import OutputError, OutputExistsError
+from tpc.storage import fsync_dir, fsync_file, replace
 
 #: The files a tpc result folder holds (tpc.results.write_result; meta.json: the replication cache
 #: key, replication/common.py); a folder with anything else is never deleted.
@@ -275,17 +277,16 @@ class OutputClaim:
         try:
             fill(tmp)
             for f in tmp.iterdir():
-                with open(f, "rb") as fh:
-                    os.fsync(fh.fileno())
+                fsync_file(f)
+            fsync_dir(tmp)
             if out.exists() or out.is_symlink():
                 self._check_existing()  # still a tpc result (it may have changed during the solve)
                 trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-{os.getpid()}-", dir=out.parent))
-                os.replace(out, trash / "old")
-                os.replace(tmp, out)
+                replace(out, trash / "old")
+                replace(tmp, out)
                 shutil.rmtree(trash, ignore_errors=True)
             else:
-                os.replace(tmp, out)
-            fsync_dir(out.parent)
+                replace(tmp, out)
         except OSError as exc:
             shutil.rmtree(tmp, ignore_errors=True)
             raise _oserror("output folder", out, exc) from None
@@ -326,20 +327,6 @@ def _only_tpc_files(folder: Path) -> bool:
     except OSError:
         return False
     return True
-
-
-def fsync_dir(path: Path) -> None:
-    """fsync a folder (so a rename in it is durable); best effort, errors ignored."""
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 __all__ = ["fsync_dir", "OutputClaim", "OutputError", "is_tpc_result", "RESULT_FILES", "RRD_MAGIC"]

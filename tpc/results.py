@@ -13,7 +13,6 @@ a bare ``result.npz``) back with its scenario.
 from __future__ import annotations
 
 import json
-import math
 import os
 import platform
 import subprocess
@@ -27,6 +26,7 @@ import numpy as np
 from tpc.checker import RESULT_NPZ, read_result_arrays, result_npz_path, validate_trajectory
 from tpc.errors import InputError, ScenarioError
 from tpc.scenario import Scenario
+from tpc.storage import current_umask, jsonable  # noqa: F401 - re-exported: tpc.results.jsonable
 
 if TYPE_CHECKING:  # pragma: no cover - the solver is not needed to read or write a folder
     from tpc.pipeline import Solution
@@ -61,43 +61,34 @@ def git_commit(path: Path | None = None) -> str | None:
     return sha + ("-dirty" if dirty else "")
 
 
-#: Modules whose code can change a solution; output-only modules (plots, recording, CLI, sweeps,
-#: baselines) are left out, so editing them does not invalidate cached results.
-SOLVER_MODULES = ("scenario.py", "units.py", "model.py", "settings.py", "convex.py", "clarabel_direct.py",
-                  "checker.py", "pipeline.py", "joint.py", "results.py", "algorithms")
+#: Modules and folders of tpc/ whose code cannot change a solution or its summary.json: output,
+#: command-line and benchmark code (and the sweep package, whose own hash adds it back). Every
+#: other file under tpc/ is hashed, so a new module counts as solver code until it is listed here
+#: (tests/test_sweep.py checks that a solve imports no module left out).
+NON_SOLVER_MODULES = ("__main__.py", "baselines.py", "cli.py", "exits.py", "export.py", "outputs.py", "plots.py",
+                      "recording.py", "storage.py", "sweep", "sweep_preload.py")
+
+
+def solver_source_files(extra_modules: tuple[str, ...] = ()) -> list[Path]:
+    """The source files :func:`solver_source_hash` covers, sorted: every ``tpc/**/*.py`` whose
+    top-level module or folder is not in :data:`NON_SOLVER_MODULES`, plus ``extra_modules`` (names
+    of top-level modules or folders of tpc/, e.g. ``("sweep",)``)."""
+    root = Path(__file__).resolve().parent
+    skip = set(NON_SOLVER_MODULES) - set(extra_modules)
+    return [f for f in sorted(root.rglob("*.py")) if f.relative_to(root).parts[0] not in skip]
 
 
 def solver_source_hash(extra_modules: tuple[str, ...] = ()) -> str:
-    """SHA-256 over the solver's sources (plus ``extra_modules``): the key that says whether a
+    """SHA-256 over the solver's sources (:func:`solver_source_files`): the key that says whether a
     cached solution was made by the same code."""
     import hashlib
 
     h = hashlib.sha256()
     root = Path(__file__).resolve().parent
-    keep = SOLVER_MODULES + tuple(extra_modules)
-    for f in sorted(root.rglob("*.py")):
-        if f.relative_to(root).parts[0] in keep:
-            h.update(f.relative_to(root).as_posix().encode())
-            h.update(f.read_bytes())
+    for f in solver_source_files(extra_modules):
+        h.update(f.relative_to(root).as_posix().encode())
+        h.update(f.read_bytes())
     return h.hexdigest()
-
-
-def jsonable(value: Any) -> Any:
-    """Plain JSON values: numpy scalars and arrays to Python, non-finite floats to strings."""
-    if isinstance(value, dict):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return jsonable(value.tolist())
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        v = float(value)
-        return v if math.isfinite(v) else ("inf" if v > 0 else "-inf" if v < 0 else "nan")
-    if isinstance(value, (np.bool_,)):
-        return bool(value)
-    return value
 
 
 def scenario_json(scenario: Scenario) -> str:
@@ -159,13 +150,16 @@ def save_npz_deterministic(path: Path, arrays: dict[str, np.ndarray]) -> None:
 
 
 def write_result(out_dir: str | Path, solution: "Solution", *, overwrite: bool = False,
-                 extra: dict[str, Any] | None = None, claim=None, outcome=None) -> Path:
+                 extra: dict[str, Any] | None = None, claim=None, outcome=None,
+                 files: dict[str, str] | None = None) -> Path:
     """Write ``out_dir/result.npz`` and ``out_dir/summary.json`` atomically; returns the folder.
 
     ``claim``: a :class:`tpc.outputs.OutputClaim` taken before the solve (the CLI does); without
     one the folder is claimed here. ``outcome``: the run's outcome when it differs from the
-    solution's own (e.g. with a benchmark run)."""
-    from tpc.outputs import OutputClaim
+    solution's own (e.g. with a benchmark run). ``files``: more text files of the folder, name ->
+    content, written in the same atomic step (names from :data:`tpc.outputs.RESULT_FILES`, e.g.
+    the replication cache's ``meta.json``)."""
+    from tpc.outputs import RESULT_FILES, OutputClaim
 
     own = claim is None
     if own:
@@ -180,10 +174,16 @@ def write_result(out_dir: str | Path, solution: "Solution", *, overwrite: bool =
     if extra:
         summary.update(jsonable(extra))
     text = json.dumps(summary, indent=2, allow_nan=False) + "\n"
+    more = dict(files or {})
+    bad = sorted(set(more) - (RESULT_FILES - {RESULT_NPZ, SUMMARY_JSON}))
+    if bad:
+        raise ValueError(f"write_result: files: '{bad[0]}' is not a file a tpc result folder may hold")
 
     def fill(tmp: Path) -> None:
         save_npz_deterministic(tmp / RESULT_NPZ, arrays)
         (tmp / SUMMARY_JSON).write_text(text)
+        for name, content in more.items():
+            (tmp / name).write_text(content, encoding="utf-8")
         os.chmod(tmp, 0o777 & ~current_umask())  # mkdtemp made it 0700
 
     try:
@@ -191,20 +191,6 @@ def write_result(out_dir: str | Path, solution: "Solution", *, overwrite: bool =
     finally:
         if own:
             claim.release()
-
-
-def current_umask() -> int:
-    """The process's umask (read from /proc on Linux, else set and restored at once)."""
-    try:
-        with open("/proc/self/status", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
 
 
 @dataclass(frozen=True)
