@@ -322,15 +322,15 @@ SWAP = (SMALL.replace("slots = 41", "slots = 5").replace("h_max_m = 200.0", "h_m
 
 
 def _fake_sweep_rows(monkeypatch, rows):
-    """run_sweep with _execute replaced: the rows below are what the tasks 'returned'."""
-    from tpc import sweep as sw
+    """run_sweep with run_tasks replaced: the rows below are what the tasks 'returned'."""
+    from tpc.sweep import driver
 
     def fake(sweep, todo, table, *args, **kwargs):
         for task, (status, outcome) in zip(todo, rows * len(todo)):
             table.put({"task_id": task.task_id, "scheme": task.scheme, "status": status, "outcome": outcome,
                        "error": None if status == "ok" else "injected"})
 
-    monkeypatch.setattr(sw, "_execute", fake)
+    monkeypatch.setattr(driver, "run_tasks", fake)
 
 
 def _raise(monkeypatch, target, name, exc):
@@ -391,7 +391,7 @@ def test_exit_code_table(tmp_path, capsys, monkeypatch, solved, reliability, cod
     elif code in (70, 130):
         exc = RuntimeError("injected") if code == 70 else KeyboardInterrupt()
         target, name = {"solve": (tpc.pipeline, "solve"), "check": (tpc.checker, "check_file"),
-                        "sweep": (sw, "run_sweep")}[command]
+                        "sweep": (sw.driver, "run_sweep")}[command]
         _raise(monkeypatch, target, name, exc)
     assert main(argv) == code
     err = capsys.readouterr().err.strip()

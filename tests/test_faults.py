@@ -483,13 +483,15 @@ def _alive(pid: int) -> bool:
 def test_sweep_workers_and_tasks_die_with_a_sigkilled_driver(tmp_path, reliability, delay_s):
     """SIGKILL of `tpc sweep` while its LocalCluster starts or runs hanging tasks: every worker
     and task process is gone soon after (PR_SET_PDEATHSIG in the workers via tpc.sweep_preload,
-    and in each task process, which also checks that its worker is still its parent)."""
+    and in each task process, which also checks that its worker is still its parent). The hanging
+tasks are tests/sweep_faults.py's ``_test-hang``."""
     import os
     import signal
     import subprocess
     import sys
     import time
 
+    from tests import sweep_faults
     from tests.helpers import REPO_ROOT, SEED_K4
     from tpc import sweep as sw
 
@@ -497,7 +499,7 @@ def test_sweep_workers_and_tasks_die_with_a_sigkilled_driver(tmp_path, reliabili
     (tmp_path / "w.toml").write_text('[sweep]\nname = "orphans"\nbase = "base.toml"\n'
                                      'schemes = ["_test-hang"]\ndraws = 1\ntimeout_s = 600\n'
                                      '[grid]\np_max_w = [1.0, 2.0, 3.0, 4.0]\n')
-    env = {**os.environ, sw.TEST_SCHEMES_ENV: "1"}
+    env = {**os.environ, sw.SCHEME_MODULES_ENV: sweep_faults.MODULE}
     proc = subprocess.Popen([sys.executable, "-m", "tpc.sweep", str(tmp_path / "w.toml"), "--out", str(tmp_path / "o"),
                              "--workers", "4"], cwd=REPO_ROOT, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)

@@ -355,7 +355,7 @@ def _crash(monkeypatch, command, exc):
         import tpc.checker as target
         name = "check_file"
     else:
-        import tpc.sweep as target
+        import tpc.sweep.driver as target
         name = "run_sweep"
 
     def boom(*args, **kwargs):
@@ -529,7 +529,7 @@ def test_scheduler_that_is_not_dask_fails_fast(reliability, tmp_path, capsys, mo
     from tpc import sweep as sw
     from tpc.cli import main
 
-    monkeypatch.setattr(sw, "CONNECT_TIMEOUT_S", 1.0)
+    monkeypatch.setattr(sw.driver, "CONNECT_TIMEOUT_S", 1.0)
     listener = _Listener(kind) if kind in ("silent", "http", "close") else None
     address = {"garbage": "garbage", "no port": "tcp://127.0.0.1", "unreachable": "tcp://127.0.0.1:1"}.get(
         kind, f"tcp://127.0.0.1:{listener.port if listener else 0}")

@@ -1,10 +1,10 @@
 """Sweeps on dask (issue 6): the sweep file, task isolation, the Parquet table, kill and resume,
 an external scheduler.
 
-Failures are injected with the test-only schemes of :mod:`tpc.sweep` (``_test-raise`` etc.),
-which the sweep accepts only when ``TPC_SWEEP_TEST_SCHEMES=1`` is set for the client and the
-workers; ``_test-wait`` blocks until the file named by ``TPC_SWEEP_TEST_GATE`` exists, so the
-kill test is sure to kill a sweep that has not finished.
+Failures are injected with the schemes of ``tests/sweep_faults.py`` (``_test-raise`` etc.),
+which the sweep accepts only when ``TPC_SWEEP_SCHEME_MODULES=tests.sweep_faults`` is set for the
+client and the workers; ``_test-wait`` blocks until the file named by ``TPC_SWEEP_TEST_GATE``
+exists, so the kill test is sure to kill a sweep that has not finished.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from tests import sweep_faults
 from tests.helpers import small_toml
 from tpc import sweep as sw
 from tpc.scenario import Scenario, slot_bound_s
@@ -59,7 +60,7 @@ def write_sweep(folder: Path, *, name="t", schemes=("pipeline", "initial", "orth
 
 @pytest.fixture
 def test_schemes(monkeypatch):
-    monkeypatch.setenv(sw.TEST_SCHEMES_ENV, "1")
+    monkeypatch.setenv(sw.SCHEME_MODULES_ENV, sweep_faults.MODULE)
 
 
 # ---- the sweep file ----------------------------------------------------------------------------------
@@ -197,14 +198,14 @@ def test_task_failures_become_one_line_rows(test_schemes):
     assert out["status"] == "failed" and out["error"].startswith("SolverError: injected solver failure")
     out = sw.run_task(_spec("_test-raise"))
     assert out["status"] == "failed" and out["worker"]
-    assert out["error"].startswith("RuntimeError: injected failure") and "(at sweep.py:" in out["error"]
+    assert out["error"].startswith("RuntimeError: injected failure") and "(at sweep_faults.py:" in out["error"]
     assert "\n" not in out["error"]
 
 
 def test_task_failure_on_a_bad_spec_and_a_missing_env(monkeypatch):
-    monkeypatch.delenv(sw.TEST_SCHEMES_ENV, raising=False)
+    monkeypatch.delenv(sw.SCHEME_MODULES_ENV, raising=False)
     out = sw.run_isolated(_spec("_test-raise"), 60)
-    assert out["status"] == "failed" and "is test-only" in out["error"]
+    assert out["status"] == "failed" and "unknown scheme '_test-raise'" in out["error"]
     bad = _spec("pipeline")
     bad["scenario"] = {**bad["scenario"], "p_max_w": -1.0}
     out = sw.run_isolated(bad, 60)
@@ -329,7 +330,7 @@ def _rows(out: Path) -> pd.DataFrame | None:
 
 def test_killed_sweep_resumes_without_lost_or_duplicated_rows(tmp_path, test_schemes):
     gate = tmp_path / "gate"
-    env = {**os.environ, sw.TEST_SCHEMES_ENV: "1", "TPC_SWEEP_TEST_GATE": str(gate)}
+    env = {**os.environ, sw.SCHEME_MODULES_ENV: sweep_faults.MODULE, sweep_faults.GATE_ENV: str(gate)}
     # 2 scenarios x (pipeline, initial) + one task per scenario that waits for the gate file: the
     # first run cannot finish, so the kill always lands mid-sweep.
     path = write_sweep(tmp_path, schemes=("pipeline", "initial", "_test-wait"), grid="p_max_w = [1.0]",

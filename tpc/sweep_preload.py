@@ -6,6 +6,6 @@ from __future__ import annotations
 
 
 def dask_setup(worker=None) -> None:  # called by distributed in the worker process
-    from tpc.sweep import _set_pdeathsig
+    from tpc.sweep.isolation import set_pdeathsig
 
-    _set_pdeathsig()
+    set_pdeathsig()

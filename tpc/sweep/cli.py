@@ -1,0 +1,93 @@
+"""The command line: ``tpc sweep SWEEP.toml --out DIR ...`` and ``python -m tpc.sweep ...``."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from pathlib import Path
+
+from tpc.exits import run_guarded
+from tpc.sweep import driver
+
+#: The first line of ``--help``.
+DESCRIPTION = "Sweeps at scale: many (scenario, scheme) tasks on dask.distributed, one Parquet table."
+
+EPILOG = """\
+examples:
+  tpc sweep replication/sweeps/smoke.toml --out results/sweep-smoke
+  tpc sweep replication/sweeps/monte-carlo-k4.toml --out results/sweep --workers 2
+  tpc sweep my.toml --out runs/s --scheduler tcp://127.0.0.1:8786
+
+results: DIR/results.parquet, one row per (scenario, scheme), rewritten atomically after every
+finished task; rerunning the same command skips the tasks that have a row.
+exit codes: 0 all tasks ok, 1 some tasks failed or timed out (recorded as rows), 2 bad input,
+            5 all tasks ok but some degraded (a solver stage failed), 70 unexpected error,
+            130 interrupted
+"""
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the ``sweep`` subcommand to an argparse subparsers object; returns its parser."""
+    p = subparsers.add_parser("sweep", help="run a sweep of scenarios x schemes on dask, results in Parquet",
+                              description="Run (or resume) a sweep file on dask.distributed; one Parquet "
+                              "row per (scenario, scheme) task.",
+                              epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_arguments(p)
+    return p
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("sweep", type=Path, help="sweep TOML file ([sweep], [grid], [draw], [settings])")
+    p.add_argument("--out", type=Path, required=True, help="output folder (results.parquet)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="connect to an existing dask scheduler (e.g. tcp://127.0.0.1:8786) instead of "
+                   "starting a LocalCluster; the cluster is left as it was")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes of the embedded LocalCluster (default 2)")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="also rerun tasks whose row is 'failed' or 'timeout' (their rows are replaced)")
+    p.add_argument("--debug", action="store_true",
+                   help="on an unexpected error (exit 70) also print its traceback")
+
+
+class _Terminated(BaseException):
+    pass
+
+
+def _on_sigterm(signum, frame):  # pragma: no cover - exercised by hand
+    raise _Terminated()
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the ``sweep`` subcommand from parsed arguments; returns the exit code (tpc.exits):
+    TPCErrors are one line (exit 2), Ctrl-C / SIGTERM give 130 with every finished row kept, an
+    unexpected error is one line and exit 70 (its traceback with --debug)."""
+    if args.scheduler and args.workers is not None:
+        print("tpc sweep: error: --workers applies to the embedded LocalCluster only, not with --scheduler",
+              file=sys.stderr)
+        return 2
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return run_guarded(
+            lambda: driver.run_sweep(args.sweep, args.out, scheduler=args.scheduler,
+                                     workers=2 if args.workers is None else args.workers, retry_failed=args.retry_failed),
+            prog="tpc sweep", debug=getattr(args, "debug", False), interrupts=(KeyboardInterrupt, _Terminated),
+            interrupted_text="interrupted; finished rows are kept, rerun the same command to resume")
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m tpc.sweep SWEEP.toml --out DIR [--scheduler ADDRESS] [--workers N]``."""
+    ap = argparse.ArgumentParser(prog="python -m tpc.sweep", description=DESCRIPTION,
+                                 epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_arguments(ap)
+    return run(ap.parse_args(argv))
+
+
+__all__ = ["DESCRIPTION", "EPILOG", "add_parser", "main", "run"]
