@@ -491,3 +491,127 @@ def test_sweep_file_with_byte_order_mark_loads(tmp_path):
     path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
     (tmp_path / "base.toml").write_bytes(b"\xef\xbb\xbf" + (tmp_path / "base.toml").read_bytes())
     assert sw.load_sweep(path).name == "t"
+
+
+# ---- task ids that survive new fields, and the source hash ---------------------------------------------
+
+
+def _with_field(cls, name, default):
+    """``cls`` with one more field ``name`` (a default): what adding a setting does to the code."""
+    import dataclasses
+
+    params = cls.__dataclass_params__
+    return dataclasses.make_dataclass(cls.__name__, [(name, type(default), dataclasses.field(default=default))],
+                                      bases=(cls,), frozen=params.frozen, kw_only=True)
+
+
+def test_a_new_field_with_a_default_leaves_task_ids_unchanged(tmp_path, monkeypatch):
+    import tpc.settings
+
+    monkeypatch.setitem(tpc.settings.SPECS, "dummy_tolerance", tpc.settings.SPECS["sca_tol"])  # its rule
+    s = sw.load_sweep(write_sweep(tmp_path))
+    task = s.tasks()[0]
+    sc = Scenario(**task.scenario)
+    assert task.task_id == sw.task_id(s.name, sc, task.scheme, s.settings)
+    Wider = _with_field(sw.Settings, "dummy_tolerance", 0.5)
+    wider = Wider(**s.settings.to_dict())
+    assert "dummy_tolerance" in wider.to_dict()
+    assert sw.task_id(s.name, sc, task.scheme, wider) == task.task_id
+    # ... while a setting that differs from its default, in the old or the new field, is part of the id
+    assert sw.task_id(s.name, sc, task.scheme, Wider(**s.settings.to_dict(), dummy_tolerance=0.25)) != task.task_id
+    assert sw.task_id(s.name, sc, task.scheme, s.settings.replace(sca_max_iter=6)) != task.task_id
+    assert sw.task_id(s.name, sc, task.scheme, s.settings.replace(sca_max_iter=sw.Settings().sca_max_iter)) \
+        != task.task_id  # sca_max_iter = 5 in the sweep file; the default is another task
+    WiderScenario = _with_field(Scenario, "dummy_margin_m", 0.0)
+    assert sw.task_id(s.name, WiderScenario(**task.scenario), task.scheme, s.settings) == task.task_id
+    assert sw.defining_fields(s.settings) == {"sca_max_iter": 5, "hover_max_iter": 10}
+
+
+def test_committed_sweep_table_has_the_ids_of_the_replication_sweeps():
+    """replication/sweep-results.parquet (migrated by replication/migrate_task_ids.py) holds a row
+    for every task of the three replication sweeps under its current id, so `make sweep` resumes
+    it instead of rerunning it; the migration is a no-op on it now."""
+    from replication import migrate_task_ids
+    from replication.sweep_numbers import TABLE
+
+    table = pd.read_parquet(TABLE)
+    assert table.task_id.is_unique
+    for name in ("monte-carlo-k4", "grid-k-pmax", "joint-vs-seed-k4"):
+        tasks = sw.load_sweep(REPO / "replication" / "sweeps" / f"{name}.toml").tasks()
+        missing = {t.task_id for t in tasks} - set(table.task_id)
+        assert not missing, f"{name}: {len(missing)} of {len(tasks)} tasks have no row"
+    ids, changed = migrate_task_ids.new_ids(table.to_dict("records"))
+    assert changed == 0 and ids == table.task_id.tolist()
+
+
+def test_migration_rewrites_legacy_ids_only_and_is_rerunnable(tmp_path):
+    import shutil
+
+    from replication import migrate_task_ids
+    from replication.sweep_numbers import TABLE
+
+    path = tmp_path / "t.parquet"
+    shutil.copyfile(TABLE, path)
+    df = pd.read_parquet(path).head(20)
+    legacy = [migrate_task_ids.legacy_task_id(r.sweep, json.loads(r.scenario_json), r.scheme,
+                                              json.loads(r.settings_json)) for r in df.itertuples()]
+    current = df.task_id.tolist()
+    df.assign(task_id=legacy).to_parquet(path, index=False)
+    assert migrate_task_ids.migrate(path) == 20
+    after = pd.read_parquet(path)
+    assert after.task_id.tolist() == current
+    pd.testing.assert_frame_equal(after.drop(columns="task_id"), df.drop(columns="task_id"))
+    stamp = path.stat().st_mtime_ns
+    assert migrate_task_ids.migrate(path) == 0 and path.stat().st_mtime_ns == stamp  # untouched
+    df.assign(task_id=["0" * 16] + current[1:]).to_parquet(path, index=False)
+    with pytest.raises(SystemExit, match="row 0 .* follows neither"):
+        migrate_task_ids.migrate(path)
+
+
+_IMPORTS_OF_A_SOLVE = """
+import json, sys
+from tpc.pipeline import solve, solve_full_horizon
+from tpc.scenario import Scenario
+from tpc.settings import Settings
+fields = json.loads(sys.argv[1])
+settings = Settings(sca_max_iter=3, hover_max_iter=4, candidate_workers=1)
+if sys.argv[2] == "solve":
+    sc = Scenario(**fields)
+    for scheme in ("pipeline", "joint", "trajectory-only", "power-only"):
+        sol = solve(sc, settings, scheme=scheme)
+    solve_full_horizon(sc, sol.start_q, sol.start_p, settings)
+else:
+    from tpc.sweep import execute
+    spec = {"scenario": fields, "settings": settings.to_dict(), "cache_dir": None, "source_hash": "x"}
+    for scheme in ("pipeline", "joint", "trajectory-only", "power-only", "full-horizon", "initial", "orthogonal"):
+        execute({**spec, "scheme": scheme})
+print(json.dumps(sorted(m.__file__ for n, m in list(sys.modules.items())
+                        if (n == "tpc" or n.startswith("tpc.")) and getattr(m, "__file__", None))))
+"""
+
+#: Modules a sweep task imports that cannot change its numbers (so they are not in its hash).
+SWEEP_TASK_NOT_HASHED = {"storage.py": "atomic writes of the pipeline cache", "exits.py": "exit codes, CLI text"}
+
+
+@pytest.mark.parametrize("what", ["solve", "sweep task"])
+def test_source_hash_covers_every_module_a_solve_imports(what):
+    """A solve (every scheme; in a fresh interpreter) imports only modules in
+    tpc.results.solver_source_files, the replication cache's hash; a sweep task only modules in
+    the sweep's hash (solver + tpc/sweep/) or the short list above. A new module is hashed unless
+    it is named in tpc.results.NON_SOLVER_MODULES, so this fails when a solver module is listed
+    there (or when a solve starts to import output code)."""
+    from tpc.results import solver_source_files
+
+    fields = _tiny_fields(2, 9)
+    out = subprocess.run([sys.executable, "-c", _IMPORTS_OF_A_SOLVE, json.dumps(fields),
+                          "solve" if what == "solve" else "sweep"],
+                         cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    imported = {Path(f).resolve() for f in json.loads(out.stdout.strip().splitlines()[-1])}
+    root = REPO / "tpc"
+    assert {f.relative_to(root).parts[0] for f in imported} >= {"pipeline.py", "convex.py", "algorithms"}
+    hashed = set(solver_source_files(("sweep",) if what == "sweep task" else ()))
+    allowed = set() if what == "solve" else {root / name for name in SWEEP_TASK_NOT_HASHED}
+    left_out = sorted(str(f.relative_to(root)) for f in imported - hashed - allowed)
+    assert not left_out, f"imported by a {what} but not in its source hash: {left_out}"
+    assert (root / "sweep" / "tasks.py") in set(solver_source_files(("sweep",))) - set(solver_source_files())
