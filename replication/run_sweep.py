@@ -13,6 +13,10 @@ resume: rerunning skips every task that already has a row. On 2 cores the whole 
 (seed-k4's pipeline alone is ~25 s and its full-horizon benchmark ~50 s); the :mod:`tpc.sweep`
 docstring says what each scheme's times mean.
 
+Task ids follow :func:`tpc.sweep.task_id`; a table written before issue 14 (ids over the full
+settings) is brought to it by ``python -m replication.migrate_task_ids results/sweep/results.parquet``,
+so that it resumes instead of rerunning.
+
 Exit code 0 when every sweep completed (tasks that failed or timed out are rows of the table, and
 the figures count them), 2 on bad input, 130 when interrupted.
 """
@@ -63,8 +67,9 @@ def main(argv: list[str] | None = None) -> int:
         import shutil
 
         from replication.sweep_numbers import TABLE
+        from tpc.storage import write_atomic
 
-        shutil.copyfile(OUT / RESULTS_FILE, TABLE)
+        write_atomic(TABLE, lambda tmp: shutil.copyfile(OUT / RESULTS_FILE, tmp))
         print(f"run_sweep: cached the table as {TABLE.relative_to(REPO)}")
     if not args.no_figures:
         from replication import fig_sweep
