@@ -615,3 +615,19 @@ def test_source_hash_covers_every_module_a_solve_imports(what):
     left_out = sorted(str(f.relative_to(root)) for f in imported - hashed - allowed)
     assert not left_out, f"imported by a {what} but not in its source hash: {left_out}"
     assert (root / "sweep" / "tasks.py") in set(solver_source_files(("sweep",))) - set(solver_source_files())
+
+
+def test_sweep_package_modules_import_no_private_names():
+    """tpc/sweep/ is split along its sections; a module uses another's public names only (and
+    the package re-exports what callers of ``from tpc.sweep import ...`` used)."""
+    import ast
+
+    for f in sorted((REPO / "tpc" / "sweep").glob("*.py")) + [REPO / "tpc" / "sweep_preload.py"]:
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module != "__future__":
+                private = [a.name for a in node.names if a.name.startswith("_")]
+                assert not private, f"{f.name}: from {node.module} import {private}"
+    for name in ("SweepError", "SCHEMES", "COLUMNS", "Sweep", "Task", "load_sweep", "task_id", "draw_layout",
+                 "start_grid_m", "tdma_power", "execute", "run_isolated", "run_task", "ResultTable", "read_table",
+                 "run_sweep", "add_parser", "run", "main", "RESULTS_FILE", "COLUMN_NAMES"):
+        assert name in sw.__all__ and hasattr(sw, name), name
