@@ -33,7 +33,8 @@ from replication import bench_quality
 from replication.common import REPO, RESULTS, seed_scenario
 from tpc.algorithms.sca import rate_sca
 from tpc.observe import Observer
-from tpc.pipeline import leg_block, solve, solve_full_horizon
+from tpc.algorithms.slots import leg_block
+from tpc.pipeline import solve, solve_full_horizon
 from tpc.results import jsonable, versions
 from tpc.scenario import Scenario
 from tpc.settings import Settings
@@ -55,10 +56,12 @@ def flight_iterations(sc: Scenario, settings: Settings, iters: int):
     """Per-iteration records of the flight-phase SCA on ``sc`` (hover and m from the pipeline's
     first two steps), with the power polish run before EVERY step (an upper bound on its cost
     per iteration; the pipeline runs it in the tail only)."""
-    from tpc.pipeline import fewest_slots, find_hover_points
+    from tpc.algorithms.hover import find_hover_points
+    from tpc.algorithms.slots import fewest_slots
 
     hp, _ = find_hover_points(sc, settings, Observer())
-    m, _, out, _, _ = fewest_slots(sc, hp.q_h, settings, Observer())
+    slots = fewest_slots(sc, hp.q_h, settings, Observer())
+    m, out = slots.m, slots.out
     block = leg_block(sc, hp.q_h, m)
     res = rate_sca(block, out.q, np.full((sc.K, m - 1), sc.p_max_w), settings.replace(power_polish_below=float("inf")),
                    stage="flight", tol=1e-12, max_iter=iters, observer=Observer(), polish=True)
@@ -202,7 +205,7 @@ def k16() -> dict:
     sol = solve(sc, scheme="pipeline")
     wall = time.perf_counter() - t0
     peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    return {"wall_s": wall, "peak_rss_mib": peak_mib, "sbar": sol.average_sum_rate_bps_hz, "m": sol.extra["m"],
+    return {"wall_s": wall, "peak_rss_mib": peak_mib, "sbar": sol.average_sum_rate_bps_hz, "m": sol.m,
             "flight_iterations": int(sum(lp.iterations for lp in sol.stages["flight_sca"].loops))}
 
 

@@ -60,7 +60,7 @@ def _candidates(sol) -> dict:
     if st is None:
         return {}
     det = st.info
-    return {"workers": det.get("workers"), "chosen": det.get("chosen"), "count": len(det.get("table", []))}
+    return {"workers": det.workers, "chosen": det.chosen, "count": len(det.table)}
 
 
 def _gap_decomposition(sc, q_j, p_j, q_a, p_a) -> dict:
@@ -92,14 +92,14 @@ def seed_k4() -> dict:
     joint = pipe = None
     try:
         joint, t = _timed(solve, sc)
-        out["joint"] = {"wall_s": t, "sbar": joint.average_sum_rate_bps_hz, "m": joint.extra.get("m"),
+        out["joint"] = {"wall_s": t, "sbar": joint.average_sum_rate_bps_hz, "m": joint.m,
                         "stage_wall_s": _stage_walls(joint), "candidates": _candidates(joint)}
     except Exception as exc:  # noqa: BLE001 - recorded, the section goes on
         out["joint"] = {"error": _error(exc)}
         traceback.print_exc()
     try:
         pipe, t = _timed(solve, sc, scheme="pipeline")
-        out["pipeline"] = {"wall_s": t, "sbar": pipe.average_sum_rate_bps_hz, "m": pipe.extra.get("m"),
+        out["pipeline"] = {"wall_s": t, "sbar": pipe.average_sum_rate_bps_hz, "m": pipe.m,
                            "stage_wall_s": _stage_walls(pipe)}
     except Exception as exc:  # noqa: BLE001
         out["pipeline"] = {"error": _error(exc)}
@@ -146,12 +146,12 @@ def layouts() -> list[dict]:
         def joint():
             sol, t = _timed(solve, sc)
             holder["joint"] = sol
-            return {"sbar": sol.average_sum_rate_bps_hz, "wall_s": t, "m": sol.extra.get("m"),
+            return {"sbar": sol.average_sum_rate_bps_hz, "wall_s": t, "m": sol.m,
                     "candidates": _candidates(sol)}
 
         def pipeline():
             sol, t = _timed(solve, sc, scheme="pipeline")
-            return {"sbar": sol.average_sum_rate_bps_hz, "wall_s": t, "m": sol.extra.get("m")}
+            return {"sbar": sol.average_sum_rate_bps_hz, "wall_s": t, "m": sol.m}
 
         def ipopt():
             if "joint" not in holder:

@@ -16,7 +16,7 @@ from tpc.algorithms.initial import layered_path
 from tpc.algorithms.slots import lower_bound_m, slots_needed
 from tpc.checker import check
 from tpc.convex import linearised_separation_m2, surrogate_rates_nats
-from tpc.lemmas import mirror_better_half
+from tpc.algorithms.assembly import mirror_better_half
 
 
 def test_linearisation_without_the_norm_term_admits_collisions():

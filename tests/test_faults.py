@@ -14,7 +14,7 @@ import pytest
 
 import tpc.convex as convex
 from tests.helpers import tiny
-from tpc.algorithms.sca import Outcome
+from tpc.records import Outcome
 from tpc.checker import check
 from tpc.pipeline import solve
 from tpc.settings import Settings
@@ -86,8 +86,8 @@ def test_failure_on_every_attempt_keeps_the_last_feasible_iterate(monkeypatch, r
     assert check(sc, sol.q, sol.p).ok
     # the kept iterate is iteration 1's (the last accepted one), not the failed step's
     from tpc.algorithms.sca import block_objective
-    from tpc.pipeline import leg_block
-    block = leg_block(sc, sol.extra["hover"].q_h, sol.extra["m"])
+    from tpc.algorithms.slots import leg_block
+    block = leg_block(sc, sol.hover.q_h, sol.m)
     assert block_objective(block, flight.q, flight.p) == pytest.approx(flight.history[1].true_objective, rel=1e-12)
     reliability(f"solver status '{status}' on every attempt", "stage stops 'solver_failed', last feasible iterate kept")
 

@@ -15,7 +15,8 @@ from hypothesis.extra.numpy import arrays
 from tests.helpers import tiny
 from tpc import model
 from tpc.algorithms.power import _patterns, allocate_power
-from tpc.joint import half_horizon_weights, hover_block_weights, mirror_half
+from tpc.algorithms.assembly import mirror_half
+from tpc.joint import half_horizon_weights, hover_block_weights
 from tpc.pipeline import DEFAULT_SCHEME, SCHEMES, solve
 from tpc.settings import Settings
 
@@ -156,9 +157,9 @@ def test_joint_result_does_not_depend_on_the_worker_count():
     one = solve(sc, FAST.replace(candidate_workers=1))
     two = solve(sc, FAST.replace(candidate_workers=2))
     assert np.array_equal(one.q, two.q) and np.array_equal(one.p, two.p)
-    table = two.stages["candidates"].info["table"]
-    assert two.stages["candidates"].info["workers"] == min(2, len(table))
-    assert max(r["sbar_bps_hz"] for r in table if r["ok"]) == pytest.approx(two.average_sum_rate_bps_hz)
+    table = two.stages["candidates"].info.table
+    assert two.stages["candidates"].info.workers == min(2, len(table))
+    assert max(r.sbar_bps_hz for r in table if r.ok) == pytest.approx(two.average_sum_rate_bps_hz)
 
 
 def test_joint_with_unequal_vertical_speeds_is_checked():
@@ -167,7 +168,7 @@ def test_joint_with_unequal_vertical_speeds_is_checked():
     sc = _small(2, 1).replace(v_descend_mps=3.0)
     sol = solve(sc, FAST.replace(candidate_workers=1))
     assert sol.check.ok
-    assert sol.stages["flight_sca"].info["hover_slot_free"] is False
+    assert sol.stages["flight_sca"].info.hover_slot_free is False
 
 
 # ---- silent-link detours -------------------------------------------------------------------------
@@ -204,7 +205,7 @@ def test_a_detour_is_feasible_and_better_or_none(K, seed):
 
     sc = _small(K, seed)
     sol = solve(sc, FAST.replace(candidate_workers=1, detour_rounds=0))
-    m = sol.extra["m"]
+    m = sol.m
     block = Block(scenario=sc, M=m, left=sc.uav_start_m.T.copy(), right=None, weights=hover_block_weights(sc, m))
     q, p = sol.q[:, :, 1:m + 1], sol.p[:, 1:m + 1]
     f = block_objective(block, q, p)
@@ -224,7 +225,7 @@ def test_seed_k4_default_reaches_the_issue_11_target():
 
     sol = solve(seed_k4())
     assert sol.check.ok and sol.average_sum_rate_bps_hz >= 11.94
-    assert sol.stages["flight_sca"].info["detours"]
+    assert sol.stages["flight_sca"].info.detours
 
 
 @pytest.mark.parametrize("K,N", [(1, 4), (2, 1), (3, 2), (2, 3)])
@@ -248,7 +249,7 @@ def test_joint_recording_has_every_candidate_stage(tmp_path):
         sol = solve(sc, FAST.replace(candidate_workers=2), rec)
         rec.record_final(sol.q, sol.p, sc.slot_s)
     timelines = {t for row in read_rrd(path) for t in row.times}
-    n = len(sol.stages["candidates"].info["table"])
+    n = len(sol.stages["candidates"].info.table)
     assert "iter_hover" in timelines
     for i in range(1, n + 1):
         assert f"iter_candidate_{i}_flight" in timelines and f"iter_candidate_{i}_refine" in timelines
@@ -271,9 +272,9 @@ def test_a_failing_candidate_leaves_the_others_and_all_failing_keeps_the_error_t
 
     monkeypatch.setattr(joint, "_candidate_steps", second_fails)
     sol = solve(sc, FAST.replace(candidate_workers=1))
-    table = sol.stages["candidates"].info["table"]
-    assert len(table) >= 2 and table[1]["ok"] is False and "injected" in table[1]["error"]
-    assert sol.check.ok and sol.stages["candidates"].info["chosen"] != 2
+    table = sol.stages["candidates"].info.table
+    assert len(table) >= 2 and table[1].ok is False and "injected" in table[1].error
+    assert sol.check.ok and sol.stages["candidates"].info.chosen != 2
 
     def all_fail(scenario, settings, hp, index, obs):
         raise SolverError(f"injected: candidate {index + 1}")

@@ -38,14 +38,14 @@ def test_small_solution_is_checked_and_shaped(small_solution):
     np.testing.assert_array_equal(sol.q[:, :, 0], sc.uav_start_m.T)
     np.testing.assert_array_equal(sol.q[:, :, -1], sc.uav_start_m.T)
     assert check(sc, sol.q, sol.p).ok
-    assert sol.extra["m"] >= sol.extra["m_L"]
-    assert sol.average_sum_rate_bps_hz > sol.extra["sca_start_average_sum_rate_bps_hz"]
+    assert sol.m >= sol.m_l
+    assert sol.average_sum_rate_bps_hz > sol.sca_start_average_sum_rate_bps_hz
 
 
 def test_small_solution_is_symmetric_fly_hover_fly(small_solution):
     """Lemma 1-2 structure: mirrored legs, constant hover segment."""
     sol = small_solution
-    N, m = sol.scenario.N, sol.extra["m"]
+    N, m = sol.scenario.N, sol.m
     np.testing.assert_array_equal(sol.q[:, :, 1:m], sol.q[:, :, N + 1 - np.arange(1, m)])
     hover = sol.q[:, :, m:N + 2 - m]
     assert np.all(hover == hover[:, :, :1])
@@ -82,7 +82,7 @@ def test_asymmetric_vertical_speeds_solve_the_return_leg_apart():
     horizon still passes the checker."""
     sc = small_k3(N=61, v_ascend_mps=5.0, v_descend_mps=3.0, slot_s=0.45)
     sol = solve(sc, FAST, scheme="pipeline")
-    assert sol.stages["assembly"].info["lemma1_mirrored"] is False
+    assert sol.stages["assembly"].info.lemma1_mirrored is False
     assert "flight-back" in [lp.stage for lp in sol.stages["flight_sca"].loops]
     assert check(sc, sol.q, sol.p).ok
 
@@ -92,7 +92,7 @@ def test_single_uav():
     sol = solve(sc, FAST, scheme="pipeline")
     assert check(sc, sol.q, sol.p).ok
     # alone, the UAV hovers straight above its BS at h_min with full power
-    m = sol.extra["m"]
+    m = sol.m
     # the rate is flat to second order there, so a 1e-8 solver gap fixes the point only to about
     # sqrt(1e-8) x the 100 m length scale = 1 cm
     np.testing.assert_allclose(sol.q[0:2, 0, m], sc.bs_m[0, 0:2], atol=1e-2)
@@ -104,7 +104,7 @@ def test_full_horizon_benchmark_from_the_same_start(small_solution):
     sol = small_solution
     bench = solve_full_horizon(sol.scenario, sol.start_q, sol.start_p, FAST)
     assert check(sol.scenario, bench.q, bench.p).ok
-    assert bench.average_sum_rate_bps_hz > sol.extra["sca_start_average_sum_rate_bps_hz"]
+    assert bench.average_sum_rate_bps_hz > sol.sca_start_average_sum_rate_bps_hz
 
 
 @pytest.mark.slow
@@ -114,10 +114,10 @@ def test_seed_k4_end_to_end(tmp_path, seed_solution):
     sc = seed_k4()
     sol = seed_solution
     assert check(sc, sol.q, sol.p).ok
-    assert sol.average_sum_rate_bps_hz > sol.extra["initial_average_sum_rate_bps_hz"]
-    hover = sol.extra["hover"]
+    assert sol.average_sum_rate_bps_hz > sol.initial_average_sum_rate_bps_hz
+    hover = sol.hover
     assert hover.sum_rate_bps_hz > hover.sum_rate_at_p_max_bps_hz
-    assert sol.extra["m"] >= sol.extra["m_L"]
+    assert sol.m >= sol.m_l
     out = write_result(tmp_path / "seed", sol)
     summary = json.loads((out / "summary.json").read_text())
     if summary["m"] > summary["m_L"]:
@@ -129,6 +129,6 @@ def test_short_horizon_limits_hover_points_to_reach():
     sc = tiny(K=1, N=31, z=150.0)  # 50 m above h_min but only c = 16 slots of 2.43 m descent
     sol = solve(sc, FAST, scheme="pipeline")
     assert check(sc, sol.q, sol.p).ok
-    m = sol.extra["m"]
+    m = sol.m
     reach = sc.v_descend_mps * sc.slot_s * sc.half_slots
     assert sol.q[2, 0, m] == pytest.approx(150.0 - reach, rel=1e-5)

@@ -109,7 +109,7 @@ def test_on_off_starts_find_the_two_link_time_sharing_optimum():
     from replication.common import seed_scenario
     from tpc.algorithms.power import best_on_off
     from tpc.observe import Observer
-    from tpc.pipeline import find_hover_points, initial_hover_guess
+    from tpc.algorithms.hover import find_hover_points, initial_hover_guess
     from tpc.settings import Settings
     from tpc.sweep import draw_layout
 
@@ -121,7 +121,7 @@ def test_on_off_starts_find_the_two_link_time_sharing_optimum():
     target, _ = best_on_off(sc, initial_hover_guess(sc))
     assert plain.sum_rate_bps_hz < 0.9 * target  # the defect the starts fix
     assert hp.sum_rate_bps_hz >= target * (1 - 1e-6)
-    assert rep.info["on_off_start"] is not None and sum(rep.info["on_off_start"]) == 1
+    assert rep.info.on_off_start is not None and sum(rep.info.on_off_start) == 1
 
 
 def test_greedy_on_off_above_the_exhaustive_limit_never_loses_to_all_on():

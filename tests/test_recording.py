@@ -206,7 +206,7 @@ def test_strict_mode_raises_on_a_logging_mistake(tmp_path):
     before = rr.strict_mode()
     sc = tiny(K=2, N=4)
     rec = RerunRecorder(sc, tmp_path / "bad.rrd")
-    from tpc.algorithms.sca import IterationRecord
+    from tpc.records import IterationRecord
 
     r = IterationRecord(0, 1.0, None, None, 10.0, "initial", True, 0.0, 0.0, 0.0, None)
     with pytest.raises(ValueError, match="3"):

@@ -52,12 +52,12 @@ def test_every_placeholder_resolves():
 def test_numbers_match_a_fresh_seed_k4_run(seed_solution):
     numbers = json.loads((REPO_ROOT / "replication" / "numbers.json").read_text())["seed"]
     sol = seed_solution
-    m = sol.extra["m"]
-    assert sol.extra["m"] == numbers["m"] and sol.extra["m_L"] == numbers["m_L"]
-    hover = sol.extra["hover"]
+    m = sol.m
+    assert sol.m == numbers["m"] and sol.m_l == numbers["m_L"]
+    hover = sol.hover
     pairs = {
         "final_sbar": sol.average_sum_rate_bps_hz,
-        "initial_sbar": sol.extra["initial_average_sum_rate_bps_hz"],
+        "initial_sbar": sol.initial_average_sum_rate_bps_hz,
         "hover_sum_rate": hover.sum_rate_bps_hz,
         "hover_sum_rate_p_max": hover.sum_rate_at_p_max_bps_hz,
         "final_peak": float(np.max(sol.check.sum_rate_bps_hz)),
@@ -76,7 +76,7 @@ def test_default_scheme_numbers_match_a_fresh_joint_run():
     sol = solve(seed_k4())
     assert sol.scheme == "joint" and sol.check.ok
     assert sol.average_sum_rate_bps_hz == pytest.approx(numbers["final_sbar"], rel=RTOL)
-    assert sol.extra["m"] == numbers["m"]
+    assert sol.m == numbers["m"]
     assert sol.average_sum_rate_bps_hz >= json.loads((REPO_ROOT / "replication" / "numbers.json").read_text())["seed"]["final_sbar"]
 
 

@@ -9,11 +9,11 @@ from hypothesis import strategies as st
 from tests.helpers import tiny
 from tpc import model
 from tpc.algorithms.initial import layered_path
-from tpc.algorithms.slots import lower_bound_m
-from tpc.algorithms.sca import MONOTONE_SLACK, Outcome, block_worst_residual, fpp_sca, rate_sca
+from tpc.algorithms.sca import MONOTONE_SLACK, block_worst_residual, fpp_sca, rate_sca
+from tpc.algorithms.slots import leg_block, lower_bound_m
 from tpc.convex import Block
 from tpc.observe import Observer
-from tpc.pipeline import leg_block
+from tpc.records import Outcome
 from tpc.scenario import Scenario
 from tpc.settings import Settings
 

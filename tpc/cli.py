@@ -204,14 +204,14 @@ def _solve_into(args, scenario, settings, claim) -> int:
     finally:
         if recorder is not None:
             recorder.close()
-    outcome = assess(stages, sol.extra.get("fallback_reason"))
+    outcome = assess(stages, sol.fallback_reason)
     folder = write_result(args.out, sol, extra=extra, claim=claim, outcome=outcome)
     if outcome.outcome == "fallback":
         print(f"tpc: no flight found: {exits.one_line(outcome.reason)}; wrote the stay-at-start trajectory "
               "instead (checked feasible)", file=sys.stderr)
     print(exits.safe_text(
-          f"{scenario.name} [{sol.scheme}]: m_L = {sol.extra['m_L']}, m = {sol.extra['m']}, "
-          f"S-bar initial {sol.extra['initial_average_sum_rate_bps_hz']:.4f} -> final "
+          f"{scenario.name} [{sol.scheme}]: m_L = {sol.m_l}, m = {sol.m}, "
+          f"S-bar initial {sol.initial_average_sum_rate_bps_hz:.4f} -> final "
           f"{sol.average_sum_rate_bps_hz:.4f} bit/s/Hz, checked feasible, "
           f"{time.perf_counter() - t0:.1f} s; wrote {folder}/result.npz and summary.json"
           + ("" if recorder is None else f" and the recording {args.record}")

@@ -31,21 +31,23 @@ import dataclasses
 import multiprocessing
 import os
 import time
-from typing import Any
 
 import numpy as np
 
-from tpc.algorithms.assembly import assemble
+from tpc.algorithms.assembly import assemble, assemble_at_p_max, mirror_half
+from tpc.algorithms.hover import HoverPoints, find_hover_points
 from tpc.algorithms.power import allocate_power
-from tpc.algorithms.sca import LoopResult, rate_sca
+from tpc.algorithms.sca import rate_sca
+from tpc.algorithms.slots import fewest_slots, leg_block, swapped_vertical
 from tpc.checker import check, require_feasible
 from tpc.convex import Block
 from tpc.errors import InfeasibleScenarioError, TPCError
 from tpc.observe import Observer
-from tpc.pipeline import (HoverPoints, Solution, StageReport, _full_initial, fewest_slots, find_hover_points,
-                          leg_block, swapped_vertical)
+from tpc.records import (CandidateRow, CandidatesInfo, Detour, JointFlightInfo, LoopResult, RefineInfo,
+                         StageReport)
 from tpc.scenario import Scenario
 from tpc.settings import Settings
+from tpc.solution import Solution
 
 
 class Recorded(Observer):
@@ -86,21 +88,6 @@ def half_horizon_weights(scenario: Scenario) -> np.ndarray:
     return w
 
 
-def mirror_half(scenario: Scenario, q_half: np.ndarray, p_half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Full (q [3, K, N+2], p [K, N+2]) from slots 1..c (Lemma 1: slot N+1-n mirrors slot n)."""
-    N, K, c = scenario.slots, scenario.K, scenario.half_slots
-    start = scenario.uav_start_m.T
-    q = np.empty((3, K, N + 2))
-    p = np.zeros((K, N + 2))
-    q[:, :, 0] = q[:, :, N + 1] = start
-    q[:, :, 1:c + 1] = q_half
-    p[:, 1:c + 1] = p_half
-    h = N // 2
-    q[:, :, N + 1 - np.arange(1, h + 1)] = q_half[:, :, :h]
-    p[:, N + 1 - np.arange(1, h + 1)] = p_half[:, :h]
-    return q, p
-
-
 @dataclasses.dataclass
 class CandidateResult:
     """What one hover candidate gave (picklable: it crosses process boundaries)."""
@@ -139,17 +126,18 @@ def _solve_candidate(scenario: Scenario, settings: Settings, hp: HoverPoints, in
 def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, index: int,
                      obs: Observer) -> CandidateResult:
     tag = f"candidate-{index + 1}"
-    m, m_l, out, back, fs = fewest_slots(scenario, hp.q_h, settings, obs)
-    stages: dict[str, StageReport] = {"fewest_slots": fs}
-    init_q, init_p = _full_initial(scenario, hp, m, out.layered_q, None if back is None else back.layered_q)
-    start_q, start_p = _full_initial(scenario, hp, m, out.q, None if back is None else back.q)
+    slots = fewest_slots(scenario, hp.q_h, settings, obs)
+    m, m_l, out, back = slots.m, slots.m_l, slots.out, slots.back
+    stages: dict[str, StageReport] = {"fewest_slots": slots.report}
+    init_q, init_p = assemble_at_p_max(scenario, hp.q_h, m, out.layered_q, None if back is None else back.layered_q)
+    start_q, start_p = assemble_at_p_max(scenario, hp.q_h, m, out.q, None if back is None else back.q)
     init_check = check(scenario, init_q, init_p, tol=settings.check_tol)
     start_check = check(scenario, start_q, start_p, tol=settings.check_tol)
     require_feasible(start_check, f"{tag} init")
     K = scenario.K
     t0 = time.perf_counter()
     loops: list[LoopResult] = []
-    detours: list[dict[str, Any]] = []
+    detours: list[Detour] = []
     if m == 1:
         q, p = start_q, start_p
     elif back is None:  # V_A = V_D: one leg, the hover slot m free
@@ -178,8 +166,9 @@ def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, in
     require_feasible(report, f"{tag} assembly")
     stages["flight_sca"] = StageReport("flight_sca", ",".join(lp.outcome.value for lp in loops) or "skipped",
                                        time.perf_counter() - t0, loops,
-                                       {"reason": "; ".join(lp.reason for lp in loops), "hover_slot_free": back is None,
-                                        "detours": detours if back is None else []})
+                                       JointFlightInfo(reason="; ".join(lp.reason for lp in loops),
+                                                       hover_slot_free=back is None,
+                                                       detours=detours if back is None else []))
     refined = False
     if settings.joint_refine:
         t0 = time.perf_counter()
@@ -205,14 +194,14 @@ def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, in
         if refined:
             q, p, report = q2, p2, rep2
         stages["refine"] = StageReport("refine", res.outcome.value, time.perf_counter() - t0, [res],
-                                       {"reason": res.reason, "kept": refined})
+                                       RefineInfo(reason=res.reason, kept=refined))
     return CandidateResult(index, hp.label, True, "", q, p, report.average_sum_rate_bps_hz, m, m_l, stages,
                            start_q, start_p, init_q, init_p, init_check.average_sum_rate_bps_hz,
                            start_check.average_sum_rate_bps_hz, refined, getattr(obs, "events", []))
 
 
 def _detour_rounds(block: Block, res: LoopResult, settings: Settings, obs: Observer,
-                   tag: str) -> tuple[LoopResult, list[dict[str, Any]], list[LoopResult]]:
+                   tag: str) -> tuple[LoopResult, list[Detour], list[LoopResult]]:
     """While a UAV silent at the hover slot has a detour that raises the objective
     (:mod:`tpc.algorithms.silent`), take the best one and run the flight SCA again from there,
     for at most ``settings.detour_rounds`` rounds; a round whose SCA does not end above the
@@ -221,7 +210,7 @@ def _detour_rounds(block: Block, res: LoopResult, settings: Settings, obs: Obser
     from tpc.algorithms.sca import block_objective
     from tpc.algorithms.silent import best_detour
 
-    taken: list[dict[str, Any]] = []
+    taken: list[Detour] = []
     loops: list[LoopResult] = []
     sc = block.scenario
     for _ in range(settings.detour_rounds):
@@ -240,9 +229,9 @@ def _detour_rounds(block: Block, res: LoopResult, settings: Settings, obs: Obser
                        power_pass=True)
         loops.append(nxt)
         f_new = block_objective(block, nxt.q, nxt.p)
-        taken.append({"uav": found.uav + 1, "depart_slot": found.depart_slot + 1,
-                      "objective_before_bps_hz": 2 * f / sc.slots, "detour_bps_hz": 2 * found.objective / sc.slots,
-                      "after_sca_bps_hz": 2 * f_new / sc.slots})
+        taken.append(Detour(uav=found.uav + 1, depart_slot=found.depart_slot + 1,
+                            objective_before_bps_hz=2 * f / sc.slots, detour_bps_hz=2 * found.objective / sc.slots,
+                            after_sca_bps_hz=2 * f_new / sc.slots))
         if f_new <= f:
             break
         res = nxt
@@ -296,7 +285,28 @@ def _workers(settings: Settings, n: int) -> int:
 
 def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> Solution:
     """The ``joint`` scheme (module docstring). Every returned trajectory has passed the exact
-    checker; with no candidate solvable the first candidate's error is raised."""
+    checker; with no candidate solvable the first candidate's error is raised.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    settings : Settings
+        ``hover_candidates``, ``candidate_workers``, ``detour_rounds`` and ``joint_refine`` are
+        this scheme's own.
+    observer : Observer
+        Receives every iteration, candidate by candidate in candidate order (whatever the workers).
+
+    Returns
+    -------
+    Solution
+        Scheme ``joint``; stages ``hover``, the chosen candidate's ``fewest_slots``,
+        ``flight_sca`` and ``refine``, and ``candidates`` (a :class:`~tpc.records.CandidatesInfo`).
+
+    Raises
+    ------
+    TPCError
+        The first candidate's error, when no candidate is solvable.
+    """
     t_start = time.perf_counter()
     stages: dict[str, StageReport] = {}
     hp, stages["hover"] = find_hover_points(scenario, settings, observer,
@@ -321,28 +331,40 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
     require_feasible(report, "joint")
     stages.update(best.stages)
     stages["candidates"] = StageReport("candidates", f"best {best.index + 1} of {len(results)}",
-                                       time.perf_counter() - t0, [], {
-        "workers": workers,
-        "chosen": best.index + 1,
-        "table": [{"candidate": r.index + 1, "label": r.label, "on": list(cands[r.index].on_pattern),
-                   "hover_sum_rate_bps_hz": cands[r.index].sum_rate_bps_hz, "ok": r.ok, "error": r.error,
-                   "m": r.m, "sbar_bps_hz": r.sbar_bps_hz if r.ok else None, "refined": r.refined}
-                  for r in results],
-    })
-    chosen_hover = cands[best.index]
-    extra: dict[str, Any] = {"m": best.m, "m_L": best.m_l, "hover": chosen_hover,
-                             "initial_average_sum_rate_bps_hz": best.initial_sbar,
-                             "sca_start_average_sum_rate_bps_hz": best.start_sbar,
-                             "refined": best.refined, "wall_time_s": time.perf_counter() - t_start}
-    return Solution(scenario, settings, "joint", best.q, best.p, report, stages, extra=extra,
-                    initial_q=best.initial_q, initial_p=best.initial_p, start_q=best.start_q, start_p=best.start_p)
+                                       time.perf_counter() - t0, [], CandidatesInfo(
+        workers=workers,
+        chosen=best.index + 1,
+        table=[CandidateRow(candidate=r.index + 1, label=r.label, on=list(cands[r.index].on_pattern),
+                            hover_sum_rate_bps_hz=cands[r.index].sum_rate_bps_hz, ok=r.ok, error=r.error,
+                            m=r.m, sbar_bps_hz=r.sbar_bps_hz if r.ok else None, refined=r.refined)
+               for r in results],
+    ))
+    return Solution(scenario, settings, "joint", best.q, best.p, report, stages, m=best.m, m_l=best.m_l,
+                    hover=cands[best.index], initial_average_sum_rate_bps_hz=best.initial_sbar,
+                    sca_start_average_sum_rate_bps_hz=best.start_sbar, refined=best.refined,
+                    wall_time_s=time.perf_counter() - t_start, initial_q=best.initial_q, initial_p=best.initial_p,
+                    start_q=best.start_q, start_p=best.start_p)
 
 
 __all__ = ["solve_joint", "allocate_power_solution"]
 
 
 def allocate_power_solution(scenario: Scenario, q: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """p [K, N+2] re-allocated per decision slot at positions q [3, K, N+2] (slots 0, N+1 stay 0)."""
+    """The per-slot power allocation of a whole trajectory (slots 0 and N+1 stay 0).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    q : numpy.ndarray
+        [3, K, N+2] positions, metres.
+    p : numpy.ndarray
+        [K, N+2] powers, watts: the allocation's start.
+
+    Returns
+    -------
+    numpy.ndarray
+        [K, N+2] watts.
+    """
     N = scenario.slots
     out = np.zeros_like(p)
     out[:, 1:N + 1] = allocate_power(scenario, q[:, :, 1:N + 1], p[:, 1:N + 1])

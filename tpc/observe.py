@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
-    from tpc.algorithms.sca import IterationRecord
+    from tpc.records import IterationRecord
 
 
 class Observer:

@@ -70,7 +70,7 @@ from tpc.plots import UAV_COLOURS
 from tpc.scenario import Scenario
 
 if TYPE_CHECKING:  # pragma: no cover
-    from tpc.algorithms.sca import IterationRecord
+    from tpc.records import IterationRecord
 
 APPLICATION_ID = "tpc"
 FINAL_TIMELINE = "time_s"

@@ -29,7 +29,7 @@ from tpc.errors import InputError, ScenarioError
 from tpc.scenario import Scenario
 
 if TYPE_CHECKING:  # pragma: no cover - the solver is not needed to read or write a folder
-    from tpc.pipeline import Solution
+    from tpc.solution import Solution
 
 SUMMARY_JSON = "summary.json"
 
@@ -64,7 +64,8 @@ def git_commit(path: Path | None = None) -> str | None:
 #: Modules whose code can change a solution; output-only modules (plots, recording, CLI, sweeps,
 #: baselines) are left out, so editing them does not invalidate cached results.
 SOLVER_MODULES = ("scenario.py", "units.py", "model.py", "settings.py", "convex.py", "clarabel_direct.py",
-                  "checker.py", "pipeline.py", "joint.py", "results.py", "algorithms")
+                  "checker.py", "pipeline.py", "joint.py", "records.py", "solution.py", "results.py",
+                  "algorithms")
 
 
 def solver_source_hash(extra_modules: tuple[str, ...] = ()) -> str:
@@ -113,10 +114,21 @@ def scenario_fingerprint(scenario: Scenario) -> str:
 
 
 def summary_of(solution: "Solution", outcome=None) -> dict[str, Any]:
-    """The ``summary.json`` content of a solution; ``outcome`` (a tpc.outcome.RunOutcome) defaults
-    to the solution's own."""
-    ex = solution.extra
-    hover = ex.get("hover")
+    """The ``summary.json`` content of a solution.
+
+    Parameters
+    ----------
+    solution : Solution
+    outcome : tpc.outcome.RunOutcome, optional
+        The run's outcome; default the solution's own (``solution.outcome``).
+
+    Returns
+    -------
+    dict
+        Plain JSON values (:func:`jsonable`).
+    """
+    hover = solution.hover
+    fewest = solution.stages.get("fewest_slots")
     outcome = outcome or solution.outcome
     out: dict[str, Any] = {
         "schema_version": SCHEMA_VERSION,
@@ -128,18 +140,17 @@ def summary_of(solution: "Solution", outcome=None) -> dict[str, Any]:
         "versions": versions(),
         "git_commit": git_commit(),
         "stages": {name: st.to_dict() for name, st in solution.stages.items()},
-        "m_L": ex.get("m_L"),
-        "m": ex.get("m"),
-        "forced_by_pairs": solution.stages["fewest_slots"].info.get("forced_by_pairs")
-        if "fewest_slots" in solution.stages else None,
+        "m_L": solution.m_l,
+        "m": solution.m,
+        "forced_by_pairs": None if fewest is None else fewest.info.forced_by_pairs,
         "hover_sum_rate_bps_hz": None if hover is None else hover.sum_rate_bps_hz,
         "hover_sum_rate_at_p_max_bps_hz": None if hover is None else hover.sum_rate_at_p_max_bps_hz,
-        "initial_average_sum_rate_bps_hz": ex.get("initial_average_sum_rate_bps_hz",
-                                                  ex.get("start_average_sum_rate_bps_hz")),
+        "initial_average_sum_rate_bps_hz": solution.initial_average_sum_rate_bps_hz,
         "final_average_sum_rate_bps_hz": solution.average_sum_rate_bps_hz,
         "final_peak_sum_rate_bps_hz": float(np.max(solution.check.sum_rate_bps_hz)),
         "check": solution.check.to_dict(),
-        "wall_time_s": float(ex.get("wall_time_s", sum(st.wall_time_s for st in solution.stages.values()))),
+        "wall_time_s": float(solution.wall_time_s if solution.wall_time_s is not None
+                             else sum(st.wall_time_s for st in solution.stages.values())),
         "solver_time_s": float(sum(st.to_dict()["solver_time_s"] for st in solution.stages.values())),
     }
     return jsonable(out)

@@ -537,7 +537,7 @@ def _solve_columns(sol, wall_s: float) -> dict[str, Any]:
     stages = _stage_summary(sol.stages)
     out = {**_check_columns(sol.check), **_totals(stages), "wall_time_s": wall_s,
            "stages_json": json.dumps(stages, sort_keys=True), "outcome": sol.outcome.outcome}
-    out["m"], out["m_L"] = sol.extra.get("m"), sol.extra.get("m_L")
+    out["m"], out["m_L"] = sol.m, sol.m_l
     return out
 
 
@@ -568,8 +568,8 @@ class PipelineRecord:
     @classmethod
     def of(cls, sol, wall_s: float, key: str) -> "PipelineRecord":
         stages = _stage_summary(sol.stages)
-        info = {"key": key, "stages": stages, "wall_time_s": wall_s, "m": sol.extra.get("m"),
-                "m_L": sol.extra.get("m_L")}
+        info = {"key": key, "stages": stages, "wall_time_s": wall_s, "m": sol.m,
+                "m_L": sol.m_l}
         return cls(sol.q, sol.p, sol.start_q, sol.start_p, sol.initial_q, sol.initial_p, info)
 
 

@@ -11,7 +11,9 @@ import numpy as np
 from tests.helpers import tiny
 from tpc.algorithms.sca import rate_sca
 from tpc.observe import Observer
-from tpc.pipeline import fewest_slots, find_hover_points, leg_block, solve, solve_full_horizon
+from tpc.algorithms.hover import find_hover_points
+from tpc.algorithms.slots import fewest_slots, leg_block
+from tpc.pipeline import solve, solve_full_horizon
 from tpc.settings import Settings
 
 #: Target (issue 5) is 1.2; the check fails at 1.6, which a 2x slower modelling layer would exceed.
@@ -30,7 +32,8 @@ def test_modelling_overhead_ratio(benchmark):
     sc = k4()
     st = Settings()
     hp, _ = find_hover_points(sc, st, Observer())
-    m, _, out, _, _ = fewest_slots(sc, hp.q_h, st, Observer())
+    slots = fewest_slots(sc, hp.q_h, st, Observer())
+    m, out = slots.m, slots.out
     block = leg_block(sc, hp.q_h, m)
 
     def run():

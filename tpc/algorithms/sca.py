@@ -7,9 +7,7 @@ raise, and the caller decides whether the stage can go on.
 from __future__ import annotations
 
 import dataclasses
-import enum
 import time
-from typing import Any
 
 import numpy as np
 
@@ -17,118 +15,12 @@ from tpc import model
 from tpc.algorithms.power import allocate_power, polish_power
 from tpc.convex import Block, SolveInfo, solve_fpp_step, solve_rate_step
 from tpc.observe import Observer
+from tpc.records import POWER_PASS, InfeasibleCause, IterationRecord, LoopResult, Outcome
 from tpc.settings import Settings
 
 #: Slack, relative to the objective, by which an SCA step may lose true objective before it is
 #: rejected as a solver inaccuracy (the surrogate is a global minoriser: exact steps never lose).
 MONOTONE_SLACK = 1e-9
-
-
-
-#: solver_status of the record of the final power pass (positions fixed, no convex solve).
-POWER_PASS = "power_pass"
-
-
-class Outcome(str, enum.Enum):
-    """How an SCA or FPP-SCA loop ended. "Did not converge" is never reported as "infeasible"."""
-
-    CONVERGED = "converged"  # relative change of the true objective <= tolerance
-    MAX_ITER = "max_iter"  # iteration cap reached; last iterate is feasible
-    STALLED = "stalled"  # a step lost objective (solver inaccuracy); previous iterate kept
-    SOLVER_FAILED = "solver_failed"  # the convex solver returned no usable solution; last iterate kept
-    REJECTED = "rejected_iterate"  # the solver's point failed the exact check; last iterate kept
-    FEASIBLE = "feasible"  # FPP-SCA reached a collision-free point
-    INFEASIBLE = "infeasible"  # FPP-SCA slack stalled above delta (or cap reached)
-    SKIPPED = "skipped"  # nothing to optimise (e.g. zero flight slots)
-
-
-@dataclasses.dataclass
-class IterationRecord:
-    """One iteration. Objectives are sums over the block's slots in bit/s/Hz (slack in m^2)."""
-
-    iteration: int
-    true_objective: float | None
-    surrogate_objective: float | None
-    slack_m2: float | None
-    min_separation_m: float
-    solver_status: str
-    accepted: bool
-    solve_time_s: float
-    compile_time_s: float
-    wall_time_s: float
-    solver_iterations: int | None
-    retries: list = dataclasses.field(default_factory=list)  # failed solve attempts before this point
-
-    def describe(self, slot_weight: float | None = None, previous: float | None = None) -> str:
-        """One line. With ``slot_weight`` (the sum of the block's slot weights) the objectives are
-        shown per slot, objective / slot_weight in bit/s/Hz (an S-bar over the block's slots), with
-        the change from ``previous`` (the last accepted per-slot value)."""
-        parts = []
-        if slot_weight:
-            if self.true_objective is not None:
-                per = self.true_objective / slot_weight
-                change = "" if previous is None else f" (change {per - previous:+.3e})"
-                parts.append(f"S/slot {per:.6f} bit/s/Hz{change}")
-            if self.surrogate_objective is not None:
-                parts.append(f"surrogate {self.surrogate_objective / slot_weight:.6f} bit/s/Hz")
-        else:
-            if self.true_objective is not None:
-                parts.append(f"objective {self.true_objective:.6f}")
-            if self.surrogate_objective is not None:
-                parts.append(f"surrogate {self.surrogate_objective:.6f}")
-        if self.slack_m2 is not None:
-            parts.append(f"slack {self.slack_m2:.3e} m^2")
-        parts.append(f"min sep {self.min_separation_m:.2f} m")
-        parts.append(f"{self.solver_status}{'' if self.accepted else ' (rejected)'}")
-        if self.retries:
-            parts.append("retries: " + "; ".join(f"{r['attempt']} -> {r['status']}" for r in self.retries))
-        parts.append(f"solve {self.solve_time_s * 1e3:.0f} ms / wall {self.wall_time_s * 1e3:.0f} ms")
-        return ", ".join(parts)
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-
-@dataclasses.dataclass
-class LoopResult:
-    """The outcome, the final (feasible) iterate and the history of one loop."""
-
-    stage: str
-    outcome: Outcome
-    q: np.ndarray  # [3, K, M] metres (free slots only)
-    p: np.ndarray | None  # [K, M] watts
-    history: list[IterationRecord]
-    reason: str = ""
-    slack: np.ndarray | None = None  # [pairs, M] m^2, FPP-SCA only
-
-    @property
-    def iterations(self) -> int:
-        """Convex subproblems solved (accepted or not), excluding the initial point."""
-        return sum(1 for r in self.history if r.iteration > 0 and r.solver_status != POWER_PASS)
-
-    def timing(self) -> dict[str, float]:
-        return {
-            "solve_time_s": float(sum(r.solve_time_s for r in self.history)),
-            "compile_time_s": float(sum(r.compile_time_s for r in self.history)),
-            "wall_time_s": float(sum(r.wall_time_s for r in self.history)),
-        }
-
-    def objective_history(self) -> list[float]:
-        """True objective of every accepted iterate, the initial point first."""
-        return [r.true_objective for r in self.history if r.accepted and r.true_objective is not None]
-
-    def to_dict(self) -> dict[str, Any]:
-        out = {
-            "stage": self.stage,
-            "outcome": self.outcome.value,
-            "reason": self.reason,
-            "iterations": self.iterations,
-            "objective_history": self.objective_history(),
-            "history": [r.to_dict() for r in self.history],
-            "retries": [{"iteration": r.iteration, **x} for r in self.history for x in r.retries],
-        }
-        out.update(self.timing())
-        return out
 
 
 def block_objective(block: Block, q: np.ndarray, p: np.ndarray) -> float:
@@ -322,7 +214,8 @@ def fpp_sca(block: Block, q0: np.ndarray, settings: Settings, *, stage: str, obs
     observer.stage_started(stage, {"free_slots": block.M})
     first = _fpp_run(block, q0, settings, stage, observer, start_iteration=0)
     result = first
-    if first.outcome is Outcome.INFEASIBLE and block.M > 0 and "stalled" in first.reason:
+    if first.outcome is Outcome.INFEASIBLE and block.M > 0 \
+            and first.infeasible_cause is InfeasibleCause.SLACK_STALLED:
         q1 = q0 + symmetry_breaking_offsets(block)
         second = _fpp_run(block, q1, settings, stage, observer, start_iteration=len(first.history))
         second.history = first.history + second.history
@@ -345,6 +238,7 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
         return LoopResult(stage, Outcome.FEASIBLE, q, None, hist, "initial point is already feasible")
     prev = np.inf
     outcome, reason, slack = Outcome.INFEASIBLE, f"slack still positive after {settings.fpp_max_iter} iterations", None
+    cause: InfeasibleCause | None = InfeasibleCause.ITERATION_CAP
     for it in range(start_iteration + 1, start_iteration + settings.fpp_max_iter + 1):
         t0 = time.perf_counter()
         qn, sn, info = solve_fpp_step(block, q, settings)
@@ -356,8 +250,10 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
                 # the bounds are tightened by settings.margin, and the anchors are fixed
                 outcome, reason = (Outcome.INFEASIBLE, "the convex step is infeasible: the altitude and speed "
                                    "limits, tightened by the solver margin, admit no path between the anchors")
+                cause = InfeasibleCause.STEP_INFEASIBLE
             else:
                 outcome, reason = Outcome.SOLVER_FAILED, f"iteration {it}: Clarabel status '{info.status}'"
+                cause = None
             break
         total = float(sn.sum())
         q, slack = qn, sn
@@ -365,9 +261,11 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
         observer.iteration(stage, hist[-1], block.with_anchors(q), None)
         if total <= settings.fpp_slack_tol_m2 and block_worst_residual(block, q, None) <= settings.check_tol:
             outcome, reason = Outcome.FEASIBLE, f"slack {total:.2e} m^2 <= delta at iteration {it}"
+            cause = None
             break
         if total > settings.fpp_slack_tol_m2 and prev < np.inf and (prev - total) <= settings.fpp_stall_tol * prev:
             outcome, reason = Outcome.INFEASIBLE, f"slack stalled at {total:.3e} m^2 at iteration {it}"
+            cause = InfeasibleCause.SLACK_STALLED
             break
         prev = total
-    return LoopResult(stage, outcome, q, None, hist, reason, slack=slack)
+    return LoopResult(stage, outcome, q, None, hist, reason, slack=slack, infeasible_cause=cause)

@@ -1,0 +1,184 @@
+"""Step 1: the hover points (seed eq. 10, model §6), by SCA over one free slot.
+
+The hover SCA starts at :func:`initial_hover_guess` (above each BS at h_min, pulled into reach) and,
+with ``settings.hover_on_off_starts``, also from on/off power patterns; :func:`find_hover_points`
+returns every distinct hover solution it met (by on/off pattern) as :class:`HoverPoints`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from tpc import model
+from tpc.algorithms.power import top_on_off
+from tpc.algorithms.sca import block_worst_residual, fpp_sca, rate_sca
+from tpc.convex import Block
+from tpc.errors import InfeasibleScenarioError
+from tpc.observe import Observer
+from tpc.records import HoverCandidateRow, HoverInfo, LoopResult, Outcome, StageReport
+from tpc.scenario import Scenario
+from tpc.settings import Settings
+
+
+@dataclasses.dataclass
+class HoverPoints:
+    """One hover solution: positions q_h [3, K] (m), powers p_h [K] (W) and its one-slot sum rate."""
+
+    q_h: np.ndarray  # [3, K]
+    p_h: np.ndarray  # [K]
+    sum_rate_bps_hz: float
+    sum_rate_at_p_max_bps_hz: float
+    #: the distinct hover solutions found (different on/off patterns), best hover sum rate first;
+    #: ``candidates[0]`` is this one. Each is a HoverPoints with an empty candidates list.
+    candidates: list["HoverPoints"] = dataclasses.field(default_factory=list)
+    label: str = "sca"
+
+    @property
+    def on_pattern(self) -> tuple[int, ...]:
+        """1 for each link on at the hover (power above 1e-3 P_max), else 0."""
+        return tuple(int(x) for x in (self.p_h > 1e-3 * float(np.max(self.p_h, initial=0.0) or 1.0)))
+
+
+def hover_block(scenario: Scenario) -> Block:
+    """The hover subproblem's block: one free slot, reachable from the start (and back) within
+    c = ceil(N/2) slots.
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    Block
+        M = 1, both anchors at the starts, ``left_steps = right_steps = c``.
+    """
+    start = scenario.uav_start_m.T.copy()
+    c = scenario.half_slots
+    return Block(scenario=scenario, M=1, left=start, right=start, left_steps=c, right_steps=c)
+
+
+def initial_hover_guess(scenario: Scenario) -> np.ndarray:
+    """The hover SCA's first expansion point (model §6): above each BS at h_min, pulled into the
+    set reachable in c = ceil(N/2) slots.
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    numpy.ndarray
+        [3, K, 1] metres.
+    """
+    start = scenario.uav_start_m.T
+    c = scenario.half_slots
+    reach_xy = scenario.v_level_mps * scenario.slot_s * c * (1.0 - 1e-6)
+    reach_z = min(scenario.v_ascend_mps, scenario.v_descend_mps) * scenario.slot_s * c * (1.0 - 1e-6)
+    delta = scenario.bs_m.T[0:2] - start[0:2]
+    dist = np.linalg.norm(delta, axis=0)
+    scale = np.minimum(1.0, reach_xy / np.where(dist > 0, dist, 1.0))
+    xy = start[0:2] + delta * scale
+    z = np.clip(np.full(scenario.K, scenario.h_min_m), start[2] - reach_z, start[2] + reach_z)
+    z = np.clip(z, scenario.h_min_m + 2e-7 * scenario.h_max_m, scenario.h_max_m * (1 - 2e-7))
+    return np.concatenate([xy, z[None]], axis=0)[:, :, None]
+
+
+def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer, *,
+                      power_pass: bool = False, extra_patterns: int = 0) -> tuple[HoverPoints, StageReport]:
+    """Step 1 (seed eq. 10): maximise the one-slot sum rate by SCA (the problem is NOT convex,
+    contrary to seed §V.B), subject to (1), (4), (3) between hover points and reachability.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    settings : Settings
+        ``hover_tol``, ``hover_max_iter`` and ``hover_on_off_starts`` are used here.
+    observer : Observer
+        Receives every SCA iteration (stages ``hover``, ``hover/...``).
+    power_pass : bool
+        Precede each SCA step by the per-slot power allocation
+        (:func:`tpc.algorithms.power.allocate_power`).
+    extra_patterns : int
+        Also start from this many next-best on/off patterns (candidates for the joint scheme).
+
+    Returns
+    -------
+    HoverPoints
+        The best hover solution; its ``candidates`` lists every distinct one found (by on/off
+        pattern), best hover sum rate first.
+    StageReport
+        Stage ``hover`` with a :class:`~tpc.records.HoverInfo`.
+
+    Raises
+    ------
+    InfeasibleScenarioError
+        When no hover points d_min apart are found within reach of the starts.
+    """
+    t0 = time.perf_counter()
+    block = hover_block(scenario)
+    q0 = initial_hover_guess(scenario)
+    loops: list[LoopResult] = []
+    if scenario.K > 1 and block_worst_residual(block, q0, None) > settings.check_tol:
+        fix = fpp_sca(block, q0, settings, stage="hover/separate", observer=observer)
+        loops.append(fix)
+        if fix.outcome is not Outcome.FEASIBLE:
+            raise InfeasibleScenarioError(
+                "stage 'hover': cannot place the hover points d_min_m apart within reach of the starts "
+                f"({fix.reason}); lower d_min_m or lengthen the horizon (slots)"
+            )
+        q0 = fix.q
+    p0 = np.full((scenario.K, 1), scenario.p_max_w)
+    res = rate_sca(block, q0, p0, settings, stage="hover", tol=settings.hover_tol,
+                   max_iter=settings.hover_max_iter, observer=observer, power_pass=power_pass)
+    loops.append(res)
+    found = [("sca", res)]
+
+    def rate_of(r: LoopResult) -> float:
+        return float(model.sum_rate_bps_hz(scenario, r.q, r.p)[0])
+
+    best, on_off = res, None
+    if settings.hover_on_off_starts and scenario.K > 1:
+        # the SCA keeps a link that starts on, on (and one that starts off, off): also start from
+        # the best on/off power pattern at the initial guess and at the SCA's hover points (and,
+        # with extra_patterns, from the next best ones: candidates for the end-to-end choice)
+        for where, q_start in (("guess", q0), ("sca", res.q)):
+            for rank, p_start in enumerate(top_on_off(scenario, q_start, 1 + extra_patterns)):
+                if np.all(p_start > 0) or block_worst_residual(block, q_start, p_start) > settings.check_tol:
+                    continue
+                label = f"on-off-at-{where}" + (f"-{rank + 1}" if rank else "")
+                alt = rate_sca(block, q_start, p_start, settings, stage=f"hover/{label}", tol=settings.hover_tol,
+                               max_iter=settings.hover_max_iter, observer=observer, power_pass=power_pass)
+                loops.append(alt)
+                found.append((label, alt))
+                if rank == 0 and rate_of(alt) > rate_of(best) * (1.0 + settings.hover_tol):
+                    best, on_off = alt, (p_start[:, 0] > 0).astype(int).tolist()
+
+    def points(r: LoopResult, label: str) -> HoverPoints:
+        return HoverPoints(q_h=r.q[:, :, 0], p_h=r.p[:, 0], sum_rate_bps_hz=rate_of(r),
+                           sum_rate_at_p_max_bps_hz=float(model.sum_rate_bps_hz(scenario, r.q, p0)[0]), label=label)
+
+    ranked = sorted(enumerate(found), key=lambda t: (-rate_of(t[1][1]), t[0]))
+    distinct: list[HoverPoints] = []
+    for _, (label, r) in ranked:
+        cand = points(r, label)
+        if all(cand.on_pattern != d.on_pattern for d in distinct):
+            distinct.append(cand)
+    best_label = next(label for label, r in found if r is best)
+    hp = dataclasses.replace(points(best, best_label), candidates=[])
+    hp.candidates = [hp] + [d for d in distinct if d.on_pattern != hp.on_pattern]
+    info = HoverInfo(
+        q_h_m=hp.q_h.T.tolist(),
+        p_h_w=hp.p_h.tolist(),
+        sum_rate_bps_hz=hp.sum_rate_bps_hz,
+        sum_rate_at_p_max_bps_hz=hp.sum_rate_at_p_max_bps_hz,
+        on_off_start=on_off,
+        reason=best.reason,
+        candidates=[HoverCandidateRow(c.label, list(c.on_pattern), c.sum_rate_bps_hz) for c in hp.candidates],
+    )
+    return hp, StageReport("hover", best.outcome.value, time.perf_counter() - t0, loops, info)
+
+
+__all__ = ["HoverPoints", "hover_block", "initial_hover_guess", "find_hover_points"]
