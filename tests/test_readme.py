@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import re
 import shlex
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -45,16 +44,18 @@ def test_readme_opens_with_the_title_then_the_two_commands():
 
 @pytest.mark.slow
 def test_readme_python_example_runs(tmp_path):
+    """The Library example, run in a scratch folder that has the repository's scenario files: the
+    results/mine it writes is the scratch folder's, never a user's in the repository."""
     (code,) = [b for b in _blocks(README, "python") if "load_scenario" in b]  # the Library example
-    out = REPO_ROOT / "results" / "mine"
-    shutil.rmtree(out, ignore_errors=True)
-    try:
-        proc = subprocess.run([sys.executable, "-c", code], cwd=REPO_ROOT, capture_output=True, text=True, timeout=900)
-        assert proc.returncode == 0, proc.stderr[-2000:]
-        assert float(proc.stdout.strip().splitlines()[-1]) > 10.0  # S-bar of seed-k4, bit/s/Hz
-        assert (out / "result.npz").is_file()
-    finally:
-        shutil.rmtree(out, ignore_errors=True)
+    (tmp_path / "replication").mkdir()
+    (tmp_path / "replication" / "scenarios").symlink_to(REPO_ROOT / "replication" / "scenarios")
+    mine = REPO_ROOT / "results" / "mine"
+    before = sorted(p.name for p in mine.iterdir()) if mine.is_dir() else None
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert float(proc.stdout.strip().splitlines()[-1]) > 10.0  # S-bar of seed-k4, bit/s/Hz
+    assert (tmp_path / "results" / "mine" / "result.npz").is_file()
+    assert (sorted(p.name for p in mine.iterdir()) if mine.is_dir() else None) == before  # untouched
 
 
 def test_readme_cli_help_lists_what_the_readme_uses():

@@ -33,7 +33,6 @@ BAD = {
     "candidate_workers": [-1, 257, 1.5],
     "joint_refine": [1, "no"],
     "detour_rounds": [-1, 65, 1.0],
-    "run_benchmark": [0, "no"],
 }
 
 
@@ -51,6 +50,26 @@ def test_bad_value_names_the_field(name, value):
         Settings(**{name: value})
     msg = str(err.value)
     assert f"'{name}'" in msg and "\n" not in msg
+
+
+def test_a_removed_setting_is_an_error_that_says_what_to_do(tmp_path):
+    """Issue 14: ``run_benchmark`` documented a function that does not exist and nothing read it; it
+    is gone, and a file or --set that still sets it gets one line naming it (not silence)."""
+    from tests.helpers import small_toml
+    from tpc.errors import ScenarioError
+    from tpc.scenario import read_scenario_file
+    from tpc.settings import REMOVED, parse_assignment, settings_from_table
+
+    assert "run_benchmark" in REMOVED and "run_benchmark" not in {f.name for f in dataclasses.fields(Settings)}
+    with pytest.raises(SettingsError, match=r"setting 'run_benchmark' was removed: .*--benchmark"):
+        settings_from_table({"run_benchmark": True})
+    with pytest.raises(SettingsError, match="'run_benchmark' was removed"):
+        parse_assignment("run_benchmark=true")
+    path = tmp_path / "old.toml"
+    path.write_text(small_toml() + "\n[settings]\nrun_benchmark = true\n")
+    with pytest.raises(ScenarioError) as err:
+        read_scenario_file(path)
+    assert "'run_benchmark' was removed" in str(err.value) and "\n" not in str(err.value)
 
 
 def test_inf_polishes_every_step_and_is_accepted():

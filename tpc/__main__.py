@@ -1,7 +1,8 @@
-"""``python -m tpc``: the ``tpc`` command line."""
+"""``python -m tpc``: the ``tpc`` command line (:mod:`tpc.cli`)."""
 
 import sys
 
 from tpc.cli import main
 
-sys.exit(main())
+if __name__ == "__main__":
+    sys.exit(main())

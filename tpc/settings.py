@@ -175,9 +175,13 @@ SPECS: dict[str, Spec] = {
         "symmetric half, Lemma 1, when V_A = V_D) with the power pass, from the assembled "
         "fly-hover-fly result, and keep it when its S-bar is higher; this lets the hover points "
         "and the switch slot m move."),
-    "run_benchmark": Spec(
-        bool, 'Also run the full-horizon SCA "benchmark strategy" (seed §V) in '
-        "tpc.pipeline.solve_with_benchmark."),
+}
+
+#: Settings that existed once and were removed, with what to do instead: a file that still sets
+#: one gets this in its error (a removed setting is not silently ignored).
+REMOVED: dict[str, str] = {
+    "run_benchmark": "it never did anything (nothing read it); the full-horizon benchmark runs with "
+                     "`tpc solve --benchmark` or tpc.pipeline.solve_full_horizon; delete the line",
 }
 
 
@@ -212,7 +216,6 @@ class Settings:
     candidate_workers: int = 0
     detour_rounds: int = 2
     joint_refine: bool = True
-    run_benchmark: bool = True
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -261,6 +264,8 @@ def settings_from_table(table: Any) -> Settings:
     if not isinstance(table, dict):
         raise SettingsError(f"[settings] = {table!r}: must be a table of NAME = VALUE")
     for key in table:
+        if key in REMOVED:
+            raise SettingsError(f"setting '{key}' was removed: {REMOVED[key]}")
         if key not in SPECS:
             raise SettingsError(f"setting '{key}' is not a setting (known: {', '.join(SPECS)}; "
                                 "see `tpc settings`)")
@@ -273,6 +278,8 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     name = name.strip()
     if not sep or not name:
         raise SettingsError(f"'{text}' is not NAME=VALUE (e.g. sca_max_iter=50)")
+    if name in REMOVED:
+        raise SettingsError(f"setting '{name}' was removed: {REMOVED[name]}")
     if name not in SPECS:
         raise SettingsError(f"'{name}' is not a setting (known: {', '.join(SPECS)}; see `tpc settings`)")
     return name, SPECS[name].parse(name, raw.strip())

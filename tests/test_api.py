@@ -1,0 +1,58 @@
+"""The public API (issue 14): the few names a user needs are importable from ``tpc`` itself, and
+``python -m tpc`` is the command line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+import tpc
+from tests.helpers import REPO_ROOT, small_toml
+
+PUBLIC = {"load_scenario": "tpc.scenario", "solve": "tpc.pipeline", "Settings": "tpc.settings",
+          "check": "tpc.checker", "write_result": "tpc.results"}
+
+
+def test_public_names_are_the_modules_own():
+    import importlib
+
+    for name, module in PUBLIC.items():
+        assert getattr(tpc, name) is getattr(importlib.import_module(module), name), name
+        assert name in tpc.__all__ and name in dir(tpc)
+    assert isinstance(tpc.__version__, str) and tpc.__version__
+    assert tpc.__doc__ and "solve" in tpc.__doc__
+    with pytest.raises(AttributeError, match="no attribute 'nonsense'"):
+        tpc.nonsense  # noqa: B018
+
+
+def test_import_tpc_stays_cheap():
+    """``import tpc`` loads no solver (the CLI's start-up and ``tpc check`` depend on it)."""
+    code = "import sys, tpc; tpc.__version__; print(sorted(m for m in ('cvxpy', 'clarabel', 'tpc.pipeline') if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_the_public_api_end_to_end(tmp_path):
+    """load_scenario -> solve -> check -> write_result with names from ``tpc`` only."""
+    (tmp_path / "s.toml").write_text(small_toml(slots=21))
+    sc = tpc.load_scenario(tmp_path / "s.toml")
+    sol = tpc.solve(sc, tpc.Settings(sca_max_iter=10, hover_candidates=1, candidate_workers=1))
+    report = tpc.check(sc, sol.q, sol.p)
+    assert report.ok and report.average_sum_rate_bps_hz == pytest.approx(sol.average_sum_rate_bps_hz, rel=1e-12)
+    folder = tpc.write_result(tmp_path / "out", sol)
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["scheme"] == "joint" and summary["m"] == sol.m and summary["m_L"] == sol.m_l
+
+
+def test_python_dash_m_tpc_is_the_command_line(tmp_path):
+    version = subprocess.run([sys.executable, "-m", "tpc", "--version"], capture_output=True, text=True,
+                             timeout=120, cwd=tmp_path)
+    assert version.returncode == 0 and version.stdout.strip() == f"tpc {tpc.__version__}"
+    listing = subprocess.run([sys.executable, "-m", "tpc", "settings"], capture_output=True, text=True,
+                             timeout=120, cwd=REPO_ROOT)
+    assert listing.returncode == 0 and "sca_max_iter" in listing.stdout
+    bad = subprocess.run([sys.executable, "-m", "tpc", "solve"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "--out" in bad.stderr
