@@ -21,23 +21,25 @@ $(STAMP): pyproject.toml requirements.lock
 
 install: $(STAMP) ## create .venv and install the pinned versions
 
-replicate: $(STAMP) ## solve seed-k4 end to end, write results/ and figures/, print the summary
+replicate: $(STAMP) ## solve seed-k4 end to end, write results/ and figures/, print the summary (and RELIABILITY.md from the last make test)
 	$(BIN)/python -m replication.run_all
+	$(BIN)/python -m replication.reliability --write
 
 timings: $(STAMP) ## time the seed-k4 solves (3 fresh runs each; machine-dependent): TIMINGS.md, claim 10
 	$(BIN)/python -m replication.timings
 
-test: $(STAMP) ## run the whole test suite (property tests derandomised), then regenerate RELIABILITY.md
+test: $(STAMP) ## run the whole test suite (property tests derandomised; no timing asserts), then compare RELIABILITY.md (writes no tracked file)
 	$(BIN)/python -m pytest -p no:cacheprovider
 	$(BIN)/python -m replication.reliability
 
 test-fast: $(STAMP) ## the test suite without the slow end-to-end tests
-	$(BIN)/python -m pytest -p no:cacheprovider -m "not slow and not scaling"
+	$(BIN)/python -m pytest -p no:cacheprovider -m "not slow and not scaling and not bench"
 
 bench-scaling: $(STAMP) ## the scaling grid and the K=16 run as pytest-benchmarks (not in make test), timed
 	mkdir -p results/bench && $(BIN)/python -m pytest -p no:cacheprovider -m scaling tests/benchmarks --benchmark-enable --benchmark-json results/bench/pytest-scaling.json
 
-bench: $(STAMP) ## full benchmarks (overhead, pipeline vs full horizon, scaling, K=16): results/bench/, BENCHMARKS.md
+bench: $(STAMP) ## the timing asserts (pytest -m bench), then the full benchmarks (overhead, pipeline vs full horizon, scaling, K=16): results/bench/, BENCHMARKS.md
+	$(BIN)/python -m pytest -p no:cacheprovider -m bench tests/benchmarks
 	$(BIN)/python -m replication.bench
 
 sweep: $(STAMP) ## Monte-Carlo and K x P_max sweeps on dask (hours on 2 cores; resumable): results/sweep/, figures/sweep_*.png

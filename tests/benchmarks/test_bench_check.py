@@ -1,12 +1,16 @@
-"""Quick benchmark checks run by `make test` (CI): ratios measured within one run, with margins
-wide enough for a shared, noisy machine, so that a 2x regression fails and noise does not.
-The full set, with the issue's targets, is `make bench` (replication/bench.py -> BENCHMARKS.md)."""
+"""Quick benchmark checks. `make test` runs the ones that assert no time, or a ratio of times
+with a wide margin (the stage walls accounting for the whole wall); the ones that compare two
+timed runs with a narrow margin (a speed-up of 1.2, an overhead of 1.6 against a target of 1.2,
+"faster than IPOPT") are marked ``bench``: a loaded machine could fail them, so they run with
+`make bench` only (``pytest -m bench tests/benchmarks``). The full set, with the issue's targets,
+is `make bench` too (replication/bench.py -> BENCHMARKS.md)."""
 
 from __future__ import annotations
 
 import time
 
 import numpy as np
+import pytest
 
 from tests.helpers import tiny
 from tpc.algorithms.sca import rate_sca
@@ -26,6 +30,7 @@ def k4(N=121):
     return tiny(K=4, N=N, uav_start_m=starts, bs_m=bss, name="bench-k4")
 
 
+@pytest.mark.bench
 def test_modelling_overhead_ratio(benchmark):
     """Wall time per flight-phase SCA iteration over Clarabel's own solve time, median from the
     2nd iteration on (the direct Clarabel backend), with the power polish before every step."""
@@ -47,19 +52,31 @@ def test_modelling_overhead_ratio(benchmark):
     assert ratio <= OVERHEAD_LIMIT, f"modelling overhead {ratio:.2f} x solve time (target 1.2)"
 
 
+def _pipeline_and_full_horizon(sc, st):
+    t0 = time.perf_counter()
+    sol = solve(sc, st, scheme="pipeline")
+    t1 = time.perf_counter()
+    full = solve_full_horizon(sc, sol.start_q, sol.start_p, st)
+    return sol, full, t1 - t0, time.perf_counter() - t1
+
+
+def test_pipeline_matches_the_full_horizon_rate(benchmark):
+    """Fly-hover-fly versus the full-horizon SCA from the same start: the same S-bar within 0.5 %
+    (no time asserted; see the ``bench`` test below)."""
+    sc = k4(N=121)
+    sol, full, t_pipe, t_full = benchmark.pedantic(_pipeline_and_full_horizon, args=(sc, Settings()), rounds=1,
+                                                   iterations=1)
+    benchmark.extra_info.update({"speedup": t_full / t_pipe, "pipeline_sbar": sol.average_sum_rate_bps_hz,
+                                 "full_horizon_sbar": full.average_sum_rate_bps_hz})
+    assert sol.average_sum_rate_bps_hz >= full.average_sum_rate_bps_hz * (1 - 5e-3)
+
+
+@pytest.mark.bench
 def test_pipeline_faster_than_full_horizon_at_equal_rate(benchmark):
     """Fly-hover-fly versus the full-horizon SCA from the same start, side by side."""
     sc = k4(N=121)
-    st = Settings()
-
-    def both():
-        t0 = time.perf_counter()
-        sol = solve(sc, st, scheme="pipeline")
-        t1 = time.perf_counter()
-        full = solve_full_horizon(sc, sol.start_q, sol.start_p, st)
-        return sol, full, t1 - t0, time.perf_counter() - t1
-
-    sol, full, t_pipe, t_full = benchmark.pedantic(both, rounds=1, iterations=1)
+    sol, full, t_pipe, t_full = benchmark.pedantic(_pipeline_and_full_horizon, args=(sc, Settings()), rounds=1,
+                                                   iterations=1)
     speedup = t_full / t_pipe
     benchmark.extra_info.update({"speedup": speedup, "pipeline_sbar": sol.average_sum_rate_bps_hz,
                                  "full_horizon_sbar": full.average_sum_rate_bps_hz})
@@ -82,11 +99,12 @@ def test_extrapolation_saves_iterations(benchmark):
     assert fast.average_sum_rate_bps_hz >= plain.average_sum_rate_bps_hz * (1 - 1e-3)
 
 
-def test_ipopt_side_by_side(benchmark):
+def _ipopt_side_by_side(benchmark):
     """IPOPT (CasADi, the [baselines] extra pinned in requirements.lock) on the full non-convex
-    problem from the pipeline's start, side by side: its answer goes through the same checker, and
-    the pipeline takes less time. (Rates are recorded, not ordered: IPOPT is not tied to the
-    fly-hover-fly form and may end higher or lower; BENCHMARKS.md has seed-k4's pair.)"""
+    problem from the pipeline's start, side by side: its answer goes through the same checker
+    (the times are recorded; the ``bench`` test below compares them). (Rates are recorded, not
+    ordered: IPOPT is not tied to the fly-hover-fly form and may end higher or lower;
+    BENCHMARKS.md has seed-k4's pair.)"""
     from tpc.baselines import solve_ipopt
 
     sc = k4(N=61)
@@ -98,7 +116,19 @@ def test_ipopt_side_by_side(benchmark):
                                  "ipopt_sbar": r.check.average_sum_rate_bps_hz})
     assert r.check.sum_rate_bps_hz.shape == (sc.N,) and np.isfinite(r.check.worst_violation)
     benchmark.extra_info["pipeline_sbar"] = sol.average_sum_rate_bps_hz
-    assert t_pipe < r.wall_time_s
+    return t_pipe, r.wall_time_s
+
+
+def test_ipopt_side_by_side(benchmark):
+    """IPOPT's answer on the pipeline's start goes through the checker (no time asserted)."""
+    _ipopt_side_by_side(benchmark)
+
+
+@pytest.mark.bench
+def test_pipeline_faster_than_ipopt(benchmark):
+    """The pipeline takes less time than IPOPT from the pipeline's start (the same runs as above)."""
+    t_pipe, t_ipopt = _ipopt_side_by_side(benchmark)
+    assert t_pipe < t_ipopt, f"pipeline {t_pipe:.1f} s, IPOPT {t_ipopt:.1f} s"
 
 
 def test_per_stage_times_account_for_the_pipeline(benchmark):
