@@ -42,6 +42,31 @@ def test_small_solution_is_checked_and_shaped(small_solution):
     assert sol.average_sum_rate_bps_hz > sol.sca_start_average_sum_rate_bps_hz
 
 
+def test_typed_results_are_what_summary_json_carries(small_solution):
+    """Issue 14: Solution fields and each stage's info dataclass are read as attributes, and
+    summary.json carries the same values under its keys (m_l as m_L, enums as their values)."""
+    import dataclasses
+
+    from tpc.records import HoverInfo, InitInfo, LegSource, SlotAttempt, SlotSearchInfo
+    from tpc.results import summary_of
+
+    sol = small_solution
+    assert not hasattr(sol, "extra")
+    fs, init, hover = (sol.stages[k].info for k in ("fewest_slots", "init", "hover"))
+    assert isinstance(fs, SlotSearchInfo) and isinstance(init, InitInfo) and isinstance(hover, HoverInfo)
+    assert (fs.m, fs.m_l) == (sol.m, sol.m_l) and all(isinstance(a, SlotAttempt) for a in fs.attempts)
+    assert isinstance(init.source, LegSource) and sol.hover.sum_rate_bps_hz == hover.sum_rate_bps_hz
+    summary = json.loads(json.dumps(summary_of(sol)))
+    st = summary["stages"]
+    assert st["fewest_slots"]["m_L"] == sol.m_l and "m_l" not in st["fewest_slots"]
+    assert [a["m"] for a in st["fewest_slots"]["attempts"]] == [a.m for a in fs.attempts]
+    assert st["init"]["source"] == init.source.value == st["init"]["outcome"]
+    assert st["hover"]["candidates"][0] == dataclasses.asdict(hover.candidates[0])
+    assert (summary["m"], summary["m_L"]) == (sol.m, sol.m_l)
+    assert summary["initial_average_sum_rate_bps_hz"] == sol.initial_average_sum_rate_bps_hz
+    assert summary["hover_sum_rate_bps_hz"] == sol.hover.sum_rate_bps_hz
+
+
 def test_small_solution_is_symmetric_fly_hover_fly(small_solution):
     """Lemma 1-2 structure: mirrored legs, constant hover segment."""
     sol = small_solution

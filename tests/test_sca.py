@@ -96,3 +96,23 @@ def test_fpp_sca_reports_infeasible_when_no_room():
     res = fpp_sca(block, q0, Settings(), stage="fpp", observer=Observer())
     assert res.outcome in (Outcome.INFEASIBLE, Outcome.SOLVER_FAILED)
     assert res.outcome is not Outcome.FEASIBLE
+
+
+def test_fpp_sca_retries_a_stalled_run_but_not_a_capped_one():
+    """The retry from a symmetry-broken start is decided by the typed cause of the first run
+    (``LoopResult.infeasible_cause``), not by the text of its reason: a head-on swap whose slack
+    stalls is retried (and then passes); one cut off by the iteration cap is not retried."""
+    from tpc.records import InfeasibleCause
+
+    sc = tiny(K=2, N=21, uav_start_m=[[0.0, 0.0, 100.0], [25.0, 0.0, 100.0]],
+              bs_m=[[25.0, 0.0, 0.0], [0.0, 0.0, 0.0]], h_max_m=101.0)
+    q_h = np.array([[25.0, 0.0, 100.5], [0.0, 0.0, 100.5]]).T  # swapped; 1 m of altitude band
+    m = 5
+    block = Block(scenario=sc, M=m - 1, left=sc.uav_start_m.T.copy(), right=q_h)
+    q0 = layered_path(sc, q_h, m, None)[:, :, 1:m]
+    retried = fpp_sca(block, q0, Settings(), stage="fpp", observer=Observer())
+    assert retried.outcome is Outcome.FEASIBLE and retried.infeasible_cause is None
+    assert sum(1 for r in retried.history if r.solver_status == "initial") == 2  # two runs
+    capped = fpp_sca(block, q0, Settings(fpp_max_iter=1), stage="fpp", observer=Observer())
+    assert capped.outcome is Outcome.INFEASIBLE and capped.infeasible_cause is InfeasibleCause.ITERATION_CAP
+    assert len(capped.history) == 2  # the initial point and one step: no retry

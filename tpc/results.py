@@ -173,9 +173,27 @@ def write_result(out_dir: str | Path, solution: "Solution", *, overwrite: bool =
                  extra: dict[str, Any] | None = None, claim=None, outcome=None) -> Path:
     """Write ``out_dir/result.npz`` and ``out_dir/summary.json`` atomically; returns the folder.
 
-    ``claim``: a :class:`tpc.outputs.OutputClaim` taken before the solve (the CLI does); without
-    one the folder is claimed here. ``outcome``: the run's outcome when it differs from the
-    solution's own (e.g. with a benchmark run)."""
+    Parameters
+    ----------
+    out_dir : str or Path
+        The result folder to create.
+    solution : Solution
+        What :func:`tpc.solve` returned.
+    overwrite : bool
+        Replace an existing tpc result folder (anything else there is refused).
+    extra : dict, optional
+        More top-level summary.json entries (e.g. the CLI's ``benchmark``).
+    claim : tpc.outputs.OutputClaim, optional
+        The folder claimed before the solve (the CLI does); without one it is claimed here.
+    outcome : tpc.outcome.RunOutcome, optional
+        The run's outcome when it differs from the solution's own (e.g. with a benchmark run).
+
+    Returns
+    -------
+    Path
+        The folder written: ``result.npz`` (q, p, the initial and start trajectories, the
+        scenario) and ``summary.json`` (:func:`summary_of`).
+    """
     from tpc.outputs import OutputClaim
 
     own = claim is None

@@ -108,6 +108,35 @@ def rate_sca(
     so the true objective cannot decrease except by solver inaccuracy; a step that loses more
     than ``MONOTONE_SLACK`` relative, or fails the exact check, is rejected and the loop stops
     with the previous iterate. Stops when the relative change of the true objective is <= tol.
+
+    Parameters
+    ----------
+    block : Block
+        The free slots, their anchors and weights.
+    q0 : numpy.ndarray
+        [3, K, M] a feasible start, metres.
+    p0 : numpy.ndarray
+        [K, M] its powers, watts.
+    settings : Settings
+    stage : str
+        The loop's name (observer events, summary.json).
+    tol : float
+        Relative change of the true objective at which the loop stops.
+    max_iter : int
+        Iteration cap.
+    observer : Observer
+        Receives every iteration.
+    fix_power, fix_trajectory : bool
+        Hold p at ``p0`` (or q at ``q0``): the ablations.
+    polish : bool
+        Allow the tail power polish (see above).
+    power_pass : bool
+        Precede every step, and follow the last, by the per-slot power allocation.
+
+    Returns
+    -------
+    LoopResult
+        The last accepted (feasible) iterate, the outcome and why, and every iteration.
     """
     q, p = q0.copy(), p0.copy()
     f = block_objective(block, q, p)
@@ -210,6 +239,22 @@ def fpp_sca(block: Block, q0: np.ndarray, settings: Settings, *, stage: str, obs
     passes the exact checks (including true separation >= d_min); infeasible when the slack sum
     stalls above delta (relative decrease < fpp_stall_tol) or the cap is reached. A stalled run
     is retried once from a symmetry-broken expansion point (:func:`symmetry_breaking_offsets`).
+
+    Parameters
+    ----------
+    block : Block
+    q0 : numpy.ndarray
+        [3, K, M] the first expansion point, metres.
+    settings : Settings
+        ``fpp_max_iter``, ``fpp_slack_tol_m2``, ``fpp_stall_tol`` and ``check_tol``.
+    stage : str
+    observer : Observer
+
+    Returns
+    -------
+    LoopResult
+        Outcome FEASIBLE (q collision-free), INFEASIBLE (with ``infeasible_cause``) or
+        SOLVER_FAILED; ``slack`` [pairs, M] m^2 of the last step.
     """
     observer.stage_started(stage, {"free_slots": block.M})
     first = _fpp_run(block, q0, settings, stage, observer, start_iteration=0)
