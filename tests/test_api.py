@@ -56,3 +56,30 @@ def test_python_dash_m_tpc_is_the_command_line(tmp_path):
     assert listing.returncode == 0 and "sca_max_iter" in listing.stdout
     bad = subprocess.run([sys.executable, "-m", "tpc", "solve"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--out" in bad.stderr
+
+
+def _tpc_imports(path) -> set[str]:
+    """Every tpc module ``path`` imports, at any level (TYPE_CHECKING blocks and functions too)."""
+    import ast
+
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("tpc"):
+            out.add(node.module)
+        elif isinstance(node, ast.Import):
+            out.update(a.name for a in node.names if a.name.startswith("tpc"))
+    return out
+
+
+def test_no_lower_module_imports_an_upper_one():
+    """Issue 14: the records import no tpc module; the algorithms, the observers and the
+    recording import neither the solution nor the schemes that compose them, even for typing;
+    the joint scheme does not import the pipeline."""
+    tpc_dir = REPO_ROOT / "tpc"
+    assert _tpc_imports(tpc_dir / "records.py") == set()
+    upper = {"tpc.solution", "tpc.joint", "tpc.pipeline", "tpc.results", "tpc.cli", "tpc.sweep"}
+    lower = sorted((tpc_dir / "algorithms").glob("*.py")) + [tpc_dir / "observe.py", tpc_dir / "recording.py"]
+    for path in lower:
+        assert not (_tpc_imports(path) & upper), (path.name, _tpc_imports(path) & upper)
+    assert "tpc.pipeline" not in _tpc_imports(tpc_dir / "joint.py")
+    assert not (_tpc_imports(tpc_dir / "solution.py") & {"tpc.joint", "tpc.pipeline"})
