@@ -29,7 +29,7 @@ from tpc.scenario import Scenario
 from tpc.storage import current_umask, jsonable  # noqa: F401 - re-exported: tpc.results.jsonable
 
 if TYPE_CHECKING:  # pragma: no cover - the solver is not needed to read or write a folder
-    from tpc.pipeline import Solution
+    from tpc.solution import Solution
 
 SUMMARY_JSON = "summary.json"
 
@@ -104,10 +104,21 @@ def scenario_fingerprint(scenario: Scenario) -> str:
 
 
 def summary_of(solution: "Solution", outcome=None) -> dict[str, Any]:
-    """The ``summary.json`` content of a solution; ``outcome`` (a tpc.outcome.RunOutcome) defaults
-    to the solution's own."""
-    ex = solution.extra
-    hover = ex.get("hover")
+    """The ``summary.json`` content of a solution.
+
+    Parameters
+    ----------
+    solution : Solution
+    outcome : tpc.outcome.RunOutcome, optional
+        The run's outcome; default the solution's own (``solution.outcome``).
+
+    Returns
+    -------
+    dict
+        Plain JSON values (:func:`jsonable`).
+    """
+    hover = solution.hover
+    fewest = solution.stages.get("fewest_slots")
     outcome = outcome or solution.outcome
     out: dict[str, Any] = {
         "schema_version": SCHEMA_VERSION,
@@ -119,18 +130,17 @@ def summary_of(solution: "Solution", outcome=None) -> dict[str, Any]:
         "versions": versions(),
         "git_commit": git_commit(),
         "stages": {name: st.to_dict() for name, st in solution.stages.items()},
-        "m_L": ex.get("m_L"),
-        "m": ex.get("m"),
-        "forced_by_pairs": solution.stages["fewest_slots"].info.get("forced_by_pairs")
-        if "fewest_slots" in solution.stages else None,
+        "m_L": solution.m_l,
+        "m": solution.m,
+        "forced_by_pairs": None if fewest is None else fewest.info.forced_by_pairs,
         "hover_sum_rate_bps_hz": None if hover is None else hover.sum_rate_bps_hz,
         "hover_sum_rate_at_p_max_bps_hz": None if hover is None else hover.sum_rate_at_p_max_bps_hz,
-        "initial_average_sum_rate_bps_hz": ex.get("initial_average_sum_rate_bps_hz",
-                                                  ex.get("start_average_sum_rate_bps_hz")),
+        "initial_average_sum_rate_bps_hz": solution.initial_average_sum_rate_bps_hz,
         "final_average_sum_rate_bps_hz": solution.average_sum_rate_bps_hz,
         "final_peak_sum_rate_bps_hz": float(np.max(solution.check.sum_rate_bps_hz)),
         "check": solution.check.to_dict(),
-        "wall_time_s": float(ex.get("wall_time_s", sum(st.wall_time_s for st in solution.stages.values()))),
+        "wall_time_s": float(solution.wall_time_s if solution.wall_time_s is not None
+                             else sum(st.wall_time_s for st in solution.stages.values())),
         "solver_time_s": float(sum(st.to_dict()["solver_time_s"] for st in solution.stages.values())),
     }
     return jsonable(out)
@@ -154,11 +164,30 @@ def write_result(out_dir: str | Path, solution: "Solution", *, overwrite: bool =
                  files: dict[str, str] | None = None) -> Path:
     """Write ``out_dir/result.npz`` and ``out_dir/summary.json`` atomically; returns the folder.
 
-    ``claim``: a :class:`tpc.outputs.OutputClaim` taken before the solve (the CLI does); without
-    one the folder is claimed here. ``outcome``: the run's outcome when it differs from the
-    solution's own (e.g. with a benchmark run). ``files``: more text files of the folder, name ->
-    content, written in the same atomic step (names from :data:`tpc.outputs.RESULT_FILES`, e.g.
-    the replication cache's ``meta.json``)."""
+    Parameters
+    ----------
+    out_dir : str or Path
+        The result folder to create.
+    solution : Solution
+        What :func:`tpc.solve` returned.
+    overwrite : bool
+        Replace an existing tpc result folder (anything else there is refused).
+    extra : dict, optional
+        More top-level summary.json entries (e.g. the CLI's ``benchmark``).
+    claim : tpc.outputs.OutputClaim, optional
+        The folder claimed before the solve (the CLI does); without one it is claimed here.
+    outcome : tpc.outcome.RunOutcome, optional
+        The run's outcome when it differs from the solution's own (e.g. with a benchmark run).
+    files : dict of str to str, optional
+        More text files of the folder, name -> content, written in the same atomic step (names
+        from :data:`tpc.outputs.RESULT_FILES`, e.g. the replication cache's ``meta.json``).
+
+    Returns
+    -------
+    Path
+        The folder written: ``result.npz`` (q, p, the initial and start trajectories, the
+        scenario) and ``summary.json`` (:func:`summary_of`).
+    """
     from tpc.outputs import RESULT_FILES, OutputClaim
 
     own = claim is None
