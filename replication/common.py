@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 
 from tpc import storage
-from tpc.pipeline import Solution
+from tpc.solution import Solution
 from tpc.results import git_commit, jsonable, solver_source_hash, versions, write_result
 from tpc.scenario import Scenario, load_scenario
 from tpc.settings import Settings

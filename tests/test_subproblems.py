@@ -23,7 +23,7 @@ from tests.helpers import seed_k4, tiny
 from tpc import model
 from tpc.algorithms.sca import block_worst_residual
 from tpc.block import Block, all_pairs
-from tpc.pipeline import hover_block
+from tpc.algorithms.hover import hover_block
 from tpc.settings import Settings
 from tpc.steps import solve_rate_step, solve_step
 from tpc.subproblem import FppStep, RateStep, describe_fpp_step, describe_rate_step
