@@ -83,3 +83,8 @@ def test_no_lower_module_imports_an_upper_one():
         assert not (_tpc_imports(path) & upper), (path.name, _tpc_imports(path) & upper)
     assert "tpc.pipeline" not in _tpc_imports(tpc_dir / "joint.py")
     assert not (_tpc_imports(tpc_dir / "solution.py") & {"tpc.joint", "tpc.pipeline"})
+    # the neutral data (block, records, solution) import no algorithm, step or backend
+    for name in ("block.py", "records.py", "solution.py"):
+        bad = {m for m in _tpc_imports(tpc_dir / name)
+               if m.startswith(("tpc.algorithms", "tpc.steps", "tpc.subproblem", "tpc.convex", "tpc.clarabel_direct"))}
+        assert not bad, (name, bad)

@@ -35,7 +35,7 @@ import time
 import numpy as np
 
 from tpc.algorithms.assembly import assemble, assemble_at_p_max, mirror_half
-from tpc.algorithms.hover import HoverPoints, find_hover_points
+from tpc.algorithms.hover import find_hover_points
 from tpc.algorithms.power import allocate_power
 from tpc.algorithms.sca import rate_sca
 from tpc.algorithms.slots import fewest_slots, leg_block, swapped_vertical
@@ -43,7 +43,7 @@ from tpc.block import Block
 from tpc.checker import check, require_feasible
 from tpc.errors import InfeasibleScenarioError, TPCError
 from tpc.observe import Observer
-from tpc.records import (CandidateRow, CandidatesInfo, Detour, JointFlightInfo, LoopResult, RefineInfo,
+from tpc.records import (CandidateRow, CandidatesInfo, Detour, HoverPoints, JointFlightInfo, LoopResult, RefineInfo,
                          StageReport)
 from tpc.scenario import Scenario
 from tpc.settings import Settings

@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from tpc.algorithms.assembly import assemble, assemble_at_p_max
-from tpc.algorithms.hover import HoverPoints, find_hover_points
+from tpc.algorithms.hover import find_hover_points
 from tpc.algorithms.initial import layer_altitudes_m
 from tpc.algorithms.sca import rate_sca
 from tpc.algorithms.slots import fewest_slots, leg_block, swapped_vertical
@@ -27,7 +27,7 @@ from tpc.block import Block
 from tpc.errors import InfeasibleScenarioError
 from tpc.joint import solve_joint
 from tpc.observe import Observer
-from tpc.records import AssemblyInfo, FallbackInfo, InitInfo, ReasonInfo, StageReport
+from tpc.records import AssemblyInfo, FallbackInfo, HoverPoints, InitInfo, ReasonInfo, StageReport
 from tpc.scenario import Scenario
 from tpc.settings import Settings
 from tpc.solution import Solution

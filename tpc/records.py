@@ -336,3 +336,22 @@ __all__ = ["POWER_PASS", "Outcome", "InfeasibleCause", "LegSource", "IterationRe
            "StageInfo", "HoverCandidateRow", "HoverInfo", "BlockingPair", "SlotAttempt", "SlotSearchInfo",
            "InitInfo", "ReasonInfo", "Detour", "JointFlightInfo", "RefineInfo", "AssemblyInfo", "CandidateRow",
            "CandidatesInfo", "FallbackInfo", "StageReport"]
+
+
+@dataclasses.dataclass
+class HoverPoints:
+    """One hover solution: positions q_h [3, K] (m), powers p_h [K] (W) and its one-slot sum rate."""
+
+    q_h: np.ndarray  # [3, K]
+    p_h: np.ndarray  # [K]
+    sum_rate_bps_hz: float
+    sum_rate_at_p_max_bps_hz: float
+    #: the distinct hover solutions found (different on/off patterns), best hover sum rate first;
+    #: ``candidates[0]`` is this one. Each is a HoverPoints with an empty candidates list.
+    candidates: list["HoverPoints"] = dataclasses.field(default_factory=list)
+    label: str = "sca"
+
+    @property
+    def on_pattern(self) -> tuple[int, ...]:
+        """1 for each link on at the hover (power above 1e-3 P_max), else 0."""
+        return tuple(int(x) for x in (self.p_h > 1e-3 * float(np.max(self.p_h, initial=0.0) or 1.0)))

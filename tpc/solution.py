@@ -6,10 +6,9 @@ import dataclasses
 
 import numpy as np
 
-from tpc.algorithms.hover import HoverPoints
 from tpc.checker import CheckReport
 from tpc.outcome import RunOutcome, assess
-from tpc.records import StageReport
+from tpc.records import HoverPoints, StageReport
 from tpc.scenario import Scenario
 from tpc.settings import Settings
 
