@@ -115,11 +115,11 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--out", type=Path, required=True, metavar="FIG.png",
                     help="image to write (replaced if it exists); the format follows the suffix (png, pdf, svg)")
     pl.add_argument("--title", default=None, help="figure title (default: the scenario name and S-bar)")
-    st = sub.add_parser("settings", help="list every solver setting with its default, range and unit",
+    se = sub.add_parser("settings", help="list every solver setting with its default, range and unit",
                         formatter_class=argparse.RawDescriptionHelpFormatter,
                         epilog="set them in a scenario file's [settings] table, a sweep file's [settings]\n"
                                "table, or with tpc solve --set NAME=VALUE")
-    st.add_argument("--toml", action="store_true",
+    se.add_argument("--toml", action="store_true",
                     help="print a commented [settings] table with every default, to paste into a scenario file")
     from tpc import sweep  # argparse only; dask is imported when a sweep runs
 
