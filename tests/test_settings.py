@@ -34,6 +34,13 @@ BAD = {
     "joint_refine": [1, "no"],
     "detour_rounds": [-1, 65, 1.0],
     "run_benchmark": [0, "no"],
+    "flight_mode": ["segment", 1],
+    "segment_slots": [1, 0, 2.5, True],
+    "segments_min_k": [0, 3.0],
+    "segment_schedule": ["parallel", 0],
+    "segment_workers": [0, 257, 2.0],
+    "segment_scheduler": [8786, "tcp://a\nb", None],
+    "prune_pairs": [1, "yes"],
 }
 
 

@@ -111,7 +111,7 @@ def _motion_rows(s, M, K, col_x, nonneg: _Rows, soc3: _Rows):
 
 def _separation_rows(s, M, K, col_x, x_bar, nonneg: _Rows, slack_cols=None):
     """Linearised separation (eq. 17): coeffs . x - ||db||^2 >= dmin2 (- slack)."""
-    j, k = np.triu_indices(K, 1)
+    j, k = s.pairs  # the block's pairs (tpc.convex.Block.pairs; all by default)
     P = j.size
     if P == 0:
         return
@@ -305,7 +305,7 @@ def fpp_step(s, x_bar, settings, attempt="clarabel"):
     KM = K * M
     idx = np.arange(KM).reshape(K, M)
     col_x = [idx + c * KM for c in range(3)]
-    P_ = K * (K - 1) // 2
+    P_ = s.pairs[0].size
     col_s = (np.arange(P_ * M) + 3 * KM).reshape(P_, M)
     n_var = 3 * KM + P_ * M
     nonneg, soc3 = _Rows(), _Rows()

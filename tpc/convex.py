@@ -34,6 +34,7 @@ class Block:
     left: [3, K] position before the first free slot; right: [3, K] after the last, or None.
     left_steps/right_steps: slots of travel the first/last transition may take.
     weights: [M] objective weight of each free slot.
+    pairs: [P, 2] int, the pairs (i, j), i < j, whose separation rows are built; None = all.
     """
 
     scenario: Scenario
@@ -43,6 +44,14 @@ class Block:
     left_steps: int = 1
     right_steps: int = 1
     weights: np.ndarray | None = None  # [M]
+    pairs: np.ndarray | None = None  # [P, 2] int, i < j; None = every pair
+
+    def pair_index(self) -> tuple[np.ndarray, np.ndarray]:
+        """(j, k) index arrays of the pairs whose separation rows are built (j < k)."""
+        if self.pairs is None:
+            return np.triu_indices(self.scenario.K, 1)
+        pr = np.asarray(self.pairs, dtype=int).reshape(-1, 2)
+        return pr[:, 0], pr[:, 1]
 
     def w(self) -> np.ndarray:
         return np.ones(self.M) if self.weights is None else np.asarray(self.weights, dtype=float)
@@ -146,6 +155,7 @@ class _Scaled:
         self.z_lo = (sc.h_min_m + self.m * sc.h_max_m) / L
         self.z_hi = sc.h_max_m * (1.0 - self.m) / L
         self.dmin2 = (sc.d_min_m * (1.0 + self.m) / L) ** 2
+        self.pairs = block.pair_index()  # (j, k), j < k: the separation rows built
 
 
 def _motion_constraints(s: _Scaled, X: list[cp.Variable]) -> list[cp.Constraint]:
@@ -226,8 +236,8 @@ def interference_scaling(s: _Scaled, x_bar: np.ndarray, a_bar: np.ndarray,
 
 
 def _separation_expr(s: _Scaled, X: list[cp.Variable], x_bar: np.ndarray) -> cp.Expression:
-    """[pairs, M] linearised separation (eq. 17) in scaled units."""
-    j, k = np.triu_indices(s.K, 1)
+    """[pairs, M] linearised separation (eq. 17) in scaled units (the block's pairs only)."""
+    j, k = s.pairs
     db = x_bar[:, k, :] - x_bar[:, j, :]  # [3, P, M]
     expr = -np.einsum("cpm,cpm->pm", db, db)
     for c in range(3):
@@ -372,7 +382,7 @@ def _build_rate(job: _Job):
         cons += [X[c] == x_bar[c] for c in range(3)]
     else:
         cons += _motion_constraints(s, X)
-        if K > 1:
+        if K > 1 and s.pairs[0].size:
             cons.append(_separation_expr(s, X, x_bar) >= s.dmin2)
     inter = interference_scaling(s, x_bar, a_bar, fix_power=job.fix_power_a is not None)
     if job.fix_power_a is not None:
@@ -426,7 +436,7 @@ def _build_fpp(job: _Job):
     K, M = s.K, s.M
     X = [cp.Variable((K, M), name=f"x{c}") for c in range(3)]
     cons = _motion_constraints(s, X)
-    S = cp.Variable((K * (K - 1) // 2, M), name="slack", nonneg=True)
+    S = cp.Variable((s.pairs[0].size, M), name="slack", nonneg=True)
     cons.append(_separation_expr(s, X, x_bar) >= s.dmin2 - S)
     # Normalise by d_min^2 so the objective is O(1) per violated pair and slot.
     problem = cp.Problem(cp.Minimize(cp.sum(S) / s.dmin2), cons)

@@ -37,7 +37,8 @@ import numpy as np
 
 from tpc.algorithms.assembly import assemble
 from tpc.algorithms.power import allocate_power
-from tpc.algorithms.sca import LoopResult, rate_sca
+from tpc.algorithms.sca import LoopResult
+from tpc.algorithms.segments import flight_sca
 from tpc.checker import check, require_feasible
 from tpc.convex import Block
 from tpc.errors import InfeasibleScenarioError, TPCError
@@ -157,7 +158,7 @@ def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, in
                       weights=hover_block_weights(scenario, m))
         q0 = np.concatenate([out.q, hp.q_h[:, :, None]], axis=2)
         p0 = np.concatenate([np.full((K, m - 1), scenario.p_max_w), hp.p_h[:, None]], axis=1)
-        res = rate_sca(block, q0, p0, settings, stage=f"{tag}/flight", tol=settings.sca_tol,
+        res = flight_sca(block, q0, p0, settings, stage=f"{tag}/flight", tol=settings.sca_tol,
                        max_iter=settings.sca_max_iter, observer=obs, polish=True, power_pass=True)
         loops.append(res)
         res, detours, extra_loops = _detour_rounds(block, res, settings, obs, tag)
@@ -166,7 +167,7 @@ def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, in
     else:  # V_A != V_D: both legs must meet at the same hover point, which stays fixed
         legs = {}
         for name, sc, leg in (("flight", scenario, out), ("flight-back", swapped_vertical(scenario), back)):
-            res = rate_sca(leg_block(sc, hp.q_h, m), leg.q, np.full((K, m - 1), scenario.p_max_w), settings,
+            res = flight_sca(leg_block(sc, hp.q_h, m), leg.q, np.full((K, m - 1), scenario.p_max_w), settings,
                            stage=f"{tag}/{name}", tol=settings.sca_tol, max_iter=settings.sca_max_iter,
                            observer=obs, polish=True, power_pass=True)
             loops.append(res)
@@ -188,14 +189,14 @@ def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, in
             c = scenario.half_slots
             block = Block(scenario=scenario, M=c, left=scenario.uav_start_m.T.copy(), right=None,
                           weights=half_horizon_weights(scenario))
-            res = rate_sca(block, q[:, :, 1:c + 1], p[:, 1:c + 1], settings, stage=f"{tag}/refine",
+            res = flight_sca(block, q[:, :, 1:c + 1], p[:, 1:c + 1], settings, stage=f"{tag}/refine",
                            tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=obs, polish=True,
                            power_pass=True)
             q2, p2 = mirror_half(scenario, res.q, res.p)
         else:
             start = scenario.uav_start_m.T.copy()
             block = Block(scenario=scenario, M=N, left=start, right=start)
-            res = rate_sca(block, q[:, :, 1:N + 1], p[:, 1:N + 1], settings, stage=f"{tag}/refine",
+            res = flight_sca(block, q[:, :, 1:N + 1], p[:, 1:N + 1], settings, stage=f"{tag}/refine",
                            tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=obs, polish=True,
                            power_pass=True)
             q2, p2 = q.copy(), np.zeros_like(p)
@@ -235,7 +236,7 @@ def _detour_rounds(block: Block, res: LoopResult, settings: Settings, obs: Obser
                 found = d
         if found is None:
             break
-        nxt = rate_sca(block, found.q, found.p, settings, stage=f"{tag}/flight-detour-uav{found.uav + 1}",
+        nxt = flight_sca(block, found.q, found.p, settings, stage=f"{tag}/flight-detour-uav{found.uav + 1}",
                        tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=obs, polish=True,
                        power_pass=True)
         loops.append(nxt)

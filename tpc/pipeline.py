@@ -20,6 +20,7 @@ from tpc.algorithms.assembly import assemble
 from tpc.algorithms.initial import layer_altitudes_m, layered_path
 from tpc.algorithms.power import top_on_off
 from tpc.algorithms.sca import LoopResult, Outcome, block_worst_residual, fpp_sca, rate_sca
+from tpc.algorithms.segments import flight_sca
 from tpc.algorithms.slots import candidate_order, slots_needed
 from tpc.checker import CheckReport, check, require_feasible
 from tpc.convex import Block
@@ -374,7 +375,7 @@ SCHEMES = ("joint", "pipeline", "seed", "trajectory-only", "power-only")
 DEFAULT_SCHEME = "joint"
 #: The settings that make ``pipeline`` the seed's algorithm as published: hover SCA from P_max only,
 #: every SCA step expanded at the current iterate, no power polish.
-SEED_EXACT = {"hover_on_off_starts": False, "power_polish_steps": 0, "extrapolate": False}
+SEED_EXACT = {"hover_on_off_starts": False, "power_polish_steps": 0, "extrapolate": False, "flight_mode": "whole"}
 
 
 def stay_at_start(scenario: Scenario, settings: Settings, scheme: str, reason: str) -> Solution:
@@ -470,10 +471,10 @@ def _solve_scheme(scenario: Scenario, settings: Settings, observer: Observer, sc
         if m == 1:
             solved[name] = (leg.q, p0)
             continue
-        res = rate_sca(block, leg.q, p0, settings, stage=name, tol=settings.sca_tol,
-                       max_iter=settings.sca_max_iter, observer=observer,
-                       fix_power=scheme == "trajectory-only", fix_trajectory=scheme == "power-only", polish=True,
-                       power_pass=scheme == "power-only")
+        res = flight_sca(block, leg.q, p0, settings, stage=name, tol=settings.sca_tol,
+                         max_iter=settings.sca_max_iter, observer=observer,
+                         fix_power=scheme == "trajectory-only", fix_trajectory=scheme == "power-only", polish=True,
+                         power_pass=scheme == "power-only")
         loops.append(res)
         solved[name] = (res.q, res.p)
     outcome = "skipped" if m == 1 else ",".join(lp.outcome.value for lp in loops)

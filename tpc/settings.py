@@ -22,7 +22,7 @@ class Spec:
 
     ``kind`` is int, float, bool or str. Numbers lie between ``lo`` and ``hi`` (open ends where
     ``lo_open``/``hi_open``; a float may be inf only when ``hi`` is inf and closed); a str is one
-    of ``choices``. ``unit`` is "" for counts and flags, "relative" for relative tolerances.
+    of ``choices``, or any one-line string when ``choices`` is empty. ``unit`` is "" for counts and flags, "relative" for relative tolerances.
     """
 
     kind: type
@@ -40,6 +40,8 @@ class Spec:
         if self.kind is bool:
             return "true or false"
         if self.kind is str:
+            if not self.choices:
+                return "a string"
             return "one of " + ", ".join(f'"{c}"' for c in self.choices)
         return (f"{'(' if self.lo_open else '['}{_num(self.lo)}, "
                 f"{_num(self.hi)}{')' if self.hi_open else ']'}")
@@ -54,6 +56,10 @@ class Spec:
                 raise fail("must be true or false (a bool)")
             return
         if self.kind is str:
+            if not self.choices:
+                if not isinstance(value, str) or "\n" in value:
+                    raise fail("must be a one-line string")
+                return
             if value not in self.choices:
                 raise fail("must be " + " or ".join(repr(c) for c in self.choices))
             return
@@ -175,6 +181,32 @@ SPECS: dict[str, Spec] = {
         "symmetric half, Lemma 1, when V_A = V_D) with the power pass, from the assembled "
         "fly-hover-fly result, and keep it when its S-bar is higher; this lets the hover points "
         "and the switch slot m move."),
+    "flight_mode": Spec(
+        str, 'The flight-phase and refinement SCA: "whole" solves each step over all the block\'s '
+        'slots at once; "segments" runs block coordinate ascent over segments of segment_slots slots '
+        "(tpc.algorithms.segments, model §6b; every iterate feasible, objective monotone, cost per "
+        'sweep linear in slots); "auto" uses segments when K >= segments_min_k and the block has '
+        "more than segment_slots slots (measured in BENCHMARKS.md, issue 16).",
+        choices=("auto", "whole", "segments")),
+    "segment_slots": _int("Segment length of the segment method, in free slots.", 2, 100000, unit="slots"),
+    "segments_min_k": _int(
+        'flight_mode "auto": the smallest K that uses the segment method (below it, "whole").', 1, 100000,
+        unit="UAVs"),
+    "segment_schedule": Spec(
+        str, '"sweep": segments one after another, forward then backward; "red-black": the even '
+        "segments, then the odd ones, each colour a set of independent problems solved in "
+        "segment_workers processes (or on the dask cluster at segment_scheduler). Results do not "
+        "depend on the worker count.", choices=("sweep", "red-black")),
+    "segment_workers": _int(
+        'Worker processes for the red-black schedule (1: this process; inside a hover-candidate '
+        "worker of scheme joint always this process).", 1, 256, unit="processes"),
+    "segment_scheduler": Spec(
+        str, 'Address of a running dask scheduler (e.g. "tcp://127.0.0.1:8786") on which the '
+        'red-black schedule solves its segments; "" = local (segment_workers).', choices=()),
+    "prune_pairs": Spec(
+        bool, "Segment method: build a pair's separation rows only where the two UAVs can come "
+        "within d_min during the step (a reachability bound from the segment's anchors and the "
+        "speed limits, tpc.algorithms.pairs, model §6b); the others provably cannot."),
     "run_benchmark": Spec(
         bool, 'Also run the full-horizon SCA "benchmark strategy" (seed §V) in '
         "tpc.pipeline.solve_with_benchmark."),
@@ -212,6 +244,13 @@ class Settings:
     candidate_workers: int = 0
     detour_rounds: int = 2
     joint_refine: bool = True
+    flight_mode: str = "auto"
+    segment_slots: int = 20
+    segments_min_k: int = 8
+    segment_schedule: str = "sweep"
+    segment_workers: int = 1
+    segment_scheduler: str = ""
+    prune_pairs: bool = True
     run_benchmark: bool = True
 
     def __post_init__(self) -> None:

@@ -58,6 +58,9 @@ class IterationRecord:
     wall_time_s: float
     solver_iterations: int | None
     retries: list = dataclasses.field(default_factory=list)  # failed solve attempts before this point
+    kept_pairs: int | None = None  # segment runs (tpc.algorithms.segments): pair rows built this sweep
+    pairs_total: int | None = None  # ... and the rows an unpruned sweep would build
+    segments: str | None = None  # segment runs: the sweep (schedule, segments, cuts)
 
     def describe(self, slot_weight: float | None = None, previous: float | None = None) -> str:
         """One line. With ``slot_weight`` (the sum of the block's slot weights) the objectives are
@@ -80,6 +83,10 @@ class IterationRecord:
             parts.append(f"slack {self.slack_m2:.3e} m^2")
         parts.append(f"min sep {self.min_separation_m:.2f} m")
         parts.append(f"{self.solver_status}{'' if self.accepted else ' (rejected)'}")
+        if self.segments:
+            parts.append(self.segments)
+        if self.kept_pairs is not None:
+            parts.append(f"pairs kept {self.kept_pairs}/{self.pairs_total}")
         if self.retries:
             parts.append("retries: " + "; ".join(f"{r['attempt']} -> {r['status']}" for r in self.retries))
         parts.append(f"solve {self.solve_time_s * 1e3:.0f} ms / wall {self.wall_time_s * 1e3:.0f} ms")

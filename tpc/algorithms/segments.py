@@ -1,0 +1,261 @@
+"""Segment-by-segment flight SCA (issue 16; model §6b): block coordinate ascent over consecutive
+segments of the flight's slots, each segment one SCA step of problem (18) on a :class:`Block`
+whose anchors are the current iterate's neighbouring slots.
+
+- A segment [a, b) of the block's free slots is a Block with left anchor q[a - 1] (the block's own
+  left anchor for a = 0), right anchor q[b] (the block's own right anchor, or none, for b = M),
+  and the block's weights on its slots. Its step is the power pass
+  (:func:`tpc.algorithms.power.allocate_power`, as in the default scheme) and one surrogate step
+  expanded at the current iterate; the result is kept only if it passes the exact checks on the
+  segment and its transitions to both anchors and its TRUE objective is at least the power-pass
+  point's (otherwise the power-pass point is kept, which is never below the iterate). Only the
+  segment's slots change, the objective is a sum over slots, and constraints couple only a slot
+  with its neighbours (speed) or the same slot (separation, altitude, power): so the whole
+  trajectory stays exactly feasible and its objective never decreases.
+- Schedules: ``"sweep"`` visits the segments forward and then backward (Gauss-Seidel);
+  ``"red-black"`` solves the even segments, then the odd ones: segments of one colour share no
+  slot and no constraint (their anchors are fixed slots of the other colour), so given the
+  iterate they are exactly independent convex problems, solved in worker processes (or on a dask
+  cluster) with the same result as one after the other. Successive sweeps shift the segment cuts
+  by half a segment, so no slot stays an anchor for good.
+- Pair pruning (:mod:`tpc.algorithms.pairs`, ``settings.prune_pairs``): a segment's separation
+  rows only for the pairs that can come within d_min in that step.
+
+Cost per sweep: segments of a fixed size, so linear in the number of slots.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing
+import time
+from typing import Any
+
+import numpy as np
+
+from tpc.algorithms.pairs import prune_pairs
+from tpc.algorithms.power import allocate_power, polish_power
+from tpc.algorithms.sca import (POWER_PASS, IterationRecord, LoopResult, Outcome, block_objective,
+                                block_worst_residual, rate_sca)
+from tpc.convex import Block, solve_rate_step
+from tpc.errors import SettingsError
+from tpc.observe import Observer
+from tpc.settings import Settings
+
+
+def segment_bounds(M: int, size: int, offset: int = 0) -> list[tuple[int, int]]:
+    """Consecutive [a, b) covering 0..M: cuts at offset, offset + size, ... (offset 0: at size,
+    2 size, ...); a first or last segment may be shorter."""
+    first = offset if 0 < offset < M else size
+    cuts = [0] + list(range(first, M, size)) + [M]
+    return [(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+
+
+def sub_block(block: Block, q: np.ndarray, a: int, b: int) -> Block:
+    """The Block of free slots [a, b) of ``block`` with the iterate q [3, K, M] as anchors."""
+    last = b == block.M
+    return Block(scenario=block.scenario, M=b - a,
+                 left=block.left if a == 0 else q[:, :, a - 1].copy(),
+                 right=(block.right if last else q[:, :, b].copy()),
+                 left_steps=block.left_steps if a == 0 else 1,
+                 right_steps=block.right_steps if last else 1,
+                 weights=block.w()[a:b].copy(), pairs=None)
+
+
+@dataclasses.dataclass
+class SegmentStep:
+    """What one segment's step returned (picklable: it crosses process boundaries)."""
+
+    a: int
+    b: int
+    q: np.ndarray  # [3, K, b - a]
+    p: np.ndarray  # [K, b - a]
+    before: float  # segment objective (weighted sum of S) at the iterate
+    after: float  # at the returned point (>= before)
+    status: str  # solver status, or "rejected_check" / "rejected_objective"
+    step_kept: bool  # the surrogate step was kept (False: the power-pass point only)
+    kept_pairs: int
+    pairs_total: int
+    solve_time_s: float
+    compile_time_s: float
+    solver_iterations: int | None
+    wall_time_s: float
+
+
+def segment_step(task: tuple) -> SegmentStep:
+    """One segment: power pass, one SCA step, exact check, monotone acceptance (module doc)."""
+    sub, a, b, q_seg, p_seg, settings, power_pass, polish_now = task
+    t0 = time.perf_counter()
+    sc = sub.scenario
+    total = sc.K * (sc.K - 1) // 2
+    if settings.prune_pairs:
+        sub = dataclasses.replace(sub, pairs=prune_pairs(sub, settings))
+    kept = total if sub.pairs is None else int(len(sub.pairs))
+    f0 = block_objective(sub, q_seg, p_seg)
+    p_exp = p_seg
+    if power_pass:
+        p_exp = allocate_power(sc, q_seg, p_seg)
+    elif polish_now and settings.power_polish_steps:
+        p_exp = polish_power(sc, q_seg, p_seg, settings.power_polish_steps)
+    f_exp = block_objective(sub, q_seg, p_exp)
+    if not f_exp >= f0:  # (cannot happen: both passes only accept gains per slot)
+        p_exp, f_exp = p_seg, f0
+    qn, pn, info = solve_rate_step(sub, q_seg, p_exp, settings)
+    status, kept_step = info.status, False
+    q_out, p_out, f_out = q_seg, p_exp, f_exp
+    if qn is not None:
+        fn = block_objective(sub, qn, pn)
+        if not block_worst_residual(sub, qn, pn) <= settings.check_tol:
+            status = "rejected_check"
+        elif not fn >= f_exp:
+            status = "rejected_objective"
+        else:
+            q_out, p_out, f_out, kept_step = qn, pn, fn, True
+    return SegmentStep(a, b, q_out, p_out, f0, f_out, status, kept_step, kept, total, info.solve_time_s,
+                       info.compile_time_s, info.solver_iterations, time.perf_counter() - t0)
+
+
+class _Runner:
+    """Maps segment steps: in this process, in local worker processes, or on a dask cluster.
+    Results come back in task order and do not depend on where they ran."""
+
+    def __init__(self, settings: Settings):
+        self.client = self.pool = None
+        self.where = "serial"
+        if settings.segment_schedule != "red-black":
+            return
+        if settings.segment_scheduler:
+            import distributed
+
+            self.client = distributed.Client(settings.segment_scheduler, timeout="10s")
+            self.where = f"dask {settings.segment_scheduler}"
+        elif settings.segment_workers > 1 and not multiprocessing.current_process().daemon:
+            # (a candidate worker of tpc.joint is a daemon and may not start processes: serial there)
+            methods = multiprocessing.get_all_start_methods()
+            ctx = multiprocessing.get_context("fork" if "fork" in methods else None)
+            self.pool = ctx.Pool(settings.segment_workers)
+            self.where = f"{settings.segment_workers} processes"
+
+    def map(self, tasks: list[tuple]) -> list[SegmentStep]:
+        if self.client is not None and len(tasks) > 1:
+            return self.client.gather(self.client.map(segment_step, tasks, pure=False))
+        if self.pool is not None and len(tasks) > 1:
+            return self.pool.map(segment_step, tasks, chunksize=1)
+        return [segment_step(t) for t in tasks]
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()
+        if self.client is not None:
+            self.client.close()
+
+
+def _groups(bounds: list[tuple[int, int]], schedule: str) -> list[list[tuple[int, int]]]:
+    if schedule == "red-black":
+        return [g for g in (bounds[0::2], bounds[1::2]) if g]
+    return [[s] for s in bounds + bounds[-2::-1]]  # forward, then backward
+
+
+def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings, *, stage: str, tol: float,
+                max_iter: int, observer: Observer, polish: bool = False, power_pass: bool = False) -> LoopResult:
+    """Block coordinate ascent over segments of ``settings.segment_slots`` slots (module doc) on
+    ``block`` from a feasible (q0 [3, K, M], p0 [K, M]). One iteration = one sweep; stops when a
+    sweep changes the true objective by at most ``tol`` (relative) or after ``max_iter`` sweeps.
+    Every iterate is exactly feasible and the true objective never decreases."""
+    q, p = q0.copy(), p0.copy()
+    f = block_objective(block, q, p)
+    size = settings.segment_slots
+    sc = block.scenario
+    hist = [IterationRecord(0, f, None, None, _min_sep(q), "initial", True, 0.0, 0.0, 0.0, None)]
+    observer.stage_started(stage, {"free_slots": block.M, "slot_weight": float(np.sum(block.w())),
+                                   "flight_mode": "segments", "segment_slots": size,
+                                   "schedule": settings.segment_schedule})
+    observer.iteration(stage, hist[0], block.with_anchors(q), p)
+    outcome, reason = Outcome.MAX_ITER, f"reached {max_iter} sweeps"
+    last_change = np.inf
+    runner = _Runner(settings)
+    it = 0
+    try:
+        for it in range(1, max_iter + 1):
+            t0 = time.perf_counter()
+            offset = (size // 2) if it % 2 == 0 else 0
+            bounds = segment_bounds(block.M, size, offset)
+            polish_now = polish and last_change <= settings.power_polish_below
+            steps: list[SegmentStep] = []
+            for group in _groups(bounds, settings.segment_schedule):
+                tasks = [(sub_block(block, q, a, b), a, b, q[:, :, a:b].copy(), p[:, a:b].copy(), settings,
+                          power_pass, polish_now) for a, b in group]
+                for r in runner.map(tasks):
+                    q[:, :, r.a:r.b], p[:, r.a:r.b] = r.q, r.p
+                    steps.append(r)
+            fn = block_objective(block, q, p)
+            statuses = sorted({r.status for r in steps})
+            rec = IterationRecord(
+                iteration=it, true_objective=fn, surrogate_objective=None, slack_m2=None,
+                min_separation_m=_min_sep(q), solver_status="segments:" + ",".join(statuses), accepted=True,
+                solve_time_s=float(sum(r.solve_time_s for r in steps)),
+                compile_time_s=float(sum(r.compile_time_s for r in steps)),
+                wall_time_s=time.perf_counter() - t0,
+                solver_iterations=int(sum(r.solver_iterations or 0 for r in steps)),
+                kept_pairs=int(sum(r.kept_pairs for r in steps)),
+                pairs_total=int(sum(r.pairs_total for r in steps)),
+                segments=(f"sweep {it}: {settings.segment_schedule}, {len(bounds)} segments of <= {size} slots, "
+                          f"cuts {[a for a, _ in bounds[1:]]}, {sum(r.step_kept for r in steps)}/{len(steps)} "
+                          f"steps kept ({runner.where})"))
+            hist.append(rec)
+            change = abs(fn - f) / max(abs(f), 1e-12)
+            last_change = change
+            f = fn
+            observer.iteration(stage, rec, block.with_anchors(q), p)
+            if change <= tol:
+                outcome, reason = Outcome.CONVERGED, f"relative change {change:.2e} <= {tol:g} at sweep {it}"
+                break
+    finally:
+        runner.close()
+    if power_pass:  # the last iterate's powers, re-allocated per slot (as rate_sca)
+        t0 = time.perf_counter()
+        pn = allocate_power(sc, q, p)
+        fn = block_objective(block, q, pn)
+        if fn > f:
+            hist.append(IterationRecord(it, fn, None, None, _min_sep(q), POWER_PASS, True, 0.0, 0.0,
+                                        time.perf_counter() - t0, None))
+            p, f = pn, fn
+            observer.iteration(stage, hist[-1], block.with_anchors(q), p)
+    result = LoopResult(stage=stage, outcome=outcome, q=q, p=p, history=hist, reason=reason)
+    observer.stage_finished(stage, outcome.value, {"iterations": result.iterations, "objective": round(f, 6)})
+    return result
+
+
+def _min_sep(q: np.ndarray) -> float:
+    from tpc import model
+
+    return float(np.min(model.min_separation_m(q))) if q.shape[2] else float("inf")
+
+
+def use_segments(block: Block, settings: Settings) -> bool:
+    """Whether ``flight_sca`` runs the segment method on this block (settings.flight_mode)."""
+    mode = settings.flight_mode
+    if mode == "whole":
+        return False
+    if block.M <= settings.segment_slots:  # one segment: the whole-flight SCA is the same step
+        return False
+    if mode == "segments":
+        return True
+    return block.scenario.K >= settings.segments_min_k
+
+
+def flight_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings, *, stage: str, tol: float,
+               max_iter: int, observer: Observer, polish: bool = False, power_pass: bool = False,
+               **kwargs: Any) -> LoopResult:
+    """The flight / refinement SCA of a block in the mode ``settings.flight_mode`` selects:
+    :func:`segment_sca` or the whole-block :func:`tpc.algorithms.sca.rate_sca`."""
+    fix_power = kwargs.get("fix_power")
+    ablation = (fix_power is not None and fix_power is not False) or bool(kwargs.get("fix_trajectory"))
+    if ablation or not use_segments(block, settings):
+        return rate_sca(block, q0, p0, settings, stage=stage, tol=tol, max_iter=max_iter, observer=observer,
+                        polish=polish, power_pass=power_pass, **kwargs)
+    if settings.segment_scheduler and settings.segment_schedule != "red-black":
+        raise SettingsError("setting 'segment_scheduler' needs segment_schedule = \"red-black\"")
+    return segment_sca(block, q0, p0, settings, stage=stage, tol=tol, max_iter=max_iter, observer=observer,
+                       polish=polish, power_pass=power_pass)
