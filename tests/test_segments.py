@@ -165,3 +165,32 @@ def test_sub_block_anchors(flight):
     last = sub_block(block, q0, 9, block.M)
     assert last.right is block.right
     assert dataclasses.replace(sub, pairs=np.zeros((0, 2), int)).pair_index()[0].size == 0
+
+
+def test_recording_of_a_segment_run_shows_the_segments(tmp_path):
+    """A recorded segment run: per sweep the kept-pair count, the anchors between segments (K per
+    cut) and a log line naming the sweep's segments."""
+    pytest.importorskip("rerun")
+    from collections import defaultdict
+
+    from tpc.recording import RerunRecorder, read_rrd, stage_slug
+    from tpc.pipeline import solve
+
+    sc = k4(N=81)
+    st_ = Settings(flight_mode="segments", segment_slots=10, sca_max_iter=3, hover_max_iter=20, hover_candidates=1,
+                   candidate_workers=1, detour_rounds=0, joint_refine=False)
+    path = tmp_path / "seg.rrd"
+    with RerunRecorder(sc, path) as rec:
+        sol = solve(sc, st_, rec)
+    loop = sol.stages["flight_sca"].loops[0]
+    sweeps = [r for r in loop.history if r.segments]
+    assert sweeps
+    by = defaultdict(list)
+    for row in read_rrd(path):
+        by[row.entity].append(row)
+    slug = stage_slug(loop.stage)
+    assert len(by[f"plots/{slug}/kept_pairs"]) == len(sweeps)
+    anchors = by[f"world/{slug}/segment_anchors"]
+    assert len(anchors) == len(sweeps)
+    logs = [str(r.data) for r in by[f"logs/{slug}"]]
+    assert sum("segments of <= 10 slots" in t for t in logs) == len(sweeps)

@@ -121,6 +121,7 @@ class _Stage:
     slug: str
     has_power: bool = False
     has_slack: bool = False
+    has_segments: bool = False
     iterations: int = 0
     last_iteration: int = 0
     outcome: str | None = None
@@ -253,6 +254,14 @@ class RerunRecorder(Observer):
                 if field == "slack_m2":
                     st.has_slack = True
                 self._log(f"plots/{slug}/{name}", rr.Scalars(float(value)))
+            if record.kept_pairs is not None:  # a segment sweep (tpc.algorithms.segments)
+                st.has_segments = True
+                self._log(f"plots/{slug}/kept_pairs", rr.Scalars(float(record.kept_pairs)))
+            if record.segment_cuts is not None:  # the anchors between segments: q[:, :, a] precedes free slot a
+                cuts = np.asarray(record.segment_cuts, dtype=int)
+                pts = q[:, :, cuts].reshape(3, K * cuts.size).T if cuts.size else np.zeros((0, 3))
+                self._log(f"world/{slug}/segment_anchors",
+                          rr.Points3D(pts, colors=np.repeat(colours, cuts.size), radii=rr.Radius.ui_points(4.0)))
             level = "INFO" if record.accepted else "WARN"
             self._log(f"logs/{slug}", rr.TextLog(f"[{stage}] it {record.iteration}: {record.describe()}",
                                                  level=level))
@@ -324,6 +333,9 @@ class RerunRecorder(Observer):
                                             contents=["+ $origin/min_separation_m"]))
             plots.append(rrb.TimeSeriesView(origin=f"plots/{s}", name="solver / wall time (s)",
                                             contents=["+ $origin/solve_time_s", "+ $origin/wall_time_s"]))
+            if st.has_segments:
+                plots.append(rrb.TimeSeriesView(origin=f"plots/{s}", name="separation pairs kept per sweep",
+                                                contents=["+ $origin/kept_pairs"]))
             if st.has_power:
                 plots.append(rrb.Horizontal(*[
                     rrb.BarChartView(origin=f"plots/{s}/power/uav{k + 1}", name=f"UAV {k + 1} power (W)")

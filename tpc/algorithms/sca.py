@@ -61,6 +61,7 @@ class IterationRecord:
     kept_pairs: int | None = None  # segment runs (tpc.algorithms.segments): pair rows built this sweep
     pairs_total: int | None = None  # ... and the rows an unpruned sweep would build
     segments: str | None = None  # segment runs: the sweep (schedule, segments, cuts)
+    segment_cuts: list | None = None  # segment runs: free-slot index where each segment after the first starts
 
     def describe(self, slot_weight: float | None = None, previous: float | None = None) -> str:
         """One line. With ``slot_weight`` (the sum of the block's slot weights) the objectives are

@@ -200,6 +200,7 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
                 solver_iterations=int(sum(r.solver_iterations or 0 for r in steps)),
                 kept_pairs=int(sum(r.kept_pairs for r in steps)),
                 pairs_total=int(sum(r.pairs_total for r in steps)),
+                segment_cuts=[int(a) for a, _ in bounds[1:]],
                 segments=(f"sweep {it}: {settings.segment_schedule}, {len(bounds)} segments of <= {size} slots, "
                           f"cuts {[a for a, _ in bounds[1:]]}, {sum(r.step_kept for r in steps)}/{len(steps)} "
                           f"steps kept ({runner.where})"))
