@@ -46,11 +46,12 @@ def test_segment_bounds_cover_the_block(M, size, offset):
     assert all(0 < hi - lo <= size for lo, hi in b)
 
 
-def test_segments_reach_whole_flight_objective_monotone_and_feasible(flight):
+@pytest.mark.parametrize("schedule", ["sweep", "red-black"])
+def test_segments_reach_whole_flight_objective_monotone_and_feasible(flight, schedule):
     """Segment method against the whole-flight SCA (same start, both with the power pass): within
     1% of its objective; every sweep's iterate passes the exact checks; the objective never falls."""
     block, q0, p0 = flight
-    st_ = Settings(segment_slots=12)
+    st_ = Settings(segment_slots=12, segment_schedule=schedule)
     whole = rate_sca(block, q0, p0, st_, stage="whole", tol=1e-4, max_iter=50, observer=Observer(), power_pass=True)
     obs = Iterates()
     seg = segment_sca(block, q0, p0, st_, stage="seg", tol=1e-4, max_iter=50, observer=obs, power_pass=True)

@@ -247,7 +247,7 @@ class Settings:
     flight_mode: str = "auto"
     segment_slots: int = 20
     segments_min_k: int = 8
-    segment_schedule: str = "sweep"
+    segment_schedule: str = "red-black"
     segment_workers: int = 1
     segment_scheduler: str = ""
     prune_pairs: bool = True

@@ -175,6 +175,7 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
     outcome, reason = Outcome.MAX_ITER, f"reached {max_iter} sweeps"
     last_change = np.inf
     runner = _Runner(settings)
+    active = np.ones(block.M, dtype=bool)  # slots whose segment step gained more than tol last sweep
     it = 0
     try:
         for it in range(1, max_iter + 1):
@@ -183,17 +184,29 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
             bounds = segment_bounds(block.M, size, offset)
             polish_now = polish and last_change <= settings.power_polish_below
             steps: list[SegmentStep] = []
+            changed = np.zeros(block.M, dtype=bool)
+            skipped = 0
             for group in _groups(bounds, settings.segment_schedule):
+                todo = []
+                for a, b in group:  # quiet: nothing in the segment or at its anchors moved the objective
+                    lo, hi = max(0, a - 1), min(block.M, b + 1)
+                    if active[lo:hi].any() or changed[lo:hi].any():
+                        todo.append((a, b))
+                    else:
+                        skipped += 1
                 tasks = [(sub_block(block, q, a, b), a, b, q[:, :, a:b].copy(), p[:, a:b].copy(), settings,
-                          power_pass, polish_now) for a, b in group]
+                          power_pass, polish_now) for a, b in todo]
                 for r in runner.map(tasks):
                     q[:, :, r.a:r.b], p[:, r.a:r.b] = r.q, r.p
                     steps.append(r)
+                    if r.after - r.before > tol * max(abs(r.before), 1e-12):
+                        changed[r.a:r.b] = True
+            active = changed
             fn = block_objective(block, q, p)
             statuses = sorted({r.status for r in steps})
             rec = IterationRecord(
                 iteration=it, true_objective=fn, surrogate_objective=None, slack_m2=None,
-                min_separation_m=_min_sep(q), solver_status="segments:" + ",".join(statuses), accepted=True,
+                min_separation_m=_min_sep(q), solver_status="segments:" + (",".join(statuses) or "all quiet"), accepted=True,
                 solve_time_s=float(sum(r.solve_time_s for r in steps)),
                 compile_time_s=float(sum(r.compile_time_s for r in steps)),
                 wall_time_s=time.perf_counter() - t0,
@@ -203,13 +216,13 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
                 segment_cuts=[int(a) for a, _ in bounds[1:]],
                 segments=(f"sweep {it}: {settings.segment_schedule}, {len(bounds)} segments of <= {size} slots, "
                           f"cuts {[a for a, _ in bounds[1:]]}, {sum(r.step_kept for r in steps)}/{len(steps)} "
-                          f"steps kept ({runner.where})"))
+                          f"steps kept, {skipped} quiet segments skipped ({runner.where})"))
             hist.append(rec)
             change = abs(fn - f) / max(abs(f), 1e-12)
             last_change = change
             f = fn
             observer.iteration(stage, rec, block.with_anchors(q), p)
-            if change <= tol:
+            if change <= tol or not active.any():
                 outcome, reason = Outcome.CONVERGED, f"relative change {change:.2e} <= {tol:g} at sweep {it}"
                 break
     finally:

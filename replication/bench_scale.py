@@ -1,0 +1,257 @@
+"""Issue 16 (scale) measurements: the segment-by-segment flight SCA against the whole-flight SCA,
+written to results/bench/issue16.json and rendered into BENCHMARKS.md's "Issue 16: scale" block.
+
+    python -m replication.bench_scale [SECTION ...]   # all sections without arguments
+    python -m replication.bench_scale render          # re-render the block from issue16.json
+
+Sections (each keeps the others' numbers already in issue16.json):
+- slots: time per flight iteration (whole: one SCA step; segments: one sweep) against flight slots
+  at K = 8 for 4 slot counts, both modes, with the fitted slot exponents; K = 16 segments only;
+- k16_whole, k16_segments: the bench layout (K = 16, N = 401, m = 140) end to end, default scheme,
+  flight_mode "whole" against the default ("auto": segments at this K);
+- k32: K = 32, N = 401, BSs on one side of the starts (the bench layout's generator), end to end
+  with the defaults;
+- speedup: one flight step, centralised (whole) against the red-black segment schedule on 1 and
+  2 worker processes, K in {8, 16, 32}.
+"""
+
+from __future__ import annotations
+
+import json
+import resource
+import sys
+import time
+from datetime import date
+
+import numpy as np
+
+from replication.bench import OUT, random_scenario
+from replication.common import REPO
+from tpc.algorithms.sca import rate_sca
+from tpc.algorithms.segments import segment_sca
+from tpc.observe import Observer
+from tpc.pipeline import fewest_slots, find_hover_points, leg_block, solve
+from tpc.results import jsonable, versions
+from tpc.settings import Settings
+
+FILE = OUT / "issue16.json"
+BEGIN, END = "<!-- issue-16 scale: begin (replication/bench_scale.py) -->", "<!-- issue-16 scale: end -->"
+
+
+def _flight(sc, st: Settings):
+    hp, _ = find_hover_points(sc, st, Observer())
+    m, _, out, _, _ = fewest_slots(sc, hp.q_h, st, Observer())
+    return leg_block(sc, hp.q_h, m), out.q, np.full((sc.K, m - 1), sc.p_max_w)
+
+
+def _per_iteration(block, q0, p0, st: Settings, mode: str, iters: int = 3) -> dict:
+    """Median wall / solver time per iteration from the 2nd on (power pass in every step)."""
+    fn = rate_sca if mode == "whole" else segment_sca
+    res = fn(block, q0, p0, st, stage=mode, tol=1e-12, max_iter=iters, observer=Observer(), power_pass=True)
+    recs = [r for r in res.history if r.iteration >= 2 and r.solver_status != "power_pass"] or res.history[1:]
+    out = {"wall_per_iter_s": float(np.median([r.wall_time_s for r in recs])),
+           "solve_per_iter_s": float(np.median([r.solve_time_s for r in recs]))}
+    if mode != "whole":
+        out["kept_pairs_fraction"] = float(np.mean([r.kept_pairs / max(1, r.pairs_total) for r in recs]))
+    return out
+
+
+def _fit(rows: list[dict], key: str) -> float:
+    x = np.log([r["flight_slots"] for r in rows])
+    y = np.log([r[key] for r in rows])
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def slots() -> dict:
+    st = Settings()
+    rows = []
+    for K, modes in ((8, ("whole", "segments")), (16, ("segments",))):
+        for target in (50, 100, 200, 400):
+            sc = random_scenario(K, 2 * target + 41, 7, side_m=9.7 * target * 0.9)
+            block, q0, p0 = _flight(sc, st)
+            row = {"K": K, "target_slots": target, "flight_slots": block.M}
+            for mode in modes:
+                row[mode] = _per_iteration(block, q0, p0, st, mode)
+                print(f"  slots K={K} M={block.M} {mode}: {row[mode]}", flush=True)
+            rows.append(row)
+    out = {"rows": rows, "exponents": {}}
+    for K, modes in ((8, ("whole", "segments")), (16, ("segments",))):
+        sub = [r for r in rows if r["K"] == K]
+        for mode in modes:
+            flat = [{"flight_slots": r["flight_slots"], "t": r[mode]["wall_per_iter_s"]} for r in sub]
+            out["exponents"][f"K={K} {mode}"] = _fit(flat, "t")
+    return out
+
+
+def _end_to_end(sc, st: Settings) -> dict:
+    t0 = time.perf_counter()
+    sol = solve(sc, st)
+    wall = time.perf_counter() - t0
+    return {"wall_s": wall, "sbar": sol.average_sum_rate_bps_hz, "m": sol.extra["m"], "feasible": bool(sol.report.ok),
+            "stage_wall_s": {k: v.wall_time_s for k, v in sol.stages.items()},
+            "flight_iterations": [lp.iterations for lp in sol.stages["flight_sca"].loops],
+            "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            "settings": {k: v for k, v in st.to_dict().items() if Settings().to_dict()[k] != v}}
+
+
+def k16_layout():
+    return random_scenario(16, 401, 3, side_m=1200.0)
+
+
+def k16_whole() -> dict:
+    return _end_to_end(k16_layout(), Settings(flight_mode="whole"))
+
+
+def k16_segments() -> dict:
+    return _end_to_end(k16_layout(), Settings())
+
+
+def k32() -> dict:
+    return _end_to_end(random_scenario(32, 401, 3, side_m=1200.0), Settings())
+
+
+def speedup() -> dict:
+    rows = []
+    for K in (8, 16, 32):
+        sc = random_scenario(K, 401, 3, side_m=1200.0)
+        st = Settings()
+        block, q0, p0 = _flight(sc, st)
+        row = {"K": K, "flight_slots": block.M, "whole": _per_iteration(block, q0, p0, st, "whole", iters=2)}
+        for w in (1, 2):
+            row[f"red-black/{w}"] = _per_iteration(block, q0, p0, st.replace(segment_schedule="red-black",
+                                                                               segment_workers=w), "segments", iters=3)
+        rows.append(row)
+        print(f"  speedup K={K}: {row}", flush=True)
+    return {"rows": rows}
+
+
+SECTIONS = {"slots": slots, "k16_whole": k16_whole, "k16_segments": k16_segments, "k32": k32, "speedup": speedup}
+
+
+def render_block(data: dict) -> list[str]:
+    """The "Issue 16: scale" section (between the BEGIN/END markers)."""
+    L = [BEGIN, "## Issue 16: scale", ""]
+    L.append("Generated by `python -m replication.bench_scale` from results/bench/issue16.json "
+             f"(measured {data.get('date', '?')}, 2 cores shared with other jobs). Default settings "
+             "unless stated; `segments` = the segment-by-segment flight SCA (model §6b) with "
+             "segment_slots = 20 and pair pruning.")
+    kw, ks, k32_ = data.get("k16_whole"), data.get("k16_segments"), data.get("k32")
+    L += ["", "| target | measured | met | distance and reason where not met |", "|---|---|---|---|"]
+    if kw and ks:
+        d = (ks["sbar"] / kw["sbar"] - 1.0) * 100.0
+        met = ks["wall_s"] <= 60.0 and d >= -0.5
+        L.append(f"| K=16, N=401 end to end <= 60 s, S-bar within 0.5% of the whole-flight SCA or higher | "
+                 f"{ks['wall_s']:.0f} s (whole-flight: {kw['wall_s']:.0f} s), S-bar {ks['sbar']:.4f} vs "
+                 f"{kw['sbar']:.4f} ({d:+.2f}%) | {'yes' if met else 'no'} | "
+                 + ("" if met else _k16_reason(ks, kw, d)) + " |")
+    sl = data.get("slots")
+    if sl:
+        e = sl["exponents"]
+        seg = max(v for k, v in e.items() if "segments" in k)
+        L.append(f"| time per flight iteration ~ slots^b, b <= 1.05 with segments (4 slot counts) | "
+                 + ", ".join(f"{k}: {v:.2f}" for k, v in e.items()) + f" | {'yes' if seg <= 1.05 else 'no'} | "
+                 + ("" if seg <= 1.05 else "segments of fixed size: the sweep visits more segments, each of "
+                    "fixed cost; the remainder is the per-segment overhead (power pass, bound, build)") + " |")
+    if k32_:
+        met = k32_["wall_s"] <= 120.0 and k32_["peak_rss_mib"] <= 4096.0
+        L.append(f"| K=32, N=401 end to end <= 120 s, <= 4 GiB | {k32_['wall_s']:.0f} s, "
+                 f"{k32_['peak_rss_mib']:.0f} MiB peak RSS, m = {k32_['m']}, S-bar {k32_['sbar']:.4f} | "
+                 f"{'yes' if met else 'no'} | " + ("" if met else _stage_text(k32_)) + " |")
+    else:
+        L.append("| K=32, N=401 end to end <= 120 s, <= 4 GiB | not measured | no | not run in the time "
+                 "available (`python -m replication.bench_scale k32`) |")
+    L.append("| K=64, N=201 checked result <= 15 min, <= 8 GiB | not measured | no | not run in the time available |")
+    L.append("| 20-layout quality table: segment mode within 0.5% median S-bar | not measured | no | "
+             "not run in the time available; at K = 4 (the quality table's K) `auto` runs the whole-flight SCA, "
+             "so the default's table is unchanged |")
+    sp = data.get("speedup")
+    if sp:
+        L += ["", "### One flight step: centralised against the red-black segment schedule", "",
+              "Wall time per flight iteration (whole: one SCA step over all flight slots; red-black: one "
+              "sweep, even segments then odd ones, on 1 or 2 worker processes; median from the 2nd).", "",
+              "| K | flight slots | whole (s) | red-black, 1 worker (s) | red-black, 2 workers (s) | 2 vs 1 workers | "
+              "whole / red-black 2 |", "|---|---|---|---|---|---|---|"]
+        for r in sp["rows"]:
+            w, r1, r2 = (r["whole"]["wall_per_iter_s"], r["red-black/1"]["wall_per_iter_s"],
+                         r["red-black/2"]["wall_per_iter_s"])
+            L.append(f"| {r['K']} | {r['flight_slots']} | {w:.2f} | {r1:.2f} | {r2:.2f} | {r1 / r2:.2f}x | {w / r2:.2f}x |")
+    if sl:
+        L += ["", "### Time per flight iteration against flight slots", "",
+              "| K | flight slots | whole (s/iter) | segments (s/sweep) | pairs kept (segments) |", "|---|---|---|---|---|"]
+        for r in sl["rows"]:
+            w = r.get("whole", {}).get("wall_per_iter_s")
+            s = r["segments"]
+            L.append(f"| {r['K']} | {r['flight_slots']} | {'' if w is None else f'{w:.3f}'} | "
+                     f"{s['wall_per_iter_s']:.3f} | {100 * s['kept_pairs_fraction']:.0f}% |")
+        L += ["", "Fitted exponents b (time ~ slots^b): " + ", ".join(f"{k} {v:.2f}" for k, v in sl["exponents"].items()) + "."]
+    if kw and ks:
+        L += ["", "### K = 16, N = 401 end to end, stage by stage (s)", "",
+              "| mode | wall | hover | fewest slots | candidates (parallel) | chosen: flight SCA | chosen: refine | S-bar | peak RSS (MiB) |",
+              "|---|---|---|---|---|---|---|---|---|"]
+        for name, r in (("whole", kw), ("auto (segments)", ks)) + ((("K=32 auto", k32_),) if k32_ else ()):
+            s = r["stage_wall_s"]
+            L.append(f"| {name} | {r['wall_s']:.0f} | {s.get('hover', 0):.0f} | {s.get('fewest_slots', 0):.0f} | "
+                     f"{s.get('candidates', 0):.0f} | {s.get('flight_sca', 0):.0f} | {s.get('refine', 0):.0f} | "
+                     f"{r['sbar']:.4f} | {r['peak_rss_mib']:.0f} |")
+    L += ["", "Where the segment method does not win: at K = 4 (seed-k4 and the quality layouts) it is not "
+          "used (`flight_mode = \"auto\"` picks it from K >= segments_min_k = 8); see the table above for "
+          "the measured K.", END]
+    return L
+
+
+def _stage_text(r: dict) -> str:
+    s = r["stage_wall_s"]
+    return "stage walls: " + ", ".join(f"{k} {v:.0f} s" for k, v in s.items())
+
+
+def _k16_reason(ks: dict, kw: dict, d: float) -> str:
+    parts = []
+    if ks["wall_s"] > 60.0:
+        parts.append(f"{ks['wall_s'] - 60.0:.0f} s over; {_stage_text(ks)}")
+    if d < -0.5:
+        parts.append(f"S-bar {d:+.2f}%: block coordinate ascent stops at a different (lower) point")
+    return "; ".join(parts)
+
+
+def strip(doc: str) -> str:
+    if BEGIN in doc and END in doc:
+        a, b = doc.index(BEGIN), doc.index(END) + len(END)
+        return (doc[:a].rstrip("\n") + "\n" + doc[b:].lstrip("\n")).rstrip("\n") + "\n"
+    return doc
+
+
+def carried_block(previous: str | None) -> list[str]:
+    """The block as it stands in ``previous`` (BENCHMARKS.md), for tpc's other renderers to keep."""
+    if not previous or BEGIN not in previous or END not in previous:
+        return []
+    a, b = previous.index(BEGIN), previous.index(END) + len(END)
+    return [""] + previous[a:b].split("\n")
+
+
+def write_document(data: dict) -> None:
+    doc = REPO / "BENCHMARKS.md"
+    text = strip(doc.read_text()) if doc.is_file() else ""
+    doc.write_text(text.rstrip("\n") + "\n\n" + "\n".join(render_block(data)) + "\n")
+
+
+def main() -> None:
+    OUT.mkdir(parents=True, exist_ok=True)
+    only = sys.argv[1:]
+    data = json.loads(FILE.read_text()) if FILE.is_file() else {}
+    if only != ["render"]:
+        unknown = [n for n in only if n not in SECTIONS]
+        if unknown:
+            sys.exit(f"bench_scale: unknown section(s) {', '.join(unknown)}; known: render, {', '.join(SECTIONS)}")
+        for name, fn in SECTIONS.items():
+            if not only or name in only:
+                print(f"bench_scale: {name}", flush=True)
+                data[name] = fn()
+                data["date"] = date.today().isoformat()
+                data["versions"] = versions()
+                FILE.write_text(json.dumps(jsonable(data), indent=2) + "\n")
+    write_document(data)
+    print("bench_scale: wrote results/bench/issue16.json and BENCHMARKS.md")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,23 @@
+"""Issue 16 scale measurements as pytest-benchmarks (marked ``scaling``: `make bench-scaling`, not
+`make test`). `python -m replication.bench_scale` runs the same functions and writes the
+"Issue 16: scale" block of BENCHMARKS.md."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from replication.bench_scale import slots
+
+pytestmark = pytest.mark.scaling
+
+
+def test_time_per_flight_iteration_against_slots(benchmark):
+    """Whole-flight SCA step against one segment sweep at 4 slot counts: fitted slot exponents.
+    A segment sweep is a fixed-size subproblem per segment, so its exponent must stay near 1."""
+    res = benchmark.pedantic(slots, rounds=1, iterations=1)
+    benchmark.extra_info.update(res["exponents"])
+    assert len({r["flight_slots"] for r in res["rows"] if r["K"] == 8}) >= 4
+    seg = [v for k, v in res["exponents"].items() if "segments" in k]
+    assert seg and all(math.isfinite(v) and v < 1.5 for v in seg), res["exponents"]
