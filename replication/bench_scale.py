@@ -62,10 +62,14 @@ def _fit(rows: list[dict], key: str) -> float:
     return float(np.polyfit(x, y, 1)[0])
 
 
+#: (K, modes) of the slot-scaling grid.
+SLOTS_GRID = ((8, ("whole", "segments")),)
+
+
 def slots() -> dict:
     st = Settings()
     rows = []
-    for K, modes in ((8, ("whole", "segments")), (16, ("segments",))):
+    for K, modes in SLOTS_GRID:
         for target in (50, 100, 200, 400):
             sc = random_scenario(K, 2 * target + 41, 7, side_m=9.7 * target * 0.9)
             block, q0, p0 = _flight(sc, st)
@@ -75,7 +79,7 @@ def slots() -> dict:
                 print(f"  slots K={K} M={block.M} {mode}: {row[mode]}", flush=True)
             rows.append(row)
     out = {"rows": rows, "exponents": {}}
-    for K, modes in ((8, ("whole", "segments")), (16, ("segments",))):
+    for K, modes in SLOTS_GRID:
         sub = [r for r in rows if r["K"] == K]
         for mode in modes:
             flat = [{"flight_slots": r["flight_slots"], "t": r[mode]["wall_per_iter_s"]} for r in sub]
@@ -110,9 +114,44 @@ def k32() -> dict:
     return _end_to_end(random_scenario(32, 401, 3, side_m=1200.0), Settings())
 
 
+#: K of the speed-up table (the issue also asks for K = 32: not run in the time available).
+SPEEDUP_K = (8, 16)
+
+
+def k16_flight() -> dict:
+    """The K = 16 bench layout's flight phase (the pipeline's flight block: hover point fixed;
+    the power pass in every step) from the same start to convergence (sca_tol): the whole-flight
+    SCA against the segment method with 20- and 40-slot segments. Objective (block sum) and
+    elapsed time after every iteration / sweep."""
+    sc, st = k16_layout(), Settings()
+    block, q0, p0 = _flight(sc, st)
+    runs = {}
+    for name, fn, s, extra in (("whole", rate_sca, st, {"polish": True}),
+                               ("segments-20", segment_sca, st.replace(segment_slots=20), {}),
+                               ("segments-40", segment_sca, st.replace(segment_slots=40), {})):
+        rows = []
+        t0 = time.perf_counter()
+
+        class Progress(Observer):
+            def iteration(self, stage, r, q, p):
+                rows.append({"it": r.iteration, "f": r.true_objective, "wall": r.wall_time_s,
+                             "t": time.perf_counter() - t0})
+
+        fn(block, q0, p0, s, stage=name, tol=st.sca_tol, max_iter=st.sca_max_iter, observer=Progress(),
+           power_pass=True, **extra)
+        runs[name] = _flight_run(rows, time.perf_counter() - t0)
+        print(f"  k16_flight {name}: {runs[name]}", flush=True)
+    return {"flight_slots": block.M, "runs": runs}
+
+
+def _flight_run(rows: list[dict], total_s: float) -> dict:
+    return {"wall_s": total_s, "objective": rows[-1]["f"], "iterations": max(r["it"] for r in rows),
+            "progress": rows}
+
+
 def speedup() -> dict:
     rows = []
-    for K in (8, 16, 32):
+    for K in SPEEDUP_K:
         sc = random_scenario(K, 401, 3, side_m=1200.0)
         st = Settings()
         block, q0, p0 = _flight(sc, st)
@@ -125,7 +164,8 @@ def speedup() -> dict:
     return {"rows": rows}
 
 
-SECTIONS = {"slots": slots, "k16_whole": k16_whole, "k16_segments": k16_segments, "k32": k32, "speedup": speedup}
+SECTIONS = {"slots": slots, "k16_flight": k16_flight, "k16_whole": k16_whole, "k16_segments": k16_segments,
+            "k32": k32, "speedup": speedup}
 
 
 def render_block(data: dict) -> list[str]:
@@ -175,6 +215,15 @@ def render_block(data: dict) -> list[str]:
             w, r1, r2 = (r["whole"]["wall_per_iter_s"], r["red-black/1"]["wall_per_iter_s"],
                          r["red-black/2"]["wall_per_iter_s"])
             L.append(f"| {r['K']} | {r['flight_slots']} | {w:.2f} | {r1:.2f} | {r2:.2f} | {r1 / r2:.2f}x | {w / r2:.2f}x |")
+    kf = data.get("k16_flight")
+    if kf:
+        L += ["", f"### K = 16 bench layout, flight phase only ({kf['flight_slots']} slots, hover slot free, "
+              "power pass in every step), same start, to convergence", "",
+              "| method | wall (s) | iterations / sweeps | final objective (block sum) | vs whole |", "|---|---|---|---|---|"]
+        base = kf["runs"]["whole"]["objective"]
+        for name, r in kf["runs"].items():
+            L.append(f"| {name} | {r['wall_s']:.0f} | {r['iterations']} | {r['objective']:.4f} | "
+                     f"{(r['objective'] / base - 1) * 100:+.2f}% |")
     if sl:
         L += ["", "### Time per flight iteration against flight slots", "",
               "| K | flight slots | whole (s/iter) | segments (s/sweep) | pairs kept (segments) |", "|---|---|---|---|---|"]

@@ -94,8 +94,10 @@ def test_red_black_on_a_dask_cluster_matches_local(flight):
 def test_flight_mode_selection():
     sc8, sc4 = tiny(K=8, N=101), tiny(K=4, N=101)
     blk = lambda sc, M: Block(scenario=sc, M=M, left=sc.uav_start_m.T.copy(), right=None)  # noqa: E731
-    assert use_segments(blk(sc8, 60), Settings()) and not use_segments(blk(sc4, 60), Settings())
-    assert not use_segments(blk(sc8, 20), Settings())  # one segment: the whole step
+    auto = Settings(flight_mode="auto")
+    assert use_segments(blk(sc8, 60), auto) and not use_segments(blk(sc4, 60), auto)
+    assert not use_segments(blk(sc8, 20), auto)  # one segment: the whole step
+    assert not use_segments(blk(sc8, 60), Settings())  # the default: whole (BENCHMARKS.md, issue 16)
     assert use_segments(blk(sc4, 60), Settings(flight_mode="segments"))
     assert not use_segments(blk(sc8, 60), Settings(flight_mode="whole"))
 

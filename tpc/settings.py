@@ -186,7 +186,8 @@ SPECS: dict[str, Spec] = {
         'slots at once; "segments" runs block coordinate ascent over segments of segment_slots slots '
         "(tpc.algorithms.segments, model §6b; every iterate feasible, objective monotone, cost per "
         'sweep linear in slots); "auto" uses segments when K >= segments_min_k and the block has '
-        "more than segment_slots slots (measured in BENCHMARKS.md, issue 16).",
+        "more than segment_slots slots. Default whole: on the K = 16 bench layout the segment "
+        "method was measured slower and lower (BENCHMARKS.md, issue 16).",
         choices=("auto", "whole", "segments")),
     "segment_slots": _int("Segment length of the segment method, in free slots.", 2, 100000, unit="slots"),
     "segments_min_k": _int(
@@ -244,7 +245,7 @@ class Settings:
     candidate_workers: int = 0
     detour_rounds: int = 2
     joint_refine: bool = True
-    flight_mode: str = "auto"
+    flight_mode: str = "whole"
     segment_slots: int = 20
     segments_min_k: int = 8
     segment_schedule: str = "red-black"
