@@ -263,6 +263,10 @@ def render(data: dict, previous: str | None = None) -> str:
         carried = False
     if quality:
         lines += [""] + bench_quality.render_quality(quality, carried=carried)
+    if not carried:  # the issue-16 block (replication/bench_scale.py) is kept as it stands
+        from replication.bench_scale import carried_block
+
+        lines += carried_block(previous)
     return "\n".join(lines).rstrip("\n") + "\n"
 
 

@@ -197,3 +197,21 @@ def test_recording_of_a_segment_run_shows_the_segments(tmp_path):
     assert len(anchors) == len(sweeps)
     logs = [str(r.data) for r in by[f"logs/{slug}"]]
     assert sum("segments of <= 10 slots" in t for t in logs) == len(sweeps)
+
+
+def test_bench_block_judges_targets_and_survives_a_rerender():
+    """The BENCHMARKS.md block of replication/bench_scale.py: a target is "yes" only when the
+    measured numbers meet it, and replication.bench's renderer keeps the block."""
+    from replication import bench, bench_scale
+
+    run = {"wall_s": 50.0, "sbar": 10.0, "m": 140, "stage_wall_s": {"hover": 1.0}, "peak_rss_mib": 100.0}
+    slow = dict(run, wall_s=61.0)
+    for seg, want in ((run, "| yes |"), (slow, "| no |"), (dict(run, sbar=9.9), "| no |")):
+        block = bench_scale.render_block({"k16_whole": dict(run, wall_s=200.0), "k16_segments": seg})
+        row = next(line for line in block if line.startswith("| K=16, N=401 end to end <= 60 s"))
+        assert want in row, row
+    doc = "# Benchmarks\n\ntext\n\n" + "\n".join(bench_scale.render_block({})) + "\n"
+    assert bench_scale.carried_block(doc)[1] == bench_scale.BEGIN
+    assert bench_scale.BEGIN not in bench_scale.strip(doc) and "text" in bench_scale.strip(doc)
+    kept = bench.render({}, doc)
+    assert kept.count(bench_scale.BEGIN) == 1

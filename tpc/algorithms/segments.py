@@ -119,7 +119,7 @@ class _Runner:
     """Maps segment steps: in this process, in local worker processes, or on a dask cluster.
     Results come back in task order and do not depend on where they ran."""
 
-    def __init__(self, settings: Settings):
+    def __init__(self, settings: Settings, recording: bool = False):
         self.client = self.pool = None
         self.where = "serial"
         if settings.segment_schedule != "red-black":
@@ -130,9 +130,14 @@ class _Runner:
             self.client = distributed.Client(settings.segment_scheduler, timeout="10s")
             self.where = f"dask {settings.segment_scheduler}"
         elif settings.segment_workers > 1 and not multiprocessing.current_process().daemon:
-            # (a candidate worker of tpc.joint is a daemon and may not start processes: serial there)
-            methods = multiprocessing.get_all_start_methods()
-            ctx = multiprocessing.get_context("fork" if "fork" in methods else None)
+            # (a candidate worker of tpc.joint is a daemon and may not start processes: serial there;
+            # while a recording is open, a fork server, not fork: see tpc.joint._start_method)
+            from tpc.joint import _start_method
+
+            method = _start_method(recording)
+            ctx = multiprocessing.get_context(method)
+            if method == "forkserver":
+                ctx.set_forkserver_preload(["tpc.algorithms.segments"])
             self.pool = ctx.Pool(settings.segment_workers)
             self.where = f"{settings.segment_workers} processes"
 
@@ -174,7 +179,7 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
     observer.iteration(stage, hist[0], block.with_anchors(q), p)
     outcome, reason = Outcome.MAX_ITER, f"reached {max_iter} sweeps"
     last_change = np.inf
-    runner = _Runner(settings)
+    runner = _Runner(settings, recording=type(observer) is not Observer)
     active = np.ones(block.M, dtype=bool)  # slots whose segment step gained more than tol last sweep
     it = 0
     try:
