@@ -51,6 +51,10 @@ def _per_iteration(block, q0, p0, st: Settings, mode: str, iters: int = 3) -> di
     recs = [r for r in res.history if r.iteration >= 2 and r.solver_status != "power_pass"] or res.history[1:]
     out = {"wall_per_iter_s": float(np.median([r.wall_time_s for r in recs])),
            "solve_per_iter_s": float(np.median([r.solve_time_s for r in recs]))}
+    P = block.scenario.K * (block.scenario.K - 1) // 2
+    solves = [1 if mode == "whole" else r.pairs_total // P for r in recs]  # subproblems per iteration
+    out["subproblems_per_iter"] = float(np.median(solves))
+    out["ipm_iterations_per_subproblem"] = float(np.sum([r.solver_iterations or 0 for r in recs]) / max(1, sum(solves)))
     if mode != "whole":
         out["kept_pairs_fraction"] = float(np.mean([r.kept_pairs / max(1, r.pairs_total) for r in recs]))
     return out
@@ -74,8 +78,8 @@ def slots() -> dict:
             sc = random_scenario(K, 2 * target + 41, 7, side_m=9.7 * target * 0.9)
             block, q0, p0 = _flight(sc, st)
             row = {"K": K, "target_slots": target, "flight_slots": block.M}
-            for mode in modes:
-                row[mode] = _per_iteration(block, q0, p0, st, mode)
+            for mode in modes:  # every segment solved every sweep: the cost of a full sweep
+                row[mode] = _per_iteration(block, q0, p0, st.replace(segment_skip_quiet=False), mode)
                 print(f"  slots K={K} M={block.M} {mode}: {row[mode]}", flush=True)
             rows.append(row)
     out = {"rows": rows, "exponents": {}}
@@ -217,8 +221,8 @@ def render_block(data: dict) -> list[str]:
             L.append(f"| {r['K']} | {r['flight_slots']} | {w:.2f} | {r1:.2f} | {r2:.2f} | {r1 / r2:.2f}x | {w / r2:.2f}x |")
     kf = data.get("k16_flight")
     if kf:
-        L += ["", f"### K = 16 bench layout, flight phase only ({kf['flight_slots']} slots, hover slot free, "
-              "power pass in every step), same start, to convergence", "",
+        L += ["", f"### K = 16 bench layout, flight phase only ({kf['flight_slots']} slots, the pipeline's flight "
+              "block with the hover point fixed, power pass in every step), same start, to convergence", "",
               "| method | wall (s) | iterations / sweeps | final objective (block sum) | vs whole |", "|---|---|---|---|---|"]
         base = kf["runs"]["whole"]["objective"]
         for name, r in kf["runs"].items():
@@ -226,25 +230,37 @@ def render_block(data: dict) -> list[str]:
                      f"{(r['objective'] / base - 1) * 100:+.2f}% |")
     if sl:
         L += ["", "### Time per flight iteration against flight slots", "",
-              "| K | flight slots | whole (s/iter) | segments (s/sweep) | pairs kept (segments) |", "|---|---|---|---|---|"]
+              "Every segment solved in every sweep (segment_skip_quiet = false); one layout per slot count "
+              "(the bench's generator, the BS square growing with the slot count).", "",
+              "| K | flight slots | whole (s/iter) | whole: IPM its | segments (s/sweep) | segments per sweep | "
+              "segments: IPM its per segment | pairs kept (segments) |", "|---|---|---|---|---|---|---|---|"]
         for r in sl["rows"]:
-            w = r.get("whole", {}).get("wall_per_iter_s")
+            w = r.get("whole", {})
             s = r["segments"]
-            L.append(f"| {r['K']} | {r['flight_slots']} | {'' if w is None else f'{w:.3f}'} | "
-                     f"{s['wall_per_iter_s']:.3f} | {100 * s['kept_pairs_fraction']:.0f}% |")
+            wt = f"{w['wall_per_iter_s']:.3f}" if w else ""
+            wi = f"{w.get('ipm_iterations_per_subproblem', float('nan')):.0f}" if w else ""
+            L.append(f"| {r['K']} | {r['flight_slots']} | {wt} | {wi} | {s['wall_per_iter_s']:.3f} | "
+                     f"{s.get('subproblems_per_iter', float('nan')):.0f} | "
+                     f"{s.get('ipm_iterations_per_subproblem', float('nan')):.0f} | {100 * s['kept_pairs_fraction']:.0f}% |")
         L += ["", "Fitted exponents b (time ~ slots^b): " + ", ".join(f"{k} {v:.2f}" for k, v in sl["exponents"].items()) + "."]
     if kw and ks:
         L += ["", "### K = 16, N = 401 end to end, stage by stage (s)", "",
               "| mode | wall | hover | fewest slots | candidates (parallel) | chosen: flight SCA | chosen: refine | S-bar | peak RSS (MiB) |",
               "|---|---|---|---|---|---|---|---|---|"]
-        for name, r in (("whole", kw), ("auto (segments)", ks)) + ((("K=32 auto", k32_),) if k32_ else ()):
+        for name, r in (("whole", kw), ("segments (red-black, 20 slots)", ks)) + ((("K=32 auto", k32_),) if k32_ else ()):
             s = r["stage_wall_s"]
             L.append(f"| {name} | {r['wall_s']:.0f} | {s.get('hover', 0):.0f} | {s.get('fewest_slots', 0):.0f} | "
                      f"{s.get('candidates', 0):.0f} | {s.get('flight_sca', 0):.0f} | {s.get('refine', 0):.0f} | "
                      f"{r['sbar']:.4f} | {r['peak_rss_mib']:.0f} |")
-    L += ["", "Where the segment method does not win: at K = 4 (seed-k4 and the quality layouts) it is not "
-          "used (`flight_mode = \"auto\"` picks it from K >= segments_min_k = 8); see the table above for "
-          "the measured K.", END]
+    for key in ("k16_whole", "k16_segments", "k16_flight"):
+        if data.get(key, {}).get("note"):
+            L += ["", f"Note ({key}): {data[key]['note']}."]
+    L += ["", "Where the segment method does not win: on the K = 16 bench layout (above) it is slower end to "
+          "end and ends lower, so the default stays `flight_mode = \"whole\"` for every K (seed-k4 and every "
+          "default result unchanged); a sweep is cheaper than a whole-flight step, and with 2 workers the "
+          "red-black sweep is faster still at K = 16, but block coordinate ascent needs several times more "
+          "sweeps than the whole-flight SCA needs steps (model §6b). At K = 8 two worker processes are "
+          "slower than one (the subproblems are too small for the process round trip).", END]
     return L
 
 

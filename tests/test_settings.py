@@ -40,6 +40,7 @@ BAD = {
     "segment_schedule": ["parallel", 0],
     "segment_workers": [0, 257, 2.0],
     "segment_scheduler": [8786, "tcp://a\nb", None],
+    "segment_skip_quiet": [0, "no"],
     "prune_pairs": [1, "yes"],
 }
 

@@ -204,6 +204,10 @@ SPECS: dict[str, Spec] = {
     "segment_scheduler": Spec(
         str, 'Address of a running dask scheduler (e.g. "tcp://127.0.0.1:8786") on which the '
         'red-black schedule solves its segments; "" = local (segment_workers).', choices=()),
+    "segment_skip_quiet": Spec(
+        bool, "Segment method: skip a segment in a sweep when no slot in it or at its anchors "
+        "gained more than the stopping tolerance (relative) in the last sweep; false solves every "
+        "segment every sweep."),
     "prune_pairs": Spec(
         bool, "Segment method: build a pair's separation rows only where the two UAVs can come "
         "within d_min during the step (a reachability bound from the segment's anchors and the "
@@ -251,6 +255,7 @@ class Settings:
     segment_schedule: str = "red-black"
     segment_workers: int = 1
     segment_scheduler: str = ""
+    segment_skip_quiet: bool = True
     prune_pairs: bool = True
     run_benchmark: bool = True
 

@@ -195,7 +195,7 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
                 todo = []
                 for a, b in group:  # quiet: nothing in the segment or at its anchors moved the objective
                     lo, hi = max(0, a - 1), min(block.M, b + 1)
-                    if active[lo:hi].any() or changed[lo:hi].any():
+                    if not settings.segment_skip_quiet or active[lo:hi].any() or changed[lo:hi].any():
                         todo.append((a, b))
                     else:
                         skipped += 1
