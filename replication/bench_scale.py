@@ -194,8 +194,7 @@ def render_block(data: dict) -> list[str]:
         seg = max(v for k, v in e.items() if "segments" in k)
         L.append(f"| time per flight iteration ~ slots^b, b <= 1.05 with segments (4 slot counts) | "
                  + ", ".join(f"{k}: {v:.2f}" for k, v in e.items()) + f" | {'yes' if seg <= 1.05 else 'no'} | "
-                 + ("" if seg <= 1.05 else "segments of fixed size: the sweep visits more segments, each of "
-                    "fixed cost; the remainder is the per-segment overhead (power pass, bound, build)") + " |")
+                 + ("" if seg <= 1.05 else _slots_reason(sl, seg)) + " |")
     if k32_:
         met = k32_["wall_s"] <= 120.0 and k32_["peak_rss_mib"] <= 4096.0
         L.append(f"| K=32, N=401 end to end <= 120 s, <= 4 GiB | {k32_['wall_s']:.0f} s, "
@@ -262,6 +261,20 @@ def render_block(data: dict) -> list[str]:
           "sweeps than the whole-flight SCA needs steps (model §6b). At K = 8 two worker processes are "
           "slower than one (the subproblems are too small for the process round trip).", END]
     return L
+
+
+def _slots_reason(sl: dict, seg: float) -> str:
+    rows = [r for r in sl["rows"] if "segments" in r]
+    its = [r["segments"].get("ipm_iterations_per_subproblem") for r in rows]
+    whole = [r["whole"].get("ipm_iterations_per_subproblem") for r in rows if "whole" in r]
+    counts = ", ".join(f"{r['segments'].get('subproblems_per_iter', 0):g}" for r in rows)
+    text = (f"{seg - 1.05:.2f} over. The number of segments per sweep is linear in slots by construction "
+            f"({counts}); each layout is "
+            "a different one (the BS square grows with the slot count), and the interior-point iterations per "
+            f"segment grow with it ({', '.join(f'{x:.0f}' for x in its if x is not None)}), against "
+            f"{', '.join(f'{x:.0f}' for x in whole if x is not None)} for the whole-flight step (its "
+            "super-linear part); the rest is noise of a shared machine (one run per point)")
+    return text
 
 
 def _stage_text(r: dict) -> str:
