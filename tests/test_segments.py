@@ -215,3 +215,14 @@ def test_bench_block_judges_targets_and_survives_a_rerender():
     assert bench_scale.BEGIN not in bench_scale.strip(doc) and "text" in bench_scale.strip(doc)
     kept = bench.render({}, doc)
     assert kept.count(bench_scale.BEGIN) == 1
+
+
+def test_unreachable_scheduler_is_a_one_line_settings_error(flight):
+    from tpc.errors import SettingsError
+
+    block, q0, p0 = flight
+    st_ = Settings(segment_slots=12, segment_schedule="red-black", segment_scheduler="tcp://127.0.0.1:1")
+    with pytest.raises(SettingsError) as err:
+        flight_sca(block, q0, p0, st_.replace(flight_mode="segments"), stage="x", tol=1e-3, max_iter=1,
+                   observer=Observer(), power_pass=True)
+    assert "'segment_scheduler'" in str(err.value) and "\n" not in str(err.value)

@@ -127,8 +127,16 @@ class _Runner:
         if settings.segment_scheduler:
             import distributed
 
-            self.client = distributed.Client(settings.segment_scheduler, timeout="10s")
-            self.where = f"dask {settings.segment_scheduler}"
+            from tpc.sweep import probe_scheduler
+
+            address = settings.segment_scheduler
+            try:
+                probe_scheduler(address)  # fails fast, in one line, on a closed port or a non-dask server
+                self.client = distributed.Client(address, timeout="10s")
+            except Exception as exc:  # noqa: BLE001 (any failure to connect is reported the same way)
+                text = (str(exc).splitlines() or [type(exc).__name__])[0]
+                raise SettingsError(f"setting 'segment_scheduler' = {address!r}: {text}") from None
+            self.where = f"dask {address}"
         elif settings.segment_workers > 1 and not multiprocessing.current_process().daemon:
             # (a candidate worker of tpc.joint is a daemon and may not start processes: serial there;
             # while a recording is open, a fork server, not fork: see tpc.joint._start_method)
