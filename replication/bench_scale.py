@@ -8,9 +8,9 @@ Sections (each keeps the others' numbers already in issue16.json):
 - slots: time per flight iteration (whole: one SCA step; segments: one sweep) against flight slots
   at K = 8 for 4 slot counts, both modes, with the fitted slot exponents; K = 16 segments only;
 - k16_whole, k16_segments: the bench layout (K = 16, N = 401, m = 140) end to end, default scheme,
-  flight_mode "whole" against the default ("auto": segments at this K);
+  flight_mode "whole" (the default) against "segments" (red-black, 20 slots, pair pruning);
 - k32: K = 32, N = 401, BSs on one side of the starts (the bench layout's generator), end to end
-  with the defaults;
+  with flight_mode "segments";
 - speedup: one flight step, centralised (whole) against the red-black segment schedule on 1 and
   2 worker processes, K in {8, 16, 32}.
 """
@@ -111,11 +111,11 @@ def k16_whole() -> dict:
 
 
 def k16_segments() -> dict:
-    return _end_to_end(k16_layout(), Settings())
+    return _end_to_end(k16_layout(), Settings(flight_mode="segments"))
 
 
 def k32() -> dict:
-    return _end_to_end(random_scenario(32, 401, 3, side_m=1200.0), Settings())
+    return _end_to_end(random_scenario(32, 401, 3, side_m=1200.0), Settings(flight_mode="segments"))
 
 
 #: K of the speed-up table (the issue also asks for K = 32: not run in the time available).
