@@ -188,7 +188,7 @@ def render_block(data: dict) -> list[str]:
                  f"{ks['wall_s']:.0f} s (whole-flight: {kw['wall_s']:.0f} s), S-bar {ks['sbar']:.4f} vs "
                  f"{kw['sbar']:.4f} ({d:+.2f}%) | {'yes' if met else 'no'} | "
                  + ("" if met else _k16_reason(ks, kw, d)) + " |")
-    sl = data.get("slots")
+    sl, sp = data.get("slots"), data.get("speedup")
     if sl:
         e = sl["exponents"]
         seg = max(v for k, v in e.items() if "segments" in k)
@@ -205,8 +205,14 @@ def render_block(data: dict) -> list[str]:
                  "available (`python -m replication.bench_scale k32`) |")
     L.append("| K=64, N=201 checked result <= 15 min, <= 8 GiB | not measured | no | not run in the time available |")
     L.append("| 20-layout quality table: segment mode within 0.5% median S-bar | not measured | no | "
-             "not run in the time available; at K = 4 (the quality table's K) `auto` runs the whole-flight SCA, "
-             "so the default's table is unchanged |")
+             "not run in the time available; the default is `flight_mode = \"whole\"`, so the default's "
+             "quality table is unchanged |")
+    if sp:
+        ks_ = [r["K"] for r in sp["rows"]]
+        missing = [k for k in (8, 16, 32) if k not in ks_]
+        L.append(f"| speed-up table: centralised vs parallel on 1 and 2 workers, K in {{8, 16, 32}} | K = "
+                 f"{', '.join(map(str, ks_))} (below) | {'no' if missing else 'yes'} | "
+                 + (f"K = {', '.join(map(str, missing))} not run in the time available" if missing else "") + " |")
     sp = data.get("speedup")
     if sp:
         L += ["", "### One flight step: centralised against the red-black segment schedule", "",
