@@ -95,7 +95,7 @@ def _end_to_end(sc, st: Settings) -> dict:
     t0 = time.perf_counter()
     sol = solve(sc, st)
     wall = time.perf_counter() - t0
-    return {"wall_s": wall, "sbar": sol.average_sum_rate_bps_hz, "m": sol.extra["m"], "feasible": bool(sol.report.ok),
+    return {"wall_s": wall, "sbar": sol.average_sum_rate_bps_hz, "m": sol.extra["m"], "feasible": bool(sol.check.ok),
             "stage_wall_s": {k: v.wall_time_s for k, v in sol.stages.items()},
             "flight_iterations": [lp.iterations for lp in sol.stages["flight_sca"].loops],
             "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
