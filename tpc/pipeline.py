@@ -21,6 +21,7 @@ from tpc.algorithms.assembly import assemble, assemble_at_p_max
 from tpc.algorithms.hover import find_hover_points
 from tpc.algorithms.initial import layer_altitudes_m
 from tpc.algorithms.sca import rate_sca
+from tpc.algorithms.segments import flight_sca
 from tpc.algorithms.slots import fewest_slots, leg_block, swapped_vertical
 from tpc.checker import check, require_feasible
 from tpc.block import Block
@@ -41,7 +42,7 @@ SCHEMES = ("joint", "pipeline", "seed", "trajectory-only", "power-only")
 DEFAULT_SCHEME = "joint"
 #: The settings that make ``pipeline`` the seed's algorithm as published: hover SCA from P_max only,
 #: every SCA step expanded at the current iterate, no power polish.
-SEED_EXACT = {"hover_on_off_starts": False, "power_polish_steps": 0, "extrapolate": False}
+SEED_EXACT = {"hover_on_off_starts": False, "power_polish_steps": 0, "extrapolate": False, "flight_mode": "whole"}
 
 
 def stay_at_start(scenario: Scenario, settings: Settings, scheme: str, reason: str) -> Solution:
@@ -178,10 +179,10 @@ def _solve_scheme(scenario: Scenario, settings: Settings, observer: Observer, sc
         if m == 1:
             solved[name] = (leg.q, p0)
             continue
-        res = rate_sca(block, leg.q, p0, settings, stage=name, tol=settings.sca_tol,
-                       max_iter=settings.sca_max_iter, observer=observer,
-                       fix_power=scheme == "trajectory-only", fix_trajectory=scheme == "power-only", polish=True,
-                       power_pass=scheme == "power-only")
+        res = flight_sca(block, leg.q, p0, settings, stage=name, tol=settings.sca_tol,
+                         max_iter=settings.sca_max_iter, observer=observer,
+                         fix_power=scheme == "trajectory-only", fix_trajectory=scheme == "power-only", polish=True,
+                         power_pass=scheme == "power-only")
         loops.append(res)
         solved[name] = (res.q, res.p)
     outcome = "skipped" if m == 1 else ",".join(lp.outcome.value for lp in loops)
