@@ -44,6 +44,7 @@ from tpc.block import Block
 from tpc.checker import check, require_feasible
 from tpc.errors import InfeasibleScenarioError, TPCError
 from tpc.observe import Observer
+from tpc.parallel import start_method
 from tpc.records import (CandidateRow, CandidatesInfo, Detour, HoverPoints, JointFlightInfo, LoopResult, RefineInfo,
                          StageReport)
 from tpc.scenario import Scenario
@@ -251,21 +252,10 @@ def _worker_init() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def _start_method(record: bool) -> str | None:
-    """"fork" (cheap), except while a recording is open: its Rerun sink runs threads of its own,
-    and forking then can copy a lock another thread holds and hang the child (seen once in a
-    fresh-clone `make test`), so a single-threaded fork server starts the workers instead. (NumPy's
-    OpenBLAS threads are fork-safe: OpenBLAS registers fork handlers.) None: the platform default."""
-    methods = multiprocessing.get_all_start_methods()
-    if not record and "fork" in methods:
-        return "fork"
-    return "forkserver" if "forkserver" in methods else None
-
-
 def _run_parallel(tasks: list, workers: int, record: bool = False) -> list[CandidateResult]:
     """The candidates in ``workers`` processes, results in task order. On any exception in the
     parent (Ctrl-C, SIGTERM) the workers are terminated at once, not waited for."""
-    method = _start_method(record)
+    method = start_method(record)
     ctx = multiprocessing.get_context(method)
     if method == "forkserver":
         ctx.set_forkserver_preload(["tpc.joint"])

@@ -39,6 +39,7 @@ from tpc.algorithms.sca import block_objective, block_worst_residual, rate_sca
 from tpc.block import Block
 from tpc.errors import SettingsError
 from tpc.observe import Observer
+from tpc.parallel import probe_scheduler, start_method
 from tpc.records import POWER_PASS, IterationRecord, LoopResult, Outcome
 from tpc.settings import Settings
 from tpc.steps import solve_rate_step
@@ -129,11 +130,9 @@ class _Runner:
         if settings.segment_scheduler:
             import distributed
 
-            from tpc.sweep import probe_scheduler
-
             address = settings.segment_scheduler
             try:
-                probe_scheduler(address)  # fails fast, in one line, on a closed port or a non-dask server
+                probe_scheduler(address, what="setting 'segment_scheduler'")  # fails fast, in one line
                 self.client = distributed.Client(address, timeout="10s")
             except Exception as exc:  # noqa: BLE001 (any failure to connect is reported the same way)
                 text = (str(exc).splitlines() or [type(exc).__name__])[0]
@@ -141,10 +140,8 @@ class _Runner:
             self.where = f"dask {address}"
         elif settings.segment_workers > 1 and not multiprocessing.current_process().daemon:
             # (a candidate worker of tpc.joint is a daemon and may not start processes: serial there;
-            # while a recording is open, a fork server, not fork: see tpc.joint._start_method)
-            from tpc.joint import _start_method
-
-            method = _start_method(recording)
+            # while a recording is open, a fork server, not fork: see tpc.parallel.start_method)
+            method = start_method(recording)
             ctx = multiprocessing.get_context(method)
             if method == "forkserver":
                 ctx.set_forkserver_preload(["tpc.algorithms.segments"])

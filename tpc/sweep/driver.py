@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
-import socket
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from tpc import parallel
 from tpc.exits import DEGRADED, OK, VIOLATION, safe_text
 from tpc.sweep.isolation import run_task, worker_probe
 from tpc.sweep.spec import DERIVED_SCHEMES, Sweep, SweepError, Task, load_sweep, one_line
@@ -63,42 +63,12 @@ def max_workers() -> int:
 
 
 def probe_scheduler(address: str, timeout_s: float | None = None) -> None:
-    """Check that ``address`` is a dask scheduler before handing it to distributed, whose client
-    waits forever on a listener that never answers and allocates whatever an HTTP server's first
-    bytes read as a frame length. For tcp://: connect, then read the scheduler's first frame
-    header (dask speaks first, a little-endian uint64 byte count); tls://: connect only.
-    :class:`SweepError` (one line) if it is malformed, unreachable, silent or not dask."""
-    from distributed.comm import parse_address, parse_host_port
-
-    timeout_s = CONNECT_TIMEOUT_S if timeout_s is None else timeout_s
+    """:func:`tpc.parallel.probe_scheduler` for the ``--scheduler`` option: a :class:`SweepError`
+    (one line) if ``address`` is malformed, unreachable, silent or not a dask scheduler."""
     try:
-        scheme, loc = parse_address(address)
-        host, port = parse_host_port(loc) if scheme in ("tcp", "tls") else (None, None)
-    except (ValueError, TypeError) as exc:
-        raise SweepError(f"option '--scheduler' = {address!r}: not a scheduler address like "
-                         f"tcp://HOST:PORT ({one_line(str(exc))})") from None
-    if scheme not in ("tcp", "tls"):
-        return
-    try:
-        with socket.create_connection((host, port), timeout=timeout_s) as sock:
-            if scheme == "tls":
-                return
-            sock.settimeout(timeout_s)
-            head = b""
-            while len(head) < 8:
-                chunk = sock.recv(8 - len(head))
-                if not chunk:
-                    raise SweepError(f"scheduler '{address}': closed the connection without a dask handshake")
-                head += chunk
-    except socket.timeout:
-        raise SweepError(f"scheduler '{address}': no dask handshake within {timeout_s:g} s "
-                         "(is it a dask scheduler?)") from None
-    except OSError as exc:
-        raise SweepError(f"scheduler '{address}': cannot connect ({exc.strerror or exc})") from None
-    n = int.from_bytes(head, "little")
-    if not 0 < n < 64 * 2**20:
-        raise SweepError(f"scheduler '{address}': does not speak the dask protocol (first bytes {head!r})")
-
+        parallel.probe_scheduler(address, CONNECT_TIMEOUT_S if timeout_s is None else timeout_s)
+    except parallel.SchedulerError as exc:
+        raise SweepError(str(exc)) from None
 
 def _connect(scheduler: str | None, workers: int, say=None):
     """(client, cluster or None, description)."""
