@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 
 from replication.common import REPO, RESULTS
+from tpc.storage import write_text_atomic
 
 
 def render(data: dict) -> str:
@@ -54,9 +55,7 @@ def check() -> int:
     if not src.is_file():
         raise SystemExit("reliability: results/reliability.json is missing; run the tests first")
     data = json.loads(src.read_text())
-    tmp = FULL.with_name(FULL.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
-    tmp.replace(FULL)
+    write_text_atomic(FULL, json.dumps(data, indent=2, sort_keys=True) + "\n")
     if DOC.is_file() and DOC.read_text() == render(data):
         print("reliability: RELIABILITY.md matches this test run")
     else:
@@ -74,7 +73,7 @@ def write() -> int:
     if DOC.is_file() and DOC.read_text() == text:
         print("reliability: RELIABILITY.md is up to date")
         return 0
-    DOC.write_text(text)
+    write_text_atomic(DOC, text)
     print("reliability: wrote RELIABILITY.md")
     return 0
 

@@ -45,6 +45,6 @@ def pytest_sessionfinish(session, exitstatus):
     out = Path(__file__).resolve().parents[1] / "results"
     out.mkdir(exist_ok=True)
     data = {"exit_status": int(exitstatus), "classes": _RELIABILITY}
-    tmp = out / "reliability.json.tmp"
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
-    tmp.replace(out / "reliability.json")
+    from tpc.storage import write_text_atomic
+
+    write_text_atomic(out / "reliability.json", json.dumps(data, indent=2, sort_keys=True) + "\n")
