@@ -558,9 +558,10 @@ def test_one_rename_helper_and_one_cache_key():
     from tests.helpers import REPO_ROOT
     from tpc import storage
 
-    calls = [(str(f.relative_to(REPO_ROOT)), n) for folder in ("tpc", "replication")
-             for f in sorted((REPO_ROOT / folder).rglob("*.py"))
-             for n in re.findall(r"\bos\.(?:replace|rename)\(|(?<!storage)\.(?:replace|rename)\(tmp", f.read_text())]
+    files = [f for folder in ("tpc", "replication") for f in sorted((REPO_ROOT / folder).rglob("*.py"))]
+    calls = [(str(f.relative_to(REPO_ROOT)), n) for f in files + [REPO_ROOT / "tests" / "conftest.py"]
+             for n in re.findall(r"\bos\.(?:replace|rename)\(|(?<!storage)\.(?:replace|rename)\(tmp"
+                                 r"|\btmp\w*\.(?:replace|rename)\(", f.read_text())]
     assert calls == [("tpc/storage.py", "os.replace(")], calls
     a = storage.cache_key({"scenario": {"x": 1.0, "y": [1, 2]}, "scheme": "pipeline"})
     assert a == storage.cache_key({"scheme": "pipeline", "scenario": {"y": [1, 2], "x": 1.0}})
