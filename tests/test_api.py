@@ -88,3 +88,18 @@ def test_no_lower_module_imports_an_upper_one():
         bad = {m for m in _tpc_imports(tpc_dir / name)
                if m.startswith(("tpc.algorithms", "tpc.steps", "tpc.subproblem", "tpc.convex", "tpc.clarabel_direct"))}
         assert not bad, (name, bad)
+
+
+def test_no_module_imports_another_modules_private_names():
+    """Issue 14: across tpc/, a module uses another module's public names only (a name shared by
+    two modules is public; tests may reach inside)."""
+    import ast
+
+    tpc_dir = REPO_ROOT / "tpc"
+    found = []
+    for f in sorted(tpc_dir.rglob("*.py")):
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("tpc"):
+                found += [(str(f.relative_to(tpc_dir)), node.module, a.name) for a in node.names
+                          if a.name.startswith("_") and not a.name.startswith("__")]
+    assert not found, found

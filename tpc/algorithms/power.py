@@ -22,7 +22,7 @@ from tpc.scenario import Scenario
 MIN_GAIN = 1e-13
 
 
-def _slot_rates(g: np.ndarray, p: np.ndarray) -> np.ndarray:
+def slot_rates(g: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Sum rate per slot in nats, [T], from gains g [j, k, T] (gamma0 / d) and powers p [K, T]."""
     return model.rates_from_received(g * p[:, None, :]).sum(axis=0)
 
@@ -51,7 +51,7 @@ def polish_power(scenario: Scenario, q: np.ndarray, p: np.ndarray, steps: int) -
     if steps <= 0 or p.size == 0:
         return p
     g = scenario.gamma0_per_w / model.sq_distances_m2(q, scenario.bs_m)  # [j, k, T]
-    f = _slot_rates(g, p)
+    f = slot_rates(g, p)
     grad = _gradient(scenario, g, p)
     # first trial step: the largest gradient entry moves by P_max
     step = scenario.p_max_w / np.maximum(np.abs(grad).max(axis=0), 1e-300)  # [T]
@@ -59,7 +59,7 @@ def polish_power(scenario: Scenario, q: np.ndarray, p: np.ndarray, steps: int) -
     for _ in range(steps):
         gl, pl, sl = grad[:, live], p[:, live], step[live]
         trial = np.clip(pl + sl[None, :] * gl, 0.0, scenario.p_max_w)
-        ft = _slot_rates(g[:, :, live], trial)
+        ft = slot_rates(g[:, :, live], trial)
         moved = np.any(trial != pl, axis=0)
         ok = moved & (ft > f[live] + MIN_GAIN * np.abs(f[live]))
         idx = live[ok]
@@ -89,7 +89,7 @@ def best_on_off(scenario: Scenario, q: np.ndarray) -> tuple[float, np.ndarray]:
     g = scenario.gamma0_per_w / model.sq_distances_m2(q[:, :, :1], scenario.bs_m)  # [j, k, 1]
 
     def rate(on: np.ndarray) -> np.ndarray:  # on: [K, P] patterns -> [P] sum rates in nats
-        return _slot_rates(np.broadcast_to(g, (K, K, on.shape[1])), on * scenario.p_max_w)
+        return slot_rates(np.broadcast_to(g, (K, K, on.shape[1])), on * scenario.p_max_w)
 
     if K <= EXHAUSTIVE_ON_OFF_MAX_K:
         on = _patterns(K)  # [K, 2^K - 1]
@@ -146,14 +146,14 @@ def _binary_candidates(scenario: Scenario, g: np.ndarray, keep: int) -> np.ndarr
         top = np.argsort(-rates, axis=0, kind="stable")[:keep]  # [keep, T]
         return on[:, top]  # [K, keep, T]
     on = np.ones((K, T))
-    cur = _slot_rates(g, on * pm)
+    cur = slot_rates(g, on * pm)
     improved = True
     while improved:  # best single flip per slot while it helps (starts with switch-offs from all on)
         trials = np.repeat(on[:, None, :], K, axis=1)  # [K, K(flip i), T]
         idx = np.arange(K)
         trials[idx, idx, :] = 1.0 - trials[idx, idx, :]
         valid = trials.sum(axis=0) > 0  # [K, T]
-        r = np.stack([_slot_rates(g, trials[:, i, :] * pm) for i in range(K)])  # [K, T]
+        r = np.stack([slot_rates(g, trials[:, i, :] * pm) for i in range(K)])  # [K, T]
         r = np.where(valid, r, -np.inf)
         best = np.argmax(r, axis=0)
         gain = r[best, np.arange(T)] > cur * (1.0 + 1e-12)
@@ -189,10 +189,10 @@ def allocate_power(scenario: Scenario, q: np.ndarray, p: np.ndarray, *,
     qq = np.broadcast_to(q[:, :, None, :], (3, K, C + 1, T)).reshape(3, K, (C + 1) * T)
     polished = polish_power(scenario, qq, flat, steps)  # [K, (C + 1) T]
     gg = np.broadcast_to(g[:, :, None, :], (K, K, C + 1, T)).reshape(K, K, (C + 1) * T)
-    r = _slot_rates(gg, polished).reshape(C + 1, T)
+    r = slot_rates(gg, polished).reshape(C + 1, T)
     best = np.argmax(r, axis=0)  # ties keep the earliest: the current powers first
     out = polished.reshape(K, C + 1, T)[:, best, np.arange(T)]
-    base = _slot_rates(g, p)
+    base = slot_rates(g, p)
     return np.where((r[best, np.arange(T)] >= base)[None, :], out, p)
 
 

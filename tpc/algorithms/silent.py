@@ -72,7 +72,7 @@ def screen_power(scenario: Scenario, q: np.ndarray, p: np.ndarray, uav: int) -> 
     gradient steps (positions q [3, K, T]); never below p in any slot. The question a detour asks
     is whether that one link is worth switching on along the new path; the full allocation
     (every on/off pattern) is left to the winner."""
-    from tpc.algorithms.power import _slot_rates, polish_power
+    from tpc.algorithms.power import slot_rates, polish_power
 
     K, T = p.shape
     off, on = p.copy(), p.copy()
@@ -81,7 +81,7 @@ def screen_power(scenario: Scenario, q: np.ndarray, p: np.ndarray, uav: int) -> 
     qq = np.concatenate([q, q, q], axis=2)
     pol = polish_power(scenario, qq, cand, SCREEN_STEPS)
     g = scenario.gamma0_per_w / model.sq_distances_m2(qq, scenario.bs_m)
-    r = _slot_rates(g, pol).reshape(3, T)
+    r = slot_rates(g, pol).reshape(3, T)
     best = np.argmax(r, axis=0)  # ties keep the current powers
     return pol.reshape(K, 3, T)[:, best, np.arange(T)]
 
