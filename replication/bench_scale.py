@@ -260,12 +260,17 @@ def render_block(data: dict) -> list[str]:
     for key in ("k16_whole", "k16_segments", "k16_flight"):
         if data.get(key, {}).get("note"):
             L += ["", f"Note ({key}): {data[key]['note']}."]
-    L += ["", "Where the segment method does not win: on the K = 16 bench layout (above) it is slower end to "
-          "end and ends lower, so the default stays `flight_mode = \"whole\"` for every K (seed-k4 and every "
-          "default result unchanged); a sweep is cheaper than a whole-flight step, and with 2 workers the "
-          "red-black sweep is faster still at K = 16, but block coordinate ascent needs several times more "
-          "sweeps than the whole-flight SCA needs steps (model §6b). At K = 8 two worker processes are "
-          "slower than one (the subproblems are too small for the process round trip).", END]
+    where = ["", "Where the segment method does not win: "]
+    if kw and ks:
+        where[1] += (f"on the K = 16 bench layout it ran end to end in {ks['wall_s']:.0f} s against "
+                     f"{kw['wall_s']:.0f} s for the whole-flight default (the two runs at different times on a "
+                     f"shared machine), but ended {(ks['sbar'] / kw['sbar'] - 1) * 100:+.2f}% in S-bar, outside "
+                     "the 0.5% the issue allows; ")
+    where[1] += ("so the default stays `flight_mode = \"whole\"` for every K (seed-k4 and every default result "
+                 "unchanged). On the flight phase alone (table above) block coordinate ascent needs several times "
+                 "more sweeps than the whole-flight SCA needs steps and stops lower (model §6b). At K = 8 two "
+                 "worker processes are slower than one (the subproblems are too small for the process round trip).")
+    L += where + [END]
     return L
 
 
