@@ -260,7 +260,7 @@ def test_a_failing_candidate_leaves_the_others_and_all_failing_keeps_the_error_t
     others is returned; when every candidate fails, the first one's error is raised as it was
     (so the CLI's exit code still tells a solver failure from an infeasible scenario)."""
     import tpc.joint as joint
-    from tpc.errors import SolverError
+    from tpc.errors import InfeasibleScenarioError, SolverError
 
     sc = _small(3, 3)
     real = joint._candidate_steps
@@ -275,6 +275,19 @@ def test_a_failing_candidate_leaves_the_others_and_all_failing_keeps_the_error_t
     table = sol.stages["candidates"].info.table
     assert len(table) >= 2 and table[1].ok is False and "injected" in table[1].error
     assert sol.check.ok and sol.stages["candidates"].info.chosen != 2
+    # a solver failure of an unchosen candidate degrades the run (never silent) ...
+    assert table[1].solver_failed and sol.outcome.outcome == "degraded"
+    assert "candidates: candidate-2 solver_failed" in sol.outcome.line()
+
+    def second_infeasible(scenario, settings, hp, index, obs):
+        if index == 1:
+            raise InfeasibleScenarioError("injected: no slot count found for this hover point")
+        return real(scenario, settings, hp, index, obs)
+
+    # ... while an infeasible candidate is a finding of the search, not a failure
+    monkeypatch.setattr(joint, "_candidate_steps", second_infeasible)
+    sol = solve(sc, FAST.replace(candidate_workers=1))
+    assert not sol.stages["candidates"].info.table[1].solver_failed and sol.outcome.outcome == "ok"
 
     def all_fail(scenario, settings, hp, index, obs):
         raise SolverError(f"injected: candidate {index + 1}")

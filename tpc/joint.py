@@ -327,7 +327,8 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
         chosen=best.index + 1,
         table=[CandidateRow(candidate=r.index + 1, label=r.label, on=list(cands[r.index].on_pattern),
                             hover_sum_rate_bps_hz=cands[r.index].sum_rate_bps_hz, ok=r.ok, error=r.error,
-                            m=r.m, sbar_bps_hz=r.sbar_bps_hz if r.ok else None, refined=r.refined)
+                            m=r.m, sbar_bps_hz=r.sbar_bps_hz if r.ok else None, refined=r.refined,
+                            solver_failed=not r.ok and not isinstance(r.exception, InfeasibleScenarioError))
                for r in results],
     ))
     return Solution(scenario, settings, "joint", best.q, best.p, report, stages, m=best.m, m_l=best.m_l,

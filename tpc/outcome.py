@@ -64,6 +64,9 @@ def assess(stages: Mapping[str, Any], fallback_reason: str | None = None) -> Run
             if loop.outcome.value in FAILED_LOOP_OUTCOMES:
                 failures.append({"stage": name, "loop": loop.stage, "outcome": loop.outcome.value,
                                  "reason": loop.reason})
+        more = getattr(getattr(stage, "info", None), "failures", None)
+        if callable(more):  # failures a stage records outside its loops (the joint candidate pool)
+            failures += more()
     if fallback_reason:
         return RunOutcome(FALLBACK, tuple(failures), fallback_reason)
     return RunOutcome(DEGRADED if failures else OK, tuple(failures))

@@ -296,6 +296,9 @@ class CandidateRow:
     m: int
     sbar_bps_hz: float | None
     refined: bool
+    #: the candidate stopped on a solver failure (not on an infeasible slot count): the pool's
+    #: choice may then be worse than a working solver would give, so the run is degraded
+    solver_failed: bool = False
 
 
 @dataclasses.dataclass
@@ -305,6 +308,12 @@ class CandidatesInfo(StageInfo):
     workers: int
     chosen: int
     table: list[CandidateRow]
+
+    def failures(self) -> list[dict[str, str]]:
+        """The candidates that stopped on a solver failure, as :func:`tpc.outcome.assess`
+        failure entries (an unchosen candidate's failure degrades the run too)."""
+        return [{"stage": "candidates", "loop": f"candidate-{r.candidate}", "outcome": "solver_failed",
+                 "reason": r.error} for r in self.table if r.solver_failed]
 
 
 @dataclasses.dataclass
