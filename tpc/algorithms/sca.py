@@ -39,7 +39,8 @@ def block_worst_residual(block: Block, q: np.ndarray, p: np.ndarray | None) -> f
     return model.residuals(block.scenario, full, pf, free=block.free_slice(), steps=block.steps()).worst()
 
 
-def _min_sep(q: np.ndarray) -> float:
+def min_sep(q: np.ndarray) -> float:
+    """The smallest UAV distance over every slot of q [3, K, T], metres (inf for K = 1 or T = 0)."""
     return float(np.min(model.min_separation_m(q))) if q.shape[2] else float("inf")
 
 
@@ -58,6 +59,22 @@ def _record(it, info: SolveInfo | None, accepted, true_obj=None, sur=None, slack
         solver_iterations=None if info is None else info.solver_iterations,
         retries=[] if info is None else list(info.retries),
     )
+
+
+def final_power_pass(block: Block, q: np.ndarray, p: np.ndarray, f: float, it: int, hist: list[IterationRecord],
+                     stage: str, observer: Observer) -> tuple[np.ndarray, float]:
+    """The last iterate's powers re-allocated per slot (positions fixed), kept when they raise the
+    true objective ``f``: then a POWER_PASS record is appended to ``hist`` and reported. Returns
+    the powers and objective kept (the end of every loop run with ``power_pass``)."""
+    t0 = time.perf_counter()
+    pn = allocate_power(block.scenario, q, p)
+    fn = block_objective(block, q, pn)
+    if not fn > f:
+        return p, f
+    hist.append(dataclasses.replace(_record(it, None, True, true_obj=fn, min_sep=min_sep(q),
+                                            wall=time.perf_counter() - t0), solver_status=POWER_PASS))
+    observer.iteration(stage, hist[-1], block.with_anchors(q), pn)
+    return pn, fn
 
 
 #: Largest extrapolation factor beta (doubled after each successful extrapolation, reset to 1).
@@ -141,7 +158,7 @@ def rate_sca(
     """
     q, p = q0.copy(), p0.copy()
     f = block_objective(block, q, p)
-    hist = [_record(0, None, True, true_obj=f, min_sep=_min_sep(q))]
+    hist = [_record(0, None, True, true_obj=f, min_sep=min_sep(q))]
     observer.stage_started(stage, {"free_slots": block.M, "slot_weight": float(np.sum(block.w()))})
     observer.iteration(stage, hist[0], block.with_anchors(q), p)
     outcome, reason = Outcome.MAX_ITER, f"reached {max_iter} iterations"
@@ -168,7 +185,7 @@ def rate_sca(
         qn, pn, info = step.q, step.p, step.info
         wall = time.perf_counter() - t0
         if qn is None:
-            hist.append(_record(it, info, False, sur=info.objective, min_sep=_min_sep(q), wall=wall))
+            hist.append(_record(it, info, False, sur=info.objective, min_sep=min_sep(q), wall=wall))
             observer.iteration(stage, hist[-1], block.with_anchors(q), p)
             outcome = Outcome.SOLVER_FAILED
             reason = f"iteration {it}: Clarabel status '{info.status}'"
@@ -180,18 +197,18 @@ def rate_sca(
         fn = block_objective(block, qn, pn)
         worst = block_worst_residual(block, qn, pn)
         if not worst <= settings.check_tol:
-            hist.append(_record(it, info, False, true_obj=fn, sur=info.objective, min_sep=_min_sep(qn), wall=wall))
+            hist.append(_record(it, info, False, true_obj=fn, sur=info.objective, min_sep=min_sep(qn), wall=wall))
             observer.iteration(stage, hist[-1], block.with_anchors(q), p)
             outcome = Outcome.REJECTED
             reason = f"iteration {it}: solver point violates a constraint by {worst:.2e} (relative)"
             break
         if fn < f - MONOTONE_SLACK * max(1.0, abs(f)):
-            hist.append(_record(it, info, False, true_obj=fn, sur=info.objective, min_sep=_min_sep(qn), wall=wall))
+            hist.append(_record(it, info, False, true_obj=fn, sur=info.objective, min_sep=min_sep(qn), wall=wall))
             observer.iteration(stage, hist[-1], block.with_anchors(q), p)
             outcome = Outcome.STALLED
             reason = f"iteration {it}: true objective fell {f - fn:.3e} (solver inaccuracy); kept iteration {it - 1}"
             break
-        hist.append(_record(it, info, True, true_obj=fn, sur=info.objective, min_sep=_min_sep(qn), wall=wall))
+        hist.append(_record(it, info, True, true_obj=fn, sur=info.objective, min_sep=min_sep(qn), wall=wall))
         change = abs(fn - f) / max(abs(f), 1e-12)
         last_change = change
         prev = (q, p)
@@ -200,15 +217,8 @@ def rate_sca(
         if change <= tol:
             outcome, reason = Outcome.CONVERGED, f"relative change {change:.2e} <= {tol:g} at iteration {it}"
             break
-    if power_pass and not fix_power:  # the last iterate's powers, re-allocated per slot
-        t0 = time.perf_counter()
-        pn = allocate_power(block.scenario, q, p)
-        fn = block_objective(block, q, pn)
-        if fn > f:
-            hist.append(dataclasses.replace(_record(it, None, True, true_obj=fn, min_sep=_min_sep(q),
-                                                    wall=time.perf_counter() - t0), solver_status=POWER_PASS))
-            p, f = pn, fn
-            observer.iteration(stage, hist[-1], block.with_anchors(q), p)
+    if power_pass and not fix_power:
+        p, f = final_power_pass(block, q, p, f, it, hist, stage, observer)
     result = LoopResult(stage=stage, outcome=outcome, q=q, p=p, history=hist, reason=reason)
     observer.stage_finished(stage, outcome.value, {"iterations": result.iterations, "objective": round(f, 6)})
     return result
@@ -279,7 +289,7 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
              start_iteration: int) -> LoopResult:
     q = q0.copy()
     worst0 = block_worst_residual(block, q, None)
-    hist = [_record(start_iteration, None, True, min_sep=_min_sep(q))]
+    hist = [_record(start_iteration, None, True, min_sep=min_sep(q))]
     observer.iteration(stage, hist[0], block.with_anchors(q), None)
     if worst0 <= settings.check_tol:
         return LoopResult(stage, Outcome.FEASIBLE, q, None, hist, "initial point is already feasible")
@@ -292,7 +302,7 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
         qn, sn, info = step.q, step.slack, step.info
         wall = time.perf_counter() - t0
         if qn is None:
-            hist.append(_record(it, info, False, min_sep=_min_sep(q), wall=wall))
+            hist.append(_record(it, info, False, min_sep=min_sep(q), wall=wall))
             observer.iteration(stage, hist[-1], block.with_anchors(q), None)
             if info.status == "infeasible":  # no slack can help; not a proof for the scenario:
                 # the bounds are tightened by settings.margin, and the anchors are fixed
@@ -305,7 +315,7 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
             break
         total = float(sn.sum())
         q, slack = qn, sn
-        hist.append(_record(it, info, True, slack=total, min_sep=_min_sep(q), wall=wall))
+        hist.append(_record(it, info, True, slack=total, min_sep=min_sep(q), wall=wall))
         observer.iteration(stage, hist[-1], block.with_anchors(q), None)
         if total <= settings.fpp_slack_tol_m2 and block_worst_residual(block, q, None) <= settings.check_tol:
             outcome, reason = Outcome.FEASIBLE, f"slack {total:.2e} m^2 <= delta at iteration {it}"

@@ -35,12 +35,12 @@ import numpy as np
 
 from tpc.algorithms.pairs import prune_pairs
 from tpc.algorithms.power import allocate_power, polish_power
-from tpc.algorithms.sca import block_objective, block_worst_residual, rate_sca
+from tpc.algorithms.sca import block_objective, block_worst_residual, final_power_pass, min_sep, rate_sca
 from tpc.block import Block
 from tpc.errors import SettingsError
 from tpc.observe import Observer
 from tpc.parallel import probe_scheduler, start_method
-from tpc.records import POWER_PASS, IterationRecord, LoopResult, Outcome
+from tpc.records import IterationRecord, LoopResult, Outcome
 from tpc.settings import Settings
 from tpc.steps import solve_rate_step
 
@@ -178,8 +178,7 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
     q, p = q0.copy(), p0.copy()
     f = block_objective(block, q, p)
     size = settings.segment_slots
-    sc = block.scenario
-    hist = [IterationRecord(0, f, None, None, _min_sep(q), "initial", True, 0.0, 0.0, 0.0, None)]
+    hist = [IterationRecord(0, f, None, None, min_sep(q), "initial", True, 0.0, 0.0, 0.0, None)]
     observer.stage_started(stage, {"free_slots": block.M, "slot_weight": float(np.sum(block.w())),
                                    "flight_mode": "segments", "segment_slots": size,
                                    "schedule": settings.segment_schedule})
@@ -218,7 +217,7 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
             statuses = sorted({r.status for r in steps})
             rec = IterationRecord(
                 iteration=it, true_objective=fn, surrogate_objective=None, slack_m2=None,
-                min_separation_m=_min_sep(q), solver_status="segments:" + (",".join(statuses) or "all quiet"), accepted=True,
+                min_separation_m=min_sep(q), solver_status="segments:" + (",".join(statuses) or "all quiet"), accepted=True,
                 solve_time_s=float(sum(r.solve_time_s for r in steps)),
                 compile_time_s=float(sum(r.compile_time_s for r in steps)),
                 wall_time_s=time.perf_counter() - t0,
@@ -239,24 +238,11 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
                 break
     finally:
         runner.close()
-    if power_pass:  # the last iterate's powers, re-allocated per slot (as rate_sca)
-        t0 = time.perf_counter()
-        pn = allocate_power(sc, q, p)
-        fn = block_objective(block, q, pn)
-        if fn > f:
-            hist.append(IterationRecord(it, fn, None, None, _min_sep(q), POWER_PASS, True, 0.0, 0.0,
-                                        time.perf_counter() - t0, None))
-            p, f = pn, fn
-            observer.iteration(stage, hist[-1], block.with_anchors(q), p)
+    if power_pass:
+        p, f = final_power_pass(block, q, p, f, it, hist, stage, observer)
     result = LoopResult(stage=stage, outcome=outcome, q=q, p=p, history=hist, reason=reason)
     observer.stage_finished(stage, outcome.value, {"iterations": result.iterations, "objective": round(f, 6)})
     return result
-
-
-def _min_sep(q: np.ndarray) -> float:
-    from tpc import model
-
-    return float(np.min(model.min_separation_m(q))) if q.shape[2] else float("inf")
 
 
 def use_segments(block: Block, settings: Settings) -> bool:
