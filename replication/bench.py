@@ -35,7 +35,8 @@ from tpc.algorithms.sca import rate_sca
 from tpc.observe import Observer
 from tpc.algorithms.slots import leg_block
 from tpc.pipeline import solve, solve_full_horizon
-from tpc.results import jsonable, versions
+from tpc.results import versions
+from tpc.storage import jsonable
 from tpc.scenario import Scenario
 from tpc.settings import Settings
 

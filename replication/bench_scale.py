@@ -33,7 +33,8 @@ from tpc.observe import Observer
 from tpc.algorithms.hover import find_hover_points
 from tpc.algorithms.slots import fewest_slots, leg_block
 from tpc.pipeline import solve
-from tpc.results import jsonable, versions
+from tpc.results import versions
+from tpc.storage import jsonable
 from tpc.settings import Settings
 
 FILE = OUT / "issue16.json"

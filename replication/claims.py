@@ -22,7 +22,7 @@ from replication import errata, measures as M
 from replication.common import REPO, RESULTS, Run, load
 from replication.run_sensitivity import joint_name, runs as sensitivity_runs
 from tpc import model
-from tpc.results import jsonable
+from tpc.storage import jsonable
 
 #: Significant digits kept of every float in numbers.json.
 SIGNIFICANT = 10

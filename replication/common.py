@@ -18,7 +18,8 @@ import numpy as np
 
 from tpc import storage
 from tpc.solution import Solution
-from tpc.results import git_commit, jsonable, solver_source_hash, versions, write_result
+from tpc.results import git_commit, solver_source_hash, versions, write_result
+from tpc.storage import jsonable
 from tpc.scenario import Scenario, load_scenario
 from tpc.settings import Settings
 

@@ -22,7 +22,8 @@ from typing import Any, Callable
 from replication.common import REPO, RESULTS, seed_scenario
 from replication.run_seed import BARE, SETTINGS
 from tpc.pipeline import solve, solve_full_horizon
-from tpc.results import git_commit, jsonable, versions
+from tpc.results import git_commit, versions
+from tpc.storage import jsonable
 
 TEMPLATE = REPO / "replication" / "TIMINGS.md.in"
 COPY = REPO / "replication" / "timings.json"

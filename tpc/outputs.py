@@ -329,4 +329,4 @@ def _only_tpc_files(folder: Path) -> bool:
     return True
 
 
-__all__ = ["fsync_dir", "OutputClaim", "OutputError", "is_tpc_result", "RESULT_FILES", "RRD_MAGIC"]
+__all__ = ["OutputClaim", "OutputError", "is_tpc_result", "RESULT_FILES", "RRD_MAGIC"]

@@ -26,7 +26,7 @@ import numpy as np
 from tpc.checker import RESULT_NPZ, read_result_arrays, result_npz_path, validate_trajectory
 from tpc.errors import InputError, ScenarioError
 from tpc.scenario import Scenario
-from tpc.storage import current_umask, jsonable  # noqa: F401 - re-exported: tpc.results.jsonable
+from tpc.storage import current_umask, jsonable
 
 if TYPE_CHECKING:  # pragma: no cover - the solver is not needed to read or write a folder
     from tpc.solution import Solution
