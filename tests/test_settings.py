@@ -41,6 +41,9 @@ BAD = {
     "segment_scheduler": [8786, "tcp://a\nb", None],
     "segment_skip_quiet": [0, "no"],
     "prune_pairs": [1, "yes"],
+    "uav_groups": [-1, 100001, 2.0, True],
+    "parallel_workers": [0, 257, 2.0],
+    "parallel_scheduler": [8786, "tcp://a\nb", None],
 }
 
 

@@ -49,6 +49,17 @@ class ConeProgram:
     cones: list  # Clarabel cone objects, in row order
     dims: dict  # {"zero": rows, "nonneg": rows, "soc": [size of each cone], "exp": cones}
     build_time_s: float
+    columns: np.ndarray | None = None  # a group step (restrict): the layout's columns the program keeps
+    held: np.ndarray | None = None  # [layout n_var] the held columns' values (the others are overwritten)
+    offset: float = 0.0  # cost of the held columns, c_held . held
+
+    def full_x(self, x: np.ndarray) -> np.ndarray:
+        """The layout's whole vector from a solution ``x`` of this program."""
+        if self.columns is None:
+            return x
+        out = self.held.copy()
+        out[self.columns] = x
+        return out
 
 
 class _Rows:
@@ -267,7 +278,68 @@ def rate_program(desc: RateStep) -> ConeProgram:
         cost[col_v.ravel()] = (norm * np.broadcast_to((w[None, :] * inter.coef)[:, None, :], (K, K - 1, M))).ravel()
     A, b, cones, dims = _assemble([("zero", zero), ("nonneg", nonneg), ("soc3", soc3), ("soc5", soc5),
                                    ("exp", expc)], lay.n_var)
-    return ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, dims, time.perf_counter() - t0)
+    prog = ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, dims, 0.0)
+    if desc.free is not None:
+        prog = restrict(prog, *_held(desc))
+    return dataclasses.replace(prog, build_time_s=time.perf_counter() - t0)
+
+
+def _held(desc: RateStep) -> tuple[np.ndarray, np.ndarray]:
+    """(held [n_var] bool, values [n_var]) of a group step: the positions, amplitudes and W of the
+    UAVs outside the group at the expansion point (W = ||x - x_bar||^2 = 0), and the V_hat of
+    their interference terms at the value the cone then forces, root^2 a_bar_j^2 / ell_jk(x_bar_j)
+    (0 for a silent transmitter)."""
+    lay, inter = desc.layout, desc.interference
+    out = ~desc.free  # [K]
+    held = np.zeros(lay.n_var, dtype=bool)
+    val = np.zeros(lay.n_var)
+    a_held = desc.a_bar if desc.fix_a is None else desc.fix_a
+    for c in range(3):
+        held[lay.x[c][out]] = True
+        val[lay.x[c][out]] = desc.x_bar[c][out]
+    held[lay.a[out]] = True
+    val[lay.a[out]] = np.where(desc.silent, 0.0, a_held)[out]
+    held[lay.w[out]] = True
+    if inter is not None:
+        tx_out = out[inter.jj]  # [K, K-1]: transmitter j of (k, j) outside the group
+        ell = inter.lconst + 2.0 * sum(inter.gl[c] * desc.x_bar[c][inter.jj, :] for c in range(3))
+        v = np.where(inter.keep, inter.root**2 * a_held[inter.jj, :] ** 2 / np.where(inter.keep, ell, 1.0), 0.0)
+        held[lay.v[tx_out]] = True
+        val[lay.v[tx_out]] = v[tx_out]
+    return held, val
+
+
+def restrict(prog: ConeProgram, held: np.ndarray, values: np.ndarray) -> ConeProgram:
+    """``prog`` with the columns ``held`` [n] bool fixed at ``values`` [n]: their terms move into b,
+    and every constraint row (nonnegative, zero) or whole cone (SOC, exponential) left without a
+    variable is dropped (the held values satisfy it: they are a feasible point's). The result's
+    optimal value plus ``offset`` is ``prog``'s over the same point; :meth:`ConeProgram.full_x`
+    maps its solution back to ``prog``'s columns. Cone order as :func:`_assemble` writes it."""
+    A = prog.A.tocsc()
+    keep_cols = np.flatnonzero(~held)
+    A_free = A[:, keep_cols]
+    b = prog.b - A[:, held] @ values[held]
+    live = np.diff(A_free.tocsr().indptr) > 0  # [rows] a row with a variable left
+    dims = prog.dims
+    z, nn = dims["zero"], dims["nonneg"]
+    sizes = np.array(list(dims["soc"]) + [3] * dims["exp"], dtype=np.intp)
+    starts = z + nn + np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.intp)
+    cone_live = np.add.reduceat(live.astype(np.intp), starts) > 0 if sizes.size else np.zeros(0, bool)
+    keep_rows = live.copy()
+    keep_rows[z + nn:] = np.repeat(cone_live, sizes)
+    cones, new_dims = [], {"zero": int(keep_rows[:z].sum()), "nonneg": int(keep_rows[z:z + nn].sum()),
+                           "soc": [int(s) for s in np.array(dims["soc"], dtype=np.intp)[cone_live[:len(dims["soc"])]]],
+                           "exp": int(cone_live[len(dims["soc"]):].sum())}
+    if new_dims["zero"]:
+        cones.append(clarabel.ZeroConeT(new_dims["zero"]))
+    if new_dims["nonneg"]:
+        cones.append(clarabel.NonnegativeConeT(new_dims["nonneg"]))
+    cones += [clarabel.SecondOrderConeT(s) for s in new_dims["soc"]]
+    cones += [clarabel.ExponentialConeT()] * new_dims["exp"]
+    n = keep_cols.size
+    return ConeProgram(sp.csc_matrix((n, n)), prog.c[keep_cols], sp.csc_matrix(A_free[keep_rows]), b[keep_rows],
+                       cones, new_dims, prog.build_time_s, columns=keep_cols, held=np.where(held, values, 0.0),
+                       offset=float(prog.c[held] @ values[held]))
 
 
 def fpp_program(desc: FppStep) -> ConeProgram:
@@ -338,11 +410,14 @@ def solve_attempt(desc: Description, opts: AttemptOptions) -> Attempt:
     solve_s, iters = float(sol.solve_time), int(sol.iterations)
     x = np.asarray(sol.x)
     lay = desc.layout
-    if status not in ("optimal", "optimal_inaccurate") or x.size != lay.n_var or not np.all(np.isfinite(x)):
+    n_cols = lay.n_var if prog.columns is None else prog.columns.size
+    if status not in ("optimal", "optimal_inaccurate") or x.size != n_cols or not np.all(np.isfinite(x)):
         return Attempt(status, solve_time_s=solve_s, iterations=iters, compile_time_s=build_s)
+    x = prog.full_x(x)
+    obj_val = float(sol.obj_val) + prog.offset
     xs = np.stack([x[lay.x[c]] for c in range(3)])
     if desc.kind == "rate":
-        return Attempt(status, xs, a=x[lay.a], objective=-float(sol.obj_val), solve_time_s=solve_s,
+        return Attempt(status, xs, a=x[lay.a], objective=-obj_val, solve_time_s=solve_s,
                        iterations=iters, compile_time_s=build_s)
-    return Attempt(status, xs, slack=np.maximum(x[lay.slack], 0.0), objective=float(sol.obj_val),
+    return Attempt(status, xs, slack=np.maximum(x[lay.slack], 0.0), objective=obj_val,
                    solve_time_s=solve_s, iterations=iters, compile_time_s=build_s)

@@ -172,6 +172,11 @@ def rate_problem(desc: RateStep) -> CvxpyProgram:
         cons += [a_flat[free] >= 0.0, a_flat[free] <= 1.0]
         if desc.silent.any():
             cons.append(a_flat[np.flatnonzero(desc.silent.ravel())] == 0.0)
+    if desc.free is not None:  # a group step: the other UAVs held at the expansion point
+        out = np.flatnonzero(~desc.free)
+        cons += [X[c][out, :] == x_bar[c][out, :] for c in range(3)]
+        if desc.fix_a is None:
+            cons.append(A[out, :] == np.where(desc.silent, 0.0, desc.a_bar)[out, :])
     delta = [X[c] - x_bar[c] for c in range(3)]  # [K, M] each
     # W[j, n] >= ||delta_j[n]||^2  as  ||(2 delta, W - 1)|| <= W + 1
     Wv = cp.Variable((K, M), name="w")

@@ -1,14 +1,17 @@
 """Worker processes and dask clusters, shared by the joint scheme's hover candidates
-(:mod:`tpc.joint`), the segment method's red-black schedule (:mod:`tpc.algorithms.segments`) and
-the sweeps (:mod:`tpc.sweep`): how local workers are started, and a check that an address is a
-dask scheduler before distributed waits on it. Imports no other tpc module but the errors."""
+(:mod:`tpc.joint`), the segment method's red-black schedule (:mod:`tpc.algorithms.segments`), the
+parallel flight mode (:mod:`tpc.algorithms.jacobi`) and the sweeps (:mod:`tpc.sweep`): how local
+workers are started, a check that an address is a dask scheduler before distributed waits on it,
+and :class:`TaskRunner`, which maps independent subproblems in this process, in local worker
+processes or on a dask cluster. Imports no other tpc module but the errors."""
 
 from __future__ import annotations
 
 import multiprocessing
 import socket
+from typing import Any, Callable
 
-from tpc.errors import TPCError
+from tpc.errors import SettingsError, TPCError
 
 #: seconds to wait for a scheduler's TCP connection and its first dask frame.
 CONNECT_TIMEOUT_S = 10.0
@@ -70,3 +73,58 @@ def probe_scheduler(address: str, timeout_s: float | None = None, *, what: str =
     if not 0 < n < 64 * 2**20:
         raise SchedulerError(f"scheduler '{address}': does not speak the dask protocol (first bytes {head!r})")
 
+
+
+class TaskRunner:
+    """Maps a function over independent tasks: in this process, in ``workers`` local processes, or
+    on the dask cluster at ``scheduler`` (an address; "" = local). Results come back in task order
+    and do not depend on where they ran. ``setting`` names the setting that gave the address, for
+    the one-line error when it is not a scheduler; ``preload`` lists modules a fork server
+    imports once (the module of the mapped function). Inside a daemon process (a hover-candidate
+    worker of tpc.joint may not start processes) the tasks run serially. Close it (or use it as a
+    context manager) to stop the workers."""
+
+    def __init__(self, workers: int = 1, scheduler: str = "", *, setting: str = "scheduler",
+                 preload: tuple[str, ...] = (), recording: bool = False):
+        self.client = self.pool = None
+        self.where = "serial"
+        if scheduler:
+            import distributed
+
+            try:
+                probe_scheduler(scheduler, what=f"setting '{setting}'")  # fails fast, in one line
+                self.client = distributed.Client(scheduler, timeout="10s")
+            except Exception as exc:  # noqa: BLE001 (any failure to connect is reported the same way)
+                text = (str(exc).splitlines() or [type(exc).__name__])[0]
+                raise SettingsError(f"setting '{setting}' = {scheduler!r}: {text}") from None
+            self.where = f"dask {scheduler}"
+        elif workers > 1 and not multiprocessing.current_process().daemon:
+            # while a recording is open, a fork server, not fork (start_method)
+            method = start_method(recording)
+            ctx = multiprocessing.get_context(method)
+            if method == "forkserver" and preload:
+                ctx.set_forkserver_preload(list(preload))
+            self.pool = ctx.Pool(workers)
+            self.where = f"{workers} processes"
+
+    def map(self, fn: Callable[[Any], Any], tasks: list) -> list:
+        if self.client is not None and len(tasks) > 1:
+            return self.client.gather(self.client.map(fn, tasks, pure=False))
+        if self.pool is not None and len(tasks) > 1:
+            return self.pool.map(fn, tasks, chunksize=1)
+        return [fn(t) for t in tasks]
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()
+            self.pool = None
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+
+    def __enter__(self) -> "TaskRunner":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -122,6 +122,7 @@ class _Stage:
     has_power: bool = False
     has_slack: bool = False
     has_segments: bool = False
+    has_step_size: bool = False
     iterations: int = 0
     last_iteration: int = 0
     outcome: str | None = None
@@ -257,6 +258,9 @@ class RerunRecorder(Observer):
             if record.kept_pairs is not None:  # a segment sweep (tpc.algorithms.segments)
                 st.has_segments = True
                 self._log(f"plots/{slug}/kept_pairs", rr.Scalars(float(record.kept_pairs)))
+            if record.step_size is not None:  # a parallel (Jacobi) iteration (tpc.algorithms.jacobi)
+                st.has_step_size = True
+                self._log(f"plots/{slug}/step_size", rr.Scalars(float(record.step_size)))
             if record.segment_cuts is not None:  # the anchors between segments: q[:, :, a] precedes free slot a
                 cuts = np.asarray(record.segment_cuts, dtype=int)
                 pts = q[:, :, cuts].reshape(3, K * cuts.size).T if cuts.size else np.zeros((0, 3))
@@ -336,6 +340,9 @@ class RerunRecorder(Observer):
             if st.has_segments:
                 plots.append(rrb.TimeSeriesView(origin=f"plots/{s}", name="separation pairs kept per sweep",
                                                 contents=["+ $origin/kept_pairs"]))
+            if st.has_step_size:
+                plots.append(rrb.TimeSeriesView(origin=f"plots/{s}", name="parallel mode: step length kept",
+                                                contents=["+ $origin/step_size"]))
             if st.has_power:
                 plots.append(rrb.Horizontal(*[
                     rrb.BarChartView(origin=f"plots/{s}/power/uav{k + 1}", name=f"UAV {k + 1} power (W)")

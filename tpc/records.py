@@ -82,6 +82,8 @@ class IterationRecord:
     pairs_total: int | None = None  # ... and the rows an unpruned sweep would build
     segments: str | None = None  # segment runs: the sweep (schedule, segments, cuts)
     segment_cuts: list | None = None  # segment runs: free-slot index where each segment after the first starts
+    step_size: float | None = None  # parallel runs (tpc.algorithms.jacobi): the step length taken along the groups' joint step
+    groups: str | None = None  # parallel runs: the step (groups, where they ran, which move was kept)
 
     def describe(self, slot_weight: float | None = None, previous: float | None = None) -> str:
         """One line. With ``slot_weight`` (the sum of the block's slot weights) the objectives are
@@ -106,6 +108,8 @@ class IterationRecord:
         parts.append(f"{self.solver_status}{'' if self.accepted else ' (rejected)'}")
         if self.segments:
             parts.append(self.segments)
+        if self.groups:
+            parts.append(self.groups)
         if self.kept_pairs is not None:
             parts.append(f"pairs kept {self.kept_pairs}/{self.pairs_total}")
         if self.retries:

@@ -185,10 +185,11 @@ SPECS: dict[str, Spec] = {
         str, 'The flight-phase and refinement SCA: "whole" solves each step over all the block\'s '
         'slots at once; "segments" runs block coordinate ascent over segments of segment_slots slots '
         "(tpc.algorithms.segments, model §6b; every iterate feasible, objective monotone, cost per "
-        'sweep linear in slots); "auto" uses segments when K >= segments_min_k and the block has '
-        "more than segment_slots slots. Default whole: on the K = 16 bench layout the segment "
-        "method was measured slower and lower (BENCHMARKS.md, issue 16).",
-        choices=("auto", "whole", "segments")),
+        'sweep linear in slots); "parallel" splits each step across groups of UAVs (uav_groups), '
+        "solved in parallel, with a monotone acceptance rule (tpc.algorithms.jacobi, model §6c); "
+        '"auto" uses parallel when K >= segments_min_k, else whole. See BENCHMARKS.md, issue 16, '
+        "for where each wins.",
+        choices=("auto", "whole", "segments", "parallel")),
     "segment_slots": _int("Segment length of the segment method, in free slots.", 2, 100000, unit="slots"),
     "segments_min_k": _int(
         'flight_mode "auto": the smallest K that uses the segment method (below it, "whole").', 1, 100000,
@@ -212,6 +213,17 @@ SPECS: dict[str, Spec] = {
         bool, "Segment method: build a pair's separation rows only where the two UAVs can come "
         "within d_min during the step (a reachability bound from the segment's anchors and the "
         "speed limits, tpc.algorithms.pairs, model §6b); the others provably cannot."),
+    "uav_groups": _int(
+        'flight_mode "parallel": how many groups of UAVs each step is split into (0: one UAV per '
+        "group); groups are formed by bisecting the UAVs' start and BS positions "
+        "(tpc.algorithms.jacobi.uav_groups).", 0, 100000, unit="groups"),
+    "parallel_workers": _int(
+        'flight_mode "parallel": worker processes for the groups\' steps (1: this process; inside a '
+        "hover-candidate worker of scheme joint always this process). Results do not depend on "
+        "the worker count.", 1, 256, unit="processes"),
+    "parallel_scheduler": Spec(
+        str, 'Address of a running dask scheduler (e.g. "tcp://127.0.0.1:8786") on which the '
+        'parallel mode solves its groups\' steps; "" = local (parallel_workers).', choices=()),
 }
 
 #: Settings that existed once and were removed, with what to do instead: a file that still sets
@@ -261,6 +273,9 @@ class Settings:
     segment_scheduler: str = ""
     segment_skip_quiet: bool = True
     prune_pairs: bool = True
+    uav_groups: int = 0
+    parallel_workers: int = 1
+    parallel_scheduler: str = ""
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):

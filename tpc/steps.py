@@ -151,7 +151,7 @@ def solve_step(desc: Description, *, backend: str | None = None) -> StepResult:
 
 def solve_rate_step(
     block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
-    fix_trajectory: bool = False,
+    fix_trajectory: bool = False, free_uavs: np.ndarray | None = None,
 ) -> StepResult:
     """One SCA step of problem (18) on a block, expanded at (q_bar, p_bar).
 
@@ -170,6 +170,9 @@ def solve_rate_step(
         [K, M] W held fixed (trajectory-only ablation).
     fix_trajectory : bool
         Hold the positions at q_bar (power-only ablation).
+    free_uavs : np.ndarray or None
+        [K] bool: a group step, the other UAVs held at (q_bar, p_bar) and the separation rows
+        with them split (:func:`tpc.subproblem.describe_rate_step`); None = every UAV.
 
     Returns
     -------
@@ -178,7 +181,7 @@ def solve_rate_step(
         R_tilde in bit/s/Hz), info; q and p are None when no attempt returned a solution.
     """
     return solve_step(describe_rate_step(block, q_bar, p_bar, settings, fix_power=fix_power,
-                                         fix_trajectory=fix_trajectory))
+                                         fix_trajectory=fix_trajectory, free_uavs=free_uavs))
 
 
 def solve_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> StepResult:

@@ -18,6 +18,13 @@ Subproblem kinds:
 - :class:`FppStep`, the FPP-SCA step (seed eq. 22): minimise the slack of the linearised
   separation subject to (1), (2a), (2b).
 
+A rate step may free only a group of UAVs (``free_uavs``, the parallel flight mode of
+:mod:`tpc.algorithms.jacobi`, model §6c): the other UAVs' positions and amplitudes are held at the
+expansion point, so their terms of the surrogate are constants, and the separation rows of a pair
+with one UAV in the group are split (:func:`_separation`) so that the groups' steps, taken at
+once, still satisfy the linearised (3). The description keeps the full layout; the Clarabel
+backend removes the held columns and every cone they alone make up.
+
 Separation rows are built over ``Block.pairs`` (all pairs by default).
 
 Variable layout (column blocks, each in (k, n) row-major order, index k*M + n):
@@ -235,6 +242,7 @@ class RateStep:
     fix_a: np.ndarray | None  # [K, M] amplitudes held fixed, or None
     fix_trajectory: bool
     silent: np.ndarray  # [K, M] bool, amplitudes fixed to 0 (interference_scaling)
+    free: np.ndarray | None  # [K] bool, the UAVs whose variables are free (None: all); others held at the expansion point
     separation: Separation | None  # None when fix_trajectory or K = 1
     interference: Interference | None  # None when K = 1
     rates: RateCones
@@ -266,10 +274,25 @@ class FppStep:
     kind: str = "fpp"
 
 
-def _separation(sd: Scaled, block: Block, x_bar: np.ndarray) -> Separation:
+def _separation(sd: Scaled, block: Block, x_bar: np.ndarray, free: np.ndarray | None = None) -> Separation:
+    """The block's pairs; with a group ``free`` [K] bool, only the pairs with a UAV in the group,
+    and a pair with exactly one UAV in it split in halves (model §6c).
+
+    In the displacements D = x - x_bar the linearised (3) reads 2 db.(D_k - D_j) >= dmin2 - sq. A
+    split pair asks each side for half: 2 db.D_k >= (dmin2 - sq) / 2 in k's group and
+    -2 db.D_j >= (dmin2 - sq) / 2 in j's, so the two groups' steps taken at once satisfy the
+    whole row. With the other UAV held at x_bar, the row 2 db.(x_k - x_j) - sq' >= dmin2 says
+    exactly that for sq' = 1.5 sq - 0.5 dmin2."""
     j, k = block.pair_index()
+    if free is not None:
+        touch = free[j] | free[k]
+        j, k = j[touch], k[touch]
     db = x_bar[:, k, :] - x_bar[:, j, :]  # [3, P, M]
-    return Separation(j=j, k=k, db=db, sq=np.einsum("cpm,cpm->pm", db, db), dmin2=sd.dmin2)
+    sq = np.einsum("cpm,cpm->pm", db, db)
+    if free is not None:
+        split = free[j] != free[k]
+        sq = np.where(split[:, None], 1.5 * sq - 0.5 * sd.dmin2, sq)
+    return Separation(j=j, k=k, db=db, sq=sq, dmin2=sd.dmin2)
 
 
 def _check_point(name: str, x: np.ndarray, shape: tuple[int, ...]) -> None:
@@ -280,7 +303,7 @@ def _check_point(name: str, x: np.ndarray, shape: tuple[int, ...]) -> None:
 
 def describe_rate_step(
     block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
-    fix_trajectory: bool = False,
+    fix_trajectory: bool = False, free_uavs: np.ndarray | None = None,
 ) -> RateStep:
     """The rate step (problem 18) on ``block``, linearised at (q_bar, p_bar).
 
@@ -298,6 +321,9 @@ def describe_rate_step(
         [K, M] powers in W held fixed (trajectory-only variant).
     fix_trajectory : bool
         Hold the positions at q_bar (power-only variant).
+    free_uavs : np.ndarray or None
+        [K] bool: only these UAVs' positions and amplitudes are variables, the others are held at
+        (q_bar, p_bar), and split separation rows (:func:`_separation`); None = every UAV.
 
     Returns
     -------
@@ -311,6 +337,14 @@ def describe_rate_step(
     _check_point("p_bar", p_bar, (K, M))
     if fix_power is not None:
         _check_point("fix_power", fix_power, (K, M))
+    free = None
+    if free_uavs is not None:
+        _check_point("free_uavs", free_uavs, (K,))
+        free = np.asarray(free_uavs, dtype=bool)
+        if not free.any():
+            raise ValueError("free_uavs: at least one UAV must be free")
+        if free.all():
+            free = None
     sd = Scaled.from_block(block, settings)
     x_bar = q_bar / sd.L
     a_bar = np.sqrt(np.clip(p_bar / sc.p_max_w, 0.0, 1.0))  # [K, M]
@@ -324,7 +358,7 @@ def describe_rate_step(
         n_var=6 * KM + nV, x=tuple(idx + c * KM for c in range(3)), a=idx + 3 * KM, w=idx + 4 * KM,
         v=(np.arange(nV) + 5 * KM).reshape(K, K - 1, M) if K > 1 else None, t=idx + 5 * KM + nV,
     )
-    separation = _separation(sd, block, x_bar) if (not fix_trajectory and K > 1) else None
+    separation = _separation(sd, block, x_bar, free) if (not fix_trajectory and K > 1) else None
     scaling = interference_scaling(sd, x_bar, a_bar, fix_power=fix_a is not None)
 
     g = x_bar[:, :, None, :] - sd.bs.T[:, None, :, None]  # [3, j, k, M]
@@ -358,7 +392,7 @@ def describe_rate_step(
     )
     return RateStep(
         block=block, settings=settings, scaled=sd, x_bar=x_bar, a_bar=a_bar, weights=w, layout=layout, fix_a=fix_a,
-        fix_trajectory=fix_trajectory, silent=scaling.silent, separation=separation, interference=interference,
+        fix_trajectory=fix_trajectory, silent=scaling.silent, free=free, separation=separation, interference=interference,
         rates=rates, norm=1.0 / (K * float(np.sum(w))),
         const=float(np.sum(w[None, :] * (-np.log1p(i_bar) + i_bar / (1.0 + i_bar)))), scaling=scaling,
         build_time_s=time.perf_counter() - t0,

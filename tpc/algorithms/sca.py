@@ -81,7 +81,7 @@ def final_power_pass(block: Block, q: np.ndarray, p: np.ndarray, f: float, it: i
 EXTRAPOLATION_MAX = 8.0
 
 
-def _extrapolate(block: Block, q, p, prev, beta, fix_power, fix_trajectory):
+def extrapolate(block: Block, q, p, prev, beta, fix_power, fix_trajectory):
     """An expansion point ahead of the current iterate: positions moved on by beta times the last
     step, powers scaled geometrically, p * (p / p_prev)^beta (a link being switched off decays
     geometrically under the sqrt(p) surrogate; this skips ahead along that decay). Returned only
@@ -169,7 +169,7 @@ def rate_sca(
         t0 = time.perf_counter()
         q_exp, p_exp = q, p
         if settings.extrapolate and prev is not None:
-            cand = _extrapolate(block, q, p, prev, beta, fix_power, fix_trajectory)
+            cand = extrapolate(block, q, p, prev, beta, fix_power, fix_trajectory)
             if cand is not None and block_objective(block, *cand) > f:
                 q_exp, p_exp = cand
                 beta = min(2.0 * beta, EXTRAPOLATION_MAX)

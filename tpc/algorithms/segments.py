@@ -27,19 +27,19 @@ Cost per sweep: segments of a fixed size, so linear in the number of slots.
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
 import time
 from typing import Any
 
 import numpy as np
 
+from tpc.algorithms.jacobi import jacobi_sca
 from tpc.algorithms.pairs import prune_pairs
 from tpc.algorithms.power import allocate_power, polish_power
 from tpc.algorithms.sca import block_objective, block_worst_residual, final_power_pass, min_sep, rate_sca
 from tpc.block import Block
 from tpc.errors import SettingsError
 from tpc.observe import Observer
-from tpc.parallel import probe_scheduler, start_method
+from tpc.parallel import TaskRunner
 from tpc.records import IterationRecord, LoopResult, Outcome
 from tpc.settings import Settings
 from tpc.steps import solve_rate_step
@@ -118,49 +118,12 @@ def segment_step(task: tuple) -> SegmentStep:
                        info.compile_time_s, info.solver_iterations, time.perf_counter() - t0)
 
 
-class _Runner:
-    """Maps segment steps: in this process, in local worker processes, or on a dask cluster.
-    Results come back in task order and do not depend on where they ran."""
-
-    def __init__(self, settings: Settings, recording: bool = False):
-        self.client = self.pool = None
-        self.where = "serial"
-        if settings.segment_schedule != "red-black":
-            return
-        if settings.segment_scheduler:
-            import distributed
-
-            address = settings.segment_scheduler
-            try:
-                probe_scheduler(address, what="setting 'segment_scheduler'")  # fails fast, in one line
-                self.client = distributed.Client(address, timeout="10s")
-            except Exception as exc:  # noqa: BLE001 (any failure to connect is reported the same way)
-                text = (str(exc).splitlines() or [type(exc).__name__])[0]
-                raise SettingsError(f"setting 'segment_scheduler' = {address!r}: {text}") from None
-            self.where = f"dask {address}"
-        elif settings.segment_workers > 1 and not multiprocessing.current_process().daemon:
-            # (a candidate worker of tpc.joint is a daemon and may not start processes: serial there;
-            # while a recording is open, a fork server, not fork: see tpc.parallel.start_method)
-            method = start_method(recording)
-            ctx = multiprocessing.get_context(method)
-            if method == "forkserver":
-                ctx.set_forkserver_preload(["tpc.algorithms.segments"])
-            self.pool = ctx.Pool(settings.segment_workers)
-            self.where = f"{settings.segment_workers} processes"
-
-    def map(self, tasks: list[tuple]) -> list[SegmentStep]:
-        if self.client is not None and len(tasks) > 1:
-            return self.client.gather(self.client.map(segment_step, tasks, pure=False))
-        if self.pool is not None and len(tasks) > 1:
-            return self.pool.map(segment_step, tasks, chunksize=1)
-        return [segment_step(t) for t in tasks]
-
-    def close(self) -> None:
-        if self.pool is not None:
-            self.pool.terminate()
-            self.pool.join()
-        if self.client is not None:
-            self.client.close()
+def _runner(settings: Settings, recording: bool) -> TaskRunner:
+    """Where the red-black schedule solves one colour's segments (serial for "sweep")."""
+    if settings.segment_schedule != "red-black":
+        return TaskRunner()
+    return TaskRunner(settings.segment_workers, settings.segment_scheduler, setting="segment_scheduler",
+                      preload=("tpc.algorithms.segments",), recording=recording)
 
 
 def _groups(bounds: list[tuple[int, int]], schedule: str) -> list[list[tuple[int, int]]]:
@@ -185,7 +148,7 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
     observer.iteration(stage, hist[0], block.with_anchors(q), p)
     outcome, reason = Outcome.MAX_ITER, f"reached {max_iter} sweeps"
     last_change = np.inf
-    runner = _Runner(settings, recording=type(observer) is not Observer)
+    runner = _runner(settings, recording=type(observer) is not Observer)
     active = np.ones(block.M, dtype=bool)  # slots whose segment step gained more than tol last sweep
     it = 0
     try:
@@ -207,7 +170,7 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
                         skipped += 1
                 tasks = [(sub_block(block, q, a, b), a, b, q[:, :, a:b].copy(), p[:, a:b].copy(), settings,
                           power_pass, polish_now) for a, b in todo]
-                for r in runner.map(tasks):
+                for r in runner.map(segment_step, tasks):
                     q[:, :, r.a:r.b], p[:, r.a:r.b] = r.q, r.p
                     steps.append(r)
                     if r.after - r.before > tol * max(abs(r.before), 1e-12):
@@ -248,7 +211,7 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
 def use_segments(block: Block, settings: Settings) -> bool:
     """Whether ``flight_sca`` runs the segment method on this block (settings.flight_mode)."""
     mode = settings.flight_mode
-    if mode == "whole":
+    if mode in ("whole", "parallel"):
         return False
     if block.M <= settings.segment_slots:  # one segment: the whole-flight SCA is the same step
         return False
@@ -257,13 +220,22 @@ def use_segments(block: Block, settings: Settings) -> bool:
     return block.scenario.K >= settings.segments_min_k
 
 
+def use_parallel(block: Block, settings: Settings) -> bool:
+    """Whether ``flight_sca`` runs the parallel (Jacobi) mode on this block (settings.flight_mode)."""
+    return settings.flight_mode == "parallel" and block.scenario.K >= 2 and block.M > 0
+
+
 def flight_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings, *, stage: str, tol: float,
                max_iter: int, observer: Observer, polish: bool = False, power_pass: bool = False,
                **kwargs: Any) -> LoopResult:
     """The flight / refinement SCA of a block in the mode ``settings.flight_mode`` selects:
-    :func:`segment_sca` or the whole-block :func:`tpc.algorithms.sca.rate_sca`."""
+    :func:`segment_sca`, :func:`tpc.algorithms.jacobi.jacobi_sca` or the whole-block
+    :func:`tpc.algorithms.sca.rate_sca` (always for the fixed-power / fixed-trajectory ablations)."""
     fix_power = kwargs.get("fix_power")
     ablation = (fix_power is not None and fix_power is not False) or bool(kwargs.get("fix_trajectory"))
+    if not ablation and use_parallel(block, settings):
+        return jacobi_sca(block, q0, p0, settings, stage=stage, tol=tol, max_iter=max_iter, observer=observer,
+                          polish=polish, power_pass=power_pass)
     if ablation or not use_segments(block, settings):
         return rate_sca(block, q0, p0, settings, stage=stage, tol=tol, max_iter=max_iter, observer=observer,
                         polish=polish, power_pass=power_pass, **kwargs)

@@ -1,0 +1,210 @@
+"""Issue 16: the parallel flight SCA across UAVs (tpc.algorithms.jacobi, model §6c): group steps,
+the split separation rows, the monotone acceptance rule, worker and dask independence."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tests.benchmarks.test_bench_check import k4
+from tests.helpers import tiny
+from tpc import model
+from tpc.algorithms.hover import find_hover_points
+from tpc.algorithms.jacobi import group_step, jacobi_sca, uav_groups
+from tpc.algorithms.power import allocate_power
+from tpc.algorithms.sca import block_objective, block_worst_residual, rate_sca
+from tpc.algorithms.segments import flight_sca, use_parallel, use_segments
+from tpc.algorithms.slots import fewest_slots, leg_block
+from tpc.block import Block
+from tpc.clarabel_direct import rate_program
+from tpc.observe import Observer
+from tpc.settings import Settings
+from tpc.steps import solve_step
+from tpc.subproblem import describe_rate_step
+
+
+class Iterates(Observer):
+    def __init__(self):
+        self.seen = []
+
+    def iteration(self, stage, record, q, p):
+        self.seen.append((record, np.array(q), None if p is None else np.array(p)))
+
+
+@pytest.fixture(scope="module")
+def flight():
+    """The flight block of a K = 4, N = 121 layout, its straight-line start and full power."""
+    sc = k4(N=121)
+    st_ = Settings()
+    hp, _ = find_hover_points(sc, st_, Observer())
+    found = fewest_slots(sc, hp.q_h, st_, Observer())
+    return leg_block(sc, hp.q_h, found.m), found.out.q, np.full((sc.K, found.m - 1), sc.p_max_w)
+
+
+@pytest.mark.parametrize("K,n", [(1, 0), (4, 0), (4, 2), (5, 2), (7, 3), (16, 4), (6, 9)])
+def test_uav_groups_partition_the_uavs(K, n):
+    sc = tiny(K=K, N=41)
+    groups = uav_groups(sc, n)
+    flat = np.concatenate(groups)
+    assert sorted(flat.tolist()) == list(range(K))
+    want = K if n <= 0 or n >= K else n
+    assert len(groups) == want
+    sizes = [g.size for g in groups]
+    assert max(sizes) - min(sizes) <= 1
+    assert [g.tolist() for g in groups] == [g.tolist() for g in uav_groups(sc, n)]  # deterministic
+
+
+def test_group_step_holds_the_other_uavs_and_both_backends_agree(flight):
+    """A group step changes only its UAVs; the Clarabel program with the held columns removed and
+    the CVXPY program with them pinned by equalities have the same optimum; the restricted program
+    is smaller than the whole one."""
+    block, q0, p0 = flight
+    st_ = Settings()
+    p = allocate_power(block.scenario, q0, p0)
+    free = np.array([True, False, True, False])
+    desc = describe_rate_step(block, q0, p, st_, free_uavs=free)
+    whole = rate_program(describe_rate_step(block, q0, p, st_))
+    part = rate_program(desc)
+    assert part.A.shape[1] < whole.A.shape[1] and len(part.cones) < len(whole.cones)
+    a = solve_step(desc)
+    b = solve_step(desc, backend="cvxpy")
+    assert a.q is not None and b.q is not None
+    assert np.array_equal(a.q[:, ~free], q0[:, ~free]) and np.allclose(a.p[~free], p[~free], rtol=0, atol=1e-12)
+    assert abs(a.objective - b.objective) <= 1e-5 * max(1.0, abs(a.objective)), (a.objective, b.objective)
+    # a minorise-maximise step in the group's variables: the surrogate is tight at the expansion point
+    assert block_objective(block, a.q, a.p) >= block_objective(block, q0, p) - 1e-9
+
+
+def test_free_uavs_all_is_the_whole_step(flight):
+    block, q0, p0 = flight
+    st_ = Settings()
+    d_all = describe_rate_step(block, q0, p0, st_, free_uavs=np.ones(4, dtype=bool))
+    d = describe_rate_step(block, q0, p0, st_)
+    assert d_all.free is None
+    assert np.array_equal(rate_program(d_all).A.toarray(), rate_program(d).A.toarray())
+    with pytest.raises(ValueError, match="free_uavs"):
+        describe_rate_step(block, q0, p0, st_, free_uavs=np.zeros(4, dtype=bool))
+    with pytest.raises(ValueError, match="free_uavs"):
+        describe_rate_step(block, q0, p0, st_, free_uavs=np.ones(3, dtype=bool))
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_groups_moved_at_once_keep_the_separation(seed):
+    """Hypothesis: on layouts built to make the groups collide (each UAV's BS under a UAV of the
+    other group, pairs across groups starting 22-30 m apart), every group's step taken at once
+    satisfies the linearised separation of every pair and the exact checker."""
+    rng = np.random.default_rng(seed)
+    K, M = 4, 6
+    pos = np.array([[0.0, 0.0], [24.0, 0.0], [0.0, 26.0], [25.0, 27.0]]) + rng.uniform(-2, 2, (4, 2))
+    z = np.full(K, 120.0) + rng.uniform(0, 2, K)
+    bs = [[pos[(k + 1) % K][0], pos[(k + 1) % K][1], 0.0] for k in range(K)]
+    sc = tiny(K=K, N=20, uav_start_m=[[*pos[k], z[k]] for k in range(K)], bs_m=bs)
+    start = sc.uav_start_m.T.copy()
+    q = np.repeat(start[:, :, None], M, axis=2)
+    p = np.full((K, M), sc.p_max_w)
+    block = Block(scenario=sc, M=M, left=start, right=start.copy())
+    st_ = Settings()
+    groups = [np.array([0, 3]), np.array([1, 2])]  # every close pair is split
+    steps = [group_step((block, q, p, st_, g)) for g in groups]
+    assert all(s.q is not None for s in steps)
+    qn, pn = q.copy(), p.copy()
+    for s in steps:
+        qn[:, s.group, :], pn[s.group, :] = s.q, s.p
+    j, k = np.triu_indices(K, 1)
+    db = q[:, k, :] - q[:, j, :]
+    lin = 2.0 * np.einsum("cpm,cpm->pm", db, qn[:, k, :] - qn[:, j, :]) - np.einsum("cpm,cpm->pm", db, db)
+    assert np.all(lin >= sc.d_min_m**2 * (1 - 1e-6))
+    assert np.all(model.min_separation_m(block.with_anchors(qn)) >= sc.d_min_m * (1 - 1e-6))
+    assert block_worst_residual(block, qn, pn) <= st_.check_tol
+
+
+def test_parallel_mode_reaches_the_whole_flight_objective_monotone_and_feasible(flight):
+    block, q0, p0 = flight
+    st_ = Settings(flight_mode="parallel")
+    whole = rate_sca(block, q0, p0, st_, stage="whole", tol=1e-4, max_iter=60, observer=Observer(), power_pass=True)
+    obs = Iterates()
+    par = jacobi_sca(block, q0, p0, st_, stage="par", tol=1e-4, max_iter=60, observer=obs, power_pass=True)
+    f_whole, f_par = block_objective(block, whole.q, whole.p), block_objective(block, par.q, par.p)
+    assert f_par >= f_whole * (1 - 1e-2), (f_par, f_whole)
+    assert len(obs.seen) >= 3
+    for record, q, p in obs.seen:
+        assert block_worst_residual(block, q[:, :, 1:1 + block.M], p) <= st_.check_tol
+    hist = par.objective_history()
+    assert all(b >= a for a, b in zip(hist, hist[1:])), hist
+    first = par.history[1]
+    assert first.groups and "4 groups" in first.groups and first.step_size in (1.0, 0.5, 0.25, None)
+
+
+def test_parallel_bit_identical_for_1_and_2_workers(flight):
+    block, q0, p0 = flight
+    out = []
+    for workers in (1, 2):
+        st_ = Settings(flight_mode="parallel", uav_groups=2, parallel_workers=workers)
+        out.append(jacobi_sca(block, q0, p0, st_, stage="par", tol=1e-4, max_iter=3, observer=Observer(),
+                              power_pass=True))
+    assert np.array_equal(out[0].q, out[1].q) and np.array_equal(out[0].p, out[1].p)
+    assert out[0].objective_history() == out[1].objective_history()
+    assert "2 processes" in out[1].history[1].groups and "serial" in out[0].history[1].groups
+
+
+def test_parallel_on_a_dask_cluster_matches_local(flight):
+    distributed = pytest.importorskip("distributed")
+    block, q0, p0 = flight
+    st_ = Settings(flight_mode="parallel", uav_groups=2)
+    local = jacobi_sca(block, q0, p0, st_, stage="par", tol=1e-4, max_iter=2, observer=Observer(), power_pass=True)
+    with distributed.LocalCluster(host="127.0.0.1", n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        remote = jacobi_sca(block, q0, p0, st_.replace(parallel_scheduler=cluster.scheduler_address), stage="par",
+                            tol=1e-4, max_iter=2, observer=Observer(), power_pass=True)
+    assert np.array_equal(local.q, remote.q) and np.array_equal(local.p, remote.p)
+    assert "dask" in remote.history[1].groups
+
+
+def test_unreachable_parallel_scheduler_is_a_one_line_settings_error(flight):
+    from tpc.errors import SettingsError
+
+    block, q0, p0 = flight
+    st_ = Settings(flight_mode="parallel", parallel_scheduler="tcp://127.0.0.1:1")
+    with pytest.raises(SettingsError) as err:
+        flight_sca(block, q0, p0, st_, stage="x", tol=1e-3, max_iter=1, observer=Observer(), power_pass=True)
+    assert "'parallel_scheduler'" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_flight_mode_parallel_selection(flight):
+    block, q0, p0 = flight
+    par = Settings(flight_mode="parallel")
+    assert use_parallel(block, par) and not use_segments(block, par)
+    assert not use_parallel(block, Settings()) and not use_parallel(block, Settings(flight_mode="auto"))
+    res = flight_sca(block, q0, p0, par, stage="x", tol=1e-3, max_iter=2, observer=Observer(), power_pass=True)
+    assert res.history[1].groups is not None
+    ablation = flight_sca(block, q0, p0, par, stage="x", tol=1e-3, max_iter=2, observer=Observer(), fix_power=True)
+    assert ablation.history[-1].groups is None  # the ablations stay whole-flight steps
+
+
+def test_recording_of_a_parallel_run_shows_the_step_lengths(tmp_path):
+    pytest.importorskip("rerun")
+    from collections import defaultdict
+
+    from tpc.pipeline import solve
+    from tpc.recording import RerunRecorder, read_rrd, stage_slug
+
+    sc = k4(N=81)
+    st_ = Settings(flight_mode="parallel", uav_groups=2, sca_max_iter=3, hover_max_iter=20, hover_candidates=1,
+                   candidate_workers=1, detour_rounds=0, joint_refine=False)
+    path = tmp_path / "par.rrd"
+    with RerunRecorder(sc, path) as rec:
+        sol = solve(sc, st_, rec)
+    assert sol.check.ok
+    loop = sol.stages["flight_sca"].loops[0]
+    its = [r for r in loop.history if r.groups]
+    assert its
+    by = defaultdict(list)
+    for row in read_rrd(path):
+        by[row.entity].append(row)
+    slug = stage_slug(loop.stage)
+    assert len(by[f"plots/{slug}/step_size"]) == sum(r.step_size is not None for r in its)
+    logs = [str(r.data) for r in by[f"logs/{slug}"]]
+    assert sum("2 groups of sizes" in t for t in logs) == len(its)

@@ -1,0 +1,206 @@
+"""Parallel flight SCA across UAVs (issue 16; model §6c): a Jacobi step over groups of UAVs with a
+monotone acceptance rule.
+
+One iteration, from a feasible iterate (q, p):
+
+1. the power pass (:func:`tpc.algorithms.power.allocate_power`) at the current positions, as in
+   every flight step of the default scheme: the expansion point (q, p_bar);
+2. for each group G of UAVs (:func:`uav_groups`), the SCA step of problem (18) in G's positions
+   and amplitudes alone, the other UAVs held at the expansion point
+   (:func:`tpc.steps.solve_rate_step` with ``free_uavs``). The groups' steps are independent
+   convex problems given the expansion point, solved in parallel worker processes or on a dask
+   cluster (:class:`tpc.parallel.TaskRunner`); a separation pair across two groups is split in
+   halves, so all the groups' steps taken at once still satisfy the linearised (3);
+3. the joint point, every group moved at once, is the direction D; along it, positions
+   q + g D_q and amplitudes a + g D_a for g = 1, 1/2, 1/4 (``JACOBI_STEPS``), the first that
+   passes the exact checker and raises the true objective is kept. Each group's surrogate is a
+   concave minoriser of the true objective in that group's variables, tight at the expansion
+   point with the same gradient, so D is an ascent direction (model §6c) and a short enough step
+   always gains;
+4. if no step length gains, the best single group's move alone is kept: it is one
+   minorise-maximise step in that group's variables (the other groups fixed), so it never loses;
+   failing that, the power-pass point.
+
+So every iterate passes the exact checker and the true objective never decreases, exactly. The
+loop stops when an iteration changes the true objective by at most ``tol`` (relative).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from tpc.algorithms.power import allocate_power, polish_power
+from tpc.algorithms.sca import EXTRAPOLATION_MAX, block_objective, block_worst_residual, extrapolate, final_power_pass, min_sep
+from tpc.block import Block
+from tpc.observe import Observer
+from tpc.parallel import TaskRunner
+from tpc.records import IterationRecord, LoopResult, Outcome
+from tpc.scenario import Scenario
+from tpc.settings import Settings
+from tpc.steps import solve_rate_step
+
+#: Step lengths tried along the joint step, in order (step 3 of the module doc).
+JACOBI_STEPS = (1.0, 0.5, 0.25)
+
+
+def uav_groups(scenario: Scenario, n_groups: int) -> list[np.ndarray]:
+    """A partition of the K UAVs into ``n_groups`` groups of near-equal size (0 or >= K: one UAV
+    per group), by recursive median bisection of the UAVs' (start x, start y, BS x, BS y) along
+    the coordinate of widest spread, so UAVs that fly and transmit near each other, whose coupling
+    through interference and separation is strongest, share a group. Deterministic; each group
+    sorted, groups ordered by their first UAV."""
+    K = scenario.K
+    n = K if n_groups <= 0 or n_groups >= K else n_groups
+    pts = np.column_stack([scenario.uav_start_m[:, :2], scenario.bs_m[:, :2]])  # [K, 4]
+
+    def bisect(idx: np.ndarray, parts: int) -> list[np.ndarray]:
+        if parts == 1:
+            return [np.sort(idx)]
+        spread = np.ptp(pts[idx], axis=0)
+        axis = int(np.argmax(spread))
+        order = idx[np.argsort(pts[idx, axis], kind="stable")]
+        left = parts // 2
+        cut = int(round(idx.size * left / parts))
+        return bisect(order[:cut], left) + bisect(order[cut:], parts - left)
+
+    groups = bisect(np.arange(K), n)
+    return sorted(groups, key=lambda g: int(g[0]))
+
+
+@dataclasses.dataclass
+class GroupStep:
+    """What one group's step returned (picklable: it crosses process boundaries)."""
+
+    group: np.ndarray  # [G] UAV indices
+    q: np.ndarray | None  # [3, G, M] the group's new positions, None without a solution
+    p: np.ndarray | None  # [G, M]
+    status: str
+    solve_time_s: float
+    compile_time_s: float
+    solver_iterations: int | None
+    wall_time_s: float
+
+
+def group_step(task: tuple) -> GroupStep:
+    """One group's SCA step at the expansion point (module doc, step 2)."""
+    block, q_bar, p_bar, settings, group = task
+    t0 = time.perf_counter()
+    free = np.zeros(block.scenario.K, dtype=bool)
+    free[group] = True
+    step = solve_rate_step(block, q_bar, p_bar, settings, free_uavs=free)
+    info = step.info
+    q = None if step.q is None else step.q[:, group, :]
+    p = None if step.p is None else step.p[group, :]
+    return GroupStep(group, q, p, info.status, info.solve_time_s, info.compile_time_s, info.solver_iterations,
+                     time.perf_counter() - t0)
+
+
+def _runner(settings: Settings, recording: bool) -> TaskRunner:
+    return TaskRunner(settings.parallel_workers, settings.parallel_scheduler, setting="parallel_scheduler",
+                      preload=("tpc.algorithms.jacobi",), recording=recording)
+
+
+def _moved(q, a, steps: list[GroupStep], only: int | None = None):
+    """The joint displacement (D_q, D_a) of the groups' steps (only group ``only`` if given)."""
+    dq, da = np.zeros_like(q), np.zeros_like(a)
+    for i, s in enumerate(steps):
+        if s.q is None or (only is not None and i != only):
+            continue
+        g = s.group
+        dq[:, g, :] = s.q - q[:, g, :]
+        da[g, :] = np.sqrt(np.clip(s.p, 0.0, None)) - a[g, :]
+    return dq, da
+
+
+def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings, *, stage: str, tol: float,
+               max_iter: int, observer: Observer, polish: bool = False, power_pass: bool = False) -> LoopResult:
+    """The parallel flight SCA (module doc) on ``block`` from a feasible (q0 [3, K, M], p0 [K, M]),
+    over ``settings.uav_groups`` groups solved on ``settings.parallel_workers`` processes (or the
+    dask cluster at ``settings.parallel_scheduler``). Every iterate is exactly feasible and the
+    true objective never decreases; the result does not depend on where the groups ran."""
+    sc = block.scenario
+    q, p = q0.copy(), p0.copy()
+    f = block_objective(block, q, p)
+    groups = uav_groups(sc, settings.uav_groups)
+    hist = [IterationRecord(0, f, None, None, min_sep(q), "initial", True, 0.0, 0.0, 0.0, None)]
+    observer.stage_started(stage, {"free_slots": block.M, "slot_weight": float(np.sum(block.w())),
+                                   "flight_mode": "parallel", "groups": len(groups)})
+    observer.iteration(stage, hist[0], block.with_anchors(q), p)
+    outcome, reason = Outcome.MAX_ITER, f"reached {max_iter} iterations"
+    last_change = np.inf
+    prev: tuple[np.ndarray, np.ndarray] | None = None
+    beta = 1.0
+    runner = _runner(settings, recording=type(observer) is not Observer)
+    it = 0
+    try:
+        for it in range(1, max_iter + 1):
+            t0 = time.perf_counter()
+            q_it, p_it, f_it = q, p, f
+            if settings.extrapolate and prev is not None:  # as rate_sca: a better feasible base point
+                cand = extrapolate(block, q, p, prev, beta, False, False)
+                if cand is not None and block_objective(block, *cand) > f:
+                    q, p = cand
+                    f = block_objective(block, q, p)
+                    beta = min(2.0 * beta, EXTRAPOLATION_MAX)
+                else:
+                    beta = 1.0
+            p_exp = p
+            if power_pass:
+                p_exp = allocate_power(sc, q, p)
+            elif polish and settings.power_polish_steps and last_change <= settings.power_polish_below:
+                p_exp = polish_power(sc, q, p, settings.power_polish_steps)
+            f_exp = block_objective(block, q, p_exp)
+            if not f_exp >= f:  # (cannot happen: both passes only accept gains per slot)
+                p_exp, f_exp = p, f
+            steps = runner.map(group_step, [(block, q, p_exp, settings, g) for g in groups])
+            a = np.sqrt(np.clip(p_exp / sc.p_max_w, 0.0, 1.0)) * np.sqrt(sc.p_max_w)  # sqrt(W)
+            q_new, p_new, f_new, taken, kept = q, p_exp, f_exp, None, "power pass only"
+            solved = [s for s in steps if s.q is not None]
+            if solved:
+                dq, da = _moved(q, a, steps)
+                for g in JACOBI_STEPS:
+                    qc, pc = q + g * dq, np.clip(a + g * da, 0.0, None) ** 2
+                    fc = block_objective(block, qc, pc)
+                    if fc > f_exp and block_worst_residual(block, qc, pc) <= settings.check_tol:
+                        q_new, p_new, f_new, taken, kept = qc, pc, fc, g, f"joint step x {g:g}"
+                        break
+                if taken is None:  # the best single group's move (a minorise-maximise step)
+                    for i, s in enumerate(steps):
+                        if s.q is None:
+                            continue
+                        dq1, da1 = _moved(q, a, steps, only=i)
+                        qc, pc = q + dq1, (a + da1) ** 2
+                        fc = block_objective(block, qc, pc)
+                        if fc > f_new and block_worst_residual(block, qc, pc) <= settings.check_tol:
+                            q_new, p_new, f_new, kept = qc, pc, fc, f"group {i + 1} alone"
+            statuses = sorted({s.status for s in steps})
+            rec = IterationRecord(
+                iteration=it, true_objective=f_new, surrogate_objective=None, slack_m2=None,
+                min_separation_m=min_sep(q_new), solver_status="parallel:" + ",".join(statuses), accepted=True,
+                solve_time_s=float(sum(s.solve_time_s for s in steps)),
+                compile_time_s=float(sum(s.compile_time_s for s in steps)), wall_time_s=time.perf_counter() - t0,
+                solver_iterations=int(sum(s.solver_iterations or 0 for s in steps)), step_size=taken,
+                groups=(f"iteration {it}: {len(groups)} groups of sizes {sorted({g.size for g in groups})} "
+                        f"({runner.where}), {len(solved)}/{len(steps)} solved, kept {kept}"))
+            hist.append(rec)
+            change = abs(f_new - f_it) / max(abs(f_it), 1e-12)
+            last_change = change
+            prev = (q_it, p_it)
+            q, p, f = q_new, p_new, f_new
+            observer.iteration(stage, rec, block.with_anchors(q), p)
+            if not solved:
+                outcome, reason = Outcome.SOLVER_FAILED, f"iteration {it}: no group step solved ({', '.join(statuses)})"
+                break
+            if change <= tol:
+                outcome, reason = Outcome.CONVERGED, f"relative change {change:.2e} <= {tol:g} at iteration {it}"
+                break
+    finally:
+        runner.close()
+    if power_pass:
+        p, f = final_power_pass(block, q, p, f, it, hist, stage, observer)
+    result = LoopResult(stage=stage, outcome=outcome, q=q, p=p, history=hist, reason=reason)
+    observer.stage_finished(stage, outcome.value, {"iterations": result.iterations, "objective": round(f, 6)})
+    return result
