@@ -11,8 +11,13 @@ Sections (each keeps the others' numbers already in issue16.json):
   flight_mode "whole" (the default) against "segments" (red-black, 20 slots, pair pruning);
 - k32: K = 32, N = 401, BSs on one side of the starts (the bench layout's generator), end to end
   with flight_mode "segments";
-- speedup: one flight step, centralised (whole) against the red-black segment schedule on 1 and
-  2 worker processes, K in {8, 16, 32}.
+- speedup: one flight step, centralised (whole) against the red-black segment schedule and the
+  parallel mode (one UAV per group, model §6c) on 1 and 2 worker processes, K in {8, 16, 32};
+- k16_flight_parallel: the K = 16 flight phase to convergence in the parallel mode (2 workers),
+  with one UAV per group and with 2 groups, beside k16_flight's whole-flight run;
+- k16_parallel: the bench layout end to end with flight_mode "parallel";
+- quality: the 20 random layouts of the solution-quality table (replication/bench_quality.py),
+  default against flight_mode "segments" and "parallel", S-bar per layout.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ import numpy as np
 
 from replication.bench import OUT, random_scenario
 from replication.common import REPO
+from tpc.algorithms.jacobi import jacobi_sca
 from tpc.algorithms.sca import rate_sca
 from tpc.algorithms.segments import segment_sca
 from tpc.observe import Observer
@@ -34,7 +40,7 @@ from tpc.algorithms.hover import find_hover_points
 from tpc.algorithms.slots import fewest_slots, leg_block
 from tpc.pipeline import solve
 from tpc.results import versions
-from tpc.storage import jsonable
+from tpc.storage import jsonable, write_text_atomic
 from tpc.settings import Settings
 
 FILE = OUT / "issue16.json"
@@ -50,13 +56,15 @@ def _flight(sc, st: Settings):
 
 def _per_iteration(block, q0, p0, st: Settings, mode: str, iters: int = 3) -> dict:
     """Median wall / solver time per iteration from the 2nd on (power pass in every step)."""
-    fn = rate_sca if mode == "whole" else segment_sca
+    fn = {"whole": rate_sca, "segments": segment_sca, "parallel": jacobi_sca}[mode]
     res = fn(block, q0, p0, st, stage=mode, tol=1e-12, max_iter=iters, observer=Observer(), power_pass=True)
     recs = [r for r in res.history if r.iteration >= 2 and r.solver_status != "power_pass"] or res.history[1:]
     out = {"wall_per_iter_s": float(np.median([r.wall_time_s for r in recs])),
            "solve_per_iter_s": float(np.median([r.solve_time_s for r in recs]))}
     P = block.scenario.K * (block.scenario.K - 1) // 2
-    solves = [1 if mode == "whole" else r.pairs_total // P for r in recs]  # subproblems per iteration
+    n_groups = block.scenario.K if st.uav_groups <= 0 else min(st.uav_groups, block.scenario.K)
+    solves = [1 if mode == "whole" else (n_groups if mode == "parallel" else r.pairs_total // P)
+              for r in recs]  # subproblems per iteration
     out["subproblems_per_iter"] = float(np.median(solves))
     out["ipm_iterations_per_subproblem"] = float(np.sum([r.solver_iterations or 0 for r in recs]) / max(1, sum(solves)))
     if mode != "whole":
@@ -122,8 +130,8 @@ def k32() -> dict:
     return _end_to_end(random_scenario(32, 401, 3, side_m=1200.0), Settings(flight_mode="segments"))
 
 
-#: K of the speed-up table (the issue also asks for K = 32: not run in the time available).
-SPEEDUP_K = (8, 16)
+#: K of the speed-up table.
+SPEEDUP_K = (8, 16, 32)
 
 
 def k16_flight() -> dict:
@@ -167,13 +175,65 @@ def speedup() -> dict:
         for w in (1, 2):
             row[f"red-black/{w}"] = _per_iteration(block, q0, p0, st.replace(segment_schedule="red-black",
                                                                                segment_workers=w), "segments", iters=3)
+            row[f"parallel/{w}"] = _per_iteration(block, q0, p0, st.replace(flight_mode="parallel",
+                                                                              parallel_workers=w), "parallel", iters=3)
         rows.append(row)
         print(f"  speedup K={K}: {row}", flush=True)
     return {"rows": rows}
 
 
+def k16_flight_parallel() -> dict:
+    """As k16_flight, the parallel mode on 2 worker processes: one UAV per group, and 2 groups."""
+    sc, st = k16_layout(), Settings(flight_mode="parallel", parallel_workers=2)
+    block, q0, p0 = _flight(sc, st)
+    runs = {}
+    for name, groups in (("parallel, 16 groups", 0), ("parallel, 2 groups", 2)):
+        rows = []
+        t0 = time.perf_counter()
+
+        class Progress(Observer):
+            def iteration(self, stage, r, q, p):
+                rows.append({"it": r.iteration, "f": r.true_objective, "wall": r.wall_time_s,
+                             "t": time.perf_counter() - t0})
+
+        jacobi_sca(block, q0, p0, st.replace(uav_groups=groups), stage=name, tol=st.sca_tol,
+                   max_iter=st.sca_max_iter, observer=Progress(), power_pass=True)
+        runs[name] = _flight_run(rows, time.perf_counter() - t0)
+        print(f"  k16_flight_parallel {name}: {runs[name]['wall_s']:.0f} s, {runs[name]['objective']:.4f}", flush=True)
+    return {"flight_slots": block.M, "runs": runs}
+
+
+def k16_parallel() -> dict:
+    return _end_to_end(k16_layout(), Settings(flight_mode="parallel"))
+
+
+#: flight modes of the quality section, against the default
+QUALITY_MODES = ("whole", "segments", "parallel")
+
+
+def quality() -> dict:
+    """The 20 layouts of the solution-quality table, solved by the default scheme in each flight
+    mode; S-bar, wall and the checker's verdict per layout and mode."""
+    from replication.bench_quality import LAYOUT_SLOTS, LAYOUTS
+
+    rows = []
+    for K, seed in LAYOUTS:
+        sc = random_scenario(K, LAYOUT_SLOTS, seed)
+        row = {"K": K, "seed": seed}
+        for mode in QUALITY_MODES:
+            t0 = time.perf_counter()
+            sol = solve(sc, Settings(flight_mode=mode))
+            row[mode] = {"sbar": sol.average_sum_rate_bps_hz, "wall_s": time.perf_counter() - t0,
+                         "feasible": bool(sol.check.ok)}
+        print(f"  quality K={K} seed={seed}: " + ", ".join(f"{m} {row[m]['sbar']:.4f} ({row[m]['wall_s']:.0f} s)"
+                                                          for m in QUALITY_MODES), flush=True)
+        rows.append(row)
+    return {"rows": rows}
+
+
 SECTIONS = {"slots": slots, "k16_flight": k16_flight, "k16_whole": k16_whole, "k16_segments": k16_segments,
-            "k32": k32, "speedup": speedup}
+            "k32": k32, "speedup": speedup, "k16_flight_parallel": k16_flight_parallel,
+            "k16_parallel": k16_parallel, "quality": quality}
 
 
 def render_block(data: dict) -> list[str]:
@@ -338,10 +398,13 @@ def main() -> None:
         for name, fn in SECTIONS.items():
             if not only or name in only:
                 print(f"bench_scale: {name}", flush=True)
-                data[name] = fn()
+                result = fn()
+                # re-read: another run of this script may have written other sections meanwhile
+                data = json.loads(FILE.read_text()) if FILE.is_file() else {}
+                data[name] = result
                 data["date"] = date.today().isoformat()
                 data["versions"] = versions()
-                FILE.write_text(json.dumps(jsonable(data), indent=2) + "\n")
+                write_text_atomic(FILE, json.dumps(jsonable(data), indent=2) + "\n")
     write_document(data)
     print("bench_scale: wrote results/bench/issue16.json and BENCHMARKS.md")
 
