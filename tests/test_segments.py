@@ -212,6 +212,19 @@ def test_bench_block_judges_targets_and_survives_a_rerender():
         block = bench_scale.render_block({"k16_whole": dict(run, wall_s=200.0), "k16_segments": seg})
         row = next(line for line in block if line.startswith("| K=16, N=401 end to end <= 60 s"))
         assert want in row, row
+    # the quality row: met only when both new modes are within 0.5% in median S-bar
+    def q_rows(seg, par):
+        return {"rows": [{"K": 4, "seed": i, "whole": {"sbar": 10.0, "wall_s": 1.0, "feasible": True},
+                          "segments": {"sbar": 10.0 * (1 + seg / 100), "wall_s": 1.0, "feasible": True},
+                          "parallel": {"sbar": 10.0 * (1 + par / 100), "wall_s": 2.0, "feasible": True}}
+                         for i in range(3)]}
+    for seg, par, want in ((-0.1, 0.2, "| yes |"), (-0.6, 0.0, "| no |"), (0.0, -0.7, "| no |")):
+        block = bench_scale.render_block({"quality": q_rows(seg, par)})
+        row = next(line for line in block if line.startswith("| 20-layout quality table"))
+        assert want in row, row
+    # the closing paragraph names the default the code has
+    where = bench_scale._where({"k16_whole": dict(run, wall_s=200.0), "k16_parallel": dict(run, sbar=9.0)})
+    assert f'`flight_mode = "{Settings().flight_mode}"`' in where and "-10.00%" in where
     doc = "# Benchmarks\n\ntext\n\n" + "\n".join(bench_scale.render_block({})) + "\n"
     assert bench_scale.carried_block(doc)[1] == bench_scale.BEGIN
     assert bench_scale.BEGIN not in bench_scale.strip(doc) and "text" in bench_scale.strip(doc)
