@@ -208,3 +208,23 @@ def test_recording_of_a_parallel_run_shows_the_step_lengths(tmp_path):
     assert len(by[f"plots/{slug}/step_size"]) == sum(r.step_size is not None for r in its)
     logs = [str(r.data) for r in by[f"logs/{slug}"]]
     assert sum("2 groups of sizes" in t for t in logs) == len(its)
+
+
+def test_parallel_switch_finishes_with_whole_flight_steps(flight):
+    """parallel_switch: once a Jacobi iteration gains at most that much, whole-flight steps finish
+    the loop; the iterates stay feasible and monotone, the iteration numbers run on."""
+    block, q0, p0 = flight
+    st_ = Settings(flight_mode="parallel", parallel_switch=0.05)
+    obs = Iterates()
+    res = jacobi_sca(block, q0, p0, st_, stage="par", tol=1e-4, max_iter=60, observer=obs, power_pass=True)
+    kinds = [(r.groups or "").startswith("whole-flight step") for r in res.history[1:]]
+    assert any(kinds) and not kinds[0]
+    first_whole = kinds.index(True)
+    assert all(kinds[first_whole:])  # once switched, whole-flight steps to the end
+    its = [r.iteration for r in res.history]
+    assert its == sorted(its)
+    hist = res.objective_history()
+    assert all(b >= a for a, b in zip(hist, hist[1:])), hist
+    for record, q, p in obs.seen:
+        assert block_worst_residual(block, q[:, :, 1:1 + block.M], p) <= st_.check_tol
+    assert "whole-flight steps after" in res.reason

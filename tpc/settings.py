@@ -221,6 +221,10 @@ SPECS: dict[str, Spec] = {
         'flight_mode "parallel": worker processes for the groups\' steps (1: this process; inside a '
         "hover-candidate worker of scheme joint always this process). Results do not depend on "
         "the worker count.", 1, 256, unit="processes"),
+    "parallel_switch": _float(
+        'flight_mode "parallel": once a Jacobi iteration changes the true objective by at most this '
+        "(relative), the loop goes on with whole-flight SCA steps from there (0: Jacobi steps to the "
+        "end).", 0.0, 1.0, unit="relative", lo_open=False),
     "parallel_scheduler": Spec(
         str, 'Address of a running dask scheduler (e.g. "tcp://127.0.0.1:8786") on which the '
         'parallel mode solves its groups\' steps; "" = local (parallel_workers).', choices=()),
@@ -275,6 +279,7 @@ class Settings:
     prune_pairs: bool = True
     uav_groups: int = 0
     parallel_workers: int = 1
+    parallel_switch: float = 0.0
     parallel_scheduler: str = ""
 
     def __post_init__(self) -> None:

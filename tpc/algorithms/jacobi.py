@@ -22,7 +22,10 @@ One iteration, from a feasible iterate (q, p):
    failing that, the power-pass point.
 
 So every iterate passes the exact checker and the true objective never decreases, exactly. The
-loop stops when an iteration changes the true objective by at most ``tol`` (relative).
+loop stops when an iteration changes the true objective by at most ``tol`` (relative). With
+``settings.parallel_switch`` > 0, once an iteration changes it by at most that much, the rest of the
+loop is the whole-flight SCA (:func:`tpc.algorithms.sca.rate_sca`) from the current iterate: the
+cheap Jacobi steps take the large early gains, the centralised steps the coordinated tail.
 """
 
 from __future__ import annotations
@@ -33,7 +36,8 @@ import time
 import numpy as np
 
 from tpc.algorithms.power import allocate_power, polish_power
-from tpc.algorithms.sca import EXTRAPOLATION_MAX, block_objective, block_worst_residual, extrapolate, final_power_pass, min_sep
+from tpc.algorithms.sca import (EXTRAPOLATION_MAX, block_objective, block_worst_residual, extrapolate,
+                                final_power_pass, min_sep, rate_sca)
 from tpc.block import Block
 from tpc.observe import Observer
 from tpc.parallel import TaskRunner
@@ -196,6 +200,21 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
                 break
             if change <= tol:
                 outcome, reason = Outcome.CONVERGED, f"relative change {change:.2e} <= {tol:g} at iteration {it}"
+                break
+            if change <= settings.parallel_switch and it < max_iter:
+                finish = rate_sca(block, q, p, settings, stage=stage, tol=tol, max_iter=max_iter - it,
+                                  observer=Observer(), polish=polish, power_pass=power_pass)
+                for r in finish.history[1:]:  # renumbered after the Jacobi iterations, reported as they were
+                    rec = dataclasses.replace(r, iteration=it + r.iteration,
+                                              groups=f"whole-flight step (parallel_switch: change {change:.2e})")
+                    hist.append(rec)
+                    observer.iteration(stage, rec, block.with_anchors(finish.q), finish.p)
+                q, p = finish.q, finish.p
+                f = block_objective(block, q, p)
+                it += finish.iterations
+                outcome, reason = finish.outcome, (f"{finish.reason} (whole-flight steps after {it - finish.iterations} "
+                                                   f"parallel iterations)")
+                power_pass = False  # rate_sca ended with its own power pass
                 break
     finally:
         runner.close()
