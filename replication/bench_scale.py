@@ -184,11 +184,13 @@ def speedup() -> dict:
 
 
 def k16_flight_parallel() -> dict:
-    """As k16_flight, the parallel mode on 2 worker processes: one UAV per group, and 2 groups."""
+    """As k16_flight, the parallel mode on 2 worker processes: one UAV per group, 2 groups, and one
+    UAV per group with whole-flight steps once an iteration gains at most 1e-2 (parallel_switch)."""
     sc, st = k16_layout(), Settings(flight_mode="parallel", parallel_workers=2)
     block, q0, p0 = _flight(sc, st)
     runs = {}
-    for name, groups in (("parallel, 16 groups", 0), ("parallel, 2 groups", 2)):
+    for name, groups, switch in (("parallel, 16 groups", 0, 0.0), ("parallel, 2 groups", 2, 0.0),
+                                 ("parallel, 16 groups, parallel_switch 1e-2", 0, 1e-2)):
         rows = []
         t0 = time.perf_counter()
 
@@ -197,7 +199,7 @@ def k16_flight_parallel() -> dict:
                 rows.append({"it": r.iteration, "f": r.true_objective, "wall": r.wall_time_s,
                              "t": time.perf_counter() - t0})
 
-        jacobi_sca(block, q0, p0, st.replace(uav_groups=groups), stage=name, tol=st.sca_tol,
+        jacobi_sca(block, q0, p0, st.replace(uav_groups=groups, parallel_switch=switch), stage=name, tol=st.sca_tol,
                    max_iter=st.sca_max_iter, observer=Progress(), power_pass=True)
         runs[name] = _flight_run(rows, time.perf_counter() - t0)
         print(f"  k16_flight_parallel {name}: {runs[name]['wall_s']:.0f} s, {runs[name]['objective']:.4f}", flush=True)

@@ -227,4 +227,4 @@ def test_parallel_switch_finishes_with_whole_flight_steps(flight):
     assert all(b >= a for a, b in zip(hist, hist[1:])), hist
     for record, q, p in obs.seen:
         assert block_worst_residual(block, q[:, :, 1:1 + block.M], p) <= st_.check_tol
-    assert "whole-flight steps after" in res.reason
+    assert "parallel iterations and" in res.reason and "whole-flight steps" in res.reason

@@ -211,9 +211,9 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
                     observer.iteration(stage, rec, block.with_anchors(finish.q), finish.p)
                 q, p = finish.q, finish.p
                 f = block_objective(block, q, p)
+                outcome, reason = finish.outcome, (f"{finish.outcome.value} after {it} parallel iterations and "
+                                                   f"{finish.iterations} whole-flight steps ({finish.reason})")
                 it += finish.iterations
-                outcome, reason = finish.outcome, (f"{finish.reason} (whole-flight steps after {it - finish.iterations} "
-                                                   f"parallel iterations)")
                 power_pass = False  # rate_sca ended with its own power pass
                 break
     finally:
