@@ -67,7 +67,7 @@ def _per_iteration(block, q0, p0, st: Settings, mode: str, iters: int = 3) -> di
               for r in recs]  # subproblems per iteration
     out["subproblems_per_iter"] = float(np.median(solves))
     out["ipm_iterations_per_subproblem"] = float(np.sum([r.solver_iterations or 0 for r in recs]) / max(1, sum(solves)))
-    if mode != "whole":
+    if mode == "segments":
         out["kept_pairs_fraction"] = float(np.mean([r.kept_pairs / max(1, r.pairs_total) for r in recs]))
     return out
 
@@ -146,22 +146,25 @@ def k16_flight() -> dict:
     for name, fn, s, extra in (("whole", rate_sca, st, {"polish": True}),
                                ("segments-20", segment_sca, st.replace(segment_slots=20), {}),
                                ("segments-40", segment_sca, st.replace(segment_slots=40), {})):
-        rows = []
-        t0 = time.perf_counter()
-
-        class Progress(Observer):
-            def iteration(self, stage, r, q, p):
-                rows.append({"it": r.iteration, "f": r.true_objective, "wall": r.wall_time_s,
-                             "t": time.perf_counter() - t0})
-
-        fn(block, q0, p0, s, stage=name, tol=st.sca_tol, max_iter=st.sca_max_iter, observer=Progress(),
-           power_pass=True, **extra)
-        runs[name] = _flight_run(rows, time.perf_counter() - t0)
-        print(f"  k16_flight {name}: {runs[name]}", flush=True)
+        runs[name] = _flight_run(fn, block, q0, p0, s, name, **extra)
+        print(f"  k16_flight {name}: {runs[name]['wall_s']:.0f} s, {runs[name]['objective']:.4f}", flush=True)
     return {"flight_slots": block.M, "runs": runs}
 
 
-def _flight_run(rows: list[dict], total_s: float) -> dict:
+def _flight_run(fn, block, q0, p0, st: Settings, name: str, **extra) -> dict:
+    """One flight loop from (q0, p0) to convergence (sca_tol), power pass in every step: wall,
+    final objective, iterations, and the objective and elapsed time after every iteration."""
+    rows = []
+    t0 = time.perf_counter()
+
+    class Progress(Observer):
+        def iteration(self, stage, r, q, p):
+            rows.append({"it": r.iteration, "f": r.true_objective, "wall": r.wall_time_s,
+                         "t": time.perf_counter() - t0})
+
+    fn(block, q0, p0, st, stage=name, tol=st.sca_tol, max_iter=st.sca_max_iter, observer=Progress(),
+       power_pass=True, **extra)
+    total_s = time.perf_counter() - t0
     return {"wall_s": total_s, "objective": rows[-1]["f"], "iterations": max(r["it"] for r in rows),
             "progress": rows}
 
@@ -191,17 +194,7 @@ def k16_flight_parallel() -> dict:
     runs = {}
     for name, groups, switch in (("parallel, 16 groups", 0, 0.0), ("parallel, 2 groups", 2, 0.0),
                                  ("parallel, 16 groups, parallel_switch 1e-2", 0, 1e-2)):
-        rows = []
-        t0 = time.perf_counter()
-
-        class Progress(Observer):
-            def iteration(self, stage, r, q, p):
-                rows.append({"it": r.iteration, "f": r.true_objective, "wall": r.wall_time_s,
-                             "t": time.perf_counter() - t0})
-
-        jacobi_sca(block, q0, p0, st.replace(uav_groups=groups, parallel_switch=switch), stage=name, tol=st.sca_tol,
-                   max_iter=st.sca_max_iter, observer=Progress(), power_pass=True)
-        runs[name] = _flight_run(rows, time.perf_counter() - t0)
+        runs[name] = _flight_run(jacobi_sca, block, q0, p0, st.replace(uav_groups=groups, parallel_switch=switch), name)
         print(f"  k16_flight_parallel {name}: {runs[name]['wall_s']:.0f} s, {runs[name]['objective']:.4f}", flush=True)
     return {"flight_slots": block.M, "runs": runs}
 

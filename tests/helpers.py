@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tpc.observe import Observer
 from tpc.scenario import Scenario, load_scenario
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -76,3 +77,28 @@ gain_1m_db = -50.0
 uav_start_m = {uav_start_m}
 bs_m = {bs_m}
 """
+
+
+class Iterates(Observer):
+    """An observer that keeps every iteration's record and point: (record, q with anchors, p)."""
+
+    def __init__(self):
+        self.seen = []
+
+    def iteration(self, stage, record, q, p):
+        self.seen.append((record, np.array(q), None if p is None else np.array(p)))
+
+
+def k4_flight(N: int = 121):
+    """The flight block of the K = 4 benchmark layout (N slots), its straight-line start from
+    the slot search and full power: (block, q0 [3, K, M], p0 [K, M])."""
+    from tests.benchmarks.test_bench_check import k4
+    from tpc.algorithms.hover import find_hover_points
+    from tpc.algorithms.slots import fewest_slots, leg_block
+    from tpc.settings import Settings
+
+    sc = k4(N=N)
+    st_ = Settings()
+    hp, _ = find_hover_points(sc, st_, Observer())
+    found = fewest_slots(sc, hp.q_h, st_, Observer())
+    return leg_block(sc, hp.q_h, found.m), found.out.q, np.full((sc.K, found.m - 1), sc.p_max_w)

@@ -9,14 +9,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tests.benchmarks.test_bench_check import k4
-from tests.helpers import tiny
+from tests.helpers import Iterates, k4_flight, tiny
 from tpc import model
-from tpc.algorithms.hover import find_hover_points
 from tpc.algorithms.jacobi import group_step, jacobi_sca, uav_groups
 from tpc.algorithms.power import allocate_power
 from tpc.algorithms.sca import block_objective, block_worst_residual, rate_sca
 from tpc.algorithms.segments import flight_sca, use_parallel, use_segments
-from tpc.algorithms.slots import fewest_slots, leg_block
 from tpc.block import Block
 from tpc.clarabel_direct import rate_program
 from tpc.observe import Observer
@@ -25,22 +23,10 @@ from tpc.steps import solve_step
 from tpc.subproblem import describe_rate_step
 
 
-class Iterates(Observer):
-    def __init__(self):
-        self.seen = []
-
-    def iteration(self, stage, record, q, p):
-        self.seen.append((record, np.array(q), None if p is None else np.array(p)))
-
-
 @pytest.fixture(scope="module")
 def flight():
     """The flight block of a K = 4, N = 121 layout, its straight-line start and full power."""
-    sc = k4(N=121)
-    st_ = Settings()
-    hp, _ = find_hover_points(sc, st_, Observer())
-    found = fewest_slots(sc, hp.q_h, st_, Observer())
-    return leg_block(sc, hp.q_h, found.m), found.out.q, np.full((sc.K, found.m - 1), sc.p_max_w)
+    return k4_flight(121)
 
 
 @pytest.mark.parametrize("K,n", [(1, 0), (4, 0), (4, 2), (5, 2), (7, 3), (16, 4), (6, 9)])

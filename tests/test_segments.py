@@ -10,34 +10,19 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tests.benchmarks.test_bench_check import k4
-from tests.helpers import tiny
+from tests.helpers import Iterates, k4_flight, tiny
 from tpc.algorithms.pairs import prune_pairs, slot_distance_bound_m
 from tpc.algorithms.sca import block_objective, block_worst_residual, rate_sca
 from tpc.algorithms.segments import flight_sca, segment_bounds, segment_sca, segment_step, sub_block, use_segments
 from tpc.block import Block
 from tpc.observe import Observer
-from tpc.algorithms.hover import find_hover_points
-from tpc.algorithms.slots import fewest_slots, leg_block
 from tpc.settings import Settings
-
-
-class Iterates(Observer):
-    def __init__(self):
-        self.seen = []
-
-    def iteration(self, stage, record, q, p):
-        self.seen.append((record, np.array(q), None if p is None else np.array(p)))
 
 
 @pytest.fixture(scope="module")
 def flight():
     """The flight block of a K = 4, N = 121 layout, its straight-line start and full power."""
-    sc = k4(N=121)
-    st_ = Settings()
-    hp, _ = find_hover_points(sc, st_, Observer())
-    found = fewest_slots(sc, hp.q_h, st_, Observer())
-    m, out = found.m, found.out
-    return leg_block(sc, hp.q_h, m), out.q, np.full((sc.K, m - 1), sc.p_max_w)
+    return k4_flight(121)
 
 
 @pytest.mark.parametrize("M,size,offset", [(1, 5, 0), (7, 3, 0), (40, 20, 10), (41, 20, 10), (20, 20, 0), (9, 4, 2)])

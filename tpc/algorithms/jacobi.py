@@ -37,7 +37,7 @@ import numpy as np
 
 from tpc.algorithms.power import allocate_power, polish_power
 from tpc.algorithms.sca import (EXTRAPOLATION_MAX, block_objective, block_worst_residual, extrapolate,
-                                final_power_pass, min_sep, rate_sca)
+                                finish_loop, min_sep, rate_sca)
 from tpc.block import Block
 from tpc.observe import Observer
 from tpc.parallel import TaskRunner
@@ -218,8 +218,4 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
                 break
     finally:
         runner.close()
-    if power_pass:
-        p, f = final_power_pass(block, q, p, f, it, hist, stage, observer)
-    result = LoopResult(stage=stage, outcome=outcome, q=q, p=p, history=hist, reason=reason)
-    observer.stage_finished(stage, outcome.value, {"iterations": result.iterations, "objective": round(f, 6)})
-    return result
+    return finish_loop(block, q, p, f, it, hist, stage, observer, outcome, reason, power_pass)

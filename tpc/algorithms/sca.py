@@ -77,6 +77,17 @@ def final_power_pass(block: Block, q: np.ndarray, p: np.ndarray, f: float, it: i
     return pn, fn
 
 
+def finish_loop(block: Block, q: np.ndarray, p: np.ndarray | None, f: float, it: int, hist: list[IterationRecord],
+                stage: str, observer: Observer, outcome: Outcome, reason: str, power_pass: bool) -> LoopResult:
+    """The end every rate loop shares: the final power pass (with ``power_pass``), the
+    LoopResult and the observer's stage_finished."""
+    if power_pass:
+        p, f = final_power_pass(block, q, p, f, it, hist, stage, observer)
+    result = LoopResult(stage=stage, outcome=outcome, q=q, p=p, history=hist, reason=reason)
+    observer.stage_finished(stage, outcome.value, {"iterations": result.iterations, "objective": round(f, 6)})
+    return result
+
+
 #: Largest extrapolation factor beta (doubled after each successful extrapolation, reset to 1).
 EXTRAPOLATION_MAX = 8.0
 
@@ -217,11 +228,7 @@ def rate_sca(
         if change <= tol:
             outcome, reason = Outcome.CONVERGED, f"relative change {change:.2e} <= {tol:g} at iteration {it}"
             break
-    if power_pass and not fix_power:
-        p, f = final_power_pass(block, q, p, f, it, hist, stage, observer)
-    result = LoopResult(stage=stage, outcome=outcome, q=q, p=p, history=hist, reason=reason)
-    observer.stage_finished(stage, outcome.value, {"iterations": result.iterations, "objective": round(f, 6)})
-    return result
+    return finish_loop(block, q, p, f, it, hist, stage, observer, outcome, reason, power_pass and not fix_power)
 
 
 def symmetry_breaking_offsets(block: Block) -> np.ndarray:

@@ -35,7 +35,7 @@ import numpy as np
 from tpc.algorithms.jacobi import jacobi_sca
 from tpc.algorithms.pairs import prune_pairs
 from tpc.algorithms.power import allocate_power, polish_power
-from tpc.algorithms.sca import block_objective, block_worst_residual, final_power_pass, min_sep, rate_sca
+from tpc.algorithms.sca import block_objective, block_worst_residual, finish_loop, min_sep, rate_sca
 from tpc.block import Block
 from tpc.errors import SettingsError
 from tpc.observe import Observer
@@ -201,11 +201,7 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
                 break
     finally:
         runner.close()
-    if power_pass:
-        p, f = final_power_pass(block, q, p, f, it, hist, stage, observer)
-    result = LoopResult(stage=stage, outcome=outcome, q=q, p=p, history=hist, reason=reason)
-    observer.stage_finished(stage, outcome.value, {"iterations": result.iterations, "objective": round(f, 6)})
-    return result
+    return finish_loop(block, q, p, f, it, hist, stage, observer, outcome, reason, power_pass)
 
 
 def use_segments(block: Block, settings: Settings) -> bool:
