@@ -376,6 +376,7 @@ def _clarabel_solve(prog: ConeProgram, opts: AttemptOptions) -> object:
     solver_opts.tol_gap_abs = opts.tol
     solver_opts.tol_gap_rel = opts.tol
     solver_opts.tol_feas = opts.tol
+    solver_opts.equilibrate_enable = opts.equilibrate
     with native_call() as stop:  # Ctrl-C / SIGTERM stop the solve after one IPM iteration
         solver = clarabel.DefaultSolver(prog.P, prog.c, prog.A, prog.b, prog.cones, solver_opts)
         if stop is not None:

@@ -40,16 +40,21 @@ STATUS_POLICY: dict[str, str] = {
     "unbounded_inaccurate": "retry",
 }
 
-#: The attempts, in order: Clarabel as configured; Clarabel with 4x the iterations and 100x looser
-#: tolerances; SCS (a first-order method, robust but less accurate: its point usually needs the
-#: exact checker's blessing, which the SCA loops ask for anyway).
-SOLVE_ATTEMPTS = ("clarabel", "clarabel-relaxed", "scs")
+#: The attempts, in order: Clarabel as configured; Clarabel without its Ruiz equilibration (a
+#: group step of the parallel mode can hold a BS's rate cone whose only variable terms are a far
+#: UAV's tiny ones, and the equilibrated program then stalls with InsufficientProgress while the
+#: unscaled one solves; measured on the K = 8 bench layout); Clarabel with 4x the iterations and
+#: 100x looser tolerances; SCS (a first-order method, robust but less accurate: its point usually
+#: needs the exact checker's blessing, which the SCA loops ask for anyway).
+SOLVE_ATTEMPTS = ("clarabel", "clarabel-unequilibrated", "clarabel-relaxed", "scs")
 
 
 def attempt_options(attempt: str, settings: Settings) -> AttemptOptions:
     """The one definition of what each entry of :data:`SOLVE_ATTEMPTS` asks of its solver."""
     if attempt == "clarabel":
         return AttemptOptions("clarabel", settings.solver_tol, settings.solver_max_iter)
+    if attempt == "clarabel-unequilibrated":
+        return AttemptOptions("clarabel", settings.solver_tol, settings.solver_max_iter, equilibrate=False)
     if attempt == "clarabel-relaxed":
         return AttemptOptions("clarabel", min(1e-4, settings.solver_tol * 100), 4 * settings.solver_max_iter)
     if attempt == "scs":

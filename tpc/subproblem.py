@@ -435,12 +435,13 @@ def describe_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> Fp
 
 @dataclasses.dataclass(frozen=True)
 class AttemptOptions:
-    """Solver options of one attempt: Clarabel's ``tol_gap_abs = tol_gap_rel = tol_feas = tol`` and
-    ``max_iter``, or SCS's ``eps_abs = eps_rel = tol`` and ``max_iters``."""
+    """Solver options of one attempt: Clarabel's ``tol_gap_abs = tol_gap_rel = tol_feas = tol``,
+    ``max_iter`` and ``equilibrate_enable``, or SCS's ``eps_abs = eps_rel = tol`` and ``max_iters``."""
 
     solver: str  # "clarabel" or "scs"
     tol: float
     max_iter: int
+    equilibrate: bool = True  # Clarabel's equilibrate_enable
 
 
 @dataclasses.dataclass

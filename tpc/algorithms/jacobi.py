@@ -86,6 +86,7 @@ class GroupStep:
     compile_time_s: float
     solver_iterations: int | None
     wall_time_s: float
+    retries: list = dataclasses.field(default_factory=list)  # failed attempts before the used one
 
 
 def group_step(task: tuple) -> GroupStep:
@@ -99,7 +100,7 @@ def group_step(task: tuple) -> GroupStep:
     q = None if step.q is None else step.q[:, group, :]
     p = None if step.p is None else step.p[group, :]
     return GroupStep(group, q, p, info.status, info.solve_time_s, info.compile_time_s, info.solver_iterations,
-                     time.perf_counter() - t0)
+                     time.perf_counter() - t0, [dict(r, group=str(group.tolist())) for r in info.retries])
 
 
 def _runner(settings: Settings, recording: bool) -> TaskRunner:
@@ -187,6 +188,7 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
                 solve_time_s=float(sum(s.solve_time_s for s in steps)),
                 compile_time_s=float(sum(s.compile_time_s for s in steps)), wall_time_s=time.perf_counter() - t0,
                 solver_iterations=int(sum(s.solver_iterations or 0 for s in steps)), step_size=taken,
+                retries=[r for s in steps for r in s.retries],
                 groups=(f"iteration {it}: {len(groups)} groups of sizes {sorted({g.size for g in groups})} "
                         f"({runner.where}), {len(solved)}/{len(steps)} solved, kept {kept}"))
             hist.append(rec)
