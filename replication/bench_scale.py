@@ -103,6 +103,12 @@ def slots() -> dict:
     return out
 
 
+def _peak_rss_mib() -> float:
+    """The largest resident set of this process or of any finished child (the hover-candidate
+    workers), MiB."""
+    return max(resource.getrusage(who).ru_maxrss for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)) / 1024.0
+
+
 def _end_to_end(sc, st: Settings) -> dict:
     t0 = time.perf_counter()
     sol = solve(sc, st)
@@ -110,7 +116,7 @@ def _end_to_end(sc, st: Settings) -> dict:
     return {"wall_s": wall, "sbar": sol.average_sum_rate_bps_hz, "m": sol.m, "feasible": bool(sol.check.ok),
             "stage_wall_s": {k: v.wall_time_s for k, v in sol.stages.items()},
             "flight_iterations": [lp.iterations for lp in sol.stages["flight_sca"].loops],
-            "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            "peak_rss_mib": _peak_rss_mib(),
             "settings": {k: v for k, v in st.to_dict().items() if Settings().to_dict()[k] != v}}
 
 
@@ -126,9 +132,35 @@ def k16_segments() -> dict:
     return _end_to_end(k16_layout(), Settings(flight_mode="segments"))
 
 
-def k32() -> dict:
+#: Wall-clock budget of the K = 32 run (s): past it the run is stopped and recorded as such.
+K32_BUDGET_S = 2400.0
+
+
+def k32_run() -> dict:
     """K = 32 end to end in the parallel mode (the cheapest step at this K, speed-up table)."""
     return _end_to_end(random_scenario(32, 401, 3, side_m=1200.0), Settings(flight_mode="parallel"))
+
+
+def k32() -> dict:
+    """:func:`k32_run` in a child process, stopped after ``K32_BUDGET_S``; then only that is
+    recorded (``timed_out_s``)."""
+    import os
+    import signal
+    import subprocess
+
+    cmd = [sys.executable, "-c", "import json, replication.bench_scale as b; "
+           "print(json.dumps(b.jsonable(b.k32_run())))"]
+    # its own session, so that a stop also reaches the hover-candidate workers it starts
+    child = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        out, _ = child.communicate(timeout=K32_BUDGET_S)
+    except subprocess.TimeoutExpired:
+        os.killpg(child.pid, signal.SIGKILL)
+        child.communicate()
+        return {"timed_out_s": K32_BUDGET_S, "settings": {"flight_mode": "parallel"}}
+    if child.returncode != 0:
+        raise RuntimeError(f"bench_scale k32: the run failed (exit {child.returncode})")
+    return json.loads(out.strip().splitlines()[-1])
 
 
 #: K of the speed-up table.
@@ -282,7 +314,11 @@ def render_block(data: dict) -> list[str]:
         L.append(f"| time per flight iteration ~ slots^b, b <= 1.05 with segments (4 slot counts) | "
                  + ", ".join(f"{k}: {v:.2f}" for k, v in e.items()) + f" | {'yes' if seg <= 1.05 else 'no'} | "
                  + ("" if seg <= 1.05 else _slots_reason(sl, seg)) + " |")
-    if k32_:
+    if k32_ and "timed_out_s" in k32_:
+        L.append(f"| K=32, N=401 end to end <= 120 s, <= 4 GiB | {k32_['settings']['flight_mode']}: not finished "
+                 f"within {k32_['timed_out_s']:.0f} s (stopped) | no | at least {k32_['timed_out_s'] / 120.0:.0f}x "
+                 "the time; see the speed-up table for the cost of one flight iteration at K = 32 |")
+    elif k32_:
         met = k32_["wall_s"] <= 120.0 and k32_["peak_rss_mib"] <= 4096.0
         mode = k32_.get("settings", {}).get("flight_mode", "whole")
         L.append(f"| K=32, N=401 end to end <= 120 s, <= 4 GiB | {mode}: {k32_['wall_s']:.0f} s, "
@@ -373,7 +409,8 @@ def render_block(data: dict) -> list[str]:
                      f"{s.get('ipm_iterations_per_subproblem', float('nan')):.0f} | {100 * s['kept_pairs_fraction']:.0f}% |")
         L += ["", "Fitted exponents b (time ~ slots^b): " + ", ".join(f"{k} {v:.2f}" for k, v in sl["exponents"].items()) + "."]
     e2e = [(n, r) for n, r in (("whole", kw), ("segments (red-black, 20 slots)", ks), ("parallel", kp),
-                               (f"K=32 {(k32_ or {}).get('settings', {}).get('flight_mode', '')}", k32_)) if r]
+                               (f"K=32 {(k32_ or {}).get('settings', {}).get('flight_mode', '')}", k32_))
+           if r and "wall_s" in r]
     if e2e:
         L += ["", "### End to end, stage by stage (s): K = 16, N = 401 bench layout (and K = 32 where run)", "",
               "| mode | wall | hover | fewest slots | candidates (parallel) | chosen: flight SCA | chosen: refine | S-bar | peak RSS (MiB) |",
