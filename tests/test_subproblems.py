@@ -302,3 +302,24 @@ def test_no_pairs_builds_no_separation_rows(backend):
     assert fpp.ok and fpp.slack.shape == (0, M) and fpp.objective == 0.0
     rate = solve_step(describe_rate_step(block, q_bar, np.full((3, M), 0.5), TIGHT), backend=backend)
     assert rate.ok and rate.objective > 0.0
+
+
+@pytest.mark.parametrize("backend", ["clarabel", "cvxpy"])
+def test_unequilibrated_attempt_reaches_the_same_optimum(backend):
+    """The second attempt of the policy (Clarabel without equilibration, tpc.steps) is the same
+    program: on flight-k4 and a group step of it, both backends agree with the first attempt."""
+    from tpc import clarabel_direct, convex
+    from tpc.steps import SOLVE_ATTEMPTS, attempt_options
+
+    ST = Settings()
+    assert SOLVE_ATTEMPTS[1] == "clarabel-unequilibrated"
+    opts = attempt_options("clarabel-unequilibrated", ST)
+    assert not opts.equilibrate and attempt_options("clarabel", ST).equilibrate
+    solve = (clarabel_direct if backend == "clarabel" else convex).solve_attempt
+    base = _flight(4, ST, M=4)
+    for desc in (base, describe_rate_step(base.block, base.x_bar * base.scaled.L, np.full((4, 4), 0.5), ST,
+                                          free_uavs=np.array([True, False, False, True]))):
+        a = solve(dataclasses.replace(desc, cache={}), attempt_options("clarabel", ST))
+        b = solve(dataclasses.replace(desc, cache={}), opts)
+        assert a.status == "optimal" and b.status == "optimal", (a.status, b.status)
+        assert b.objective == pytest.approx(a.objective, rel=OBJ_RTOL_DEFAULT, abs=1e-9)
