@@ -35,8 +35,9 @@ test: $(STAMP) ## run the whole test suite (property tests derandomised; no timi
 test-fast: $(STAMP) ## the test suite without the slow end-to-end tests
 	$(BIN)/python -m pytest -p no:cacheprovider -m "not slow and not scaling and not bench"
 
-bench-scaling: $(STAMP) ## the scaling grid and the K=16 run as pytest-benchmarks (not in make test), timed
+bench-scaling: $(STAMP) ## the scaling grid, the K=16 run and the speed-up table as pytest-benchmarks, then the issue-16 scale measurements into BENCHMARKS.md (hours on 2 cores; not in make test)
 	mkdir -p results/bench && $(BIN)/python -m pytest -p no:cacheprovider -m scaling tests/benchmarks --benchmark-enable --benchmark-json results/bench/pytest-scaling.json
+	$(BIN)/python -m replication.bench_scale
 
 bench: $(STAMP) ## the timing asserts (pytest -m bench), then the full benchmarks (overhead, pipeline vs full horizon, scaling, K=16): results/bench/, BENCHMARKS.md
 	$(BIN)/python -m pytest -p no:cacheprovider -m bench tests/benchmarks
