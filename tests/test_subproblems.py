@@ -323,3 +323,28 @@ def test_unequilibrated_attempt_reaches_the_same_optimum(backend):
         b = solve(dataclasses.replace(desc, cache={}), opts)
         assert a.status == "optimal" and b.status == "optimal", (a.status, b.status)
         assert b.objective == pytest.approx(a.objective, rel=OBJ_RTOL_DEFAULT, abs=1e-9)
+
+
+def test_clarabel_always_uses_the_single_threaded_kkt_solver(monkeypatch):
+    """Clarabel's "auto" KKT solver picks faer (a rayon thread pool) on large programs, and a
+    worker forked after that deadlocks in its first large factorisation; both backends pin QDLDL."""
+    import clarabel
+
+    from tpc import clarabel_direct, convex
+    from tpc.steps import attempt_options
+    from tpc.subproblem import CLARABEL_LINEAR_SOLVER
+
+    assert CLARABEL_LINEAR_SOLVER == "qdldl"
+    seen = []
+    real = clarabel.DefaultSolver
+
+    def spy(P, c, A, b, cones, opts):
+        seen.append(opts.direct_solve_method)
+        return real(P, c, A, b, cones, opts)
+
+    monkeypatch.setattr(clarabel, "DefaultSolver", spy)
+    desc = _flight(2, Settings(), M=3)
+    assert clarabel_direct.solve_attempt(desc, attempt_options("clarabel", Settings())).status == "optimal"
+    assert convex.solve_attempt(dataclasses.replace(desc, cache={}), attempt_options("clarabel", Settings())).status \
+        == "optimal"
+    assert seen and set(seen) == {"qdldl"}, seen

@@ -20,7 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from tpc.interrupt import native_call
-from tpc.subproblem import Attempt, AttemptOptions, Description, FppStep, RateStep, Scaled, Separation
+from tpc.subproblem import CLARABEL_LINEAR_SOLVER, Attempt, AttemptOptions, Description, FppStep, RateStep, Scaled, Separation
 
 #: Clarabel's raw statuses in CVXPY's names, so :data:`tpc.steps.STATUS_POLICY` applies to both.
 STATUS_NAMES = {
@@ -377,6 +377,7 @@ def _clarabel_solve(prog: ConeProgram, opts: AttemptOptions) -> object:
     solver_opts.tol_gap_rel = opts.tol
     solver_opts.tol_feas = opts.tol
     solver_opts.equilibrate_enable = opts.equilibrate
+    solver_opts.direct_solve_method = CLARABEL_LINEAR_SOLVER
     with native_call() as stop:  # Ctrl-C / SIGTERM stop the solve after one IPM iteration
         solver = clarabel.DefaultSolver(prog.P, prog.c, prog.A, prog.b, prog.cones, solver_opts)
         if stop is not None:

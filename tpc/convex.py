@@ -24,7 +24,7 @@ import warnings
 import cvxpy as cp
 import numpy as np
 
-from tpc.subproblem import Attempt, AttemptOptions, Description, FppStep, RateStep, Scaled, Separation
+from tpc.subproblem import CLARABEL_LINEAR_SOLVER, Attempt, AttemptOptions, Description, FppStep, RateStep, Scaled, Separation
 
 
 # ---- NumPy reference of the surrogate (model §4), SI units ---------------------------------------
@@ -267,7 +267,8 @@ def solve_attempt(desc: Description, opts: AttemptOptions) -> Attempt:
                 problem.solve(solver=cp.SCS, eps_abs=opts.tol, eps_rel=opts.tol, max_iters=opts.max_iter)
             else:
                 problem.solve(solver=cp.CLARABEL, tol_gap_abs=opts.tol, tol_gap_rel=opts.tol, tol_feas=opts.tol,
-                              max_iter=opts.max_iter, equilibrate_enable=opts.equilibrate)
+                              max_iter=opts.max_iter, equilibrate_enable=opts.equilibrate,
+                              direct_solve_method=CLARABEL_LINEAR_SOLVER)
         status, detail = str(problem.status), ""
     except cp.error.SolverError as exc:  # the solver raised, or returned no usable status
         status, detail = "solver_error", (str(exc).splitlines()[0] if str(exc) else type(exc).__name__)

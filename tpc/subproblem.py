@@ -433,6 +433,15 @@ def describe_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> Fp
 # ---- what a backend is asked and answers ------------------------------------------------------
 
 
+#: Clarabel's KKT solver in both backends, fixed. Its default "auto" picks faer's supernodal LDL on large programs,
+#: which runs on a rayon thread pool; a worker process forked after that (the hover candidates,
+#: the red-black segments, the parallel mode's groups) inherits the pool's state without its
+#: threads and waits for them forever inside its first large factorisation (seen at K = 32:
+#: gdb shows the child in rayon_core::latch::LockLatch::wait_and_reset under
+#: faer::sparse::linalg::cholesky). QDLDL is single-threaded and deterministic.
+CLARABEL_LINEAR_SOLVER = "qdldl"
+
+
 @dataclasses.dataclass(frozen=True)
 class AttemptOptions:
     """Solver options of one attempt: Clarabel's ``tol_gap_abs = tol_gap_rel = tol_feas = tol``,
