@@ -220,10 +220,12 @@ def speedup() -> dict:
 
 def k16_flight_parallel() -> dict:
     """As k16_flight, the parallel mode on 2 worker processes: one UAV per group, 2 groups, and one
-    UAV per group with whole-flight steps once an iteration gains at most 1e-2 (parallel_switch)."""
+    UAV per group with whole-flight steps once an iteration gains at most 1e-2 (parallel_switch);
+    and the whole-flight SCA again in the same run, for the walls side by side."""
     sc, st = k16_layout(), Settings(flight_mode="parallel", parallel_workers=2)
     block, q0, p0 = _flight(sc, st)
-    runs = {}
+    runs = {"whole (same run)": _flight_run(rate_sca, block, q0, p0, st.replace(flight_mode="whole"), "whole",
+                                            polish=True)}
     for name, groups, switch in (("parallel, 16 groups", 0, 0.0), ("parallel, 2 groups", 2, 0.0),
                                  ("parallel, 16 groups, parallel_switch 1e-2", 0, 1e-2)):
         runs[name] = _flight_run(jacobi_sca, block, q0, p0, st.replace(uav_groups=groups, parallel_switch=switch), name)
@@ -387,12 +389,18 @@ def render_block(data: dict) -> list[str]:
         runs = dict(kf["runs"], **(kfp["runs"] if kfp else {}))
         L += ["", f"### K = 16 bench layout, flight phase only ({kf['flight_slots']} slots, the pipeline's flight "
               "block with the hover point fixed, power pass in every step), same start, to convergence", "",
-              "Parallel runs on 2 worker processes.", "",
-              "| method | wall (s) | iterations / sweeps | final objective (block sum) | vs whole |", "|---|---|---|---|---|"]
+              "Parallel runs on 2 worker processes. The segment rows and the first whole row are one run "
+              "(k16_flight), the parallel rows another (k16_flight_parallel); walls compare within a run "
+              "(last column: the run's whole-flight wall over the row's).", "",
+              "| method | wall (s) | iterations / sweeps | final objective (block sum) | vs whole | whole wall / wall (same run) |",
+              "|---|---|---|---|---|---|"]
         base = runs["whole"]["objective"]
+        same = (kfp or {}).get("runs", {}).get("whole (same run)")
         for name, r in runs.items():
+            ref = same if (kfp and name in kfp["runs"]) else kf["runs"]["whole"]
+            ratio = f"{ref['wall_s'] / r['wall_s']:.2f}x" if ref else ""
             L.append(f"| {name} | {r['wall_s']:.0f} | {r['iterations']} | {r['objective']:.4f} | "
-                     f"{_pct(r['objective'], base):+.2f}% |")
+                     f"{_pct(r['objective'], base):+.2f}% | {ratio} |")
     if sl:
         L += ["", "### Time per flight iteration against flight slots", "",
               "Every segment solved in every sweep (segment_skip_quiet = false); one layout per slot count "
