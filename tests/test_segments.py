@@ -13,7 +13,8 @@ from tests.benchmarks.test_bench_check import k4
 from tests.helpers import Iterates, k4_flight, tiny
 from tpc.algorithms.pairs import prune_pairs, slot_distance_bound_m
 from tpc.algorithms.sca import block_objective, block_worst_residual, rate_sca
-from tpc.algorithms.segments import flight_sca, segment_bounds, segment_sca, segment_step, sub_block, use_segments
+from tpc.algorithms.segments import (flight_sca, segment_bounds, segment_sca, segment_step, sub_block, use_parallel,
+                                     use_segments)
 from tpc.block import Block
 from tpc.observe import Observer
 from tpc.settings import Settings
@@ -79,14 +80,24 @@ def test_red_black_on_a_dask_cluster_matches_local(flight):
 
 
 def test_flight_mode_selection():
-    sc8, sc4 = tiny(K=8, N=101), tiny(K=4, N=101)
+    sc16, sc8 = tiny(K=16, N=101, spacing=30.0), tiny(K=8, N=101)
     blk = lambda sc, M: Block(scenario=sc, M=M, left=sc.uav_start_m.T.copy(), right=None)  # noqa: E731
     auto = Settings(flight_mode="auto")
-    assert use_segments(blk(sc8, 60), auto) and not use_segments(blk(sc4, 60), auto)
-    assert not use_segments(blk(sc8, 20), auto)  # one segment: the whole step
-    assert not use_segments(blk(sc8, 60), Settings())  # the default: whole (BENCHMARKS.md, issue 16)
-    assert use_segments(blk(sc4, 60), Settings(flight_mode="segments"))
+    assert use_parallel(blk(sc16, 60), auto) and not use_parallel(blk(sc8, 60), auto)  # parallel_min_k = 16
+    assert use_parallel(blk(sc8, 60), auto.replace(parallel_min_k=8))
+    assert not use_segments(blk(sc16, 60), auto)  # auto never picks the segment method
+    assert use_segments(blk(sc8, 60), Settings(flight_mode="segments"))
+    assert not use_segments(blk(sc8, 20), Settings(flight_mode="segments"))  # one segment: the whole step
     assert not use_segments(blk(sc8, 60), Settings(flight_mode="whole"))
+    assert not use_parallel(blk(sc16, 60), Settings(flight_mode="whole"))
+
+
+def test_segments_min_k_is_removed_with_a_pointer():
+    from tpc.errors import SettingsError
+    from tpc.settings import settings_from_table
+
+    with pytest.raises(SettingsError, match="'segments_min_k' was removed: .*parallel_min_k"):
+        settings_from_table({"segments_min_k": 8})
 
 
 # ---- pair pruning --------------------------------------------------------------------------------

@@ -35,7 +35,7 @@ BAD = {
     "detour_rounds": [-1, 65, 1.0],
     "flight_mode": ["segment", 1],
     "segment_slots": [1, 0, 2.5, True],
-    "segments_min_k": [0, 3.0],
+    "parallel_min_k": [0, 3.0],
     "segment_schedule": ["parallel", 0],
     "segment_workers": [0, 257, 2.0],
     "segment_scheduler": [8786, "tcp://a\nb", None],

@@ -187,12 +187,12 @@ SPECS: dict[str, Spec] = {
         "(tpc.algorithms.segments, model §6b; every iterate feasible, objective monotone, cost per "
         'sweep linear in slots); "parallel" splits each step across groups of UAVs (uav_groups), '
         "solved in parallel, with a monotone acceptance rule (tpc.algorithms.jacobi, model §6c); "
-        '"auto" uses parallel when K >= segments_min_k, else whole. See BENCHMARKS.md, issue 16, '
+        '"auto" uses parallel when K >= parallel_min_k, else whole. See BENCHMARKS.md, issue 16, '
         "for where each wins.",
         choices=("auto", "whole", "segments", "parallel")),
     "segment_slots": _int("Segment length of the segment method, in free slots.", 2, 100000, unit="slots"),
-    "segments_min_k": _int(
-        'flight_mode "auto": the smallest K that uses the segment method (below it, "whole").', 1, 100000,
+    "parallel_min_k": _int(
+        'flight_mode "auto": the smallest K that uses the parallel mode (below it, "whole").', 1, 100000,
         unit="UAVs"),
     "segment_schedule": Spec(
         str, '"sweep": segments one after another, forward then backward; "red-black": the even '
@@ -233,6 +233,8 @@ SPECS: dict[str, Spec] = {
 #: Settings that existed once and were removed, with what to do instead: a file that still sets
 #: one gets this in its error (a removed setting is not silently ignored).
 REMOVED: dict[str, str] = {
+    "segments_min_k": 'flight_mode "auto" now picks the parallel mode from K >= parallel_min_k (issue 16, '
+                      'BENCHMARKS.md); for the segment method set flight_mode = "segments"; delete the line',
     "run_benchmark": "it never did anything (nothing read it); the full-horizon benchmark runs with "
                      "`tpc solve --benchmark` or tpc.pipeline.solve_full_horizon; delete the line",
 }
@@ -271,7 +273,7 @@ class Settings:
     joint_refine: bool = True
     flight_mode: str = "whole"
     segment_slots: int = 20
-    segments_min_k: int = 8
+    parallel_min_k: int = 16
     segment_schedule: str = "red-black"
     segment_workers: int = 1
     segment_scheduler: str = ""

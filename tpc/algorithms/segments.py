@@ -206,19 +206,18 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
 
 def use_segments(block: Block, settings: Settings) -> bool:
     """Whether ``flight_sca`` runs the segment method on this block (settings.flight_mode)."""
-    mode = settings.flight_mode
-    if mode in ("whole", "parallel"):
+    if settings.flight_mode != "segments":
         return False
-    if block.M <= settings.segment_slots:  # one segment: the whole-flight SCA is the same step
-        return False
-    if mode == "segments":
-        return True
-    return block.scenario.K >= settings.segments_min_k
+    return block.M > settings.segment_slots  # one segment: the whole-flight SCA is the same step
 
 
 def use_parallel(block: Block, settings: Settings) -> bool:
-    """Whether ``flight_sca`` runs the parallel (Jacobi) mode on this block (settings.flight_mode)."""
-    return settings.flight_mode == "parallel" and block.scenario.K >= 2 and block.M > 0
+    """Whether ``flight_sca`` runs the parallel (Jacobi) mode on this block (settings.flight_mode;
+    "auto" from K >= parallel_min_k)."""
+    K = block.scenario.K
+    if K < 2 or block.M == 0:
+        return False
+    return settings.flight_mode == "parallel" or (settings.flight_mode == "auto" and K >= settings.parallel_min_k)
 
 
 def flight_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings, *, stage: str, tol: float,
