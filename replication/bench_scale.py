@@ -467,13 +467,17 @@ def _where(data: dict) -> str:
             "in S-bar" for m in QUALITY_MODES[1:]) + "; ")
     wins = [name for name, r in (("segments", ks), ("parallel", kp))
             if kw and r and r["wall_s"] < kw["wall_s"] and _pct(r["sbar"], kw["sbar"]) >= -0.5]
-    default = Settings().flight_mode
+    st = Settings()
+    if st.flight_mode == "auto":
+        default = (f"the default is `flight_mode = \"auto\"`: the parallel mode from K >= {st.parallel_min_k} "
+                   f"(`parallel_min_k`), the whole-flight SCA below it (seed-k4 and the 20 small layouts unchanged)")
+    else:
+        default = f"the default is `flight_mode = \"{st.flight_mode}\"` for every K"
     if wins:
         text += (f"{' and '.join(f'`{w}`' for w in wins)} was faster end to end at K = 16 and within 0.5% in S-bar; "
-                 f"the default flight mode is `{default}`. ")
+                 f"{default}. ")
     else:
-        text += (f"so the default stays `flight_mode = \"{default}\"` for every K (seed-k4 and every default "
-                 "result unchanged): neither mode was both faster end to end and within 0.5% in S-bar. ")
+        text += f"neither mode was both faster end to end at K = 16 and within 0.5% in S-bar; {default}. "
     text += ("Block coordinate ascent over segments needs several times more sweeps than the whole-flight SCA "
              "needs steps and stops lower (model §6b); the Jacobi step is cheaper per iteration (its one-UAV "
              "programs cost less in total than the whole step, speed-up table) but needs more iterations "

@@ -221,6 +221,7 @@ def test_bench_block_judges_targets_and_survives_a_rerender():
     # the closing paragraph names the default the code has
     where = bench_scale._where({"k16_whole": dict(run, wall_s=200.0), "k16_parallel": dict(run, sbar=9.0)})
     assert f'`flight_mode = "{Settings().flight_mode}"`' in where and "-10.00%" in where
+    assert ("parallel_min_k" in where) == (Settings().flight_mode == "auto")
     doc = "# Benchmarks\n\ntext\n\n" + "\n".join(bench_scale.render_block({})) + "\n"
     assert bench_scale.carried_block(doc)[1] == bench_scale.BEGIN
     assert bench_scale.BEGIN not in bench_scale.strip(doc) and "text" in bench_scale.strip(doc)
