@@ -82,8 +82,8 @@ def test_red_black_on_a_dask_cluster_matches_local(flight):
 def test_flight_mode_selection():
     sc16, sc8 = tiny(K=16, N=101, spacing=30.0), tiny(K=8, N=101)
     blk = lambda sc, M: Block(scenario=sc, M=M, left=sc.uav_start_m.T.copy(), right=None)  # noqa: E731
-    auto = Settings(flight_mode="auto")
-    assert use_parallel(blk(sc16, 60), auto) and not use_parallel(blk(sc8, 60), auto)  # parallel_min_k = 16
+    auto = Settings(flight_mode="auto", parallel_min_k=16)
+    assert use_parallel(blk(sc16, 60), auto) and not use_parallel(blk(sc8, 60), auto)
     assert use_parallel(blk(sc8, 60), auto.replace(parallel_min_k=8))
     assert not use_segments(blk(sc16, 60), auto)  # auto never picks the segment method
     assert use_segments(blk(sc8, 60), Settings(flight_mode="segments"))

@@ -273,7 +273,7 @@ class Settings:
     joint_refine: bool = True
     flight_mode: str = "whole"
     segment_slots: int = 20
-    parallel_min_k: int = 16
+    parallel_min_k: int = 32
     segment_schedule: str = "red-black"
     segment_workers: int = 1
     segment_scheduler: str = ""
