@@ -32,7 +32,7 @@ import numpy as np
 
 from replication.bench import OUT, random_scenario
 from replication.common import REPO
-from tpc.algorithms.jacobi import jacobi_sca
+from tpc.algorithms.jacobi import jacobi_sca, uav_groups
 from tpc.algorithms.sca import rate_sca
 from tpc.algorithms.segments import segment_sca
 from tpc.observe import Observer
@@ -62,7 +62,7 @@ def _per_iteration(block, q0, p0, st: Settings, mode: str, iters: int = 3) -> di
     out = {"wall_per_iter_s": float(np.median([r.wall_time_s for r in recs])),
            "solve_per_iter_s": float(np.median([r.solve_time_s for r in recs]))}
     P = block.scenario.K * (block.scenario.K - 1) // 2
-    n_groups = block.scenario.K if st.uav_groups <= 0 else min(st.uav_groups, block.scenario.K)
+    n_groups = len(uav_groups(block.scenario, st.uav_groups))
     solves = [1 if mode == "whole" else (n_groups if mode == "parallel" else r.pairs_total // P)
               for r in recs]  # subproblems per iteration
     out["subproblems_per_iter"] = float(np.median(solves))

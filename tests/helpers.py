@@ -102,3 +102,50 @@ def k4_flight(N: int = 121):
     hp, _ = find_hover_points(sc, st_, Observer())
     found = fewest_slots(sc, hp.q_h, st_, Observer())
     return leg_block(sc, hp.q_h, found.m), found.out.q, np.full((sc.K, found.m - 1), sc.p_max_w)
+
+
+#: A quick recorded solve of the flight modes' recording tests: one hover candidate, 3 SCA steps.
+QUICK_RECORDED = dict(sca_max_iter=3, hover_max_iter=20, hover_candidates=1, candidate_workers=1, detour_rounds=0,
+                      joint_refine=False)
+
+
+def recorded_flight(path: Path, **settings):
+    """Solve the K = 4, N = 81 benchmark layout with Settings(**QUICK_RECORDED, **settings) into
+    a Rerun recording at ``path``: (solution, the flight-SCA loop, its stage slug, the recording's
+    rows by entity path)."""
+    from collections import defaultdict
+
+    from tests.benchmarks.test_bench_check import k4
+    from tpc.pipeline import solve
+    from tpc.recording import RerunRecorder, read_rrd, stage_slug
+    from tpc.settings import Settings
+
+    sc = k4(N=81)
+    with RerunRecorder(sc, path) as rec:
+        sol = solve(sc, Settings(**QUICK_RECORDED, **settings), rec)
+    loop = sol.stages["flight_sca"].loops[0]
+    by = defaultdict(list)
+    for row in read_rrd(path):
+        by[row.entity].append(row)
+    return sol, loop, stage_slug(loop.stage), by
+
+
+def assert_like_whole_flight(loop, block, q0, p0, settings, *, max_iter: int, rel: float = 1e-2):
+    """Run the flight loop ``loop`` (segment_sca, jacobi_sca) and the whole-flight SCA from the
+    same start, both with the power pass: the loop's objective within ``rel`` of the whole one,
+    at least 3 iterates seen, every one passing the exact checks, and the objective never falling.
+    Returns the loop's result."""
+    from tpc.algorithms.sca import block_objective, block_worst_residual, rate_sca
+
+    whole = rate_sca(block, q0, p0, settings, stage="whole", tol=1e-4, max_iter=max_iter, observer=Observer(),
+                     power_pass=True)
+    obs = Iterates()
+    res = loop(block, q0, p0, settings, stage="loop", tol=1e-4, max_iter=max_iter, observer=obs, power_pass=True)
+    f_whole, f_loop = block_objective(block, whole.q, whole.p), block_objective(block, res.q, res.p)
+    assert f_loop >= f_whole * (1 - rel), (f_loop, f_whole)
+    assert len(obs.seen) >= 3
+    for record, q, p in obs.seen:
+        assert block_worst_residual(block, q[:, :, 1:1 + block.M], p) <= settings.check_tol
+    hist = res.objective_history()
+    assert all(b >= a for a, b in zip(hist, hist[1:])), hist
+    return res

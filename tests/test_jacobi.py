@@ -8,12 +8,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tests.benchmarks.test_bench_check import k4
-from tests.helpers import Iterates, k4_flight, tiny
+from tests.helpers import Iterates, assert_like_whole_flight, k4_flight, recorded_flight, tiny
 from tpc import model
 from tpc.algorithms.jacobi import group_step, jacobi_sca, uav_groups
 from tpc.algorithms.power import allocate_power
-from tpc.algorithms.sca import block_objective, block_worst_residual, rate_sca
+from tpc.algorithms.sca import block_objective, block_worst_residual
 from tpc.algorithms.segments import flight_sca, use_parallel, use_segments
 from tpc.block import Block
 from tpc.clarabel_direct import rate_program
@@ -109,17 +108,7 @@ def test_groups_moved_at_once_keep_the_separation(seed):
 
 def test_parallel_mode_reaches_the_whole_flight_objective_monotone_and_feasible(flight):
     block, q0, p0 = flight
-    st_ = Settings(flight_mode="parallel")
-    whole = rate_sca(block, q0, p0, st_, stage="whole", tol=1e-4, max_iter=60, observer=Observer(), power_pass=True)
-    obs = Iterates()
-    par = jacobi_sca(block, q0, p0, st_, stage="par", tol=1e-4, max_iter=60, observer=obs, power_pass=True)
-    f_whole, f_par = block_objective(block, whole.q, whole.p), block_objective(block, par.q, par.p)
-    assert f_par >= f_whole * (1 - 1e-2), (f_par, f_whole)
-    assert len(obs.seen) >= 3
-    for record, q, p in obs.seen:
-        assert block_worst_residual(block, q[:, :, 1:1 + block.M], p) <= st_.check_tol
-    hist = par.objective_history()
-    assert all(b >= a for a, b in zip(hist, hist[1:])), hist
+    par = assert_like_whole_flight(jacobi_sca, block, q0, p0, Settings(flight_mode="parallel"), max_iter=60)
     first = par.history[1]
     assert first.groups and "4 groups" in first.groups and first.step_size in (1.0, 0.5, 0.25, None)
 
@@ -172,25 +161,10 @@ def test_flight_mode_parallel_selection(flight):
 
 def test_recording_of_a_parallel_run_shows_the_step_lengths(tmp_path):
     pytest.importorskip("rerun")
-    from collections import defaultdict
-
-    from tpc.pipeline import solve
-    from tpc.recording import RerunRecorder, read_rrd, stage_slug
-
-    sc = k4(N=81)
-    st_ = Settings(flight_mode="parallel", uav_groups=2, sca_max_iter=3, hover_max_iter=20, hover_candidates=1,
-                   candidate_workers=1, detour_rounds=0, joint_refine=False)
-    path = tmp_path / "par.rrd"
-    with RerunRecorder(sc, path) as rec:
-        sol = solve(sc, st_, rec)
+    sol, loop, slug, by = recorded_flight(tmp_path / "par.rrd", flight_mode="parallel", uav_groups=2)
     assert sol.check.ok
-    loop = sol.stages["flight_sca"].loops[0]
     its = [r for r in loop.history if r.groups]
     assert its
-    by = defaultdict(list)
-    for row in read_rrd(path):
-        by[row.entity].append(row)
-    slug = stage_slug(loop.stage)
     assert len(by[f"plots/{slug}/step_size"]) == sum(r.step_size is not None for r in its)
     logs = [str(r.data) for r in by[f"logs/{slug}"]]
     assert sum("2 groups of sizes" in t for t in logs) == len(its)

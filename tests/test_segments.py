@@ -9,10 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tests.benchmarks.test_bench_check import k4
-from tests.helpers import Iterates, k4_flight, tiny
+from tests.helpers import assert_like_whole_flight, k4_flight, recorded_flight, tiny
 from tpc.algorithms.pairs import prune_pairs, slot_distance_bound_m
-from tpc.algorithms.sca import block_objective, block_worst_residual, rate_sca
+from tpc.algorithms.sca import block_worst_residual
 from tpc.algorithms.segments import (flight_sca, segment_bounds, segment_sca, segment_step, sub_block, use_parallel,
                                      use_segments)
 from tpc.block import Block
@@ -39,17 +38,8 @@ def test_segments_reach_whole_flight_objective_monotone_and_feasible(flight, sch
     """Segment method against the whole-flight SCA (same start, both with the power pass): within
     1% of its objective; every sweep's iterate passes the exact checks; the objective never falls."""
     block, q0, p0 = flight
-    st_ = Settings(segment_slots=12, segment_schedule=schedule)
-    whole = rate_sca(block, q0, p0, st_, stage="whole", tol=1e-4, max_iter=50, observer=Observer(), power_pass=True)
-    obs = Iterates()
-    seg = segment_sca(block, q0, p0, st_, stage="seg", tol=1e-4, max_iter=50, observer=obs, power_pass=True)
-    f_whole, f_seg = block_objective(block, whole.q, whole.p), block_objective(block, seg.q, seg.p)
-    assert f_seg >= f_whole * (1 - 1e-2), (f_seg, f_whole)
-    assert len(obs.seen) >= 3
-    for record, q, p in obs.seen:
-        assert block_worst_residual(block, q[:, :, 1:1 + block.M], p) <= st_.check_tol
-    hist = seg.objective_history()
-    assert all(b >= a for a, b in zip(hist, hist[1:])), hist
+    seg = assert_like_whole_flight(segment_sca, block, q0, p0, Settings(segment_slots=12, segment_schedule=schedule),
+                                   max_iter=50)
     assert seg.history[1].segments and seg.history[1].kept_pairs is not None
     assert 0 <= seg.history[1].kept_pairs <= seg.history[1].pairs_total
 
@@ -172,24 +162,9 @@ def test_recording_of_a_segment_run_shows_the_segments(tmp_path):
     """A recorded segment run: per sweep the kept-pair count, the anchors between segments (K per
     cut) and a log line naming the sweep's segments."""
     pytest.importorskip("rerun")
-    from collections import defaultdict
-
-    from tpc.recording import RerunRecorder, read_rrd, stage_slug
-    from tpc.pipeline import solve
-
-    sc = k4(N=81)
-    st_ = Settings(flight_mode="segments", segment_slots=10, sca_max_iter=3, hover_max_iter=20, hover_candidates=1,
-                   candidate_workers=1, detour_rounds=0, joint_refine=False)
-    path = tmp_path / "seg.rrd"
-    with RerunRecorder(sc, path) as rec:
-        sol = solve(sc, st_, rec)
-    loop = sol.stages["flight_sca"].loops[0]
+    _, loop, slug, by = recorded_flight(tmp_path / "seg.rrd", flight_mode="segments", segment_slots=10)
     sweeps = [r for r in loop.history if r.segments]
     assert sweeps
-    by = defaultdict(list)
-    for row in read_rrd(path):
-        by[row.entity].append(row)
-    slug = stage_slug(loop.stage)
     assert len(by[f"plots/{slug}/kept_pairs"]) == len(sweeps)
     anchors = by[f"world/{slug}/segment_anchors"]
     assert len(anchors) == len(sweeps)

@@ -237,7 +237,10 @@ def rate_program(desc: RateStep) -> ConeProgram:
     # (k, j != k, n); a silent transmitter's cones are replaced by the rows l >= 0 and V_hat = 0.
     inter = desc.interference
     if inter is not None:
-        jj, keep, gl = inter.jj, inter.keep, inter.gl
+        jj, gl = inter.jj, inter.gl
+        # a group step: a held transmitter's terms are constants, which restrict() would drop
+        tx = np.ones(jj.shape + (1,), dtype=bool) if desc.free is None else desc.free[jj][:, :, None]
+        keep = inter.keep & tx
         nk = int(keep.sum())
         cone_v = np.arange(nk)  # kept cones, in (k, j, n) order
         b3 = np.stack([inter.lconst[keep], np.zeros(nk), -inter.lconst[keep]], axis=-1)  # [nk, 3]
@@ -247,7 +250,7 @@ def rate_program(desc: RateStep) -> ConeProgram:
             ent3.append((3 * cone_v + 0, col_x[c][jj, :][keep], -2.0 * gl[c][keep]))
             ent3.append((3 * cone_v + 2, col_x[c][jj, :][keep], 2.0 * gl[c][keep]))
         soc3.add(3 * nk, b3.ravel(), ent3)
-        drop = ~keep
+        drop = ~inter.keep & tx
         n_drop = int(drop.sum())
         if n_drop:  # l >= 0 (-2 g.x + slk = lconst) and V = 0
             rows = np.arange(n_drop)

@@ -146,9 +146,9 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
             q_it, p_it, f_it = q, p, f
             if settings.extrapolate and prev is not None:  # as rate_sca: a better feasible base point
                 cand = extrapolate(block, q, p, prev, beta, False, False)
-                if cand is not None and block_objective(block, *cand) > f:
-                    q, p = cand
-                    f = block_objective(block, q, p)
+                f_cand = -np.inf if cand is None else block_objective(block, *cand)
+                if f_cand > f:
+                    (q, p), f = cand, f_cand
                     beta = min(2.0 * beta, EXTRAPOLATION_MAX)
                 else:
                     beta = 1.0
