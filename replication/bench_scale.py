@@ -10,7 +10,8 @@ Sections (each keeps the others' numbers already in issue16.json):
 - k16_whole, k16_segments: the bench layout (K = 16, N = 401, m = 140) end to end, default scheme,
   flight_mode "whole" (the default) against "segments" (red-black, 20 slots, pair pruning);
 - k32: K = 32, N = 401, BSs on one side of the starts (the bench layout's generator), end to end
-  with flight_mode "segments";
+  with flight_mode "parallel", in a child process with a time budget;
+- k64: K = 64, N = 201 (BS square 600 m), the same way;
 - speedup: one flight step, centralised (whole) against the red-black segment schedule and the
   parallel mode (one UAV per group, model §6c) on 1 and 2 worker processes, K in {8, 16, 32};
 - k16_flight_parallel: the K = 16 flight phase to convergence in the parallel mode (2 workers),
@@ -80,21 +81,29 @@ def _fit(rows: list[dict], key: str) -> float:
 
 #: (K, modes) of the slot-scaling grid.
 SLOTS_GRID = ((8, ("whole", "segments")),)
+#: Target flight slots of the grid. It starts at 100: at ~50 flight slots a 20-slot segmentation
+#: with its half-segment shifts leaves segments of 15 and 5 slots (mean segment length, in the
+#: table), cheaper per slot than full ones, so the smallest point measured the granularity of the
+#: cut rather than the growth with slots (2026-12-15; the earlier grid was 50, 100, 200, 400).
+SLOTS_TARGETS = (100, 200, 400, 800)
+#: Iterations per point; the median is over iterations 2.. (one layout per point).
+SLOTS_ITERS = 6
 
 
 def slots() -> dict:
     st = Settings()
     rows = []
     for K, modes in SLOTS_GRID:
-        for target in (50, 100, 200, 400):
+        for target in SLOTS_TARGETS:
             sc = random_scenario(K, 2 * target + 41, 7, side_m=9.7 * target * 0.9)
             block, q0, p0 = _flight(sc, st)
             row = {"K": K, "target_slots": target, "flight_slots": block.M}
             for mode in modes:  # every segment solved every sweep: the cost of a full sweep
-                row[mode] = _per_iteration(block, q0, p0, st.replace(segment_skip_quiet=False), mode)
+                row[mode] = _per_iteration(block, q0, p0, st.replace(segment_skip_quiet=False), mode,
+                                           iters=SLOTS_ITERS)
                 print(f"  slots K={K} M={block.M} {mode}: {row[mode]}", flush=True)
             rows.append(row)
-    out = {"rows": rows, "exponents": {}}
+    out = {"rows": rows, "exponents": {}, "iters": SLOTS_ITERS}
     for K, modes in SLOTS_GRID:
         sub = [r for r in rows if r["K"] == K]
         for mode in modes:
@@ -132,8 +141,9 @@ def k16_segments() -> dict:
     return _end_to_end(k16_layout(), Settings(flight_mode="segments"))
 
 
-#: Wall-clock budget of the K = 32 run (s): past it the run is stopped and recorded as such.
+#: Wall-clock budget of the K = 32 and K = 64 runs (s): past it a run is stopped and recorded as such.
 K32_BUDGET_S = 2400.0
+K64_BUDGET_S = 2700.0
 
 
 def k32_run() -> dict:
@@ -141,26 +151,42 @@ def k32_run() -> dict:
     return _end_to_end(random_scenario(32, 401, 3, side_m=1200.0), Settings(flight_mode="parallel"))
 
 
-def k32() -> dict:
-    """:func:`k32_run` in a child process, stopped after ``K32_BUDGET_S``; then only that is
-    recorded (``timed_out_s``)."""
+def k64_run() -> dict:
+    """K = 64, N = 201 end to end in the parallel mode. The BS square is half the K = 32 one
+    (600 m), as the horizon is half: the flights must fit in ceil(N / 2) slots."""
+    return _end_to_end(random_scenario(64, 201, 3, side_m=600.0), Settings(flight_mode="parallel"))
+
+
+def _budgeted(run: str, budget_s: float) -> dict:
+    """``run`` (a function of this module) in a child process in its own session, stopped after
+    ``budget_s``; then only that is recorded (``timed_out_s``)."""
     import os
     import signal
     import subprocess
 
     cmd = [sys.executable, "-c", "import json, replication.bench_scale as b; "
-           "print(json.dumps(b.jsonable(b.k32_run())))"]
+           f"print(json.dumps(b.jsonable(b.{run}())))"]
     # its own session, so that a stop also reaches the hover-candidate workers it starts
     child = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, text=True, start_new_session=True)
     try:
-        out, _ = child.communicate(timeout=K32_BUDGET_S)
+        out, _ = child.communicate(timeout=budget_s)
     except subprocess.TimeoutExpired:
         os.killpg(child.pid, signal.SIGKILL)
         child.communicate()
-        return {"timed_out_s": K32_BUDGET_S, "settings": {"flight_mode": "parallel"}}
+        return {"timed_out_s": budget_s, "settings": {"flight_mode": "parallel"}}
     if child.returncode != 0:
-        raise RuntimeError(f"bench_scale k32: the run failed (exit {child.returncode})")
+        raise RuntimeError(f"bench_scale {run}: the run failed (exit {child.returncode})")
     return json.loads(out.strip().splitlines()[-1])
+
+
+def k32() -> dict:
+    """:func:`k32_run` within ``K32_BUDGET_S``."""
+    return _budgeted("k32_run", K32_BUDGET_S)
+
+
+def k64() -> dict:
+    """:func:`k64_run` within ``K64_BUDGET_S``."""
+    return _budgeted("k64_run", K64_BUDGET_S)
 
 
 #: K of the speed-up table.
@@ -262,7 +288,7 @@ def quality() -> dict:
 
 
 SECTIONS = {"slots": slots, "k16_flight": k16_flight, "k16_whole": k16_whole, "k16_segments": k16_segments,
-            "k32": k32, "speedup": speedup, "k16_flight_parallel": k16_flight_parallel,
+            "k32": k32, "k64": k64, "speedup": speedup, "k16_flight_parallel": k16_flight_parallel,
             "k16_parallel": k16_parallel, "quality": quality}
 
 
@@ -316,30 +342,20 @@ def render_block(data: dict) -> list[str]:
         L.append(f"| time per flight iteration ~ slots^b, b <= 1.05 with segments (4 slot counts) | "
                  + ", ".join(f"{k}: {v:.2f}" for k, v in e.items()) + f" | {'yes' if seg <= 1.05 else 'no'} | "
                  + ("" if seg <= 1.05 else _slots_reason(sl, seg)) + " |")
-    if k32_ and "timed_out_s" in k32_:
-        L.append(f"| K=32, N=401 end to end <= 120 s, <= 4 GiB | {k32_['settings']['flight_mode']}: not finished "
-                 f"within {k32_['timed_out_s']:.0f} s (stopped) | no | at least {k32_['timed_out_s'] / 120.0:.0f}x "
-                 "the time; see the speed-up table for the cost of one flight iteration at K = 32 |")
-    elif k32_:
-        met = k32_["wall_s"] <= 120.0 and k32_["peak_rss_mib"] <= 4096.0
-        mode = k32_.get("settings", {}).get("flight_mode", "whole")
-        L.append(f"| K=32, N=401 end to end <= 120 s, <= 4 GiB | {mode}: {k32_['wall_s']:.0f} s, "
-                 f"{k32_['peak_rss_mib']:.0f} MiB peak RSS, m = {k32_['m']}, S-bar {k32_['sbar']:.4f} | "
-                 f"{'yes' if met else 'no'} | " + ("" if met else f"{k32_['wall_s'] / 120.0:.1f}x the time; "
-                                                   + _stage_text(k32_)) + " |")
+    L.append(_big_row("K=32, N=401 end to end <= 120 s, <= 4 GiB", k32_, 120.0, 4096.0, "k32"))
+    k64_ = data.get("k64")
+    if k64_:
+        L.append(_big_row("K=64, N=201 checked result <= 15 min, <= 8 GiB", k64_, 900.0, 8192.0, "k64"))
     else:
-        L.append("| K=32, N=401 end to end <= 120 s, <= 4 GiB | not measured | no | not run in the time "
-                 "available (`python -m replication.bench_scale k32`) |")
-    k64 = ""
-    if sp:
-        big = max(sp["rows"], key=lambda r: r["K"])
-        if "parallel/2" in big:
-            k64 = (f"; at K = {big['K']} one parallel iteration on 2 workers took "
-                   f"{big['parallel/2']['wall_per_iter_s']:.0f} s and one whole-flight step "
-                   f"{big['whole']['wall_per_iter_s']:.0f} s (speed-up table), so K = 64 with its 4x the "
-                   "interference terms per slot was not attempted")
-    L.append("| K=64, N=201 checked result <= 15 min, <= 8 GiB | not measured | no | not run in the time available"
-             + k64 + " |")
+        k64 = ""
+        if sp:
+            big = max(sp["rows"], key=lambda r: r["K"])
+            if "parallel/2" in big:
+                k64 = (f"; at K = {big['K']} one parallel iteration on 2 workers took "
+                       f"{big['parallel/2']['wall_per_iter_s']:.0f} s and one whole-flight step "
+                       f"{big['whole']['wall_per_iter_s']:.0f} s (speed-up table)")
+        L.append("| K=64, N=201 checked result <= 15 min, <= 8 GiB | not measured | no | not run in the time "
+                 "available (`python -m replication.bench_scale k64`)" + k64 + " |")
     q = data.get("quality")
     if q:
         qs = _quality_summary(q)
@@ -404,20 +420,24 @@ def render_block(data: dict) -> list[str]:
     if sl:
         L += ["", "### Time per flight iteration against flight slots", "",
               "Every segment solved in every sweep (segment_skip_quiet = false); one layout per slot count "
-              "(the bench's generator, the BS square growing with the slot count).", "",
+              "(the bench's generator, the BS square growing with the slot count); the median over "
+              f"iterations 2..{sl.get('iters', 3)} of one run per point.", "",
               "| K | flight slots | whole (s/iter) | whole: IPM its | segments (s/sweep) | segments per sweep | "
-              "segments: IPM its per segment | pairs kept (segments) |", "|---|---|---|---|---|---|---|---|"]
+              "mean segment length (slots) | segments: IPM its per segment | pairs kept (segments) |",
+              "|---|---|---|---|---|---|---|---|---|"]
         for r in sl["rows"]:
             w = r.get("whole", {})
             s = r["segments"]
             wt = f"{w['wall_per_iter_s']:.3f}" if w else ""
             wi = f"{w.get('ipm_iterations_per_subproblem', float('nan')):.0f}" if w else ""
             L.append(f"| {r['K']} | {r['flight_slots']} | {wt} | {wi} | {s['wall_per_iter_s']:.3f} | "
-                     f"{s.get('subproblems_per_iter', float('nan')):.0f} | "
+                     f"{s.get('subproblems_per_iter', float('nan')):.1f} | "
+                     f"{r['flight_slots'] / s['subproblems_per_iter']:.1f} | "
                      f"{s.get('ipm_iterations_per_subproblem', float('nan')):.0f} | {100 * s['kept_pairs_fraction']:.0f}% |")
         L += ["", "Fitted exponents b (time ~ slots^b): " + ", ".join(f"{k} {v:.2f}" for k, v in sl["exponents"].items()) + "."]
     e2e = [(n, r) for n, r in (("whole", kw), ("segments (red-black, 20 slots)", ks), ("parallel", kp),
-                               (f"K=32 {(k32_ or {}).get('settings', {}).get('flight_mode', '')}", k32_))
+                               (f"K=32 {(k32_ or {}).get('settings', {}).get('flight_mode', '')}", k32_),
+                               (f"K=64 {(k64_ or {}).get('settings', {}).get('flight_mode', '')}", k64_))
            if r and "wall_s" in r]
     if e2e:
         L += ["", "### End to end, stage by stage (s): K = 16, N = 401 bench layout (and K = 32 where run)", "",
@@ -498,6 +518,22 @@ def _slots_reason(sl: dict, seg: float) -> str:
             f"{', '.join(f'{x:.0f}' for x in whole if x is not None)} for the whole-flight step (its "
             "super-linear part); the rest is noise of a shared machine (one run per point)")
     return text
+
+
+def _big_row(target: str, r: dict | None, wall_s: float, rss_mib: float, section: str) -> str:
+    """The targets-table row of a budgeted end-to-end run (k32, k64)."""
+    if not r:
+        return (f"| {target} | not measured | no | not run in the time available "
+                f"(`python -m replication.bench_scale {section}`) |")
+    mode = r.get("settings", {}).get("flight_mode", "whole")
+    if "timed_out_s" in r:
+        return (f"| {target} | {mode}: not finished within {r['timed_out_s']:.0f} s (stopped) | no | at least "
+                f"{r['timed_out_s'] / wall_s:.0f}x the time |")
+    met = r["wall_s"] <= wall_s and r["peak_rss_mib"] <= rss_mib and r["feasible"]
+    return (f"| {target} | {mode}: {r['wall_s']:.0f} s, {r['peak_rss_mib']:.0f} MiB peak RSS, m = {r['m']}, "
+            f"S-bar {r['sbar']:.4f}, {'checked feasible' if r['feasible'] else 'NOT feasible'} | "
+            f"{'yes' if met else 'no'} | " + ("" if met else f"{r['wall_s'] / wall_s:.1f}x the time; " + _stage_text(r))
+            + " |")
 
 
 def _stage_text(r: dict) -> str:

@@ -204,6 +204,24 @@ def test_bench_block_judges_targets_and_survives_a_rerender():
     assert kept.count(bench_scale.BEGIN) == 1
 
 
+def test_bench_block_judges_the_large_swarm_rows():
+    """The K = 32 and K = 64 rows: "yes" only within the time and memory limits and feasible; a
+    stopped run says so; an unmeasured one names the section that measures it."""
+    from replication import bench_scale
+
+    run = {"wall_s": 100.0, "sbar": 10.0, "m": 70, "feasible": True, "stage_wall_s": {"hover": 1.0},
+           "peak_rss_mib": 100.0, "settings": {"flight_mode": "parallel"}}
+    cases = ((run, "| yes |"), (dict(run, wall_s=901.0), "| no |"), (dict(run, peak_rss_mib=9000.0), "| no |"),
+             (dict(run, feasible=False), "| no |"), ({"timed_out_s": 2700.0, "settings": {}}, "not finished"))
+    for r, want in cases:
+        row = next(line for line in bench_scale.render_block({"k64": r}) if line.startswith("| K=64"))
+        assert want in row, row
+    row = next(line for line in bench_scale.render_block({"k32": dict(run, wall_s=121.0)}) if line.startswith("| K=32"))
+    assert "| no |" in row and "1.0x the time" in row
+    row = next(line for line in bench_scale.render_block({}) if line.startswith("| K=64"))
+    assert "bench_scale k64" in row and "| no |" in row
+
+
 def test_unreachable_scheduler_is_a_one_line_settings_error(flight):
     from tpc.errors import SettingsError
 
