@@ -18,7 +18,9 @@ Sections (each keeps the others' numbers already in issue16.json):
   with one UAV per group and with 2 groups, beside k16_flight's whole-flight run;
 - k16_parallel: the bench layout end to end with flight_mode "parallel";
 - quality: the 20 random layouts of the solution-quality table (replication/bench_quality.py),
-  default against flight_mode "segments" and "parallel", S-bar per layout.
+  default against flight_mode "segments" and "parallel", S-bar per layout;
+- candidates: those layouts and the K = 16 bench layout with hover_candidates = 3 (the default)
+  against 1, and which candidate won.
 """
 
 from __future__ import annotations
@@ -287,9 +289,48 @@ def quality() -> dict:
     return {"rows": rows}
 
 
+def _candidate_rows(sol) -> list[dict]:
+    info = sol.stages["candidates"].info
+    return [{"candidate": r.candidate, "hover_sum_rate": r.hover_sum_rate_bps_hz, "sbar": r.sbar_bps_hz,
+             "chosen": r.candidate == info.chosen} for r in info.table]
+
+
+def candidates() -> dict:
+    """What the hover candidates are worth: the default (hover_candidates = 3) against
+    hover_candidates = 1 on the 20 quality layouts and the K = 16 bench layout, S-bar and wall
+    of each, and the default run's candidate table (which candidate won)."""
+    from replication.bench_quality import LAYOUT_SLOTS, LAYOUTS
+
+    rows = []
+    for K, seed in list(LAYOUTS) + [(16, None)]:
+        sc = k16_layout() if seed is None else random_scenario(K, LAYOUT_SLOTS, seed)
+        row = {"K": K, "seed": seed, "name": sc.name}
+        for name, st in (("3", Settings()), ("1", Settings(hover_candidates=1))):
+            t0 = time.perf_counter()
+            sol = solve(sc, st)
+            row[name] = {"sbar": sol.average_sum_rate_bps_hz, "wall_s": time.perf_counter() - t0,
+                         "feasible": bool(sol.check.ok), "table": _candidate_rows(sol)}
+        print(f"  candidates {sc.name}: 3: {row['3']['sbar']:.4f} ({row['3']['wall_s']:.0f} s), "
+              f"1: {row['1']['sbar']:.4f} ({row['1']['wall_s']:.0f} s)", flush=True)
+        rows.append(row)
+    return {"rows": rows}
+
+
+def _candidates_summary(c: dict) -> dict:
+    """Counts and the S-bar / wall of one candidate against three."""
+    rows = c["rows"]
+    d = [_pct(r["1"]["sbar"], r["3"]["sbar"]) for r in rows]
+    won = [next(t["candidate"] for t in r["3"]["table"] if t["chosen"]) for r in rows]
+    return {"n": len(rows), "first_won": int(sum(w == 1 for w in won)), "median": float(np.median(d)),
+            "min": float(np.min(d)), "below": int(sum(x < -0.5 for x in d)),
+            "wall_ratio_total": float(sum(r["1"]["wall_s"] for r in rows) / sum(r["3"]["wall_s"] for r in rows)),
+            "feasible": int(sum(r["1"]["feasible"] and r["3"]["feasible"] for r in rows))}
+
+
 SECTIONS = {"slots": slots, "k16_flight": k16_flight, "k16_whole": k16_whole, "k16_segments": k16_segments,
             "k32": k32, "k64": k64, "speedup": speedup, "k16_flight_parallel": k16_flight_parallel,
-            "k16_parallel": k16_parallel, "quality": quality}
+            "k16_parallel": k16_parallel, "quality": quality,
+            "candidates": candidates}
 
 
 def _pct(a: float, b: float) -> float:
@@ -463,6 +504,23 @@ def render_block(data: dict) -> list[str]:
         L += ["", "Medians: " + "; ".join(
             f"{m} {qs[m]['median']:+.2f}% in S-bar ({qs[m]['below']} of {len(q['rows'])} layouts more than 0.5% below), "
             f"total wall {qs[m]['wall_ratio_total']:.2f}x the default's" for m in QUALITY_MODES[1:]) + "."]
+    cd = data.get("candidates")
+    if cd:
+        cs = _candidates_summary(cd)
+        L += ["", "### What the hover candidates are worth", "",
+              "Scheme joint, default settings (hover_candidates = 3, the candidates in parallel worker "
+              "processes) against hover_candidates = 1; the 20 layouts above and the K = 16 bench layout.", "",
+              "| K | seed | candidate chosen of 3 | S-bar, 3 candidates | S-bar, 1 candidate | vs 3 | wall 3 / 1 (s) |",
+              "|---|---|---|---|---|---|---|"]
+        for r in cd["rows"]:
+            won = next(t["candidate"] for t in r["3"]["table"] if t["chosen"])
+            L.append(f"| {r['K']} | {r['seed'] if r['seed'] is not None else 'bench'} | {won} of {len(r['3']['table'])} | "
+                     f"{r['3']['sbar']:.4f} | {r['1']['sbar']:.4f} | {_pct(r['1']['sbar'], r['3']['sbar']):+.2f}% | "
+                     f"{r['3']['wall_s']:.1f} / {r['1']['wall_s']:.1f} |")
+        L += ["", f"The first candidate won on {cs['first_won']} of {cs['n']} layouts; one candidate: median "
+              f"{cs['median']:+.2f}% in S-bar (worst {cs['min']:+.2f}%, {cs['below']} of {cs['n']} more than 0.5% "
+              f"below), total wall {cs['wall_ratio_total']:.2f}x the default's; both checked feasible on "
+              f"{cs['feasible']} of {cs['n']}."]
     for key in ("k16_whole", "k16_segments", "k16_flight"):
         if data.get(key, {}).get("note"):
             L += ["", f"Note ({key}): {data[key]['note']}."]

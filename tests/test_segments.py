@@ -222,6 +222,23 @@ def test_bench_block_judges_the_large_swarm_rows():
     assert "bench_scale k64" in row and "| no |" in row
 
 
+def test_bench_block_counts_the_candidate_winners():
+    """The hover-candidate table: the summary counts the layouts the first candidate won and the
+    S-bar of one candidate against three, from the rows."""
+    from replication import bench_scale
+
+    def row(won, s1):
+        table = [{"candidate": i, "hover_sum_rate": 1.0, "sbar": 10.0, "chosen": i == won} for i in (1, 2, 3)]
+        return {"K": 4, "seed": 1, "3": {"sbar": 10.0, "wall_s": 3.0, "feasible": True, "table": table},
+                "1": {"sbar": s1, "wall_s": 1.0, "feasible": True, "table": table[:1]}}
+    data = {"rows": [row(1, 10.0), row(2, 9.0), row(1, 10.0)]}
+    cs = bench_scale._candidates_summary(data)
+    assert cs["first_won"] == 2 and cs["below"] == 1 and cs["min"] == pytest.approx(-10.0)
+    assert cs["wall_ratio_total"] == pytest.approx(1 / 3)
+    text = "\n".join(bench_scale.render_block({"candidates": data}))
+    assert "The first candidate won on 2 of 3 layouts" in text and "| 2 of 3 |" in text
+
+
 def test_unreachable_scheduler_is_a_one_line_settings_error(flight):
     from tpc.errors import SettingsError
 
