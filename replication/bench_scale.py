@@ -17,6 +17,8 @@ Sections (each keeps the others' numbers already in issue16.json):
 - k16_flight_parallel: the K = 16 flight phase to convergence in the parallel mode (2 workers),
   with one UAV per group and with 2 groups, beside k16_flight's whole-flight run;
 - k16_parallel: the bench layout end to end with flight_mode "parallel";
+- k16_swarm: the same with the large-swarm settings (SWARM_SETTINGS: parallel mode, one hover
+  candidate, groups on 2 workers);
 - quality: the 20 random layouts of the solution-quality table (replication/bench_quality.py),
   default against flight_mode "segments" and "parallel", S-bar per layout;
 - candidates: those layouts and the K = 16 bench layout with hover_candidates = 3 (the default)
@@ -146,22 +148,29 @@ def k16_segments() -> dict:
 #: Wall-clock budget of the K = 32 and K = 64 runs (s): past it a run is stopped and recorded as such.
 K32_BUDGET_S = 2400.0
 K64_BUDGET_S = 2700.0
+#: The large-swarm settings (README, "Performance"): the parallel mode with one hover candidate,
+#: its groups on 2 worker processes. On the candidates table one candidate cost at most 0.11% of
+#: S-bar; 3 candidates on 2 cores run their groups one after the other.
+SWARM_SETTINGS = {"flight_mode": "parallel", "hover_candidates": 1, "parallel_workers": 2}
+#: Settings of the K = 32 and K = 64 runs (the rest default).
+K32_SETTINGS = {"flight_mode": "parallel"}
+K64_SETTINGS = SWARM_SETTINGS
 
 
 def k32_run() -> dict:
     """K = 32 end to end in the parallel mode (the cheapest step at this K, speed-up table)."""
-    return _end_to_end(random_scenario(32, 401, 3, side_m=1200.0), Settings(flight_mode="parallel"))
+    return _end_to_end(random_scenario(32, 401, 3, side_m=1200.0), Settings(**K32_SETTINGS))
 
 
 def k64_run() -> dict:
-    """K = 64, N = 201 end to end in the parallel mode. The BS square is half the K = 32 one
+    """K = 64, N = 201 end to end in the parallel mode (K64_SETTINGS). The BS square is half the K = 32 one
     (600 m), as the horizon is half: the flights must fit in ceil(N / 2) slots."""
-    return _end_to_end(random_scenario(64, 201, 3, side_m=600.0), Settings(flight_mode="parallel"))
+    return _end_to_end(random_scenario(64, 201, 3, side_m=600.0), Settings(**K64_SETTINGS))
 
 
-def _budgeted(run: str, budget_s: float) -> dict:
+def _budgeted(run: str, budget_s: float, settings: dict) -> dict:
     """``run`` (a function of this module) in a child process in its own session, stopped after
-    ``budget_s``; then only that is recorded (``timed_out_s``)."""
+    ``budget_s``; then only that is recorded (``timed_out_s``, with the run's non-default ``settings``)."""
     import os
     import signal
     import subprocess
@@ -175,7 +184,7 @@ def _budgeted(run: str, budget_s: float) -> dict:
     except subprocess.TimeoutExpired:
         os.killpg(child.pid, signal.SIGKILL)
         child.communicate()
-        return {"timed_out_s": budget_s, "settings": {"flight_mode": "parallel"}}
+        return {"timed_out_s": budget_s, "settings": settings}
     if child.returncode != 0:
         raise RuntimeError(f"bench_scale {run}: the run failed (exit {child.returncode})")
     return json.loads(out.strip().splitlines()[-1])
@@ -183,12 +192,12 @@ def _budgeted(run: str, budget_s: float) -> dict:
 
 def k32() -> dict:
     """:func:`k32_run` within ``K32_BUDGET_S``."""
-    return _budgeted("k32_run", K32_BUDGET_S)
+    return _budgeted("k32_run", K32_BUDGET_S, K32_SETTINGS)
 
 
 def k64() -> dict:
     """:func:`k64_run` within ``K64_BUDGET_S``."""
-    return _budgeted("k64_run", K64_BUDGET_S)
+    return _budgeted("k64_run", K64_BUDGET_S, K64_SETTINGS)
 
 
 #: K of the speed-up table.
@@ -265,6 +274,10 @@ def k16_parallel() -> dict:
     return _end_to_end(k16_layout(), Settings(flight_mode="parallel"))
 
 
+def k16_swarm() -> dict:
+    return _end_to_end(k16_layout(), Settings(**SWARM_SETTINGS))
+
+
 #: flight modes of the quality section, against the default
 QUALITY_MODES = ("whole", "segments", "parallel")
 
@@ -330,7 +343,7 @@ def _candidates_summary(c: dict) -> dict:
 SECTIONS = {"slots": slots, "k16_flight": k16_flight, "k16_whole": k16_whole, "k16_segments": k16_segments,
             "k32": k32, "k64": k64, "speedup": speedup, "k16_flight_parallel": k16_flight_parallel,
             "k16_parallel": k16_parallel, "quality": quality,
-            "candidates": candidates}
+            "candidates": candidates, "k16_swarm": k16_swarm}
 
 
 def _pct(a: float, b: float) -> float:
@@ -361,10 +374,11 @@ def render_block(data: dict) -> list[str]:
              "segment_slots = 20 and pair pruning; `parallel` = the Jacobi step across UAVs (model §6c), "
              "one UAV per group.")
     kw, ks, kp, k32_ = data.get("k16_whole"), data.get("k16_segments"), data.get("k16_parallel"), data.get("k32")
+    kx = data.get("k16_swarm")
     L += ["", "| target | measured | met | distance and reason where not met |", "|---|---|---|---|"]
-    if kw and (ks or kp):
+    if kw and (ks or kp or kx):
         parts, reasons, met = [], [], False
-        for name, r in (("segments", ks), ("parallel", kp)):
+        for name, r in (("segments", ks), ("parallel", kp), ("large-swarm settings", kx)):
             if not r:
                 continue
             d = _pct(r["sbar"], kw["sbar"])
@@ -372,7 +386,7 @@ def render_block(data: dict) -> list[str]:
             met = met or ok
             parts.append(f"{name}: {r['wall_s']:.0f} s, S-bar {r['sbar']:.4f} ({d:+.2f}%)")
             if not ok:
-                reasons.append(f"{name}: {_k16_reason(r, kw, d)}")
+                reasons.append(f"{name}: {_k16_reason(r, kw, d, name)}")
         L.append(f"| K=16, N=401 end to end <= 60 s, S-bar within 0.5% of the whole-flight SCA or higher | "
                  f"whole-flight: {kw['wall_s']:.0f} s, S-bar {kw['sbar']:.4f}; " + "; ".join(parts)
                  + f" | {'yes' if met else 'no'} | " + ("" if met else "; ".join(reasons)) + " |")
@@ -477,11 +491,12 @@ def render_block(data: dict) -> list[str]:
                      f"{s.get('ipm_iterations_per_subproblem', float('nan')):.0f} | {100 * s['kept_pairs_fraction']:.0f}% |")
         L += ["", "Fitted exponents b (time ~ slots^b): " + ", ".join(f"{k} {v:.2f}" for k, v in sl["exponents"].items()) + "."]
     e2e = [(n, r) for n, r in (("whole", kw), ("segments (red-black, 20 slots)", ks), ("parallel", kp),
+                               ("large-swarm settings", kx),
                                (f"K=32 {(k32_ or {}).get('settings', {}).get('flight_mode', '')}", k32_),
                                (f"K=64 {(k64_ or {}).get('settings', {}).get('flight_mode', '')}", k64_))
            if r and "wall_s" in r]
     if e2e:
-        L += ["", "### End to end, stage by stage (s): K = 16, N = 401 bench layout (and K = 32 where run)", "",
+        L += ["", "### End to end, stage by stage (s): K = 16, N = 401 bench layout (and K = 32 and 64 where run)", "",
               "| mode | wall | hover | fewest slots | candidates (parallel) | chosen: flight SCA | chosen: refine | S-bar | peak RSS (MiB) |",
               "|---|---|---|---|---|---|---|---|---|"]
         for name, r in e2e:
@@ -561,6 +576,17 @@ def _where(data: dict) -> str:
              "programs cost less in total than the whole step, speed-up table) but needs more iterations "
              "(flight-phase table), and inside the joint scheme's hover-candidate workers its groups run one after "
              "the other.")
+    cd = data.get("candidates")
+    if cd:
+        cs = _candidates_summary(cd)
+        text += (f" One hover candidate instead of three ended a median {cs['median']:+.2f}% in S-bar (worst "
+                 f"{cs['min']:+.2f}%) in {cs['wall_ratio_total']:.2f}x the total wall (candidates table); hence the "
+                 "large-swarm settings " + ", ".join(f"`{k} = {v}`" for k, v in SWARM_SETTINGS.items()))
+        kx, kw = data.get("k16_swarm"), data.get("k16_whole")
+        if kx and kw:
+            text += (f", which on the K = 16 bench layout took {kx['wall_s']:.0f} s against {kw['wall_s']:.0f} s "
+                     f"and ended {_pct(kx['sbar'], kw['sbar']):+.2f}% in S-bar")
+        text += "; the defaults stay as they are."
     return text
 
 
@@ -583,7 +609,7 @@ def _big_row(target: str, r: dict | None, wall_s: float, rss_mib: float, section
     if not r:
         return (f"| {target} | not measured | no | not run in the time available "
                 f"(`python -m replication.bench_scale {section}`) |")
-    mode = r.get("settings", {}).get("flight_mode", "whole")
+    mode = ", ".join(f"{k} = {v}" for k, v in r.get("settings", {}).items()) or "default settings"
     if "timed_out_s" in r:
         return (f"| {target} | {mode}: not finished within {r['timed_out_s']:.0f} s (stopped) | no | at least "
                 f"{r['timed_out_s'] / wall_s:.0f}x the time |")
@@ -599,12 +625,13 @@ def _stage_text(r: dict) -> str:
     return "stage walls: " + ", ".join(f"{k} {v:.0f} s" for k, v in s.items())
 
 
-def _k16_reason(ks: dict, kw: dict, d: float) -> str:
+def _k16_reason(ks: dict, kw: dict, d: float, name: str = "segments") -> str:
     parts = []
     if ks["wall_s"] > 60.0:
         parts.append(f"{ks['wall_s'] - 60.0:.0f} s over; {_stage_text(ks)}")
     if d < -0.5:
-        parts.append(f"S-bar {d:+.2f}%: block coordinate ascent stops at a different (lower) point")
+        loop = "block coordinate ascent" if name == "segments" else "the Jacobi loop"
+        parts.append(f"S-bar {d:+.2f}%: {loop} stops at a different (lower) point")
     return "; ".join(parts)
 
 
