@@ -153,12 +153,12 @@ K64_BUDGET_S = 2700.0
 #: S-bar; 3 candidates on 2 cores run their groups one after the other.
 SWARM_SETTINGS = {"flight_mode": "parallel", "hover_candidates": 1, "parallel_workers": 2}
 #: Settings of the K = 32 and K = 64 runs (the rest default).
-K32_SETTINGS = {"flight_mode": "parallel"}
+K32_SETTINGS = SWARM_SETTINGS
 K64_SETTINGS = SWARM_SETTINGS
 
 
 def k32_run() -> dict:
-    """K = 32 end to end in the parallel mode (the cheapest step at this K, speed-up table)."""
+    """K = 32 end to end with the large-swarm settings (the parallel mode: the cheapest step at this K, speed-up table)."""
     return _end_to_end(random_scenario(32, 401, 3, side_m=1200.0), Settings(**K32_SETTINGS))
 
 
