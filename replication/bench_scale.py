@@ -123,6 +123,17 @@ def _peak_rss_mib() -> float:
 
 
 def _end_to_end(sc, st: Settings) -> dict:
+    """One end-to-end solve in a fresh (spawned) process, so that its peak RSS is its own: the
+    operating system keeps a finished child's peak in RUSAGE_CHILDREN for good, and sections run
+    one after another in this process would otherwise report each other's peaks."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as ex:
+        return ex.submit(_end_to_end_here, sc, st).result()
+
+
+def _end_to_end_here(sc, st: Settings) -> dict:
     t0 = time.perf_counter()
     sol = solve(sc, st)
     wall = time.perf_counter() - t0

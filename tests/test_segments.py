@@ -239,6 +239,20 @@ def test_bench_block_counts_the_candidate_winners():
     assert "The first candidate won on 2 of 3 layouts" in text and "| 2 of 3 |" in text
 
 
+def test_bench_end_to_end_peak_rss_is_its_own():
+    """bench_scale measures each end-to-end run in a fresh process: a larger child finished
+    before it does not show up in its peak RSS (RUSAGE_CHILDREN keeps the largest for good)."""
+    import subprocess
+    import sys
+
+    from replication import bench, bench_scale
+
+    subprocess.run([sys.executable, "-c", "b = bytearray(600 * 2**20); b[::4096] = b'x' * len(b[::4096])"],
+                   check=True)
+    r = bench_scale._end_to_end(bench.random_scenario(2, 41, 1), Settings(hover_candidates=1))
+    assert r["feasible"] and 0 < r["peak_rss_mib"] < 600, r["peak_rss_mib"]
+
+
 def test_unreachable_scheduler_is_a_one_line_settings_error(flight):
     from tpc.errors import SettingsError
 
