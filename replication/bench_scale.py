@@ -22,7 +22,8 @@ Sections (each keeps the others' numbers already in issue16.json):
 - quality: the 20 random layouts of the solution-quality table (replication/bench_quality.py),
   default against flight_mode "segments" and "parallel", S-bar per layout;
 - candidates: those layouts and the K = 16 bench layout with hover_candidates = 3 (the default)
-  against 1, and which candidate won.
+  against 1, and which candidate won;
+- detours: the same layouts with the large-swarm settings, detour_rounds default against 0.
 """
 
 from __future__ import annotations
@@ -319,42 +320,64 @@ def _candidate_rows(sol) -> list[dict]:
              "chosen": r.candidate == info.chosen} for r in info.table]
 
 
-def candidates() -> dict:
-    """What the hover candidates are worth: the default (hover_candidates = 3) against
-    hover_candidates = 1 on the 20 quality layouts and the K = 16 bench layout, S-bar and wall
-    of each, and the default run's candidate table (which candidate won)."""
+def _paired(base: Settings, variant: Settings, keys: tuple[str, str], extra, tag: str) -> dict:
+    """The 20 quality layouts and the K = 16 bench layout, each solved with ``base`` and with
+    ``variant`` (under ``keys``): S-bar, wall, the checker's verdict and ``extra(sol)``."""
     from replication.bench_quality import LAYOUT_SLOTS, LAYOUTS
 
     rows = []
     for K, seed in list(LAYOUTS) + [(16, None)]:
         sc = k16_layout() if seed is None else random_scenario(K, LAYOUT_SLOTS, seed)
         row = {"K": K, "seed": seed, "name": sc.name}
-        for name, st in (("3", Settings()), ("1", Settings(hover_candidates=1))):
+        for name, st in zip(keys, (base, variant)):
             t0 = time.perf_counter()
             sol = solve(sc, st)
             row[name] = {"sbar": sol.average_sum_rate_bps_hz, "wall_s": time.perf_counter() - t0,
-                         "feasible": bool(sol.check.ok), "table": _candidate_rows(sol)}
-        print(f"  candidates {sc.name}: 3: {row['3']['sbar']:.4f} ({row['3']['wall_s']:.0f} s), "
-              f"1: {row['1']['sbar']:.4f} ({row['1']['wall_s']:.0f} s)", flush=True)
+                         "feasible": bool(sol.check.ok), **extra(sol)}
+        print(f"  {tag} {sc.name}: " + ", ".join(f"{k}: {row[k]['sbar']:.4f} ({row[k]['wall_s']:.0f} s)" for k in keys),
+              flush=True)
         rows.append(row)
     return {"rows": rows}
 
 
-def _candidates_summary(c: dict) -> dict:
-    """Counts and the S-bar / wall of one candidate against three."""
+def candidates() -> dict:
+    """What the hover candidates are worth: the default (hover_candidates = 3) against
+    hover_candidates = 1, and the default run's candidate table (which candidate won)."""
+    return _paired(Settings(), Settings(hover_candidates=1), ("3", "1"),
+                   lambda sol: {"table": _candidate_rows(sol)}, "candidates")
+
+
+def _flight_loops(sol) -> dict:
+    return {"flight_iterations": [lp.iterations for lp in sol.stages["flight_sca"].loops]}
+
+
+def detours() -> dict:
+    """What the silent-link detour rounds are worth under the large-swarm settings: default
+    detour_rounds against 0, and the flight loops each run took (a loop per detour restart)."""
+    return _paired(Settings(**SWARM_SETTINGS), Settings(**SWARM_SETTINGS, detour_rounds=0), ("on", "off"),
+                   _flight_loops, "detours")
+
+
+def _paired_summary(c: dict, base: str, variant: str) -> dict:
+    """The S-bar and wall of ``variant`` against ``base`` over the rows."""
     rows = c["rows"]
-    d = [_pct(r["1"]["sbar"], r["3"]["sbar"]) for r in rows]
-    won = [next(t["candidate"] for t in r["3"]["table"] if t["chosen"]) for r in rows]
-    return {"n": len(rows), "first_won": int(sum(w == 1 for w in won)), "median": float(np.median(d)),
-            "min": float(np.min(d)), "below": int(sum(x < -0.5 for x in d)),
-            "wall_ratio_total": float(sum(r["1"]["wall_s"] for r in rows) / sum(r["3"]["wall_s"] for r in rows)),
-            "feasible": int(sum(r["1"]["feasible"] and r["3"]["feasible"] for r in rows))}
+    d = [_pct(r[variant]["sbar"], r[base]["sbar"]) for r in rows]
+    return {"n": len(rows), "median": float(np.median(d)), "min": float(np.min(d)), "max": float(np.max(d)),
+            "below": int(sum(x < -0.5 for x in d)),
+            "wall_ratio_total": float(sum(r[variant]["wall_s"] for r in rows) / sum(r[base]["wall_s"] for r in rows)),
+            "feasible": int(sum(r[variant]["feasible"] and r[base]["feasible"] for r in rows))}
+
+
+def _candidates_summary(c: dict) -> dict:
+    """:func:`_paired_summary` of one candidate against three, and how often the first won."""
+    won = [next(t["candidate"] for t in r["3"]["table"] if t["chosen"]) for r in c["rows"]]
+    return {**_paired_summary(c, "3", "1"), "first_won": int(sum(w == 1 for w in won))}
 
 
 SECTIONS = {"slots": slots, "k16_flight": k16_flight, "k16_whole": k16_whole, "k16_segments": k16_segments,
             "k32": k32, "k64": k64, "speedup": speedup, "k16_flight_parallel": k16_flight_parallel,
             "k16_parallel": k16_parallel, "quality": quality,
-            "candidates": candidates, "k16_swarm": k16_swarm}
+            "candidates": candidates, "k16_swarm": k16_swarm, "detours": detours}
 
 
 def _pct(a: float, b: float) -> float:
@@ -547,6 +570,23 @@ def render_block(data: dict) -> list[str]:
               f"{cs['median']:+.2f}% in S-bar (worst {cs['min']:+.2f}%, {cs['below']} of {cs['n']} more than 0.5% "
               f"below), total wall {cs['wall_ratio_total']:.2f}x the default's; both checked feasible on "
               f"{cs['feasible']} of {cs['n']}."]
+    dt = data.get("detours")
+    if dt:
+        ds = _paired_summary(dt, "on", "off")
+        L += ["", "### What the silent-link detour rounds are worth", "",
+              "The large-swarm settings (" + ", ".join(f"{k} = {v}" for k, v in SWARM_SETTINGS.items())
+              + f") with detour_rounds = {Settings().detour_rounds} (the default) against 0; a flight loop per "
+              "detour restart.", "",
+              "| K | seed | S-bar, detours | S-bar, none | vs detours | flight loops (iterations) | wall detours / none (s) |",
+              "|---|---|---|---|---|---|---|"]
+        for r in dt["rows"]:
+            L.append(f"| {r['K']} | {r['seed'] if r['seed'] is not None else 'bench'} | {r['on']['sbar']:.4f} | "
+                     f"{r['off']['sbar']:.4f} | {_pct(r['off']['sbar'], r['on']['sbar']):+.2f}% | "
+                     f"{', '.join(str(i) for i in r['on']['flight_iterations'])} | "
+                     f"{r['on']['wall_s']:.1f} / {r['off']['wall_s']:.1f} |")
+        L += ["", f"Without detours: median {ds['median']:+.2f}% in S-bar (worst {ds['min']:+.2f}%, best "
+              f"{ds['max']:+.2f}%, {ds['below']} of {ds['n']} more than 0.5% below), total wall "
+              f"{ds['wall_ratio_total']:.2f}x; both checked feasible on {ds['feasible']} of {ds['n']}."]
     for key in ("k16_whole", "k16_segments", "k16_flight"):
         if data.get(key, {}).get("note"):
             L += ["", f"Note ({key}): {data[key]['note']}."]

@@ -237,6 +237,14 @@ def test_bench_block_counts_the_candidate_winners():
     assert cs["wall_ratio_total"] == pytest.approx(1 / 3)
     text = "\n".join(bench_scale.render_block({"candidates": data}))
     assert "The first candidate won on 2 of 3 layouts" in text and "| 2 of 3 |" in text
+    # the detour table: the same pairing, keys "on" / "off", with the flight loops of each run
+    det = {"rows": [{"K": 4, "seed": i, "on": {"sbar": 10.0, "wall_s": 2.0, "feasible": True, "flight_iterations": [5, 2]},
+                     "off": {"sbar": s1, "wall_s": 1.0, "feasible": True, "flight_iterations": [5]}}
+                    for i, s1 in enumerate((10.0, 9.9, 10.1))]}
+    ds = bench_scale._paired_summary(det, "on", "off")
+    assert ds["min"] == pytest.approx(-1.0) and ds["max"] == pytest.approx(1.0) and ds["below"] == 1
+    text = "\n".join(bench_scale.render_block({"detours": det}))
+    assert "| 5, 2 |" in text and "total wall 0.50x" in text
 
 
 def test_bench_end_to_end_peak_rss_is_its_own():
