@@ -637,6 +637,11 @@ def _where(data: dict) -> str:
         if kx and kw:
             text += (f", which on the K = 16 bench layout took {kx['wall_s']:.0f} s against {kw['wall_s']:.0f} s "
                      f"and ended {_pct(kx['sbar'], kw['sbar']):+.2f}% in S-bar")
+        dt = data.get("detours")
+        if dt:
+            ds = _paired_summary(dt, "on", "off")
+            text += (f"; they keep the silent-link detours, without which {ds['below']} of {ds['n']} layouts ended more "
+                     f"than 0.5% lower (worst {ds['min']:+.2f}%) for {ds['wall_ratio_total']:.2f}x the wall (detour table)")
         text += "; the defaults stay as they are."
     return text
 
