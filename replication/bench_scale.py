@@ -23,7 +23,8 @@ Sections (each keeps the others' numbers already in issue16.json):
   default against flight_mode "segments" and "parallel", S-bar per layout;
 - candidates: those layouts and the K = 16 bench layout with hover_candidates = 3 (the default)
   against 1, and which candidate won;
-- detours: the same layouts with the large-swarm settings, detour_rounds default against 0.
+- detours: the same layouts with the large-swarm settings, detour_rounds default against 0;
+- k32_groups: the K = 32 flight phase in the parallel mode with 32, 8 and 4 groups.
 """
 
 from __future__ import annotations
@@ -282,6 +283,25 @@ def k16_flight_parallel() -> dict:
     return {"flight_slots": block.M, "runs": runs}
 
 
+#: Group counts of the k32_groups section (0: one UAV per group).
+K32_GROUPS = (0, 8, 4)
+
+
+def k32_groups() -> dict:
+    """The K = 32 layout's flight phase (as k16_flight: hover point fixed, power pass in every
+    step, same start, to convergence) in the parallel mode on 2 worker processes, one UAV per
+    group against fewer, larger groups (K32_GROUPS)."""
+    sc = random_scenario(32, 401, 3, side_m=1200.0)
+    st = Settings(flight_mode="parallel", parallel_workers=2)
+    block, q0, p0 = _flight(sc, st)
+    runs = {}
+    for groups in K32_GROUPS:
+        name = f"{len(uav_groups(sc, groups))} groups"
+        runs[name] = _flight_run(jacobi_sca, block, q0, p0, st.replace(uav_groups=groups), name)
+        print(f"  k32_groups {name}: {runs[name]['wall_s']:.0f} s, {runs[name]['objective']:.4f}", flush=True)
+    return {"flight_slots": block.M, "runs": runs}
+
+
 def k16_parallel() -> dict:
     return _end_to_end(k16_layout(), Settings(flight_mode="parallel"))
 
@@ -377,7 +397,8 @@ def _candidates_summary(c: dict) -> dict:
 SECTIONS = {"slots": slots, "k16_flight": k16_flight, "k16_whole": k16_whole, "k16_segments": k16_segments,
             "k32": k32, "k64": k64, "speedup": speedup, "k16_flight_parallel": k16_flight_parallel,
             "k16_parallel": k16_parallel, "quality": quality,
-            "candidates": candidates, "k16_swarm": k16_swarm, "detours": detours}
+            "candidates": candidates, "k16_swarm": k16_swarm, "detours": detours,
+            "k32_groups": k32_groups}
 
 
 def _pct(a: float, b: float) -> float:
@@ -506,6 +527,16 @@ def render_block(data: dict) -> list[str]:
             ratio = f"{ref['wall_s'] / r['wall_s']:.2f}x" if ref else ""
             L.append(f"| {name} | {r['wall_s']:.0f} | {r['iterations']} | {r['objective']:.4f} | "
                      f"{_pct(r['objective'], base):+.2f}% | {ratio} |")
+    kg = data.get("k32_groups")
+    if kg:
+        L += ["", f"### K = 32 layout, flight phase only ({kg['flight_slots']} slots, as above), by group count", "",
+              "The parallel mode on 2 worker processes, one run.", "",
+              "| groups | wall (s) | iterations | final objective (block sum) | vs one UAV per group | wall vs one UAV per group |",
+              "|---|---|---|---|---|---|"]
+        first = next(iter(kg["runs"].values()))
+        for name, r in kg["runs"].items():
+            L.append(f"| {name} | {r['wall_s']:.0f} | {r['iterations']} | {r['objective']:.4f} | "
+                     f"{_pct(r['objective'], first['objective']):+.2f}% | {r['wall_s'] / first['wall_s']:.2f}x |")
     if sl:
         L += ["", "### Time per flight iteration against flight slots", "",
               "Every segment solved in every sweep (segment_skip_quiet = false); one layout per slot count "

@@ -220,6 +220,11 @@ def test_bench_block_judges_the_large_swarm_rows():
     assert "| no |" in row and "1.0x the time" in row
     row = next(line for line in bench_scale.render_block({}) if line.startswith("| K=64"))
     assert "bench_scale k64" in row and "| no |" in row
+    # the K = 32 group-count table compares every row with the first (one UAV per group)
+    kg = {"flight_slots": 134, "runs": {"32 groups": {"wall_s": 100.0, "iterations": 20, "objective": 10.0},
+                                        "8 groups": {"wall_s": 50.0, "iterations": 10, "objective": 9.9}}}
+    row = next(line for line in bench_scale.render_block({"k32_groups": kg}) if line.startswith("| 8 groups"))
+    assert "-1.00%" in row and "0.50x" in row
 
 
 def test_bench_block_counts_the_candidate_winners():
