@@ -18,7 +18,8 @@ from tpc.block import Block
 from tpc.clarabel_direct import rate_program
 from tpc.observe import Observer
 from tpc.settings import Settings
-from tpc.steps import solve_step
+from tpc import steps as steps_mod
+from tpc.steps import SOLVE_ATTEMPTS, Attempt, solve_step
 from tpc.subproblem import describe_rate_step
 
 
@@ -93,7 +94,7 @@ def test_groups_moved_at_once_keep_the_separation(seed):
     block = Block(scenario=sc, M=M, left=start, right=start.copy())
     st_ = Settings()
     groups = [np.array([0, 3]), np.array([1, 2])]  # every close pair is split
-    steps = [group_step((block, q, p, st_, g)) for g in groups]
+    steps = [group_step((block, q, p, st_, g, SOLVE_ATTEMPTS)) for g in groups]
     assert all(s.q is not None for s in steps)
     qn, pn = q.copy(), p.copy()
     for s in steps:
@@ -111,6 +112,36 @@ def test_parallel_mode_reaches_the_whole_flight_objective_monotone_and_feasible(
     par = assert_like_whole_flight(jacobi_sca, block, q0, p0, Settings(flight_mode="parallel"), max_iter=60)
     first = par.history[1]
     assert first.groups and "4 groups" in first.groups and first.step_size in (1.0, 0.5, 0.25, None)
+
+
+@pytest.mark.parametrize("failing", ["uav0", "all"])
+def test_a_failed_group_sits_out_without_scs_unless_every_group_failed(flight, monkeypatch, failing):
+    """Group steps run the interior-point attempts only: a group none of them solves keeps its
+    UAVs at the expansion point for that iteration and SCS is not called; only when no group is
+    solved are the groups retried with SCS. Either way the iterates stay feasible and monotone."""
+    block, q0, p0 = flight
+    real, calls = steps_mod._run_attempt, []
+
+    def patched(desc, attempt):
+        group = None if desc.free is None else tuple(np.flatnonzero(desc.free).tolist())
+        calls.append((group, attempt))
+        if group is not None and attempt != "scs" and (failing == "all" or 0 in group):
+            return Attempt("solver_error")
+        return real(desc, attempt)
+
+    monkeypatch.setattr(steps_mod, "_run_attempt", patched)
+    obs = Iterates()
+    res = jacobi_sca(block, q0, p0, Settings(flight_mode="parallel"), stage="par", tol=1e-12, max_iter=2,
+                     observer=obs, power_pass=True)
+    scs = [g for g, a in calls if a == "scs"]
+    f = res.objective_history()
+    assert all(b >= a for a, b in zip(f, f[1:])) and f[-1] > f[0]
+    assert all(block_worst_residual(block, q[:, :, 1:1 + block.M], p) <= 1e-6 for _, q, p in obs.seen)
+    if failing == "uav0":
+        assert scs == [] and "3/4 solved" in res.history[1].groups
+    else:  # every group failed the interior-point attempts: each was retried with SCS
+        assert sorted(set(scs)) == sorted(tuple(g.tolist()) for g in uav_groups(block.scenario, 0))
+        assert any(r["attempt"] == "clarabel" for r in res.history[1].retries)
 
 
 def test_parallel_bit_identical_for_1_and_2_workers(flight):

@@ -94,13 +94,15 @@ def _run_attempt(desc: Description, attempt: str) -> Attempt:
     return convex.solve_attempt(desc, opts)
 
 
-def _attempts(desc: Description, *, stop_on_infeasible: bool) -> tuple[Attempt | None, SolveInfo]:
-    """Run the attempts under :data:`STATUS_POLICY`; ``info.retries`` lists every failed one. The
-    description's own build time counts as compile time (and wall time) of the step."""
+def _attempts(desc: Description, *, stop_on_infeasible: bool,
+              attempts: tuple[str, ...] = SOLVE_ATTEMPTS) -> tuple[Attempt | None, SolveInfo]:
+    """Run ``attempts`` (a subsequence of :data:`SOLVE_ATTEMPTS`) under :data:`STATUS_POLICY`;
+    ``info.retries`` lists every failed one. The description's own build time counts as compile
+    time (and wall time) of the step."""
     t0 = time.perf_counter() - desc.build_time_s
     retries: list[dict[str, str]] = []
     solve_t, comp_t, used, last = 0.0, desc.build_time_s, None, None
-    for attempt in SOLVE_ATTEMPTS:
+    for attempt in attempts:
         res = _run_attempt(desc, attempt)
         last = res
         solve_t += res.solve_time_s
@@ -120,7 +122,8 @@ def _attempts(desc: Description, *, stop_on_infeasible: bool) -> tuple[Attempt |
     return (last if used else None), info
 
 
-def solve_step(desc: Description, *, backend: str | None = None) -> StepResult:
+def solve_step(desc: Description, *, backend: str | None = None,
+               attempts: tuple[str, ...] = SOLVE_ATTEMPTS) -> StepResult:
     """Solve a description under the one attempt policy and return the answer in SI units.
 
     Parameters
@@ -129,6 +132,8 @@ def solve_step(desc: Description, *, backend: str | None = None) -> StepResult:
         From :func:`describe_rate_step` or :func:`describe_fpp_step`.
     backend : {"clarabel", "cvxpy"} or None
         Overrides ``desc.settings.backend`` (the same description, solved by the other backend).
+    attempts : tuple of str
+        The attempts to run, in order (default: all of :data:`SOLVE_ATTEMPTS`).
 
     Returns
     -------
@@ -139,14 +144,14 @@ def solve_step(desc: Description, *, backend: str | None = None) -> StepResult:
     sc = desc.block.scenario
     L = desc.scaled.L
     if desc.kind == "rate":
-        res, info = _attempts(desc, stop_on_infeasible=False)
+        res, info = _attempts(desc, stop_on_infeasible=False, attempts=attempts)
         if res is None:
             return StepResult(None, None, None, None, info)
         objective = desc.objective_nats(res.objective) / np.log(2.0)
         a = np.clip(res.a, 0.0, 1.0)
         return StepResult(res.x * L, sc.p_max_w * a**2, None, objective,
                           dataclasses.replace(info, objective=objective))
-    res, info = _attempts(desc, stop_on_infeasible=True)
+    res, info = _attempts(desc, stop_on_infeasible=True, attempts=attempts)
     if res is None:
         return StepResult(None, None, None, None, info)
     objective = res.objective * desc.scaled.dmin2 * L**2
@@ -156,7 +161,7 @@ def solve_step(desc: Description, *, backend: str | None = None) -> StepResult:
 
 def solve_rate_step(
     block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
-    fix_trajectory: bool = False, free_uavs: np.ndarray | None = None,
+    fix_trajectory: bool = False, free_uavs: np.ndarray | None = None, attempts: tuple[str, ...] = SOLVE_ATTEMPTS,
 ) -> StepResult:
     """One SCA step of problem (18) on a block, expanded at (q_bar, p_bar).
 
@@ -178,6 +183,8 @@ def solve_rate_step(
     free_uavs : np.ndarray or None
         [K] bool: a group step, the other UAVs held at (q_bar, p_bar) and the separation rows
         with them split (:func:`tpc.subproblem.describe_rate_step`); None = every UAV.
+    attempts : tuple of str
+        The solve attempts, in order (default: all of :data:`SOLVE_ATTEMPTS`).
 
     Returns
     -------
@@ -186,7 +193,7 @@ def solve_rate_step(
         R_tilde in bit/s/Hz), info; q and p are None when no attempt returned a solution.
     """
     return solve_step(describe_rate_step(block, q_bar, p_bar, settings, fix_power=fix_power,
-                                         fix_trajectory=fix_trajectory, free_uavs=free_uavs))
+                                         fix_trajectory=fix_trajectory, free_uavs=free_uavs), attempts=attempts)
 
 
 def solve_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> StepResult:

@@ -44,10 +44,18 @@ from tpc.parallel import TaskRunner
 from tpc.records import IterationRecord, LoopResult, Outcome
 from tpc.scenario import Scenario
 from tpc.settings import Settings
-from tpc.steps import solve_rate_step
+from tpc.steps import SOLVE_ATTEMPTS, solve_rate_step
 
 #: Step lengths tried along the joint step, in order (step 3 of the module doc).
 JACOBI_STEPS = (1.0, 0.5, 0.25)
+
+#: The solve attempts of a group step: every one but SCS. A group with no interior-point answer
+#: sits the iteration out (its UAVs stay at the expansion point, so the joint direction is zero
+#: there and the acceptance rule is unchanged); SCS on one K = 32 group program ran for more than
+#: 10 minutes (2026-12-15, bench_scale k32_groups, seen in gdb under scs_solve). Only when no group
+#: is solved are the groups retried with the rest (GROUP_FALLBACK), as every other step would be.
+GROUP_ATTEMPTS = tuple(a for a in SOLVE_ATTEMPTS if a != "scs")
+GROUP_FALLBACK = tuple(a for a in SOLVE_ATTEMPTS if a not in GROUP_ATTEMPTS)
 
 
 def uav_groups(scenario: Scenario, n_groups: int) -> list[np.ndarray]:
@@ -91,11 +99,11 @@ class GroupStep:
 
 def group_step(task: tuple) -> GroupStep:
     """One group's SCA step at the expansion point (module doc, step 2)."""
-    block, q_bar, p_bar, settings, group = task
+    block, q_bar, p_bar, settings, group, attempts = task
     t0 = time.perf_counter()
     free = np.zeros(block.scenario.K, dtype=bool)
     free[group] = True
-    step = solve_rate_step(block, q_bar, p_bar, settings, free_uavs=free)
+    step = solve_rate_step(block, q_bar, p_bar, settings, free_uavs=free, attempts=attempts)
     info = step.info
     q = None if step.q is None else step.q[:, group, :]
     p = None if step.p is None else step.p[group, :]
@@ -160,7 +168,11 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
             f_exp = block_objective(block, q, p_exp)
             if not f_exp >= f:  # (cannot happen: both passes only accept gains per slot)
                 p_exp, f_exp = p, f
-            steps = runner.map(group_step, [(block, q, p_exp, settings, g) for g in groups])
+            steps = runner.map(group_step, [(block, q, p_exp, settings, g, GROUP_ATTEMPTS) for g in groups])
+            if not any(s.q is not None for s in steps):  # none solved: the fallback attempts (SCS)
+                again = runner.map(group_step, [(block, q, p_exp, settings, g, GROUP_FALLBACK) for g in groups])
+                steps = [dataclasses.replace(b, retries=a.retries + b.retries, solve_time_s=a.solve_time_s + b.solve_time_s,
+                                             wall_time_s=a.wall_time_s + b.wall_time_s) for a, b in zip(steps, again)]
             a = np.sqrt(np.clip(p_exp / sc.p_max_w, 0.0, 1.0)) * np.sqrt(sc.p_max_w)  # sqrt(W)
             q_new, p_new, f_new, taken, kept = q, p_exp, f_exp, None, "power pass only"
             solved = [s for s in steps if s.q is not None]
