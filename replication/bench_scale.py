@@ -165,20 +165,17 @@ K64_BUDGET_S = 2700.0
 #: its groups on 2 worker processes. On the candidates table one candidate cost at most 0.11% of
 #: S-bar; 3 candidates on 2 cores run their groups one after the other.
 SWARM_SETTINGS = {"flight_mode": "parallel", "hover_candidates": 1, "parallel_workers": 2}
-#: Settings of the K = 32 and K = 64 runs (the rest default).
-K32_SETTINGS = SWARM_SETTINGS
-K64_SETTINGS = SWARM_SETTINGS
 
 
 def k32_run() -> dict:
     """K = 32 end to end with the large-swarm settings (the parallel mode: the cheapest step at this K, speed-up table)."""
-    return _end_to_end(random_scenario(32, 401, 3, side_m=1200.0), Settings(**K32_SETTINGS))
+    return _end_to_end(random_scenario(32, 401, 3, side_m=1200.0), Settings(**SWARM_SETTINGS))
 
 
 def k64_run() -> dict:
-    """K = 64, N = 201 end to end in the parallel mode (K64_SETTINGS). The BS square is half the K = 32 one
+    """K = 64, N = 201 end to end with the large-swarm settings. The BS square is half the K = 32 one
     (600 m), as the horizon is half: the flights must fit in ceil(N / 2) slots."""
-    return _end_to_end(random_scenario(64, 201, 3, side_m=600.0), Settings(**K64_SETTINGS))
+    return _end_to_end(random_scenario(64, 201, 3, side_m=600.0), Settings(**SWARM_SETTINGS))
 
 
 def _budgeted(run: str, budget_s: float, settings: dict) -> dict:
@@ -205,12 +202,12 @@ def _budgeted(run: str, budget_s: float, settings: dict) -> dict:
 
 def k32() -> dict:
     """:func:`k32_run` within ``K32_BUDGET_S``."""
-    return _budgeted("k32_run", K32_BUDGET_S, K32_SETTINGS)
+    return _budgeted("k32_run", K32_BUDGET_S, SWARM_SETTINGS)
 
 
 def k64() -> dict:
     """:func:`k64_run` within ``K64_BUDGET_S``."""
-    return _budgeted("k64_run", K64_BUDGET_S, K64_SETTINGS)
+    return _budgeted("k64_run", K64_BUDGET_S, SWARM_SETTINGS)
 
 
 #: K of the speed-up table.
@@ -410,12 +407,10 @@ def _quality_summary(q: dict) -> dict:
     the count of layouts where every mode's answer passed the checker."""
     out = {}
     for mode in QUALITY_MODES[1:]:
-        d = [_pct(r[mode]["sbar"], r["whole"]["sbar"]) for r in q["rows"]]
+        ps = _paired_summary(q, "whole", mode)
         w = [r[mode]["wall_s"] / r["whole"]["wall_s"] for r in q["rows"]]
-        out[mode] = {"median": float(np.median(d)), "min": float(np.min(d)), "max": float(np.max(d)),
-                     "wall_ratio_total": float(sum(r[mode]["wall_s"] for r in q["rows"])
-                                               / sum(r["whole"]["wall_s"] for r in q["rows"])),
-                     "wall_ratio_median": float(np.median(w)), "below": int(sum(x < -0.5 for x in d))}
+        out[mode] = {k: ps[k] for k in ("median", "min", "max", "wall_ratio_total", "below")}
+        out[mode]["wall_ratio_median"] = float(np.median(w))
     out["feasible"] = int(sum(all(r[m]["feasible"] for m in QUALITY_MODES) for r in q["rows"]))
     return out
 
