@@ -3,6 +3,8 @@ the split separation rows, the monotone acceptance rule, worker and dask indepen
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -142,6 +144,68 @@ def test_a_failed_group_sits_out_without_scs_unless_every_group_failed(flight, m
     else:  # every group failed the interior-point attempts: each was retried with SCS
         assert sorted(set(scs)) == sorted(tuple(g.tolist()) for g in uav_groups(block.scenario, 0))
         assert any(r["attempt"] == "clarabel" for r in res.history[1].retries)
+
+
+def test_fast_group_attempt_reaches_the_default_attempts_optimum(flight):
+    """parallel_fast_solve: the fast attempt (Clarabel without iterative refinement, tolerance
+    max(1e-5, solver_tol)) solves a group step to the default attempt's optimum within its looser
+    tolerance; it is used on the direct Clarabel backend only."""
+    from tpc import clarabel_direct
+    from tpc.algorithms.jacobi import GROUP_ATTEMPTS, group_attempts
+    from tpc.steps import FAST_ATTEMPT, FAST_TOL, attempt_options
+
+    block, q0, p0 = flight
+    st_ = Settings()
+    fast, base = attempt_options(FAST_ATTEMPT, st_), attempt_options("clarabel", st_)
+    assert not fast.refine and base.refine and fast.tol == max(FAST_TOL, st_.solver_tol) > base.tol
+    assert attempt_options(FAST_ATTEMPT, st_.replace(solver_tol=1e-4)).tol == 1e-4  # never tighter than asked
+    p = allocate_power(block.scenario, q0, p0)
+    desc = describe_rate_step(block, q0, p, st_, free_uavs=np.array([False, True, True, False]))
+    a = clarabel_direct.solve_attempt(dataclasses.replace(desc, cache={}), base)
+    b = clarabel_direct.solve_attempt(dataclasses.replace(desc, cache={}), fast)
+    assert a.status == "optimal" and b.status in ("optimal", "optimal_inaccurate"), (a.status, b.status)
+    assert abs(b.objective - a.objective) <= 1e-5 * max(1.0, abs(a.objective)), (a.objective, b.objective)
+    assert group_attempts(st_)[0] == FAST_ATTEMPT
+    assert group_attempts(st_.replace(backend="cvxpy")) == group_attempts(st_.replace(parallel_fast_solve=False))
+    assert group_attempts(st_.replace(parallel_fast_solve=False)) == GROUP_ATTEMPTS
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_group_steps_try_the_fast_attempt_first_and_fall_back(flight, monkeypatch, fast):
+    """With parallel_fast_solve every group step runs the fast attempt first and, when it fails,
+    the default attempts (the iterates stay monotone and feasible); without it the fast attempt is
+    never run."""
+    from tpc.algorithms.jacobi import GROUP_ATTEMPTS, group_attempts
+    from tpc.steps import FAST_ATTEMPT
+
+    block, q0, p0 = flight
+    st_ = Settings(flight_mode="parallel", parallel_fast_solve=fast)
+    assert group_attempts(st_) == ((FAST_ATTEMPT,) if fast else ()) + GROUP_ATTEMPTS
+    real, calls = steps_mod._run_attempt, []
+
+    def patched(desc, attempt):
+        group = None if desc.free is None else tuple(np.flatnonzero(desc.free).tolist())
+        calls.append((group, attempt))
+        if group == (0,) and attempt == FAST_ATTEMPT:
+            return Attempt("solver_error")
+        return real(desc, attempt)
+
+    monkeypatch.setattr(steps_mod, "_run_attempt", patched)
+    obs = Iterates()
+    res = jacobi_sca(block, q0, p0, st_, stage="par", tol=1e-12, max_iter=2, observer=obs, power_pass=True)
+    f = res.objective_history()
+    assert all(b >= a for a, b in zip(f, f[1:])) and f[-1] > f[0]
+    assert all(block_worst_residual(block, q[:, :, 1:1 + block.M], p) <= 1e-6 for _, q, p in obs.seen)
+    firsts = {}
+    for group, attempt in calls:
+        if group is not None:
+            firsts.setdefault(group, attempt)
+    assert len(firsts) == block.scenario.K
+    assert set(firsts.values()) == {FAST_ATTEMPT if fast else "clarabel"}
+    assert ((FAST_ATTEMPT in {a for _, a in calls}) == fast)
+    if fast:  # group 0's fast attempt failed each time and its step came from the default attempt
+        assert "4/4 solved" in res.history[1].groups
+        assert [r["attempt"] for r in res.history[1].retries] == [FAST_ATTEMPT], [(r["group"], r["status"]) for r in res.history[1].retries]
 
 
 def test_parallel_bit_identical_for_1_and_2_workers(flight):

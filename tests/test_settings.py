@@ -44,6 +44,7 @@ BAD = {
     "uav_groups": [-1, 100001, 2.0, True],
     "parallel_workers": [0, 257, 2.0],
     "parallel_switch": [-0.1, 1.5, "x"],
+    "parallel_fast_solve": [1, "yes"],
     "parallel_scheduler": [8786, "tcp://a\nb", None],
 }
 

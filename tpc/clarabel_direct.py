@@ -380,6 +380,7 @@ def _clarabel_solve(prog: ConeProgram, opts: AttemptOptions) -> object:
     solver_opts.tol_gap_rel = opts.tol
     solver_opts.tol_feas = opts.tol
     solver_opts.equilibrate_enable = opts.equilibrate
+    solver_opts.iterative_refinement_enable = opts.refine
     solver_opts.direct_solve_method = CLARABEL_LINEAR_SOLVER
     with native_call() as stop:  # Ctrl-C / SIGTERM stop the solve after one IPM iteration
         solver = clarabel.DefaultSolver(prog.P, prog.c, prog.A, prog.b, prog.cones, solver_opts)

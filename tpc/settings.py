@@ -225,6 +225,10 @@ SPECS: dict[str, Spec] = {
         'flight_mode "parallel": once a Jacobi iteration changes the true objective by at most this '
         "(relative), the loop goes on with whole-flight SCA steps from there (0: Jacobi steps to the "
         "end).", 0.0, 1.0, unit="relative", lo_open=False),
+    "parallel_fast_solve": Spec(
+        bool, 'flight_mode "parallel": solve each group step first with Clarabel\'s iterative '
+        "refinement off and tolerances of at least 1e-5 (tpc.steps.FAST_ATTEMPT), then as configured "
+        "if that fails; every joint point is still checked exactly and kept only if it gains."),
     "parallel_scheduler": Spec(
         str, 'Address of a running dask scheduler (e.g. "tcp://127.0.0.1:8786") on which the '
         'parallel mode solves its groups\' steps; "" = local (parallel_workers).', choices=()),
@@ -282,6 +286,7 @@ class Settings:
     uav_groups: int = 0
     parallel_workers: int = 1
     parallel_switch: float = 0.0
+    parallel_fast_solve: bool = True
     parallel_scheduler: str = ""
 
     def __post_init__(self) -> None:

@@ -48,6 +48,17 @@ STATUS_POLICY: dict[str, str] = {
 #: needs the exact checker's blessing, which the SCA loops ask for anyway).
 SOLVE_ATTEMPTS = ("clarabel", "clarabel-unequilibrated", "clarabel-relaxed", "scs")
 
+#: An attempt outside the default sequence, which the parallel mode's group steps run first
+#: (``parallel_fast_solve``, :func:`tpc.algorithms.jacobi.group_attempts`): Clarabel without the
+#: iterative refinement of its KKT solves and with tolerances no tighter than FAST_TOL. On the 64
+#: one-UAV group programs at iterations 1, 10, 20 and 30 of a K = 16 parallel flight phase it took
+#: 0.57x the default attempt's time, all solved; at 1e-6 without refinement 11 of the 64 ended in
+#: InsufficientProgress (2026-12-15, scratch measurement). Its point is checked and accepted like
+#: any other.
+FAST_ATTEMPT = "clarabel-fast"
+FAST_TOL = 1e-5
+KNOWN_ATTEMPTS = SOLVE_ATTEMPTS + (FAST_ATTEMPT,)
+
 
 def attempt_options(attempt: str, settings: Settings) -> AttemptOptions:
     """The one definition of what each entry of :data:`SOLVE_ATTEMPTS` asks of its solver."""
@@ -59,7 +70,9 @@ def attempt_options(attempt: str, settings: Settings) -> AttemptOptions:
         return AttemptOptions("clarabel", min(1e-4, settings.solver_tol * 100), 4 * settings.solver_max_iter)
     if attempt == "scs":
         return AttemptOptions("scs", 1e-7, 20000)
-    raise ValueError(f"solve attempt: unknown attempt {attempt!r}; expected one of {SOLVE_ATTEMPTS}")
+    if attempt == FAST_ATTEMPT:
+        return AttemptOptions("clarabel", max(FAST_TOL, settings.solver_tol), settings.solver_max_iter, refine=False)
+    raise ValueError(f"solve attempt: unknown attempt {attempt!r}; expected one of {KNOWN_ATTEMPTS}")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -96,7 +109,7 @@ def _run_attempt(desc: Description, attempt: str) -> Attempt:
 
 def _attempts(desc: Description, *, stop_on_infeasible: bool,
               attempts: tuple[str, ...] = SOLVE_ATTEMPTS) -> tuple[Attempt | None, SolveInfo]:
-    """Run ``attempts`` (a subsequence of :data:`SOLVE_ATTEMPTS`) under :data:`STATUS_POLICY`;
+    """Run ``attempts`` (names of :data:`KNOWN_ATTEMPTS`, in order) under :data:`STATUS_POLICY`;
     ``info.retries`` lists every failed one. The description's own build time counts as compile
     time (and wall time) of the step."""
     t0 = time.perf_counter() - desc.build_time_s

@@ -445,12 +445,14 @@ CLARABEL_LINEAR_SOLVER = "qdldl"
 @dataclasses.dataclass(frozen=True)
 class AttemptOptions:
     """Solver options of one attempt: Clarabel's ``tol_gap_abs = tol_gap_rel = tol_feas = tol``,
-    ``max_iter`` and ``equilibrate_enable``, or SCS's ``eps_abs = eps_rel = tol`` and ``max_iters``."""
+    ``max_iter``, ``equilibrate_enable`` and ``iterative_refinement_enable``, or SCS's
+    ``eps_abs = eps_rel = tol`` and ``max_iters``."""
 
     solver: str  # "clarabel" or "scs"
     tol: float
     max_iter: int
     equilibrate: bool = True  # Clarabel's equilibrate_enable
+    refine: bool = True  # Clarabel's iterative_refinement_enable
 
 
 @dataclasses.dataclass

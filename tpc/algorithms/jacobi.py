@@ -44,7 +44,7 @@ from tpc.parallel import TaskRunner
 from tpc.records import IterationRecord, LoopResult, Outcome
 from tpc.scenario import Scenario
 from tpc.settings import Settings
-from tpc.steps import SOLVE_ATTEMPTS, solve_rate_step
+from tpc.steps import FAST_ATTEMPT, SOLVE_ATTEMPTS, solve_rate_step
 
 #: Step lengths tried along the joint step, in order (step 3 of the module doc).
 JACOBI_STEPS = (1.0, 0.5, 0.25)
@@ -56,6 +56,18 @@ JACOBI_STEPS = (1.0, 0.5, 0.25)
 #: is solved are the groups retried with the rest (GROUP_FALLBACK), as every other step would be.
 GROUP_ATTEMPTS = tuple(a for a in SOLVE_ATTEMPTS if a != "scs")
 GROUP_FALLBACK = tuple(a for a in SOLVE_ATTEMPTS if a not in GROUP_ATTEMPTS)
+
+
+def group_attempts(settings: Settings) -> tuple[str, ...]:
+    """The attempts of a group step: with ``parallel_fast_solve`` on the direct Clarabel backend,
+    first Clarabel without iterative refinement and at tolerance max(1e-5, solver_tol)
+    (:data:`tpc.steps.FAST_ATTEMPT`), then :data:`GROUP_ATTEMPTS`. A direction needs no 1e-8
+    solve: whatever a group returns, the joint point is kept only if it passes the exact checker
+    and gains true objective (module doc). Not on the CVXPY backend: its program (the held
+    variables pinned by equalities) ended in a Clarabel solver error without refinement at 1e-6 on
+    the K = 4 flight block of the tests, so the attempt would only cost time there."""
+    fast = settings.parallel_fast_solve and settings.backend == "clarabel"
+    return ((FAST_ATTEMPT,) if fast else ()) + GROUP_ATTEMPTS
 
 
 def uav_groups(scenario: Scenario, n_groups: int) -> list[np.ndarray]:
@@ -147,6 +159,7 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
     prev: tuple[np.ndarray, np.ndarray] | None = None
     beta = 1.0
     runner = _runner(settings, recording=type(observer) is not Observer)
+    attempts = group_attempts(settings)
     it = 0
     try:
         for it in range(1, max_iter + 1):
@@ -168,7 +181,7 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
             f_exp = block_objective(block, q, p_exp)
             if not f_exp >= f:  # (cannot happen: both passes only accept gains per slot)
                 p_exp, f_exp = p, f
-            steps = runner.map(group_step, [(block, q, p_exp, settings, g, GROUP_ATTEMPTS) for g in groups])
+            steps = runner.map(group_step, [(block, q, p_exp, settings, g, attempts) for g in groups])
             if not any(s.q is not None for s in steps):  # none solved: the fallback attempts (SCS)
                 again = runner.map(group_step, [(block, q, p_exp, settings, g, GROUP_FALLBACK) for g in groups])
                 steps = [dataclasses.replace(b, retries=a.retries + b.retries, solve_time_s=a.solve_time_s + b.solve_time_s,
