@@ -208,11 +208,83 @@ def test_group_steps_try_the_fast_attempt_first_and_fall_back(flight, monkeypatc
         assert [r["attempt"] for r in res.history[1].retries] == [FAST_ATTEMPT], [(r["group"], r["status"]) for r in res.history[1].retries]
 
 
-def test_parallel_bit_identical_for_1_and_2_workers(flight):
+def test_linearised_group_step_is_smaller_tight_and_an_ascent_direction(flight):
+    """parallel_group_step = "linearised" (model §6c): the program keeps the group's own BSs'
+    cones only; at the expansion point every half-space row is tight and the program's value is the
+    surrogate program's; the step moves only the group's positions (every amplitude held); and its
+    displacement is an ascent direction of the true objective (it gains for a short step)."""
+    from tpc.clarabel_direct import _expansion_vector
+
+    block, q0, p0 = flight
+    st_ = Settings()
+    sc = block.scenario
+    p = allocate_power(sc, q0, p0)
+    f0 = block_objective(block, q0, p)
+    gains = []
+    for k in range(sc.K):
+        free = np.zeros(sc.K, dtype=bool)
+        free[k] = True
+        full = describe_rate_step(block, q0, p, st_, free_uavs=free)
+        lin = describe_rate_step(block, q0, p, st_, free_uavs=free, linearise_others=True)
+        P_full, P_lin = rate_program(full), rate_program(lin)
+        assert P_lin.dims["exp"] <= block.M < P_full.dims["exp"]
+        assert len(P_lin.cones) < len(P_full.cones)
+        for P in (P_full, P_lin):
+            z = _expansion_vector(lin)[P.columns]
+            slack = P.b - P.A @ z
+            z0, nn = P.dims["zero"], P.dims["nonneg"]
+            assert slack[z0:z0 + nn].min() >= -1e-9
+        z = _expansion_vector(lin)
+        assert (P_lin.c @ z[P_lin.columns] + P_lin.offset) == pytest.approx(P_full.c @ z[P_full.columns] + P_full.offset,
+                                                                             rel=1e-12, abs=1e-12)
+        step = solve_step(lin)
+        assert step.ok
+        assert np.array_equal(step.q[:, ~free], q0[:, ~free])
+        assert np.allclose(step.p, p, rtol=1e-9, atol=1e-12)  # powers held
+        dq = step.q - q0
+        gains.append(max(block_objective(block, q0 + g * dq, p) for g in (1e-2, 1e-3)) - f0)
+    assert min(gains) >= -1e-9 * abs(f0) and max(gains) > 0.0, gains  # a silent UAV's move changes nothing
+    with pytest.raises(ValueError, match="linearise_others"):
+        describe_rate_step(block, q0, p, st_, linearise_others=True)
+    with pytest.raises(ValueError, match="parallel_group_step"):
+        solve_step(describe_rate_step(block, q0, p, st_, free_uavs=np.array([True, False, False, False]),
+                                      linearise_others=True), backend="cvxpy")
+
+
+def test_linearised_parallel_mode_reaches_the_whole_flight_objective_monotone_and_feasible(flight):
+    block, q0, p0 = flight
+    par = assert_like_whole_flight(jacobi_sca, block, q0, p0,
+                                   Settings(flight_mode="parallel", parallel_group_step="linearised"), max_iter=60)
+    assert par.history[1].groups and "4 groups" in par.history[1].groups
+
+
+def test_linearised_group_step_uses_the_surrogate_under_scs(flight, monkeypatch):
+    """The SCS fallback (and the CVXPY backend) solve the surrogate group step, never the
+    linearised one."""
+    block, q0, p0 = flight
+    seen = []
+    real = steps_mod._run_attempt
+
+    def patched(desc, attempt):
+        seen.append((attempt, desc.linear_others))
+        return real(desc, attempt) if attempt != "scs" else Attempt("solver_error")  # (SCS: not its point)
+
+    monkeypatch.setattr(steps_mod, "_run_attempt", patched)
+    st_ = Settings(flight_mode="parallel", parallel_group_step="linearised")
+    p = allocate_power(block.scenario, q0, p0)
+    g = np.array([1])
+    group_step((block, q0, p, st_, g, ("scs",)))
+    group_step((block, q0, p, st_, g, ("clarabel",)))
+    group_step((block, q0, p, st_.replace(backend="cvxpy"), g, ("clarabel",)))
+    assert seen == [("scs", False), ("clarabel", True), ("clarabel", False)]
+
+
+@pytest.mark.parametrize("group_step_kind", ["surrogate", "linearised"])
+def test_parallel_bit_identical_for_1_and_2_workers(flight, group_step_kind):
     block, q0, p0 = flight
     out = []
     for workers in (1, 2):
-        st_ = Settings(flight_mode="parallel", uav_groups=2, parallel_workers=workers)
+        st_ = Settings(flight_mode="parallel", uav_groups=2, parallel_workers=workers, parallel_group_step=group_step_kind)
         out.append(jacobi_sca(block, q0, p0, st_, stage="par", tol=1e-4, max_iter=3, observer=Observer(),
                               power_pass=True))
     assert np.array_equal(out[0].q, out[1].q) and np.array_equal(out[0].p, out[1].p)

@@ -204,7 +204,7 @@ def rate_program(desc: RateStep) -> ConeProgram:
     col_x, col_a, col_w, col_v, col_t = lay.x, lay.a, lay.w, lay.v, lay.t
     x_bar = desc.x_bar
 
-    zero, nonneg, soc3, soc5, expc = _Rows(), _Rows(), _Rows(), _Rows(), _Rows()
+    zero, nonneg, soc3, socv, soc5, expc = _Rows(), _Rows(), _Rows(), _Rows(), _Rows(), _Rows()
     if desc.fix_trajectory:
         for c in range(3):
             zero.add(KM, x_bar[c].ravel(), [(np.arange(KM), col_x[c].ravel(), 1.0)])
@@ -249,7 +249,7 @@ def rate_program(desc: RateStep) -> ConeProgram:
         for c in range(3):
             ent3.append((3 * cone_v + 0, col_x[c][jj, :][keep], -2.0 * gl[c][keep]))
             ent3.append((3 * cone_v + 2, col_x[c][jj, :][keep], 2.0 * gl[c][keep]))
-        soc3.add(3 * nk, b3.ravel(), ent3)
+        socv.add(3 * nk, b3.ravel(), ent3)
         drop = ~inter.keep & tx
         n_drop = int(drop.sum())
         if n_drop:  # l >= 0 (-2 g.x + slk = lconst) and V = 0
@@ -279,17 +279,81 @@ def rate_program(desc: RateStep) -> ConeProgram:
     cost[col_t.ravel()] = -norm * np.tile(w, K)
     if inter is not None:
         cost[col_v.ravel()] = (norm * np.broadcast_to((w[None, :] * inter.coef)[:, None, :], (K, K - 1, M))).ravel()
-    A, b, cones, dims = _assemble([("zero", zero), ("nonneg", nonneg), ("soc3", soc3), ("soc5", soc5),
-                                   ("exp", expc)], lay.n_var)
+    lin = _Rows()
+    if desc.linear_others:  # the BSs whose UAV is held: their cones by supporting half-spaces
+        z_bar = _expansion_vector(desc)
+        other = ~desc.free  # [K] BS k's own UAV held
+        if inter is not None and socv.n:
+            socv = _linearise(socv, "soc", np.broadcast_to(other[:, None, None], keep.shape)[keep], z_bar, lin)
+        expc = _linearise(expc, "exp", np.repeat(other, M), z_bar, lin)
+    A, b, cones, dims = _assemble([("zero", zero), ("nonneg", nonneg), ("nonneg", lin), ("soc3", soc3),
+                                   ("soc3", socv), ("soc5", soc5), ("exp", expc)], lay.n_var)
     prog = ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, dims, 0.0)
     if desc.free is not None:
         prog = restrict(prog, *_held(desc))
     return dataclasses.replace(prog, build_time_s=time.perf_counter() - t0)
 
 
+def _expansion_vector(desc: RateStep) -> np.ndarray:
+    """The layout's column vector at the expansion point [n_var]: x_bar, the amplitudes (0 for a
+    silent link), W = ||x - x_bar||^2 = 0, every V_hat at the value its cone forces (root^2
+    a_bar_j^2 / ell_jk(x_bar_j)) and t = ln u_bar, where every rate and interference cone is
+    tight."""
+    lay, inter = desc.layout, desc.interference
+    z = np.zeros(lay.n_var)
+    a_bar = desc.a_bar if desc.fix_a is None else desc.fix_a
+    for c in range(3):
+        z[lay.x[c]] = desc.x_bar[c]
+    z[lay.a] = np.where(desc.silent, 0.0, a_bar)
+    if inter is not None:
+        ell = inter.lconst + 2.0 * sum(inter.gl[c] * desc.x_bar[c][inter.jj, :] for c in range(3))
+        z[lay.v] = np.where(inter.keep, inter.root**2 * a_bar[inter.jj, :] ** 2 / np.where(inter.keep, ell, 1.0), 0.0)
+    z[lay.t] = desc.rates.log_u_bar
+    return z
+
+
+def _linearise(rows: _Rows, kind: str, lin: np.ndarray, z: np.ndarray, out: _Rows) -> _Rows:
+    """Replace the cones ``lin`` [n_cones] bool of a family of 3-row cones (``kind`` "soc" or
+    "exp") by their supporting half-spaces at the slack s_bar = b - A z, a point on each cone's
+    boundary: h . s >= 0 with h = (s_bar_0, -s_bar_1, -s_bar_2) for a second-order cone and
+    h = -grad(y e^(x/y) - z) at s_bar for an exponential one. Each half-space contains its cone
+    and touches it at s_bar, so its row is the first-order expansion of the cone's constraint
+    there. The half-space rows are appended to ``out`` (nonnegative); the remaining cones are
+    returned as a new family, in their order."""
+    dim = 3
+    r, c, v = (np.concatenate(rows.r), np.concatenate(rows.c), np.concatenate(rows.v))
+    b = np.concatenate(rows.b)
+    n_cones = rows.n // dim
+    s_bar = b.copy()
+    np.subtract.at(s_bar, r, v * z[c])
+    S = s_bar.reshape(n_cones, dim)[lin]
+    if kind == "exp":
+        ratio = S[:, 0] / S[:, 1]
+        e = np.exp(ratio)
+        h = -np.stack([e, e * (1.0 - ratio), -np.ones(len(S))], axis=1)
+    else:
+        h = np.concatenate([S[:, :1], -S[:, 1:]], axis=1)
+    h = h / np.maximum(np.abs(h).max(axis=1, keepdims=True), 1e-300)  # rows of order one
+    cone = r // dim
+    sel = lin[cone]
+    rank = np.cumsum(lin) - 1
+    B = b.reshape(n_cones, dim)
+    if lin.any():
+        out.add(int(lin.sum()), (h * B[lin]).sum(axis=1),
+                [(rank[cone[sel]], c[sel], h[rank[cone[sel]], r[sel] % dim] * v[sel])])
+    kept = _Rows()
+    n_kept = int((~lin).sum())
+    if n_kept:
+        keep_rank = np.cumsum(~lin) - 1
+        ks = ~sel
+        kept.add(dim * n_kept, B[~lin].ravel(), [(dim * keep_rank[cone[ks]] + r[ks] % dim, c[ks], v[ks])])
+    return kept
+
+
 def _held(desc: RateStep) -> tuple[np.ndarray, np.ndarray]:
     """(held [n_var] bool, values [n_var]) of a group step: the positions, amplitudes and W of the
-    UAVs outside the group at the expansion point (W = ||x - x_bar||^2 = 0), and the V_hat of
+    UAVs outside the group at the expansion point (W = ||x - x_bar||^2 = 0; with
+    ``linear_others`` every UAV's amplitudes), and the V_hat of
     their interference terms at the value the cone then forces, root^2 a_bar_j^2 / ell_jk(x_bar_j)
     (0 for a silent transmitter)."""
     lay, inter = desc.layout, desc.interference
@@ -300,8 +364,9 @@ def _held(desc: RateStep) -> tuple[np.ndarray, np.ndarray]:
     for c in range(3):
         held[lay.x[c][out]] = True
         val[lay.x[c][out]] = desc.x_bar[c][out]
-    held[lay.a[out]] = True
-    val[lay.a[out]] = np.where(desc.silent, 0.0, a_held)[out]
+    out_a = np.ones_like(out) if desc.linear_others else out  # a linearised step moves positions only
+    held[lay.a[out_a]] = True
+    val[lay.a[out_a]] = np.where(desc.silent, 0.0, a_held)[out_a]
     held[lay.w[out]] = True
     if inter is not None:
         tx_out = out[inter.jj]  # [K, K-1]: transmitter j of (k, j) outside the group

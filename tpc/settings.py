@@ -229,6 +229,12 @@ SPECS: dict[str, Spec] = {
         bool, 'flight_mode "parallel": solve each group step first with Clarabel\'s iterative '
         "refinement off and tolerances of at least 1e-5 (tpc.steps.FAST_ATTEMPT), then as configured "
         "if that fails; every joint point is still checked exactly and kept only if it gains."),
+    "parallel_group_step": Spec(
+        str, 'flight_mode "parallel": what a group\'s step optimises (model §6c). "linearised": the '
+        "group's positions, powers held at the power pass's, the BSs whose UAV is outside the group "
+        "by their first-order expansion (programs about K / group size times smaller); "
+        '"surrogate": the group\'s positions and powers under every BS\'s concave surrogate. '
+        "SCS, the CVXPY backend and the fallback always use \"surrogate\".", choices=("linearised", "surrogate")),
     "parallel_scheduler": Spec(
         str, 'Address of a running dask scheduler (e.g. "tcp://127.0.0.1:8786") on which the '
         'parallel mode solves its groups\' steps; "" = local (parallel_workers).', choices=()),
@@ -287,6 +293,7 @@ class Settings:
     parallel_workers: int = 1
     parallel_switch: float = 0.0
     parallel_fast_solve: bool = True
+    parallel_group_step: str = "surrogate"
     parallel_scheduler: str = ""
 
     def __post_init__(self) -> None:

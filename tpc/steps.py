@@ -175,6 +175,7 @@ def solve_step(desc: Description, *, backend: str | None = None,
 def solve_rate_step(
     block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
     fix_trajectory: bool = False, free_uavs: np.ndarray | None = None, attempts: tuple[str, ...] = SOLVE_ATTEMPTS,
+    linearise_others: bool = False,
 ) -> StepResult:
     """One SCA step of problem (18) on a block, expanded at (q_bar, p_bar).
 
@@ -198,6 +199,9 @@ def solve_rate_step(
         with them split (:func:`tpc.subproblem.describe_rate_step`); None = every UAV.
     attempts : tuple of str
         The solve attempts, in order (default: all of :data:`SOLVE_ATTEMPTS`).
+    linearise_others : bool
+        With ``free_uavs``: the BSs outside the group enter linearised
+        (:func:`tpc.subproblem.describe_rate_step`); direct Clarabel attempts only.
 
     Returns
     -------
@@ -206,7 +210,8 @@ def solve_rate_step(
         R_tilde in bit/s/Hz), info; q and p are None when no attempt returned a solution.
     """
     return solve_step(describe_rate_step(block, q_bar, p_bar, settings, fix_power=fix_power,
-                                         fix_trajectory=fix_trajectory, free_uavs=free_uavs), attempts=attempts)
+                                         fix_trajectory=fix_trajectory, free_uavs=free_uavs,
+                                         linearise_others=linearise_others), attempts=attempts)
 
 
 def solve_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> StepResult:

@@ -243,6 +243,7 @@ class RateStep:
     fix_trajectory: bool
     silent: np.ndarray  # [K, M] bool, amplitudes fixed to 0 (interference_scaling)
     free: np.ndarray | None  # [K] bool, the UAVs whose variables are free (None: all); others held at the expansion point
+    linear_others: bool  # the linearised group step (describe_rate_step, linearise_others)
     separation: Separation | None  # None when fix_trajectory or K = 1
     interference: Interference | None  # None when K = 1
     rates: RateCones
@@ -303,7 +304,7 @@ def _check_point(name: str, x: np.ndarray, shape: tuple[int, ...]) -> None:
 
 def describe_rate_step(
     block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
-    fix_trajectory: bool = False, free_uavs: np.ndarray | None = None,
+    fix_trajectory: bool = False, free_uavs: np.ndarray | None = None, linearise_others: bool = False,
 ) -> RateStep:
     """The rate step (problem 18) on ``block``, linearised at (q_bar, p_bar).
 
@@ -324,6 +325,13 @@ def describe_rate_step(
     free_uavs : np.ndarray or None
         [K] bool: only these UAVs' positions and amplitudes are variables, the others are held at
         (q_bar, p_bar), and split separation rows (:func:`_separation`); None = every UAV.
+    linearise_others : bool
+        With ``free_uavs``: the linearised group step of model §6c. Only the group's positions
+        are variables (every amplitude is held at a_bar), and the rate terms of every BS whose
+        own UAV is held (its exponential cone and the interference cones of the group's
+        transmitters at it) enter by their first-order expansion at the expansion point instead
+        of their concave surrogate. The program keeps the group's own BSs' cones only: about
+        K / g times smaller for a group of g UAVs. Direct Clarabel backend only.
 
     Returns
     -------
@@ -345,6 +353,8 @@ def describe_rate_step(
             raise ValueError("free_uavs: at least one UAV must be free")
         if free.all():
             free = None
+    if linearise_others and free is None:
+        raise ValueError("linearise_others: only for a group step (free_uavs with at least one UAV held)")
     sd = Scaled.from_block(block, settings)
     x_bar = q_bar / sd.L
     a_bar = np.sqrt(np.clip(p_bar / sc.p_max_w, 0.0, 1.0))  # [K, M]
@@ -392,7 +402,8 @@ def describe_rate_step(
     )
     return RateStep(
         block=block, settings=settings, scaled=sd, x_bar=x_bar, a_bar=a_bar, weights=w, layout=layout, fix_a=fix_a,
-        fix_trajectory=fix_trajectory, silent=scaling.silent, free=free, separation=separation, interference=interference,
+        fix_trajectory=fix_trajectory, silent=scaling.silent, free=free,
+        linear_others=bool(linearise_others), separation=separation, interference=interference,
         rates=rates, norm=1.0 / (K * float(np.sum(w))),
         const=float(np.sum(w[None, :] * (-np.log1p(i_bar) + i_bar / (1.0 + i_bar)))), scaling=scaling,
         build_time_s=time.perf_counter() - t0,

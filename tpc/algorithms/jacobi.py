@@ -115,7 +115,9 @@ def group_step(task: tuple) -> GroupStep:
     t0 = time.perf_counter()
     free = np.zeros(block.scenario.K, dtype=bool)
     free[group] = True
-    step = solve_rate_step(block, q_bar, p_bar, settings, free_uavs=free, attempts=attempts)
+    linear = settings.parallel_group_step == "linearised" and settings.backend == "clarabel" and "scs" not in attempts
+    step = solve_rate_step(block, q_bar, p_bar, settings, free_uavs=free, attempts=attempts,
+                           linearise_others=linear and not free.all())
     info = step.info
     q = None if step.q is None else step.q[:, group, :]
     p = None if step.p is None else step.p[group, :]
