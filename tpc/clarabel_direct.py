@@ -266,12 +266,22 @@ def rate_program(desc: RateStep) -> ConeProgram:
     be[:, :, 1] = 1.0
     be[:, :, 2] = rc.u0
     ente = [(3 * cone_e + 0, col_t, -1.0)]
-    # for each (j, k, n): entries on row 3*cone_e[k, n] + 2
-    rows_u = np.broadcast_to((3 * cone_e + 2)[None, :, :], (K, K, M))  # [j, k, M]
-    ente.append((rows_u, np.broadcast_to(col_a[:, None, :], (K, K, M)), -rc.ca))
-    ente.append((rows_u, np.broadcast_to(col_w[:, None, :], (K, K, M)), rc.cw))
+    # for each (j, k, n): entries on row 3*cone_e[k, n] + 2; in a group step only the free
+    # transmitters j: a held one's terms at its held values (W = 0) are constants, folded into b
+    # here rather than built and then removed by restrict()
+    tx_e = np.arange(K)
+    if desc.free is not None:
+        tx_e = np.flatnonzero(desc.free)
+        out = np.flatnonzero(~desc.free)
+        a_held = np.where(desc.silent, 0.0, desc.a_bar if desc.fix_a is None else desc.fix_a)
+        be[:, :, 2] += np.sum(rc.ca[out] * a_held[out][:, None, :]
+                              - sum(rc.cx[c][out] * x_bar[c][out][:, None, :] for c in range(3)), axis=0)
+    G = tx_e.size
+    rows_u = np.broadcast_to((3 * cone_e + 2)[None, :, :], (G, K, M))  # [j, k, M]
+    ente.append((rows_u, np.broadcast_to(col_a[tx_e][:, None, :], (G, K, M)), -rc.ca[tx_e]))
+    ente.append((rows_u, np.broadcast_to(col_w[tx_e][:, None, :], (G, K, M)), rc.cw[tx_e]))
     for c in range(3):
-        ente.append((rows_u, np.broadcast_to(col_x[c][:, None, :], (K, K, M)), rc.cx[c]))
+        ente.append((rows_u, np.broadcast_to(col_x[c][tx_e][:, None, :], (G, K, M)), rc.cx[c][tx_e]))
     expc.add(3 * KM, be.ravel(), ente)
 
     w, norm = desc.weights, desc.norm
@@ -324,8 +334,7 @@ def _linearise(rows: _Rows, kind: str, lin: np.ndarray, z: np.ndarray, out: _Row
     r, c, v = (np.concatenate(rows.r), np.concatenate(rows.c), np.concatenate(rows.v))
     b = np.concatenate(rows.b)
     n_cones = rows.n // dim
-    s_bar = b.copy()
-    np.subtract.at(s_bar, r, v * z[c])
+    s_bar = b - np.bincount(r, weights=v * z[c], minlength=b.size)
     S = s_bar.reshape(n_cones, dim)[lin]
     if kind == "exp":
         ratio = S[:, 0] / S[:, 1]
@@ -386,6 +395,7 @@ def restrict(prog: ConeProgram, held: np.ndarray, values: np.ndarray) -> ConePro
     A = prog.A.tocsc()
     keep_cols = np.flatnonzero(~held)
     A_free = A[:, keep_cols]
+    A_free.eliminate_zeros()  # a row whose only entries are exact zeros is constant: dropped below
     b = prog.b - A[:, held] @ values[held]
     live = np.diff(A_free.tocsr().indptr) > 0  # [rows] a row with a variable left
     dims = prog.dims
@@ -446,6 +456,7 @@ def _clarabel_solve(prog: ConeProgram, opts: AttemptOptions) -> object:
     solver_opts.tol_feas = opts.tol
     solver_opts.equilibrate_enable = opts.equilibrate
     solver_opts.iterative_refinement_enable = opts.refine
+    solver_opts.max_step_fraction = opts.step_fraction
     solver_opts.direct_solve_method = CLARABEL_LINEAR_SOLVER
     with native_call() as stop:  # Ctrl-C / SIGTERM stop the solve after one IPM iteration
         solver = clarabel.DefaultSolver(prog.P, prog.c, prog.A, prog.b, prog.cones, solver_opts)

@@ -272,6 +272,7 @@ def solve_attempt(desc: Description, opts: AttemptOptions) -> Attempt:
                 problem.solve(solver=cp.CLARABEL, tol_gap_abs=opts.tol, tol_gap_rel=opts.tol, tol_feas=opts.tol,
                               max_iter=opts.max_iter, equilibrate_enable=opts.equilibrate,
                               iterative_refinement_enable=opts.refine,
+                              max_step_fraction=opts.step_fraction,
                               direct_solve_method=CLARABEL_LINEAR_SOLVER)
         status, detail = str(problem.status), ""
     except cp.error.SolverError as exc:  # the solver raised, or returned no usable status

@@ -50,13 +50,17 @@ SOLVE_ATTEMPTS = ("clarabel", "clarabel-unequilibrated", "clarabel-relaxed", "sc
 
 #: An attempt outside the default sequence, which the parallel mode's group steps run first
 #: (``parallel_fast_solve``, :func:`tpc.algorithms.jacobi.group_attempts`): Clarabel without the
-#: iterative refinement of its KKT solves and with tolerances no tighter than FAST_TOL. On the 64
-#: one-UAV group programs at iterations 1, 10, 20 and 30 of a K = 16 parallel flight phase it took
-#: 0.57x the default attempt's time, all solved; at 1e-6 without refinement 11 of the 64 ended in
-#: InsufficientProgress (2026-12-15, scratch measurement). Its point is checked and accepted like
-#: any other.
+#: iterative refinement of its KKT solves, with tolerances no tighter than FAST_TOL and interior
+#: steps of at most FAST_STEP_FRACTION of the way to the cone boundary. On the 64 one-UAV group
+#: programs at iterations 1, 10, 20 and 30 of a K = 16 parallel flight phase it took 0.57x the
+#: default attempt's time, all solved; at 1e-6 without refinement 11 of the 64 ended in
+#: InsufficientProgress. On the 32 linearised group programs of the K = 32 bench layout's first
+#: flight step, 2 ended in InsufficientProgress at Clarabel's default step fraction 0.99 (and in
+#: every other interior-point attempt), none at 0.95, for 7% more iterations (2026-12-15, scratch
+#: measurements). Its point is checked and accepted like any other.
 FAST_ATTEMPT = "clarabel-fast"
 FAST_TOL = 1e-5
+FAST_STEP_FRACTION = 0.95
 KNOWN_ATTEMPTS = SOLVE_ATTEMPTS + (FAST_ATTEMPT,)
 
 
@@ -71,7 +75,8 @@ def attempt_options(attempt: str, settings: Settings) -> AttemptOptions:
     if attempt == "scs":
         return AttemptOptions("scs", 1e-7, 20000)
     if attempt == FAST_ATTEMPT:
-        return AttemptOptions("clarabel", max(FAST_TOL, settings.solver_tol), settings.solver_max_iter, refine=False)
+        return AttemptOptions("clarabel", max(FAST_TOL, settings.solver_tol), settings.solver_max_iter, refine=False,
+                              step_fraction=FAST_STEP_FRACTION)
     raise ValueError(f"solve attempt: unknown attempt {attempt!r}; expected one of {KNOWN_ATTEMPTS}")
 
 

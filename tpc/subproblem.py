@@ -456,7 +456,8 @@ CLARABEL_LINEAR_SOLVER = "qdldl"
 @dataclasses.dataclass(frozen=True)
 class AttemptOptions:
     """Solver options of one attempt: Clarabel's ``tol_gap_abs = tol_gap_rel = tol_feas = tol``,
-    ``max_iter``, ``equilibrate_enable`` and ``iterative_refinement_enable``, or SCS's
+    ``max_iter``, ``equilibrate_enable``, ``iterative_refinement_enable`` and
+    ``max_step_fraction``, or SCS's
     ``eps_abs = eps_rel = tol`` and ``max_iters``."""
 
     solver: str  # "clarabel" or "scs"
@@ -464,6 +465,7 @@ class AttemptOptions:
     max_iter: int
     equilibrate: bool = True  # Clarabel's equilibrate_enable
     refine: bool = True  # Clarabel's iterative_refinement_enable
+    step_fraction: float = 0.99  # Clarabel's max_step_fraction
 
 
 @dataclasses.dataclass

@@ -10,16 +10,20 @@ One iteration, from a feasible iterate (q, p):
    (:func:`tpc.steps.solve_rate_step` with ``free_uavs``). The groups' steps are independent
    convex problems given the expansion point, solved in parallel worker processes or on a dask
    cluster (:class:`tpc.parallel.TaskRunner`); a separation pair across two groups is split in
-   halves, so all the groups' steps taken at once still satisfy the linearised (3);
+   halves, so all the groups' steps taken at once still satisfy the linearised (3). With
+   ``parallel_group_step = "linearised"`` a group's step moves its positions only and sees the
+   BSs outside the group through their first-order expansion (model §6c): a program about K / g
+   times smaller, concave and first-order tight, but no longer a minoriser;
 3. the joint point, every group moved at once, is the direction D; along it, positions
    q + g D_q and amplitudes a + g D_a for g = 1, 1/2, 1/4 (``JACOBI_STEPS``), the first that
    passes the exact checker and raises the true objective is kept. Each group's surrogate is a
    concave minoriser of the true objective in that group's variables, tight at the expansion
    point with the same gradient, so D is an ascent direction (model §6c) and a short enough step
-   always gains;
-4. if no step length gains, the best single group's move alone is kept: it is one
-   minorise-maximise step in that group's variables (the other groups fixed), so it never loses;
-   failing that, the power-pass point.
+   always gains (concavity and the gradient match are all this needs, so it holds for the
+   linearised step too);
+4. if no step length gains, the best single group's move alone is kept if it gains: for the
+   surrogate step it is one minorise-maximise step in that group's variables (the other groups
+   fixed), so it never loses; failing that, the power-pass point.
 
 So every iterate passes the exact checker and the true objective never decreases, exactly. The
 loop stops when an iteration changes the true objective by at most ``tol`` (relative). With
