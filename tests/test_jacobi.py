@@ -210,9 +210,9 @@ def test_group_steps_try_the_fast_attempt_first_and_fall_back(flight, monkeypatc
 
 def test_linearised_group_step_is_smaller_tight_and_an_ascent_direction(flight):
     """parallel_group_step = "linearised" (model §6c): the program keeps the group's own BSs'
-    cones only; at the expansion point every half-space row is tight and the program's value is the
-    surrogate program's; the step moves only the group's positions (every amplitude held); and its
-    displacement is an ascent direction of the true objective (it gains for a short step)."""
+    exponential cones only; at the expansion point its value is the surrogate group program's and
+    every row holds; the step moves only the group's UAVs; and its displacement is an ascent
+    direction of the true objective (a short step along it never loses, and gains for some UAV)."""
     from tpc.clarabel_direct import _expansion_vector
 
     block, q0, p0 = flight
@@ -228,27 +228,61 @@ def test_linearised_group_step_is_smaller_tight_and_an_ascent_direction(flight):
         lin = describe_rate_step(block, q0, p, st_, free_uavs=free, linearise_others=True)
         P_full, P_lin = rate_program(full), rate_program(lin)
         assert P_lin.dims["exp"] <= block.M < P_full.dims["exp"]
-        assert len(P_lin.cones) < len(P_full.cones)
-        for P in (P_full, P_lin):
-            z = _expansion_vector(lin)[P.columns]
-            slack = P.b - P.A @ z
-            z0, nn = P.dims["zero"], P.dims["nonneg"]
-            assert slack[z0:z0 + nn].min() >= -1e-9
         z = _expansion_vector(lin)
-        assert (P_lin.c @ z[P_lin.columns] + P_lin.offset) == pytest.approx(P_full.c @ z[P_full.columns] + P_full.offset,
-                                                                             rel=1e-12, abs=1e-12)
+        values = []
+        for P in (P_full, P_lin):
+            zz = z[P.columns]
+            slack = (P.b - P.A @ zz)[:P.dims["zero"] + P.dims["nonneg"]]
+            assert slack[P.dims["zero"]:].min(initial=0.0) >= -1e-9
+            values.append(P.c @ zz + P.offset)
+        # the eliminated t's cost sits in the linearised program's offset, the t at their tangents
+        assert values[1] == pytest.approx(values[0], rel=1e-10, abs=1e-10)
         step = solve_step(lin)
         assert step.ok
-        assert np.array_equal(step.q[:, ~free], q0[:, ~free])
-        assert np.allclose(step.p, p, rtol=1e-9, atol=1e-12)  # powers held
-        dq = step.q - q0
-        gains.append(max(block_objective(block, q0 + g * dq, p) for g in (1e-2, 1e-3)) - f0)
-    assert min(gains) >= -1e-9 * abs(f0) and max(gains) > 0.0, gains  # a silent UAV's move changes nothing
+        assert np.array_equal(step.q[:, ~free], q0[:, ~free]) and np.allclose(step.p[~free], p[~free], rtol=0, atol=1e-12)
+        a, a1 = np.sqrt(p), np.sqrt(step.p)
+        dq, da = step.q - q0, a1 - a
+        gains.append(max(block_objective(block, q0 + g * dq, np.clip(a + g * da, 0, None) ** 2) for g in (1e-2, 1e-3)) - f0)
+    assert min(gains) >= -1e-9 * abs(f0) and max(gains) > 0.0, gains
     with pytest.raises(ValueError, match="linearise_others"):
         describe_rate_step(block, q0, p, st_, linearise_others=True)
     with pytest.raises(ValueError, match="parallel_group_step"):
         solve_step(describe_rate_step(block, q0, p, st_, free_uavs=np.array([True, False, False, False]),
                                       linearise_others=True), backend="cvxpy")
+
+
+def test_eliminate_substitutes_a_bounded_column_and_keeps_the_optimum():
+    """clarabel_direct.eliminate on a small LP: min -t - x/2 s.t. t <= 3 - x, 0 <= x <= 1 (columns
+    x, t, u; u held). Substituting t's bound leaves min -(3 - x) - x/2: the same optimum (x = 0,
+    value -3), t recovered by full_x; a column whose cost pushes it away from its bound is refused."""
+    import clarabel
+    import scipy.sparse as sp
+
+    from tpc.clarabel_direct import ConeProgram, eliminate
+
+    # rows: t + x <= 3 ; -x <= 0 ; x <= 1   (A z + s = b, s >= 0), columns [x, t] of layout [x, u, t]
+    A = sp.csc_matrix(np.array([[1.0, 1.0], [-1.0, 0.0], [1.0, 0.0]]))
+    prog = ConeProgram(sp.csc_matrix((2, 2)), np.array([-0.5, -1.0]), A, np.array([3.0, 0.0, 1.0]),
+                       [clarabel.NonnegativeConeT(3)], {"zero": 0, "nonneg": 3, "soc": [], "exp": 0}, 0.0,
+                       columns=np.array([0, 2]), held=np.array([0.0, 7.0, 0.0]), offset=0.25)
+
+    def solve(p):
+        opts = clarabel.DefaultSettings()
+        opts.verbose = False
+        sol = clarabel.DefaultSolver(p.P, p.c, p.A, p.b, p.cones, opts).solve()
+        assert str(sol.status) == "Solved"
+        return sol.obj_val + p.offset, p.full_x(np.asarray(sol.x))
+
+    f0, x0 = solve(prog)
+    small = eliminate(prog, np.array([2]))
+    assert small.A.shape == (2, 1) and small.dims["nonneg"] == 2 and small.columns.tolist() == [0]
+    f1, x1 = solve(small)
+    assert f1 == pytest.approx(f0, abs=1e-7) == pytest.approx(-3.0 + 0.25, abs=1e-7)
+    assert np.allclose(x1, x0, atol=1e-6) and x1[1] == 7.0  # t = 3 - x recovered; the held column kept
+    with pytest.raises(ValueError, match="unbounded"):
+        eliminate(dataclasses.replace(prog, c=np.array([-0.5, 1.0])), np.array([2]))
+    with pytest.raises(ValueError, match="more than one entry"):
+        eliminate(prog, np.array([0]))
 
 
 def test_linearised_parallel_mode_reaches_the_whole_flight_objective_monotone_and_feasible(flight):

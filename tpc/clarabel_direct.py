@@ -52,6 +52,9 @@ class ConeProgram:
     columns: np.ndarray | None = None  # a group step (restrict): the layout's columns the program keeps
     held: np.ndarray | None = None  # [layout n_var] the held columns' values (the others are overwritten)
     offset: float = 0.0  # cost of the held columns, c_held . held
+    # eliminated columns (eliminate()): (layout columns [u], rows [u, n] over this program's
+    # columns, b [u], alpha [u]); each one's value is (b - rows @ x) / alpha
+    eliminated: tuple | None = None
 
     def full_x(self, x: np.ndarray) -> np.ndarray:
         """The layout's whole vector from a solution ``x`` of this program."""
@@ -59,6 +62,9 @@ class ConeProgram:
             return x
         out = self.held.copy()
         out[self.columns] = x
+        if self.eliminated is not None:
+            cols, rows, b, alpha = self.eliminated
+            out[cols] = (b - rows @ x) / alpha
         return out
 
 
@@ -204,7 +210,7 @@ def rate_program(desc: RateStep) -> ConeProgram:
     col_x, col_a, col_w, col_v, col_t = lay.x, lay.a, lay.w, lay.v, lay.t
     x_bar = desc.x_bar
 
-    zero, nonneg, soc3, socv, soc5, expc = _Rows(), _Rows(), _Rows(), _Rows(), _Rows(), _Rows()
+    zero, nonneg, soc3, soc5, expc = _Rows(), _Rows(), _Rows(), _Rows(), _Rows()
     if desc.fix_trajectory:
         for c in range(3):
             zero.add(KM, x_bar[c].ravel(), [(np.arange(KM), col_x[c].ravel(), 1.0)])
@@ -249,7 +255,7 @@ def rate_program(desc: RateStep) -> ConeProgram:
         for c in range(3):
             ent3.append((3 * cone_v + 0, col_x[c][jj, :][keep], -2.0 * gl[c][keep]))
             ent3.append((3 * cone_v + 2, col_x[c][jj, :][keep], 2.0 * gl[c][keep]))
-        socv.add(3 * nk, b3.ravel(), ent3)
+        soc3.add(3 * nk, b3.ravel(), ent3)
         drop = ~inter.keep & tx
         n_drop = int(drop.sum())
         if n_drop:  # l >= 0 (-2 g.x + slk = lconst) and V = 0
@@ -290,17 +296,16 @@ def rate_program(desc: RateStep) -> ConeProgram:
     if inter is not None:
         cost[col_v.ravel()] = (norm * np.broadcast_to((w[None, :] * inter.coef)[:, None, :], (K, K - 1, M))).ravel()
     lin = _Rows()
-    if desc.linear_others:  # the BSs whose UAV is held: their cones by supporting half-spaces
-        z_bar = _expansion_vector(desc)
+    if desc.linear_others:  # the rate cones of the BSs whose UAV is held: their tangent half-spaces
         other = ~desc.free  # [K] BS k's own UAV held
-        if inter is not None and socv.n:
-            socv = _linearise(socv, "soc", np.broadcast_to(other[:, None, None], keep.shape)[keep], z_bar, lin)
-        expc = _linearise(expc, "exp", np.repeat(other, M), z_bar, lin)
+        expc = _linearise(expc, np.repeat(other, M), _expansion_vector(desc), lin)
     A, b, cones, dims = _assemble([("zero", zero), ("nonneg", nonneg), ("nonneg", lin), ("soc3", soc3),
-                                   ("soc3", socv), ("soc5", soc5), ("exp", expc)], lay.n_var)
+                                   ("soc5", soc5), ("exp", expc)], lay.n_var)
     prog = ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, dims, 0.0)
     if desc.free is not None:
         prog = restrict(prog, *_held(desc))
+    if desc.linear_others:  # each half-space row's own t sits at its bound: substituted
+        prog = eliminate(prog, np.sort(col_t[other].ravel()))
     return dataclasses.replace(prog, build_time_s=time.perf_counter() - t0)
 
 
@@ -322,27 +327,23 @@ def _expansion_vector(desc: RateStep) -> np.ndarray:
     return z
 
 
-def _linearise(rows: _Rows, kind: str, lin: np.ndarray, z: np.ndarray, out: _Rows) -> _Rows:
-    """Replace the cones ``lin`` [n_cones] bool of a family of 3-row cones (``kind`` "soc" or
-    "exp") by their supporting half-spaces at the slack s_bar = b - A z, a point on each cone's
-    boundary: h . s >= 0 with h = (s_bar_0, -s_bar_1, -s_bar_2) for a second-order cone and
-    h = -grad(y e^(x/y) - z) at s_bar for an exponential one. Each half-space contains its cone
-    and touches it at s_bar, so its row is the first-order expansion of the cone's constraint
-    there. The half-space rows are appended to ``out`` (nonnegative); the remaining cones are
-    returned as a new family, in their order."""
+def _linearise(rows: _Rows, lin: np.ndarray, z: np.ndarray, out: _Rows) -> _Rows:
+    """Replace the cones ``lin`` [n_cones] bool of a family of exponential cones by their
+    supporting half-spaces at the slack s_bar = b - A z, a point on each cone's boundary:
+    h . s >= 0 with h = -grad(y e^(x/y) - z) at s_bar. The half-space contains the cone and
+    touches it at s_bar, so its row is the first-order expansion of the cone's constraint there
+    (for a rate cone (t - ln u_bar, 1, u / u_bar) at the expansion point, t <= ln u_bar +
+    u / u_bar - 1: the tangent of ln). The half-space rows are appended to ``out`` (nonnegative);
+    the remaining cones are returned as a new family, in their order."""
     dim = 3
-    r, c, v = (np.concatenate(rows.r), np.concatenate(rows.c), np.concatenate(rows.v))
+    r, c, v = np.concatenate(rows.r), np.concatenate(rows.c), np.concatenate(rows.v)
     b = np.concatenate(rows.b)
     n_cones = rows.n // dim
-    s_bar = b - np.bincount(r, weights=v * z[c], minlength=b.size)
-    S = s_bar.reshape(n_cones, dim)[lin]
-    if kind == "exp":
-        ratio = S[:, 0] / S[:, 1]
-        e = np.exp(ratio)
-        h = -np.stack([e, e * (1.0 - ratio), -np.ones(len(S))], axis=1)
-    else:
-        h = np.concatenate([S[:, :1], -S[:, 1:]], axis=1)
-    h = h / np.maximum(np.abs(h).max(axis=1, keepdims=True), 1e-300)  # rows of order one
+    S = (b - np.bincount(r, weights=v * z[c], minlength=b.size)).reshape(n_cones, dim)[lin]
+    ratio = S[:, 0] / S[:, 1]
+    e = np.exp(ratio)
+    h = -np.stack([e, e * (1.0 - ratio), -np.ones(len(S))], axis=1)
+    h = h / np.abs(h).max(axis=1, keepdims=True)  # rows of order one (|h_2| = 1 before scaling)
     cone = r // dim
     sel = lin[cone]
     rank = np.cumsum(lin) - 1
@@ -361,8 +362,7 @@ def _linearise(rows: _Rows, kind: str, lin: np.ndarray, z: np.ndarray, out: _Row
 
 def _held(desc: RateStep) -> tuple[np.ndarray, np.ndarray]:
     """(held [n_var] bool, values [n_var]) of a group step: the positions, amplitudes and W of the
-    UAVs outside the group at the expansion point (W = ||x - x_bar||^2 = 0; with
-    ``linear_others`` every UAV's amplitudes), and the V_hat of
+    UAVs outside the group at the expansion point (W = ||x - x_bar||^2 = 0), and the V_hat of
     their interference terms at the value the cone then forces, root^2 a_bar_j^2 / ell_jk(x_bar_j)
     (0 for a silent transmitter)."""
     lay, inter = desc.layout, desc.interference
@@ -373,9 +373,8 @@ def _held(desc: RateStep) -> tuple[np.ndarray, np.ndarray]:
     for c in range(3):
         held[lay.x[c][out]] = True
         val[lay.x[c][out]] = desc.x_bar[c][out]
-    out_a = np.ones_like(out) if desc.linear_others else out  # a linearised step moves positions only
-    held[lay.a[out_a]] = True
-    val[lay.a[out_a]] = np.where(desc.silent, 0.0, a_held)[out_a]
+    held[lay.a[out]] = True
+    val[lay.a[out]] = np.where(desc.silent, 0.0, a_held)[out]
     held[lay.w[out]] = True
     if inter is not None:
         tx_out = out[inter.jj]  # [K, K-1]: transmitter j of (k, j) outside the group
@@ -418,6 +417,43 @@ def restrict(prog: ConeProgram, held: np.ndarray, values: np.ndarray) -> ConePro
     return ConeProgram(sp.csc_matrix((n, n)), prog.c[keep_cols], sp.csc_matrix(A_free[keep_rows]), b[keep_rows],
                        cones, new_dims, prog.build_time_s, columns=keep_cols, held=np.where(held, values, 0.0),
                        offset=float(prog.c[held] @ values[held]))
+
+
+def eliminate(prog: ConeProgram, cols: np.ndarray) -> ConeProgram:
+    """``prog`` (restricted) without the layout columns ``cols``, each of which has one entry, in a
+    nonnegative row: the row reads alpha u <= b_r - a_r . x and the cost c_u u pushes u to that
+    bound (c_u / alpha <= 0; else the program would be unbounded and this raises), so u is
+    replaced by its bound in the cost (c -= (c_u / alpha) a_r, offset += (c_u / alpha) b_r) and
+    the row and column go. The optimal value and the other columns' optimum are unchanged;
+    :meth:`ConeProgram.full_x` recovers u."""
+    pos = np.searchsorted(prog.columns, cols)
+    if not np.array_equal(prog.columns[np.minimum(pos, prog.columns.size - 1)], cols):
+        raise ValueError("eliminate: a column to eliminate is not a column of the program")
+    A = prog.A.tocsc()
+    sub = A[:, pos]
+    if not np.all(np.diff(sub.indptr) == 1):
+        raise ValueError("eliminate: a column to eliminate has more than one entry")
+    rows, alpha = sub.indices, sub.data
+    z, nn = prog.dims["zero"], prog.dims["nonneg"]
+    if rows.min(initial=z) < z or rows.max(initial=z) >= z + nn or np.unique(rows).size != rows.size:
+        raise ValueError("eliminate: each column to eliminate needs a nonnegative row of its own")
+    wgt = prog.c[pos] / alpha
+    if np.any(wgt > 0.0):
+        raise ValueError("eliminate: a column's cost pushes it away from its only bound (unbounded program)")
+    Ar = A.tocsr()[rows]  # [u, n]
+    c = prog.c - Ar.T @ wgt
+    keep_cols = np.ones(A.shape[1], dtype=bool)
+    keep_cols[pos] = False
+    keep_rows = np.ones(A.shape[0], dtype=bool)
+    keep_rows[rows] = False
+    dims = dict(prog.dims, nonneg=nn - rows.size)
+    cones = ([clarabel.ZeroConeT(z)] if z else []) + ([clarabel.NonnegativeConeT(dims["nonneg"])] if dims["nonneg"] else [])
+    cones += [clarabel.SecondOrderConeT(int(d)) for d in dims["soc"]] + [clarabel.ExponentialConeT()] * dims["exp"]
+    held = prog.held.copy()
+    return dataclasses.replace(
+        prog, P=sp.csc_matrix((int(keep_cols.sum()),) * 2), c=c[keep_cols], A=sp.csc_matrix(A[keep_rows][:, keep_cols]), b=prog.b[keep_rows], cones=cones, dims=dims,
+        columns=prog.columns[keep_cols], held=held, offset=prog.offset + float(wgt @ prog.b[rows]),
+        eliminated=(cols, sp.csr_matrix(Ar[:, keep_cols]), prog.b[rows], alpha))
 
 
 def fpp_program(desc: FppStep) -> ConeProgram:

@@ -230,11 +230,11 @@ SPECS: dict[str, Spec] = {
         "refinement off and tolerances of at least 1e-5 (tpc.steps.FAST_ATTEMPT), then as configured "
         "if that fails; every joint point is still checked exactly and kept only if it gains."),
     "parallel_group_step": Spec(
-        str, 'flight_mode "parallel": what a group\'s step optimises (model §6c). "linearised": the '
-        "group's positions, powers held at the power pass's, the BSs whose UAV is outside the group "
-        "by their first-order expansion (programs about K / group size times smaller); "
-        '"surrogate": the group\'s positions and powers under every BS\'s concave surrogate. '
-        "SCS, the CVXPY backend and the fallback always use \"surrogate\".", choices=("linearised", "surrogate")),
+        str, 'flight_mode "parallel": the program of a group\'s step (model §6c). "surrogate": every '
+        "BS's rate by its concave surrogate; \"linearised\": the rate of each BS whose UAV is outside "
+        "the group by the tangent of its logarithm (the group keeps its own BSs' exponential cones "
+        "only). SCS, the CVXPY backend and the every-group-failed fallback use \"surrogate\".",
+        choices=("linearised", "surrogate")),
     "parallel_scheduler": Spec(
         str, 'Address of a running dask scheduler (e.g. "tcp://127.0.0.1:8786") on which the '
         'parallel mode solves its groups\' steps; "" = local (parallel_workers).', choices=()),

@@ -205,7 +205,7 @@ def solve_rate_step(
     attempts : tuple of str
         The solve attempts, in order (default: all of :data:`SOLVE_ATTEMPTS`).
     linearise_others : bool
-        With ``free_uavs``: the BSs outside the group enter linearised
+        With ``free_uavs``: the rates of the BSs outside the group enter by the tangent of ln
         (:func:`tpc.subproblem.describe_rate_step`); direct Clarabel attempts only.
 
     Returns

@@ -326,12 +326,11 @@ def describe_rate_step(
         [K] bool: only these UAVs' positions and amplitudes are variables, the others are held at
         (q_bar, p_bar), and split separation rows (:func:`_separation`); None = every UAV.
     linearise_others : bool
-        With ``free_uavs``: the linearised group step of model §6c. Only the group's positions
-        are variables (every amplitude is held at a_bar), and the rate terms of every BS whose
-        own UAV is held (its exponential cone and the interference cones of the group's
-        transmitters at it) enter by their first-order expansion at the expansion point instead
-        of their concave surrogate. The program keeps the group's own BSs' cones only: about
-        K / g times smaller for a group of g UAVs. Direct Clarabel backend only.
+        With ``free_uavs``: the linearised group step of model §6c. The rate term of every BS
+        whose own UAV is held (its exponential cone, t <= ln u) enters by the tangent of ln at
+        the expansion point, t <= ln u_bar + u / u_bar - 1, instead of the cone; everything else is
+        the group step. The program keeps the group's own BSs' exponential cones only (g M of
+        K M for a group of g UAVs). Direct Clarabel backend only.
 
     Returns
     -------

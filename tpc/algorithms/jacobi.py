@@ -11,9 +11,9 @@ One iteration, from a feasible iterate (q, p):
    convex problems given the expansion point, solved in parallel worker processes or on a dask
    cluster (:class:`tpc.parallel.TaskRunner`); a separation pair across two groups is split in
    halves, so all the groups' steps taken at once still satisfy the linearised (3). With
-   ``parallel_group_step = "linearised"`` a group's step moves its positions only and sees the
-   BSs outside the group through their first-order expansion (model §6c): a program about K / g
-   times smaller, concave and first-order tight, but no longer a minoriser;
+   ``parallel_group_step = "linearised"`` the rate of every BS outside the group enters by the
+   tangent of its logarithm (model §6c): g M instead of K M exponential cones, still concave and
+   first-order tight, but no longer a minoriser;
 3. the joint point, every group moved at once, is the direction D; along it, positions
    q + g D_q and amplitudes a + g D_a for g = 1, 1/2, 1/4 (``JACOBI_STEPS``), the first that
    passes the exact checker and raises the true objective is kept. Each group's surrogate is a
