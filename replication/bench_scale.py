@@ -24,7 +24,11 @@ Sections (each keeps the others' numbers already in issue16.json):
 - candidates: those layouts and the K = 16 bench layout with hover_candidates = 3 (the default)
   against 1, and which candidate won;
 - detours: the same layouts with the large-swarm settings, detour_rounds default against 0;
-- k32_groups: the K = 32 flight phase in the parallel mode with 32, 8 and 4 groups.
+- k32_groups: the K = 32 flight phase in the parallel mode with 32, 8 and 4 groups;
+- group_steps: the K = 16 and K = 32 flight phases in the parallel mode by group step (surrogate
+  with accurate or fast solves, linearised; model §6c);
+- group_step_quality: the quality layouts and the K = 16 bench layout with the large-swarm
+  settings, parallel_group_step "surrogate" against "linearised".
 """
 
 from __future__ import annotations
@@ -299,6 +303,38 @@ def k32_groups() -> dict:
     return {"flight_slots": block.M, "runs": runs}
 
 
+#: The group-step variants of the group_steps section: (name, parallel_group_step, parallel_fast_solve).
+GROUP_STEP_RUNS = (("surrogate, accurate solves", "surrogate", False), ("surrogate", "surrogate", True),
+                   ("linearised", "linearised", True))
+
+
+def group_steps() -> dict:
+    """The flight phase (as k16_flight) of the K = 16 bench layout and the K = 32 layout in the
+    parallel mode on 2 worker processes, one UAV per group, by group step (model §6c): the
+    surrogate step with Clarabel's default attempt first (parallel_fast_solve = false) and with
+    the fast attempt first, and the linearised step (K = 32: the last two)."""
+    out = {}
+    for K, sc in ((16, k16_layout()), (32, random_scenario(32, 401, 3, side_m=1200.0))):
+        st = Settings(flight_mode="parallel", parallel_workers=2)
+        block, q0, p0 = _flight(sc, st)
+        runs = {}
+        for name, kind, fast in GROUP_STEP_RUNS[(1 if K == 32 else 0):]:
+            runs[name] = _flight_run(jacobi_sca, block, q0, p0, st.replace(parallel_group_step=kind,
+                                                                             parallel_fast_solve=fast), name)
+            print(f"  group_steps K={K} {name}: {runs[name]['wall_s']:.0f} s, {runs[name]['objective']:.4f}", flush=True)
+        out[str(K)] = {"flight_slots": block.M, "runs": runs}
+    return out
+
+
+def group_step_quality() -> dict:
+    """What the linearised group step costs in S-bar: the large-swarm settings with
+    parallel_group_step = "surrogate" against "linearised", on the 20 quality layouts and the
+    K = 16 bench layout."""
+    base = {k: v for k, v in SWARM_SETTINGS.items() if k != "parallel_group_step"}
+    return _paired(Settings(**base, parallel_group_step="surrogate"), Settings(**base, parallel_group_step="linearised"),
+                   ("surrogate", "linearised"), _flight_loops, "group_step_quality")
+
+
 def k16_parallel() -> dict:
     return _end_to_end(k16_layout(), Settings(flight_mode="parallel"))
 
@@ -395,7 +431,7 @@ SECTIONS = {"slots": slots, "k16_flight": k16_flight, "k16_whole": k16_whole, "k
             "k32": k32, "k64": k64, "speedup": speedup, "k16_flight_parallel": k16_flight_parallel,
             "k16_parallel": k16_parallel, "quality": quality,
             "candidates": candidates, "k16_swarm": k16_swarm, "detours": detours,
-            "k32_groups": k32_groups}
+            "k32_groups": k32_groups, "group_steps": group_steps, "group_step_quality": group_step_quality}
 
 
 def _pct(a: float, b: float) -> float:
@@ -532,6 +568,38 @@ def render_block(data: dict) -> list[str]:
         for name, r in kg["runs"].items():
             L.append(f"| {name} | {r['wall_s']:.0f} | {r['iterations']} | {r['objective']:.4f} | "
                      f"{_pct(r['objective'], first['objective']):+.2f}% | {r['wall_s'] / first['wall_s']:.2f}x |")
+    gs = data.get("group_steps")
+    if gs:
+        L += ["", "### Flight phase only, by group step (model §6c)", "",
+              "As the flight-phase table above (hover point fixed, power pass in every step, same start, to "
+              "convergence), the parallel mode on 2 worker processes, one UAV per group; one run per layout. "
+              "`accurate solves`: every group step solved by Clarabel's default attempt first "
+              "(parallel_fast_solve = false); the others try the fast attempt first (no iterative refinement, "
+              "tolerance 1e-5, step fraction 0.95).", "",
+              "| K | flight slots | group step | wall (s) | iterations | final objective (block sum) | vs surrogate | wall vs surrogate |",
+              "|---|---|---|---|---|---|---|---|"]
+        for K, g in gs.items():
+            ref = g["runs"]["surrogate"]
+            for name, r in g["runs"].items():
+                L.append(f"| {K} | {g['flight_slots']} | {name} | {r['wall_s']:.0f} | {r['iterations']} | "
+                         f"{r['objective']:.4f} | {_pct(r['objective'], ref['objective']):+.2f}% | "
+                         f"{r['wall_s'] / ref['wall_s']:.2f}x |")
+    gq = data.get("group_step_quality")
+    if gq:
+        gqs = _paired_summary(gq, "surrogate", "linearised")
+        L += ["", "### What the linearised group step costs in S-bar", "",
+              "The large-swarm settings (" + ", ".join(f"{k} = {v}" for k, v in SWARM_SETTINGS.items())
+              + ") with parallel_group_step = \"surrogate\" against \"linearised\"; the 20 layouts above and "
+              "the K = 16 bench layout.", "",
+              "| K | seed | S-bar, surrogate | S-bar, linearised | vs surrogate | wall surrogate / linearised (s) |",
+              "|---|---|---|---|---|---|"]
+        for r in gq["rows"]:
+            L.append(f"| {r['K']} | {r['seed'] if r['seed'] is not None else 'bench'} | {r['surrogate']['sbar']:.4f} | "
+                     f"{r['linearised']['sbar']:.4f} | {_pct(r['linearised']['sbar'], r['surrogate']['sbar']):+.2f}% | "
+                     f"{r['surrogate']['wall_s']:.1f} / {r['linearised']['wall_s']:.1f} |")
+        L += ["", f"Linearised: median {gqs['median']:+.2f}% in S-bar (worst {gqs['min']:+.2f}%, best "
+              f"{gqs['max']:+.2f}%, {gqs['below']} of {gqs['n']} more than 0.5% below), total wall "
+              f"{gqs['wall_ratio_total']:.2f}x; both checked feasible on {gqs['feasible']} of {gqs['n']}."]
     if sl:
         L += ["", "### Time per flight iteration against flight slots", "",
               "Every segment solved in every sweep (segment_skip_quiet = false); one layout per slot count "

@@ -285,10 +285,12 @@ def test_eliminate_substitutes_a_bounded_column_and_keeps_the_optimum():
         eliminate(prog, np.array([0]))
 
 
-def test_linearised_parallel_mode_reaches_the_whole_flight_objective_monotone_and_feasible(flight):
+def test_surrogate_parallel_mode_reaches_the_whole_flight_objective_monotone_and_feasible(flight):
+    """parallel_group_step = "surrogate" (the default is "linearised", tested above)."""
     block, q0, p0 = flight
+    assert Settings().parallel_group_step == "linearised"
     par = assert_like_whole_flight(jacobi_sca, block, q0, p0,
-                                   Settings(flight_mode="parallel", parallel_group_step="linearised"), max_iter=60)
+                                   Settings(flight_mode="parallel", parallel_group_step="surrogate"), max_iter=60)
     assert par.history[1].groups and "4 groups" in par.history[1].groups
 
 

@@ -252,6 +252,26 @@ def test_bench_block_counts_the_candidate_winners():
     assert "| 5, 2 |" in text and "total wall 0.50x" in text
 
 
+def test_bench_block_renders_the_group_step_tables():
+    """The group-step tables: the flight-phase rows compare with the fast surrogate run of their
+    layout, and the S-bar pairing of the linearised step against the surrogate one."""
+    from replication import bench_scale
+
+    run = lambda wall, obj: {"wall_s": wall, "iterations": 10, "objective": obj}  # noqa: E731
+    gs = {"16": {"flight_slots": 139, "runs": {"surrogate, accurate solves": run(120.0, 100.0),
+                                               "surrogate": run(80.0, 100.0), "linearised": run(40.0, 99.0)}},
+          "32": {"flight_slots": 134, "runs": {"surrogate": run(200.0, 50.0), "linearised": run(150.0, 51.0)}}}
+    text = bench_scale.render_block({"group_steps": gs})
+    assert any(line.startswith("| 16 | 139 | linearised | 40 |") and "-1.00%" in line and "0.50x" in line for line in text)
+    assert any(line.startswith("| 32 | 134 | linearised | 150 |") and "+2.00%" in line and "0.75x" in line for line in text)
+    gq = {"rows": [{"K": 4, "seed": i, "surrogate": {"sbar": 10.0, "wall_s": 2.0, "feasible": True, "flight_iterations": [5]},
+                    "linearised": {"sbar": s1, "wall_s": 1.0, "feasible": True, "flight_iterations": [4]}}
+                   for i, s1 in enumerate((10.0, 9.9, 10.2))]}
+    text = "\n".join(bench_scale.render_block({"group_step_quality": gq}))
+    assert "Linearised: median +0.00% in S-bar (worst -1.00%, best +2.00%, 1 of 3 more than 0.5% below)" in text
+    assert "| 4 | 1 | 10.0000 | 9.9000 | -1.00% | 2.0 / 1.0 |" in text
+
+
 def test_bench_end_to_end_peak_rss_is_its_own():
     """bench_scale measures each end-to-end run in a fresh process: a larger child finished
     before it does not show up in its peak RSS (RUSAGE_CHILDREN keeps the largest for good)."""

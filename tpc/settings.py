@@ -293,7 +293,7 @@ class Settings:
     parallel_workers: int = 1
     parallel_switch: float = 0.0
     parallel_fast_solve: bool = True
-    parallel_group_step: str = "surrogate"
+    parallel_group_step: str = "linearised"
     parallel_scheduler: str = ""
 
     def __post_init__(self) -> None:
