@@ -95,6 +95,39 @@ def test_power_pass_matches_a_dense_grid_for_up_to_three_links(K, data):
     assert np.all(out >= grid * (1 - RTOL_GRID)), (out, grid)
 
 
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), K=st.integers(13, 18))
+def test_greedy_on_off_search_makes_the_best_single_flip_each_round(seed, K):
+    """Above EXHAUSTIVE_ON_OFF_MAX_K the on/off candidate is a greedy search: from all links on,
+    per slot, the single flip that raises the slot's sum rate most, while one does. The
+    vectorised search (every flip scored at once from the current signal and interference) picks
+    the same pattern as scoring each flipped pattern on its own by the exact rates."""
+    from tpc.algorithms.power import EXHAUSTIVE_ON_OFF_MAX_K, _binary_candidates, slot_rates
+
+    assert K > EXHAUSTIVE_ON_OFF_MAX_K
+    rng = np.random.default_rng(seed)
+    sc = tiny(K=K, N=4, spacing=60.0)
+    q = np.concatenate([rng.uniform(-300, 300, (2, K, 6)), rng.uniform(100, 120, (1, K, 6))])
+    g = sc.gamma0_per_w / model.sq_distances_m2(q, sc.bs_m)
+    pm, T = sc.p_max_w, q.shape[2]
+    on = np.ones((K, T))
+    cur = slot_rates(g, on * pm)
+    while True:
+        r = np.full((K, T), -np.inf)
+        for i in range(K):
+            trial = on.copy()
+            trial[i] = 1.0 - trial[i]
+            r[i] = np.where(trial.sum(axis=0) > 0, slot_rates(g, trial * pm), -np.inf)
+        best = np.argmax(r, axis=0)
+        gain = r[best, np.arange(T)] > cur * (1.0 + 1e-12)
+        if not gain.any():
+            break
+        cols = np.flatnonzero(gain)
+        on[best[cols], cols] = 1.0 - on[best[cols], cols]
+        cur = np.where(gain, r[best, np.arange(T)], cur)
+    assert np.array_equal(_binary_candidates(sc, g, 1)[:, 0, :], on)
+
+
 def test_weights_and_mirror_follow_lemmas_1_and_2():
     """The hover-slot weight makes 2 * block objective the full objective; the half-horizon
     mirror reproduces slots N+1-n from n and keeps the middle slot of an odd N once."""

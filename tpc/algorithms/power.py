@@ -147,17 +147,25 @@ def _binary_candidates(scenario: Scenario, g: np.ndarray, keep: int) -> np.ndarr
         return on[:, top]  # [K, keep, T]
     on = np.ones((K, T))
     cur = slot_rates(g, on * pm)
-    improved = True
-    while improved:  # best single flip per slot while it helps (starts with switch-offs from all on)
-        trials = np.repeat(on[:, None, :], K, axis=1)  # [K, K(flip i), T]
-        idx = np.arange(K)
-        trials[idx, idx, :] = 1.0 - trials[idx, idx, :]
-        valid = trials.sum(axis=0) > 0  # [K, T]
-        r = np.stack([slot_rates(g, trials[:, i, :] * pm) for i in range(K)])  # [K, T]
+    idx = np.arange(K)
+    off = ~np.eye(K, dtype=bool)
+    while True:  # best single flip per slot while it helps (starts with switch-offs from all on)
+        # every flip at once: flipping link i changes UAV i's terms only, so the trial's own
+        # signal and interference at each BS k are the current ones plus that change ([i, k, T])
+        rx = g * (on * pm)[:, None, :]  # [j, k, T]
+        own = rx[idx, idx, :]  # [k, T]
+        interference = np.where(off[:, :, None], rx, 0.0).sum(axis=0)  # [k, T]
+        delta = (1.0 - 2.0 * on) * pm  # [i, T] power change of flipping link i
+        d_rx = g * delta[:, None, :]  # [i, k, T]
+        own_t = own[None, :, :] + np.where(~off[:, :, None], d_rx, 0.0)
+        int_t = interference[None, :, :] + np.where(off[:, :, None], d_rx, 0.0)
+        r = np.log1p(np.clip(own_t, 0.0, None) / (1.0 + np.clip(int_t, 0.0, None))).sum(axis=1)  # [i, T]
+        valid = (on.sum(axis=0)[None, :] + (1.0 - 2.0 * on)) > 0  # [i, T] at least one link stays on
         r = np.where(valid, r, -np.inf)
         best = np.argmax(r, axis=0)
         gain = r[best, np.arange(T)] > cur * (1.0 + 1e-12)
-        improved = bool(gain.any())
+        if not gain.any():
+            break
         cols = np.flatnonzero(gain)
         on[best[cols], cols] = 1.0 - on[best[cols], cols]
         cur = np.where(gain, r[best, np.arange(T)], cur)
