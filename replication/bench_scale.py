@@ -124,8 +124,16 @@ def slots() -> dict:
 
 def _peak_rss_mib() -> float:
     """The largest resident set of this process or of any finished child (the hover-candidate
-    workers), MiB."""
-    return max(resource.getrusage(who).ru_maxrss for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)) / 1024.0
+    workers), MiB. This process's own is VmHWM, not ru_maxrss: ru_maxrss survives exec, so a solve
+    process started from a large benchmark process reported the parent's peak (k16_parallel read
+    737 MiB that way, 134 MiB from a fresh process, 2026-12-15)."""
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    try:
+        with open("/proc/self/status") as f:
+            own = next(int(line.split()[1]) for line in f if line.startswith("VmHWM:"))
+    except (OSError, StopIteration, ValueError):
+        pass
+    return max(own, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
 
 
 def _end_to_end(sc, st: Settings) -> dict:
@@ -689,9 +697,9 @@ def render_block(data: dict) -> list[str]:
 
 
 def _where(data: dict) -> str:
-    """Where the new modes do not win, and so what the default is, from the numbers above."""
+    """Where the new modes win and where they do not, and so what the default is, from the numbers above."""
     kw, ks, kp = data.get("k16_whole"), data.get("k16_segments"), data.get("k16_parallel")
-    text = "Where the new modes do not win: "
+    text = "Where the new modes win and where they do not: "
     for name, r in (("segments", ks), ("parallel", kp)):
         if kw and r:
             text += (f"end to end on the K = 16 bench layout `{name}` took {r['wall_s']:.0f} s against "
@@ -714,6 +722,11 @@ def _where(data: dict) -> str:
     if wins:
         text += (f"{' and '.join(f'`{w}`' for w in wins)} was faster end to end at K = 16 and within 0.5% in S-bar; "
                  f"{default}. ")
+        if q and st.flight_mode == "auto" and st.parallel_min_k > max(r["K"] for r in q["rows"]):
+            qs = _quality_summary(q)
+            text += (f"Below K = {st.parallel_min_k} the whole-flight SCA stays, so that seed-k4 and the replication "
+                     f"do not move, although on the small layouts `parallel` also took {qs['parallel']['wall_ratio_total']:.2f}x "
+                     f"the wall at a median {qs['parallel']['median']:+.2f}% (worst {qs['parallel']['min']:+.2f}%). ")
     else:
         text += f"neither mode was both faster end to end at K = 16 and within 0.5% in S-bar; {default}. "
     text += ("Block coordinate ascent over segments needs several times more sweeps than the whole-flight SCA "
@@ -736,7 +749,7 @@ def _where(data: dict) -> str:
             ds = _paired_summary(dt, "on", "off")
             text += (f"; they keep the silent-link detours, without which {ds['below']} of {ds['n']} layouts ended more "
                      f"than 0.5% lower (worst {ds['min']:+.2f}%) for {ds['wall_ratio_total']:.2f}x the wall (detour table)")
-        text += "; the defaults stay as they are."
+        text += "; hover_candidates and detour_rounds keep their defaults."
     return text
 
 

@@ -284,6 +284,15 @@ def test_bench_end_to_end_peak_rss_is_its_own():
                    check=True)
     r = bench_scale._end_to_end(bench.random_scenario(2, 41, 1), Settings(hover_candidates=1))
     assert r["feasible"] and 0 < r["peak_rss_mib"] < 600, r["peak_rss_mib"]
+    # nor does this process's own size when the run's process is started (a fork inherits the mark)
+    big = bytearray(700 * 2**20)
+    big[::4096] = b"x" * len(big[::4096])
+    inherited = subprocess.run([sys.executable, "-c", "import resource; print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"],
+                               capture_output=True, text=True, check=True)
+    assert int(inherited.stdout) / 1024 > 600  # ru_maxrss of a child started now carries this process's mark
+    r = bench_scale._end_to_end(bench.random_scenario(2, 41, 1), Settings(hover_candidates=1))
+    del big
+    assert r["feasible"] and 0 < r["peak_rss_mib"] < 600, r["peak_rss_mib"]
 
 
 def test_unreachable_scheduler_is_a_one_line_settings_error(flight):

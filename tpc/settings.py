@@ -281,9 +281,9 @@ class Settings:
     candidate_workers: int = 0
     detour_rounds: int = 2
     joint_refine: bool = True
-    flight_mode: str = "whole"
+    flight_mode: str = "auto"
     segment_slots: int = 20
-    parallel_min_k: int = 32
+    parallel_min_k: int = 16
     segment_schedule: str = "red-black"
     segment_workers: int = 1
     segment_scheduler: str = ""
