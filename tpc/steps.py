@@ -54,9 +54,10 @@ SOLVE_ATTEMPTS = ("clarabel", "clarabel-unequilibrated", "clarabel-relaxed", "sc
 #: steps of at most FAST_STEP_FRACTION of the way to the cone boundary. On the 64 one-UAV group
 #: programs at iterations 1, 10, 20 and 30 of a K = 16 parallel flight phase it took 0.57x the
 #: default attempt's time, all solved; at 1e-6 without refinement 11 of the 64 ended in
-#: InsufficientProgress. On the 32 linearised group programs of the K = 32 bench layout's first
-#: flight step, 2 ended in InsufficientProgress at Clarabel's default step fraction 0.99 (and in
-#: every other interior-point attempt), none at 0.95, for 7% more iterations (2026-12-15, scratch
+#: InsufficientProgress. On the 32 group programs of the K = 32 bench layout's first flight step
+#: in a development version of the linearised step (its interference cones linearised too), 2
+#: ended in InsufficientProgress at Clarabel's default step fraction 0.99 (and in every other
+#: interior-point attempt), none at 0.95, for 7% more iterations (2026-12-15, scratch
 #: measurements). Its point is checked and accepted like any other.
 FAST_ATTEMPT = "clarabel-fast"
 FAST_TOL = 1e-5
