@@ -338,8 +338,8 @@ def group_step_quality() -> dict:
     """What the linearised group step costs in S-bar: the large-swarm settings with
     parallel_group_step = "surrogate" against "linearised", on the 20 quality layouts and the
     K = 16 bench layout."""
-    base = {k: v for k, v in SWARM_SETTINGS.items() if k != "parallel_group_step"}
-    return _paired(Settings(**base, parallel_group_step="surrogate"), Settings(**base, parallel_group_step="linearised"),
+    return _paired(Settings(**SWARM_SETTINGS, parallel_group_step="surrogate"),
+                   Settings(**SWARM_SETTINGS, parallel_group_step="linearised"),
                    ("surrogate", "linearised"), _flight_loops, "group_step_quality")
 
 

@@ -276,12 +276,12 @@ def rate_program(desc: RateStep) -> ConeProgram:
     # transmitters j: a held one's terms at its held values (W = 0) are constants, folded into b
     # here rather than built and then removed by restrict()
     tx_e = np.arange(K)
+    z_bar = None if desc.free is None else _expansion_vector(desc)  # a group step's held values
     if desc.free is not None:
         tx_e = np.flatnonzero(desc.free)
         out = np.flatnonzero(~desc.free)
-        a_held = np.where(desc.silent, 0.0, desc.a_bar if desc.fix_a is None else desc.fix_a)
-        be[:, :, 2] += np.sum(rc.ca[out] * a_held[out][:, None, :]
-                              - sum(rc.cx[c][out] * x_bar[c][out][:, None, :] for c in range(3)), axis=0)
+        be[:, :, 2] += np.sum(rc.ca[out] * z_bar[col_a[out]][:, None, :]
+                              - sum(rc.cx[c][out] * z_bar[col_x[c][out]][:, None, :] for c in range(3)), axis=0)
     G = tx_e.size
     rows_u = np.broadcast_to((3 * cone_e + 2)[None, :, :], (G, K, M))  # [j, k, M]
     ente.append((rows_u, np.broadcast_to(col_a[tx_e][:, None, :], (G, K, M)), -rc.ca[tx_e]))
@@ -298,12 +298,12 @@ def rate_program(desc: RateStep) -> ConeProgram:
     lin = _Rows()
     if desc.linear_others:  # the rate cones of the BSs whose UAV is held: their tangent half-spaces
         other = ~desc.free  # [K] BS k's own UAV held
-        expc = _linearise(expc, np.repeat(other, M), _expansion_vector(desc), lin)
+        expc = _linearise(expc, np.repeat(other, M), z_bar, lin)
     A, b, cones, dims = _assemble([("zero", zero), ("nonneg", nonneg), ("nonneg", lin), ("soc3", soc3),
                                    ("soc5", soc5), ("exp", expc)], lay.n_var)
     prog = ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, dims, 0.0)
     if desc.free is not None:
-        prog = restrict(prog, *_held(desc))
+        prog = restrict(prog, _held(desc), z_bar)
     if desc.linear_others:  # each half-space row's own t sits at its bound: substituted
         prog = eliminate(prog, np.sort(col_t[other].ravel()))
     return dataclasses.replace(prog, build_time_s=time.perf_counter() - t0)
@@ -360,29 +360,28 @@ def _linearise(rows: _Rows, lin: np.ndarray, z: np.ndarray, out: _Rows) -> _Rows
     return kept
 
 
-def _held(desc: RateStep) -> tuple[np.ndarray, np.ndarray]:
-    """(held [n_var] bool, values [n_var]) of a group step: the positions, amplitudes and W of the
-    UAVs outside the group at the expansion point (W = ||x - x_bar||^2 = 0), and the V_hat of
-    their interference terms at the value the cone then forces, root^2 a_bar_j^2 / ell_jk(x_bar_j)
-    (0 for a silent transmitter)."""
+def _held(desc: RateStep) -> np.ndarray:
+    """[n_var] bool, the columns a group step holds at their :func:`_expansion_vector` values: the
+    positions, amplitudes and W of the UAVs outside the group (W = ||x - x_bar||^2 = 0) and the
+    V_hat of their interference terms (at the value the cone then forces, root^2 a_bar_j^2 /
+    ell_jk(x_bar_j), 0 for a silent transmitter)."""
     lay, inter = desc.layout, desc.interference
     out = ~desc.free  # [K]
     held = np.zeros(lay.n_var, dtype=bool)
-    val = np.zeros(lay.n_var)
-    a_held = desc.a_bar if desc.fix_a is None else desc.fix_a
     for c in range(3):
         held[lay.x[c][out]] = True
-        val[lay.x[c][out]] = desc.x_bar[c][out]
     held[lay.a[out]] = True
-    val[lay.a[out]] = np.where(desc.silent, 0.0, a_held)[out]
     held[lay.w[out]] = True
     if inter is not None:
-        tx_out = out[inter.jj]  # [K, K-1]: transmitter j of (k, j) outside the group
-        ell = inter.lconst + 2.0 * sum(inter.gl[c] * desc.x_bar[c][inter.jj, :] for c in range(3))
-        v = np.where(inter.keep, inter.root**2 * a_held[inter.jj, :] ** 2 / np.where(inter.keep, ell, 1.0), 0.0)
-        held[lay.v[tx_out]] = True
-        val[lay.v[tx_out]] = v[tx_out]
-    return held, val
+        held[lay.v[out[inter.jj]]] = True  # transmitter j of (k, j) outside the group
+    return held
+
+
+def _cones(dims: dict) -> list:
+    """Clarabel's cone list for ``dims`` (zero | nonnegative | second-order cones | exponential)."""
+    cones = ([clarabel.ZeroConeT(dims["zero"])] if dims["zero"] else []) + (
+        [clarabel.NonnegativeConeT(dims["nonneg"])] if dims["nonneg"] else [])
+    return cones + [clarabel.SecondOrderConeT(int(d)) for d in dims["soc"]] + [clarabel.ExponentialConeT()] * dims["exp"]
 
 
 def restrict(prog: ConeProgram, held: np.ndarray, values: np.ndarray) -> ConeProgram:
@@ -404,18 +403,12 @@ def restrict(prog: ConeProgram, held: np.ndarray, values: np.ndarray) -> ConePro
     cone_live = np.add.reduceat(live.astype(np.intp), starts) > 0 if sizes.size else np.zeros(0, bool)
     keep_rows = live.copy()
     keep_rows[z + nn:] = np.repeat(cone_live, sizes)
-    cones, new_dims = [], {"zero": int(keep_rows[:z].sum()), "nonneg": int(keep_rows[z:z + nn].sum()),
-                           "soc": [int(s) for s in np.array(dims["soc"], dtype=np.intp)[cone_live[:len(dims["soc"])]]],
-                           "exp": int(cone_live[len(dims["soc"]):].sum())}
-    if new_dims["zero"]:
-        cones.append(clarabel.ZeroConeT(new_dims["zero"]))
-    if new_dims["nonneg"]:
-        cones.append(clarabel.NonnegativeConeT(new_dims["nonneg"]))
-    cones += [clarabel.SecondOrderConeT(s) for s in new_dims["soc"]]
-    cones += [clarabel.ExponentialConeT()] * new_dims["exp"]
+    new_dims = {"zero": int(keep_rows[:z].sum()), "nonneg": int(keep_rows[z:z + nn].sum()),
+                "soc": [int(s) for s in np.array(dims["soc"], dtype=np.intp)[cone_live[:len(dims["soc"])]]],
+                "exp": int(cone_live[len(dims["soc"]):].sum())}
     n = keep_cols.size
     return ConeProgram(sp.csc_matrix((n, n)), prog.c[keep_cols], sp.csc_matrix(A_free[keep_rows]), b[keep_rows],
-                       cones, new_dims, prog.build_time_s, columns=keep_cols, held=np.where(held, values, 0.0),
+                       _cones(new_dims), new_dims, prog.build_time_s, columns=keep_cols, held=np.where(held, values, 0.0),
                        offset=float(prog.c[held] @ values[held]))
 
 
@@ -447,13 +440,10 @@ def eliminate(prog: ConeProgram, cols: np.ndarray) -> ConeProgram:
     keep_rows = np.ones(A.shape[0], dtype=bool)
     keep_rows[rows] = False
     dims = dict(prog.dims, nonneg=nn - rows.size)
-    cones = ([clarabel.ZeroConeT(z)] if z else []) + ([clarabel.NonnegativeConeT(dims["nonneg"])] if dims["nonneg"] else [])
-    cones += [clarabel.SecondOrderConeT(int(d)) for d in dims["soc"]] + [clarabel.ExponentialConeT()] * dims["exp"]
-    held = prog.held.copy()
     return dataclasses.replace(
-        prog, P=sp.csc_matrix((int(keep_cols.sum()),) * 2), c=c[keep_cols], A=sp.csc_matrix(A[keep_rows][:, keep_cols]), b=prog.b[keep_rows], cones=cones, dims=dims,
-        columns=prog.columns[keep_cols], held=held, offset=prog.offset + float(wgt @ prog.b[rows]),
-        eliminated=(cols, sp.csr_matrix(Ar[:, keep_cols]), prog.b[rows], alpha))
+        prog, P=sp.csc_matrix((int(keep_cols.sum()),) * 2), c=c[keep_cols], A=sp.csc_matrix(A[keep_rows][:, keep_cols]),
+        b=prog.b[keep_rows], cones=_cones(dims), dims=dims, columns=prog.columns[keep_cols],
+        offset=prog.offset + float(wgt @ prog.b[rows]), eliminated=(cols, sp.csr_matrix(Ar[:, keep_cols]), prog.b[rows], alpha))
 
 
 def fpp_program(desc: FppStep) -> ConeProgram:
