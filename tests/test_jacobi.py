@@ -78,12 +78,9 @@ def test_free_uavs_all_is_the_whole_step(flight):
         describe_rate_step(block, q0, p0, st_, free_uavs=np.ones(3, dtype=bool))
 
 
-@settings(max_examples=8, deadline=None)
-@given(seed=st.integers(0, 2**31 - 1))
-def test_groups_moved_at_once_keep_the_separation(seed):
-    """Hypothesis: on layouts built to make the groups collide (each UAV's BS under a UAV of the
-    other group, pairs across groups starting 22-30 m apart), every group's step taken at once
-    satisfies the linearised separation of every pair and the exact checker."""
+def _colliding(seed: int):
+    """A K = 4 layout built to make two groups {0, 3}, {1, 2} collide: each UAV's BS under a UAV of
+    the other group, pairs across groups starting 22-30 m apart. (block, q, p)."""
     rng = np.random.default_rng(seed)
     K, M = 4, 6
     pos = np.array([[0.0, 0.0], [24.0, 0.0], [0.0, 26.0], [25.0, 27.0]]) + rng.uniform(-2, 2, (4, 2))
@@ -93,10 +90,23 @@ def test_groups_moved_at_once_keep_the_separation(seed):
     start = sc.uav_start_m.T.copy()
     q = np.repeat(start[:, :, None], M, axis=2)
     p = np.full((K, M), sc.p_max_w)
-    block = Block(scenario=sc, M=M, left=start, right=start.copy())
+    return Block(scenario=sc, M=M, left=start, right=start.copy()), q, p
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), working_set=st.sampled_from(["all rows", "none", "random"]))
+def test_groups_moved_at_once_keep_the_separation(seed, working_set):
+    """Hypothesis: on layouts built to make the groups collide (_colliding), every group's step
+    taken at once satisfies the linearised separation of every pair and the exact checker, also
+    when each group starts from a working set of its rows (none of them, or a random part): a
+    pruned step never lets through a separation violation the full row set would have prevented."""
+    block, q, p = _colliding(seed)
+    sc, K, M = block.scenario, block.scenario.K, block.M
+    rows = {"all rows": None, "none": np.zeros((K * (K - 1) // 2, M), dtype=bool),
+            "random": np.random.default_rng(seed + 1).random((K * (K - 1) // 2, M)) < 0.3}[working_set]
     st_ = Settings()
     groups = [np.array([0, 3]), np.array([1, 2])]  # every close pair is split
-    steps = [group_step((block, q, p, st_, g, SOLVE_ATTEMPTS)) for g in groups]
+    steps = [group_step((block, q, p, st_, g, SOLVE_ATTEMPTS, rows)) for g in groups]
     assert all(s.q is not None for s in steps)
     qn, pn = q.copy(), p.copy()
     for s in steps:
@@ -107,6 +117,60 @@ def test_groups_moved_at_once_keep_the_separation(seed):
     assert np.all(lin >= sc.d_min_m**2 * (1 - 1e-6))
     assert np.all(model.min_separation_m(block.with_anchors(qn)) >= sc.d_min_m * (1 - 1e-6))
     assert block_worst_residual(block, qn, pn) <= st_.check_tol
+
+
+def test_a_working_set_step_adds_the_violated_rows_and_solves_the_whole_step():
+    """A group step from an empty working set of separation rows (the colliding layout, where the
+    unconstrained step would run the UAVs into each other) solves again with the rows its solution
+    violated, ends with a point that satisfies every row and the surrogate optimum of the step
+    with every row (up to the solver's tolerance), and builds fewer rows."""
+    from tpc.steps import solve_step as solve
+
+    block, q, p = _colliding(3)
+    K, M = block.scenario.K, block.M
+    st_ = Settings()
+    g = np.array([0, 3])
+    free = np.isin(np.arange(K), g)
+    full = describe_rate_step(block, q, p, st_, free_uavs=free)
+    ref = solve(full)
+    step = group_step((block, q, p, st_, g, SOLVE_ATTEMPTS, np.zeros((K * (K - 1) // 2, M), dtype=bool)))
+    assert step.rounds >= 2 and step.separation_rows < full.separation.sq.size
+    qn = q.copy()
+    qn[:, g, :] = step.q
+    assert full.separation.slack(qn / full.scaled.L).min() >= -1e-7
+    # the two steps' points: the same true objective, up to the solves' tolerance
+    pn = p.copy()
+    pn[g, :] = step.p
+    assert ref.ok
+    assert block_objective(block, qn, pn) == pytest.approx(block_objective(block, ref.q, ref.p), rel=1e-5)
+    with pytest.raises(ValueError, match="separation_rows"):
+        describe_rate_step(block, q, p, st_, free_uavs=free, separation_rows=np.zeros((2, M), dtype=bool))
+
+
+def test_group_step_marks_silent_links_and_keeps_the_optimum(flight):
+    """In a group step a link silent at the expansion point (the power pass's exact zeros) has its
+    amplitude held at 0 and no interference cone (model §6c): a smaller program with the optimum
+    of the unmarked one."""
+    block, q0, p0 = flight
+    sc = block.scenario
+    st_ = Settings()
+    p = allocate_power(sc, q0, p0)
+    p[1, ::2] = 0.0  # UAV 1 silent in every other slot, UAV 2 throughout
+    p[2, :] = 0.0
+    free = np.array([True, True, True, False])
+    desc = describe_rate_step(block, q0, p, st_, free_uavs=free)
+    assert np.array_equal(desc.silent, p == 0.0) and not desc.interference.ell_floor
+    jj = desc.interference.jj
+    assert np.array_equal(desc.interference.keep, ~(p == 0.0)[jj, :])
+    # the same step without the marks: every amplitude free, every interference cone built
+    keep_all = dataclasses.replace(desc.interference, keep=np.ones_like(desc.interference.keep))
+    plain = dataclasses.replace(desc, silent=np.zeros_like(desc.silent), interference=keep_all, cache={})
+    P_mark, P_plain = rate_program(desc), rate_program(plain)
+    assert len(P_mark.cones) < len(P_plain.cones) and P_mark.A.shape[1] < P_plain.A.shape[1]
+    a, b = solve_step(desc), solve_step(plain)
+    assert a.ok and b.ok
+    assert a.objective == pytest.approx(b.objective, rel=1e-6)
+    assert np.all(a.p[p == 0.0] == 0.0) and np.all(b.p[p == 0.0] <= 1e-6 * sc.p_max_w)
 
 
 def test_parallel_mode_reaches_the_whole_flight_objective_monotone_and_feasible(flight):
@@ -309,9 +373,9 @@ def test_linearised_group_step_uses_the_surrogate_under_scs(flight, monkeypatch)
     st_ = Settings(flight_mode="parallel", parallel_group_step="linearised")
     p = allocate_power(block.scenario, q0, p0)
     g = np.array([1])
-    group_step((block, q0, p, st_, g, ("scs",)))
-    group_step((block, q0, p, st_, g, ("clarabel",)))
-    group_step((block, q0, p, st_.replace(backend="cvxpy"), g, ("clarabel",)))
+    group_step((block, q0, p, st_, g, ("scs",), None))
+    group_step((block, q0, p, st_, g, ("clarabel",), None))
+    group_step((block, q0, p, st_.replace(backend="cvxpy"), g, ("clarabel",), None))
     assert seen == [("scs", False), ("clarabel", True), ("clarabel", False)]
 
 
@@ -326,6 +390,28 @@ def test_parallel_bit_identical_for_1_and_2_workers(flight, group_step_kind):
     assert np.array_equal(out[0].q, out[1].q) and np.array_equal(out[0].p, out[1].p)
     assert out[0].objective_history() == out[1].objective_history()
     assert "2 processes" in out[1].history[1].groups and "serial" in out[0].history[1].groups
+
+
+def _blas_threads(_=None) -> list[int]:
+    from threadpoolctl import threadpool_info
+
+    return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+
+
+def test_local_workers_and_their_parent_run_one_blas_thread():
+    """tpc.parallel.limit_blas_threads: each local worker, and the process that started them
+    while they run, uses one BLAS thread (OpenBLAS's own threads contended with the workers for
+    the cores); the parent's limit is restored when the runner closes."""
+    from tpc.parallel import TaskRunner
+
+    before = _blas_threads()
+    assert before, "NumPy's BLAS is not visible to threadpoolctl"
+    with TaskRunner(2) as runner:
+        assert runner.pool is not None
+        inside = runner.map(_blas_threads, [0, 1])
+        here = _blas_threads()
+    assert inside == [[1] * len(before)] * 2 and here == [1] * len(before)
+    assert _blas_threads() == before
 
 
 def test_parallel_on_a_dask_cluster_matches_local(flight):

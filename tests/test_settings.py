@@ -45,6 +45,7 @@ BAD = {
     "parallel_workers": [0, 257, 2.0],
     "parallel_switch": [-0.1, 1.5, "x"],
     "parallel_fast_solve": [1, "yes"],
+    "parallel_working_set": [0, "no"],
     "parallel_group_step": ["linear", 1],
     "parallel_scheduler": [8786, "tcp://a\nb", None],
 }

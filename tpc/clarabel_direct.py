@@ -91,11 +91,18 @@ class _Rows:
         return first
 
 
-def _motion_rows(sd: Scaled, col_x, nonneg: _Rows, soc3: _Rows) -> None:
+def _motion_rows(sd: Scaled, col_x, nonneg: _Rows, soc3: _Rows, uavs: np.ndarray | None = None) -> None:
     """Altitude (1), vertical speed (2b) into ``nonneg``; level speed (2a) cones into ``soc3``
     (3 rows per cone, in cone order). col_x[c] is the [K, M] array of column indices of
-    coordinate c. (Clarabel's slack is written ``slk`` in the comments.)"""
-    K, M = sd.K, sd.M
+    coordinate c. ``uavs``: only these UAVs' rows (a group step: the others' rows hold no
+    variable and :func:`restrict` would drop them), in their order. (Clarabel's slack is written
+    ``slk`` in the comments.)"""
+    M = sd.M
+    if uavs is not None:
+        col_x = tuple(col_x[c][uavs] for c in range(3))
+    left = sd.left if uavs is None else sd.left[:, uavs]
+    right = sd.right if uavs is None or sd.right is None else sd.right[:, uavs]
+    K = col_x[0].shape[0]
     kk = np.arange(K)
     # altitude: -z + slk = -z_lo ; z + slk = z_hi
     zc = col_x[2].ravel()
@@ -103,15 +110,15 @@ def _motion_rows(sd: Scaled, col_x, nonneg: _Rows, soc3: _Rows) -> None:
     nonneg.add(n, -sd.z_lo, [(np.arange(n), zc, -1.0)])
     nonneg.add(n, sd.z_hi, [(np.arange(n), zc, 1.0)])
     # anchored sequences: seq slot 0 = left anchor, 1..M free, M+1 = right anchor (if any)
-    T = M + (1 if sd.right is not None else 0)
+    T = M + (1 if right is not None else 0)
     t = np.arange(1, T + 1)  # transitions
     # const part and variable part of diff[c][k, t] = X[c][k, t] - X[c][k, t-1]
     consts, ents = [], []
     for c in range(3):
         const = np.zeros((K, T))
-        const[:, 0] -= sd.left[c]  # seq slot 0 is the left anchor
-        if sd.right is not None:
-            const[:, -1] += sd.right[c]  # seq slot M+1
+        const[:, 0] -= left[c]  # seq slot 0 is the left anchor
+        if right is not None:
+            const[:, -1] += right[c]  # seq slot M+1
         # variable entries: +1 on free slot t (seq t, t <= M), -1 on free slot t-1 (seq t-1 >= 1)
         plus_t = t[t <= M]
         minus_t = t[t - 1 >= 1]
@@ -148,6 +155,18 @@ def _separation_rows(sep: Separation, col_x, nonneg: _Rows, slack_cols=None) -> 
         return
     M = sep.db.shape[2]
     j, k, db = sep.j, sep.k, sep.db  # [P], [P], [3, P, M]
+    b = -(sep.sq + sep.dmin2)
+    if sep.rows is not None:  # a working set: the rows kept, in (pair, slot) order
+        assert slack_cols is None
+        pp, mm = np.nonzero(sep.rows)
+        rows = np.arange(pp.size)
+        entries = []
+        for c in range(3):
+            entries.append((rows, col_x[c][k[pp], mm], -2.0 * db[c][pp, mm]))
+            entries.append((rows, col_x[c][j[pp], mm], 2.0 * db[c][pp, mm]))
+        if pp.size:
+            nonneg.add(pp.size, b[pp, mm], entries)
+        return
     rows = np.arange(P)[:, None] * M + np.arange(M)[None, :]  # [P, M]
     entries = []
     for c in range(3):
@@ -155,7 +174,6 @@ def _separation_rows(sep: Separation, col_x, nonneg: _Rows, slack_cols=None) -> 
         entries.append((rows, col_x[c][j, :], 2.0 * db[c]))
     if slack_cols is not None:
         entries.append((rows, slack_cols, -1.0))  # coeffs.x + slack - ... >= 0 -> A = -coeffs, -1
-    b = -(sep.sq + sep.dmin2)
     nonneg.add(P * M, b.ravel(), entries)
 
 
@@ -209,35 +227,42 @@ def rate_program(desc: RateStep) -> ConeProgram:
     idx = np.arange(KM).reshape(K, M)
     col_x, col_a, col_w, col_v, col_t = lay.x, lay.a, lay.w, lay.v, lay.t
     x_bar = desc.x_bar
+    # a group step builds only its free UAVs' own rows (motion, amplitude bounds, W cones): the
+    # held UAVs' would hold no variable, and restrict() would drop them
+    uav = None if desc.free is None else np.flatnonzero(desc.free)
+    own = np.ones(K, dtype=bool) if desc.free is None else desc.free
 
     zero, nonneg, soc3, soc5, expc = _Rows(), _Rows(), _Rows(), _Rows(), _Rows()
     if desc.fix_trajectory:
         for c in range(3):
             zero.add(KM, x_bar[c].ravel(), [(np.arange(KM), col_x[c].ravel(), 1.0)])
     else:
-        _motion_rows(sd, col_x, nonneg, soc3)
+        _motion_rows(sd, col_x, nonneg, soc3, uavs=uav)
         if desc.separation is not None:
             _separation_rows(desc.separation, col_x, nonneg)
     if desc.fix_a is not None:
         zero.add(KM, desc.fix_a.ravel(), [(np.arange(KM), col_a.ravel(), 1.0)])
     else:
-        free_a = col_a[~desc.silent]  # 0 <= a <= 1; a silent link's a = 0 (interference_scaling)
+        free_a = col_a[~desc.silent & own[:, None]]  # 0 <= a <= 1; a silent link's a = 0 (interference_scaling)
         nonneg.add(free_a.size, 0.0, [(np.arange(free_a.size), free_a, -1.0)])
         nonneg.add(free_a.size, 1.0, [(np.arange(free_a.size), free_a, 1.0)])
-        n_silent = int(desc.silent.sum())
+        silent = desc.silent if desc.free is None else np.zeros_like(desc.silent)  # a group holds them (_held)
+        n_silent = int(silent.sum())
         if n_silent:
-            zero.add(n_silent, 0.0, [(np.arange(n_silent), col_a[desc.silent], 1.0)])
+            zero.add(n_silent, 0.0, [(np.arange(n_silent), col_a[silent], 1.0)])
 
-    # W epigraph: (W+1, 2dx, 2dy, 2dz, W-1) in SOC5, cone index k*M+n
-    cone = idx.ravel()
-    b5 = np.zeros((KM, 5))
+    # W epigraph: (W+1, 2dx, 2dy, 2dz, W-1) in SOC5, cone index k*M+n (a group: its UAVs' only)
+    sel = idx if uav is None else idx[uav]
+    n5 = sel.size
+    cone = np.arange(n5)
+    b5 = np.zeros((n5, 5))
     b5[:, 0] = 1.0
     b5[:, 4] = -1.0
-    ent5 = [(5 * cone + 0, col_w.ravel(), -1.0), (5 * cone + 4, col_w.ravel(), -1.0)]
+    ent5 = [(5 * cone + 0, col_w.ravel()[sel.ravel()], -1.0), (5 * cone + 4, col_w.ravel()[sel.ravel()], -1.0)]
     for c in range(3):
-        b5[:, 1 + c] = -2.0 * x_bar[c].ravel()
-        ent5.append((5 * cone + 1 + c, col_x[c].ravel(), -2.0))
-    soc5.add(5 * KM, b5.ravel(), ent5)
+        b5[:, 1 + c] = -2.0 * x_bar[c].ravel()[sel.ravel()]
+        ent5.append((5 * cone + 1 + c, col_x[c].ravel()[sel.ravel()], -2.0))
+    soc5.add(5 * n5, b5.ravel(), ent5)
 
     # V: rotated cones (V_hat + l, 2 root a_j, V_hat - l), l = lconst + 2 gl.x, cone order
     # (k, j != k, n); a silent transmitter's cones are replaced by the rows l >= 0 and V_hat = 0.
@@ -257,7 +282,7 @@ def rate_program(desc: RateStep) -> ConeProgram:
             ent3.append((3 * cone_v + 2, col_x[c][jj, :][keep], 2.0 * gl[c][keep]))
         soc3.add(3 * nk, b3.ravel(), ent3)
         drop = ~inter.keep & tx
-        n_drop = int(drop.sum())
+        n_drop = int(drop.sum()) if inter.ell_floor else 0  # a group step: no rows (V_hat held at 0)
         if n_drop:  # l >= 0 (-2 g.x + slk = lconst) and V = 0
             rows = np.arange(n_drop)
             nonneg.add(n_drop, inter.lconst[drop],
@@ -364,16 +389,20 @@ def _held(desc: RateStep) -> np.ndarray:
     """[n_var] bool, the columns a group step holds at their :func:`_expansion_vector` values: the
     positions, amplitudes and W of the UAVs outside the group (W = ||x - x_bar||^2 = 0) and the
     V_hat of their interference terms (at the value the cone then forces, root^2 a_bar_j^2 /
-    ell_jk(x_bar_j), 0 for a silent transmitter)."""
+    ell_jk(x_bar_j), 0 for a silent transmitter). A silent link's amplitude and its V_hat (both
+    0 at every optimum, :func:`tpc.subproblem.interference_scaling`) are held at 0 too, so the
+    rows that fixed them go."""
     lay, inter = desc.layout, desc.interference
     out = ~desc.free  # [K]
     held = np.zeros(lay.n_var, dtype=bool)
     for c in range(3):
         held[lay.x[c][out]] = True
     held[lay.a[out]] = True
+    held[lay.a[desc.silent]] = True
     held[lay.w[out]] = True
     if inter is not None:
         held[lay.v[out[inter.jj]]] = True  # transmitter j of (k, j) outside the group
+        held[lay.v[~inter.keep]] = True  # a silent transmitter's V_hat = 0
     return held
 
 

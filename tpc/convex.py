@@ -163,7 +163,11 @@ def rate_problem(desc: RateStep) -> CvxpyProgram:
     else:
         cons += _motion_constraints(sd, X)
         if desc.separation is not None:
-            cons.append(_separation_expr(desc.separation, X) >= desc.separation.dmin2)
+            sep = desc.separation
+            if sep.rows is None:
+                cons.append(_separation_expr(sep, X) >= sep.dmin2)
+            elif sep.rows.any():  # a working set: the rows kept ((pair, slot) row-major)
+                cons.append(cp.vec(_separation_expr(sep, X), order="C")[np.flatnonzero(sep.rows.ravel())] >= sep.dmin2)
     if desc.fix_a is not None:
         cons.append(A == desc.fix_a)
     else:
@@ -206,8 +210,8 @@ def rate_problem(desc: RateStep) -> CvxpyProgram:
         if keep.size:
             cons.append(cp.SOC(v_f[keep] + ell_f[keep], cp.vstack([2.0 * amp_f[keep], v_f[keep] - ell_f[keep]]),
                                axis=0))
-        if drop.size:  # a silent transmitter: ell >= 0, V_hat = 0
-            cons += [ell_f[drop] >= 0.0, v_f[drop] == 0.0]
+        if drop.size:  # a silent transmitter: V_hat = 0 (and ell >= 0 but in a group step)
+            cons += [v_f[drop] == 0.0] + ([ell_f[drop] >= 0.0] if inter.ell_floor else [])
         cost = np.repeat(w[None, :] * inter.coef, K - 1, axis=0)  # [K (K - 1), M]
         obj_terms.append(-cp.sum(cp.multiply(cost, V)))
     problem = cp.Problem(cp.Maximize(desc.norm * cp.sum(cp.hstack(obj_terms))), cons)

@@ -32,6 +32,24 @@ def start_method(record: bool) -> str | None:
     return "forkserver" if "forkserver" in methods else None
 
 
+def _blas_limit():
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def limit_blas_threads() -> None:
+    """A local worker's initializer: one BLAS thread; the process that started the workers keeps
+    one too while they run (:class:`TaskRunner`). NumPy's OpenBLAS starts one thread per core in
+    every process, and its threads spin for a while after each call, so two workers on two cores
+    contended with four or six such threads: one K = 32 parallel flight iteration (32 one-UAV
+    group steps on 2 workers) took 2.0-2.3 s with OpenBLAS's default threads and 1.2-1.35 s with
+    OPENBLAS_NUM_THREADS=1 (2026-12-15, scratch measurement; BENCHMARKS.md, issue 16). A dask
+    cluster's workers already start with OPENBLAS_NUM_THREADS=1 (distributed's default
+    pre-spawn environment)."""
+    _blas_limit()
+
+
 def _one_line(text: object) -> str:
     return " ".join(str(text).split())
 
@@ -104,7 +122,8 @@ class TaskRunner:
             ctx = multiprocessing.get_context(method)
             if method == "forkserver" and preload:
                 ctx.set_forkserver_preload(list(preload))
-            self.pool = ctx.Pool(workers)
+            self.pool = ctx.Pool(workers, initializer=limit_blas_threads)
+            self._blas = _blas_limit()  # and in this process while the workers run (limit_blas_threads)
             self.where = f"{workers} processes"
 
     def map(self, fn: Callable[[Any], Any], tasks: list) -> list:
@@ -119,6 +138,7 @@ class TaskRunner:
             self.pool.terminate()
             self.pool.join()
             self.pool = None
+            self._blas.restore_original_limits()
         if self.client is not None:
             self.client.close()
             self.client = None

@@ -235,6 +235,11 @@ SPECS: dict[str, Spec] = {
         "the group by the tangent of its logarithm (the group keeps its own BSs' exponential cones "
         "only). SCS, the CVXPY backend and the every-group-failed fallback use \"surrogate\".",
         choices=("linearised", "surrogate")),
+    "parallel_working_set": Spec(
+        bool, 'flight_mode "parallel": build a group step\'s separation rows for the pairs near '
+        "enough to meet (their distance against the previous iteration's moves, "
+        "tpc.algorithms.jacobi.working_rows) and solve again with the rows its solution violates, "
+        "until it violates none: the same step, smaller programs (model §6c)."),
     "parallel_scheduler": Spec(
         str, 'Address of a running dask scheduler (e.g. "tcp://127.0.0.1:8786") on which the '
         'parallel mode solves its groups\' steps; "" = local (parallel_workers).', choices=()),
@@ -294,6 +299,7 @@ class Settings:
     parallel_switch: float = 0.0
     parallel_fast_solve: bool = True
     parallel_group_step: str = "linearised"
+    parallel_working_set: bool = True
     parallel_scheduler: str = ""
 
     def __post_init__(self) -> None:

@@ -115,7 +115,7 @@ class InterferenceScaling:
 
 
 def interference_scaling(sd: Scaled, x_bar: np.ndarray, a_bar: np.ndarray,
-                         fix_power: bool = False) -> InterferenceScaling:
+                         fix_power: bool = False, mark_silent: bool = False) -> InterferenceScaling:
     """Pose the interference terms of a rate step so the cone program stays well scaled; the
     mathematics (optimal value, and an optimal point of the original program) is unchanged.
 
@@ -132,7 +132,10 @@ def interference_scaling(sd: Scaled, x_bar: np.ndarray, a_bar: np.ndarray,
       fixed to 0 and its cones become the one constraint they still imposed, ell_jk >= 0.
 
     Below the threshold nothing changes (the program is bit-identical), so every result on
-    ordinary inputs is as before.
+    ordinary inputs is as before, except with ``mark_silent`` (a group step of the parallel mode,
+    model §6c): then the links with a_bar_j = 0 are marked silent at any scale, by the same
+    argument (their a_j = 0 at every optimum), which removes most of a group program's
+    interference cones after the power pass.
 
     Parameters
     ----------
@@ -144,6 +147,8 @@ def interference_scaling(sd: Scaled, x_bar: np.ndarray, a_bar: np.ndarray,
         [K, M] expansion amplitudes sqrt(p / P_max) in [0, 1].
     fix_power : bool
         The amplitudes are held fixed (no link is marked silent).
+    mark_silent : bool
+        Mark the silent links whether or not the terms are rewritten.
 
     Returns
     -------
@@ -153,14 +158,15 @@ def interference_scaling(sd: Scaled, x_bar: np.ndarray, a_bar: np.ndarray,
     ones, none = np.ones((K, M)), np.zeros((K, M), dtype=bool)
     if K < 2:
         return InterferenceScaling(False, ones, none)
+    silent = none if fix_power else (a_bar == 0.0)
     g = x_bar[:, :, None, :] - sd.bs.T[:, None, :, None]  # [3, j, k, M]
     d_bar = np.einsum("cjkm,cjkm->jkm", g, g)  # [j, k, M]
     off = ~np.eye(K, dtype=bool)[:, :, None]
     i_bar = sd.gamma * np.sum(np.where(off, a_bar[:, None, :] ** 2 / d_bar, 0.0), axis=0)  # [k, M]
     coef = sd.gamma / (1.0 + i_bar)  # [k, M]
     if not coef.max() > INTERFERENCE_COEF_MAX:
-        return InterferenceScaling(False, ones, none)
-    return InterferenceScaling(True, coef, none if fix_power else (a_bar == 0.0))
+        return InterferenceScaling(False, ones, silent if mark_silent else none)
+    return InterferenceScaling(True, coef, silent)
 
 
 # ---- variable layout and constraint families ---------------------------------------------------
@@ -191,6 +197,13 @@ class Separation:
     db: np.ndarray  # [3, P, M]
     sq: np.ndarray  # [P, M]
     dmin2: float
+    pair: np.ndarray | None = None  # [P] int, each pair's index in the block's pair list (Block.pair_index)
+    rows: np.ndarray | None = None  # [P, M] bool, the rows the program builds (None: all); a group step's working set
+
+    def slack(self, x: np.ndarray) -> np.ndarray:
+        """[P, M] every row's value minus its bound at the scaled positions x [3, K, M] (>= 0:
+        satisfied), built or not."""
+        return np.einsum("cpm,cpm->pm", 2.0 * self.db, x[:, self.k, :] - x[:, self.j, :]) - self.sq - self.dmin2
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -199,7 +212,10 @@ class Interference:
 
     For each (k, j != k, n), ell = lconst + 2 sum_c gl[c] x_j[c] (the tangent of d_jk). Where
     ``keep``: a rotated cone (V_hat + ell, 2 root a_j, V_hat - ell) in SOC3, i.e.
-    V_hat ell >= root^2 a_j^2. Elsewhere (a silent transmitter): ell >= 0 and V_hat = 0.
+    V_hat ell >= root^2 a_j^2. Elsewhere (a silent transmitter): V_hat = 0 and, with
+    ``ell_floor``, ell >= 0, the one constraint the cone still imposed on the positions. A group
+    step (model §6c) goes without it: a_j = 0 there, so the term is 0 whatever ell, and the row
+    would only keep the UAV behind a tangent plane of a BS it does not transmit to.
     Objective: minus norm sum w_n coef[k, n] V_hat[k, j, n]."""
 
     jj: np.ndarray  # [K, K-1] int, the transmitters j != k of each receiver k
@@ -208,6 +224,7 @@ class Interference:
     keep: np.ndarray  # [K, K-1, M] bool
     root: np.ndarray  # [K, K-1, M] sqrt(scale_k)
     coef: np.ndarray  # [K, M] gamma_hat / (1 + I_bar_k) / scale_k
+    ell_floor: bool = True  # a silent transmitter's cone becomes ell >= 0 (else nothing)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -275,9 +292,12 @@ class FppStep:
     kind: str = "fpp"
 
 
-def _separation(sd: Scaled, block: Block, x_bar: np.ndarray, free: np.ndarray | None = None) -> Separation:
+def _separation(sd: Scaled, block: Block, x_bar: np.ndarray, free: np.ndarray | None = None,
+                rows: np.ndarray | None = None) -> Separation:
     """The block's pairs; with a group ``free`` [K] bool, only the pairs with a UAV in the group,
-    and a pair with exactly one UAV in it split in halves (model §6c).
+    and a pair with exactly one UAV in it split in halves (model §6c). ``rows`` [P_block, M] bool:
+    only those rows are built (a group step's working set, :mod:`tpc.algorithms.jacobi`); a pair
+    with no row left is dropped.
 
     In the displacements D = x - x_bar the linearised (3) reads 2 db.(D_k - D_j) >= dmin2 - sq. A
     split pair asks each side for half: 2 db.D_k >= (dmin2 - sq) / 2 in k's group and
@@ -285,15 +305,17 @@ def _separation(sd: Scaled, block: Block, x_bar: np.ndarray, free: np.ndarray | 
     whole row. With the other UAV held at x_bar, the row 2 db.(x_k - x_j) - sq' >= dmin2 says
     exactly that for sq' = 1.5 sq - 0.5 dmin2."""
     j, k = block.pair_index()
+    pair = np.arange(j.size)
     if free is not None:
         touch = free[j] | free[k]
-        j, k = j[touch], k[touch]
+        j, k, pair = j[touch], k[touch], pair[touch]
     db = x_bar[:, k, :] - x_bar[:, j, :]  # [3, P, M]
     sq = np.einsum("cpm,cpm->pm", db, db)
     if free is not None:
         split = free[j] != free[k]
         sq = np.where(split[:, None], 1.5 * sq - 0.5 * sd.dmin2, sq)
-    return Separation(j=j, k=k, db=db, sq=sq, dmin2=sd.dmin2)
+    return Separation(j=j, k=k, db=db, sq=sq, dmin2=sd.dmin2, pair=pair,
+                      rows=None if rows is None else np.asarray(rows, dtype=bool)[pair])
 
 
 def _check_point(name: str, x: np.ndarray, shape: tuple[int, ...]) -> None:
@@ -305,6 +327,7 @@ def _check_point(name: str, x: np.ndarray, shape: tuple[int, ...]) -> None:
 def describe_rate_step(
     block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
     fix_trajectory: bool = False, free_uavs: np.ndarray | None = None, linearise_others: bool = False,
+    separation_rows: np.ndarray | None = None,
 ) -> RateStep:
     """The rate step (problem 18) on ``block``, linearised at (q_bar, p_bar).
 
@@ -331,6 +354,11 @@ def describe_rate_step(
         the expansion point, t <= ln u_bar + u / u_bar - 1, instead of the cone; everything else is
         the group step. The program keeps the group's own BSs' exponential cones only (g M of
         K M for a group of g UAVs). Direct Clarabel backend only.
+    separation_rows : np.ndarray or None
+        [P, M] bool over the block's pairs (:meth:`Block.pair_index`) and slots: only these
+        separation rows are built (None: all). A relaxation: its optimum is the full step's when it
+        satisfies every row left out (:meth:`Separation.slack`), which the caller must check
+        (:func:`tpc.algorithms.jacobi.group_step` does).
 
     Returns
     -------
@@ -367,8 +395,10 @@ def describe_rate_step(
         n_var=6 * KM + nV, x=tuple(idx + c * KM for c in range(3)), a=idx + 3 * KM, w=idx + 4 * KM,
         v=(np.arange(nV) + 5 * KM).reshape(K, K - 1, M) if K > 1 else None, t=idx + 5 * KM + nV,
     )
-    separation = _separation(sd, block, x_bar, free) if (not fix_trajectory and K > 1) else None
-    scaling = interference_scaling(sd, x_bar, a_bar, fix_power=fix_a is not None)
+    if separation_rows is not None:
+        _check_point("separation_rows", separation_rows, (block.pair_index()[0].size, M))
+    separation = _separation(sd, block, x_bar, free, separation_rows) if (not fix_trajectory and K > 1) else None
+    scaling = interference_scaling(sd, x_bar, a_bar, fix_power=fix_a is not None, mark_silent=free is not None)
 
     g = x_bar[:, :, None, :] - sd.bs.T[:, None, :, None]  # [3, j, k, M]
     d_bar = np.einsum("cjkm,cjkm->jkm", g, g)  # [j, k, M]
@@ -386,7 +416,7 @@ def describe_rate_step(
         interference = Interference(
             jj=jj, lconst=(d_bar - 2.0 * gx)[jj, kk, :], gl=tuple(g[c][jj, kk, :] for c in range(3)), keep=keep,
             root=np.broadcast_to(np.sqrt(scaling.scale)[:, None, :], keep.shape),
-            coef=sd.gamma / (1.0 + i_bar) / scaling.scale,
+            coef=sd.gamma / (1.0 + i_bar) / scaling.scale, ell_floor=free is None,
         )
 
     # u / u_bar: u_bar = 1 + gamma sum_j a_bar_j^2 / d_bar_jk is u at the expansion point (1 +

@@ -48,7 +48,8 @@ from tpc.parallel import TaskRunner
 from tpc.records import IterationRecord, LoopResult, Outcome
 from tpc.scenario import Scenario
 from tpc.settings import Settings
-from tpc.steps import FAST_ATTEMPT, SOLVE_ATTEMPTS, solve_rate_step
+from tpc.steps import FAST_ATTEMPT, SOLVE_ATTEMPTS, solve_step
+from tpc.subproblem import describe_rate_step
 
 #: Step lengths tried along the joint step, in order (step 3 of the module doc).
 JACOBI_STEPS = (1.0, 0.5, 0.25)
@@ -60,6 +61,12 @@ JACOBI_STEPS = (1.0, 0.5, 0.25)
 #: is solved are the groups retried with the rest (GROUP_FALLBACK), as every other step would be.
 GROUP_ATTEMPTS = tuple(a for a in SOLVE_ATTEMPTS if a != "scs")
 GROUP_FALLBACK = tuple(a for a in SOLVE_ATTEMPTS if a not in GROUP_ATTEMPTS)
+
+#: The working set of a group step's separation rows (:func:`working_rows`): the pairs within
+#: d_min (1 + margin) plus this many times the two UAVs' moves in the previous iteration; and the
+#: solves with a working set before one with every row.
+WORKING_SET_SAFETY = 2.0
+WORKING_SET_ROUNDS = 3
 
 
 def group_attempts(settings: Settings) -> tuple[str, ...]:
@@ -111,27 +118,78 @@ class GroupStep:
     solver_iterations: int | None
     wall_time_s: float
     retries: list = dataclasses.field(default_factory=list)  # failed attempts before the used one
+    rounds: int = 1  # solves of the working-set loop (group_step)
+    separation_rows: int | None = None  # separation rows of the last solve
+
+
+def working_rows(block: Block, q_bar: np.ndarray, settings: Settings, reach: np.ndarray | None) -> np.ndarray | None:
+    """[P, M] bool over the block's pairs and slots: the separation rows a group step starts with,
+    those of the pairs (j, k) at most d_min (1 + margin) + WORKING_SET_SAFETY (reach_j + reach_k)
+    apart at the expansion point, ``reach`` [K] m being how far each UAV moved in any slot in the
+    previous iteration's group steps; None (every row) without a previous iteration. A guess only:
+    :func:`group_step` adds every row its solution violates and solves again."""
+    if reach is None:
+        return None
+    sc = block.scenario
+    j, k = block.pair_index()
+    dist = np.linalg.norm(q_bar[:, k, :] - q_bar[:, j, :], axis=0)  # [P, M] m
+    radius = sc.d_min_m * (1.0 + settings.margin) + WORKING_SET_SAFETY * (reach[j] + reach[k])
+    return dist <= radius[:, None]
 
 
 def group_step(task: tuple) -> GroupStep:
-    """One group's SCA step at the expansion point (module doc, step 2)."""
-    block, q_bar, p_bar, settings, group, attempts = task
+    """One group's SCA step at the expansion point (module doc, step 2), on a working set of its
+    separation rows when ``rows`` is given (:func:`working_rows`): the program without the other
+    rows is a relaxation of the group's step, so a solution that satisfies every row left out
+    (:meth:`tpc.subproblem.Separation.slack` >= 0) is optimal for the whole step. Otherwise the
+    violated rows join the set and the step is solved again; after WORKING_SET_ROUNDS rounds, with
+    every row."""
+    block, q_bar, p_bar, settings, group, attempts, rows = task
     t0 = time.perf_counter()
     free = np.zeros(block.scenario.K, dtype=bool)
     free[group] = True
     linear = settings.parallel_group_step == "linearised" and settings.backend == "clarabel" and "scs" not in attempts
-    step = solve_rate_step(block, q_bar, p_bar, settings, free_uavs=free, attempts=attempts,
-                           linearise_others=linear and not free.all())
-    info = step.info
+    solve_s = compile_s = 0.0
+    iterations, retries, rounds = 0, [], 0
+    while True:
+        rounds += 1
+        if rounds > WORKING_SET_ROUNDS:
+            rows = None
+        desc = describe_rate_step(block, q_bar, p_bar, settings, free_uavs=free, separation_rows=rows,
+                                  linearise_others=linear and not free.all())
+        step = solve_step(desc, attempts=attempts)
+        info = step.info
+        solve_s, compile_s = solve_s + info.solve_time_s, compile_s + info.compile_time_s
+        iterations += info.solver_iterations or 0
+        retries += [dict(r, group=str(group.tolist())) for r in info.retries]
+        sep = desc.separation
+        if step.q is None or rows is None or sep is None:
+            break
+        missed = (sep.slack(step.q / desc.scaled.L) < 0.0) & ~sep.rows  # [P', M]
+        if not missed.any():
+            break
+        rows = rows.copy()
+        rows[sep.pair] |= missed
+    n_rows = None if sep is None else int(sep.rows.sum()) if sep.rows is not None else sep.sq.size
     q = None if step.q is None else step.q[:, group, :]
     p = None if step.p is None else step.p[group, :]
-    return GroupStep(group, q, p, info.status, info.solve_time_s, info.compile_time_s, info.solver_iterations,
-                     time.perf_counter() - t0, [dict(r, group=str(group.tolist())) for r in info.retries])
+    return GroupStep(group, q, p, info.status, solve_s, compile_s, iterations, time.perf_counter() - t0, retries,
+                     rounds=rounds, separation_rows=n_rows)
 
 
 def _runner(settings: Settings, recording: bool) -> TaskRunner:
     return TaskRunner(settings.parallel_workers, settings.parallel_scheduler, setting="parallel_scheduler",
                       preload=("tpc.algorithms.jacobi",), recording=recording)
+
+
+def _rows_note(steps: list[GroupStep], rows: np.ndarray | None) -> str:
+    """The working sets of an iteration's group steps, for its record."""
+    if rows is None:
+        return ""
+    counts = [s.separation_rows for s in steps if s.separation_rows is not None]
+    again = sum(s.rounds > 1 for s in steps)
+    return (f"; separation rows: {int(rows.sum())} of {rows.size} (pair, slot) in the working set, "
+            f"{sum(counts)} built over the groups, {again} group(s) solved again")
 
 
 def _moved(q, a, steps: list[GroupStep], only: int | None = None):
@@ -166,6 +224,7 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
     beta = 1.0
     runner = _runner(settings, recording=type(observer) is not Observer)
     attempts = group_attempts(settings)
+    reach = None  # [K] m: how far each UAV moved in the last group steps (working_rows)
     it = 0
     try:
         for it in range(1, max_iter + 1):
@@ -187,9 +246,10 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
             f_exp = block_objective(block, q, p_exp)
             if not f_exp >= f:  # (cannot happen: both passes only accept gains per slot)
                 p_exp, f_exp = p, f
-            steps = runner.map(group_step, [(block, q, p_exp, settings, g, attempts) for g in groups])
+            rows = working_rows(block, q, settings, reach) if settings.parallel_working_set else None
+            steps = runner.map(group_step, [(block, q, p_exp, settings, g, attempts, rows) for g in groups])
             if not any(s.q is not None for s in steps):  # none solved: the fallback attempts (SCS)
-                again = runner.map(group_step, [(block, q, p_exp, settings, g, GROUP_FALLBACK) for g in groups])
+                again = runner.map(group_step, [(block, q, p_exp, settings, g, GROUP_FALLBACK, None) for g in groups])
                 steps = [dataclasses.replace(b, retries=a.retries + b.retries, solve_time_s=a.solve_time_s + b.solve_time_s,
                                              wall_time_s=a.wall_time_s + b.wall_time_s) for a, b in zip(steps, again)]
             a = np.sqrt(np.clip(p_exp / sc.p_max_w, 0.0, 1.0)) * np.sqrt(sc.p_max_w)  # sqrt(W)
@@ -197,6 +257,7 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
             solved = [s for s in steps if s.q is not None]
             if solved:
                 dq, da = _moved(q, a, steps)
+                reach = np.linalg.norm(dq, axis=0).max(axis=1)  # [K] m, each UAV's largest move
                 for g in JACOBI_STEPS:
                     qc, pc = q + g * dq, np.clip(a + g * da, 0.0, None) ** 2
                     fc = block_objective(block, qc, pc)
@@ -221,7 +282,8 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
                 solver_iterations=int(sum(s.solver_iterations or 0 for s in steps)), step_size=taken,
                 retries=[r for s in steps for r in s.retries],
                 groups=(f"iteration {it}: {len(groups)} groups of sizes {sorted({g.size for g in groups})} "
-                        f"({runner.where}), {len(solved)}/{len(steps)} solved, kept {kept}"))
+                        f"({runner.where}), {len(solved)}/{len(steps)} solved, kept {kept}"
+                        + _rows_note(steps, rows)))
             hist.append(rec)
             change = abs(f_new - f_it) / max(abs(f_it), 1e-12)
             last_change = change
