@@ -147,6 +147,48 @@ def test_a_working_set_step_adds_the_violated_rows_and_solves_the_whole_step():
         describe_rate_step(block, q, p, st_, free_uavs=free, separation_rows=np.zeros((2, M), dtype=bool))
 
 
+def test_regroup_is_describe_for_the_other_group(flight):
+    """tpc.subproblem.regroup (the parallel mode describes a worker's groups once): the program of
+    a re-grouped description is bit-identical to the one described for that group, with and
+    without a working set and the linearised step; and the batch map equals one task per group."""
+    from tpc.algorithms.jacobi import group_steps
+    from tpc.subproblem import regroup
+
+    block, q0, p0 = flight
+    sc, st_ = block.scenario, Settings()
+    p = allocate_power(sc, q0, p0)
+    p[2, ::3] = 0.0
+    rows = np.random.default_rng(0).random((6, block.M)) < 0.5
+    base = describe_rate_step(block, q0, p, st_, free_uavs=np.array([True, False, False, False]))
+    for free in (np.array([False, True, False, False]), np.array([True, False, True, False])):
+        for r in (None, rows):
+            for lin in (False, True):
+                a = rate_program(regroup(base, free, separation_rows=r, linearise_others=lin))
+                b = rate_program(describe_rate_step(block, q0, p, st_, free_uavs=free, separation_rows=r,
+                                                    linearise_others=lin))
+                assert (a.A != b.A).nnz == 0 and np.array_equal(a.b, b.b) and np.array_equal(a.c, b.c)
+                assert a.dims == b.dims and a.offset == b.offset
+    with pytest.raises(ValueError, match="free_uavs"):
+        regroup(base, np.ones(4, dtype=bool))
+    groups = uav_groups(sc, 0)
+    one = [group_step((block, q0, p, st_, g, SOLVE_ATTEMPTS, rows)) for g in groups]
+    batch = group_steps((block, q0, p, st_, groups, SOLVE_ATTEMPTS, rows))
+    assert all(np.array_equal(x.q, y.q) and np.array_equal(x.p, y.p) for x, y in zip(one, batch))
+
+
+def test_power_pass_split_over_slots_is_the_power_pass(flight):
+    """jacobi._power_pass: the power pass with its slots split between workers is bit-identical
+    to one call over every slot."""
+    from tpc.algorithms.jacobi import _power_pass
+    from tpc.parallel import TaskRunner
+
+    block, q0, p0 = flight
+    sc = block.scenario
+    p = p0 * np.random.default_rng(1).random(p0.shape)
+    with TaskRunner(2) as runner:
+        assert np.array_equal(_power_pass(runner, sc, q0, p), allocate_power(sc, q0, p))
+
+
 def test_group_step_marks_silent_links_and_keeps_the_optimum(flight):
     """In a group step a link silent at the expansion point (the power pass's exact zeros) has its
     amplitude held at 0 and no interference cone (model §6c): a smaller program with the optimum

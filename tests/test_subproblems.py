@@ -114,6 +114,33 @@ def _rewritten(settings: Settings) -> RateStep:
     return desc
 
 
+def _fpp_k3(settings: Settings, rows: np.ndarray | None = None) -> FppStep:
+    """Three UAVs 21-22 m apart on a line (d_min = 20 m), two free slots between fixed anchors,
+    linearised at a point where the first two are 8 m apart: positive slack for the pair (0, 1).
+    ``rows``: a working set of the separation rows."""
+    sc = tiny(K=3, N=5, slot_s=0.1, uav_start_m=[[0.0, 0.0, 150.0], [21.0, 0.0, 150.0], [43.0, 0.0, 150.0]],
+              bs_m=[[50.0, 50.0, 0.0], [-50.0, 50.0, 0.0], [0.0, -50.0, 0.0]])
+    start = sc.uav_start_m.T.copy()
+    block = Block(scenario=sc, M=2, left=start, right=start)
+    q_bar = np.repeat(start[:, :, None], 2, axis=2)
+    q_bar[0, 1, :] -= 13.0  # UAV 1 linearised 8 m from UAV 0
+    return describe_fpp_step(block, q_bar, settings, separation_rows=rows)
+
+
+def _group_working_set(settings: Settings) -> RateStep:
+    """A group step of UAVs 0 and 2 of the K = 4 flight case, UAV 2 silent in slot 0 (its
+    amplitude held at 0, no interference cones), with a working set of the separation rows: the
+    pair (0, 1) in every slot and (2, 3) in slot 1 only."""
+    d = _flight(4, settings, M=4)
+    p = np.full((4, 4), d.block.scenario.p_max_w)
+    p[2, 0] = 0.0
+    rows = np.zeros((6, 4), dtype=bool)
+    rows[0] = True  # (0, 1), triu order
+    rows[5, 1] = True  # (2, 3)
+    return describe_rate_step(d.block, d.x_bar * d.scaled.L, p, settings, free_uavs=np.array([True, False, True, False]),
+                              separation_rows=rows)
+
+
 @dataclasses.dataclass(frozen=True)
 class Case:
     name: str
@@ -132,6 +159,8 @@ CATALOGUE = [
     Case("fpp-k2", _fpp),
     Case("pairs-subset-k4", _pairs_subset),
     Case("rewritten-k3", _rewritten),
+    Case("fpp-k3-working-set", lambda settings: _fpp_k3(settings, np.array([[True, False], [False, False], [True, True]]))),
+    Case("group-working-set-k4", _group_working_set),
 ]
 
 
@@ -163,7 +192,7 @@ def test_both_backends_agree(solved, case):
         p_max = desc.block.scenario.p_max_w
         np.testing.assert_allclose(direct.p, cvx.p, rtol=0, atol=P_ATOL_REL * p_max)
     else:
-        assert direct.slack.shape == cvx.slack.shape == desc.layout.slack.shape
+        assert direct.slack.shape == cvx.slack.shape == desc.separation.sq.shape  # [P, M], also on a working set
         np.testing.assert_allclose(direct.slack, cvx.slack, rtol=0, atol=1e-6)
 
 
@@ -177,6 +206,9 @@ def test_both_backends_pose_the_same_cone_program(case):
     from tpc import clarabel_direct, convex
 
     desc = case.build(TIGHT)
+    if getattr(desc, "free", None) is not None:
+        pytest.skip("a group step: CVXPY pins the held variables by equalities, the direct assembly "
+                    "removes their columns (their optima agree: test_both_backends_agree)")
     cvx = (convex.rate_problem if desc.kind == "rate" else convex.fpp_problem)(desc).problem
     data, _, _ = cvx.get_problem_data(cp.CLARABEL)
     direct = (clarabel_direct.rate_program if desc.kind == "rate" else clarabel_direct.fpp_program)(desc)
@@ -348,3 +380,24 @@ def test_clarabel_always_uses_the_single_threaded_kkt_solver(monkeypatch):
     assert convex.solve_attempt(dataclasses.replace(desc, cache={}), attempt_options("clarabel", Settings())).status \
         == "optimal"
     assert seen and set(seen) == {"qdldl"}, seen
+
+
+def test_fpp_step_on_a_working_set_is_the_whole_step():
+    """tpc.steps.solve_fpp_step from an empty working set: the relaxation's first solution
+    violates the close pair's rows, which join the set; the answer has the whole step's slack
+    sum, its slack in the whole [P, M] shape (0 for the rows left out), and satisfies every
+    row (with its slack)."""
+    from tpc.steps import solve_fpp_step, solve_working_set
+
+    st_ = TIGHT
+    full_desc = _fpp_k3(st_)
+    block, q_bar = full_desc.block, full_desc.x_bar * full_desc.scaled.L
+    full = solve_fpp_step(block, q_bar, st_)
+    empty = np.zeros((3, 2), dtype=bool)
+    step, rounds, n_rows = solve_working_set(lambda r: describe_fpp_step(block, q_bar, st_, separation_rows=r), empty)
+    assert full.ok and step.ok and rounds >= 2 and n_rows < 6
+    assert step.slack.shape == full.slack.shape == (3, 2)
+    assert step.objective == pytest.approx(full.objective, rel=1e-6) and full.objective > 1.0
+    x = step.q / full_desc.scaled.L
+    assert np.all(full_desc.separation.slack(x) + step.slack / full_desc.scaled.L**2 >= -1e-9)
+    assert solve_fpp_step(block, q_bar, st_, empty).objective == pytest.approx(full.objective, rel=1e-6)

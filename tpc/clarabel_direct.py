@@ -157,13 +157,14 @@ def _separation_rows(sep: Separation, col_x, nonneg: _Rows, slack_cols=None) -> 
     j, k, db = sep.j, sep.k, sep.db  # [P], [P], [3, P, M]
     b = -(sep.sq + sep.dmin2)
     if sep.rows is not None:  # a working set: the rows kept, in (pair, slot) order
-        assert slack_cols is None
         pp, mm = np.nonzero(sep.rows)
         rows = np.arange(pp.size)
         entries = []
         for c in range(3):
             entries.append((rows, col_x[c][k[pp], mm], -2.0 * db[c][pp, mm]))
             entries.append((rows, col_x[c][j[pp], mm], 2.0 * db[c][pp, mm]))
+        if slack_cols is not None:  # one slack column per kept row, in the same order
+            entries.append((rows, slack_cols, -1.0))
         if pp.size:
             nonneg.add(pp.size, b[pp, mm], entries)
         return

@@ -235,7 +235,11 @@ def fpp_problem(desc: FppStep) -> CvxpyProgram:
     X = [cp.Variable((sd.K, sd.M), name=f"x{c}") for c in range(3)]
     cons = _motion_constraints(sd, X)
     slack = cp.Variable(desc.layout.slack.shape, name="slack", nonneg=True)
-    if sep.j.size:
+    if sep.rows is not None:  # a working set: the rows kept ((pair, slot) row-major), one slack each
+        if sep.rows.any():
+            cons.append(cp.vec(_separation_expr(sep, X), order="C")[np.flatnonzero(sep.rows.ravel())]
+                        >= sep.dmin2 - slack)
+    elif sep.j.size:
         cons.append(_separation_expr(sep, X) >= sep.dmin2 - slack)
     # Normalise by d_min^2 so the objective is O(1) per violated pair and slot.
     problem = cp.Problem(cp.Minimize(cp.sum(slack) / sep.dmin2), cons)

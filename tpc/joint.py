@@ -44,7 +44,7 @@ from tpc.block import Block
 from tpc.checker import check, require_feasible
 from tpc.errors import InfeasibleScenarioError, TPCError
 from tpc.observe import Observer
-from tpc.parallel import start_method
+from tpc.parallel import TaskRunner, start_method
 from tpc.records import (CandidateRow, CandidatesInfo, Detour, HoverPoints, JointFlightInfo, LoopResult, RefineInfo,
                          StageReport)
 from tpc.scenario import Scenario
@@ -202,6 +202,23 @@ def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, in
                            start_check.average_sum_rate_bps_hz, refined, getattr(obs, "events", []))
 
 
+def _detour_task(task: tuple):
+    """One silent UAV's best detour (:func:`tpc.algorithms.silent.best_detour`)."""
+    from tpc.algorithms.silent import best_detour
+
+    block, q, p, uav, current = task
+    return best_detour(block, q, p, uav, current)
+
+
+def _detour_runner(settings: Settings, recording: bool, n: int) -> TaskRunner:
+    """Where the silent UAVs' detour searches run: ``parallel_workers`` local processes (or the
+    dask cluster at ``parallel_scheduler``) for more than one search, else this process."""
+    if n < 2:
+        return TaskRunner()
+    return TaskRunner(settings.parallel_workers, settings.parallel_scheduler, setting="parallel_scheduler",
+                      preload=("tpc.joint",), recording=recording)
+
+
 def _detour_rounds(block: Block, res: LoopResult, settings: Settings, obs: Observer,
                    tag: str) -> tuple[LoopResult, list[Detour], list[LoopResult]]:
     """While a UAV silent at the hover slot has a detour that raises the objective
@@ -210,7 +227,6 @@ def _detour_rounds(block: Block, res: LoopResult, settings: Settings, obs: Obser
     iterate it started from ends the search. Returns the last loop, what was taken and the
     loops run."""
     from tpc.algorithms.sca import block_objective
-    from tpc.algorithms.silent import best_detour
 
     taken: list[Detour] = []
     loops: list[LoopResult] = []
@@ -219,8 +235,11 @@ def _detour_rounds(block: Block, res: LoopResult, settings: Settings, obs: Obser
         f = block_objective(block, res.q, res.p)
         silent = np.flatnonzero(res.p[:, -1] < 1e-3 * sc.p_max_w)
         found = None
-        for k in silent:
-            d = best_detour(block, res.q, res.p, int(k), f)
+        # each silent UAV's search is independent: on the parallel mode's workers when there are
+        # several (the same detours in the same order as one after the other)
+        with _detour_runner(settings, recording=type(obs) is not Observer, n=silent.size) as runner:
+            found_each = runner.map(_detour_task, [(block, res.q, res.p, int(k), f) for k in silent])
+        for d in found_each:
             if d is not None and d.objective > f * (1.0 + settings.sca_tol) and (
                     found is None or d.objective > found.objective):
                 found = d

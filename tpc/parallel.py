@@ -106,6 +106,7 @@ class TaskRunner:
                  preload: tuple[str, ...] = (), recording: bool = False):
         self.client = self.pool = None
         self.where = "serial"
+        self.workers = 1  # how many tasks can run at once (a dask cluster: its worker threads)
         if scheduler:
             import distributed
 
@@ -116,6 +117,7 @@ class TaskRunner:
                 text = (str(exc).splitlines() or [type(exc).__name__])[0]
                 raise SettingsError(f"setting '{setting}' = {scheduler!r}: {text}") from None
             self.where = f"dask {scheduler}"
+            self.workers = max(1, sum(self.client.nthreads().values()))
         elif workers > 1 and not multiprocessing.current_process().daemon:
             # while a recording is open, a fork server, not fork (start_method)
             method = start_method(recording)
@@ -123,6 +125,7 @@ class TaskRunner:
             if method == "forkserver" and preload:
                 ctx.set_forkserver_preload(list(preload))
             self.pool = ctx.Pool(workers, initializer=limit_blas_threads)
+            self.workers = workers
             self._blas = _blas_limit()  # and in this process while the workers run (limit_blas_threads)
             self.where = f"{workers} processes"
 

@@ -125,6 +125,11 @@ SPECS: dict[str, Spec] = {
     "fpp_stall_tol": _float(
         "FPP-SCA gives up on a candidate m when the slack sum's relative decrease between "
         "iterations falls below this while still above delta.", 0.0, 1.0, unit="relative"),
+    "fpp_working_set": Spec(
+        bool, "FPP-SCA: from its second step on, build the separation rows (and slacks) of the pairs "
+        "near enough to meet (their distance against the previous step's moves, "
+        "tpc.algorithms.pairs.working_rows) and solve again with the rows its solution violates, "
+        "until it violates none: the same step, smaller programs (model §6c)."),
     "margin": _float(
         "Relative margin by which each convex subproblem tightens altitude, speed and separation "
         "bounds, so a solution within solver tolerance still passes the exact checker (tolerance "
@@ -218,9 +223,10 @@ SPECS: dict[str, Spec] = {
         "group); groups are formed by bisecting the UAVs' start and BS positions "
         "(tpc.algorithms.jacobi.uav_groups).", 0, 100000, unit="groups"),
     "parallel_workers": _int(
-        'flight_mode "parallel": worker processes for the groups\' steps (1: this process; inside a '
-        "hover-candidate worker of scheme joint always this process). Results do not depend on "
-        "the worker count.", 1, 256, unit="processes"),
+        'flight_mode "parallel": worker processes for the groups\' steps, and in any flight mode for '
+        "scheme joint's silent-link detour searches (1: this process; inside a hover-candidate "
+        "worker of scheme joint always this process). Results do not depend on the worker "
+        "count.", 1, 256, unit="processes"),
     "parallel_switch": _float(
         'flight_mode "parallel": once a Jacobi iteration changes the true objective by at most this '
         "(relative), the loop goes on with whole-flight SCA steps from there (0: Jacobi steps to the "
@@ -238,7 +244,7 @@ SPECS: dict[str, Spec] = {
     "parallel_working_set": Spec(
         bool, 'flight_mode "parallel": build a group step\'s separation rows for the pairs near '
         "enough to meet (their distance against the previous iteration's moves, "
-        "tpc.algorithms.jacobi.working_rows) and solve again with the rows its solution violates, "
+        "tpc.algorithms.pairs.working_rows) and solve again with the rows its solution violates, "
         "until it violates none: the same step, smaller programs (model §6c)."),
     "parallel_scheduler": Spec(
         str, 'Address of a running dask scheduler (e.g. "tcp://127.0.0.1:8786") on which the '
@@ -272,6 +278,7 @@ class Settings:
     fpp_max_iter: int = 30
     fpp_slack_tol_m2: float = 1e-6
     fpp_stall_tol: float = 1e-3
+    fpp_working_set: bool = True
     margin: float = 1e-7
     check_tol: float = 1e-6
     length_scale_m: float = 100.0

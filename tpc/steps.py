@@ -174,7 +174,7 @@ def solve_step(desc: Description, *, backend: str | None = None,
     if res is None:
         return StepResult(None, None, None, None, info)
     objective = res.objective * desc.scaled.dmin2 * L**2
-    return StepResult(res.x * L, None, np.maximum(res.slack, 0.0) * L**2, objective,
+    return StepResult(res.x * L, None, desc.full_slack(np.maximum(res.slack, 0.0) * L**2), objective,
                       dataclasses.replace(info, objective=objective))
 
 
@@ -220,7 +220,49 @@ def solve_rate_step(
                                          linearise_others=linearise_others), attempts=attempts)
 
 
-def solve_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> StepResult:
+#: Solves with a working set of separation rows before one with every row (solve_working_set).
+WORKING_SET_ROUNDS = 3
+
+
+def solve_working_set(describe, rows: np.ndarray | None,
+                      attempts: tuple[str, ...] = SOLVE_ATTEMPTS) -> tuple[StepResult, int, int | None]:
+    """Solve ``describe(rows)`` (a rate or FPP step built with only the separation rows ``rows``
+    [P, M] bool of the block's pairs; None: every row). The program without the other rows is a
+    relaxation of the step; when its solution satisfies every row left out
+    (:meth:`tpc.subproblem.Separation.slack` >= 0: with its slack at 0, for the FPP step) it is
+    feasible for the whole step at the same value, hence optimal for it: the answer is the whole
+    step's. Otherwise the rows it violates join the set and the step is solved again; after
+    WORKING_SET_ROUNDS such rounds, with every row. Returns the answer (times, solver iterations
+    and failed attempts summed over the rounds), the number of solves and the separation rows of
+    the last (None without separation)."""
+    solve_s = compile_s = 0.0
+    iterations, retries, rounds = 0, [], 0
+    while True:
+        rounds += 1
+        if rounds > WORKING_SET_ROUNDS:
+            rows = None
+        desc = describe(rows)
+        step = solve_step(desc, attempts=attempts)
+        info = step.info
+        solve_s, compile_s = solve_s + info.solve_time_s, compile_s + info.compile_time_s
+        iterations += info.solver_iterations or 0
+        retries += info.retries
+        sep = desc.separation
+        if step.q is None or rows is None or sep is None:
+            break
+        missed = (sep.slack(step.q / desc.scaled.L) < 0.0) & ~sep.rows  # [P', M]
+        if not missed.any():
+            break
+        rows = rows.copy()
+        rows[sep.pair] |= missed
+    n_rows = None if sep is None else int(sep.rows.sum()) if sep.rows is not None else sep.sq.size
+    info = dataclasses.replace(step.info, solve_time_s=solve_s, compile_time_s=compile_s, solver_iterations=iterations,
+                               retries=retries)
+    return dataclasses.replace(step, info=info), rounds, n_rows
+
+
+def solve_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings,
+                   rows: np.ndarray | None = None) -> StepResult:
     """One FPP-SCA step (seed eq. 22, Mehanna et al. 2015): minimise the total slack >= 0 of the
     linearised separation (eq. 21) over ``block.pairs`` subject to (1), (2a), (2b).
 
@@ -230,6 +272,9 @@ def solve_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> StepR
     q_bar : np.ndarray
         [3, K, M] expansion positions in m.
     settings : Settings
+    rows : np.ndarray or None
+        [P, M] bool: a working set of the separation rows (:func:`solve_working_set`; the answer
+        is the step with every row); None: every row.
 
     Returns
     -------
@@ -237,4 +282,6 @@ def solve_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> StepR
         q [3, K, M] m, slack [P, M] m^2, objective (the slack sum in m^2), info; "infeasible"
         stops the attempts (no retry can help).
     """
-    return solve_step(describe_fpp_step(block, q_bar, settings))
+    if rows is None:
+        return solve_step(describe_fpp_step(block, q_bar, settings))
+    return solve_working_set(lambda r: describe_fpp_step(block, q_bar, settings, separation_rows=r), rows)[0]

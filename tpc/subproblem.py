@@ -291,6 +291,16 @@ class FppStep:
     cache: dict[str, Any] = dataclasses.field(default_factory=dict, repr=False)  # per-backend builds
     kind: str = "fpp"
 
+    def full_slack(self, s: np.ndarray) -> np.ndarray:
+        """[P, M] the slack of every row from the solution's slack columns (a row left out of a
+        working set: 0)."""
+        rows = self.separation.rows
+        if rows is None:
+            return s
+        out = np.zeros(rows.shape)
+        out[rows] = s
+        return out
+
 
 def _separation(sd: Scaled, block: Block, x_bar: np.ndarray, free: np.ndarray | None = None,
                 rows: np.ndarray | None = None) -> Separation:
@@ -439,7 +449,29 @@ def describe_rate_step(
     )
 
 
-def describe_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> FppStep:
+def regroup(desc: RateStep, free_uavs: np.ndarray, *, separation_rows: np.ndarray | None = None,
+            linearise_others: bool = False) -> RateStep:
+    """``desc``, a group step's description, for the group ``free_uavs`` [K] bool at the same
+    expansion point: what :func:`describe_rate_step` returns for it (the parallel mode describes
+    a worker's groups this way), without recomputing the terms of every UAV and BS, which do not
+    depend on the group; only the separation rows do."""
+    if desc.free is None:
+        raise ValueError("regroup: desc must describe a group step (free_uavs with at least one UAV held)")
+    K, M = desc.scaled.K, desc.scaled.M
+    _check_point("free_uavs", free_uavs, (K,))
+    free = np.asarray(free_uavs, dtype=bool)
+    if not free.any() or free.all():
+        raise ValueError("free_uavs: a group step frees at least one UAV and holds at least one")
+    if separation_rows is not None:
+        _check_point("separation_rows", separation_rows, (desc.block.pair_index()[0].size, M))
+    t0 = time.perf_counter()
+    sep = None if desc.separation is None else _separation(desc.scaled, desc.block, desc.x_bar, free, separation_rows)
+    return dataclasses.replace(desc, free=free, separation=sep, linear_others=bool(linearise_others), cache={},
+                               build_time_s=time.perf_counter() - t0)
+
+
+def describe_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings,
+                      separation_rows: np.ndarray | None = None) -> FppStep:
     """The FPP-SCA step (seed eq. 22) on ``block``, linearised at q_bar.
 
     Parameters
@@ -450,6 +482,9 @@ def describe_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> Fp
         [3, K, M] expansion positions in metres.
     settings : Settings
         Length scale, margin, solver tolerances and backend.
+    separation_rows : np.ndarray or None
+        [P, M] bool over the block's pairs and slots: only these rows, each with its slack, are
+        built (None: all); a relaxation, see :func:`tpc.steps.solve_working_set`.
 
     Returns
     -------
@@ -458,14 +493,18 @@ def describe_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings) -> Fp
     t0 = time.perf_counter()
     K, M = block.scenario.K, block.M
     _check_point("q_bar", q_bar, (3, K, M))
+    if separation_rows is not None:
+        _check_point("separation_rows", separation_rows, (block.pair_index()[0].size, M))
     sd = Scaled.from_block(block, settings)
     x_bar = q_bar / sd.L
-    separation = _separation(sd, block, x_bar)
+    separation = _separation(sd, block, x_bar, rows=separation_rows)
     KM = K * M
     idx = np.arange(KM).reshape(K, M)
     P = separation.j.size
-    layout = Layout(n_var=3 * KM + P * M, x=tuple(idx + c * KM for c in range(3)),
-                    slack=(np.arange(P * M) + 3 * KM).reshape(P, M))
+    n_slack = P * M if separation.rows is None else int(separation.rows.sum())
+    slack = np.arange(n_slack) + 3 * KM  # [P, M], or [n] for the rows of a working set in (pair, slot) order
+    layout = Layout(n_var=3 * KM + n_slack, x=tuple(idx + c * KM for c in range(3)),
+                    slack=slack.reshape(P, M) if separation.rows is None else slack)
     return FppStep(block=block, settings=settings, scaled=sd, x_bar=x_bar, layout=layout, separation=separation,
                    build_time_s=time.perf_counter() - t0)
 

@@ -48,8 +48,9 @@ from tpc.parallel import TaskRunner
 from tpc.records import IterationRecord, LoopResult, Outcome
 from tpc.scenario import Scenario
 from tpc.settings import Settings
-from tpc.steps import FAST_ATTEMPT, SOLVE_ATTEMPTS, solve_step
-from tpc.subproblem import describe_rate_step
+from tpc.algorithms.pairs import largest_moves, working_rows
+from tpc.steps import FAST_ATTEMPT, SOLVE_ATTEMPTS, solve_working_set
+from tpc.subproblem import describe_rate_step, regroup
 
 #: Step lengths tried along the joint step, in order (step 3 of the module doc).
 JACOBI_STEPS = (1.0, 0.5, 0.25)
@@ -61,12 +62,6 @@ JACOBI_STEPS = (1.0, 0.5, 0.25)
 #: is solved are the groups retried with the rest (GROUP_FALLBACK), as every other step would be.
 GROUP_ATTEMPTS = tuple(a for a in SOLVE_ATTEMPTS if a != "scs")
 GROUP_FALLBACK = tuple(a for a in SOLVE_ATTEMPTS if a not in GROUP_ATTEMPTS)
-
-#: The working set of a group step's separation rows (:func:`working_rows`): the pairs within
-#: d_min (1 + margin) plus this many times the two UAVs' moves in the previous iteration; and the
-#: solves with a working set before one with every row.
-WORKING_SET_SAFETY = 2.0
-WORKING_SET_ROUNDS = 3
 
 
 def group_attempts(settings: Settings) -> tuple[str, ...]:
@@ -122,64 +117,89 @@ class GroupStep:
     separation_rows: int | None = None  # separation rows of the last solve
 
 
-def working_rows(block: Block, q_bar: np.ndarray, settings: Settings, reach: np.ndarray | None) -> np.ndarray | None:
-    """[P, M] bool over the block's pairs and slots: the separation rows a group step starts with,
-    those of the pairs (j, k) at most d_min (1 + margin) + WORKING_SET_SAFETY (reach_j + reach_k)
-    apart at the expansion point, ``reach`` [K] m being how far each UAV moved in any slot in the
-    previous iteration's group steps; None (every row) without a previous iteration. A guess only:
-    :func:`group_step` adds every row its solution violates and solves again."""
-    if reach is None:
-        return None
-    sc = block.scenario
-    j, k = block.pair_index()
-    dist = np.linalg.norm(q_bar[:, k, :] - q_bar[:, j, :], axis=0)  # [P, M] m
-    radius = sc.d_min_m * (1.0 + settings.margin) + WORKING_SET_SAFETY * (reach[j] + reach[k])
-    return dist <= radius[:, None]
-
-
 def group_step(task: tuple) -> GroupStep:
     """One group's SCA step at the expansion point (module doc, step 2), on a working set of its
-    separation rows when ``rows`` is given (:func:`working_rows`): the program without the other
-    rows is a relaxation of the group's step, so a solution that satisfies every row left out
-    (:meth:`tpc.subproblem.Separation.slack` >= 0) is optimal for the whole step. Otherwise the
-    violated rows join the set and the step is solved again; after WORKING_SET_ROUNDS rounds, with
-    every row."""
+    separation rows when ``rows`` is given (:func:`tpc.algorithms.pairs.working_rows`,
+    :func:`tpc.steps.solve_working_set`: the result is the step with every row)."""
     block, q_bar, p_bar, settings, group, attempts, rows = task
+    return _group_step(block, q_bar, p_bar, settings, group, attempts, rows, None)[0]
+
+
+def group_steps(task: tuple) -> list[GroupStep]:
+    """Several groups' steps (:func:`group_step`) in one task: their description is computed once
+    and re-grouped (:func:`tpc.subproblem.regroup`, the same description)."""
+    block, q_bar, p_bar, settings, groups, attempts, rows = task
+    out, base = [], None
+    for g in groups:
+        step, base = _group_step(block, q_bar, p_bar, settings, g, attempts, rows, base)
+        out.append(step)
+    return out
+
+
+def _group_step(block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, group: np.ndarray,
+                attempts: tuple[str, ...], rows: np.ndarray | None, base):
+    """:func:`group_step`, its description re-grouped from ``base`` (a group step's description at
+    the same point) when given; returns the step and a description to re-group from."""
     t0 = time.perf_counter()
     free = np.zeros(block.scenario.K, dtype=bool)
     free[group] = True
     linear = settings.parallel_group_step == "linearised" and settings.backend == "clarabel" and "scs" not in attempts
-    solve_s = compile_s = 0.0
-    iterations, retries, rounds = 0, [], 0
-    while True:
-        rounds += 1
-        if rounds > WORKING_SET_ROUNDS:
-            rows = None
-        desc = describe_rate_step(block, q_bar, p_bar, settings, free_uavs=free, separation_rows=rows,
-                                  linearise_others=linear and not free.all())
-        step = solve_step(desc, attempts=attempts)
-        info = step.info
-        solve_s, compile_s = solve_s + info.solve_time_s, compile_s + info.compile_time_s
-        iterations += info.solver_iterations or 0
-        retries += [dict(r, group=str(group.tolist())) for r in info.retries]
-        sep = desc.separation
-        if step.q is None or rows is None or sep is None:
-            break
-        missed = (sep.slack(step.q / desc.scaled.L) < 0.0) & ~sep.rows  # [P', M]
-        if not missed.any():
-            break
-        rows = rows.copy()
-        rows[sep.pair] |= missed
-    n_rows = None if sep is None else int(sep.rows.sum()) if sep.rows is not None else sep.sq.size
+    linear = linear and not free.all()
+
+    def describe(r):
+        nonlocal base
+        if base is not None and not free.all():
+            return regroup(base, free, separation_rows=r, linearise_others=linear)
+        desc = describe_rate_step(block, q_bar, p_bar, settings, free_uavs=free, separation_rows=r,
+                                  linearise_others=linear)
+        base = desc if desc.free is not None else None
+        return desc
+
+    step, rounds, n_rows = solve_working_set(describe, rows, attempts)
+    info = step.info
     q = None if step.q is None else step.q[:, group, :]
     p = None if step.p is None else step.p[group, :]
-    return GroupStep(group, q, p, info.status, solve_s, compile_s, iterations, time.perf_counter() - t0, retries,
-                     rounds=rounds, separation_rows=n_rows)
+    return GroupStep(group, q, p, info.status, info.solve_time_s, info.compile_time_s, info.solver_iterations,
+                     time.perf_counter() - t0, [dict(r, group=str(group.tolist())) for r in info.retries],
+                     rounds=rounds, separation_rows=n_rows), base
+
+
+#: Groups per task of the parallel mode's map (:func:`group_steps`): each task describes its
+#: groups' step once; about this many tasks per worker keep the workers evenly loaded.
+TASKS_PER_WORKER = 4
+
+
+def _map_groups(runner: TaskRunner, block: Block, q: np.ndarray, p: np.ndarray, settings: Settings,
+                groups: list[np.ndarray], attempts: tuple[str, ...], rows: np.ndarray | None) -> list[GroupStep]:
+    """Every group's step, in group order, in runs of consecutive groups per task."""
+    n = max(1, min(len(groups), runner.workers * TASKS_PER_WORKER))
+    cuts = np.linspace(0, len(groups), n + 1).round().astype(int)
+    chunks = runner.map(group_steps, [(block, q, p, settings, groups[a:b], attempts, rows)
+                                      for a, b in zip(cuts, cuts[1:])])
+    return [s for chunk in chunks for s in chunk]
 
 
 def _runner(settings: Settings, recording: bool) -> TaskRunner:
     return TaskRunner(settings.parallel_workers, settings.parallel_scheduler, setting="parallel_scheduler",
                       preload=("tpc.algorithms.jacobi",), recording=recording)
+
+
+def _power_task(task: tuple) -> np.ndarray:
+    scenario, q, p = task
+    return allocate_power(scenario, q, p)
+
+
+def _power_pass(runner: TaskRunner, scenario: Scenario, q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The power pass (:func:`allocate_power`) with its slots split into one run of consecutive
+    slots per worker: it separates over slots, and each slot's answer is computed alone (checked
+    bit-identical to one call on every slot, tests/test_jacobi.py)."""
+    T = q.shape[2]
+    n = min(runner.workers, T)
+    if n < 2:
+        return allocate_power(scenario, q, p)
+    cuts = np.linspace(0, T, n + 1).round().astype(int)
+    parts = runner.map(_power_task, [(scenario, q[:, :, a:b], p[:, a:b]) for a, b in zip(cuts, cuts[1:])])
+    return np.concatenate(parts, axis=1)
 
 
 def _rows_note(steps: list[GroupStep], rows: np.ndarray | None) -> str:
@@ -224,7 +244,7 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
     beta = 1.0
     runner = _runner(settings, recording=type(observer) is not Observer)
     attempts = group_attempts(settings)
-    reach = None  # [K] m: how far each UAV moved in the last group steps (working_rows)
+    reach = None  # [K, M] m: how far each UAV moved near each slot in the last group steps (working_rows)
     it = 0
     try:
         for it in range(1, max_iter + 1):
@@ -240,16 +260,16 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
                     beta = 1.0
             p_exp = p
             if power_pass:
-                p_exp = allocate_power(sc, q, p)
+                p_exp = _power_pass(runner, sc, q, p)
             elif polish and settings.power_polish_steps and last_change <= settings.power_polish_below:
                 p_exp = polish_power(sc, q, p, settings.power_polish_steps)
             f_exp = block_objective(block, q, p_exp)
             if not f_exp >= f:  # (cannot happen: both passes only accept gains per slot)
                 p_exp, f_exp = p, f
             rows = working_rows(block, q, settings, reach) if settings.parallel_working_set else None
-            steps = runner.map(group_step, [(block, q, p_exp, settings, g, attempts, rows) for g in groups])
+            steps = _map_groups(runner, block, q, p_exp, settings, groups, attempts, rows)
             if not any(s.q is not None for s in steps):  # none solved: the fallback attempts (SCS)
-                again = runner.map(group_step, [(block, q, p_exp, settings, g, GROUP_FALLBACK, None) for g in groups])
+                again = _map_groups(runner, block, q, p_exp, settings, groups, GROUP_FALLBACK, None)
                 steps = [dataclasses.replace(b, retries=a.retries + b.retries, solve_time_s=a.solve_time_s + b.solve_time_s,
                                              wall_time_s=a.wall_time_s + b.wall_time_s) for a, b in zip(steps, again)]
             a = np.sqrt(np.clip(p_exp / sc.p_max_w, 0.0, 1.0)) * np.sqrt(sc.p_max_w)  # sqrt(W)
@@ -257,7 +277,7 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
             solved = [s for s in steps if s.q is not None]
             if solved:
                 dq, da = _moved(q, a, steps)
-                reach = np.linalg.norm(dq, axis=0).max(axis=1)  # [K] m, each UAV's largest move
+                reach = largest_moves(dq)
                 for g in JACOBI_STEPS:
                     qc, pc = q + g * dq, np.clip(a + g * da, 0.0, None) ** 2
                     fc = block_objective(block, qc, pc)

@@ -17,6 +17,10 @@ between the altitude intervals. When that bound exceeds d_min (1 + margin) at ev
 the block, no such step can bring the pair within d_min, and the pair's rows are left out
 (model §6b gives the argument in full). The step is still run through the exact checker, so a
 wrong bound could only cost a rejected step, never an infeasible iterate.
+
+Working sets (:func:`working_rows`) are the other way to build fewer rows: a guess of the rows a
+step needs, from the previous step's moves, made exact by :func:`tpc.steps.solve_working_set`,
+which adds every row the solution violates and solves again (model §6c).
 """
 
 from __future__ import annotations
@@ -69,3 +73,36 @@ def prune_pairs(block: Block, settings: Settings) -> np.ndarray:
     bound = slot_distance_bound_m(block, settings.check_tol)
     need = np.any(bound <= sc.d_min_m * (1.0 + settings.margin) * (1.0 + 1e-9), axis=1)
     return np.column_stack([j[need], k[need]]).astype(int)
+
+
+#: A working set (:func:`working_rows`) holds the (pair, slot)s within d_min (1 + margin) plus
+#: this many times the two UAVs' largest moves, in the previous step, over the slot and its
+#: WORKING_SET_WINDOW neighbours on either side.
+WORKING_SET_SAFETY = 2.0
+WORKING_SET_WINDOW = 2
+
+
+def largest_moves(dq: np.ndarray) -> np.ndarray:
+    """[K, M] m: each UAV's largest move over each slot and its WORKING_SET_WINDOW neighbours on
+    either side, from a displacement dq [3, K, M]."""
+    move = np.linalg.norm(dq, axis=0)  # [K, M]
+    out = move.copy()
+    for s in range(1, WORKING_SET_WINDOW + 1):
+        out[:, s:] = np.maximum(out[:, s:], move[:, :-s])
+        out[:, :-s] = np.maximum(out[:, :-s], move[:, s:])
+    return out
+
+
+def working_rows(block: Block, q_bar: np.ndarray, settings: Settings, reach: np.ndarray | None) -> np.ndarray | None:
+    """[P, M] bool over the block's pairs (:meth:`Block.pair_index`) and slots: the separation
+    rows a step expanded at q_bar [3, K, M] starts with, those of the (pair, slot)s at most
+    d_min (1 + margin) + WORKING_SET_SAFETY (reach_j + reach_k) apart, ``reach`` [K, M] m being
+    how far each UAV moved near that slot in the previous step (:func:`largest_moves`); None
+    (every row) without a previous step. A guess only: :func:`tpc.steps.solve_working_set` adds
+    every row the solution violates and solves again."""
+    if reach is None:
+        return None
+    sc = block.scenario
+    j, k = block.pair_index()
+    dist = np.linalg.norm(q_bar[:, k, :] - q_bar[:, j, :], axis=0)  # [P, M] m
+    return dist <= sc.d_min_m * (1.0 + settings.margin) + WORKING_SET_SAFETY * (reach[j] + reach[k])

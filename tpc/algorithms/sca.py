@@ -12,6 +12,7 @@ import time
 import numpy as np
 
 from tpc import model
+from tpc.algorithms.pairs import largest_moves, working_rows
 from tpc.algorithms.power import allocate_power, polish_power
 from tpc.block import Block, SolveInfo
 from tpc.observe import Observer
@@ -303,9 +304,11 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
     prev = np.inf
     outcome, reason, slack = Outcome.INFEASIBLE, f"slack still positive after {settings.fpp_max_iter} iterations", None
     cause: InfeasibleCause | None = InfeasibleCause.ITERATION_CAP
+    reach = None  # [K, M] m, each UAV's largest moves in the last step (a working set of its rows)
     for it in range(start_iteration + 1, start_iteration + settings.fpp_max_iter + 1):
         t0 = time.perf_counter()
-        step = solve_fpp_step(block, q, settings)
+        rows = working_rows(block, q, settings, reach) if settings.fpp_working_set else None
+        step = solve_fpp_step(block, q, settings, rows)
         qn, sn, info = step.q, step.slack, step.info
         wall = time.perf_counter() - t0
         if qn is None:
@@ -321,6 +324,7 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
                 cause = None
             break
         total = float(sn.sum())
+        reach = largest_moves(qn - q)
         q, slack = qn, sn
         hist.append(_record(it, info, True, slack=total, min_sep=min_sep(q), wall=wall))
         observer.iteration(stage, hist[-1], block.with_anchors(q), None)
