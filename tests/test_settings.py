@@ -19,7 +19,7 @@ BAD = {
     "fpp_max_iter": [0],
     "fpp_slack_tol_m2": [0.0, -1.0, float("inf")],
     "fpp_stall_tol": [0.0, 1.0],
-    "fpp_working_set": [1, "yes"],
+    "fpp_working_set_min_k": [0, 100001, 1.5, True],
     "margin": [-1e-9, 1e-3],
     "check_tol": [0.0, 0.5],
     "length_scale_m": [0.0, -100.0, float("inf")],

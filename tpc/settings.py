@@ -125,11 +125,14 @@ SPECS: dict[str, Spec] = {
     "fpp_stall_tol": _float(
         "FPP-SCA gives up on a candidate m when the slack sum's relative decrease between "
         "iterations falls below this while still above delta.", 0.0, 1.0, unit="relative"),
-    "fpp_working_set": Spec(
-        bool, "FPP-SCA: from its second step on, build the separation rows (and slacks) of the pairs "
-        "near enough to meet (their distance against the previous step's moves, "
-        "tpc.algorithms.pairs.working_rows) and solve again with the rows its solution violates, "
-        "until it violates none: the same step, smaller programs (model §6c)."),
+    "fpp_working_set_min_k": _int(
+        "FPP-SCA from this many UAVs on: from its second step, build the separation rows (and "
+        "slacks) of the pairs near enough to meet (their distance against the previous step's "
+        "moves, tpc.algorithms.pairs.working_rows) and solve again with the rows its solution "
+        "violates, until it violates none: the same step, smaller programs (model §6c). Below it, "
+        "every row: the step's optimum is the same, but the point the solver returns on its flat "
+        "parts is not, and on seed-k4 that moved the seed's method's S-bar by 0.3%, so the "
+        "replication keeps every row.", 1, 100000, unit="UAVs"),
     "margin": _float(
         "Relative margin by which each convex subproblem tightens altitude, speed and separation "
         "bounds, so a solution within solver tolerance still passes the exact checker (tolerance "
@@ -278,7 +281,7 @@ class Settings:
     fpp_max_iter: int = 30
     fpp_slack_tol_m2: float = 1e-6
     fpp_stall_tol: float = 1e-3
-    fpp_working_set: bool = True
+    fpp_working_set_min_k: int = 16
     margin: float = 1e-7
     check_tol: float = 1e-6
     length_scale_m: float = 100.0

@@ -307,7 +307,7 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
     reach = None  # [K, M] m, each UAV's largest moves in the last step (a working set of its rows)
     for it in range(start_iteration + 1, start_iteration + settings.fpp_max_iter + 1):
         t0 = time.perf_counter()
-        rows = working_rows(block, q, settings, reach) if settings.fpp_working_set else None
+        rows = working_rows(block, q, settings, reach) if block.scenario.K >= settings.fpp_working_set_min_k else None
         step = solve_fpp_step(block, q, settings, rows)
         qn, sn, info = step.q, step.slack, step.info
         wall = time.perf_counter() - t0
