@@ -228,12 +228,10 @@ def test_straight_path_keeps_the_speed_limits(n, data):
         np.testing.assert_allclose(path[:, -1], target, atol=1e-9)
 
 
-@pytest.mark.parametrize("K,seed", SMALL)
-def test_a_detour_is_feasible_and_better_or_none(K, seed):
-    """best_detour returns None or a trajectory that satisfies every constraint exactly and whose
-    true objective beats the iterate's, for every UAV of a solved small layout."""
-    from tpc.algorithms.sca import block_objective, block_worst_residual
-    from tpc.algorithms.silent import best_detour
+def _solved_flight(K: int, seed: int):
+    """A small layout solved without detours, as the detour search sees it: (block of the flight
+    slots with the hover slot free, q, p, the block objective)."""
+    from tpc.algorithms.sca import block_objective
     from tpc.block import Block
 
     sc = _small(K, seed)
@@ -241,13 +239,41 @@ def test_a_detour_is_feasible_and_better_or_none(K, seed):
     m = sol.m
     block = Block(scenario=sc, M=m, left=sc.uav_start_m.T.copy(), right=None, weights=hover_block_weights(sc, m))
     q, p = sol.q[:, :, 1:m + 1], sol.p[:, 1:m + 1]
-    f = block_objective(block, q, p)
+    return block, q, p, block_objective(block, q, p)
+
+
+@pytest.mark.parametrize("K,seed", SMALL)
+def test_a_detour_is_feasible_and_better_or_none(K, seed):
+    """best_detour returns None or a trajectory that satisfies every constraint exactly and whose
+    true objective beats the iterate's, for every UAV of a solved small layout."""
+    from tpc.algorithms.sca import block_objective, block_worst_residual
+    from tpc.algorithms.silent import best_detour
+
+    block, q, p, f = _solved_flight(K, seed)
     for k in range(K):
         d = best_detour(block, q, p, k, f)
         if d is not None:
             assert block_worst_residual(block, d.q, d.p) <= 0.0
             assert d.objective == pytest.approx(block_objective(block, d.q, d.p), rel=1e-12)
             assert d.objective > f
+
+
+def test_detour_searches_on_workers_are_the_serial_ones():
+    """tpc.joint: with parallel_workers = 2 the silent UAVs' detour searches run on worker
+    processes and return the same detours, in the same order, as one after the other."""
+    from tpc.joint import _detour_runner, _detour_task
+
+    K, seed = SMALL[-1]
+    block, q, p, f = _solved_flight(K, seed)
+    tasks = [(block, q, p, k, f) for k in range(K)]
+    with _detour_runner(FAST.replace(parallel_workers=2), False, K) as runner:
+        assert runner.pool is not None
+        par = runner.map(_detour_task, tasks)
+    ser = [_detour_task(t) for t in tasks]
+    assert [d is None for d in par] == [d is None for d in ser]
+    for a, b in zip(par, ser):
+        if a is not None:
+            assert a.objective == b.objective and np.array_equal(a.q, b.q) and np.array_equal(a.p, b.p)
 
 
 @pytest.mark.slow
