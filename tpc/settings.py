@@ -131,8 +131,9 @@ SPECS: dict[str, Spec] = {
         "moves, tpc.algorithms.pairs.working_rows) and solve again with the rows its solution "
         "violates, until it violates none: the same step, smaller programs (model §6c). Below it, "
         "every row: the step's optimum is the same, but the point the solver returns on its flat "
-        "parts is not, and on seed-k4 that moved the seed's method's S-bar by 0.3%, so the "
-        "replication keeps every row.", 1, 100000, unit="UAVs"),
+        "parts is not, and the methods that start from it can end elsewhere; at K = 16 the stage "
+        "took 5 s either way (BENCHMARKS.md, issue 16), at K = 32 21 s against 26 s.", 1, 100000,
+        unit="UAVs"),
     "margin": _float(
         "Relative margin by which each convex subproblem tightens altitude, speed and separation "
         "bounds, so a solution within solver tolerance still passes the exact checker (tolerance "
@@ -281,7 +282,7 @@ class Settings:
     fpp_max_iter: int = 30
     fpp_slack_tol_m2: float = 1e-6
     fpp_stall_tol: float = 1e-3
-    fpp_working_set_min_k: int = 16
+    fpp_working_set_min_k: int = 32
     margin: float = 1e-7
     check_tol: float = 1e-6
     length_scale_m: float = 100.0
