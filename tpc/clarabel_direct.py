@@ -153,29 +153,19 @@ def _separation_rows(sep: Separation, col_x, nonneg: _Rows, slack_cols=None) -> 
     P = sep.j.size
     if P == 0:
         return
-    M = sep.db.shape[2]
     j, k, db = sep.j, sep.k, sep.db  # [P], [P], [3, P, M]
     b = -(sep.sq + sep.dmin2)
-    if sep.rows is not None:  # a working set: the rows kept, in (pair, slot) order
-        pp, mm = np.nonzero(sep.rows)
-        rows = np.arange(pp.size)
-        entries = []
-        for c in range(3):
-            entries.append((rows, col_x[c][k[pp], mm], -2.0 * db[c][pp, mm]))
-            entries.append((rows, col_x[c][j[pp], mm], 2.0 * db[c][pp, mm]))
-        if slack_cols is not None:  # one slack column per kept row, in the same order
-            entries.append((rows, slack_cols, -1.0))
-        if pp.size:
-            nonneg.add(pp.size, b[pp, mm], entries)
-        return
-    rows = np.arange(P)[:, None] * M + np.arange(M)[None, :]  # [P, M]
+    # the rows built, in (pair, slot) order: every row, or a working set's
+    pp, mm = np.nonzero(np.ones(sep.sq.shape, dtype=bool) if sep.rows is None else sep.rows)
+    rows = np.arange(pp.size)
     entries = []
     for c in range(3):
-        entries.append((rows, col_x[c][k, :], -2.0 * db[c]))
-        entries.append((rows, col_x[c][j, :], 2.0 * db[c]))
-    if slack_cols is not None:
-        entries.append((rows, slack_cols, -1.0))  # coeffs.x + slack - ... >= 0 -> A = -coeffs, -1
-    nonneg.add(P * M, b.ravel(), entries)
+        entries.append((rows, col_x[c][k[pp], mm], -2.0 * db[c][pp, mm]))
+        entries.append((rows, col_x[c][j[pp], mm], 2.0 * db[c][pp, mm]))
+    if slack_cols is not None:  # one slack column per row built: [P, M], or [n] in row order
+        entries.append((rows, slack_cols[pp, mm] if slack_cols.ndim == 2 else slack_cols, -1.0))
+    if pp.size:
+        nonneg.add(pp.size, b[pp, mm], entries)
 
 
 def _assemble(parts: list[tuple[str, _Rows]], n_var: int):

@@ -127,6 +127,16 @@ def _separation_expr(sep: Separation, X: list[cp.Variable]) -> cp.Expression:
     return expr
 
 
+def _built_separation(sep: Separation, X: list[cp.Variable]) -> cp.Expression | None:
+    """The rows the description builds: [P, M] (every row), or a working set's in (pair, slot)
+    order (flat); None when there is none."""
+    if sep.rows is None:
+        return _separation_expr(sep, X) if sep.j.size else None
+    if not sep.rows.any():
+        return None
+    return cp.vec(_separation_expr(sep, X), order="C")[np.flatnonzero(sep.rows.ravel())]
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class CvxpyProgram:
     """A description as a ``cvxpy.Problem``: its position variables X (3 of [K, M]), the second
@@ -163,11 +173,9 @@ def rate_problem(desc: RateStep) -> CvxpyProgram:
     else:
         cons += _motion_constraints(sd, X)
         if desc.separation is not None:
-            sep = desc.separation
-            if sep.rows is None:
-                cons.append(_separation_expr(sep, X) >= sep.dmin2)
-            elif sep.rows.any():  # a working set: the rows kept ((pair, slot) row-major)
-                cons.append(cp.vec(_separation_expr(sep, X), order="C")[np.flatnonzero(sep.rows.ravel())] >= sep.dmin2)
+            built = _built_separation(desc.separation, X)
+            if built is not None:
+                cons.append(built >= desc.separation.dmin2)
     if desc.fix_a is not None:
         cons.append(A == desc.fix_a)
     else:
@@ -235,12 +243,9 @@ def fpp_problem(desc: FppStep) -> CvxpyProgram:
     X = [cp.Variable((sd.K, sd.M), name=f"x{c}") for c in range(3)]
     cons = _motion_constraints(sd, X)
     slack = cp.Variable(desc.layout.slack.shape, name="slack", nonneg=True)
-    if sep.rows is not None:  # a working set: the rows kept ((pair, slot) row-major), one slack each
-        if sep.rows.any():
-            cons.append(cp.vec(_separation_expr(sep, X), order="C")[np.flatnonzero(sep.rows.ravel())]
-                        >= sep.dmin2 - slack)
-    elif sep.j.size:
-        cons.append(_separation_expr(sep, X) >= sep.dmin2 - slack)
+    built = _built_separation(sep, X)
+    if built is not None:  # one slack per row built
+        cons.append(built >= sep.dmin2 - slack)
     # Normalise by d_min^2 so the objective is O(1) per violated pair and slot.
     problem = cp.Problem(cp.Minimize(cp.sum(slack) / sep.dmin2), cons)
     return CvxpyProgram(problem, X, slack, time.perf_counter() - t0)

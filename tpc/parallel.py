@@ -32,14 +32,8 @@ def start_method(record: bool) -> str | None:
     return "forkserver" if "forkserver" in methods else None
 
 
-def _blas_limit():
-    from threadpoolctl import threadpool_limits
-
-    return threadpool_limits(limits=1, user_api="blas")
-
-
-def limit_blas_threads() -> None:
-    """A local worker's initializer: one BLAS thread; the process that started the workers keeps
+def limit_blas_threads():
+    """A local worker's initializer: one BLAS thread (returns the limit, to restore); the process that started the workers keeps
     one too while they run (:class:`TaskRunner`). NumPy's OpenBLAS starts one thread per core in
     every process, and its threads spin for a while after each call, so two workers on two cores
     contended with four or six such threads: one K = 32 parallel flight iteration (32 one-UAV
@@ -47,7 +41,9 @@ def limit_blas_threads() -> None:
     OPENBLAS_NUM_THREADS=1 (2026-12-15, scratch measurement; BENCHMARKS.md, issue 16). A dask
     cluster's workers already start with OPENBLAS_NUM_THREADS=1 (distributed's default
     pre-spawn environment)."""
-    _blas_limit()
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def _one_line(text: object) -> str:
@@ -126,7 +122,7 @@ class TaskRunner:
                 ctx.set_forkserver_preload(list(preload))
             self.pool = ctx.Pool(workers, initializer=limit_blas_threads)
             self.workers = workers
-            self._blas = _blas_limit()  # and in this process while the workers run (limit_blas_threads)
+            self._blas = limit_blas_threads()  # and in this process while the workers run
             self.where = f"{workers} processes"
 
     def map(self, fn: Callable[[Any], Any], tasks: list) -> list:

@@ -249,13 +249,15 @@ def solve_working_set(describe, rows: np.ndarray | None,
         retries += info.retries
         sep = desc.separation
         if step.q is None or rows is None or sep is None:
+            if rounds == 1:  # one solve: its answer as it is
+                return step, 1, None if sep is None else sep.n_built()
             break
         missed = (sep.slack(step.q / desc.scaled.L) < 0.0) & ~sep.rows  # [P', M]
         if not missed.any():
             break
         rows = rows.copy()
         rows[sep.pair] |= missed
-    n_rows = None if sep is None else int(sep.rows.sum()) if sep.rows is not None else sep.sq.size
+    n_rows = None if sep is None else sep.n_built()
     info = dataclasses.replace(step.info, solve_time_s=solve_s, compile_time_s=compile_s, solver_iterations=iterations,
                                retries=retries)
     return dataclasses.replace(step, info=info), rounds, n_rows
@@ -282,6 +284,4 @@ def solve_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings,
         q [3, K, M] m, slack [P, M] m^2, objective (the slack sum in m^2), info; "infeasible"
         stops the attempts (no retry can help).
     """
-    if rows is None:
-        return solve_step(describe_fpp_step(block, q_bar, settings))
     return solve_working_set(lambda r: describe_fpp_step(block, q_bar, settings, separation_rows=r), rows)[0]

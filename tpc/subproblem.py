@@ -200,6 +200,10 @@ class Separation:
     pair: np.ndarray | None = None  # [P] int, each pair's index in the block's pair list (Block.pair_index)
     rows: np.ndarray | None = None  # [P, M] bool, the rows the program builds (None: all); a group step's working set
 
+    def n_built(self) -> int:
+        """How many rows the program builds."""
+        return self.sq.size if self.rows is None else int(self.rows.sum())
+
     def slack(self, x: np.ndarray) -> np.ndarray:
         """[P, M] every row's value minus its bound at the scaled positions x [3, K, M] (>= 0:
         satisfied), built or not."""
@@ -306,8 +310,7 @@ def _separation(sd: Scaled, block: Block, x_bar: np.ndarray, free: np.ndarray | 
                 rows: np.ndarray | None = None) -> Separation:
     """The block's pairs; with a group ``free`` [K] bool, only the pairs with a UAV in the group,
     and a pair with exactly one UAV in it split in halves (model §6c). ``rows`` [P_block, M] bool:
-    only those rows are built (a group step's working set, :mod:`tpc.algorithms.jacobi`); a pair
-    with no row left is dropped.
+    only those rows are built (a working set, :func:`tpc.steps.solve_working_set`).
 
     In the displacements D = x - x_bar the linearised (3) reads 2 db.(D_k - D_j) >= dmin2 - sq. A
     split pair asks each side for half: 2 db.D_k >= (dmin2 - sq) / 2 in k's group and
@@ -315,6 +318,8 @@ def _separation(sd: Scaled, block: Block, x_bar: np.ndarray, free: np.ndarray | 
     whole row. With the other UAV held at x_bar, the row 2 db.(x_k - x_j) - sq' >= dmin2 says
     exactly that for sq' = 1.5 sq - 0.5 dmin2."""
     j, k = block.pair_index()
+    if rows is not None:
+        _check_point("separation_rows", rows, (j.size, block.M))
     pair = np.arange(j.size)
     if free is not None:
         touch = free[j] | free[k]
@@ -405,8 +410,6 @@ def describe_rate_step(
         n_var=6 * KM + nV, x=tuple(idx + c * KM for c in range(3)), a=idx + 3 * KM, w=idx + 4 * KM,
         v=(np.arange(nV) + 5 * KM).reshape(K, K - 1, M) if K > 1 else None, t=idx + 5 * KM + nV,
     )
-    if separation_rows is not None:
-        _check_point("separation_rows", separation_rows, (block.pair_index()[0].size, M))
     separation = _separation(sd, block, x_bar, free, separation_rows) if (not fix_trajectory and K > 1) else None
     scaling = interference_scaling(sd, x_bar, a_bar, fix_power=fix_a is not None, mark_silent=free is not None)
 
@@ -462,8 +465,6 @@ def regroup(desc: RateStep, free_uavs: np.ndarray, *, separation_rows: np.ndarra
     free = np.asarray(free_uavs, dtype=bool)
     if not free.any() or free.all():
         raise ValueError("free_uavs: a group step frees at least one UAV and holds at least one")
-    if separation_rows is not None:
-        _check_point("separation_rows", separation_rows, (desc.block.pair_index()[0].size, M))
     t0 = time.perf_counter()
     sep = None if desc.separation is None else _separation(desc.scaled, desc.block, desc.x_bar, free, separation_rows)
     return dataclasses.replace(desc, free=free, separation=sep, linear_others=bool(linearise_others), cache={},
@@ -493,8 +494,6 @@ def describe_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings,
     t0 = time.perf_counter()
     K, M = block.scenario.K, block.M
     _check_point("q_bar", q_bar, (3, K, M))
-    if separation_rows is not None:
-        _check_point("separation_rows", separation_rows, (block.pair_index()[0].size, M))
     sd = Scaled.from_block(block, settings)
     x_bar = q_bar / sd.L
     separation = _separation(sd, block, x_bar, rows=separation_rows)

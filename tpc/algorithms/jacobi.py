@@ -169,13 +169,19 @@ def _group_step(block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Se
 TASKS_PER_WORKER = 4
 
 
+def _runs(n: int, parts: int) -> list[tuple[int, int]]:
+    """[(start, stop)]: 0..n in at most ``parts`` (at least 1) runs of consecutive items of
+    near-equal length."""
+    k = max(1, min(n, parts))
+    cuts = np.linspace(0, n, k + 1).round().astype(int)
+    return list(zip(cuts[:-1].tolist(), cuts[1:].tolist()))
+
+
 def _map_groups(runner: TaskRunner, block: Block, q: np.ndarray, p: np.ndarray, settings: Settings,
                 groups: list[np.ndarray], attempts: tuple[str, ...], rows: np.ndarray | None) -> list[GroupStep]:
     """Every group's step, in group order, in runs of consecutive groups per task."""
-    n = max(1, min(len(groups), runner.workers * TASKS_PER_WORKER))
-    cuts = np.linspace(0, len(groups), n + 1).round().astype(int)
     chunks = runner.map(group_steps, [(block, q, p, settings, groups[a:b], attempts, rows)
-                                      for a, b in zip(cuts, cuts[1:])])
+                                      for a, b in _runs(len(groups), runner.workers * TASKS_PER_WORKER)])
     return [s for chunk in chunks for s in chunk]
 
 
@@ -193,12 +199,10 @@ def _power_pass(runner: TaskRunner, scenario: Scenario, q: np.ndarray, p: np.nda
     """The power pass (:func:`allocate_power`) with its slots split into one run of consecutive
     slots per worker: it separates over slots, and each slot's answer is computed alone (checked
     bit-identical to one call on every slot, tests/test_jacobi.py)."""
-    T = q.shape[2]
-    n = min(runner.workers, T)
-    if n < 2:
+    runs = _runs(q.shape[2], runner.workers)
+    if len(runs) < 2:
         return allocate_power(scenario, q, p)
-    cuts = np.linspace(0, T, n + 1).round().astype(int)
-    parts = runner.map(_power_task, [(scenario, q[:, :, a:b], p[:, a:b]) for a, b in zip(cuts, cuts[1:])])
+    parts = runner.map(_power_task, [(scenario, q[:, :, a:b], p[:, a:b]) for a, b in runs])
     return np.concatenate(parts, axis=1)
 
 

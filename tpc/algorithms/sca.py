@@ -304,10 +304,11 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
     prev = np.inf
     outcome, reason, slack = Outcome.INFEASIBLE, f"slack still positive after {settings.fpp_max_iter} iterations", None
     cause: InfeasibleCause | None = InfeasibleCause.ITERATION_CAP
+    working_set = block.scenario.K >= settings.fpp_working_set_min_k
     reach = None  # [K, M] m, each UAV's largest moves in the last step (a working set of its rows)
     for it in range(start_iteration + 1, start_iteration + settings.fpp_max_iter + 1):
         t0 = time.perf_counter()
-        rows = working_rows(block, q, settings, reach) if block.scenario.K >= settings.fpp_working_set_min_k else None
+        rows = working_rows(block, q, settings, reach) if working_set else None
         step = solve_fpp_step(block, q, settings, rows)
         qn, sn, info = step.q, step.slack, step.info
         wall = time.perf_counter() - t0
@@ -324,7 +325,7 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
                 cause = None
             break
         total = float(sn.sum())
-        reach = largest_moves(qn - q)
+        reach = largest_moves(qn - q) if working_set else None
         q, slack = qn, sn
         hist.append(_record(it, info, True, slack=total, min_sep=min_sep(q), wall=wall))
         observer.iteration(stage, hist[-1], block.with_anchors(q), None)
