@@ -10,6 +10,7 @@ import dataclasses
 
 import numpy as np
 
+from tpc.objective import Objective
 from tpc.scenario import Scenario
 
 
@@ -44,6 +45,10 @@ class Block:
         [P, 2] int, the UAV pairs (j, k), j < k, whose collision-separation constraints (eq. 17)
         the convex steps build; None = all K (K - 1) / 2 pairs. The exact checker always checks
         every pair.
+    objective : Objective or None
+        What the block's steps maximise (model §10); None = the seed's sum_n w_n S[n], through the
+        code paths of the seed's objective. Any other objective is a function of the UAVs' average
+        rates over the block's slots, sum_n w_n R_k[n] / sum_n w_n.
     """
 
     scenario: Scenario
@@ -54,6 +59,7 @@ class Block:
     right_steps: int = 1
     weights: np.ndarray | None = None  # [M]
     pairs: np.ndarray | None = None  # [P, 2] int, j < k
+    objective: Objective | None = None
 
     def __post_init__(self) -> None:
         if self.pairs is None:

@@ -469,6 +469,51 @@ def _one_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
+#: A UAV whose average rate is below this (bit/s/Hz) counts as silent in summaries and notes.
+SILENT_RATE_BPS_HZ = 1e-3
+
+
+@dataclass(frozen=True)
+class ObjectiveReport:
+    """An objective (model §10) evaluated exactly on a checked trajectory: every UAV's average
+    rate over the N decision slots, the objective's value, each minimum rate's shortfall and the
+    silent UAVs (average rate below :data:`SILENT_RATE_BPS_HZ`; numbered 1..K)."""
+
+    objective: Any  # tpc.objective.Objective
+    average_rates_bps_hz: np.ndarray  # [K]
+    value: float
+    shortfall_bps_hz: np.ndarray  # [K]
+    silent_uavs: tuple[int, ...]
+
+    @property
+    def rates_met(self) -> bool:
+        """Every minimum rate holds exactly."""
+        return not self.shortfall_bps_hz.any()
+
+    def shortfall_text(self) -> str:
+        """'UAV 2 reaches 1.2 of 2 bit/s/Hz (short 0.8)' for each UAV short of its minimum."""
+        r = self.objective.min_rates(self.average_rates_bps_hz.size)
+        return "; ".join(f"UAV {k + 1} reaches {self.average_rates_bps_hz[k]:.4g} of {r[k]:.4g} bit/s/Hz "
+                         f"(short {self.shortfall_bps_hz[k]:.4g})" for k in np.flatnonzero(self.shortfall_bps_hz))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The summary.json entry."""
+        return {**self.objective.to_dict(), "name": self.objective.name,
+                "value": _json_float(self.value),
+                "average_rates_bps_hz": [float(v) for v in self.average_rates_bps_hz],
+                "min_average_rate_bps_hz": float(np.min(self.average_rates_bps_hz)),
+                "silent_uavs": list(self.silent_uavs), "rates_met": self.rates_met,
+                "shortfall_bps_hz": [float(v) for v in self.shortfall_bps_hz]}
+
+
+def evaluate_objective(report: CheckReport, objective: Any) -> ObjectiveReport:
+    """``objective`` (a :class:`tpc.objective.Objective`) and its minimum rates on the rates the
+    checker computed in SI units (``report.rates_bps_hz``), independent of any solver."""
+    avg = report.rates_bps_hz.mean(axis=1)
+    return ObjectiveReport(objective, avg, objective.value(avg), objective.shortfall(avg),
+                           tuple(int(k) + 1 for k in np.flatnonzero(avg < SILENT_RATE_BPS_HZ)))
+
+
 def require_feasible(report: CheckReport, stage: str) -> None:
     """Raise :class:`CheckFailedError` (one line naming the stage and the first failure) unless
     ``report.ok``."""

@@ -308,9 +308,12 @@ def rate_program(desc: RateStep) -> ConeProgram:
 
     w, norm = desc.weights, desc.norm
     cost = np.zeros(lay.n_var)
-    cost[col_t.ravel()] = -norm * np.tile(w, K)
-    if inter is not None:
-        cost[col_v.ravel()] = (norm * np.broadcast_to((w[None, :] * inter.coef)[:, None, :], (K, K - 1, M))).ravel()
+    if desc.objective is None:
+        cost[col_t.ravel()] = -norm * np.tile(w, K)
+        if inter is not None:
+            cost[col_v.ravel()] = (norm * np.broadcast_to((w[None, :] * inter.coef)[:, None, :], (K, K - 1, M))).ravel()
+    else:
+        _objective_rows(desc, nonneg, expc, cost)
     lin = _Rows()
     if desc.linear_others:  # the rate cones of the BSs whose UAV is held: their tangent half-spaces
         other = ~desc.free  # [K] BS k's own UAV held
@@ -323,6 +326,43 @@ def rate_program(desc: RateStep) -> ConeProgram:
     if desc.linear_others:  # each half-space row's own t sits at its bound: substituted
         prog = eliminate(prog, np.sort(col_t[other].ravel()))
     return dataclasses.replace(prog, build_time_s=time.perf_counter() - t0)
+
+
+def _objective_rows(desc: RateStep, nonneg: _Rows, expc: _Rows, cost: np.ndarray) -> None:
+    """The rows and cost of an :class:`~tpc.subproblem.ObjectiveForm` (model §10) over the surrogate
+    average rates A_k = avg_t . t_k - avg_v . sum_j V_hat_kj + avg_const_k: max-min rows
+    A_k - w_k tau >= 0 (``slk = b - A x``), proportional exponential cones (s_k, 1, A_k),
+    minimum-rate rows A_k >= r_k, and the cost (minimised: minus the maximised objective)."""
+    form, lay = desc.objective, desc.layout
+    K, M = form.avg_t.shape
+    ws = float(np.sum(form.uav_w))
+    k_rows = np.arange(K)
+
+    def avg_entries(rows: np.ndarray, ks: np.ndarray) -> list:  # -(A_k - avg_const_k) of UAV ks[i] on rows[i]
+        ents = [(rows[:, None], lay.t[ks], -form.avg_t[ks])]
+        if lay.v is not None:
+            ents.append((rows[:, None, None], lay.v[ks], np.broadcast_to(form.avg_v[ks][:, None, :], lay.v[ks].shape)))
+        return ents
+
+    if form.kind in ("sum", "weighted"):
+        c = form.uav_w[:, None] / ws
+        cost[lay.t] = -c * form.avg_t
+        if lay.v is not None:
+            cost[lay.v] = np.broadcast_to((c * form.avg_v)[:, None, :], lay.v.shape)
+    elif form.kind == "max-min":  # A_k - w_k tau >= 0
+        tau = lay.extra[0]
+        nonneg.add(K, form.avg_const, avg_entries(k_rows, k_rows) + [(k_rows, tau, form.uav_w)])
+        cost[tau] = -1.0
+    else:  # proportional: (s_k, 1, A_k) in the exponential cone, i.e. s_k <= ln A_k
+        s_cols = lay.extra
+        b = np.zeros((K, 3))
+        b[:, 1] = 1.0
+        b[:, 2] = form.avg_const
+        expc.add(3 * K, b.ravel(), [(3 * k_rows, s_cols, -1.0)] + avg_entries(3 * k_rows + 2, k_rows))
+        cost[s_cols] = -form.uav_w / ws
+    if form.min_nats is not None:
+        ks = np.flatnonzero(form.min_nats > 0)
+        nonneg.add(ks.size, form.avg_const[ks] - form.min_nats[ks], avg_entries(np.arange(ks.size), ks))
 
 
 def _expansion_vector(desc: RateStep) -> np.ndarray:

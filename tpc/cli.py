@@ -19,7 +19,8 @@ import time
 from pathlib import Path
 
 from tpc import exits
-from tpc.errors import InputError, SettingsError
+from tpc.errors import InputError, SettingsError, TPCError
+from tpc.objective import KINDS
 
 EPILOG = """\
 examples:
@@ -74,6 +75,14 @@ def _parser() -> argparse.ArgumentParser:
                         "refinement); pipeline (the seed report's three-step method with this package's on/off hover "
                         "starts and accelerations); seed (the same, exactly as the seed report describes it); "
                         "trajectory-only / power-only (ablations)")
+    s.add_argument("--objective", default=None, choices=KINDS,
+                   help="what to maximise over the UAVs' average rates: sum (default, the seed's), weighted, "
+                        "max-min, proportional (overrides the scenario file's [objective] kind; its weights and "
+                        "min_rates_bps_hz stay)")
+    s.add_argument("--weights", default=None, metavar="W1,W2,...",
+                   help="per-UAV weights of weighted / max-min / proportional (overrides [objective] weights)")
+    s.add_argument("--min-rates", default=None, metavar="R1,R2,...",
+                   help="per-UAV minimum average rates in bit/s/Hz, 0 = none (overrides [objective] min_rates_bps_hz)")
     s.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="assignments",
                    help="set any solver setting, e.g. --set sca_max_iter=50 (repeatable; see `tpc settings`)")
     s.add_argument("--max-iter", type=int, default=None,
@@ -160,12 +169,44 @@ def _solver_settings(args, file_table: dict):
     return Settings(**{**file_table, **{name: value for name, (_, value) in given.items()}})
 
 
+def _objective(args, file_objective, K: int):
+    """The objective of a solve: the scenario file's ``[objective]`` table, then ``--objective``,
+    ``--weights`` and ``--min-rates`` (each a one-line error naming its option)."""
+    from tpc.errors import InputError
+    from tpc.objective import Objective
+
+    base = file_objective or Objective()
+    fields = {"kind": base.kind, "weights": base.weights, "min_rates_bps_hz": base.min_rates_bps_hz}
+    if args.objective is not None:
+        fields["kind"] = args.objective
+        if args.objective == "sum":
+            fields["weights"] = None
+    for flag, name, text in (("--weights", "weights", args.weights), ("--min-rates", "min_rates_bps_hz",
+                                                                        args.min_rates)):
+        if text is None:
+            continue
+        try:
+            fields[name] = tuple(float(v) for v in text.split(","))
+        except ValueError:
+            raise InputError(f"option '{flag} {text}': expected {K} comma-separated numbers") from None
+        if len(fields[name]) != K:
+            raise InputError(f"option '{flag} {text}': expected {K} comma-separated numbers (one per UAV), "
+                             f"got {len(fields[name])}")
+    try:
+        obj = Objective(**fields)
+        obj.check_size(K)
+    except TPCError as exc:
+        raise InputError(f"objective: {exc}") from None
+    return obj
+
+
 def _cmd_solve(args) -> int:
     from tpc.outputs import OutputClaim
-    from tpc.scenario import read_scenario_file
+    from tpc.scenario import read_scenario_parts
 
-    scenario, file_settings = read_scenario_file(args.scenario)
+    scenario, file_settings, file_objective = read_scenario_parts(args.scenario)
     settings = _solver_settings(args, file_settings)
+    args.objective_value = _objective(args, file_objective, scenario.K)
     # claimed (exclusively) and checked writable before any compute; released at the end
     with OutputClaim(args.out, overwrite=args.overwrite, record=args.record,
                      overwrite_record=args.overwrite or args.overwrite_record) as claim:
@@ -188,7 +229,7 @@ def _solve_into(args, scenario, settings, claim) -> int:
         observer = Fanout(observer, recorder)
     t0 = time.perf_counter()
     try:
-        sol = solve(scenario, settings, observer, scheme=args.scheme)
+        sol = solve(scenario, settings, observer, scheme=args.scheme, objective=args.objective_value)
         if recorder is not None:
             recorder.record_final(sol.q, sol.p, scenario.slot_s)
         extra = {}
@@ -209,10 +250,18 @@ def _solve_into(args, scenario, settings, claim) -> int:
     if outcome.outcome == "fallback":
         print(f"tpc: no flight found: {exits.one_line(outcome.reason)}; wrote the stay-at-start trajectory "
               "instead (checked feasible)", file=sys.stderr)
+    served = sol.objective_report
+    if served.silent_uavs and sol.objective.kind == "sum":
+        uavs = ", ".join(str(k) for k in served.silent_uavs)
+        print(f"tpc: note: UAV {uavs} {'is' if len(served.silent_uavs) == 1 else 'are'} silent (average rate below "
+              f"0.001 bit/s/Hz): the sum-rate optimum switches {'it' if len(served.silent_uavs) == 1 else 'them'} "
+              "off; --objective max-min or proportional serves every UAV", file=sys.stderr)
+    rates = " ".join(f"{v:.3f}" for v in served.average_rates_bps_hz)
     print(exits.safe_text(
-          f"{scenario.name} [{sol.scheme}]: m_L = {sol.m_l}, m = {sol.m}, "
+          f"{scenario.name} [{sol.scheme}, {sol.objective.name}]: m_L = {sol.m_l}, m = {sol.m}, "
           f"S-bar initial {sol.initial_average_sum_rate_bps_hz:.4f} -> final "
-          f"{sol.average_sum_rate_bps_hz:.4f} bit/s/Hz, checked feasible, "
+          f"{sol.average_sum_rate_bps_hz:.4f} bit/s/Hz, per UAV {rates}, "
+          f"{len(served.silent_uavs)} silent, checked feasible, "
           f"{time.perf_counter() - t0:.1f} s; wrote {folder}/result.npz and summary.json"
           + ("" if recorder is None else f" and the recording {args.record}")
           + f"; {outcome.line()}"))

@@ -199,12 +199,14 @@ def rate_problem(desc: RateStep) -> CvxpyProgram:
     )
     rc, inter = desc.rates, desc.interference
     obj_terms = []
+    logs = []  # [M] expression per k: ln u_kn
     # t <= ln u = ln u_bar + ln(u / u_bar): CVXPY's cone for the log is (t', 1, u / u_bar) with
     # t' = t - ln u_bar, the direct backend's (t - ln u_bar, 1, u / u_bar).
     for k in range(K):
         u_rel = rc.u0[k] + cp.sum(cp.multiply(rc.ca[:, k, :], A) - cp.multiply(rc.cw[:, k, :], Wv)
                                   - sum(cp.multiply(rc.cx[c][:, k, :], X[c]) for c in range(3)), axis=0)
-        obj_terms.append(cp.sum(cp.multiply(w, cp.log(u_rel) + rc.log_u_bar[k])))
+        logs.append(cp.log(u_rel) + rc.log_u_bar[k])
+        obj_terms.append(cp.sum(cp.multiply(w, logs[-1])))
     if inter is not None:
         # V_hat[k, j, n] in rows k (K - 1) + i (i-th transmitter j != k), columns n
         V = cp.Variable((K * (K - 1), M), name="v")
@@ -222,8 +224,36 @@ def rate_problem(desc: RateStep) -> CvxpyProgram:
             cons += [v_f[drop] == 0.0] + ([ell_f[drop] >= 0.0] if inter.ell_floor else [])
         cost = np.repeat(w[None, :] * inter.coef, K - 1, axis=0)  # [K (K - 1), M]
         obj_terms.append(-cp.sum(cp.multiply(cost, V)))
-    problem = cp.Problem(cp.Maximize(desc.norm * cp.sum(cp.hstack(obj_terms))), cons)
+    if desc.objective is None:
+        objective = desc.norm * cp.sum(cp.hstack(obj_terms))
+    else:
+        objective = _objective(desc.objective, logs, None if inter is None else V, cons)
+    problem = cp.Problem(cp.Maximize(objective), cons)
     return CvxpyProgram(problem, X, A, time.perf_counter() - t0)
+
+
+def _objective(form, logs: list, V, cons: list) -> cp.Expression:
+    """An :class:`~tpc.subproblem.ObjectiveForm` written with CVXPY atoms (model §10), the readable
+    form of :func:`tpc.clarabel_direct._objective_rows`: the surrogate average rate of UAV k is
+    A_k = avg_t_k . ln u_k - avg_v_k . sum_j V_hat_kj + avg_const_k; the objective is the form's
+    concave function of them, and each minimum rate a constraint A_k >= r_k. Appends to ``cons``."""
+    K = len(logs)
+    avg = []
+    for k in range(K):
+        a_k = form.avg_t[k] @ logs[k] + form.avg_const[k]
+        if V is not None:
+            a_k = a_k - form.avg_v[k] @ cp.sum(V[k * (K - 1):(k + 1) * (K - 1), :], axis=0)
+        avg.append(a_k)
+    A = cp.hstack(avg)
+    ws = float(np.sum(form.uav_w))
+    if form.min_nats is not None:
+        ks = np.flatnonzero(form.min_nats > 0)
+        cons.append(A[ks] >= form.min_nats[ks])
+    if form.kind in ("sum", "weighted"):
+        return form.uav_w @ (A - form.avg_const) / ws
+    if form.kind == "max-min":
+        return cp.min(cp.multiply(1.0 / form.uav_w, A))
+    return form.uav_w @ cp.log(A) / ws
 
 
 def fpp_problem(desc: FppStep) -> CvxpyProgram:

@@ -27,6 +27,8 @@ from tpc.checker import check, require_feasible
 from tpc.block import Block
 from tpc.errors import InfeasibleScenarioError
 from tpc.joint import solve_joint
+from tpc.objective import Objective
+from tpc.objective_stage import solve_objective
 from tpc.observe import Observer
 from tpc.records import AssemblyInfo, FallbackInfo, HoverPoints, InitInfo, ReasonInfo, StageReport
 from tpc.scenario import Scenario
@@ -82,7 +84,7 @@ def stay_at_start(scenario: Scenario, settings: Settings, scheme: str, reason: s
 
 
 def solve(scenario: Scenario, settings: Settings | None = None, observer: Observer | None = None,
-          *, scheme: str = DEFAULT_SCHEME, fallback: bool = True) -> Solution:
+          *, scheme: str = DEFAULT_SCHEME, fallback: bool = True, objective: Objective | None = None) -> Solution:
     """Solve ``scenario`` with ``scheme``; the result is checked.
 
     When the method finds no flight (an :class:`InfeasibleScenarioError` from a stage: FPP-SCA
@@ -112,6 +114,10 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
         One of :data:`SCHEMES`; default ``"joint"``.
     fallback : bool
         Return the stay-at-start trajectory when no flight is found (default) instead of raising.
+    objective : Objective, optional
+        What to maximise (:mod:`tpc.objective`, model §10); default the seed's sum, solved by the
+        scheme alone. Any other objective (or minimum rates) starts from the scheme's sum-rate
+        solution and runs the ``objective`` stage (:func:`tpc.objective_stage.solve_objective`).
 
     Returns
     -------
@@ -131,12 +137,17 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
     observer = observer or Observer()
     if scheme not in SCHEMES:
         raise ValueError(f"solve: unknown scheme '{scheme}' ({', '.join(SCHEMES)})")
+    if objective is not None:
+        objective.check_size(scenario.K)
     try:
-        return _solve_scheme(scenario, settings, observer, scheme)
+        sol = _solve_scheme(scenario, settings, observer, scheme)
     except InfeasibleScenarioError as exc:
         if not fallback:
             raise
-        return stay_at_start(scenario, settings, scheme, str(exc))
+        sol = stay_at_start(scenario, settings, scheme, str(exc))
+    if objective is None or objective.is_plain_sum:
+        return sol
+    return solve_objective(scenario, settings, observer, objective, sol)
 
 
 def _solve_scheme(scenario: Scenario, settings: Settings, observer: Observer, scheme: str) -> Solution:

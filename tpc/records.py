@@ -280,6 +280,17 @@ class RefineInfo(StageInfo):
 
 
 @dataclasses.dataclass
+class ObjectiveInfo(StageInfo):
+    """The objective stage (model §10): the objective's name, the phases run (``min-rates``,
+    ``max-min``, then the objective's kind) and its exact value at the sum-rate start and at the end."""
+
+    objective: str
+    phases: list[str]
+    start_value: float
+    value: float
+
+
+@dataclasses.dataclass
 class AssemblyInfo(StageInfo):
     """Assembly by Lemmas 1-2."""
 
@@ -355,7 +366,7 @@ class StageReport:
 
 __all__ = ["POWER_PASS", "Outcome", "InfeasibleCause", "LegSource", "IterationRecord", "LoopResult",
            "StageInfo", "HoverCandidateRow", "HoverInfo", "BlockingPair", "SlotAttempt", "SlotSearchInfo",
-           "InitInfo", "ReasonInfo", "Detour", "JointFlightInfo", "RefineInfo", "AssemblyInfo", "CandidateRow",
+           "InitInfo", "ReasonInfo", "Detour", "JointFlightInfo", "RefineInfo", "ObjectiveInfo", "AssemblyInfo", "CandidateRow",
            "CandidatesInfo", "FallbackInfo", "StageReport"]
 
 

@@ -138,6 +138,7 @@ def summary_of(solution: "Solution", outcome=None) -> dict[str, Any]:
         "initial_average_sum_rate_bps_hz": solution.initial_average_sum_rate_bps_hz,
         "final_average_sum_rate_bps_hz": solution.average_sum_rate_bps_hz,
         "final_peak_sum_rate_bps_hz": float(np.max(solution.check.sum_rate_bps_hz)),
+        "objective": solution.objective_report.to_dict(),
         "check": solution.check.to_dict(),
         "wall_time_s": float(solution.wall_time_s if solution.wall_time_s is not None
                              else sum(st.wall_time_s for st in solution.stages.values())),

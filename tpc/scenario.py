@@ -20,6 +20,7 @@ import numpy as np
 
 from tpc import units
 from tpc.errors import ScenarioError, SettingsError
+from tpc.objective import Objective, objective_from_table
 from tpc.settings import settings_from_table
 
 #: Field name -> (python type accepted, required). Order is the documented order.
@@ -321,7 +322,7 @@ def scenario_from_dict(table: dict[str, Any]) -> Scenario:
 
 
 #: The tables a scenario file may hold.
-FILE_TABLES = ("scenario", "settings")
+FILE_TABLES = ("scenario", "settings", "objective")
 
 
 def read_toml_bounded(path: Path, what: str, error: type[Exception], limit: int = MAX_FILE_BYTES) -> dict[str, Any]:
@@ -353,7 +354,14 @@ def read_scenario_file(path: str | Path) -> tuple[Scenario, dict[str, Any]]:
     """Read and validate a scenario TOML file: the :class:`Scenario` of its ``[scenario]`` table and
     its optional ``[settings]`` table (``{}`` when absent), already checked by building
     :class:`tpc.settings.Settings` from it. Any other top-level table or key is an error. Every
-    failure is one :class:`ScenarioError` line."""
+    failure is one :class:`ScenarioError` line. (The ``[objective]`` table: :func:`read_scenario_parts`.)"""
+    scenario, table, _ = read_scenario_parts(path)
+    return scenario, table
+
+
+def read_scenario_parts(path: str | Path) -> tuple[Scenario, dict[str, Any], Objective | None]:
+    """:func:`read_scenario_file` plus the file's optional ``[objective]`` table as a validated
+    :class:`tpc.objective.Objective` (None when absent; model §10)."""
     path = Path(path)
     data = read_toml_bounded(path, "scenario file", ScenarioError)
     unknown = [key for key in data if key not in FILE_TABLES]
@@ -369,7 +377,13 @@ def read_scenario_file(path: str | Path) -> tuple[Scenario, dict[str, Any]]:
         settings_from_table(table)
     except SettingsError as exc:
         raise ScenarioError(f"scenario file '{path}': [settings]: {exc}") from None
-    return scenario, dict(table)
+    objective = None
+    if "objective" in data:
+        try:
+            objective = objective_from_table(data["objective"], scenario.K)
+        except ScenarioError as exc:
+            raise ScenarioError(f"scenario file '{path}': [objective]: {exc}") from None
+    return scenario, dict(table), objective
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -6,7 +6,8 @@ import dataclasses
 
 import numpy as np
 
-from tpc.checker import CheckReport
+from tpc.checker import CheckReport, ObjectiveReport, evaluate_objective
+from tpc.objective import SUM, Objective
 from tpc.outcome import RunOutcome, assess
 from tpc.records import HoverPoints, StageReport
 from tpc.scenario import Scenario
@@ -48,6 +49,8 @@ class Solution:
         stages' times do not add up to it).
     initial_q, initial_p, start_q, start_p : numpy.ndarray or None
         [3, K, N+2] / [K, N+2]: the initial trajectory, and the feasible one the SCA started from.
+    objective : Objective
+        What was maximised (model §10); the seed's sum unless the solve asked for another.
     """
 
     scenario: Scenario
@@ -69,11 +72,18 @@ class Solution:
     initial_p: np.ndarray | None = None
     start_q: np.ndarray | None = None  # [3, K, N+2] the feasible trajectory the SCA started from
     start_p: np.ndarray | None = None
+    objective: Objective = SUM
 
     @property
     def average_sum_rate_bps_hz(self) -> float:
         """S-bar, the objective: the mean over the N decision slots of the sum rate, bit/s/Hz."""
         return self.check.average_sum_rate_bps_hz
+
+    @property
+    def objective_report(self) -> ObjectiveReport:
+        """The objective (model §10), every UAV's average rate, the minimum rates and the silent
+        UAVs, evaluated exactly on the checked rates (:func:`tpc.checker.evaluate_objective`)."""
+        return evaluate_objective(self.check, self.objective)
 
     @property
     def outcome(self) -> RunOutcome:

@@ -166,7 +166,7 @@ def solve_step(desc: Description, *, backend: str | None = None,
         res, info = _attempts(desc, stop_on_infeasible=False, attempts=attempts)
         if res is None:
             return StepResult(None, None, None, None, info)
-        objective = desc.objective_nats(res.objective) / np.log(2.0)
+        objective = desc.objective_value(res.objective)
         a = np.clip(res.a, 0.0, 1.0)
         return StepResult(res.x * L, sc.p_max_w * a**2, None, objective,
                           dataclasses.replace(info, objective=objective))

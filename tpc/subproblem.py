@@ -183,6 +183,7 @@ class Layout:
     v: np.ndarray | None = None  # [K, K-1, M] interference epigraphs V_hat (k, j != k, n)
     t: np.ndarray | None = None  # [K, M] log terms, t <= ln u
     slack: np.ndarray | None = None  # [P, M] separation slack (FPP)
+    extra: np.ndarray | None = None  # the objective form's own columns (ObjectiveForm), after all others
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -246,6 +247,69 @@ class RateCones:
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
+class ObjectiveForm:
+    """A step's objective other than the seed's sum (model §10), over the surrogate average rates
+
+        A_k = sum_n avg_t[k, n] t_kn - sum_n avg_v[k, n] sum_{j != k} V_hat_kjn + avg_const[k]   (nats),
+
+    the block's weighted average sum_n w_n R_tilde_k[n] / sum_n w_n of each UAV's concave rate
+    surrogate: a global lower bound of its true average rate, tight at the expansion point. The
+    form adds to the rate step:
+
+    - ``sum`` / ``weighted``: maximise sum_k uav_w_k A_k / sum_k uav_w_k (no extra column);
+    - ``max-min``: one column tau, rows A_k >= uav_w_k tau, maximise tau;
+    - ``proportional``: K columns s_k, exponential cones s_k <= ln A_k, maximise
+      sum_k uav_w_k s_k / sum_k uav_w_k;
+    - with ``min_nats``: rows A_k >= min_nats_k for every UAV with a minimum rate.
+
+    Each is concave and nondecreasing in every A_k, so it is a lower bound of the objective at the
+    true average rates, tight at the expansion point: a minorise-maximise step (tested)."""
+
+    kind: str
+    uav_w: np.ndarray  # [K]
+    avg_t: np.ndarray  # [K, M] coefficient of t_kn in A_k
+    avg_v: np.ndarray  # [K, M] coefficient of each V_hat_kjn (j != k) in A_k, with the minus sign taken out
+    avg_const: np.ndarray  # [K] nats
+    min_nats: np.ndarray | None  # [K] nats (0: no constraint), with the solver margin added
+
+    @property
+    def n_extra(self) -> int:
+        """How many columns the form adds."""
+        return {"max-min": 1, "proportional": self.uav_w.size}.get(self.kind, 0)
+
+    def value_bps_hz(self, raw: float) -> float:
+        """The step's optimal (maximised) value in the objective's units (bit/s/Hz; ``proportional``:
+        sum_k w_k ln of bit/s/Hz), from the program's ``raw`` value."""
+        ws = float(np.sum(self.uav_w))
+        if self.kind == "max-min":
+            return raw / np.log(2.0)
+        if self.kind == "proportional":
+            return raw * ws - ws * np.log(np.log(2.0))
+        return (raw * ws + float(np.dot(self.uav_w, self.avg_const))) / np.log(2.0)
+
+
+#: Relative and absolute margin (nats) a step adds to a minimum rate, so that the solver's feasibility
+#: tolerance cannot leave the true average rate below it.
+MIN_RATE_MARGIN = (1e-6, 1e-9)
+
+
+def objective_form(objective, weights: np.ndarray, rate_const: np.ndarray, coef: np.ndarray | None) -> ObjectiveForm:
+    """The :class:`ObjectiveForm` of ``objective`` on a block with slot weights ``weights`` [M];
+    ``rate_const`` [K, M] the surrogate's constant per (k, n) in nats, ``coef`` [K, M] the cost per
+    unit of V_hat (:class:`Interference`; None for K = 1)."""
+    K, M = rate_const.shape
+    share = weights / float(np.sum(weights))  # [M]
+    avg_t = np.broadcast_to(share[None, :], (K, M)).copy()
+    avg_v = np.zeros((K, M)) if coef is None else share[None, :] * coef
+    r = objective.min_rates(K) * np.log(2.0)
+    min_nats = None
+    if objective.min_rates_bps_hz is not None:
+        min_nats = np.where(r > 0, r * (1.0 + MIN_RATE_MARGIN[0]) + MIN_RATE_MARGIN[1], 0.0)
+    return ObjectiveForm(kind=objective.kind, uav_w=objective.uav_weights(K), avg_t=avg_t, avg_v=avg_v,
+                         avg_const=rate_const @ share, min_nats=min_nats)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
 class RateStep:
     """Problem (18) on a block, linearised at (x_bar, a_bar), in solver units.
 
@@ -271,6 +335,7 @@ class RateStep:
     norm: float  # 1 / (K sum w)
     const: float  # nats
     scaling: InterferenceScaling
+    objective: ObjectiveForm | None = None  # None: the seed's sum_n w_n sum_k R_tilde
     build_time_s: float = 0.0  # s, computing this description
     cache: dict[str, Any] = dataclasses.field(default_factory=dict, repr=False)  # per-backend builds
     kind: str = "rate"
@@ -278,6 +343,13 @@ class RateStep:
     def objective_nats(self, raw: float) -> float:
         """sum_n w_n sum_k R_tilde in nats from the scaled program's optimal (maximised) value."""
         return raw / self.norm + self.const
+
+    def objective_value(self, raw: float) -> float:
+        """The step's optimal value in the caller's units: sum_n w_n sum_k R_tilde in bit/s/Hz for
+        the seed's objective, else :meth:`ObjectiveForm.value_bps_hz`."""
+        if self.objective is None:
+            return self.objective_nats(raw) / np.log(2.0)
+        return self.objective.value_bps_hz(raw)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -406,9 +478,15 @@ def describe_rate_step(
     KM = K * M
     idx = np.arange(KM).reshape(K, M)
     nV = K * (K - 1) * M
+    objective = block.objective if block.objective is not None and not block.objective.is_plain_sum else None
+    if objective is not None and (free is not None or fix_power is not None):
+        raise ValueError(f"objective '{objective.name}': only whole steps with free powers (not a group step "
+                         "or the trajectory-only ablation)")
+    n_extra = 0 if objective is None else {"max-min": 1, "proportional": K}.get(objective.kind, 0)
     layout = Layout(
-        n_var=6 * KM + nV, x=tuple(idx + c * KM for c in range(3)), a=idx + 3 * KM, w=idx + 4 * KM,
+        n_var=6 * KM + nV + n_extra, x=tuple(idx + c * KM for c in range(3)), a=idx + 3 * KM, w=idx + 4 * KM,
         v=(np.arange(nV) + 5 * KM).reshape(K, K - 1, M) if K > 1 else None, t=idx + 5 * KM + nV,
+        extra=np.arange(n_extra) + 6 * KM + nV if objective is not None else None,
     )
     separation = _separation(sd, block, x_bar, free, separation_rows) if (not fix_trajectory and K > 1) else None
     scaling = interference_scaling(sd, x_bar, a_bar, fix_power=fix_a is not None, mark_silent=free is not None)
@@ -442,13 +520,17 @@ def describe_rate_step(
         u_bar=u_bar, log_u_bar=np.log(u_bar), u0=(1.0 + np.sum(2.0 * c2 * gx - c2 * d_bar, axis=0)) / u_bar,
         ca=c1 * inv, cw=c2 * inv, cx=tuple(2.0 * c2 * g[c] * inv for c in range(3)),
     )
+    form = None
+    if objective is not None:
+        form = objective_form(objective, w, -np.log1p(i_bar) + i_bar / (1.0 + i_bar),
+                              None if interference is None else interference.coef)
     return RateStep(
         block=block, settings=settings, scaled=sd, x_bar=x_bar, a_bar=a_bar, weights=w, layout=layout, fix_a=fix_a,
         fix_trajectory=fix_trajectory, silent=scaling.silent, free=free,
         linear_others=bool(linearise_others), separation=separation, interference=interference,
         rates=rates, norm=1.0 / (K * float(np.sum(w))),
         const=float(np.sum(w[None, :] * (-np.log1p(i_bar) + i_bar / (1.0 + i_bar)))), scaling=scaling,
-        build_time_s=time.perf_counter() - t0,
+        objective=form, build_time_s=time.perf_counter() - t0,
     )
 
 

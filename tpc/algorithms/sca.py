@@ -14,7 +14,9 @@ import numpy as np
 from tpc import model
 from tpc.algorithms.pairs import largest_moves, working_rows
 from tpc.algorithms.power import allocate_power, polish_power
+from tpc.algorithms.share import share_power
 from tpc.block import Block, SolveInfo
+from tpc.objective import average_rates_from_slots
 from tpc.observe import Observer
 from tpc.records import POWER_PASS, InfeasibleCause, IterationRecord, LoopResult, Outcome
 from tpc.settings import Settings
@@ -26,8 +28,32 @@ MONOTONE_SLACK = 1e-9
 
 
 def block_objective(block: Block, q: np.ndarray, p: np.ndarray) -> float:
-    """True objective sum_n w_n S[n] (bit/s/Hz) over the block's free slots."""
-    return float(np.dot(block.w(), model.sum_rate_bps_hz(block.scenario, q, p)))
+    """True objective over the block's free slots: sum_n w_n S[n] (bit/s/Hz) for the seed's
+    objective; else ``block.objective`` at the UAVs' weighted average rates over the slots, and
+    -inf where a minimum rate is missed (model §10), so that such a point is never accepted."""
+    obj = block.objective
+    if obj is None or obj.is_plain_sum:
+        return float(np.dot(block.w(), model.sum_rate_bps_hz(block.scenario, q, p)))
+    avg = block_average_rates(block, q, p)
+    if obj.shortfall(avg).any():
+        return -np.inf
+    return obj.value(avg)
+
+
+def block_power_pass(block: Block, q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The power pass at fixed positions for the block's objective: the per-slot allocation
+    (:func:`tpc.algorithms.power.allocate_power`) for the seed's sum, the time-sharing pass
+    (:func:`tpc.algorithms.share.share_power`) for any other objective. Neither lowers it."""
+    obj = block.objective
+    if obj is None or obj.is_plain_sum:
+        return allocate_power(block.scenario, q, p)
+    return share_power(block, q, p, block_objective)
+
+
+def block_average_rates(block: Block, q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """[K] each UAV's average rate over the block's free slots, sum_n w_n R_k[n] / sum_n w_n
+    (bit/s/Hz; exact)."""
+    return average_rates_from_slots(model.rates_bps_hz(block.scenario, q, p), block.w())
 
 
 def block_worst_residual(block: Block, q: np.ndarray, p: np.ndarray | None) -> float:
@@ -68,7 +94,7 @@ def final_power_pass(block: Block, q: np.ndarray, p: np.ndarray, f: float, it: i
     true objective ``f``: then a POWER_PASS record is appended to ``hist`` and reported. Returns
     the powers and objective kept (the end of every loop run with ``power_pass``)."""
     t0 = time.perf_counter()
-    pn = allocate_power(block.scenario, q, p)
+    pn = block_power_pass(block, q, p)
     fn = block_objective(block, q, pn)
     if not fn > f:
         return p, f
@@ -187,9 +213,11 @@ def rate_sca(
                 beta = min(2.0 * beta, EXTRAPOLATION_MAX)
             else:
                 beta = 1.0
+        plain = block.objective is None or block.objective.is_plain_sum  # the polish climbs the sum rate
         if power_pass and not fix_power:
-            p_exp = allocate_power(block.scenario, q_exp, p_exp)
-        elif polish and settings.power_polish_steps and not fix_power and last_change <= settings.power_polish_below:
+            p_exp = block_power_pass(block, q_exp, p_exp)
+        elif (polish and plain and settings.power_polish_steps and not fix_power
+              and last_change <= settings.power_polish_below):
             p_exp = polish_power(block.scenario, q_exp, p_exp, settings.power_polish_steps)
         step = solve_rate_step(
             block, q_exp, p_exp, settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
