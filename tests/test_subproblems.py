@@ -24,6 +24,7 @@ from tpc import model
 from tpc.algorithms.sca import block_worst_residual
 from tpc.block import Block, all_pairs
 from tpc.algorithms.hover import hover_block
+from tpc.objective import Objective
 from tpc.settings import Settings
 from tpc.steps import solve_rate_step, solve_step
 from tpc.subproblem import FppStep, RateStep, describe_fpp_step, describe_rate_step
@@ -141,6 +142,25 @@ def _group_working_set(settings: Settings) -> RateStep:
                               separation_rows=rows)
 
 
+def _with_objective(objective: Objective, K: int = 4, M: int = 4, min_share: float | None = None):
+    """The flight case with ``objective`` (model §10), expanded at the start with mixed powers (some
+    links weak, so the objectives disagree). ``min_share``: minimum rates at that share of the
+    expansion point's own average rates (feasible at it, binding nearby)."""
+
+    def build(settings: Settings) -> RateStep:
+        d = _flight(K, settings, M=M)
+        sc = d.block.scenario
+        p = sc.p_max_w * (0.15 + 0.85 * (np.arange(K * M).reshape(K, M) % 3) / 2.0)
+        q = d.x_bar * d.scaled.L
+        obj = objective
+        if min_share is not None:
+            avg = model.rates_bps_hz(sc, q, p).mean(axis=1)
+            obj = dataclasses.replace(objective, min_rates_bps_hz=tuple(min_share * avg))
+        return describe_rate_step(dataclasses.replace(d.block, objective=obj), q, p, settings)
+
+    return build
+
+
 @dataclasses.dataclass(frozen=True)
 class Case:
     name: str
@@ -161,6 +181,12 @@ CATALOGUE = [
     Case("rewritten-k3", _rewritten),
     Case("fpp-k3-working-set", lambda settings: _fpp_k3(settings, np.array([[True, False], [False, False], [True, True]]))),
     Case("group-working-set-k4", _group_working_set),
+    Case("weighted-k4", _with_objective(Objective("weighted", weights=(1.0, 3.0, 0.5, 2.0)))),
+    Case("max-min-k4", _with_objective(Objective("max-min"))),
+    Case("max-min-weighted-k2", _with_objective(Objective("max-min", weights=(2.0, 1.0)), K=2, M=5)),
+    Case("proportional-k4", _with_objective(Objective("proportional", weights=(1.0, 2.0, 1.0, 1.0)))),
+    Case("sum-min-rate-k4", _with_objective(Objective("sum"), min_share=1.05)),
+    Case("max-min-min-rate-k2", _with_objective(Objective("max-min"), K=2, M=5, min_share=0.9)),
 ]
 
 
