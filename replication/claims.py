@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from replication import errata, measures as M
+from replication.run_seed import FAIR_OBJECTIVES
 from replication.common import REPO, RESULTS, Run, load
 from replication.run_sensitivity import joint_name, runs as sensitivity_runs
 from tpc import model
@@ -238,6 +239,7 @@ def compute() -> dict[str, Any]:
                 if "==" in line)
     versions = {k: v for k, v in pipe.summary["versions"].items() if k not in ("python", "platform")}
     numbers: dict[str, Any] = {
+        "fairness": fairness(sc, default["final_sbar"]),
         "seed_report": SEED_REPORT, "seed": seed, "benchmark": benchmark, "ablations": ablations, "default": default,
         "sensitivity": sensitivity(pipe), "units": units,
         "nonconvexity": M.nonconcavity_witness(sc, pipe.q, pipe.p, m),
@@ -262,9 +264,27 @@ def compute() -> dict[str, Any]:
     return rounded(jsonable(numbers))
 
 
+def fairness(sc, sum_sbar: float) -> list[dict[str, Any]]:
+    """The price of fairness on seed-k4 (model §10): for the seed's method and the default scheme
+    under each objective, S-bar, every UAV's average rate, the smallest, the silent UAVs and the
+    S-bar given up against the default's sum-rate answer; rates from the exact checker."""
+    from tpc.checker import SILENT_RATE_BPS_HZ, check
+
+    rows = []
+    for name, label in [("seed-k4/pipeline", "sum (the seed's method)"), ("seed-k4/joint", "sum (default scheme)")] + [
+            (f"seed-k4/joint-{k}", f"{k} (default scheme)") for k in FAIR_OBJECTIVES]:
+        run = load(name)
+        rep = check(sc, run.q, run.p)
+        avg = rep.rates_bps_hz.mean(axis=1)
+        rows.append({"objective": label, "sbar": rep.average_sum_rate_bps_hz, "rates": [float(v) for v in avg],
+                     "min_rate": float(avg.min()), "silent": int(np.sum(avg < SILENT_RATE_BPS_HZ)),
+                     "sbar_cost": 1.0 - rep.average_sum_rate_bps_hz / sum_sbar})
+    return rows
+
+
 def all_names() -> list[str]:
     return ["seed-k4/pipeline", "seed-k4/full-horizon", "seed-k4/joint", "seed-k4/pipeline-bare", "seed-k4/trajectory-only",
-            "seed-k4/power-only"] + [n for n, _ in sensitivity_runs()] + [joint_name(n) for n, _ in sensitivity_runs()]
+            "seed-k4/power-only"] + [f"seed-k4/joint-{k}" for k in FAIR_OBJECTIVES] + [n for n, _ in sensitivity_runs()] + [joint_name(n) for n, _ in sensitivity_runs()]
 
 
 def _verdict3(all_ok: bool, some_ok: bool) -> str:

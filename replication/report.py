@@ -50,6 +50,14 @@ def _table(name: str, numbers: dict[str, Any]) -> str:
         from replication.errata import markdown
 
         return markdown(numbers["errata"])
+    if name == "fairness":
+        rows = ["| objective | S-bar (bit/s/Hz) | S-bar given up | average rate per UAV (bit/s/Hz) | smallest | silent UAVs |",
+                "|---|---|---|---|---|---|"]
+        for r in numbers["fairness"]:
+            rates = ", ".join(f"{v:.3f}" for v in r["rates"])
+            rows.append(f"| {r['objective']} | {r['sbar']:.4f} | {100 * r['sbar_cost']:.1f}% | {rates} | "
+                        f"{r['min_rate']:.3f} | {r['silent']} |")
+        return "\n".join(rows)
     if name == "schemes":
         rows = ["| scheme | S-bar (bit/s/Hz) | m | flight-phase SCA subproblems |", "|---|---|---|---|"]
         for r in numbers["default"]["schemes"]:

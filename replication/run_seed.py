@@ -1,5 +1,6 @@
 """The seed-k4 runs: the fly-hover-fly pipeline (the seed's method), the full-horizon SCA benchmark
-from the same start, the default scheme ``joint`` and the trajectory-only / power-only ablations. Writes results/seed-k4/<scheme>/.
+from the same start, the default scheme ``joint``, the trajectory-only / power-only ablations, and the default scheme
+under the max-min and proportional-fairness objectives (the price of fairness). Writes results/seed-k4/<scheme>/.
 
 Also writes ``recordings/seed-k4.rrd``, a Rerun recording of every SCA iteration of the pipeline run
 (:mod:`tpc.recording`; open it with ``rerun recordings/seed-k4.rrd``). Per-iteration trajectories
@@ -17,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from replication.common import RECORDINGS, cache_key, cached, seed_scenario
+from tpc.objective import Objective
 from tpc.pipeline import solve, solve_full_horizon
 from tpc.settings import Settings
 from tpc.storage import write_atomic
@@ -26,6 +28,8 @@ SETTINGS = Settings()
 #: SCA expanded at the current iterate, no power polish.
 BARE = Settings(hover_on_off_starts=False, power_polish_steps=0, extrapolate=False)
 RECORDING = RECORDINGS / "seed-k4.rrd"
+#: The objectives besides the sum that REPLICATION.md's "price of fairness" compares (model §10).
+FAIR_OBJECTIVES = ("max-min", "proportional")
 
 
 def record_pipeline(sc, key: str):
@@ -75,6 +79,9 @@ def main() -> None:
     cached("seed-k4/pipeline-bare", sc, BARE, "pipeline", lambda: solve(sc, BARE, scheme="pipeline"))
     for scheme in ("trajectory-only", "power-only"):
         cached(f"seed-k4/{scheme}", sc, SETTINGS, scheme, lambda s=scheme: solve(sc, SETTINGS, scheme=s))
+    for kind in FAIR_OBJECTIVES:  # the price of fairness (model §10): the default scheme, other objectives
+        cached(f"seed-k4/joint-{kind}", sc, SETTINGS, f"joint+{kind}",
+               lambda k=kind: solve(sc, SETTINGS, scheme="joint", objective=Objective(k)))
 
 
 if __name__ == "__main__":
