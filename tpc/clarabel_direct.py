@@ -551,6 +551,18 @@ def _clarabel_solve(prog: ConeProgram, opts: AttemptOptions) -> object:
         return solver.solve()
 
 
+def program(desc: Description) -> tuple[ConeProgram, float]:
+    """The description's standard form, built on first use and cached on it (every solver
+    interface reads this one program: Clarabel here, SCS in :mod:`tpc.scs_direct`); the build
+    time in seconds when it was built now, else 0."""
+    prog = desc.cache.get("clarabel")
+    if prog is not None:
+        return prog, 0.0
+    prog = (rate_program if desc.kind == "rate" else fpp_program)(desc)
+    desc.cache["clarabel"] = prog
+    return prog, prog.build_time_s
+
+
 def solve_attempt(desc: Description, opts: AttemptOptions) -> Attempt:
     """One Clarabel attempt on a description (the program is laid out once and cached on it).
 
@@ -567,12 +579,7 @@ def solve_attempt(desc: Description, opts: AttemptOptions) -> Attempt:
         In solver units; ``objective`` in the description's sense (rate: maximised value; FPP:
         sum(slack) / dmin2).
     """
-    build_s = 0.0
-    prog = desc.cache.get("clarabel")
-    if prog is None:
-        prog = (rate_program if desc.kind == "rate" else fpp_program)(desc)
-        desc.cache["clarabel"] = prog
-        build_s = prog.build_time_s
+    prog, build_s = program(desc)
     sol = _clarabel_solve(prog, opts)
     status = STATUS_NAMES.get(str(sol.status), "solver_error")
     solve_s, iters = float(sol.solve_time), int(sol.iterations)

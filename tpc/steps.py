@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from tpc import clarabel_direct, convex
+from tpc import clarabel_direct, convex, scs_direct
 from tpc.block import Block, SolveInfo
 from tpc.settings import Settings
 from tpc.subproblem import Attempt, AttemptOptions, Description, describe_fpp_step, describe_rate_step
@@ -104,12 +104,15 @@ class StepResult:
 
 
 def _run_attempt(desc: Description, attempt: str) -> Attempt:
-    """The one place an attempt reaches a solver (fault-injection tests patch this). SCS attempts,
-    and every attempt under ``backend = "cvxpy"``, go through CVXPY; the others through the
-    direct Clarabel assembly."""
+    """The one place an attempt reaches a solver (fault-injection tests patch this). Under the
+    default ``backend = "clarabel"`` every attempt, Clarabel's and SCS's, solves the one standard
+    form the direct assembly built (:func:`tpc.clarabel_direct.program`); under ``backend =
+    "cvxpy"`` every attempt goes through the readable CVXPY form (the reference)."""
     opts = attempt_options(attempt, desc.settings)
-    if desc.settings.backend == "clarabel" and opts.solver == "clarabel":
-        return clarabel_direct.solve_attempt(desc, opts)
+    if desc.settings.backend == "clarabel":
+        if opts.solver == "clarabel":
+            return clarabel_direct.solve_attempt(desc, opts)
+        return scs_direct.solve_attempt(desc, opts)
     return convex.solve_attempt(desc, opts)
 
 
