@@ -312,3 +312,42 @@ def test_cli_objective_options(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "tpc", "solve", str(toml), "--out", str(tmp_path / "b"),
                           "--weights", "1,x"], capture_output=True, text=True, cwd=REPO_ROOT)
     assert bad.returncode == 2 and "--weights" in bad.stderr and not (tmp_path / "b").exists()
+
+
+# ---- baselines per objective -----------------------------------------------------------------
+
+
+def test_tdma_time_split_is_the_max_min_lp():
+    """TDMA under max-min: one UAV per slot, and the split gives min_k R_bar_k within one slot's
+    share of the LP value r1 r2 / (r1 + r2) (UAV k alone in a slot has rate r_k there)."""
+    from tpc.baselines import solve_tdma
+
+    sc = tiny(K=2, N=40, uav_start_m=[[0.0, 0.0, 100.0], [200.0, 0.0, 100.0]],
+              bs_m=[[10.0, 0.0, 0.0], [380.0, 0.0, 0.0]])
+    q = np.repeat(sc.uav_start_m.T[:, :, None], sc.N + 2, axis=2)
+    res = solve_tdma(sc, q, Objective("max-min"))
+    assert res.check.ok
+    on = res.p[:, 1:-1] > 0
+    assert (on.sum(axis=0) == 1).all()
+    alone = [float(model.rates_bps_hz(sc, q[:, :, 1:2], np.eye(2)[:, k:k + 1] * sc.p_max_w)[k, 0]) for k in range(2)]
+    lp = alone[0] * alone[1] / (alone[0] + alone[1])
+    got = evaluate_objective(res.check, Objective("max-min")).value
+    assert lp * (1 - 2.0 / sc.N) <= got <= lp + 1e-9
+
+
+def test_ipopt_max_min_epigraph_equalises_rates():
+    """IPOPT in epigraph form (max t, R_bar_k >= t) on a small layout: a checked answer whose
+    average rates are equal (the epigraph binds for every UAV) and whose minimum beats the
+    sum-rate answer's from the same start."""
+    pytest.importorskip("casadi")
+    from tpc.baselines import solve_ipopt
+    from tests.helpers import hover_at_start
+
+    sc = _line3(N=21)
+    q, p = hover_at_start(sc, sc.p_max_w)
+    mm = solve_ipopt(sc, q, p, objective=Objective("max-min"), max_iter=500)
+    plain = solve_ipopt(sc, q, p, max_iter=500)
+    assert mm.check.ok
+    avg = evaluate_objective(mm.check, Objective("max-min")).average_rates_bps_hz
+    assert avg.max() - avg.min() < 1e-4 * avg.max()
+    assert avg.min() > evaluate_objective(plain.check, Objective("max-min")).value

@@ -16,7 +16,30 @@ import numpy as np
 
 from tpc.checker import CheckReport, check
 from tpc.errors import SolverError
+from tpc.objective import Objective
 from tpc.scenario import Scenario
+
+
+def _pose_objective(ca, opti, objective: Objective, avg: list):
+    """Objective (and minimum-rate rows) over the average rates ``avg`` (CasADi expressions, nats);
+    returns the epigraph variable of max-min (None otherwise)."""
+    K = len(avg)
+    w = objective.uav_weights(K)
+    r = objective.min_rates(K) * np.log(2.0)
+    for k in range(K):
+        if r[k] > 0:
+            opti.subject_to(avg[k] >= r[k])
+    if objective.kind in ("sum", "weighted"):
+        opti.minimize(-sum(w[k] * avg[k] for k in range(K)) / float(np.sum(w)))
+        return None
+    if objective.kind == "max-min":
+        t = opti.variable()
+        for k in range(K):
+            opti.subject_to(avg[k] >= w[k] * t)
+        opti.minimize(-t)
+        return t
+    opti.minimize(-sum(w[k] * ca.log(avg[k]) for k in range(K)) / float(np.sum(w)))
+    return None
 
 
 @dataclasses.dataclass
@@ -30,8 +53,13 @@ class NLPResult:
 
 
 def solve_ipopt(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, *, max_iter: int = 3000,
-                tol: float = 1e-8, length_scale_m: float = 100.0) -> NLPResult:
-    """IPOPT on the full-horizon problem from (q0 [3, K, N+2], p0 [K, N+2]); checked result."""
+                tol: float = 1e-8, length_scale_m: float = 100.0, objective: Objective | None = None) -> NLPResult:
+    """IPOPT on the full-horizon problem from (q0 [3, K, N+2], p0 [K, N+2]); checked result.
+
+    ``objective`` (model §10; default the seed's sum): over the UAVs' average rates R_k (nats),
+    ``weighted`` maximises sum_k w_k R_k, ``max-min`` is posed in epigraph form (maximise t subject
+    to R_k >= w_k t, Wu, Zeng and Zhang 2018), ``proportional`` maximises sum_k w_k ln R_k, and
+    minimum rates are constraints R_k >= r_k."""
     try:
         import casadi as ca
     except ImportError:  # pragma: no cover - the extra is pinned in requirements.lock
@@ -46,6 +74,7 @@ def solve_ipopt(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, *, max_iter:
     X = [opti.variable(K, N) for _ in range(3)]
     Pw = opti.variable(K, N)  # power / P_max
     obj = 0
+    avg = []  # each UAV's average rate in nats
     for k in range(K):
         sig = None
         interf = 0
@@ -56,8 +85,14 @@ def solve_ipopt(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, *, max_iter:
                 sig = term
             else:
                 interf = interf + term
-        obj = obj + ca.sum2(ca.log(1 + sig / (1 + interf)))
-    opti.minimize(-obj / (K * N))
+        rate = ca.sum2(ca.log(1 + sig / (1 + interf)))
+        obj = obj + rate
+        avg.append(rate / N)
+    epigraph = None
+    if objective is None or objective.is_plain_sum:
+        opti.minimize(-obj / (K * N))
+    else:
+        epigraph = _pose_objective(ca, opti, objective, avg)
     opti.subject_to(opti.bounded(0, ca.vec(Pw), 1))
     opti.subject_to(opti.bounded(sc.h_min_m / L, ca.vec(X[2]), sc.h_max_m / L))
     seq = [ca.horzcat(start[c][:, None], X[c], start[c][:, None]) for c in range(3)]
@@ -72,6 +107,9 @@ def solve_ipopt(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, *, max_iter:
             opti.subject_to(ca.vec(sep) >= dmin2)
     for c in range(3):
         opti.set_initial(X[c], q0[c, :, 1:N + 1] / L)
+    if epigraph is not None:  # max-min: t starts at its bound, min_k R_k / w_k at the start
+        start_avg = check(sc, q0, p0).rates_bps_hz.mean(axis=1) * np.log(2.0)
+        opti.set_initial(epigraph, float(np.min(start_avg / objective.uav_weights(K))))
     opti.set_initial(Pw, p0[:, 1:N + 1] / sc.p_max_w)
     opti.solver("ipopt", {"print_time": False}, {"max_iter": max_iter, "tol": tol, "print_level": 0, "sb": "yes"})
     try:
@@ -88,3 +126,28 @@ def solve_ipopt(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, *, max_iter:
     report = check(sc, q, p)
     return NLPResult(q, p, report, status, int(stats.get("iter_count", -1)), time.perf_counter() - t0)
 
+
+def solve_tdma(scenario: Scenario, q: np.ndarray, objective: Objective | None = None) -> NLPResult:
+    """Orthogonal TDMA on the trajectory q [3, K, N+2]: in every decision slot exactly one UAV
+    transmits, at P_max, and the schedule maximises ``objective`` (default the sum) of the average
+    rates: the time split is the LP of :func:`tpc.algorithms.share.share_power` over the K
+    single-UAV patterns (a vertex, rounded per slot; for max-min the time split is the LP's). No
+    interference, so the positions matter only through each UAV's own link. Checked result."""
+    from tpc.algorithms.sca import block_objective
+    from tpc.algorithms.share import share_power
+    from tpc.block import Block
+
+    t0 = time.perf_counter()
+    sc, N, K = scenario, scenario.slots, scenario.K
+    obj = objective or Objective()
+    start = sc.uav_start_m.T.copy()
+    block = Block(scenario=sc, M=N, left=start, right=start, objective=obj if not obj.is_plain_sum else
+                  Objective("weighted", weights=(1.0,) * K))
+    rr = np.arange(N) % K  # a round-robin start: one UAV per slot
+    p0 = np.zeros((K, N))
+    p0[rr, np.arange(N)] = sc.p_max_w
+    pn = share_power(block, q[:, :, 1:N + 1], p0, block_objective, patterns=np.eye(K, dtype=bool))
+    p = np.zeros((K, N + 2))
+    p[:, 1:N + 1] = pn
+    report = check(sc, q, p)
+    return NLPResult(q.copy(), p, report, "tdma", 0, time.perf_counter() - t0)

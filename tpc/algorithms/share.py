@@ -57,14 +57,16 @@ def _slot_rates(scenario, q: np.ndarray, powers: np.ndarray) -> np.ndarray:
     return np.log2(1.0 + sig / (1.0 + interf))
 
 
-def share_power(block: Block, q: np.ndarray, p: np.ndarray, value) -> np.ndarray:
+def share_power(block: Block, q: np.ndarray, p: np.ndarray, value, patterns: np.ndarray | None = None) -> np.ndarray:
     """The time-sharing power pass (module docstring) for ``block.objective`` at positions
     q [3, K, M], from powers p [K, M] W. ``value(block, q, p)`` is the exact block objective
     (:func:`tpc.algorithms.sca.block_objective`). Returns powers [K, M] whose value is at least
-    p's (p itself when the rounded pass does not gain)."""
+    p's (p itself when the rounded pass does not gain). ``patterns`` [C, K] bool: the on/off
+    patterns to share (default :func:`candidate_patterns`; the TDMA baseline passes the K
+    single-UAV ones)."""
     sc, obj = block.scenario, block.objective
     K, M = p.shape
-    pats = candidate_patterns(K).astype(float) * sc.p_max_w  # [C, K]
+    pats = (candidate_patterns(K) if patterns is None else np.asarray(patterns, dtype=bool)).astype(float) * sc.p_max_w
     C = pats.shape[0] + 1
     powers = np.concatenate([p.T[:, None, :], np.broadcast_to(pats[None], (M,) + pats.shape)], axis=1)  # [M, C, K]
     r = _slot_rates(sc, q, powers)  # [M, C, K]
