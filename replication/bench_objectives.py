@@ -1,0 +1,283 @@
+"""Issue 24 (objectives) measurements: the default against IPOPT under each objective, written to
+results/bench/objectives.json and rendered into BENCHMARKS.md's "Issue 24: objectives" block.
+
+    python -m replication.bench_objectives [SECTION ...]   # all sections without arguments
+    python -m replication.bench_objectives render          # re-render the block from the JSON
+
+Sections (each keeps the other's numbers already in the JSON):
+- seed_k4: max-min and proportional fairness on seed-k4, end to end, with the default scheme's
+  sum-rate start (``joint``) and with the seed's method's (``pipeline``), against IPOPT in epigraph
+  form from the default's SCA start (``IPOPT_MAX_ITER`` iterations) and the stored IPOPT max-min
+  answer (../shared/anchors/seed-k4-ipopt-maxmin.npz, when present);
+- layouts: 20 random layouts (K in {2, 3, 4, 6, 8}, 4 each, N = LAYOUT_SLOTS, seeds 24001-24020,
+  used nowhere else): max-min, weighted (random weights in [0.5, 2]) and proportional, and the sum
+  with minimum rates at 80% of the layout's max-min value; the default (the objective stage from
+  the ``joint`` sum-rate answer) against IPOPT from the default's SCA start under the same objective.
+
+Every trajectory is checked by the exact checker and every objective evaluated from its rates
+(:func:`tpc.checker.evaluate_objective`); an IPOPT point that fails the checker loses.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+import traceback
+from datetime import date
+
+import numpy as np
+
+from replication.common import REPO, seed_scenario
+from tpc.results import jsonable
+
+OUT = REPO / "results" / "bench"
+JSON = OUT / "objectives.json"
+ANCHOR = REPO.parent / "shared" / "anchors" / "seed-k4-ipopt-maxmin.npz"
+BEGIN = "<!-- issue-24 objectives: begin -->"
+END = "<!-- issue-24 objectives: end -->"
+LAYOUT_KS = (2, 3, 4, 6, 8)
+LAYOUTS = tuple((K, 24001 + 4 * i + j) for i, K in enumerate(LAYOUT_KS) for j in range(4))
+LAYOUT_SLOTS = 81
+IPOPT_MAX_ITER = 3000
+MIN_RATE_SHARE = 0.8
+#: The issue's targets.
+SEED_K4_WALL_S = 10.0
+WINS_NEEDED = 19
+TIME_SHARE = 0.2
+REL_TIE = 1e-6
+
+
+def _timed(fn, *args, **kwargs):
+    t0 = time.perf_counter()
+    out = fn(*args, **kwargs)
+    return out, time.perf_counter() - t0
+
+
+def _error(exc: BaseException) -> dict:
+    traceback.print_exc()
+    return {"error": f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"[:300]}
+
+
+def _row(report, objective, wall_s: float, **extra) -> dict:
+    from tpc.checker import evaluate_objective
+
+    ev = evaluate_objective(report, objective)
+    return {"ok": bool(report.ok), "value": float(ev.value) if report.ok else None,
+            "rates": [float(v) for v in ev.average_rates_bps_hz], "min_rate": float(ev.average_rates_bps_hz.min()),
+            "sbar": float(report.average_sum_rate_bps_hz), "rates_met": bool(ev.rates_met), "wall_s": wall_s, **extra}
+
+
+def _objectives(K: int, seed: int) -> list:
+    from tpc.objective import Objective
+
+    w = tuple(float(v) for v in np.random.default_rng(seed + 100_000).uniform(0.5, 2.0, K))
+    return [Objective("max-min"), Objective("weighted", weights=w), Objective("proportional")]
+
+
+def seed_k4() -> dict:
+    from tpc.baselines import solve_ipopt
+    from tpc.checker import check, evaluate_objective
+    from tpc.objective import Objective
+    from tpc.pipeline import solve
+
+    sc = seed_scenario()
+    out: dict = {}
+    for kind in ("max-min", "proportional"):
+        obj = Objective(kind)
+        rows = {}
+        for scheme in ("joint", "pipeline"):
+            try:
+                sol, t = _timed(solve, sc, scheme=scheme, objective=obj)
+                rows[scheme] = _row(sol.check, obj, t, stage_s=sol.stages["objective"].wall_time_s)
+                if scheme == "joint":
+                    start = (sol.start_q, sol.start_p)
+            except Exception as exc:  # noqa: BLE001 - recorded
+                rows[scheme] = _error(exc)
+        try:
+            r, t = _timed(solve_ipopt, sc, *start, objective=obj, max_iter=IPOPT_MAX_ITER)
+            rows["ipopt"] = _row(r.check, obj, t, status=r.status, iterations=r.iterations)
+        except Exception as exc:  # noqa: BLE001
+            rows["ipopt"] = _error(exc)
+        if kind == "max-min" and ANCHOR.is_file():
+            with np.load(ANCHOR) as z:
+                rows["ipopt_anchor"] = _row(check(sc, z["q"], z["p"]), obj, float("nan"))
+        out[kind] = rows
+        print(f"  seed-k4 {kind}: " + "; ".join(f"{m} {v.get('value', v.get('error'))}" for m, v in rows.items()),
+              flush=True)
+    return out
+
+
+def layouts() -> list[dict]:
+    from replication.bench import random_scenario
+    from tpc.baselines import solve_ipopt
+    from tpc.objective import Objective
+    from tpc.objective_stage import solve_objective
+    from tpc.observe import Observer
+    from tpc.pipeline import solve
+    from tpc.settings import Settings
+
+    rows = []
+    for K, seed in LAYOUTS:
+        sc = random_scenario(K, LAYOUT_SLOTS, seed)
+        row: dict = {"K": K, "seed": seed, "slots": LAYOUT_SLOTS, "runs": []}
+        try:
+            start, t_start = _timed(solve, sc)
+        except Exception as exc:  # noqa: BLE001
+            row["error"] = _error(exc)["error"]
+            rows.append(row)
+            continue
+        row["start_wall_s"] = t_start
+        objs = _objectives(K, seed)
+        mm_value = None
+        for obj in objs + ["min-rates"]:
+            if obj == "min-rates":
+                if mm_value is None:
+                    continue
+                obj = Objective("sum", min_rates_bps_hz=(MIN_RATE_SHARE * mm_value,) * K)
+            run = {"objective": obj.name, "weights": obj.weights}
+            try:
+                sol, t = _timed(solve_objective, sc, Settings(), Observer(), obj, start)
+                run["default"] = _row(sol.check, obj, t_start + t, stage_s=t)
+                if obj.kind == "max-min":
+                    mm_value = run["default"]["value"]
+            except Exception as exc:  # noqa: BLE001
+                run["default"] = _error(exc)
+            try:
+                r, t = _timed(solve_ipopt, sc, start.start_q, start.start_p, objective=obj, max_iter=IPOPT_MAX_ITER)
+                run["ipopt"] = _row(r.check, obj, t, status=r.status, iterations=r.iterations)
+            except Exception as exc:  # noqa: BLE001
+                run["ipopt"] = _error(exc)
+            row["runs"].append(run)
+            print(f"  K={K} seed={seed} {run['objective']}: default {run['default'].get('value')} "
+                  f"({run['default'].get('wall_s', 0):.1f} s), ipopt {run['ipopt'].get('value')} "
+                  f"({run['ipopt'].get('wall_s', 0):.1f} s, {run['ipopt'].get('status')})", flush=True)
+        rows.append(row)
+    return rows
+
+
+SECTIONS = {"seed_k4": seed_k4, "layouts": layouts}
+
+
+# --- rendering: every verdict from the stored numbers ------------------------------------------
+
+
+def _ge(a, b) -> bool:
+    """a >= b up to a relative tie; a missing (failed) value loses, a failed b wins for a."""
+    if a is None:
+        return False
+    if b is None:
+        return True
+    return a >= b - REL_TIE * max(abs(a), abs(b), 1e-12)
+
+
+def _f(v, spec=".4f") -> str:
+    return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
+
+
+def render_block(data: dict) -> list[str]:
+    lines = [BEGIN, "## Issue 24: objectives (max-min, weighted, proportional, minimum rates)", "",
+             f"Measured {data.get('date', '?')} on 2 shared cores by `python -m replication.bench_objectives` "
+             f"(results/bench/objectives.json); load average {data.get('load', '?')}. Values are exact "
+             "(the checker's rates); IPOPT (CasADi) starts from the default's SCA start, "
+             f"at most {IPOPT_MAX_ITER} iterations.", ""]
+    s = data.get("seed_k4")
+    if s:
+        lines += ["### seed-k4", "",
+                  "| objective | method | value | smallest average rate | S-bar | wall (s) |", "|---|---|---|---|---|---|"]
+        for kind, rows in s.items():
+            for m, r in rows.items():
+                label = {"joint": "default (joint start)", "pipeline": "default, --scheme pipeline",
+                         "ipopt": "IPOPT, epigraph form" if kind == "max-min" else "IPOPT",
+                         "ipopt_anchor": "IPOPT, stored answer (7000 iterations, ~8 min)"}[m]
+                if "error" in r:
+                    lines.append(f"| {kind} | {label} | failed: {r['error']} | | | |")
+                    continue
+                lines.append(f"| {kind} | {label} | {_f(r['value'])} | {_f(r['min_rate'])} | {_f(r['sbar'])} | "
+                             f"{_f(r['wall_s'], '.1f')} |")
+        mm = s.get("max-min", {})
+        best_ipopt = max((mm[m]["value"] for m in ("ipopt", "ipopt_anchor") if m in mm and mm[m].get("value") is not None),
+                         default=None)
+        for m in ("joint", "pipeline"):
+            r = mm.get(m, {})
+            if "value" in r:
+                lines.append("")
+                lines.append(f"Target (max-min, {m} start): every UAV served "
+                             f"{'met' if r['min_rate'] > 0 else 'NOT met'}; min_k R_bar_k >= IPOPT's best "
+                             f"{'met' if _ge(r['value'], best_ipopt) else 'NOT met'} ({_f(r['value'])} against "
+                             f"{_f(best_ipopt)}); end to end <= {SEED_K4_WALL_S:g} s "
+                             f"{'met' if r['wall_s'] <= SEED_K4_WALL_S else 'NOT met'} ({r['wall_s']:.1f} s); "
+                             f"sum-rate cost: S-bar {r['sbar']:.4f}.")
+        lines.append("")
+    L = data.get("layouts")
+    if L:
+        lines += [f"### {len(L)} random layouts (K in {{2, 3, 4, 6, 8}}, N = {LAYOUT_SLOTS}, seeds 24001-24020)", "",
+                  "| objective | default >= IPOPT | default wall / IPOPT wall | IPOPT failed the checker | "
+                  "minimum rates met (default / IPOPT) |", "|---|---|---|---|---|"]
+        names = list(dict.fromkeys(run["objective"] for row in L for run in row["runs"]))
+        for name in names:
+            runs = [run for row in L for run in row["runs"] if run["objective"] == name]
+            wins = sum(_ge(r["default"].get("value"), r["ipopt"].get("value")) for r in runs)
+            if name.endswith("+min-rate"):
+                wins = sum(_ge(r["default"].get("sbar") if r["default"].get("rates_met") else None,
+                               r["ipopt"].get("sbar") if r["ipopt"].get("rates_met") and r["ipopt"].get("ok") else None)
+                           for r in runs)
+            wd = sum(r["default"].get("wall_s", 0.0) for r in runs)
+            wi = sum(r["ipopt"].get("wall_s", 0.0) for r in runs)
+            bad = sum(not r["ipopt"].get("ok", False) for r in runs)
+            met = (f"{sum(bool(r['default'].get('rates_met')) for r in runs)}/{len(runs)} / "
+                   f"{sum(bool(r['ipopt'].get('rates_met')) and bool(r['ipopt'].get('ok')) for r in runs)}/{len(runs)}"
+                   if name.endswith("+min-rate") else "-")
+            lines.append(f"| {name} | {wins}/{len(runs)} | {wd:.0f} s / {wi:.0f} s = {wd / max(wi, 1e-9):.2f} | "
+                         f"{bad} | {met} |")
+        lines += ["", f"Targets: default >= IPOPT on >= {WINS_NEEDED}/20 per objective (for the minimum rates: the "
+                  "sum rate, each constraint met), at <= 1/5 of IPOPT's total time. The default's wall includes "
+                  "the joint sum-rate solve it starts from (run once per layout, counted in every objective's "
+                  "row). Per layout: results/bench/objectives.json.", ""]
+    lines.append(END)
+    return lines
+
+
+def strip(doc: str) -> str:
+    if BEGIN in doc and END in doc:
+        a, b = doc.index(BEGIN), doc.index(END) + len(END)
+        return (doc[:a].rstrip("\n") + "\n" + doc[b:].lstrip("\n")).rstrip("\n") + "\n"
+    return doc
+
+
+def carried_block(previous: str | None) -> list[str]:
+    """The block as it stands in ``previous`` (BENCHMARKS.md), for the other renderers to keep."""
+    if not previous or BEGIN not in previous or END not in previous:
+        return []
+    a, b = previous.index(BEGIN), previous.index(END) + len(END)
+    return [""] + previous[a:b].split("\n")
+
+
+def write_document(data: dict) -> None:
+    doc = REPO / "BENCHMARKS.md"
+    text = strip(doc.read_text()) if doc.is_file() else ""
+    doc.write_text(text.rstrip("\n") + "\n\n" + "\n".join(render_block(data)) + "\n")
+
+
+def main() -> None:
+    OUT.mkdir(parents=True, exist_ok=True)
+    only = sys.argv[1:]
+    data = json.loads(JSON.read_text()) if JSON.is_file() else {}
+    if only != ["render"]:
+        unknown = [n for n in only if n not in SECTIONS]
+        if unknown:
+            sys.exit(f"bench_objectives: unknown section(s) {', '.join(unknown)}; known: render, {', '.join(SECTIONS)}")
+        for name, fn in SECTIONS.items():
+            if not only or name in only:
+                print(f"bench_objectives: {name}", flush=True)
+                data[name] = fn()
+        data["date"] = date.today().isoformat()
+        data["load"] = [round(v, 2) for v in os.getloadavg()]
+        JSON.write_text(json.dumps(jsonable(data), indent=2) + "\n")
+    write_document(data)
+    print("bench_objectives: wrote results/bench/objectives.json and BENCHMARKS.md")
+
+
+if __name__ == "__main__":
+    main()
