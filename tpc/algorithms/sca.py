@@ -197,7 +197,9 @@ def rate_sca(
     q, p = q0.copy(), p0.copy()
     f = block_objective(block, q, p)
     hist = [_record(0, None, True, true_obj=f, min_sep=min_sep(q))]
-    observer.stage_started(stage, {"free_slots": block.M, "slot_weight": float(np.sum(block.w()))})
+    plain = block.objective is None or block.objective.is_plain_sum  # an objective's value is not per slot
+    observer.stage_started(stage, {"free_slots": block.M, "slot_weight": float(np.sum(block.w()))} if plain
+                           else {"free_slots": block.M, "objective": block.objective.name})
     observer.iteration(stage, hist[0], block.with_anchors(q), p)
     outcome, reason = Outcome.MAX_ITER, f"reached {max_iter} iterations"
     prev: tuple[np.ndarray, np.ndarray] | None = None
@@ -213,7 +215,6 @@ def rate_sca(
                 beta = min(2.0 * beta, EXTRAPOLATION_MAX)
             else:
                 beta = 1.0
-        plain = block.objective is None or block.objective.is_plain_sum  # the polish climbs the sum rate
         if power_pass and not fix_power:
             p_exp = block_power_pass(block, q_exp, p_exp)
         elif (polish and plain and settings.power_polish_steps and not fix_power
