@@ -376,3 +376,39 @@ def test_bench_block_renders_its_verdicts_and_is_carried():
     doc = "# Benchmarks\n\nother text\n\n" + text + "\n\ntail\n"
     assert bo.strip(doc).count("other text") == 1 and bo.BEGIN not in bo.strip(doc)
     assert bo.carried_block(doc)[1] == bo.BEGIN
+
+
+def test_full_horizon_baseline_under_max_min():
+    """The full-horizon SCA baseline under max-min from a feasible start: checked, its exact
+    max-min value >= the start's, and the Solution carries the objective."""
+    from tests.helpers import hover_at_start
+    from tpc.pipeline import solve_full_horizon
+
+    sc = _line3(N=11)
+    q, p = hover_at_start(sc, 0.5 * sc.p_max_w)
+    obj = Objective("max-min")
+    sol = solve_full_horizon(sc, q, p, Settings(), power_pass=True, objective=obj)
+    assert sol.check.ok and sol.objective == obj
+    assert sol.objective_report.value >= evaluate_objective(check(sc, q, p), obj).value
+
+
+@pytest.mark.parametrize("kind", ["weighted", "max-min", "proportional"])
+def test_step_known_optimum_one_uav(kind):
+    """A known optimum (cvxpy's SolverTestHelper style): one UAV, positions fixed, M slots at the
+    same place: the surrogate's own term ln(1 + g (2 a_bar a - a_bar^2)) (g = gamma_0 P_max / d) is
+    largest at a = 1 in every slot, so the step's value is R = log2(1 + g (2 a_bar - a_bar^2)) for
+    weighted (weight 2: 2 R) and max-min (R), and ln R for proportional."""
+    sc = tiny(K=1, N=4)
+    M = sc.N
+    q0 = np.repeat(sc.uav_start_m.T[:, :, None], M, axis=2)
+    a_bar = 0.6
+    p0 = np.full((1, M), a_bar ** 2 * sc.p_max_w)
+    obj = {"weighted": Objective("weighted", weights=(2.0,)), "max-min": Objective("max-min"),
+           "proportional": Objective("proportional")}[kind]
+    g = sc.gamma0_per_w * sc.p_max_w / float(np.sum((sc.uav_start_m[0] - sc.bs_m[0]) ** 2))
+    r = np.log2(1.0 + g * (2 * a_bar - a_bar ** 2))
+    step = solve_rate_step(_block(sc, obj, M=M), q0, p0, Settings(solver_tol=1e-11, solver_max_iter=500),
+                           fix_trajectory=True)
+    want = {"weighted": 2 * r, "max-min": r, "proportional": np.log(r)}[kind]
+    assert step.objective == pytest.approx(want, rel=1e-7)
+    np.testing.assert_allclose(step.p, sc.p_max_w, rtol=1e-6)

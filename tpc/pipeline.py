@@ -216,7 +216,8 @@ def _solve_scheme(scenario: Scenario, settings: Settings, observer: Observer, sc
 
 
 def solve_full_horizon(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, settings: Settings | None = None,
-                       observer: Observer | None = None, *, power_pass: bool = False) -> Solution:
+                       observer: Observer | None = None, *, power_pass: bool = False,
+                       objective: Objective | None = None) -> Solution:
     """The seed's "benchmark strategy": SCA over all N slots at once, without the fly-hover-fly
     reduction. The result is checked.
 
@@ -231,7 +232,11 @@ def solve_full_horizon(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, setti
     observer : Observer, optional
     power_pass : bool
         Precede every step by the per-slot power allocation (off by default: the replication
-        measures the seed's benchmark as the seed describes it).
+        measures the seed's benchmark as the seed describes it); under another ``objective`` the
+        time-sharing pass (model §10).
+    objective : Objective, optional
+        The baseline under another objective (model §10): the SCA of the objective's cone form over
+        all N slots; the start should meet its minimum rates. Default the seed's sum.
 
     Returns
     -------
@@ -251,7 +256,8 @@ def solve_full_horizon(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, setti
     require_feasible(start_check, "full-horizon start")
     t0 = time.perf_counter()
     start = scenario.uav_start_m.T.copy()
-    block = Block(scenario=scenario, M=N, left=start, right=start)
+    plain = objective is None or objective.is_plain_sum
+    block = Block(scenario=scenario, M=N, left=start, right=start, objective=None if plain else objective)
     res = rate_sca(block, q0[:, :, 1:N + 1], p0[:, 1:N + 1], settings, stage="full-horizon",
                    tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=observer, polish=True,
                    power_pass=power_pass)
@@ -265,7 +271,8 @@ def solve_full_horizon(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, setti
                         ReasonInfo(res.reason))
     sbar0 = start_check.average_sum_rate_bps_hz
     return Solution(scenario, settings, "full-horizon", q, p, report, {"full_horizon_sca": stage},
-                    initial_average_sum_rate_bps_hz=sbar0, sca_start_average_sum_rate_bps_hz=sbar0)
+                    initial_average_sum_rate_bps_hz=sbar0, sca_start_average_sum_rate_bps_hz=sbar0,
+                    **({} if plain else {"objective": objective}))
 
 __all__ = ["solve", "solve_full_horizon", "stay_at_start", "SCHEMES", "DEFAULT_SCHEME", "SEED_EXACT",
            "Solution", "StageReport", "HoverPoints"]
