@@ -285,7 +285,8 @@ def _locations(scenario: Scenario, q: np.ndarray, p_w: np.ndarray, gap0: np.ndar
 
 #: File name of the arrays in a result folder (:func:`tpc.results.write_result`).
 RESULT_NPZ = "result.npz"
-_ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")  # a zip with members; an empty zip
+#: The first bytes of a zip archive (an .npz): one with members; an empty one.
+ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")
 _NPY_MAGIC = b"\x93NUMPY"
 
 
@@ -353,7 +354,7 @@ def read_result_arrays(path: str | Path, keys: tuple[str, ...] = ("q", "p"),
     if head.startswith(_NPY_MAGIC):
         raise InputError(f"result file '{path}': is a single .npy array, not an .npz archive "
                          "with arrays 'q' and 'p'")
-    if not head.startswith(_ZIP_MAGIC):
+    if not head.startswith(ZIP_MAGIC):
         raise InputError(f"result file '{path}': is not an .npz archive (no zip signature"
                          f"{'; it is empty' if not head else ''}); expected arrays 'q' and 'p' as written by tpc solve")
     limit = result_file_limit_bytes(scenario)
@@ -424,44 +425,78 @@ def check_file(scenario: Scenario, path: str | Path, *, tol: float = 1e-6) -> Ch
     """Load ``q`` and ``p`` from a ``result.npz`` or a result folder (bounded, no pickles:
     :func:`read_result_arrays`) and :func:`check` them. When the file records the scenario it was
     computed for and that is not ``scenario``, the report carries a warning naming the fields
-    that differ."""
-    try:
-        arrays = read_result_arrays(path, ("q", "p", "scenario_json"), scenario=scenario)
-    except InputError as exc:
-        if "scenario_json" not in str(exc):
-            raise
-        arrays = read_result_arrays(path, scenario=scenario)  # a damaged record: no warning, never a false verdict
+    that differ (:func:`scenario_mismatch`)."""
+    arrays = read_result_with_record(path, scenario)
     try:
         report = check(scenario, arrays["q"], arrays["p"], tol=tol)
     except InputError as exc:
         raise InputError(f"result file '{result_npz_path(path)}': {exc}") from None
-    notes = _scenario_mismatch(scenario, arrays.get("scenario_json"))
+    notes = scenario_mismatch(scenario, arrays.get("scenario_json"))
     return dataclasses.replace(report, warnings=tuple(notes)) if notes else report
 
 
-def _scenario_mismatch(scenario: Scenario, recorded: np.ndarray | None) -> list[str]:
-    """[a warning] if the result's recorded scenario differs from ``scenario``, else []."""
+def read_result_with_record(path: str | Path, scenario: Scenario) -> dict[str, np.ndarray]:
+    """``q``, ``p`` and, when the file has a readable one, ``scenario_json`` (the scenario the
+    result was computed for) of a result file (:func:`read_result_arrays`, shapes of
+    ``scenario``). A damaged record is left out (no warning then, never a false verdict); a
+    damaged ``q`` or ``p`` is an InputError."""
+    try:
+        return read_result_arrays(path, ("q", "p", "scenario_json"), scenario=scenario)
+    except InputError as exc:
+        if "scenario_json" not in str(exc):
+            raise
+        return read_result_arrays(path, scenario=scenario)
+
+
+def scenario_mismatch(scenario: Scenario, recorded: np.ndarray | None) -> list[str]:
+    """[a warning] if the result's recorded scenario (its ``scenario_json`` array) differs from
+    ``scenario`` or cannot be read, else [] (also when there is no record): what ``tpc check``,
+    ``tpc export`` and ``tpc plot`` print."""
     if recorded is None:
         return []
+    theirs = _recorded_scenario(recorded)
+    if isinstance(theirs, str):
+        return [theirs]
+    differ = recorded_scenario_differs(scenario, recorded)
+    return [] if differ is None else [differ]
+
+
+def _recorded_scenario(recorded: np.ndarray) -> dict | str:
+    """The recorded scenario as a dict, or a warning saying why it cannot be read."""
+    from tpc.storage import parse_json
+
+    text = str(recorded.ravel()[0]) if recorded.size else ""
+    try:
+        theirs = parse_json(text)
+    except ValueError as exc:
+        why = "is nested too deeply" if "nested too deeply" in str(exc) else "is not valid JSON"
+        return f"the result's scenario record {why}; cannot tell which scenario it was made for"
+    if not isinstance(theirs, dict):
+        return "the result's scenario record is not a table; cannot tell which scenario it was made for"
+    return theirs
+
+
+def recorded_scenario_differs(scenario: Scenario, recorded: np.ndarray | None) -> str | None:
+    """One line naming the fields in which ``scenario`` differs from the readable recorded
+    scenario ``recorded`` (a result's ``scenario_json``); None when they agree or there is no
+    readable record."""
+    theirs = None if recorded is None else _recorded_scenario(recorded)
+    if not isinstance(theirs, dict):
+        return None
     import hashlib
     import json
 
     from tpc.results import scenario_fingerprint, scenario_json
 
-    text = str(recorded.ravel()[0]) if recorded.size else ""
-    try:
-        theirs = json.loads(text)
-    except ValueError:
-        return ["the result's scenario record is not valid JSON; cannot tell which scenario it was made for"]
-    if not isinstance(theirs, dict):
-        return ["the result's scenario record is not a table; cannot tell which scenario it was made for"]
     ours = json.loads(scenario_json(scenario))
     differ = sorted(k for k in set(ours) | set(theirs) if ours.get(k) != theirs.get(k))
     if not differ:
-        return []
+        return None
+    text = str(recorded.ravel()[0])
     fp = hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
-    return [f"the result was computed for another scenario (fingerprint {fp}, this one "
-            f"{scenario_fingerprint(scenario)}): {', '.join(differ[:6])}{' ...' if len(differ) > 6 else ''} differ"]
+    return (f"the result was computed for another scenario (fingerprint {fp}, this one "
+            f"{scenario_fingerprint(scenario)}): {', '.join(str(k) for k in differ[:6])}"
+            f"{' ...' if len(differ) > 6 else ''} differ")
 
 
 def _one_line(exc: BaseException) -> str:

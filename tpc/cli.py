@@ -219,14 +219,19 @@ def _solve_into(args, scenario, settings, claim) -> int:
     return exits.code_of_outcome(outcome.outcome)
 
 
+def _warn(command: str, warnings) -> None:
+    """The warnings of a read result (tpc.checker.scenario_mismatch), one stderr line each."""
+    for warning in warnings:
+        print(f"tpc {command}: warning: {exits.safe_text(warning)}", file=sys.stderr)
+
+
 def _cmd_check(args) -> int:
     from tpc.checker import check_file
     from tpc.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     report = check_file(scenario, args.result, tol=args.tol)
-    for warning in report.warnings:
-        print(f"tpc check: warning: {exits.safe_text(warning)}", file=sys.stderr)
+    _warn("check", report.warnings)
     print(report.format_table())
     if report.ok:
         print(f"feasible: every constraint within {args.tol:g} (relative)")
@@ -236,45 +241,55 @@ def _cmd_check(args) -> int:
     return 1
 
 
+def _reading(result) -> tuple[Path, ...]:
+    """The files a command reads of a result: its npz and the summary.json beside it."""
+    from tpc.results import SUMMARY_JSON
+
+    return (result.npz, result.npz.parent / SUMMARY_JSON)
+
+
 def _cmd_export(args) -> int:
-    from tpc.export import to_text, trajectory_table, write_table
+    from tpc.export import table_bytes, trajectory_table
+    from tpc.outputs import OutputFile, write_stdout
     from tpc.results import load_result
     from tpc.scenario import load_scenario
 
+    if args.out is None and args.format == "parquet":
+        raise InputError("export --format parquet: Parquet is binary; pass --out FILE.parquet")
     scenario = None if args.scenario is None else load_scenario(args.scenario)
     result = load_result(args.result, scenario)
+    out = None if args.out is None else OutputFile(args.out, reading=_reading(result))
+    _warn("export", result.warnings)
     df = trajectory_table(result.scenario, result.q, result.p)
-    if args.out is None:
-        if args.format == "parquet":
-            raise InputError("export --format parquet: Parquet is binary; pass --out FILE.parquet")
-        sys.stdout.write(to_text(df, args.format))
+    data = table_bytes(df, args.format)
+    if out is None:
+        write_stdout(data)
         return 0
-    write_table(df, args.out, args.format)
-    print(f"wrote {args.out}: {len(df)} rows (K = {result.scenario.K} UAVs x {result.scenario.N + 2} slots), "
-          f"{args.format}", file=sys.stderr)
+    written = out.write(data)
+    print(exits.safe_text(f"wrote {written}: {len(df)} rows (K = {result.scenario.K} UAVs x "
+                          f"{result.scenario.N + 2} slots), {args.format}"), file=sys.stderr)
     return 0
 
 
 def _cmd_plot(args) -> int:
-    from tpc.plots import result_figure
+    from tpc.checker import check
+    from tpc.outputs import OutputFile
+    from tpc.plots import image_format, result_figure
     from tpc.results import load_result
     from tpc.scenario import load_scenario
 
+    image_format(args.out)  # before anything is read or drawn
     result = load_result(args.result, load_scenario(args.scenario))
+    OutputFile(args.out, reading=_reading(result))  # checked before drawing; written by result_figure
+    _warn("plot", result.warnings)
     summary = result.summary or {}
     sc = result.scenario
     m = summary.get("m") if summary.get("scheme") in ("pipeline", "seed") else None
-    from tpc.checker import check
-
     sbar = check(sc, result.q, result.p).average_sum_rate_bps_hz
     title = args.title or f"{sc.name}: K = {sc.K}, N = {sc.N}, S-bar {sbar:.4f} bit/s/Hz"
-    if args.out.is_dir():
-        raise InputError(f"output file '{args.out}': is a folder")
-    try:
-        result_figure(sc, result.q, result.p, title, args.out, m=m if isinstance(m, int) else None)
-    except ValueError as exc:  # e.g. an image format matplotlib does not know
-        raise InputError(f"output file '{args.out}': {str(exc).splitlines()[0]}") from None
-    print(f"wrote {args.out}", file=sys.stderr)
+    written = result_figure(sc, result.q, result.p, title, args.out, m=m if isinstance(m, int) else None,
+                            reading=_reading(result))
+    print(exits.safe_text(f"wrote {written}"), file=sys.stderr)
     return 0
 
 

@@ -23,10 +23,15 @@ Columns (:data:`COLUMNS`), SI units in the names:
     the S-bar that ``tpc solve`` prints.
 
 CSV and JSON carry every float at full precision (they read back to the same numbers).
+
+``--out FILE`` is written by :class:`tpc.outputs.OutputFile` (a new or regular file atomically, a
+FIFO or character device streamed into, never replaced; never inside a result folder); standard
+output by :func:`tpc.outputs.write_stdout` (every byte, or an error).
 """
 
 from __future__ import annotations
 
+import io
 import json
 import math
 from pathlib import Path
@@ -36,7 +41,6 @@ import numpy as np
 from tpc import model
 from tpc.errors import InputError
 from tpc.scenario import Scenario
-from tpc.storage import write_atomic
 
 #: Output formats of :func:`write_table`.
 FORMATS = ("csv", "parquet", "json")
@@ -69,23 +73,26 @@ def trajectory_table(scenario: Scenario, q: np.ndarray, p: np.ndarray):
     }, columns=list(COLUMNS))
 
 
-def write_table(df, path: str | Path, fmt: str) -> Path:
-    """Write ``df`` as ``fmt`` (one of :data:`FORMATS`) to ``path``, atomically
-    (:func:`tpc.storage.write_atomic`)."""
+def write_table(df, path: str | Path, fmt: str, *, reading: tuple[Path, ...] = ()) -> Path:
+    """Write ``df`` as ``fmt`` (one of :data:`FORMATS`) to ``path``
+    (:class:`tpc.outputs.OutputFile`: atomically, or streamed into a FIFO or device; never into
+    a result folder or over a file in ``reading``); returns ``path``."""
+    from tpc.outputs import OutputFile
+
     if fmt not in FORMATS:
         raise InputError(f"export format '{fmt}': must be one of {', '.join(FORMATS)}")
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(f"output file '{path}': is a folder")
-    path.parent.mkdir(parents=True, exist_ok=True)
+    out = OutputFile(path, reading=reading)
+    return out.write(table_bytes(df, fmt))
 
-    def fill(tmp: Path) -> None:
-        if fmt == "parquet":
-            df.to_parquet(tmp, index=False)
-        else:
-            tmp.write_text(to_text(df, fmt), encoding="utf-8")
 
-    return write_atomic(path, fill)
+def table_bytes(df, fmt: str) -> bytes:
+    """The content of ``df`` as ``fmt`` (one of :data:`FORMATS`): a Parquet file, or
+    :func:`to_text` as UTF-8."""
+    if fmt == "parquet":
+        buf = io.BytesIO()
+        df.to_parquet(buf, index=False)
+        return buf.getvalue()
+    return to_text(df, fmt).encode("utf-8")
 
 
 def to_text(df, fmt: str) -> str:

@@ -31,13 +31,15 @@ import json
 import os
 import re
 import shutil
+import stat
+import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Callable
 
 from tpc.errors import OutputError, OutputExistsError
-from tpc.storage import fsync_dir, fsync_file, replace
+from tpc.storage import fsync_dir, fsync_file, read_json, replace, write_all, write_atomic, write_file
 
 #: The files a tpc result folder holds (tpc.results.write_result; meta.json: the replication cache
 #: key, replication/common.py); a folder with anything else is never deleted.
@@ -53,7 +55,14 @@ def _oserror(what: str, path: Path, exc: OSError) -> OutputError:
 
 
 def is_tpc_result(path: Path) -> tuple[bool, str]:
-    """(True, "") if ``path`` is a folder tpc wrote, else (False, why not)."""
+    """(True, "") if ``path`` is a folder tpc wrote, else (False, why not).
+
+    It is one when it holds nothing but :data:`RESULT_FILES`, each a regular file (not a folder,
+    link or device of that name) with tpc's content: ``summary.json`` (required) a JSON object
+    with an integer ``schema_version``, ``meta.json`` a JSON object (both read bounded,
+    :func:`tpc.storage.read_json`), ``result.npz`` a zip archive."""
+    from tpc.checker import RESULT_NPZ, ZIP_MAGIC
+
     if path.is_symlink():
         return False, "is a symbolic link"
     if not path.is_dir():
@@ -62,20 +71,37 @@ def is_tpc_result(path: Path) -> tuple[bool, str]:
         names = sorted(p.name for p in path.iterdir())
     except OSError as exc:
         return False, f"cannot be listed ({exc.strerror or exc})"
-    summary = path / "summary.json"
     if "summary.json" not in names:
         return False, "has no summary.json"
-    try:
-        if summary.stat().st_size > 64 * 2**20:
-            return False, "has a summary.json too large to be tpc's"
-        data = json.loads(summary.read_text(encoding="utf-8"))
-    except (OSError, ValueError, UnicodeDecodeError):
-        return False, "has a summary.json that is not tpc's (not JSON)"
-    if not isinstance(data, dict) or not isinstance(data.get("schema_version"), int):
-        return False, "has a summary.json without a schema_version"
     foreign = [n for n in names if n not in RESULT_FILES]
     if foreign:
         return False, f"holds files tpc did not write ({', '.join(foreign[:3])}{', ...' if len(foreign) > 3 else ''})"
+    for name in names:
+        try:
+            regular = stat.S_ISREG(os.lstat(path / name).st_mode)
+        except OSError as exc:
+            return False, f"has a {name} that cannot be read ({exc.strerror or exc})"
+        if not regular:
+            return False, f"has a {name} that is not a regular file (a folder, link or device)"
+    for name in ("summary.json", "meta.json"):
+        if name not in names:
+            continue
+        try:
+            data = read_json(path / name)
+        except (OSError, ValueError) as exc:
+            return False, f"has a {name} that is not tpc's ({str(exc).splitlines()[0] if str(exc) else 'not JSON'})"
+        if not isinstance(data, dict):
+            return False, f"has a {name} that is not tpc's (not a JSON object)"
+        if name == "summary.json" and not isinstance(data.get("schema_version"), int):
+            return False, "has a summary.json without a schema_version"
+    if RESULT_NPZ in names:
+        try:
+            with open(path / RESULT_NPZ, "rb") as fh:
+                head = fh.read(4)
+        except OSError as exc:
+            return False, f"has a {RESULT_NPZ} that cannot be read ({exc.strerror or exc})"
+        if not head.startswith(ZIP_MAGIC):
+            return False, f"has a {RESULT_NPZ} that is not an npz archive"
     return True, ""
 
 
@@ -284,7 +310,7 @@ class OutputClaim:
                 trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-{os.getpid()}-", dir=out.parent))
                 replace(out, trash / "old")
                 replace(tmp, out)
-                shutil.rmtree(trash, ignore_errors=True)
+                _remove_replaced(trash)
             else:
                 replace(tmp, out)
         except OSError as exc:
@@ -313,20 +339,159 @@ class OutputClaim:
         self.release()
 
 
+def _remove_replaced(trash: Path) -> None:
+    """Delete the replaced result ``trash/old``: only its regular files named in
+    :data:`RESULT_FILES`; anything else (put there after it was checked) stays, with the folder."""
+    old = trash / "old"
+    try:
+        for entry in old.iterdir():
+            if entry.name in RESULT_FILES and stat.S_ISREG(os.lstat(entry).st_mode):
+                entry.unlink()
+        old.rmdir()
+        trash.rmdir()
+    except OSError:
+        pass
+
+
+def _only_regular_result_files(folder: Path) -> bool:
+    """Every entry of ``folder`` is a regular file named in :data:`RESULT_FILES`."""
+    return all(entry.name in RESULT_FILES and stat.S_ISREG(os.lstat(entry).st_mode) for entry in folder.iterdir())
+
+
 def _only_tpc_files(folder: Path) -> bool:
-    """A temporary folder holds only result files, or an 'old' subfolder that is a tpc result."""
+    """A temporary folder holds only result files (regular files named in
+    :data:`RESULT_FILES`), or an 'old' subfolder holding only those."""
     try:
         for entry in folder.iterdir():
-            if entry.is_symlink():
-                return False
-            if entry.is_dir():
-                if entry.name != "old" or not all(p.name in RESULT_FILES for p in entry.iterdir()):
+            mode = os.lstat(entry).st_mode
+            if stat.S_ISDIR(mode):
+                if entry.name != "old" or not _only_regular_result_files(entry):
                     return False
-            elif entry.name not in RESULT_FILES:
+            elif entry.name not in RESULT_FILES or not stat.S_ISREG(mode):
                 return False
     except OSError:
         return False
     return True
 
 
-__all__ = ["OutputClaim", "OutputError", "is_tpc_result", "RESULT_FILES", "RRD_MAGIC"]
+# ---- files a user names: tpc export --out, tpc plot --out -----------------------------------------
+
+class OutputFile:
+    """One file a user named with ``--out`` (``tpc export``, ``tpc plot``), checked before
+    anything is computed and written by :meth:`write`. What the path is decides what happens:
+
+    - a new path: the file is created (and missing parent folders), atomically
+      (:func:`tpc.storage.write_atomic`: a full disk or a file-size limit leaves no file);
+    - an existing regular file (also through a symbolic link): replaced atomically by the new
+      content, at the path the link points to (the link stays);
+    - a FIFO or a character device (``/dev/stdout``, ``/dev/null``, a named pipe): the content
+      is streamed into it; it is never replaced, removed or created;
+    - anything else is refused (OutputError, exit 2): a folder, a block device, a socket, a
+      symbolic link to nothing, and a path inside a result folder (one holding a regular
+      ``result.npz`` or ``summary.json``, or a tpc result folder further up), which tpc reads,
+      and writes only as a whole; also the result file being read (``result``), wherever it is.
+
+    Every failure to write (a full disk, ``ulimit -f``, a read-only or pseudo file system such
+    as /sys or /proc, /dev/full) is one OutputError line naming the path; nothing half-written
+    is left."""
+
+    def __init__(self, path: str | Path, *, what: str = "output file", reading: tuple[Path, ...] = ()):
+        self.path = Path(path)
+        self.what = what
+        self.kind, self.target = self._classify()
+        self._check_not_in_a_result(tuple(Path(os.path.realpath(r)) for r in reading))
+
+    def _fail(self, why: str) -> OutputError:
+        return OutputError(f"{self.what} '{self.path}': {why}")
+
+    def _classify(self) -> tuple[str, Path]:
+        path = self.path
+        try:
+            mode = os.stat(path).st_mode
+        except FileNotFoundError:
+            if os.path.lexists(path):
+                raise self._fail("is a symbolic link to nothing; give the file itself") from None
+            return "new", Path(os.path.abspath(path))
+        except NotADirectoryError:
+            raise self._fail("a part of the path is a file, not a folder") from None
+        except OSError as exc:
+            raise self._fail(exc.strerror or str(exc)) from None
+        if stat.S_ISDIR(mode):
+            raise self._fail("is a folder")
+        if stat.S_ISREG(mode):
+            return "file", Path(os.path.realpath(path))
+        if stat.S_ISFIFO(mode) or stat.S_ISCHR(mode):
+            return "stream", path
+        kind = "a block device" if stat.S_ISBLK(mode) else "a socket" if stat.S_ISSOCK(mode) else "not a regular file"
+        raise self._fail(f"is {kind}; tpc writes a new file or replaces a regular one (or streams into a FIFO "
+                         "or character device), never anything else")
+
+    def _check_not_in_a_result(self, reading: tuple[Path, ...]) -> None:
+        if self.kind == "stream":
+            return
+        target = Path(os.path.realpath(self.target))
+        if target in reading:
+            raise self._fail("is the result file being read; write it elsewhere")
+        for level, folder in enumerate(target.parents):
+            if level == 0 and any(_is_regular(folder / name) for name in ("result.npz", "summary.json")):
+                held = True
+            else:
+                held = _is_regular(folder / "summary.json") and is_tpc_result(folder)[0]
+            if held:
+                raise self._fail(f"lies inside the result folder '{folder}', which tpc reads and writes only as "
+                                 "a whole; write it beside the folder")
+
+    def write(self, data: bytes) -> Path:
+        """Write ``data`` (see the class docstring); returns the path written (the one named)."""
+        try:
+            if self.kind == "stream":
+                self._stream(data)
+            else:
+                self.target.parent.mkdir(parents=True, exist_ok=True)
+                write_atomic(self.target, lambda tmp: write_file(tmp, data))
+        except (FileExistsError, NotADirectoryError):
+            raise self._fail("a part of the path is a file, not a folder") from None
+        except OSError as exc:
+            done = "what it received is incomplete" if self.kind == "stream" else "nothing was written"
+            raise self._fail(f"cannot be written ({exc.strerror or exc}); {done}") from None
+        return self.path
+
+    def _stream(self, data: bytes) -> None:
+        fd = os.open(self.path, os.O_WRONLY | os.O_NOCTTY | os.O_CLOEXEC)  # no O_CREAT, no O_TRUNC
+        try:
+            mode = os.fstat(fd).st_mode
+            if not (stat.S_ISFIFO(mode) or stat.S_ISCHR(mode)):
+                raise self._fail("changed into a regular file since it was checked; it is not written")
+            write_all(fd, data)
+        finally:
+            os.close(fd)
+
+
+def _is_regular(path: Path) -> bool:
+    try:
+        return stat.S_ISREG(os.lstat(path).st_mode)
+    except OSError:
+        return False
+
+
+def write_stdout(data: bytes) -> None:
+    """Write ``data`` to standard output, every byte (:func:`tpc.storage.write_all`): a reader
+    that went away is ``BrokenPipeError`` (exit 141), any other failure (a full disk, a file-size
+    limit) one OutputError line (exit 2), never a silently truncated table."""
+    try:
+        sys.stdout.flush()
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # not a file (e.g. captured in-process)
+        sys.stdout.write(data.decode("utf-8"))
+        sys.stdout.flush()
+        return
+    try:
+        write_all(fd, data)
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        raise OutputError(f"standard output: cannot be written ({exc.strerror or exc}); what was written is "
+                          "incomplete") from None
+
+
+__all__ = ["OutputClaim", "OutputError", "OutputFile", "is_tpc_result", "RESULT_FILES", "RRD_MAGIC", "write_stdout"]

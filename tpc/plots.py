@@ -4,11 +4,16 @@ every figure and recording (:data:`UAV_COLOURS`); UAVs and BSs are labelled 1..K
 :func:`trajectory_figure` (the seed's Fig. 1/2), :func:`rate_figure` (Fig. 3) and
 :func:`convergence_figure` (Fig. 4) are what ``make replicate`` draws; :func:`result_figure` puts a
 trajectory and its rates on one page (``tpc plot``). Each takes a :class:`~tpc.scenario.Scenario`,
-arrays in SI units and an output path, and returns the path.
+arrays in SI units and an output path, and returns the path. The image format follows the path's
+suffix (:func:`image_format`: ``.png``, ``.pdf``, ``.svg`` or another that matplotlib writes; a
+path without one is refused); the image is drawn in memory and written by
+:class:`tpc.outputs.OutputFile` (atomically through :func:`tpc.storage.write_atomic`: a full disk
+leaves no 0-byte image; never into a result folder).
 """
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from typing import Sequence
 
@@ -18,6 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from tpc.errors import InputError  # noqa: E402
 from tpc.model import rates_bps_hz  # noqa: E402
 from tpc.scenario import Scenario  # noqa: E402
 
@@ -34,12 +40,51 @@ def uav_colour(k: int) -> tuple[float, float, float]:
     return (r / 255.0, g / 255.0, b / 255.0)
 
 
-def _save(fig, path: Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110, metadata={"Software": None})
-    plt.close(fig)
-    return path
+def image_formats() -> tuple[str, ...]:
+    """The image suffixes (formats) matplotlib writes here, sorted: png, pdf, svg, ..."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return tuple(sorted(FigureCanvasBase.get_supported_filetypes()))
+
+
+def image_format(path: str | Path, what: str = "output file") -> str:
+    """The image format of ``path``: its suffix, lower case, without the dot; InputError (one
+    line) if it has none or one matplotlib does not write."""
+    suffix = Path(path).suffix.lower().lstrip(".")
+    if suffix not in image_formats():
+        have = f"its suffix '.{suffix}' is not an image format" if suffix else "has no image suffix"
+        raise InputError(f"{what} '{path}': {have}; the format follows the suffix: give one of "
+                         f"{', '.join('.' + f for f in image_formats())} (e.g. FIG.png)")
+    return suffix
+
+
+def _save(fig, path: Path, *, reading: tuple[Path, ...] = ()) -> Path:
+    """Draw ``fig`` in the format of ``path``'s suffix and write it (tpc.outputs.OutputFile); the
+    output location is checked before the figure is drawn. Returns ``path``."""
+    from tpc.outputs import OutputFile
+
+    try:
+        fmt = image_format(path)
+        out = OutputFile(path, what="output file", reading=reading)
+        buf = io.BytesIO()
+        try:
+            meta = _metadata(fmt)
+            fig.savefig(buf, format=fmt, dpi=110, **({} if meta is None else {"metadata": meta}))
+        except (ValueError, RuntimeError, TypeError, OSError) as exc:  # e.g. pgf without LaTeX
+            raise InputError(f"output file '{path}': matplotlib cannot write {fmt} here "
+                             f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+    finally:
+        plt.close(fig)
+    return out.write(buf.getvalue())
+
+
+def _metadata(fmt: str) -> dict | None:
+    """No matplotlib version in the file where the format has a field for it (the 'Software'
+    entry of PNG, PDF and PostScript as before, the 'Creator' of SVG); the formats without
+    metadata (JPEG, TIFF, ...) get none, which is all they accept."""
+    if fmt in ("png", "pdf", "ps", "eps"):
+        return {"Software": None}
+    return {"Creator": None} if fmt in ("svg", "svgz") else None
 
 
 def trajectory_figure(scenario: Scenario, q: np.ndarray, title: str, path: Path,
@@ -67,11 +112,12 @@ def rate_figure(scenario: Scenario, runs: Sequence[tuple[str, np.ndarray, np.nda
 
 
 def result_figure(scenario: Scenario, q: np.ndarray, p: np.ndarray, title: str, path: Path,
-                  m: int | None = None) -> Path:
+                  m: int | None = None, *, reading: tuple[Path, ...] = ()) -> Path:
     """One result on one page (what ``tpc plot`` draws): the 3-D trajectories and the altitude
     versus slot of :func:`trajectory_figure` above the per-UAV and aggregate rates of
     :func:`rate_figure`. q: [3, K, N+2] metres, p: [K, N+2] watts; m: the slot the hover starts,
-    marked on the altitude panel when given."""
+    marked on the altitude panel when given; ``reading``: files the figure must not replace (the
+    result it is drawn from)."""
     fig = plt.figure(figsize=(12, 9.6))
     grid = fig.add_gridspec(2, 2, height_ratios=(5.2, 4.4))
     _draw_trajectory(fig.add_subplot(grid[0, 0], projection="3d"), scenario, q, title)
@@ -81,7 +127,7 @@ def result_figure(scenario: Scenario, q: np.ndarray, p: np.ndarray, title: str, 
     ax.set_ylabel("achievable rate (bit/s/Hz)")
     ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
-    return _save(fig, path)
+    return _save(fig, path, reading=reading)
 
 
 def _draw_trajectory(ax, scenario: Scenario, q: np.ndarray, title: str, hover: np.ndarray | None = None) -> None:

@@ -23,10 +23,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tpc.checker import RESULT_NPZ, read_result_arrays, result_npz_path, validate_trajectory
+from tpc.checker import (RESULT_NPZ, read_result_with_record, recorded_scenario_differs, result_npz_path,
+                         scenario_mismatch, validate_trajectory)
 from tpc.errors import InputError, ScenarioError
 from tpc.scenario import Scenario
-from tpc.storage import current_umask, jsonable
+from tpc.storage import MAX_JSON_BYTES, current_umask, jsonable, read_json
 
 if TYPE_CHECKING:  # pragma: no cover - the solver is not needed to read or write a folder
     from tpc.solution import Solution
@@ -231,16 +232,23 @@ class LoadedResult:
     q: np.ndarray  # [3, K, N+2] metres
     p: np.ndarray  # [K, N+2] watts
     summary: dict[str, Any] | None  # summary.json beside the npz, if there is one
+    #: what ``tpc check`` would warn about (tpc.checker.scenario_mismatch): the scenario given is
+    #: not the one the npz records, or the record cannot be read
+    warnings: tuple[str, ...] = ()
 
 
 def read_summary(npz: Path) -> dict[str, Any] | None:
-    """``summary.json`` beside ``npz`` (None when there is none); InputError if it is unreadable."""
+    """``summary.json`` beside ``npz`` (None when there is none); InputError if it is unreadable,
+    larger than :data:`tpc.storage.MAX_JSON_BYTES`, not a JSON object or nested too deeply
+    (:func:`tpc.storage.read_json`)."""
     path = Path(npz).parent / SUMMARY_JSON
     if not path.is_file():
         return None
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        data = read_json(path, MAX_JSON_BYTES)
+    except OSError as exc:
+        raise InputError(f"summary file '{path}': cannot be read ({exc.strerror or exc})") from None
+    except ValueError as exc:
         raise InputError(f"summary file '{path}': cannot be read as JSON ({str(exc).splitlines()[0]})") from None
     if not isinstance(data, dict):
         raise InputError(f"summary file '{path}': is not a JSON object")
@@ -250,10 +258,15 @@ def read_summary(npz: Path) -> dict[str, Any] | None:
 def load_result(path: str | Path, scenario: Scenario | None = None) -> LoadedResult:
     """A result folder of ``tpc solve`` (or its ``result.npz``) with its scenario: ``scenario`` when
     given, else the one recorded in ``summary.json`` beside the npz. A bare npz without a summary
-    needs ``scenario``. Every failure is one :class:`InputError` line."""
+    needs ``scenario``. Every failure is one :class:`InputError` line.
+
+    The npz's own record of its scenario (``scenario_json``) is compared as ``tpc check`` does:
+    a given ``scenario`` that differs gives :attr:`LoadedResult.warnings`; a ``summary.json``
+    whose scenario differs is refused (the folder contradicts itself: which one is right?)."""
     npz = result_npz_path(path)
     summary = read_summary(npz)
-    if scenario is None:
+    given = scenario is not None
+    if not given:
         if summary is None:
             raise InputError(f"result file '{npz}': has no {SUMMARY_JSON} beside it to say its scenario; "
                              "pass the scenario file (--scenario FILE.toml)")
@@ -262,9 +275,19 @@ def load_result(path: str | Path, scenario: Scenario | None = None) -> LoadedRes
         except (KeyError, TypeError, ScenarioError) as exc:
             raise InputError(f"summary file '{npz.parent / SUMMARY_JSON}': its 'scenario' is not a valid "
                              f"scenario ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
-    arrays = read_result_arrays(npz)
+    try:
+        arrays = read_result_with_record(npz, scenario)  # shapes checked from the headers
+    except InputError as exc:
+        hint = f" (is it a result of scenario '{scenario.name}'?)" if "shape" in str(exc) else ""
+        raise InputError(f"{exc}{hint}") from None
     try:
         q, p = validate_trajectory(scenario, arrays["q"], arrays["p"])
     except InputError as exc:
         raise InputError(f"result file '{npz}': {exc} (is it a result of scenario '{scenario.name}'?)") from None
-    return LoadedResult(npz=npz, scenario=scenario, q=q, p=p, summary=summary)
+    if not given:
+        differs = recorded_scenario_differs(scenario, arrays.get("scenario_json"))
+        if differs is not None:
+            raise InputError(f"summary file '{npz.parent / SUMMARY_JSON}': its scenario is not the one "
+                             f"{npz.name} records ({differs}); pass the scenario file (--scenario FILE.toml)")
+    warnings = tuple(scenario_mismatch(scenario, arrays.get("scenario_json")))
+    return LoadedResult(npz=npz, scenario=scenario, q=q, p=p, summary=summary, warnings=warnings)

@@ -7,6 +7,15 @@ renamed over the destination with ``os.replace`` and the folder is fsynced, so a
 old content or the new one, never a torn one, and a crash at any instant leaves one of the two.
 :func:`write_atomic` does the whole sequence for one file.
 
+Every byte written goes through :func:`write_all`, which retries the short writes a plain
+``write`` may make (a full disk, a file-size limit, a pipe) and raises the error instead of
+losing the rest silently.
+
+Every JSON file tpc reads back (``summary.json``, ``meta.json``) is read by :func:`read_json`,
+bounded by :data:`MAX_JSON_BYTES`; any JSON text it parses (also a result's ``scenario_json``)
+goes through :func:`parse_json`, so nesting too deep for the parser is a ``ValueError`` like any
+other malformed JSON, never a ``RecursionError``.
+
 Every cache key (the replication cache's ``meta.json`` key, the sweep's task ids and pipeline
 cache) is :func:`cache_key`: SHA-256 over the canonical JSON of a mapping.
 """
@@ -15,8 +24,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import errno
 import math
 import os
+import stat
 import tempfile
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -25,6 +36,8 @@ import numpy as np
 
 #: Suffix of the temporary files of :func:`write_atomic` (``.NAME.XXXXXXXX.tmp`` beside NAME).
 TEMP_SUFFIX = ".tmp"
+#: Largest JSON file :func:`read_json` reads (bytes): far above any summary.json tpc writes.
+MAX_JSON_BYTES = 64 * 2**20
 
 
 def fsync_dir(path: str | Path) -> None:
@@ -92,13 +105,66 @@ def write_atomic(path: str | Path, fill: Callable[[Path], None]) -> Path:
 
 
 def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
-    """:func:`write_atomic` of ``data``."""
-    return write_atomic(path, lambda tmp: tmp.write_bytes(data))
+    """:func:`write_atomic` of ``data`` (every byte: :func:`write_all`)."""
+    return write_atomic(path, lambda tmp: write_file(tmp, data))
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
     """:func:`write_atomic` of ``text`` as UTF-8."""
-    return write_atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    return write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def write_all(fd: int, data: bytes) -> None:
+    """Write every byte of ``data`` to the file descriptor ``fd``, repeating after a short write.
+
+    A short write is what ``write(2)`` returns when a disk fills, a file-size limit
+    (``ulimit -f``) is reached or a pipe's reader leaves part-way; the next write then fails,
+    and that error is raised (``OSError``: ENOSPC, EFBIG, ``BrokenPipeError`` ...). (A buffered
+    Python file may instead report the whole length written and drop the rest.)"""
+    view = memoryview(data).cast("B")
+    while view:
+        n = os.write(fd, view)
+        if n <= 0:  # not seen from Linux on a blocking descriptor; never loop on it
+            raise OSError(errno.EIO, os.strerror(errno.EIO))
+        view = view[n:]
+
+
+def write_file(path: str | Path, data: bytes) -> None:
+    """Create or truncate the file ``path`` and write ``data`` to it (:func:`write_all`)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC, 0o666)
+    try:
+        write_all(fd, data)
+    finally:
+        os.close(fd)
+
+
+def parse_json(text: str | bytes) -> Any:
+    """``json.loads(text)``; nesting deeper than the parser's recursion limit is a ``ValueError``
+    ("nested too deeply"), as any other malformed JSON is."""
+    try:
+        return json.loads(text)
+    except RecursionError:
+        raise ValueError("JSON nested too deeply") from None
+
+
+def read_json(path: str | Path, limit: int = MAX_JSON_BYTES) -> Any:
+    """The JSON value in the file ``path``, read bounded: ``OSError`` if it cannot be opened;
+    ``ValueError`` (one line) if it is not a regular file, is larger than ``limit`` bytes, is
+    not UTF-8 or not JSON, or is nested too deeply (:func:`parse_json`). Never blocks on a FIFO."""
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise ValueError("not a regular file")
+        if info.st_size > limit:
+            raise ValueError(f"{info.st_size} bytes, more than the {limit} read")
+        with os.fdopen(os.dup(fd), "rb") as fh:
+            data = fh.read(limit + 1)
+    finally:
+        os.close(fd)
+    if len(data) > limit:
+        raise ValueError(f"more than the {limit} bytes read")
+    return parse_json(data.decode("utf-8"))
 
 
 def jsonable(value: Any) -> Any:
@@ -131,5 +197,6 @@ def cache_key(payload: Mapping[str, Any], length: int | None = None) -> str:
     return digest if length is None else digest[:length]
 
 
-__all__ = ["TEMP_SUFFIX", "cache_key", "canonical_json", "current_umask", "fsync_dir", "fsync_file", "jsonable",
-           "replace", "write_atomic", "write_bytes_atomic", "write_text_atomic"]
+__all__ = ["MAX_JSON_BYTES", "TEMP_SUFFIX", "cache_key", "canonical_json", "current_umask", "fsync_dir", "fsync_file",
+           "jsonable", "parse_json", "read_json", "replace", "write_all", "write_atomic", "write_bytes_atomic",
+           "write_file", "write_text_atomic"]
