@@ -103,3 +103,181 @@ def test_plot_writes_the_trajectory_and_rate_figure(run):
         png = (d / name).read_bytes()
         assert png.startswith(b"\x89PNG\r\n\x1a\n") and len(png) > 20_000
     one_line_error(tpc("plot", scen, d / "missing", "--out", d / "x.png"), 2, "missing")
+
+
+# ---- issue 25: outputs that never destroy or lie -----------------------------------------------------
+
+import os  # noqa: E402
+import resource  # noqa: E402
+import socket  # noqa: E402
+import stat  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+from tests.helpers import REPO_ROOT  # noqa: E402
+
+
+def _stay_result(folder, slots: int):
+    """A result folder of the stay-at-start trajectory (no solve: instant) and its scenario file."""
+    from tpc.pipeline import stay_at_start
+    from tpc.results import write_result
+    from tpc.scenario import read_scenario_file
+    from tpc.settings import Settings
+
+    folder.mkdir(parents=True, exist_ok=True)
+    scen = folder / f"s{slots}.toml"
+    scen.write_text(small_toml(f"stay-{slots}", slots=slots))
+    write_result(folder / f"r{slots}", stay_at_start(read_scenario_file(scen)[0], Settings(), "pipeline", "test"))
+    return scen, folder / f"r{slots}"
+
+
+@pytest.fixture(scope="module")
+def stay(tmp_path_factory):
+    """(scenario, result folder) of a K = 2, N = 41 stay-at-start result (a 4 KB CSV), and of
+    N = 3000 (a 300 KB CSV: more than a pipe holds)."""
+    d = tmp_path_factory.mktemp("stay")
+    return _stay_result(d, 41), _stay_result(d, 3000)
+
+
+def _run(*args, stdout=subprocess.PIPE, fsize: int | None = None) -> subprocess.CompletedProcess:
+    """``python -m tpc.cli ARGS`` with standard output ``stdout`` and, with ``fsize``, a file-size
+    limit of that many bytes (``ulimit -f``)."""
+    limit = None if fsize is None else (lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize)))
+    return subprocess.run([sys.executable, "-m", "tpc.cli", *map(str, args)], stdout=stdout, stderr=subprocess.PIPE,
+                          text=True, cwd=REPO_ROOT, timeout=300, preexec_fn=limit)
+
+
+def _err_line(proc, code: int, *needles: str) -> str:
+    err = proc.stderr.strip()
+    assert proc.returncode == code, (proc.returncode, err[-2000:])
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    for needle in needles:
+        assert needle in err, err
+    return err
+
+
+def _mknod(path, kind: int, dev: tuple[int, int]) -> bool:
+    try:
+        os.mknod(path, kind | 0o666, os.makedev(*dev))
+    except (PermissionError, OSError):
+        return False
+    return True
+
+
+def test_export_streams_into_a_fifo_or_device_and_never_replaces_it(stay, tmp_path, reliability):
+    """Issue 25.1: --out onto a character device (a mknod copy of /dev/null) or a FIFO streams
+    the table into it and leaves it what it was; a socket or a block device is refused (exit 2);
+    /dev/full is exit 2 (no space), /dev/full itself untouched."""
+    (_, r), _ = stay
+    expected = _run("export", r).stdout
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    rd = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)  # a reader already there: the 4 KB fit in the pipe
+    try:
+        proc = _run("export", r, "--out", fifo)
+        got = os.read(rd, 1 << 20)
+    except BlockingIOError:  # nothing arrived (the FIFO was replaced)
+        got = b""
+    finally:
+        os.close(rd)
+    assert proc.returncode == 0, proc.stderr
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode) and got == expected.encode()
+    null = tmp_path / "null"
+    if _mknod(null, stat.S_IFCHR, (1, 3)):
+        assert _run("export", r, "--out", null).returncode == 0
+        assert stat.S_ISCHR(os.lstat(null).st_mode)
+    block = tmp_path / "loop"
+    if _mknod(block, stat.S_IFBLK, (7, 200)):
+        _err_line(_run("export", r, "--out", block), 2, "block device")
+        assert stat.S_ISBLK(os.lstat(block).st_mode)
+    sock = socket.socket(socket.AF_UNIX)
+    try:
+        sock.bind(str(tmp_path / "sock"))
+        _err_line(_run("export", r, "--out", tmp_path / "sock"), 2, "socket")
+        assert stat.S_ISSOCK(os.lstat(tmp_path / "sock").st_mode)
+    finally:
+        sock.close()
+    _err_line(_run("export", r, "--out", "/dev/full"), 2, "/dev/full", "No space left")
+    assert stat.S_ISCHR(os.lstat("/dev/full").st_mode)
+    os.symlink(tmp_path / "missing", tmp_path / "dangling")
+    _err_line(_run("export", r, "--out", tmp_path / "dangling"), 2, "symbolic link")
+    assert not (tmp_path / "missing").exists()
+    reliability("[25.1] export --out a FIFO, a device, a socket, /dev/full",
+                "FIFO and character device streamed into, never replaced; socket, block device refused (exit 2)")
+
+
+def test_export_to_stdout_is_every_byte_or_an_error(stay, tmp_path, reliability):
+    """Issue 25.2: standard output under a file-size limit or on a full device is exit 2 with one
+    line (a plain write returned short and the table was cut silently, exit 0); a reader that left
+    is exit 141, also in a shell pipeline (`| head -1`, PIPESTATUS) of a table larger than the pipe."""
+    (_, r), (_, big) = stay
+    whole = _run("export", r).stdout
+    with open(tmp_path / "cut.csv", "w") as fh:
+        _err_line(_run("export", r, stdout=fh, fsize=1024), 2, "standard output", "File too large")
+    assert (tmp_path / "cut.csv").stat().st_size < len(whole)
+    with open("/dev/full", "w") as fh:
+        _err_line(_run("export", r, stdout=fh), 2, "standard output", "No space left")
+    rd, wr = os.pipe()
+    os.close(rd)  # the reader is gone before the first byte
+    try:
+        proc = _run("export", r, stdout=wr)
+    finally:
+        os.close(wr)
+    assert proc.returncode == 141 and proc.stderr == "", (proc.returncode, proc.stderr)
+    shell = subprocess.run(["bash", "-c", f'"{sys.executable}" -m tpc.cli export "{big}" | head -1 >/dev/null; '
+                            'echo "${PIPESTATUS[0]}"'], capture_output=True, text=True, cwd=REPO_ROOT, timeout=300)
+    assert shell.stdout.split() == ["141"], (shell.stdout, shell.stderr)
+    reliability("[25.2] export to stdout: full disk, ulimit -f, closed pipe",
+                "exit 2 with one line (never a cut table with exit 0); closed pipe exit 141")
+
+
+def test_export_and_plot_into_a_result_folder_are_refused(stay, tmp_path, reliability):
+    """Issue 25.4: an output inside a result folder (its result.npz, summary.json, a new file or
+    a new sub-folder in it), or over the npz being read, is exit 2 and the result is untouched."""
+    (scen, r), _ = stay
+    before = {p.name: p.read_bytes() for p in r.iterdir()}
+    cases = [("export", r, "--out", r / "result.npz"), ("export", r, "--format", "json", "--out", r / "summary.json"),
+             ("export", r, "--out", r / "table.csv"), ("export", r, "--out", r / "sub" / "t.csv"),
+             ("export", r / "result.npz", "--format", "parquet", "--out", r / "result.npz"),
+             ("plot", scen, r, "--out", r / "fig.png"), ("plot", scen, r, "--out", r / "deep" / "fig.png")]
+    for args in cases:
+        _err_line(_run(*args), 2, "result")
+    assert {p.name: p.read_bytes() for p in r.iterdir()} == before
+    bare = tmp_path / "copy.npz"
+    bare.write_bytes(before["result.npz"])
+    _err_line(_run("export", bare, "--scenario", scen, "--format", "parquet", "--out", bare), 2, "being read")
+    assert bare.read_bytes() == before["result.npz"]
+    assert _run("export", r, "--out", tmp_path / "beside.csv").returncode == 0
+    reliability("[25.4] export / plot --out inside the result folder", "refused (exit 2), result untouched")
+
+
+def test_unwritable_outputs_are_exit_2_and_leave_nothing(stay, tmp_path, reliability):
+    """Issue 25.19: export and plot to /sys, /proc, /dev/full, under a file-size limit: exit 2 with
+    one line naming the path (not 70); no file and no temporary is left, an old file stays."""
+    (scen, r), _ = stay
+    for args in (("export", r, "--out", "/sys/tpc-export.csv"), ("export", r, "--out", "/proc/tpc-export.csv"),
+                 ("export", r, "--out", "/dev/full"), ("plot", scen, r, "--out", "/proc/tpc-plot.png")):
+        _err_line(_run(*args), 2, str(args[-1]))
+    old = tmp_path / "old.csv"
+    old.write_text("kept\n")
+    for fmt in ("csv", "parquet"):
+        _err_line(_run("export", r, "--format", fmt, "--out", old, fsize=1024), 2, "File too large")
+    _err_line(_run("plot", scen, r, "--out", tmp_path / "fig.png", fsize=4096), 2, "File too large")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old.csv"] and old.read_text() == "kept\n"
+    reliability("[25.19] export / plot to /sys, /proc, /dev/full, under ulimit -f",
+                "exit 2, one line; no file, no temporary, an old file kept")
+
+
+def test_plot_needs_an_image_suffix_and_says_what_it_wrote(stay, tmp_path, reliability):
+    """Issue 25.8: `plot --out noext` is exit 2 naming the suffixes (it said 'wrote noext' and
+    wrote noext.png); with a suffix it prints exactly the path written, in that format."""
+    (scen, r), _ = stay
+    for name in ("noext", "fig.notanimage"):
+        _err_line(_run("plot", scen, r, "--out", tmp_path / name), 2, "suffix", ".png")
+    assert list(tmp_path.iterdir()) == []
+    for name, magic in (("fig.svg", b"<?xml"), ("fig.PDF", b"%PDF"), ("fig.jpg", b"\xff\xd8")):
+        proc = _run("plot", scen, r, "--out", tmp_path / name)
+        assert proc.returncode == 0 and proc.stderr.strip() == f"wrote {tmp_path / name}", proc.stderr
+        assert (tmp_path / name).read_bytes().startswith(magic)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig.PDF", "fig.jpg", "fig.svg"]
+    reliability("[25.8] plot --out without an image suffix", "refused (exit 2); otherwise prints the path written")
