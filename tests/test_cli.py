@@ -9,6 +9,7 @@ import signal
 import stat
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -475,3 +476,82 @@ def test_sigint_stops_a_long_clarabel_solve_within_an_interior_point_iteration(r
     assert latency < 0.5 * (total - wait), (latency, total)
     assert latency < 5 * per_iteration + 1.0, (latency, per_iteration)
     reliability("[12] SIGINT during a long Clarabel solve (K = 24, 40 slots)", "stops within about one interior-point iteration")
+
+
+# ---- issue 25.5: --overwrite counts only regular files of tpc's content --------------------------------
+
+def _stay_folder(path, scen):
+    from tpc.pipeline import stay_at_start
+    from tpc.results import write_result
+    from tpc.scenario import read_scenario_file
+    from tpc.settings import Settings
+
+    return write_result(path, stay_at_start(read_scenario_file(scen)[0], Settings(), "pipeline", "test"))
+
+
+def test_overwrite_never_deletes_what_only_looks_like_a_tpc_result(tmp_path, capsys, reliability):
+    """A folder with tpc's summary.json and sub-FOLDERS named result.npz/ or meta.json/ (or a link,
+    a FIFO, a non-zip result.npz, a meta.json that is not JSON) is not a tpc result: --overwrite
+    refuses it (exit 2) and every file in it stays; a genuine one is replaced, and a file put into
+    it after the check is never deleted with the old result."""
+    import tpc.outputs as outputs
+    from tpc.outputs import is_tpc_result
+
+    scen = tmp_path / "s.toml"
+    scen.write_text(SMALL.replace("slots = 41", "slots = 11"))
+    genuine = _stay_folder(tmp_path / "genuine", scen)
+    summary = (genuine / "summary.json").read_bytes()
+    assert is_tpc_result(genuine) == (True, "")
+
+    def fake(name: str, make) -> object:
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / "summary.json").write_bytes(summary)
+        make(folder)
+        return folder
+
+    def sub_folder(entry):
+        def make(folder):
+            (folder / entry).mkdir()
+            (folder / entry / "precious.txt").write_text("mine\n")
+        return make
+
+    fakes = {"dir-npz": sub_folder("result.npz"), "dir-meta": sub_folder("meta.json"),
+             "link-npz": lambda f: os.symlink(tmp_path / "elsewhere.npz", f / "result.npz"),
+             "fifo-meta": lambda f: os.mkfifo(f / "meta.json"),
+             "text-npz": lambda f: (f / "result.npz").write_text("not a zip\n"),
+             "bad-meta": lambda f: (f / "meta.json").write_text("{not json")}
+    (tmp_path / "elsewhere.npz").write_bytes((genuine / "result.npz").read_bytes())
+    for name, make in fakes.items():
+        folder = fake(name, make)
+        before = sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+        ok, why = is_tpc_result(folder)
+        assert not ok, name
+        assert main(["solve", str(scen), "--out", str(folder), "--overwrite", "--quiet", "--max-iter", "2"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "not a tpc result" in err, err
+        assert sorted(str(p.relative_to(folder)) for p in folder.rglob("*")) == before, name
+    assert (tmp_path / "dir-npz" / "result.npz" / "precious.txt").read_text() == "mine\n"
+    assert (tmp_path / "elsewhere.npz").is_file()
+    # a stale temporary holding an 'old' folder with a sub-folder is not tpc's either
+    stale = tmp_path / ".genuine.old-999999999-x"
+    (stale / "old" / "result.npz").mkdir(parents=True)
+    (stale / "old" / "result.npz" / "precious.txt").write_text("mine\n")
+    assert not outputs._only_tpc_files(stale)
+    # a user file that appears between the check and the replacement survives it
+    real_replace = outputs.replace
+
+    def sneaky(src, dst):
+        real_replace(src, dst)
+        if Path(dst).name == "old":
+            (Path(dst) / "late.txt").write_text("mine\n")
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(outputs, "replace", sneaky)
+        assert main(["solve", str(scen), "--out", str(genuine), "--overwrite", "--quiet", "--max-iter", "2"]) == 0
+    capsys.readouterr()
+    left = [p for p in tmp_path.glob(".genuine.old-*/old/late.txt")]
+    assert len(left) == 1 and left[0].read_text() == "mine\n"
+    assert is_tpc_result(genuine)[0]
+    reliability("[25.5] --overwrite of a folder with sub-folders / links / FIFOs named like tpc's files",
+                "refused (exit 2), nothing deleted; only tpc's regular files are ever removed")

@@ -617,3 +617,125 @@ def test_checking_against_another_scenario_warns(reliability, tmp_path_factory, 
         assert "computed for another scenario" in err and field in err and len(err.strip().splitlines()) == 1
         outcome = "warning naming the differing fields"
     reliability("[12.7] tpc check against a scenario other than the result's (BS, starts, P_max, ...)", outcome)
+
+
+# ---- issue 25: results read back by export and plot -----------------------------------------------------
+
+def _stay_folder(d: Path, scenario=SMALL) -> tuple[Path, Path]:
+    """(scenario file, result folder) of the stay-at-start trajectory of ``scenario`` (no solve)."""
+    from tpc.pipeline import stay_at_start
+    from tpc.results import write_result
+
+    (d / "s.toml").write_text(scenario.to_toml())
+    return d / "s.toml", write_result(d / "r", stay_at_start(scenario, Settings(), "pipeline", "test"))
+
+
+def _sbar(csv_text: str) -> float:
+    import pandas as pd
+
+    df = pd.read_csv(io.StringIO(csv_text))
+    return float(df[df["decision"]].groupby("slot")["rate_bps_hz"].sum().mean())
+
+
+@pytest.mark.parametrize("field", ["p_max_w", "bs_m", "noise_psd_dbm_per_hz", "name", None])
+def test_export_and_plot_warn_on_another_scenario_as_check_does(reliability, tmp_path, capsys, field):
+    """Issue 25.6: export --scenario / plot with a scenario of the same shape other than the one
+    the npz records: the warning `tpc check` gives (same text, naming the fields), never silence;
+    a summary.json whose scenario disagrees with the npz is refused (exit 2): its rates would be
+    another scenario's. The same scenario: no warning."""
+    scen, r = _stay_folder(tmp_path)
+    other = {"p_max_w": dict(p_max_w=0.25), "bs_m": dict(bs_m=[[300.0, 0.0, 0.0], [-40.0, 80.0, 0.0]]),
+             "noise_psd_dbm_per_hz": dict(noise_psd_dbm_per_hz=-150.0), "name": dict(name="renamed"), None: {}}[field]
+    (tmp_path / "o.toml").write_text(SMALL.replace(**other).to_toml())
+    assert main(["check", str(tmp_path / "o.toml"), str(r)]) in (0, 1)  # the verdict is the checker's
+    check_err = capsys.readouterr().err.strip()
+    assert main(["export", str(r), "--scenario", str(tmp_path / "o.toml")]) == 0
+    cap = capsys.readouterr()
+    export_err = cap.err.strip()
+    if field is None:
+        assert check_err == "" and export_err == ""
+    else:
+        assert len(export_err.splitlines()) == 1 and field in export_err
+        assert export_err.replace("tpc export:", "tpc check:") == check_err
+    if field in ("p_max_w", None):
+        assert main(["plot", str(tmp_path / "o.toml"), str(r), "--out", str(tmp_path / "f.png")]) == 0
+        plot_err = capsys.readouterr().err.strip().splitlines()
+        assert plot_err[:-1] == ([] if field is None else [check_err.replace("tpc check:", "tpc plot:")])
+    # summary.json says another scenario than the npz records: refused, not computed with it
+    summary = json.loads((r / "summary.json").read_text())
+    summary["scenario"] = SMALL.replace(**other).to_dict()
+    (r / "summary.json").write_text(json.dumps(summary))
+    code = main(["export", str(r)])
+    err = capsys.readouterr().err.strip()
+    if field is None:
+        assert code == 0 and err == ""
+    else:
+        assert code == 2 and len(err.splitlines()) == 1 and "summary.json" in err and field in err, err
+    reliability("[25.6] export / plot of a result with another scenario (given, or in summary.json)",
+                "given: check's warning; summary.json against the npz: refused (exit 2)")
+
+
+def test_the_warning_is_about_rates_that_really_differ(tmp_path, capsys):
+    """The S-bar export computes for another noise level is not the result's (what 25.6 warns of)."""
+    scen, r = _stay_folder(tmp_path)
+    (tmp_path / "o.toml").write_text(SMALL.replace(noise_psd_dbm_per_hz=-150.0).to_toml())
+    assert main(["export", str(r)]) == 0
+    own = _sbar(capsys.readouterr().out)
+    assert main(["export", str(r), "--scenario", str(tmp_path / "o.toml")]) == 0
+    cap = capsys.readouterr()
+    assert abs(_sbar(cap.out) - own) > 1e-3 * own and "noise_psd_dbm_per_hz" in cap.err
+    assert own == pytest.approx(json.loads((r / "summary.json").read_text())["final_average_sum_rate_bps_hz"], rel=1e-9)
+
+
+def _commands_reading(scen: Path, r: Path, tmp: Path) -> dict[str, list[str]]:
+    return {"export": ["export", str(r)], "plot": ["plot", str(scen), str(r), "--out", str(tmp / "f.png")],
+            "check": ["check", str(scen), str(r)],
+            "solve --overwrite": ["solve", str(scen), "--out", str(r), "--overwrite", "--quiet", "--max-iter", "2"]}
+
+
+@pytest.mark.parametrize("how", ["deep", "huge"])
+def test_summary_json_is_read_bounded_and_deep_nesting_is_bad_input(reliability, tmp_path, capsys, how):
+    """Issue 25.17: a summary.json nested 100,000 deep, or larger than the bound
+    (tpc.storage.MAX_JSON_BYTES, the one is_tpc_result uses; a sparse file, nothing is read):
+    export, plot and solve --overwrite exit 2 with one line (RecursionError was exit 70, 3 GiB
+    were read whole); check, which does not need it, still checks."""
+    from tpc.storage import MAX_JSON_BYTES
+
+    scen, r = _stay_folder(tmp_path)
+    if how == "deep":
+        (r / "summary.json").write_text('{"schema_version": 1, "x": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    else:
+        with open(r / "summary.json", "r+b") as fh:
+            fh.truncate(MAX_JSON_BYTES + 1)
+    for command, argv in _commands_reading(scen, r, tmp_path).items():
+        code = main(argv)
+        err = capsys.readouterr().err.strip()
+        if command == "check":
+            assert code == 0 and err == "", err
+            continue
+        assert code == 2 and len(err.splitlines()) == 1 and "summary.json" in err, (command, err)
+        assert ("nested too deeply" if how == "deep" else "bytes") in err, err
+    assert not (tmp_path / "f.png").exists() and (r / "result.npz").is_file()
+    reliability(f"[25.17] summary.json {'nested 100,000 deep' if how == 'deep' else 'over 64 MiB'} "
+                "(export, plot, check, solve --overwrite)", "exit 2, one line (check: not read)")
+
+
+def test_a_deeply_nested_scenario_record_is_a_warning_not_a_crash(reliability, tmp_path, capsys):
+    """Issue 25.17: an npz whose scenario_json is nested 100,000 deep: check, export and plot
+    give their result with one warning (the record cannot be read, as for any damaged record)
+    instead of RecursionError (exit 70)."""
+    scen, r = _stay_folder(tmp_path)
+    with np.load(r / "result.npz") as z:
+        arrays = dict(z)
+    arrays["scenario_json"] = np.array(["[" * 100_000 + "]" * 100_000])
+    np.savez(r / "result.npz", **arrays)
+    for command, argv in _commands_reading(scen, r, tmp_path).items():
+        if command == "solve --overwrite":
+            continue
+        code = main(argv)
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 0 and err[0] == f"tpc {command}: warning: the result's scenario record is nested too deeply; " \
+               "cannot tell which scenario it was made for", (command, err)
+        assert len(err) == (2 if command == "plot" else 1)  # plot also says what it wrote
+    reliability("[25.17] an npz's scenario_json nested 100,000 deep (check, export, plot)",
+                "result given, one warning line (no exit 70)")
