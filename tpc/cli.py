@@ -104,7 +104,9 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("result", type=Path, help="result folder of `tpc solve` (or its result.npz)")
     e.add_argument("--format", default="csv", choices=("csv", "parquet", "json"), help="default csv")
     e.add_argument("--out", type=Path, default=None, metavar="FILE",
-                   help="file to write (replaced if it exists); default: standard output (csv, json)")
+                   help="file to write: a new or regular file (replaced atomically), or a FIFO or character "
+                        "device (streamed into, never replaced); never inside a result folder; default: "
+                        "standard output (csv, json)")
     e.add_argument("--scenario", type=Path, default=None, metavar="FILE.toml",
                    help="the scenario of the result; needed for an npz without summary.json beside it")
     pl = sub.add_parser("plot", help="draw a result: 3-D trajectories, altitude and rates per slot (PNG)",
@@ -113,7 +115,8 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("scenario", type=Path, help="scenario TOML file of the result")
     pl.add_argument("result", type=Path, help="result folder of `tpc solve` (or an npz with q and p)")
     pl.add_argument("--out", type=Path, required=True, metavar="FIG.png",
-                    help="image to write (replaced if it exists); the format follows the suffix (png, pdf, svg)")
+                    help="image to write (replaced atomically if it exists; never inside a result folder); "
+                         "the format follows the suffix (png, pdf, svg, jpg, ...), a name without one is refused")
     pl.add_argument("--title", default=None, help="figure title (default: the scenario name and S-bar)")
     se = sub.add_parser("settings", help="list every solver setting with its default, range and unit",
                         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -285,10 +288,10 @@ def _cmd_plot(args) -> int:
     summary = result.summary or {}
     sc = result.scenario
     m = summary.get("m") if summary.get("scheme") in ("pipeline", "seed") else None
+    m = m if isinstance(m, int) and not isinstance(m, bool) and 1 <= m <= sc.N else None  # a slot, or unmarked
     sbar = check(sc, result.q, result.p).average_sum_rate_bps_hz
     title = args.title or f"{sc.name}: K = {sc.K}, N = {sc.N}, S-bar {sbar:.4f} bit/s/Hz"
-    written = result_figure(sc, result.q, result.p, title, args.out, m=m if isinstance(m, int) else None,
-                            reading=_reading(result))
+    written = result_figure(sc, result.q, result.p, title, args.out, m=m, reading=_reading(result))
     print(exits.safe_text(f"wrote {written}"), file=sys.stderr)
     return 0
 

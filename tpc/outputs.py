@@ -20,7 +20,12 @@ and two runs cannot both write the same folder:
 
 The result itself is written into ``.NAME.partial-PID-XXXX`` and renamed into place
 (:meth:`OutputClaim.commit`, with :func:`tpc.storage.replace`), so readers see no result or a
-whole one.
+whole one; of the replaced folder only tpc's own regular files are deleted.
+
+A file a user names for ``tpc export`` or ``tpc plot`` is an :class:`OutputFile`: a new or
+regular file is written atomically, a FIFO or character device streamed into (never replaced),
+anything else and any path inside a result folder refused; standard output is written by
+:func:`write_stdout`, every byte or an error.
 """
 
 from __future__ import annotations
@@ -478,6 +483,8 @@ def write_stdout(data: bytes) -> None:
     """Write ``data`` to standard output, every byte (:func:`tpc.storage.write_all`): a reader
     that went away is ``BrokenPipeError`` (exit 141), any other failure (a full disk, a file-size
     limit) one OutputError line (exit 2), never a silently truncated table."""
+    if sys.stdout is None:  # started with standard output closed (`>&-`)
+        raise OutputError("standard output: is closed; pass --out FILE")
     try:
         sys.stdout.flush()
         fd = sys.stdout.fileno()
