@@ -113,7 +113,9 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("result", type=Path, help="result folder of `tpc solve` (or its result.npz)")
     e.add_argument("--format", default="csv", choices=("csv", "parquet", "json"), help="default csv")
     e.add_argument("--out", type=Path, default=None, metavar="FILE",
-                   help="file to write (replaced if it exists); default: standard output (csv, json)")
+                   help="file to write: a new or regular file (replaced atomically), or a FIFO or character "
+                        "device (streamed into, never replaced); never inside a result folder; default: "
+                        "standard output (csv, json)")
     e.add_argument("--scenario", type=Path, default=None, metavar="FILE.toml",
                    help="the scenario of the result; needed for an npz without summary.json beside it")
     pl = sub.add_parser("plot", help="draw a result: 3-D trajectories, altitude and rates per slot (PNG)",
@@ -122,7 +124,8 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("scenario", type=Path, help="scenario TOML file of the result")
     pl.add_argument("result", type=Path, help="result folder of `tpc solve` (or an npz with q and p)")
     pl.add_argument("--out", type=Path, required=True, metavar="FIG.png",
-                    help="image to write (replaced if it exists); the format follows the suffix (png, pdf, svg)")
+                    help="image to write (replaced atomically if it exists; never inside a result folder); "
+                         "the format follows the suffix (png, pdf, svg, jpg, ...), a name without one is refused")
     pl.add_argument("--title", default=None, help="figure title (default: the scenario name and S-bar)")
     se = sub.add_parser("settings", help="list every solver setting with its default, range and unit",
                         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -268,14 +271,19 @@ def _solve_into(args, scenario, settings, claim) -> int:
     return exits.code_of_outcome(outcome.outcome)
 
 
+def _warn(command: str, warnings) -> None:
+    """The warnings of a read result (tpc.checker.scenario_mismatch), one stderr line each."""
+    for warning in warnings:
+        print(f"tpc {command}: warning: {exits.safe_text(warning)}", file=sys.stderr)
+
+
 def _cmd_check(args) -> int:
     from tpc.checker import check_file
     from tpc.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     report = check_file(scenario, args.result, tol=args.tol)
-    for warning in report.warnings:
-        print(f"tpc check: warning: {exits.safe_text(warning)}", file=sys.stderr)
+    _warn("check", report.warnings)
     print(report.format_table())
     if report.ok:
         print(f"feasible: every constraint within {args.tol:g} (relative)")
@@ -285,45 +293,55 @@ def _cmd_check(args) -> int:
     return 1
 
 
+def _reading(result) -> tuple[Path, ...]:
+    """The files a command reads of a result: its npz and the summary.json beside it."""
+    from tpc.results import SUMMARY_JSON
+
+    return (result.npz, result.npz.parent / SUMMARY_JSON)
+
+
 def _cmd_export(args) -> int:
-    from tpc.export import to_text, trajectory_table, write_table
+    from tpc.export import table_bytes, trajectory_table
+    from tpc.outputs import OutputFile, write_stdout
     from tpc.results import load_result
     from tpc.scenario import load_scenario
 
+    if args.out is None and args.format == "parquet":
+        raise InputError("export --format parquet: Parquet is binary; pass --out FILE.parquet")
     scenario = None if args.scenario is None else load_scenario(args.scenario)
     result = load_result(args.result, scenario)
+    out = None if args.out is None else OutputFile(args.out, reading=_reading(result))
+    _warn("export", result.warnings)
     df = trajectory_table(result.scenario, result.q, result.p)
-    if args.out is None:
-        if args.format == "parquet":
-            raise InputError("export --format parquet: Parquet is binary; pass --out FILE.parquet")
-        sys.stdout.write(to_text(df, args.format))
+    data = table_bytes(df, args.format)
+    if out is None:
+        write_stdout(data)
         return 0
-    write_table(df, args.out, args.format)
-    print(f"wrote {args.out}: {len(df)} rows (K = {result.scenario.K} UAVs x {result.scenario.N + 2} slots), "
-          f"{args.format}", file=sys.stderr)
+    written = out.write(data)
+    print(exits.safe_text(f"wrote {written}: {len(df)} rows (K = {result.scenario.K} UAVs x "
+                          f"{result.scenario.N + 2} slots), {args.format}"), file=sys.stderr)
     return 0
 
 
 def _cmd_plot(args) -> int:
-    from tpc.plots import result_figure
+    from tpc.checker import check
+    from tpc.outputs import OutputFile
+    from tpc.plots import image_format, result_figure
     from tpc.results import load_result
     from tpc.scenario import load_scenario
 
+    image_format(args.out)  # before anything is read or drawn
     result = load_result(args.result, load_scenario(args.scenario))
+    OutputFile(args.out, reading=_reading(result))  # checked before drawing; written by result_figure
+    _warn("plot", result.warnings)
     summary = result.summary or {}
     sc = result.scenario
     m = summary.get("m") if summary.get("scheme") in ("pipeline", "seed") else None
-    from tpc.checker import check
-
+    m = m if isinstance(m, int) and not isinstance(m, bool) and 1 <= m <= sc.N else None  # a slot, or unmarked
     sbar = check(sc, result.q, result.p).average_sum_rate_bps_hz
     title = args.title or f"{sc.name}: K = {sc.K}, N = {sc.N}, S-bar {sbar:.4f} bit/s/Hz"
-    if args.out.is_dir():
-        raise InputError(f"output file '{args.out}': is a folder")
-    try:
-        result_figure(sc, result.q, result.p, title, args.out, m=m if isinstance(m, int) else None)
-    except ValueError as exc:  # e.g. an image format matplotlib does not know
-        raise InputError(f"output file '{args.out}': {str(exc).splitlines()[0]}") from None
-    print(f"wrote {args.out}", file=sys.stderr)
+    written = result_figure(sc, result.q, result.p, title, args.out, m=m, reading=_reading(result))
+    print(exits.safe_text(f"wrote {written}"), file=sys.stderr)
     return 0
 
 
