@@ -309,6 +309,13 @@ def test_cli_objective_options(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["objective"]["kind"] == "max-min" and summary["objective"]["weights"] == [1.0, 2.0]
     assert len(summary["objective"]["average_rates_bps_hz"]) == 2
+    per = subprocess.run([sys.executable, "-m", "tpc", "export", str(out), "--per-uav", "--format", "json"],
+                         capture_output=True, text=True, cwd=REPO_ROOT)
+    assert per.returncode == 0, per.stderr
+    rows = json.loads(per.stdout)
+    assert [r["uav"] for r in rows] == [1, 2]
+    np.testing.assert_allclose([r["average_rate_bps_hz"] for r in rows],
+                               summary["objective"]["average_rates_bps_hz"], rtol=1e-12)
     bad = subprocess.run([sys.executable, "-m", "tpc", "solve", str(toml), "--out", str(tmp_path / "b"),
                           "--weights", "1,x"], capture_output=True, text=True, cwd=REPO_ROOT)
     assert bad.returncode == 2 and "--weights" in bad.stderr and not (tmp_path / "b").exists()

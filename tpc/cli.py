@@ -118,6 +118,9 @@ def _parser() -> argparse.ArgumentParser:
                         "standard output (csv, json)")
     e.add_argument("--scenario", type=Path, default=None, metavar="FILE.toml",
                    help="the scenario of the result; needed for an npz without summary.json beside it")
+    e.add_argument("--per-uav", action="store_true",
+                   help="one row per UAV instead: uav, average_rate_bps_hz, transmit_share, mean_power_w, silent "
+                        "(who is served)")
     pl = sub.add_parser("plot", help="draw a result: 3-D trajectories, altitude and rates per slot (PNG)",
                         formatter_class=argparse.RawDescriptionHelpFormatter,
                         epilog="example:\n  tpc plot replication/scenarios/seed-k4.toml results/seed-k4 --out seed-k4.png")
@@ -301,7 +304,7 @@ def _reading(result) -> tuple[Path, ...]:
 
 
 def _cmd_export(args) -> int:
-    from tpc.export import table_bytes, trajectory_table
+    from tpc.export import table_bytes, trajectory_table, uav_table
     from tpc.outputs import OutputFile, write_stdout
     from tpc.results import load_result
     from tpc.scenario import load_scenario
@@ -312,14 +315,14 @@ def _cmd_export(args) -> int:
     result = load_result(args.result, scenario)
     out = None if args.out is None else OutputFile(args.out, reading=_reading(result))
     _warn("export", result.warnings)
-    df = trajectory_table(result.scenario, result.q, result.p)
+    df = (uav_table if args.per_uav else trajectory_table)(result.scenario, result.q, result.p)
     data = table_bytes(df, args.format)
     if out is None:
         write_stdout(data)
         return 0
     written = out.write(data)
-    print(exits.safe_text(f"wrote {written}: {len(df)} rows (K = {result.scenario.K} UAVs x "
-                          f"{result.scenario.N + 2} slots), {args.format}"), file=sys.stderr)
+    shape = "one per UAV" if args.per_uav else f"K = {result.scenario.K} UAVs x {result.scenario.N + 2} slots"
+    print(exits.safe_text(f"wrote {written}: {len(df)} rows ({shape}), {args.format}"), file=sys.stderr)
     return 0
 
 

@@ -73,6 +73,31 @@ def trajectory_table(scenario: Scenario, q: np.ndarray, p: np.ndarray):
     }, columns=list(COLUMNS))
 
 
+#: Column names of :func:`uav_table` (``tpc export --per-uav``), in order.
+UAV_COLUMNS = ("uav", "average_rate_bps_hz", "transmit_share", "mean_power_w", "silent")
+
+
+def uav_table(scenario: Scenario, q: np.ndarray, p: np.ndarray):
+    """Who is served (model §10): one row per UAV with its average rate over the N decision slots
+    (bit/s/Hz, exact), the share of decision slots it transmits in (p > 0), its mean power (W)
+    and ``silent`` (average rate below :data:`tpc.checker.SILENT_RATE_BPS_HZ`)."""
+    import pandas as pd
+
+    from tpc.checker import SILENT_RATE_BPS_HZ
+
+    K, T = p.shape
+    N = T - 2
+    rate = model.rates_bps_hz(scenario, q[:, :, 1:N + 1], p[:, 1:N + 1])  # [K, N]
+    avg = rate.mean(axis=1)
+    return pd.DataFrame({
+        "uav": np.arange(1, K + 1),
+        "average_rate_bps_hz": avg,
+        "transmit_share": (p[:, 1:N + 1] > 0).mean(axis=1),
+        "mean_power_w": p[:, 1:N + 1].mean(axis=1),
+        "silent": avg < SILENT_RATE_BPS_HZ,
+    }, columns=list(UAV_COLUMNS))
+
+
 def write_table(df, path: str | Path, fmt: str, *, reading: tuple[Path, ...] = ()) -> Path:
     """Write ``df`` as ``fmt`` (one of :data:`FORMATS`) to ``path``
     (:class:`tpc.outputs.OutputFile`: atomically, or streamed into a FIFO or device; never into

@@ -24,6 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from tpc.errors import InputError  # noqa: E402
+from tpc.checker import SILENT_RATE_BPS_HZ  # noqa: E402
 from tpc.model import rates_bps_hz  # noqa: E402
 from tpc.scenario import Scenario  # noqa: E402
 
@@ -172,10 +173,13 @@ def _draw_rates(ax, scenario: Scenario, label: str, q: np.ndarray, p: np.ndarray
     """Per-UAV and aggregate rate over the decision slots 1..N of q [3, K, N+2], p [K, N+2]."""
     slots = np.arange(1, scenario.slots + 1)
     r = rates_bps_hz(scenario, q[:, :, 1:-1], p[:, 1:-1])  # [K, N]
+    avg = r.mean(axis=1)  # [K] who is served (model §10)
     for k in range(scenario.K):
-        ax.plot(slots, r[k], color=uav_colour(k), lw=1.0, label=f"UAV {k + 1}")
+        silent = ", silent" if avg[k] < SILENT_RATE_BPS_HZ else ""
+        ax.plot(slots, r[k], color=uav_colour(k), lw=1.0, label=f"UAV {k + 1} (mean {avg[k]:.2f}{silent})")
     ax.plot(slots, r.sum(axis=0), color="k", lw=1.8, label="aggregate")
-    ax.set_title(f"{label}: average {r.sum(axis=0).mean():.3f}, peak {r.sum(axis=0).max():.3f}", fontsize=10)
+    ax.set_title(f"{label}: average {r.sum(axis=0).mean():.3f}, peak {r.sum(axis=0).max():.3f}, "
+                 f"smallest UAV mean {avg.min():.3f}", fontsize=10)
     ax.set_xlabel("slot n")
     ax.grid(alpha=0.3)
 
