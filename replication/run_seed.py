@@ -39,6 +39,8 @@ def record_pipeline(sc, key: str):
         with RerunRecorder(sc, tmp, properties={"cache_key": key, "scheme": "pipeline"}) as rec:
             sol = solve(sc, SETTINGS, rec, scheme="pipeline")
             rec.record_final(sol.q, sol.p, sc.slot_s)
+        if rec.error is not None:  # close() reports a failed write instead of raising
+            raise OSError(rec.error)
         solved.append(sol)
 
     RECORDING.parent.mkdir(parents=True, exist_ok=True)

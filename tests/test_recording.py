@@ -264,3 +264,57 @@ def test_recording_off_never_imports_rerun():
     code = ("import sys, tpc.pipeline, tpc.cli, tpc.results, tpc.observe; "
             "sys.exit(1 if 'rerun' in sys.modules or 'tpc.recording' in sys.modules else 0)")
     assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0
+
+
+def _file_size_limit(limit_bytes: int):
+    """A preexec_fn: RLIMIT_FSIZE of ``limit_bytes`` (Python ignores SIGXFSZ, so a write beyond it
+    fails with EFBIG, as on a full disk)."""
+    def apply() -> None:
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, limit_bytes))
+    return apply
+
+
+def test_recording_that_cannot_be_written_keeps_the_result(tmp_path):
+    """Issue 25 item 7: under a file-size limit the recording (~470 KB) cannot be written but the
+    result folder (~35 KB) can: the folder is written and passes `tpc check`, the recording's
+    failure is one line on stderr, its partial file is gone, and the exit code is 5 (README)."""
+    from tpc.exits import DEGRADED
+
+    scen = tmp_path / "small.toml"
+    scen.write_text(small_toml("rec-full", 21))
+    out, rrd = tmp_path / "out", tmp_path / "run.rrd"
+    env = {k: v for k, v in __import__("os").environ.items() if k != "RUST_LOG"}
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    done = subprocess.run([sys.executable, "-m", "tpc", "solve", str(scen), "--out", str(out), "--quiet",
+                           "--scheme", "pipeline", "--record", str(rrd)], cwd=Path(__file__).resolve().parents[1],
+                          env=env, capture_output=True, text=True, timeout=300,
+                          preexec_fn=_file_size_limit(96 * 1024))
+    assert done.returncode == DEGRADED, done.stdout + done.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["result.npz", "summary.json"]
+    assert json.loads((out / "summary.json").read_text())["outcome"] == "ok"  # the result itself is fine
+    assert not rrd.exists() and not list(tmp_path.glob(".*tmp"))
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1, done.stderr
+    assert lines[0].startswith(f"tpc: warning: recording '{rrd}' could not be written") and "removed" in lines[0]
+    assert "recording FAILED" in done.stdout and "outcome ok" in done.stdout
+    check = subprocess.run([sys.executable, "-m", "tpc", "check", str(scen), str(out)], capture_output=True,
+                           text=True, timeout=120)
+    assert check.returncode == 0, check.stdout + check.stderr
+    # the same run without the limit: exit 0 and a recording (so the limit, not the run, failed it)
+    again = subprocess.run([sys.executable, "-m", "tpc", "solve", str(scen), "--out", str(tmp_path / "o2"),
+                            "--quiet", "--scheme", "pipeline", "--record", str(tmp_path / "r2.rrd")],
+                           env=env, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0 and (tmp_path / "r2.rrd").stat().st_size > 96 * 1024, again.stderr
+
+
+def test_a_logging_mistake_still_raises_at_close(tmp_path, monkeypatch):
+    """close() turns only a failed file write into RerunRecorder.error; a blueprint that cannot be
+    built (a bug) still raises, and the file is kept."""
+    sc = tiny()
+    rec = RerunRecorder(sc, tmp_path / "r.rrd")
+    monkeypatch.setattr(rec, "blueprint", lambda: (_ for _ in ()).throw(ValueError("bad blueprint")))
+    with pytest.raises(ValueError, match="bad blueprint"):
+        rec.close()
+    assert rec.error is None and (tmp_path / "r.rrd").is_file()

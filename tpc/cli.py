@@ -82,7 +82,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="relative-change stopping tolerance of the SCA (the same as --set sca_tol=X)")
     s.add_argument("--record", type=Path, default=None, metavar="FILE.rrd",
                    help="also write a Rerun recording of every SCA iteration and the final trajectory "
-                        "(open it with: rerun FILE.rrd); kept, finalised, if the solve fails")
+                        "(open it with: rerun FILE.rrd); kept, finalised, if the solve fails; if it cannot be "
+                        "written (full disk) the result is still written and the exit code is 5")
     s.add_argument("--overwrite-record", action="store_true",
                    help="replace an existing --record file (e.g. left by an interrupted run) without "
                         "touching the result folder")
@@ -205,18 +206,26 @@ def _solve_into(args, scenario, settings, claim) -> int:
         if recorder is not None:
             recorder.close()
     outcome = assess(stages, sol.fallback_reason)
+    # a recording that could not be written (full disk, file-size limit) does not cost the result:
+    # the folder is written, the failure is one line, and the exit code is 5 instead of 0
+    record_error = None if recorder is None else recorder.error
     folder = write_result(args.out, sol, extra=extra, claim=claim, outcome=outcome)
     if outcome.outcome == "fallback":
         print(f"tpc: no flight found: {exits.one_line(outcome.reason)}; wrote the stay-at-start trajectory "
               "instead (checked feasible)", file=sys.stderr)
+    if record_error is not None:
+        print(exits.safe_text(f"tpc: warning: {record_error}; the result folder is complete "
+                              f"(exit {exits.DEGRADED})"), file=sys.stderr)
     print(exits.safe_text(
           f"{scenario.name} [{sol.scheme}]: m_L = {sol.m_l}, m = {sol.m}, "
           f"S-bar initial {sol.initial_average_sum_rate_bps_hz:.4f} -> final "
           f"{sol.average_sum_rate_bps_hz:.4f} bit/s/Hz, checked feasible, "
           f"{time.perf_counter() - t0:.1f} s; wrote {folder}/result.npz and summary.json"
-          + ("" if recorder is None else f" and the recording {args.record}")
+          + ("" if recorder is None else f" and the recording {args.record}" if record_error is None
+             else " (the recording FAILED)")
           + f"; {outcome.line()}"))
-    return exits.code_of_outcome(outcome.outcome)
+    code = exits.code_of_outcome(outcome.outcome)
+    return exits.DEGRADED if record_error is not None and code == exits.OK else code
 
 
 def _cmd_check(args) -> int:

@@ -12,8 +12,10 @@ code   name                meaning
                            stay-at-start trajectory was written instead (outcome "fallback")
 4      SOLVER_FAILURE      ``solve``: a solver stage failed with nothing usable; nothing was written
 5      DEGRADED            ``solve``: a result was written and passed the checker, but a solver stage
-                           failed on the way (outcome "degraded" in summary.json and on the last line);
-                           ``sweep``: every row is "ok" but some are degraded
+                           failed on the way (outcome "degraded" in summary.json and on the last line),
+                           or its ``--record`` recording could not be written (one warning line; the
+                           result and its outcome untouched); ``sweep``: every row is "ok" but some
+                           are degraded
 70     INTERNAL_ERROR      an unexpected error (a bug): one line; the traceback with ``--debug``
 130    INTERRUPTED         Ctrl-C or SIGTERM; nothing half-written is left (a sweep keeps its rows)
 141    BROKEN_PIPE         the reader of standard output went away (``tpc export ... | head``)
@@ -50,7 +52,7 @@ TABLE: tuple[tuple[int, str], ...] = (
     (BAD_INPUT, "bad input or output location (nothing solved)"),
     (NO_FLIGHT, "solve: no flight found; the stay-at-start trajectory was written"),
     (SOLVER_FAILURE, "solve: a solver stage failed; nothing written"),
-    (DEGRADED, "solve: result written, but a solver stage failed; sweep: some rows degraded"),
+    (DEGRADED, "solve: result written, but a solver stage or the recording failed; sweep: some rows degraded"),
     (INTERNAL_ERROR, "unexpected error (a bug): one line, traceback with --debug"),
     (INTERRUPTED, "interrupted (Ctrl-C / SIGTERM); nothing half-written"),
     (BROKEN_PIPE, "the reader of standard output went away (e.g. tpc export | head)"),

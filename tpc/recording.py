@@ -54,20 +54,27 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
+import os
 import re
 import uuid
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterator
 
 import numpy as np
-import rerun as rr
-import rerun.blueprint as rrb
-from rerun.error_utils import catch_and_log_exceptions
 
-from tpc import model
-from tpc.observe import Observer
-from tpc.plots import UAV_COLOURS
-from tpc.scenario import Scenario
+# The Rerun SDK's own log lines (Rust, on stderr) about a failed file write would repeat, in
+# several lines, what RerunRecorder.close reports in one (RerunRecorder.error); a RUST_LOG the
+# user set is kept. Read once, when the bindings are first imported.
+os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off,re_sdk=off")
+
+import rerun as rr  # noqa: E402
+import rerun.blueprint as rrb  # noqa: E402
+from rerun.error_utils import catch_and_log_exceptions  # noqa: E402
+
+from tpc import model  # noqa: E402
+from tpc.observe import Observer  # noqa: E402
+from tpc.plots import UAV_COLOURS  # noqa: E402
+from tpc.scenario import Scenario  # noqa: E402
 
 if TYPE_CHECKING:  # pragma: no cover
     from tpc.records import IterationRecord
@@ -145,6 +152,8 @@ class RerunRecorder(Observer):
         self._current: dict[str, str] = {}  # stage name -> slug in use
         self._final = False
         self._closed = False
+        #: None, or one line saying why the file could not be written (set by :meth:`close`).
+        self.error: str | None = None
         self._colours = packed_colours(scenario.K)
         self.rec = rr.RecordingStream(application_id=APPLICATION_ID,
                                       recording_id=recording_id or uuid.uuid4().hex)
@@ -165,16 +174,47 @@ class RerunRecorder(Observer):
         self.close()
 
     def close(self) -> None:
-        """Send the blueprint, flush and finalise the file (idempotent)."""
+        """Send the blueprint, flush and finalise the file (idempotent).
+
+        A file that could not be written (a full disk, a file-size limit: Rerun's file writer
+        thread stops, and the flush reports it) does not raise: the partial file is removed and
+        :attr:`error` says what happened in one line, so that the caller keeps the solve's
+        result (``tpc solve`` writes it and exits 5). A logging mistake still raises."""
         if self._closed:
             return
         self._closed = True
+        mistake: BaseException | None = None
         try:
             with _strict():
                 self.rec.send_blueprint(self.blueprint())
-        finally:
-            self.rec.flush()
-            self.rec.disconnect()  # a bare file sink: writes the footer and closes the file
+        except Exception as exc:  # noqa: BLE001 - re-raised below unless the file itself failed
+            mistake = exc
+        failure: BaseException | None = None
+        for step in (self.rec.flush, self.rec.disconnect):  # disconnect: writes the footer, closes the file
+            try:
+                step()
+            except Exception as exc:  # noqa: BLE001 - any failure of the sink is a failed write
+                failure = failure or exc
+        if failure is not None:
+            self._failed(failure)
+        elif mistake is not None:
+            raise mistake
+
+    def _failed(self, exc: BaseException) -> None:
+        """The file could not be written: remove what was written of it and set :attr:`error`."""
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        try:
+            free = os.statvfs(self.path.parent)
+            room = f"; {free.f_bavail * free.f_frsize} bytes free on its file system"
+        except OSError:
+            room = ""
+        try:
+            self.path.unlink(missing_ok=True)
+            removed = "the partial file was removed"
+        except OSError as err:
+            removed = f"the partial file could not be removed ({err.strerror or err})"
+        self.error = (f"recording '{self.path}' could not be written (Rerun: {reason}{room}; a full disk or "
+                      f"a file-size limit?); {removed}")
 
     # ---- logging helpers ----------------------------------------------------------------------
 
