@@ -617,3 +617,92 @@ def test_checking_against_another_scenario_warns(reliability, tmp_path_factory, 
         assert "computed for another scenario" in err and field in err and len(err.strip().splitlines()) == 1
         outcome = "warning naming the differing fields"
     reliability("[12.7] tpc check against a scenario other than the result's (BS, starts, P_max, ...)", outcome)
+
+
+# ---- issue 25: schedulers probed before solving, local pools capped (item 18) -----------------------------
+
+
+def _closed_loopback_port() -> int:
+    """A loopback port nothing listens on (bound, then closed): a connect is refused at once."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("setting, mode", [("parallel_scheduler", ["flight_mode=parallel"]),
+                                           ("segment_scheduler", ["flight_mode=segments"]),
+                                           ("parallel_scheduler", [])])  # auto (whole flight at K = 2): still probed
+def test_unreachable_scheduler_setting_is_exit_2_before_any_stage(reliability, tmp_path, capsys, setting, mode):
+    """Issue 25 item 18: a scheduler setting that is not a reachable dask scheduler is exit 2 when
+    the solve starts (no stage has started: no progress line), not when the flight stage does."""
+    (tmp_path / "s.toml").write_text(small_toml("sched", 21))
+    address = f"tcp://127.0.0.1:{_closed_loopback_port()}"
+    sets = [a for m in mode for a in ("--set", m)]
+    code = main(["solve", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--scheme", "pipeline",
+                 *sets, "--set", f"{setting}={address}"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1 and f"setting '{setting}'" in err and "cannot connect" in err, err
+    assert "[hover]" not in err and not (tmp_path / "o").exists()
+    reliability("[25.18] unreachable parallel_scheduler / segment_scheduler", "exit 2 before any stage")
+
+
+def test_library_solve_probes_the_scheduler_before_any_stage(reliability):
+    from tests.helpers import tiny
+    from tpc.errors import SettingsError
+    from tpc.observe import Observer
+    from tpc.pipeline import solve, solve_full_horizon, stay_at_start
+
+    class Stages(Observer):
+        def __init__(self):
+            self.started = []
+
+        def stage_started(self, stage, info):
+            self.started.append(stage)
+
+    sc = tiny()
+    st_ = Settings(flight_mode="parallel", parallel_scheduler=f"tcp://127.0.0.1:{_closed_loopback_port()}")
+    for scheme in ("joint", "pipeline"):
+        seen = Stages()
+        with pytest.raises(SettingsError, match="'parallel_scheduler'"):
+            solve(sc, st_, seen, scheme=scheme)
+        assert seen.started == []
+    start = stay_at_start(sc, Settings(), "pipeline", "test")
+    seen = Stages()
+    with pytest.raises(SettingsError, match="'parallel_scheduler'"):
+        solve_full_horizon(sc, start.q, start.p, st_, seen)
+    assert seen.started == []
+    reliability("[25.18] unreachable parallel_scheduler / segment_scheduler", "exit 2 before any stage")
+
+
+def test_parallel_workers_are_capped_at_the_groups_and_the_results_unchanged(reliability):
+    """parallel_workers = 256 for K = 8 (8 groups) starts at most 8 worker processes (and at most
+    tpc.parallel.MAX_WORKERS_PER_CORE per core), and gives the very numbers of 1 worker."""
+    import multiprocessing
+
+    from tests.helpers import tiny
+    from tpc import parallel
+    from tpc.observe import Observer
+    from tpc.pipeline import solve
+
+    class Children(Observer):
+        most = 0
+
+        def iteration(self, stage, record, q, p):
+            self.most = max(self.most, len(multiprocessing.active_children()))
+
+    sc = tiny(K=8, N=21)
+    runs = {}
+    for workers in (1, 256):
+        seen = Children()
+        runs[workers] = solve(sc, Settings(flight_mode="parallel", parallel_workers=workers, sca_max_iter=3), seen,
+                              scheme="pipeline")
+        runs[workers, "children"] = seen.most
+    cap = min(8, parallel.MAX_WORKERS_PER_CORE * (os.cpu_count() or 1))
+    assert runs[1, "children"] == 0 and 2 <= runs[256, "children"] <= cap
+    assert np.array_equal(runs[1].q, runs[256].q) and np.array_equal(runs[1].p, runs[256].p)
+    assert parallel.capped_workers(256, 8) == cap and parallel.capped_workers(3, 0) == 1
+    assert parallel.capped_workers(10**6) == parallel.MAX_WORKERS_PER_CORE * (os.cpu_count() or 1)
+    reliability("[25.18] parallel_workers = 256 with K = 8", "pool capped at the groups, same numbers")

@@ -216,7 +216,7 @@ def _detour_runner(settings: Settings, recording: bool, n: int) -> TaskRunner:
     if n < 2:
         return TaskRunner()
     return TaskRunner(settings.parallel_workers, settings.parallel_scheduler, setting="parallel_scheduler",
-                      preload=("tpc.joint",), recording=recording)
+                      preload=("tpc.joint",), recording=recording, tasks=n)
 
 
 def _detour_rounds(block: Block, res: LoopResult, settings: Settings, obs: Observer,

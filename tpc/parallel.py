@@ -8,6 +8,7 @@ processes or on a dask cluster. Imports no other tpc module but the errors."""
 from __future__ import annotations
 
 import multiprocessing
+import os
 import socket
 from typing import Any, Callable
 
@@ -15,6 +16,11 @@ from tpc.errors import SettingsError, TPCError
 
 #: seconds to wait for a scheduler's TCP connection and its first dask frame.
 CONNECT_TIMEOUT_S = 10.0
+#: A local pool gets at most this many worker processes per CPU core (and never more than its
+#: tasks): parallel_workers = 256 for K = 8 groups started 258 processes (issue 25).
+MAX_WORKERS_PER_CORE = 4
+#: The settings that name a dask scheduler, probed by :func:`probe_schedulers` before a solve.
+SCHEDULER_SETTINGS = ("parallel_scheduler", "segment_scheduler")
 
 
 class SchedulerError(TPCError, ValueError):
@@ -88,18 +94,48 @@ def probe_scheduler(address: str, timeout_s: float | None = None, *, what: str =
         raise SchedulerError(f"scheduler '{address}': does not speak the dask protocol (first bytes {head!r})")
 
 
+def probe_schedulers(settings: Any) -> None:
+    """Probe every scheduler a ``tpc.settings.Settings`` names (:data:`SCHEDULER_SETTINGS`) with
+    :func:`probe_scheduler`, so that an address that is not a reachable dask scheduler is a
+    :class:`SettingsError` (exit 2) when the solve starts, not when its flight stage does
+    (``tpc.pipeline.solve`` calls this first). Every non-empty address is probed, whether or not
+    the run reaches a stage that uses it."""
+    for name in SCHEDULER_SETTINGS:
+        address = getattr(settings, name, "")
+        if address:
+            try:
+                probe_scheduler(address, what=f"setting '{name}'")
+            except SchedulerError as exc:
+                text = str(exc)
+                if not text.startswith(f"setting '{name}'"):
+                    text = f"setting '{name}' = {address!r}: {text}"
+                raise SettingsError(text) from None
+
+
+def capped_workers(workers: int, tasks: int | None = None) -> int:
+    """How many local worker processes to start for ``workers`` asked: at most ``tasks`` (the most
+    tasks one map will run at once; None: not known) and :data:`MAX_WORKERS_PER_CORE` per core,
+    at least 1. Results do not depend on it (each task's answer is computed alone)."""
+    cap = MAX_WORKERS_PER_CORE * (os.cpu_count() or 1)
+    if tasks is not None:
+        cap = min(cap, tasks)
+    return max(1, min(workers, cap))
+
 
 class TaskRunner:
     """Maps a function over independent tasks: in this process, in ``workers`` local processes, or
     on the dask cluster at ``scheduler`` (an address; "" = local). Results come back in task order
     and do not depend on where they ran. ``setting`` names the setting that gave the address, for
     the one-line error when it is not a scheduler; ``preload`` lists modules a fork server
-    imports once (the module of the mapped function). Inside a daemon process (a hover-candidate
+    imports once (the module of the mapped function). ``tasks`` is the most tasks one map will
+    run (the groups, the segments of a colour, ...): the local pool is capped by
+    :func:`capped_workers`. Inside a daemon process (a hover-candidate
     worker of tpc.joint may not start processes) the tasks run serially. Close it (or use it as a
     context manager) to stop the workers."""
 
     def __init__(self, workers: int = 1, scheduler: str = "", *, setting: str = "scheduler",
-                 preload: tuple[str, ...] = (), recording: bool = False):
+                 preload: tuple[str, ...] = (), recording: bool = False, tasks: int | None = None):
+        workers = capped_workers(workers, tasks)
         self.client = self.pool = None
         self.where = "serial"
         self.workers = 1  # how many tasks can run at once (a dask cluster: its worker threads)

@@ -28,6 +28,7 @@ from tpc.block import Block
 from tpc.errors import InfeasibleScenarioError
 from tpc.joint import solve_joint
 from tpc.observe import Observer
+from tpc.parallel import probe_schedulers
 from tpc.records import AssemblyInfo, FallbackInfo, HoverPoints, InitInfo, ReasonInfo, StageReport
 from tpc.scenario import Scenario
 from tpc.settings import Settings
@@ -131,6 +132,7 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
     observer = observer or Observer()
     if scheme not in SCHEMES:
         raise ValueError(f"solve: unknown scheme '{scheme}' ({', '.join(SCHEMES)})")
+    probe_schedulers(settings)  # a scheduler setting that is not a dask scheduler: before any solving
     try:
         return _solve_scheme(scenario, settings, observer, scheme)
     except InfeasibleScenarioError as exc:
@@ -235,6 +237,7 @@ def solve_full_horizon(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, setti
     """
     settings = settings or Settings()
     observer = observer or Observer()
+    probe_schedulers(settings)
     N = scenario.slots
     start_check = check(scenario, q0, p0, tol=settings.check_tol)
     require_feasible(start_check, "full-horizon start")

@@ -185,9 +185,10 @@ def _map_groups(runner: TaskRunner, block: Block, q: np.ndarray, p: np.ndarray, 
     return [s for chunk in chunks for s in chunk]
 
 
-def _runner(settings: Settings, recording: bool) -> TaskRunner:
+def _runner(settings: Settings, recording: bool, n_groups: int) -> TaskRunner:
+    """The groups' runner: at most one local worker per group (tpc.parallel.capped_workers)."""
     return TaskRunner(settings.parallel_workers, settings.parallel_scheduler, setting="parallel_scheduler",
-                      preload=("tpc.algorithms.jacobi",), recording=recording)
+                      preload=("tpc.algorithms.jacobi",), recording=recording, tasks=n_groups)
 
 
 def _power_task(task: tuple) -> np.ndarray:
@@ -246,7 +247,7 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
     last_change = np.inf
     prev: tuple[np.ndarray, np.ndarray] | None = None
     beta = 1.0
-    runner = _runner(settings, recording=type(observer) is not Observer)
+    runner = _runner(settings, recording=type(observer) is not Observer, n_groups=len(groups))
     attempts = group_attempts(settings)
     reach = None  # [K, M] m: how far each UAV moved near each slot in the last group steps (working_rows)
     it = 0

@@ -118,12 +118,13 @@ def segment_step(task: tuple) -> SegmentStep:
                        info.compile_time_s, info.solver_iterations, time.perf_counter() - t0)
 
 
-def _runner(settings: Settings, recording: bool) -> TaskRunner:
-    """Where the red-black schedule solves one colour's segments (serial for "sweep")."""
+def _runner(settings: Settings, recording: bool, n_segments: int) -> TaskRunner:
+    """Where the red-black schedule solves one colour's segments (serial for "sweep"); at most
+    one local worker per segment (tpc.parallel.capped_workers)."""
     if settings.segment_schedule != "red-black":
         return TaskRunner()
     return TaskRunner(settings.segment_workers, settings.segment_scheduler, setting="segment_scheduler",
-                      preload=("tpc.algorithms.segments",), recording=recording)
+                      preload=("tpc.algorithms.segments",), recording=recording, tasks=n_segments)
 
 
 def _groups(bounds: list[tuple[int, int]], schedule: str) -> list[list[tuple[int, int]]]:
@@ -148,7 +149,8 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
     observer.iteration(stage, hist[0], block.with_anchors(q), p)
     outcome, reason = Outcome.MAX_ITER, f"reached {max_iter} sweeps"
     last_change = np.inf
-    runner = _runner(settings, recording=type(observer) is not Observer)
+    runner = _runner(settings, recording=type(observer) is not Observer,
+                     n_segments=max(len(segment_bounds(block.M, size, o)) for o in (0, size // 2)))
     active = np.ones(block.M, dtype=bool)  # slots whose segment step gained more than tol last sweep
     it = 0
     try:
