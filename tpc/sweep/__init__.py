@@ -103,12 +103,21 @@ on an external cluster until it finishes or times out; its result is simply not 
 
 Results
 -------
-``DIR/results.parquet``: one row per task (columns: :data:`COLUMNS`), rewritten after EVERY
-finished task by writing the whole table with :func:`tpc.storage.write_atomic` (a temporary file
-in DIR, fsync, ``os.replace`` onto ``results.parquet``, fsync of DIR). Readers therefore see either the old or the new
-table, never a torn one, and a sweep killed at any instant loses no finished row. Rerunning the
+``DIR/results.parquet``: one row per task (columns: :data:`COLUMNS`). Each finished task's row is
+written at once as a one-row part file in ``DIR/.results-parts/`` (:func:`tpc.storage.write_atomic`:
+a temporary file, fsync, ``os.replace``, fsync of the folder), so a sweep killed at any instant
+loses no finished row and a row costs the same whatever the size of the table. The parts are
+merged into ``results.parquet`` in one streamed atomic rewrite every 64 rows (no sooner than ten
+times the last merge took), when the sweep ends or is interrupted, and when a folder with parts a
+killed sweep left is opened; readers of ``results.parquet`` see the old or the new table, never a
+torn one, and :func:`read_table` includes the parts not merged yet. Rerunning the
 same command resumes: tasks whose id already has a row are skipped (``--retry-failed`` reruns the
-failed and timed-out ones and replaces their rows). Rows of other sweeps in the same DIR are kept.
+failed and timed-out ones and replaces their rows, in place). Rows of other sweeps in the same DIR are kept.
+An existing table is checked when it is opened, before any task runs: a ``results.parquet`` this
+package did not write (a column that is not one of :data:`COLUMNS`, a column of another type, no
+``task_id`` or ``status``, a repeated task id, not a regular file) is refused (exit 2) and never
+rewritten; a table of more than :data:`MAX_TABLE_ROWS` (1,000,000) rows is refused from its
+footer; only the columns resuming needs (:data:`RESUME_COLUMNS`) are read back, streamed.
 A lock (``flock`` on ``DIR/.lock``, released by the kernel even on SIGKILL) refuses a second
 concurrent sweep on the same DIR.
 
@@ -146,14 +155,16 @@ from tpc.sweep.spec import (DEFAULT_START_SPACING_M, DEFAULT_TIMEOUT_S, DERIVED_
                             MAX_DRAWS, MAX_TASKS, SCHEME_MODULES_ENV, SCHEMES, SWEEP_FIELDS, SWEEP_TABLES, Sweep,
                             SweepError, Task, defining_fields, draw_layout, extra_schemes, load_sweep, one_line,
                             start_grid_m, task_id)
-from tpc.sweep.table import COLUMN_NAMES, COLUMNS, LOCK_FILE, RESULTS_FILE, ResultTable, read_table
+from tpc.sweep.table import (COLUMN_NAMES, COLUMNS, LOCK_FILE, MAX_TABLE_ROWS, PARTS_DIR, RESULTS_FILE,
+                             RESUME_COLUMNS, ResultTable, check_schema, read_table)
 from tpc.sweep.tasks import (CACHE_DIR, PipelinePrerequisiteError, PipelineRecord, error_line, execute,
                              pipeline_cache_key, source_hash, tdma_power)
 from tpc.settings import Settings  # the type of Sweep.settings, re-exported as before
 
 __all__ = ["CACHE_DIR", "COLUMNS", "COLUMN_NAMES", "CONNECT_TIMEOUT_S", "DEFAULT_START_SPACING_M", "DEFAULT_TIMEOUT_S",
            "DERIVED_SCHEMES", "DESCRIPTION", "DRAW_FIELDS", "EPILOG", "GRID_FIELDS", "LOCK_FILE", "MAX_DRAWS",
-           "MAX_TASKS", "MAX_WORKERS_PER_CORE", "PipelinePrerequisiteError", "PipelineRecord", "RESULTS_FILE",
+           "MAX_TABLE_ROWS", "MAX_TASKS", "MAX_WORKERS_PER_CORE", "PARTS_DIR", "PipelinePrerequisiteError",
+           "RESUME_COLUMNS", "check_schema", "PipelineRecord", "RESULTS_FILE",
            "ResultTable", "SCHEMES", "SCHEME_MODULES_ENV", "SWEEP_FIELDS", "SWEEP_TABLES", "Settings", "Sweep",
            "SweepError", "Task", "add_parser", "child_main", "defining_fields", "draw_layout", "error_line",
            "execute", "extra_schemes", "load_sweep", "main", "max_workers", "one_line", "pipeline_cache_key",

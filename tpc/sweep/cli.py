@@ -20,8 +20,10 @@ examples:
   tpc sweep replication/sweeps/monte-carlo-k4.toml --out results/sweep --workers 2
   tpc sweep my.toml --out runs/s --scheduler tcp://127.0.0.1:8786
 
-results: DIR/results.parquet, one row per (scenario, scheme), rewritten atomically after every
-finished task; rerunning the same command skips the tasks that have a row.
+results: DIR/results.parquet, one row per (scenario, scheme); each finished row is written at once
+(a part in DIR/.results-parts/) and merged into the table in batches and when the sweep ends;
+rerunning the same command skips the tasks that have a row. A results.parquet that is not a tpc
+sweep table (other columns or types), or has more than 1,000,000 rows, is refused (exit 2).
 exit codes: 0 all tasks ok, 1 some tasks failed or timed out (recorded as rows), 2 bad input,
             5 all tasks ok but some degraded (a solver stage failed), 70 unexpected error,
             130 interrupted
