@@ -804,3 +804,36 @@ def test_sweep_package_modules_import_no_private_names():
                  "start_grid_m", "tdma_power", "execute", "run_isolated", "run_task", "ResultTable", "read_table",
                  "run_sweep", "add_parser", "run", "main", "RESULTS_FILE", "COLUMN_NAMES"):
         assert name in sw.__all__ and hasattr(sw, name), name
+
+
+_FILL_UNDER_A_FILE_SIZE_LIMIT = """
+import resource, sys
+from tpc import sweep as sw
+resource.setrlimit(resource.RLIMIT_FSIZE, (int(sys.argv[2]), int(sys.argv[2])))
+try:
+    with sw.ResultTable(sys.argv[1]) as table:
+        for i in range(60):
+            table.put({"task_id": f"x{i:02d}", "status": "failed", "error": "e" * 200})
+except sw.SweepError as exc:
+    print(exc)
+    sys.exit(2)
+"""
+
+
+def test_a_merge_that_cannot_be_written_keeps_every_row_as_parts(tmp_path):
+    """Fault injection (issue 25): under a file-size limit that lets each one-row part (~10 KB)
+    through but not the merged table, the sweep's close is one SweepError line (exit 2), the
+    parts stay and the next open merges all 60 rows."""
+    out = tmp_path / "out"
+    done = subprocess.run([sys.executable, "-c", _FILL_UNDER_A_FILE_SIZE_LIMIT, str(out), "10240"], cwd=REPO,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert "cannot be rewritten" in done.stdout and "merged by the next sweep" in done.stdout
+    assert len(done.stdout.strip().splitlines()) == 1
+    assert not (out / sw.RESULTS_FILE).exists() and not list(out.rglob("*.tmp"))
+    assert len(list((out / sw.PARTS_DIR).glob("*.parquet"))) == 60
+    assert sw.read_table(out).task_id.tolist() == [f"x{i:02d}" for i in range(60)]
+    with sw.ResultTable(out) as table:
+        assert len(table) == 60
+    assert pd.read_parquet(out / sw.RESULTS_FILE).task_id.tolist() == [f"x{i:02d}" for i in range(60)]
+    assert not list((out / sw.PARTS_DIR).glob("*.parquet"))
