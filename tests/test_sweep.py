@@ -404,18 +404,25 @@ def test_a_table_beyond_the_row_bound_is_refused_from_its_footer(tmp_path, capsy
 
 
 _OPEN_A_LARGE_TABLE = """
-import json, os, resource, sys
+import json, os, sys
 from tpc import sweep as sw
+
+
+def peak_kib():  # this image's peak RSS (ru_maxrss would count the forking parent's too)
+    with open("/proc/self/status") as fh:
+        return next(int(line.split()[1]) for line in fh if line.startswith("VmHWM:"))
+
+
 out = sys.argv[1]
 stamp = os.stat(os.path.join(out, sw.RESULTS_FILE))
 with sw.ResultTable(out) as table:
-    opened = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    opened = peak_kib()
     for i in range(3):
         table.put({"task_id": f"new{i}", "status": "ok"})
     now = os.stat(os.path.join(out, sw.RESULTS_FILE))
     rewritten = (now.st_ino, now.st_mtime_ns) != (stamp.st_ino, stamp.st_mtime_ns)
     rows = len(table)
-print(json.dumps({"opened_kib": opened, "closed_kib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+print(json.dumps({"opened_kib": opened, "closed_kib": peak_kib(),
                   "rewritten_per_row": rewritten, "rows": rows}))
 """
 
