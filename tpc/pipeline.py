@@ -30,6 +30,7 @@ from tpc.joint import solve_joint
 from tpc.objective import Objective
 from tpc.objective_stage import solve_objective
 from tpc.observe import Observer
+from tpc.parallel import probe_schedulers
 from tpc.records import AssemblyInfo, FallbackInfo, HoverPoints, InitInfo, ReasonInfo, StageReport
 from tpc.scenario import Scenario
 from tpc.settings import Settings
@@ -139,6 +140,7 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
         raise ValueError(f"solve: unknown scheme '{scheme}' ({', '.join(SCHEMES)})")
     if objective is not None:
         objective.check_size(scenario.K)
+    probe_schedulers(settings)  # a scheduler setting that is not a dask scheduler: before any solving
     try:
         sol = _solve_scheme(scenario, settings, observer, scheme)
     except InfeasibleScenarioError as exc:
@@ -251,6 +253,7 @@ def solve_full_horizon(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, setti
     """
     settings = settings or Settings()
     observer = observer or Observer()
+    probe_schedulers(settings)
     N = scenario.slots
     start_check = check(scenario, q0, p0, tol=settings.check_tol)
     require_feasible(start_check, "full-horizon start")
