@@ -295,7 +295,7 @@ def test_recording_that_cannot_be_written_keeps_the_result(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == ["result.npz", "summary.json"]
     assert json.loads((out / "summary.json").read_text())["outcome"] == "ok"  # the result itself is fine
     assert not rrd.exists() and not list(tmp_path.glob(".*tmp"))
-    lines = done.stderr.strip().splitlines()
+    lines = [ln for ln in done.stderr.strip().splitlines() if not ln.startswith("tpc: note:")]  # who is served
     assert len(lines) == 1, done.stderr
     assert lines[0].startswith(f"tpc: warning: recording '{rrd}' could not be written") and "removed" in lines[0]
     assert "recording FAILED" in done.stdout and "outcome ok" in done.stdout
