@@ -265,7 +265,7 @@ def _locations(scenario: Scenario, q: np.ndarray, p_w: np.ndarray, gap0: np.ndar
     up = scenario.v_ascend_mps * scenario.slot_s
     down = scenario.v_descend_mps * scenario.slot_s
     dz = np.diff(q[2], axis=1)  # [K, N+1]
-    vert = np.maximum((dz - up) / up, (-dz - down) / down)
+    vert = np.maximum(dz - up, -dz - down) / max(min(up, down), 1e-300)  # only its argmax is used
     k, t = np.unravel_index(int(np.argmax(vert)), vert.shape)
     kind, limit = ("ascent", up) if dz[k, t] > 0 else ("descent", down)
     out["speed_vertical"] = (f"UAV {k + 1} from slot {t} to {t + 1}: {kind} of {abs(dz[k, t]):.6g} m, "

@@ -91,6 +91,13 @@ def min_separation_m(q: np.ndarray) -> np.ndarray:
     return np.linalg.norm(q[:, j, :] - q[:, k, :], axis=0).min(axis=0)
 
 
+def _over(excess: np.ndarray, bound: np.ndarray, scale_m: float) -> np.ndarray:
+    """``excess / bound`` (a residual relative to its bound); where the bound is 0 (V_A = 0 or
+    V_D = 0, allowed at a fixed altitude) relative to ``scale_m`` instead."""
+    bound = np.broadcast_to(bound, np.shape(excess))
+    return np.divide(excess, np.where(bound > 0, bound, max(scale_m, 1.0)))
+
+
 def residuals(
     scenario: Scenario,
     q: np.ndarray,
@@ -118,7 +125,7 @@ def residuals(
     dz = np.diff(q[2], axis=1)
     up = scenario.v_ascend_mps * scenario.slot_s * steps
     down = scenario.v_descend_mps * scenario.slot_s * steps
-    vert = np.maximum((dz - up) / up, (-dz - down) / down)
+    vert = np.maximum(_over(dz - up, up, scenario.h_max_m), _over(-dz - down, down, scenario.h_max_m))
     sep = (scenario.d_min_m - min_separation_m(qf)) / scenario.d_min_m
     if p_w is None:
         pw = -np.inf

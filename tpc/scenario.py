@@ -47,6 +47,9 @@ MAX_SLOTS = 100_000
 #: Largest scenario file read (a K = 64 scenario is about 10 kB): /dev/zero or a huge file is
 #: refused after this many bytes instead of filling the memory.
 MAX_FILE_BYTES = 4 * 2**20
+#: Vertical reach (relative to h_max) at or below which the solver flies level
+#: (:attr:`Scenario.level_flight`); 1e-6 is the exact checker's default altitude tolerance.
+LEVEL_REACH_REL = 1e-6
 
 
 def slot_bound_s(d_min_m: float, v_level_mps: float, v_ascend_mps: float, v_descend_mps: float) -> float:
@@ -112,14 +115,17 @@ class Scenario:
         for field in ("h_min_m", "h_max_m", "v_level_mps", "v_ascend_mps", "v_descend_mps",
                       "d_min_m", "p_max_w", "bandwidth_hz", "noise_psd_dbm_per_hz", "gain_1m_db"):
             set_(field, _as_finite_float(field, getattr(self, field)))
-        for field in ("v_level_mps", "v_ascend_mps", "v_descend_mps", "d_min_m", "p_max_w",
-                      "bandwidth_hz"):
+        for field in ("v_level_mps", "d_min_m", "p_max_w", "bandwidth_hz"):
             if getattr(self, field) <= 0.0:
                 raise _fail(field, getattr(self, field), "must be > 0")
         if self.h_min_m < 0.0:
             raise _fail("h_min_m", self.h_min_m, "must be >= 0 (altitude above ground)")
-        if self.h_min_m >= self.h_max_m:
-            raise _fail("h_min_m", self.h_min_m, f"must be < h_max_m = {self.h_max_m}")
+        if self.h_min_m > self.h_max_m:
+            raise _fail("h_min_m", self.h_min_m, f"must be <= h_max_m = {self.h_max_m} (equal: fixed-altitude flight)")
+        for field in ("v_ascend_mps", "v_descend_mps"):
+            value = getattr(self, field)
+            if value < 0.0 or (value == 0.0 and self.h_min_m < self.h_max_m):
+                raise _fail(field, value, "must be > 0 (or >= 0 when h_min_m = h_max_m: fixed-altitude flight)")
         if not -250.0 <= self.noise_psd_dbm_per_hz <= 0.0:
             raise _fail("noise_psd_dbm_per_hz", self.noise_psd_dbm_per_hz,
                         "must lie in [-250, 0] dBm/Hz (thermal noise is about -174)")
@@ -205,9 +211,26 @@ class Scenario:
         return (self.slots + 1) // 2
 
     @property
+    def fixed_altitude(self) -> bool:
+        """h_min = h_max: every UAV flies at that one altitude (the vertical limits are moot)."""
+        return self.h_min_m == self.h_max_m
+
+    @property
+    def level_flight(self) -> bool:
+        """The solver keeps every UAV at its start altitude: with a fixed altitude, or when the
+        vertical reach of half the horizon, min(V_A, V_D) T_s ceil(N/2), is at most
+        :data:`LEVEL_REACH_REL` of h_max (a climb the exact checker's altitude tolerance cannot
+        tell from none, and below the convex steps' altitude margin: posed as a climb, a start at
+        h_min could not even enter the margin-tightened band; issue 25, item 13). Start = end,
+        so a UAV can never be further than that reach from its start altitude."""
+        reach = min(self.v_ascend_mps, self.v_descend_mps) * self.slot_s * self.half_slots
+        return self.fixed_altitude or reach <= LEVEL_REACH_REL * self.h_max_m
+
+    @property
     def symmetric(self) -> bool:
-        """Lemma 1 applies (V_A = V_D; start = end always holds here)."""
-        return self.v_ascend_mps == self.v_descend_mps
+        """Lemma 1 applies (V_A = V_D, or level flight, where the vertical limits are moot; start
+        = end always holds here)."""
+        return self.v_ascend_mps == self.v_descend_mps or self.level_flight
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Scenario):

@@ -168,14 +168,23 @@ def solve_step(desc: Description, *, backend: str | None = None,
             return StepResult(None, None, None, None, info)
         objective = desc.objective_nats(res.objective) / np.log(2.0)
         a = np.clip(res.a, 0.0, 1.0)
-        return StepResult(res.x * L, sc.p_max_w * a**2, None, objective,
+        return StepResult(_level(desc, res.x * L), sc.p_max_w * a**2, None, objective,
                           dataclasses.replace(info, objective=objective))
     res, info = _attempts(desc, stop_on_infeasible=True, attempts=attempts)
     if res is None:
         return StepResult(None, None, None, None, info)
     objective = res.objective * desc.scaled.dmin2 * L**2
-    return StepResult(res.x * L, None, desc.full_slack(np.maximum(res.slack, 0.0) * L**2), objective,
+    return StepResult(_level(desc, res.x * L), None, desc.full_slack(np.maximum(res.slack, 0.0) * L**2), objective,
                       dataclasses.replace(info, objective=objective))
+
+
+def _level(desc: Description, q: np.ndarray) -> np.ndarray:
+    """q [3, K, M] m with, in level flight (:attr:`tpc.scenario.Scenario.level_flight`), every
+    UAV's altitude set to its left anchor's exactly: the step's rows hold dz = 0, which the
+    interior-point answer meets only to its tolerance. Unchanged otherwise."""
+    if desc.block.scenario.level_flight:
+        q[2] = desc.block.left[2][:, None]
+    return q
 
 
 def solve_rate_step(

@@ -79,13 +79,17 @@ class Scaled:
         L = settings.length_scale_m
         margin = settings.margin
         steps = block.steps()
+        # level flight (Scenario.level_flight): every altitude held at its anchor's (dz = 0 rows,
+        # the band untightened; tpc.steps.solve_step sets the answer's z to the anchors' exactly)
+        level = 0.0 if sc.level_flight else 1.0
+        z_margin = 0.0 if sc.level_flight else margin
         return cls(
             L=L, K=sc.K, M=block.M, margin=margin, bs=sc.bs_m / L, gamma=sc.gamma0_per_w * sc.p_max_w / L**2,
             left=block.left / L, right=None if block.right is None else block.right / L,
             step_level=sc.v_level_mps * sc.slot_s * steps / L * (1.0 - margin),
-            step_up=sc.v_ascend_mps * sc.slot_s * steps / L * (1.0 - margin),
-            step_down=sc.v_descend_mps * sc.slot_s * steps / L * (1.0 - margin),
-            z_lo=(sc.h_min_m + margin * sc.h_max_m) / L, z_hi=sc.h_max_m * (1.0 - margin) / L,
+            step_up=level * sc.v_ascend_mps * sc.slot_s * steps / L * (1.0 - margin),
+            step_down=level * sc.v_descend_mps * sc.slot_s * steps / L * (1.0 - margin),
+            z_lo=(sc.h_min_m + z_margin * sc.h_max_m) / L, z_hi=sc.h_max_m * (1.0 - z_margin) / L,
             dmin2=(sc.d_min_m * (1.0 + margin) / L) ** 2,
         )
 

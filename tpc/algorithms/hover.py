@@ -23,6 +23,23 @@ from tpc.scenario import Scenario
 from tpc.settings import Settings
 
 
+#: Clarabel's tolerance in the hover stage: at most this, whatever ``solver_tol`` says. The hover
+#: SCA has one free slot (a few milliseconds a step), and its answer fixes the flight's length: a
+#: step solved to 1e-6 or looser loses true objective near the optimum (about 0.3 solver_tol,
+#: relative, on a K = 8 layout), the loop rejects it, and the hover points stay at the first
+#: guess, on the edge of what is reachable in ceil(N/2) slots, where no collision-free flight fits
+#: (issue 25, item 13). The default solver_tol is this value, so the default is unchanged.
+HOVER_SOLVER_TOL = 1e-8
+
+
+def hover_settings(settings: Settings) -> Settings:
+    """``settings`` with ``solver_tol`` at most :data:`HOVER_SOLVER_TOL` (the settings the hover
+    stage solves with); the same object when it already is."""
+    if settings.solver_tol <= HOVER_SOLVER_TOL:
+        return settings
+    return settings.replace(solver_tol=HOVER_SOLVER_TOL)
+
+
 def hover_block(scenario: Scenario) -> Block:
     """The hover subproblem's block: one free slot, reachable from the start (and back) within
     c = ceil(N/2) slots.
@@ -43,7 +60,7 @@ def hover_block(scenario: Scenario) -> Block:
 
 def initial_hover_guess(scenario: Scenario) -> np.ndarray:
     """The hover SCA's first expansion point (model §6): above each BS at h_min, pulled into the
-    set reachable in c = ceil(N/2) slots.
+    set reachable in c = ceil(N/2) slots (in level flight, at the start altitude).
 
     Parameters
     ----------
@@ -62,8 +79,11 @@ def initial_hover_guess(scenario: Scenario) -> np.ndarray:
     dist = np.linalg.norm(delta, axis=0)
     scale = np.minimum(1.0, reach_xy / np.where(dist > 0, dist, 1.0))
     xy = start[0:2] + delta * scale
-    z = np.clip(np.full(scenario.K, scenario.h_min_m), start[2] - reach_z, start[2] + reach_z)
-    z = np.clip(z, scenario.h_min_m + 2e-7 * scenario.h_max_m, scenario.h_max_m * (1 - 2e-7))
+    if scenario.level_flight:  # every UAV stays at its start altitude (Scenario.level_flight)
+        z = start[2].copy()
+    else:
+        z = np.clip(np.full(scenario.K, scenario.h_min_m), start[2] - reach_z, start[2] + reach_z)
+        z = np.clip(z, scenario.h_min_m + 2e-7 * scenario.h_max_m, scenario.h_max_m * (1 - 2e-7))
     return np.concatenate([xy, z[None]], axis=0)[:, :, None]
 
 
@@ -76,7 +96,8 @@ def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer
     ----------
     scenario : Scenario
     settings : Settings
-        ``hover_tol``, ``hover_max_iter`` and ``hover_on_off_starts`` are used here.
+        ``hover_tol``, ``hover_max_iter`` and ``hover_on_off_starts`` are used here; ``solver_tol``
+        is capped at :data:`HOVER_SOLVER_TOL`.
     observer : Observer
         Receives every SCA iteration (stages ``hover``, ``hover/...``).
     power_pass : bool
@@ -99,6 +120,7 @@ def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer
         When no hover points d_min apart are found within reach of the starts.
     """
     t0 = time.perf_counter()
+    settings = hover_settings(settings)
     block = hover_block(scenario)
     q0 = initial_hover_guess(scenario)
     loops: list[LoopResult] = []
@@ -162,4 +184,4 @@ def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer
     return hp, StageReport("hover", best.outcome.value, time.perf_counter() - t0, loops, info)
 
 
-__all__ = ["HoverPoints", "hover_block", "initial_hover_guess", "find_hover_points"]
+__all__ = ["HOVER_SOLVER_TOL", "HoverPoints", "hover_settings", "hover_block", "initial_hover_guess", "find_hover_points"]

@@ -9,9 +9,11 @@ from tpc.scenario import Scenario
 
 def layer_altitudes_m(scenario: Scenario, q_h: np.ndarray) -> np.ndarray | None:
     """[K] cruise altitude of each UAV: layers d_min apart from h_min up, the highest layer to the
-    longest horizontal flight. None when (K-1) d_min > h_max - h_min (layering does not fit)."""
+    longest horizontal flight. None when (K-1) d_min > h_max - h_min (layering does not fit) and
+    in level flight (:attr:`tpc.scenario.Scenario.level_flight`: every UAV at its start altitude);
+    the slot search then starts from FPP-SCA on the straight paths (model §6)."""
     K = scenario.K
-    if (K - 1) * scenario.d_min_m > scenario.h_max_m - scenario.h_min_m:
+    if scenario.level_flight or (K - 1) * scenario.d_min_m > scenario.h_max_m - scenario.h_min_m:
         return None
     dist = np.linalg.norm(q_h[0:2] - scenario.uav_start_m.T[0:2], axis=0)  # [K]
     rank = np.empty(K, dtype=int)

@@ -248,7 +248,8 @@ def symmetry_breaking_offsets(block: Block) -> np.ndarray:
     out = np.zeros((3, K, M))
     out[0:2] = 0.6 * sc.d_min_m * left[:, :, None] * shape[None, None, :]
     still = norm <= 1e-9
-    out[2, still] = ((np.arange(K) - (K - 1) / 2.0)[still])[:, None] * sc.d_min_m * shape[None, :]
+    # with no horizontal travel, vertically by rank (in level flight, where altitudes are held: along x)
+    out[0 if sc.level_flight else 2, still] = ((np.arange(K) - (K - 1) / 2.0)[still])[:, None] * sc.d_min_m * shape[None, :]
     return out
 
 

@@ -96,7 +96,7 @@ def best_detour(block: Block, q: np.ndarray, p: np.ndarray, uav: int, current: f
     sc = block.scenario
     M = block.M
     w = block.w()
-    h = sc.h_min_m + DETOUR_MARGIN * sc.h_max_m
+    h = block.left[2, uav] if sc.level_flight else sc.h_min_m + DETOUR_MARGIN * sc.h_max_m
     target = np.array([sc.bs_m[uav, 0], sc.bs_m[uav, 1], h])
     tail = np.cumsum((w * model.sum_rate_bps_hz(sc, q, p))[::-1])[::-1]  # [M] objective of slots n0..M-1
     best: Detour | None = None

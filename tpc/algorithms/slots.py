@@ -38,15 +38,15 @@ def slots_needed(scenario: Scenario, q_h: np.ndarray) -> np.ndarray:
         # tolerate round-off of points placed exactly on a reach boundary
         return np.ceil(x - 1e-7)
 
-    need = np.maximum.reduce([
-        ceil(dxy / (scenario.v_level_mps * ts)),
-        ceil(up / (scenario.v_ascend_mps * ts)),
-        ceil(down / (scenario.v_descend_mps * ts)),
-        ceil(up / (scenario.v_descend_mps * ts)),  # return leg descends what the out leg climbs
-        ceil(down / (scenario.v_ascend_mps * ts)),
-        np.ones_like(dxy),
-    ])
-    return need.astype(int)
+    terms = [ceil(dxy / (scenario.v_level_mps * ts)), np.ones_like(dxy)]
+    if not scenario.level_flight:  # level flight: dz = 0 (and V_A or V_D may be 0)
+        terms += [
+            ceil(up / (scenario.v_ascend_mps * ts)),
+            ceil(down / (scenario.v_descend_mps * ts)),
+            ceil(up / (scenario.v_descend_mps * ts)),  # return leg descends what the out leg climbs
+            ceil(down / (scenario.v_ascend_mps * ts)),
+        ]
+    return np.maximum.reduce(terms).astype(int)
 
 
 def lower_bound_m(scenario: Scenario, q_h: np.ndarray) -> int:
