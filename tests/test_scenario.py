@@ -140,9 +140,18 @@ def test_k_mismatch(tmp_path):
     assert "4 rows" in msg
 
 
-@pytest.mark.parametrize("h_min", [200.0, 250.0])
-def test_h_min_not_below_h_max(tmp_path, h_min):
+@pytest.mark.parametrize("h_min", [200.001, 250.0])
+def test_h_min_not_above_h_max(tmp_path, h_min):
     expect_error(tmp_path, "h_min_m", h_min_m=h_min)
+
+
+def test_h_min_equal_to_h_max_is_fixed_altitude(tmp_path):
+    """h_min_m = h_max_m is a fixed altitude (issue 25, item 14): accepted, with the starts at it
+    and the vertical limits 0; starts off that altitude are still refused."""
+    starts = [[r[0], r[1], 200.0] for r in SEED_TABLE["uav_start_m"]]
+    sc = load_with(tmp_path, h_min_m=200.0, uav_start_m=starts, v_ascend_mps=0.0, v_descend_mps=0.0)
+    assert sc.fixed_altitude and sc.level_flight
+    expect_error(tmp_path, "uav_start_m", h_min_m=200.0)
 
 
 def test_negative_h_min(tmp_path):

@@ -222,9 +222,21 @@ class Scenario:
         :data:`LEVEL_REACH_REL` of h_max (a climb the exact checker's altitude tolerance cannot
         tell from none, and below the convex steps' altitude margin: posed as a climb, a start at
         h_min could not even enter the margin-tightened band; issue 25, item 13). Start = end,
-        so a UAV can never be further than that reach from its start altitude."""
+        so a UAV can never be further than that reach from its start altitude. A
+        :attr:`stationary` scenario flies level too."""
         reach = min(self.v_ascend_mps, self.v_descend_mps) * self.slot_s * self.half_slots
-        return self.fixed_altitude or reach <= LEVEL_REACH_REL * self.h_max_m
+        return self.fixed_altitude or reach <= LEVEL_REACH_REL * self.h_max_m or self.stationary
+
+    @property
+    def stationary(self) -> bool:
+        """The solver keeps every UAV at its start: the horizontal reach of half the horizon,
+        V_L T_s ceil(N/2), is at most :data:`LEVEL_REACH_REL` of h_max. Such moves change no
+        link's gain by more than about that fraction, and they are far below what the convex
+        steps resolve (a step's answer is accurate to about solver_tol * length_scale_m, while the
+        exact checker measures a move against V_L T_s: d_min_m = 3e-8 or slot_s = 3e-8 gave
+        rejected steps; issue 25, item 13). The hover points are then the starts and only the
+        powers are optimised (a climb or descent alone is not searched)."""
+        return self.v_level_mps * self.slot_s * self.half_slots <= LEVEL_REACH_REL * self.h_max_m
 
     @property
     def symmetric(self) -> bool:

@@ -141,8 +141,15 @@ SPECS: dict[str, Spec] = {
     "check_tol": _float("Relative tolerance of the exact checker.", 0.0, 1e-2, unit="relative"),
     "length_scale_m": _float(
         "Lengths are divided by this before cones are built (model §8); results are always "
-        "reported in metres.", 0.0, math.inf, unit="m"),
-    "solver_tol": _float("Clarabel's feasibility and gap tolerances.", 0.0, 1e-3, unit="relative"),
+        "reported in metres. The range is where the test layouts (seed-k4, K = 2, 3 and 8) all "
+        "solve: on seed-k4 10 m and 10 km ended with rejected steps (outcome degraded) and 0.1 m "
+        "found no flight, on a K = 2 layout 3 km ended degraded and 1e-3 m found no flight, and "
+        "1e-300 or 1e100 crashed (issue 25, item 15).", 30.0, 1000.0, unit="m",
+        lo_open=False, hi_open=False, note="(the solver's length unit; the default 100 m suits layouts of "
+        "100 m to a few km)"),
+    "solver_tol": _float(
+        "Clarabel's feasibility and gap tolerances (the hover stage's one-slot steps use at most "
+        "1e-8: tpc.algorithms.hover.HOVER_SOLVER_TOL).", 0.0, 1e-3, unit="relative"),
     "solver_max_iter": _int("Clarabel's iteration cap per subproblem.", 1, 10000, unit="iterations"),
     "backend": Spec(
         str, '"clarabel": cone programs assembled directly for Clarabel (tpc.clarabel_direct); '

@@ -181,8 +181,14 @@ def solve_step(desc: Description, *, backend: str | None = None,
 def _level(desc: Description, q: np.ndarray) -> np.ndarray:
     """q [3, K, M] m with, in level flight (:attr:`tpc.scenario.Scenario.level_flight`), every
     UAV's altitude set to its left anchor's exactly: the step's rows hold dz = 0, which the
-    interior-point answer meets only to its tolerance. Unchanged otherwise."""
-    if desc.block.scenario.level_flight:
+    interior-point answer meets only to its tolerance. In a stationary scenario
+    (:attr:`~tpc.scenario.Scenario.stationary`: every UAV stays at its start, the anchors) the
+    whole position is set so: a move that small is below the answer's accuracy. Unchanged
+    otherwise."""
+    sc = desc.block.scenario
+    if sc.stationary:
+        q[:] = desc.block.left[:, :, None]
+    elif sc.level_flight:
         q[2] = desc.block.left[2][:, None]
     return q
 

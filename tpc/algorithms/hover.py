@@ -16,7 +16,6 @@ from tpc import model
 from tpc.algorithms.power import top_on_off
 from tpc.algorithms.sca import block_worst_residual, fpp_sca, rate_sca
 from tpc.block import Block
-from tpc.errors import InfeasibleScenarioError
 from tpc.observe import Observer
 from tpc.records import HoverCandidateRow, HoverInfo, HoverPoints, LoopResult, Outcome, StageReport
 from tpc.scenario import Scenario
@@ -114,28 +113,27 @@ def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer
     StageReport
         Stage ``hover`` with a :class:`~tpc.records.HoverInfo`.
 
-    Raises
-    ------
-    InfeasibleScenarioError
-        When no hover points d_min apart are found within reach of the starts.
+    The SCA starts from :func:`initial_hover_guess`, separated by FPP-SCA when it violates (3),
+    or from the starts themselves (always feasible) when that fails; it never raises for want of
+    hover points.
     """
     t0 = time.perf_counter()
     settings = hover_settings(settings)
     block = hover_block(scenario)
-    q0 = initial_hover_guess(scenario)
+    # a stationary scenario (Scenario.stationary): the hover points are the starts, powers only
+    still = scenario.stationary
+    q0 = block.left[:, :, None].copy() if still else initial_hover_guess(scenario)
     loops: list[LoopResult] = []
-    if scenario.K > 1 and block_worst_residual(block, q0, None) > settings.check_tol:
+    if not still and scenario.K > 1 and block_worst_residual(block, q0, None) > settings.check_tol:
         fix = fpp_sca(block, q0, settings, stage="hover/separate", observer=observer)
         loops.append(fix)
-        if fix.outcome is not Outcome.FEASIBLE:
-            raise InfeasibleScenarioError(
-                "stage 'hover': cannot place the hover points d_min_m apart within reach of the starts "
-                f"({fix.reason}); lower d_min_m or lengthen the horizon (slots)"
-            )
-        q0 = fix.q
+        # the starts are always feasible hover points (validated d_min apart, in the band, and
+        # reached in no time): a guess FPP-SCA cannot separate is no verdict on the scenario
+        q0 = fix.q if fix.outcome is Outcome.FEASIBLE else block.left[:, :, None].copy()
     p0 = np.full((scenario.K, 1), scenario.p_max_w)
     res = rate_sca(block, q0, p0, settings, stage="hover", tol=settings.hover_tol,
-                   max_iter=settings.hover_max_iter, observer=observer, power_pass=power_pass)
+                   max_iter=settings.hover_max_iter, observer=observer, power_pass=power_pass,
+                   fix_trajectory=still)
     loops.append(res)
     found = [("sca", res)]
 
@@ -153,7 +151,8 @@ def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer
                     continue
                 label = f"on-off-at-{where}" + (f"-{rank + 1}" if rank else "")
                 alt = rate_sca(block, q_start, p_start, settings, stage=f"hover/{label}", tol=settings.hover_tol,
-                               max_iter=settings.hover_max_iter, observer=observer, power_pass=power_pass)
+                               max_iter=settings.hover_max_iter, observer=observer, power_pass=power_pass,
+                               fix_trajectory=still)
                 loops.append(alt)
                 found.append((label, alt))
                 if rank == 0 and rate_of(alt) > rate_of(best) * (1.0 + settings.hover_tol):
