@@ -91,6 +91,7 @@ def test_loose_solver_tol_solves_end_to_end(tmp_path, capsys):
 # ---- items 13b, 13c: tiny d_min, climb limit or slot ------------------------------------------
 
 TINY = [dict(d_min_m=3e-8, slot_s=None), dict(v_ascend_mps=3e-8), dict(v_descend_mps=3e-8), dict(slot_s=3e-8),
+        dict(v_ascend_mps=3e-5),
         dict(v_ascend_mps=1e-6, v_descend_mps=1e-6), dict(d_min_m=1e-7, slot_s=None), dict(v_level_mps=1e-9)]
 
 

@@ -47,8 +47,9 @@ MAX_SLOTS = 100_000
 #: Largest scenario file read (a K = 64 scenario is about 10 kB): /dev/zero or a huge file is
 #: refused after this many bytes instead of filling the memory.
 MAX_FILE_BYTES = 4 * 2**20
-#: Vertical reach (relative to h_max) at or below which the solver flies level
-#: (:attr:`Scenario.level_flight`); 1e-6 is the exact checker's default altitude tolerance.
+#: Vertical step of one slot, and horizontal reach of half the horizon, relative to h_max, at or
+#: below which the solver flies level (:attr:`Scenario.level_flight`) or stays at the starts
+#: (:attr:`Scenario.stationary`); 1e-6 is the exact checker's default altitude tolerance.
 LEVEL_REACH_REL = 1e-6
 
 
@@ -218,14 +219,14 @@ class Scenario:
     @property
     def level_flight(self) -> bool:
         """The solver keeps every UAV at its start altitude: with a fixed altitude, or when the
-        vertical reach of half the horizon, min(V_A, V_D) T_s ceil(N/2), is at most
-        :data:`LEVEL_REACH_REL` of h_max (a climb the exact checker's altitude tolerance cannot
-        tell from none, and below the convex steps' altitude margin: posed as a climb, a start at
-        h_min could not even enter the margin-tightened band; issue 25, item 13). Start = end,
-        so a UAV can never be further than that reach from its start altitude. A
-        :attr:`stationary` scenario flies level too."""
-        reach = min(self.v_ascend_mps, self.v_descend_mps) * self.slot_s * self.half_slots
-        return self.fixed_altitude or reach <= LEVEL_REACH_REL * self.h_max_m or self.stationary
+        vertical limit of one slot, min(V_A, V_D) T_s, is at most :data:`LEVEL_REACH_REL` of h_max
+        (a climb the exact checker's altitude tolerance cannot tell from none; posed as a climb,
+        a start at h_min could not even enter the convex steps' margin-tightened band, h_min +
+        margin h_max, in its first slot; issue 25, item 13). Start = end, so a UAV can never be
+        further than min(V_A, V_D) T_s ceil(N/2) from its start altitude. A :attr:`stationary`
+        scenario flies level too."""
+        step = min(self.v_ascend_mps, self.v_descend_mps) * self.slot_s
+        return self.fixed_altitude or step <= LEVEL_REACH_REL * self.h_max_m or self.stationary
 
     @property
     def stationary(self) -> bool:
