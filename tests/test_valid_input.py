@@ -225,3 +225,25 @@ def test_fixed_altitude_crossing_paths_start_from_fpp_sca():
     sol = solve(sc, Settings(), scheme="pipeline")
     assert sol.outcome.outcome == "ok" and sol.check.ok
     assert np.all(sol.q[2] == 100.0)
+
+
+def test_fpp_sca_trusts_the_exact_check_over_a_loose_solvers_slack(monkeypatch):
+    """FPP-SCA whose steps return a collision-free point with a slack sum above delta (what a
+    loose solver_tol leaves: slack of the solver's own size) ends FEASIBLE with that point; it
+    stalled into "infeasible" before, and the slot search then reported no flight."""
+    from tpc.algorithms import sca
+    from tpc.algorithms.hover import hover_block
+    from tpc.block import SolveInfo
+    from tpc.steps import StepResult
+
+    block = hover_block(SMALL)
+    starts = block.left[:, :, None].copy()  # [3, K, 1]: feasible hover points
+    q0 = np.repeat(starts[:, :1], 2, axis=1)  # both UAVs at UAV 1's start: violates (3)
+    info = SolveInfo(status="optimal", objective=None, solve_time_s=0.0, compile_time_s=0.0, wall_time_s=0.0,
+                     solver_iterations=1, retries=[], solver="clarabel")
+    noisy = StepResult(starts.copy(), None, np.full((1, 1), 1e-3), 1e-3, info)
+    monkeypatch.setattr(sca, "solve_fpp_step", lambda *a, **k: noisy)
+    res = sca.fpp_sca(block, q0, Settings(), stage="t", observer=Observer())
+    assert res.outcome is sca.Outcome.FEASIBLE, res.reason
+    assert np.array_equal(res.q, starts)
+    assert sca.block_worst_residual(block, res.q, None) <= Settings().check_tol

@@ -339,4 +339,9 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
             cause = InfeasibleCause.SLACK_STALLED
             break
         prev = total
+    if outcome is Outcome.INFEASIBLE and cause is not InfeasibleCause.STEP_INFEASIBLE \
+            and block_worst_residual(block, q, None) <= settings.check_tol:
+        # the last iterate is collision-free all the same: the slack sum above delta was the
+        # solver's (a loose solver_tol leaves slack of its own size; issue 25, item 13)
+        outcome, reason, cause = (Outcome.FEASIBLE, f"{reason}, but the iterate passes the exact checks", None)
     return LoopResult(stage, outcome, q, None, hist, reason, slack=slack, infeasible_cause=cause)
