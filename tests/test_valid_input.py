@@ -190,7 +190,8 @@ def test_fixed_altitude_is_accepted_and_its_rules_hold():
     for over, field in [(dict(v_ascend_mps=0.0), "v_ascend_mps"), (dict(v_descend_mps=0.0), "v_descend_mps"),
                         (dict(h_min_m=100.0, h_max_m=99.0), "h_min_m"),
                         (dict(h_min_m=100.0, h_max_m=100.0, v_ascend_mps=-1.0), "v_ascend_mps"),
-                        (dict(h_min_m=110.0, h_max_m=110.0), "uav_start_m")]:
+                        (dict(h_min_m=110.0, h_max_m=110.0), "uav_start_m"),
+                        (dict(h_min_m=0.0, h_max_m=0.0, bs_m=[[0, 0, -1], [1, 1, -1]]), "h_max_m")]:
         with pytest.raises(ScenarioError, match=field):
             SMALL.replace(**over)
 

@@ -121,6 +121,8 @@ class Scenario:
                 raise _fail(field, getattr(self, field), "must be > 0")
         if self.h_min_m < 0.0:
             raise _fail("h_min_m", self.h_min_m, "must be >= 0 (altitude above ground)")
+        if self.h_max_m <= 0.0:
+            raise _fail("h_max_m", self.h_max_m, "must be > 0 (the UAVs fly above the ground)")
         if self.h_min_m > self.h_max_m:
             raise _fail("h_min_m", self.h_min_m, f"must be <= h_max_m = {self.h_max_m} (equal: fixed-altitude flight)")
         for field in ("v_ascend_mps", "v_descend_mps"):
