@@ -16,11 +16,27 @@ from tpc import model
 from tpc.algorithms.power import top_on_off
 from tpc.algorithms.sca import block_worst_residual, fpp_sca, rate_sca
 from tpc.block import Block
-from tpc.errors import InfeasibleScenarioError
 from tpc.observe import Observer
 from tpc.records import HoverCandidateRow, HoverInfo, HoverPoints, LoopResult, Outcome, StageReport
 from tpc.scenario import Scenario
 from tpc.settings import Settings
+
+
+#: Clarabel's tolerance in the hover stage: at most this, whatever ``solver_tol`` says. The hover
+#: SCA has one free slot (a few milliseconds a step), and its answer fixes the flight's length: a
+#: step solved to 1e-6 or looser loses true objective near the optimum (about 0.3 solver_tol,
+#: relative, on a K = 8 layout), the loop rejects it, and the hover points stay at the first
+#: guess, on the edge of what is reachable in ceil(N/2) slots, where no collision-free flight fits
+#: (issue 25, item 13). The default solver_tol is this value, so the default is unchanged.
+HOVER_SOLVER_TOL = 1e-8
+
+
+def hover_settings(settings: Settings) -> Settings:
+    """``settings`` with ``solver_tol`` at most :data:`HOVER_SOLVER_TOL` (the settings the hover
+    stage solves with); the same object when it already is."""
+    if settings.solver_tol <= HOVER_SOLVER_TOL:
+        return settings
+    return settings.replace(solver_tol=HOVER_SOLVER_TOL)
 
 
 def hover_block(scenario: Scenario) -> Block:
@@ -43,7 +59,7 @@ def hover_block(scenario: Scenario) -> Block:
 
 def initial_hover_guess(scenario: Scenario) -> np.ndarray:
     """The hover SCA's first expansion point (model §6): above each BS at h_min, pulled into the
-    set reachable in c = ceil(N/2) slots.
+    set reachable in c = ceil(N/2) slots (in level flight, at the start altitude).
 
     Parameters
     ----------
@@ -62,8 +78,11 @@ def initial_hover_guess(scenario: Scenario) -> np.ndarray:
     dist = np.linalg.norm(delta, axis=0)
     scale = np.minimum(1.0, reach_xy / np.where(dist > 0, dist, 1.0))
     xy = start[0:2] + delta * scale
-    z = np.clip(np.full(scenario.K, scenario.h_min_m), start[2] - reach_z, start[2] + reach_z)
-    z = np.clip(z, scenario.h_min_m + 2e-7 * scenario.h_max_m, scenario.h_max_m * (1 - 2e-7))
+    if scenario.level_flight:  # every UAV stays at its start altitude (Scenario.level_flight)
+        z = start[2].copy()
+    else:
+        z = np.clip(np.full(scenario.K, scenario.h_min_m), start[2] - reach_z, start[2] + reach_z)
+        z = np.clip(z, scenario.h_min_m + 2e-7 * scenario.h_max_m, scenario.h_max_m * (1 - 2e-7))
     return np.concatenate([xy, z[None]], axis=0)[:, :, None]
 
 
@@ -76,7 +95,8 @@ def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer
     ----------
     scenario : Scenario
     settings : Settings
-        ``hover_tol``, ``hover_max_iter`` and ``hover_on_off_starts`` are used here.
+        ``hover_tol``, ``hover_max_iter`` and ``hover_on_off_starts`` are used here; ``solver_tol``
+        is capped at :data:`HOVER_SOLVER_TOL`.
     observer : Observer
         Receives every SCA iteration (stages ``hover``, ``hover/...``).
     power_pass : bool
@@ -93,27 +113,27 @@ def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer
     StageReport
         Stage ``hover`` with a :class:`~tpc.records.HoverInfo`.
 
-    Raises
-    ------
-    InfeasibleScenarioError
-        When no hover points d_min apart are found within reach of the starts.
+    The SCA starts from :func:`initial_hover_guess`, separated by FPP-SCA when it violates (3),
+    or from the starts themselves (always feasible) when that fails; it never raises for want of
+    hover points.
     """
     t0 = time.perf_counter()
+    settings = hover_settings(settings)
     block = hover_block(scenario)
-    q0 = initial_hover_guess(scenario)
+    # a stationary scenario (Scenario.stationary): the hover points are the starts, powers only
+    still = scenario.stationary
+    q0 = block.left[:, :, None].copy() if still else initial_hover_guess(scenario)
     loops: list[LoopResult] = []
-    if scenario.K > 1 and block_worst_residual(block, q0, None) > settings.check_tol:
+    if not still and scenario.K > 1 and block_worst_residual(block, q0, None) > settings.check_tol:
         fix = fpp_sca(block, q0, settings, stage="hover/separate", observer=observer)
         loops.append(fix)
-        if fix.outcome is not Outcome.FEASIBLE:
-            raise InfeasibleScenarioError(
-                "stage 'hover': cannot place the hover points d_min_m apart within reach of the starts "
-                f"({fix.reason}); lower d_min_m or lengthen the horizon (slots)"
-            )
-        q0 = fix.q
+        # the starts are always feasible hover points (validated d_min apart, in the band, and
+        # reached in no time): a guess FPP-SCA cannot separate is no verdict on the scenario
+        q0 = fix.q if fix.outcome is Outcome.FEASIBLE else block.left[:, :, None].copy()
     p0 = np.full((scenario.K, 1), scenario.p_max_w)
     res = rate_sca(block, q0, p0, settings, stage="hover", tol=settings.hover_tol,
-                   max_iter=settings.hover_max_iter, observer=observer, power_pass=power_pass)
+                   max_iter=settings.hover_max_iter, observer=observer, power_pass=power_pass,
+                   fix_trajectory=still)
     loops.append(res)
     found = [("sca", res)]
 
@@ -131,7 +151,8 @@ def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer
                     continue
                 label = f"on-off-at-{where}" + (f"-{rank + 1}" if rank else "")
                 alt = rate_sca(block, q_start, p_start, settings, stage=f"hover/{label}", tol=settings.hover_tol,
-                               max_iter=settings.hover_max_iter, observer=observer, power_pass=power_pass)
+                               max_iter=settings.hover_max_iter, observer=observer, power_pass=power_pass,
+                               fix_trajectory=still)
                 loops.append(alt)
                 found.append((label, alt))
                 if rank == 0 and rate_of(alt) > rate_of(best) * (1.0 + settings.hover_tol):
@@ -162,4 +183,4 @@ def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer
     return hp, StageReport("hover", best.outcome.value, time.perf_counter() - t0, loops, info)
 
 
-__all__ = ["HoverPoints", "hover_block", "initial_hover_guess", "find_hover_points"]
+__all__ = ["HOVER_SOLVER_TOL", "HoverPoints", "hover_settings", "hover_block", "initial_hover_guess", "find_hover_points"]

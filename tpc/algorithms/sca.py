@@ -277,7 +277,8 @@ def symmetry_breaking_offsets(block: Block) -> np.ndarray:
     out = np.zeros((3, K, M))
     out[0:2] = 0.6 * sc.d_min_m * left[:, :, None] * shape[None, None, :]
     still = norm <= 1e-9
-    out[2, still] = ((np.arange(K) - (K - 1) / 2.0)[still])[:, None] * sc.d_min_m * shape[None, :]
+    # with no horizontal travel, vertically by rank (in level flight, where altitudes are held: along x)
+    out[0 if sc.level_flight else 2, still] = ((np.arange(K) - (K - 1) / 2.0)[still])[:, None] * sc.d_min_m * shape[None, :]
     return out
 
 
@@ -367,4 +368,9 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
             cause = InfeasibleCause.SLACK_STALLED
             break
         prev = total
+    if outcome is Outcome.INFEASIBLE and cause is not InfeasibleCause.STEP_INFEASIBLE \
+            and block_worst_residual(block, q, None) <= settings.check_tol:
+        # the last iterate is collision-free all the same: the slack sum above delta was the
+        # solver's (a loose solver_tol leaves slack of its own size; issue 25, item 13)
+        outcome, reason, cause = (Outcome.FEASIBLE, f"{reason}, but the iterate passes the exact checks", None)
     return LoopResult(stage, outcome, q, None, hist, reason, slack=slack, infeasible_cause=cause)
