@@ -116,6 +116,7 @@ def test_every_documented_field_is_accepted_at_once(tmp_path):
 name = "every-field"
 base = "all.toml"
 schemes = ["pipeline"]
+objectives = ["sum"]
 draws = 2
 seed = 3
 timeout_s = 60.0

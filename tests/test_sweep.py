@@ -814,13 +814,14 @@ def test_sweep_package_modules_import_no_private_names():
 
 
 _FILL_UNDER_A_FILE_SIZE_LIMIT = """
-import resource, sys
+import hashlib, resource, sys
 from tpc import sweep as sw
 resource.setrlimit(resource.RLIMIT_FSIZE, (int(sys.argv[2]), int(sys.argv[2])))
 try:
     with sw.ResultTable(sys.argv[1]) as table:
         for i in range(60):
-            table.put({"task_id": f"x{i:02d}", "status": "failed", "error": "e" * 200})
+            table.put({"task_id": f"x{i:02d}", "status": "failed",
+                       "error": hashlib.sha256(str(i).encode()).hexdigest() * 4})  # incompressible
 except sw.SweepError as exc:
     print(exc)
     sys.exit(2)
@@ -828,11 +829,12 @@ except sw.SweepError as exc:
 
 
 def test_a_merge_that_cannot_be_written_keeps_every_row_as_parts(tmp_path):
-    """Fault injection (issue 25): under a file-size limit that lets each one-row part (~10 KB)
-    through but not the merged table, the sweep's close is one SweepError line (exit 2), the
-    parts stay and the next open merges all 60 rows."""
+    """Fault injection (issue 25): under a file-size limit that lets each one-row part (~11 KB)
+    through but not the merged table (~16 KB: each row's error is 256 incompressible characters),
+    the sweep's close is one SweepError line (exit 2), the parts stay and the next open merges all
+    60 rows."""
     out = tmp_path / "out"
-    done = subprocess.run([sys.executable, "-c", _FILL_UNDER_A_FILE_SIZE_LIMIT, str(out), "10240"], cwd=REPO,
+    done = subprocess.run([sys.executable, "-c", _FILL_UNDER_A_FILE_SIZE_LIMIT, str(out), "13312"], cwd=REPO,
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 2, done.stdout + done.stderr
     assert "cannot be rewritten" in done.stdout and "merged by the next sweep" in done.stdout
@@ -844,3 +846,28 @@ def test_a_merge_that_cannot_be_written_keeps_every_row_as_parts(tmp_path):
         assert len(table) == 60
     assert pd.read_parquet(out / sw.RESULTS_FILE).task_id.tolist() == [f"x{i:02d}" for i in range(60)]
     assert not list((out / sw.PARTS_DIR).glob("*.parquet"))
+
+
+def test_objective_axis_ids_rows_and_values(tmp_path):
+    """[sweep] objectives (model §10): every scheme runs under each objective; a sum task keeps the
+    id it had without the axis; a max-min row serves every UAV at least as well as the sum row's
+    smallest UAV, and its objective_value is the min of the exact average rates; an unknown
+    objective is a one-line error naming the field."""
+    plain = sw.load_sweep(write_sweep(tmp_path, schemes=("pipeline", "orthogonal"), draws=1, grid=None))
+    axis = sw.load_sweep(write_sweep(tmp_path, schemes=("pipeline", "orthogonal"), draws=1, grid=None,
+                                     extra_sweep='objectives = ["sum", "max-min"]', file="axis.toml"))
+    ids_plain = {t.task_id for t in plain.tasks()}
+    tasks = axis.tasks()
+    assert len(tasks) == 4 and ids_plain <= {t.task_id for t in tasks}
+    assert {t.objective for t in tasks if t.task_id in ids_plain} == {"sum"}
+    spec = _spec("pipeline", cache_dir=str(tmp_path))
+    rows = {(s, o): sw.execute({**spec, "scheme": s, "objective": o}) for s in ("pipeline", "orthogonal")
+            for o in ("sum", "max-min")}
+    for (s, o), row in rows.items():
+        assert row["check_ok"], (s, o)
+    assert rows["pipeline", "max-min"]["min_rate_bps_hz"] >= rows["pipeline", "sum"]["min_rate_bps_hz"] - 1e-9
+    assert rows["pipeline", "max-min"]["objective_value"] == pytest.approx(rows["pipeline", "max-min"]["min_rate_bps_hz"])
+    assert rows["pipeline", "sum"]["objective_value"] == pytest.approx(rows["pipeline", "sum"]["sbar_bps_hz"])
+    assert rows["orthogonal", "max-min"]["min_rate_bps_hz"] >= rows["orthogonal", "sum"]["min_rate_bps_hz"] - 1e-9
+    with pytest.raises(sw.SweepError, match="sweep.objectives"):
+        sw.load_sweep(write_sweep(tmp_path, extra_sweep='objectives = ["fairest"]', file="bad.toml"))

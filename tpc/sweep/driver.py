@@ -26,14 +26,15 @@ def _now() -> str:
 
 
 def _spec(task: Task, sweep: Sweep, cache_dir: Path, sweep_source: str) -> dict[str, Any]:
-    return {"task_id": task.task_id, "scheme": task.scheme, "scenario": task.scenario,
+    return {"task_id": task.task_id, "scheme": task.scheme, "objective": task.objective, "scenario": task.scenario,
             "settings": sweep.settings.to_dict(), "timeout_s": sweep.timeout_s,
             "cache_dir": str(cache_dir.resolve()), "source_hash": sweep_source}
 
 
 def _row(task: Task, result: dict[str, Any], commit: str | None) -> dict[str, Any]:
     row: dict[str, Any] = dict.fromkeys(COLUMN_NAMES)
-    row.update(task_id=task.task_id, scheme=task.scheme, **task.meta, finished_at=_now(), git_commit=commit)
+    row.update(task_id=task.task_id, scheme=task.scheme, objective=task.objective, **task.meta, finished_at=_now(),
+               git_commit=commit)
     row.update({k: v for k, v in result.items() if k in row})
     if row.get("status") not in ("ok", "failed", "timeout"):
         row["status"] = "failed"

@@ -44,7 +44,10 @@ MAX_DRAWS = 100_000
 
 #: Tables of a sweep file, the fields of [sweep] and of [draw] (docs/scenario-and-sweep-files.md).
 SWEEP_TABLES = ("sweep", "grid", "draw", "settings")
-SWEEP_FIELDS = ("name", "base", "schemes", "draws", "seed", "timeout_s")
+SWEEP_FIELDS = ("name", "base", "schemes", "objectives", "draws", "seed", "timeout_s")
+#: The objectives a sweep may take as an axis (``[sweep] objectives``; model §10), each with unit
+#: weights; a weighted objective needs per-UAV weights, which a sweep's drawn layouts do not have.
+OBJECTIVE_KINDS = ("sum", "max-min", "proportional")
 DRAW_FIELDS = ("bs_square_m", "start_spacing_m", "bs_center_m")
 #: Grid keys: every scalar scenario field but the name and the opt-in flag, plus K.
 GRID_FIELDS = tuple(f.name for f in dataclasses.fields(Scenario)
@@ -66,10 +69,12 @@ class Task:
     grid: dict[str, Any]
     scenario: dict[str, Any]
     meta: dict[str, Any]
+    objective: str = "sum"  # an objective kind (tpc.objective.KINDS; model §10), unit weights
 
     def label(self) -> str:
         grid = " ".join(f"{k}={_fmt(v)}" for k, v in self.grid.items())
-        return f"{self.scheme} draw {self.draw}" + (f" {grid}" if grid else "")
+        obj = "" if self.objective == "sum" else f" [{self.objective}]"
+        return f"{self.scheme}{obj} draw {self.draw}" + (f" {grid}" if grid else "")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,19 +92,21 @@ class Sweep:
     draw: dict[str, Any] | None
     settings: Settings
     scenarios: tuple[tuple[int, dict[str, Any], Scenario], ...]  # (draw, grid point, scenario)
+    objectives: tuple[str, ...] = ("sum",)  # the objective axis (model §10)
 
     def tasks(self) -> list[Task]:
-        """Every (scenario, scheme) task, scenario-major."""
+        """Every (scenario, scheme, objective) task, scenario-major."""
         out, seen = [], set()
         for draw, point, sc in self.scenarios:
             scd = sc.to_dict()
             for scheme in self.schemes:
-                tid = task_id(self.name, sc, scheme, self.settings)
-                if tid in seen:  # the same scenario reached twice (e.g. equal grid points)
-                    continue
-                seen.add(tid)
-                out.append(Task(tid, scheme, draw, dict(point), scd,
-                                _scenario_columns(sc, self, draw, point)))
+                for objective in self.objectives:
+                    tid = task_id(self.name, sc, scheme, self.settings, objective)
+                    if tid in seen:  # the same scenario reached twice (e.g. equal grid points)
+                        continue
+                    seen.add(tid)
+                    out.append(Task(tid, scheme, draw, dict(point), scd,
+                                    _scenario_columns(sc, self, draw, point), objective))
         return out
 
 
@@ -139,14 +146,18 @@ def defining_fields(obj: Any) -> dict[str, Any]:
     return out
 
 
-def task_id(sweep_name: str, scenario: Scenario, scheme: str, settings: Settings) -> str:
+def task_id(sweep_name: str, scenario: Scenario, scheme: str, settings: Settings, objective: str = "sum") -> str:
     """Stable id of a task: 16 hex digits of :func:`tpc.storage.cache_key` over the sweep name, the
-    scheme and the :func:`defining_fields` of the scenario and of the settings. Adding a scenario
-    field or a setting with a default leaves every existing id as it was; the code that computes a
-    row is not part of its id (a changed default is a code change, like any other; the pipeline
-    cache is keyed by :func:`tpc.sweep.tasks.source_hash` as well)."""
-    return cache_key({"sweep": sweep_name, "scenario": defining_fields(scenario), "scheme": scheme,
-                      "settings": defining_fields(settings)}, 16)
+    scheme, the :func:`defining_fields` of the scenario and of the settings, and the objective unless
+    it is the sum. Adding a scenario field or a setting with a default leaves every existing id as it
+    was, and so did the objective axis (a sum task keeps the id it had before the axis existed); the
+    code that computes a row is not part of its id (a changed default is a code change, like any
+    other; the pipeline cache is keyed by :func:`tpc.sweep.tasks.source_hash` as well)."""
+    key = {"sweep": sweep_name, "scenario": defining_fields(scenario), "scheme": scheme,
+           "settings": defining_fields(settings)}
+    if objective != "sum":
+        key["objective"] = objective
+    return cache_key(key, 16)
 
 
 def extra_schemes() -> dict[str, Callable[[dict[str, Any]], dict[str, Any]]]:
@@ -247,6 +258,16 @@ def load_sweep(path: str | Path) -> Sweep:
     if len(set(schemes)) != len(schemes):
         raise _err(path, "sweep.schemes", schemes, "lists a scheme twice")
 
+    objectives = sw.get("objectives", ["sum"])
+    if not isinstance(objectives, list) or not objectives or not all(isinstance(o, str) for o in objectives):
+        raise _err(path, "sweep.objectives", objectives, f"must be a non-empty list of objective kinds "
+                   f"({', '.join(OBJECTIVE_KINDS)})")
+    for o in objectives:
+        if o not in OBJECTIVE_KINDS:
+            raise _err(path, "sweep.objectives", o, f"is not an objective (known: {', '.join(OBJECTIVE_KINDS)})")
+    if len(set(objectives)) != len(objectives):
+        raise _err(path, "sweep.objectives", objectives, "lists an objective twice")
+
     draw_table = data.get("draw")
     draws = _integer(path, "sweep.draws", sw.get("draws", 1), 1, MAX_DRAWS)
     if draws > 1 and draw_table is None:
@@ -264,10 +285,10 @@ def load_sweep(path: str | Path) -> Sweep:
         "slot_s" not in base_raw or math.isclose(base.slot_s, base.slot_bound_s, rel_tol=1e-9))
     keys = list(grid)
     points = [dict(zip(keys, combo)) for combo in itertools.product(*(grid[k] for k in keys))]
-    n_tasks = len(points) * draws * len(schemes)
+    n_tasks = len(points) * draws * len(schemes) * len(objectives)
     if n_tasks > MAX_TASKS:
         raise _err(path, "grid", {k: len(v) for k, v in grid.items()},
-                   f"gives {n_tasks} tasks (draws x grid points x schemes); at most {MAX_TASKS}")
+                   f"gives {n_tasks} tasks (draws x grid points x schemes x objectives); at most {MAX_TASKS}")
     scenarios = []
     for point in points:
         for d in range(draws):
@@ -287,7 +308,7 @@ def load_sweep(path: str | Path) -> Sweep:
             scenarios.append((d, point, sc))
     return Sweep(path=path, name=name, base=base, schemes=tuple(schemes), draws=draws, seed=seed,
                  timeout_s=timeout_s, grid=grid, draw=draw_table, settings=settings,
-                 scenarios=tuple(scenarios))
+                 scenarios=tuple(scenarios), objectives=tuple(objectives))
 
 
 def _load_grid(path: Path, table: dict[str, Any], has_draw: bool) -> dict[str, list[Any]]:
@@ -371,6 +392,6 @@ def _scenario_columns(sc: Scenario, sweep: Sweep, draw: int, point: dict[str, An
 
 
 __all__ = ["DEFAULT_START_SPACING_M", "DEFAULT_TIMEOUT_S", "DERIVED_SCHEMES", "DRAW_FIELDS", "GRID_FIELDS",
-           "MAX_DRAWS", "MAX_TASKS", "SCHEMES", "SCHEME_MODULES_ENV", "SWEEP_FIELDS", "SWEEP_TABLES", "Sweep",
+           "MAX_DRAWS", "MAX_TASKS", "OBJECTIVE_KINDS", "SCHEMES", "SCHEME_MODULES_ENV", "SWEEP_FIELDS", "SWEEP_TABLES", "Sweep",
            "SweepError", "Task", "defining_fields", "draw_layout", "extra_schemes", "load_sweep", "one_line",
            "start_grid_m", "task_id"]

@@ -91,6 +91,10 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("worker", "string"),         # host:pid of the worker that ran it
     ("finished_at", "string"),    # UTC, ISO 8601
     ("git_commit", "string"),     # of the client's tpc tree
+    ("objective", "string"),      # the task's objective kind ([sweep] objectives; model §10)
+    ("objective_value", "float64"),  # its exact value (tpc.objective.Objective.value; sum: S-bar)
+    ("min_rate_bps_hz", "float64"),  # the smallest UAV average rate, bit/s/Hz
+    ("silent_uavs", "int64"),     # UAVs with an average rate below tpc.checker.SILENT_RATE_BPS_HZ
 )
 COLUMN_NAMES = tuple(c for c, _ in COLUMNS)
 

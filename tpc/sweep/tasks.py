@@ -20,6 +20,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from tpc.errors import TPCError
+from tpc.objective import Objective
 from tpc.scenario import Scenario
 from tpc.settings import Settings
 from tpc.storage import cache_key, write_atomic
@@ -56,15 +57,21 @@ def _totals(stages: dict[str, dict[str, Any]]) -> dict[str, Any]:
             "iterations": int(sum(s["iterations"] for s in stages.values()))}
 
 
-def _check_columns(report) -> dict[str, Any]:
+def _check_columns(report, objective: str = "sum") -> dict[str, Any]:
+    from tpc.checker import evaluate_objective
+    from tpc.objective import Objective
+
+    ev = evaluate_objective(report, Objective(objective))
     return {"sbar_bps_hz": float(report.average_sum_rate_bps_hz), "check_ok": bool(report.ok),
             "worst_violation": float(report.worst_violation),
-            "min_separation_m": float(report.min_separation_m) if math.isfinite(report.min_separation_m) else None}
+            "min_separation_m": float(report.min_separation_m) if math.isfinite(report.min_separation_m) else None,
+            "objective_value": float(ev.value) if math.isfinite(ev.value) else None,
+            "min_rate_bps_hz": float(ev.average_rates_bps_hz.min()), "silent_uavs": len(ev.silent_uavs)}
 
 
 def _solve_columns(sol, wall_s: float) -> dict[str, Any]:
     stages = _stage_summary(sol.stages)
-    out = {**_check_columns(sol.check), **_totals(stages), "wall_time_s": wall_s,
+    out = {**_check_columns(sol.check, sol.objective.kind), **_totals(stages), "wall_time_s": wall_s,
            "stages_json": json.dumps(stages, sort_keys=True), "outcome": sol.outcome.outcome}
     out["m"], out["m_L"] = sol.m, sol.m_l
     return out
@@ -196,11 +203,16 @@ def execute(spec: dict[str, Any]) -> dict[str, Any]:
 
     sc = Scenario(**spec["scenario"])
     settings = Settings(**spec["settings"])
+    kind = spec.get("objective", "sum")
+    objective = None if kind == "sum" else Objective(kind)
     if scheme in ("pipeline", "trajectory-only", "power-only", "joint"):
         from tpc.pipeline import solve
 
         key = pipeline_cache_key(spec)
         t0 = time.perf_counter()
+        if objective is not None and scheme in ("pipeline", "joint"):  # the objective stage from the sum's answer
+            sol = solve(sc, settings, scheme=scheme, fallback=False, objective=objective)
+            return _solve_columns(sol, time.perf_counter() - t0)
         try:
             sol = solve(sc, settings, scheme=scheme, fallback=False)
         except TPCError as exc:
@@ -210,7 +222,10 @@ def execute(spec: dict[str, Any]) -> dict[str, Any]:
         wall = time.perf_counter() - t0
         if scheme == "pipeline":
             _cache_store(spec.get("cache_dir"), key, PipelineRecord.of(sol, wall, key))
-        return _solve_columns(sol, wall)
+        out = _solve_columns(sol, wall)
+        if objective is not None:  # an ablation: its trajectory and powers as they are, valued by the objective
+            out.update(_check_columns(sol.check, kind))
+        return out
     if scheme not in DERIVED_SCHEMES:  # a scheme added to SCHEMES without a branch here
         raise SweepError(f"scheme '{scheme}' has no implementation in tpc.sweep.tasks.execute")
     rec, source = _pipeline_record(sc, settings, spec)
@@ -219,7 +234,8 @@ def execute(spec: dict[str, Any]) -> dict[str, Any]:
         from tpc.pipeline import solve_full_horizon
 
         t0 = time.perf_counter()
-        fh = solve_full_horizon(sc, rec.start_q, rec.start_p, settings)
+        fh = solve_full_horizon(sc, rec.start_q, rec.start_p, settings, objective=objective,
+                                power_pass=objective is not None)
         wall = time.perf_counter() - t0
         out.update(_solve_columns(fh, wall))
         out["m"], out["m_L"] = rec.info.get("m"), rec.info.get("m_L")
@@ -227,13 +243,21 @@ def execute(spec: dict[str, Any]) -> dict[str, Any]:
     if scheme == "initial":
         stages = {k: v for k, v in rec.info["stages"].items() if k in ("hover", "fewest_slots", "init")}
         report = check(sc, rec.initial_q, rec.initial_p, tol=settings.check_tol)
-    else:  # orthogonal
+    elif objective is None:  # orthogonal
         stages = dict(rec.info["stages"])
         p = tdma_power(sc)
         report = check(sc, rec.q, p, tol=settings.check_tol)
         stages["tdma"] = {"outcome": "round-robin k = n mod K at P_max on the pipeline trajectory",
                           "iterations": 0, "wall_time_s": 0.0, "solver_time_s": 0.0}
-    out.update(_check_columns(report), **_totals(stages), stages_json=json.dumps(stages, sort_keys=True))
+    else:  # orthogonal under another objective: the time split of tpc.baselines.solve_tdma (an LP)
+        from tpc.baselines import solve_tdma
+
+        stages = dict(rec.info["stages"])
+        tdma = solve_tdma(sc, rec.q, objective)
+        report = tdma.check
+        stages["tdma"] = {"outcome": f"time split maximising {kind} (LP) at P_max on the pipeline trajectory",
+                          "iterations": 0, "wall_time_s": tdma.wall_time_s, "solver_time_s": 0.0}
+    out.update(_check_columns(report, kind), **_totals(stages), stages_json=json.dumps(stages, sort_keys=True))
     if scheme == "orthogonal":
         out["wall_time_s"] = float(rec.info["wall_time_s"])
     return out
