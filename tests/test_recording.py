@@ -159,6 +159,9 @@ def test_final_trajectory_equals_result_npz(recorded):
     total = [r.data["Scalars:scalars"][0] for r in temporal(by, "plots/final/sum_rate_bps_hz", "time_s")]
     np.testing.assert_allclose(np.mean(total[1:-1]), recorded["summary"]["final_average_sum_rate_bps_hz"],
                                rtol=1e-9)
+    (bars,) = [r for r in by["plots/final/average_rate_bps_hz"] if r.static]  # who is served
+    np.testing.assert_allclose(np.asarray(bars.data["BarChart:values"][0]["buffer"], dtype=float),
+                               recorded["summary"]["objective"]["average_rates_bps_hz"], rtol=1e-12)
 
 
 def test_static_entities_are_logged_exactly_once(recorded):

@@ -30,8 +30,8 @@ timeline ``iter_<stage>`` (sequence = ``IterationRecord.iteration``), one row pe
     are the previous accepted iterate (what the solver passes), the scalars are the record's.
 timeline ``time_s`` (duration, one step per slot), from :meth:`RerunRecorder.record_final`
     ``world/final/uav/<k>/position`` (the UAV moving along), ``world/final/uav/<k>/path`` (static,
-    the whole path), ``plots/final/power/uav<k>``, ``plots/final/rate/uav<k>`` and
-    ``plots/final/sum_rate_bps_hz``.
+    the whole path), ``plots/final/power/uav<k>``, ``plots/final/rate/uav<k>``,
+    ``plots/final/sum_rate_bps_hz`` and ``plots/final/average_rate_bps_hz`` (a bar per UAV: who is served).
 
 A stage that starts again under a name already recorded gets its own slug (``hover_2``, ...).
 Positions are stored as float32 (Rerun's ``Position3D``), scalars and powers as float64. A blueprint
@@ -349,6 +349,9 @@ class RerunRecorder(Observer):
                               static=True)
                     self.rec.send_columns(f"plots/final/{kind}/uav{k + 1}", indexes=index,
                                           columns=rr.Scalars.columns(scalars=values), strict=True)
+            # who is served (model §10): each UAV's average rate over the decision slots 1..N
+            self._log("plots/final/average_rate_bps_hz",
+                      rr.BarChart(rates[:, 1:T - 1].mean(axis=1).astype(np.float64)), static=True)
             self._log("plots/final/sum_rate_bps_hz", rr.SeriesLines(colors=[(0, 0, 0)], names=["sum rate"]),
                       static=True)
             self.rec.send_columns("plots/final/sum_rate_bps_hz", indexes=index,
@@ -397,6 +400,7 @@ class RerunRecorder(Observer):
                 rrb.TimeSeriesView(origin="plots/final", name="sum rate (bit/s/Hz)", contents=["+ $origin/sum_rate_bps_hz"]),
                 rrb.TimeSeriesView(origin="plots/final/rate", name="rate per UAV (bit/s/Hz)"),
                 rrb.TimeSeriesView(origin="plots/final/power", name="power (W)"),
+                rrb.BarChartView(origin="plots/final/average_rate_bps_hz", name="average rate per UAV 1..K (bit/s/Hz)"),
             )
             tabs.append(rrb.Horizontal(view3d, plots, column_shares=[3, 2], name="final (playback)"))
         if not tabs:
