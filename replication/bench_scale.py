@@ -41,6 +41,7 @@ from datetime import date
 
 import numpy as np
 
+from replication import blocks
 from replication.bench import OUT, random_scenario
 from replication.common import REPO
 from tpc.algorithms.jacobi import jacobi_sca, uav_groups
@@ -799,24 +800,16 @@ def _k16_reason(ks: dict, kw: dict, d: float, name: str = "segments") -> str:
 
 
 def strip(doc: str) -> str:
-    if BEGIN in doc and END in doc:
-        a, b = doc.index(BEGIN), doc.index(END) + len(END)
-        return (doc[:a].rstrip("\n") + "\n" + doc[b:].lstrip("\n")).rstrip("\n") + "\n"
-    return doc
+    return blocks.strip(doc, BEGIN, END)
 
 
 def carried_block(previous: str | None) -> list[str]:
     """The block as it stands in ``previous`` (BENCHMARKS.md), for tpc's other renderers to keep."""
-    if not previous or BEGIN not in previous or END not in previous:
-        return []
-    a, b = previous.index(BEGIN), previous.index(END) + len(END)
-    return [""] + previous[a:b].split("\n")
+    return blocks.carried(previous, BEGIN, END)
 
 
 def write_document(data: dict) -> None:
-    doc = REPO / "BENCHMARKS.md"
-    text = strip(doc.read_text()) if doc.is_file() else ""
-    doc.write_text(text.rstrip("\n") + "\n\n" + "\n".join(render_block(data)) + "\n")
+    blocks.write(REPO / "BENCHMARKS.md", render_block(data), BEGIN, END)
 
 
 def main() -> None:
