@@ -42,6 +42,8 @@ LAYOUT_KS = (2, 3, 4, 6, 8)
 LAYOUTS = tuple((K, 24001 + 4 * i + j) for i, K in enumerate(LAYOUT_KS) for j in range(4))
 LAYOUT_SLOTS = 81
 IPOPT_MAX_ITER = 3000
+#: IPOPT's cap on the random layouts (20 layouts x 4 objectives on 2 shared cores).
+IPOPT_LAYOUT_MAX_ITER = 1000
 MIN_RATE_SHARE = 0.8
 #: The issue's targets.
 SEED_K4_WALL_S = 10.0
@@ -110,7 +112,7 @@ def seed_k4() -> dict:
     return out
 
 
-def layouts() -> list[dict]:
+def layouts(save=None) -> list[dict]:
     from replication.bench import random_scenario
     from tpc.baselines import solve_ipopt
     from tpc.objective import Objective
@@ -146,11 +148,14 @@ def layouts() -> list[dict]:
             except Exception as exc:  # noqa: BLE001
                 run["default"] = _error(exc)
             try:
-                r, t = _timed(solve_ipopt, sc, start.start_q, start.start_p, objective=obj, max_iter=IPOPT_MAX_ITER)
+                r, t = _timed(solve_ipopt, sc, start.start_q, start.start_p, objective=obj,
+                              max_iter=IPOPT_LAYOUT_MAX_ITER)
                 run["ipopt"] = _row(r.check, obj, t, status=r.status, iterations=r.iterations)
             except Exception as exc:  # noqa: BLE001
                 run["ipopt"] = _error(exc)
             row["runs"].append(run)
+            if save is not None:
+                save(rows + [row])
             print(f"  K={K} seed={seed} {run['objective']}: default {run['default'].get('value')} "
                   f"({run['default'].get('wall_s', 0):.1f} s), ipopt {run['ipopt'].get('value')} "
                   f"({run['ipopt'].get('wall_s', 0):.1f} s, {run['ipopt'].get('status')})", flush=True)
@@ -182,7 +187,8 @@ def render_block(data: dict) -> list[str]:
              f"Measured {data.get('date', '?')} on 2 shared cores by `python -m replication.bench_objectives` "
              f"(results/bench/objectives.json); load average {data.get('load', '?')}. Values are exact "
              "(the checker's rates); IPOPT (CasADi) starts from the default's SCA start, "
-             f"at most {IPOPT_MAX_ITER} iterations.", ""]
+             f"at most {IPOPT_MAX_ITER} iterations on seed-k4 and {IPOPT_LAYOUT_MAX_ITER} on the random layouts "
+             "(proportional fairness with a limited-memory Hessian: the exact one is dense).", ""]
     s = data.get("seed_k4")
     if s:
         lines += ["### seed-k4", "",
@@ -261,13 +267,16 @@ def main() -> None:
         unknown = [n for n in only if n not in SECTIONS]
         if unknown:
             sys.exit(f"bench_objectives: unknown section(s) {', '.join(unknown)}; known: render, {', '.join(SECTIONS)}")
+        def save(name, value):  # after every section (and every layout): a long run keeps what it measured
+            data[name] = value
+            data["date"] = date.today().isoformat()
+            data["load"] = [round(v, 2) for v in os.getloadavg()]
+            JSON.write_text(json.dumps(jsonable(data), indent=2) + "\n")
+
         for name, fn in SECTIONS.items():
             if not only or name in only:
                 print(f"bench_objectives: {name}", flush=True)
-                data[name] = fn()
-        data["date"] = date.today().isoformat()
-        data["load"] = [round(v, 2) for v in os.getloadavg()]
-        JSON.write_text(json.dumps(jsonable(data), indent=2) + "\n")
+                save(name, fn(lambda rows, name=name: save(name, rows)) if name == "layouts" else fn())
     write_document(data)
     print("bench_objectives: wrote results/bench/objectives.json and BENCHMARKS.md")
 

@@ -111,7 +111,12 @@ def solve_ipopt(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, *, max_iter:
         start_avg = check(sc, q0, p0).rates_bps_hz.mean(axis=1) * np.log(2.0)
         opti.set_initial(epigraph, float(np.min(start_avg / objective.uav_weights(K))))
     opti.set_initial(Pw, p0[:, 1:N + 1] / sc.p_max_w)
-    opti.solver("ipopt", {"print_time": False}, {"max_iter": max_iter, "tol": tol, "print_level": 0, "sb": "yes"})
+    ipopt_opts = {"max_iter": max_iter, "tol": tol, "print_level": 0, "sb": "yes"}
+    if objective is not None and objective.kind == "proportional":
+        # ln of each UAV's average rate couples every slot: the exact Hessian is dense (K N)^2, and
+        # on seed-k4 (K N = 1284) one run took over 30 minutes; a quasi-Newton Hessian instead
+        ipopt_opts["hessian_approximation"] = "limited-memory"
+    opti.solver("ipopt", {"print_time": False}, ipopt_opts)
     try:
         sol = opti.solve()
         getter, status = sol.value, "Solve_Succeeded"
