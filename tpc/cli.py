@@ -286,9 +286,15 @@ def _cmd_settings(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    # the SIGTERM handler first, before the parser's imports (the sweep's bring NumPy): a SIGTERM
+    # at any moment from here on ends the run with 130, as Ctrl-C does
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
+        try:
+            args = _parser().parse_args(argv)
+        except (KeyboardInterrupt, _Terminated):
+            print("tpc: interrupted; nothing was started", file=sys.stderr)
+            return exits.INTERRUPTED
         return exits.run_guarded(lambda: _dispatch(args), prog="tpc", debug=getattr(args, "debug", False),
                                  interrupts=(KeyboardInterrupt, _Terminated))
     finally:

@@ -10,8 +10,13 @@ the signal to the one that was installed (``KeyboardInterrupt`` for SIGINT, the 
 handler). So the stop comes one interior-point iteration after the signal, not one solve.
 
 A signal whose disposition is not a Python handler (ignored, or the default action, as in the
-worker processes of :mod:`tpc.joint`) is left alone: it is either ignored or ends the process at
-once. Outside the main thread nothing is swapped (Python delivers signals to the main thread only).
+local worker processes of :mod:`tpc.parallel`) is left alone: it is either ignored or ends the
+process at once. Outside the main thread nothing is swapped (Python delivers signals to the main
+thread only).
+
+:func:`deferred_signals` is the same context for code that must not be interrupted half-way but
+ends soon on its own (starting and stopping worker processes, :class:`tpc.parallel.LocalPool`):
+a signal that arrives inside it is raised when it ends, not lost.
 """
 
 from __future__ import annotations
@@ -66,4 +71,18 @@ def native_call() -> Iterator[Callable[..., bool] | None]:
                     handler(sig, None)  # raises KeyboardInterrupt (or the CLI's _Terminated)
 
 
-__all__ = ["native_call", "stop_requested"]
+def deferred_signals():
+    """Context: SIGINT/SIGTERM that arrive inside it are raised (to the handler that was
+    installed) when it ends; for short sections that must not stop half-way."""
+    return native_call()
+
+
+def forget() -> None:
+    """In a new worker process (forked, maybe inside one of these contexts): no signal pending,
+    no context open, so that its own solver calls are not stopped by its parent's signal."""
+    global _depth
+    _pending.clear()
+    _depth = 0
+
+
+__all__ = ["deferred_signals", "forget", "native_call", "stop_requested"]

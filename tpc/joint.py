@@ -28,7 +28,6 @@ deterministic code in its own process, and the choice among them is by (S-bar, i
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
 import os
 import time
 
@@ -44,7 +43,7 @@ from tpc.block import Block
 from tpc.checker import check, require_feasible
 from tpc.errors import InfeasibleScenarioError, TPCError
 from tpc.observe import Observer
-from tpc.parallel import TaskRunner, start_method
+from tpc.parallel import LocalPool, TaskRunner
 from tpc.records import (CandidateRow, CandidatesInfo, Detour, HoverPoints, JointFlightInfo, LoopResult, RefineInfo,
                          StageReport)
 from tpc.scenario import Scenario
@@ -263,29 +262,13 @@ def _candidate_task(args) -> CandidateResult:
     return _solve_candidate(*args)
 
 
-def _worker_init() -> None:
-    """Worker processes leave Ctrl-C to the parent (which terminates them) and die on SIGTERM."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-
-
 def _run_parallel(tasks: list, workers: int, record: bool = False) -> list[CandidateResult]:
-    """The candidates in ``workers`` processes, results in task order. On any exception in the
-    parent (Ctrl-C, SIGTERM) the workers are terminated at once, not waited for."""
-    method = start_method(record)
-    ctx = multiprocessing.get_context(method)
-    if method == "forkserver":
-        ctx.set_forkserver_preload(["tpc.joint"])
-    pool = ctx.Pool(workers, initializer=_worker_init)
-    try:
-        results = pool.map(_candidate_task, tasks, chunksize=1)
-        pool.close()
-        return results
-    finally:
-        pool.terminate()
-        pool.join()
+    """The candidates in ``workers`` local processes (:class:`tpc.parallel.LocalPool`: they leave
+    Ctrl-C to this process, die on SIGTERM and with this process), results in task order. On any
+    exception here (Ctrl-C, SIGTERM, a worker that died) the workers are killed at once, not
+    waited for."""
+    with LocalPool(workers, record=record, preload=("tpc.joint",)) as pool:
+        return pool.map(_candidate_task, tasks)
 
 
 def _workers(settings: Settings, n: int) -> int:

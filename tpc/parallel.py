@@ -3,15 +3,42 @@
 parallel flight mode (:mod:`tpc.algorithms.jacobi`) and the sweeps (:mod:`tpc.sweep`): how local
 workers are started, a check that an address is a dask scheduler before distributed waits on it,
 and :class:`TaskRunner`, which maps independent subproblems in this process, in local worker
-processes or on a dask cluster. Imports no other tpc module but the errors."""
+processes or on a dask cluster, and :class:`LocalPool`, the local worker processes themselves.
+Imports no other tpc module but the errors and :mod:`tpc.interrupt`.
+
+Local workers (:class:`LocalPool`) and signals, processes:
+
+- a worker leaves Ctrl-C (SIGINT) to the process that started it and dies on SIGTERM; it is
+  started with both signals blocked, and sets these dispositions before it unblocks them, so it
+  never runs the parent's handlers (no worker tracebacks, nothing printed at shutdown);
+- a worker dies with its parent, even on SIGKILL: Linux's parent-death signal
+  (:func:`set_pdeathsig`, the sweep's mechanism), armed first thing, and then a check that the
+  parent is still the one that started it (it could have died before the signal was armed). A
+  fork server's worker has the fork server as its parent, which ends with the process that
+  started it once the workers let go of its "alive" pipe (:func:`_release_fork_server`);
+- the process that waits on the workers polls (:data:`POLL_S`), so that its own SIGINT/SIGTERM
+  handler runs even when the kernel delivered the signal to one of its helper threads (a lock
+  wait without a timeout is not interrupted then: the hang of issue 25, item 9);
+- a worker that dies mid-task breaks the pool (``concurrent.futures``' ``BrokenProcessPool``)
+  instead of losing its task: :class:`WorkersInterrupted` (exit 130) when SIGTERM or SIGINT
+  killed it, else :class:`WorkerLost` (a solver failure, exit 4);
+- on any exception in the waiting process (Ctrl-C, SIGTERM, a lost worker) the workers are
+  killed at once, not waited for; signals that arrive while the pool is being started or shut
+  down are held and raised afterwards (:func:`tpc.interrupt.deferred_signals`), never lost.
+"""
 
 from __future__ import annotations
 
+import concurrent.futures
 import multiprocessing
+import os
+import signal
 import socket
+import threading
 from typing import Any, Callable
 
-from tpc.errors import SettingsError, TPCError
+from tpc.errors import SettingsError, SolverError, TPCError
+from tpc.interrupt import deferred_signals, forget
 
 #: seconds to wait for a scheduler's TCP connection and its first dask frame.
 CONNECT_TIMEOUT_S = 10.0
@@ -44,6 +71,186 @@ def limit_blas_threads():
     from threadpoolctl import threadpool_limits
 
     return threadpool_limits(limits=1, user_api="blas")
+
+
+#: seconds between two looks at the workers' results: the latency of a SIGINT/SIGTERM that the
+#: kernel delivered to a helper thread of the waiting process (see the module docstring).
+POLL_S = 0.2
+
+_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+#: True in a local worker process of :class:`LocalPool` (which may not start workers of its own).
+_in_worker = False
+
+
+class WorkerLost(SolverError):
+    """A local worker process died mid-task (killed, e.g. by the out-of-memory killer, or crashed):
+    its task's result is lost, so the run stops (one line; exit 4, nothing written)."""
+
+
+class WorkersInterrupted(KeyboardInterrupt):
+    """A local worker process was stopped by SIGTERM or SIGINT: handled as Ctrl-C (exit 130)."""
+
+
+def in_worker() -> bool:
+    """True inside a local worker process (:class:`LocalPool`) or a ``multiprocessing`` daemon."""
+    return _in_worker or multiprocessing.current_process().daemon
+
+
+def set_pdeathsig() -> None:
+    """Linux: die with SIGKILL when the parent goes (``PR_SET_PDEATHSIG``), so that nothing solves
+    on as an orphan. Used by the local workers, the sweep's dask workers (tpc.sweep_preload) and
+    its task processes (tpc.sweep.isolation). Elsewhere a no-op."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
+    except Exception:  # noqa: BLE001 - not Linux: the timeout still applies
+        pass
+
+
+def _worker_start(parent_pid: int | None, initializer: Callable[[], object] | None) -> None:
+    """First thing in every local worker: its signal dispositions (SIGINT ignored, SIGTERM the
+    default), then the signals unblocked (they were blocked when it was started), the death
+    signal armed and its parent checked; then ``initializer``."""
+    global _in_worker
+    _in_worker = True
+    forget()  # a signal this worker's parent held while forking it is the parent's
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)  # a SIGTERM held until now ends it here
+    set_pdeathsig()
+    _release_fork_server()
+    if parent_pid is not None and os.getppid() != parent_pid:
+        os._exit(1)  # the parent died before the death signal was armed: do not run as an orphan
+    if initializer is not None:
+        initializer()
+
+
+def _release_fork_server() -> None:
+    """Close this worker's copy of the fork server's "alive" pipe. The fork server runs until
+    every holder of that pipe's write end is gone, and it hands one to each process it starts:
+    so its workers, whose death signal is armed against the fork server (their parent), kept it
+    alive and it them, after the process that started them was SIGKILLed. Without the copy the
+    fork server ends with that process, and its workers with it. (A worker starts no processes.)"""
+    from multiprocessing import forkserver
+
+    server = getattr(forkserver, "_forkserver", None)
+    fd = getattr(server, "_forkserver_alive_fd", None)
+    if fd is not None:
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+        server._forkserver_alive_fd = None
+
+
+class _SignalsBlocked:
+    """SIGINT and SIGTERM blocked in this thread (inherited by the processes it forks)."""
+
+    def __enter__(self):
+        self._old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, self._old)
+
+
+def _how_died(code: int | None) -> str:
+    if code is None:
+        return "died"
+    if code < 0:
+        try:
+            return f"was killed by signal {signal.Signals(-code).name}"
+        except ValueError:
+            return f"was killed by signal {-code}"
+    return f"exited with code {code}"
+
+
+class LocalPool:
+    """``workers`` local worker processes (a ``concurrent.futures.ProcessPoolExecutor``) that map
+    a function over tasks, results in task order; signals and worker deaths as the module
+    docstring says. ``record``: a recording is open (the workers then come from a fork server,
+    :func:`start_method`), whose ``preload`` modules it imports once; ``initializer`` runs in
+    each worker after its own set-up. Close it (or use it as a context manager) to stop the
+    workers: cleanly after a map, killed after an exception."""
+
+    def __init__(self, workers: int, *, record: bool = False, preload: tuple[str, ...] = (),
+                 initializer: Callable[[], object] | None = None):
+        method = start_method(record)
+        ctx = multiprocessing.get_context(method)
+        parent: int | None = os.getpid()
+        self.workers = workers
+        self._processes: list = []
+        with deferred_signals():
+            if ctx.get_start_method() == "forkserver":
+                from multiprocessing import forkserver, resource_tracker
+
+                if preload:
+                    ctx.set_forkserver_preload(list(preload))
+                resource_tracker.ensure_running()  # before the mask: it unblocks the signals itself
+                with _SignalsBlocked():  # the fork server's children inherit its mask
+                    forkserver.ensure_running()
+                parent = getattr(getattr(forkserver, "_forkserver", None), "_forkserver_pid", None)
+            self._executor = concurrent.futures.ProcessPoolExecutor(
+                workers, mp_context=ctx, initializer=_worker_start, initargs=(parent, initializer))
+
+    def map(self, fn: Callable[[Any], Any], tasks: list) -> list:
+        """``[fn(t) for t in tasks]`` on the workers. Raises what a task raised (the first in task
+        order), :class:`WorkerLost` or :class:`WorkersInterrupted`."""
+        ex = self._executor
+        if ex is None:
+            raise RuntimeError("LocalPool is closed")
+        with deferred_signals(), _SignalsBlocked():  # forked workers start with the signals blocked
+            futures = [ex.submit(fn, t) for t in tasks]
+            self._processes = list(getattr(ex, "_processes", {}).values())
+        try:
+            pending = set(futures)
+            while pending:  # polled: this process's own signal handlers run meanwhile
+                _, pending = concurrent.futures.wait(pending, timeout=POLL_S)
+        except BaseException:  # Ctrl-C or SIGTERM here: the workers are killed, not waited for
+            self.close(kill=True)
+            raise
+        try:
+            return [f.result() for f in futures]
+        except concurrent.futures.process.BrokenProcessPool:
+            lost = self._lost()
+            self.close(kill=True)
+            raise lost from None
+
+    def _lost(self) -> BaseException:
+        """Why the pool broke: the first worker death that was not the executor's own SIGTERM to
+        the workers left over (it terminates them once one died)."""
+        for p in self._processes:
+            p.join(timeout=5.0)
+        codes = [p.exitcode for p in self._processes]
+        other = [c for c in codes if c != -signal.SIGTERM]
+        if not other and codes:
+            return WorkersInterrupted("a worker process was stopped by SIGTERM")
+        if any(c == -signal.SIGINT for c in other):
+            return WorkersInterrupted("a worker process was stopped by SIGINT")
+        return WorkerLost(f"a worker process {_how_died(other[0] if other else None)} mid-task "
+                          "(out of memory?); its result is lost, nothing was written")
+
+    def close(self, kill: bool = False) -> None:
+        """Stop the workers: let them finish and exit (after a map), or ``kill`` them at once."""
+        ex, self._executor = self._executor, None
+        if ex is None:
+            return
+        with deferred_signals():  # a signal now is raised once the workers are gone
+            if kill:
+                for p in list(getattr(ex, "_processes", {}).values()):
+                    try:
+                        p.kill()
+                    except (OSError, ValueError):  # already gone
+                        pass
+            ex.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self) -> "LocalPool":
+        return self
+
+    def __exit__(self, exc_type, *exc: object) -> None:
+        self.close(kill=exc_type is not None)
 
 
 def _one_line(text: object) -> str:
@@ -94,9 +301,10 @@ class TaskRunner:
     on the dask cluster at ``scheduler`` (an address; "" = local). Results come back in task order
     and do not depend on where they ran. ``setting`` names the setting that gave the address, for
     the one-line error when it is not a scheduler; ``preload`` lists modules a fork server
-    imports once (the module of the mapped function). Inside a daemon process (a hover-candidate
+    imports once (the module of the mapped function). Inside a local worker (a hover-candidate
     worker of tpc.joint may not start processes) the tasks run serially. Close it (or use it as a
-    context manager) to stop the workers."""
+    context manager) to stop the workers (killed at once when it exits on an exception).
+    Local workers are a :class:`LocalPool`, with its signal handling."""
 
     def __init__(self, workers: int = 1, scheduler: str = "", *, setting: str = "scheduler",
                  preload: tuple[str, ...] = (), recording: bool = False):
@@ -114,13 +322,9 @@ class TaskRunner:
                 raise SettingsError(f"setting '{setting}' = {scheduler!r}: {text}") from None
             self.where = f"dask {scheduler}"
             self.workers = max(1, sum(self.client.nthreads().values()))
-        elif workers > 1 and not multiprocessing.current_process().daemon:
+        elif workers > 1 and not in_worker():
             # while a recording is open, a fork server, not fork (start_method)
-            method = start_method(recording)
-            ctx = multiprocessing.get_context(method)
-            if method == "forkserver" and preload:
-                ctx.set_forkserver_preload(list(preload))
-            self.pool = ctx.Pool(workers, initializer=limit_blas_threads)
+            self.pool = LocalPool(workers, record=recording, preload=preload, initializer=limit_blas_threads)
             self.workers = workers
             self._blas = limit_blas_threads()  # and in this process while the workers run
             self.where = f"{workers} processes"
@@ -129,15 +333,17 @@ class TaskRunner:
         if self.client is not None and len(tasks) > 1:
             return self.client.gather(self.client.map(fn, tasks, pure=False))
         if self.pool is not None and len(tasks) > 1:
-            return self.pool.map(fn, tasks, chunksize=1)
+            return self.pool.map(fn, tasks)
         return [fn(t) for t in tasks]
 
-    def close(self) -> None:
+    def close(self, kill: bool = False) -> None:
+        """Stop the workers: cleanly, or ``kill`` them at once (after an exception)."""
         if self.pool is not None:
-            self.pool.terminate()
-            self.pool.join()
-            self.pool = None
-            self._blas.restore_original_limits()
+            pool, self.pool = self.pool, None
+            try:
+                pool.close(kill=kill)
+            finally:
+                self._blas.restore_original_limits()
         if self.client is not None:
             self.client.close()
             self.client = None
@@ -145,5 +351,5 @@ class TaskRunner:
     def __enter__(self) -> "TaskRunner":
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type, *exc: object) -> None:
+        self.close(kill=exc_type is not None)

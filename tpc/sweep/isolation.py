@@ -20,18 +20,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+from tpc.parallel import set_pdeathsig  # the one parent-death mechanism of every worker tpc starts
 from tpc.sweep.spec import one_line
 from tpc.sweep.tasks import error_line, execute
-
-
-def set_pdeathsig() -> None:
-    """Linux: die with SIGKILL when the parent (the dask worker) goes, so no orphan solves on."""
-    try:
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
-    except Exception:  # noqa: BLE001 - not Linux: the timeout still applies
-        pass
 
 
 def child_main() -> None:

@@ -1,0 +1,365 @@
+"""Signals and processes (issue 25, items 9-12): ``tpc solve`` under SIGTERM/SIGINT, delivered to
+the process or to its whole process group (as ``timeout`` does) at random moments, never hangs,
+always exits with the documented 130, prints no worker traceback and leaves no process and no
+semaphore behind; after SIGKILL its workers die with it; a successful run with local workers
+prints no worker traceback; a SIGTERM right after start is a 130 too.
+
+Every child runs in a new session (``start_new_session``), so that every process it starts (local
+workers, a fork server, the resource tracker) is found by its session id even after the child is
+gone, with SIGINT and SIGTERM at their default dispositions and unblocked (a CI runner may start
+jobs with SIGINT ignored). Waits are bounded safety nets, never timing assertions.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.helpers import REPO_ROOT, small_toml
+
+#: a bounded wait for a child that should end (a hang fails the test instead of blocking it)
+HANG_S = 120.0
+#: a bounded wait for the processes of a dead child's session to go
+GONE_S = 30.0
+
+K3 = dict(slots=121, uav_start_m="[[0, 0, 100], [30, 0, 100], [60, 0, 100]]",
+          bs_m="[[100, 0, 0], [-40, 80, 0], [50, -90, 0]]")
+
+#: runs that start local workers: the joint scheme's hover candidates (fork), the README's large-swarm settings (one candidate, the parallel
+#: flight mode's TaskRunner, fork), and the candidates while a recording is open (fork server,
+#: resource tracker, named semaphores in /dev/shm). ``workers``: how many processes besides the
+#: solve itself its session has once the workers run.
+VARIANTS = {
+    "candidates": ("k3", ["--quiet", "--set", "candidate_workers=4"]),
+    "large-swarm": ("k3", ["--quiet", "--set", "flight_mode=parallel", "--set", "hover_candidates=1",
+                           "--set", "parallel_workers=2"]),
+    "recording": ("k3", ["--set", "candidate_workers=4", "--record", "{tmp}/run.rrd"]),
+}
+WORKERS = {"candidates": 3, "large-swarm": 2, "recording": 4}
+#: settings that keep the candidates' flight SCA going for minutes (a SIGKILL target)
+LONG = ["--set", "sca_tol=1e-15", "--set", "sca_max_iter=10000"]
+
+
+@pytest.fixture(scope="module")
+def scenarios(tmp_path_factory) -> dict[str, Path]:
+    folder = tmp_path_factory.mktemp("signal-scenarios")
+    out = {"k3": folder / "k3.toml"}
+    out["k3"].write_text(small_toml(**K3))
+    return out
+
+
+def _command(scenarios, variant: str, tmp: Path, *more: str) -> list[str]:
+    name, extra = VARIANTS[variant]
+    return [sys.executable, "-m", "tpc.cli", "solve", str(scenarios[name]), "--out", str(tmp / "out"),
+            *[a.format(tmp=tmp) for a in extra], *more]
+
+
+def _default_signals() -> None:  # in the child, before exec
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, (signal.SIGINT, signal.SIGTERM))
+
+
+def _start(cmd: list[str], tmp: Path) -> subprocess.Popen:
+    return subprocess.Popen(cmd, cwd=REPO_ROOT, stdin=subprocess.DEVNULL, stdout=open(tmp / "stdout", "w"),
+                            stderr=open(tmp / "stderr", "w"), start_new_session=True, preexec_fn=_default_signals,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+
+
+def _stat(pid: int) -> list[str] | None:
+    """Fields of /proc/PID/stat after the command name (state, ppid, pgrp, session, ...)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+
+
+def _session(sid: int) -> list[int]:
+    """Live (not zombie) processes of session ``sid``."""
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            st = _stat(int(d))
+            if st is not None and st[0] != "Z" and st[3] == str(sid):
+                out.append(int(d))
+    return out
+
+
+def _leftovers(sid: int) -> list[int]:
+    """The processes of session ``sid`` still alive after a bounded wait (then killed)."""
+    deadline = time.monotonic() + GONE_S
+    while (left := _session(sid)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    for pid in left:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+    return left
+
+
+def _semaphores(sid: int) -> set[str]:
+    """The POSIX semaphores (/dev/shm/sem.*) that processes of session ``sid`` have open (other
+    programs on the machine may have theirs)."""
+    names = set()
+    for pid in _session(sid):
+        try:
+            with open(f"/proc/{pid}/maps") as fh:
+                names |= {line.rsplit("/", 1)[1].strip() for line in fh if "/dev/shm/sem." in line}
+        except OSError:
+            pass
+    return names
+
+
+def _left_in_shm(names: set[str]) -> set[str]:
+    """Which of ``names`` are still in /dev/shm after a bounded wait."""
+    deadline = time.monotonic() + GONE_S
+    while (left := {n for n in names if os.path.exists(f"/dev/shm/{n}")}) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return left
+
+
+def _watch(proc: subprocess.Popen, seconds: float) -> set[str]:
+    """Wait ``seconds`` while collecting the semaphores the child's session has open."""
+    names = set()
+    end = time.monotonic() + seconds
+    while True:
+        names |= _semaphores(proc.pid)
+        if time.monotonic() >= end:
+            return names
+        time.sleep(min(0.05, max(0.0, end - time.monotonic())))
+
+
+def _finish(proc: subprocess.Popen) -> int:
+    """The child's exit code; a child that does not end within HANG_S is killed and fails the test."""
+    try:
+        return proc.wait(timeout=HANG_S)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        pytest.fail(f"hung: no exit within {HANG_S:g} s after the signal")
+
+
+def _sigcgt(pid: int) -> int:
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                if line.startswith("SigCgt:"):
+                    return int(line.split()[1], 16)
+    except OSError:
+        pass
+    return 0
+
+
+def _catches_sigterm(pid: int) -> bool:
+    return bool(_sigcgt(pid) & (1 << (signal.SIGTERM - 1)))
+
+
+def _wait_for_handler(proc: subprocess.Popen) -> None:
+    deadline = time.monotonic() + HANG_S
+    while not _catches_sigterm(proc.pid):
+        assert proc.poll() is None, "the child exited before installing its SIGTERM handler"
+        assert time.monotonic() < deadline, "no SIGTERM handler within the safety net"
+        time.sleep(0.002)
+
+
+def _wait_for_workers(proc: subprocess.Popen, n: int, stderr: Path) -> None:
+    """Until the child's session has ``n`` processes besides the child."""
+    deadline = time.monotonic() + HANG_S
+    while len(_session(proc.pid)) < 1 + n:
+        assert proc.poll() is None, stderr.read_text()
+        assert time.monotonic() < deadline, "the workers never started"
+        time.sleep(0.005)
+
+
+def _completed(tmp: Path) -> bool:
+    """The run printed its last line (it wrote its result and is about to exit)."""
+    return "wrote" in (tmp / "stdout").read_text()
+
+
+def _run_to_end(cmd, tmp: Path) -> float:
+    t0 = time.monotonic()
+    proc = _start(cmd, tmp)
+    assert _finish(proc) == 0, (tmp / "stderr").read_text()
+    return time.monotonic() - t0
+
+
+def _interrupt_trial(cmd: list[str], tmp: Path, sig: int, group: bool, delay_s: float, reliability,
+                     workers: int = 0) -> None:
+    """One run, signalled ``delay_s`` after its SIGTERM handler is installed (``workers`` > 0:
+    after that many worker processes run): exit 130 with one
+    "interrupted" line and no traceback and no result folder (or, if the run had already printed
+    its last line, its normal end), no process of its session left, no semaphore left."""
+    proc = _start(cmd, tmp)
+    _wait_for_handler(proc)
+    if workers:
+        _wait_for_workers(proc, workers, tmp / "stderr")
+    semaphores = _watch(proc, delay_s)
+    done_before = _completed(tmp)
+    try:
+        (os.killpg if group else os.kill)(proc.pid, sig)
+    except ProcessLookupError:
+        done_before = True
+    code = _finish(proc)
+    left = _leftovers(proc.pid)
+    err = (tmp / "stderr").read_text()
+    where = (f"{signal.Signals(sig).name} to the {'group' if group else 'process'} {delay_s:.2f} s after "
+             + (f"{workers} workers started" if workers else "the handler was installed"))
+    assert code == 130 or (done_before and code in (0, -sig)), f"{where}: exit {code}\n{err}"
+    assert "Traceback" not in err and "Process " not in err, f"{where}:\n{err}"
+    if code == 130:
+        assert "tpc: interrupted" in err.splitlines()[-1], f"{where}:\n{err}"
+        assert not (tmp / "out").exists() and not list(tmp.glob(".out.partial*")), where
+    assert not left, f"{where}: processes left: {left}"
+    assert not _left_in_shm(semaphores), where
+    reliability("[25.9] SIGTERM/SIGINT to a solve or its process group at a random moment",
+                "exit 130, no hang, no process or semaphore left" if code == 130 else "finished before the signal")
+
+
+def _trials(n: int, seed: int) -> list[tuple[str, int, bool, float, bool]]:
+    """(variant, signal, to the group, moment, counted from the workers' start) for n trials."""
+    rnd = random.Random(seed)
+    variants = list(VARIANTS)
+    return [(variants[i % len(variants)], rnd.choice((signal.SIGTERM, signal.SIGINT)), rnd.random() < 0.5,
+             rnd.random(), i % 2 == 1) for i in range(n)]
+
+
+def _signal_trials(scenarios, tmp_path, reliability, trials) -> None:
+    """Each trial's moment: from the workers' start, a fraction of a second; else a fraction of up
+    to 0.7 of a whole run of the variant (timed once here, nothing asserted about it)."""
+    lengths: dict[str, float] = {}
+    for i, (variant, sig, group, frac, at_workers) in enumerate(trials):
+        tmp = tmp_path / f"t{i}"
+        tmp.mkdir()
+        cmd = _command(scenarios, variant, tmp)
+        if at_workers:
+            _interrupt_trial(cmd, tmp, sig, group, 0.5 * frac, reliability, workers=WORKERS[variant])
+            continue
+        if variant not in lengths:
+            ref = tmp_path / f"ref-{variant}"
+            ref.mkdir()
+            lengths[variant] = _run_to_end(_command(scenarios, variant, ref), ref)
+        _interrupt_trial(cmd, tmp, sig, group, 0.7 * frac * lengths[variant], reliability)
+
+
+def test_sigterm_to_the_group_while_workers_run(scenarios, tmp_path, reliability):
+    """SIGTERM to the whole process group (as `timeout` sends it) while the local workers run,
+    for each kind of local worker: exit 130, no hang, nothing left (issue 25, item 9: one idle
+    candidate worker died holding multiprocessing.Pool's task-queue lock, and the pool's
+    terminate waited for that lock forever)."""
+    rnd = random.Random(9)
+    _signal_trials(scenarios, tmp_path, reliability,
+                   [(v, signal.SIGTERM, True, rnd.random(), True) for v in VARIANTS])
+
+
+@pytest.mark.slow
+def test_signals_at_random_moments_never_hang_and_exit_130(scenarios, tmp_path, reliability):
+    """SIGTERM or SIGINT, to the process or to its group, at random moments of a run with local
+    workers (seeded, so a failure can be rerun)."""
+    _signal_trials(scenarios, tmp_path, reliability, _trials(12, seed=25))
+
+
+def _workers(pid: int) -> list[int]:
+    """The worker processes of solve ``pid``: the leaves of its session's process tree but the
+    resource tracker (a fork server's workers are its children)."""
+    procs = {p: (_stat(p) or ["", ""])[1] for p in _session(pid)}
+    out = []
+    for p in procs:
+        try:
+            command = open(f"/proc/{p}/cmdline").read()
+        except OSError:
+            continue
+        if p != pid and str(p) not in procs.values() and "resource_tracker" not in command:
+            out.append(p)
+    return out
+
+
+@pytest.mark.parametrize("variant, sig, code, says", [
+    ("candidates", signal.SIGKILL, 4, "was killed by signal SIGKILL"),
+    ("recording", signal.SIGKILL, 4, "was killed by signal SIGKILL"),
+    ("candidates", signal.SIGTERM, 130, "interrupted")])
+def test_a_worker_killed_mid_task_ends_the_run(scenarios, tmp_path, reliability, variant, sig, code, says):
+    """One hover-candidate worker killed while it solves (the out-of-memory killer; a SIGTERM to
+    that worker alone): the run ends at once with one line and the documented exit code (4: a
+    solver stage failed, nothing written; 130 for SIGTERM), the other workers are killed, nothing
+    is left (issue 25, item 9: multiprocessing.Pool started a replacement worker and waited for
+    the lost task forever)."""
+    proc = _start(_command(scenarios, variant, tmp_path, *LONG), tmp_path)
+    _wait_for_workers(proc, WORKERS[variant], tmp_path / "stderr")
+    os.kill(_workers(proc.pid)[0], sig)
+    got = _finish(proc)
+    err = (tmp_path / "stderr").read_text()
+    last = err.strip().splitlines()[-1]
+    assert got == code and says in last and "Traceback" not in err, (got, err[-2000:])
+    assert not (tmp_path / "out").exists()
+    assert not _leftovers(proc.pid)
+    reliability("[25.9] a hover-candidate worker killed mid-task", f"exit {code}, one line, nothing left")
+
+
+@pytest.mark.parametrize("variant", ["candidates", "recording"])
+def test_workers_die_with_a_sigkilled_solve(scenarios, tmp_path, reliability, variant):
+    """SIGKILL of `tpc solve` while its hover-candidate workers run (settings that keep them busy
+    for minutes): every process it started
+    (workers; with a recording also the fork server and the resource tracker) is gone soon after,
+    and no semaphore is left in /dev/shm (issue 25, item 11)."""
+    proc = _start(_command(scenarios, variant, tmp_path, *LONG), tmp_path)
+    _wait_for_workers(proc, WORKERS[variant], tmp_path / "stderr")
+    seen, semaphores = _session(proc.pid), _watch(proc, 0.0)
+    assert semaphores or variant == "candidates"  # a fork server's pool has named semaphores
+    proc.kill()
+    proc.wait()
+    left = _leftovers(proc.pid)
+    assert not left, f"of {seen}, still alive: {left}"
+    assert not _left_in_shm(semaphores)
+    reliability("[25.11] SIGKILL of a solve while its local workers run", "every worker gone, no semaphore left")
+
+
+def test_a_run_with_local_workers_prints_no_worker_traceback(scenarios, tmp_path, reliability):
+    """With parallel_workers = 2 (the README's large-swarm setting) a successful run shuts its
+    workers down without a traceback (issue 25, item 10: the workers inherited the CLI's SIGTERM
+    handler and got SIGTERM at shutdown)."""
+    cmd = _command(scenarios, "large-swarm", tmp_path)
+    _run_to_end(cmd, tmp_path)
+    err = (tmp_path / "stderr").read_text()
+    assert "Traceback" not in err and "Process " not in err and "_Terminated" not in err, err
+    reliability("[25.10] a solve with parallel_workers = 2", "no worker traceback")
+
+
+def _numpy_loaded(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/maps") as fh:
+            return "_multiarray_umath" in fh.read()
+    except OSError:
+        return True
+
+
+def test_sigterm_right_after_start_exits_130(scenarios, tmp_path, reliability):
+    """The SIGTERM handler is installed before the heavy imports (NumPy; the command line's
+    parser imports the sweep's): a SIGTERM sent the moment it is installed ends the run with 130
+    and one line, not 143 (issue 25, item 12). A poll may see the handler late, after NumPy
+    loaded; the test needs one trial of a few that sees it before."""
+    early = 0
+    for i in range(6):
+        tmp = tmp_path / f"t{i}"
+        tmp.mkdir()
+        proc = _start(_command(scenarios, "candidates", tmp), tmp)
+        _wait_for_handler(proc)
+        before_numpy = not _numpy_loaded(proc.pid)
+        proc.send_signal(signal.SIGTERM)
+        code = _finish(proc)
+        err = (tmp / "stderr").read_text()
+        assert code == 130 and "Traceback" not in err and err.strip().startswith("tpc: interrupted"), (code, err)
+        assert not _leftovers(proc.pid)
+        early += before_numpy
+        reliability("[25.12] SIGTERM the moment the handler is installed", "exit 130, one line")
+        if early >= 2:
+            break
+    assert early, "the SIGTERM handler was installed only after NumPy was imported"
