@@ -31,6 +31,9 @@ GONE_S = 30.0
 
 K3 = dict(slots=121, uav_start_m="[[0, 0, 100], [30, 0, 100], [60, 0, 100]]",
           bs_m="[[100, 0, 0], [-40, 80, 0], [50, -90, 0]]")
+#: the same UAVs with their base stations far away: long flights, so that with LONG each hover
+#: candidate keeps its worker busy for many seconds (a target for SIGKILL)
+FAR = dict(slots=401, uav_start_m=K3["uav_start_m"], bs_m="[[600, 0, 0], [-400, 500, 0], [300, -700, 0]]")
 
 #: runs that start local workers: the joint scheme's hover candidates (fork), the README's large-swarm settings (one candidate, the parallel
 #: flight mode's TaskRunner, fork), and the candidates while a recording is open (fork server,
@@ -44,20 +47,21 @@ VARIANTS = {
 }
 WORKERS = {"candidates": 3, "large-swarm": 2, "recording": 4}
 #: settings that keep the candidates' flight SCA going for minutes (a SIGKILL target)
-LONG = ["--set", "sca_tol=1e-15", "--set", "sca_max_iter=10000"]
+LONG = ["--set", "sca_tol=1e-15", "--set", "sca_max_iter=10000", "--set", "detour_rounds=64"]
 
 
 @pytest.fixture(scope="module")
 def scenarios(tmp_path_factory) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("signal-scenarios")
-    out = {"k3": folder / "k3.toml"}
+    out = {"k3": folder / "k3.toml", "far": folder / "far.toml"}
     out["k3"].write_text(small_toml(**K3))
+    out["far"].write_text(small_toml(**FAR))
     return out
 
 
-def _command(scenarios, variant: str, tmp: Path, *more: str) -> list[str]:
+def _command(scenarios, variant: str, tmp: Path, *more: str, scenario: str | None = None) -> list[str]:
     name, extra = VARIANTS[variant]
-    return [sys.executable, "-m", "tpc.cli", "solve", str(scenarios[name]), "--out", str(tmp / "out"),
+    return [sys.executable, "-m", "tpc.cli", "solve", str(scenarios[scenario or name]), "--out", str(tmp / "out"),
             *[a.format(tmp=tmp) for a in extra], *more]
 
 
@@ -93,10 +97,26 @@ def _session(sid: int) -> list[int]:
     return out
 
 
+def _cpu_s(pid: int) -> float:
+    st = _stat(pid)
+    return 0.0 if st is None else (int(st[11]) + int(st[12])) / os.sysconf("SC_CLK_TCK")
+
+
+#: CPU seconds an orphan may use after its solve died before it counts as computing on
+ORPHAN_CPU_S = 0.25
+
+
 def _leftovers(sid: int) -> list[int]:
-    """The processes of session ``sid`` still alive after a bounded wait (then killed)."""
+    """The processes of session ``sid`` still alive after a bounded wait (then killed), or that
+    computed on (ORPHAN_CPU_S of CPU time) meanwhile: the solve is gone, so its workers' work is
+    lost (issue 25, item 11: they computed on for the length of their task, then exited)."""
     deadline = time.monotonic() + GONE_S
+    start = {p: _cpu_s(p) for p in _session(sid)}
     while (left := _session(sid)) and time.monotonic() < deadline:
+        busy = [p for p in left if _cpu_s(p) - start.get(p, 0.0) > ORPHAN_CPU_S]
+        if busy:
+            left = busy
+            break
         time.sleep(0.1)
     for pid in left:
         try:
@@ -292,7 +312,7 @@ def test_a_worker_killed_mid_task_ends_the_run(scenarios, tmp_path, reliability,
     solver stage failed, nothing written; 130 for SIGTERM), the other workers are killed, nothing
     is left (issue 25, item 9: multiprocessing.Pool started a replacement worker and waited for
     the lost task forever)."""
-    proc = _start(_command(scenarios, variant, tmp_path, *LONG), tmp_path)
+    proc = _start(_command(scenarios, variant, tmp_path, *LONG, scenario="far"), tmp_path)
     _wait_for_workers(proc, WORKERS[variant], tmp_path / "stderr")
     os.kill(_workers(proc.pid)[0], sig)
     got = _finish(proc)
@@ -310,8 +330,12 @@ def test_workers_die_with_a_sigkilled_solve(scenarios, tmp_path, reliability, va
     for minutes): every process it started
     (workers; with a recording also the fork server and the resource tracker) is gone soon after,
     and no semaphore is left in /dev/shm (issue 25, item 11)."""
-    proc = _start(_command(scenarios, variant, tmp_path, *LONG), tmp_path)
+    proc = _start(_command(scenarios, variant, tmp_path, *LONG, scenario="far"), tmp_path)
     _wait_for_workers(proc, WORKERS[variant], tmp_path / "stderr")
+    deadline = time.monotonic() + HANG_S
+    while sum(_cpu_s(p) for p in _workers(proc.pid)) < 2 * ORPHAN_CPU_S:  # they solve their candidates
+        assert proc.poll() is None and time.monotonic() < deadline, (tmp_path / "stderr").read_text()
+        time.sleep(0.02)
     seen, semaphores = _session(proc.pid), _watch(proc, 0.0)
     assert semaphores or variant == "candidates"  # a fork server's pool has named semaphores
     proc.kill()
@@ -326,10 +350,12 @@ def test_a_run_with_local_workers_prints_no_worker_traceback(scenarios, tmp_path
     """With parallel_workers = 2 (the README's large-swarm setting) a successful run shuts its
     workers down without a traceback (issue 25, item 10: the workers inherited the CLI's SIGTERM
     handler and got SIGTERM at shutdown)."""
-    cmd = _command(scenarios, "large-swarm", tmp_path)
-    _run_to_end(cmd, tmp_path)
-    err = (tmp_path / "stderr").read_text()
-    assert "Traceback" not in err and "Process " not in err and "_Terminated" not in err, err
+    for i in range(2):  # the old tracebacks depended on where a worker was when SIGTERM came
+        tmp = tmp_path / f"t{i}"
+        tmp.mkdir()
+        _run_to_end(_command(scenarios, "large-swarm", tmp), tmp)
+        err = (tmp / "stderr").read_text()
+        assert "Traceback" not in err and "Process " not in err and "_Terminated" not in err, err
     reliability("[25.10] a solve with parallel_workers = 2", "no worker traceback")
 
 
