@@ -115,6 +115,7 @@ def _leftovers(sid: int) -> list[int]:
     while (left := _session(sid)) and time.monotonic() < deadline:
         busy = [p for p in left if _cpu_s(p) - start.get(p, 0.0) > ORPHAN_CPU_S]
         if busy:
+            print("computing on:", {p: _cpu_s(p) - start.get(p, 0.0) for p in busy})
             left = busy
             break
         time.sleep(0.1)

@@ -14,8 +14,9 @@ Local workers (:class:`LocalPool`) and signals, processes:
 - a worker dies with its parent, even on SIGKILL: Linux's parent-death signal
   (:func:`set_pdeathsig`, the sweep's mechanism), armed first thing, and then a check that the
   parent is still the one that started it (it could have died before the signal was armed). A
-  fork server's worker has the fork server as its parent, which ends with the process that
-  started it once the workers let go of its "alive" pipe (:func:`_release_fork_server`);
+  fork server's worker has the fork server as its parent, which dies with the process that
+  started it in the same way (:mod:`tpc.forkserver_preload`), and in any case ends once the
+  workers let go of its "alive" pipe (:func:`_release_fork_server`);
 - the process that waits on the workers polls (:data:`POLL_S`), so that its own SIGINT/SIGTERM
   handler runs even when the kernel delivered the signal to one of its helper threads (a lock
   wait without a timeout is not interrupted then: the hang of issue 25, item 9);
@@ -186,8 +187,8 @@ class LocalPool:
             if ctx.get_start_method() == "forkserver":
                 from multiprocessing import forkserver, resource_tracker
 
-                if preload:
-                    ctx.set_forkserver_preload(list(preload))
+                # first the fork server's own death signal (tpc.forkserver_preload), then the modules
+                ctx.set_forkserver_preload(["tpc.forkserver_preload", *preload])
                 resource_tracker.ensure_running()  # before the mask: it unblocks the signals itself
                 with _SignalsBlocked():  # the fork server's children inherit its mask
                     forkserver.ensure_running()
