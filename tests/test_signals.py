@@ -218,18 +218,20 @@ def _interrupt_trial(cmd: list[str], tmp: Path, sig: int, group: bool, delay_s: 
     """One run, signalled ``delay_s`` after its SIGTERM handler is installed (``workers`` > 0:
     after that many worker processes run): exit 130 with one
     "interrupted" line and no traceback and no result folder (or, if the run had already printed
-    its last line, its normal end), no process of its session left, no semaphore left."""
+    its result before the signal came, its normal end), no process of its session left, no semaphore left."""
     proc = _start(cmd, tmp)
     _wait_for_handler(proc)
     if workers:
         _wait_for_workers(proc, workers, tmp / "stderr")
     semaphores = _watch(proc, delay_s)
-    done_before = _completed(tmp)
+    sent_at = time.time()
     try:
         (os.killpg if group else os.kill)(proc.pid, sig)
     except ProcessLookupError:
-        done_before = True
+        pass
     code = _finish(proc)
+    summary = tmp / "out" / "summary.json"  # written last: the run had finished before the signal
+    done_before = summary.exists() and summary.stat().st_mtime <= sent_at and _completed(tmp)
     left = _leftovers(proc.pid)
     err = (tmp / "stderr").read_text()
     where = (f"{signal.Signals(sig).name} to the {'group' if group else 'process'} {delay_s:.2f} s after "
@@ -238,7 +240,9 @@ def _interrupt_trial(cmd: list[str], tmp: Path, sig: int, group: bool, delay_s: 
     assert "Traceback" not in err and "Process " not in err, f"{where}:\n{err}"
     if code == 130:
         assert "tpc: interrupted" in err.splitlines()[-1], f"{where}:\n{err}"
-        assert not (tmp / "out").exists() and not list(tmp.glob(".out.partial*")), where
+        out = tmp / "out"  # nothing, or (a signal after the result was in place) the whole result
+        assert not out.exists() or sorted(p.name for p in out.iterdir()) == ["result.npz", "summary.json"], where
+        assert not [p.name for p in tmp.iterdir() if p.name.startswith(".out")], where
     assert not left, f"{where}: processes left: {left}"
     assert not _left_in_shm(semaphores), where
     reliability("[25.9] SIGTERM/SIGINT to a solve or its process group at a random moment",
@@ -390,3 +394,52 @@ def test_sigterm_right_after_start_exits_130(scenarios, tmp_path, reliability):
         if early >= 2:
             break
     assert early, "the SIGTERM handler was installed only after NumPy was imported"
+
+
+# ---- tpc.parallel.LocalPool in this process ------------------------------------------------------
+
+
+def _worker_state(_task) -> tuple:
+    from tpc.parallel import TaskRunner
+
+    with TaskRunner(2) as nested:
+        where = nested.where
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, ())
+    return (os.getpid(), signal.getsignal(signal.SIGINT) is signal.SIG_IGN,
+            signal.getsignal(signal.SIGTERM) is signal.SIG_DFL,
+            bool({signal.SIGINT, signal.SIGTERM} & set(blocked)), where)
+
+
+def test_local_workers_leave_ctrl_c_to_the_parent_and_start_no_workers():
+    """A local worker ignores SIGINT, has SIGTERM at its default, neither blocked (whatever the
+    handlers of the process that started it, here pytest's), and runs a TaskRunner's tasks
+    serially (it may not start processes of its own)."""
+    from tpc.parallel import LocalPool
+
+    with LocalPool(2) as pool:
+        states = pool.map(_worker_state, [0, 1, 2])
+    assert {s[1:] for s in states} == {(True, True, False, "serial")}
+    assert os.getpid() not in {s[0] for s in states}
+
+
+@pytest.mark.parametrize("sig, error", [(signal.SIGKILL, "WorkerLost"), (signal.SIGTERM, "WorkersInterrupted")])
+def test_a_worker_that_died_between_maps_is_reported_not_waited_for(sig, error):
+    """A TaskRunner's pool is reused across maps: a worker killed between two of them makes the
+    next map raise (WorkerLost, a SolverError: exit 4; WorkersInterrupted, a KeyboardInterrupt:
+    exit 130), with the other workers killed; never a wait for a lost task."""
+    from tpc import parallel
+    from tpc.errors import SolverError
+
+    runner = parallel.TaskRunner(2)
+    try:
+        pids = {s[0] for s in runner.map(_worker_state, [0, 1])}
+        os.kill(next(iter(pids)), sig)
+        with pytest.raises((SolverError, KeyboardInterrupt)) as info:
+            for _ in range(50):  # the pool notices the death within a map or two
+                runner.map(_worker_state, [0, 1])
+                time.sleep(0.1)
+        assert type(info.value).__name__ == error
+        assert isinstance(info.value, SolverError) == (error == "WorkerLost")
+    finally:
+        runner.close()
+    assert not [p for p in pids if _stat(p) is not None and _stat(p)[0] != "Z"]

@@ -44,6 +44,16 @@ def _on_sigterm(signum, frame):  # pragma: no cover - exercised by a subprocess 
     raise _Terminated()
 
 
+class _Interrupted(KeyboardInterrupt):
+    """Ctrl-C in the command line. Python's own KeyboardInterrupt, raised inside code that a C
+    extension runs while it is imported, marks the interpreter to exit by SIGINT at the end
+    even though the CLI caught it and said "interrupted" (exit -2, not 130); a subclass does not."""
+
+
+def _on_sigint(signum, frame):  # pragma: no cover - exercised by a subprocess test
+    raise _Interrupted()
+
+
 def _parser() -> argparse.ArgumentParser:
     from tpc import __version__
 
@@ -289,6 +299,10 @@ def main(argv: list[str] | None = None) -> int:
     # the SIGTERM handler first, before the parser's imports (the sweep's bring NumPy): a SIGTERM
     # at any moment from here on ends the run with 130, as Ctrl-C does
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    # Ctrl-C too, unless it is ignored (a background job of a shell without job control)
+    previous_int = signal.getsignal(signal.SIGINT)
+    if previous_int is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _on_sigint)
     try:
         try:
             args = _parser().parse_args(argv)
@@ -299,6 +313,8 @@ def main(argv: list[str] | None = None) -> int:
                                  interrupts=(KeyboardInterrupt, _Terminated))
     finally:
         signal.signal(signal.SIGTERM, previous)
+        if previous_int is signal.default_int_handler:
+            signal.signal(signal.SIGINT, previous_int)
 
 
 def _dispatch(args) -> int:

@@ -35,7 +35,6 @@ import multiprocessing
 import os
 import signal
 import socket
-import threading
 from typing import Any, Callable
 
 from tpc.errors import SettingsError, SolverError, TPCError
@@ -85,8 +84,8 @@ _in_worker = False
 
 
 class WorkerLost(SolverError):
-    """A local worker process died mid-task (killed, e.g. by the out-of-memory killer, or crashed):
-    its task's result is lost, so the run stops (one line; exit 4, nothing written)."""
+    """A local worker process died (killed, e.g. by the out-of-memory killer, or crashed): a task
+    of it may be lost and the pool is broken, so the run stops (one line; exit 4, nothing written)."""
 
 
 class WorkersInterrupted(KeyboardInterrupt):
@@ -202,9 +201,13 @@ class LocalPool:
         ex = self._executor
         if ex is None:
             raise RuntimeError("LocalPool is closed")
-        with deferred_signals(), _SignalsBlocked():  # forked workers start with the signals blocked
-            futures = [ex.submit(fn, t) for t in tasks]
-            self._processes = list(getattr(ex, "_processes", {}).values())
+        broken = concurrent.futures.process.BrokenProcessPool
+        try:
+            with deferred_signals(), _SignalsBlocked():  # forked workers start with the signals blocked
+                futures = [ex.submit(fn, t) for t in tasks]
+                self._processes = list(getattr(ex, "_processes", {}).values()) or self._processes
+        except broken:  # a worker died since the last map
+            raise self._broken() from None
         try:
             pending = set(futures)
             while pending:  # polled: this process's own signal handlers run meanwhile
@@ -214,10 +217,14 @@ class LocalPool:
             raise
         try:
             return [f.result() for f in futures]
-        except concurrent.futures.process.BrokenProcessPool:
-            lost = self._lost()
-            self.close(kill=True)
-            raise lost from None
+        except broken:
+            raise self._broken() from None
+
+    def _broken(self) -> BaseException:
+        """The pool broke: why (:meth:`_lost`), with the workers killed."""
+        lost = self._lost()
+        self.close(kill=True)
+        return lost
 
     def _lost(self) -> BaseException:
         """Why the pool broke: the first worker death that was not the executor's own SIGTERM to
@@ -225,13 +232,14 @@ class LocalPool:
         for p in self._processes:
             p.join(timeout=5.0)
         codes = [p.exitcode for p in self._processes]
-        other = [c for c in codes if c != -signal.SIGTERM]
-        if not other and codes:
+        other = [c for c in codes if c is not None and c != -signal.SIGTERM]
+        if not other and -signal.SIGTERM in codes:
             return WorkersInterrupted("a worker process was stopped by SIGTERM")
-        if any(c == -signal.SIGINT for c in other):
+        if -signal.SIGINT in other:
             return WorkersInterrupted("a worker process was stopped by SIGINT")
-        return WorkerLost(f"a worker process {_how_died(other[0] if other else None)} mid-task "
-                          "(out of memory?); its result is lost, nothing was written")
+        how = _how_died(other[0] if other else None)
+        return WorkerLost(f"a local worker process {how}" + (" (out of memory?)" if "SIGKILL" in how else "")
+                          + "; its task is lost, so the run stops (nothing was written)")
 
     def close(self, kill: bool = False) -> None:
         """Stop the workers: let them finish and exit (after a map), or ``kill`` them at once."""
