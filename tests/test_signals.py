@@ -201,6 +201,14 @@ def _wait_for_workers(proc: subprocess.Popen, n: int, stderr: Path) -> None:
         time.sleep(0.005)
 
 
+def _wait_for_computing(proc: subprocess.Popen, stderr: Path) -> None:
+    """Until the child's workers have used some CPU time: they solve their tasks."""
+    deadline = time.monotonic() + HANG_S
+    while sum(_cpu_s(p) for p in _workers(proc.pid)) < 2 * ORPHAN_CPU_S:
+        assert proc.poll() is None and time.monotonic() < deadline, stderr.read_text()
+        time.sleep(0.02)
+
+
 def _completed(tmp: Path) -> bool:
     """The run printed its last line (it wrote its result and is about to exit)."""
     return "wrote" in (tmp / "stdout").read_text()
@@ -307,23 +315,29 @@ def _workers(pid: int) -> list[int]:
     return out
 
 
-@pytest.mark.parametrize("variant, sig, code, says", [
-    ("candidates", signal.SIGKILL, 4, "was killed by signal SIGKILL"),
-    ("recording", signal.SIGKILL, 4, "was killed by signal SIGKILL"),
-    ("candidates", signal.SIGTERM, 130, "interrupted")])
-def test_a_worker_killed_mid_task_ends_the_run(scenarios, tmp_path, reliability, variant, sig, code, says):
-    """One hover-candidate worker killed while it solves (the out-of-memory killer; a SIGTERM to
-    that worker alone): the run ends at once with one line and the documented exit code (4: a
+@pytest.mark.parametrize("variant, sig, computing, code, says", [
+    ("candidates", signal.SIGKILL, True, 4, "was killed by signal SIGKILL"),
+    ("candidates", signal.SIGKILL, False, 4, "was killed by signal SIGKILL"),
+    ("recording", signal.SIGKILL, False, 4, "was killed by signal SIGKILL"),
+    ("candidates", signal.SIGTERM, True, 130, "interrupted")])
+def test_a_worker_killed_mid_task_ends_the_run(scenarios, tmp_path, reliability, variant, sig, computing, code,
+                                               says):
+    """One hover-candidate worker killed while it solves or just after it started (the
+    out-of-memory killer; a SIGTERM to that worker alone): the run ends at once with one line and the documented exit code (4: a
     solver stage failed, nothing written; 130 for SIGTERM), the other workers are killed, nothing
     is left (issue 25, item 9: multiprocessing.Pool started a replacement worker and waited for
     the lost task forever)."""
     proc = _start(_command(scenarios, variant, tmp_path, *LONG, scenario="far"), tmp_path)
     _wait_for_workers(proc, WORKERS[variant], tmp_path / "stderr")
-    os.kill(_workers(proc.pid)[0], sig)
+    if computing:
+        _wait_for_computing(proc, tmp_path / "stderr")
+    target = _workers(proc.pid)[0]
+    command = open(f"/proc/{target}/cmdline").read().replace("\0", " ")
+    os.kill(target, sig)
     got = _finish(proc)
     err = (tmp_path / "stderr").read_text()
     last = err.strip().splitlines()[-1]
-    assert got == code and says in last and "Traceback" not in err, (got, err[-2000:])
+    assert got == code and says in last and "Traceback" not in err, (got, command, err[-3000:])
     assert not (tmp_path / "out").exists()
     assert not _leftovers(proc.pid)
     reliability("[25.9] a hover-candidate worker killed mid-task", f"exit {code}, one line, nothing left")
@@ -337,10 +351,7 @@ def test_workers_die_with_a_sigkilled_solve(scenarios, tmp_path, reliability, va
     and no semaphore is left in /dev/shm (issue 25, item 11)."""
     proc = _start(_command(scenarios, variant, tmp_path, *LONG, scenario="far"), tmp_path)
     _wait_for_workers(proc, WORKERS[variant], tmp_path / "stderr")
-    deadline = time.monotonic() + HANG_S
-    while sum(_cpu_s(p) for p in _workers(proc.pid)) < 2 * ORPHAN_CPU_S:  # they solve their candidates
-        assert proc.poll() is None and time.monotonic() < deadline, (tmp_path / "stderr").read_text()
-        time.sleep(0.02)
+    _wait_for_computing(proc, tmp_path / "stderr")
     seen, semaphores = _session(proc.pid), _watch(proc, 0.0)
     assert semaphores or variant == "candidates"  # a fork server's pool has named semaphores
     proc.kill()

@@ -222,6 +222,9 @@ class LocalPool:
 
     def _broken(self) -> BaseException:
         """The pool broke: why (:meth:`_lost`), with the workers killed."""
+        known = getattr(self._executor, "_processes", None)  # also when it broke during the submits
+        if known:
+            self._processes = list(known.values())
         lost = self._lost()
         self.close(kill=True)
         return lost
