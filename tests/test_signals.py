@@ -32,13 +32,14 @@ GONE_S = 30.0
 K3 = dict(slots=121, uav_start_m="[[0, 0, 100], [30, 0, 100], [60, 0, 100]]",
           bs_m="[[100, 0, 0], [-40, 80, 0], [50, -90, 0]]")
 #: the same UAVs with their base stations far away: long flights, so that with LONG each hover
-#: candidate keeps its worker busy for many seconds (a target for SIGKILL)
+#: candidate keeps its worker busy for seconds (a target for SIGKILL)
 FAR = dict(slots=401, uav_start_m=K3["uav_start_m"], bs_m="[[600, 0, 0], [-400, 500, 0], [300, -700, 0]]")
 
-#: runs that start local workers: the joint scheme's hover candidates (fork), the README's large-swarm settings (one candidate, the parallel
-#: flight mode's TaskRunner, fork), and the candidates while a recording is open (fork server,
-#: resource tracker, named semaphores in /dev/shm). ``workers``: how many processes besides the
-#: solve itself its session has once the workers run.
+#: runs that start local workers: the joint scheme's hover candidates (fork), the README's
+#: large-swarm settings (one candidate, the parallel flight mode's TaskRunner, fork), and the
+#: candidates while a recording is open (fork server, resource tracker, named semaphores in
+#: /dev/shm). WORKERS: how many processes besides the solve itself its session has once the
+#: workers run.
 VARIANTS = {
     "candidates": ("k3", ["--quiet", "--set", "candidate_workers=4"]),
     "large-swarm": ("k3", ["--quiet", "--set", "flight_mode=parallel", "--set", "hover_candidates=1",
@@ -46,7 +47,7 @@ VARIANTS = {
     "recording": ("k3", ["--set", "candidate_workers=4", "--record", "{tmp}/run.rrd"]),
 }
 WORKERS = {"candidates": 3, "large-swarm": 2, "recording": 4}
-#: settings that keep the candidates' flight SCA going for minutes (a SIGKILL target)
+#: settings that keep the candidates' flight SCA going longer (with FAR, seconds of CPU each)
 LONG = ["--set", "sca_tol=1e-15", "--set", "sca_max_iter=10000", "--set", "detour_rounds=64"]
 
 
