@@ -10,7 +10,9 @@ code   name                meaning
                            output location that cannot or must not be written (nothing is solved)
 3      NO_FLIGHT           ``solve``: the method found no flight (not a proof that none exists); the
                            stay-at-start trajectory was written instead (outcome "fallback")
-4      SOLVER_FAILURE      ``solve``: a solver stage failed with nothing usable; nothing was written
+4      SOLVER_FAILURE      ``solve``: a solver stage failed with nothing usable (or a local worker died
+                           mid-task, or no trajectory meeting the minimum rates was found); nothing
+                           was written
 5      DEGRADED            ``solve``: a result was written and passed the checker, but a solver stage
                            failed on the way (outcome "degraded" in summary.json and on the last line),
                            or its ``--record`` recording could not be written (one warning line; the
