@@ -20,7 +20,6 @@ from pathlib import Path
 
 from tpc import exits
 from tpc.errors import InputError, SettingsError, TPCError
-from tpc.objective import KINDS
 
 EPILOG = """\
 examples:
@@ -85,7 +84,7 @@ def _parser() -> argparse.ArgumentParser:
                         "refinement); pipeline (the seed report's three-step method with this package's on/off hover "
                         "starts and accelerations); seed (the same, exactly as the seed report describes it); "
                         "trajectory-only / power-only (ablations)")
-    s.add_argument("--objective", default=None, choices=KINDS,
+    s.add_argument("--objective", default=None, metavar="KIND",  # checked by tpc.objective (no NumPy at start-up)
                    help="what to maximise over the UAVs' average rates: sum (default, the seed's), weighted, "
                         "max-min, proportional (overrides the scenario file's [objective] kind; its weights and "
                         "min_rates_bps_hz stay)")
@@ -189,9 +188,10 @@ def _solver_settings(args, file_table: dict):
 def _objective(args, file_objective, K: int):
     """The objective of a solve: the scenario file's ``[objective]`` table, then ``--objective``,
     ``--weights`` and ``--min-rates`` (each a one-line error naming its option)."""
-    from tpc.errors import InputError
-    from tpc.objective import Objective
+    from tpc.objective import KINDS, Objective
 
+    if args.objective is not None and args.objective not in KINDS:
+        raise InputError(f"option '--objective {args.objective}': not an objective (known: {', '.join(KINDS)})")
     base = file_objective or Objective()
     fields = {"kind": base.kind, "weights": base.weights, "min_rates_bps_hz": base.min_rates_bps_hz}
     if args.objective is not None:
