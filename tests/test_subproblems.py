@@ -449,3 +449,23 @@ def test_scs_solves_the_standard_form_built_once(case, monkeypatch):
     assert len(builds) == 1, "the SCS attempt built its own program"
     assert ipm.ok and first.ok and first.info.solver == "scs"
     assert first.objective == pytest.approx(ipm.objective, rel=1e-4, abs=1e-6)
+
+
+def test_cautious_attempt_comes_before_scs_and_reaches_the_same_optimum():
+    """The fourth attempt (Clarabel with interior steps of at most CAUTIOUS_STEP_FRACTION of the way
+    to the boundary, tpc.steps) runs before SCS and is the same program: on the flight case and an
+    objective's case it agrees with the first attempt; group steps do not use it."""
+    from tpc import clarabel_direct
+    from tpc.algorithms.jacobi import GROUP_ATTEMPTS
+    from tpc.steps import CAUTIOUS_STEP_FRACTION, SOLVE_ATTEMPTS, attempt_options
+
+    ST = Settings()
+    assert SOLVE_ATTEMPTS.index("clarabel-cautious") == SOLVE_ATTEMPTS.index("scs") - 1
+    assert "clarabel-cautious" not in GROUP_ATTEMPTS
+    opts = attempt_options("clarabel-cautious", ST)
+    assert opts.solver == "clarabel" and opts.step_fraction == CAUTIOUS_STEP_FRACTION < 0.99
+    for desc in (_flight(4, ST, M=4), _with_objective(Objective("proportional"))(ST)):
+        a = clarabel_direct.solve_attempt(dataclasses.replace(desc, cache={}), attempt_options("clarabel", ST))
+        b = clarabel_direct.solve_attempt(dataclasses.replace(desc, cache={}), opts)
+        assert a.status == "optimal" and b.status == "optimal", (a.status, b.status)
+        assert b.objective == pytest.approx(a.objective, rel=OBJ_RTOL_DEFAULT, abs=1e-9)

@@ -44,9 +44,17 @@ STATUS_POLICY: dict[str, str] = {
 #: group step of the parallel mode can hold a BS's rate cone whose only variable terms are a far
 #: UAV's tiny ones, and the equilibrated program then stalls with InsufficientProgress while the
 #: unscaled one solves; measured on the K = 8 bench layout); Clarabel with 4x the iterations and
-#: 100x looser tolerances; SCS (a first-order method, robust but less accurate: its point usually
-#: needs the exact checker's blessing, which the SCA loops ask for anyway).
-SOLVE_ATTEMPTS = ("clarabel", "clarabel-unequilibrated", "clarabel-relaxed", "scs")
+#: 100x looser tolerances; Clarabel with shorter interior steps (CAUTIOUS_STEP_FRACTION); SCS (a
+#: first-order method, robust but less accurate: its point usually needs the exact checker's
+#: blessing, which the SCA loops ask for anyway).
+SOLVE_ATTEMPTS = ("clarabel", "clarabel-unequilibrated", "clarabel-relaxed", "clarabel-cautious", "scs")
+
+#: Interior steps of at most this fraction of the way to the cone boundary in the
+#: ``clarabel-cautious`` attempt (Clarabel's default 0.99). Seed-k4's second proportional-fairness
+#: step (model §10, expansion amplitudes down to 5e-11) ended in InsufficientProgress after 26
+#: iterations in each of the first three attempts and was solved in 45 at 0.9, where SCS ran out its
+#: 20000 iterations in 28 s (a scratch measurement, 2026-12-20).
+CAUTIOUS_STEP_FRACTION = 0.9
 
 #: An attempt outside the default sequence, which the parallel mode's group steps run first
 #: (``parallel_fast_solve``, :func:`tpc.algorithms.jacobi.group_attempts`): Clarabel without the
@@ -73,6 +81,9 @@ def attempt_options(attempt: str, settings: Settings) -> AttemptOptions:
         return AttemptOptions("clarabel", settings.solver_tol, settings.solver_max_iter, equilibrate=False)
     if attempt == "clarabel-relaxed":
         return AttemptOptions("clarabel", min(1e-4, settings.solver_tol * 100), 4 * settings.solver_max_iter)
+    if attempt == "clarabel-cautious":
+        return AttemptOptions("clarabel", settings.solver_tol, settings.solver_max_iter,
+                              step_fraction=CAUTIOUS_STEP_FRACTION)
     if attempt == "scs":
         return AttemptOptions("scs", 1e-7, 20000)
     if attempt == FAST_ATTEMPT:

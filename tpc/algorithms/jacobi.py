@@ -55,12 +55,12 @@ from tpc.subproblem import describe_rate_step, regroup
 #: Step lengths tried along the joint step, in order (step 3 of the module doc).
 JACOBI_STEPS = (1.0, 0.5, 0.25)
 
-#: The solve attempts of a group step: every one but SCS. A group with no interior-point answer
+#: The solve attempts of a group step: the first three interior-point ones. A group with no answer
 #: sits the iteration out (its UAVs stay at the expansion point, so the joint direction is zero
 #: there and the acceptance rule is unchanged); SCS on one K = 32 group program ran for more than
 #: 10 minutes (2026-12-15, bench_scale k32_groups, seen in gdb under scs_solve). Only when no group
 #: is solved are the groups retried with the rest (GROUP_FALLBACK), as every other step would be.
-GROUP_ATTEMPTS = tuple(a for a in SOLVE_ATTEMPTS if a != "scs")
+GROUP_ATTEMPTS = ("clarabel", "clarabel-unequilibrated", "clarabel-relaxed")
 GROUP_FALLBACK = tuple(a for a in SOLVE_ATTEMPTS if a not in GROUP_ATTEMPTS)
 
 
