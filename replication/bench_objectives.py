@@ -185,7 +185,8 @@ def _f(v, spec=".4f") -> str:
 def render_block(data: dict) -> list[str]:
     lines = [BEGIN, "## Issue 24: objectives (max-min, weighted, proportional, minimum rates)", "",
              f"Measured {data.get('date', '?')} on 2 shared cores by `python -m replication.bench_objectives` "
-             f"(results/bench/objectives.json); load average {data.get('load', '?')}. Values are exact "
+             f"(results/bench/objectives.json) at code {data.get('code', '?')}; load average "
+             f"{data.get('load', '?')}. Values are exact "
              "(the checker's rates); IPOPT (CasADi) starts from the default's SCA start, "
              f"at most {IPOPT_MAX_ITER} iterations on seed-k4 and {IPOPT_LAYOUT_MAX_ITER} on the random layouts "
              "(proportional fairness with a limited-memory Hessian: the exact one is dense).", ""]
@@ -267,8 +268,13 @@ def main() -> None:
         unknown = [n for n in only if n not in SECTIONS]
         if unknown:
             sys.exit(f"bench_objectives: unknown section(s) {', '.join(unknown)}; known: render, {', '.join(SECTIONS)}")
+        from tpc.results import git_commit
+
+        code = git_commit()
+
         def save(name, value):  # after every section (and every layout): a long run keeps what it measured
             data[name] = value
+            data.setdefault("code", {})[name] = code
             data["date"] = date.today().isoformat()
             data["load"] = [round(v, 2) for v in os.getloadavg()]
             JSON.write_text(json.dumps(jsonable(data), indent=2) + "\n")
