@@ -41,8 +41,9 @@ END = "<!-- issue-24 objectives: end -->"
 LAYOUT_KS = (2, 3, 4, 6, 8)
 LAYOUTS = tuple((K, 24001 + 4 * i + j) for i, K in enumerate(LAYOUT_KS) for j in range(4))
 LAYOUT_SLOTS = 81
-IPOPT_MAX_ITER = 3000
-#: IPOPT's cap on the random layouts (20 layouts x 4 objectives on 2 shared cores).
+#: IPOPT's iteration caps on seed-k4 and on the random layouts (20 layouts x 4 objectives on 2 shared
+#: cores); IPOPT's best seed-k4 max-min answer (7000 iterations, ../shared/anchors) is a row of its own.
+IPOPT_MAX_ITER = 1000
 IPOPT_LAYOUT_MAX_ITER = 1000
 MIN_RATE_SHARE = 0.8
 #: The issue's targets.
@@ -198,7 +199,7 @@ def render_block(data: dict) -> list[str]:
             for m, r in rows.items():
                 label = {"joint": "default (joint start)", "pipeline": "default, --scheme pipeline",
                          "ipopt": "IPOPT, epigraph form" if kind == "max-min" else "IPOPT",
-                         "ipopt_anchor": "IPOPT, stored answer (7000 iterations, ~8 min)"}[m]
+                         "ipopt_anchor": "IPOPT, stored answer (epigraph form, 7000 iterations, ~8 min)"}[m]
                 if "error" in r:
                     lines.append(f"| {kind} | {label} | failed: {r['error']} | | | |")
                     continue
