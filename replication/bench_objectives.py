@@ -186,7 +186,7 @@ def _f(v, spec=".4f") -> str:
 def render_block(data: dict) -> list[str]:
     lines = [BEGIN, "## Issue 24: objectives (max-min, weighted, proportional, minimum rates)", "",
              f"Measured {data.get('date', '?')} on 2 shared cores by `python -m replication.bench_objectives` "
-             f"(results/bench/objectives.json) at code {data.get('code', '?')}; load average "
+             f"(results/bench/objectives.json) at code {data.get('code', 'not recorded')}; load average "
              f"{data.get('load', '?')}. Values are exact "
              "(the checker's rates); IPOPT (CasADi) starts from the default's SCA start, "
              f"at most {IPOPT_MAX_ITER} iterations on seed-k4 and {IPOPT_LAYOUT_MAX_ITER} on the random layouts "
