@@ -21,6 +21,7 @@ Every trajectory is checked by the exact checker and every objective evaluated f
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 import time
@@ -180,13 +181,22 @@ def _ge(a, b) -> bool:
 
 
 def _f(v, spec=".4f") -> str:
-    return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
+    if not isinstance(v, (int, float)) or not np.isfinite(v):  # None, or NaN as stored (JSON has no NaN)
+        return "-"
+    return format(v, spec)
+
+
+def _codes(data: dict) -> str:
+    """The commit each section was measured at (``-dirty``: with uncommitted changes)."""
+    codes = data.get("code", {})
+    return ", ".join(f"{name} at {codes[name][:12]}{'-dirty' if codes[name].endswith('-dirty') else ''}"
+                     if name in codes else f"{name} not recorded" for name in SECTIONS if name in data)
 
 
 def render_block(data: dict) -> list[str]:
     lines = [BEGIN, "## Issue 24: objectives (max-min, weighted, proportional, minimum rates)", "",
              f"Measured {data.get('date', '?')} on 2 shared cores by `python -m replication.bench_objectives` "
-             f"(results/bench/objectives.json) at code {data.get('code', 'not recorded')}; load average "
+             f"(results/bench/objectives.json); code: {_codes(data)}; load average "
              f"{data.get('load', '?')}. Values are exact "
              "(the checker's rates); IPOPT (CasADi) starts from the default's SCA start, "
              f"at most {IPOPT_MAX_ITER} iterations on seed-k4 and {IPOPT_LAYOUT_MAX_ITER} on the random layouts "
@@ -223,7 +233,7 @@ def render_block(data: dict) -> list[str]:
     if L:
         lines += [f"### {len(L)} random layouts (K in {{2, 3, 4, 6, 8}}, N = {LAYOUT_SLOTS}, seeds 24001-24020)", "",
                   "| objective | default >= IPOPT | default wall / IPOPT wall | IPOPT failed the checker | "
-                  "minimum rates met (default / IPOPT) |", "|---|---|---|---|---|"]
+                  "minimum rates met (default / IPOPT) | targets |", "|---|---|---|---|---|---|"]
         names = list(dict.fromkeys(run["objective"] for row in L for run in row["runs"]))
         for name in names:
             runs = [run for row in L for run in row["runs"] if run["objective"] == name]
@@ -238,8 +248,12 @@ def render_block(data: dict) -> list[str]:
             met = (f"{sum(bool(r['default'].get('rates_met')) for r in runs)}/{len(runs)} / "
                    f"{sum(bool(r['ipopt'].get('rates_met')) and bool(r['ipopt'].get('ok')) for r in runs)}/{len(runs)}"
                    if name.endswith("+min-rate") else "-")
-            lines.append(f"| {name} | {wins}/{len(runs)} | {wd:.0f} s / {wi:.0f} s = {wd / max(wi, 1e-9):.2f} | "
-                         f"{bad} | {met} |")
+            ratio = wd / max(wi, 1e-9)
+            need = math.ceil(WINS_NEEDED / 20 * len(runs))  # 19 of 20, in proportion for a partial run
+            verdict = "; ".join([f"wins {'met' if wins >= need else 'NOT met'}",
+                                 f"time {'met' if ratio <= TIME_SHARE else 'NOT met'}"])
+            lines.append(f"| {name} | {wins}/{len(runs)} | {wd:.0f} s / {wi:.0f} s = {ratio:.2f} | "
+                         f"{bad} | {met} | {verdict} |")
         lines += ["", f"Targets: default >= IPOPT on >= {WINS_NEEDED}/20 per objective (for the minimum rates: the "
                   "sum rate, each constraint met), at <= 1/5 of IPOPT's total time. The default's wall includes "
                   "the joint sum-rate solve it starts from (run once per layout, counted in every objective's "

@@ -378,8 +378,8 @@ def test_bench_block_renders_its_verdicts_and_is_carried():
     text = "\n".join(bo.render_block(data))
     assert "joint start): every UAV served met; min_k R_bar_k >= IPOPT's best met" in text
     assert "end to end <= 10 s NOT met (12.0 s)" in text and "end to end <= 10 s met (7.0 s)" in text
-    assert "| max-min | 0/1 | 5 s / 50 s = 0.10 | 0 | - |" in text
-    assert "| sum+min-rate | 1/1 |" in text and "1/1 / 0/1" in text
+    assert "| max-min | 0/1 | 5 s / 50 s = 0.10 | 0 | - | wins NOT met; time met |" in text
+    assert "| sum+min-rate | 1/1 |" in text and "1/1 / 0/1 | wins met; time met |" in text
     doc = "# Benchmarks\n\nother text\n\n" + text + "\n\ntail\n"
     assert bo.strip(doc).count("other text") == 1 and bo.BEGIN not in bo.strip(doc)
     assert bo.carried_block(doc)[1] == bo.BEGIN
