@@ -799,17 +799,13 @@ def _k16_reason(ks: dict, kw: dict, d: float, name: str = "segments") -> str:
     return "; ".join(parts)
 
 
-def strip(doc: str) -> str:
-    return blocks.strip(doc, BEGIN, END)
-
-
-def carried_block(previous: str | None) -> list[str]:
-    """The block as it stands in ``previous`` (BENCHMARKS.md), for tpc's other renderers to keep."""
-    return blocks.carried(previous, BEGIN, END)
+BLOCK = blocks.MarkedBlock(BEGIN, END)
+strip = BLOCK.strip
+carried_block = BLOCK.carried
 
 
 def write_document(data: dict) -> None:
-    blocks.write(REPO / "BENCHMARKS.md", render_block(data), BEGIN, END)
+    BLOCK.write(render_block(data), REPO / "BENCHMARKS.md")
 
 
 def main() -> None:

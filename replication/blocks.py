@@ -3,6 +3,7 @@ markers, replaced by that module's renderer and carried unchanged by every other
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 
@@ -27,3 +28,21 @@ def write(doc: Path, lines: list[str], begin: str, end: str) -> None:
     appended at the end."""
     text = strip(doc.read_text(), begin, end) if doc.is_file() else ""
     doc.write_text(text.rstrip("\n") + "\n\n" + "\n".join(lines) + "\n")
+
+
+@dataclasses.dataclass(frozen=True)
+class MarkedBlock:
+    """One module's block: its markers, and :func:`strip`, :func:`carried` and :func:`write` on them."""
+
+    begin: str
+    end: str
+
+    def strip(self, doc: str) -> str:
+        return strip(doc, self.begin, self.end)
+
+    def carried(self, previous: str | None) -> list[str]:
+        """The block as it stands in ``previous`` (BENCHMARKS.md), for the other renderers to keep."""
+        return carried(previous, self.begin, self.end)
+
+    def write(self, lines: list[str], doc: Path) -> None:
+        write(doc, lines, self.begin, self.end)
