@@ -9,8 +9,9 @@ An :class:`Objective` is a function of the UAVs' average rates R_bar_k = (1/N) s
 - ``proportional``: sum_k w_k ln R_bar_k (proportional fairness; -inf when some R_bar_k = 0).
 
 The object says how it is evaluated exactly (:meth:`Objective.value`, from average rates the
-exact model computes) and what it needs from a convex step (:attr:`Objective.separable`; the cone
-form itself is :class:`tpc.subproblem.ObjectiveForm`). The plain ``sum`` without minimum rates
+exact model computes); its cone form in a convex step is :class:`tpc.subproblem.ObjectiveForm`.
+Sum and weighted sum are sums over slots of one per-slot function, so Lemmas 1-2 hold for them
+(model §10). The plain ``sum`` without minimum rates
 (:attr:`Objective.is_plain_sum`) runs the code paths of the seed's objective unchanged, so its
 results are bit-identical to a solve that names no objective.
 
@@ -82,11 +83,6 @@ class Objective:
     def is_plain_sum(self) -> bool:
         """The seed's objective with no rate constraint: solved by the unchanged code paths."""
         return self.kind == "sum" and self.min_rates_bps_hz is None
-
-    @property
-    def separable(self) -> bool:
-        """A sum over slots of one per-slot function (sum, weighted): Lemmas 1-2 hold (model §10)."""
-        return self.kind in ("sum", "weighted")
 
     @property
     def name(self) -> str:

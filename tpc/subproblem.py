@@ -276,11 +276,6 @@ class ObjectiveForm:
     avg_const: np.ndarray  # [K] nats
     min_nats: np.ndarray | None  # [K] nats (0: no constraint), with the solver margin added
 
-    @property
-    def n_extra(self) -> int:
-        """How many columns the form adds."""
-        return {"max-min": 1, "proportional": self.uav_w.size}.get(self.kind, 0)
-
     def value_bps_hz(self, raw: float) -> float:
         """The step's optimal (maximised) value in the objective's units (bit/s/Hz; ``proportional``:
         sum_k w_k ln of bit/s/Hz), from the program's ``raw`` value."""
