@@ -15,9 +15,9 @@ from hypothesis.extra import numpy as hnp
 
 from helpers import CHECK_TOL, hover_at_start, seed_k4, tiny
 from tpc import model
-from tpc.checker import (CLEARANCE_KEY, RESIDUAL_KEYS, CheckReport, check, check_file,
-                         require_feasible, segment_clearance_m)
+from tpc.checker import CLEARANCE_KEY, RESIDUAL_KEYS, CheckReport, check, require_feasible, segment_clearance_m
 from tpc.errors import CheckFailedError, InputError
+from tpc.result_file import check_file
 
 SQRT3_2 = math.sqrt(3.0) / 2.0
 

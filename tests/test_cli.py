@@ -350,7 +350,7 @@ EXIT_CASES = [(0, "solve"), (0, "check"), (0, "sweep"), (1, "check"), (1, "sweep
 def test_exit_code_table(tmp_path, capsys, monkeypatch, solved, reliability, code, command):
     """Each code of the README's table, from each command that can give it; every non-zero code
     comes with exactly one stderr line and no traceback."""
-    import tpc.checker
+    import tpc.result_file
     import tpc.pipeline
     from tpc import sweep as sw
     from tpc.errors import SolverError
@@ -391,7 +391,7 @@ def test_exit_code_table(tmp_path, capsys, monkeypatch, solved, reliability, cod
                                        5: [("ok", "ok"), ("ok", "degraded")]}[code])
     elif code in (70, 130):
         exc = RuntimeError("injected") if code == 70 else KeyboardInterrupt()
-        target, name = {"solve": (tpc.pipeline, "solve"), "check": (tpc.checker, "check_file"),
+        target, name = {"solve": (tpc.pipeline, "solve"), "check": (tpc.result_file, "check_file"),
                         "sweep": (sw.driver, "run_sweep")}[command]
         _raise(monkeypatch, target, name, exc)
     assert main(argv) == code

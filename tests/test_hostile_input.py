@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tests.helpers import SEED_K4
-from tpc.checker import check_file
+from tpc.result_file import check_file
 from tpc.cli import main
 from tpc.errors import InputError, ScenarioError
 from tpc.scenario import load_scenario, scenario_from_dict
@@ -352,7 +352,7 @@ def _crash(monkeypatch, command, exc):
         import tpc.pipeline as target
         name = "solve"
     elif command == "check":
-        import tpc.checker as target
+        import tpc.result_file as target
         name = "check_file"
     else:
         import tpc.sweep.driver as target

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from tests.helpers import seed_k4, tiny
-from tpc.checker import check, check_file
+from tpc.checker import check
+from tpc.result_file import check_file
 from tpc.pipeline import solve, solve_full_horizon
 from tpc.results import write_result
 from tpc.settings import Settings

@@ -42,26 +42,11 @@ _PUBLIC = {
 }
 
 
-def _version() -> str:
-    from importlib import metadata
-
-    try:
-        return metadata.version("tpc")
-    except metadata.PackageNotFoundError:
-        pass
-    import tomllib
-    from pathlib import Path
-
-    try:
-        project = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text("utf-8"))
-        return f"{project['project']['version']}+source"
-    except (OSError, ValueError, KeyError):
-        return "0+unknown"
-
-
 def __getattr__(name: str) -> Any:  # PEP 562: looked up on first use, so importing tpc stays free
     if name == "__version__":
-        globals()["__version__"] = version = _version()
+        from tpc.version import package_version
+
+        globals()["__version__"] = version = package_version()
         return version
     if name in _PUBLIC:
         import importlib

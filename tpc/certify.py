@@ -985,7 +985,7 @@ def certificate_payload(scenario: Scenario, q: np.ndarray, p: np.ndarray, power:
                         bound: SbarBound | None, *, time_limit_s: float | None,
                         bound_time_limit_s: float | None) -> dict[str, Any]:
     """The content of ``certificate.json`` (plain JSON values)."""
-    from tpc.results import scenario_fingerprint
+    from tpc.result_file import scenario_fingerprint
     from tpc.storage import jsonable
 
     return jsonable({

@@ -359,13 +359,13 @@ def _solve_into(args, scenario, settings, claim) -> int:
 
 
 def _warn(command: str, warnings) -> None:
-    """The warnings of a read result (tpc.checker.scenario_mismatch), one stderr line each."""
+    """The warnings of a read result (tpc.result_file.scenario_mismatch), one stderr line each."""
     for warning in warnings:
         print(f"tpc {command}: warning: {exits.safe_text(warning)}", file=sys.stderr)
 
 
 def _cmd_check(args) -> int:
-    from tpc.checker import check_file
+    from tpc.result_file import check_file
     from tpc.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
@@ -386,7 +386,7 @@ def _show_certificate(scenario, result_path) -> None:
     """``tpc check``: the certificate beside the result, when there is one (a warning line if it
     cannot be read; never a change of the verdict)."""
     from tpc.certify import certificate_lines, read_certificate
-    from tpc.checker import read_result_arrays, result_npz_path
+    from tpc.result_file import read_result_arrays, result_npz_path
 
     npz = result_npz_path(result_path)
     try:

@@ -142,8 +142,8 @@ def provenance(result, table: str = "trajectory") -> dict:
     and the versions it was solved with; ``tpc_version`` is the exporting package's.
 
     ``result``: a :class:`tpc.results.LoadedResult`."""
-    import tpc
-    from tpc.results import scenario_fingerprint
+    from tpc.result_file import scenario_fingerprint
+    from tpc.version import package_version
 
     summary = result.summary or {}
     objective = summary.get("objective")
@@ -151,7 +151,7 @@ def provenance(result, table: str = "trajectory") -> dict:
         objective = {k: objective.get(k) for k in ("kind", "weights", "min_rates_bps_hz") if k in objective}
     return {
         "table": table,
-        "tpc_version": tpc.__version__,
+        "tpc_version": package_version(),
         "result": str(Path(result.npz).resolve()),
         "scenario": result.scenario.name,
         "scenario_fingerprint": scenario_fingerprint(result.scenario),

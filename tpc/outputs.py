@@ -66,7 +66,7 @@ def is_tpc_result(path: Path) -> tuple[bool, str]:
     link or device of that name) with tpc's content: ``summary.json`` (required) a JSON object
     with an integer ``schema_version``, ``meta.json`` and ``certificate.json`` JSON objects (read bounded,
     :func:`tpc.storage.read_json`), ``result.npz`` a zip archive."""
-    from tpc.checker import RESULT_NPZ, ZIP_MAGIC
+    from tpc.result_file import RESULT_NPZ, ZIP_MAGIC
 
     if path.is_symlink():
         return False, "is a symbolic link"

@@ -23,9 +23,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tpc.checker import (RESULT_NPZ, read_result_with_record, recorded_scenario_differs, result_npz_path,
-                         scenario_mismatch, validate_trajectory)
+from tpc.checker import validate_trajectory
 from tpc.errors import InputError, ScenarioError
+from tpc.result_file import (RESULT_NPZ, read_result_with_record, recorded_scenario_differs, result_npz_path,
+                             save_npz_deterministic, scenario_fingerprint, scenario_json, scenario_mismatch)
 from tpc.scenario import Scenario
 from tpc.storage import MAX_JSON_BYTES, current_umask, jsonable, read_json
 
@@ -66,7 +67,7 @@ def git_commit(path: Path | None = None) -> str | None:
 #: command-line and benchmark code (and the sweep package, whose own hash adds it back). Every
 #: other file under tpc/ is hashed, so a new module counts as solver code until it is listed here
 #: (tests/test_sweep.py checks that a solve imports no module left out).
-NON_SOLVER_MODULES = ("__main__.py", "baselines.py", "certify.py", "cli.py", "exits.py", "export.py", "outputs.py",
+NON_SOLVER_MODULES = ("__main__.py", "baselines.py", "certify.py", "cli.py", "dev", "exits.py", "export.py", "outputs.py",
                       "plots.py", "recording.py", "storage.py", "sweep", "sweep_preload.py")
 
 
@@ -90,18 +91,6 @@ def solver_source_hash(extra_modules: tuple[str, ...] = ()) -> str:
         h.update(f.relative_to(root).as_posix().encode())
         h.update(f.read_bytes())
     return h.hexdigest()
-
-
-def scenario_json(scenario: Scenario) -> str:
-    """The scenario as canonical JSON (sorted keys): what a result records it was computed for."""
-    return json.dumps(jsonable(scenario.to_dict()), sort_keys=True, separators=(",", ":"), allow_nan=False)
-
-
-def scenario_fingerprint(scenario: Scenario) -> str:
-    """16 hex digits of SHA-256 over :func:`scenario_json`: equal for equal scenarios."""
-    import hashlib
-
-    return hashlib.sha256(scenario_json(scenario).encode("utf-8")).hexdigest()[:16]
 
 
 def summary_of(solution: "Solution", outcome=None) -> dict[str, Any]:
@@ -146,19 +135,6 @@ def summary_of(solution: "Solution", outcome=None) -> dict[str, Any]:
         "solver_time_s": float(sum(st.to_dict()["solver_time_s"] for st in solution.stages.values())),
     }
     return jsonable(out)
-
-
-def save_npz_deterministic(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    """Like ``np.savez`` (loadable by ``np.load``), but byte-identical for identical arrays: zip
-    entries carry a fixed timestamp instead of the wall clock."""
-    import zipfile
-
-    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_STORED) as zf:
-        for name in sorted(arrays):
-            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
-            info.external_attr = 0o644 << 16
-            with zf.open(info, "w", force_zip64=True) as fh:
-                np.lib.format.write_array(fh, np.ascontiguousarray(arrays[name]), allow_pickle=False)
 
 
 def write_result(out_dir: str | Path, solution: "Solution", *, overwrite: bool = False,
@@ -233,7 +209,7 @@ class LoadedResult:
     q: np.ndarray  # [3, K, N+2] metres
     p: np.ndarray  # [K, N+2] watts
     summary: dict[str, Any] | None  # summary.json beside the npz, if there is one
-    #: what ``tpc check`` would warn about (tpc.checker.scenario_mismatch): the scenario given is
+    #: what ``tpc check`` would warn about (tpc.result_file.scenario_mismatch): the scenario given is
     #: not the one the npz records, or the record cannot be read
     warnings: tuple[str, ...] = ()
 
