@@ -1,0 +1,94 @@
+"""The layer rule of tpc/ (issue 28, tpc.dev.layers): every module is in a layer, no import goes
+up (lazy and typing imports included), and docs/architecture.md's table is the list."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+from tests.helpers import REPO_ROOT
+from tpc.dev import layers
+from tpc.dev.layers import LAYERS, check_layers, layer_of, modules
+
+
+def test_every_module_is_in_a_layer_and_no_import_goes_up():
+    unplaced, upward = check_layers()
+    assert unplaced == [] and upward == [], (unplaced, [str(u) for u in upward])
+
+
+def test_the_command_prints_the_graph_and_exits_0():
+    run = subprocess.run([sys.executable, "-m", "tpc.dev.layers"], capture_output=True, text=True, timeout=120,
+                         cwd=REPO_ROOT)
+    assert run.returncode == 0, run.stderr
+    assert [line[:-1] for line in run.stdout.splitlines() if not line.startswith(" ")] == [name for name, _ in LAYERS]
+
+
+def _fake_package(tmp_path, files: dict[str, str]):
+    root = tmp_path / "tpc"
+    for rel, text in {"__init__.py": "", **files}.items():
+        (root / rel).parent.mkdir(parents=True, exist_ok=True)
+        (root / rel).write_text(text)
+    return root
+
+
+FAKE_LAYERS = (("low", ("tpc.low", "tpc.sub.*")), ("high", ("tpc", "tpc.high")))
+
+
+def test_lazy_typing_relative_and_from_package_imports_going_up_are_found(tmp_path):
+    root = _fake_package(tmp_path, {
+        "high.py": "import tpc.low\n",
+        "low.py": ("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from tpc.high import X\n"
+                   "def f():\n    from tpc import high\n"),
+        "sub/__init__.py": "", "sub/a.py": "from .. import high\n",
+    })
+    unplaced, upward = check_layers(root, FAKE_LAYERS)
+    assert unplaced == []
+    found = sorted((u.module, u.line, u.imported) for u in upward)
+    assert found == [("tpc.low", 3, "tpc.high"), ("tpc.low", 5, "tpc.high"), ("tpc.sub.a", 1, "tpc.high")]
+    assert "a higher layer" in str(upward[0]) and "(low)" in str(upward[0])
+
+
+def test_a_module_in_no_layer_is_reported(tmp_path):
+    root = _fake_package(tmp_path, {"low.py": "", "high.py": "", "stray.py": "import tpc.low\n"})
+    unplaced, upward = check_layers(root, FAKE_LAYERS)
+    assert unplaced == ["tpc.stray"] and upward == []
+
+
+def test_a_downward_import_is_allowed(tmp_path):
+    root = _fake_package(tmp_path, {"low.py": "", "high.py": "from tpc.low import x\nimport tpc.sub.a\n",
+                                    "sub/__init__.py": "", "sub/a.py": "from tpc import low\n"})
+    assert check_layers(root, FAKE_LAYERS) == ([], [])
+
+
+def _doc_rows() -> list[tuple[str, str]]:
+    text = (REPO_ROOT / "docs" / "architecture.md").read_text()
+    table = text.split("## Layers", 1)[1].split("\n## ", 1)[0]
+    rows = [line.split(" | ") for line in table.splitlines() if line.startswith("| ") and not line.startswith("| layer")]
+    return [(cells[0].strip("| "), cells[1]) for cells in rows]
+
+
+def test_the_architecture_table_is_the_layer_list():
+    rows = _doc_rows()
+    assert [name for name, _ in rows] == [name for name, _ in reversed(LAYERS)]
+    by_layer: dict[str, set[str]] = {}
+    for name in modules():
+        by_layer.setdefault(layer_of(name), set()).add(name)
+    for name, cell in rows:
+        named = set()
+        for path in re.findall(r"`(tpc/[\w/]*?(?:\.py|/))`", cell):
+            dotted = path.rstrip("/").removesuffix(".py").replace("/", ".").removesuffix(".__init__")
+            named.add(dotted)
+        # every module the row names is of this layer; every module of the layer is named, or its package is
+        assert all(layer_of(m) == name for m in named), (name, sorted(m for m in named if layer_of(m) != name))
+        missing = sorted(m for m in by_layer[name] if m not in named
+                         and not any(m.startswith(p + ".") for p in named))
+        assert not missing, (name, missing)
+
+
+def test_the_result_file_module_breaks_the_old_checker_results_cycle():
+    """Issue 28: checker.py no longer reads result files (tpc.result_file does), so the exact
+    checker imports no I/O module at any level."""
+    g = layers.graph()
+    assert not {mod for _, mod in g["tpc.checker"]} & {"tpc.results", "tpc.result_file", "tpc.outputs"}
+    assert {mod for _, mod in g["tpc.outputs"]} & {"tpc.checker"} == set()

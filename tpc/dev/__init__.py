@@ -1,0 +1,1 @@
+"""Developer tools: :mod:`tpc.dev.layers` (the layer rule and its check)."""
