@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from tests.helpers import Iterates, assert_like_whole_flight, k4_flight, recorded_flight, tiny
 from tpc import model
-from tpc.algorithms.jacobi import group_step, jacobi_sca, uav_groups
+from tpc.algorithms.jacobi import GroupTask, group_step, jacobi_sca, uav_groups
 from tpc.algorithms.power import allocate_power
 from tpc.algorithms.sca import block_objective, block_worst_residual
 from tpc.algorithms.segments import flight_sca, use_parallel, use_segments
@@ -106,7 +106,7 @@ def test_groups_moved_at_once_keep_the_separation(seed, working_set):
             "random": np.random.default_rng(seed + 1).random((K * (K - 1) // 2, M)) < 0.3}[working_set]
     st_ = Settings()
     groups = [np.array([0, 3]), np.array([1, 2])]  # every close pair is split
-    steps = [group_step((block, q, p, st_, g, SOLVE_ATTEMPTS, rows)) for g in groups]
+    steps = [group_step(GroupTask(block, q, p, st_, (g,), SOLVE_ATTEMPTS, rows)) for g in groups]
     assert all(s.q is not None for s in steps)
     qn, pn = q.copy(), p.copy()
     for s in steps:
@@ -133,7 +133,7 @@ def test_a_working_set_step_adds_the_violated_rows_and_solves_the_whole_step():
     free = np.isin(np.arange(K), g)
     full = describe_rate_step(block, q, p, st_, free_uavs=free)
     ref = solve(full)
-    step = group_step((block, q, p, st_, g, SOLVE_ATTEMPTS, np.zeros((K * (K - 1) // 2, M), dtype=bool)))
+    step = group_step(GroupTask(block, q, p, st_, (g,), SOLVE_ATTEMPTS, np.zeros((K * (K - 1) // 2, M), dtype=bool)))
     assert step.rounds >= 2 and step.separation_rows < full.separation.sq.size
     qn = q.copy()
     qn[:, g, :] = step.q
@@ -171,8 +171,8 @@ def test_regroup_is_describe_for_the_other_group(flight):
     with pytest.raises(ValueError, match="free_uavs"):
         regroup(base, np.ones(4, dtype=bool))
     groups = uav_groups(sc, 0)
-    one = [group_step((block, q0, p, st_, g, SOLVE_ATTEMPTS, rows)) for g in groups]
-    batch = group_steps((block, q0, p, st_, groups, SOLVE_ATTEMPTS, rows))
+    one = [group_step(GroupTask(block, q0, p, st_, (g,), SOLVE_ATTEMPTS, rows)) for g in groups]
+    batch = group_steps(GroupTask(block, q0, p, st_, tuple(groups), SOLVE_ATTEMPTS, rows))
     assert all(np.array_equal(x.q, y.q) and np.array_equal(x.p, y.p) for x, y in zip(one, batch))
 
 
@@ -415,9 +415,9 @@ def test_linearised_group_step_uses_the_surrogate_under_scs(flight, monkeypatch)
     st_ = Settings(flight_mode="parallel", parallel_group_step="linearised")
     p = allocate_power(block.scenario, q0, p0)
     g = np.array([1])
-    group_step((block, q0, p, st_, g, ("scs",), None))
-    group_step((block, q0, p, st_, g, ("clarabel",), None))
-    group_step((block, q0, p, st_.replace(backend="cvxpy"), g, ("clarabel",), None))
+    group_step(GroupTask(block, q0, p, st_, (g,), ("scs",), None))
+    group_step(GroupTask(block, q0, p, st_, (g,), ("clarabel",), None))
+    group_step(GroupTask(block, q0, p, st_.replace(backend="cvxpy"), (g,), ("clarabel",), None))
     assert seen == [("scs", False), ("clarabel", True), ("clarabel", False)]
 
 

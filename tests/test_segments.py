@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from tests.helpers import assert_like_whole_flight, k4_flight, recorded_flight, tiny
 from tpc.algorithms.pairs import prune_pairs, slot_distance_bound_m
 from tpc.algorithms.sca import block_worst_residual
-from tpc.algorithms.segments import (flight_sca, segment_bounds, segment_sca, segment_step, sub_block, use_parallel,
+from tpc.algorithms.segments import (SegmentTask, flight_sca, segment_bounds, segment_sca, segment_step, sub_block, use_parallel,
                                      use_segments)
 from tpc.block import Block
 from tpc.observe import Observer
@@ -135,7 +135,7 @@ def test_pruned_step_never_violates_separation(seed):
     st_ = Settings()
     pairs = prune_pairs(block, st_)
     assert 0 < len(pairs) < K * (K - 1) // 2  # something was pruned, something kept
-    r = segment_step((block, 0, M, q, p, st_, True, False))
+    r = segment_step(SegmentTask(block, 0, M, q, p, st_, True, False))
     assert r.kept_pairs == len(pairs)
     assert r.status != "rejected_check"
     assert block_worst_residual(block, r.q, r.p) <= st_.check_tol

@@ -117,21 +117,35 @@ class GroupStep:
     separation_rows: int | None = None  # separation rows of the last solve
 
 
-def group_step(task: tuple) -> GroupStep:
-    """One group's SCA step at the expansion point (module doc, step 2), on a working set of its
-    separation rows when ``rows`` is given (:func:`tpc.algorithms.pairs.working_rows`,
-    :func:`tpc.steps.solve_working_set`: the result is the step with every row)."""
-    block, q_bar, p_bar, settings, group, attempts, rows = task
-    return _group_step(block, q_bar, p_bar, settings, group, attempts, rows, None)[0]
+@dataclasses.dataclass(frozen=True)
+class GroupTask:
+    """The groups' steps one worker task computes (picklable: it crosses process boundaries)."""
+
+    block: Block
+    q_bar: np.ndarray  # [3, K, M] the expansion point's positions
+    p_bar: np.ndarray  # [K, M] and powers
+    settings: Settings
+    groups: tuple[np.ndarray, ...]  # each [G] UAV indices
+    attempts: tuple[str, ...]  # tpc.steps attempt names, in order
+    rows: np.ndarray | None  # the working set of separation rows, None: every row
 
 
-def group_steps(task: tuple) -> list[GroupStep]:
+def group_step(task: GroupTask) -> GroupStep:
+    """One group's SCA step at the expansion point (module doc, step 2; ``task`` holds one group),
+    on a working set of its separation rows when ``task.rows`` is given
+    (:func:`tpc.algorithms.pairs.working_rows`, :func:`tpc.steps.solve_working_set`: the result is
+    the step with every row)."""
+    (group,) = task.groups
+    return _group_step(task.block, task.q_bar, task.p_bar, task.settings, group, task.attempts, task.rows, None)[0]
+
+
+def group_steps(task: GroupTask) -> list[GroupStep]:
     """Several groups' steps (:func:`group_step`) in one task: their description is computed once
     and re-grouped (:func:`tpc.subproblem.regroup`, the same description)."""
-    block, q_bar, p_bar, settings, groups, attempts, rows = task
     out, base = [], None
-    for g in groups:
-        step, base = _group_step(block, q_bar, p_bar, settings, g, attempts, rows, base)
+    for g in task.groups:
+        step, base = _group_step(task.block, task.q_bar, task.p_bar, task.settings, g, task.attempts, task.rows,
+                                 base)
         out.append(step)
     return out
 
@@ -180,7 +194,7 @@ def _runs(n: int, parts: int) -> list[tuple[int, int]]:
 def _map_groups(runner: TaskRunner, block: Block, q: np.ndarray, p: np.ndarray, settings: Settings,
                 groups: list[np.ndarray], attempts: tuple[str, ...], rows: np.ndarray | None) -> list[GroupStep]:
     """Every group's step, in group order, in runs of consecutive groups per task."""
-    chunks = runner.map(group_steps, [(block, q, p, settings, groups[a:b], attempts, rows)
+    chunks = runner.map(group_steps, [GroupTask(block, q, p, settings, tuple(groups[a:b]), attempts, rows)
                                       for a, b in _runs(len(groups), runner.workers * TASKS_PER_WORKER)])
     return [s for chunk in chunks for s in chunk]
 

@@ -84,9 +84,24 @@ class SegmentStep:
     wall_time_s: float
 
 
-def segment_step(task: tuple) -> SegmentStep:
+@dataclasses.dataclass(frozen=True)
+class SegmentTask:
+    """One segment's step as a worker task (picklable: it crosses process boundaries)."""
+
+    sub: Block  # the segment's block (slots a..b-1 of the flight block, its anchors fixed)
+    a: int
+    b: int
+    q: np.ndarray  # [3, K, b - a] the iterate's positions on the segment
+    p: np.ndarray  # [K, b - a] and powers
+    settings: Settings
+    power_pass: bool  # the exact per-slot power pass before the step
+    polish: bool  # the power polish before the step (when there is no power pass)
+
+
+def segment_step(task: SegmentTask) -> SegmentStep:
     """One segment: power pass, one SCA step, exact check, monotone acceptance (module doc)."""
-    sub, a, b, q_seg, p_seg, settings, power_pass, polish_now = task
+    sub, a, b, q_seg, p_seg, settings = task.sub, task.a, task.b, task.q, task.p, task.settings
+    power_pass, polish_now = task.power_pass, task.polish
     t0 = time.perf_counter()
     sc = sub.scenario
     total = sc.K * (sc.K - 1) // 2
@@ -170,8 +185,8 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
                         todo.append((a, b))
                     else:
                         skipped += 1
-                tasks = [(sub_block(block, q, a, b), a, b, q[:, :, a:b].copy(), p[:, a:b].copy(), settings,
-                          power_pass, polish_now) for a, b in todo]
+                tasks = [SegmentTask(sub_block(block, q, a, b), a, b, q[:, :, a:b].copy(), p[:, a:b].copy(), settings,
+                                     power_pass, polish_now) for a, b in todo]
                 for r in runner.map(segment_step, tasks):
                     q[:, :, r.a:r.b], p[:, r.a:r.b] = r.q, r.p
                     steps.append(r)
