@@ -1,4 +1,4 @@
-"""Certified quality (issue 30, tpc/certify.py): the per-slot power optimum against dense grids,
+"""Certified quality (issue 30, tpc/certify/): the per-slot power optimum against dense grids,
 the objective bound against feasible trajectories (random ones and the package's own), a wrong
 bound caught, determinism, and the ``tpc certify`` command."""
 
@@ -38,22 +38,29 @@ def _grid_max(g: np.ndarray, w: np.ndarray, n: int) -> tuple[float, np.ndarray]:
     return float(vals[i]), pts[i]
 
 
+CERTIFY_MODULES = (certify.boxes, certify.search, certify.powers, certify.trajectories)
+
+
+def _patch(monkeypatch, name: str, value) -> None:
+    """Replace ``name`` in every module of tpc.certify that uses it (a mutation test)."""
+    for mod in CERTIFY_MODULES:
+        if hasattr(mod, name):
+            monkeypatch.setattr(mod, name, value)
+
+
 def _power_bnb(g: np.ndarray, w: np.ndarray, tol: float = TOL, **kw) -> certify.BnBResult:
     """The branch and bound on one fixed-gain instance: positions fixed, gains injected."""
     K = g.shape[1]
     x = np.zeros((1, 3, K))
-    orig = certify.gain_bounds
 
     def fixed(xlo, xhi, bs_m, gamma0):
         B = xlo.shape[0]
         gg = np.broadcast_to(g, (B, K, K)).copy()
         return gg, gg.copy()
 
-    certify.gain_bounds = fixed
-    try:
+    with pytest.MonkeyPatch.context() as mp:
+        _patch(mp, "gain_bounds", fixed)
         return certify.branch_and_bound(x, x, np.zeros((K, 3)), 1.0, 1.0, w, tol=tol, **kw)
-    finally:
-        certify.gain_bounds = orig
 
 
 @pytest.mark.parametrize("K,seed", [(2, 1), (2, 2), (3, 3), (3, 4), (3, 5)])
@@ -81,7 +88,7 @@ def test_a_bound_from_the_wrong_corner_is_caught_by_the_grid_test(monkeypatch):
     def wrong(g_up, g_lo, p_lo, p_hi, w):
         return right(g_lo, g_up, p_hi, p_lo, w)
 
-    monkeypatch.setattr(certify, "rate_upper_bound", wrong)
+    _patch(monkeypatch, "rate_upper_bound", wrong)
     caught = 0
     for K, seed in [(2, 1), (2, 2), (3, 3), (3, 4), (3, 5)]:
         g = _random_gains(K, seed)
@@ -197,7 +204,7 @@ def test_objective_bound_with_swapped_gain_corners_is_caught(monkeypatch):
         g_up, g_lo = right(xlo, xhi, bs_m, gamma0)
         return g_lo, g_up
 
-    monkeypatch.setattr(certify, "gain_bounds", swapped)
+    _patch(monkeypatch, "gain_bounds", swapped)
     caught = 0
     for seed in range(6):
         sc = tiny(K=2, N=7, spacing=60.0)

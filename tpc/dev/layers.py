@@ -28,7 +28,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("algorithms", ("tpc.algorithms.*",)),
     ("I/O", ("tpc.result_file", "tpc.outputs", "tpc.results", "tpc.export")),
     ("pictures", ("tpc.plots", "tpc.recording")),
-    ("schemes", ("tpc.joint", "tpc.objective_stage", "tpc.pipeline", "tpc.baselines", "tpc.certify")),
+    ("schemes", ("tpc.joint", "tpc.objective_stage", "tpc.pipeline", "tpc.baselines", "tpc.certify.*")),
     ("sweeps", ("tpc.sweep.*", "tpc.sweep_preload")),
     ("entry points", ("tpc", "tpc.__main__", "tpc.cli", "tpc.dev.*")),
 )
