@@ -158,3 +158,14 @@ def _plain(tmp_path):
     path = tmp_path / "plain.toml"
     path.write_text(small_toml(slots=21))
     return path
+
+
+def test_the_package_ships_py_typed():
+    """Issue 28: PEP 561's marker is in the package and declared as package data, so type
+    checkers read the annotations of an installed tpc."""
+    import importlib.resources
+    import tomllib
+
+    assert importlib.resources.files("tpc").joinpath("py.typed").is_file()
+    project = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())
+    assert "py.typed" in project["tool"]["setuptools"]["package-data"]["tpc"]
