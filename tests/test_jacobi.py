@@ -219,7 +219,9 @@ def test_parallel_mode_reaches_the_whole_flight_objective_monotone_and_feasible(
     block, q0, p0 = flight
     par = assert_like_whole_flight(jacobi_sca, block, q0, p0, Settings(flight_mode="parallel"), max_iter=60)
     first = par.history[1]
-    assert first.groups and "4 groups" in first.groups and first.step_size in (1.0, 0.5, 0.25, None)
+    # the first step from the whole-flight start is a joint step of all groups (issue 28: None, the
+    # power-pass-only or single-group fallback, would mean the joint step failed at every size)
+    assert first.groups and "4 groups" in first.groups and first.step_size in (1.0, 0.5, 0.25)
 
 
 @pytest.mark.parametrize("failing", ["uav0", "all"])

@@ -95,16 +95,18 @@ def test_linearised_separation_implies_true_separation(x, xbar):
                                rtol=1e-12)
 
 
-def test_cvxpy_surrogate_value_matches_numpy_reference():
-    """The CVXPY subproblem's optimal value equals the NumPy surrogate at its optimiser (the
-    epigraph variables are tight), and it is <= the true rate there: one hover step of seed-k4."""
+@pytest.mark.parametrize("backend", ["clarabel", "cvxpy"])
+def test_step_surrogate_value_matches_numpy_reference(backend):
+    """Under either backend (the direct Clarabel assembly, the default, and the CVXPY form) the
+    step's optimal value equals the NumPy surrogate at its optimiser (the epigraph variables are
+    tight), and it is <= the true rate there: one hover step of seed-k4."""
     c = SC.half_slots
     start = SC.uav_start_m.T.copy()
     block = Block(scenario=SC, M=1, left=start, right=start, left_steps=c, right_steps=c)
     qb = SC.bs_m.T.copy()[:, :, None]
     qb[2] = 120.0
     pb = np.full((K, 1), 0.7)
-    step = solve_rate_step(block, qb, pb, Settings())
+    step = solve_rate_step(block, qb, pb, Settings(backend=backend))
     q, p, info = step.q, step.p, step.info
     assert info.status == "optimal"
     ref = surrogate_rates_nats(q, np.sqrt(p), qb, np.sqrt(pb), G0, BS).sum() / np.log(2)
