@@ -132,6 +132,16 @@ def solve_ipopt(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, *, max_iter:
     return NLPResult(q, p, report, status, int(stats.get("iter_count", -1)), time.perf_counter() - t0)
 
 
+def tdma_power(scenario: Scenario) -> np.ndarray:
+    """[K, N+2] round-robin TDMA power: in decision slot n (1..N) only UAV n mod K transmits, at
+    P_max; slots 0 and N+1 (not decisions) are 0."""
+    K, N = scenario.K, scenario.N
+    p = np.zeros((K, N + 2))
+    n = np.arange(1, N + 1)
+    p[n % K, n] = scenario.p_max_w
+    return p
+
+
 def solve_tdma(scenario: Scenario, q: np.ndarray, objective: Objective | None = None) -> NLPResult:
     """Orthogonal TDMA on the trajectory q [3, K, N+2]: in every decision slot exactly one UAV
     transmits, at P_max, and the schedule maximises ``objective`` (default the sum) of the average

@@ -1,6 +1,6 @@
 """The ``tpc`` command line (also ``python -m tpc``).
 
-Commands: ``solve``, ``check``, ``certify``, ``export``, ``plot``, ``settings``, ``sweep``, ``sweep-report``;
+Commands: ``solve``, ``compare``, ``check``, ``certify``, ``export``, ``plot``, ``settings``, ``sweep``, ``sweep-report``;
 ``tpc --version``.
 Exit codes (:mod:`tpc.exits`, the README's table; every command follows it): 0 success
 (``check``: feasible); 1 ``check``: a constraint is violated (``sweep``: some rows failed); 2 bad
@@ -27,6 +27,8 @@ examples:
   tpc solve replication/scenarios/seed-k4.toml --out results/seed-k4
   tpc solve my.toml --out runs/a --overwrite --quiet --set sca_max_iter=50
   tpc solve my.toml --out runs/a --record runs/a.rrd && rerun runs/a.rrd
+  tpc solve my.toml --out runs/fh --scheme full-horizon
+  tpc compare my.toml --schemes joint,pipeline,orthogonal --out runs/cmp
   tpc check replication/scenarios/seed-k4.toml results/seed-k4
   tpc certify replication/scenarios/seed-k4.toml results/seed-k4 --bound-time-limit 60
   tpc export results/seed-k4 --out seed-k4.csv
@@ -58,8 +60,29 @@ def _on_sigint(signum, frame):  # pragma: no cover - exercised by a subprocess t
     raise _Interrupted()
 
 
+def _solver_options(s: argparse.ArgumentParser) -> None:
+    """The options of a solve that ``solve`` and ``compare`` share: objective and settings."""
+    s.add_argument("--objective", default=None, metavar="KIND",  # checked by tpc.objective (no NumPy at start-up)
+                   help="what to maximise over the UAVs' average rates: sum (default, the seed's), weighted, "
+                        "max-min, proportional (overrides the scenario file's [objective] kind; its weights and "
+                        "min_rates_bps_hz stay)")
+    s.add_argument("--weights", default=None, metavar="W1,W2,...",
+                   help="per-UAV weights of weighted / max-min / proportional (overrides [objective] weights)")
+    s.add_argument("--min-rates", default=None, metavar="R1,R2,...",
+                   help="per-UAV minimum average rates in bit/s/Hz, 0 = none (overrides [objective] min_rates_bps_hz)")
+    s.add_argument("--preset", default=None, metavar="NAME",
+                   help="start from a named set of settings over the file's [settings] (default, seed, swarm; "
+                        "see `tpc settings --preset NAME`); --max-iter, --tol and --set win over it")
+    s.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="assignments",
+                   help="set any solver setting, e.g. --set sca_max_iter=50 (repeatable; see `tpc settings`)")
+    s.add_argument("--max-iter", type=int, default=None,
+                   help="cap on flight-phase SCA iterations (the same as --set sca_max_iter=N)")
+    s.add_argument("--tol", type=float, default=None,
+                   help="relative-change stopping tolerance of the SCA (the same as --set sca_tol=X)")
+
+
 def _parser() -> argparse.ArgumentParser:
-    from tpc import __version__
+    from tpc import __version__, schemes
 
     ap = argparse.ArgumentParser(
         prog="tpc",
@@ -83,28 +106,9 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="no per-iteration progress")
     s.add_argument("--benchmark", action="store_true",
                    help="also run the full-horizon SCA benchmark and record it in summary.json")
-    s.add_argument("--scheme", default="joint", choices=("joint", "pipeline", "seed", "trajectory-only", "power-only"),
-                   help="joint (default, the best method: hover candidates judged end to end, per-slot power, "
-                        "refinement); pipeline (the seed report's three-step method with this package's on/off hover "
-                        "starts and accelerations); seed (the same, exactly as the seed report describes it); "
-                        "trajectory-only / power-only (ablations)")
-    s.add_argument("--objective", default=None, metavar="KIND",  # checked by tpc.objective (no NumPy at start-up)
-                   help="what to maximise over the UAVs' average rates: sum (default, the seed's), weighted, "
-                        "max-min, proportional (overrides the scenario file's [objective] kind; its weights and "
-                        "min_rates_bps_hz stay)")
-    s.add_argument("--weights", default=None, metavar="W1,W2,...",
-                   help="per-UAV weights of weighted / max-min / proportional (overrides [objective] weights)")
-    s.add_argument("--min-rates", default=None, metavar="R1,R2,...",
-                   help="per-UAV minimum average rates in bit/s/Hz, 0 = none (overrides [objective] min_rates_bps_hz)")
-    s.add_argument("--preset", default=None, metavar="NAME",
-                   help="start from a named set of settings over the file's [settings] (default, seed, swarm; "
-                        "see `tpc settings --preset NAME`); --max-iter, --tol and --set win over it")
-    s.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="assignments",
-                   help="set any solver setting, e.g. --set sca_max_iter=50 (repeatable; see `tpc settings`)")
-    s.add_argument("--max-iter", type=int, default=None,
-                   help="cap on flight-phase SCA iterations (the same as --set sca_max_iter=N)")
-    s.add_argument("--tol", type=float, default=None,
-                   help="relative-change stopping tolerance of the SCA (the same as --set sca_tol=X)")
+    s.add_argument("--scheme", default=schemes.DEFAULT_SCHEME, choices=schemes.names(),
+                   help=schemes.help_text())
+    _solver_options(s)
     s.add_argument("--record", type=Path, default=None, metavar="FILE.rrd",
                    help="also write a Rerun recording of every SCA iteration and the final trajectory "
                         "(open it with: rerun FILE.rrd); kept, finalised, if the solve fails; if it cannot be "
@@ -112,6 +116,26 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--overwrite-record", action="store_true",
                    help="replace an existing --record file (e.g. left by an interrupted run) without "
                         "touching the result folder")
+    cm = sub.add_parser("compare", help="solve a scenario with several schemes and print them side by side",
+                        formatter_class=argparse.RawDescriptionHelpFormatter,
+                        epilog="prints one row per scheme: S-bar, every UAV's average rate, the silent UAVs\n"
+                               "(average rate below 0.001 bit/s/Hz), wall time, the exact checker's verdict and\n"
+                               "the outcome; a scheme that fails is a FAILED row (its error in one line) and the\n"
+                               "others still run. With --out DIR, DIR/SCHEME is each scheme's result folder (as\n"
+                               "tpc solve writes it: tpc check / export / plot read it).\n"
+                               "exit: 0 every scheme ok; 4 some scheme failed; else 3 some fell back to the\n"
+                               "stay-at-start trajectory; else 5 some were degraded\n\n"
+                               "schemes: " + ", ".join(schemes.names()) + "\n\n"
+                               "examples:\n  tpc compare replication/scenarios/seed-k4.toml --schemes joint,pipeline,orthogonal\n"
+                               "  tpc compare my.toml --schemes pipeline,full-horizon,initial --out runs/cmp --overwrite")
+    cm.add_argument("scenario", type=Path, help="scenario TOML file ([scenario] table, optional [settings])")
+    cm.add_argument("--schemes", required=True, metavar="A,B,...",
+                    help="comma-separated scheme names, each once (" + ", ".join(schemes.names()) + ")")
+    cm.add_argument("--out", type=Path, default=None, metavar="DIR",
+                    help="also write each scheme's result folder DIR/SCHEME")
+    cm.add_argument("--overwrite", action="store_true", help="replace a DIR/SCHEME result folder if it exists")
+    cm.add_argument("--progress", action="store_true", help="per-iteration progress of every solve (stderr)")
+    _solver_options(cm)
     c = sub.add_parser("check", help="check a result against a scenario's exact constraints",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="examples:\n  tpc check replication/scenarios/seed-k4.toml results/seed-k4\n"
@@ -283,9 +307,14 @@ def _objective(args, file_objective, K: int):
 
 
 def _cmd_solve(args) -> int:
+    from tpc import schemes
     from tpc.outputs import OutputClaim
     from tpc.scenario import load_scenario
 
+    try:
+        schemes.get(args.scheme).require_available()  # before anything is read or claimed
+    except InputError as exc:
+        raise InputError(f"option '--scheme {args.scheme}': {exc}") from None
     scenario = load_scenario(args.scenario)  # with its file's [settings] and [objective]
     settings = _solver_settings(args, scenario.settings)
     args.objective_value = _objective(args, scenario.objective, scenario.K)
@@ -356,6 +385,88 @@ def _solve_into(args, scenario, settings, claim) -> int:
           + f"; {outcome.line()}"))
     code = exits.code_of_outcome(outcome.outcome)
     return exits.DEGRADED if record_error is not None and code == exits.OK else code
+
+
+def _compare_schemes(text: str) -> list[str]:
+    """The names of ``--schemes A,B,...``: each a registry scheme, available, listed once."""
+    from tpc import schemes
+
+    listed = [n.strip() for n in text.split(",")]
+    if not all(listed):
+        raise InputError(f"option '--schemes {text}': expected comma-separated scheme names "
+                         f"({', '.join(schemes.names())})")
+    for name in listed:
+        try:
+            schemes.get(name).require_available()
+        except InputError as exc:
+            raise InputError(f"option '--schemes {text}': {exc}") from None
+    if len(set(listed)) != len(listed):
+        raise InputError(f"option '--schemes {text}': lists a scheme twice")
+    return listed
+
+
+#: ``tpc compare``'s exit code when schemes did not all end ok: the first of these that occurs.
+COMPARE_SEVERITY = ("failed", "fallback", "degraded")
+
+
+def _cmd_compare(args) -> int:
+    import contextlib
+
+    from tpc.observe import Observer, ProgressPrinter
+    from tpc.outputs import OutputClaim
+    from tpc.pipeline import solve
+    from tpc.results import write_result
+    from tpc.scenario import load_scenario
+
+    names = _compare_schemes(args.schemes)
+    scenario = load_scenario(args.scenario)
+    settings = _solver_settings(args, scenario.settings)
+    objective = _objective(args, scenario.objective, scenario.K)
+    rows = []
+    with contextlib.ExitStack() as stack:  # every folder claimed before any compute
+        claims = {} if args.out is None else {
+            n: stack.enter_context(OutputClaim(args.out / n, overwrite=args.overwrite)) for n in names}
+        for name in names:
+            print(exits.safe_text(f"tpc compare: {name} ..."), file=sys.stderr)
+            t0 = time.perf_counter()
+            try:
+                sol = solve(scenario, settings, ProgressPrinter() if args.progress else Observer(), scheme=name,
+                            objective=objective)
+            except (InputError, SettingsError):
+                raise  # the same for every scheme: bad input, exit 2
+            except TPCError as exc:
+                rows.append((name, None, f"{type(exc).__name__}: {exits.one_line(exc)}", time.perf_counter() - t0))
+                continue
+            wall = time.perf_counter() - t0
+            folder = None if args.out is None else write_result(args.out / name, sol, claim=claims[name])
+            rows.append((name, sol, folder, wall))
+    for line in compare_table(rows):
+        print(exits.safe_text(line))
+    seen = {"failed" if sol is None else sol.outcome.outcome for _, sol, _, _ in rows}
+    for what in COMPARE_SEVERITY:
+        if what in seen:
+            return exits.SOLVER_FAILURE if what == "failed" else exits.code_of_outcome(what)
+    return exits.OK
+
+
+def compare_table(rows) -> list[str]:
+    """``tpc compare``'s table, one line per (scheme, Solution or None, folder or error line, wall s)."""
+    head = (f"{'scheme':<16} {'S-bar':>8}  {'per-UAV average rate bit/s/Hz':<32} {'silent':<8} {'wall s':>8}  "
+            f"{'checked':<9} outcome")
+    lines = [head, "-" * len(head)]
+    for name, sol, where, wall in rows:
+        if sol is None:
+            lines.append(f"{name:<16} {'-':>8}  FAILED after {wall:.1f} s: {where}")
+            continue
+        served = sol.objective_report
+        rates = " ".join(f"{v:.3f}" for v in served.average_rates_bps_hz)
+        silent = ",".join(str(k) for k in served.silent_uavs) or "none"
+        lines.append(f"{name:<16} {sol.average_sum_rate_bps_hz:>8.4f}  {rates:<32} {silent:<8} {wall:>8.1f}  "
+                     f"{'feasible' if sol.check.ok else 'VIOLATED':<9} {sol.outcome.outcome}"
+                     + ("" if where is None else f"  -> {where}"))
+    lines.append("S-bar: average sum rate, bit/s/Hz; silent: UAVs (1..K) below 0.001 bit/s/Hz; checked: the exact "
+                 "checker on the returned trajectory")
+    return lines
 
 
 def _warn(command: str, warnings) -> None:
@@ -608,7 +719,7 @@ def _dispatch(args) -> int:
         from tpc import sweep
 
         return sweep.run(args)
-    return {"solve": _cmd_solve, "check": _cmd_check, "certify": _cmd_certify, "export": _cmd_export,
+    return {"solve": _cmd_solve, "compare": _cmd_compare, "check": _cmd_check, "certify": _cmd_certify, "export": _cmd_export,
             "plot": _cmd_plot, "settings": _cmd_settings, "sweep-report": _cmd_sweep_report}[args.command](args)
 
 

@@ -35,14 +35,17 @@ from tpc.records import AssemblyInfo, FallbackInfo, HoverPoints, InitInfo, Reaso
 from tpc.scenario import Scenario
 from tpc.settings import PRESETS, Settings, settings_for
 from tpc.solution import Solution
+from tpc import schemes
 
 
-#: The schemes :func:`solve` runs. ``joint`` is the default (the best method, :mod:`tpc.joint`);
-#: ``pipeline`` is the seed's three-step method as this package runs it (with its on/off hover starts
-#: and accelerations, each a setting); ``seed`` is the same three steps exactly as the seed report
-#: describes them (those settings forced off: :data:`SEED_EXACT`); the ablations hold one part fixed.
-SCHEMES = ("joint", "pipeline", "seed", "trajectory-only", "power-only")
-DEFAULT_SCHEME = "joint"
+#: Every scheme :func:`solve` runs: the names of the registry (:data:`tpc.schemes.REGISTRY`, read
+#: when this module is imported; :func:`tpc.schemes.names` is the live list). ``joint`` is the default
+#: (the best method, :mod:`tpc.joint`); ``pipeline`` is the seed's three-step method as this package
+#: runs it (with its on/off hover starts and accelerations, each a setting); ``seed`` is the same
+#: three steps exactly as the seed report describes them (those settings forced off:
+#: :data:`SEED_EXACT`); the ablations hold one part fixed; the baselines start from the pipeline.
+SCHEMES = schemes.names()
+DEFAULT_SCHEME = schemes.DEFAULT_SCHEME
 #: The settings that make ``pipeline`` the seed's algorithm without this package's additions (its
 #: errata stay corrected): hover SCA from P_max only, every SCA step expanded at the current
 #: iterate, no power polish.
@@ -104,6 +107,11 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
     phase and at the hover points) and ``"power-only"`` (the same pipeline with the flight
     positions held at its SCA start: the flight SCA optimises the powers alone, by the same
     steps as ``"pipeline"``, with no per-slot power pass, which the pipeline does not run either).
+    The baselines start from the pipeline's solution: ``"full-horizon"`` (:func:`solve_full_horizon`
+    from its SCA start), ``"initial"`` (its layered initial trajectory at P_max), ``"orthogonal"``
+    (TDMA on its trajectory) and ``"ipopt"`` (IPOPT from its SCA start; the extra ``baselines``).
+    Each is a record of :data:`tpc.schemes.REGISTRY`, which says what it needs; the baselines
+    pose another objective themselves, the other schemes through the objective stage.
 
     Parameters
     ----------
@@ -117,7 +125,7 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
         Receives every SCA iteration (e.g. :class:`tpc.observe.ProgressPrinter`, a
         :class:`tpc.recording.RerunRecorder`); default none.
     scheme : str
-        One of :data:`SCHEMES`; default ``"joint"``.
+        A name of :data:`tpc.schemes.REGISTRY` (:func:`tpc.schemes.names`); default ``"joint"``.
     fallback : bool
         Return the stay-at-start trajectory when no flight is found (default) instead of raising.
     objective : Objective, optional
@@ -134,29 +142,127 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
     Raises
     ------
     ValueError
-        For an unknown ``scheme``.
+        For an unknown ``scheme`` (:class:`tpc.schemes.UnknownSchemeError`, an InputError).
+    tpc.schemes.MissingExtraError
+        For a scheme whose optional extra is not installed (the line names it).
     InfeasibleScenarioError
         When no flight is found and ``fallback`` is False.
     CheckFailedError
         When a stage's result fails the exact checker (never returned silently).
     """
+    record = schemes.get(scheme)  # one line naming the known schemes
+    record.require_available()  # one line naming the extra to install
     settings = settings_for(scenario.settings) if settings is None else settings
     objective = scenario.objective if objective is None else objective
     observer = observer or Observer()
-    if scheme not in SCHEMES:
-        raise ValueError(f"solve: unknown scheme '{scheme}' ({', '.join(SCHEMES)})")
     if objective is not None:
         objective.check_size(scenario.K)
+    plain = objective is None or objective.is_plain_sum
     probe_schedulers(settings)  # a scheduler setting that is not a dask scheduler: before any solving
     try:
-        sol = _solve_scheme(scenario, settings, observer, scheme)
+        sol = record.solver()(scenario, settings, observer, None if plain or not record.own_objective else objective)
     except InfeasibleScenarioError as exc:
         if not fallback:
             raise
         sol = stay_at_start(scenario, settings, scheme, str(exc))
-    if objective is None or objective.is_plain_sum:
+    if plain or (record.own_objective and sol.fallback_reason is None):
         return sol
     return solve_objective(scenario, settings, observer, objective, sol)
+
+
+# ---- the registry's solve functions (tpc.schemes): run(scenario, settings, observer, objective) ------
+
+
+def run_joint(scenario: Scenario, settings: Settings, observer: Observer, objective: Objective | None = None) -> Solution:
+    """Scheme ``joint`` (:func:`tpc.joint.solve_joint`); the sum rate (``objective`` unused)."""
+    return solve_joint(scenario, settings, observer)
+
+
+def run_pipeline(scenario: Scenario, settings: Settings, observer: Observer,
+                 objective: Objective | None = None) -> Solution:
+    """Scheme ``pipeline``: the fly-hover-fly pipeline (model §6); the sum rate."""
+    return _solve_scheme(scenario, settings, observer, "pipeline")
+
+
+def run_seed(scenario: Scenario, settings: Settings, observer: Observer, objective: Objective | None = None) -> Solution:
+    """Scheme ``seed``: the pipeline with :data:`SEED_EXACT`; the sum rate."""
+    return _solve_scheme(scenario, settings, observer, "seed")
+
+
+def run_trajectory_only(scenario: Scenario, settings: Settings, observer: Observer,
+                        objective: Objective | None = None) -> Solution:
+    """Scheme ``trajectory-only``: the pipeline with every power at P_max; the sum rate."""
+    return _solve_scheme(scenario, settings, observer, "trajectory-only")
+
+
+def run_power_only(scenario: Scenario, settings: Settings, observer: Observer,
+                   objective: Objective | None = None) -> Solution:
+    """Scheme ``power-only``: the pipeline with the flight positions held at their SCA start."""
+    return _solve_scheme(scenario, settings, observer, "power-only")
+
+
+def run_full_horizon(scenario: Scenario, settings: Settings, observer: Observer,
+                     objective: Objective | None = None) -> Solution:
+    """Scheme ``full-horizon``: :func:`solve_full_horizon` from the pipeline's SCA start (as a
+    sweep runs it: with the objective's power pass under another ``objective``)."""
+    start = _solve_scheme(scenario, settings, observer, "pipeline")
+    return solve_full_horizon(scenario, start.start_q, start.start_p, settings, observer, objective=objective,
+                              power_pass=objective is not None)
+
+
+def run_initial(scenario: Scenario, settings: Settings, observer: Observer,
+                objective: Objective | None = None) -> Solution:
+    """Scheme ``initial``: the pipeline's layered initial trajectory at P_max (no SCA), checked;
+    :class:`~tpc.errors.CheckFailedError` when the layering breaks a constraint (its stage says so)."""
+    start = _solve_scheme(scenario, settings, observer, "pipeline")
+    report = check(scenario, start.initial_q, start.initial_p, tol=settings.check_tol)
+    require_feasible(report, "initial (the pipeline's layered initial trajectory)")
+    stages = {k: v for k, v in start.stages.items() if k in ("hover", "fewest_slots", "init")}
+    return _derived(start, "initial", start.initial_q, start.initial_p, report, stages, objective)
+
+
+def run_orthogonal(scenario: Scenario, settings: Settings, observer: Observer,
+                   objective: Objective | None = None) -> Solution:
+    """Scheme ``orthogonal``: TDMA on the pipeline's trajectory, one UAV per decision slot at
+    P_max: round robin (k = n mod K) for the sum, the time split of :func:`tpc.baselines.solve_tdma`
+    under another ``objective``."""
+    from tpc.baselines import solve_tdma, tdma_power
+
+    start = _solve_scheme(scenario, settings, observer, "pipeline")
+    t0 = time.perf_counter()
+    if objective is None:
+        p, how = tdma_power(scenario), "round-robin k = n mod K at P_max on the pipeline trajectory"
+    else:
+        p, how = solve_tdma(scenario, start.q, objective).p, f"time split maximising {objective.kind} (LP)"
+    report = check(scenario, start.q, p, tol=settings.check_tol)
+    require_feasible(report, "orthogonal (TDMA)")
+    stages = {**start.stages, "tdma": StageReport("tdma", "done", time.perf_counter() - t0, [], ReasonInfo(how))}
+    return _derived(start, "orthogonal", start.q, p, report, stages, objective)
+
+
+def run_ipopt(scenario: Scenario, settings: Settings, observer: Observer, objective: Objective | None = None) -> Solution:
+    """Scheme ``ipopt``: :func:`tpc.baselines.solve_ipopt` (CasADi, the extra ``baselines``) on the
+    whole problem from the pipeline's SCA start; its answer is checked, one that breaks a
+    constraint is a :class:`~tpc.errors.CheckFailedError`, never returned."""
+    from tpc.baselines import solve_ipopt
+
+    start = _solve_scheme(scenario, settings, observer, "pipeline")
+    res = solve_ipopt(scenario, start.start_q, start.start_p, objective=objective)
+    report = check(scenario, res.q, res.p, tol=settings.check_tol)
+    require_feasible(report, f"ipopt (IPOPT status {res.status})")
+    stage = StageReport("ipopt", res.status, res.wall_time_s, [],
+                        ReasonInfo(f"IPOPT {res.status} after {res.iterations} iterations"))
+    return _derived(start, "ipopt", res.q, res.p, report, {"ipopt": stage}, objective)
+
+
+def _derived(start: Solution, scheme: str, q: np.ndarray, p: np.ndarray, report, stages: dict[str, StageReport],
+             objective: Objective | None) -> Solution:
+    """A baseline's Solution on the pipeline's ``start``: its initial and SCA start kept."""
+    return Solution(start.scenario, start.settings, scheme, q, p, report, stages, m=start.m, m_l=start.m_l,
+                    initial_average_sum_rate_bps_hz=start.initial_average_sum_rate_bps_hz,
+                    sca_start_average_sum_rate_bps_hz=start.sca_start_average_sum_rate_bps_hz,
+                    initial_q=start.initial_q, initial_p=start.initial_p, start_q=start.start_q,
+                    start_p=start.start_p, **({} if objective is None else {"objective": objective}))
 
 
 def _solve_scheme(scenario: Scenario, settings: Settings, observer: Observer, scheme: str) -> Solution:
@@ -285,4 +391,5 @@ def solve_full_horizon(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, setti
                     **({} if plain else {"objective": objective}))
 
 __all__ = ["solve", "solve_full_horizon", "stay_at_start", "SCHEMES", "DEFAULT_SCHEME", "SEED_EXACT",
-           "Solution", "StageReport", "HoverPoints"]
+           "Solution", "StageReport", "HoverPoints", "run_full_horizon", "run_initial", "run_ipopt", "run_joint",
+           "run_orthogonal", "run_pipeline", "run_power_only", "run_seed", "run_trajectory_only"]

@@ -18,6 +18,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from tpc import schemes
 from tpc.errors import ScenarioError, SettingsError, TPCError, did_you_mean
 from tpc.scenario import FILE_PARTS, MAX_UAVS, Scenario, read_scenario_file, read_toml_bounded
 from tpc.settings import Settings
@@ -27,10 +28,12 @@ from tpc.storage import cache_key, jsonable
 class SweepError(TPCError, ValueError):
     """A sweep file or option is malformed or breaks a rule (one line naming the field)."""
 
-#: Schemes a sweep can run (see the module docstring).
-SCHEMES = ("pipeline", "full-horizon", "initial", "trajectory-only", "power-only", "orthogonal", "joint")
-#: Schemes that need the pipeline's solution of the same scenario.
-DERIVED_SCHEMES = ("full-horizon", "initial", "orthogonal")
+#: Schemes a sweep can run: every scheme of the registry (:data:`tpc.schemes.REGISTRY`, read
+#: when this module is imported; validation reads the live registry, :func:`tpc.schemes.names`).
+SCHEMES = schemes.names()
+#: Schemes that start from the pipeline's solution of the same scenario (shared through the
+#: pipeline cache of :mod:`tpc.sweep.tasks`).
+DERIVED_SCHEMES = tuple(s.name for s in schemes.REGISTRY.values() if s.starts_from_pipeline)
 #: Environment variable naming modules (comma-separated, importable in the client AND in the
 #: task processes) that add schemes: each module has ``SCHEMES``, a dict scheme name ->
 #: function(spec) -> result columns, run in the task process like a built-in scheme. The tests'
@@ -174,12 +177,12 @@ def extra_schemes() -> dict[str, Callable[[dict[str, Any]], dict[str, Any]]]:
         except Exception as exc:  # noqa: BLE001 - any import failure is one line
             raise SweepError(f"environment {SCHEME_MODULES_ENV}: module '{name}' cannot be imported "
                              f"({one_line(exc)})") from None
-        schemes = getattr(module, "SCHEMES", None)
-        if not isinstance(schemes, dict) or not all(isinstance(k, str) and callable(v) for k, v in schemes.items()):
+        plugged = getattr(module, "SCHEMES", None)
+        if not isinstance(plugged, dict) or not all(isinstance(k, str) and callable(v) for k, v in plugged.items()):
             raise SweepError(f"environment {SCHEME_MODULES_ENV}: module '{name}' has no SCHEMES dict of "
                              "scheme name -> function(spec)")
-        for scheme, fn in schemes.items():
-            if scheme in SCHEMES:
+        for scheme, fn in plugged.items():
+            if scheme in schemes.REGISTRY:
                 raise SweepError(f"environment {SCHEME_MODULES_ENV}: module '{name}' redefines the built-in "
                                  f"scheme '{scheme}'")
             out[scheme] = fn
@@ -250,15 +253,20 @@ def load_sweep(path: str | Path) -> Sweep:
         raise SweepError(f"sweep file '{path}': field 'sweep.base' = {sw['base']!r}: {exc}") from None
     base_raw = read_toml_bounded(base_path, "scenario file", SweepError).get("scenario", {})
 
-    schemes = sw["schemes"]
-    allowed = SCHEMES + tuple(extra_schemes())
-    if not isinstance(schemes, list) or not schemes:
-        raise _err(path, "sweep.schemes", schemes, f"must be a non-empty list of scheme names ({', '.join(SCHEMES)})")
-    for s in schemes:
+    listed = sw["schemes"]
+    known = schemes.names()
+    allowed = known + tuple(extra_schemes())
+    if not isinstance(listed, list) or not listed:
+        raise _err(path, "sweep.schemes", listed, f"must be a non-empty list of scheme names ({', '.join(known)})")
+    for s in listed:
         if s not in allowed:
-            raise _err(path, "sweep.schemes", s, _not_known("a scheme", s, SCHEMES, near=allowed))
-    if len(set(schemes)) != len(schemes):
-        raise _err(path, "sweep.schemes", schemes, "lists a scheme twice")
+            raise _err(path, "sweep.schemes", s, _not_known("a scheme", s, known, near=allowed))
+        record = schemes.REGISTRY.get(s)
+        if record is not None and not record.available:
+            raise _err(path, "sweep.schemes", s, f"needs the optional extra '{record.extra}' ({record.extra_module} "
+                       f"is not installed): pip install '.[{record.extra}]'")
+    if len(set(listed)) != len(listed):
+        raise _err(path, "sweep.schemes", listed, "lists a scheme twice")
 
     objectives = sw.get("objectives", ["sum"])
     if not isinstance(objectives, list) or not objectives or not all(isinstance(o, str) for o in objectives):
@@ -287,7 +295,7 @@ def load_sweep(path: str | Path) -> Sweep:
         "slot_s" not in base_raw or math.isclose(base.slot_s, base.slot_bound_s, rel_tol=1e-9))
     keys = list(grid)
     points = [dict(zip(keys, combo)) for combo in itertools.product(*(grid[k] for k in keys))]
-    n_tasks = len(points) * draws * len(schemes) * len(objectives)
+    n_tasks = len(points) * draws * len(listed) * len(objectives)
     if n_tasks > MAX_TASKS:
         raise _err(path, "grid", {k: len(v) for k, v in grid.items()},
                    f"gives {n_tasks} tasks (draws x grid points x schemes x objectives); at most {MAX_TASKS}")
@@ -308,7 +316,7 @@ def load_sweep(path: str | Path) -> Sweep:
                 where = ", ".join(f"{k}={_fmt(v)}" for k, v in point.items()) or "base"
                 raise SweepError(f"sweep file '{path}': grid point ({where}), draw {d}: {exc}") from None
             scenarios.append((d, point, sc))
-    return Sweep(path=path, name=name, base=base, schemes=tuple(schemes), draws=draws, seed=seed,
+    return Sweep(path=path, name=name, base=base, schemes=tuple(listed), draws=draws, seed=seed,
                  timeout_s=timeout_s, grid=grid, draw=draw_table, settings=settings,
                  scenarios=tuple(scenarios), objectives=tuple(objectives))
 

@@ -19,6 +19,8 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from tpc import schemes
+from tpc.baselines import tdma_power
 from tpc.errors import TPCError
 from tpc.objective import Objective
 from tpc.scenario import Scenario
@@ -28,6 +30,8 @@ from tpc.sweep.spec import DERIVED_SCHEMES, SCHEME_MODULES_ENV, SCHEMES, SweepEr
 
 #: The pipeline cache's folder inside a sweep's output folder.
 CACHE_DIR = ".pipeline-cache"
+#: The schemes :func:`execute` computes from a cached pipeline solution (the registry's others run whole).
+_FROM_CACHE = ("full-horizon", "initial", "orthogonal", "ipopt")
 
 
 def error_line(exc: BaseException) -> str:
@@ -180,37 +184,34 @@ class PipelinePrerequisiteError(TPCError):
     """The pipeline solution a derived scheme needs failed earlier (its error line is cached)."""
 
 
-def tdma_power(scenario: Scenario) -> np.ndarray:
-    """[K, N+2] round-robin TDMA power: in decision slot n (1..N) only UAV n mod K transmits, at
-    P_max; slots 0 and N+1 (not decisions) are 0."""
-    K, N = scenario.K, scenario.N
-    p = np.zeros((K, N + 2))
-    n = np.arange(1, N + 1)
-    p[n % K, n] = scenario.p_max_w
-    return p
-
-
 def execute(spec: dict[str, Any]) -> dict[str, Any]:
-    """Run one task in THIS process and return its result columns (raises on failure)."""
+    """Run one task in THIS process and return its result columns (raises on failure).
+
+    The scheme is a record of :data:`tpc.schemes.REGISTRY` (or a plug-in's, :func:`extra_schemes`).
+    A scheme that does not start from the pipeline runs through :func:`tpc.pipeline.solve` (the
+    objective stage on its sum answer, except an ablation's, valued as it is); ``full-horizon``,
+    ``initial``, ``orthogonal`` and ``ipopt`` start from the pipeline's solution in the pipeline
+    cache; any other registry scheme runs through :func:`tpc.pipeline.solve` whole."""
     scheme = spec["scheme"]
-    if scheme not in SCHEMES:
+    record = schemes.REGISTRY.get(scheme)
+    if record is None:
         extra = extra_schemes()
         if scheme not in extra:
-            raise SweepError(f"unknown scheme '{scheme}' (known: {', '.join(SCHEMES)}; more come only from "
+            raise SweepError(f"unknown scheme '{scheme}' (known: {', '.join(schemes.names())}; more come only from "
                              f"the modules named by {SCHEME_MODULES_ENV})")
         return extra[scheme](spec)
-    from tpc.checker import check  # numpy only; tpc.pipeline (CVXPY, ~1 s) only when solving
+    from tpc.checker import check  # numpy only; tpc.pipeline (~1 s) only when solving
 
     sc = Scenario(**spec["scenario"])
     settings = Settings(**spec["settings"])
     kind = spec.get("objective", "sum")
     objective = None if kind == "sum" else Objective(kind)
-    if scheme in ("pipeline", "trajectory-only", "power-only", "joint"):
+    if scheme not in _FROM_CACHE:
         from tpc.pipeline import solve
 
         key = pipeline_cache_key(spec)
         t0 = time.perf_counter()
-        if objective is not None and scheme in ("pipeline", "joint"):  # the objective stage from the sum's answer
+        if objective is not None and not record.ablation:  # the objective stage from the sum's answer
             sol = solve(sc, settings, scheme=scheme, fallback=False, objective=objective)
             return _solve_columns(sol, time.perf_counter() - t0)
         try:
@@ -226,8 +227,6 @@ def execute(spec: dict[str, Any]) -> dict[str, Any]:
         if objective is not None:  # an ablation: its trajectory and powers as they are, valued by the objective
             out.update(_check_columns(sol.check, kind))
         return out
-    if scheme not in DERIVED_SCHEMES:  # a scheme added to SCHEMES without a branch here
-        raise SweepError(f"scheme '{scheme}' has no implementation in tpc.sweep.tasks.execute")
     rec, source = _pipeline_record(sc, settings, spec)
     out: dict[str, Any] = {"pipeline_source": source, "m": rec.info.get("m"), "m_L": rec.info.get("m_L")}
     if scheme == "full-horizon":
@@ -240,7 +239,14 @@ def execute(spec: dict[str, Any]) -> dict[str, Any]:
         out.update(_solve_columns(fh, wall))
         out["m"], out["m_L"] = rec.info.get("m"), rec.info.get("m_L")
         return out
-    if scheme == "initial":
+    if scheme == "ipopt":  # its own wall time; a point that breaks a constraint is a row with check_ok false
+        from tpc.baselines import solve_ipopt
+
+        res = solve_ipopt(sc, rec.start_q, rec.start_p, objective=objective)
+        stages = {"ipopt": {"outcome": res.status, "iterations": res.iterations, "wall_time_s": res.wall_time_s,
+                            "solver_time_s": res.wall_time_s}}
+        report = check(sc, res.q, res.p, tol=settings.check_tol)
+    elif scheme == "initial":
         stages = {k: v for k, v in rec.info["stages"].items() if k in ("hover", "fewest_slots", "init")}
         report = check(sc, rec.initial_q, rec.initial_p, tol=settings.check_tol)
     elif objective is None:  # orthogonal
