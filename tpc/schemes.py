@@ -9,9 +9,9 @@ and numbers (``replication/fig_sweep.py``, ``replication/sweep_numbers.py``).
     pipeline         the seed's fly-hover-fly method as this package runs it
     seed             the same three steps exactly as the seed report describes them
     full-horizon     the seed's benchmark: SCA over all N slots from the pipeline's SCA start
+    initial          baseline: the pipeline's layered initial trajectory at P_max (no SCA)
     trajectory-only  ablation: the pipeline with every power held at P_max
     power-only       ablation: the pipeline with the flight positions held at their SCA start
-    initial          baseline: the pipeline's layered initial trajectory at P_max (no SCA)
     orthogonal       baseline: round-robin TDMA at P_max on the pipeline's trajectory
     ipopt            baseline: IPOPT (CasADi) on the whole problem from the pipeline's SCA start
 
@@ -68,6 +68,9 @@ class Scheme:
     starts_from_pipeline : bool
         It starts from the pipeline's solution of the same scenario (a sweep shares that solve
         between such tasks through its pipeline cache, :mod:`tpc.sweep.tasks`).
+    own_time : bool
+        A sweep row's wall time is its own computation (``initial`` and ``orthogonal`` report the
+        pipeline's, whose trajectory they reuse): the run-time figures show only these.
     """
 
     name: str
@@ -79,6 +82,7 @@ class Scheme:
     own_objective: bool = False
     ablation: bool = False
     starts_from_pipeline: bool = False
+    own_time: bool = True
 
     @property
     def available(self) -> bool:
@@ -111,14 +115,15 @@ REGISTRY: dict[str, Scheme] = {s.name: s for s in (
            _P + "run_seed"),
     Scheme("full-horizon", "the seed's benchmark: SCA over all N slots at once from the pipeline's SCA start",
            _P + "run_full_horizon", baseline=True, own_objective=True, starts_from_pipeline=True),
+    Scheme("initial", "baseline: the pipeline's layered initial trajectory at P_max, no SCA", _P + "run_initial",
+           baseline=True, own_objective=True, starts_from_pipeline=True, own_time=False),
     Scheme("trajectory-only", "ablation: the pipeline with every power held at P_max", _P + "run_trajectory_only",
            baseline=True, ablation=True),
     Scheme("power-only", "ablation: the pipeline with the flight positions held at their SCA start",
            _P + "run_power_only", baseline=True, ablation=True),
-    Scheme("initial", "baseline: the pipeline's layered initial trajectory at P_max, no SCA", _P + "run_initial",
-           baseline=True, own_objective=True, starts_from_pipeline=True),
     Scheme("orthogonal", "baseline: TDMA (one UAV per slot at P_max; the objective's time split) on the pipeline's "
-           "trajectory", _P + "run_orthogonal", baseline=True, own_objective=True, starts_from_pipeline=True),
+           "trajectory", _P + "run_orthogonal", baseline=True, own_objective=True, starts_from_pipeline=True,
+           own_time=False),
     Scheme("ipopt", "baseline: IPOPT (CasADi) on the whole non-convex problem from the pipeline's SCA start",
            _P + "run_ipopt", baseline=True, extra="baselines", extra_module="casadi", own_objective=True,
            starts_from_pipeline=True),
@@ -141,11 +146,21 @@ def get(name: str) -> Scheme:
                                  f"(known: {', '.join(REGISTRY)})") from None
 
 
+def baselines() -> tuple[str, ...]:
+    """The baselines (:attr:`Scheme.baseline`), in registry order: what a method is compared with."""
+    return tuple(n for n, s in REGISTRY.items() if s.baseline)
+
+
+def own_time() -> tuple[str, ...]:
+    """The schemes whose wall time is their own computation (:attr:`Scheme.own_time`)."""
+    return tuple(n for n, s in REGISTRY.items() if s.own_time)
+
+
 def help_text() -> str:
     """The schemes in one paragraph, ``name (description); ...`` (``tpc solve --help``)."""
     return "; ".join(f"{s.name} ({s.description}" + (f"; needs the extra '{s.extra}'" if s.extra else "") + ")"
                      for s in REGISTRY.values())
 
 
-__all__ = ["DEFAULT_SCHEME", "MissingExtraError", "REGISTRY", "Scheme", "UnknownSchemeError", "get", "help_text",
-           "names"]
+__all__ = ["DEFAULT_SCHEME", "MissingExtraError", "REGISTRY", "Scheme", "UnknownSchemeError", "baselines", "get",
+           "help_text", "names", "own_time"]

@@ -41,6 +41,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from tpc import schemes as registry  # noqa: E402  (report.schemes is a function here)
 from tpc.errors import InputError  # noqa: E402
 
 #: Scheme -> colour (matplotlib tab10), shared by every sweep figure.
@@ -65,8 +66,9 @@ SCHEME_LABELS = {
     "joint": "joint (default scheme)",
 }
 ORDER = tuple(SCHEME_COLOURS)
-#: Schemes whose wall time is their own computation (initial and orthogonal reuse the pipeline's).
-OWN_TIME = ("pipeline", "full-horizon", "trajectory-only", "power-only", "joint")
+#: Schemes whose wall time is their own computation (the registry's, :func:`tpc.schemes.own_time`:
+#: initial and orthogonal reuse the pipeline's).
+OWN_TIME = registry.own_time()
 #: Columns a table needs for a report.
 REQUIRED_COLUMNS = ("sweep", "scheme", "status", "check_ok", "sbar_bps_hz", "scenario_json", "K", "p_max_w")
 #: Columns of ``summary.csv`` (:func:`summary_table`).
