@@ -83,7 +83,10 @@ def test_cookbook_runs_as_written(tmp_path):
                                   text=True, timeout=600)
             assert proc.returncode == 0, (command, proc.stderr[-2000:])
             ran.append(argv[1])
-    assert sorted(set(ran)) == ["check", "export", "plot", "settings", "solve", "sweep-report"], ran
+    assert sorted(set(ran)) == ["check", "compare", "export", "plot", "settings", "solve", "sweep-report"], ran
+    for scheme in ("joint", "pipeline", "orthogonal"):  # tpc compare --out: one result folder per scheme
+        assert json.loads((tmp_path / "results" / "my-layout-compare" / scheme / "summary.json").read_text())[
+            "scheme"] == scheme
     report = (tmp_path / "results" / "sweep-report" / "summary.csv").read_text().splitlines()
     assert report[0].startswith("objective,scheme,rows,usable") and any(",joint," in row for row in report)
     summary = json.loads((tmp_path / "results" / "my-layout" / "summary.json").read_text())

@@ -756,15 +756,17 @@ from tpc.scenario import Scenario
 from tpc.settings import Settings
 fields = json.loads(sys.argv[1])
 settings = Settings(sca_max_iter=3, hover_max_iter=4, candidate_workers=1)
+from tpc import schemes
+every = [s for s in schemes.names() if schemes.REGISTRY[s].available]  # the registry's (issue 28)
 if sys.argv[2] == "solve":
     sc = Scenario(**fields)
-    for scheme in ("pipeline", "joint", "trajectory-only", "power-only"):
+    for scheme in every:
         sol = solve(sc, settings, scheme=scheme)
     solve_full_horizon(sc, sol.start_q, sol.start_p, settings)
 else:
     from tpc.sweep import execute
     spec = {"scenario": fields, "settings": settings.to_dict(), "cache_dir": None, "source_hash": "x"}
-    for scheme in ("pipeline", "joint", "trajectory-only", "power-only", "full-horizon", "initial", "orthogonal"):
+    for scheme in every:
         execute({**spec, "scheme": scheme})
 print(json.dumps(sorted(m.__file__ for n, m in list(sys.modules.items())
                         if (n == "tpc" or n.startswith("tpc.")) and getattr(m, "__file__", None))))

@@ -252,13 +252,15 @@ def run_ipopt(scenario: Scenario, settings: Settings, observer: Observer, object
     require_feasible(report, f"ipopt (IPOPT status {res.status})")
     stage = StageReport("ipopt", res.status, res.wall_time_s, [],
                         ReasonInfo(f"IPOPT {res.status} after {res.iterations} iterations"))
-    return _derived(start, "ipopt", res.q, res.p, report, {"ipopt": stage}, objective)
+    return _derived(start, "ipopt", res.q, res.p, report, {"ipopt": stage}, objective, hover=False)
 
 
 def _derived(start: Solution, scheme: str, q: np.ndarray, p: np.ndarray, report, stages: dict[str, StageReport],
-             objective: Objective | None) -> Solution:
-    """A baseline's Solution on the pipeline's ``start``: its initial and SCA start kept."""
-    return Solution(start.scenario, start.settings, scheme, q, p, report, stages, m=start.m, m_l=start.m_l,
+             objective: Objective | None, *, hover: bool = True) -> Solution:
+    """A baseline's Solution on the pipeline's ``start``: its initial and SCA start kept; its m and
+    m_L when ``hover`` (the trajectory is the pipeline's fly-hover-fly one), else None."""
+    m, m_l = (start.m, start.m_l) if hover else (None, None)
+    return Solution(start.scenario, start.settings, scheme, q, p, report, stages, m=m, m_l=m_l,
                     initial_average_sum_rate_bps_hz=start.initial_average_sum_rate_bps_hz,
                     sca_start_average_sum_rate_bps_hz=start.sca_start_average_sum_rate_bps_hz,
                     initial_q=start.initial_q, initial_p=start.initial_p, start_q=start.start_q,

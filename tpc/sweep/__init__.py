@@ -51,8 +51,13 @@ default. Tables written before that rule are migrated by ``replication/migrate_t
 
 Schemes (:data:`SCHEMES`)
 -------------------------
+Every scheme of the one registry, :data:`tpc.schemes.REGISTRY` (the same names ``tpc solve
+--scheme`` takes; a record added there is a sweep scheme too, run through :func:`tpc.pipeline.solve`).
+
 ``pipeline``
     :func:`tpc.pipeline.solve`, fly-hover-fly.
+``seed``
+    the pipeline exactly as the seed report describes it (:data:`tpc.pipeline.SEED_EXACT`).
 ``joint``
     :func:`tpc.pipeline.solve` with the default scheme (:mod:`tpc.joint`): hover candidates judged
     end to end, per-slot power, refinement. Its own solve; set ``candidate_workers = 1`` in the
@@ -76,8 +81,12 @@ Schemes (:data:`SCHEMES`)
     has no interference and the whole band. This isolates the multiple-access choice from the
     trajectory; it is not a TDMA-optimised trajectory (a TDMA-aware trajectory would fly closer to
     each BS), so it lower-bounds optimised TDMA. Times and iterations are the pipeline's.
+``ipopt``
+    :func:`tpc.baselines.solve_ipopt` (CasADi; the extra ``baselines``, a sweep file listing it
+    without the extra is refused) from the pipeline's SCA start; its own wall time; the row
+    records the checker's verdict on IPOPT's point as it is, as for ``initial``.
 
-The three pipeline-derived schemes (full-horizon, initial, orthogonal) reuse the pipeline solution
+The four pipeline-derived schemes (full-horizon, initial, orthogonal, ipopt) reuse the pipeline solution
 of the same scenario, settings and ``tpc`` source code (:func:`source_hash`) from
 ``DIR/.pipeline-cache/<key>.npz`` when a worker has
 written it (``pipeline`` tasks are submitted with a higher priority, so they usually run first);
