@@ -1,7 +1,7 @@
 """One task inside its task process: the schemes, and the pipeline cache the derived ones share.
 
 :func:`execute` runs one (scenario, scheme) spec in THIS process and returns the row's result
-columns. The schemes ``full-horizon``, ``initial`` and ``orthogonal`` need the pipeline's
+columns. The schemes ``full-horizon``, ``initial``, ``orthogonal`` and ``ipopt`` need the pipeline's
 solution of the same scenario and settings: it is read from, or written to, the cache folder
 ``DIR/.pipeline-cache/<key>.npz`` (:func:`pipeline_cache_key`, over the scenario, the settings and
 :func:`source_hash`), written with :func:`tpc.storage.write_atomic`.
