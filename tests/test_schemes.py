@@ -50,7 +50,7 @@ def test_every_scheme_solves_writes_and_passes_tpc_check(name, scenario_file, tm
     and ``tpc export`` reads; the summary names the scheme and its S-bar is the checker's."""
     if not schemes.REGISTRY[name].available:
         pytest.skip(f"the extra '{schemes.REGISTRY[name].extra}' is not installed")
-    from tpc.checker import check_file
+    from tpc.result_file import check_file
     from tpc.scenario import load_scenario
 
     out = tmp_path / name
