@@ -321,3 +321,83 @@ def test_a_logging_mistake_still_raises_at_close(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="bad blueprint"):
         rec.close()
     assert rec.error is None and (tmp_path / "r.rrd").is_file()
+
+
+# ---- batched recording, bounded flush (issue 27, item 7) -------------------------------------------
+
+
+def test_a_recorder_imports_rerun_only_when_it_writes_so_workers_still_fork():
+    """Until the recording is written, the recorder holds the iterates and Rerun is not imported,
+    so the solve's local workers fork (tpc.parallel.start_method) instead of waiting for a fork
+    server; the file written at close holds every iteration, one column per entity."""
+    code = ("import sys, numpy as np; from tests.helpers import tiny; from tpc.recording import RerunRecorder, read_rrd; "
+            "from tpc.records import IterationRecord; from tpc.parallel import start_method; "
+            "sc = tiny(K=2, N=4); path = sys.argv[1]; rec = RerunRecorder(sc, path); rec.stage_started('flight', {}); "
+            "[rec.iteration('flight', IterationRecord(i, 1.0 + i, None, None, 10.0, 'ok', True, 0.0, 0.0, 0.0, None), "
+            "np.full((3, 2, 6), float(i)), np.full((2, 6), 0.1 * i)) for i in range(5)]; "
+            "rec.stage_finished('flight', 'converged', {}); "
+            "before = ('rerun' in sys.modules, start_method(True)); rec.close(); "
+            "rows = [r for r in read_rrd(path) if r.entity == 'world/flight/uav/2/trajectory']; "
+            "print(before, 'rerun' in sys.modules, rec.writes, sorted(r.times['iter_flight'] for r in rows), "
+            "sorted(r.data['LineStrips3D:strips'][0][0][0] for r in rows))")
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = subprocess.run([sys.executable, "-c", code, f"{tmp}/r.rrd"], capture_output=True, text=True,
+                             timeout=120, cwd=Path(__file__).resolve().parents[1])
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split("\n")[0] == "(False, 'fork') True 1 [0, 1, 2, 3, 4] [0.0, 1.0, 2.0, 3.0, 4.0]"
+
+
+def test_a_small_buffer_writes_as_it_goes_and_loses_nothing(tmp_path):
+    """buffer_bytes bounds what the recorder holds: with 1 byte it writes after every iteration,
+    and the file holds the same rows as one written at close."""
+    sc = tiny(K=2, N=21)
+    settings = Settings(sca_max_iter=4, hover_max_iter=10, hover_candidates=1, candidate_workers=1)
+    rows = {}
+    for name, limit in (("held", 10**12), ("streamed", 1)):
+        with RerunRecorder(sc, tmp_path / f"{name}.rrd", recording_id="same", buffer_bytes=limit) as rec:
+            sol = solve(sc, settings, rec, scheme="pipeline")
+            rec.record_final(sol.q, sol.p, sc.slot_s)
+        calls = sum(len(lp.history) for st in sol.stages.values() for lp in st.loops)
+        assert rec.writes == (1 if name == "held" else calls + 1), (name, rec.writes, calls)
+        timed = ("/solve_time_s", "/wall_time_s")  # measured times differ between the two solves
+        rows[name] = sorted((r.entity, r.static, tuple(sorted(r.times.items())),
+                             "" if r.entity.endswith(timed) else repr(sorted(r.data.items()))
+                             if not r.entity.startswith("logs/") else repr(r.data["TextLog:level"]))
+                            for r in read_rrd(tmp_path / f"{name}.rrd") if not r.entity.startswith("__"))
+    assert rows["held"] == rows["streamed"] and len(rows["held"]) > 50
+
+
+def test_close_gives_up_on_a_file_writer_that_takes_nothing(tmp_path):
+    """A recording whose file takes no data (a FIFO that nobody reads: the writer blocks, as on
+    a stuck network file system) used to hang close() in Rerun's flush forever: the flush now has
+    a timeout and close() reports a failed write in one line."""
+    import os
+    import threading
+    import time
+
+    fifo = tmp_path / "stuck.rrd"
+    os.mkfifo(fifo)
+    opened = {}
+    threading.Thread(target=lambda: opened.setdefault("fd", os.open(fifo, os.O_RDONLY)), daemon=True).start()
+    sc = tiny(K=2, N=40)
+    rec = RerunRecorder(sc, fifo, flush_timeout_s=1.0)
+    q = np.zeros((3, sc.K, 42))
+    from tpc.records import IterationRecord
+
+    for i in range(300):  # a few MB: more than a pipe's buffer
+        rec.iteration("flight", IterationRecord(i, 1.0, None, None, 10.0, "ok", True, 0.0, 0.0, 0.0, None),
+                      q + i, np.ones((sc.K, 42)))
+    t0 = time.monotonic()
+    rec.close()
+    waited = time.monotonic() - t0
+    try:
+        assert rec.error is not None and "within 1 s" in rec.error and "removed" in rec.error, rec.error
+        assert "\n" not in rec.error
+        assert waited < 60  # bounded (the flush's 1 s and the disconnect's wait), not forever
+    finally:  # let the writer finish, so that nothing of it outlives the test
+        fd = opened.get("fd")
+        if fd is not None:
+            threading.Thread(target=lambda: [None for _ in iter(lambda: os.read(fd, 1 << 16), b"")],
+                             daemon=True).start()

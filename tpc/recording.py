@@ -39,6 +39,21 @@ Positions are stored as float32 (Rerun's ``Position3D``), scalars and powers as 
 ``iter_flight``) is sent when the recorder closes, so the viewer opens on it. Logging runs in Rerun's strict mode, scoped to the recorder's own
 calls (:func:`_strict`): a logging mistake raises instead of warning.
 
+Batched (issue 27, item 7): the recorder keeps what the observer calls bring in memory, one
+column per entity and timeline (:class:`_Series`), and hands each column to Rerun in one
+``send_columns`` call when it writes (bar charts, which Rerun cannot take as columns, one ``log``
+each then), instead of one ``log`` call per entity per iteration. It writes when it closes, or
+earlier once ``buffer_bytes`` of data wait (:data:`BUFFER_BYTES`). Until it first writes, this
+module has not even imported the Rerun SDK: a solve's local workers (:mod:`tpc.parallel`,
+``start_method``) then still start by a cheap fork instead of a fork server (forking next to
+Rerun's threads can hang), which was most of what ``--record`` cost (README, "Costs"). The shape
+of every iterate is checked when it arrives, so a logging mistake still raises at its call. A
+process killed mid-solve leaves no recording (the partial file of a stream before) unless a
+write happened; an interrupted solve's recorder is closed by ``tpc solve`` and keeps the
+iterations so far. The file is flushed with a finite timeout (:data:`FLUSH_TIMEOUT_S`): a file
+writer that stopped making progress makes :meth:`RerunRecorder.close` report a failed write
+instead of waiting forever.
+
 :func:`read_rrd` reads a recording back with ``rerun.chunk.RrdReader`` (no ``catalog`` extra
 needed), as rows per entity.
 
@@ -64,12 +79,8 @@ import numpy as np
 
 # The Rerun SDK's own log lines (Rust, on stderr) about a failed file write would repeat, in
 # several lines, what RerunRecorder.close reports in one (RerunRecorder.error); a RUST_LOG the
-# user set is kept. Read once, when the bindings are first imported.
+# user set is kept. Read once, when the bindings are first imported (:func:`_rerun`).
 os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off,re_sdk=off")
-
-import rerun as rr  # noqa: E402
-import rerun.blueprint as rrb  # noqa: E402
-from rerun.error_utils import catch_and_log_exceptions  # noqa: E402
 
 from tpc import model  # noqa: E402
 from tpc.observe import Observer  # noqa: E402
@@ -77,6 +88,8 @@ from tpc.plots import UAV_COLOURS  # noqa: E402
 from tpc.scenario import Scenario  # noqa: E402
 
 if TYPE_CHECKING:  # pragma: no cover
+    import rerun.blueprint as rrb
+
     from tpc.records import IterationRecord
 
 APPLICATION_ID = "tpc"
@@ -91,6 +104,23 @@ SCALARS = {
     "wall_time_s": "wall_time_s",
 }
 STATIC_ENTITIES = ("world", "world/bs", "world/start", "world/altitude_band")
+#: Bytes of iterate data the recorder keeps before it writes them out (the cookbook's solve holds
+#: about 2 MB; K = 16 with hundreds of slots and iterations can hold hundreds of MB).
+BUFFER_BYTES = 256 * 2**20
+#: Seconds :meth:`RerunRecorder.close` waits for the file writer to take everything; after that
+#: the write counts as failed (:attr:`RerunRecorder.error`) instead of waiting forever.
+FLUSH_TIMEOUT_S = 120.0
+#: Seconds close() then gives Rerun to close the file; a writer that is stuck is left behind.
+DISCONNECT_WAIT_S = 5.0
+#: point radii (Rerun's UI points are negative radii)
+TRAJECTORY_RADIUS, SLOT_RADIUS, ANCHOR_RADIUS, CUT_RADIUS = -1.5, -2.5, -5.0, -4.0
+
+
+def _rerun():
+    """The Rerun SDK, imported on first use (see the module docstring, "Batched")."""
+    import rerun
+
+    return rerun
 
 
 def stage_slug(stage: str) -> str:
@@ -118,8 +148,53 @@ def packed_colours(K: int) -> np.ndarray:
 def _strict() -> Iterator[None]:
     """Rerun's strict mode for this block only (thread-local): archetype construction and
     logging errors raise instead of being turned into warnings; the global mode is untouched."""
+    from rerun.error_utils import catch_and_log_exceptions
+
     with catch_and_log_exceptions(context="tpc.recording", strict=True):
         yield
+
+
+class _OpenFailed(RuntimeError):
+    """Rerun could not open the recording's file (its cause says why)."""
+
+
+@dataclasses.dataclass
+class _Series:
+    """The rows of one temporal entity on one timeline, kept until written: ``kind`` "strip" (one
+    line strip per row, [T, 3] float32), "points" ([n_i, 3] float32 and [n_i] uint32 colours per
+    row), "scalar" (float), "text" ((text, level)) or "bar" ((values float64, colour uint32))."""
+
+    kind: str
+    timeline: str
+    colour: int = 0  # uint32 0xRRGGBBAA: strips
+    radius: float = 0.0  # strips and points
+    sequence: list[int] = dataclasses.field(default_factory=list)
+    rows: list[Any] = dataclasses.field(default_factory=list)
+
+    def send(self, stream, entity: str) -> None:
+        """Hand the rows to ``stream``: one ``send_columns`` (bar charts: one ``log`` per row)."""
+        rr = _rerun()
+        n = len(self.rows)
+        index = [rr.TimeColumn(self.timeline, sequence=np.asarray(self.sequence, dtype=np.int64))]
+        if self.kind == "bar":
+            for seq, (values, colour) in zip(self.sequence, self.rows):
+                stream.reset_time()
+                stream.set_time(self.timeline, sequence=seq)
+                stream.log(entity, rr.BarChart(values, color=int(colour)), strict=True)
+            return
+        if self.kind == "strip":
+            columns = rr.LineStrips3D.columns(strips=self.rows, colors=np.full(n, self.colour, dtype=np.uint32),
+                                              radii=np.full(n, self.radius, dtype=np.float32))
+        elif self.kind == "points":
+            sizes = [len(pos) for pos, _ in self.rows]
+            columns = [*rr.Points3D.columns(positions=np.concatenate([pos for pos, _ in self.rows]).reshape(-1, 3),
+                                            colors=np.concatenate([c for _, c in self.rows])).partition(sizes),
+                       *rr.Points3D.columns(radii=np.full(n, self.radius, dtype=np.float32))]
+        elif self.kind == "scalar":
+            columns = rr.Scalars.columns(scalars=np.asarray(self.rows, dtype=np.float64))
+        else:  # text
+            columns = rr.TextLog.columns(text=[t for t, _ in self.rows], level=[lv for _, lv in self.rows])
+        stream.send_columns(entity, indexes=index, columns=columns, strict=True)
 
 
 @dataclasses.dataclass
@@ -138,16 +213,21 @@ class _Stage:
 class RerunRecorder(Observer):
     """Records every stage and iteration of a solve to ``path`` (a Rerun ``.rrd`` file).
 
-    Uses its own (non-global) ``rr.RecordingStream``; call :meth:`close` (or use it as a context
-    manager) to send the blueprint and finalise the file. ``properties`` (str -> str) are stored
-    as the recording property ``tpc`` (see :func:`read_properties`).
+    Keeps the iterates in memory and writes them in batches (module docstring, "Batched"): when
+    ``buffer_bytes`` of them wait, and when it closes. Call :meth:`close` (or use it as a
+    context manager) to write, send the blueprint and finalise the file. ``properties`` (str ->
+    str) are stored as the recording property ``tpc`` (see :func:`read_properties`).
+    ``flush_timeout_s``: how long close() waits for the file writer (:data:`FLUSH_TIMEOUT_S`).
     """
 
     def __init__(self, scenario: Scenario, path: str | Path, *, recording_id: str | None = None,
-                 properties: dict[str, Any] | None = None):
+                 properties: dict[str, Any] | None = None, buffer_bytes: int = BUFFER_BYTES,
+                 flush_timeout_s: float = FLUSH_TIMEOUT_S):
         self.scenario = scenario
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.buffer_bytes = int(buffer_bytes)
+        self.flush_timeout_s = float(flush_timeout_s)
         self._stages: dict[str, _Stage] = {}  # slug -> stage
         self._current: dict[str, str] = {}  # stage name -> slug in use
         self._final = False
@@ -155,15 +235,14 @@ class RerunRecorder(Observer):
         #: None, or one line saying why the file could not be written (set by :meth:`close`).
         self.error: str | None = None
         self._colours = packed_colours(scenario.K)
-        self.rec = rr.RecordingStream(application_id=APPLICATION_ID,
-                                      recording_id=recording_id or uuid.uuid4().hex)
-        self.rec.save(self.path)
-        self.rec.set_log_time_enabled(False)  # only the stage timelines: no wall-clock index
-        with _strict():
-            self.rec.send_recording_name(f"tpc {scenario.name}")
-            props = {"scenario": scenario.name, **{k: str(v) for k, v in (properties or {}).items()}}
-            self.rec.send_property("tpc", rr.AnyValues(**props))
-            self._log_static()
+        self._recording_id = recording_id or uuid.uuid4().hex
+        self._properties = {"scenario": scenario.name, **{k: str(v) for k, v in (properties or {}).items()}}
+        #: the Rerun stream, opened at the first write (None until then)
+        self.rec = None
+        self._series: dict[str, _Series] = {}  # entity -> its rows not yet written
+        self._final_data: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = None
+        self._held = 0  # bytes in self._series
+        self.writes = 0  # how many times the buffer was written out (close() included)
 
     # ---- context manager ----------------------------------------------------------------------
 
@@ -174,31 +253,53 @@ class RerunRecorder(Observer):
         self.close()
 
     def close(self) -> None:
-        """Send the blueprint, flush and finalise the file (idempotent).
+        """Write what is held, send the blueprint, flush and finalise the file (idempotent).
 
         A file that could not be written (a full disk, a file-size limit: Rerun's file writer
-        thread stops, and the flush reports it) does not raise: the partial file is removed and
-        :attr:`error` says what happened in one line, so that the caller keeps the solve's
-        result (``tpc solve`` writes it and exits 5). A logging mistake still raises."""
+        thread stops, and the flush reports it; a writer that has not taken everything within
+        ``flush_timeout_s``) does not raise: the partial file is removed and :attr:`error` says
+        what happened in one line, so that the caller keeps the solve's result (``tpc solve``
+        writes it and exits 5). A logging mistake still raises."""
         if self._closed:
             return
         self._closed = True
         mistake: BaseException | None = None
         try:
+            self._write()
             with _strict():
                 self.rec.send_blueprint(self.blueprint())
+        except _OpenFailed as exc:  # the file could not even be opened
+            self._failed(exc.__cause__ or exc)
+            return
         except Exception as exc:  # noqa: BLE001 - re-raised below unless the file itself failed
             mistake = exc
         failure: BaseException | None = None
-        for step in (self.rec.flush, self.rec.disconnect):  # disconnect: writes the footer, closes the file
-            try:
-                step()
-            except Exception as exc:  # noqa: BLE001 - any failure of the sink is a failed write
-                failure = failure or exc
+        try:
+            self.rec.flush(timeout_sec=self.flush_timeout_s)
+        except Exception as exc:  # noqa: BLE001 - any failure of the sink is a failed write
+            failure = exc
+            if "timed out" in str(exc):
+                failure = RuntimeError(f"its file writer took not everything within {self.flush_timeout_s:g} s")
+        try:
+            self._disconnect(wait_s=None if failure is None else DISCONNECT_WAIT_S)
+        except Exception as exc:  # noqa: BLE001
+            failure = failure or exc
         if failure is not None:
             self._failed(failure)
         elif mistake is not None:
             raise mistake
+
+    def _disconnect(self, wait_s: float | None) -> None:
+        """Write the footer and close the file; after a failed flush in a thread of its own, given
+        ``wait_s`` seconds (a file writer that is stuck would block it, and this process, forever)."""
+        if wait_s is None:
+            self.rec.disconnect()
+            return
+        import threading
+
+        threading.Thread(target=self.rec.disconnect, name="tpc-recording-disconnect", daemon=True).start()
+        _STUCK.append(self.rec)  # never collected here: its destructor would wait for the writer
+        self.rec = None
 
     def _failed(self, exc: BaseException) -> None:
         """The file could not be written: remove what was written of it and set :attr:`error`."""
@@ -216,12 +317,51 @@ class RerunRecorder(Observer):
         self.error = (f"recording '{self.path}' could not be written (Rerun: {reason}{room}; a full disk or "
                       f"a file-size limit?); {removed}")
 
-    # ---- logging helpers ----------------------------------------------------------------------
+    # ---- writing ------------------------------------------------------------------------------
+
+    def _open(self):
+        """The Rerun stream of ``path``, opened (with the scene's static entities) on first use."""
+        if self.rec is None:
+            rr = _rerun()
+            rec = rr.RecordingStream(application_id=APPLICATION_ID, recording_id=self._recording_id)
+            try:
+                rec.save(self.path)
+            except Exception as exc:  # noqa: BLE001 - any failure of the sink is a failed write
+                raise _OpenFailed(str(exc)) from exc
+            rec.set_log_time_enabled(False)  # only the stage timelines: no wall-clock index
+            self.rec = rec
+            with _strict():
+                rec.send_recording_name(f"tpc {self.scenario.name}")
+                rec.send_property("tpc", rr.AnyValues(**self._properties))
+                self._log_static()
+        return self.rec
+
+    def _write(self) -> None:
+        """Hand everything held to the stream: each entity's rows as columns, then the final
+        trajectory if it was recorded."""
+        rec = self._open()
+        series, self._series, self._held = self._series, {}, 0
+        self.writes += 1
+        with _strict():
+            for entity, s in series.items():
+                s.send(rec, entity)
+            if self._final_data is not None:
+                final, self._final_data = self._final_data, None
+                self._send_final(*final)
+
+    def _keep(self, entity: str, kind: str, timeline: str, sequence: int, row: Any, nbytes: int, **attrs) -> None:
+        s = self._series.get(entity)
+        if s is None:
+            s = self._series[entity] = _Series(kind, timeline, **attrs)
+        s.sequence.append(sequence)
+        s.rows.append(row)
+        self._held += nbytes
 
     def _log(self, path: str, *archetypes, static: bool = False) -> None:
         self.rec.log(path, *archetypes, static=static, strict=True)
 
     def _log_static(self) -> None:
+        rr = _rerun()
         sc = self.scenario
         K = sc.K
         colours = [uav_colour(k) for k in range(K)]
@@ -252,9 +392,7 @@ class RerunRecorder(Observer):
         return self._stages[slug]
 
     def _text(self, st: _Stage, sequence: int, text: str, level: str = "INFO") -> None:
-        self.rec.reset_time()
-        self.rec.set_time(timeline_of(st.slug), sequence=sequence)
-        self._log(f"logs/{st.slug}", rr.TextLog(f"[{st.name}] {text}", level=level))
+        self._keep(f"logs/{st.slug}", "text", timeline_of(st.slug), sequence, (text, level), len(text) + 16)
 
     # ---- Observer -----------------------------------------------------------------------------
 
@@ -262,100 +400,112 @@ class RerunRecorder(Observer):
         self._current.pop(stage, None)  # a stage that starts again is recorded apart
         st = self._stage(stage)
         extra = ", ".join(f"{k}={v}" for k, v in info.items())
-        with _strict():
-            self._text(st, 0, f"start {extra}".rstrip())
+        self._text(st, 0, f"[{st.name}] start {extra}".rstrip())
 
     def iteration(self, stage: str, record: "IterationRecord", q: np.ndarray, p: np.ndarray | None) -> None:
+        q = np.asarray(q)
+        if q.ndim != 3 or q.shape[0] != 3:
+            raise ValueError(f"recording stage '{stage}': q has shape {q.shape}, expected [3, K, T] (3-D points)")
+        K, T = q.shape[1], q.shape[2]
+        if p is not None:
+            p = np.asarray(p, dtype=np.float64)
+            if p.ndim != 2 or p.shape[0] != K:
+                raise ValueError(f"recording stage '{stage}': p has shape {p.shape}, expected [{K}, slots]")
         st = self._stage(stage)
         st.iterations += 1
-        st.last_iteration = int(record.iteration)
+        st.last_iteration = seq = int(record.iteration)
         slug = st.slug
-        K, T = q.shape[1], q.shape[2]
+        tl = timeline_of(slug)
         colours = self._colours if K == len(self._colours) else packed_colours(K)
-        with _strict():
-            self.rec.reset_time()
-            self.rec.set_time(timeline_of(slug), sequence=int(record.iteration))
+        pts = q.astype(np.float32)  # Rerun's Position3D
+        for k in range(K):
+            self._keep(f"world/{slug}/uav/{k + 1}/trajectory", "strip", tl, seq, np.ascontiguousarray(pts[:, k, :].T),
+                       12 * T, colour=int(colours[k]), radius=TRAJECTORY_RADIUS)
+        # every slot position of every UAV, [K*T, 3]
+        self._keep(f"world/{slug}/slots", "points", tl, seq, (pts.reshape(3, K * T).T, np.repeat(colours, T)),
+                   16 * K * T, radius=SLOT_RADIUS)
+        ends = np.concatenate([pts[:, :, 0].T, pts[:, :, -1].T], axis=0)  # [2K, 3]
+        self._keep(f"world/{slug}/anchors", "points", tl, seq, (ends, np.tile(colours, 2)), 32 * K,
+                   radius=ANCHOR_RADIUS)
+        if p is not None:
+            st.has_power = True
             for k in range(K):
-                self._log(f"world/{slug}/uav/{k + 1}/trajectory",
-                          rr.LineStrips3D([q[:, k, :].T], colors=colours[k:k + 1], radii=rr.Radius.ui_points(1.5)))
-            self._log(f"world/{slug}/slots",  # every slot position of every UAV, [K*T, 3]
-                      rr.Points3D(q.reshape(3, K * T).T, colors=np.repeat(colours, T), radii=rr.Radius.ui_points(2.5)))
-            ends = np.concatenate([q[:, :, 0].T, q[:, :, -1].T], axis=0)  # [2K, 3]
-            self._log(f"world/{slug}/anchors",
-                      rr.Points3D(ends, colors=np.tile(colours, 2), radii=rr.Radius.ui_points(5.0)))
-            if p is not None:
-                st.has_power = True
-                for k in range(K):
-                    self._log(f"plots/{slug}/power/uav{k + 1}",
-                              rr.BarChart(np.asarray(p[k], dtype=np.float64), color=int(colours[k])))
-            for field, name in SCALARS.items():
-                value = getattr(record, field)
-                if value is None or not math.isfinite(value):
-                    continue
-                if field == "slack_m2":
-                    st.has_slack = True
-                self._log(f"plots/{slug}/{name}", rr.Scalars(float(value)))
-            if record.kept_pairs is not None:  # a segment sweep (tpc.algorithms.segments)
-                st.has_segments = True
-                self._log(f"plots/{slug}/kept_pairs", rr.Scalars(float(record.kept_pairs)))
-            if record.step_size is not None:  # a parallel (Jacobi) iteration (tpc.algorithms.jacobi)
-                st.has_step_size = True
-                self._log(f"plots/{slug}/step_size", rr.Scalars(float(record.step_size)))
-            if record.segment_cuts is not None:  # the anchors between segments: q[:, :, a] precedes free slot a
-                cuts = np.asarray(record.segment_cuts, dtype=int)
-                pts = q[:, :, cuts].reshape(3, K * cuts.size).T if cuts.size else np.zeros((0, 3))
-                self._log(f"world/{slug}/segment_anchors",
-                          rr.Points3D(pts, colors=np.repeat(colours, cuts.size), radii=rr.Radius.ui_points(4.0)))
-            level = "INFO" if record.accepted else "WARN"
-            self._log(f"logs/{slug}", rr.TextLog(f"[{stage}] it {record.iteration}: {record.describe()}",
-                                                 level=level))
+                self._keep(f"plots/{slug}/power/uav{k + 1}", "bar", tl, seq, (p[k].copy(), colours[k]), 8 * p.shape[1])
+        for field, name in SCALARS.items():
+            value = getattr(record, field)
+            if value is None or not math.isfinite(value):
+                continue
+            if field == "slack_m2":
+                st.has_slack = True
+            self._keep(f"plots/{slug}/{name}", "scalar", tl, seq, float(value), 16)
+        if record.kept_pairs is not None:  # a segment sweep (tpc.algorithms.segments)
+            st.has_segments = True
+            self._keep(f"plots/{slug}/kept_pairs", "scalar", tl, seq, float(record.kept_pairs), 16)
+        if record.step_size is not None:  # a parallel (Jacobi) iteration (tpc.algorithms.jacobi)
+            st.has_step_size = True
+            self._keep(f"plots/{slug}/step_size", "scalar", tl, seq, float(record.step_size), 16)
+        if record.segment_cuts is not None:  # the anchors between segments: q[:, :, a] precedes free slot a
+            cuts = np.asarray(record.segment_cuts, dtype=int)
+            cut_pts = pts[:, :, cuts].reshape(3, K * cuts.size).T if cuts.size else np.zeros((0, 3), np.float32)
+            self._keep(f"world/{slug}/segment_anchors", "points", tl, seq, (cut_pts, np.repeat(colours, cuts.size)),
+                       16 * K * cuts.size, radius=CUT_RADIUS)
+        level = "INFO" if record.accepted else "WARN"
+        self._text(st, seq, f"[{stage}] it {record.iteration}: {record.describe()}", level)
+        if self._held >= self.buffer_bytes:
+            self._write()
 
     def stage_finished(self, stage: str, outcome: str, info: dict[str, Any]) -> None:
         st = self._stage(stage)
         st.outcome = outcome
         extra = ", ".join(f"{k}={v}" for k, v in info.items())
-        with _strict():
-            self._text(st, st.last_iteration, f"{outcome} {extra}".rstrip(),
-                       level="INFO" if outcome in ("converged", "feasible", "max_iter") else "WARN")
+        self._text(st, st.last_iteration, f"[{st.name}] {outcome} {extra}".rstrip(),
+                   level="INFO" if outcome in ("converged", "feasible", "max_iter") else "WARN")
 
     # ---- the final trajectory -----------------------------------------------------------------
 
     def record_final(self, q: np.ndarray, p: np.ndarray, slot_s: float) -> None:
         """The assembled full-horizon solution, q [3, K, T] m and p [K, T] W (T = N+2 slots), on
-        the ``time_s`` timeline (slot n at n * slot_s seconds) for playback."""
-        q = np.asarray(q, dtype=np.float64)
-        p = np.asarray(p, dtype=np.float64)
+        the ``time_s`` timeline (slot n at n * slot_s seconds) for playback (written with the
+        rest, when the recorder closes)."""
+        q = np.array(q, dtype=np.float64)
+        p = np.array(p, dtype=np.float64)
+        if q.ndim != 3 or q.shape[0] != 3:
+            raise ValueError(f"record_final: q has shape {q.shape}, expected [3, K, T]")
         K, T = q.shape[1], q.shape[2]
         if p.shape != (K, T):
             raise ValueError(f"record_final: p has shape {p.shape}, expected {(K, T)} to match q {q.shape}")
         rates = model.rates_bps_hz(self.scenario, q, p)  # [K, T]
-        times = np.arange(T) * float(slot_s)
-        index = [rr.TimeColumn(FINAL_TIMELINE, duration=times)]
         self._final = True
-        with _strict():
-            self.rec.reset_time()
-            for k in range(K):
-                colour, label = uav_colour(k), f"UAV {k + 1}"
-                base = f"world/final/uav/{k + 1}"
-                self._log(f"{base}/path", rr.LineStrips3D([q[:, k, :].T], colors=[colour],
-                                                           radii=rr.Radius.ui_points(1.0)), static=True)
-                self._log(f"{base}/position", rr.Points3D.from_fields(colors=[colour], labels=[label],
-                                                                      radii=rr.Radius.ui_points(8.0)),
-                          static=True)
-                self.rec.send_columns(f"{base}/position", indexes=index,
-                                      columns=rr.Points3D.columns(positions=q[:, k, :].T), strict=True)
-                for kind, values in (("power", p[k]), ("rate", rates[k])):
-                    self._log(f"plots/final/{kind}/uav{k + 1}", rr.SeriesLines(colors=[colour], names=[label]),
-                              static=True)
-                    self.rec.send_columns(f"plots/final/{kind}/uav{k + 1}", indexes=index,
-                                          columns=rr.Scalars.columns(scalars=values), strict=True)
-            # who is served (model §10): each UAV's average rate over the decision slots 1..N
-            self._log("plots/final/average_rate_bps_hz",
-                      rr.BarChart(rates[:, 1:T - 1].mean(axis=1).astype(np.float64)), static=True)
-            self._log("plots/final/sum_rate_bps_hz", rr.SeriesLines(colors=[(0, 0, 0)], names=["sum rate"]),
+        self._final_data = (q, p, rates, float(slot_s))
+
+    def _send_final(self, q: np.ndarray, p: np.ndarray, rates: np.ndarray, slot_s: float) -> None:
+        rr = _rerun()
+        K, T = q.shape[1], q.shape[2]
+        times = np.arange(T) * slot_s
+        index = [rr.TimeColumn(FINAL_TIMELINE, duration=times)]
+        self.rec.reset_time()
+        for k in range(K):
+            colour, label = uav_colour(k), f"UAV {k + 1}"
+            base = f"world/final/uav/{k + 1}"
+            self._log(f"{base}/path", rr.LineStrips3D([q[:, k, :].T], colors=[colour],
+                                                       radii=rr.Radius.ui_points(1.0)), static=True)
+            self._log(f"{base}/position", rr.Points3D.from_fields(colors=[colour], labels=[label],
+                                                                  radii=rr.Radius.ui_points(8.0)),
                       static=True)
-            self.rec.send_columns("plots/final/sum_rate_bps_hz", indexes=index,
-                                  columns=rr.Scalars.columns(scalars=rates.sum(axis=0)), strict=True)
+            self.rec.send_columns(f"{base}/position", indexes=index,
+                                  columns=rr.Points3D.columns(positions=q[:, k, :].T), strict=True)
+            for kind, values in (("power", p[k]), ("rate", rates[k])):
+                self._log(f"plots/final/{kind}/uav{k + 1}", rr.SeriesLines(colors=[colour], names=[label]),
+                          static=True)
+                self.rec.send_columns(f"plots/final/{kind}/uav{k + 1}", indexes=index,
+                                      columns=rr.Scalars.columns(scalars=values), strict=True)
+        # who is served (model §10): each UAV's average rate over the decision slots 1..N
+        self._log("plots/final/average_rate_bps_hz",
+                  rr.BarChart(rates[:, 1:T - 1].mean(axis=1).astype(np.float64)), static=True)
+        self._log("plots/final/sum_rate_bps_hz", rr.SeriesLines(colors=[(0, 0, 0)], names=["sum rate"]),
+                  static=True)
+        self.rec.send_columns("plots/final/sum_rate_bps_hz", indexes=index,
+                              columns=rr.Scalars.columns(scalars=rates.sum(axis=0)), strict=True)
 
     # ---- blueprint ----------------------------------------------------------------------------
 
@@ -364,9 +514,11 @@ class RerunRecorder(Observer):
         """Stage names in the order they were recorded (a repeated name appears again)."""
         return [st.name for st in self._stages.values()]
 
-    def blueprint(self) -> rrb.Blueprint:
+    def blueprint(self) -> "rrb.Blueprint":
         """One tab per stage (3-D view | objective, slack, separation, timing, power, log) and a
         playback tab for the final trajectory; opens on the flight SCA (else the last stage)."""
+        import rerun.blueprint as rrb
+
         statics = ["+ $origin", "+ $origin/bs", "+ $origin/start", "+ $origin/altitude_band"]
         tabs = []
         for st in self._stages.values():
@@ -411,6 +563,11 @@ class RerunRecorder(Observer):
         timeline = timeline_of(slugs[active]) if slugs else FINAL_TIMELINE
         return rrb.Blueprint(rrb.Tabs(*tabs, active_tab=active), rrb.TimePanel(timeline=timeline),
                              rrb.SelectionPanel(state="collapsed"))
+
+
+#: Streams whose file writer did not finish (:meth:`RerunRecorder._disconnect`): kept, so that
+#: their destructor, which would wait for that writer, does not run while this process works on.
+_STUCK: list = []
 
 
 # ---- reading back -----------------------------------------------------------------------------------
