@@ -37,9 +37,10 @@ FAR = dict(slots=401, uav_start_m=K3["uav_start_m"], bs_m="[[600, 0, 0], [-400, 
 
 #: runs that start local workers: the joint scheme's hover candidates (fork), the README's
 #: large-swarm settings (one candidate, the parallel flight mode's TaskRunner, fork), and the
-#: candidates while a recording is open (fork server, resource tracker, named semaphores in
-#: /dev/shm). WORKERS: how many processes besides the solve itself its session has once the
-#: workers run.
+#: candidates while a recording is open in a process that has Rerun loaded (fork server, resource
+#: tracker, named semaphores in /dev/shm; `tpc solve --record` alone imports Rerun only when the
+#: recording is written, so its workers fork: PRELOAD). WORKERS: how many processes besides the
+#: solve itself its session has once the workers run.
 VARIANTS = {
     "candidates": ("k3", ["--quiet", "--set", "candidate_workers=4"]),
     "large-swarm": ("k3", ["--quiet", "--set", "flight_mode=parallel", "--set", "hover_candidates=1",
@@ -47,6 +48,9 @@ VARIANTS = {
     "recording": ("k3", ["--set", "candidate_workers=4", "--record", "{tmp}/run.rrd"]),
 }
 WORKERS = {"candidates": 3, "large-swarm": 2, "recording": 4}
+#: variants whose command line runs in a process that imported these modules first (as a script
+#: that imported Rerun and then calls tpc would)
+PRELOAD = {"recording": "rerun"}
 #: settings that keep the candidates' flight SCA going longer (with FAR, seconds of CPU each)
 LONG = ["--set", "sca_tol=1e-15", "--set", "sca_max_iter=10000", "--set", "detour_rounds=64"]
 
@@ -62,7 +66,9 @@ def scenarios(tmp_path_factory) -> dict[str, Path]:
 
 def _command(scenarios, variant: str, tmp: Path, *more: str, scenario: str | None = None) -> list[str]:
     name, extra = VARIANTS[variant]
-    return [sys.executable, "-m", "tpc.cli", "solve", str(scenarios[scenario or name]), "--out", str(tmp / "out"),
+    entry = (["-c", f"import {PRELOAD[variant]}, runpy; runpy.run_module('tpc.cli', run_name='__main__', alter_sys=True)"]
+             if variant in PRELOAD else ["-m", "tpc.cli"])
+    return [sys.executable, *entry, "solve", str(scenarios[scenario or name]), "--out", str(tmp / "out"),
             *[a.format(tmp=tmp) for a in extra], *more]
 
 
