@@ -5,7 +5,9 @@ task processes import this module by name, from the repository root on their PYT
 ``_test-raise`` raises an unexpected RuntimeError inside the task, ``_test-tpcerror`` a deliberate
 SolverError, ``_test-hang`` sleeps forever (times out), ``_test-exit`` ends its process with
 ``os._exit(3)`` (a dead task process), ``_test-wait`` waits until the file named by
-``TPC_SWEEP_TEST_GATE`` exists and then succeeds with no numbers.
+``TPC_SWEEP_TEST_GATE`` exists and then succeeds with no numbers, ``_test-whoami`` reports its
+process (pid, parent, whether the solver was imported before it ran, whether an earlier task's
+variable ``TPC_SWEEP_TEST_LEAK`` is set; then it sets it).
 """
 
 from __future__ import annotations
@@ -46,5 +48,13 @@ def _wait(spec: dict[str, Any]) -> dict[str, Any]:
     return {}
 
 
+def _whoami(spec: dict[str, Any]) -> dict[str, Any]:
+    import sys
+
+    leak = os.environ.get("TPC_SWEEP_TEST_LEAK")
+    os.environ["TPC_SWEEP_TEST_LEAK"] = "set by an earlier task"
+    return {"pid": os.getpid(), "ppid": os.getppid(), "preloaded": "tpc.pipeline" in sys.modules, "leak": leak}
+
+
 SCHEMES = {"_test-raise": _raise, "_test-tpcerror": _tpcerror, "_test-hang": _hang, "_test-exit": _exit,
-           "_test-wait": _wait}
+           "_test-wait": _wait, "_test-whoami": _whoami}

@@ -973,3 +973,75 @@ def test_the_documented_custom_scheme_runs_in_a_sweep(tmp_path, monkeypatch):
                                                                    os.environ.get("PYTHONPATH")])))
     row = sw.run_isolated({**_spec("stay-at-p-max"), "scenario": task.scenario}, 60)  # in its own process
     assert row["status"] == "ok" and row["check_ok"] is True and row["sbar_bps_hz"] > 0, row
+
+
+# ---- warm task processes (issue 27, item 7) ---------------------------------------------------------------
+
+
+def test_tasks_fork_from_one_warm_process_each_in_a_process_of_its_own(test_schemes):
+    """Each task runs in a new child of the worker's warm process, which imported the solver once;
+    a task's crash, its hang (killed at its timeout) or its state do not reach the next task;
+    another environment gets another warm process; warm=False is a fresh interpreter."""
+    first = sw.run_isolated(_spec("_test-whoami"), 60)
+    second = sw.run_isolated(_spec("_test-whoami"), 60)
+    assert first["status"] == second["status"] == "ok", (first, second)
+    warm = first["ppid"]
+    assert second["ppid"] == warm != os.getpid() and first["pid"] != second["pid"]
+    assert first["preloaded"] and second["leak"] is None  # the solver was imported; nothing leaked
+    assert sw.run_isolated(_spec("_test-exit"), 60)["error"].startswith("task process exited with code 3")
+    assert sw.run_isolated(_spec("_test-hang"), 1.5)["status"] == "timeout"
+    after = sw.run_isolated(_spec("_test-whoami"), 60)
+    assert after["status"] == "ok" and after["ppid"] == warm and after["leak"] is None
+    os.environ["TPC_SWEEP_TEST_OTHER"] = "1"
+    try:
+        other = sw.run_isolated(_spec("_test-whoami"), 60)
+    finally:
+        del os.environ["TPC_SWEEP_TEST_OTHER"]
+    assert other["status"] == "ok" and other["ppid"] != warm  # a warm process of the new environment
+    fresh = sw.run_isolated(_spec("_test-whoami"), 60, warm=False)
+    assert fresh["status"] == "ok" and fresh["ppid"] == os.getpid() and not fresh["preloaded"]
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            out += [int(c) for c in (task / "children").read_text().split()]
+        except OSError:
+            pass
+    return out
+
+
+def test_a_killed_worker_takes_its_warm_process_and_task_along(tmp_path):
+    """SIGKILL of the process that runs tasks (a dask worker) while a task hangs: its warm
+    process and that task's process are gone soon after (each has the parent-death signal)."""
+    code = ("from tests.test_sweep import _spec; from tpc import sweep as sw; "
+            "print(sw.run_isolated(_spec('_test-hang'), 600))")
+    env = {**os.environ, sw.SCHEME_MODULES_ENV: sweep_faults.MODULE}
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120  # a safety net, not a timing assertion
+        tree: list[int] = []
+        while time.monotonic() < deadline and len(tree) < 2:
+            warm = _children(proc.pid)
+            tree = warm + [c for w in warm for c in _children(w)]
+            time.sleep(0.1)
+        assert len(tree) == 2, tree  # the warm process and the hanging task
+    finally:
+        proc.kill()
+        proc.wait()
+
+    def alive(pid: int) -> bool:
+        try:
+            return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+        except (OSError, IndexError):
+            return False
+
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and any(alive(p) for p in tree):
+        time.sleep(0.1)
+    left = [p for p in tree if alive(p)]
+    for p in left:
+        os.kill(p, signal.SIGKILL)
+    assert not left

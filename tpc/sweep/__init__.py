@@ -91,11 +91,14 @@ Execution
 By default an embedded ``LocalCluster(n_workers=N (2), threads_per_worker=1, processes=True)``;
 ``--scheduler ADDRESS`` connects a ``Client(ADDRESS)`` to an existing cluster and leaves it as it
 was (only the client is closed). The workers must import this same ``tpc``. Inside the worker,
-each task runs in its own fresh Python process (``subprocess``, spec in on stdin, result out as
-JSON; about 1.5 s of interpreter start and imports per task) and is killed when it exceeds
-``timeout_s`` (counted from that process's start), so a hung solver cannot block a worker; the
-row is then ``status = "timeout"``, ``error = "timeout after X s"``. On Linux the task process
-also dies with its worker (``PR_SET_PDEATHSIG``). Any ``TPCError`` or unexpected
+each task runs in a process of its own, forked from the worker's warm process (one per worker
+thread, started once with the task processes' environment; it has imported the solver, so a
+task starts in milliseconds instead of the 0.2-0.4 s of a fresh interpreter; README, "Costs"),
+and is killed when it exceeds ``timeout_s`` (counted from that process's start), so a hung
+solver cannot block a worker; the row is then ``status = "timeout"``, ``error = "timeout after
+X s"``. A crash or a hang ends that task's process only; the next task gets a new one. On Linux
+the warm process dies with its worker and each task process with the warm process
+(``PR_SET_PDEATHSIG``); elsewhere each task gets a fresh interpreter (``subprocess``). Any ``TPCError`` or unexpected
 exception inside a task, a child that dies (signal, ``os._exit``) and a dask-level failure
 (e.g. a killed worker) become ``status = "failed"`` rows with a one-line error; the sweep goes on.
 Progress (done/total, failures, timeouts, ETA) is printed as tasks finish
@@ -136,7 +139,7 @@ Modules
 :mod:`tpc.sweep.tasks`
     one task in its process: the schemes (:func:`execute`) and the pipeline cache.
 :mod:`tpc.sweep.isolation`
-    the dask task :func:`run_task`: each task in a fresh process, killed at its timeout.
+    the dask task :func:`run_task`: each task in a process of its own (forked from a warm process), killed at its timeout.
 :mod:`tpc.sweep.table`
     the Parquet table (:class:`ResultTable`, :func:`read_table`, :data:`COLUMNS`).
 :mod:`tpc.sweep.driver`
