@@ -1045,3 +1045,47 @@ def test_a_killed_worker_takes_its_warm_process_and_task_along(tmp_path):
     for p in left:
         os.kill(p, signal.SIGKILL)
     assert not left
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")
+    except OSError:
+        return ""
+
+
+def test_sigterm_of_a_sweep_ends_its_workers_warm_processes_and_tasks(tmp_path):
+    """SIGTERM of `tpc sweep` while its tasks hang: it exits 130, and every process it started
+    (dask workers, their warm processes, the tasks forked from them) is gone soon after."""
+    from tests.test_faults import _alive, _descendants
+
+    path = write_sweep(tmp_path, schemes=("_test-hang",), grid="p_max_w = [1.0, 2.0]", draws=1)
+    env = {**os.environ, sw.SCHEME_MODULES_ENV: sweep_faults.MODULE}
+    proc = subprocess.Popen([sys.executable, "-m", "tpc.sweep", str(path), "--out", str(tmp_path / "o"),
+                             "--workers", "2"], cwd=REPO, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 180  # a safety net, not a timing assertion
+        seen: list[int] = []
+        while time.monotonic() < deadline and proc.poll() is None:
+            seen = _descendants(proc.pid)
+            hanging = [p for p in seen if "s.server_main()" in _cmdline(p) and _descendants(p)]
+            if len(hanging) == 2:  # both warm processes have a task (their child) running
+                break
+            time.sleep(0.2)
+        assert proc.poll() is None and len(hanging) == 2, (seen, hanging)
+        seen = _descendants(proc.pid)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=120) == 130
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stdout.close()
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and any(_alive(p) for p in seen):
+        time.sleep(0.2)
+    left = [p for p in seen if _alive(p)]
+    for p in left:
+        os.kill(p, signal.SIGKILL)
+    assert not left, left
