@@ -1,5 +1,5 @@
 """Figures (Agg backend): trajectories, rates and SCA convergence. One colour per UAV, the same in
-every figure and recording (:data:`UAV_COLOURS`, distinct to K = 16); UAVs and BSs are labelled 1..K.
+every figure and recording (:data:`tpc.palette.UAV_COLOURS`, distinct to K = 16); UAVs and BSs are labelled 1..K.
 
 :func:`trajectory_figure` (the seed's Fig. 1/2), :func:`rate_figure` (Fig. 3) and
 :func:`convergence_figure` (Fig. 4) are what ``make replicate`` draws; :func:`result_figure` puts a
@@ -29,18 +29,8 @@ import numpy as np  # noqa: E402
 from tpc.checker import SILENT_RATE_BPS_HZ  # noqa: E402
 from tpc.errors import InputError  # noqa: E402
 from tpc.model import rates_bps_hz  # noqa: E402
+from tpc.palette import UAV_COLOURS  # noqa: E402 (the palette, tpc.plots.UAV_COLOURS as before)
 from tpc.scenario import Scenario  # noqa: E402
-
-#: RGB colours per UAV index, shared with the Rerun recordings: matplotlib's tab10 without its grey
-#: (the grey of the grid and the legend frames), then seven more, each chosen to be as far as
-#: possible (CIE L*a*b*) from the ones before it, of medium lightness and clearly coloured: the
-#: first 16 stay distinct (tests/test_plots.py measures it); UAV 17 on repeats UAV 1.
-UAV_COLOURS: tuple[tuple[int, int, int], ...] = (
-    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
-    (140, 86, 75), (227, 119, 194), (188, 189, 34), (23, 190, 207),
-    (8, 4, 249), (255, 8, 232), (60, 77, 3), (1, 101, 252), (255, 7, 137), (143, 182, 123), (154, 98, 0),
-)
-
 
 def uav_colour(k: int) -> tuple[float, float, float]:
     """Matplotlib colour (0-1 floats) of UAV k."""
@@ -178,7 +168,7 @@ def result_figure(scenario: Scenario, q: np.ndarray, p: np.ndarray, title: str, 
     to its BS. Right, on one time axis (seconds): altitude (with the altitude band and, given
     ``m``, the hover slots), the power of every UAV as a heat map (p / P_max, one row per UAV),
     every UAV's own rate (so a UAV transmitting alone is not hidden under the sum) and the sum
-    rate. One colour per UAV (:data:`UAV_COLOURS`), one legend with every UAV's mean rate.
+    rate. One colour per UAV (:data:`tpc.palette.UAV_COLOURS`), one legend with every UAV's mean rate.
 
     Parameters
     ----------

@@ -13,7 +13,7 @@ no-op :class:`~tpc.observe.Observer`, so recording off costs nothing.
 
 Layout (``<stage>`` is the stage name made entity- and timeline-safe by :func:`stage_slug`, e.g.
 ``fpp/m=101`` -> ``fpp_m101``; UAVs are numbered 1..K as in the figures, so ``uav/1`` is
-``q[:, 0]``; colours are :data:`tpc.plots.UAV_COLOURS`):
+``q[:, 0]``; colours are :data:`tpc.palette.UAV_COLOURS`, those of the figures):
 
 static (logged once)
     ``world`` (view coordinates, z up), ``world/bs`` (labelled BSs), ``world/start`` (labelled
@@ -84,7 +84,7 @@ os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off,re_sdk=off")
 
 from tpc import model  # noqa: E402
 from tpc.observe import Observer  # noqa: E402
-from tpc.plots import UAV_COLOURS  # noqa: E402
+from tpc.palette import UAV_COLOURS  # noqa: E402 (not tpc.plots: no matplotlib)
 from tpc.scenario import Scenario  # noqa: E402
 
 if TYPE_CHECKING:  # pragma: no cover

@@ -67,7 +67,7 @@ def git_commit(path: Path | None = None) -> str | None:
 #: other file under tpc/ is hashed, so a new module counts as solver code until it is listed here
 #: (tests/test_sweep.py checks that a solve imports no module left out).
 NON_SOLVER_MODULES = ("__main__.py", "baselines.py", "certify.py", "cli.py", "exits.py", "export.py", "outputs.py",
-                      "plots.py", "recording.py", "storage.py", "sweep", "sweep_preload.py")
+                      "palette.py", "plots.py", "recording.py", "storage.py", "sweep", "sweep_preload.py")
 
 
 def solver_source_files(extra_modules: tuple[str, ...] = ()) -> list[Path]:
