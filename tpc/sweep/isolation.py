@@ -27,6 +27,7 @@ timeout. Without ``fork`` (not Linux) or with ``warm=False`` a task gets a fresh
 
 from __future__ import annotations
 
+import atexit
 import concurrent.futures
 import json
 import os
@@ -290,7 +291,7 @@ class WarmServer:
         reply = self._reply(START_TIMEOUT_S)
         if reply is None or not reply.get("ready"):
             self.error = (reply or {}).get("why") or "it did not start"
-            self.close()
+            self.close(kill=True)
 
     @property
     def alive(self) -> bool:
@@ -309,7 +310,11 @@ class WarmServer:
             if not chunk:
                 return None
             line += chunk
-        return json.loads(line)
+        try:
+            reply = json.loads(line)
+        except ValueError:
+            return None
+        return reply if isinstance(reply, dict) else None
 
     def run(self, spec: dict[str, Any], timeout_s: float) -> dict[str, Any]:
         t0 = time.perf_counter()
@@ -323,7 +328,7 @@ class WarmServer:
                 reply = self._reply(timeout_s + GRACE_S)
             if reply is None:  # the warm process died or hangs: it goes, and its child with it
                 self.error = "it stopped answering"
-                self.close()
+                self.close(kill=True)
                 return (_timeout(timeout_s, t0) if time.perf_counter() - t0 >= timeout_s else
                         {"status": "failed", "error": "the task's warm process died before reporting a result",
                          "task_wall_time_s": time.perf_counter() - t0})
@@ -332,8 +337,11 @@ class WarmServer:
             stderr = log.read_bytes()[-4096:] if log.is_file() else b""
             return _result((reply["result"] or "").encode("utf-8"), reply["code"], stderr, t0)
 
-    def close(self) -> None:
-        """End the warm process (closing its pipe ends it; killed if it does not)."""
+    def close(self, kill: bool = False) -> None:
+        """End the warm process: closing its pipe ends it (killed if it does not within 5 s), or
+        ``kill`` it at once (its task process, if any, dies with it)."""
+        if kill and self.proc.poll() is None:
+            self.proc.kill()
         try:
             self.proc.stdin.close()
         except OSError:
@@ -363,7 +371,7 @@ def _checkout() -> WarmServer | None:
             server.close()  # another environment, or gone
     try:
         server = WarmServer()
-    except OSError:
+    except (OSError, ValueError):  # it could not be started: a fresh interpreter instead
         return None
     return server if server.alive else None
 
@@ -372,6 +380,16 @@ def _checkin(server: WarmServer) -> None:
     if server.alive:
         with _idle_lock:
             _idle.append(server)
+
+
+@atexit.register
+def _close_idle() -> None:
+    """At exit, the idle warm processes are ended (they would end anyway: their pipe closes)."""
+    with _idle_lock:
+        servers = list(_idle)
+        _idle.clear()
+    for server in servers:
+        server.close()
 
 
 def prestart() -> None:
@@ -409,4 +427,5 @@ def worker_probe() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-__all__ = ["child_main", "run_isolated", "run_task", "set_pdeathsig", "worker_probe"]
+__all__ = ["GRACE_S", "PRELOAD", "START_TIMEOUT_S", "WarmServer", "child_main", "prestart", "run_isolated", "run_task",
+           "server_main", "set_pdeathsig", "worker_probe"]
