@@ -6,11 +6,13 @@
    least 3, default 3), interleaved so that a change of machine load touches all alike; wall time
    of the whole command, and its CPU time (user + system, children's rusage). The Rerun SDK's
    import time is measured alone in a fresh interpreter.
-2. A sweep task's own process (:func:`tpc.sweep.run_isolated`: a fresh interpreter per task, for
-   its timeout and isolation): a task that does nothing (scheme ``_cost-noop`` of this module,
-   loaded as a sweep plug-in) measures the start-up alone; ``_cost-imports`` also imports what a
-   solving task imports (:mod:`tpc.pipeline`: CVXPY, Clarabel) before it solves anything. dask's
-   own scheduling is not included.
+2. A sweep task's own process (:func:`tpc.sweep.run_isolated`): a task that does nothing (scheme
+   ``_cost-noop`` of this module, loaded as a sweep plug-in) measures the start-up alone;
+   ``_cost-imports`` also imports what a solving task imports (:mod:`tpc.pipeline`: CVXPY,
+   Clarabel) before it solves anything. Both ways: forked from the worker's warm process (the
+   default since issue 27, item 7: ``warm_noop_s``, ``warm_imports_s``; the warm process's own
+   start, paid once per worker, ``warm_start_s``) and in a fresh interpreter per task
+   (``warm=False``, as before: ``noop_s``, ``imports_s``). dask's own scheduling is not included.
 
 Writes ``replication/costs.json`` and the block between the ``costs`` markers of README.md
 (:func:`render`; ``--render`` renders the block again from the costs.json there is); ``tests/test_docs.py`` checks that the block is the rendering of that file, so
@@ -105,21 +107,32 @@ def measure_task_start(runs: int) -> dict[str, Any]:
     from tpc.scenario import load_scenario
     from tpc.settings import Settings
     from tpc.sweep import SCHEME_MODULES_ENV, run_isolated
+    from tpc.sweep.isolation import WarmServer
 
     os.environ[SCHEME_MODULES_ENV] = MODULE
     os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))
     spec = {"task_id": "cost", "scenario": load_scenario(REPO / "replication" / "scenarios" / "seed-k4.toml").to_dict(),
             "settings": Settings().to_dict(), "timeout_s": 300.0, "cache_dir": None, "objective": "sum"}
-    out: dict[str, list[float]] = {"noop_s": [], "imports_s": []}
-    run_isolated({**spec, "scheme": "_cost-noop"}, 300.0)  # warm-up
+    out: dict[str, list[float]] = {"noop_s": [], "imports_s": [], "warm_noop_s": [], "warm_imports_s": [],
+                                    "warm_start_s": []}
+    for warm in (False, True):
+        run_isolated({**spec, "scheme": "_cost-noop"}, 300.0, warm=warm)  # warm-up (and the warm process)
     for _ in range(runs):
-        for key, scheme in (("noop_s", "_cost-noop"), ("imports_s", "_cost-imports")):
+        for key, scheme, warm in (("noop_s", "_cost-noop", False), ("imports_s", "_cost-imports", False),
+                                  ("warm_noop_s", "_cost-noop", True), ("warm_imports_s", "_cost-imports", True)):
             t0 = time.perf_counter()  # the task's process from its start: interpreter and imports included
-            row = run_isolated({**spec, "scheme": scheme}, 300.0)
+            row = run_isolated({**spec, "scheme": scheme}, 300.0, warm=warm)
             wall = time.perf_counter() - t0
             if row.get("status") != "ok":
                 raise RuntimeError(f"task {scheme}: {row.get('error')}")
             out[key].append(wall)
+    for _ in range(min(runs, 3)):
+        t0 = time.perf_counter()  # a worker's warm process, from its start to ready (its imports)
+        server = WarmServer()
+        out["warm_start_s"].append(time.perf_counter() - t0)
+        server.close()
+        if server.error is not None:
+            raise RuntimeError(f"the warm process could not be used: {server.error}")
     return out
 
 
@@ -162,6 +175,7 @@ def render(data: dict[str, Any]) -> list[str]:
     plain_w, rec_w = _med(rec["plain"]["wall_s"]), _med(rec["record"]["wall_s"])
     plain_c, rec_c = _med(rec["plain"]["cpu_s"]), _med(rec["record"]["cpu_s"])
     noop, imports = _med(task["noop_s"]), _med(task["imports_s"])
+    warm_noop, warm_imports = _med(task["warm_noop_s"]), _med(task["warm_imports_s"])
     commit = (data.get("commit") or "unknown")[:12]
     return [
         BEGIN,
@@ -173,18 +187,22 @@ def render(data: dict[str, Any]) -> list[str]:
         f"{plain_c:.1f} s of CPU; with `--record` {rec_w:.1f} s ({_span(rec['record']['wall_s'])}), "
         f"{rec_w / plain_w:.2f} times as long, and {rec_c:.1f} s of CPU; the recording is "
         f"{rec['rrd_bytes'] / 2**20:.1f} MiB. Importing the Rerun SDK takes {_med(rec['rerun_import_s']):.1f} s "
-        f"of that. Most of the rest is waiting, not computing (the CPU times differ little): with Rerun "
-        f"loaded the joint scheme's candidate workers start from a fork server (a fresh interpreter that "
-        f"imports the solver) instead of a fork, because forking next to Rerun's threads can hang "
-        f"(`tpc/parallel.py`, `start_method`). Progress printing alone keeps the fork: without "
-        f"`--quiet` the same solve takes {_med(rec['progress']['wall_s']):.1f} s "
+        f"of that. The recorder holds the iterates in memory and writes them when the solve ends, one "
+        f"`send_columns` batch per entity (up to 256 MiB held; more is written as it comes), and imports "
+        f"Rerun only then, so the joint scheme's candidate workers still start by a fork. (With Rerun "
+        f"already loaded, e.g. by your own script, they start from a fork server instead, because forking "
+        f"next to Rerun's threads can hang: `tpc/parallel.py`, `start_method`.) Without `--quiet` "
+        f"(progress printed) the same solve takes {_med(rec['progress']['wall_s']):.1f} s "
         f"({_span(rec['progress']['wall_s'])}).",
-        f"- a sweep task's own process (a fresh interpreter, for its timeout and isolation) takes "
-        f"{noop:.2f} s from its start to a task that does nothing ({_span(task['noop_s'])} s over "
-        f"{len(task['noop_s'])} tasks), and {imports:.2f} s ({_span(task['imports_s'])} s) to one that has "
-        f"imported the solver, as every solving task does first (the table's `task_wall_time_s` starts "
-        f"after the interpreter); dask's scheduling comes on top. A task that solves in well under that "
-        f"time spends most of its wall time starting.",
+        f"- a sweep task runs in a process of its own (for its timeout and isolation), forked from its "
+        f"worker's warm process, which imported the solver once ({_med(task['warm_start_s']):.1f} s, "
+        f"while the cluster starts): {warm_noop:.3f} s from its start to a task that does nothing "
+        f"({min(task['warm_noop_s']):.3f}-{max(task['warm_noop_s']):.3f} s over {len(task['warm_noop_s'])} "
+        f"tasks), {warm_imports:.3f} s to one that imports the solver, as every solving task does first. "
+        f"A fresh interpreter per task (`run_isolated(..., warm=False)`, how every task started before) takes "
+        f"{noop:.2f} s ({_span(task['noop_s'])} s) and {imports:.2f} s ({_span(task['imports_s'])} s), "
+        f"{imports / warm_imports:.0f} times as long. dask's scheduling comes on top (the table's "
+        f"`task_wall_time_s` starts in the task's process).",
         END,
     ]
 
