@@ -171,6 +171,8 @@ def _span(values: list[float]) -> str:
 
 def render(data: dict[str, Any]) -> list[str]:
     """The README block (markers included) for the measurements ``data`` (costs.json)."""
+    from tpc.recording import BUFFER_BYTES
+
     rec, task = data["record"], data["task_start"]
     plain_w, rec_w = _med(rec["plain"]["wall_s"]), _med(rec["record"]["wall_s"])
     plain_c, rec_c = _med(rec["plain"]["cpu_s"]), _med(rec["record"]["cpu_s"])
@@ -188,15 +190,16 @@ def render(data: dict[str, Any]) -> list[str]:
         f"{rec_w / plain_w:.2f} times as long, and {rec_c:.1f} s of CPU; the recording is "
         f"{rec['rrd_bytes'] / 2**20:.1f} MiB. Importing the Rerun SDK takes {_med(rec['rerun_import_s']):.1f} s "
         f"of that. The recorder holds the iterates in memory and writes them when the solve ends, one "
-        f"`send_columns` batch per entity (up to 256 MiB held; more is written as it comes), and imports "
+        f"`send_columns` batch per entity (up to {BUFFER_BYTES / 2**20:.0f} MiB held; more is written as it "
+        f"comes), and imports "
         f"Rerun only then, so the joint scheme's candidate workers still start by a fork. (With Rerun "
         f"already loaded, e.g. by your own script, they start from a fork server instead, because forking "
         f"next to Rerun's threads can hang: `tpc/parallel.py`, `start_method`.) Without `--quiet` "
         f"(progress printed) the same solve takes {_med(rec['progress']['wall_s']):.1f} s "
         f"({_span(rec['progress']['wall_s'])}).",
         f"- a sweep task runs in a process of its own (for its timeout and isolation), forked from its "
-        f"worker's warm process, which imported the solver once ({_med(task['warm_start_s']):.1f} s, "
-        f"while the cluster starts): {warm_noop:.3f} s from its start to a task that does nothing "
+        f"worker's warm process, which imported the solver once ({_med(task['warm_start_s']):.1f} s per worker, "
+        f"while an embedded cluster starts): {warm_noop:.3f} s from its start to a task that does nothing "
         f"({min(task['warm_noop_s']):.3f}-{max(task['warm_noop_s']):.3f} s over {len(task['warm_noop_s'])} "
         f"tasks), {warm_imports:.3f} s to one that imports the solver, as every solving task does first. "
         f"A fresh interpreter per task (`run_isolated(..., warm=False)`, how every task started before) takes "

@@ -48,9 +48,9 @@ module has not even imported the Rerun SDK: a solve's local workers (:mod:`tpc.p
 ``start_method``) then still start by a cheap fork instead of a fork server (forking next to
 Rerun's threads can hang), which was most of what ``--record`` cost (README, "Costs"). The shape
 of every iterate is checked when it arrives, so a logging mistake still raises at its call. A
-process killed mid-solve leaves no recording (the partial file of a stream before) unless a
-write happened; an interrupted solve's recorder is closed by ``tpc solve`` and keeps the
-iterations so far. The file is flushed with a finite timeout (:data:`FLUSH_TIMEOUT_S`): a file
+process killed (SIGKILL) mid-solve leaves only what was written before (with a stream, Rerun
+had written part of the file); an interrupted solve's recorder is closed by ``tpc solve`` and
+its file keeps the iterations so far. The file is flushed with a finite timeout (:data:`FLUSH_TIMEOUT_S`): a file
 writer that stopped making progress makes :meth:`RerunRecorder.close` report a failed write
 instead of waiting forever.
 
