@@ -234,3 +234,26 @@ def test_the_replication_sweep_scripts_read_the_registry_and_their_numbers_stand
         pytest.skip("no committed sweep table")
     recorded = json.loads((REPO_ROOT / "replication" / "numbers.json").read_text())["sweep"]
     assert json.loads(json.dumps(rounded(sweep_numbers.compute()))) == recorded
+
+
+@pytest.mark.slow
+def test_initial_on_seed_k4_is_the_feasible_sca_start_when_the_layering_breaks_separation(tmp_path, capsys):
+    """On seed-k4 the layered initial trajectory puts UAVs 3 and 4 closer than d_min; scheme
+    ``initial`` then returns the pipeline's feasible SCA start at P_max (its stage says so), and
+    the folder passes ``tpc check``."""
+    from tpc.checker import check
+    from tpc.scenario import load_scenario
+
+    scen = REPO_ROOT / "replication" / "scenarios" / "seed-k4.toml"
+    out = tmp_path / "initial"
+    assert main(["solve", str(scen), "--out", str(out), "--scheme", "initial", "--quiet"]) == 0
+    assert main(["check", str(scen), str(out)]) == 0
+    capsys.readouterr()
+    sc = load_scenario(scen)
+    with np.load(out / "result.npz") as z:
+        q, p, q0, p0, qs, ps = (z[k] for k in ("q", "p", "initial_q", "initial_p", "start_q", "start_p"))
+    assert not check(sc, q0, p0).ok  # the layered one: separation broken
+    assert np.array_equal(q, qs) and np.array_equal(p, ps) and check(sc, q, p).ok
+    assert np.all(p[:, 1:-1] == sc.p_max_w)
+    stage = _summary(out)["stages"]["initial"]
+    assert stage["outcome"] == "sca_start" and "feasible SCA start" in stage["reason"]

@@ -108,7 +108,7 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
     positions held at its SCA start: the flight SCA optimises the powers alone, by the same
     steps as ``"pipeline"``, with no per-slot power pass, which the pipeline does not run either).
     The baselines start from the pipeline's solution: ``"full-horizon"`` (:func:`solve_full_horizon`
-    from its SCA start), ``"initial"`` (its layered initial trajectory at P_max), ``"orthogonal"``
+    from its SCA start), ``"initial"`` (its initial trajectory at P_max, :func:`run_initial`), ``"orthogonal"``
     (TDMA on its trajectory) and ``"ipopt"`` (IPOPT from its SCA start; the extra ``baselines``).
     Each is a record of :data:`tpc.schemes.REGISTRY`, which says what it needs; the baselines
     pose another objective themselves, the other schemes through the objective stage.
@@ -212,13 +212,26 @@ def run_full_horizon(scenario: Scenario, settings: Settings, observer: Observer,
 
 def run_initial(scenario: Scenario, settings: Settings, observer: Observer,
                 objective: Objective | None = None) -> Solution:
-    """Scheme ``initial``: the pipeline's layered initial trajectory at P_max (no SCA), checked;
-    :class:`~tpc.errors.CheckFailedError` when the layering breaks a constraint (its stage says so)."""
+    """Scheme ``initial``: the pipeline's initial trajectory at P_max, no rate optimisation: the
+    layered one (model §6) when it passes the exact checker, else the feasible trajectory the
+    pipeline's SCA starts from (the layered one repaired by FPP-SCA, still at P_max). The stage
+    ``initial`` says which; a sweep's ``initial`` row is the layered one, its checker verdict as
+    it is (:mod:`tpc.sweep.tasks`), so the two agree on every usable row."""
     start = _solve_scheme(scenario, settings, observer, "pipeline")
-    report = check(scenario, start.initial_q, start.initial_p, tol=settings.check_tol)
-    require_feasible(report, "initial (the pipeline's layered initial trajectory)")
+    t0 = time.perf_counter()
+    q, p = start.initial_q, start.initial_p
+    report = check(scenario, q, p, tol=settings.check_tol)
+    how = "the layered initial trajectory at P_max (feasible)"
+    if not report.ok:
+        how = (f"the layered initial trajectory breaks a constraint ({report.failures()[0]}); the pipeline's "
+               "feasible SCA start at P_max instead")
+        q, p = start.start_q, start.start_p
+        report = check(scenario, q, p, tol=settings.check_tol)
+    require_feasible(report, "initial (the pipeline's initial trajectory)")
     stages = {k: v for k, v in start.stages.items() if k in ("hover", "fewest_slots", "init")}
-    return _derived(start, "initial", start.initial_q, start.initial_p, report, stages, objective)
+    stages["initial"] = StageReport("initial", "layered" if q is start.initial_q else "sca_start",
+                                    time.perf_counter() - t0, [], ReasonInfo(how))
+    return _derived(start, "initial", q, p, report, stages, objective)
 
 
 def run_orthogonal(scenario: Scenario, settings: Settings, observer: Observer,

@@ -9,7 +9,7 @@ and numbers (``replication/fig_sweep.py``, ``replication/sweep_numbers.py``).
     pipeline         the seed's fly-hover-fly method as this package runs it
     seed             the same three steps exactly as the seed report describes them
     full-horizon     the seed's benchmark: SCA over all N slots from the pipeline's SCA start
-    initial          baseline: the pipeline's layered initial trajectory at P_max (no SCA)
+    initial          baseline: the pipeline's initial trajectory at P_max (no SCA; layered if feasible)
     trajectory-only  ablation: the pipeline with every power held at P_max
     power-only       ablation: the pipeline with the flight positions held at their SCA start
     orthogonal       baseline: round-robin TDMA at P_max on the pipeline's trajectory
@@ -115,7 +115,8 @@ REGISTRY: dict[str, Scheme] = {s.name: s for s in (
            _P + "run_seed"),
     Scheme("full-horizon", "the seed's benchmark: SCA over all N slots at once from the pipeline's SCA start",
            _P + "run_full_horizon", baseline=True, own_objective=True, starts_from_pipeline=True),
-    Scheme("initial", "baseline: the pipeline's layered initial trajectory at P_max, no SCA", _P + "run_initial",
+    Scheme("initial", "baseline: the pipeline's initial trajectory at P_max, no SCA (the layered one; its feasible "
+           "SCA start when the layering breaks a constraint)", _P + "run_initial",
            baseline=True, own_objective=True, starts_from_pipeline=True, own_time=False),
     Scheme("trajectory-only", "ablation: the pipeline with every power held at P_max", _P + "run_trajectory_only",
            baseline=True, ablation=True),
