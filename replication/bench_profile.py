@@ -19,11 +19,11 @@ Sections: ``seed_k4`` (replication/scenarios/seed-k4.toml) and ``k8`` (``random_
    from the iteration records (:class:`tpc.records.IterationRecord`, the same numbers summary.json
    holds, here for every candidate and not only the chosen one), Clarabel's own solve time
    (``SolveInfo.solve_time_s``) and the program build time (``compile_time_s``);
-4. the same serial solve under cProfile, for what the records do not reach: the power pass
-   (:func:`tpc.algorithms.power.allocate_power` and ``polish_power``), the silent-link detour search,
-   the assembly (Lemmas 1-2) and the exact checks. These rows are cProfile's share of the profiled
-   run times the unprofiled serial wall (cProfile slows Python more than the native solver, so they
-   lean high), marked "~".
+   What the records do not reach is timed in that same solve by wrapping the functions (:class:`Timers`,
+   :data:`TIMED`): the power pass (:func:`tpc.algorithms.power.allocate_power` and ``polish_power``),
+   the silent-link detour search, the assembly (Lemmas 1-2) and the exact checks;
+4. the same serial solve under cProfile: the functions with the most own time (cProfile slows
+   Python more than the native solver, so its shares are shown as its own, not as seconds).
 
 Each run is stored under the git commit it was measured at (with ``solver_source_hash``), so the
 block shows "before and after": one column pair (joint, pipeline) per stored commit, at most the
@@ -55,13 +55,18 @@ K8_LAYOUT = (8, 201, 9017)  # random_scenario(K, N, seed): a K = 8 layout of the
 CHILD_TIMEOUT_S = 3600.0
 #: Heavy modules whose presence after ``import tpc.pipeline`` is recorded.
 HEAVY = ("numpy", "scipy", "clarabel", "cvxpy", "scs", "casadi", "matplotlib", "pandas", "dask")
-#: cProfile rows: label -> (file suffix, function names); cumulative times, outermost calls.
-PROFILED = {
-    "power pass": ("tpc/algorithms/power.py", ("allocate_power", "polish_power")),
-    "detour search": ("tpc/algorithms/silent.py", ("best_detour",)),
-    "assembly": ("tpc/algorithms/assembly.py", ("assemble", "assemble_at_p_max", "mirror_half")),
-    "exact checks": ("tpc/checker.py", ("check",)),
+#: Timed functions (what the records do not reach): label -> (module, function names). Each label's
+#: time is that of its outermost calls, measured in the unprofiled serial solve by wrapping every
+#: reference to the functions in the loaded tpc modules. The power pass also runs inside the detour
+#: search (each detour's powers): it is counted in both rows.
+TIMED = {
+    "power pass": ("tpc.algorithms.power", ("allocate_power", "polish_power")),
+    "detour search": ("tpc.algorithms.silent", ("best_detour",)),
+    "assembly": ("tpc.algorithms.assembly", ("assemble", "assemble_at_p_max", "mirror_half")),
+    "exact checks": ("tpc.checker", ("check",)),
 }
+#: The rows of :data:`TIMED` that run between stages (outside every stage's events).
+BETWEEN_STAGES = ("detour search", "assembly", "exact checks")
 #: Stage rows, in order: label -> a test on the stage name with its candidate prefix removed.
 STAGE_KINDS = (
     ("hover", lambda s: s == "hover" or s.startswith("hover/")),
@@ -121,16 +126,46 @@ def _collector():
     return Collector()
 
 
-def _profiled_seconds(stats, total_s: float, wall_s: float) -> dict[str, float]:
-    """The :data:`PROFILED` rows: cumulative time as a share of the profiled total, times ``wall_s``."""
-    out = {}
-    for label, (suffix, names) in PROFILED.items():
-        cum = sum(v[3] for k, v in stats.stats.items() if k[0].endswith(suffix) and k[2] in names)
-        out[label] = cum / total_s * wall_s if total_s else 0.0
-    solver = sum(v[2] for k, v in stats.stats.items()
-                 if k[0] == "~" and "solve" in k[2] and ("DefaultSolver" in k[2] or "clarabel" in k[2].lower()))
-    out["Clarabel solve (cProfile)"] = solver / total_s * wall_s if total_s else 0.0
-    return out
+class Timers:
+    """Wraps the functions of :data:`TIMED` in every loaded ``tpc`` module while active (a context
+    manager); ``seconds[label]``: the time of their outermost calls."""
+
+    def __init__(self) -> None:
+        self.seconds = {label: 0.0 for label in TIMED}
+        self._patched: list = []
+
+    def __enter__(self) -> "Timers":
+        import importlib
+
+        for label, (modname, names) in TIMED.items():
+            depth = [0]
+            for name in names:
+                orig = getattr(importlib.import_module(modname), name)
+                wrapper = self._wrap(orig, label, depth)
+                for mod in [m for n, m in sys.modules.items() if n == "tpc" or n.startswith("tpc.")]:
+                    for attr, value in list(vars(mod).items()):
+                        if value is orig:
+                            setattr(mod, attr, wrapper)
+                            self._patched.append((mod, attr, orig))
+        return self
+
+    def _wrap(self, fn, label: str, depth: list):
+        def timed(*args, **kwargs):
+            if depth[0]:
+                return fn(*args, **kwargs)
+            depth[0] += 1
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.seconds[label] += time.perf_counter() - t0
+                depth[0] -= 1
+
+        return timed
+
+    def __exit__(self, *exc) -> None:
+        for mod, attr, orig in reversed(self._patched):
+            setattr(mod, attr, orig)
 
 
 def child(case: str, scheme: str, t_launch: float) -> dict:
@@ -160,9 +195,14 @@ def child(case: str, scheme: str, t_launch: float) -> dict:
         out["parallel_sbar"] = sol.average_sum_rate_bps_hz
     serial = Settings(candidate_workers=1)
     obs = _collector()
-    t0 = time.perf_counter()
-    sol = solve(sc, serial, obs, scheme=scheme)
-    wall = time.perf_counter() - t0
+    import tpc.algorithms.silent  # noqa: F401 - imported at its first use otherwise: wrapped from the start
+    import tpc.joint  # noqa: F401
+
+    with Timers() as timers:
+        t0 = time.perf_counter()
+        sol = solve(sc, serial, obs, scheme=scheme)
+        wall = time.perf_counter() - t0
+    out["timed"] = timers.seconds
     rep = check(sc, sol.q, sol.p)
     out.update(serial_wall_s=wall, sbar=sol.average_sum_rate_bps_hz, feasible=bool(rep.ok), m=sol.m)
     stages: dict[str, dict] = {}
@@ -188,7 +228,8 @@ def child(case: str, scheme: str, t_launch: float) -> dict:
     pr.disable()
     out["profiled_wall_s"] = time.perf_counter() - t0
     stats = pstats.Stats(pr)
-    out["profiled"] = _profiled_seconds(stats, stats.total_tt, wall)
+    out["profiled_total_s"] = stats.total_tt
+    out["profiled_clarabel_s"] = sum(v[2] for k, v in stats.stats.items() if k[0] == "~" and "DefaultSolver" in k[2])
     buf = io.StringIO()
     pstats.Stats(pr, stream=buf).sort_stats("tottime").print_stats(12)
     short = [ln.strip().replace(str(REPO) + "/", "") for ln in buf.getvalue().splitlines() if ln.strip()][-13:]
@@ -255,12 +296,23 @@ def _s(v, share_of: float | None = None) -> str:
     return f"{v:.2f}"
 
 
+def _top(r: dict, n: int = 4) -> str:
+    """cProfile's ``n`` functions with the most own time, as "name s" (of the profiled solve)."""
+    out = []
+    for ln in r.get("top_tottime", [])[1:n + 1]:
+        parts = ln.split(None, 5)
+        if len(parts) == 6:
+            where = parts[5].replace("{method ", "{").replace("' objects}", "}").replace("'", "")
+            out.append(f"{where.rsplit('/', 1)[-1]} {float(parts[1]):.1f}")
+    return "; ".join(out) or "-"
+
+
 def _rows(r: dict) -> list[tuple[str, str]]:
     """(row label, cell) of one run, in the block's order."""
     if "error" in r:
-        return [("solve wall, serial (s)", f"failed: {r['error']}")]
+        return [("**solve wall, serial** (`candidate_workers = 1`)", f"failed: {r['error']}")]
     wall = r["serial_wall_s"]
-    st, prof = r.get("stages", {}), r.get("profiled", {})
+    st, timed = r.get("stages", {}), r.get("timed", {})
     cells = [("process start (interpreter)", _s(r["process_start_s"])),
              ("`import tpc.pipeline`", f"{r['import_s']:.2f} ({'with' if 'cvxpy' in r['heavy_modules'] else 'no'} CVXPY)")]
     named = 0.0
@@ -269,22 +321,23 @@ def _rows(r: dict) -> list[tuple[str, str]]:
         named += row["wall_s"] if row else 0.0
         cells.append((label, "-" if not row else f"{_s(row['wall_s'], wall)}; {row['loops']} loops, "
                       f"{row.get('steps', 0)} steps"))
-    for label in ("detour search", "assembly", "exact checks"):
-        cells.append((f"{label} (~, cProfile)", _s(prof.get(label), wall)))
-    cells.append(("rest of the solve (wall - stages above)", _s(wall - named - sum(prof.get(k, 0.0) for k in
-                                                                                ("detour search", "assembly",
-                                                                                 "exact checks")), wall)))
-    cells += [("**solve wall, serial** (`candidate_workers = 1`)", f"**{wall:.2f}**"),
+    for label in BETWEEN_STAGES:
+        cells.append((label, _s(timed.get(label), wall)))
+    rest = wall - named - sum(timed.get(k, 0.0) for k in BETWEEN_STAGES)
+    cells += [("rest (between stages: slot search, set-up, ...)", _s(rest, wall)),
+              ("**solve wall, serial** (`candidate_workers = 1`)", f"**{wall:.2f}**"),
               ("solve wall, parallel (default workers)",
                f"{r['parallel_wall_s']:.2f} ({r['parallel_workers']} workers)" if "parallel_wall_s" in r else
                "= serial (no candidates)"),
-              ("process wall (start, imports, all runs)", _s(r.get("process_wall_s"))),
               ("Clarabel's own solve (`SolveInfo.solve_time_s`)", _s(r["clarabel_solve_s"], wall)),
               ("program build (`compile_time_s`)", _s(r["program_build_s"], wall)),
-              ("power pass (~, cProfile)", _s(prof.get("power pass"), wall)),
-              ("the rest (Python)", _s(wall - r["clarabel_solve_s"] - r["program_build_s"] - prof.get("power pass", 0.0),
+              ("power pass (also in the detour search)", _s(timed.get("power pass"), wall)),
+              ("the rest (Python)", _s(wall - r["clarabel_solve_s"] - r["program_build_s"] - timed.get("power pass", 0.0),
                                        wall)),
               ("convex steps / Clarabel iterations", f"{r['steps']} / {r['ipm_iterations']}"),
+              ("cProfile: profiled solve / Clarabel's own time (s)",
+               f"{r['profiled_wall_s']:.1f} / {r['profiled_clarabel_s']:.1f}" if "profiled_wall_s" in r else "-"),
+              ("cProfile: most own time (s)", _top(r)),
               ("S-bar (bit/s/Hz), checked", f"{r['sbar']:.4f}" + ("" if r["feasible"] else " (INFEASIBLE)"))]
     return cells
 
@@ -298,9 +351,10 @@ def render_block(data: dict) -> list[str]:
              "each (case, scheme) in a fresh process. Stage rows: one serial solve (`candidate_workers = 1`, every "
              "hover candidate in the process, one after the other) with every stage event timestamped as it happens, "
              "summed over all candidates; Clarabel's solve and the program build: the iteration records of that "
-             "solve (every candidate's); rows marked ~: cProfile's share of a second, profiled serial solve times "
-             "the unprofiled serial wall (cProfile slows Python more than the native solver: they lean high). "
-             "Seconds (share of the serial solve wall). The parallel wall is a separate solve with the default "
+             "solve (every candidate's); the detour search, assembly, exact checks and power pass: their functions "
+             "timed in that solve (`Timers`); cProfile: a second serial solve under the profiler (it slows Python "
+             "more than the native solver). Seconds (share of the serial solve wall); process start and import: "
+             "in the fresh process, before any solve. The parallel wall is a separate solve with the default "
              "settings. Columns: each stored commit (at most the first and the latest), joint then pipeline.", ""]
     for case in CASES:
         runs = data.get(case)
