@@ -301,7 +301,9 @@ def _solve_into(args, scenario, settings, claim) -> int:
     from tpc.pipeline import solve, solve_full_horizon
     from tpc.results import write_result
 
-    observer = Observer() if args.quiet else ProgressPrinter()
+    # each rate stage's ETA from its iteration budget and measured step times (tpc.observe)
+    budgets = {"hover": (settings.hover_tol, settings.hover_max_iter), "sca": (settings.sca_tol, settings.sca_max_iter)}
+    observer = Observer() if args.quiet else ProgressPrinter(budgets=budgets)
     recorder = None
     if args.record is not None:
         from tpc.observe import Fanout

@@ -7,8 +7,11 @@ shows; a Rerun recorder implements the same three methods.
 
 from __future__ import annotations
 
+import math
+import statistics
 import sys
-from typing import TYPE_CHECKING, Any, TextIO
+import time
+from typing import TYPE_CHECKING, Any, Callable, TextIO
 
 import numpy as np
 
@@ -49,6 +52,60 @@ class Observer:
         """A stage ended with ``outcome`` (e.g. ``"converged"``, ``"feasible"``)."""
 
 
+#: solver_status of a loop's final power pass (tpc.records.POWER_PASS; not imported: this module
+#: sits below the records only for typing).
+_POWER_PASS = "power_pass"
+
+#: How many of a loop's last relative changes its convergence rate is taken over (the ETA).
+ETA_RATE_WINDOW = 4
+
+
+def stage_kind(stage: str) -> str:
+    """Which iteration budget a stage's ETA uses: ``"hover"`` (``hover``, ``hover/...``),
+    ``"fpp"`` (FPP-SCA: ``fpp/m=...``, ``fpp-back/...``; no ETA) or ``"sca"`` (every other rate
+    loop), after any ``candidate-N/`` prefix."""
+    bare = stage.split("/", 1)[1] if stage.startswith("candidate-") and "/" in stage else stage
+    if bare == "hover" or bare.startswith("hover/"):
+        return "hover"
+    if bare.startswith("fpp"):
+        return "fpp"
+    return "sca"
+
+
+def remaining_steps(changes: list[float], tol: float, left: int) -> tuple[int, bool]:
+    """A rate loop's remaining steps from the relative changes of its true objective so far.
+
+    The loop stops when a change is at most ``tol``. With the last :data:`ETA_RATE_WINDOW` changes
+    shrinking at a geometric rate rho (their ratio per step, averaged geometrically), the changes
+    reach ``tol`` after ``ceil(log(tol / c_last) / log(rho))`` more steps; at most ``left`` (the
+    iteration budget still unused).
+
+    Returns
+    -------
+    (int, bool)
+        The steps, and whether they are the budget itself (the changes are not shrinking): an
+        upper bound rather than an estimate.
+    """
+    if left <= 0 or (changes and changes[-1] <= tol):
+        return 0, False
+    window = changes[-ETA_RATE_WINDOW:]
+    if len(window) >= 2 and window[0] > 0 and window[-1] > 0:
+        rho = (window[-1] / window[0]) ** (1.0 / (len(window) - 1))
+        if rho < 1.0:
+            return min(left, max(1, math.ceil(math.log(tol / window[-1]) / math.log(rho)))), False
+    return left, True
+
+
+class _Loop:
+    """What the printer keeps of one open stage for its ETA (times from the printer's clock)."""
+
+    def __init__(self, now: float) -> None:
+        self.last_event = now
+        self.step_s: list[float] = []  # clock time between successive steps' reports
+        self.values: list[float] = []  # true objective of each accepted iterate
+        self.changes: list[float] = []  # relative change of each accepted step
+
+
 class ProgressPrinter(Observer):
     """One line per stage and per iteration, on stderr by default.
 
@@ -58,15 +115,42 @@ class ProgressPrinter(Observer):
     ``slot_weight`` of the stage's start. That is an S-bar over the slots the stage optimises, in
     bit/s/Hz, comparable across the hover, flight and refinement stages and with the final S-bar;
     each iteration also shows its change from the last accepted iterate.
+
+    With ``budgets`` each step of a rate stage from its second on also shows the stage's ETA, an
+    estimate marked ``~``: its remaining steps (:func:`remaining_steps`: the relative change of its true objective
+    extrapolated at its recent geometric rate down to the stage's tolerance, at most its unused
+    iteration budget; ``<=`` and the budget itself where the change is not shrinking) times its
+    median step time so far (the ``clock`` time between its steps' reports, so a step's power pass
+    and checks are in it, and a candidate in a worker process is timed as its lines arrive). Stages
+    after the current one are not included.
+
+    Parameters
+    ----------
+    stream : TextIO, optional
+        Where the lines go (default stderr).
+    every : int
+        Print every ``every``-th iteration.
+    budgets : dict, optional
+        ``{"hover": (tol, max_iter), "sca": (tol, max_iter)}``: each kind of stage's
+        (:func:`stage_kind`) stopping tolerance on the relative change of its true objective and
+        its iteration cap (``hover_tol``, ``hover_max_iter``; ``sca_tol``, ``sca_max_iter``); without
+        it no ETA is shown.
+    clock : callable, optional
+        Seconds, monotone (default :func:`time.perf_counter`); tests inject a fake one.
     """
 
     shows_live = True
 
-    def __init__(self, stream: TextIO | None = None, every: int = 1):
+    def __init__(self, stream: TextIO | None = None, every: int = 1,
+                 budgets: dict[str, tuple[float, int]] | None = None,
+                 clock: Callable[[], float] | None = None):
         self.stream = stream or sys.stderr
         self.every = max(1, every)
+        self.budgets = dict(budgets or {})
+        self.clock = clock or time.perf_counter
         self._weight: dict[str, float] = {}
         self._last: dict[str, float] = {}
+        self._loops: dict[str, _Loop] = {}
         self._explained = False
 
     def stage_started(self, stage: str, info: dict[str, Any]) -> None:
@@ -74,8 +158,14 @@ class ProgressPrinter(Observer):
             print("progress: S/slot = a stage's objective over its slots' total weight, in bit/s/Hz "
                   "(an S-bar over the slots it optimises); change = from the last accepted iterate",
                   file=self.stream, flush=True)
+            if self.budgets:
+                print("progress: ~N s left = the stage's remaining steps (its objective's relative change "
+                      "extrapolated at its recent rate down to its tolerance, at most its iteration budget; "
+                      "'<=': the budget, the change not shrinking) x its median step time; later stages "
+                      "not included", file=self.stream, flush=True)
             self._explained = True
         self._last.pop(stage, None)
+        self._loops[stage] = _Loop(self.clock())
         if info.get("slot_weight"):
             self._weight[stage] = float(info["slot_weight"])
         else:
@@ -88,11 +178,39 @@ class ProgressPrinter(Observer):
         line = record.describe(weight, self._last.get(stage))
         if weight and record.accepted and record.true_objective is not None:
             self._last[stage] = record.true_objective / weight
+        eta = self._eta(stage, record)
         if record.iteration % self.every:
             return
-        print(f"[{stage}] it {record.iteration:3d}  {line}", file=self.stream, flush=True)
+        print(f"[{stage}] it {record.iteration:3d}  {line}{eta}", file=self.stream, flush=True)
+
+    def _eta(self, stage: str, record: "IterationRecord") -> str:
+        """The stage's ETA after ``record`` (", ~N s left in stage (...)"), or "" when none is known."""
+        loop = self._loops.get(stage)
+        if loop is None or record.solver_status == _POWER_PASS:
+            return ""
+        now = self.clock()
+        if record.iteration > 0:
+            loop.step_s.append(now - loop.last_event)
+        loop.last_event = now
+        if not record.accepted or record.true_objective is None:
+            return ""
+        if loop.values:
+            prev = loop.values[-1]
+            loop.changes.append(abs(record.true_objective - prev) / max(abs(prev), 1e-12))
+        loop.values.append(record.true_objective)
+        budget = self.budgets.get(stage_kind(stage))
+        if budget is None or len(loop.changes) < 2:  # no rate after one change: nothing to say yet
+            return ""
+        tol, max_iter = budget
+        steps, bound = remaining_steps(loop.changes, tol, max_iter - record.iteration)
+        if steps == 0:
+            return ""
+        step = statistics.median(loop.step_s)
+        return (f", {'<=' if bound else '~'}{_duration(steps * step)} left in stage "
+                f"({steps} {'budget ' if bound else ''}step{'' if steps == 1 else 's'} x {step:.2f} s)")
 
     def stage_finished(self, stage: str, outcome: str, info: dict[str, Any]) -> None:
+        self._loops.pop(stage, None)
         weight = self._weight.get(stage)
         parts = []
         for k, v in info.items():
@@ -101,6 +219,15 @@ class ProgressPrinter(Observer):
             else:
                 parts.append(f"{k}={_fmt(v)}")
         print(f"[{stage}] {outcome} {', '.join(parts)}".rstrip(), file=self.stream, flush=True)
+
+
+def _duration(seconds: float) -> str:
+    """``4.2 s``, ``37 s``, ``12 min``."""
+    if seconds < 10:
+        return f"{seconds:.1f} s"
+    if seconds < 600:
+        return f"{seconds:.0f} s"
+    return f"{seconds / 60:.0f} min"
 
 
 def _fmt(value: Any) -> str:
