@@ -111,14 +111,18 @@ def _collector():
             self.open: dict[str, float] = {}
             self.stages: list[tuple[str, float]] = []  # (stage, wall s), in the order they ended
             self.records: list = []  # (stage, IterationRecord)
+            self.events: list[tuple[float, str]] = []  # (time, stage) of every event
 
         def stage_started(self, stage, info):
             self.open[stage] = time.perf_counter()
+            self.events.append((self.open[stage], stage))
 
         def iteration(self, stage, record, q, p):
             self.records.append((stage, record))
+            self.events.append((time.perf_counter(), stage))
 
         def stage_finished(self, stage, outcome, info):
+            self.events.append((time.perf_counter(), stage))
             t0 = self.open.pop(stage, None)
             if t0 is not None:
                 self.stages.append((stage, time.perf_counter() - t0))
@@ -130,8 +134,9 @@ class Timers:
     """Wraps the functions of :data:`TIMED` in every loaded ``tpc`` module while active (a context
     manager); ``seconds[label]``: the time of their outermost calls."""
 
-    def __init__(self) -> None:
+    def __init__(self, clock=None) -> None:
         self.seconds = {label: 0.0 for label in TIMED}
+        self.clock = clock or time.perf_counter
         self._patched: list = []
 
     def __enter__(self) -> "Timers":
@@ -154,11 +159,11 @@ class Timers:
             if depth[0]:
                 return fn(*args, **kwargs)
             depth[0] += 1
-            t0 = time.perf_counter()
+            t0 = self.clock()
             try:
                 return fn(*args, **kwargs)
             finally:
-                self.seconds[label] += time.perf_counter() - t0
+                self.seconds[label] += self.clock() - t0
                 depth[0] -= 1
 
         return timed
@@ -201,8 +206,12 @@ def child(case: str, scheme: str, t_launch: float) -> dict:
     with Timers() as timers:
         t0 = time.perf_counter()
         sol = solve(sc, serial, obs, scheme=scheme)
-        wall = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        wall = t1 - t0
     out["timed"] = timers.seconds
+    stamps = [(t0, "start of the solve")] + obs.events + [(t1, "end of the solve")]
+    gap, after = max((b[0] - a[0], b[1]) for a, b in zip(stamps, stamps[1:]))
+    out["max_event_gap_s"], out["max_event_gap_before"] = gap, after  # the longest time without an event
     rep = check(sc, sol.q, sol.p)
     out.update(serial_wall_s=wall, sbar=sol.average_sum_rate_bps_hz, feasible=bool(rep.ok), m=sol.m)
     stages: dict[str, dict] = {}
@@ -221,6 +230,7 @@ def child(case: str, scheme: str, t_launch: float) -> dict:
     out["program_build_s"] = float(sum(r.compile_time_s for r in steps))
     out["step_wall_s"] = float(sum(r.wall_time_s for r in steps))
     out["ipm_iterations"] = int(sum(r.solver_iterations or 0 for r in steps))
+    out["max_step_wall_s"] = float(max((r.wall_time_s for r in steps), default=0.0))
     pr = cProfile.Profile()
     t0 = time.perf_counter()
     pr.enable()
@@ -335,6 +345,9 @@ def _rows(r: dict) -> list[tuple[str, str]]:
               ("the rest (Python)", _s(wall - r["clarabel_solve_s"] - r["program_build_s"] - timed.get("power pass", 0.0),
                                        wall)),
               ("convex steps / Clarabel iterations", f"{r['steps']} / {r['ipm_iterations']}"),
+              ("longest step; longest time without a progress event (before)",
+               f"{r['max_step_wall_s']:.2f}; {r['max_event_gap_s']:.2f} ({r['max_event_gap_before']})"
+               if "max_event_gap_s" in r else "-"),
               ("cProfile: profiled solve / Clarabel's own time (s)",
                f"{r['profiled_wall_s']:.1f} / {r['profiled_clarabel_s']:.1f}" if "profiled_wall_s" in r else "-"),
               ("cProfile: most own time (s)", _top(r)),
