@@ -329,7 +329,7 @@ def _rows(r: dict) -> list[tuple[str, str]]:
     for label, _ in STAGE_KINDS:
         row = st.get(label)
         named += row["wall_s"] if row else 0.0
-        cells.append((label, "-" if not row else f"{_s(row['wall_s'], wall)}; {row['loops']} loops, "
+        cells.append((label, "-" if not row else f"{_s(row['wall_s'], wall)}; {row['loops']} loop{'' if row['loops'] == 1 else 's'}, "
                       f"{row.get('steps', 0)} steps"))
     for label in BETWEEN_STAGES:
         cells.append((label, _s(timed.get(label), wall)))
@@ -345,7 +345,7 @@ def _rows(r: dict) -> list[tuple[str, str]]:
               ("the rest (Python)", _s(wall - r["clarabel_solve_s"] - r["program_build_s"] - timed.get("power pass", 0.0),
                                        wall)),
               ("convex steps / Clarabel iterations", f"{r['steps']} / {r['ipm_iterations']}"),
-              ("longest step; longest time without a progress event (before)",
+              ("longest step; longest time without a progress event (the stage after it), s",
                f"{r['max_step_wall_s']:.2f}; {r['max_event_gap_s']:.2f} ({r['max_event_gap_before']})"
                if "max_event_gap_s" in r else "-"),
               ("cProfile: profiled solve / Clarabel's own time (s)",
