@@ -5,7 +5,6 @@ iteration budget and the measured step times, tested with a fake clock; and no g
 from __future__ import annotations
 
 import io
-import math
 import re
 
 import pytest
@@ -163,11 +162,48 @@ def test_cli_progress_shows_the_eta_and_quiet_shows_nothing(tmp_path, capsys):
     assert "progress" not in capsys.readouterr().err
 
 
+def test_heartbeat_prints_a_status_line_when_no_line_came_for_heartbeat_s():
+    """Item 3: ``beat`` (the heartbeat thread's call) prints a ``[status]`` line naming what runs
+    only once no line came for ``heartbeat_s`` on the clock, and that line restarts the wait."""
+    clock = FakeClock()
+    out = io.StringIO()
+    printer = ProgressPrinter(out, budgets={"sca": (1e-4, 200)}, clock=clock, heartbeat_s=3.5)
+    assert not printer.beat()  # nothing printed yet: nothing to keep alive
+    printer.stage_started("candidate-1/flight", {"free_slots": 5, "slot_weight": 1.0})
+    printer.iteration("candidate-1/flight", _record(0, 10.0), None, None)
+    clock.advance(3.4)
+    assert not printer.beat()
+    clock.advance(0.2)
+    assert printer.beat()
+    assert out.getvalue().splitlines()[-1] == ("[status] 3.6 s since the last line; running: "
+                                               "candidate-1/flight step 1 (3.6 s so far)")
+    clock.advance(3.0)
+    assert not printer.beat()  # the status line counts as a line
+    clock.advance(1.0)
+    printer.iteration("candidate-1/flight", _record(1, 11.0), None, None)
+    printer.stage_finished("candidate-1/flight", "converged", {})
+    clock.advance(4.0)
+    assert printer.beat()
+    assert out.getvalue().splitlines()[-1] == ("[status] 4.0 s since the last line; between stages "
+                                               "(after candidate-1/flight)")
+    assert not ProgressPrinter(io.StringIO(), clock=clock).beat()  # no heartbeat_s: never
+
+
+def test_heartbeat_thread_starts_and_stops():
+    printer = ProgressPrinter(io.StringIO(), heartbeat_s=3.5).start()
+    thread = printer._thread
+    assert thread is not None and thread.daemon and thread.is_alive()
+    printer.close()
+    assert not thread.is_alive()
+
+
 # --- item 3: no gap longer than 5 s between progress lines on a K = 8 solve -------------------
 
-#: Fake seconds added per solver attempt: above the slowest K = 8 step measured by
-#: replication/bench_profile.py (results/bench/profile.json, BENCHMARKS.md "issue-26 profile").
-FAKE_ATTEMPT_S = 1.5
+#: Fake seconds per solver attempt: longer than the 5 s target, as one step of this layout took on 2
+#: cores under a load of 15-19 (BENCHMARKS.md, issue-26 profile); the heartbeat covers it.
+FAKE_ATTEMPT_S = 8.0
+#: The heartbeat thread's wake-ups, simulated on the fake clock during each slowed attempt.
+TICK_S = 0.5
 GAP_TARGET_S = 5.0
 
 
@@ -186,29 +222,35 @@ class _StampedStream(io.StringIO):
 @pytest.mark.slow
 def test_k8_solve_never_goes_5_s_without_a_progress_line(monkeypatch):
     """Item 3: a K = 8 solve (the default scheme, its candidates in this process so the patch
-    reaches them) whose every solver attempt costs FAKE_ATTEMPT_S on a fake clock: the progress
-    lines, stamped with that clock, are never more than GAP_TARGET_S apart. Only solver time moves
-    the clock (Python time between steps is measured by the profile, not here)."""
+    reaches them) whose every solver attempt takes FAKE_ATTEMPT_S on a fake clock, the heartbeat
+    checked every TICK_S of it (as its thread wakes): the progress lines, stamped with that clock,
+    are never more than GAP_TARGET_S apart. Only the solver moves the clock (Python time between
+    steps reaches the real heartbeat thread the same way)."""
     from replication.bench import random_scenario
+    from tpc.observe import HEARTBEAT_S
     from tpc.pipeline import solve
     from tpc.settings import Settings
 
     clock = FakeClock()
+    stream = _StampedStream(clock)
+    st = Settings(candidate_workers=1)
+    printer = ProgressPrinter(stream, budgets={"hover": (st.hover_tol, st.hover_max_iter),
+                                               "sca": (st.sca_tol, st.sca_max_iter)}, clock=clock,
+                              heartbeat_s=HEARTBEAT_S)
     real = steps._run_attempt
 
     def slowed(desc, attempt):
-        clock.advance(FAKE_ATTEMPT_S)
+        for _ in range(round(FAKE_ATTEMPT_S / TICK_S)):
+            clock.advance(TICK_S)
+            printer.beat()
         return real(desc, attempt)
 
     monkeypatch.setattr(steps, "_run_attempt", slowed)
-    st = Settings(candidate_workers=1)
-    stream = _StampedStream(clock)
-    printer = ProgressPrinter(stream, budgets={"hover": (st.hover_tol, st.hover_max_iter),
-                                               "sca": (st.sca_tol, st.sca_max_iter)}, clock=clock)
     sol = solve(random_scenario(8, 201, 9017), st, printer)
     assert sol.check.ok
     stamps = [0.0] + stream.times + [clock()]
     gaps = [b - a for a, b in zip(stamps, stamps[1:])]
-    attempts = clock() / FAKE_ATTEMPT_S
-    assert attempts > 100 and math.isclose(attempts, round(attempts))
-    assert max(gaps) <= GAP_TARGET_S, (max(gaps), stream.getvalue().splitlines()[gaps.index(max(gaps)) - 2:][:4])
+    lines = stream.getvalue().splitlines()
+    assert clock() / FAKE_ATTEMPT_S > 100  # the solver ran (and moved the clock) over 100 times
+    assert any(line.startswith("[status] ") for line in lines)  # the heartbeat spoke: steps are longer
+    assert max(gaps) <= GAP_TARGET_S, (max(gaps), lines[max(0, gaps.index(max(gaps)) - 2):][:4])

@@ -296,14 +296,15 @@ def _cmd_solve(args) -> int:
 
 
 def _solve_into(args, scenario, settings, claim) -> int:
-    from tpc.observe import Observer, ProgressPrinter
+    from tpc.observe import HEARTBEAT_S, Observer, ProgressPrinter
     from tpc.outcome import assess
     from tpc.pipeline import solve, solve_full_horizon
     from tpc.results import write_result
 
     # each rate stage's ETA from its iteration budget and measured step times (tpc.observe)
     budgets = {"hover": (settings.hover_tol, settings.hover_max_iter), "sca": (settings.sca_tol, settings.sca_max_iter)}
-    observer = Observer() if args.quiet else ProgressPrinter(budgets=budgets)
+    printer = None if args.quiet else ProgressPrinter(budgets=budgets, heartbeat_s=HEARTBEAT_S)
+    observer = printer or Observer()
     recorder = None
     if args.record is not None:
         from tpc.observe import Fanout
@@ -312,6 +313,8 @@ def _solve_into(args, scenario, settings, claim) -> int:
         recorder = RerunRecorder(scenario, args.record)
         observer = Fanout(observer, recorder)
     t0 = time.perf_counter()
+    if printer is not None:
+        printer.start()  # its heartbeat: a status line whenever no line came for HEARTBEAT_S
     try:
         sol = solve(scenario, settings, observer, scheme=args.scheme, objective=args.objective_value)
         if recorder is not None:
@@ -327,6 +330,8 @@ def _solve_into(args, scenario, settings, claim) -> int:
                 "stages": {k: v.to_dict() for k, v in bench.stages.items()},
             }
     finally:
+        if printer is not None:
+            printer.close()
         if recorder is not None:
             recorder.close()
     outcome = assess(stages, sol.fallback_reason)

@@ -8,8 +8,10 @@ shows; a Rerun recorder implements the same three methods.
 from __future__ import annotations
 
 import math
+import os
 import statistics
 import sys
+import threading
 import time
 from typing import TYPE_CHECKING, Any, Callable, TextIO
 
@@ -55,6 +57,12 @@ class Observer:
 #: solver_status of a loop's final power pass (tpc.records.POWER_PASS; not imported: this module
 #: sits below the records only for typing).
 _POWER_PASS = "power_pass"
+
+#: ``tpc solve``'s heartbeat: a status line when no progress line came for this long (s), checked
+#: every HEARTBEAT_POLL_S. The issue-26 target is no gap longer than 5 s; one step of a K = 8 solve
+#: can take longer than that on a loaded machine (BENCHMARKS.md's issue-26 profile measures steps).
+HEARTBEAT_S = 3.5
+HEARTBEAT_POLL_S = 0.5
 
 #: How many of a loop's last relative changes its convergence rate is taken over (the ETA).
 ETA_RATE_WINDOW = 4
@@ -137,14 +145,25 @@ class ProgressPrinter(Observer):
         it no ETA is shown.
     clock : callable, optional
         Seconds, monotone (default :func:`time.perf_counter`); tests inject a fake one.
+    heartbeat_s : float, optional
+        With :meth:`start`: a ``[status]`` line (what is running, for how long) whenever no line
+        was printed for this long (:meth:`beat`, called by a daemon thread every :data:`HEARTBEAT_POLL_S`;
+        Clarabel releases the GIL while it solves, so the thread runs then too). :meth:`close`
+        stops the thread.
     """
 
     shows_live = True
 
     def __init__(self, stream: TextIO | None = None, every: int = 1,
                  budgets: dict[str, tuple[float, int]] | None = None,
-                 clock: Callable[[], float] | None = None):
+                 clock: Callable[[], float] | None = None, heartbeat_s: float | None = None):
         self.stream = stream or sys.stderr
+        self.heartbeat_s = heartbeat_s
+        self._lock = threading.RLock()  # the heartbeat thread prints too
+        self._last_line: float | None = None
+        self._last_stage = ""
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
         self.every = max(1, every)
         self.budgets = dict(budgets or {})
         self.clock = clock or time.perf_counter
@@ -153,16 +172,68 @@ class ProgressPrinter(Observer):
         self._loops: dict[str, _Loop] = {}
         self._explained = False
 
+    def _emit(self, text: str, stage: str) -> None:
+        print(text, file=self.stream, flush=True)
+        self._last_line, self._last_stage = self.clock(), stage
+
+    def start(self) -> "ProgressPrinter":
+        """Start the heartbeat thread (with ``heartbeat_s``); returns self."""
+        if self.heartbeat_s and self._thread is None:
+            # a worker forked meanwhile (tpc.parallel) must not inherit a stream lock this thread holds:
+            # every line is written under self._lock, held across the fork
+            os.register_at_fork(before=self._lock.acquire, after_in_parent=self._lock.release,
+                                after_in_child=self._lock.release)
+            self._thread = threading.Thread(target=self._beat_loop, name="tpc-progress-heartbeat", daemon=True)
+            self._thread.start()
+        return self
+
+    def close(self) -> None:
+        """Stop the heartbeat thread (if any)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+
+    def _beat_loop(self) -> None:
+        while not self._stop.wait(HEARTBEAT_POLL_S):
+            self.beat()
+
+    def beat(self) -> bool:
+        """Print a ``[status]`` line if none was printed for ``heartbeat_s`` on the clock: the time
+        since the last line, and each open stage with its step and how long that step has run
+        (or, between stages, the stage of the last line). Returns whether it printed."""
+        with self._lock:
+            now = self.clock()
+            if not self.heartbeat_s or self._last_line is None or now - self._last_line < self.heartbeat_s:
+                return False
+            running = [f"{stage} step {len(loop.step_s) + 1} ({_duration(now - loop.last_event)} so far)"
+                       for stage, loop in self._loops.items()]
+            what = ("running: " + ", ".join(running) if running else
+                    f"between stages (after {self._last_stage or 'the start'})")
+            self._emit(f"[status] {_duration(now - self._last_line)} since the last line; {what}", self._last_stage)
+            return True
+
     def stage_started(self, stage: str, info: dict[str, Any]) -> None:
+        with self._lock:
+            self._stage_started(stage, info)
+
+    def iteration(self, stage: str, record: "IterationRecord", q: np.ndarray, p: np.ndarray | None) -> None:
+        with self._lock:
+            self._iteration(stage, record)
+
+    def stage_finished(self, stage: str, outcome: str, info: dict[str, Any]) -> None:
+        with self._lock:
+            self._stage_finished(stage, outcome, info)
+
+    def _stage_started(self, stage: str, info: dict[str, Any]) -> None:
         if not self._explained:
-            print("progress: S/slot = a stage's objective over its slots' total weight, in bit/s/Hz "
-                  "(an S-bar over the slots it optimises); change = from the last accepted iterate",
-                  file=self.stream, flush=True)
+            self._emit("progress: S/slot = a stage's objective over its slots' total weight, in bit/s/Hz "
+                       "(an S-bar over the slots it optimises); change = from the last accepted iterate", stage)
             if self.budgets:
-                print("progress: ~N s left = the stage's remaining steps (its objective's relative change "
-                      "extrapolated at its recent rate down to its tolerance, at most its iteration budget; "
-                      "'<=': the budget, the change not shrinking) x its median step time; later stages "
-                      "not included", file=self.stream, flush=True)
+                self._emit("progress: ~N s left = the stage's remaining steps (its objective's relative change "
+                           "extrapolated at its recent rate down to its tolerance, at most its iteration budget; "
+                           "'<=': the budget, the change not shrinking) x its median step time; later stages "
+                           "not included", stage)
             self._explained = True
         self._last.pop(stage, None)
         self._loops[stage] = _Loop(self.clock())
@@ -171,9 +242,9 @@ class ProgressPrinter(Observer):
         else:
             self._weight.pop(stage, None)
         extra = ", ".join(f"{k}={_fmt(v)}" for k, v in info.items())
-        print(f"[{stage}] start {extra}".rstrip(), file=self.stream, flush=True)
+        self._emit(f"[{stage}] start {extra}".rstrip(), stage)
 
-    def iteration(self, stage: str, record: "IterationRecord", q: np.ndarray, p: np.ndarray | None) -> None:
+    def _iteration(self, stage: str, record: "IterationRecord") -> None:
         weight = self._weight.get(stage)
         line = record.describe(weight, self._last.get(stage))
         if weight and record.accepted and record.true_objective is not None:
@@ -181,7 +252,7 @@ class ProgressPrinter(Observer):
         eta = self._eta(stage, record)
         if record.iteration % self.every:
             return
-        print(f"[{stage}] it {record.iteration:3d}  {line}{eta}", file=self.stream, flush=True)
+        self._emit(f"[{stage}] it {record.iteration:3d}  {line}{eta}", stage)
 
     def _eta(self, stage: str, record: "IterationRecord") -> str:
         """The stage's ETA after ``record`` (", ~N s left in stage (...)"), or "" when none is known."""
@@ -209,7 +280,7 @@ class ProgressPrinter(Observer):
         return (f", {'<=' if bound else '~'}{_duration(steps * step)} left in stage "
                 f"({steps} {'budget ' if bound else ''}step{'' if steps == 1 else 's'} x {step:.2f} s)")
 
-    def stage_finished(self, stage: str, outcome: str, info: dict[str, Any]) -> None:
+    def _stage_finished(self, stage: str, outcome: str, info: dict[str, Any]) -> None:
         self._loops.pop(stage, None)
         weight = self._weight.get(stage)
         parts = []
@@ -218,7 +289,7 @@ class ProgressPrinter(Observer):
                 parts.append(f"S/slot {v / weight:.6f} bit/s/Hz")
             else:
                 parts.append(f"{k}={_fmt(v)}")
-        print(f"[{stage}] {outcome} {', '.join(parts)}".rstrip(), file=self.stream, flush=True)
+        self._emit(f"[{stage}] {outcome} {', '.join(parts)}".rstrip(), stage)
 
 
 def _duration(seconds: float) -> str:
