@@ -199,8 +199,9 @@ def test_heartbeat_thread_starts_and_stops():
 
 # --- item 3: no gap longer than 5 s between progress lines on a K = 8 solve -------------------
 
-#: Fake seconds per solver attempt: longer than the 5 s target, as one step of this layout took on 2
-#: cores under a load of 15-19 (BENCHMARKS.md, issue-26 profile); the heartbeat covers it.
+#: Fake seconds per solver attempt: longer than the 5 s target, as a step of this layout can take on a
+#: loaded machine (BENCHMARKS.md's issue-26 profile, measured at a load of 12-15 on 2 cores: the
+#: pipeline's flight steps there); the heartbeat covers it.
 FAKE_ATTEMPT_S = 8.0
 #: The heartbeat thread's wake-ups, simulated on the fake clock during each slowed attempt.
 TICK_S = 0.5
