@@ -29,16 +29,25 @@ def slot_rates(g: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 def _gradient(scenario: Scenario, g: np.ndarray, p: np.ndarray) -> np.ndarray:
     """d(sum_k R_k[t]) / d p_j[t] in nats per watt, [K, T]."""
-    rx = g * p[:, None, :]
-    total = 1.0 + rx.sum(axis=0)  # [k, T]: 1 + signal + interference at BS k
+    return _gradient_rx(g, g * p[:, None, :], ~np.eye(scenario.K, dtype=bool))
+
+
+def _gradient_rx(g: np.ndarray, rx: np.ndarray, off: np.ndarray) -> np.ndarray:
+    """:func:`_gradient` from the received SNRs rx = g * p [j, k, T] already formed; ``off`` [K, K]
+    is True off the diagonal. The same arithmetic as :func:`_gradient`, with fewer temporaries
+    (a masked quotient is the quotient times 0 or 1: the quotients are finite)."""
+    total = rx.sum(axis=0)
+    total += 1.0  # [k, T]: 1 + signal + interference at BS k
     own = np.einsum("kkt->kt", rx)
     interference = total - own
-    off = ~np.eye(scenario.K, dtype=bool)
     lost = interference < 0.5  # >= 1 in exact arithmetic (noise); cancelled when own >> 1e15
     if lost.any():
         interference = np.where(lost, 1.0 + np.where(off[:, :, None], rx, 0.0).sum(axis=0), interference)
     # R_k = ln(total_k) - ln(interference_k); p_j enters both, except its own link's interference
-    d = g / total[None, :, :] - np.where(off[:, :, None], g / interference[None, :, :], 0.0)
+    d = g / total[None, :, :]
+    e = g / interference[None, :, :]
+    e *= off[:, :, None]
+    d -= e
     return d.sum(axis=1)
 
 
@@ -51,28 +60,48 @@ def polish_power(scenario: Scenario, q: np.ndarray, p: np.ndarray, steps: int) -
     if steps <= 0 or p.size == 0:
         return p
     g = scenario.gamma0_per_w / model.sq_distances_m2(q, scenario.bs_m)  # [j, k, T]
+    return _polish(scenario, g, p, steps)[0]
+
+
+def _polish(scenario: Scenario, g: np.ndarray, p: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`polish_power` from the gains g [j, k, T] (gamma0 / d) and clipped powers p [K, T]
+    (written in place): (the powers [K, T], their per-slot sum rates [T] in nats).
+
+    Every slot's arithmetic is its own (elementwise, or reductions over the UAV axes alone), so the
+    slots still moving are kept packed in arrays of their own, repacked only when some stop: the
+    same numbers as one pass over every slot per step, without gathering the gains each step. A
+    step's trial SNRs g * p give both its sum rates and, where it is accepted, the new gradient."""
+    pm = scenario.p_max_w
+    off = ~np.eye(scenario.K, dtype=bool)
     f = slot_rates(g, p)
     grad = _gradient(scenario, g, p)
     # first trial step: the largest gradient entry moves by P_max
-    step = scenario.p_max_w / np.maximum(np.abs(grad).max(axis=0), 1e-300)  # [T]
-    live = np.arange(p.shape[1])  # slots still moving; each iteration works on these alone
+    step = pm / np.maximum(np.abs(grad).max(axis=0), 1e-300)  # [T]
+    live = np.arange(p.shape[1])  # slots still moving; the packed arrays below hold these alone
+    gl, pl, fl, gradl, sl = g, p.copy(), f.copy(), grad, step
     for _ in range(steps):
-        gl, pl, sl = grad[:, live], p[:, live], step[live]
-        trial = np.clip(pl + sl[None, :] * gl, 0.0, scenario.p_max_w)
-        ft = slot_rates(g[:, :, live], trial)
+        trial = np.clip(pl + sl[None, :] * gradl, 0.0, pm)
+        rx = gl * trial[:, None, :]  # [j, k, L]
+        ft = model.rates_from_received(rx).sum(axis=0)
         moved = np.any(trial != pl, axis=0)
-        ok = moved & (ft > f[live] + MIN_GAIN * np.abs(f[live]))
-        idx = live[ok]
-        p[:, idx] = trial[:, ok]
-        f[idx] = ft[ok]
-        step[live] = np.where(ok, 2.0 * sl, 0.5 * sl)
-        if idx.size:
-            grad[:, idx] = _gradient(scenario, g[:, :, idx], p[:, idx])
-        keep = moved & (step[live] * np.abs(grad[:, live]).max(axis=0) > 1e-9 * scenario.p_max_w)
-        live = live[keep]
-        if live.size == 0:
-            break
-    return p
+        ok = moved & (ft > fl + MIN_GAIN * np.abs(fl))
+        if ok.any():
+            pl[:, ok] = trial[:, ok]
+            fl[ok] = ft[ok]
+            gradl[:, ok] = _gradient_rx(gl[:, :, ok], rx[:, :, ok], off)
+        sl = np.where(ok, 2.0 * sl, 0.5 * sl)
+        keep = moved & (sl * np.abs(gradl).max(axis=0) > 1e-9 * pm)
+        if not keep.all():
+            gone = ~keep
+            p[:, live[gone]] = pl[:, gone]
+            f[live[gone]] = fl[gone]
+            live = live[keep]
+            if live.size == 0:
+                return p, f
+            gl, pl, fl, gradl, sl = gl[:, :, keep], pl[:, keep], fl[keep], gradl[:, keep], sl[keep]
+    p[:, live] = pl
+    f[live] = fl
+    return p, f
 
 
 #: Up to this many UAVs every on/off pattern is tried (2^K - 1); above it, greedy switch-offs.
@@ -194,9 +223,8 @@ def allocate_power(scenario: Scenario, q: np.ndarray, p: np.ndarray, *,
     C = on.shape[1]
     cand = np.concatenate([p[:, None, :], on * scenario.p_max_w], axis=1)  # [K, C + 1, T]
     flat = cand.reshape(K, (C + 1) * T)
-    qq = np.broadcast_to(q[:, :, None, :], (3, K, C + 1, T)).reshape(3, K, (C + 1) * T)
-    polished = polish_power(scenario, qq, flat, steps)  # [K, (C + 1) T]
     gg = np.broadcast_to(g[:, :, None, :], (K, K, C + 1, T)).reshape(K, K, (C + 1) * T)
+    polished = _polish(scenario, gg, flat, steps)[0] if steps > 0 else flat  # [K, (C + 1) T]
     r = slot_rates(gg, polished).reshape(C + 1, T)
     best = np.argmax(r, axis=0)  # ties keep the earliest: the current powers first
     out = polished.reshape(K, C + 1, T)[:, best, np.arange(T)]
