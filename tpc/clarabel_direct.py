@@ -12,6 +12,8 @@ Cone order: zero | nonnegative | SOC3 (level speed, then interference) | SOC5 (e
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import dataclasses
 import time
 
@@ -532,8 +534,8 @@ def fpp_program(desc: FppStep) -> ConeProgram:
     return ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, dims, time.perf_counter() - t0)
 
 
-def _clarabel_solve(prog: ConeProgram, opts: AttemptOptions) -> object:
-    """Clarabel on ``prog`` with one attempt's tolerance and iteration cap."""
+def _clarabel_settings(opts: AttemptOptions, presolve: bool = True) -> object:
+    """Clarabel's settings for one attempt's tolerance, iteration cap and options."""
     solver_opts = clarabel.DefaultSettings()
     solver_opts.verbose = False
     solver_opts.max_iter = opts.max_iter
@@ -544,10 +546,58 @@ def _clarabel_solve(prog: ConeProgram, opts: AttemptOptions) -> object:
     solver_opts.iterative_refinement_enable = opts.refine
     solver_opts.max_step_fraction = opts.step_fraction
     solver_opts.direct_solve_method = CLARABEL_LINEAR_SOLVER
+    solver_opts.presolve_enable = presolve
+    return solver_opts
+
+
+#: The solvers kept for reuse inside a :func:`reuse_scope` (None outside one): pattern -> solver.
+_REUSE: contextvars.ContextVar[dict | None] = contextvars.ContextVar("tpc_clarabel_reuse", default=None)
+
+
+@contextlib.contextmanager
+def reuse_scope(enabled: bool = True):
+    """Within the scope (``settings.solver_reuse``: one rate SCA loop), a Clarabel attempt whose
+    program has the sparsity pattern (A's shape, column pointers and row indices, the cones) and
+    equilibration flag of an earlier one in the scope reuses that solver: ``DefaultSolver.update``
+    with the new c, A values, b and settings, the symbolic factorisation and the equilibration
+    scaling of the first kept (Clarabel does not re-equilibrate on update). Such solvers are built
+    with presolve off (an update is refused after presolve). Outside a scope, or not ``enabled``:
+    a new solver per attempt, as always."""
+    if not enabled:
+        yield
+        return
+    token = _REUSE.set({})
+    try:
+        yield
+    finally:
+        _REUSE.reset(token)
+
+
+def _pattern(prog: ConeProgram, opts: AttemptOptions) -> tuple:
+    A = prog.A
+    return (A.shape, opts.equilibrate, A.indptr.tobytes(), A.indices.tobytes(), repr(prog.dims))
+
+
+def _clarabel_solve(prog: ConeProgram, opts: AttemptOptions) -> object:
+    """Clarabel on ``prog`` with one attempt's tolerance and iteration cap (inside a
+    :func:`reuse_scope`: on a kept solver of the same pattern, when there is one)."""
+    kept = _REUSE.get()
     with native_call() as stop:  # Ctrl-C / SIGTERM stop the solve after one IPM iteration
-        solver = clarabel.DefaultSolver(prog.P, prog.c, prog.A, prog.b, prog.cones, solver_opts)
+        if kept is None:
+            solver = clarabel.DefaultSolver(prog.P, prog.c, prog.A, prog.b, prog.cones, _clarabel_settings(opts))
+        else:
+            key = _pattern(prog, opts)
+            solver = kept.get(key)
+            if solver is not None and solver.is_data_update_allowed():
+                solver.update(q=prog.c, A=prog.A, b=prog.b, settings=_clarabel_settings(opts, presolve=False))
+            else:
+                solver = clarabel.DefaultSolver(prog.P, prog.c, prog.A, prog.b, prog.cones,
+                                                _clarabel_settings(opts, presolve=False))
+                kept[key] = solver
         if stop is not None:
             solver.set_termination_callback(stop)
+        elif kept is not None:
+            solver.unset_termination_callback()
         return solver.solve()
 
 

@@ -152,6 +152,16 @@ SPECS: dict[str, Spec] = {
     "solver_tol": _float(
         "Clarabel's feasibility and gap tolerances (the hover stage's one-slot steps use at most "
         "1e-8: tpc.algorithms.hover.HOVER_SOLVER_TOL).", 0.0, 1e-3, unit="relative"),
+    "solver_tol_early": _float(
+        "Inexact early steps: a rate SCA step (tpc.algorithms.sca.rate_sca) is solved to "
+        "max(solver_tol, TOL_PER_CHANGE x the last step's relative change of the true objective), "
+        "at most this (the first step: this); tight only near convergence. A step so solved that "
+        "fails the exact checker or loses objective is solved again at solver_tol. 0 turns it "
+        "off (every step at solver_tol).", 0.0, 1e-3, unit="relative", lo_open=False),
+    "solver_reuse": Spec(
+        bool, "Reuse one Clarabel solver across the steps of a rate SCA loop whose programs keep "
+        "their sparsity pattern (DefaultSolver.update: new values, the symbolic factorisation "
+        "kept; presolve off, so that updates are allowed)."),
     "solver_max_iter": _int("Clarabel's iteration cap per subproblem.", 1, 10000, unit="iterations"),
     "backend": Spec(
         str, '"clarabel": cone programs assembled directly for Clarabel (tpc.clarabel_direct); '
@@ -302,6 +312,8 @@ class Settings:
     check_tol: float = 1e-6
     length_scale_m: float = 100.0
     solver_tol: float = 1e-8
+    solver_tol_early: float = 0.0
+    solver_reuse: bool = False
     solver_max_iter: int = 200
     backend: str = "clarabel"
     extrapolate: bool = True

@@ -114,6 +114,12 @@ class StepResult:
         return self.q is not None
 
 
+def reuse_solvers(settings: Settings):
+    """The scope of one SCA loop's solver reuse (``settings.solver_reuse``, direct Clarabel
+    backend only): :func:`tpc.clarabel_direct.reuse_scope`."""
+    return clarabel_direct.reuse_scope(settings.solver_reuse and settings.backend == "clarabel")
+
+
 def _run_attempt(desc: Description, attempt: str) -> Attempt:
     """The one place an attempt reaches a solver (fault-injection tests patch this). Under the
     default ``backend = "clarabel"`` every attempt, Clarabel's and SCS's, solves the one standard

@@ -20,7 +20,7 @@ from tpc.objective import average_rates_from_slots
 from tpc.observe import Observer
 from tpc.records import POWER_PASS, InfeasibleCause, IterationRecord, LoopResult, Outcome
 from tpc.settings import Settings
-from tpc.steps import solve_fpp_step, solve_rate_step
+from tpc.steps import reuse_solvers, solve_fpp_step, solve_rate_step
 
 #: Slack, relative to the objective, by which an SCA step may lose true objective before it is
 #: rejected as a solver inaccuracy (the surrogate is a global minoriser: exact steps never lose).
@@ -115,6 +115,25 @@ def finish_loop(block: Block, q: np.ndarray, p: np.ndarray | None, f: float, it:
     return result
 
 
+#: Inexact early steps (``settings.solver_tol_early``): a rate step's Clarabel tolerance is this
+#: times the last step's relative change of the true objective, between ``solver_tol`` and
+#: ``solver_tol_early``. A step is then solved about a thousand times finer than the progress it
+#: is expected to make; the loop's stopping change (``sca_tol`` 1e-4) is reached with steps at
+#: 1e-7 or finer.
+TOL_PER_CHANGE = 1e-3
+
+
+def step_tolerance(settings: Settings, last_change: float) -> float:
+    """The Clarabel tolerance of a rate SCA step after a step that changed the true objective by
+    ``last_change`` (relative; inf before the first step): ``settings.solver_tol`` when
+    ``solver_tol_early`` is 0, else TOL_PER_CHANGE x last_change clipped to [solver_tol,
+    solver_tol_early]."""
+    loose = settings.solver_tol_early
+    if loose <= settings.solver_tol:
+        return settings.solver_tol
+    return float(min(loose, max(settings.solver_tol, TOL_PER_CHANGE * last_change)))
+
+
 #: Largest extrapolation factor beta (doubled after each successful extrapolation, reset to 1).
 EXTRAPOLATION_MAX = 8.0
 
@@ -137,6 +156,31 @@ def extrapolate(block: Block, q, p, prev, beta, fix_power, fix_trajectory):
             return qc, pc
     # positions on the speed limits rarely extrapolate feasibly: move the powers alone
     return (q, pc) if not fix_power else None
+
+
+def _step_holds(block: Block, step, f: float, settings: Settings, fix_power: bool, fix_trajectory: bool,
+                q: np.ndarray, p0: np.ndarray) -> bool:
+    """Whether the loop below would accept ``step``: a point that passes the exact checks and does
+    not lose true objective beyond MONOTONE_SLACK (the same tests, on the same point)."""
+    if step.q is None:
+        return False
+    qn = q.copy() if fix_trajectory else step.q
+    pn = p0.copy() if fix_power else step.p
+    if not block_worst_residual(block, qn, pn) <= settings.check_tol:
+        return False
+    return not block_objective(block, qn, pn) < f - MONOTONE_SLACK * max(1.0, abs(f))
+
+
+def _merged(first: SolveInfo, second: SolveInfo, tol: float) -> SolveInfo:
+    """``second``'s info with ``first``'s (the inexact solve at ``tol`` that was not kept) counted
+    in: times and interior-point iterations summed, and a retry entry for it."""
+    iters = None if second.solver_iterations is None else second.solver_iterations + (first.solver_iterations or 0)
+    retry = {"attempt": f"inexact (tol {tol:.0e})", "status": first.status,
+             "detail": "the point failed the exact checks or lost objective", "decision": "retry"}
+    return dataclasses.replace(second, solve_time_s=first.solve_time_s + second.solve_time_s,
+                               compile_time_s=first.compile_time_s + second.compile_time_s,
+                               wall_time_s=first.wall_time_s + second.wall_time_s, solver_iterations=iters,
+                               retries=list(first.retries) + [retry] + list(second.retries))
 
 
 def rate_sca(
@@ -201,6 +245,14 @@ def rate_sca(
     observer.stage_started(stage, {"free_slots": block.M, "slot_weight": float(np.sum(block.w()))} if plain
                            else {"free_slots": block.M, "objective": block.objective.name})
     observer.iteration(stage, hist[0], block.with_anchors(q), p)
+    with reuse_solvers(settings):
+        return _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_power, fix_trajectory,
+                          polish, power_pass, q, p, f, hist, plain)
+
+
+def _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_power, fix_trajectory, polish,
+               power_pass, q, p, f, hist, plain) -> LoopResult:
+    """The steps of :func:`rate_sca` (inside its solver-reuse scope)."""
     outcome, reason = Outcome.MAX_ITER, f"reached {max_iter} iterations"
     prev: tuple[np.ndarray, np.ndarray] | None = None
     beta = 1.0
@@ -220,9 +272,19 @@ def rate_sca(
         elif (polish and plain and settings.power_polish_steps and not fix_power
               and last_change <= settings.power_polish_below):
             p_exp = polish_power(block.scenario, q_exp, p_exp, settings.power_polish_steps)
+        step_tol = step_tolerance(settings, last_change)
+        step_settings = settings if step_tol == settings.solver_tol else settings.replace(solver_tol=step_tol)
         step = solve_rate_step(
-            block, q_exp, p_exp, settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
+            block, q_exp, p_exp, step_settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
         )
+        if step_tol != settings.solver_tol and not _step_holds(block, step, f, settings, fix_power, fix_trajectory,
+                                                               q, p0):
+            # an inexact step the loop would not accept: solved again at the tight tolerance
+            first = step.info
+            step = solve_rate_step(
+                block, q_exp, p_exp, settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
+            )
+            step = dataclasses.replace(step, info=_merged(first, step.info, step_tol))
         qn, pn, info = step.q, step.p, step.info
         wall = time.perf_counter() - t0
         if qn is None:
