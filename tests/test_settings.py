@@ -24,6 +24,8 @@ BAD = {
     "check_tol": [0.0, 0.5],
     "length_scale_m": [0.0, -100.0, float("inf")],
     "solver_tol": [0.0, 1e-2],
+    "solver_tol_early": [-1e-9, 1e-3, float("nan"), "1e-5", True],
+    "solver_reuse": [0, 1, "true", None],
     "solver_max_iter": [0, 10001],
     "backend": ["mosek", 3],
     "extrapolate": [1, "yes"],
