@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -144,8 +145,13 @@ def _cases(cases: list[dict], configs: tuple[str, ...], label, save=None, name: 
     return out
 
 
+#: seed-k4 is solved this many rounds (every configuration per round); its walls are the medians.
+SEED_K4_ROUNDS = 3
+
+
 def seed_k4(save=None) -> dict:
-    return _cases([{"scenario": "seed-k4"}], tuple(CONFIGS), lambda c: "seed-k4")
+    return _cases([{"scenario": "seed-k4", "round": i} for i in range(SEED_K4_ROUNDS)], tuple(CONFIGS),
+                  lambda c: f"seed-k4 round {c['round'] + 1}", save, "seed_k4")
 
 
 #: The quality section's configurations: ``power`` is left out (its S-bar is today's bit for bit,
@@ -161,7 +167,35 @@ def quality(save=None) -> dict:
                   lambda c: f"K={c['K']} seed={c['seed']}", save, "quality")
 
 
-SECTIONS = {"seed_k4": seed_k4, "quality": quality}
+def moved_slots(save=None) -> dict:
+    """How many slots keep their positions, bit for bit, from one power pass to the next of the
+    same loop (the passes before every flight step of the default on seed-k4): the slots a pass
+    "only on slots whose positions moved" could skip exactly."""
+    import numpy as np
+
+    from replication.common import seed_scenario
+    from tpc.algorithms import sca
+    from tpc.pipeline import solve
+    from tpc.settings import Settings
+
+    inner, last, passes = sca.allocate_power, {}, []
+
+    def spy(scenario, q, p, **kw):
+        prev = last.get(q.shape)
+        if prev is not None:
+            passes.append([int(q.shape[2]), int(np.all(prev == q, axis=(0, 1)).sum())])
+        last[q.shape] = q.copy()
+        return inner(scenario, q, p, **kw)
+
+    sca.allocate_power = spy
+    try:
+        solve(seed_scenario(), Settings(candidate_workers=1))
+    finally:
+        sca.allocate_power = inner
+    return {"passes": len(passes), "slots": sum(n for n, _ in passes), "unmoved": sum(u for _, u in passes)}
+
+
+SECTIONS = {"seed_k4": seed_k4, "quality": quality, "moved_slots": moved_slots}
 
 
 def _total(rows: list[dict], config: str, key: str) -> float:
@@ -191,11 +225,17 @@ def render_block(data: dict) -> list[str]:
         rows = [r for r in d["rows"] if all("error" not in r[c] for c in names)]
         if sec == "quality":
             title = f"{len(rows)} of {d.get('of', 20)} quality layouts (sums; S-bar: worst relative)"
+        if sec == "seed_k4":
+            title = f"seed-k4 (walls: median of {len(rows)} rounds)"
         for c in names:
             wall, solver = _total(rows, c, "wall_s"), _total(rows, c, "solver_s")
             att = _total(rows, c, "attempts")
             ipm = sum(r[c]["ipm_per_attempt"] * r[c]["attempts"] for r in rows) / max(att, 1)
             base_wall = _total(rows, "today", "wall_s")
+            if sec == "seed_k4":  # rounds of one case: median times, the (deterministic) counts of one
+                wall, solver = (statistics.median(r[c][k] for r in rows) for k in ("wall_s", "solver_s"))
+                base_wall = statistics.median(r["today"]["wall_s"] for r in rows)
+                att, ipm = rows[0][c]["attempts"], rows[0][c]["ipm_per_attempt"]
             rel = [(r[c]["sbar"] - r["today"]["sbar"]) / abs(r["today"]["sbar"]) for r in rows]
             ok = sum(r[c]["ok"] for r in rows)
             if sec == "seed_k4":
@@ -220,6 +260,12 @@ def render_block(data: dict) -> list[str]:
             below = [r["seed"] for r in rows if r[c]["sbar"] < r["today"]["sbar"] * (1 - REL_TIE)]
             L.append(f"- `{c}`: " + ("every layout holds" if not below else
                                     f"{len(below)} below: seeds {', '.join(map(str, below))}"))
+    m = data.get("moved_slots")
+    if m:
+        L += ["", f"Power pass only on moved slots: over the {m['passes']} power passes of seed-k4's default "
+              f"(after the first of each loop) {m['unmoved']} of {m['slots']} slots "
+              f"({100.0 * m['unmoved'] / max(m['slots'], 1):.2f}%) kept their positions bit for bit; skipping "
+              "only those is all that is exact (a moved slot's allocation can change), so it is not built."]
     L += ["", END]
     return L
 
