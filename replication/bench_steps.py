@@ -44,7 +44,8 @@ BASE_COMMIT = "1b019af6378bac05d2e6299180ef63d7ac1b62d6"
 #: name -> (what it is, settings on top of the default; None: the code of BASE_COMMIT, default settings).
 CONFIGS: dict[str, tuple[str, dict | None]] = {
     "today": ("the code before item 3 (BASE_COMMIT), default settings", None),
-    "power": ("the power pass only on slots whose positions moved (change 1)",
+    "power": ("the power pass's polish with its moving slots packed (change 1; bit-identical, so S-bar is "
+              "today's)",
               {"solver_tol_early": 0.0, "solver_reuse": False}),
     "inexact": ("change 1 + solver tolerance tied to the SCA's progress (change 2)",
                 {"solver_tol_early": 1e-5, "solver_reuse": False}),
@@ -209,12 +210,13 @@ def render_block(data: dict) -> list[str]:
          "Each configuration in a fresh process, one solve of the default scheme with "
          "`candidate_workers = 1`, the configurations one after the other per case (same load); `today` "
          f"is the code of {BASE_COMMIT[:12]}. Solver: Clarabel's solve time over every attempt; "
-         "iterations: interior-point iterations per attempt (rate and FPP steps).", ""]
+         "iterations: Clarabel's interior-point iterations over every attempt (rate and FPP steps) and per "
+         "attempt, the load-free measure (walls on 2 shared cores vary by 2x between rounds).", ""]
     for c in CONFIGS:
         L.append(f"- `{c}`: {CONFIGS[c][0]}" + ("" if CONFIGS[c][1] is None else
                                                 f"; settings {json.dumps(CONFIGS[c][1])}"))
     L.append("")
-    L += ["| case | configuration | wall | solver | IPM iterations / attempt | attempts | S-bar | "
+    L += ["| case | configuration | wall | solver | IPM iterations: total (/ attempt) | attempts | S-bar | "
           "S-bar against today | checker |", "|---|---|---|---|---|---|---|---|---|"]
     for sec, title in (("seed_k4", "seed-k4"), ("quality", "20 quality layouts (sums; S-bar: worst relative)")):
         d = data.get(sec)
@@ -245,21 +247,26 @@ def render_block(data: dict) -> list[str]:
                 sbar = f"{sum(r[c]['sbar'] for r in rows):.4f} (sum)"
                 vs = f"worst {min(rel):+.2e}, best {max(rel):+.2e}"
             L.append(f"| {title} | `{c}` | {wall:.1f} s ({wall / max(base_wall, 1e-9):.2f}x) | {solver:.1f} s | "
-                     f"{ipm:.1f} | {att:.0f} | {sbar} | {vs} | {ok}/{len(rows)} pass |")
+                     f"{ipm * att:.0f} ({ipm:.1f}) | {att:.0f} | {sbar} | {vs} | {ok}/{len(rows)} pass |")
         errors = [(r.get("seed", "seed-k4"), c, r[c]["error"]) for r in d["rows"] for c in names if "error" in r[c]]
         if errors:
             L.append(f"| {title} | errors | {len(errors)}: " + "; ".join(f"{s} {c}: {e}" for s, c, e in errors[:3])
                      + " | | | | | | |")
-    q = data.get("quality")
-    if q:
-        names = [c for c in CONFIGS if c in q.get("configs", CONFIGS)]
-        rows = [r for r in q["rows"] if all("error" not in r[c] for c in names)]
+    q, k4 = data.get("quality"), data.get("seed_k4")
+    if q or k4:
         L += ["", "Rules (issue 26): seed-k4 S-bar >= 11.944866 - 1e-6; every quality layout >= today's within "
-              f"{REL_TIE:g} relative."]
-        for c in names[1:]:
-            below = [r["seed"] for r in rows if r[c]["sbar"] < r["today"]["sbar"] * (1 - REL_TIE)]
-            L.append(f"- `{c}`: " + ("every layout holds" if not below else
-                                    f"{len(below)} below: seeds {', '.join(map(str, below))}"))
+              f"{REL_TIE:g} relative (`power` is not run on the layouts: bit-identical)."]
+        for c in list(CONFIGS)[1:]:
+            verdicts = []
+            if k4 and c in k4["rows"][0] and "sbar" in k4["rows"][0][c]:
+                v = k4["rows"][0][c]["sbar"]
+                verdicts.append(f"seed-k4 {'holds' if v >= SEED_K4_FLOOR else 'NOT met'} ({v:.6f})")
+            if q and c in q.get("configs", {}):
+                rows = [r for r in q["rows"] if "sbar" in r[c] and "sbar" in r["today"]]
+                below = [r["seed"] for r in rows if r[c]["sbar"] < r["today"]["sbar"] * (1 - REL_TIE)]
+                verdicts.append(f"every one of {len(rows)} layouts holds" if not below else
+                                f"{len(below)} of {len(rows)} layouts below: seeds {', '.join(map(str, below))}")
+            L.append(f"- `{c}`: " + "; ".join(verdicts))
     m = data.get("moved_slots")
     if m:
         L += ["", f"Power pass only on moved slots: over the {m['passes']} power passes of seed-k4's default "

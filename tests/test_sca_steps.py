@@ -174,9 +174,11 @@ def test_bench_steps_block_renders_the_rules_and_is_carried():
     lines = bs.render_block(data)
     text = "\n".join(lines)
     assert lines[0] == bs.BEGIN and lines[-1] == bs.END
-    assert "| seed-k4 (walls: median of 1 rounds) | `inexact` | 6.0 s (0.75x) | 3.0 s | 30.0 | 10 | 11.945100 | +2.34e-04 | 1/1 pass |" in text
+    assert "| seed-k4 (walls: median of 1 rounds) | `inexact` | 6.0 s (0.75x) | 3.0 s | 300 (30.0) | 10 | 11.945100 | +2.34e-04 | 1/1 pass |" in text
     assert "| 1 of 20 quality layouts" in text
-    assert "- `inexact`: every layout holds" in text and "- `reuse`: 1 below: seeds 9001" in text
+    assert "- `inexact`: seed-k4 holds (11.945100); every one of 1 layouts holds" in text
+    assert "- `reuse`: seed-k4 holds (11.945100); 1 of 1 layouts below: seeds 9001" in text
+    assert "- `power`: seed-k4 holds (11.944866)" in text
     assert "`power`" not in text.split("1 of 20 quality layouts")[1].split("Rules")[0]  # not run there
     doc = "# Benchmarks\n\nother\n\n" + text + "\n"
     assert bs.carried_block(doc)[1] == bs.BEGIN

@@ -156,8 +156,9 @@ SPECS: dict[str, Spec] = {
         "Inexact early steps: a rate SCA step (tpc.algorithms.sca.rate_sca) is solved to "
         "max(solver_tol, TOL_PER_CHANGE x the last step's relative change of the true objective), "
         "at most this (the first step: this); tight only near convergence. A step so solved that "
-        "fails the exact checker or loses objective is solved again at solver_tol. 0 turns it "
-        "off (every step at solver_tol).", 0.0, 1e-3, unit="relative", lo_open=False),
+        "fails the exact checker or loses objective is solved again at solver_tol. Every rate loop, "
+        "the hover stage's too (whose early steps may then be looser than its 1e-8 cap). 0 turns "
+        "it off (every step at solver_tol).", 0.0, 1e-3, unit="relative", lo_open=False),
     "solver_reuse": Spec(
         bool, "Reuse one Clarabel solver across the steps of a rate SCA loop whose programs keep "
         "their sparsity pattern (DefaultSolver.update: new values, the symbolic factorisation "
