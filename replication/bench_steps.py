@@ -51,9 +51,13 @@ CONFIGS: dict[str, tuple[str, dict | None]] = {
                 {"solver_tol_early": 1e-5, "solver_reuse": False}),
     "reuse": ("changes 1 + 2 + Clarabel's factorisation reused across SCA steps (change 3)",
               {"solver_tol_early": 1e-5, "solver_reuse": True}),
+    "inexact-1e-6": ("change 2 with solver_tol_early = 1e-6 (the probe section only)",
+                     {"solver_tol_early": 1e-6, "solver_reuse": False}),
 }
 #: The issue's quality rules: seed-k4's S-bar >= SEED_K4_FLOOR, every layout >= today's within REL_TIE.
 SEED_K4_FLOOR = 11.944866 - 1e-6
+#: Configurations of the probe section alone (not in the main table's rules).
+PROBE_ONLY = ("inexact-1e-6",)
 REL_TIE = 1e-4
 
 
@@ -151,7 +155,7 @@ SEED_K4_ROUNDS = 3
 
 
 def seed_k4(save=None) -> dict:
-    return _cases([{"scenario": "seed-k4", "round": i} for i in range(SEED_K4_ROUNDS)], tuple(CONFIGS),
+    return _cases([{"scenario": "seed-k4", "round": i} for i in range(SEED_K4_ROUNDS)], tuple(c for c in CONFIGS if c not in PROBE_ONLY),
                   lambda c: f"seed-k4 round {c['round'] + 1}", save, "seed_k4")
 
 
@@ -196,7 +200,15 @@ def moved_slots(save=None) -> dict:
     return {"passes": len(passes), "slots": sum(n for n, _ in passes), "unmoved": sum(u for _, u in passes)}
 
 
-SECTIONS = {"seed_k4": seed_k4, "quality": quality, "moved_slots": moved_slots}
+def probe(save=None) -> dict:
+    """solver_tol_early = 1e-6 against today on seed-k4 and the K = 4 layout of seed 9009 (where a
+    scratch run of it ended 1e-3 lower: the SCA's path, and so its local optimum, moves with the
+    step tolerance)."""
+    return _cases([{"scenario": "seed-k4"}, {"K": 4, "seed": 9009}], ("today", "inexact-1e-6"),
+                  lambda c: c.get("scenario") or f"K={c['K']} seed={c['seed']}", save, "probe")
+
+
+SECTIONS = {"seed_k4": seed_k4, "quality": quality, "moved_slots": moved_slots, "probe": probe}
 
 
 def _total(rows: list[dict], config: str, key: str) -> float:
@@ -213,6 +225,8 @@ def render_block(data: dict) -> list[str]:
          "iterations: Clarabel's interior-point iterations over every attempt (rate and FPP steps) and per "
          "attempt, the load-free measure (walls on 2 shared cores vary by 2x between rounds).", ""]
     for c in CONFIGS:
+        if c in PROBE_ONLY:
+            continue
         L.append(f"- `{c}`: {CONFIGS[c][0]}" + ("" if CONFIGS[c][1] is None else
                                                 f"; settings {json.dumps(CONFIGS[c][1])}"))
     L.append("")
@@ -223,7 +237,7 @@ def render_block(data: dict) -> list[str]:
         if not d:
             L.append(f"| {title} | not measured | | | | | | | |")
             continue
-        names = [c for c in CONFIGS if c in d.get("configs", CONFIGS)]
+        names = [c for c in CONFIGS if c in d.get("configs", CONFIGS) and c not in PROBE_ONLY]
         rows = [r for r in d["rows"] if all("error" not in r[c] for c in names)]
         if sec == "quality":
             title = f"{len(rows)} of {d.get('of', 20)} quality layouts (sums; S-bar: worst relative)"
@@ -256,7 +270,7 @@ def render_block(data: dict) -> list[str]:
     if q or k4:
         L += ["", "Rules (issue 26): seed-k4 S-bar >= 11.944866 - 1e-6; every quality layout >= today's within "
               f"{REL_TIE:g} relative (`power` is not run on the layouts: bit-identical)."]
-        for c in list(CONFIGS)[1:]:
+        for c in [c for c in CONFIGS if c not in PROBE_ONLY][1:]:
             verdicts = []
             if k4 and c in k4["rows"][0] and "sbar" in k4["rows"][0][c]:
                 v = k4["rows"][0][c]["sbar"]
@@ -267,6 +281,14 @@ def render_block(data: dict) -> list[str]:
                 verdicts.append(f"every one of {len(rows)} layouts holds" if not below else
                                 f"{len(below)} of {len(rows)} layouts below: seeds {', '.join(map(str, below))}")
             L.append(f"- `{c}`: " + "; ".join(verdicts))
+    pr = data.get("probe")
+    if pr:
+        L += ["", "Probe, `solver_tol_early` = 1e-6 against today (IPM iterations in total, S-bar): " + "; ".join(
+            f"{r.get('scenario') or 'K=%d seed %d' % (r['K'], r['seed'])}: "
+            + ", ".join(f"{c} {r[c]['ipm_per_attempt'] * r[c]['attempts']:.0f} it, {r[c]['sbar']:.6f}"
+                        for c in ("today", "inexact-1e-6") if "sbar" in r[c])
+            for r in pr["rows"]) + ". The SCA's path, hence the local optimum it ends in, moves with the step "
+              "tolerance: S-bar can end higher or lower, which is why both settings stay off by default."]
     m = data.get("moved_slots")
     if m:
         L += ["", f"Power pass only on moved slots: over the {m['passes']} power passes of seed-k4's default "
