@@ -20,8 +20,10 @@ the exact checker's verdict.
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -108,6 +110,7 @@ def _base_tree() -> Path:
     global _BASE
     if _BASE is None:
         _BASE = Path(tempfile.mkdtemp(prefix="tpc-bench-steps-"))
+        atexit.register(shutil.rmtree, _BASE, True)  # removed when the run ends
         archive = subprocess.run(["git", "-C", str(REPO), "archive", BASE_COMMIT], check=True, capture_output=True)
         subprocess.run(["tar", "-x", "-C", str(_BASE)], input=archive.stdout, check=True)
     return _BASE
