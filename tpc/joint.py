@@ -130,25 +130,103 @@ class CandidateResult:
     refined: bool = False
     events: list = dataclasses.field(default_factory=list)
     exception: Exception | None = None  # why the candidate failed (re-raised when all fail)
+    #: S-bar (exact checker) of the assembly after the first flight loop: the pruning point
+    flight_sbar: float = -np.inf
+    #: S-bar of the fly-hover-fly assembly after the detour rounds, before the refinement
+    assembled_sbar: float = -np.inf
+    #: why the candidate was not finished ("" when it was): :func:`prune_candidates`
+    pruned: str = ""
+
+
+@dataclasses.dataclass
+class FlightState:
+    """One hover candidate at the pruning point (after its first flight loop; picklable): what
+    :func:`_finish_steps` needs to run the detour rounds and the refinement."""
+
+    index: int
+    label: str
+    m: int
+    m_l: int
+    stages: dict[str, StageReport]
+    start_q: np.ndarray  # [3, K, N+2]
+    start_p: np.ndarray  # [K, N+2]
+    initial_q: np.ndarray
+    initial_p: np.ndarray
+    initial_sbar: float
+    start_sbar: float
+    q: np.ndarray  # [3, K, N+2] the assembly after the first flight loop
+    p: np.ndarray  # [K, N+2]
+    sbar_bps_hz: float  # its S-bar (exact checker), -inf when it fails the checker
+    flight_s: float  # time of the flight stage so far
+    loops: list[LoopResult]
+    block: Block | None = None  # the one-leg flight block (V_A = V_D, m > 1): detour rounds to run
+    res: LoopResult | None = None  # its last loop
+    hover_slot_free: bool = False
+    events: list = dataclasses.field(default_factory=list)
+    seq: int = 0  # events sent live so far
+
+
+def _observers(index: int, record: bool, sink, seq: int = 0) -> tuple[Observer, Observer]:
+    """(the recorder, the observer to pass on): events recorded (``record``) and, as they happen,
+    sent to ``sink`` (:class:`Forward`, numbered from ``seq``; in a worker: the pool's progress
+    queue)."""
+    rec = Recorded() if record else Observer()
+    sink = sink or progress_sink()
+    if sink is None:
+        return rec, rec
+    fwd = Forward(sink, index)
+    fwd.seq = seq
+    return rec, Fanout(rec, fwd)
+
+
+def _sent(obs: Observer, seq: int) -> int:
+    """How many events ``obs`` (from :func:`_observers`) has sent live, counting from 0."""
+    for o in getattr(obs, "observers", ()):
+        if isinstance(o, Forward):
+            return o.seq
+    return seq
+
+
+def _solve_flight(scenario: Scenario, settings: Settings, hp: HoverPoints, index: int,
+                  record: bool, sink=None) -> FlightState | CandidateResult:
+    """Phase 1 of one hover candidate (:func:`_candidate_steps`); a failed candidate's
+    :class:`CandidateResult` (not ok) instead."""
+    rec, obs = _observers(index, record, sink)
+    try:
+        state = _candidate_steps(scenario, settings, hp, index, obs)
+    except TPCError as exc:  # this candidate failed (infeasible m, solver failure): the others may not
+        res = CandidateResult(index, hp.label, False, str(exc), exception=exc)
+        res.events = getattr(rec, "events", [])
+        return res
+    state.events, state.seq = getattr(rec, "events", []), _sent(obs, 0)
+    return state
+
+
+def _solve_finish(scenario: Scenario, settings: Settings, state: FlightState, record: bool,
+                  sink=None) -> CandidateResult:
+    """Phase 2 of one hover candidate (:func:`_finish_steps`), its events after phase 1's."""
+    rec, obs = _observers(state.index, record, sink, state.seq)
+    try:
+        res = _finish_steps(scenario, settings, state, obs)
+    except TPCError as exc:
+        res = CandidateResult(state.index, state.label, False, str(exc), exception=exc)
+    res.events = state.events + getattr(rec, "events", [])
+    return res
 
 
 def _solve_candidate(scenario: Scenario, settings: Settings, hp: HoverPoints, index: int,
                      record: bool, sink=None) -> CandidateResult:
-    """Steps 2-3 and the refinement for one hover candidate; its events recorded (``record``) and,
-    as they happen, sent to ``sink`` (:class:`Forward`; in a worker: the pool's progress queue)."""
-    rec = Recorded() if record else Observer()
-    sink = sink or progress_sink()
-    obs = rec if sink is None else Fanout(rec, Forward(sink, index))
-    try:
-        res = _candidate_steps(scenario, settings, hp, index, obs)
-    except TPCError as exc:  # this candidate failed (infeasible m, solver failure): the others may not
-        res = CandidateResult(index, hp.label, False, str(exc), exception=exc)
-    res.events = getattr(rec, "events", [])
-    return res
+    """Steps 2-3 and the refinement for one hover candidate, both phases in a row."""
+    state = _solve_flight(scenario, settings, hp, index, record, sink)
+    if isinstance(state, CandidateResult):
+        return state
+    return _solve_finish(scenario, settings, state, record, sink)
 
 
 def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, index: int,
-                     obs: Observer) -> CandidateResult:
+                     obs: Observer) -> FlightState:
+    """Phase 1 of one hover candidate: the fewest flying slots m (step 2) and the first flight
+    SCA loop (both legs when V_A != V_D), assembled and checked: the pruning point."""
     tag = f"candidate-{index + 1}"
     slots = fewest_slots(scenario, hp.q_h, settings, obs, stage_prefix=f"{tag}/")
     m, m_l, out, back = slots.m, slots.m_l, slots.out, slots.back
@@ -161,7 +239,7 @@ def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, in
     K = scenario.K
     t0 = time.perf_counter()
     loops: list[LoopResult] = []
-    detours: list[Detour] = []
+    block = res = None
     if m == 1:
         q, p = start_q, start_p
     elif back is None:  # V_A = V_D: one leg, the hover slot m free
@@ -170,29 +248,49 @@ def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, in
         q0 = np.concatenate([out.q, hp.q_h[:, :, None]], axis=2)
         p0 = np.concatenate([np.full((K, m - 1), scenario.p_max_w), hp.p_h[:, None]], axis=1)
         res = flight_sca(block, q0, p0, settings, stage=f"{tag}/flight", tol=settings.sca_tol,
-                       max_iter=settings.sca_max_iter, observer=obs, polish=True, power_pass=True)
+                         max_iter=settings.sca_max_iter, observer=obs, polish=True, power_pass=True)
         loops.append(res)
-        res, detours, extra_loops = _detour_rounds(block, res, settings, obs, tag)
-        loops.extend(extra_loops)
         q, p = assemble(scenario, res.q[:, :, :m - 1], res.p[:, :m - 1], res.q[:, :, m - 1], res.p[:, m - 1], m)
     else:  # V_A != V_D: both legs must meet at the same hover point, which stays fixed
         legs = {}
         for name, sc, leg in (("flight", scenario, out), ("flight-back", swapped_vertical(scenario), back)):
             res = flight_sca(leg_block(sc, hp.q_h, m), leg.q, np.full((K, m - 1), scenario.p_max_w), settings,
-                           stage=f"{tag}/{name}", tol=settings.sca_tol, max_iter=settings.sca_max_iter,
-                           observer=obs, polish=True, power_pass=True)
+                             stage=f"{tag}/{name}", tol=settings.sca_tol, max_iter=settings.sca_max_iter,
+                             observer=obs, polish=True, power_pass=True)
             loops.append(res)
             legs[name] = res
+        res = None
         p_h = allocate_power(scenario, hp.q_h[:, :, None], hp.p_h[:, None])[:, 0]
         q, p = assemble(scenario, legs["flight"].q, legs["flight"].p, hp.q_h, p_h, m,
                         legs["flight-back"].q, legs["flight-back"].p)
     report = check(scenario, q, p, tol=settings.check_tol)
+    return FlightState(index, hp.label, m, m_l, stages, start_q, start_p, init_q, init_p,
+                       init_check.average_sum_rate_bps_hz, start_check.average_sum_rate_bps_hz, q, p,
+                       report.average_sum_rate_bps_hz if report.ok else -np.inf, time.perf_counter() - t0,
+                       loops, block, res, hover_slot_free=back is None)
+
+
+def _finish_steps(scenario: Scenario, settings: Settings, st: FlightState, obs: Observer) -> CandidateResult:
+    """Phase 2 of one hover candidate: the silent-link detour rounds (one leg), the assembly
+    (Lemmas 1-2), exact check, and the refinement over the (half) horizon, kept when better."""
+    tag = f"candidate-{st.index + 1}"
+    t0 = time.perf_counter()
+    loops, detours = list(st.loops), []
+    q, p, m = st.q, st.p, st.m
+    if st.block is not None:
+        res, detours, extra_loops = _detour_rounds(st.block, st.res, settings, obs, tag)
+        loops.extend(extra_loops)
+        if extra_loops:  # else the first loop's assembly, as it is
+            q, p = assemble(scenario, res.q[:, :, :m - 1], res.p[:, :m - 1], res.q[:, :, m - 1], res.p[:, m - 1], m)
+    report = check(scenario, q, p, tol=settings.check_tol)
     require_feasible(report, f"{tag} assembly")
+    assembled_sbar = report.average_sum_rate_bps_hz
+    stages = dict(st.stages)
     stages["flight_sca"] = StageReport("flight_sca", ",".join(lp.outcome.value for lp in loops) or "skipped",
-                                       time.perf_counter() - t0, loops,
+                                       st.flight_s + time.perf_counter() - t0, loops,
                                        JointFlightInfo(reason="; ".join(lp.reason for lp in loops),
-                                                       hover_slot_free=back is None,
-                                                       detours=detours if back is None else []))
+                                                       hover_slot_free=st.hover_slot_free,
+                                                       detours=detours if st.hover_slot_free else []))
     refined = False
     if settings.joint_refine:
         t0 = time.perf_counter()
@@ -202,15 +300,15 @@ def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, in
             block = Block(scenario=scenario, M=c, left=scenario.uav_start_m.T.copy(), right=None,
                           weights=half_horizon_weights(scenario))
             res = flight_sca(block, q[:, :, 1:c + 1], p[:, 1:c + 1], settings, stage=f"{tag}/refine",
-                           tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=obs, polish=True,
-                           power_pass=True)
+                             tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=obs, polish=True,
+                             power_pass=True)
             q2, p2 = mirror_half(scenario, res.q, res.p)
         else:
             start = scenario.uav_start_m.T.copy()
             block = Block(scenario=scenario, M=N, left=start, right=start)
             res = flight_sca(block, q[:, :, 1:N + 1], p[:, 1:N + 1], settings, stage=f"{tag}/refine",
-                           tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=obs, polish=True,
-                           power_pass=True)
+                             tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=obs, polish=True,
+                             power_pass=True)
             q2, p2 = q.copy(), np.zeros_like(p)
             q2[:, :, 1:N + 1], p2[:, 1:N + 1] = res.q, res.p
         rep2 = check(scenario, q2, p2, tol=settings.check_tol)
@@ -219,9 +317,9 @@ def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, in
             q, p, report = q2, p2, rep2
         stages["refine"] = StageReport("refine", res.outcome.value, time.perf_counter() - t0, [res],
                                        RefineInfo(reason=res.reason, kept=refined))
-    return CandidateResult(index, hp.label, True, "", q, p, report.average_sum_rate_bps_hz, m, m_l, stages,
-                           start_q, start_p, init_q, init_p, init_check.average_sum_rate_bps_hz,
-                           start_check.average_sum_rate_bps_hz, refined)
+    return CandidateResult(st.index, st.label, True, "", q, p, report.average_sum_rate_bps_hz, st.m, st.m_l, stages,
+                           st.start_q, st.start_p, st.initial_q, st.initial_p, st.initial_sbar, st.start_sbar,
+                           refined, flight_sbar=st.sbar_bps_hz, assembled_sbar=assembled_sbar)
 
 
 def _detour_task(task: tuple):
@@ -281,17 +379,73 @@ def _detour_rounds(block: Block, res: LoopResult, settings: Settings, obs: Obser
     return res, taken, loops
 
 
-def _candidate_task(args) -> CandidateResult:
-    return _solve_candidate(*args)
+def _flight_task(args) -> FlightState | CandidateResult:
+    return _solve_flight(*args)
 
 
-def _run_parallel(tasks: list, workers: int, record: bool = False, on_progress=None) -> list[CandidateResult]:
+def _finish_task(args) -> CandidateResult:
+    return _solve_finish(*args)
+
+
+def _same_flight(a: FlightState, b: FlightState) -> bool:
+    """Phase 2 of ``a`` and ``b`` would be the same computation: the same m, the same assembly
+    and (one leg) the same last flight iterate, bit for bit."""
+    if a.m != b.m or (a.block is None) != (b.block is None) or a.hover_slot_free != b.hover_slot_free:
+        return False
+    if not (np.array_equal(a.q, b.q) and np.array_equal(a.p, b.p)):
+        return False
+    return a.res is None or (np.array_equal(a.res.q, b.res.q) and np.array_equal(a.res.p, b.res.p))
+
+
+def prune_candidates(flights: list, margin: float) -> dict[int, tuple[str, int | None]]:
+    """Which hover candidates are not finished, decided from their states at the pruning point
+    (:class:`FlightState`; failed candidates, :class:`CandidateResult`, are left out) by value
+    and index only, never by finishing order.
+
+    A candidate whose S-bar after its first flight loop is below ``(1 - margin)`` times the best
+    one's is dropped (``margin = inf``: none is); of candidates whose flights coincide bit for bit
+    (:func:`_same_flight`) only the first (lowest index) is finished, the others share its result.
+
+    Returns
+    -------
+    dict
+        candidate index -> (why, the index whose result it shares or None).
+    """
+    states = [f for f in flights if isinstance(f, FlightState)]
+    if not states:
+        return {}
+    best = max(states, key=lambda f: (f.sbar_bps_hz, -f.index))
+    out: dict[int, tuple[str, int | None]] = {}
+    if np.isfinite(margin) and np.isfinite(best.sbar_bps_hz):
+        bar = best.sbar_bps_hz - margin * abs(best.sbar_bps_hz)
+        for f in states:
+            if f.sbar_bps_hz < bar:
+                out[f.index] = (f"pruned after its first flight loop: S-bar {f.sbar_bps_hz:.6g} below candidate "
+                                f"{best.index + 1}'s {best.sbar_bps_hz:.6g} by more than candidate_prune = {margin:g}",
+                                None)
+    kept: list[FlightState] = []
+    for f in sorted(states, key=lambda f: f.index):
+        if f.index in out:
+            continue
+        twin = next((k for k in kept if _same_flight(k, f)), None)
+        if twin is None:
+            kept.append(f)
+        else:
+            out[f.index] = (f"same flight as candidate {twin.index + 1} after its first loop: shares its result",
+                            twin.index)
+    return out
+
+
+def _run_parallel(tasks: list, workers: int, record: bool, on_progress, finish) -> list[CandidateResult]:
     """The candidates in ``workers`` local processes (:class:`tpc.parallel.LocalPool`: they leave
-    Ctrl-C to this process, die on SIGTERM and with this process), results in task order, each
-    candidate's events reaching ``on_progress`` as they happen. On any exception here (Ctrl-C,
-    SIGTERM, a worker that died) the workers are killed at once, not waited for."""
+    Ctrl-C to this process, die on SIGTERM and with this process): phase 1 of every candidate,
+    then ``finish(flights, run)`` with ``run(fn, tasks)`` mapping phase 2 on the same pool;
+    results in task order, each candidate's events reaching ``on_progress`` as they happen. On any
+    exception here (Ctrl-C, SIGTERM, a worker that died) the workers are killed at once, not
+    waited for."""
     with LocalPool(workers, record=record, preload=("tpc.joint",), progress=on_progress is not None) as pool:
-        return pool.map(_candidate_task, tasks, on_progress=on_progress)
+        flights = pool.map(_flight_task, tasks, on_progress=on_progress)
+        return finish(flights, lambda fn, more: pool.map(fn, more, on_progress=on_progress))
 
 
 def _workers(settings: Settings, n: int) -> int:
@@ -340,16 +494,36 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
         observer.live(event, args)
 
     on_progress = live if observer.shows_live else None
+    pruned: dict[int, tuple[str, int | None]] = {}
+
+    def finish(flights: list, run) -> list[CandidateResult]:
+        """Phase 2 of the candidates the rule keeps (``run(fn, tasks)``); the others' results."""
+        pruned.update(prune_candidates(flights, settings.candidate_prune))
+        todo = [f for f in flights if isinstance(f, FlightState) and f.index not in pruned]
+        done = dict(zip([f.index for f in todo], run(_finish_task, [(scenario, settings, f, record) for f in todo])))
+        out = []
+        for f in flights:
+            if not isinstance(f, FlightState):
+                out.append(f)
+            elif f.index in done:
+                out.append(done[f.index])
+            else:  # not finished: its phase-1 events, no trajectory
+                out.append(CandidateResult(f.index, f.label, False, "", m=f.m, m_l=f.m_l, events=f.events,
+                                           flight_sbar=f.sbar_bps_hz, pruned=pruned[f.index][0]))
+        return out
+
     if workers > 1:
-        results = _run_parallel(tasks, workers, record, on_progress)
+        results = _run_parallel(tasks, workers, record, on_progress, finish)
     else:
-        results = [_solve_candidate(*t, sink=on_progress) for t in tasks]
+        results = finish([_solve_flight(*t, sink=on_progress) for t in tasks],
+                         lambda fn, more: [fn((*x, on_progress)) for x in more])
     for r in results:  # replay in candidate order: the recording does not depend on the workers
         for seq, (name, args) in enumerate(r.events):
             observer.replay(name, args, shown_live=seq < shown[r.index])
     good = [r for r in results if r.ok]
     if not good:  # every candidate failed: the first one's error, with its type (exit code)
-        raise results[0].exception or InfeasibleScenarioError(results[0].error)
+        first = next((r for r in results if r.exception is not None), results[0])
+        raise first.exception or InfeasibleScenarioError(first.error)
     best = max(good, key=lambda r: (r.sbar_bps_hz, -r.index))
     report = check(scenario, best.q, best.p, tol=settings.check_tol)
     require_feasible(report, "joint")
@@ -361,7 +535,11 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
         table=[CandidateRow(candidate=r.index + 1, label=r.label, on=list(cands[r.index].on_pattern),
                             hover_sum_rate_bps_hz=cands[r.index].sum_rate_bps_hz, ok=r.ok, error=r.error,
                             m=r.m, sbar_bps_hz=r.sbar_bps_hz if r.ok else None, refined=r.refined,
-                            solver_failed=not r.ok and not isinstance(r.exception, InfeasibleScenarioError))
+                            solver_failed=r.exception is not None
+                            and not isinstance(r.exception, InfeasibleScenarioError),
+                            flight_sbar_bps_hz=r.flight_sbar if np.isfinite(r.flight_sbar) else None,
+                            assembled_sbar_bps_hz=r.assembled_sbar if np.isfinite(r.assembled_sbar) else None,
+                            pruned=r.pruned)
                for r in results],
     ))
     return Solution(scenario, settings, "joint", best.q, best.p, report, stages, m=best.m, m_l=best.m_l,

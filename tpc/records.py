@@ -318,6 +318,12 @@ class CandidateRow:
     #: the candidate stopped on a solver failure (not on an infeasible slot count): the pool's
     #: choice may then be worse than a working solver would give, so the run is degraded
     solver_failed: bool = False
+    #: S-bar of its assembly after the first flight loop (the pruning point), None if it failed first
+    flight_sbar_bps_hz: float | None = None
+    #: S-bar of its fly-hover-fly assembly after the detour rounds, before the refinement
+    assembled_sbar_bps_hz: float | None = None
+    #: why it was not finished (setting ``candidate_prune``; ok is then false), "" when it was
+    pruned: str = ""
 
 
 @dataclasses.dataclass

@@ -190,6 +190,13 @@ SPECS: dict[str, Spec] = {
         "most twice the CPU cores: with 3 candidates on 2 cores that finishes in 1.5 candidate "
         "times instead of 2), 1 solves them in this process. Results are identical for every "
         "value.", 0, 256, unit="processes"),
+    "candidate_prune": _float(
+        "Scheme joint: after every hover candidate's first flight loop (before its detour rounds "
+        "and refinement) only the candidates whose S-bar there is at least (1 - this) times the "
+        "best one's are finished (tpc.joint.prune_candidates; decided by value and index, so the "
+        "worker count does not matter); inf finishes every candidate. BENCHMARKS.md's "
+        "candidate-pruning block measures what it drops.", 0.0, math.inf, unit="relative",
+        lo_open=False, hi_open=False, note="(inf finishes every candidate)"),
     "detour_rounds": _int(
         "Scheme joint: rounds of the silent-link detour move (tpc.algorithms.silent): a UAV silent "
         "at the hover flies straight to its own BS from some slot on, when that raises the exact "
@@ -310,6 +317,7 @@ class Settings:
     hover_on_off_starts: bool = True
     hover_candidates: int = 3
     candidate_workers: int = 0
+    candidate_prune: float = 0.01
     detour_rounds: int = 2
     joint_refine: bool = True
     objective_whole_max_slots: int = 161
