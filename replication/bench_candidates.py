@@ -58,7 +58,7 @@ def _run(sc, settings) -> dict:
             "candidates": [{"candidate": r.candidate, "on": r.on, "hover_sbar": r.hover_sum_rate_bps_hz,
                             "m": r.m, "ok": r.ok, "error": r.error, "flight_sbar": r.flight_sbar_bps_hz,
                             "assembled_sbar": r.assembled_sbar_bps_hz, "sbar": r.sbar_bps_hz,
-                            "refined": r.refined, "pruned": r.pruned} for r in info.table]}
+                            "refined": r.refined, "pruned": r.pruned, "times_s": r.times_s} for r in info.table]}
 
 
 def layouts(save=None) -> list[dict]:

@@ -5,6 +5,7 @@ checked output, independence from the worker count."""
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -323,11 +324,13 @@ def test_detour_searches_on_workers_are_the_serial_ones():
 @pytest.mark.slow
 def test_seed_k4_default_reaches_the_issue_11_target():
     """seed-k4 with the default scheme: S-bar >= 11.94 bit/s/Hz (issue 11), above the seed's
-    method, with a detour taken for the UAV silent at the hover."""
+    method, with a detour taken for the UAV silent at the hover; with the candidate pruning rule
+    on (issue 26) still >= 11.9448 (11.944866 before the rule)."""
     from tests.helpers import seed_k4
 
     sol = solve(seed_k4())
     assert sol.check.ok and sol.average_sum_rate_bps_hz >= 11.94
+    assert sol.settings.candidate_prune < math.inf and sol.average_sum_rate_bps_hz >= 11.9448
     assert sol.stages["flight_sca"].info.detours
 
 
@@ -352,10 +355,11 @@ def test_joint_recording_has_every_candidate_stage(tmp_path):
         sol = solve(sc, FAST.replace(candidate_workers=2), rec)
         rec.record_final(sol.q, sol.p, sc.slot_s)
     timelines = {t for row in read_rrd(path) for t in row.times}
-    n = len(sol.stages["candidates"].info.table)
+    table = sol.stages["candidates"].info.table
     assert "iter_hover" in timelines
-    for i in range(1, n + 1):
-        assert f"iter_candidate_{i}_flight" in timelines and f"iter_candidate_{i}_refine" in timelines
+    for r in table:  # a candidate dropped by candidate_prune has its flight but no refinement
+        assert f"iter_candidate_{r.candidate}_flight" in timelines
+        assert (f"iter_candidate_{r.candidate}_refine" in timelines) == (not r.pruned)
 
 
 def test_a_failing_candidate_leaves_the_others_and_all_failing_keeps_the_error_type(monkeypatch):
@@ -411,3 +415,79 @@ def test_workers_fork_unless_rerun_is_loaded():
             "import rerun; print(a, b, start_method(True), start_method(False))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     assert out.stdout.split() == ["fork", "fork", "forkserver", "fork"]
+
+
+# --- issue 26: early candidate pruning (candidate_prune) ----------------------------------------
+
+
+def _flight_state(index: int, sbar: float, m: int = 4, shift: float = 0.0):
+    """A phase-1 state of candidate ``index`` with S-bar ``sbar``; ``shift`` moves its flight."""
+    import tpc.joint as joint
+
+    q, p = np.full((3, 2, 8), shift), np.ones((2, 8))
+    return joint.FlightState(index, f"c{index}", m, 1, {}, q, p, q, p, 0.0, 0.0, q, p, sbar, 0.0, [])
+
+
+def test_prune_rule_is_by_value_and_index_never_by_order():
+    """The rule keeps the candidates within ``candidate_prune`` (relative) of the best S-bar after
+    the first flight loop, inf keeps all, failed candidates are ignored, the decision does not
+    depend on the order the states arrive in, and a bit-identical flight shares the first one's
+    finish instead of running it again."""
+    import tpc.joint as joint
+
+    states = [_flight_state(0, 10.0), _flight_state(1, 9.95, shift=1.0), _flight_state(2, 9.0, shift=2.0),
+              joint.CandidateResult(3, "failed", False, "injected")]
+    assert set(joint.prune_candidates(states, 0.01)) == {2}
+    assert joint.prune_candidates(states[::-1], 0.01) == joint.prune_candidates(states, 0.01)
+    assert joint.prune_candidates(states, math.inf) == {}
+    assert set(joint.prune_candidates(states, 0.0)) == {1, 2}
+    assert set(joint.prune_candidates(states, 0.2)) == set()
+    twins = [_flight_state(0, 10.0), _flight_state(1, 10.0), _flight_state(2, 10.0, m=5)]
+    shared = joint.prune_candidates(twins[::-1], math.inf)
+    assert set(shared) == {1} and shared[1][1] == 0  # same m, q and p: shares candidate 1's result
+
+
+def _full_and_pruned(sc, settings):
+    full = solve(sc, settings.replace(candidate_prune=math.inf))
+    pruned = solve(sc, settings)
+    return full, pruned
+
+
+@pytest.mark.parametrize("K,seed", SMALL)
+def test_pruning_keeps_the_full_runs_choice_on_small_layouts(K, seed):
+    """With the default rule the chosen candidate and its trajectory are the full run's, bit for
+    bit (the rule drops only candidates the full run did not choose)."""
+    full, pruned = _full_and_pruned(_small(K, seed), FAST)
+    assert Settings().candidate_prune < math.inf  # the rule is on by default
+    assert pruned.stages["candidates"].info.chosen == full.stages["candidates"].info.chosen
+    assert np.array_equal(pruned.q, full.q) and np.array_equal(pruned.p, full.p) and pruned.check.ok
+
+
+def test_pruned_results_do_not_depend_on_the_worker_count():
+    """The strictest rule (only the best first-loop S-bar is finished) drops candidates, and gives
+    the same answer bit for bit with the candidates in this process or in two workers."""
+    sc = _small(3, 3)
+    strict = FAST.replace(candidate_prune=0.0)
+    one = solve(sc, strict.replace(candidate_workers=1))
+    two = solve(sc, strict.replace(candidate_workers=2))
+    assert np.array_equal(one.q, two.q) and np.array_equal(one.p, two.p) and two.check.ok
+    table = two.stages["candidates"].info.table
+    assert [r.pruned for r in table] == [r.pruned for r in one.stages["candidates"].info.table]
+    assert len(table) >= 2 and sum(bool(r.pruned) for r in table) == len(table) - 1
+    kept = next(r for r in table if not r.pruned)
+    assert kept.flight_sbar_bps_hz == max(r.flight_sbar_bps_hz for r in table)
+    assert all(r.sbar_bps_hz is None and not r.solver_failed for r in table if r.pruned)
+
+
+@pytest.mark.slow
+def test_pruning_keeps_todays_sbar_on_the_small_quality_layouts():
+    """The K = 2 and 3 layouts of BENCHMARKS.md's quality table (N = 201): S-bar with the default
+    rule >= the full run's within 1e-4 relative (the issue's bar; BENCHMARKS.md's issue-26 block
+    has all 40 layouts)."""
+    from replication import bench_quality
+    from replication.bench import random_scenario
+
+    for K, seed in bench_quality.LAYOUTS[:8]:
+        full, pruned = _full_and_pruned(random_scenario(K, bench_quality.LAYOUT_SLOTS, seed), Settings())
+        assert pruned.check.ok
+        assert pruned.average_sum_rate_bps_hz >= full.average_sum_rate_bps_hz * (1 - 1e-4), (K, seed)

@@ -136,6 +136,8 @@ class CandidateResult:
     assembled_sbar: float = -np.inf
     #: why the candidate was not finished ("" when it was): :func:`prune_candidates`
     pruned: str = ""
+    #: seconds of its fewest-slots search, first flight loop, detour rounds and refinement
+    times_s: dict[str, float] = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass
@@ -162,6 +164,7 @@ class FlightState:
     block: Block | None = None  # the one-leg flight block (V_A = V_D, m > 1): detour rounds to run
     res: LoopResult | None = None  # its last loop
     hover_slot_free: bool = False
+    times_s: dict[str, float] = dataclasses.field(default_factory=dict)
     events: list = dataclasses.field(default_factory=list)
     seq: int = 0  # events sent live so far
 
@@ -264,10 +267,11 @@ def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, in
         q, p = assemble(scenario, legs["flight"].q, legs["flight"].p, hp.q_h, p_h, m,
                         legs["flight-back"].q, legs["flight-back"].p)
     report = check(scenario, q, p, tol=settings.check_tol)
+    times = {"fewest_slots": slots.report.wall_time_s, "first_flight": time.perf_counter() - t0}
     return FlightState(index, hp.label, m, m_l, stages, start_q, start_p, init_q, init_p,
                        init_check.average_sum_rate_bps_hz, start_check.average_sum_rate_bps_hz, q, p,
                        report.average_sum_rate_bps_hz if report.ok else -np.inf, time.perf_counter() - t0,
-                       loops, block, res, hover_slot_free=back is None)
+                       loops, block, res, hover_slot_free=back is None, times_s=times)
 
 
 def _finish_steps(scenario: Scenario, settings: Settings, st: FlightState, obs: Observer) -> CandidateResult:
@@ -285,6 +289,7 @@ def _finish_steps(scenario: Scenario, settings: Settings, st: FlightState, obs: 
     report = check(scenario, q, p, tol=settings.check_tol)
     require_feasible(report, f"{tag} assembly")
     assembled_sbar = report.average_sum_rate_bps_hz
+    times = {**st.times_s, "detours": time.perf_counter() - t0}
     stages = dict(st.stages)
     stages["flight_sca"] = StageReport("flight_sca", ",".join(lp.outcome.value for lp in loops) or "skipped",
                                        st.flight_s + time.perf_counter() - t0, loops,
@@ -317,9 +322,11 @@ def _finish_steps(scenario: Scenario, settings: Settings, st: FlightState, obs: 
             q, p, report = q2, p2, rep2
         stages["refine"] = StageReport("refine", res.outcome.value, time.perf_counter() - t0, [res],
                                        RefineInfo(reason=res.reason, kept=refined))
+        times["refine"] = stages["refine"].wall_time_s
     return CandidateResult(st.index, st.label, True, "", q, p, report.average_sum_rate_bps_hz, st.m, st.m_l, stages,
                            st.start_q, st.start_p, st.initial_q, st.initial_p, st.initial_sbar, st.start_sbar,
-                           refined, flight_sbar=st.sbar_bps_hz, assembled_sbar=assembled_sbar)
+                           refined, flight_sbar=st.sbar_bps_hz, assembled_sbar=assembled_sbar,
+                           times_s=times)
 
 
 def _detour_task(task: tuple):
@@ -509,7 +516,8 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
                 out.append(done[f.index])
             else:  # not finished: its phase-1 events, no trajectory
                 out.append(CandidateResult(f.index, f.label, False, "", m=f.m, m_l=f.m_l, events=f.events,
-                                           flight_sbar=f.sbar_bps_hz, pruned=pruned[f.index][0]))
+                                           flight_sbar=f.sbar_bps_hz, pruned=pruned[f.index][0],
+                                           times_s=f.times_s))
         return out
 
     if workers > 1:
@@ -539,7 +547,7 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
                             and not isinstance(r.exception, InfeasibleScenarioError),
                             flight_sbar_bps_hz=r.flight_sbar if np.isfinite(r.flight_sbar) else None,
                             assembled_sbar_bps_hz=r.assembled_sbar if np.isfinite(r.assembled_sbar) else None,
-                            pruned=r.pruned)
+                            pruned=r.pruned, times_s=dict(r.times_s))
                for r in results],
     ))
     return Solution(scenario, settings, "joint", best.q, best.p, report, stages, m=best.m, m_l=best.m_l,

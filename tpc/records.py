@@ -324,6 +324,8 @@ class CandidateRow:
     assembled_sbar_bps_hz: float | None = None
     #: why it was not finished (setting ``candidate_prune``; ok is then false), "" when it was
     pruned: str = ""
+    #: seconds of its stages that ran: "fewest_slots", "first_flight", "detours", "refine"
+    times_s: dict[str, float] = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass
