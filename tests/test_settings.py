@@ -32,6 +32,7 @@ BAD = {
     "hover_on_off_starts": [1, "yes"],
     "hover_candidates": [0, 65, 2.0, True],
     "candidate_workers": [-1, 257, 1.5],
+    "candidate_prune": [-0.01, float("nan"), "0.01", True],
     "joint_refine": [1, "no"],
     "objective_whole_max_slots": [-1, 1_000_001, 2.0, True],
     "detour_rounds": [-1, 65, 1.0],
