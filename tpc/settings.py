@@ -317,7 +317,7 @@ class Settings:
     hover_on_off_starts: bool = True
     hover_candidates: int = 3
     candidate_workers: int = 0
-    candidate_prune: float = 0.01
+    candidate_prune: float = 0.025
     detour_rounds: int = 2
     joint_refine: bool = True
     objective_whole_max_slots: int = 161
