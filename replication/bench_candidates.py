@@ -168,6 +168,8 @@ def render_block(data: dict) -> list[str]:
     ok = sum(r["full"]["ok"] and r["pruned"]["ok"] for r in rows)
 
     def walls(sel):
+        if not any(sel(r) for r in rows):
+            return "not measured"
         f = sum(r["full"]["wall_s"] for r in rows if sel(r))
         p = sum(r["pruned"]["wall_s"] for r in rows if sel(r))
         return f"{p:.1f} s / {f:.1f} s = {p / max(f, 1e-9):.2f}"
