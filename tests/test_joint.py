@@ -519,3 +519,26 @@ def test_candidates_bench_block_renders_from_its_json():
     doc = "# Benchmarks\n\nother text\n\n" + text + "\n\ntail\n"
     assert bc.strip(doc).count("other text") == 1 and bc.BEGIN not in bc.strip(doc)
     assert bc.carried_block(doc)[1] == bc.BEGIN
+
+
+def test_dropped_candidates_are_finished_when_every_kept_one_fails(monkeypatch):
+    """With the strictest rule only the best first-loop candidate is kept; when its phase 2 fails
+    the dropped candidates are finished after all, and the answer is the best of them (checked)."""
+    import tpc.joint as joint
+    from tpc.errors import SolverError
+
+    sc = _small(3, 3)
+    strict = FAST.replace(candidate_prune=0.0, candidate_workers=1)
+    kept = next(r.candidate - 1 for r in solve(sc, strict).stages["candidates"].info.table if not r.pruned)
+    real = joint._finish_steps
+
+    def kept_fails(scenario, settings, st, obs):
+        if st.index == kept:
+            raise SolverError("injected: refinement failed")
+        return real(scenario, settings, st, obs)
+
+    monkeypatch.setattr(joint, "_finish_steps", kept_fails)
+    sol = solve(sc, strict)
+    table = sol.stages["candidates"].info.table
+    assert sol.check.ok and sol.stages["candidates"].info.chosen != kept + 1
+    assert table[kept].solver_failed and not any(r.pruned for r in table)

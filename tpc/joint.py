@@ -3,11 +3,15 @@ points chosen jointly with the flight, hover candidates judged end to end, and a
 refinement over the whole (symmetric) horizon.
 
     hover candidates (step 1, several on/off patterns)
-      -> for each, in parallel worker processes:
+      -> phase 1, for each, in parallel worker processes:
            fewest flying slots m (step 2) -> flight SCA over slots 1..m with the hover slot m
            free and weighted by its (N + 2 - 2m)/2 hover slots, a power pass before every step
-           -> assembly (Lemmas 1-2) -> refinement: SCA over the half horizon 1..ceil(N/2)
-           (Lemma 1) with the power pass, kept when better -> exact check
+           -> assembly (Lemmas 1-2), exact check
+      -> pruning (candidate_prune, :func:`prune_candidates`): only the candidates within the
+         margin of the best S-bar so far go on; bit-identical flights are finished once
+      -> phase 2, for each survivor: silent-link detour rounds -> assembly -> refinement: SCA
+           over the half horizon 1..ceil(N/2) (Lemma 1) with the power pass, kept when better
+           -> exact check
       -> the candidate with the best S-bar (ties: the earlier candidate)
 
 Why each part (issue 11):
@@ -22,7 +26,8 @@ Why each part (issue 11):
 - the refinement lets m and the hover points move (the fly-hover-fly form is not imposed).
 
 Results do not depend on the number of worker processes: each candidate is solved by the same
-deterministic code in its own process, and the choice among them is by (S-bar, index).
+deterministic code in its own process, the pruning waits for every candidate's phase 1 and
+decides by (S-bar, index), and so does the choice among the finished ones.
 """
 
 from __future__ import annotations
@@ -468,8 +473,8 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
     ----------
     scenario : Scenario
     settings : Settings
-        ``hover_candidates``, ``candidate_workers``, ``detour_rounds`` and ``joint_refine`` are
-        this scheme's own.
+        ``hover_candidates``, ``candidate_workers``, ``candidate_prune``, ``detour_rounds`` and
+        ``joint_refine`` are this scheme's own.
     observer : Observer
         Receives every iteration, candidate by candidate in candidate order (whatever the workers).
 
@@ -508,6 +513,11 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
         pruned.update(prune_candidates(flights, settings.candidate_prune))
         todo = [f for f in flights if isinstance(f, FlightState) and f.index not in pruned]
         done = dict(zip([f.index for f in todo], run(_finish_task, [(scenario, settings, f, record) for f in todo])))
+        if not any(r.ok for r in done.values()):  # every finished one failed: the dropped ones after all
+            late = [f for f in flights if isinstance(f, FlightState) and pruned.get(f.index, ("", 0))[1] is None]
+            for f in late:
+                del pruned[f.index]
+            done.update(zip([f.index for f in late], run(_finish_task, [(scenario, settings, f, record) for f in late])))
         out = []
         for f in flights:
             if not isinstance(f, FlightState):
@@ -536,7 +546,9 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
     report = check(scenario, best.q, best.p, tol=settings.check_tol)
     require_feasible(report, "joint")
     stages.update(best.stages)
-    stages["candidates"] = StageReport("candidates", f"best {best.index + 1} of {len(results)}",
+    dropped = sum(bool(r.pruned) for r in results)
+    stages["candidates"] = StageReport("candidates", f"best {best.index + 1} of {len(results)}"
+                                       + (f", {dropped} not finished (candidate_prune)" if dropped else ""),
                                        time.perf_counter() - t0, [], CandidatesInfo(
         workers=workers,
         chosen=best.index + 1,
