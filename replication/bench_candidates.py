@@ -35,15 +35,18 @@ END = "<!-- issue-26 candidates: end -->"
 REL_LOSS = 1e-4
 
 
-def _cases():
+def _cases(families=("seed-k4", "quality", "objectives")):
     from replication import bench_objectives, bench_quality
     from replication.bench import random_scenario
 
-    yield "seed-k4", "seed-k4", None, seed_scenario()
-    for K, seed in bench_quality.LAYOUTS:
-        yield "quality", K, seed, random_scenario(K, bench_quality.LAYOUT_SLOTS, seed)
-    for K, seed in bench_objectives.LAYOUTS:
-        yield "objectives", K, seed, random_scenario(K, bench_objectives.LAYOUT_SLOTS, seed)
+    if "seed-k4" in families:
+        yield "seed-k4", "seed-k4", None, seed_scenario()
+    if "quality" in families:
+        for K, seed in bench_quality.LAYOUTS:
+            yield "quality", K, seed, random_scenario(K, bench_quality.LAYOUT_SLOTS, seed)
+    if "objectives" in families:
+        for K, seed in bench_objectives.LAYOUTS:
+            yield "objectives", K, seed, random_scenario(K, bench_objectives.LAYOUT_SLOTS, seed)
 
 
 def _run(sc, settings) -> dict:
@@ -61,12 +64,13 @@ def _run(sc, settings) -> dict:
                             "refined": r.refined, "pruned": r.pruned, "times_s": r.times_s} for r in info.table]}
 
 
-def layouts(save=None) -> list[dict]:
+def layouts(save=None, families=("seed-k4", "quality", "objectives")) -> list[dict]:
+    """Every case of ``families`` solved both ways (module docstring), one row each."""
     from tpc.settings import Settings
 
     rule = Settings().candidate_prune
     rows = []
-    for i, (family, K, seed, sc) in enumerate(_cases()):
+    for i, (family, K, seed, sc) in enumerate(_cases(families)):
         row = {"family": family, "K": K, "seed": seed, "slots": sc.slots, "rule": rule}
         order = ("full", "pruned") if i % 2 == 0 else ("pruned", "full")
         for name in order:
@@ -82,7 +86,20 @@ def layouts(save=None) -> list[dict]:
     return rows
 
 
-SECTIONS = {"layouts": layouts}
+def objectives(save=None) -> list[dict]:
+    """The objectives layouts alone (a run of its own, e.g. beside a ``layouts`` run stopped after
+    the quality layouts; :func:`rows` takes each layout once, from ``layouts`` first)."""
+    return layouts(save, families=("objectives",))
+
+
+SECTIONS = {"layouts": layouts, "objectives": objectives}
+
+
+def rows_of(data: dict) -> list[dict]:
+    """The measured rows: section ``layouts``, then the ``objectives`` rows it does not have."""
+    rows = list(data.get("layouts") or [])
+    have = {(r["family"], r["seed"]) for r in rows}
+    return rows + [r for r in data.get("objectives") or [] if (r["family"], r["seed"]) not in have]
 
 
 # --- rendering: every number from the stored JSON -----------------------------------------------
@@ -121,14 +138,15 @@ def needed_margin(row: dict) -> float:
 
 
 def render_block(data: dict) -> list[str]:
-    rows = data.get("layouts") or []
+    rows = rows_of(data)
     lines = [BEGIN, "## Issue 26: hover-candidate pruning (`candidate_prune`)", ""]
     if not rows:
         return lines + ["Not measured yet (`python -m replication.bench_candidates`).", "", END]
     rule = rows[0]["rule"]
-    code = data.get("code", {}).get("layouts", "not recorded")
+    codes = ", ".join(f"{name} at {c[:12]}{'-dirty' if c.endswith('-dirty') else ''}"
+                      for name, c in data.get("code", {}).items() if name in SECTIONS and data.get(name))
     lines += [f"Measured {data.get('date', '?')} on 2 shared cores by `python -m replication.bench_candidates` "
-              f"(results/bench/candidates.json); code {code[:12]}{'-dirty' if code.endswith('-dirty') else ''}; "
+              f"(results/bench/candidates.json); code: {codes or 'not recorded'}; "
               f"load average {data.get('load', '?')}. Each layout solved twice in a row by the default scheme "
               f"(3 hover candidates on the default workers): every candidate finished (`candidate_prune = inf`) and "
               f"with the rule at `candidate_prune = {rule:g}`, the order alternating. S-bar per candidate of the "
