@@ -49,14 +49,25 @@ def _cases(families=("seed-k4", "quality", "objectives")):
             yield "objectives", K, seed, random_scenario(K, bench_objectives.LAYOUT_SLOTS, seed)
 
 
+def _cpu_s() -> float:
+    """CPU seconds of this process and of its ended children (the candidates' workers are joined
+    when their pool closes, at the end of each solve)."""
+    import resource
+
+    return sum(resource.getrusage(who).ru_utime + resource.getrusage(who).ru_stime
+               for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+
+
 def _run(sc, settings) -> dict:
     from tpc.pipeline import solve
 
+    cpu0 = _cpu_s()
     t0 = time.perf_counter()
     sol = solve(sc, settings)
     wall = time.perf_counter() - t0
+    cpu = _cpu_s() - cpu0
     info = sol.stages["candidates"].info
-    return {"sbar": float(sol.average_sum_rate_bps_hz), "ok": bool(sol.check.ok), "wall_s": wall,
+    return {"sbar": float(sol.average_sum_rate_bps_hz), "ok": bool(sol.check.ok), "wall_s": wall, "cpu_s": cpu,
             "chosen": info.chosen, "digest": hashlib.sha256(sol.q.tobytes() + sol.p.tobytes()).hexdigest()[:16],
             "candidates": [{"candidate": r.candidate, "on": r.on, "hover_sbar": r.hover_sum_rate_bps_hz,
                             "m": r.m, "ok": r.ok, "error": r.error, "flight_sbar": r.flight_sbar_bps_hz,
@@ -185,6 +196,16 @@ def render_block(data: dict) -> list[str]:
     identical = sum(bool(r["identical"]) for r in rows)
     ok = sum(r["full"]["ok"] and r["pruned"]["ok"] for r in rows)
 
+    def work(run: dict) -> float:
+        return sum(sum(c.get("times_s", {}).values()) for c in run["candidates"])
+
+    def works(sel):
+        if not any(sel(r) for r in rows):
+            return "not measured"
+        f = sum(work(r["full"]) for r in rows if sel(r))
+        p = sum(work(r["pruned"]) for r in rows if sel(r))
+        return f"{p:.1f} s / {f:.1f} s = {p / max(f, 1e-9):.2f}"
+
     def walls(sel):
         if not any(sel(r) for r in rows):
             return "not measured"
@@ -209,7 +230,15 @@ def render_block(data: dict) -> list[str]:
               "",
               f"Wall with the rule / without, same run: seed-k4 {walls(lambda r: r['family'] == 'seed-k4')}; "
               f"quality layouts (N = 201) {walls(lambda r: r['family'] == 'quality')}; objectives layouts (N = 81) "
-              f"{walls(lambda r: r['family'] == 'objectives')}; the 40 layouts {walls(lambda r: r['family'] != 'seed-k4')}.",
+              f"{walls(lambda r: r['family'] == 'objectives')}; the {sum(r['family'] != 'seed-k4' for r in rows)} layouts "
+              f"{walls(lambda r: r['family'] != 'seed-k4')}. Rows where both runs finished the same candidates differ "
+              "only by the machine's load (shared, noisy): the saving is in the rows where the rule dropped one "
+              f"({sum(any(c['pruned'] for c in r['pruned']['candidates']) for r in rows)} of {n}: "
+              f"{walls(lambda r: any(c['pruned'] for c in r['pruned']['candidates']))}). On a machine this loaded "
+              f"(load average {data.get('load', '?')} on 2 cores) fewer runnable processes also get less CPU, so the "
+              "candidates' own work tells more: the sum of every candidate's stage seconds in its worker, with the "
+              f"rule / without: seed-k4 {works(lambda r: r['family'] == 'seed-k4')}; the "
+              f"{sum(r['family'] != 'seed-k4' for r in rows)} layouts {works(lambda r: r['family'] != 'seed-k4')}.",
               "", END]
     return lines
 
