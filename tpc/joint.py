@@ -7,7 +7,7 @@ refinement over the whole (symmetric) horizon.
            fewest flying slots m (step 2) -> flight SCA over slots 1..m with the hover slot m
            free and weighted by its (N + 2 - 2m)/2 hover slots, a power pass before every step
            -> assembly (Lemmas 1-2), exact check
-      -> pruning (candidate_prune, :func:`prune_candidates`): only the candidates within the
+      -> pruning (candidate_prune, ``prune_candidates``): only the candidates within the
          margin of the best S-bar so far go on; bit-identical flights are finished once
       -> phase 2, for each survivor: silent-link detour rounds -> assembly -> refinement: SCA
            over the half horizon 1..ceil(N/2) (Lemma 1) with the power pass, kept when better
