@@ -519,6 +519,9 @@ def test_candidates_bench_block_renders_from_its_json():
     doc = "# Benchmarks\n\nother text\n\n" + text + "\n\ntail\n"
     assert bc.strip(doc).count("other text") == 1 and bc.BEGIN not in bc.strip(doc)
     assert bc.carried_block(doc)[1] == bc.BEGIN
+    from replication import bench
+
+    assert bench.render({}, doc).count(bc.BEGIN) == 1  # make bench's own render keeps the block
 
 
 def test_dropped_candidates_are_finished_when_every_kept_one_fails(monkeypatch):
