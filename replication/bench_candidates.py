@@ -181,6 +181,7 @@ def render_block(data: dict) -> list[str]:
                      f"{'-' if g is None else f'{100 * g:+.3f}%'} | {full['sbar']:.6f} / {pr['sbar']:.6f} | "
                      f"{full['wall_s']:.1f} / {pr['wall_s']:.1f} |")
     lines.append("")
+    lines += [f"{note}" for note in data.get("notes", [])] + ([""] if data.get("notes") else [])
     # the summary, every figure from the rows
     n = len(rows)
     chosen = [row["full"]["chosen"] for row in rows]
