@@ -225,7 +225,7 @@ def render_block(data: dict) -> list[str]:
               f"({rows[int(np.argmax(need))]['family']} {rows[int(np.argmax(need))]['seed'] or ''}). "
               f"With `candidate_prune = {rule:g}`: {finished} of {total} candidates finished"
               f"{f' ({shared} shared with an identical flight)' if shared else ''}; the full run's choice kept on "
-              f"{kept_choice} of {n}; S-bar with the rule against the full run: worst {100 * worst:+.5f}% "
+              f"{kept_choice} of {n}; S-bar with the rule against the full run: worst {worst:+.1e} relative "
               f"({'within' if worst >= -REL_LOSS else 'NOT within'} the issue's {REL_LOSS:g} relative on every "
               f"layout), the same trajectory on {identical} of {n}; both checked feasible on {ok} of {n}.",
               "",

@@ -514,7 +514,7 @@ def test_candidates_bench_block_renders_from_its_json():
     assert bc.needed_margin(row) == pytest.approx(0.1 / 9.9)
     text = "\n".join(bc.render_block({"date": "2026-12-20", "layouts": [row]}))
     assert "| quality 1 | 2 |" in text and "9.8000*x" in text and "10.000000 / 9.950000 | 4.0 / 3.0 |" in text
-    assert "worst -0.50000% (NOT within the issue's 0.0001 relative" in text
+    assert "worst -5.0e-03 relative (NOT within the issue's 0.0001 relative" in text
     assert "seed-k4 not measured" in text and "the 1 layouts 3.0 s / 4.0 s = 0.75" in text
     doc = "# Benchmarks\n\nother text\n\n" + text + "\n\ntail\n"
     assert bc.strip(doc).count("other text") == 1 and bc.BEGIN not in bc.strip(doc)
