@@ -28,7 +28,6 @@ deterministic code in its own process, and the choice among them is by (S-bar, i
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 
 import numpy as np
@@ -43,11 +42,11 @@ from tpc.block import Block
 from tpc.checker import check, require_feasible
 from tpc.errors import InfeasibleScenarioError, TPCError
 from tpc.observe import Fanout, Observer
-from tpc.parallel import LocalPool, TaskRunner, progress_sink
+from tpc.parallel import LocalPool, TaskRunner, progress_sink, usable_cores
 from tpc.records import (CandidateRow, CandidatesInfo, Detour, HoverPoints, JointFlightInfo, LoopResult, RefineInfo,
                          StageReport)
 from tpc.scenario import Scenario
-from tpc.settings import Settings
+from tpc.settings import Settings, hover_candidates_for
 from tpc.solution import Solution
 
 
@@ -295,7 +294,9 @@ def _run_parallel(tasks: list, workers: int, record: bool = False, on_progress=N
 
 
 def _workers(settings: Settings, n: int) -> int:
-    w = settings.candidate_workers or 2 * (os.cpu_count() or 1)
+    """Worker processes for ``n`` candidates: ``candidate_workers``, or for 0 (auto) twice the
+    usable cores (:func:`tpc.parallel.usable_cores`), at most ``n``."""
+    w = settings.candidate_workers or 2 * usable_cores()
     return max(1, min(w, n))
 
 
@@ -325,9 +326,10 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
     """
     t_start = time.perf_counter()
     stages: dict[str, StageReport] = {}
+    n_candidates = hover_candidates_for(settings, scenario.K)  # 0 (auto): by K
     hp, stages["hover"] = find_hover_points(scenario, settings, observer,
-                                            extra_patterns=max(0, settings.hover_candidates - 1))
-    cands = hp.candidates[:settings.hover_candidates]
+                                            extra_patterns=max(0, n_candidates - 1))
+    cands = hp.candidates[:n_candidates]
     record = type(observer) is not Observer
     tasks = [(scenario, settings, c, i, record) for i, c in enumerate(cands)]
     workers = _workers(settings, len(tasks))

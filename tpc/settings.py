@@ -184,12 +184,14 @@ SPECS: dict[str, Spec] = {
     "hover_candidates": _int(
         "Scheme joint: how many distinct hover solutions (by on/off pattern, best hover sum rate "
         "first) are carried through steps 2-3 and the refinement; the one with the best final "
-        "S-bar is returned (tpc.joint).", 1, 64, unit="candidates"),
+        "S-bar is returned (tpc.joint). 0 = auto: 3 below parallel_min_k UAVs, 1 from it on "
+        "(hover_candidates_for; what the others are worth at K = 16: BENCHMARKS.md's candidates "
+        "table).", 0, 64, unit="candidates"),
     "candidate_workers": _int(
-        "Scheme joint: worker processes for the hover candidates; 0 means one per candidate (at "
-        "most twice the CPU cores: with 3 candidates on 2 cores that finishes in 1.5 candidate "
-        "times instead of 2), 1 solves them in this process. Results are identical for every "
-        "value.", 0, 256, unit="processes"),
+        "Scheme joint: worker processes for the hover candidates; 0 = auto: one per candidate, at "
+        "most twice the usable cores (tpc.parallel.usable_cores: CPU affinity and cgroup quota; "
+        "with 3 candidates on 2 cores that finishes in 1.5 candidate times instead of 2), 1 solves "
+        "them in this process. Results are identical for every value.", 0, 256, unit="processes"),
     "detour_rounds": _int(
         "Scheme joint: rounds of the silent-link detour move (tpc.algorithms.silent): a UAV silent "
         "at the hover flies straight to its own BS from some slot on, when that raises the exact "
@@ -224,8 +226,9 @@ SPECS: dict[str, Spec] = {
         "segment_workers processes (or on the dask cluster at segment_scheduler). Results do not "
         "depend on the worker count.", choices=("sweep", "red-black")),
     "segment_workers": _int(
-        'Worker processes for the red-black schedule (1: this process; inside a hover-candidate '
-        "worker of scheme joint always this process).", 1, 256, unit="processes"),
+        'Worker processes for the red-black schedule; 0 = auto: the usable cores '
+        "(tpc.parallel.usable_cores: CPU affinity and cgroup quota), 1: this process; inside a "
+        "hover-candidate worker of scheme joint always this process.", 0, 256, unit="processes"),
     "segment_scheduler": Spec(
         str, 'Address of a running dask scheduler (e.g. "tcp://127.0.0.1:8786") on which the '
         'red-black schedule solves its segments; "" = local (segment_workers).', choices=()),
@@ -243,9 +246,10 @@ SPECS: dict[str, Spec] = {
         "(tpc.algorithms.jacobi.uav_groups).", 0, 100000, unit="groups"),
     "parallel_workers": _int(
         'flight_mode "parallel": worker processes for the groups\' steps, and in any flight mode for '
-        "scheme joint's silent-link detour searches (1: this process; inside a hover-candidate "
-        "worker of scheme joint always this process). Results do not depend on the worker "
-        "count.", 1, 256, unit="processes"),
+        "scheme joint's silent-link detour searches; 0 = auto: the usable cores "
+        "(tpc.parallel.usable_cores: CPU affinity and cgroup quota), 1: this process; inside a "
+        "hover-candidate worker of scheme joint always this process. Results do not depend on the "
+        "worker count.", 0, 256, unit="processes"),
     "parallel_switch": _float(
         'flight_mode "parallel": once a Jacobi iteration changes the true objective by at most this '
         "(relative), the loop goes on with whole-flight SCA steps from there (0: Jacobi steps to the "
@@ -308,7 +312,7 @@ class Settings:
     power_polish_steps: int = 50
     power_polish_below: float = 1e-2
     hover_on_off_starts: bool = True
-    hover_candidates: int = 3
+    hover_candidates: int = 0
     candidate_workers: int = 0
     detour_rounds: int = 2
     joint_refine: bool = True
@@ -317,12 +321,12 @@ class Settings:
     segment_slots: int = 20
     parallel_min_k: int = 16
     segment_schedule: str = "red-black"
-    segment_workers: int = 1
+    segment_workers: int = 0
     segment_scheduler: str = ""
     segment_skip_quiet: bool = True
     prune_pairs: bool = True
     uav_groups: int = 0
-    parallel_workers: int = 1
+    parallel_workers: int = 0
     parallel_switch: float = 0.0
     parallel_fast_solve: bool = True
     parallel_group_step: str = "linearised"
@@ -338,6 +342,34 @@ class Settings:
 
     def replace(self, **changes: Any) -> "Settings":
         return dataclasses.replace(self, **changes)
+
+
+#: Settings that only choose where work runs (worker processes, dask schedulers), never what is
+#: computed: results are bit-identical for every value, so they are left out of result cache keys
+#: and sweep task ids (:func:`result_fields`).
+WHERE_SETTINGS = ("candidate_workers", "segment_workers", "parallel_workers", "segment_scheduler",
+                  "parallel_scheduler")
+#: hover_candidates = 0 (auto): this many candidates below parallel_min_k UAVs, and from it on
+#: :data:`AUTO_HOVER_CANDIDATES_LARGE`.
+AUTO_HOVER_CANDIDATES_SMALL = 3
+AUTO_HOVER_CANDIDATES_LARGE = 1
+
+
+def hover_candidates_for(settings: "Settings", K: int) -> int:
+    """How many hover candidates scheme joint carries for ``K`` UAVs: ``hover_candidates``, or
+    for 0 (auto) :data:`AUTO_HOVER_CANDIDATES_SMALL` below ``parallel_min_k`` UAVs and
+    :data:`AUTO_HOVER_CANDIDATES_LARGE` from it on (where flight_mode "auto" is the parallel mode:
+    the default then equals the ``swarm`` preset on a 2-core machine)."""
+    if settings.hover_candidates:
+        return settings.hover_candidates
+    return AUTO_HOVER_CANDIDATES_SMALL if K < settings.parallel_min_k else AUTO_HOVER_CANDIDATES_LARGE
+
+
+def result_fields(values: Mapping[str, Any]) -> dict[str, Any]:
+    """``values`` (a settings dict, :meth:`Settings.to_dict`, or part of one) without the
+    :data:`WHERE_SETTINGS`: what a result cache key or a sweep task id hashes, so that a change of
+    worker count or scheduler alone finds the same result."""
+    return {k: v for k, v in values.items() if k not in WHERE_SETTINGS}
 
 
 def settings_for(file_settings: Settings | None, overrides: dict[str, Any] | None = None) -> Settings:
