@@ -21,7 +21,7 @@ from tpc.solution import Solution
 from tpc.results import git_commit, solver_source_hash, versions, write_result
 from tpc.storage import jsonable
 from tpc.scenario import Scenario, load_scenario
-from tpc.settings import Settings
+from tpc.settings import Settings, result_fields
 
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "results"
@@ -41,9 +41,9 @@ def source_hash() -> str:
 
 
 def cache_key(scenario: Scenario, settings: Settings, scheme: str) -> str:
-    """The key of a cached run (:func:`tpc.storage.cache_key`): scenario, settings, scheme and the
-    solver's source hash."""
-    return storage.cache_key({"scenario": scenario.to_dict(), "settings": settings.to_dict(),
+    """The key of a cached run (:func:`tpc.storage.cache_key`): scenario, settings (but the
+    :data:`tpc.settings.WHERE_SETTINGS`, which change no result), scheme and the solver's source hash."""
+    return storage.cache_key({"scenario": scenario.to_dict(), "settings": result_fields(settings.to_dict()),
                               "scheme": scheme, "source": source_hash()})
 
 

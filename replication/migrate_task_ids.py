@@ -11,6 +11,13 @@ other column is kept as it is (a stored field that Settings or Scenario no longe
 is left alone, and a table with nothing to change is not rewritten. A row whose id follows
 neither rule (nor the pre-issue-14 one, recomputed here to prove the row is read right) stops the
 script before anything is written.
+
+Issue 26 changed the id rule again, and three defaults: the settings that only choose where work
+runs (:data:`tpc.settings.WHERE_SETTINGS`) no longer enter an id, and ``hover_candidates``,
+``parallel_workers`` and ``segment_workers`` default to 0 (auto) instead of 3, 1 and 1. A row
+stored before that (:func:`pre_issue26_task_id`) keeps the id of the task it was: its settings are
+read with those old defaults (:data:`ISSUE26_OLD_DEFAULTS`, a stored value equal to its old
+default is a default), so a sweep file that set none of them finds it again.
 """
 
 from __future__ import annotations
@@ -25,8 +32,8 @@ from pathlib import Path
 from replication.common import REPO, RESULTS
 from tpc.scenario import Scenario
 from tpc.settings import Settings
-from tpc.storage import write_atomic
-from tpc.sweep import RESULTS_FILE, task_id
+from tpc.storage import cache_key, jsonable, write_atomic
+from tpc.sweep import RESULTS_FILE, defining_fields, task_id
 
 TABLES = (REPO / "replication" / "sweep-results.parquet", RESULTS / "sweep" / RESULTS_FILE)
 
@@ -36,6 +43,25 @@ def legacy_task_id(sweep: str, scenario: dict, scheme: str, settings: dict) -> s
     blob = json.dumps({"sweep": sweep, "scenario": scenario, "scheme": scheme, "settings": settings},
                       sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+#: The defaults issue 26 changed, as they were (a row stored before stored these values as defaults).
+ISSUE26_OLD_DEFAULTS = {"hover_candidates": 3, "parallel_workers": 1, "segment_workers": 1}
+
+
+def _issue26_defaults(settings: dict) -> dict:
+    """``settings`` (a stored row's) with each value equal to its pre-issue-26 default removed."""
+    return {k: v for k, v in settings.items() if not (k in ISSUE26_OLD_DEFAULTS and v == ISSUE26_OLD_DEFAULTS[k])}
+
+
+def pre_issue26_task_id(sweep: str, scenario: Scenario, scheme: str, settings: dict) -> str:
+    """The id rule from issue 14 to issue 26: :func:`tpc.sweep.task_id` with every setting that
+    differs from its default of then (worker counts and schedulers included)."""
+    old = {**{f.name: f.default for f in dataclasses.fields(Settings)}, **ISSUE26_OLD_DEFAULTS}
+    values = {**old, **settings}
+    key = {"sweep": sweep, "scenario": defining_fields(scenario), "scheme": scheme,
+           "settings": {k: v for k, v in values.items() if k in old and jsonable(v) != jsonable(old[k])}}
+    return cache_key(key, 16)
 
 
 def _known(cls, values: dict) -> dict:
@@ -50,12 +76,17 @@ def new_ids(rows: list[dict]) -> tuple[list[str], int]:
     out, changed = [], 0
     for i, row in enumerate(rows):
         scenario, settings = json.loads(row["scenario_json"]), json.loads(row["settings_json"])
-        new = task_id(row["sweep"], Scenario(**_known(Scenario, scenario)), row["scheme"],
-                      Settings(**_known(Settings, settings)))
+        sc, known = Scenario(**_known(Scenario, scenario)), _known(Settings, settings)
+        new = task_id(row["sweep"], sc, row["scheme"], Settings(**known))
         if row["task_id"] != new:
-            if row["task_id"] != legacy_task_id(row["sweep"], scenario, row["scheme"], settings):
+            # stored before issue 26 (or migrated from then): its old defaults are defaults
+            new = task_id(row["sweep"], sc, row["scheme"], Settings(**_issue26_defaults(known)))
+        if row["task_id"] != new:
+            if row["task_id"] not in (legacy_task_id(row["sweep"], scenario, row["scheme"], settings),
+                                      pre_issue26_task_id(row["sweep"], sc, row["scheme"], known)):
                 raise SystemExit(f"migrate_task_ids: row {i} (task {row['task_id']}, {row['scheme']}): its id "
-                                 "follows neither the current nor the pre-issue-14 rule; nothing written")
+                                 "follows neither the current, the pre-issue-26 nor the pre-issue-14 rule; "
+                                 "nothing written")
             changed += 1
         out.append(new)
     return out, changed

@@ -821,9 +821,9 @@ def test_parallel_workers_are_capped_at_the_groups_and_the_results_unchanged(rel
         runs[workers] = solve(sc, Settings(flight_mode="parallel", parallel_workers=workers, sca_max_iter=3), seen,
                               scheme="pipeline")
         runs[workers, "children"] = seen.most
-    cap = min(8, parallel.MAX_WORKERS_PER_CORE * (os.cpu_count() or 1))
+    cap = min(8, parallel.MAX_WORKERS_PER_CORE * parallel.usable_cores())
     assert runs[1, "children"] == 0 and 2 <= runs[256, "children"] <= cap
     assert np.array_equal(runs[1].q, runs[256].q) and np.array_equal(runs[1].p, runs[256].p)
     assert parallel.capped_workers(256, 8) == cap and parallel.capped_workers(3, 0) == 1
-    assert parallel.capped_workers(10**6) == parallel.MAX_WORKERS_PER_CORE * (os.cpu_count() or 1)
+    assert parallel.capped_workers(10**6) == parallel.MAX_WORKERS_PER_CORE * parallel.usable_cores()
     reliability("[25.18] parallel_workers = 256 with K = 8", "pool capped at the groups, same numbers")

@@ -20,7 +20,7 @@ import numpy as np
 
 from tpc.errors import ScenarioError, SettingsError, TPCError, did_you_mean
 from tpc.scenario import FILE_PARTS, MAX_UAVS, Scenario, read_scenario_file, read_toml_bounded
-from tpc.settings import Settings
+from tpc.settings import Settings, result_fields
 from tpc.storage import cache_key, jsonable
 
 
@@ -150,13 +150,14 @@ def defining_fields(obj: Any) -> dict[str, Any]:
 
 def task_id(sweep_name: str, scenario: Scenario, scheme: str, settings: Settings, objective: str = "sum") -> str:
     """Stable id of a task: 16 hex digits of :func:`tpc.storage.cache_key` over the sweep name, the
-    scheme, the :func:`defining_fields` of the scenario and of the settings, and the objective unless
-    it is the sum. Adding a scenario field or a setting with a default leaves every existing id as it
+    scheme, the :func:`defining_fields` of the scenario and of the settings (without the settings
+    that only choose where work runs, :data:`tpc.settings.WHERE_SETTINGS`: a worker count or a
+    scheduler address changes no result), and the objective unless it is the sum. Adding a scenario field or a setting with a default leaves every existing id as it
     was, and so did the objective axis (a sum task keeps the id it had before the axis existed); the
     code that computes a row is not part of its id (a changed default is a code change, like any
     other; the pipeline cache is keyed by :func:`tpc.sweep.tasks.source_hash` as well)."""
     key = {"sweep": sweep_name, "scenario": defining_fields(scenario), "scheme": scheme,
-           "settings": defining_fields(settings)}
+           "settings": result_fields(defining_fields(settings))}
     if objective != "sum":
         key["objective"] = objective
     return cache_key(key, 16)

@@ -22,7 +22,7 @@ import numpy as np
 from tpc.errors import TPCError
 from tpc.objective import Objective
 from tpc.scenario import Scenario
-from tpc.settings import Settings
+from tpc.settings import Settings, result_fields
 from tpc.storage import cache_key, write_atomic
 from tpc.sweep.spec import DERIVED_SCHEMES, SCHEME_MODULES_ENV, SCHEMES, SweepError, extra_schemes, one_line
 
@@ -86,10 +86,11 @@ def source_hash() -> str:
 
 
 def pipeline_cache_key(spec: dict[str, Any]) -> str:
-    """The pipeline cache's key of a task spec: its scenario and settings (every field) and the
-    source hash the driver computed (:func:`tpc.storage.cache_key`, 16 hex digits)."""
+    """The pipeline cache's key of a task spec: its scenario and settings (every field but the
+    :data:`tpc.settings.WHERE_SETTINGS`, which change no result) and the source hash the driver
+    computed (:func:`tpc.storage.cache_key`, 16 hex digits)."""
     return cache_key({"source": spec.get("source_hash") or "", "scenario": spec["scenario"], "scheme": "pipeline",
-                      "settings": spec["settings"]}, 16)
+                      "settings": result_fields(spec["settings"])}, 16)
 
 
 @dataclasses.dataclass

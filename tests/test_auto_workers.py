@@ -1,0 +1,223 @@
+"""Issue 26, item 5 ("every core by default"): tpc.parallel.usable_cores (CPU affinity and cgroup
+quota, never the host's count), the worker settings' and hover_candidates' 0 (auto), results
+bit-identical for any worker count, the default equal to the swarm preset at K >= parallel_min_k,
+and settings that only choose where work runs kept out of cache keys and sweep task ids."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.helpers import tiny
+from tpc import parallel
+from tpc.pipeline import solve
+from tpc.settings import (PRESETS, WHERE_SETTINGS, Settings, hover_candidates_for, result_fields,
+                          settings_from_table)
+
+#: Quick settings for the small solves below (results compared bit for bit, not judged).
+FAST = dict(sca_max_iter=6, hover_max_iter=30)
+
+
+def _cgroup(tmp_path, files: dict[str, str], own: str = "0::/\n"):
+    """A fake cgroup tree under tmp_path/cg (``files``: relative path -> text) and a fake
+    /proc/self/cgroup (``own``); returns (root, proc_cgroup) for usable_cores."""
+    root = tmp_path / "cg"
+    root.mkdir()
+    for rel, text in files.items():
+        (root / rel).parent.mkdir(parents=True, exist_ok=True)
+        (root / rel).write_text(text)
+    proc = tmp_path / "proc-cgroup"
+    proc.write_text(own)
+    return str(root), str(proc)
+
+
+@pytest.mark.parametrize("files, own, affinity, expected", [
+    ({}, "0::/\n", {0, 1, 2, 3}, 4),  # no quota: the affinity set
+    ({"cpu.max": "max 100000\n"}, "0::/\n", {0, 1, 2, 3}, 4),  # v2, no limit
+    ({"cpu.max": "200000 100000\n"}, "0::/\n", {0, 1, 2, 3, 4, 5, 6, 7}, 2),  # v2 quota of 2 cores
+    ({"cpu.max": "150000 100000\n"}, "0::/\n", set(range(8)), 2),  # 1.5 cores: rounded up
+    ({"cpu.max": "50000 100000\n"}, "0::/\n", set(range(8)), 1),  # half a core: at least 1
+    ({"cpu.max": "400000 100000\n"}, "0::/\n", {0, 1}, 2),  # the affinity is tighter
+    ({"a/b/cpu.max": "100000 100000\n", "a/cpu.max": "300000 100000\n"}, "0::/a/b\n", set(range(8)), 1),
+    ({"a/cpu.max": "300000 100000\n"}, "0::/a/b\n", set(range(8)), 3),  # an ancestor's quota
+    ({"cpu/cpu.cfs_quota_us": "300000\n", "cpu/cpu.cfs_period_us": "100000\n"}, "4:cpu,cpuacct:/\n",
+     set(range(8)), 3),  # cgroup v1
+    ({"cpu,cpuacct/cpu.cfs_quota_us": "-1\n", "cpu,cpuacct/cpu.cfs_period_us": "100000\n"}, "4:cpu,cpuacct:/\n",
+     {0, 1, 2}, 3),  # v1 without a quota
+    ({"cpu.max": "garbage\n"}, "0::/\n", {0, 1, 2}, 3),  # unreadable: ignored
+])
+def test_usable_cores_reads_affinity_and_cgroup_quota(tmp_path, files, own, affinity, expected):
+    root, proc = _cgroup(tmp_path, files, own)
+    assert parallel.usable_cores(affinity, root=root, proc_cgroup=proc) == expected
+
+
+def test_usable_cores_is_not_the_host_count(tmp_path, monkeypatch):
+    """This process's own affinity (a fake one here) wins over os.cpu_count()."""
+    monkeypatch.setattr(parallel.os, "sched_getaffinity", lambda pid: {5})
+    monkeypatch.setattr(parallel.os, "cpu_count", lambda: 64)
+    root, proc = _cgroup(tmp_path, {})
+    assert parallel.usable_cores(root=root, proc_cgroup=proc) == 1
+
+
+def test_auto_worker_counts_follow_usable_cores(monkeypatch):
+    """0 (auto) is usable_cores() for the local pools (capped at the tasks and 4 per usable core)
+    and twice it for the hover candidates (at most one per candidate)."""
+    from tpc import joint
+
+    monkeypatch.setattr(parallel, "usable_cores", lambda *a, **k: 3)
+    monkeypatch.setattr(joint, "usable_cores", lambda *a, **k: 3)
+    assert parallel.resolved_workers(0) == 3 and parallel.resolved_workers(5) == 5
+    assert parallel.capped_workers(0, 10) == 3 and parallel.capped_workers(0, 2) == 2
+    assert parallel.capped_workers(100) == 4 * 3
+    st = Settings()
+    assert (st.candidate_workers, st.parallel_workers, st.segment_workers) == (0, 0, 0)
+    assert joint._workers(st, 10) == 6 and joint._workers(st, 3) == 3
+    assert joint._workers(st.replace(candidate_workers=1), 3) == 1
+
+
+def test_hover_candidates_auto_by_k():
+    st = Settings()
+    assert st.hover_candidates == 0
+    assert [hover_candidates_for(st, K) for K in (2, 4, 15, 16, 32)] == [3, 3, 3, 1, 1]
+    assert hover_candidates_for(st.replace(parallel_min_k=4), 4) == 1
+    assert hover_candidates_for(st.replace(hover_candidates=2), 32) == 2
+
+
+def _small(K: int, seed: int, N: int = 41):
+    rng = np.random.default_rng(seed)
+    starts = [[30.0 * (k % 2), 30.0 * (k // 2), 100.0] for k in range(K)]
+    bss = np.column_stack([rng.uniform(-60, 180, K), rng.uniform(-60, 180, K), np.zeros(K)]).tolist()
+    return tiny(K=K, N=N, uav_start_m=starts, bs_m=bss, name=f"auto-k{K}-s{seed}")
+
+
+def _same(a, b) -> bool:
+    return np.array_equal(a.q, b.q) and np.array_equal(a.p, b.p)
+
+
+@pytest.mark.parametrize("setting, base", [
+    ("candidate_workers", dict(hover_candidates=2)),
+    ("parallel_workers", dict(flight_mode="parallel", hover_candidates=1, candidate_workers=1)),
+    ("segment_workers", dict(flight_mode="segments", segment_slots=6, hover_candidates=1, candidate_workers=1)),
+])
+def test_results_are_bit_identical_for_any_worker_count(setting, base):
+    """Each worker setting at 1, 2 and 0 (auto): the same q and p, bit for bit, each checked."""
+    sc = _small(3, 3)
+    runs = {w: solve(sc, Settings(**FAST, **base, **{setting: w})) for w in (1, 2, 0)}
+    assert all(r.check.ok for r in runs.values())
+    assert _same(runs[1], runs[2]) and _same(runs[1], runs[0])
+
+
+def test_default_equals_the_swarm_preset_from_parallel_min_k_and_three_candidates_below():
+    """At K >= parallel_min_k the default resolves to the swarm preset (parallel mode, one
+    candidate; the worker count changes nothing): the same q and p. Below it, auto is exactly
+    hover_candidates = 3 (what the default was before issue 26: seed-k4 and K < 16 unchanged)."""
+    sc = _small(3, 4)
+    low = dict(FAST, parallel_min_k=3)
+    default = solve(sc, Settings(**low))
+    swarm = solve(sc, settings_from_table({"preset": "swarm", **low}))
+    assert default.check.ok and _same(default, swarm)
+    assert len(default.stages["candidates"].info.table) == 1
+    small_default = solve(sc, Settings(**FAST))
+    three = solve(sc, Settings(**FAST, hover_candidates=3))
+    assert _same(small_default, three)
+    assert len(small_default.stages["candidates"].info.table) == len(three.stages["candidates"].info.table) > 1
+
+
+#: One changed value per setting that only chooses where work runs.
+WHERE_CHANGES = {"candidate_workers": 1, "parallel_workers": 2, "segment_workers": 3,
+                 "segment_scheduler": "tcp://127.0.0.1:8786", "parallel_scheduler": "tcp://127.0.0.1:8787"}
+
+
+def test_where_settings_are_the_worker_and_scheduler_settings():
+    assert set(WHERE_SETTINGS) == set(WHERE_CHANGES)
+    assert "sca_tol" in result_fields(Settings().to_dict())
+    assert not set(WHERE_SETTINGS) & set(result_fields(Settings().to_dict()))
+
+
+@pytest.mark.parametrize("name, value", list(WHERE_CHANGES.items()))
+def test_cache_keys_and_task_ids_ignore_where_work_runs(name, value):
+    """The sweep's task id, its pipeline cache key and the replication cache key are unchanged
+    when only a worker count or scheduler changes, and change with sca_tol."""
+    from replication.common import cache_key
+    from tpc import sweep as sw
+    from tpc.sweep.tasks import pipeline_cache_key
+
+    sc = _small(2, 1)
+    st = Settings(**FAST)
+    where, tol = st.replace(**{name: value}), st.replace(sca_tol=2e-4)
+    ids = [sw.task_id("s", sc, "joint", s) for s in (st, where, tol)]
+    assert ids[0] == ids[1] != ids[2]
+    keys = [pipeline_cache_key({"source_hash": "x", "scenario": sc.to_dict(), "settings": s.to_dict()})
+            for s in (st, where, tol)]
+    assert keys[0] == keys[1] != keys[2]
+    keys = [cache_key(sc, s, "joint") for s in (st, where, tol)]
+    assert keys[0] == keys[1] != keys[2]
+
+
+def test_pre_issue26_rows_migrate_to_the_sweep_files_ids(tmp_path):
+    """A joint-vs-seed-k4 row stored before issue 26 (its id hashing candidate_workers = 1, its
+    settings stored with the old defaults hover_candidates = 3, parallel_workers = 1) gets the id
+    the sweep file gives that task now, and a second migration changes nothing."""
+    import pandas as pd
+
+    from replication import migrate_task_ids as mig
+    from replication.common import REPO
+    from replication.sweep_numbers import TABLE
+    from tpc import sweep as sw
+    from tpc.scenario import Scenario
+
+    table = pd.read_parquet(TABLE)
+    rows = table[table.sweep == "joint-vs-seed-k4"].head(4).copy()
+    settings = [json.loads(s) for s in rows.settings_json]
+    assert all(s["hover_candidates"] == 3 and s["candidate_workers"] == 1 for s in settings)
+    current = rows.task_id.tolist()
+    tasks = {t.task_id for t in sw.load_sweep(REPO / "replication" / "sweeps" / "joint-vs-seed-k4.toml").tasks()}
+    assert set(current) <= tasks
+    known = [mig._known(Settings, s) for s in settings]
+    old = [mig.pre_issue26_task_id(r.sweep, Scenario(**mig._known(Scenario, json.loads(r.scenario_json))), r.scheme, k)
+           for r, k in zip(rows.itertuples(), known)]
+    assert not set(old) & set(current)  # the old rule hashed candidate_workers = 1
+    path = tmp_path / "t.parquet"
+    rows.assign(task_id=old).to_parquet(path, index=False)
+    assert mig.migrate(path) == 4
+    assert pd.read_parquet(path).task_id.tolist() == current
+    assert mig.migrate(path) == 0
+
+
+def test_swarm_preset_is_still_exactly_its_settings():
+    """The swarm preset keeps its listed settings (it differs from the default in them: the
+    default resolves to it only from parallel_min_k on, and only on 2 usable cores)."""
+    assert dict(PRESETS["swarm"]) == {"flight_mode": "parallel", "hover_candidates": 1, "parallel_workers": 2}
+    got = settings_from_table({"preset": "swarm"})
+    changed = {k for k, v in got.to_dict().items() if v != Settings().to_dict()[k]}
+    assert changed == set(PRESETS["swarm"])
+
+
+def test_one_side_family_is_seeded_and_on_one_side():
+    from replication.bench_scale_default import one_side_scenario
+
+    a, b = one_side_scenario(16, 401, 3), one_side_scenario(16, 401, 3)
+    assert a == b and a != one_side_scenario(16, 401, 4)
+    starts, bss = np.array(a.uav_start_m), np.array(a.bs_m)
+    assert bss[:, 0].min() > starts[:, 0].max() and len(bss) == 16
+
+
+def test_scale_block_reports_distance_and_load():
+    """The default-settings block: a row over its target says by how much and where the time
+    went; every row carries its load; the bench rows are held against the large-swarm S-bar."""
+    from replication import bench_scale_default as b
+
+    res = b.resolved(32)
+    row = {"family": "bench", "K": 32, "wall_s": 150.0, "sbar": 17.90, "m": 135, "feasible": True,
+           "peak_rss_mib": 300.0, "stage_wall_s": {"hover": 20.0, "flight_sca": 100.0},
+           "load_before": [2.5, 2, 2], "load_after": [3.25, 2, 2], "resolved": res, "swarm_resolved": res}
+    side = dict(row, family="one-side", wall_s=100.0)
+    text = "\n".join(b.render_block({"k32": {"rows": {"bench": row, "one-side": side}, "swarm_sbar_bench": 17.9251}}))
+    bench_line = next(line for line in text.splitlines() if "| 32, 401 | bench |" in line)
+    assert "| no |" in bench_line and "30 s over (1.2x)" in bench_line and "flight_sca 100 s" in bench_line
+    assert "-0.14% vs large-swarm 17.9251" in bench_line and "2.5 / 3.2" in bench_line
+    side_line = next(line for line in text.splitlines() if "| 32, 401 | one-side |" in line)
+    assert "| time: yes |" in side_line
+    assert "not measured" in next(line for line in text.splitlines() if line.startswith("| 16, 401"))
