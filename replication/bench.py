@@ -267,11 +267,13 @@ def render(data: dict, previous: str | None = None) -> str:
         carried = False
     if quality:
         lines += [""] + bench_quality.render_quality(quality, carried=carried)
-    if not carried:  # the issue-16 and issue-24 blocks (bench_scale.py, bench_objectives.py) are kept as they stand
-        from replication import bench_objectives
+    if not carried:  # the issue-16, issue-24 and issue-26 blocks (bench_scale.py, bench_objectives.py,
+        # bench_scale_default.py) are kept as they stand
+        from replication import bench_objectives, bench_scale_default
         from replication.bench_scale import carried_block
 
-        lines += carried_block(previous) + bench_objectives.carried_block(previous)
+        lines += (carried_block(previous) + bench_objectives.carried_block(previous)
+                  + bench_scale_default.carried_block(previous))
     return "\n".join(lines).rstrip("\n") + "\n"
 
 

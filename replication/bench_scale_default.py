@@ -12,7 +12,7 @@ own session with a time budget, :data:`BUDGET_S`):
   holds the starts) and a layout of the second family, :func:`one_side_scenario` (the BSs in a
   band on one side of the starts), with the same K, N and square side.
 
-Each row records its wall, S-bar, the checker's verdict, peak RSS, the load average before and
+Each row records its wall, its CPU time (this process and its worker processes), S-bar, the checker's verdict, peak RSS, the load average before and
 after (``os.getloadavg``: the machine is shared), the usable cores (tpc.parallel.usable_cores)
 and the settings the default resolved to at that K (hover candidates, flight mode, workers),
 against the ``swarm`` preset's. The targets (issue 26): <= 60 s at K = 16, <= 120 s at K = 32,
@@ -49,7 +49,7 @@ SEED = 3
 TARGET_S = {16: 60.0, 32: 120.0, 64: 900.0}
 SBAR_TOL = 3e-3
 #: Time budget of one run (s): past it the run is stopped and recorded as such.
-BUDGET_S = {16: 600.0, 32: 1200.0, 64: 1800.0}
+BUDGET_S = {16: 600.0, 32: 1200.0, 64: 1500.0}
 #: Where BENCHMARKS.md's issue-16 block gives the large-swarm S-bar of each bench layout.
 _SWARM_PATTERNS = {
     16: r"large-swarm settings: \d+ s, S-bar (\d+\.\d+)",
@@ -100,11 +100,18 @@ def run_here(family: str, K: int, slots: int, side_m: float) -> dict:
     from tpc.pipeline import solve
     from tpc.settings import Settings
 
+    import resource
+
+    def cpu() -> float:  # this process and its finished children (the worker processes)
+        return sum(u.ru_utime + u.ru_stime for u in (resource.getrusage(resource.RUSAGE_SELF),
+                                                      resource.getrusage(resource.RUSAGE_CHILDREN)))
+
     sc = layout(family, K, slots, side_m)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), cpu()
     sol = solve(sc, Settings())
-    wall = time.perf_counter() - t0
+    wall, cpu_s = time.perf_counter() - t0, cpu() - c0
     return {"family": family, "K": K, "N": slots, "side_m": side_m, "name": sc.name, "wall_s": wall,
+            "cpu_s": cpu_s,
             "sbar": sol.average_sum_rate_bps_hz, "m": sol.m, "feasible": bool(sol.check.ok),
             "stage_wall_s": {k: v.wall_time_s for k, v in sol.stages.items()},
             "candidates": len(sol.stages["candidates"].info.table) if "candidates" in sol.stages else None,
@@ -185,18 +192,21 @@ def _row_text(r: dict, K: int, ref: float | None) -> tuple[str, str, str]:
     target = TARGET_S[K]
     if "timed_out_s" in r:
         return (f"not finished within {r['timed_out_s']:.0f} s (stopped)", "no",
-                f"at least {r['timed_out_s'] / target:.1f}x the time")
+                f"at least {r['timed_out_s'] / target:.1f}x the time; {_load_text(r)}")
     same = r["resolved"] == r["swarm_resolved"]
     d = None if ref is None else (r["sbar"] / ref - 1.0) * 100.0
-    text = (f"{r['wall_s']:.0f} s, S-bar {r['sbar']:.4f}" + ("" if d is None else f" ({d:+.2f}% vs large-swarm {ref:.4f})")
+    cpu = f" ({r['cpu_s']:.0f} s CPU)" if "cpu_s" in r else ""
+    text = (f"{r['wall_s']:.0f} s{cpu}, S-bar {r['sbar']:.4f}" + ("" if d is None else f" ({d:+.2f}% vs large-swarm {ref:.4f})")
             + f", m = {r['m']}, {r['peak_rss_mib']:.0f} MiB, "
             + ("checked feasible" if r["feasible"] else "NOT feasible"))
     fast = r["wall_s"] <= target
     good = d is None or d >= -100.0 * SBAR_TOL
     reasons = []
     if not fast:
-        reasons.append(f"{r['wall_s'] - target:.0f} s over ({r['wall_s'] / target:.1f}x); stage walls: "
-                       + ", ".join(f"{k} {v:.0f} s" for k, v in r["stage_wall_s"].items()))
+        reasons.append(f"{r['wall_s'] - target:.0f} s over ({r['wall_s'] / target:.1f}x); {_load_text(r)}"
+                       + (f"; its {r['cpu_s']:.0f} s of CPU on {r['usable_cores']} usable cores need at least "
+                          f"{r['cpu_s'] / r['usable_cores']:.0f} s of wall even on an idle machine" if "cpu_s" in r else "")
+                       + "; stage walls: " + ", ".join(f"{k} {v:.0f} s" for k, v in r["stage_wall_s"].items()))
     if not good:
         reasons.append(f"S-bar {d:+.2f}%, {-100.0 * SBAR_TOL - d:.2f} points below the bound")
     if d is None:
@@ -204,6 +214,14 @@ def _row_text(r: dict, K: int, ref: float | None) -> tuple[str, str, str]:
                        "preset's settings" if same else "no earlier large-swarm figure for this layout")
     met = "yes" if fast and good and r["feasible"] and d is not None else ("no" if not (fast and good) else "time: yes")
     return text, met, "; ".join(reasons)
+
+
+def _load_text(r: dict) -> str:
+    """The load the run saw, in words."""
+    cores = r.get("usable_cores") or 2
+    worst = max(r["load_before"][0], r["load_after"][0])
+    return (f"load average {r['load_before'][0]:.1f} before, {r['load_after'][0]:.1f} after on {cores} usable "
+            f"cores (up to {worst / cores:.1f} runnable jobs per core: the machine was shared)")
 
 
 def render_block(data: dict) -> list[str]:
@@ -218,7 +236,8 @@ def render_block(data: dict) -> list[str]:
          "on one side of the starts), same K, N and side, seed 3. The large-swarm figure is the issue-16 "
          "block's S-bar of the same bench layout with the swarm preset ("
          + ", ".join(f"{k} = {v}" for k, v in PRESETS["swarm"].items()) + ") when the row was measured. "
-         "Load: the 1-minute load average before and after the run (2 usable cores shared with other jobs).", "",
+         "Load: the 1-minute load average before and after the run (2 usable cores shared with other jobs); "
+         "CPU: the solve's process and its worker processes, user + system.", "",
          "| K, N | layout | target | measured (default settings) | met | resolved settings (= swarm preset?) | "
          "load before / after | distance and reason where not met |",
          "|---|---|---|---|---|---|---|---|"]

@@ -219,5 +219,12 @@ def test_scale_block_reports_distance_and_load():
     assert "| no |" in bench_line and "30 s over (1.2x)" in bench_line and "flight_sca 100 s" in bench_line
     assert "-0.14% vs large-swarm 17.9251" in bench_line and "2.5 / 3.2" in bench_line
     side_line = next(line for line in text.splitlines() if "| 32, 401 | one-side |" in line)
-    assert "| time: yes |" in side_line
+    assert "| time: yes |" in side_line and "load average 2.5 before, 3.2 after on 2 usable cores" in bench_line
+    slow = dict(row, cpu_s=250.0, usable_cores=2)
+    measured, met, why = b._row_text(slow, 32, 17.9251)
+    assert met == "no" and "(250 s CPU)" in measured and "need at least 125 s of wall even on an idle machine" in why
+    stopped = {"family": "one-side", "K": 64, "timed_out_s": 1500.0, "load_before": [8.0], "load_after": [9.0]}
+    assert b._row_text(stopped, 64, None)[1:] == ("no", "at least 1.7x the time; load average 8.0 before, 9.0 after "
+                                                  "on 2 usable cores (up to 4.5 runnable jobs per core: the machine "
+                                                  "was shared)")
     assert "not measured" in next(line for line in text.splitlines() if line.startswith("| 16, 401"))
