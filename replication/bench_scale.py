@@ -163,12 +163,17 @@ def k16_layout():
     return random_scenario(16, 401, 3, side_m=1200.0)
 
 
+#: The K = 16 rows' hover candidates: 3, the default below K = 16 (at K >= 16 the default is 1
+#: since issue 26, tpc.settings.hover_candidates_for), so that these rows measure what they did.
+K16_CANDIDATES = 3
+
+
 def k16_whole() -> dict:
-    return _end_to_end(k16_layout(), Settings(flight_mode="whole"))
+    return _end_to_end(k16_layout(), Settings(flight_mode="whole", hover_candidates=K16_CANDIDATES))
 
 
 def k16_segments() -> dict:
-    return _end_to_end(k16_layout(), Settings(flight_mode="segments"))
+    return _end_to_end(k16_layout(), Settings(flight_mode="segments", hover_candidates=K16_CANDIDATES))
 
 
 #: Wall-clock budget of the K = 32 and K = 64 runs (s): past it a run is stopped and recorded as such.
@@ -345,7 +350,7 @@ def group_step_quality() -> dict:
 
 
 def k16_parallel() -> dict:
-    return _end_to_end(k16_layout(), Settings(flight_mode="parallel"))
+    return _end_to_end(k16_layout(), Settings(flight_mode="parallel", hover_candidates=K16_CANDIDATES))
 
 
 def k16_swarm() -> dict:
@@ -403,9 +408,9 @@ def _paired(base: Settings, variant: Settings, keys: tuple[str, str], extra, tag
 
 
 def candidates() -> dict:
-    """What the hover candidates are worth: the default (hover_candidates = 3) against
-    hover_candidates = 1, and the default run's candidate table (which candidate won)."""
-    return _paired(Settings(), Settings(hover_candidates=1), ("3", "1"),
+    """What the hover candidates are worth: hover_candidates = 3 (the default below K = 16) against
+    hover_candidates = 1, and the 3-candidate run's candidate table (which candidate won)."""
+    return _paired(Settings(hover_candidates=3), Settings(hover_candidates=1), ("3", "1"),
                    lambda sol: {"table": _candidate_rows(sol)}, "candidates")
 
 
