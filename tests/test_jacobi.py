@@ -239,8 +239,9 @@ def test_a_failed_group_sits_out_without_scs_unless_every_group_failed(flight, m
 
     monkeypatch.setattr(steps_mod, "_run_attempt", patched)
     obs = Iterates()
-    res = jacobi_sca(block, q0, p0, Settings(flight_mode="parallel"), stage="par", tol=1e-12, max_iter=2,
-                     observer=obs, power_pass=True)
+    # parallel_workers = 1: the patched attempts (and their calls) in this process, not in workers
+    res = jacobi_sca(block, q0, p0, Settings(flight_mode="parallel", parallel_workers=1), stage="par", tol=1e-12,
+                     max_iter=2, observer=obs, power_pass=True)
     scs = [g for g, a in calls if a == "scs"]
     f = res.objective_history()
     assert all(b >= a for a, b in zip(f, f[1:])) and f[-1] > f[0]
@@ -285,7 +286,7 @@ def test_group_steps_try_the_fast_attempt_first_and_fall_back(flight, monkeypatc
     from tpc.steps import FAST_ATTEMPT
 
     block, q0, p0 = flight
-    st_ = Settings(flight_mode="parallel", parallel_fast_solve=fast)
+    st_ = Settings(flight_mode="parallel", parallel_fast_solve=fast, parallel_workers=1)  # patched here, not in workers
     assert group_attempts(st_) == ((FAST_ATTEMPT,) if fast else ()) + GROUP_ATTEMPTS
     real, calls = steps_mod._run_attempt, []
 

@@ -44,8 +44,9 @@ from tpc.interrupt import deferred_signals, forget
 
 #: seconds to wait for a scheduler's TCP connection and its first dask frame.
 CONNECT_TIMEOUT_S = 10.0
-#: A local pool gets at most this many worker processes per CPU core (and never more than its
-#: tasks): parallel_workers = 256 for K = 8 groups started 258 processes (issue 25).
+#: A local pool gets at most this many worker processes per usable core (:func:`usable_cores`),
+#: and never more than its tasks: parallel_workers = 256 for K = 8 groups started 258 processes
+#: (issue 25).
 MAX_WORKERS_PER_CORE = 4
 #: The settings that name a dask scheduler, probed by :func:`probe_schedulers` before a solve.
 SCHEDULER_SETTINGS = ("parallel_scheduler", "segment_scheduler")
