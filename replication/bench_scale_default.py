@@ -52,9 +52,9 @@ SBAR_TOL = 3e-3
 BUDGET_S = {16: 600.0, 32: 1200.0, 64: 1500.0}
 #: Where BENCHMARKS.md's issue-16 block gives the large-swarm S-bar of each bench layout.
 _SWARM_PATTERNS = {
-    16: r"large-swarm settings: \d+ s, S-bar (\d+\.\d+)",
-    32: r"\| K=32, N=401 end to end[^|]*\| [^|]*?: \d+ s, [^|]*?S-bar (\d+\.\d+)",
-    64: r"\| K=64, N=201 checked result[^|]*\| [^|]*?: \d+ s, [^|]*?S-bar (\d+\.\d+)",
+    16: r"large-swarm settings: (\d+) s, S-bar (\d+\.\d+)",
+    32: r"\| K=32, N=401 end to end[^|]*\| [^|]*?: (\d+) s, [^|]*?S-bar (\d+\.\d+)",
+    64: r"\| K=64, N=201 checked result[^|]*\| [^|]*?: (\d+) s, [^|]*?S-bar (\d+\.\d+)",
 }
 
 
@@ -152,8 +152,9 @@ def _swarm() -> dict:
     return dict(PRESETS["swarm"])
 
 
-def swarm_figures(doc: str) -> dict[int, float]:
-    """The large-swarm S-bar of each bench layout (K -> S-bar) in BENCHMARKS.md's issue-16 block."""
+def swarm_rows(doc: str) -> dict[int, dict]:
+    """The large-swarm runs of the bench layouts in BENCHMARKS.md's issue-16 block: K -> wall (s,
+    as rendered there) and S-bar."""
     from replication.bench_scale import BEGIN as B16, END as E16
 
     if B16 not in doc or E16 not in doc:
@@ -163,8 +164,20 @@ def swarm_figures(doc: str) -> dict[int, float]:
     for K, pattern in _SWARM_PATTERNS.items():
         m = re.search(pattern, block)
         if m:
-            out[K] = float(m.group(1))
+            out[K] = {"wall_s": float(m.group(1)), "sbar": float(m.group(2))}
     return out
+
+
+def swarm_figures(doc: str) -> dict[int, float]:
+    """The large-swarm S-bar of each bench layout (K -> S-bar) in BENCHMARKS.md's issue-16 block."""
+    return {K: r["sbar"] for K, r in swarm_rows(doc).items()}
+
+
+def large_swarm() -> dict:
+    """The section ``large_swarm``: :func:`swarm_rows` of the current BENCHMARKS.md (what the
+    rows are held against; the issue-16 block's own date and commit are in its JSON)."""
+    doc = (REPO / "BENCHMARKS.md").read_text() if (REPO / "BENCHMARKS.md").is_file() else ""
+    return {str(K): r for K, r in swarm_rows(doc).items()}
 
 
 def _section(key: str):
@@ -184,11 +197,12 @@ def _section(key: str):
     return run
 
 
-SECTIONS = {key: _section(key) for key in SIZES}
+SECTIONS = {**{key: _section(key) for key in SIZES}, "large_swarm": large_swarm}
 
 
-def _row_text(r: dict, K: int, ref: float | None) -> tuple[str, str, str]:
-    """(measured, met, distance and reason) of one run."""
+def _row_text(r: dict, K: int, ref: float | None, ref_wall: float | None = None) -> tuple[str, str, str]:
+    """(measured, met, distance and reason) of one run; ``ref``/``ref_wall``: the large-swarm S-bar
+    and wall of the same layout (None: none)."""
     target = TARGET_S[K]
     if "timed_out_s" in r:
         return (f"not finished within {r['timed_out_s']:.0f} s (stopped)", "no",
@@ -196,7 +210,9 @@ def _row_text(r: dict, K: int, ref: float | None) -> tuple[str, str, str]:
     same = r["resolved"] == r["swarm_resolved"]
     d = None if ref is None else (r["sbar"] / ref - 1.0) * 100.0
     cpu = f" ({r['cpu_s']:.0f} s CPU)" if "cpu_s" in r else ""
-    text = (f"{r['wall_s']:.0f} s{cpu}, S-bar {r['sbar']:.4f}" + ("" if d is None else f" ({d:+.2f}% vs large-swarm {ref:.4f})")
+    vs = "" if d is None else (f" (large-swarm: {ref:.4f}, the same to 4 decimals)" if abs(d) < 5e-5 * 100
+                               else f" ({d:+.2f}% vs large-swarm {ref:.4f})")
+    text = (f"{r['wall_s']:.0f} s{cpu}, S-bar {r['sbar']:.4f}" + vs
             + f", m = {r['m']}, {r['peak_rss_mib']:.0f} MiB, "
             + ("checked feasible" if r["feasible"] else "NOT feasible"))
     fast = r["wall_s"] <= target
@@ -206,6 +222,8 @@ def _row_text(r: dict, K: int, ref: float | None) -> tuple[str, str, str]:
         reasons.append(f"{r['wall_s'] - target:.0f} s over ({r['wall_s'] / target:.1f}x); {_load_text(r)}"
                        + (f"; its {r['cpu_s']:.0f} s of CPU on {r['usable_cores']} usable cores need at least "
                           f"{r['cpu_s'] / r['usable_cores']:.0f} s of wall even on an idle machine" if "cpu_s" in r else "")
+                       + (f"; the same settings took {ref_wall:.0f} s on this layout in the issue-16 block"
+                          if ref_wall is not None else "")
                        + "; stage walls: " + ", ".join(f"{k} {v:.0f} s" for k, v in r["stage_wall_s"].items()))
     if not good:
         reasons.append(f"S-bar {d:+.2f}%, {-100.0 * SBAR_TOL - d:.2f} points below the bound")
@@ -249,9 +267,11 @@ def render_block(data: dict) -> list[str]:
             L.append(f"| {K}, {slots} | both | {target} | not measured | no | | | not run in the time available "
                      f"(`python -m replication.bench_scale_default {key}`) |")
             continue
+        swarm = (data.get("large_swarm") or {}).get(str(K), {})
         for family, r in sec["rows"].items():
-            ref = sec.get("swarm_sbar_bench") if family == "bench" else None
-            text, met, why = _row_text(r, K, ref)
+            ref = (sec.get("swarm_sbar_bench") or swarm.get("sbar")) if family == "bench" else None
+            ref_wall = swarm.get("wall_s") if family == "bench" else None
+            text, met, why = _row_text(r, K, ref, ref_wall)
             res = r["resolved"]
             res_text = (f"{res['hover_candidates']} candidate(s), {res['flight_mode']}, parallel_workers "
                         f"{res['parallel_workers']} ({'yes' if res == r['swarm_resolved'] else 'no'})")

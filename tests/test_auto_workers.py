@@ -228,3 +228,18 @@ def test_scale_block_reports_distance_and_load():
                                                   "on 2 usable cores (up to 4.5 runnable jobs per core: the machine "
                                                   "was shared)")
     assert "not measured" in next(line for line in text.splitlines() if line.startswith("| 16, 401"))
+
+
+def test_large_swarm_figures_are_read_from_the_issue16_block():
+    """The rows are held against the issue-16 block's large-swarm runs of the same bench layouts,
+    read from BENCHMARKS.md (never typed): every K of the block, each S-bar as written there."""
+    from replication import bench_scale_default as b
+    from replication.bench_scale import BEGIN, END
+    from tests.helpers import REPO_ROOT
+
+    doc = (REPO_ROOT / "BENCHMARKS.md").read_text()
+    rows = b.swarm_rows(doc)
+    assert set(rows) == {16, 32, 64}
+    block = doc[doc.index(BEGIN):doc.index(END)]
+    assert all(f"{r['wall_s']:.0f} s" in block and f"S-bar {r['sbar']:.4f}" in block for r in rows.values())
+    assert b.swarm_rows("no block here") == {}
