@@ -180,13 +180,16 @@ def large_swarm() -> dict:
     return {str(K): r for K, r in swarm_rows(doc).items()}
 
 
-def _section(key: str):
+FAMILIES = ("bench", "one-side")
+
+
+def _section(key: str, families: tuple[str, ...] = FAMILIES):
     K, slots, side_m = SIZES[key]
 
     def run() -> dict:
         doc = (REPO / "BENCHMARKS.md").read_text() if (REPO / "BENCHMARKS.md").is_file() else ""
         rows = {}
-        for family in ("bench", "one-side"):
+        for family in families:
             rows[family] = _budgeted(family, K, slots, side_m)
             r = rows[family]
             print(f"  {key} {family}: " + (f"{r['wall_s']:.0f} s, S-bar {r['sbar']:.4f}" if "wall_s" in r
@@ -197,7 +200,11 @@ def _section(key: str):
     return run
 
 
-SECTIONS = {**{key: _section(key) for key in SIZES}, "large_swarm": large_swarm}
+#: ``k16`` ... : both families; ``k16-bench``, ``k16-one-side`` ...: one (a re-run that replaces
+#: that family's row of the size's section in the block).
+SECTIONS = {**{key: _section(key) for key in SIZES},
+            **{f"{key}-{fam}": _section(key, (fam,)) for key in SIZES for fam in FAMILIES},
+            "large_swarm": large_swarm}
 
 
 def _row_text(r: dict, K: int, ref: float | None, ref_wall: float | None = None) -> tuple[str, str, str]:
@@ -261,6 +268,11 @@ def render_block(data: dict) -> list[str]:
          "|---|---|---|---|---|---|---|---|"]
     for key in SIZES:
         sec = data.get(key)
+        for fam in FAMILIES:  # a one-family re-run replaces that row
+            again = data.get(f"{key}-{fam}")
+            if again:
+                sec = {"rows": {**(sec or {}).get("rows", {}), **again["rows"]},
+                       "swarm_sbar_bench": (sec or {}).get("swarm_sbar_bench") or again.get("swarm_sbar_bench")}
         K, slots, _ = SIZES[key]
         target = f"<= {TARGET_S[K]:.0f} s" if TARGET_S[K] < 600 else f"<= {TARGET_S[K] / 60:.0f} min"
         if not sec:

@@ -228,6 +228,9 @@ def test_scale_block_reports_distance_and_load():
                                                   "on 2 usable cores (up to 4.5 runnable jobs per core: the machine "
                                                   "was shared)")
     assert "not measured" in next(line for line in text.splitlines() if line.startswith("| 16, 401"))
+    again = {"rows": {"bench": dict(row, wall_s=90.0)}}  # a one-family re-run replaces that row only
+    text = "\n".join(b.render_block({"k32": {"rows": {"bench": row, "one-side": side}}, "k32-bench": again}))
+    assert "| 32, 401 | bench | <= 120 s, S-bar >= -0.3% | 90 s" in text and "| 32, 401 | one-side |" in text
 
 
 def test_large_swarm_figures_are_read_from_the_issue16_block():
