@@ -38,6 +38,20 @@ def crossing_scenario(K: int, bs_xy: list[tuple[float, float]], N: int = 41) -> 
 bs_coord = st.floats(-120.0, 120.0, allow_nan=False)
 
 
+def crossing_flight(sc: Scenario, q_h: np.ndarray) -> tuple:
+    """The flight leg of ``sc`` to the hover points ``q_h`` [3, K] in lower_bound_m + 2 slots: its
+    block, an exactly feasible start q0 [3, K, M] (the layered path, repaired by FPP-SCA when it
+    breaks a constraint) and full power p0 [K, M]."""
+    m = lower_bound_m(sc, q_h) + 2
+    block = leg_block(sc, q_h, m)
+    q0 = layered_path(sc, q_h, m, None)[:, :, 1:m]
+    if block_worst_residual(block, q0, None) > CHECK_TOL:
+        fix = fpp_sca(block, q0, Settings(), stage="fpp", observer=Observer())
+        assert fix.outcome is Outcome.FEASIBLE, fix.reason
+        q0 = fix.q
+    return block, q0, np.full((sc.K, m - 1), sc.p_max_w)
+
+
 @settings(max_examples=6)
 @given(st.lists(st.tuples(bs_coord, bs_coord), min_size=2, max_size=3, unique=True), st.booleans())
 def test_rate_sca_iterates_feasible_and_monotone(bs_xy, polish):
@@ -47,14 +61,8 @@ def test_rate_sca_iterates_feasible_and_monotone(bs_xy, polish):
     sc = crossing_scenario(len(bs_xy), bs_xy, N=41)
     q_h = np.array([[x, y, 100.0] for x, y in bs_xy]).T  # hover above the BSs,
     q_h[2] = 100.0 + 20.0 * np.arange(sc.K)  # in layers, so hover points are d_min apart
-    m = lower_bound_m(sc, q_h) + 2
-    block = leg_block(sc, q_h, m)
-    q0 = layered_path(sc, q_h, m, None)[:, :, 1:m]
-    if block_worst_residual(block, q0, None) > CHECK_TOL:
-        fix = fpp_sca(block, q0, Settings(), stage="fpp", observer=Observer())
-        assert fix.outcome is Outcome.FEASIBLE, fix.reason
-        q0 = fix.q
-    p0 = np.full((sc.K, m - 1), sc.p_max_w)
+    block, q0, p0 = crossing_flight(sc, q_h)
+    m = block.M + 1
     obs = Collect()
     res = rate_sca(block, q0, p0, Settings(), stage="flight", tol=1e-6, max_iter=8, observer=obs, polish=polish)
     accepted = [(r, q, p) for r, q, p in obs.iterates if r.accepted]

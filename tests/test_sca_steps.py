@@ -11,16 +11,11 @@ import clarabel
 import numpy as np
 import pytest
 
-from tests.test_sca import CHECK_TOL, Collect, crossing_scenario
+from tests.test_sca import CHECK_TOL, Collect, crossing_flight, crossing_scenario
 from tpc import clarabel_direct, steps
 from tpc.algorithms import sca
-from tpc.algorithms.initial import layered_path
-from tpc.algorithms.sca import (MONOTONE_SLACK, TOL_PER_CHANGE, block_worst_residual, fpp_sca, rate_sca,
-                               step_tolerance)
-from tpc.algorithms.slots import leg_block, lower_bound_m
+from tpc.algorithms.sca import (MONOTONE_SLACK, TOL_PER_CHANGE, block_worst_residual, rate_sca, step_tolerance)
 from tpc.errors import SettingsError
-from tpc.observe import Observer
-from tpc.records import Outcome
 from tpc.settings import PRESETS, Settings
 
 
@@ -28,14 +23,7 @@ def _flight(K=3, N=41):
     """A feasible flight block of the crossing scenario and its start (q0 [3, K, M], p0 [K, M])."""
     sc = crossing_scenario(K, [(60.0, 80.0), (-40.0, 60.0), (10.0, -90.0)][:K], N=N)
     q_h = np.array([[60.0, 80.0, 100.0], [-40.0, 60.0, 120.0], [10.0, -90.0, 140.0]][:K]).T
-    m = lower_bound_m(sc, q_h) + 2
-    block = leg_block(sc, q_h, m)
-    q0 = layered_path(sc, q_h, m, None)[:, :, 1:m]
-    if block_worst_residual(block, q0, None) > CHECK_TOL:
-        fix = fpp_sca(block, q0, Settings(), stage="fpp", observer=Observer())
-        assert fix.outcome is Outcome.FEASIBLE, fix.reason
-        q0 = fix.q
-    return block, q0, np.full((sc.K, m - 1), sc.p_max_w)
+    return crossing_flight(sc, q_h)
 
 
 def test_step_tolerance_follows_the_progress():
