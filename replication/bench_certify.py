@@ -196,13 +196,8 @@ def render_block(data: dict) -> list[str]:
     return lines
 
 
-BLOCK = blocks.MarkedBlock(BEGIN, END)
-strip = BLOCK.strip
-carried_block = BLOCK.carried
-
-
-def write_document(data: dict) -> None:
-    BLOCK.write(render_block(data), REPO / "BENCHMARKS.md")
+BLOCK = blocks.MarkedBlock(BEGIN, END, render_block)
+strip, carried_block, write_document = BLOCK.strip, BLOCK.carried, BLOCK.write_document
 
 
 def main() -> None:

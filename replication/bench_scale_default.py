@@ -295,12 +295,8 @@ def render_block(data: dict) -> list[str]:
     return L
 
 
-BLOCK = blocks.MarkedBlock(BEGIN, END)
-carried_block = BLOCK.carried
-
-
-def write_document(data: dict) -> None:
-    BLOCK.write(render_block(data), REPO / "BENCHMARKS.md")
+BLOCK = blocks.MarkedBlock(BEGIN, END, render_block)
+carried_block, write_document = BLOCK.carried, BLOCK.write_document
 
 
 def main() -> None:

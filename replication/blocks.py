@@ -11,6 +11,9 @@ from datetime import date
 from pathlib import Path
 from typing import Any, Callable
 
+#: The document the measurement modules' blocks live in.
+BENCHMARKS = Path(__file__).resolve().parents[1] / "BENCHMARKS.md"
+
 
 def strip(doc: str, begin: str, end: str) -> str:
     """``doc`` without the block between ``begin`` and ``end`` (inclusive)."""
@@ -37,10 +40,12 @@ def write(doc: Path, lines: list[str], begin: str, end: str) -> None:
 
 @dataclasses.dataclass(frozen=True)
 class MarkedBlock:
-    """One module's block: its markers, and :func:`strip`, :func:`carried` and :func:`write` on them."""
+    """One module's block: its markers and renderer (``render(data) -> lines``), and
+    :func:`strip`, :func:`carried` and :func:`write` on them."""
 
     begin: str
     end: str
+    render: Callable[[dict], list[str]] | None = None
 
     def strip(self, doc: str) -> str:
         return strip(doc, self.begin, self.end)
@@ -51,6 +56,10 @@ class MarkedBlock:
 
     def write(self, lines: list[str], doc: Path) -> None:
         write(doc, lines, self.begin, self.end)
+
+    def write_document(self, data: dict, doc: Path = BENCHMARKS) -> None:
+        """BENCHMARKS.md (or ``doc``) with this block rendered from ``data``."""
+        self.write(self.render(data), doc)
 
 
 def run_sections(prog: str, path: Path, sections: dict[str, Callable[..., Any]], write_document: Callable[[dict], None],
