@@ -5,6 +5,9 @@
     figures/sweep_sbar_vs_pmax.png  S-bar versus P_max, one panel per K
     figures/sweep_sbar_vs_k.png     S-bar versus K, one panel per P_max
     figures/sweep_runtime_vs_k.png  wall time versus K, per scheme with its own computation
+    figures/sweep_fairness.png      the price of fairness: S-bar against the smallest average rate,
+                                    per layout and objective (sweep ``fairness-k4``; drawn when the
+                                    table has its rows)
 
 Only rows with ``status == "ok"`` AND a feasible checker verdict enter a statistic; the number of
 rows left out (failed, timed out, or, for the layered initial trajectory, violating separation)
@@ -82,6 +85,42 @@ def runtime_figure(df: pd.DataFrame, path: Path) -> Path:
     return _save(report.runtime_figure(df, OWN_TIME), path)
 
 
+#: Marker and label of each (scheme, objective) of the fairness figure, in drawing order.
+FAIRNESS_SERIES = (("orthogonal", "max-min", "x", "TDMA, max-min"),
+                   ("joint", "sum", "o", "default, sum rate"),
+                   ("joint", "proportional", "s", "default, proportional fairness"),
+                   ("joint", "max-min", "^", "default, max-min"))
+
+
+def fairness_figure(df: pd.DataFrame, path: Path, sweep: str = "fairness-k4") -> Path | None:
+    """S-bar against the smallest average rate of each layout of ``sweep``, one series per
+    (scheme, objective) of :data:`FAIRNESS_SERIES`, rows usable as everywhere here (ok and checked
+    feasible); None (nothing written) when the table has no rows of ``sweep``."""
+    sub = df[df.sweep == sweep] if "objective" in df.columns else df.iloc[:0]
+    if sub.empty:
+        return None
+    sub = sub.assign(objective=sub["objective"].fillna("sum"))
+    ok = sub[(sub["status"] == "ok") & sub["check_ok"].fillna(False).astype(bool)]
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    colours = {"sum": "tab:blue", "proportional": "tab:green", "max-min": "tab:red"}
+    for scheme, objective, marker, label in FAIRNESS_SERIES:
+        g = ok[(ok["scheme"] == scheme) & (ok["objective"] == objective)]
+        if g.empty:
+            continue
+        ax.scatter(g["min_rate_bps_hz"], g["sbar_bps_hz"], s=16, marker=marker, label=f"{label} ({len(g)})",
+                   color="0.4" if scheme == "orthogonal" else colours[objective], alpha=0.75,
+                   linewidths=0.8 if marker == "x" else 0)
+    left = len(sub) - len(ok)
+    ax.set_xlabel("smallest average rate min_k R_bar_k (bit/s/Hz)")
+    ax.set_ylabel("S-bar (bit/s/Hz)")
+    ax.set_title(f"The price of fairness: {sub['draw'].nunique()} random K = 4 layouts"
+                 + (f" ({left} rows left out)" if left else ""), fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def make_all(df: pd.DataFrame, out: Path, mc_sweep: str = "monte-carlo-k4",
              grid_sweep: str = "grid-k-pmax", joint_sweep: str = "joint-vs-seed-k4") -> list[Path]:
     mc, grid = pick(df, mc_sweep), pick(df, grid_sweep)
@@ -95,13 +134,15 @@ def make_all(df: pd.DataFrame, out: Path, mc_sweep: str = "monte-carlo-k4",
         joint = joint[joint.bs_m_json.to_numpy() == layout.loc[joint.draw, "bs_m_json"].to_numpy()]
         joint = joint.assign(sweep=mc_sweep, scenario_json=layout.loc[joint.draw, "scenario_json"].to_numpy())
         mc = pd.concat([mc, joint], ignore_index=True)
-    return [
+    written = [
         cdf_figure(mc, out / "sweep_sbar_cdf.png"),
         gain_figure(mc, out / "sweep_gain.png"),
         vs_pmax_figure(grid, out / "sweep_sbar_vs_pmax.png"),
         vs_k_figure(grid, out / "sweep_sbar_vs_k.png"),
         runtime_figure(df, out / "sweep_runtime_vs_k.png"),
+        fairness_figure(df, out / "sweep_fairness.png"),
     ]
+    return [p for p in written if p is not None]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -77,7 +77,9 @@ def new_ids(rows: list[dict]) -> tuple[list[str], int]:
     for i, row in enumerate(rows):
         scenario, settings = json.loads(row["scenario_json"]), json.loads(row["settings_json"])
         sc, known = Scenario(**_known(Scenario, scenario)), _known(Settings, settings)
-        new = task_id(row["sweep"], sc, row["scheme"], Settings(**known))
+        # the objective axis (issue 24) came after both older rules: a row without it is a sum row
+        objective = row.get("objective") if isinstance(row.get("objective"), str) else "sum"
+        new = task_id(row["sweep"], sc, row["scheme"], Settings(**known), objective)
         if row["task_id"] != new:
             # stored before issue 26 (or migrated from then): its old defaults are defaults
             new = task_id(row["sweep"], sc, row["scheme"], Settings(**_issue26_defaults(known)))

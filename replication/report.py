@@ -117,6 +117,10 @@ def _table(name: str, numbers: dict[str, Any]) -> str:
         from replication.sweep_numbers import markdown
 
         return markdown(numbers["sweep"])
+    if name == "fairness_sweep":
+        from replication.sweep_numbers import fairness_markdown
+
+        return fairness_markdown(numbers["sweep"])
     if name == "sweep_commits":
         c = numbers["sweep"].get("commits")
         if not c:

@@ -7,9 +7,11 @@ their figures.
 Runs, in order, ``replication/sweeps/monte-carlo-k4.toml`` (100 random K = 4 layouts x 6 schemes)
 and ``replication/sweeps/grid-k-pmax.toml`` (K in {2, 3, 4, 6} x P_max in {0.1, 1, 10} W, 4 layouts
 each, 4 schemes) and ``replication/sweeps/joint-vs-seed-k4.toml`` (the same 100 K = 4 layouts,
-the default scheme ``joint`` against the seed's ``pipeline``) into ONE table, ``results/sweep/results.parquet`` (the ``sweep`` column tells the
-two apart), then ``replication.fig_sweep`` writes ``figures/sweep_*.png`` from it. Both sweeps
-resume: rerunning skips every task that already has a row. On 2 cores the whole thing takes hours
+the default scheme ``joint`` against the seed's ``pipeline``) and ``replication/sweeps/fairness-k4.toml``
+(the same layouts, ``joint`` and ``orthogonal`` under the sum, max-min and proportional fairness)
+into ONE table, ``results/sweep/results.parquet`` (the ``sweep`` column tells the
+sweeps apart), then ``replication.fig_sweep`` writes ``figures/sweep_*.png`` from it. Every sweep
+resumes: rerunning skips every task that already has a row. On 2 cores the whole thing takes hours
 (seed-k4's pipeline alone is ~25 s and its full-horizon benchmark ~50 s); the :mod:`tpc.sweep`
 docstring says what each scheme's times mean.
 
@@ -32,7 +34,8 @@ from tpc.errors import TPCError
 
 SWEEPS = (REPO / "replication" / "sweeps" / "monte-carlo-k4.toml",
           REPO / "replication" / "sweeps" / "grid-k-pmax.toml",
-          REPO / "replication" / "sweeps" / "joint-vs-seed-k4.toml")
+          REPO / "replication" / "sweeps" / "joint-vs-seed-k4.toml",
+          REPO / "replication" / "sweeps" / "fairness-k4.toml")
 OUT = RESULTS / "sweep"
 
 

@@ -22,7 +22,9 @@ from tpc import schemes
 TIE = 1e-3
 
 TABLE = REPO / "replication" / "sweep-results.parquet"
-MC, GRID, JOINT = "monte-carlo-k4", "grid-k-pmax", "joint-vs-seed-k4"
+MC, GRID, JOINT, FAIR = "monte-carlo-k4", "grid-k-pmax", "joint-vs-seed-k4", "fairness-k4"
+#: The objectives of the fairness sweep, in the order REPLICATION.md lists them (model §10).
+FAIR_OBJECTIVES = ("sum", "max-min", "proportional")
 #: The baselines each method is compared with: the registry's (tpc.schemes), in its order; one the
 #: table has no rows of (ipopt) is left out of every comparison.
 BASELINES = schemes.baselines()
@@ -76,6 +78,7 @@ def compute() -> dict[str, Any]:
     out["mc_gains"] = gains
     out["joint_vs_seed"] = joint_vs_seed(df)
     out["joint_gains"] = joint_vs_baselines(df)
+    out["fairness"] = fairness(df)
     out["commits"] = [{"sweep": str(sw), "git_commit": sorted(str(c) for c in g["git_commit"].dropna().unique()),
                        "rows": int(len(g))} for sw, g in df.groupby("sweep")]
     grid = df[(df["sweep"] == GRID) & (df["status"] == "ok") & df["check_ok"]]
@@ -116,6 +119,89 @@ def joint_vs_seed(df) -> dict[str, Any] | None:
             "seed_mean_sbar": float(b.loc[both, "sbar_bps_hz"].mean())}
 
 
+def fairness(df) -> dict[str, Any] | None:
+    """The price of fairness over the fairness-k4 sweep (the same 100 K = 4 layouts, the default
+    scheme and orthogonal TDMA under each objective of FAIR_OBJECTIVES, one commit).
+
+    Per (objective, scheme): the feasible rows, mean S-bar, the smallest average rate (mean and
+    median over layouts), the layouts with a silent UAV (average rate below
+    ``tpc.checker.SILENT_RATE_BPS_HZ``, counted by the sweep's checker columns) and, for the
+    default scheme, the S-bar given up against its own sum-rate answer on the same layout
+    (median and largest; TDMA's against the default's sum-rate answer too). Then max-min and proportional fairness of the default against TDMA's
+    under the same objective (its exact objective value, a tie within TIE), and the default's
+    sum-rate rows against those of joint-vs-seed-k4 on the same draws (older code). None when the
+    table has no fairness-k4 rows."""
+    fs = df[df["sweep"] == FAIR] if "sweep" in df.columns else df.iloc[:0]
+    if fs.empty or "objective" not in fs.columns:
+        return None
+    fs = fs.assign(objective=fs["objective"].fillna("sum"))
+    ok = fs[(fs["status"] == "ok") & fs["check_ok"].fillna(False).astype(bool)]
+    base = ok[(ok["scheme"] == "joint") & (ok["objective"] == "sum")].set_index("draw")["sbar_bps_hz"]
+    rows = []
+    for objective in FAIR_OBJECTIVES:
+        for scheme in ("joint", "orthogonal"):
+            g = ok[(ok["objective"] == objective) & (ok["scheme"] == scheme)].set_index("draw")
+            if g.empty:
+                continue
+            row: dict[str, Any] = {
+                "objective": objective, "scheme": scheme, "rows": int(len(g)),
+                "not_ok": int(((fs["objective"] == objective) & (fs["scheme"] == scheme)).sum() - len(g)),
+                "mean_sbar": float(g["sbar_bps_hz"].mean()),
+                "mean_min_rate": float(g["min_rate_bps_hz"].mean()),
+                "median_min_rate": float(g["min_rate_bps_hz"].median()),
+                "layouts_with_silent": int((g["silent_uavs"] > 0).sum()),
+                "silent_uavs": int(g["silent_uavs"].sum())}
+            both = g.index.intersection(base.index)
+            cost = 1.0 - g.loc[both, "sbar_bps_hz"] / base.loc[both]
+            row["sbar_cost_median"] = float(cost.median()) if len(both) else float("nan")
+            row["sbar_cost_max"] = float(cost.max()) if len(both) else float("nan")
+            rows.append(row)
+    vs_tdma = []
+    for objective in FAIR_OBJECTIVES[1:]:
+        a = ok[(ok["objective"] == objective) & (ok["scheme"] == "joint")].set_index("draw")["objective_value"]
+        b = ok[(ok["objective"] == objective) & (ok["scheme"] == "orthogonal")].set_index("draw")["objective_value"]
+        both = a.dropna().index.intersection(b.dropna().index)
+        if len(both) == 0:
+            continue
+        d = a.loc[both] - b.loc[both]
+        scale = b.loc[both].abs().clip(lower=1e-12)
+        vs_tdma.append({"objective": objective, "pairs": int(len(both)),
+                        "default_wins": int((d > TIE * scale).sum()), "ties": int((d.abs() <= TIE * scale).sum()),
+                        "tdma_wins": int((d < -TIE * scale).sum())})
+    old = df[(df["sweep"] == JOINT) & (df["scheme"] == "joint") & (df["status"] == "ok")].set_index("draw")["sbar_bps_hz"]
+    same = base.index.intersection(old.index)
+    rel = (base.loc[same] - old.loc[same]) / old.loc[same]
+    return {"rows": int(len(fs)), "layouts": int(fs["draw"].nunique()), "table": rows, "vs_tdma": vs_tdma,
+            "sum_vs_joint_sweep": {"pairs": int(len(same)), "within_1e-4": int((rel.abs() <= 1e-4).sum()),
+                                   "largest_drop": float(-rel.min()) if len(same) else float("nan"),
+                                   "largest_gain": float(rel.max()) if len(same) else float("nan")}}
+
+
+def fairness_markdown(n: dict[str, Any]) -> str:
+    """REPLICATION.md's price-of-fairness table over the sweep (``fairness`` of :func:`compute`)."""
+    f = n.get("fairness") if n.get("available") else None
+    if not f:
+        return ("_The fairness sweep (`replication/sweeps/fairness-k4.toml`, part of `make sweep`) has not "
+                "been run; no rows of it are cached._")
+    lines = ["| objective | scheme | layouts (checker ok) | mean S-bar | S-bar given up, median / largest | "
+             "smallest average rate, mean / median | layouts with a silent UAV |", "|---|---|---|---|---|---|---|"]
+    for r in f["table"]:
+        cost = f"{100 * r['sbar_cost_median']:.1f}% / {100 * r['sbar_cost_max']:.1f}%"
+        lines.append(f"| {r['objective']} | {'default' if r['scheme'] == 'joint' else 'TDMA'} | {r['rows']} | "
+                     f"{r['mean_sbar']:.3f} | {cost} | {r['mean_min_rate']:.3f} / {r['median_min_rate']:.3f} | "
+                     f"{r['layouts_with_silent']} |")
+    for v in f["vs_tdma"]:
+        lines += ["", f"Under {v['objective']} the default's objective value is higher than TDMA's (under the same "
+                  f"objective) on {v['default_wins']} of {v['pairs']} layouts, ties on {v['ties']} and is lower on "
+                  f"{v['tdma_wins']} (a tie within {100 * TIE:g}%)."]
+    s = f["sum_vs_joint_sweep"]
+    if s["pairs"]:
+        lines += ["", f"The default's sum-rate rows of this sweep against the joint-vs-seed-k4 sweep's on the same "
+                  f"{s['pairs']} draws (older code): equal within 1e-4 relative on {s['within_1e-4']}; largest drop "
+                  f"{100 * s['largest_drop']:.3f}%, largest gain {100 * s['largest_gain']:.3f}%."]
+    return "\n".join(lines)
+
+
 def _matched(df, sweep: str, scheme: str):
     """S-bar of one scheme's feasible rows of a sweep, indexed by (draw, BS positions)."""
     rows = df[(df["sweep"] == sweep) & (df["scheme"] == scheme) & (df["status"] == "ok") & df["check_ok"]]
@@ -141,15 +227,22 @@ def joint_vs_baselines(df) -> list[dict[str, Any]]:
 
 def timing(df=None) -> dict[str, Any]:
     """The sweep table's wall times (one run per row, on the machine and at the commit that ran
-    the sweep): median per scheme of monte-carlo-k4, and of joint-vs-seed-k4 per scheme."""
+    the sweep): median per scheme of monte-carlo-k4, of joint-vs-seed-k4 per scheme, and of
+    fairness-k4 per scheme and objective (``scheme [objective]``; an orthogonal row's wall is the
+    seed's method's solve it reads its trajectory from)."""
     df = load() if df is None else df
     if df is None:
         return {"available": False}
     ok = df[df["status"] == "ok"]
+    if "objective" in ok.columns:
+        ok = ok.assign(objective=ok["objective"].fillna("sum"))
+    else:
+        ok = ok.assign(objective="sum")
     out: dict[str, Any] = {"available": True, "schemes": []}
-    for sweep in (MC, JOINT):
-        for scheme, g in ok[ok["sweep"] == sweep].groupby("scheme"):
-            out["schemes"].append({"sweep": sweep, "scheme": str(scheme), "rows": int(len(g)),
+    for sweep in (MC, JOINT, FAIR):
+        for (scheme, objective), g in ok[ok["sweep"] == sweep].groupby(["scheme", "objective"], sort=True):
+            label = str(scheme) if objective == "sum" else f"{scheme} [{objective}]"
+            out["schemes"].append({"sweep": sweep, "scheme": label, "rows": int(len(g)),
                                    "median_wall_s": float(g["wall_time_s"].median()),
                                    "q25_wall_s": float(g["wall_time_s"].quantile(0.25)),
                                    "q75_wall_s": float(g["wall_time_s"].quantile(0.75)),

@@ -286,3 +286,29 @@ def test_sweep_power_only_rows_match_the_current_definition():
     for _, r in rows.head(POWER_ONLY_RECHECK).iterrows():
         sol = solve(Scenario(**json.loads(r["scenario_json"])), scheme="power-only")
         assert sol.average_sum_rate_bps_hz == pytest.approx(r["sbar_bps_hz"], rel=RTOL), int(r["draw"])
+
+
+@pytest.mark.slow
+def test_sweep_fairness_rows_match_the_current_code():
+    """The fairness-k4 rows REPLICATION.md's price of fairness quotes are what today's code
+    computes: the lowest draw under max-min and under proportional fairness, re-solved by the
+    default scheme from the table's own scenario, give the same objective value, smallest rate
+    and S-bar (the sweep's objective stage from its own sum-rate answer)."""
+    import pandas as pd
+
+    from replication.sweep_numbers import FAIR, TABLE
+    from tpc.checker import evaluate_objective
+    from tpc.objective import Objective
+    from tpc.pipeline import solve
+    from tpc.scenario import Scenario
+
+    df = pd.read_parquet(TABLE)
+    rows = df[(df["sweep"] == FAIR) & (df["scheme"] == "joint") & (df["status"] == "ok")]
+    assert set(rows["objective"]) == {"sum", "max-min", "proportional"}
+    for kind in ("max-min", "proportional"):
+        r = rows[rows["objective"] == kind].sort_values("draw").iloc[0]
+        sol = solve(Scenario(**json.loads(r["scenario_json"])), objective=Objective(kind))
+        ev = evaluate_objective(sol.check, Objective(kind))
+        assert ev.value == pytest.approx(r["objective_value"], rel=RTOL), (kind, int(r["draw"]))
+        assert float(ev.average_rates_bps_hz.min()) == pytest.approx(r["min_rate_bps_hz"], rel=RTOL), kind
+        assert sol.average_sum_rate_bps_hz == pytest.approx(r["sbar_bps_hz"], rel=RTOL), kind
