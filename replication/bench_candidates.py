@@ -9,7 +9,7 @@ saves and loses, written to results/bench/candidates.json and rendered into BENC
 Section ``layouts``: seed-k4, the 20 quality layouts (:data:`replication.bench_quality.LAYOUTS`,
 N = 201, seeds 9001-9020) and the 20 objectives layouts (:data:`replication.bench_objectives.LAYOUTS`,
 N = 81, seeds 24001-24020), each solved twice in a row by the default scheme: every candidate
-finished (``candidate_prune = inf``) and with the default rule (``Settings().candidate_prune``),
+finished (``candidate_prune = inf``, the default) and with the rule at :data:`PRUNE_RULE`,
 the order alternating from layout to layout. Per candidate of the full run: the hover rate, m, the
 S-bar (exact checker) after its first flight loop, after the detour rounds and after the refinement,
 and which one is chosen; per layout: both runs' S-bar and wall, and the candidates the rule dropped.
@@ -75,11 +75,16 @@ def _run(sc, settings) -> dict:
                             "refined": r.refined, "pruned": r.pruned, "times_s": r.times_s} for r in info.table]}
 
 
+#: The rule measured: candidate_prune's default until the fairness sweep showed what it drops on the
+#: 100 sweep layouts (REPLICATION.md, sweep prune-k4); the default is now inf.
+PRUNE_RULE = 0.025
+
+
 def layouts(save=None, families=("seed-k4", "quality", "objectives")) -> list[dict]:
     """Every case of ``families`` solved both ways (module docstring), one row each."""
     from tpc.settings import Settings
 
-    rule = Settings().candidate_prune
+    rule = PRUNE_RULE
     rows = []
     for i, (family, K, seed, sc) in enumerate(_cases(families)):
         row = {"family": family, "K": K, "seed": seed, "slots": sc.slots, "rule": rule}

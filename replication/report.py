@@ -121,6 +121,10 @@ def _table(name: str, numbers: dict[str, Any]) -> str:
         from replication.sweep_numbers import fairness_markdown
 
         return fairness_markdown(numbers["sweep"])
+    if name == "prune_sweep":
+        from replication.sweep_numbers import prune_markdown
+
+        return prune_markdown(numbers["sweep"])
     if name == "sweep_commits":
         c = numbers["sweep"].get("commits")
         if not c:

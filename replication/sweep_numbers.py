@@ -22,7 +22,7 @@ from tpc import schemes
 TIE = 1e-3
 
 TABLE = REPO / "replication" / "sweep-results.parquet"
-MC, GRID, JOINT, FAIR = "monte-carlo-k4", "grid-k-pmax", "joint-vs-seed-k4", "fairness-k4"
+MC, GRID, JOINT, FAIR, PRUNE = "monte-carlo-k4", "grid-k-pmax", "joint-vs-seed-k4", "fairness-k4", "prune-k4"
 #: The objectives of the fairness sweep, in the order REPLICATION.md lists them (model §10).
 FAIR_OBJECTIVES = ("sum", "max-min", "proportional")
 #: The baselines each method is compared with: the registry's (tpc.schemes), in its order; one the
@@ -79,6 +79,7 @@ def compute() -> dict[str, Any]:
     out["joint_vs_seed"] = joint_vs_seed(df)
     out["joint_gains"] = joint_vs_baselines(df)
     out["fairness"] = fairness(df)
+    out["prune"] = prune(df)
     out["commits"] = [{"sweep": str(sw), "git_commit": sorted(str(c) for c in g["git_commit"].dropna().unique()),
                        "rows": int(len(g))} for sw, g in df.groupby("sweep")]
     grid = df[(df["sweep"] == GRID) & (df["status"] == "ok") & df["check_ok"]]
@@ -124,7 +125,8 @@ def fairness(df) -> dict[str, Any] | None:
     scheme and orthogonal TDMA under each objective of FAIR_OBJECTIVES, one commit).
 
     Per (objective, scheme): the feasible rows, mean S-bar, the smallest average rate (mean and
-    median over layouts), the layouts with a silent UAV (average rate below
+    median over layouts), the rows whose outcome is ``degraded`` (a solver stage failed and the run
+    went on from its last checked point: still checked feasible), the layouts with a silent UAV (average rate below
     ``tpc.checker.SILENT_RATE_BPS_HZ``, counted by the sweep's checker columns) and, for the
     default scheme, the S-bar given up against its own sum-rate answer on the same layout
     (median and largest; TDMA's against the default's sum-rate answer too). Then max-min and proportional fairness of the default against TDMA's
@@ -150,7 +152,8 @@ def fairness(df) -> dict[str, Any] | None:
                 "mean_min_rate": float(g["min_rate_bps_hz"].mean()),
                 "median_min_rate": float(g["min_rate_bps_hz"].median()),
                 "layouts_with_silent": int((g["silent_uavs"] > 0).sum()),
-                "silent_uavs": int(g["silent_uavs"].sum())}
+                "silent_uavs": int(g["silent_uavs"].sum()),
+                "degraded": int((g["outcome"] == "degraded").sum()) if "outcome" in g.columns else 0}
             both = g.index.intersection(base.index)
             cost = 1.0 - g.loc[both, "sbar_bps_hz"] / base.loc[both]
             row["sbar_cost_median"] = float(cost.median()) if len(both) else float("nan")
@@ -177,6 +180,42 @@ def fairness(df) -> dict[str, Any] | None:
                                    "largest_gain": float(rel.max()) if len(same) else float("nan")}}
 
 
+def prune(df) -> dict[str, Any] | None:
+    """The default scheme with early candidate pruning on (sweep prune-k4, ``candidate_prune =
+    0.025``) against the default, the rule off (fairness-k4's sum-rate rows), on the same draws:
+    pairs, bit-identical S-bar, lower by more than 1e-4 relative (the issue-26 tolerance), the
+    largest loss and the draws that lose. None without prune-k4 rows."""
+    if "sweep" not in df.columns:
+        return None
+    ok = df[(df["status"] == "ok") & df["check_ok"].fillna(False).astype(bool)]
+    on = ok[(ok["sweep"] == PRUNE) & (ok["scheme"] == "joint")].set_index("draw")["sbar_bps_hz"]
+    fair = ok[(ok["sweep"] == FAIR) & (ok["scheme"] == "joint")]
+    if "objective" in fair.columns:
+        fair = fair[fair["objective"].fillna("sum") == "sum"]
+    off = fair.set_index("draw")["sbar_bps_hz"]
+    both = on.index.intersection(off.index)
+    if len(both) == 0:
+        return None
+    rel = (on.loc[both] - off.loc[both]) / off.loc[both]
+    losing = rel[rel < -1e-4].sort_values()
+    return {"pairs": int(len(both)), "identical": int((on.loc[both] == off.loc[both]).sum()),
+            "lower": int(len(losing)), "higher": int((rel > 1e-4).sum()),
+            "largest_loss": float(-rel.min()), "losing_draws": [int(d) for d in losing.index]}
+
+
+def prune_markdown(n: dict[str, Any]) -> str:
+    """REPLICATION.md's sentence on candidate pruning over the sweep (``prune`` of :func:`compute`)."""
+    r = n.get("prune") if n.get("available") else None
+    if not r:
+        return "_The candidate-pruning sweep (`replication/sweeps/prune-k4.toml`) has not been run._"
+    draws = ", ".join(map(str, r["losing_draws"])) or "none"
+    return (f"With early candidate pruning on (`candidate_prune = 0.025`, sweep prune-k4) the default's S-bar "
+            f"is bit-identical to the rule off (the default, sweep fairness-k4) on {r['identical']} of "
+            f"{r['pairs']} layouts, lower by more than 1e-4 relative on {r['lower']} (draws {draws}; the "
+            f"largest loss {100 * r['largest_loss']:.3f}%) and higher on {r['higher']}; so the rule is off by "
+            f"default.")
+
+
 def fairness_markdown(n: dict[str, Any]) -> str:
     """REPLICATION.md's price-of-fairness table over the sweep (``fairness`` of :func:`compute`)."""
     f = n.get("fairness") if n.get("available") else None
@@ -184,12 +223,13 @@ def fairness_markdown(n: dict[str, Any]) -> str:
         return ("_The fairness sweep (`replication/sweeps/fairness-k4.toml`, part of `make sweep`) has not "
                 "been run; no rows of it are cached._")
     lines = ["| objective | scheme | layouts (checker ok) | mean S-bar | S-bar given up, median / largest | "
-             "smallest average rate, mean / median | layouts with a silent UAV |", "|---|---|---|---|---|---|---|"]
+             "smallest average rate, mean / median | layouts with a silent UAV | degraded |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in f["table"]:
         cost = f"{100 * r['sbar_cost_median']:.1f}% / {100 * r['sbar_cost_max']:.1f}%"
         lines.append(f"| {r['objective']} | {'default' if r['scheme'] == 'joint' else 'TDMA'} | {r['rows']} | "
                      f"{r['mean_sbar']:.3f} | {cost} | {r['mean_min_rate']:.3f} / {r['median_min_rate']:.3f} | "
-                     f"{r['layouts_with_silent']} |")
+                     f"{r['layouts_with_silent']} | {r['degraded']} |")
     for v in f["vs_tdma"]:
         lines += ["", f"Under {v['objective']} the default's objective value is higher than TDMA's (under the same "
                   f"objective) on {v['default_wins']} of {v['pairs']} layouts, ties on {v['ties']} and is lower on "

@@ -324,13 +324,14 @@ def test_detour_searches_on_workers_are_the_serial_ones():
 @pytest.mark.slow
 def test_seed_k4_default_reaches_the_issue_11_target():
     """seed-k4 with the default scheme: S-bar >= 11.94 bit/s/Hz (issue 11), above the seed's
-    method, with a detour taken for the UAV silent at the hover; with the candidate pruning rule
-    on (issue 26) still >= 11.9448 (11.944866 before the rule)."""
+    method, with a detour taken for the UAV silent at the hover; every hover candidate finished
+    (candidate pruning is off by default: sweep prune-k4) and S-bar >= 11.9448 (11.944866)."""
     from tests.helpers import seed_k4
 
     sol = solve(seed_k4())
     assert sol.check.ok and sol.average_sum_rate_bps_hz >= 11.94
-    assert sol.settings.candidate_prune < math.inf and sol.average_sum_rate_bps_hz >= 11.9448
+    assert sol.settings.candidate_prune == math.inf and sol.average_sum_rate_bps_hz >= 11.9448
+    assert not any(r.pruned for r in sol.stages["candidates"].info.table)
     assert sol.stages["flight_sca"].info.detours
 
 
@@ -447,18 +448,24 @@ def test_prune_rule_is_by_value_and_index_never_by_order():
     assert set(shared) == {1} and shared[1][1] == 0  # same m, q and p: shares candidate 1's result
 
 
+#: The pruning rule the tests below measure: the default until the fairness sweep (sweep prune-k4,
+#: REPLICATION.md) showed what it drops; the default is now inf (every candidate finished).
+PRUNE_RULE = 0.025
+
+
 def _full_and_pruned(sc, settings):
     full = solve(sc, settings.replace(candidate_prune=math.inf))
-    pruned = solve(sc, settings)
+    pruned = solve(sc, settings.replace(candidate_prune=PRUNE_RULE))
     return full, pruned
 
 
 @pytest.mark.parametrize("K,seed", SMALL)
 def test_pruning_keeps_the_full_runs_choice_on_small_layouts(K, seed):
-    """With the default rule the chosen candidate and its trajectory are the full run's, bit for
-    bit (the rule drops only candidates the full run did not choose)."""
+    """With the rule at PRUNE_RULE the chosen candidate and its trajectory are the full run's, bit
+    for bit, on these layouts (the rule drops only candidates the full run did not choose; on 3 of
+    the 100 sweep layouts it does not: sweep prune-k4)."""
     full, pruned = _full_and_pruned(_small(K, seed), FAST)
-    assert Settings().candidate_prune < math.inf  # the rule is on by default
+    assert Settings().candidate_prune == math.inf  # off by default
     assert pruned.stages["candidates"].info.chosen == full.stages["candidates"].info.chosen
     assert np.array_equal(pruned.q, full.q) and np.array_equal(pruned.p, full.p) and pruned.check.ok
 
@@ -481,8 +488,8 @@ def test_pruned_results_do_not_depend_on_the_worker_count():
 
 @pytest.mark.slow
 def test_pruning_keeps_todays_sbar_on_the_small_quality_layouts():
-    """The K = 2 and 3 layouts of BENCHMARKS.md's quality table (N = 201): S-bar with the default
-    rule >= the full run's within 1e-4 relative (the issue's bar; BENCHMARKS.md's issue-26 block
+    """The K = 2 and 3 layouts of BENCHMARKS.md's quality table (N = 201): S-bar with the rule at
+    PRUNE_RULE >= the full run's within 1e-4 relative (the issue's bar; BENCHMARKS.md's issue-26 block
     has all 40 layouts)."""
     from replication import bench_quality
     from replication.bench import random_scenario

@@ -207,8 +207,9 @@ SPECS: dict[str, Spec] = {
         "Scheme joint: after every hover candidate's first flight loop (before its detour rounds "
         "and refinement) only the candidates whose S-bar there is at least (1 - this) times the "
         "best one's are finished (tpc.joint.prune_candidates; decided by value and index, so the "
-        "worker count does not matter); inf finishes every candidate. BENCHMARKS.md's "
-        "candidate-pruning block measures what it drops.", 0.0, math.inf, unit="relative",
+        "worker count does not matter); inf (the default) finishes every candidate: the rule at "
+        "0.025 lost S-bar on some of the 100 sweep layouts (REPLICATION.md, sweep prune-k4). "
+        "BENCHMARKS.md's candidate-pruning block measures what it drops.", 0.0, math.inf, unit="relative",
         lo_open=False, hi_open=False, note="(inf finishes every candidate)"),
     "detour_rounds": _int(
         "Scheme joint: rounds of the silent-link detour move (tpc.algorithms.silent): a UAV silent "
@@ -334,7 +335,7 @@ class Settings:
     hover_on_off_starts: bool = True
     hover_candidates: int = 0
     candidate_workers: int = 0
-    candidate_prune: float = 0.025
+    candidate_prune: float = math.inf
     detour_rounds: int = 2
     joint_refine: bool = True
     objective_whole_max_slots: int = 161
