@@ -334,7 +334,7 @@ class Settings:
     hover_on_off_starts: bool = True
     hover_candidates: int = 0
     candidate_workers: int = 0
-    candidate_prune: float = 0.025
+    candidate_prune: float = math.inf
     detour_rounds: int = 2
     joint_refine: bool = True
     objective_whole_max_slots: int = 161
