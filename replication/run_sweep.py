@@ -9,6 +9,7 @@ and ``replication/sweeps/grid-k-pmax.toml`` (K in {2, 3, 4, 6} x P_max in {0.1, 
 each, 4 schemes) and ``replication/sweeps/joint-vs-seed-k4.toml`` (the same 100 K = 4 layouts,
 the default scheme ``joint`` against the seed's ``pipeline``) and ``replication/sweeps/fairness-k4.toml``
 (the same layouts, ``joint`` and ``orthogonal`` under the sum, max-min and proportional fairness)
+and ``replication/sweeps/prune-k4.toml`` (the same layouts, ``joint`` with candidate pruning on)
 into ONE table, ``results/sweep/results.parquet`` (the ``sweep`` column tells the
 sweeps apart), then ``replication.fig_sweep`` writes ``figures/sweep_*.png`` from it. Every sweep
 resumes: rerunning skips every task that already has a row. On 2 cores the whole thing takes hours
@@ -35,7 +36,8 @@ from tpc.errors import TPCError
 SWEEPS = (REPO / "replication" / "sweeps" / "monte-carlo-k4.toml",
           REPO / "replication" / "sweeps" / "grid-k-pmax.toml",
           REPO / "replication" / "sweeps" / "joint-vs-seed-k4.toml",
-          REPO / "replication" / "sweeps" / "fairness-k4.toml")
+          REPO / "replication" / "sweeps" / "fairness-k4.toml",
+          REPO / "replication" / "sweeps" / "prune-k4.toml")
 OUT = RESULTS / "sweep"
 
 

@@ -710,14 +710,14 @@ def test_a_new_field_with_a_default_leaves_task_ids_unchanged(tmp_path, monkeypa
 
 def test_committed_sweep_table_has_the_ids_of_the_replication_sweeps():
     """replication/sweep-results.parquet (migrated by replication/migrate_task_ids.py) holds a row
-    for every task of the four replication sweeps under its current id, so `make sweep` resumes
+    for every task of the five replication sweeps under its current id, so `make sweep` resumes
     it instead of rerunning it; the migration is a no-op on it now."""
     from replication import migrate_task_ids
     from replication.sweep_numbers import TABLE
 
     table = pd.read_parquet(TABLE)
     assert table.task_id.is_unique
-    for name in ("monte-carlo-k4", "grid-k-pmax", "joint-vs-seed-k4", "fairness-k4"):
+    for name in ("monte-carlo-k4", "grid-k-pmax", "joint-vs-seed-k4", "fairness-k4", "prune-k4"):
         tasks = sw.load_sweep(REPO / "replication" / "sweeps" / f"{name}.toml").tasks()
         missing = {t.task_id for t in tasks} - set(table.task_id)
         assert not missing, f"{name}: {len(missing)} of {len(tasks)} tasks have no row"
