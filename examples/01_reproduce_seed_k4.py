@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 import tpc
-from tpc.plots import result_figure
+from tpc.viz.plots import result_figure
 
 try:
     REPO = Path(__file__).resolve().parents[1]
@@ -49,7 +49,7 @@ if (cached / "meta.json").is_file():
     from replication.common import cache_key
 
     if json.loads((cached / "meta.json").read_text()).get("key") == cache_key(scenario, settings, "pipeline"):
-        from tpc.results import load_result
+        from tpc.io.results import load_result
 
         result = load_result(cached)
         q, p, m = result.q, result.p, result.summary["m"]

@@ -20,10 +20,10 @@ from pathlib import Path
 import pandas as pd
 
 import tpc
-from tpc.export import trajectory_table, uav_table
-from tpc.objective import Objective
-from tpc.plots import animation_gif, result_figure
-from tpc.scenario import Scenario
+from tpc.io.export import trajectory_table, uav_table
+from tpc.model.objective import Objective
+from tpc.viz.plots import animation_gif, result_figure
+from tpc.model.scenario import Scenario
 
 OUT = Path("example-output")
 OUT.mkdir(exist_ok=True)

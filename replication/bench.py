@@ -32,13 +32,13 @@ import numpy as np
 from replication import bench_quality
 from replication.common import REPO, RESULTS, seed_scenario
 from tpc.algorithms.sca import rate_sca
-from tpc.observe import Observer
+from tpc.model.observe import Observer
 from tpc.algorithms.slots import leg_block
-from tpc.pipeline import solve, solve_full_horizon
-from tpc.results import versions
-from tpc.storage import jsonable
-from tpc.scenario import Scenario
-from tpc.settings import Settings
+from tpc.schemes.pipeline import solve, solve_full_horizon
+from tpc.io.results import versions
+from tpc.core.storage import jsonable
+from tpc.model.scenario import Scenario
+from tpc.model.settings import Settings
 
 OUT = RESULTS / "bench"
 
@@ -213,7 +213,7 @@ def k16() -> dict:
 def ipopt() -> dict:
     """IPOPT (CasADi) on the full-horizon non-convex problem of seed-k4, from the SCA's start,
     side by side with the pipeline; its answer goes through the same checker."""
-    from tpc.baselines import solve_ipopt
+    from tpc.schemes.baselines import solve_ipopt
 
     sc = seed_scenario()
     t0 = time.perf_counter()

@@ -59,7 +59,7 @@ def _cpu_s() -> float:
 
 
 def _run(sc, settings) -> dict:
-    from tpc.pipeline import solve
+    from tpc.schemes.pipeline import solve
 
     cpu0 = _cpu_s()
     t0 = time.perf_counter()
@@ -77,7 +77,7 @@ def _run(sc, settings) -> dict:
 
 def layouts(save=None, families=("seed-k4", "quality", "objectives")) -> list[dict]:
     """Every case of ``families`` solved both ways (module docstring), one row each."""
-    from tpc.settings import Settings
+    from tpc.model.settings import Settings
 
     rule = Settings().candidate_prune
     rows = []

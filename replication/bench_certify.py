@@ -80,7 +80,7 @@ def _certify(sc, sol, solve_s: float, bound_s: float, **bound_kw) -> dict:
 
 
 def seed_k4() -> dict:
-    from tpc.pipeline import solve
+    from tpc.schemes.pipeline import solve
 
     sc = seed_scenario()
     sol, t = _timed(solve, sc)
@@ -93,7 +93,7 @@ def seed_k4() -> dict:
 
 def layouts(save=None) -> list[dict]:
     from replication.bench import random_scenario
-    from tpc.pipeline import solve
+    from tpc.schemes.pipeline import solve
 
     rows = []
     for K, seed in LAYOUTS:

@@ -19,7 +19,7 @@ Sections (each keeps the other's numbers already in the JSON):
   the ``joint`` sum-rate answer) against IPOPT from the default's SCA start under the same objective.
 
 Every trajectory is checked by the exact checker and every objective evaluated from its rates
-(:func:`tpc.checker.evaluate_objective`); an IPOPT point that fails the checker loses.
+(:func:`tpc.model.checker.evaluate_objective`); an IPOPT point that fails the checker loses.
 """
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ def _error(exc: BaseException) -> dict:
 
 
 def _row(report, objective, wall_s: float, **extra) -> dict:
-    from tpc.checker import evaluate_objective
+    from tpc.model.checker import evaluate_objective
 
     ev = evaluate_objective(report, objective)
     return {"ok": bool(report.ok), "value": float(ev.value) if report.ok else None,
@@ -76,17 +76,17 @@ def _row(report, objective, wall_s: float, **extra) -> dict:
 
 
 def _objectives(K: int, seed: int) -> list:
-    from tpc.objective import Objective
+    from tpc.model.objective import Objective
 
     w = tuple(float(v) for v in np.random.default_rng(seed + 100_000).uniform(0.5, 2.0, K))
     return [Objective("max-min"), Objective("weighted", weights=w), Objective("proportional")]
 
 
 def seed_k4() -> dict:
-    from tpc.baselines import solve_ipopt
-    from tpc.checker import check, evaluate_objective
-    from tpc.objective import Objective
-    from tpc.pipeline import solve
+    from tpc.schemes.baselines import solve_ipopt
+    from tpc.model.checker import check, evaluate_objective
+    from tpc.model.objective import Objective
+    from tpc.schemes.pipeline import solve
 
     sc = seed_scenario()
     out: dict = {}
@@ -123,11 +123,11 @@ def seed_k4_horizons() -> dict:
     """seed-k4 under max-min and proportional fairness from one joint sum-rate start, the objective
     stage with the half horizon only and with the whole horizon too (``objective_whole_max_slots``
     0 against N), side by side in one run: what the slot limit of the whole horizon weighs."""
-    from tpc.objective import Objective
-    from tpc.objective_stage import solve_objective
-    from tpc.observe import Observer
-    from tpc.pipeline import solve
-    from tpc.settings import Settings
+    from tpc.model.objective import Objective
+    from tpc.schemes.objective_stage import solve_objective
+    from tpc.model.observe import Observer
+    from tpc.schemes.pipeline import solve
+    from tpc.model.settings import Settings
 
     sc = seed_scenario()
     start = solve(sc)
@@ -178,12 +178,12 @@ def layouts(save=None, previous: dict | None = None) -> list[dict]:
     IPOPT's answer depends only on the layout, the objective and the start, and the start (the joint
     sum-rate solve's SCA start) is recomputed and compared."""
     from replication.bench import random_scenario
-    from tpc.baselines import solve_ipopt
-    from tpc.objective import Objective
-    from tpc.objective_stage import solve_objective
-    from tpc.observe import Observer
-    from tpc.pipeline import solve
-    from tpc.settings import Settings
+    from tpc.schemes.baselines import solve_ipopt
+    from tpc.model.objective import Objective
+    from tpc.schemes.objective_stage import solve_objective
+    from tpc.model.observe import Observer
+    from tpc.schemes.pipeline import solve
+    from tpc.model.settings import Settings
 
     rows = []
     for K, seed in LAYOUTS:

@@ -10,13 +10,13 @@ Sections: ``seed_k4`` (replication/scenarios/seed-k4.toml) and ``k8`` (``random_
 9017)``, a K = 8 layout of the quality table). Each (case, scheme) runs in a fresh Python process
 (so that its interpreter start and imports are its own):
 
-1. the imports (``import tpc.pipeline``; which heavy modules it pulled in);
+1. the imports (``import tpc.schemes.pipeline``; which heavy modules it pulled in);
 2. for ``joint``: one solve with the default settings and no observer, its wall (the hover
    candidates in worker processes: the "parallel wall");
 3. one solve with ``candidate_workers = 1`` (every candidate in this process, one after the other)
    and an observer that timestamps every stage event as it happens: the stage-by-stage breakdown
    (hover, fewest slots, flight SCA, detour restarts, refinement, summed over all candidates) and,
-   from the iteration records (:class:`tpc.records.IterationRecord`, the same numbers summary.json
+   from the iteration records (:class:`tpc.core.records.IterationRecord`, the same numbers summary.json
    holds, here for every candidate and not only the chosen one), Clarabel's own solve time
    (``SolveInfo.solve_time_s``) and the program build time (``compile_time_s``);
    What the records do not reach is timed in that same solve by wrapping the functions (:class:`Timers`,
@@ -53,7 +53,7 @@ CASES = ("seed_k4", "k8")
 SCHEMES = ("joint", "pipeline")
 K8_LAYOUT = (8, 201, 9017)  # random_scenario(K, N, seed): a K = 8 layout of the quality table
 CHILD_TIMEOUT_S = 3600.0
-#: Heavy modules whose presence after ``import tpc.pipeline`` is recorded.
+#: Heavy modules whose presence after ``import tpc.schemes.pipeline`` is recorded.
 HEAVY = ("numpy", "scipy", "clarabel", "cvxpy", "scs", "casadi", "matplotlib", "pandas", "dask")
 #: Timed functions (what the records do not reach): label -> (module, function names). Each label's
 #: time is that of its outermost calls, measured in the unprofiled serial solve by wrapping every
@@ -63,7 +63,7 @@ TIMED = {
     "power pass": ("tpc.algorithms.power", ("allocate_power", "polish_power")),
     "detour search": ("tpc.algorithms.silent", ("best_detour",)),
     "assembly": ("tpc.algorithms.assembly", ("assemble", "assemble_at_p_max", "mirror_half")),
-    "exact checks": ("tpc.checker", ("check",)),
+    "exact checks": ("tpc.model.checker", ("check",)),
 }
 #: The rows of :data:`TIMED` that run between stages (outside every stage's events).
 BETWEEN_STAGES = ("detour search", "assembly", "exact checks")
@@ -102,7 +102,7 @@ def stage_kind(stage: str) -> str:
 def _collector():
     """An observer that timestamps every stage event as it happens and keeps every iteration
     record (of every candidate: with ``shows_live`` the in-process candidates report live)."""
-    from tpc.observe import Observer
+    from tpc.model.observe import Observer
 
     class Collector(Observer):
         shows_live = True
@@ -181,15 +181,15 @@ def child(case: str, scheme: str, t_launch: float) -> dict:
 
     out: dict = {"case": case, "scheme": scheme, "process_start_s": T_MODULE - t_launch}
     t0 = time.perf_counter()
-    import tpc.pipeline  # noqa: F401 - what a solve needs first
+    import tpc.schemes.pipeline  # noqa: F401 - what a solve needs first
 
     out["import_s"] = time.perf_counter() - t0
     out["heavy_modules"] = [m for m in HEAVY if m in sys.modules]
-    from tpc.checker import check
-    from tpc.observe import Observer
-    from tpc.pipeline import solve
-    from tpc.records import POWER_PASS
-    from tpc.settings import Settings
+    from tpc.model.checker import check
+    from tpc.model.observe import Observer
+    from tpc.schemes.pipeline import solve
+    from tpc.core.records import POWER_PASS
+    from tpc.model.settings import Settings
 
     sc = scenario_for(case)
     if scheme == "joint":
@@ -201,7 +201,7 @@ def child(case: str, scheme: str, t_launch: float) -> dict:
     serial = Settings(candidate_workers=1)
     obs = _collector()
     import tpc.algorithms.silent  # noqa: F401 - imported at its first use otherwise: wrapped from the start
-    import tpc.joint  # noqa: F401
+    import tpc.schemes.joint  # noqa: F401
 
     with Timers() as timers:
         t0 = time.perf_counter()
@@ -250,7 +250,7 @@ def child(case: str, scheme: str, t_launch: float) -> dict:
 
 def run_case(case: str) -> dict:
     """Both schemes on ``case``, each in a fresh child process (it dies with this one)."""
-    from tpc.parallel import set_pdeathsig
+    from tpc.run.parallel import set_pdeathsig
 
     rows = {}
     for scheme in SCHEMES:
@@ -275,7 +275,7 @@ def run_case(case: str) -> dict:
 def _section(case: str):
     def run(previous: dict | None = None) -> dict:
         """This commit's run of ``case`` added to (or replacing) its entry in the runs by commit."""
-        from tpc.results import git_commit, solver_source_hash
+        from tpc.io.results import git_commit, solver_source_hash
 
         code = git_commit() or "unknown"
         runs = dict(previous or {})
@@ -324,7 +324,7 @@ def _rows(r: dict) -> list[tuple[str, str]]:
     wall = r["serial_wall_s"]
     st, timed = r.get("stages", {}), r.get("timed", {})
     cells = [("process start (interpreter)", _s(r["process_start_s"])),
-             ("`import tpc.pipeline`", f"{r['import_s']:.2f} ({'with' if 'cvxpy' in r['heavy_modules'] else 'no'} CVXPY)")]
+             ("`import tpc.schemes.pipeline`", f"{r['import_s']:.2f} ({'with' if 'cvxpy' in r['heavy_modules'] else 'no'} CVXPY)")]
     named = 0.0
     for label, _ in STAGE_KINDS:
         row = st.get(label)

@@ -65,7 +65,7 @@ def _candidates(sol) -> dict:
 
 def _gap_decomposition(sc, q_j, p_j, q_a, p_a) -> dict:
     """Per-slot sum-rate difference anchor - joint, summed over windows of WINDOW slots of 1..ceil(N/2)."""
-    from tpc.model import rates_bps_hz
+    from tpc.model.rates import rates_bps_hz
 
     N, half = sc.N, sc.half_slots
     r_a = rates_bps_hz(sc, q_a[:, :, 1:N + 1], p_a[:, 1:N + 1])  # [K, N]
@@ -83,9 +83,9 @@ def _gap_decomposition(sc, q_j, p_j, q_a, p_a) -> dict:
 
 
 def seed_k4() -> dict:
-    from tpc.checker import check
-    from tpc.joint import allocate_power_solution
-    from tpc.pipeline import solve
+    from tpc.model.checker import check
+    from tpc.schemes.joint import allocate_power_solution
+    from tpc.schemes.pipeline import solve
 
     sc = seed_scenario()
     out: dict = {}
@@ -134,8 +134,8 @@ def _method(fn) -> dict:
 
 def layouts() -> list[dict]:
     from replication.bench import random_scenario
-    from tpc.baselines import solve_ipopt
-    from tpc.pipeline import solve
+    from tpc.schemes.baselines import solve_ipopt
+    from tpc.schemes.pipeline import solve
 
     rows = []
     for K, seed in LAYOUTS:
@@ -175,7 +175,7 @@ def layouts() -> list[dict]:
 def quality() -> dict:
     import os
 
-    from tpc.results import git_commit
+    from tpc.io.results import git_commit
 
     out = {"date": date.today().isoformat(), "load_average_before": os.getloadavg(), "code_before": git_commit()}
     out["seed_k4"] = seed_k4()
@@ -375,8 +375,8 @@ def render_quality(q: dict, carried: bool = False) -> list[str]:
     if carried:
         lines += ["The sections above were carried over from the previous BENCHMARKS.md (results/bench/bench.json "
                   "held only this section); this section is generated from results/bench/bench.json.", ""]
-    lines += [f"Measured {q.get('date', '?')}. Default scheme `joint` (`tpc.pipeline.solve`), the seed's method "
-              "`pipeline`, and IPOPT (CasADi, full horizon, from the default's SCA start, `tpc.baselines.solve_ipopt`); "
+    lines += [f"Measured {q.get('date', '?')}. Default scheme `joint` (`tpc.schemes.pipeline.solve`), the seed's method "
+              "`pipeline`, and IPOPT (CasADi, full horizon, from the default's SCA start, `tpc.schemes.baselines.solve_ipopt`); "
               "every answer through the exact checker; walls by `time.perf_counter` around each call, in one run. "
               f"A tie within a relative {REL_TIE:g} counts as >=."
               + (f" Load average (1 min) {q['load_average_before'][0]:.1f} before and {q['load_average_after'][0]:.1f} after "

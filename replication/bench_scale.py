@@ -47,13 +47,13 @@ from replication.common import REPO
 from tpc.algorithms.jacobi import jacobi_sca, uav_groups
 from tpc.algorithms.sca import rate_sca
 from tpc.algorithms.segments import segment_sca
-from tpc.observe import Observer
+from tpc.model.observe import Observer
 from tpc.algorithms.hover import find_hover_points
 from tpc.algorithms.slots import fewest_slots, leg_block
-from tpc.pipeline import solve
-from tpc.results import versions
-from tpc.storage import jsonable, write_text_atomic
-from tpc.settings import PRESETS, Settings
+from tpc.schemes.pipeline import solve
+from tpc.io.results import versions
+from tpc.core.storage import jsonable, write_text_atomic
+from tpc.model.settings import PRESETS, Settings
 
 FILE = OUT / "issue16.json"
 BEGIN, END = "<!-- issue-16 scale: begin (replication/bench_scale.py) -->", "<!-- issue-16 scale: end -->"
@@ -164,7 +164,7 @@ def k16_layout():
 
 
 #: The K = 16 rows' hover candidates: 3, the default below K = 16 (at K >= 16 the default is 1
-#: since issue 26, tpc.settings.hover_candidates_for), so that these rows measure what they did.
+#: since issue 26, tpc.model.settings.hover_candidates_for), so that these rows measure what they did.
 K16_CANDIDATES = 3
 
 
@@ -179,7 +179,7 @@ def k16_segments() -> dict:
 #: Wall-clock budget of the K = 32 and K = 64 runs (s): past it a run is stopped and recorded as such.
 K32_BUDGET_S = 2400.0
 K64_BUDGET_S = 2700.0
-#: The large-swarm settings (README, "Performance"; the preset ``swarm``, tpc.settings.PRESETS): the
+#: The large-swarm settings (README, "Performance"; the preset ``swarm``, tpc.model.settings.PRESETS): the
 #: parallel mode with one hover candidate, its groups on 2 worker processes. On the candidates table
 #: one candidate cost at most 0.11% of S-bar; 3 candidates on 2 cores run their groups one after the other.
 SWARM_SETTINGS = PRESETS["swarm"]

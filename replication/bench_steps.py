@@ -65,11 +65,11 @@ REL_TIE = 1e-4
 
 def _measure(case: dict, settings: dict) -> dict:
     """One solve of ``case`` ({"scenario": "seed-k4"} or {"K", "seed"}) in this process, every
-    solver attempt counted (:func:`tpc.steps._run_attempt` wrapped)."""
+    solver attempt counted (:func:`tpc.conic.steps._run_attempt` wrapped)."""
     import tpc
-    from tpc import steps
-    from tpc.pipeline import solve
-    from tpc.settings import Settings
+    from tpc.conic import steps
+    from tpc.schemes.pipeline import solve
+    from tpc.model.settings import Settings
 
     if case.get("scenario") == "seed-k4":
         from replication.common import seed_scenario
@@ -183,8 +183,8 @@ def moved_slots(save=None) -> dict:
 
     from replication.common import seed_scenario
     from tpc.algorithms import sca
-    from tpc.pipeline import solve
-    from tpc.settings import Settings
+    from tpc.schemes.pipeline import solve
+    from tpc.model.settings import Settings
 
     inner, last, passes = sca.allocate_power, {}, []
 

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from replication import measures as M
-from tpc import model
+from tpc.model import rates as model
 
 #: A UAV "holds" a point when it moves at most this far (m) over the hover slots m..N+1-m.
 HOLD_M = 0.01
@@ -88,7 +88,7 @@ def facts(n: dict[str, Any]) -> dict[str, Any]:
     table's "silent" threshold, the fewest timing runs, and whether the pipeline's rows of the
     later sweep equal the earlier ones. ``n`` is numbers.json so far."""
     from replication.timings import MIN_RUNS
-    from tpc.checker import SILENT_RATE_BPS_HZ
+    from tpc.model.checker import SILENT_RATE_BPS_HZ
 
     j = n["sweep"].get("joint_vs_seed") or {}
     same, of = j.get("pipeline_rows_unchanged"), j.get("pipeline_rows_compared")

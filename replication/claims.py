@@ -23,9 +23,9 @@ from replication.run_seed import ASYMMETRIC_STARTS, BARE, FAIR_OBJECTIVES, LONG_
 from replication.common import REPO, RESULTS, Run, load
 from replication.run_sensitivity import joint_name, runs as sensitivity_runs
 from replication.sweep_numbers import TIE
-from tpc import model
+from tpc.model import rates as model
 from tpc.algorithms.initial import layer_altitudes_m
-from tpc.storage import jsonable
+from tpc.core.storage import jsonable
 
 #: Significant digits kept of every float in numbers.json.
 SIGNIFICANT = 10
@@ -317,11 +317,11 @@ def compute() -> dict[str, Any]:
 
 
 def seed_scheme_equals_bare(sc) -> dict[str, Any]:
-    """Is ``--scheme seed`` (tpc.pipeline.SEED_EXACT on the default settings) the bare run's
+    """Is ``--scheme seed`` (tpc.schemes.pipeline.SEED_EXACT on the default settings) the bare run's
     computation? Its settings differ from BARE only in ``flight_mode``, which ``auto`` resolves to
     ``whole`` below ``parallel_min_k`` UAVs."""
-    from tpc.pipeline import SEED_EXACT
-    from tpc.settings import Settings
+    from tpc.schemes.pipeline import SEED_EXACT
+    from tpc.model.settings import Settings
 
     a, b = Settings().replace(**SEED_EXACT).to_dict(), BARE.to_dict()
     diff = sorted(k for k in a if a[k] != b[k])
@@ -372,7 +372,7 @@ def bounds(sc, runs: list[Run]) -> dict[str, Any]:
     bound (measures.interference_free_bound) and a certified bound when the package can compute
     one (:func:`certified_bound`)."""
     from tpc.algorithms.power import allocate_power
-    from tpc.checker import check
+    from tpc.model.checker import check
 
     best = max(runs, key=lambda r: r.summary["final_average_sum_rate_bps_hz"])
     out: dict[str, Any] = {"package_best_sbar": best.summary["final_average_sum_rate_bps_hz"],
@@ -423,7 +423,7 @@ def fairness(sc, sum_sbar: float) -> list[dict[str, Any]]:
     """The price of fairness on seed-k4 (model §10): for the seed's method and the default scheme
     under each objective, S-bar, every UAV's average rate, the smallest, the silent UAVs and the
     S-bar given up against the default's sum-rate answer; rates from the exact checker."""
-    from tpc.checker import SILENT_RATE_BPS_HZ, check
+    from tpc.model.checker import SILENT_RATE_BPS_HZ, check
 
     rows = []
     for name, label in [("seed-k4/pipeline", "sum (the seed's method)"), ("seed-k4/joint", "sum (default scheme)")] + [

@@ -3,8 +3,8 @@
 Every solve is cached in ``results/<name>/`` (``result.npz``, ``summary.json`` and ``meta.json``:
 scenario, settings, scheme, versions, git commit and a hash of the ``tpc`` sources). Plot scripts
 only read these folders, so re-plotting never re-solves; a cached run is reused only when its
-key (scenario, settings, scheme, solver source hash; :func:`tpc.storage.cache_key`) matches. A
-folder and its ``meta.json`` are written in one atomic step (:func:`tpc.results.write_result`).
+key (scenario, settings, scheme, solver source hash; :func:`tpc.core.storage.cache_key`) matches. A
+folder and its ``meta.json`` are written in one atomic step (:func:`tpc.io.results.write_result`).
 """
 
 from __future__ import annotations
@@ -16,12 +16,12 @@ from typing import Callable
 
 import numpy as np
 
-from tpc import storage
-from tpc.solution import Solution
-from tpc.results import git_commit, solver_source_hash, versions, write_result
-from tpc.storage import jsonable
-from tpc.scenario import Scenario, load_scenario
-from tpc.settings import Settings, result_fields
+from tpc.core import storage
+from tpc.model.solution import Solution
+from tpc.io.results import git_commit, solver_source_hash, versions, write_result
+from tpc.core.storage import jsonable
+from tpc.model.scenario import Scenario, load_scenario
+from tpc.model.settings import Settings, result_fields
 
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "results"
@@ -35,14 +35,14 @@ def seed_scenario() -> Scenario:
 
 
 def source_hash() -> str:
-    """The solver's source hash (:func:`tpc.results.solver_source_hash`): a cached result is
+    """The solver's source hash (:func:`tpc.io.results.solver_source_hash`): a cached result is
     stale when the solver changed."""
     return solver_source_hash()
 
 
 def cache_key(scenario: Scenario, settings: Settings, scheme: str) -> str:
-    """The key of a cached run (:func:`tpc.storage.cache_key`): scenario, settings (but the
-    :data:`tpc.settings.WHERE_SETTINGS`, which change no result), scheme and the solver's source hash."""
+    """The key of a cached run (:func:`tpc.core.storage.cache_key`): scenario, settings (but the
+    :data:`tpc.model.settings.WHERE_SETTINGS`, which change no result), scheme and the solver's source hash."""
     return storage.cache_key({"scenario": scenario.to_dict(), "settings": result_fields(settings.to_dict()),
                               "scheme": scheme, "source": source_hash()})
 

@@ -8,7 +8,7 @@
    import time is measured alone in a fresh interpreter.
 2. A sweep task's own process (:func:`tpc.sweep.run_isolated`): a task that does nothing (scheme
    ``_cost-noop`` of this module, loaded as a sweep plug-in) measures the start-up alone;
-   ``_cost-imports`` also imports what a solving task imports (:mod:`tpc.pipeline`: CVXPY,
+   ``_cost-imports`` also imports what a solving task imports (:mod:`tpc.schemes.pipeline`: CVXPY,
    Clarabel) before it solves anything. Both ways: forked from the worker's warm process (the
    default since issue 27, item 7: ``warm_noop_s``, ``warm_imports_s``; the warm process's own
    start, paid once per worker, ``warm_start_s``) and in a fresh interpreter per task
@@ -46,7 +46,7 @@ def _noop(spec: dict[str, Any]) -> dict[str, Any]:
 
 
 def _imports(spec: dict[str, Any]) -> dict[str, Any]:
-    import tpc.pipeline  # noqa: F401  (what every solving task imports first)
+    import tpc.schemes.pipeline  # noqa: F401  (what every solving task imports first)
 
     return {}
 
@@ -104,8 +104,8 @@ def measure_record(runs: int, folder: Path) -> dict[str, Any]:
 
 
 def measure_task_start(runs: int) -> dict[str, Any]:
-    from tpc.scenario import load_scenario
-    from tpc.settings import Settings
+    from tpc.model.scenario import load_scenario
+    from tpc.model.settings import Settings
     from tpc.sweep import SCHEME_MODULES_ENV, run_isolated
     from tpc.sweep.isolation import WarmServer
 
@@ -146,7 +146,7 @@ def measure_rerun_import(runs: int) -> list[float]:
 
 
 def measure() -> dict[str, Any]:
-    from tpc.results import git_commit
+    from tpc.io.results import git_commit
 
     runs = n_runs()
     load0 = os.getloadavg()
@@ -171,7 +171,7 @@ def _span(values: list[float]) -> str:
 
 def render(data: dict[str, Any]) -> list[str]:
     """The README block (markers included) for the measurements ``data`` (costs.json)."""
-    from tpc.recording import BUFFER_BYTES
+    from tpc.viz.recording import BUFFER_BYTES
 
     rec, task = data["record"], data["task_start"]
     plain_w, rec_w = _med(rec["plain"]["wall_s"]), _med(rec["record"]["wall_s"])
@@ -194,7 +194,7 @@ def render(data: dict[str, Any]) -> list[str]:
         f"comes), and imports "
         f"Rerun only then, so the joint scheme's candidate workers still start by a fork. (With Rerun "
         f"already loaded, e.g. by your own script, they start from a fork server instead, because forking "
-        f"next to Rerun's threads can hang: `tpc/parallel.py`, `start_method`.) Without `--quiet` "
+        f"next to Rerun's threads can hang: `tpc/run/parallel.py`, `start_method`.) Without `--quiet` "
         f"(progress printed) the same solve takes {_med(rec['progress']['wall_s']):.1f} s "
         f"({_span(rec['progress']['wall_s'])}).",
         f"- a sweep task runs in a process of its own (for its timeout and isolation), forked from its "

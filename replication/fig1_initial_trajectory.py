@@ -11,8 +11,8 @@ import numpy as np
 
 from replication.common import FIGURES, load
 from replication.measures import ascend_initial
-from tpc import model
-from tpc.plots import trajectory_figure
+from tpc.model import rates as model
+from tpc.viz.plots import trajectory_figure
 
 
 def main() -> None:

@@ -5,7 +5,7 @@ import numpy as np
 
 from replication.captions import hover_words
 from replication.common import FIGURES, load
-from tpc.plots import trajectory_figure
+from tpc.viz.plots import trajectory_figure
 
 
 def main() -> None:

@@ -3,7 +3,7 @@ panel says when the layered path is not collision-free (replication.captions.fig
 
 from replication.captions import fig3_initial_label
 from replication.common import FIGURES, load
-from tpc.plots import rate_figure
+from tpc.viz.plots import rate_figure
 
 
 def main() -> None:

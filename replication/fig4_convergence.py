@@ -1,7 +1,7 @@
 """Fig. 4 (not in the seed): SCA convergence per stage, true objective and surrogate per iteration."""
 
 from replication.common import FIGURES, load
-from tpc.plots import convergence_figure
+from tpc.viz.plots import convergence_figure
 
 
 def _series(loop: dict) -> tuple[list[float], list[float | None]]:

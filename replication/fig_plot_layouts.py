@@ -5,7 +5,7 @@ The layout (:func:`layout`): the starts on a 30 m grid around the origin, the BS
 collisions). Each is solved with the ``pipeline`` scheme, one hover candidate and at most 10 SCA
 iterations (a quick solve, not the replication's settings), cached in ``results/plot-layout/k<K>``
 like every other solve of ``make replicate`` (about 20 s in all when nothing is cached, on two
-cores), and drawn by :func:`tpc.plots.result_figure`, what ``tpc plot`` draws. Run by
+cores), and drawn by :func:`tpc.viz.plots.result_figure`, what ``tpc plot`` draws. Run by
 ``make replicate`` (after the seed figures) and by ``make plot-figures``.
 """
 
@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 
 from replication.common import FIGURES, cached
-from tpc.plots import result_figure
-from tpc.scenario import Scenario
-from tpc.settings import Settings
+from tpc.viz.plots import result_figure
+from tpc.model.scenario import Scenario
+from tpc.model.settings import Settings
 
 KS = (2, 4, 8, 16)
 SETTINGS = Settings(hover_candidates=1, sca_max_iter=10)
@@ -35,7 +35,7 @@ def layout(K: int) -> Scenario:
 
 def main() -> None:
     from tpc import solve
-    from tpc.checker import check
+    from tpc.model.checker import check
 
     print("plot layouts:")
     for K in KS:

@@ -32,13 +32,13 @@ import pandas as pd  # noqa: E402
 
 from replication.common import FIGURES, RESULTS  # noqa: E402
 
-from tpc import schemes  # noqa: E402
+from tpc.schemes import registry as schemes  # noqa: E402
 from tpc.sweep import report  # noqa: E402  (the figures themselves: tpc sweep-report draws the same)
 
 SCHEME_COLOURS = report.SCHEME_COLOURS
 SCHEME_LABELS = report.SCHEME_LABELS
 ORDER = report.ORDER
-#: Schemes whose wall time is their own computation (the registry's, tpc.schemes.own_time: initial and
+#: Schemes whose wall time is their own computation (the registry's, tpc.schemes.registry.own_time: initial and
 #: orthogonal reuse the pipeline's); the replication's run-time figure leaves the joint scheme's out,
 #: as it always did.
 OWN_TIME = tuple(s for s in schemes.own_time() if s != "joint")

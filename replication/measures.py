@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from tpc import model
-from tpc.scenario import Scenario
+from tpc.model import rates as model
+from tpc.model.scenario import Scenario
 
 #: A link transmits in a slot when its power exceeds this fraction of P_max (1 mW at P_max = 1 W).
 SILENT_FRAC = 1e-3
@@ -345,10 +345,10 @@ def nonconcavity_witness(sc: Scenario, q: np.ndarray, p: np.ndarray, m: int) -> 
 
 
 def surrogate_tightness(sc: Scenario, q: np.ndarray, p: np.ndarray, q_other: np.ndarray, p_other: np.ndarray) -> dict[str, Any]:
-    """The concave surrogate of model §4 (tpc.convex.surrogate_rates_nats) expanded at (q, p): its
+    """The concave surrogate of model §4 (tpc.conic.convex.surrogate_rates_nats) expanded at (q, p): its
     largest relative gap to the true rates at the expansion point itself (tight: 0) and, at another
     point (q_other, p_other), its largest excess over the true rates (a minoriser: at most 0)."""
-    from tpc.convex import surrogate_rates_nats
+    from tpc.conic.convex import surrogate_rates_nats
 
     sl = slice(1, -1)
     a, a2 = np.sqrt(p[:, sl]), np.sqrt(p_other[:, sl])

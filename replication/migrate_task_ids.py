@@ -13,7 +13,7 @@ neither rule (nor the pre-issue-14 one, recomputed here to prove the row is read
 script before anything is written.
 
 Issue 26 changed the id rule again, and three defaults: the settings that only choose where work
-runs (:data:`tpc.settings.WHERE_SETTINGS`) no longer enter an id, and ``hover_candidates``,
+runs (:data:`tpc.model.settings.WHERE_SETTINGS`) no longer enter an id, and ``hover_candidates``,
 ``parallel_workers`` and ``segment_workers`` default to 0 (auto) instead of 3, 1 and 1. A row
 stored before that (:func:`pre_issue26_task_id`) keeps the id of the task it was: its settings are
 read with those old defaults (:data:`ISSUE26_OLD_DEFAULTS`, a stored value equal to its old
@@ -30,9 +30,9 @@ import sys
 from pathlib import Path
 
 from replication.common import REPO, RESULTS
-from tpc.scenario import Scenario
-from tpc.settings import Settings
-from tpc.storage import cache_key, jsonable, write_atomic
+from tpc.model.scenario import Scenario
+from tpc.model.settings import Settings
+from tpc.core.storage import cache_key, jsonable, write_atomic
 from tpc.sweep import RESULTS_FILE, defining_fields, task_id
 
 TABLES = (REPO / "replication" / "sweep-results.parquet", RESULTS / "sweep" / RESULTS_FILE)

@@ -4,7 +4,7 @@ from the same start and from three asymmetric starts (claim 12), the pipeline at
 under the max-min and proportional-fairness objectives (the price of fairness). Writes results/seed-k4/<scheme>/.
 
 Also writes ``recordings/seed-k4.rrd``, a Rerun recording of every SCA iteration of the pipeline run
-(:mod:`tpc.recording`; open it with ``rerun recordings/seed-k4.rrd``). Per-iteration trajectories
+(:mod:`tpc.viz.recording`; open it with ``rerun recordings/seed-k4.rrd``). Per-iteration trajectories
 are not part of the cached result, so the recorder rides along with the pipeline's compute step:
 a fresh solve writes the recording at no extra solve. The recording carries the run's cache key
 (recording property ``tpc.cache_key``); when the result is cached but the recording is missing or
@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from replication.common import RECORDINGS, cache_key, cached, seed_scenario
-from tpc.objective import Objective
-from tpc.pipeline import solve, solve_full_horizon
-from tpc.settings import Settings
-from tpc.storage import write_atomic
+from tpc.model.objective import Objective
+from tpc.schemes.pipeline import solve, solve_full_horizon
+from tpc.model.settings import Settings
+from tpc.core.storage import write_atomic
 
 SETTINGS = Settings()
 #: The seed's algorithm with none of this package's additions: hover SCA from P_max only, flight
@@ -47,8 +47,8 @@ FAIR_OBJECTIVES = ("max-min", "proportional")
 
 def record_pipeline(sc, key: str):
     """Solve the pipeline with a RerunRecorder attached; the file appears only when complete
-    (:func:`tpc.storage.write_atomic`)."""
-    from tpc.recording import RerunRecorder
+    (:func:`tpc.core.storage.write_atomic`)."""
+    from tpc.viz.recording import RerunRecorder
 
     solved = []
 
@@ -89,7 +89,7 @@ def asymmetric_starts(pipe, traj) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 
 def recording_key() -> str | None:
-    from tpc.recording import read_properties
+    from tpc.viz.recording import read_properties
 
     try:
         return read_properties(RECORDING).get("cache_key") if RECORDING.is_file() else None

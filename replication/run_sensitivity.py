@@ -5,8 +5,8 @@ method) and results/sensitivity-joint/<run>/ (the default scheme, side by side).
 from __future__ import annotations
 
 from replication.common import cached, seed_scenario
-from tpc.pipeline import solve
-from tpc.settings import Settings
+from tpc.schemes.pipeline import solve
+from tpc.model.settings import Settings
 
 P_MAX_W = (0.01, 0.1, 1.0, 10.0)
 SLOTS = (201, 321, 481)

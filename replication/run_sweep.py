@@ -28,7 +28,7 @@ import sys
 from pathlib import Path
 
 from replication.common import FIGURES, REPO, RESULTS
-from tpc.errors import TPCError
+from tpc.core.errors import TPCError
 
 SWEEPS = (REPO / "replication" / "sweeps" / "monte-carlo-k4.toml",
           REPO / "replication" / "sweeps" / "grid-k-pmax.toml",
@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
         import shutil
 
         from replication.sweep_numbers import TABLE
-        from tpc.storage import write_atomic
+        from tpc.core.storage import write_atomic
 
         write_atomic(TABLE, lambda tmp: shutil.copyfile(OUT / RESULTS_FILE, tmp))
         print(f"run_sweep: cached the table as {TABLE.relative_to(REPO)}")

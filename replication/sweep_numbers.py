@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from replication.common import REPO
-from tpc import schemes
+from tpc.schemes import registry as schemes
 
 #: Relative S-bar difference within which two schemes tie: a win is by more than this, a loss too
 #: (the rule of every wins / ties / losses count here and of claims.TIE).
@@ -23,7 +23,7 @@ TIE = 1e-3
 
 TABLE = REPO / "replication" / "sweep-results.parquet"
 MC, GRID, JOINT = "monte-carlo-k4", "grid-k-pmax", "joint-vs-seed-k4"
-#: The baselines each method is compared with: the registry's (tpc.schemes), in its order; one the
+#: The baselines each method is compared with: the registry's (tpc.schemes.registry), in its order; one the
 #: table has no rows of (ipopt) is left out of every comparison.
 BASELINES = schemes.baselines()
 #: The widths at which the wins are also counted (claim 9's threshold perturbed: half and double).

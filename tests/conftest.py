@@ -16,7 +16,7 @@ import pytest  # noqa: E402
 def seed_solution():
     """seed-k4 solved once per test session with default settings (used by the slow tests)."""
     from tests.helpers import seed_k4
-    from tpc.pipeline import solve
+    from tpc.schemes.pipeline import solve
 
     return solve(seed_k4(), scheme="pipeline")
 
@@ -45,6 +45,6 @@ def pytest_sessionfinish(session, exitstatus):
     out = Path(__file__).resolve().parents[1] / "results"
     out.mkdir(exist_ok=True)
     data = {"exit_status": int(exitstatus), "classes": _RELIABILITY}
-    from tpc.storage import write_text_atomic
+    from tpc.core.storage import write_text_atomic
 
     write_text_atomic(out / "reliability.json", json.dumps(data, indent=2, sort_keys=True) + "\n")

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tpc.observe import Observer
-from tpc.scenario import Scenario, load_scenario
+from tpc.model.observe import Observer
+from tpc.model.scenario import Scenario, load_scenario
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SEED_K4 = REPO_ROOT / "replication" / "scenarios" / "seed-k4.toml"
@@ -95,7 +95,7 @@ def k4_flight(N: int = 121):
     from tests.benchmarks.test_bench_check import k4
     from tpc.algorithms.hover import find_hover_points
     from tpc.algorithms.slots import fewest_slots, leg_block
-    from tpc.settings import Settings
+    from tpc.model.settings import Settings
 
     sc = k4(N=N)
     st_ = Settings()
@@ -116,9 +116,9 @@ def recorded_flight(path: Path, **settings):
     from collections import defaultdict
 
     from tests.benchmarks.test_bench_check import k4
-    from tpc.pipeline import solve
-    from tpc.recording import RerunRecorder, read_rrd, stage_slug
-    from tpc.settings import Settings
+    from tpc.schemes.pipeline import solve
+    from tpc.viz.recording import RerunRecorder, read_rrd, stage_slug
+    from tpc.model.settings import Settings
 
     sc = k4(N=81)
     with RerunRecorder(sc, path) as rec:

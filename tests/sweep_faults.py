@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tpc.errors import SolverError
+from tpc.core.errors import SolverError
 
 #: The value of TPC_SWEEP_SCHEME_MODULES that loads this module.
 MODULE = "tests.sweep_faults"
@@ -53,7 +53,7 @@ def _whoami(spec: dict[str, Any]) -> dict[str, Any]:
 
     leak = os.environ.get("TPC_SWEEP_TEST_LEAK")
     os.environ["TPC_SWEEP_TEST_LEAK"] = "set by an earlier task"
-    return {"pid": os.getpid(), "ppid": os.getppid(), "preloaded": "tpc.pipeline" in sys.modules, "leak": leak}
+    return {"pid": os.getpid(), "ppid": os.getppid(), "preloaded": "tpc.schemes.pipeline" in sys.modules, "leak": leak}
 
 
 SCHEMES = {"_test-raise": _raise, "_test-tpcerror": _tpcerror, "_test-hang": _hang, "_test-exit": _exit,

@@ -12,8 +12,8 @@ import pytest
 import tpc
 from tests.helpers import REPO_ROOT, small_toml
 
-PUBLIC = {"load_scenario": "tpc.scenario", "solve": "tpc.pipeline", "Settings": "tpc.settings",
-          "check": "tpc.checker", "write_result": "tpc.results"}
+PUBLIC = {"load_scenario": "tpc.model.scenario", "solve": "tpc.schemes.pipeline", "Settings": "tpc.model.settings",
+          "check": "tpc.model.checker", "write_result": "tpc.io.results"}
 
 
 def test_public_names_are_the_modules_own():
@@ -30,15 +30,15 @@ def test_public_names_are_the_modules_own():
 
 def test_import_tpc_stays_cheap():
     """``import tpc`` loads no solver (the CLI's start-up and ``tpc check`` depend on it)."""
-    code = "import sys, tpc; tpc.__version__; print(sorted(m for m in ('cvxpy', 'clarabel', 'tpc.pipeline') if m in sys.modules))"
+    code = "import sys, tpc; tpc.__version__; print(sorted(m for m in ('cvxpy', 'clarabel', 'tpc.schemes.pipeline') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     assert out.stdout.strip() == "[]", out.stdout
 
 
 def test_solver_import_leaves_cvxpy_and_highs_until_used():
-    """``import tpc.pipeline`` (and a default Clarabel solve's modules) imports neither CVXPY (the
+    """``import tpc.schemes.pipeline`` (and a default Clarabel solve's modules) imports neither CVXPY (the
     reference backend, ~0.6 s) nor scipy.optimize (HiGHS, the objective stage's LP) until used."""
-    code = ("import sys, tpc.pipeline, tpc.objective_stage, tpc.baselines; "
+    code = ("import sys, tpc.schemes.pipeline, tpc.schemes.objective_stage, tpc.schemes.baselines; "
             "print(sorted(m for m in ('cvxpy', 'scipy.optimize', 'casadi') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     assert out.stdout.strip() == "[]", out.stdout
@@ -85,17 +85,17 @@ def test_no_lower_module_imports_an_upper_one():
     recording import neither the solution nor the schemes that compose them, even for typing;
     the joint scheme does not import the pipeline."""
     tpc_dir = REPO_ROOT / "tpc"
-    assert _tpc_imports(tpc_dir / "records.py") == set()
-    upper = {"tpc.solution", "tpc.joint", "tpc.pipeline", "tpc.results", "tpc.cli", "tpc.sweep"}
-    lower = sorted((tpc_dir / "algorithms").glob("*.py")) + [tpc_dir / "observe.py", tpc_dir / "recording.py"]
+    assert _tpc_imports(tpc_dir / "core" / "records.py") == set()
+    upper = {"tpc.model.solution", "tpc.schemes.joint", "tpc.schemes.pipeline", "tpc.io.results", "tpc.cli", "tpc.sweep"}
+    lower = sorted((tpc_dir / "algorithms").glob("*.py")) + [tpc_dir / "model" / "observe.py", tpc_dir / "viz" / "recording.py"]
     for path in lower:
         assert not (_tpc_imports(path) & upper), (path.name, _tpc_imports(path) & upper)
-    assert "tpc.pipeline" not in _tpc_imports(tpc_dir / "joint.py")
-    assert not (_tpc_imports(tpc_dir / "solution.py") & {"tpc.joint", "tpc.pipeline"})
+    assert "tpc.schemes.pipeline" not in _tpc_imports(tpc_dir / "schemes" / "joint.py")
+    assert not (_tpc_imports(tpc_dir / "model" / "solution.py") & {"tpc.schemes.joint", "tpc.schemes.pipeline"})
     # the neutral data (block, records, solution) import no algorithm, step or backend
-    for name in ("block.py", "records.py", "solution.py"):
+    for name in ("model/block.py", "core/records.py", "model/solution.py"):
         bad = {m for m in _tpc_imports(tpc_dir / name)
-               if m.startswith(("tpc.algorithms", "tpc.steps", "tpc.subproblem", "tpc.convex", "tpc.clarabel_direct"))}
+               if m.startswith(("tpc.algorithms", "tpc.conic.steps", "tpc.conic.subproblem", "tpc.conic.convex", "tpc.conic.clarabel_direct"))}
         assert not bad, (name, bad)
 
 
@@ -130,7 +130,7 @@ def test_a_scenario_files_settings_and_objective_reach_the_api_as_they_reach_the
     [objective], as ``tpc solve f`` does (the same summary.json settings and objective); an
     explicit Settings or objective replaces them."""
     from tpc.cli import main
-    from tpc.objective import Objective
+    from tpc.model.objective import Objective
 
     scen = tmp_path / "s.toml"
     scen.write_text(small_toml(slots=21) + FILE_TABLES)

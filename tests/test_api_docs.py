@@ -30,10 +30,11 @@ def test_the_reference_builds_without_warnings_or_missing_references(tmp_path):
     assert proc.stderr.strip() == "", proc.stderr[-4000:]
     api = tmp_path / "api"
     assert (api / "index.html").is_file()
-    for module in ("tpc", "tpc/scenario", "tpc/pipeline", "tpc/plots", "tpc/algorithms/sca", "tpc/sweep/table"):
+    for module in ("tpc", "tpc/model/scenario", "tpc/schemes/pipeline", "tpc/viz/plots", "tpc/algorithms/sca",
+                   "tpc/sweep/table"):
         assert (api / f"{module}.html").is_file(), module
-    plots = (api / "tpc" / "plots.html").read_text()
-    assert 'href="outputs.html#OutputFile"' in plots  # :class:`tpc.outputs.OutputFile`
+    plots = (api / "tpc" / "viz" / "plots.html").read_text()
+    assert 'href="../io/outputs.html#OutputFile"' in plots  # :class:`tpc.io.outputs.OutputFile`
     assert "Parameters" in plots and "hover_points" in plots
 
 
@@ -44,16 +45,16 @@ def test_a_broken_reference_fails_the_build(tmp_path, monkeypatch):
     import pdoc.doc
 
     (tmp_path / "tpc_docprobe.py").write_text('''"""Probe."""
-from tpc.scenario import Scenario
+from tpc.model.scenario import Scenario
 
 
 def f():
-    """Uses :class:`Scenario`, :func:`tpc.scenario.load_scenario`, :func:`no_such_function` and
-    :class:`tpc.scenario.NoSuchClass`; :class:`numpy.ndarray` is not ours to check."""
+    """Uses :class:`Scenario`, :func:`tpc.model.scenario.load_scenario`, :func:`no_such_function` and
+    :class:`tpc.model.scenario.NoSuchClass`; :class:`numpy.ndarray` is not ours to check."""
 ''')
     monkeypatch.syspath_prepend(str(tmp_path))
     builder = _builder()
-    modules = {name: pdoc.doc.Module.from_name(name) for name in ("tpc_docprobe", "tpc.scenario")}
+    modules = {name: pdoc.doc.Module.from_name(name) for name in ("tpc_docprobe", "tpc.model.scenario")}
     problems = [p for p in builder.missing_references(modules) if p.startswith("tpc_docprobe")]
     assert len(problems) == 2, problems
     assert any("no_such_function" in p for p in problems) and any("NoSuchClass" in p for p in problems)

@@ -1,4 +1,4 @@
-"""Issue 26, item 5 ("every core by default"): tpc.parallel.usable_cores (CPU affinity and cgroup
+"""Issue 26, item 5 ("every core by default"): tpc.run.parallel.usable_cores (CPU affinity and cgroup
 quota, never the host's count), the worker settings' and hover_candidates' 0 (auto), results
 bit-identical for any worker count, the default equal to the swarm preset at K >= parallel_min_k,
 and settings that only choose where work runs kept out of cache keys and sweep task ids."""
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from tests.helpers import tiny
-from tpc import parallel
-from tpc.pipeline import solve
-from tpc.settings import (PRESETS, WHERE_SETTINGS, Settings, hover_candidates_for, result_fields,
+from tpc.run import parallel
+from tpc.schemes.pipeline import solve
+from tpc.model.settings import (PRESETS, WHERE_SETTINGS, Settings, hover_candidates_for, result_fields,
                           settings_from_table)
 
 #: Quick settings for the small solves below (results compared bit for bit, not judged).
@@ -64,7 +64,7 @@ def test_usable_cores_is_not_the_host_count(tmp_path, monkeypatch):
 def test_auto_worker_counts_follow_usable_cores(monkeypatch):
     """0 (auto) is usable_cores() for the local pools (capped at the tasks and 4 per usable core)
     and twice it for the hover candidates (at most one per candidate)."""
-    from tpc import joint
+    from tpc.schemes import joint
 
     monkeypatch.setattr(parallel, "usable_cores", lambda *a, **k: 3)
     monkeypatch.setattr(joint, "usable_cores", lambda *a, **k: 3)
@@ -166,7 +166,7 @@ def test_pre_issue26_rows_migrate_to_the_sweep_files_ids(tmp_path):
     from replication.common import REPO
     from replication.sweep_numbers import TABLE
     from tpc import sweep as sw
-    from tpc.scenario import Scenario
+    from tpc.model.scenario import Scenario
 
     table = pd.read_parquet(TABLE)
     rows = table[table.sweep == "joint-vs-seed-k4"].head(4).copy()

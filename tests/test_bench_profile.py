@@ -58,15 +58,15 @@ def test_a_failed_run_is_one_cell_not_a_crash():
 
 
 def test_runs_are_kept_by_commit_and_a_rerun_replaces_its_own(monkeypatch):
-    import tpc.results
+    import tpc.io.results
 
     calls = iter([11.0, 12.0, 13.0])
     monkeypatch.setattr(bp, "run_case", lambda case: {"joint": {"serial_wall_s": next(calls)}})
-    monkeypatch.setattr(tpc.results, "git_commit", lambda: "before")
-    monkeypatch.setattr(tpc.results, "solver_source_hash", lambda: "h1")
+    monkeypatch.setattr(tpc.io.results, "git_commit", lambda: "before")
+    monkeypatch.setattr(tpc.io.results, "solver_source_hash", lambda: "h1")
     first = bp.SECTIONS["k8"](None)
-    monkeypatch.setattr(tpc.results, "git_commit", lambda: "after")
-    monkeypatch.setattr(tpc.results, "solver_source_hash", lambda: "h2")
+    monkeypatch.setattr(tpc.io.results, "git_commit", lambda: "after")
+    monkeypatch.setattr(tpc.io.results, "solver_source_hash", lambda: "h2")
     second = bp.SECTIONS["k8"](first)
     third = bp.SECTIONS["k8"](second)  # the same commit again: its entry replaced, the order kept
     assert list(third) == ["before", "after"]
@@ -85,23 +85,23 @@ def test_stage_rows_group_every_candidates_loops():
 
 def test_timers_count_outermost_calls_through_every_reference_and_restore_them():
     """The wrapped functions are reached under the names other modules imported them by
-    (``tpc.pipeline.check`` is ``tpc.checker.check``), each call timed on the given clock; every
+    (``tpc.schemes.pipeline.check`` is ``tpc.model.checker.check``), each call timed on the given clock; every
     reference is restored on exit."""
-    import tpc.checker
-    import tpc.pipeline
+    import tpc.model.checker
+    import tpc.schemes.pipeline
     from tests.helpers import tiny
 
     sc = tiny()
     q = np.repeat(sc.uav_start_m.T[:, :, None], sc.slots + 2, axis=2)
     p = np.zeros((sc.K, sc.slots + 2))
-    orig = tpc.checker.check
+    orig = tpc.model.checker.check
     clock = iter(range(100))
     with bp.Timers(clock=lambda: float(next(clock))) as timers:
-        assert tpc.pipeline.check is not orig and tpc.checker.check is tpc.pipeline.check
-        tpc.pipeline.check(sc, q, p)  # clock 0 -> 1: one second
-        tpc.checker.check(sc, q, p)  # 2 -> 3
+        assert tpc.schemes.pipeline.check is not orig and tpc.model.checker.check is tpc.schemes.pipeline.check
+        tpc.schemes.pipeline.check(sc, q, p)  # clock 0 -> 1: one second
+        tpc.model.checker.check(sc, q, p)  # 2 -> 3
     assert timers.seconds["exact checks"] == 2.0
-    assert tpc.pipeline.check is orig and tpc.checker.check is orig
+    assert tpc.schemes.pipeline.check is orig and tpc.model.checker.check is orig
 
 
 def test_make_bench_runs_the_profile():

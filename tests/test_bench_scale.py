@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from tpc.settings import Settings
+from tpc.model.settings import Settings
 
 
 def test_bench_block_judges_targets_and_survives_a_rerender():

@@ -13,9 +13,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tests.helpers import hover_at_start, small_toml, tiny
-from tpc import certify, model
+from tpc import certify
+from tpc.model import rates as model
 from tpc.cli import main
-from tpc.objective import Objective
+from tpc.model.objective import Objective
 
 TOL = 1e-2
 
@@ -109,7 +110,7 @@ def test_certify_powers_on_a_trajectory_covers_every_slot_and_dedupes_equal_slot
     assert np.all(cert.upper_bps_hz - cert.best_bps_hz <= TOL + 1e-12)
     assert np.all(cert.best_bps_hz >= cert.returned_bps_hz)
     # the best powers are feasible and worth what the certificate says, per slot
-    from tpc.checker import check
+    from tpc.model.checker import check
 
     rep = check(sc, q, cert.best_p_w)
     assert rep.ok
@@ -128,7 +129,7 @@ def test_weighted_objective_is_certified_and_max_min_is_refused():
     g = (sc.gamma0_per_w / model.sq_distances_m2(q[:, :, 1:2], sc.bs_m)).transpose(2, 0, 1)
     grid, _ = _grid_max(g, np.array([2.0, 0.5]), 301)
     assert cert.upper_bps_hz[0] >= grid - 1e-12 and cert.best_bps_hz[0] >= grid - TOL
-    from tpc.errors import InputError
+    from tpc.core.errors import InputError
 
     with pytest.raises(InputError, match="max-min"):
         certify.certify_powers(sc, q, p, Objective("max-min"))
@@ -172,7 +173,7 @@ def _random_feasible(sc, rng) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _slot_values(sc, q, p):
-    from tpc import model
+    from tpc.model import rates as model
 
     return model.sum_rate_bps_hz(sc, q, p)[1:sc.N + 1]
 
@@ -183,7 +184,7 @@ def test_objective_bound_is_never_below_a_random_feasible_trajectory(seed, K):
     rng = np.random.default_rng(seed)
     sc = tiny(K=K, N=7, spacing=60.0)
     q, p = _random_feasible(sc, rng)
-    from tpc import model
+    from tpc.model import rates as model
 
     res = model.residuals(sc, q, p, free=slice(1, sc.N + 1))
     assert res.speed_level <= 0 and res.speed_vertical <= 0 and res.altitude <= 0 and res.power <= 0
@@ -224,8 +225,8 @@ def solved(tmp_path_factory):
 
 
 def test_objective_bound_is_never_below_the_packages_own_result(solved):
-    from tpc.results import load_result
-    from tpc.scenario import load_scenario
+    from tpc.io.results import load_result
+    from tpc.model.scenario import load_scenario
 
     scen, out = solved
     sc = load_scenario(scen)
@@ -263,7 +264,7 @@ def test_cli_certify_writes_the_certificate_and_check_shows_it(solved, tmp_path,
 def test_cli_certify_refuses_a_foreign_certificate_and_writes_a_corrected_result(tmp_path, capsys):
     scen = tmp_path / "s.toml"
     scen.write_text(small_toml("certify-bare", slots=5))
-    from tpc.scenario import load_scenario
+    from tpc.model.scenario import load_scenario
 
     sc = load_scenario(scen)
     q, p = hover_at_start(sc, power_w=sc.p_max_w)  # every link at P_max: the power pass gains

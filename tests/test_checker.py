@@ -1,4 +1,4 @@
-"""The exact checker (tpc/checker.py): one trajectory per kind of violation, input errors."""
+"""The exact checker (tpc/model/checker.py): one trajectory per kind of violation, input errors."""
 
 from __future__ import annotations
 
@@ -14,10 +14,10 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from helpers import CHECK_TOL, hover_at_start, seed_k4, tiny
-from tpc import model
-from tpc.checker import CLEARANCE_KEY, RESIDUAL_KEYS, CheckReport, check, require_feasible, segment_clearance_m
-from tpc.errors import CheckFailedError, InputError
-from tpc.result_file import check_file
+from tpc.model import rates as model
+from tpc.model.checker import CLEARANCE_KEY, RESIDUAL_KEYS, CheckReport, check, require_feasible, segment_clearance_m
+from tpc.core.errors import CheckFailedError, InputError
+from tpc.io.result_file import check_file
 
 SQRT3_2 = math.sqrt(3.0) / 2.0
 

@@ -174,10 +174,10 @@ def test_version_everywhere():
 
 def test_settings_command_lists_every_field_with_default_range_and_unit():
     """Item 1: ``tpc settings`` prints every Settings field, its default, range and unit (from
-    the one table tpc.settings.SPECS); ``--toml`` a [settings] table that loads as the defaults."""
+    the one table tpc.model.settings.SPECS); ``--toml`` a [settings] table that loads as the defaults."""
     import tomllib
 
-    from tpc.settings import SPECS, Settings, defaults
+    from tpc.model.settings import SPECS, Settings, defaults
 
     out = tpc("settings")
     assert out.returncode == 0, out.stderr
@@ -301,7 +301,7 @@ def test_recording_has_its_own_overwrite_rule(tmp_path):
     scen = tmp_path / "s.toml"
     scen.write_text(SMALL)
     rrd = tmp_path / "run.rrd"
-    rrd.write_bytes(b"RRF2 left over by an interrupted run")  # a Rerun file's magic (tpc.outputs)
+    rrd.write_bytes(b"RRF2 left over by an interrupted run")  # a Rerun file's magic (tpc.io.outputs)
     common = ("--quiet", "--scheme", "pipeline", "--set", "sca_max_iter=2", "--record", rrd)
     one_line_error(tpc("solve", scen, "--out", tmp_path / "a", *common), 2, "--overwrite-record")
     assert not (tmp_path / "a").exists()
@@ -350,10 +350,10 @@ EXIT_CASES = [(0, "solve"), (0, "check"), (0, "sweep"), (1, "check"), (1, "sweep
 def test_exit_code_table(tmp_path, capsys, monkeypatch, solved, reliability, code, command):
     """Each code of the README's table, from each command that can give it; every non-zero code
     comes with exactly one stderr line and no traceback."""
-    import tpc.result_file
-    import tpc.pipeline
+    import tpc.io.result_file
+    import tpc.schemes.pipeline
     from tpc import sweep as sw
-    from tpc.errors import SolverError
+    from tpc.core.errors import SolverError
 
     scen, out = solved
     sweep_file = tmp_path / "w.toml"
@@ -380,10 +380,10 @@ def test_exit_code_table(tmp_path, capsys, monkeypatch, solved, reliability, cod
         (tmp_path / "swap.toml").write_text(SWAP)
         argv[1] = str(tmp_path / "swap.toml")
     elif code == 4:
-        _raise(monkeypatch, tpc.pipeline, "solve", SolverError("stage 'flight': injected, nothing usable"))
+        _raise(monkeypatch, tpc.schemes.pipeline, "solve", SolverError("stage 'flight': injected, nothing usable"))
     elif (code, command) == (5, "solve"):
         from tests.test_faults import FailStage
-        import tpc.steps as steps
+        import tpc.conic.steps as steps
 
         monkeypatch.setattr(steps, "_run_attempt", FailStage("solver_error", "flight"))
     elif command == "sweep" and code in (0, 1, 5):
@@ -391,7 +391,7 @@ def test_exit_code_table(tmp_path, capsys, monkeypatch, solved, reliability, cod
                                        5: [("ok", "ok"), ("ok", "degraded")]}[code])
     elif code in (70, 130):
         exc = RuntimeError("injected") if code == 70 else KeyboardInterrupt()
-        target, name = {"solve": (tpc.pipeline, "solve"), "check": (tpc.result_file, "check_file"),
+        target, name = {"solve": (tpc.schemes.pipeline, "solve"), "check": (tpc.io.result_file, "check_file"),
                         "sweep": (sw.driver, "run_sweep")}[command]
         _raise(monkeypatch, target, name, exc)
     assert main(argv) == code
@@ -406,7 +406,7 @@ def test_exit_code_table(tmp_path, capsys, monkeypatch, solved, reliability, cod
 
 
 def test_readme_exit_code_table_is_the_one_the_code_follows():
-    from tpc import exits
+    from tpc.core import exits
 
     readme = (REPO_ROOT / "README.md").read_text()
     table = readme.split("### Exit codes", 1)[1].split("\n\n", 2)[2]
@@ -421,10 +421,10 @@ def test_readme_exit_code_table_is_the_one_the_code_follows():
 _LONG_SOLVE = """
 import sys, time
 import numpy as np
-from tpc.block import Block
-from tpc.scenario import Scenario
-from tpc.settings import Settings
-from tpc.steps import solve_rate_step
+from tpc.model.block import Block
+from tpc.model.scenario import Scenario
+from tpc.model.settings import Settings
+from tpc.conic.steps import solve_rate_step
 K, M = 24, 40  # one rate step of ~5-10 s: 24 (24 - 1) 40 interference cones
 rng = np.random.default_rng(1)
 starts = [[30.0 * (k % 5), 30.0 * (k // 5), 100.0] for k in range(K)]
@@ -448,7 +448,7 @@ print(f"done {time.perf_counter() - t0:.3f} {info.solver_iterations}", flush=Tru
 
 @pytest.mark.slow
 def test_sigint_stops_a_long_clarabel_solve_within_an_interior_point_iteration(reliability):
-    """Ctrl-C during one long Clarabel solve (tpc.interrupt): the process stops after about one
+    """Ctrl-C during one long Clarabel solve (tpc.core.interrupt): the process stops after about one
     interior-point iteration, not at the end of the solve. Measured as a ratio to the same
     solve run to completion (no absolute time is asserted: the machine may be loaded): the
     stop comes well before the remaining solve time, and within a few iterations' time."""
@@ -481,10 +481,10 @@ def test_sigint_stops_a_long_clarabel_solve_within_an_interior_point_iteration(r
 # ---- issue 25.5: --overwrite counts only regular files of tpc's content --------------------------------
 
 def _stay_folder(path, scen):
-    from tpc.pipeline import stay_at_start
-    from tpc.results import write_result
-    from tpc.scenario import read_scenario_file
-    from tpc.settings import Settings
+    from tpc.schemes.pipeline import stay_at_start
+    from tpc.io.results import write_result
+    from tpc.model.scenario import read_scenario_file
+    from tpc.model.settings import Settings
 
     return write_result(path, stay_at_start(read_scenario_file(scen)[0], Settings(), "pipeline", "test"))
 
@@ -494,8 +494,8 @@ def test_overwrite_never_deletes_what_only_looks_like_a_tpc_result(tmp_path, cap
     a FIFO, a non-zip result.npz, a meta.json that is not JSON) is not a tpc result: --overwrite
     refuses it (exit 2) and every file in it stays; a genuine one is replaced, and a file put into
     it after the check is never deleted with the old result."""
-    import tpc.outputs as outputs
-    from tpc.outputs import is_tpc_result
+    import tpc.io.outputs as outputs
+    from tpc.io.outputs import is_tpc_result
 
     scen = tmp_path / "s.toml"
     scen.write_text(SMALL.replace("slots = 41", "slots = 11"))

@@ -2,7 +2,7 @@
 `make help` lines up (item 11).
 
 The accepted sets come from the code: the Scenario dataclass and the scenario parser's field
-table, tpc.settings.SPECS, and the sweep parser's SWEEP_TABLES / SWEEP_FIELDS / GRID_FIELDS /
+table, tpc.model.settings.SPECS, and the sweep parser's SWEEP_TABLES / SWEEP_FIELDS / GRID_FIELDS /
 DRAW_FIELDS. Documented fields are then used, all at once, in files that must load.
 """
 
@@ -16,10 +16,10 @@ import subprocess
 import pytest
 
 from tests.helpers import REPO_ROOT, SEED_K4
-from tpc import scenario as scenario_module
+from tpc.model import scenario as scenario_module
 from tpc import sweep as sw
-from tpc.scenario import FILE_TABLES, Scenario, load_scenario, read_scenario_file
-from tpc.settings import SPECS, defaults, toml_value
+from tpc.model.scenario import FILE_TABLES, Scenario, load_scenario, read_scenario_file
+from tpc.model.settings import SPECS, defaults, toml_value
 
 DOC = REPO_ROOT / "docs" / "scenario-and-sweep-files.md"
 TEXT = DOC.read_text(encoding="utf-8")

@@ -12,11 +12,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from tests.helpers import REPO_ROOT, hover_at_start, objective, seed_k4, tiny
-from tpc import model
+from tpc.model import rates as model
 from tpc.algorithms.initial import layered_path
 from tpc.algorithms.slots import lower_bound_m, slots_needed
-from tpc.checker import check
-from tpc.convex import linearised_separation_m2, surrogate_rates_nats
+from tpc.model.checker import check
+from tpc.conic.convex import linearised_separation_m2, surrogate_rates_nats
 from tpc.algorithms.assembly import mirror_better_half
 
 
@@ -282,7 +282,7 @@ def test_printed_eq19_signed_slacks_accept_a_collision():
     large and negative for the two far pairs, so V < 0 <= delta although the trajectory collides.
     Both readings of V (over pairs, or over pairs and slots with the slot-less s_kj) agree. The
     corrected form (one slack s_kjn >= 0 per pair and slot, model §6) gives V = 175 m^2 > delta."""
-    from tpc.settings import Settings
+    from tpc.model.settings import Settings
 
     delta = Settings().fpp_slack_tol_m2
     sc = tiny(K=3, N=3, uav_start_m=[[0.0, 0.0, 150.0], [24.0, 0.0, 150.0], [300.0, 0.0, 150.0]],

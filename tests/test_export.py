@@ -13,9 +13,9 @@ import pytest
 
 from tests.helpers import RTOL_SAME_FORMULA, small_toml
 from tests.test_cli import one_line_error, tpc
-from tpc import model
-from tpc.export import COLUMNS, trajectory_table
-from tpc.scenario import load_scenario
+from tpc.model import rates as model
+from tpc.io.export import COLUMNS, trajectory_table
+from tpc.model.scenario import load_scenario
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +54,7 @@ def _same(df: pd.DataFrame, expected: pd.DataFrame) -> None:
 @pytest.mark.parametrize("fmt", ["csv", "parquet", "json"])
 def test_export_writes_one_row_per_uav_and_slot(run, fmt):
     """Property: every format holds q, p exactly (UAVs 1..K, slots 0..N+1) and each UAV's own
-    rate from tpc.model; the decision rows' per-slot sums average to the S-bar of summary.json."""
+    rate from tpc.model.rates; the decision rows' per-slot sums average to the S-bar of summary.json."""
     d, scen, q, p, summary = run
     out = d / f"table.{fmt}"
     proc = tpc("export", d / "out", "--format", fmt, "--out", out)
@@ -119,10 +119,10 @@ from tests.helpers import REPO_ROOT  # noqa: E402
 
 def _stay_result(folder, slots: int):
     """A result folder of the stay-at-start trajectory (no solve: instant) and its scenario file."""
-    from tpc.pipeline import stay_at_start
-    from tpc.results import write_result
-    from tpc.scenario import read_scenario_file
-    from tpc.settings import Settings
+    from tpc.schemes.pipeline import stay_at_start
+    from tpc.io.results import write_result
+    from tpc.model.scenario import read_scenario_file
+    from tpc.model.settings import Settings
 
     folder.mkdir(parents=True, exist_ok=True)
     scen = folder / f"s{slots}.toml"
@@ -305,7 +305,7 @@ def test_csv_floats_read_back_as_floats_even_when_every_value_is_integral(tmp_pa
     """Issue 27, item 2: ``power_w`` parsed as int64 when every power was exactly 0 or 1 W (and so
     would the positions of a result at integral coordinates); every float is written with a point."""
     from tests.helpers import hover_at_start, tiny
-    from tpc.export import to_text
+    from tpc.io.export import to_text
 
     sc = tiny(K=2, N=4, z=150.0)
     q, p = hover_at_start(sc, power_w=1.0)
@@ -324,7 +324,7 @@ def test_exported_tables_carry_their_provenance(run, tmp_path):
     import pyarrow.parquet as pq
 
     import tpc as tpc_package
-    from tpc.export import csv_metadata_path
+    from tpc.io.export import csv_metadata_path
 
     d, _, _, _, summary = run
     assert _run("export", d / "out", "--out", tmp_path / "t.parquet").returncode == 0

@@ -12,12 +12,12 @@ import json
 
 import pytest
 
-import tpc.steps as steps
+import tpc.conic.steps as steps
 from tests.helpers import tiny
-from tpc.records import Outcome
-from tpc.checker import check
-from tpc.pipeline import solve
-from tpc.settings import Settings
+from tpc.core.records import Outcome
+from tpc.model.checker import check
+from tpc.schemes.pipeline import solve
+from tpc.model.settings import Settings
 
 FAST = Settings(sca_max_iter=8, hover_max_iter=8)
 BAD = [s for s, d in steps.STATUS_POLICY.items() if d != "accept"]
@@ -197,12 +197,12 @@ def small_scenario_file(tmp_path):
 @pytest.fixture
 def no_solve(monkeypatch):
     """Fails the test if a solve starts: output problems must be found before any compute."""
-    import tpc.pipeline
+    import tpc.schemes.pipeline
 
     def refuse(*args, **kwargs):
         raise AssertionError("a solve started although the output cannot be written")
 
-    monkeypatch.setattr(tpc.pipeline, "solve", refuse)
+    monkeypatch.setattr(tpc.schemes.pipeline, "solve", refuse)
 
 
 def _solve_cli(scen, out, *more):
@@ -304,8 +304,8 @@ def test_existing_non_recording_is_not_overwritten(tmp_path, small_scenario_file
 
 
 def test_a_second_concurrent_claim_is_refused(tmp_path, reliability):
-    from tpc.errors import OutputExistsError
-    from tpc.outputs import OutputClaim
+    from tpc.core.errors import OutputExistsError
+    from tpc.io.outputs import OutputClaim
 
     with OutputClaim(tmp_path / "r", overwrite=True):
         for overwrite in (False, True):
@@ -482,7 +482,7 @@ def _alive(pid: int) -> bool:
 @pytest.mark.parametrize("delay_s", [1.5, 3.0, 6.0])
 def test_sweep_workers_and_tasks_die_with_a_sigkilled_driver(tmp_path, reliability, delay_s):
     """SIGKILL of `tpc sweep` while its LocalCluster starts or runs hanging tasks: every worker
-    and task process is gone soon after (PR_SET_PDEATHSIG in the workers via tpc.sweep_preload,
+    and task process is gone soon after (PR_SET_PDEATHSIG in the workers via tpc.sweep.preload,
     and in each task process, which also checks that its worker is still its parent). The hanging
 tasks are tests/sweep_faults.py's ``_test-hang``."""
     import os
@@ -521,7 +521,7 @@ tasks are tests/sweep_faults.py's ``_test-hang``."""
     reliability("[12.6] SIGKILL of a sweep driver while its workers start or run", "no worker or task process outlives it")
 
 
-# ---- the one I/O layer (tpc.storage) --------------------------------------------------------------------
+# ---- the one I/O layer (tpc.core.storage) --------------------------------------------------------------------
 
 
 def test_atomic_write_leaves_the_old_file_or_the_new_one(tmp_path):
@@ -529,7 +529,7 @@ def test_atomic_write_leaves_the_old_file_or_the_new_one(tmp_path):
     whole write replaces it with a file of the usual permissions."""
     import os
 
-    from tpc import storage
+    from tpc.core import storage
 
     path = tmp_path / "table.parquet"
     path.write_bytes(b"old")
@@ -551,18 +551,18 @@ def test_atomic_write_leaves_the_old_file_or_the_new_one(tmp_path):
 
 
 def test_one_rename_helper_and_one_cache_key():
-    """Every atomic rename of tpc/ and replication/ goes through tpc.storage.replace (one
+    """Every atomic rename of tpc/ and replication/ goes through tpc.core.storage.replace (one
     os.replace in the code), and cache_key does not depend on key order."""
     import re
 
     from tests.helpers import REPO_ROOT
-    from tpc import storage
+    from tpc.core import storage
 
     files = [f for folder in ("tpc", "replication") for f in sorted((REPO_ROOT / folder).rglob("*.py"))]
     calls = [(str(f.relative_to(REPO_ROOT)), n) for f in files + [REPO_ROOT / "tests" / "conftest.py"]
              for n in re.findall(r"\bos\.(?:replace|rename)\(|(?<!storage)\.(?:replace|rename)\(tmp"
                                  r"|\btmp\w*\.(?:replace|rename)\(", f.read_text())]
-    assert calls == [("tpc/storage.py", "os.replace(")], calls
+    assert calls == [("tpc/core/storage.py", "os.replace(")], calls
     a = storage.cache_key({"scenario": {"x": 1.0, "y": [1, 2]}, "scheme": "pipeline"})
     assert a == storage.cache_key({"scheme": "pipeline", "scenario": {"y": [1, 2], "x": 1.0}})
     assert a != storage.cache_key({"scheme": "joint", "scenario": {"y": [1, 2], "x": 1.0}})

@@ -15,10 +15,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tests.helpers import SEED_K4
-from tpc.result_file import check_file
+from tpc.io.result_file import check_file
 from tpc.cli import main
-from tpc.errors import InputError, ScenarioError
-from tpc.scenario import load_scenario, scenario_from_dict
+from tpc.core.errors import InputError, ScenarioError
+from tpc.model.scenario import load_scenario, scenario_from_dict
 
 BASE = tomllib.loads(SEED_K4.read_text())["scenario"]
 
@@ -197,7 +197,7 @@ import pytest  # noqa: E402
 from hypothesis import example  # noqa: E402
 
 from tests.helpers import small_toml  # noqa: E402
-from tpc.settings import Settings  # noqa: E402
+from tpc.model.settings import Settings  # noqa: E402
 
 SMALL = scenario_from_dict(tomllib.loads(small_toml("hostile-small", slots=41))["scenario"])
 
@@ -219,8 +219,8 @@ def test_extreme_radio_values_solve_with_no_failed_stage(reliability, field, u, 
     """Property: with P_max up to 1e10 W, noise down to -250 dBm/Hz, bandwidth down to 1e-30 Hz,
     or a 0 dB gain at 1 m (SNRs up to 1e40), every stage's convex solves succeed (outcome "ok")
     and the result beats staying at the start; the interference terms are rescaled when they
-    would exceed what Clarabel's equilibration can balance (tpc.subproblem.interference_scaling)."""
-    from tpc.pipeline import solve, stay_at_start
+    would exceed what Clarabel's equilibration can balance (tpc.conic.subproblem.interference_scaling)."""
+    from tpc.schemes.pipeline import solve, stay_at_start
 
     value = {"p_max_w": 10 ** (4 + 6 * u), "noise_psd_dbm_per_hz": -250.0 + 50.0 * u,
              "bandwidth_hz": 10 ** (-30 + 20 * u), "gain_1m_db": -20.0 * u}[field]
@@ -239,7 +239,7 @@ def test_extreme_radio_values_solve_with_no_failed_stage(reliability, field, u, 
 def test_the_1e10_watt_run_is_not_worse_than_the_1e6_watt_run(reliability):
     """The issue's reproduction in miniature: at 1e10 W the stages failed and S-bar fell below the
     1e6 W value; now the higher power gives the higher rate."""
-    from tpc.pipeline import solve
+    from tpc.schemes.pipeline import solve
 
     low = solve(SMALL.replace(p_max_w=1e6), scheme="pipeline")
     high = solve(SMALL.replace(p_max_w=1e10), scheme="pipeline")
@@ -253,7 +253,7 @@ def test_ordinary_inputs_are_unchanged_by_the_rescaling():
     """The rescaling is off below the threshold, so ordinary results are bit-for-bit as before:
     the pipeline S-bar of a small scenario equals the value computed before it existed (to
     1e-9 relative; measured at commit afa5df3)."""
-    from tpc.pipeline import solve
+    from tpc.schemes.pipeline import solve
 
     assert solve(SMALL.replace(name="small"), scheme="pipeline").average_sum_rate_bps_hz == \
         pytest.approx(9.780848391825142, rel=1e-9)
@@ -272,7 +272,7 @@ def test_tiny_limits_never_give_a_false_infeasible_verdict(reliability, tmp_path
     'infeasible' is a verdict on the margin-tightened convex step, not on the scenario), and the
     CLI writes it (exit 0 or 3), never "infeasible" without a result."""
     from tpc.cli import main
-    from tpc.pipeline import solve
+    from tpc.schemes.pipeline import solve
 
     sc = SMALL.replace(**over)
     sol = solve(sc, Settings(candidate_workers=1), scheme="pipeline")
@@ -295,7 +295,7 @@ def test_tiny_limits_never_give_a_false_infeasible_verdict(reliability, tmp_path
 def test_tiny_speeds_property(reliability, field, log10):
     """Property: any speed limit down to 1e-12 m/s gives a checked trajectory, never an error;
     a stage whose solver could not meet such tiny bounds says so (outcome "degraded")."""
-    from tpc.pipeline import solve
+    from tpc.schemes.pipeline import solve
 
     sol = solve(SMALL.replace(**{field: 10.0 ** log10}), Settings(candidate_workers=1), scheme="pipeline")
     assert sol.check.ok
@@ -349,10 +349,10 @@ def test_deeply_nested_toml_is_one_line_bad_input(reliability, tmp_path_factory,
 
 def _crash(monkeypatch, command, exc):
     if command == "solve":
-        import tpc.pipeline as target
+        import tpc.schemes.pipeline as target
         name = "solve"
     elif command == "check":
-        import tpc.result_file as target
+        import tpc.io.result_file as target
         name = "check_file"
     else:
         import tpc.sweep.driver as target
@@ -556,7 +556,7 @@ def test_scheduler_that_is_not_dask_fails_fast(reliability, tmp_path, capsys, mo
 def test_huge_coordinates_never_read_as_inf_ok(reliability, tmp_path_factory, exponent, how):
     """Property: a result scaled by 10^101..10^307 is refused in one line (squared distances
     would overflow), never checked as 'continuous_clearance inf ok'."""
-    from tpc.pipeline import stay_at_start
+    from tpc.schemes.pipeline import stay_at_start
 
     sc = SMALL
     sol = stay_at_start(sc, Settings(), "pipeline", "")
@@ -597,8 +597,8 @@ def test_checking_against_another_scenario_warns(reliability, tmp_path_factory, 
     computed for (other BS positions, P_max, ...) warns on stderr naming the fields; the same
     scenario gives no warning. The verdict itself is still the checker's."""
     from tpc.cli import main
-    from tpc.pipeline import stay_at_start
-    from tpc.results import write_result
+    from tpc.schemes.pipeline import stay_at_start
+    from tpc.io.results import write_result
 
     d = tmp_path_factory.mktemp("fp")
     sc = SMALL
@@ -623,8 +623,8 @@ def test_checking_against_another_scenario_warns(reliability, tmp_path_factory, 
 
 def _stay_folder(d: Path, scenario=SMALL) -> tuple[Path, Path]:
     """(scenario file, result folder) of the stay-at-start trajectory of ``scenario`` (no solve)."""
-    from tpc.pipeline import stay_at_start
-    from tpc.results import write_result
+    from tpc.schemes.pipeline import stay_at_start
+    from tpc.io.results import write_result
 
     (d / "s.toml").write_text(scenario.to_toml())
     return d / "s.toml", write_result(d / "r", stay_at_start(scenario, Settings(), "pipeline", "test"))
@@ -696,10 +696,10 @@ def _commands_reading(scen: Path, r: Path, tmp: Path) -> dict[str, list[str]]:
 @pytest.mark.parametrize("how", ["deep", "huge"])
 def test_summary_json_is_read_bounded_and_deep_nesting_is_bad_input(reliability, tmp_path, capsys, how):
     """Issue 25.17: a summary.json nested 100,000 deep, or larger than the bound
-    (tpc.storage.MAX_JSON_BYTES, the one is_tpc_result uses; a sparse file, nothing is read):
+    (tpc.core.storage.MAX_JSON_BYTES, the one is_tpc_result uses; a sparse file, nothing is read):
     export, plot and solve --overwrite exit 2 with one line (RecursionError was exit 70, 3 GiB
     were read whole); check, which does not need it, still checks."""
-    from tpc.storage import MAX_JSON_BYTES
+    from tpc.core.storage import MAX_JSON_BYTES
 
     scen, r = _stay_folder(tmp_path)
     if how == "deep":
@@ -772,9 +772,9 @@ def test_unreachable_scheduler_setting_is_exit_2_before_any_stage(reliability, t
 
 def test_library_solve_probes_the_scheduler_before_any_stage(reliability):
     from tests.helpers import tiny
-    from tpc.errors import SettingsError
-    from tpc.observe import Observer
-    from tpc.pipeline import solve, solve_full_horizon, stay_at_start
+    from tpc.core.errors import SettingsError
+    from tpc.model.observe import Observer
+    from tpc.schemes.pipeline import solve, solve_full_horizon, stay_at_start
 
     class Stages(Observer):
         def __init__(self):
@@ -800,13 +800,13 @@ def test_library_solve_probes_the_scheduler_before_any_stage(reliability):
 
 def test_parallel_workers_are_capped_at_the_groups_and_the_results_unchanged(reliability):
     """parallel_workers = 256 for K = 8 (8 groups) starts at most 8 worker processes (and at most
-    tpc.parallel.MAX_WORKERS_PER_CORE per core), and gives the very numbers of 1 worker."""
+    tpc.run.parallel.MAX_WORKERS_PER_CORE per core), and gives the very numbers of 1 worker."""
     import multiprocessing
 
     from tests.helpers import tiny
-    from tpc import parallel
-    from tpc.observe import Observer
-    from tpc.pipeline import solve
+    from tpc.run import parallel
+    from tpc.model.observe import Observer
+    from tpc.schemes.pipeline import solve
 
     class Children(Observer):
         most = 0

@@ -11,18 +11,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tests.helpers import Iterates, assert_like_whole_flight, k4_flight, recorded_flight, tiny
-from tpc import model
+from tpc.model import rates as model
 from tpc.algorithms.jacobi import GroupTask, group_step, jacobi_sca, uav_groups
 from tpc.algorithms.power import allocate_power
 from tpc.algorithms.sca import block_objective, block_worst_residual
 from tpc.algorithms.segments import flight_sca, use_parallel, use_segments
-from tpc.block import Block
-from tpc.clarabel_direct import rate_program
-from tpc.observe import Observer
-from tpc.settings import Settings
-from tpc import steps as steps_mod
-from tpc.steps import SOLVE_ATTEMPTS, Attempt, solve_step
-from tpc.subproblem import describe_rate_step
+from tpc.model.block import Block
+from tpc.conic.clarabel_direct import rate_program
+from tpc.model.observe import Observer
+from tpc.model.settings import Settings
+from tpc.conic import steps as steps_mod
+from tpc.conic.steps import SOLVE_ATTEMPTS, Attempt, solve_step
+from tpc.conic.subproblem import describe_rate_step
 
 
 @pytest.fixture(scope="module")
@@ -124,7 +124,7 @@ def test_a_working_set_step_adds_the_violated_rows_and_solves_the_whole_step():
     unconstrained step would run the UAVs into each other) solves again with the rows its solution
     violated, ends with a point that satisfies every row and the surrogate optimum of the step
     with every row (up to the solver's tolerance), and builds fewer rows."""
-    from tpc.steps import solve_step as solve
+    from tpc.conic.steps import solve_step as solve
 
     block, q, p = _colliding(3)
     K, M = block.scenario.K, block.M
@@ -148,11 +148,11 @@ def test_a_working_set_step_adds_the_violated_rows_and_solves_the_whole_step():
 
 
 def test_regroup_is_describe_for_the_other_group(flight):
-    """tpc.subproblem.regroup (the parallel mode describes a worker's groups once): the program of
+    """tpc.conic.subproblem.regroup (the parallel mode describes a worker's groups once): the program of
     a re-grouped description is bit-identical to the one described for that group, with and
     without a working set and the linearised step; and the batch map equals one task per group."""
     from tpc.algorithms.jacobi import group_steps
-    from tpc.subproblem import regroup
+    from tpc.conic.subproblem import regroup
 
     block, q0, p0 = flight
     sc, st_ = block.scenario, Settings()
@@ -180,7 +180,7 @@ def test_power_pass_split_over_slots_is_the_power_pass(flight):
     """jacobi._power_pass: the power pass with its slots split between workers is bit-identical
     to one call over every slot."""
     from tpc.algorithms.jacobi import _power_pass
-    from tpc.parallel import TaskRunner
+    from tpc.run.parallel import TaskRunner
 
     block, q0, p0 = flight
     sc = block.scenario
@@ -259,9 +259,9 @@ def test_fast_group_attempt_reaches_the_default_attempts_optimum(flight):
     """parallel_fast_solve: the fast attempt (Clarabel without iterative refinement, tolerance
     max(1e-5, solver_tol)) solves a group step to the default attempt's optimum within its looser
     tolerance; it is used on the direct Clarabel backend only."""
-    from tpc import clarabel_direct
+    from tpc.conic import clarabel_direct
     from tpc.algorithms.jacobi import GROUP_ATTEMPTS, group_attempts
-    from tpc.steps import FAST_ATTEMPT, FAST_TOL, attempt_options
+    from tpc.conic.steps import FAST_ATTEMPT, FAST_TOL, attempt_options
 
     block, q0, p0 = flight
     st_ = Settings()
@@ -285,7 +285,7 @@ def test_group_steps_try_the_fast_attempt_first_and_fall_back(flight, monkeypatc
     the default attempts (the iterates stay monotone and feasible); without it the fast attempt is
     never run."""
     from tpc.algorithms.jacobi import GROUP_ATTEMPTS, group_attempts
-    from tpc.steps import FAST_ATTEMPT
+    from tpc.conic.steps import FAST_ATTEMPT
 
     block, q0, p0 = flight
     st_ = Settings(flight_mode="parallel", parallel_fast_solve=fast, parallel_workers=1)  # patched here, not in workers
@@ -322,7 +322,7 @@ def test_linearised_group_step_is_smaller_tight_and_an_ascent_direction(flight):
     exponential cones only; at the expansion point its value is the surrogate group program's and
     every row holds; the step moves only the group's UAVs; and its displacement is an ascent
     direction of the true objective (a short step along it never loses, and gains for some UAV)."""
-    from tpc.clarabel_direct import _expansion_vector
+    from tpc.conic.clarabel_direct import _expansion_vector
 
     block, q0, p0 = flight
     st_ = Settings()
@@ -367,7 +367,7 @@ def test_eliminate_substitutes_a_bounded_column_and_keeps_the_optimum():
     import clarabel
     import scipy.sparse as sp
 
-    from tpc.clarabel_direct import ConeProgram, eliminate
+    from tpc.conic.clarabel_direct import ConeProgram, eliminate
 
     # rows: t + x <= 3 ; -x <= 0 ; x <= 1   (A z + s = b, s >= 0), columns [x, t] of layout [x, u, t]
     A = sp.csc_matrix(np.array([[1.0, 1.0], [-1.0, 0.0], [1.0, 0.0]]))
@@ -444,10 +444,10 @@ def _blas_threads(_=None) -> list[int]:
 
 
 def test_local_workers_and_their_parent_run_one_blas_thread():
-    """tpc.parallel.limit_blas_threads: each local worker, and the process that started them
+    """tpc.run.parallel.limit_blas_threads: each local worker, and the process that started them
     while they run, uses one BLAS thread (OpenBLAS's own threads contended with the workers for
     the cores); the parent's limit is restored when the runner closes."""
-    from tpc.parallel import TaskRunner
+    from tpc.run.parallel import TaskRunner
 
     before = _blas_threads()
     assert before, "NumPy's BLAS is not visible to threadpoolctl"
@@ -473,7 +473,7 @@ def test_parallel_on_a_dask_cluster_matches_local(flight):
 
 
 def test_unreachable_parallel_scheduler_is_a_one_line_settings_error(flight):
-    from tpc.errors import SettingsError
+    from tpc.core.errors import SettingsError
 
     block, q0, p0 = flight
     st_ = Settings(flight_mode="parallel", parallel_scheduler="tcp://127.0.0.1:1")

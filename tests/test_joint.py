@@ -1,5 +1,5 @@
 """Issue 11: the per-slot power allocation (tpc.algorithms.power.allocate_power) and the default
-scheme ``joint`` (tpc.joint): exactness of the power pass, never below the seed's method,
+scheme ``joint`` (tpc.schemes.joint): exactness of the power pass, never below the seed's method,
 checked output, independence from the worker count."""
 
 from __future__ import annotations
@@ -14,13 +14,13 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from tests.helpers import tiny
-from tpc import model
+from tpc.model import rates as model
 from tpc.algorithms.power import _patterns, allocate_power
 from tpc.algorithms.assembly import mirror_half
-from tpc.joint import half_horizon_weights, hover_block_weights
-from tpc.observe import Fanout, Observer
-from tpc.pipeline import DEFAULT_SCHEME, SCHEMES, solve
-from tpc.settings import Settings
+from tpc.schemes.joint import half_horizon_weights, hover_block_weights
+from tpc.model.observe import Fanout, Observer
+from tpc.schemes.pipeline import DEFAULT_SCHEME, SCHEMES, solve
+from tpc.model.settings import Settings
 
 #: Relative tolerance of the power pass against a dense grid of the power box (issue 11).
 RTOL_GRID = 1e-6
@@ -277,7 +277,7 @@ def _solved_flight(K: int, seed: int):
     """A small layout solved without detours, as the detour search sees it: (block of the flight
     slots with the hover slot free, q, p, the block objective)."""
     from tpc.algorithms.sca import block_objective
-    from tpc.block import Block
+    from tpc.model.block import Block
 
     sc = _small(K, seed)
     sol = solve(sc, FAST.replace(candidate_workers=1, detour_rounds=0))
@@ -304,9 +304,9 @@ def test_a_detour_is_feasible_and_better_or_none(K, seed):
 
 
 def test_detour_searches_on_workers_are_the_serial_ones():
-    """tpc.joint: with parallel_workers = 2 the silent UAVs' detour searches run on worker
+    """tpc.schemes.joint: with parallel_workers = 2 the silent UAVs' detour searches run on worker
     processes and return the same detours, in the same order, as one after the other."""
-    from tpc.joint import _detour_runner, _detour_task
+    from tpc.schemes.joint import _detour_runner, _detour_task
 
     K, seed = SMALL[-1]
     block, q, p, f = _solved_flight(K, seed)
@@ -347,7 +347,7 @@ def test_joint_on_degenerate_horizons(K, N):
 def test_joint_recording_has_every_candidate_stage(tmp_path):
     """A Rerun recording of the default scheme holds the hover stage and, replayed from the
     worker processes in candidate order, every candidate's flight and refinement."""
-    from tpc.recording import RerunRecorder, read_rrd
+    from tpc.viz.recording import RerunRecorder, read_rrd
 
     sc = _small(3, 3)
     path = tmp_path / "joint.rrd"
@@ -366,8 +366,8 @@ def test_a_failing_candidate_leaves_the_others_and_all_failing_keeps_the_error_t
     """A candidate whose steps raise a package error is recorded as failed and the best of the
     others is returned; when every candidate fails, the first one's error is raised as it was
     (so the CLI's exit code still tells a solver failure from an infeasible scenario)."""
-    import tpc.joint as joint
-    from tpc.errors import InfeasibleScenarioError, SolverError
+    import tpc.schemes.joint as joint
+    from tpc.core.errors import InfeasibleScenarioError, SolverError
 
     sc = _small(3, 3)
     real = joint._candidate_steps
@@ -411,7 +411,7 @@ def test_workers_fork_unless_rerun_is_loaded():
     import subprocess
     import sys
 
-    code = ("import sys; from tpc.parallel import start_method; a = start_method(True); b = start_method(False); "
+    code = ("import sys; from tpc.run.parallel import start_method; a = start_method(True); b = start_method(False); "
             "import rerun; print(a, b, start_method(True), start_method(False))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     assert out.stdout.split() == ["fork", "fork", "forkserver", "fork"]
@@ -422,7 +422,7 @@ def test_workers_fork_unless_rerun_is_loaded():
 
 def _flight_state(index: int, sbar: float, m: int = 4, shift: float = 0.0):
     """A phase-1 state of candidate ``index`` with S-bar ``sbar``; ``shift`` moves its flight."""
-    import tpc.joint as joint
+    import tpc.schemes.joint as joint
 
     q, p = np.full((3, 2, 8), shift), np.ones((2, 8))
     return joint.FlightState(index, f"c{index}", m, 1, {}, q, p, q, p, 0.0, 0.0, q, p, sbar, 0.0, [])
@@ -433,7 +433,7 @@ def test_prune_rule_is_by_value_and_index_never_by_order():
     the first flight loop, inf keeps all, failed candidates are ignored, the decision does not
     depend on the order the states arrive in, and a bit-identical flight shares the first one's
     finish instead of running it again."""
-    import tpc.joint as joint
+    import tpc.schemes.joint as joint
 
     states = [_flight_state(0, 10.0), _flight_state(1, 9.95, shift=1.0), _flight_state(2, 9.0, shift=2.0),
               joint.CandidateResult(3, "failed", False, "injected")]
@@ -527,8 +527,8 @@ def test_candidates_bench_block_renders_from_its_json():
 def test_dropped_candidates_are_finished_when_every_kept_one_fails(monkeypatch):
     """With the strictest rule only the best first-loop candidate is kept; when its phase 2 fails
     the dropped candidates are finished after all, and the answer is the best of them (checked)."""
-    import tpc.joint as joint
-    from tpc.errors import SolverError
+    import tpc.schemes.joint as joint
+    from tpc.core.errors import SolverError
 
     sc = _small(3, 3)
     strict = FAST.replace(candidate_prune=0.0, candidate_workers=1)

@@ -87,8 +87,8 @@ def test_the_architecture_table_is_the_layer_list():
 
 
 def test_the_result_file_module_breaks_the_old_checker_results_cycle():
-    """Issue 28: checker.py no longer reads result files (tpc.result_file does), so the exact
+    """Issue 28: checker.py no longer reads result files (tpc.io.result_file does), so the exact
     checker imports no I/O module at any level."""
     g = layers.graph()
-    assert not {mod for _, mod in g["tpc.checker"]} & {"tpc.results", "tpc.result_file", "tpc.outputs"}
-    assert {mod for _, mod in g["tpc.outputs"]} & {"tpc.checker"} == set()
+    assert not {mod for _, mod in g["tpc.model.checker"]} & {"tpc.io.results", "tpc.io.result_file", "tpc.io.outputs"}
+    assert {mod for _, mod in g["tpc.io.outputs"]} & {"tpc.model.checker"} == set()

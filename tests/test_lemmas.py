@@ -11,9 +11,9 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from helpers import hover_at_start, objective, rel_ge, tiny
-from tpc.checker import check, segment_clearance_m
+from tpc.model.checker import check, segment_clearance_m
 from tpc.algorithms.assembly import mirror_better_half
-from tpc.scenario import Scenario, slot_bound_s
+from tpc.model.scenario import Scenario, slot_bound_s
 
 SQRT3_2 = math.sqrt(3.0) / 2.0
 unit = st.floats(-1.0, 1.0)

@@ -11,11 +11,12 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from helpers import RTOL_SAME_FORMULA, hover_at_start, seed_k4, tiny
-from tpc import model, units
+from tpc.model import rates as model
+from tpc.core import units
 
 
 def reference_rates_bps_hz(q, p_w, bs_m, gain_1m_db, noise_psd_dbm_per_hz, bandwidth_hz):
-    """Model §3 written out per (k, t), with its own unit conversions (no tpc.units)."""
+    """Model §3 written out per (k, t), with its own unit conversions (no tpc.core.units)."""
     g0 = 10.0 ** (gain_1m_db / 10.0)
     noise_w = 10.0 ** (noise_psd_dbm_per_hz / 10.0) * 1e-3 * bandwidth_hz
     K, T = p_w.shape
@@ -53,7 +54,7 @@ def rate_points(draw):
     np.array([[150.0, 0.0, 0.0], [200.0, 0.0, 0.0]]),
 ))
 def test_rates_match_loop_reference(point):
-    """Property: tpc.model rates equal the per-(k, t) loop reference of model §3, rtol 1e-10,
+    """Property: tpc.model.rates rates equal the per-(k, t) loop reference of model §3, rtol 1e-10,
     also for weak links under strong interference (relative, not only absolute, accuracy)."""
     q, p, bs = point
     sc = seed_k4()

@@ -15,18 +15,18 @@ import pytest
 from hypothesis import given, settings as hsettings, strategies as st
 
 from tests.helpers import REPO_ROOT, seed_k4, tiny
-from tpc import model
+from tpc.model import rates as model
 from tpc.algorithms.sca import block_average_rates, block_objective, rate_sca
 from tpc.algorithms.share import share_power
-from tpc.block import Block
-from tpc.checker import check, evaluate_objective
-from tpc.convex import surrogate_rates_nats
-from tpc.errors import ScenarioError, SolverError
-from tpc.objective import Objective, objective_from_table
-from tpc.observe import Observer
-from tpc.pipeline import solve
-from tpc.settings import Settings
-from tpc.steps import solve_rate_step
+from tpc.model.block import Block
+from tpc.model.checker import check, evaluate_objective
+from tpc.conic.convex import surrogate_rates_nats
+from tpc.core.errors import ScenarioError, SolverError
+from tpc.model.objective import Objective, objective_from_table
+from tpc.model.observe import Observer
+from tpc.schemes.pipeline import solve
+from tpc.model.settings import Settings
+from tpc.conic.steps import solve_rate_step
 
 OBJECTIVES = [Objective("sum"), Objective("weighted", weights=(1.0, 2.5, 0.5)), Objective("max-min"),
               Objective("max-min", weights=(1.0, 2.0, 3.0)), Objective("proportional", weights=(2.0, 1.0, 1.0))]
@@ -242,7 +242,7 @@ def k3_start():
 def test_objective_stage_improves_its_objective_and_stays_feasible(k3_start, obj):
     """The objective stage from the sum-rate solution: checked feasible, and its exact objective
     >= the start's; under max-min and proportional every UAV is served."""
-    from tpc.objective_stage import solve_objective
+    from tpc.schemes.objective_stage import solve_objective
 
     sc, start = k3_start
     sol = solve_objective(sc, Settings(), Observer(), obj, start)
@@ -258,7 +258,7 @@ def test_stage_keeps_the_better_horizon_where_lemma1_is_not_proved(k3_start, mon
     """V_A = V_D: weighted (Lemma 1 holds) is solved on the half horizon only; max-min on the half
     and on the whole horizon, each from the sum-rate start, and the kept answer is the better of
     the two runs made one horizon at a time."""
-    import tpc.objective_stage as stage
+    import tpc.schemes.objective_stage as stage
 
     sc, start = k3_start
     assert sc.symmetric
@@ -287,7 +287,7 @@ def test_stage_keeps_the_better_horizon_where_lemma1_is_not_proved(k3_start, mon
 def test_min_rates_are_met_or_reported(k3_start):
     """Minimum rates at 80% of the max-min value are met exactly; unreachable ones raise a
     SolverError naming the UAV and its shortfall."""
-    from tpc.objective_stage import solve_objective
+    from tpc.schemes.objective_stage import solve_objective
 
     sc, start = k3_start
     mm = solve_objective(sc, Settings(), Observer(), Objective("max-min"), start).objective_report.value
@@ -357,7 +357,7 @@ def test_cli_objective_options(tmp_path):
 def test_tdma_time_split_is_the_max_min_lp():
     """TDMA under max-min: one UAV per slot, and the split gives min_k R_bar_k within one slot's
     share of the LP value r1 r2 / (r1 + r2) (UAV k alone in a slot has rate r_k there)."""
-    from tpc.baselines import solve_tdma
+    from tpc.schemes.baselines import solve_tdma
 
     sc = tiny(K=2, N=40, uav_start_m=[[0.0, 0.0, 100.0], [200.0, 0.0, 100.0]],
               bs_m=[[10.0, 0.0, 0.0], [380.0, 0.0, 0.0]])
@@ -377,7 +377,7 @@ def test_ipopt_max_min_epigraph_equalises_rates():
     average rates are equal (the epigraph binds for every UAV) and whose minimum beats the
     sum-rate answer's from the same start."""
     pytest.importorskip("casadi")
-    from tpc.baselines import solve_ipopt
+    from tpc.schemes.baselines import solve_ipopt
     from tests.helpers import hover_at_start
 
     sc = _line3(N=21)
@@ -419,7 +419,7 @@ def test_full_horizon_baseline_under_max_min():
     """The full-horizon SCA baseline under max-min from a feasible start: checked, its exact
     max-min value >= the start's, and the Solution carries the objective."""
     from tests.helpers import hover_at_start
-    from tpc.pipeline import solve_full_horizon
+    from tpc.schemes.pipeline import solve_full_horizon
 
     sc = _line3(N=11)
     q, p = hover_at_start(sc, 0.5 * sc.p_max_w)

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from tests.helpers import seed_k4, tiny
-from tpc.checker import check
-from tpc.result_file import check_file
-from tpc.pipeline import solve, solve_full_horizon
-from tpc.results import write_result
-from tpc.settings import Settings
+from tpc.model.checker import check
+from tpc.io.result_file import check_file
+from tpc.schemes.pipeline import solve, solve_full_horizon
+from tpc.io.results import write_result
+from tpc.model.settings import Settings
 
 
 def small_k3(**overrides):
@@ -48,8 +48,8 @@ def test_typed_results_are_what_summary_json_carries(small_solution):
     summary.json carries the same values under its keys (m_l as m_L, enums as their values)."""
     import dataclasses
 
-    from tpc.records import HoverInfo, InitInfo, LegSource, SlotAttempt, SlotSearchInfo
-    from tpc.results import summary_of
+    from tpc.core.records import HoverInfo, InitInfo, LegSource, SlotAttempt, SlotSearchInfo
+    from tpc.io.results import summary_of
 
     sol = small_solution
     assert not hasattr(sol, "extra")

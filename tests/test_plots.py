@@ -45,7 +45,7 @@ def fly_hover_fly(K: int, N: int, m: int, drift_uav: int | None = None):
 def test_palette_stays_distinct_to_16_uavs_and_is_never_grey():
     """The first 16 UAV colours differ pairwise by more than 20 CIE76 units and each has a chroma
     above 20 (the grid grey, tab10's index 7, had chroma 0 and was UAV 8's colour)."""
-    from tpc.plots import uav_colour
+    from tpc.viz.plots import uav_colour
 
     lab = _lab(np.array([uav_colour(k) for k in range(16)]))
     dist = np.linalg.norm(lab[:, None] - lab[None], axis=2)
@@ -58,7 +58,7 @@ def test_palette_stays_distinct_to_16_uavs_and_is_never_grey():
 def test_hover_points_are_read_off_the_trajectory():
     """With m: q at slot m; without: the longest still stretch; a UAV that never holds still has
     none (NaN)."""
-    from tpc.plots import hover_points
+    from tpc.viz.plots import hover_points
 
     sc, q, p, hover = fly_hover_fly(3, 30, 10, drift_uav=1)
     for m in (10, None):
@@ -77,7 +77,7 @@ def test_result_figure_has_the_readable_panels(K):
     colours beside the sum; no 3-D panel (its axes were unequal)."""
     import matplotlib.pyplot as plt
 
-    from tpc.plots import _result_page, uav_colour
+    from tpc.viz.plots import _result_page, uav_colour
 
     sc, q, p, hover = fly_hover_fly(K, 30, 10)
     fig = _result_page(sc, q, p, "t", 10, None)
@@ -112,7 +112,7 @@ def test_a_uav_transmitting_alone_has_its_own_line():
     own line is in the per-UAV panel, apart from the sum panel."""
     import matplotlib.pyplot as plt
 
-    from tpc.plots import _result_page
+    from tpc.viz.plots import _result_page
 
     sc, q, p, _ = fly_hover_fly(3, 20, 5)
     p[:] = 0.0
@@ -136,10 +136,10 @@ def _tpc(*args) -> subprocess.CompletedProcess:
 @pytest.fixture(scope="module")
 def stay(tmp_path_factory):
     """(scenario file, result folder) of a K = 2, N = 20 stay-at-start result (instant)."""
-    from tpc.pipeline import stay_at_start
-    from tpc.results import write_result
-    from tpc.scenario import read_scenario_file
-    from tpc.settings import Settings
+    from tpc.schemes.pipeline import stay_at_start
+    from tpc.io.results import write_result
+    from tpc.model.scenario import read_scenario_file
+    from tpc.model.settings import Settings
 
     d = tmp_path_factory.mktemp("plot")
     scen = d / "s.toml"
@@ -169,7 +169,7 @@ def test_animation_frames_follow_the_flight_and_long_horizons_are_subsampled(tmp
     the last."""
     from PIL import Image, ImageChops
 
-    from tpc.plots import animation_gif
+    from tpc.viz.plots import animation_gif
 
     sc, q, p, _ = fly_hover_fly(4, 60, 20)
     animation_gif(sc, q, p, "t", tmp_path / "a.gif", max_frames=20)

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from tests.helpers import tiny
-from tpc import model
+from tpc.model import rates as model
 from tpc.algorithms.power import _gradient, polish_power
 
 
@@ -108,9 +108,9 @@ def test_on_off_starts_find_the_two_link_time_sharing_optimum():
     the hover sum rate reaches at least the best on/off pattern at the initial guess."""
     from replication.common import seed_scenario
     from tpc.algorithms.power import best_on_off
-    from tpc.observe import Observer
+    from tpc.model.observe import Observer
     from tpc.algorithms.hover import find_hover_points, initial_hover_guess
-    from tpc.settings import Settings
+    from tpc.model.settings import Settings
     from tpc.sweep import draw_layout
 
     base = seed_scenario()

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from tests.helpers import tiny
-from tpc import model
+from tpc.model import rates as model
 from tpc.algorithms import power
 from tpc.algorithms.power import MIN_GAIN, _binary_candidates, slot_rates
 

@@ -9,9 +9,9 @@ import re
 
 import pytest
 
-from tpc import steps
-from tpc.observe import ProgressPrinter, remaining_steps, stage_kind
-from tpc.records import POWER_PASS, IterationRecord
+from tpc.conic import steps
+from tpc.model.observe import ProgressPrinter, remaining_steps, stage_kind
+from tpc.core.records import POWER_PASS, IterationRecord
 
 
 class FakeClock:
@@ -228,9 +228,9 @@ def test_k8_solve_never_goes_5_s_without_a_progress_line(monkeypatch):
     are never more than GAP_TARGET_S apart. Only the solver moves the clock (Python time between
     steps reaches the real heartbeat thread the same way)."""
     from replication.bench import random_scenario
-    from tpc.observe import HEARTBEAT_S
-    from tpc.pipeline import solve
-    from tpc.settings import Settings
+    from tpc.model.observe import HEARTBEAT_S
+    from tpc.schemes.pipeline import solve
+    from tpc.model.settings import Settings
 
     clock = FakeClock()
     stream = _StampedStream(clock)

@@ -1,4 +1,4 @@
-"""Rerun recordings (tpc.recording): a small solve recorded, read back and compared with the
+"""Rerun recordings (tpc.viz.recording): a small solve recorded, read back and compared with the
 solver's own histories (summary.json) and result (result.npz); the rerun CLI accepts the file."""
 
 from __future__ import annotations
@@ -15,13 +15,13 @@ import numpy as np
 import pytest
 
 from tests.helpers import small_toml, tiny
-from tpc.pipeline import solve
-from tpc.results import write_result
-from tpc.settings import Settings
+from tpc.schemes.pipeline import solve
+from tpc.io.results import write_result
+from tpc.model.settings import Settings
 
 rr = pytest.importorskip("rerun")
 
-from tpc.recording import (  # noqa: E402
+from tpc.viz.recording import (  # noqa: E402
     SCALARS, STATIC_ENTITIES, RerunRecorder, blueprint_count, read_properties, read_rrd, stage_slug,
     timeline_of,
 )
@@ -209,7 +209,7 @@ def test_strict_mode_raises_on_a_logging_mistake(tmp_path):
     before = rr.strict_mode()
     sc = tiny(K=2, N=4)
     rec = RerunRecorder(sc, tmp_path / "bad.rrd")
-    from tpc.records import IterationRecord
+    from tpc.core.records import IterationRecord
 
     r = IterationRecord(0, 1.0, None, None, 10.0, "initial", True, 0.0, 0.0, 0.0, None)
     with pytest.raises(ValueError, match="3"):
@@ -264,8 +264,8 @@ def test_cli_solve_record_with_benchmark(tmp_path):
 
 def test_recording_off_never_imports_rerun():
     """Zero cost when off: the solver, the CLI and the result writer do not even import rerun."""
-    code = ("import sys, tpc.pipeline, tpc.cli, tpc.results, tpc.observe; "
-            "sys.exit(1 if 'rerun' in sys.modules or 'tpc.recording' in sys.modules else 0)")
+    code = ("import sys, tpc.schemes.pipeline, tpc.cli, tpc.io.results, tpc.model.observe; "
+            "sys.exit(1 if 'rerun' in sys.modules or 'tpc.viz.recording' in sys.modules else 0)")
     assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0
 
 
@@ -283,7 +283,7 @@ def test_recording_that_cannot_be_written_keeps_the_result(tmp_path):
     """Issue 25 item 7: under a file-size limit the recording (~470 KB) cannot be written but the
     result folder (~35 KB) can: the folder is written and passes `tpc check`, the recording's
     failure is one line on stderr, its partial file is gone, and the exit code is 5 (README)."""
-    from tpc.exits import DEGRADED
+    from tpc.core.exits import DEGRADED
 
     scen = tmp_path / "small.toml"
     scen.write_text(small_toml("rec-full", 21))
@@ -328,10 +328,10 @@ def test_a_logging_mistake_still_raises_at_close(tmp_path, monkeypatch):
 
 def test_a_recorder_imports_rerun_only_when_it_writes_so_workers_still_fork():
     """Until the recording is written, the recorder holds the iterates and Rerun is not imported,
-    so the solve's local workers fork (tpc.parallel.start_method) instead of waiting for a fork
+    so the solve's local workers fork (tpc.run.parallel.start_method) instead of waiting for a fork
     server; the file written at close holds every iteration, one column per entity."""
-    code = ("import sys, numpy as np; from tests.helpers import tiny; from tpc.recording import RerunRecorder, read_rrd; "
-            "from tpc.records import IterationRecord; from tpc.parallel import start_method; "
+    code = ("import sys, numpy as np; from tests.helpers import tiny; from tpc.viz.recording import RerunRecorder, read_rrd; "
+            "from tpc.core.records import IterationRecord; from tpc.run.parallel import start_method; "
             "sc = tiny(K=2, N=4); path = sys.argv[1]; rec = RerunRecorder(sc, path); rec.stage_started('flight', {}); "
             "[rec.iteration('flight', IterationRecord(i, 1.0 + i, None, None, 10.0, 'ok', True, 0.0, 0.0, 0.0, None), "
             "np.full((3, 2, 6), float(i)), np.full((2, 6), 0.1 * i)) for i in range(5)]; "
@@ -384,7 +384,7 @@ def test_close_gives_up_on_a_file_writer_that_takes_nothing(tmp_path):
     sc = tiny(K=2, N=40)
     rec = RerunRecorder(sc, fifo, flush_timeout_s=1.0)
     q = np.zeros((3, sc.K, 42))
-    from tpc.records import IterationRecord
+    from tpc.core.records import IterationRecord
 
     for i in range(300):  # a few MB: more than a pipe's buffer
         rec.iteration("flight", IterationRecord(i, 1.0, None, None, 10.0, "ok", True, 0.0, 0.0, 0.0, None),

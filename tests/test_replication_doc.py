@@ -70,7 +70,7 @@ def test_numbers_match_a_fresh_seed_k4_run(seed_solution):
 @pytest.mark.slow
 def test_default_scheme_numbers_match_a_fresh_joint_run():
     """The default scheme's seed-k4 numbers in REPLICATION.md come from the code as it is."""
-    from tpc.pipeline import solve
+    from tpc.schemes.pipeline import solve
 
     numbers = json.loads((REPO_ROOT / "replication" / "numbers.json").read_text())["default"]
     sol = solve(seed_k4())
@@ -165,7 +165,7 @@ def test_timings_were_measured_on_this_solver_code():
     solver-source hash recorded in replication/timings.json is that of tpc/ as it is. Code that
     changes the solver (a merge included) makes the times stale until `make timings` runs again."""
     from replication import timings
-    from tpc.results import solver_source_hash
+    from tpc.io.results import solver_source_hash
 
     recorded = json.loads((REPO_ROOT / "replication" / "timings.json").read_text()).get("solver_source_hash")
     assert timings.measured_on_this_code(), (
@@ -176,7 +176,7 @@ def test_timings_were_measured_on_this_solver_code():
 def test_stale_timings_are_caught(tmp_path):
     """The check above fails for timings recorded with another solver-source hash, or with none."""
     from replication import timings
-    from tpc.results import solver_source_hash
+    from tpc.io.results import solver_source_hash
 
     copy = tmp_path / "timings.json"
     copy.write_text(json.dumps({"solver_source_hash": solver_source_hash()}))
@@ -215,7 +215,7 @@ def test_the_prose_states_what_the_code_does():
     from replication.run_seed import BARE, SETTINGS
     from replication.run_sensitivity import runs
     from replication.timings import MIN_RUNS
-    from tpc.checker import SILENT_RATE_BPS_HZ
+    from tpc.model.checker import SILENT_RATE_BPS_HZ
 
     template = (REPO_ROOT / "replication" / "REPLICATION.md.in").read_text()
     sentence = template.split("The `pipeline` scheme", 1)[1].split("the bare row runs it with all three off", 1)[0]
@@ -251,7 +251,7 @@ def test_fig2_legend_says_when_a_uav_never_transmits():
 
     from replication.captions import hover_words
     from tests.helpers import hover_at_start, tiny
-    from tpc import plots
+    from tpc.viz import plots
 
     sc = tiny(K=2, N=5)
     q, p = hover_at_start(sc)
@@ -277,8 +277,8 @@ def test_sweep_power_only_rows_match_the_current_definition():
     import pandas as pd
 
     from replication.sweep_numbers import MC, POWER_ONLY_RECHECK, TABLE
-    from tpc.pipeline import solve
-    from tpc.scenario import Scenario
+    from tpc.schemes.pipeline import solve
+    from tpc.model.scenario import Scenario
 
     df = pd.read_parquet(TABLE)
     rows = df[(df["sweep"] == MC) & (df["scheme"] == "power-only") & (df["status"] == "ok")].sort_values("draw")

@@ -67,7 +67,7 @@ def test_asymmetric_starts_are_feasible_and_asymmetric():
     exact checker and is not its own mirror (built on a cached pipeline run when there is one)."""
     from replication.common import RESULTS, load
     from replication.run_seed import asymmetric_starts
-    from tpc.checker import check
+    from tpc.model.checker import check
 
     if not (RESULTS / "seed-k4" / "pipeline" / "meta.json").is_file():
         pytest.skip("needs the cached runs of `make replicate`")
@@ -172,8 +172,8 @@ def test_power_only_is_the_pipeline_with_positions_held(monkeypatch):
     """`power-only` runs no per-slot power pass (the pipeline runs none): the pass raising does not
     stop it."""
     from tpc.algorithms import sca
-    from tpc.pipeline import solve
-    from tpc.settings import Settings
+    from tpc.schemes.pipeline import solve
+    from tpc.model.settings import Settings
 
     def boom(*a, **k):
         raise AssertionError("power pass called")

@@ -7,15 +7,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tests.helpers import tiny
-from tpc import model
+from tpc.model import rates as model
 from tpc.algorithms.initial import layered_path
 from tpc.algorithms.sca import MONOTONE_SLACK, block_worst_residual, fpp_sca, rate_sca
 from tpc.algorithms.slots import leg_block, lower_bound_m
-from tpc.block import Block
-from tpc.observe import Observer
-from tpc.records import Outcome
-from tpc.scenario import Scenario
-from tpc.settings import Settings
+from tpc.model.block import Block
+from tpc.model.observe import Observer
+from tpc.core.records import Outcome
+from tpc.model.scenario import Scenario
+from tpc.model.settings import Settings
 
 CHECK_TOL = Settings().check_tol
 
@@ -110,7 +110,7 @@ def test_fpp_sca_retries_a_stalled_run_but_not_a_capped_one():
     """The retry from a symmetry-broken start is decided by the typed cause of the first run
     (``LoopResult.infeasible_cause``), not by the text of its reason: a head-on swap whose slack
     stalls is retried (and then passes); one cut off by the iteration cap is not retried."""
-    from tpc.records import InfeasibleCause
+    from tpc.core.records import InfeasibleCause
 
     sc = tiny(K=2, N=21, uav_start_m=[[0.0, 0.0, 100.0], [25.0, 0.0, 100.0]],
               bs_m=[[25.0, 0.0, 0.0], [0.0, 0.0, 0.0]], h_max_m=101.0)

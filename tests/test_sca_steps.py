@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from tests.test_sca import CHECK_TOL, Collect, crossing_flight, crossing_scenario
-from tpc import clarabel_direct, steps
+from tpc.conic import clarabel_direct, steps
 from tpc.algorithms import sca
 from tpc.algorithms.sca import (MONOTONE_SLACK, TOL_PER_CHANGE, block_worst_residual, rate_sca, step_tolerance)
-from tpc.errors import SettingsError
-from tpc.settings import PRESETS, Settings
+from tpc.core.errors import SettingsError
+from tpc.model.settings import PRESETS, Settings
 
 
 def _flight(K=3, N=41):

@@ -1,4 +1,4 @@
-"""Scenario loading, derived values and every validation rule (tpc/scenario.py)."""
+"""Scenario loading, derived values and every validation rule (tpc/model/scenario.py)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from hypothesis import example, given
 from hypothesis import strategies as st
 
 from helpers import SEED_K4, seed_k4, tiny
-from tpc.errors import ScenarioError
-from tpc.scenario import Scenario, load_scenario, read_scenario_file, scenario_from_dict, slot_bound_s
+from tpc.core.errors import ScenarioError
+from tpc.model.scenario import Scenario, load_scenario, read_scenario_file, scenario_from_dict, slot_bound_s
 
 SEED_TABLE = tomllib.loads(SEED_K4.read_text(encoding="utf-8"))["scenario"]
 REQUIRED = [k for k in SEED_TABLE if k != "slot_s"]
@@ -326,7 +326,7 @@ def scenarios(draw) -> Scenario:
     )
 
 
-@pytest.mark.filterwarnings("ignore::tpc.errors.ScenarioWarning")  # drawn values: a unit slip is legal
+@pytest.mark.filterwarnings("ignore::tpc.core.errors.ScenarioWarning")  # drawn values: a unit slip is legal
 @given(scenarios())
 @example(seed_k4())
 @example(tiny(name='quote " back\\slash \t tab \r cr \x01 ctl \x7f del \u00e9'))
@@ -425,8 +425,8 @@ def test_a_plausible_unit_slip_is_a_warning_not_an_error(tmp_path, field, value,
     dBm) is a legal 30 W: both load, with one ScenarioWarning naming the file and the field."""
     import warnings
 
-    from tpc.errors import ScenarioWarning
-    from tpc.scenario import UNIT_SLIP_BANDWIDTH_HZ, UNIT_SLIP_P_MAX_W
+    from tpc.core.errors import ScenarioWarning
+    from tpc.model.scenario import UNIT_SLIP_BANDWIDTH_HZ, UNIT_SLIP_P_MAX_W
 
     path = write_table(tmp_path, {**SEED_TABLE, field: value})
     with pytest.warns(ScenarioWarning) as caught:

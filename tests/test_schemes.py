@@ -1,4 +1,4 @@
-"""The one registry of schemes and baselines (issue 28, item 2): ``tpc.schemes.REGISTRY`` is what
+"""The one registry of schemes and baselines (issue 28, item 2): ``tpc.schemes.registry.REGISTRY`` is what
 ``tpc solve --scheme``, ``tpc compare``, :func:`tpc.solve`, the sweep spec and tasks and the
 replication's sweep scripts read; every scheme writes a normal result folder that passes ``tpc check``."""
 
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from tests.helpers import REPO_ROOT, small_toml
-from tpc import schemes
+from tpc.schemes import registry as schemes
 from tpc.cli import main
 
 #: Fast settings for a K = 2, N = 21 layout (every scheme in about a second).
@@ -50,8 +50,8 @@ def test_every_scheme_solves_writes_and_passes_tpc_check(name, scenario_file, tm
     and ``tpc export`` reads; the summary names the scheme and its S-bar is the checker's."""
     if not schemes.REGISTRY[name].available:
         pytest.skip(f"the extra '{schemes.REGISTRY[name].extra}' is not installed")
-    from tpc.result_file import check_file
-    from tpc.scenario import load_scenario
+    from tpc.io.result_file import check_file
+    from tpc.model.scenario import load_scenario
 
     out = tmp_path / name
     assert main(["solve", str(scenario_file), "--out", str(out), "--scheme", name, "--quiet", *FAST]) == 0
@@ -70,8 +70,8 @@ def test_baselines_through_the_api_match_their_definitions(scenario_file):
     """tpc.solve(scheme=...) of the baselines: full-horizon starts at the pipeline's SCA start,
     initial is its layered initial trajectory, orthogonal is TDMA on its trajectory."""
     import tpc
-    from tpc.baselines import tdma_power
-    from tpc.checker import check
+    from tpc.schemes.baselines import tdma_power
+    from tpc.model.checker import check
 
     sc = tpc.load_scenario(scenario_file)
     st = tpc.Settings(sca_max_iter=10, hover_candidates=1, candidate_workers=1)
@@ -120,7 +120,7 @@ def test_compare_rejects_bad_scheme_lists_in_one_line(scenario_file, capsys):
 
 
 def test_compare_reports_a_failed_scheme_and_goes_on(scenario_file, monkeypatch, capsys):
-    from tpc.errors import SolverError
+    from tpc.core.errors import SolverError
 
     def broken(scenario, settings, observer, objective):
         raise SolverError("stage 'x': injected failure")
@@ -165,7 +165,7 @@ def test_a_scheme_added_to_the_registry_reaches_the_cli_the_api_and_the_sweep(sc
                                                                               capsys):
     import tpc
     from tpc.cli import _parser
-    from tpc.pipeline import stay_at_start
+    from tpc.schemes.pipeline import stay_at_start
     from tpc.sweep import execute, load_sweep
 
     def stay(scenario, settings, observer, objective):
@@ -182,7 +182,7 @@ def test_a_scheme_added_to_the_registry_reaches_the_cli_the_api_and_the_sweep(sc
     (tmp_path / "w.toml").write_text(f'[sweep]\nname = "w"\nbase = "{scenario_file}"\nschemes = ["stay"]\n')
     (task,) = load_sweep(tmp_path / "w.toml").tasks()
     assert task.scheme == "stay"
-    from tpc.settings import Settings
+    from tpc.model.settings import Settings
 
     row = execute({"task_id": task.task_id, "scheme": "stay", "scenario": task.scenario,
                    "settings": Settings().to_dict(), "cache_dir": None})
@@ -195,10 +195,10 @@ def test_ipopt_in_a_sweep_starts_from_the_cached_pipeline(tmp_path):
     the checker's verdict on IPOPT's point from the pipeline's SCA start."""
     if not schemes.REGISTRY["ipopt"].available:
         pytest.skip("the extra 'baselines' is not installed")
-    from tpc.baselines import solve_ipopt
-    from tpc.checker import check
-    from tpc.scenario import Scenario
-    from tpc.settings import Settings
+    from tpc.schemes.baselines import solve_ipopt
+    from tpc.model.checker import check
+    from tpc.model.scenario import Scenario
+    from tpc.model.settings import Settings
     from tpc.sweep import execute
 
     sc = Scenario(**{**json.loads(json.dumps(_fields())), "name": "t"})
@@ -241,8 +241,8 @@ def test_initial_on_seed_k4_is_the_feasible_sca_start_when_the_layering_breaks_s
     """On seed-k4 the layered initial trajectory puts UAVs 3 and 4 closer than d_min; scheme
     ``initial`` then returns the pipeline's feasible SCA start at P_max (its stage says so), and
     the folder passes ``tpc check``."""
-    from tpc.checker import check
-    from tpc.scenario import load_scenario
+    from tpc.model.checker import check
+    from tpc.model.scenario import load_scenario
 
     scen = REPO_ROOT / "replication" / "scenarios" / "seed-k4.toml"
     out = tmp_path / "initial"

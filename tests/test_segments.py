@@ -14,9 +14,9 @@ from tpc.algorithms.pairs import prune_pairs, slot_distance_bound_m
 from tpc.algorithms.sca import block_worst_residual
 from tpc.algorithms.segments import (SegmentTask, flight_sca, segment_bounds, segment_sca, segment_step, sub_block, use_parallel,
                                      use_segments)
-from tpc.block import Block
-from tpc.observe import Observer
-from tpc.settings import Settings
+from tpc.model.block import Block
+from tpc.model.observe import Observer
+from tpc.model.settings import Settings
 
 
 @pytest.fixture(scope="module")
@@ -83,8 +83,8 @@ def test_flight_mode_selection():
 
 
 def test_segments_min_k_is_removed_with_a_pointer():
-    from tpc.errors import SettingsError
-    from tpc.settings import settings_from_table
+    from tpc.core.errors import SettingsError
+    from tpc.model.settings import settings_from_table
 
     with pytest.raises(SettingsError, match="'segments_min_k' was removed: .*parallel_min_k"):
         settings_from_table({"segments_min_k": 8})
@@ -173,7 +173,7 @@ def test_recording_of_a_segment_run_shows_the_segments(tmp_path):
 
 
 def test_unreachable_scheduler_is_a_one_line_settings_error(flight):
-    from tpc.errors import SettingsError
+    from tpc.core.errors import SettingsError
 
     block, q0, p0 = flight
     st_ = Settings(segment_slots=12, segment_schedule="red-black", segment_scheduler="tcp://127.0.0.1:1")

@@ -8,8 +8,8 @@ import math
 
 import pytest
 
-from tpc.errors import SettingsError
-from tpc.settings import SPECS, Settings, defaults, parse_assignment, settings_from_table, table_text
+from tpc.core.errors import SettingsError
+from tpc.model.settings import SPECS, Settings, defaults, parse_assignment, settings_from_table, table_text
 
 BAD = {
     "sca_tol": [0.0, 1.0, -1e-4, float("nan"), "1e-4", True],
@@ -76,9 +76,9 @@ def test_a_removed_setting_is_an_error_that_says_what_to_do(tmp_path):
     """Issue 14: ``run_benchmark`` documented a function that does not exist and nothing read it; it
     is gone, and a file or --set that still sets it gets one line naming it (not silence)."""
     from tests.helpers import small_toml
-    from tpc.errors import ScenarioError
-    from tpc.scenario import read_scenario_file
-    from tpc.settings import REMOVED, parse_assignment, settings_from_table
+    from tpc.core.errors import ScenarioError
+    from tpc.model.scenario import read_scenario_file
+    from tpc.model.settings import REMOVED, parse_assignment, settings_from_table
 
     assert "run_benchmark" in REMOVED and "run_benchmark" not in {f.name for f in dataclasses.fields(Settings)}
     with pytest.raises(SettingsError, match=r"setting 'run_benchmark' was removed: .*--benchmark"):
@@ -167,8 +167,8 @@ def test_presets_are_exactly_their_settings():
     settings are the presets ``seed`` and ``swarm`` (one definition); an unknown preset is one
     SettingsError naming the known ones."""
     from replication.bench_scale import SWARM_SETTINGS
-    from tpc.pipeline import SEED_EXACT
-    from tpc.settings import PRESETS, preset, settings_from_table
+    from tpc.schemes.pipeline import SEED_EXACT
+    from tpc.model.settings import PRESETS, preset, settings_from_table
 
     assert set(PRESETS) >= {"default", "seed", "swarm"}
     for name in PRESETS:
@@ -194,7 +194,7 @@ def test_cli_preset_prints_and_applies_exactly_its_settings(tmp_path):
     import tomllib
 
     from tests.helpers import REPO_ROOT, small_toml
-    from tpc.settings import preset
+    from tpc.model.settings import preset
 
     out = subprocess.run([sys.executable, "-m", "tpc", "settings", "--preset", "seed"], capture_output=True,
                          text=True, check=True, cwd=REPO_ROOT)

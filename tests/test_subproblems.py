@@ -1,5 +1,5 @@
 """A catalogue of convex steps, in the style of cvxpy's ``solver_test_helpers``: each case is one
-backend-neutral description (tpc.subproblem) solved by both backends (tpc.steps.solve_step with
+backend-neutral description (tpc.conic.subproblem) solved by both backends (tpc.conic.steps.solve_step with
 the direct Clarabel assembly, and with CVXPY + Clarabel); their objective, positions and powers
 must agree to the stated tolerances, and every returned point must satisfy the block's
 constraints exactly (model.residuals).
@@ -20,14 +20,14 @@ import numpy as np
 import pytest
 
 from tests.helpers import seed_k4, tiny
-from tpc import model
+from tpc.model import rates as model
 from tpc.algorithms.sca import block_worst_residual
-from tpc.block import Block, all_pairs
+from tpc.model.block import Block, all_pairs
 from tpc.algorithms.hover import hover_block
-from tpc.objective import Objective
-from tpc.settings import Settings
-from tpc.steps import solve_rate_step, solve_step
-from tpc.subproblem import FppStep, RateStep, describe_fpp_step, describe_rate_step
+from tpc.model.objective import Objective
+from tpc.model.settings import Settings
+from tpc.conic.steps import solve_rate_step, solve_step
+from tpc.conic.subproblem import FppStep, RateStep, describe_fpp_step, describe_rate_step
 
 TIGHT = Settings(solver_tol=1e-11, solver_max_iter=500)
 OBJ_RTOL = 1e-8
@@ -229,7 +229,7 @@ def test_both_backends_pose_the_same_cone_program(case):
     cone sizes (so neither backend has a cone or row family the other lacks)."""
     import cvxpy as cp
 
-    from tpc import clarabel_direct, convex
+    from tpc.conic import clarabel_direct, convex
 
     desc = case.build(TIGHT)
     if getattr(desc, "free", None) is not None:
@@ -299,7 +299,7 @@ def test_pairs_subset_builds_only_those_rows(solved):
     full = describe_rate_step(dataclasses.replace(desc.block, pairs=None), desc.x_bar * desc.scaled.L,
                               desc.block.scenario.p_max_w * desc.a_bar**2, TIGHT)
     assert full.separation.j.size == 6
-    from tpc.clarabel_direct import rate_program
+    from tpc.conic.clarabel_direct import rate_program
 
     n_sub = rate_program(desc).A.shape[0]
     n_all = rate_program(full).A.shape[0]
@@ -364,10 +364,10 @@ def test_no_pairs_builds_no_separation_rows(backend):
 
 @pytest.mark.parametrize("backend", ["clarabel", "cvxpy"])
 def test_unequilibrated_attempt_reaches_the_same_optimum(backend):
-    """The second attempt of the policy (Clarabel without equilibration, tpc.steps) is the same
+    """The second attempt of the policy (Clarabel without equilibration, tpc.conic.steps) is the same
     program: on flight-k4 and a group step of it, both backends agree with the first attempt."""
-    from tpc import clarabel_direct, convex
-    from tpc.steps import SOLVE_ATTEMPTS, attempt_options
+    from tpc.conic import clarabel_direct, convex
+    from tpc.conic.steps import SOLVE_ATTEMPTS, attempt_options
 
     ST = Settings()
     assert SOLVE_ATTEMPTS[1] == "clarabel-unequilibrated"
@@ -388,9 +388,9 @@ def test_clarabel_always_uses_the_single_threaded_kkt_solver(monkeypatch):
     worker forked after that deadlocks in its first large factorisation; both backends pin QDLDL."""
     import clarabel
 
-    from tpc import clarabel_direct, convex
-    from tpc.steps import attempt_options
-    from tpc.subproblem import CLARABEL_LINEAR_SOLVER
+    from tpc.conic import clarabel_direct, convex
+    from tpc.conic.steps import attempt_options
+    from tpc.conic.subproblem import CLARABEL_LINEAR_SOLVER
 
     assert CLARABEL_LINEAR_SOLVER == "qdldl"
     seen = []
@@ -409,11 +409,11 @@ def test_clarabel_always_uses_the_single_threaded_kkt_solver(monkeypatch):
 
 
 def test_fpp_step_on_a_working_set_is_the_whole_step():
-    """tpc.steps.solve_fpp_step from an empty working set: the relaxation's first solution
+    """tpc.conic.steps.solve_fpp_step from an empty working set: the relaxation's first solution
     violates the close pair's rows, which join the set; the answer has the whole step's slack
     sum, its slack in the whole [P, M] shape (0 for the rows left out), and satisfies every
     row (with its slack)."""
-    from tpc.steps import solve_fpp_step, solve_working_set
+    from tpc.conic.steps import solve_fpp_step, solve_working_set
 
     st_ = TIGHT
     full_desc = _fpp_k3(st_)
@@ -434,10 +434,10 @@ def test_fpp_step_on_a_working_set_is_the_whole_step():
                                    "sum-min-rate-k4", "group-working-set-k4")], ids=lambda c: c.name)
 def test_scs_solves_the_standard_form_built_once(case, monkeypatch):
     """SCS, the last attempt, reads the standard form the direct assembly built for Clarabel
-    (tpc.scs_direct; the cvxpy pattern: an interface maps cones and statuses, never re-poses a
+    (tpc.conic.scs_direct; the cvxpy pattern: an interface maps cones and statuses, never re-poses a
     row): one build for both attempts, and the same optimum to SCS's accuracy (objective 1e-4
     relative)."""
-    from tpc import clarabel_direct, steps
+    from tpc.conic import clarabel_direct, steps
 
     builds = []
     for name in ("rate_program", "fpp_program"):
@@ -453,11 +453,11 @@ def test_scs_solves_the_standard_form_built_once(case, monkeypatch):
 
 def test_cautious_attempt_comes_before_scs_and_reaches_the_same_optimum():
     """The fourth attempt (Clarabel with interior steps of at most CAUTIOUS_STEP_FRACTION of the way
-    to the boundary, tpc.steps) runs before SCS and is the same program: on the flight case and an
+    to the boundary, tpc.conic.steps) runs before SCS and is the same program: on the flight case and an
     objective's case it agrees with the first attempt; group steps do not use it."""
-    from tpc import clarabel_direct
+    from tpc.conic import clarabel_direct
     from tpc.algorithms.jacobi import GROUP_ATTEMPTS
-    from tpc.steps import CAUTIOUS_STEP_FRACTION, SOLVE_ATTEMPTS, attempt_options
+    from tpc.conic.steps import CAUTIOUS_STEP_FRACTION, SOLVE_ATTEMPTS, attempt_options
 
     ST = Settings()
     assert SOLVE_ATTEMPTS.index("clarabel-cautious") == SOLVE_ATTEMPTS.index("scs") - 1

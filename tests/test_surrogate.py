@@ -8,11 +8,11 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from tests.helpers import seed_k4
-from tpc import model
-from tpc.block import Block
-from tpc.convex import linearised_separation_m2, surrogate_rates_nats
-from tpc.settings import Settings
-from tpc.steps import solve_rate_step
+from tpc.model import rates as model
+from tpc.model.block import Block
+from tpc.conic.convex import linearised_separation_m2, surrogate_rates_nats
+from tpc.model.settings import Settings
+from tpc.conic.steps import solve_rate_step
 
 SC = seed_k4()
 G0 = SC.gamma0_per_w
@@ -119,7 +119,7 @@ def test_step_surrogate_value_matches_numpy_reference(backend):
 @given(points(T=3), st.integers(0, 2**32 - 1))
 @settings(max_examples=15)
 def test_direct_clarabel_assembly_matches_cvxpy(x, seed):
-    """Property: the directly assembled cone program (tpc.clarabel_direct) and the CVXPY reference
+    """Property: the directly assembled cone program (tpc.conic.clarabel_direct) and the CVXPY reference
     reach the same optimal surrogate value and points (tolerance 1e-5 relative) on a flight block."""
     qb, ab = x
     rng = np.random.default_rng(seed)
@@ -140,11 +140,11 @@ def test_direct_clarabel_assembly_matches_cvxpy(x, seed):
 @given(points(T=3), st.integers(0, 2**32 - 1), st.integers(0, 3))
 @settings(max_examples=15)
 def test_interference_rescaling_keeps_the_optimum(monkeypatch_module, x, seed, n_silent):
-    """Property: the rewritten rate step (tpc.subproblem.interference_scaling, forced here on ordinary
+    """Property: the rewritten rate step (tpc.conic.subproblem.interference_scaling, forced here on ordinary
     data by a threshold of 0: V_hat = coef V, silent links' a fixed to 0 and their cones replaced by
     ell >= 0) has the same optimal surrogate value and powers as the original program (1e-5
     relative), in the direct assembly and the CVXPY reference alike."""
-    import tpc.subproblem as subproblem
+    import tpc.conic.subproblem as subproblem
 
     qb, ab = x
     rng = np.random.default_rng(seed)
@@ -177,7 +177,7 @@ def monkeypatch_module():
 def test_rescaling_is_off_for_ordinary_data():
     """gamma_hat = 1e3 for the seed's radio values: no interference coefficient reaches the
     threshold, so ordinary programs are the original ones, bit for bit."""
-    from tpc.subproblem import INTERFERENCE_COEF_MAX, Scaled, interference_scaling
+    from tpc.conic.subproblem import INTERFERENCE_COEF_MAX, Scaled, interference_scaling
 
     block = Block(scenario=SC, M=1, left=SC.uav_start_m.T.copy(), right=SC.uav_start_m.T.copy())
     s = Scaled.from_block(block, Settings())

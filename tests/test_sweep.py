@@ -27,7 +27,7 @@ import pytest
 from tests import sweep_faults
 from tests.helpers import small_toml
 from tpc import sweep as sw
-from tpc.scenario import Scenario, slot_bound_s
+from tpc.model.scenario import Scenario, slot_bound_s
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -215,8 +215,8 @@ def test_task_failure_on_a_bad_spec_and_a_missing_env(monkeypatch):
 def test_orthogonal_and_initial_from_one_pipeline_solution(tmp_path):
     """In-process: the derived schemes reuse the cached pipeline solution and check their own
     trajectories; orthogonal is TDMA at P_max on the pipeline's q."""
-    from tpc.checker import check
-    from tpc.pipeline import solve
+    from tpc.model.checker import check
+    from tpc.schemes.pipeline import solve
 
     spec = _spec("pipeline", cache_dir=str(tmp_path))
     pipe = sw.execute(spec)
@@ -687,9 +687,9 @@ def _with_field(cls, name, default):
 
 
 def test_a_new_field_with_a_default_leaves_task_ids_unchanged(tmp_path, monkeypatch):
-    import tpc.settings
+    import tpc.model.settings
 
-    monkeypatch.setitem(tpc.settings.SPECS, "dummy_tolerance", tpc.settings.SPECS["sca_tol"])  # its rule
+    monkeypatch.setitem(tpc.model.settings.SPECS, "dummy_tolerance", tpc.model.settings.SPECS["sca_tol"])  # its rule
     s = sw.load_sweep(write_sweep(tmp_path))
     task = s.tasks()[0]
     sc = Scenario(**task.scenario)
@@ -751,12 +751,12 @@ def test_migration_rewrites_legacy_ids_only_and_is_rerunnable(tmp_path):
 
 _IMPORTS_OF_A_SOLVE = """
 import json, sys
-from tpc.pipeline import solve, solve_full_horizon
-from tpc.scenario import Scenario
-from tpc.settings import Settings
+from tpc.schemes.pipeline import solve, solve_full_horizon
+from tpc.model.scenario import Scenario
+from tpc.model.settings import Settings
 fields = json.loads(sys.argv[1])
 settings = Settings(sca_max_iter=3, hover_max_iter=4, candidate_workers=1)
-from tpc import schemes
+from tpc.schemes import registry as schemes
 every = [s for s in schemes.names() if schemes.REGISTRY[s].available]  # the registry's (issue 28)
 if sys.argv[2] == "solve":
     sc = Scenario(**fields)
@@ -773,17 +773,17 @@ print(json.dumps(sorted(m.__file__ for n, m in list(sys.modules.items())
 """
 
 #: Modules a sweep task imports that cannot change its numbers (so they are not in its hash).
-SWEEP_TASK_NOT_HASHED = {"storage.py": "atomic writes of the pipeline cache", "exits.py": "exit codes, CLI text"}
+SWEEP_TASK_NOT_HASHED = {"core/storage.py": "atomic writes of the pipeline cache", "core/exits.py": "exit codes, CLI text"}
 
 
 @pytest.mark.parametrize("what", ["solve", "sweep task"])
 def test_source_hash_covers_every_module_a_solve_imports(what):
     """A solve (every scheme; in a fresh interpreter) imports only modules in
-    tpc.results.solver_source_files, the replication cache's hash; a sweep task only modules in
+    tpc.io.results.solver_source_files, the replication cache's hash; a sweep task only modules in
     the sweep's hash (solver + tpc/sweep/) or the short list above. A new module is hashed unless
-    it is named in tpc.results.NON_SOLVER_MODULES, so this fails when a solver module is listed
+    it is named in tpc.io.results.NON_SOLVER_MODULES, so this fails when a solver module is listed
     there (or when a solve starts to import output code)."""
-    from tpc.results import solver_source_files
+    from tpc.io.results import solver_source_files
 
     fields = _tiny_fields(2, 9)
     out = subprocess.run([sys.executable, "-c", _IMPORTS_OF_A_SOLVE, json.dumps(fields),
@@ -793,7 +793,8 @@ def test_source_hash_covers_every_module_a_solve_imports(what):
     imported = {Path(f).resolve() for f in json.loads(out.stdout.strip().splitlines()[-1])}
     root = REPO / "tpc"
     # the default backend (Clarabel, direct); CVXPY (convex.py, hashed too) is imported only for backend="cvxpy"
-    assert {f.relative_to(root).parts[0] for f in imported} >= {"pipeline.py", "clarabel_direct.py", "algorithms"}
+    assert {f.relative_to(root).parts[0] for f in imported} >= {"schemes", "conic", "algorithms"}
+    assert {root / "schemes" / "pipeline.py", root / "conic" / "clarabel_direct.py"} <= imported
     hashed = set(solver_source_files(("sweep",) if what == "sweep task" else ()))
     allowed = set() if what == "solve" else {root / name for name in SWEEP_TASK_NOT_HASHED}
     left_out = sorted(str(f.relative_to(root)) for f in imported - hashed - allowed)
@@ -806,7 +807,7 @@ def test_sweep_package_modules_import_no_private_names():
     the package re-exports what callers of ``from tpc.sweep import ...`` used)."""
     import ast
 
-    for f in sorted((REPO / "tpc" / "sweep").glob("*.py")) + [REPO / "tpc" / "sweep_preload.py"]:
+    for f in sorted((REPO / "tpc" / "sweep").glob("*.py")):
         for node in ast.walk(ast.parse(f.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module != "__future__":
                 private = [a.name for a in node.names if a.name.startswith("_")]

@@ -14,13 +14,13 @@ import pytest
 from tests.helpers import SEED_K4, small_toml
 from tpc.algorithms.hover import HOVER_SOLVER_TOL, find_hover_points, hover_settings
 from tpc.algorithms.slots import fewest_slots
-from tpc.checker import check
+from tpc.model.checker import check
 from tpc.cli import main
-from tpc.errors import ScenarioError, SettingsError
-from tpc.observe import Observer
-from tpc.records import LegSource
-from tpc.scenario import Scenario, scenario_from_dict
-from tpc.settings import SPECS, Settings
+from tpc.core.errors import ScenarioError, SettingsError
+from tpc.model.observe import Observer
+from tpc.core.records import LegSource
+from tpc.model.scenario import Scenario, scenario_from_dict
+from tpc.model.settings import SPECS, Settings
 
 SMALL = scenario_from_dict(tomllib.loads(small_toml("valid-small", slots=41))["scenario"])
 
@@ -102,7 +102,7 @@ def test_tiny_limits_solve(tmp_path, capsys, over, scheme):
     descent limit, or a tiny slot: the flight is found (exit 0, outcome ok), it passes the
     checker, and it is at least as good as staying at the start. (The hover stage said "cannot
     place the hover points d_min_m apart ... lower d_min_m", with slack 0 and 30 m separation.)"""
-    from tpc.pipeline import stay_at_start
+    from tpc.schemes.pipeline import stay_at_start
 
     sc = SMALL.replace(**over)
     code, summary, err = _solve_cli(tmp_path, capsys, sc, "--scheme", scheme, "--set", "candidate_workers=1")
@@ -119,7 +119,7 @@ def test_tiny_limits_solve(tmp_path, capsys, over, scheme):
 def test_a_tiny_climb_limit_still_flies_level():
     """V_A = 3e-8 m/s with the starts at h_min: the UAVs fly (the flight is level), and reach about
     what the ordinary limits reach (the climb they cannot make is worth little here)."""
-    from tpc.pipeline import solve
+    from tpc.schemes.pipeline import solve
 
     sc = SMALL.replace(v_ascend_mps=3e-8)
     assert sc.level_flight and not sc.stationary
@@ -133,7 +133,7 @@ def test_a_tiny_climb_limit_still_flies_level():
 def test_ordinary_scenarios_are_neither_level_nor_stationary():
     """The seed's layout and the small one are solved as before: no level flight, no stationary
     hover (their vertical and horizontal reach are metres, not micrometres)."""
-    from tpc.scenario import load_scenario
+    from tpc.model.scenario import load_scenario
 
     for sc in (SMALL, load_scenario(SEED_K4), K8):
         assert not sc.level_flight and not sc.stationary and not sc.fixed_altitude
@@ -162,8 +162,8 @@ def test_length_scale_at_the_ends_of_its_range_solves(value, which):
     """At both ends of the validated range, the small layout, seed-k4, the K = 8 layout and the
     fixed-altitude cookbook layout solve with every stage's solves succeeding (outcome ok) and a
     checked result."""
-    from tpc.pipeline import solve
-    from tpc.scenario import load_scenario
+    from tpc.schemes.pipeline import solve
+    from tpc.model.scenario import load_scenario
 
     sc = {"small": SMALL, "k8": K8, "cookbook-fixed": COOKBOOK_FIXED}.get(which) or load_scenario(SEED_K4)
     sol = solve(sc, Settings(length_scale_m=value), scheme="pipeline")
@@ -215,7 +215,7 @@ def test_fixed_altitude_crossing_paths_start_from_fpp_sca():
     """Two UAVs whose straight paths meet head-on at the one altitude: there are no layers to
     separate them, so the slot search starts from FPP-SCA (model §6), which passes them side by
     side at that altitude; the solve is checked and stays at z = 100 m."""
-    from tpc.pipeline import solve
+    from tpc.schemes.pipeline import solve
 
     sc = SMALL.replace(name="fixed-crossing", slots=81, h_max_m=100.0, v_ascend_mps=0.0, v_descend_mps=0.0, slot_s=None,
                        p_max_w=1e-4, bs_m=[[300, 0, 0], [-270, 0, 0]])
@@ -234,8 +234,8 @@ def test_fpp_sca_trusts_the_exact_check_over_a_loose_solvers_slack(monkeypatch):
     stalled into "infeasible" before, and the slot search then reported no flight."""
     from tpc.algorithms import sca
     from tpc.algorithms.hover import hover_block
-    from tpc.block import SolveInfo
-    from tpc.steps import StepResult
+    from tpc.model.block import SolveInfo
+    from tpc.conic.steps import StepResult
 
     block = hover_block(SMALL)
     starts = block.left[:, :, None].copy()  # [3, K, 1]: feasible hover points

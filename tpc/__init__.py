@@ -8,7 +8,7 @@ maximise the average sum rate S-bar (bit/s/Hz), under altitude, speed, separatio
     import tpc
 
     sc = tpc.load_scenario("replication/scenarios/seed-k4.toml")
-    sol = tpc.solve(sc)                        # default scheme "joint"; a checked tpc.solution.Solution
+    sol = tpc.solve(sc)                        # default scheme "joint"; a checked tpc.model.solution.Solution
     print(sol.average_sum_rate_bps_hz)         # S-bar, bit/s/Hz
     tpc.write_result("results/mine", sol)      # result.npz and summary.json
 
@@ -26,25 +26,25 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs; at run time see __getattr__
-    from tpc.checker import check
-    from tpc.pipeline import solve
-    from tpc.results import write_result
-    from tpc.scenario import load_scenario
-    from tpc.settings import Settings
+    from tpc.model.checker import check
+    from tpc.schemes.pipeline import solve
+    from tpc.io.results import write_result
+    from tpc.model.scenario import load_scenario
+    from tpc.model.settings import Settings
 
 #: public name -> the module that defines it
 _PUBLIC = {
-    "load_scenario": "tpc.scenario",
-    "solve": "tpc.pipeline",
-    "Settings": "tpc.settings",
-    "check": "tpc.checker",
-    "write_result": "tpc.results",
+    "load_scenario": "tpc.model.scenario",
+    "solve": "tpc.schemes.pipeline",
+    "Settings": "tpc.model.settings",
+    "check": "tpc.model.checker",
+    "write_result": "tpc.io.results",
 }
 
 
 def __getattr__(name: str) -> Any:  # PEP 562: looked up on first use, so importing tpc stays free
     if name == "__version__":
-        from tpc.version import package_version
+        from tpc.core.version import package_version
 
         globals()["__version__"] = version = package_version()
         return version

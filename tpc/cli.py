@@ -2,7 +2,7 @@
 
 Commands: ``solve``, ``compare``, ``check``, ``certify``, ``export``, ``plot``, ``settings``, ``sweep``, ``sweep-report``;
 ``tpc --version``.
-Exit codes (:mod:`tpc.exits`, the README's table; every command follows it): 0 success
+Exit codes (:mod:`tpc.core.exits`, the README's table; every command follows it): 0 success
 (``check``: feasible); 1 ``check``: a constraint is violated (``sweep``: some rows failed); 2 bad
 input (scenario, settings, result file, option, output location); 3 no flight found, the
 stay-at-start trajectory was written; 4 a solver stage failed, nothing written; 5 degraded: a
@@ -19,8 +19,8 @@ import sys
 import time
 from pathlib import Path
 
-from tpc import exits
-from tpc.errors import InputError, SettingsError, TPCError
+from tpc.core import exits
+from tpc.core.errors import InputError, SettingsError, TPCError
 
 EPILOG = """\
 examples:
@@ -62,7 +62,7 @@ def _on_sigint(signum, frame):  # pragma: no cover - exercised by a subprocess t
 
 def _solver_options(s: argparse.ArgumentParser) -> None:
     """The options of a solve that ``solve`` and ``compare`` share: objective and settings."""
-    s.add_argument("--objective", default=None, metavar="KIND",  # checked by tpc.objective (no NumPy at start-up)
+    s.add_argument("--objective", default=None, metavar="KIND",  # checked by tpc.model.objective (no NumPy at start-up)
                    help="what to maximise over the UAVs' average rates: sum (default, the seed's), weighted, "
                         "max-min, proportional (overrides the scenario file's [objective] kind; its weights and "
                         "min_rates_bps_hz stay)")
@@ -82,7 +82,8 @@ def _solver_options(s: argparse.ArgumentParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from tpc import __version__, schemes
+    from tpc import __version__
+    from tpc.schemes import registry as schemes
 
     ap = argparse.ArgumentParser(
         prog="tpc",
@@ -240,9 +241,9 @@ def _parser() -> argparse.ArgumentParser:
 
 def _solver_settings(args, file_settings):
     """The run's Settings: the scenario file's [settings] (``Scenario.settings``), then --preset,
-    then --max-iter, --tol and --set, through :func:`tpc.settings.settings_for` as :func:`tpc.solve`
+    then --max-iter, --tol and --set, through :func:`tpc.model.settings.settings_for` as :func:`tpc.solve`
     does; an error names the flag and the setting."""
-    from tpc.settings import parse_assignment, preset, settings_for
+    from tpc.model.settings import parse_assignment, preset, settings_for
 
     try:
         base = preset(args.preset) if args.preset is not None else {}
@@ -277,7 +278,7 @@ def _solver_settings(args, file_settings):
 def _objective(args, file_objective, K: int):
     """The objective of a solve: the scenario file's ``[objective]`` table, then ``--objective``,
     ``--weights`` and ``--min-rates`` (each a one-line error naming its option)."""
-    from tpc.objective import KINDS, Objective
+    from tpc.model.objective import KINDS, Objective
 
     if args.objective is not None and args.objective not in KINDS:
         raise InputError(f"option '--objective {args.objective}': not an objective (known: {', '.join(KINDS)})")
@@ -307,9 +308,9 @@ def _objective(args, file_objective, K: int):
 
 
 def _cmd_solve(args) -> int:
-    from tpc import schemes
-    from tpc.outputs import OutputClaim
-    from tpc.scenario import load_scenario
+    from tpc.schemes import registry as schemes
+    from tpc.io.outputs import OutputClaim
+    from tpc.model.scenario import load_scenario
 
     try:
         schemes.get(args.scheme).require_available()  # before anything is read or claimed
@@ -325,19 +326,19 @@ def _cmd_solve(args) -> int:
 
 
 def _solve_into(args, scenario, settings, claim) -> int:
-    from tpc.observe import HEARTBEAT_S, Observer, ProgressPrinter
-    from tpc.outcome import assess
-    from tpc.pipeline import solve, solve_full_horizon
-    from tpc.results import write_result
+    from tpc.model.observe import HEARTBEAT_S, Observer, ProgressPrinter
+    from tpc.core.outcome import assess
+    from tpc.schemes.pipeline import solve, solve_full_horizon
+    from tpc.io.results import write_result
 
-    # each rate stage's ETA from its iteration budget and measured step times (tpc.observe)
+    # each rate stage's ETA from its iteration budget and measured step times (tpc.model.observe)
     budgets = {"hover": (settings.hover_tol, settings.hover_max_iter), "sca": (settings.sca_tol, settings.sca_max_iter)}
     printer = None if args.quiet else ProgressPrinter(budgets=budgets, heartbeat_s=HEARTBEAT_S)
     observer = printer or Observer()
     recorder = None
     if args.record is not None:
-        from tpc.observe import Fanout
-        from tpc.recording import RerunRecorder
+        from tpc.model.observe import Fanout
+        from tpc.viz.recording import RerunRecorder
 
         recorder = RerunRecorder(scenario, args.record)
         observer = Fanout(observer, recorder)
@@ -396,7 +397,7 @@ def _solve_into(args, scenario, settings, claim) -> int:
 
 def _compare_schemes(text: str) -> list[str]:
     """The names of ``--schemes A,B,...``: each a registry scheme, available, listed once."""
-    from tpc import schemes
+    from tpc.schemes import registry as schemes
 
     listed = [n.strip() for n in text.split(",")]
     if not all(listed):
@@ -419,11 +420,11 @@ COMPARE_SEVERITY = ("failed", "fallback", "degraded")
 def _cmd_compare(args) -> int:
     import contextlib
 
-    from tpc.observe import Observer, ProgressPrinter
-    from tpc.outputs import OutputClaim
-    from tpc.pipeline import solve
-    from tpc.results import write_result
-    from tpc.scenario import load_scenario
+    from tpc.model.observe import Observer, ProgressPrinter
+    from tpc.io.outputs import OutputClaim
+    from tpc.schemes.pipeline import solve
+    from tpc.io.results import write_result
+    from tpc.model.scenario import load_scenario
 
     names = _compare_schemes(args.schemes)
     scenario = load_scenario(args.scenario)
@@ -477,14 +478,14 @@ def compare_table(rows) -> list[str]:
 
 
 def _warn(command: str, warnings) -> None:
-    """The warnings of a read result (tpc.result_file.scenario_mismatch), one stderr line each."""
+    """The warnings of a read result (tpc.io.result_file.scenario_mismatch), one stderr line each."""
     for warning in warnings:
         print(f"tpc {command}: warning: {exits.safe_text(warning)}", file=sys.stderr)
 
 
 def _cmd_check(args) -> int:
-    from tpc.result_file import check_file
-    from tpc.scenario import load_scenario
+    from tpc.io.result_file import check_file
+    from tpc.model.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     report = check_file(scenario, args.result, tol=args.tol)
@@ -504,7 +505,7 @@ def _show_certificate(scenario, result_path) -> None:
     """``tpc check``: the certificate beside the result, when there is one (a warning line if it
     cannot be read; never a change of the verdict)."""
     from tpc.certify import certificate_lines, read_certificate
-    from tpc.result_file import read_result_arrays, result_npz_path
+    from tpc.io.result_file import read_result_arrays, result_npz_path
 
     npz = result_npz_path(result_path)
     try:
@@ -534,11 +535,11 @@ def _cmd_certify(args) -> int:
 
     from tpc.certify import (CERTIFICATE_JSON, certificate_lines, certificate_payload, certify_powers,
                              sbar_upper_bound, separable_weights, write_certificate)
-    from tpc.checker import check
-    from tpc.objective import Objective
-    from tpc.outputs import OutputClaim
-    from tpc.results import load_result, write_result
-    from tpc.scenario import read_scenario_parts
+    from tpc.model.checker import check
+    from tpc.model.objective import Objective
+    from tpc.io.outputs import OutputClaim
+    from tpc.io.results import load_result, write_result
+    from tpc.model.scenario import read_scenario_parts
 
     _positive("--tol", args.tol, allow_none=False)
     _positive("--time-limit", args.time_limit)
@@ -578,8 +579,8 @@ def _cmd_certify(args) -> int:
             print("tpc certify: the returned powers are the best found in every slot; --out not written",
                   file=sys.stderr)
             return exits.OK
-        from tpc.settings import Settings
-        from tpc.solution import Solution
+        from tpc.model.settings import Settings
+        from tpc.model.solution import Solution
 
         fixed = check(scenario, result.q, power.best_p_w)
         if not fixed.ok:  # the box [0, P_max] is all the power constraint; cannot fail, but never write unchecked
@@ -610,17 +611,17 @@ def _cmd_certify(args) -> int:
 
 def _reading(result) -> tuple[Path, ...]:
     """The files a command reads of a result: its npz and the summary.json beside it."""
-    from tpc.results import SUMMARY_JSON
+    from tpc.io.results import SUMMARY_JSON
 
     return (result.npz, result.npz.parent / SUMMARY_JSON)
 
 
 def _cmd_export(args) -> int:
-    from tpc.export import (csv_metadata_path, export_format, provenance, table_bytes, trajectory_table,
+    from tpc.io.export import (csv_metadata_path, export_format, provenance, table_bytes, trajectory_table,
                             uav_table, write_table)
-    from tpc.outputs import OutputFile, write_stdout
-    from tpc.results import load_result
-    from tpc.scenario import load_scenario
+    from tpc.io.outputs import OutputFile, write_stdout
+    from tpc.io.results import load_result
+    from tpc.model.scenario import load_scenario
 
     fmt = export_format(args.out, args.format)
     if args.out is None and fmt == "parquet":
@@ -642,11 +643,11 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_plot(args) -> int:
-    from tpc.checker import check
-    from tpc.outputs import OutputFile
-    from tpc.plots import animation_gif, image_format, result_figure
-    from tpc.results import load_result
-    from tpc.scenario import load_scenario
+    from tpc.model.checker import check
+    from tpc.io.outputs import OutputFile
+    from tpc.viz.plots import animation_gif, image_format, result_figure
+    from tpc.io.results import load_result
+    from tpc.model.scenario import load_scenario
 
     if args.out is None and args.animate is None:
         raise InputError("plot: nothing to write; pass --out FIG.png, --animate RUN.gif or both")
@@ -686,7 +687,7 @@ def _cmd_sweep_report(args) -> int:
 
 
 def _cmd_settings(args) -> int:
-    from tpc.settings import PRESETS, preset, table_text, toml_text, toml_value
+    from tpc.model.settings import PRESETS, preset, table_text, toml_text, toml_value
 
     if args.preset == "list":
         print("\n".join(PRESETS))

@@ -14,11 +14,11 @@ import pytest
 
 from tests.helpers import tiny
 from tpc.algorithms.sca import rate_sca
-from tpc.observe import Observer
+from tpc.model.observe import Observer
 from tpc.algorithms.hover import find_hover_points
 from tpc.algorithms.slots import fewest_slots, leg_block
-from tpc.pipeline import solve, solve_full_horizon
-from tpc.settings import Settings
+from tpc.schemes.pipeline import solve, solve_full_horizon
+from tpc.model.settings import Settings
 
 #: Target (issue 5) is 1.2; the check fails at 1.6, which a 2x slower modelling layer would exceed.
 OVERHEAD_LIMIT = 1.6
@@ -105,7 +105,7 @@ def _ipopt_side_by_side(benchmark):
     (the times are recorded; the ``bench`` test below compares them). (Rates are recorded, not
     ordered: IPOPT is not tied to the fly-hover-fly form and may end higher or lower;
     BENCHMARKS.md has seed-k4's pair.)"""
-    from tpc.baselines import solve_ipopt
+    from tpc.schemes.baselines import solve_ipopt
 
     sc = k4(N=61)
     t0 = time.perf_counter()

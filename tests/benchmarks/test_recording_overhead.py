@@ -1,7 +1,7 @@
 """What a recording costs (pytest-benchmark; with the project's ``--benchmark-disable`` this runs
 once as a plain test).
 
-A solve with no observer and the same solve with a :class:`~tpc.recording.RerunRecorder` that
+A solve with no observer and the same solve with a :class:`~tpc.viz.recording.RerunRecorder` that
 really writes every iteration to an ``.rrd`` file are timed side by side in one run, interleaved,
 medians of a few rounds. The recorder must have written the iterations (else the comparison would
 be of two identical code paths), and may cost something but not dominate: the ratio's bound is
@@ -17,8 +17,8 @@ import time
 import pytest
 
 from tests.helpers import tiny
-from tpc.pipeline import solve
-from tpc.settings import Settings
+from tpc.schemes.pipeline import solve
+from tpc.model.settings import Settings
 
 SETTINGS = Settings(sca_max_iter=10, hover_max_iter=20)
 ROUNDS = 3
@@ -34,7 +34,7 @@ def _timed(fn):
 
 def test_a_writing_recorder_costs_less_than_the_bound(benchmark, tmp_path):
     pytest.importorskip("rerun")
-    from tpc.recording import RerunRecorder, read_rrd
+    from tpc.viz.recording import RerunRecorder, read_rrd
 
     sc = tiny(K=3, N=21)  # ~0.25 s a solve: long enough that timer noise stays small
 

@@ -6,16 +6,16 @@ the better one. Lemma 2 (fly-hover-fly): :func:`assemble` puts an out leg, the h
 leg together; :func:`assemble_at_p_max` does it with every transmitter at P_max (the initial
 trajectory).
 
-Layout as in :mod:`tpc.checker`: q [3, K, N+2] metres, p [K, N+2] watts, slots 0 and N+1 fixed.
+Layout as in :mod:`tpc.model.checker`: q [3, K, N+2] metres, p [K, N+2] watts, slots 0 and N+1 fixed.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from tpc import model
-from tpc.checker import validate_trajectory
-from tpc.scenario import Scenario
+from tpc.model import rates as model
+from tpc.model.checker import validate_trajectory
+from tpc.model.scenario import Scenario
 
 
 def assemble(

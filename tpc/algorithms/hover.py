@@ -12,14 +12,14 @@ import time
 
 import numpy as np
 
-from tpc import model
+from tpc.model import rates as model
 from tpc.algorithms.power import top_on_off
 from tpc.algorithms.sca import block_worst_residual, fpp_sca, rate_sca
-from tpc.block import Block
-from tpc.observe import Observer
-from tpc.records import HoverCandidateRow, HoverInfo, HoverPoints, LoopResult, Outcome, StageReport
-from tpc.scenario import Scenario
-from tpc.settings import Settings
+from tpc.model.block import Block
+from tpc.model.observe import Observer
+from tpc.core.records import HoverCandidateRow, HoverInfo, HoverPoints, LoopResult, Outcome, StageReport
+from tpc.model.scenario import Scenario
+from tpc.model.settings import Settings
 
 
 #: Clarabel's tolerance in the hover stage: at most this, whatever ``solver_tol`` says. The hover
@@ -111,7 +111,7 @@ def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer
         The best hover solution; its ``candidates`` lists every distinct one found (by on/off
         pattern), best hover sum rate first.
     StageReport
-        Stage ``hover`` with a :class:`~tpc.records.HoverInfo`.
+        Stage ``hover`` with a :class:`~tpc.core.records.HoverInfo`.
 
     The SCA starts from :func:`initial_hover_guess`, separated by FPP-SCA when it violates (3),
     or from the starts themselves (always feasible) when that fails; it never raises for want of

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tpc.scenario import Scenario
+from tpc.model.scenario import Scenario
 
 
 #: The two readings of the seed's initial route (§V.B: "each UAV first ascend[s] to different
@@ -21,7 +21,7 @@ def layer_altitudes_m(scenario: Scenario, q_h: np.ndarray, reading: str = "h_min
     "h_min" at H_min (the default, what every solve uses), "ascend" d_min above the highest of
     H_min and the start altitudes, so that every UAV first ascends as the seed's text says. None
     when the layers do not fit below h_max and in level flight
-    (:attr:`tpc.scenario.Scenario.level_flight`: every UAV at its start altitude); the slot search
+    (:attr:`tpc.model.scenario.Scenario.level_flight`: every UAV at its start altitude); the slot search
     then starts from FPP-SCA on the straight paths (model §6)."""
     if reading not in LAYER_READINGS:
         raise ValueError(f"layer reading {reading!r}: must be one of {', '.join(LAYER_READINGS)}")

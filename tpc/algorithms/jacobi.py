@@ -7,9 +7,9 @@ One iteration, from a feasible iterate (q, p):
    every flight step of the default scheme: the expansion point (q, p_bar);
 2. for each group G of UAVs (:func:`uav_groups`), the SCA step of problem (18) in G's positions
    and amplitudes alone, the other UAVs held at the expansion point
-   (:func:`tpc.steps.solve_rate_step` with ``free_uavs``). The groups' steps are independent
+   (:func:`tpc.conic.steps.solve_rate_step` with ``free_uavs``). The groups' steps are independent
    convex problems given the expansion point, solved in parallel worker processes or on a dask
-   cluster (:class:`tpc.parallel.TaskRunner`); a separation pair across two groups is split in
+   cluster (:class:`tpc.run.parallel.TaskRunner`); a separation pair across two groups is split in
    halves, so all the groups' steps taken at once still satisfy the linearised (3). With
    ``parallel_group_step = "linearised"`` the rate of every BS outside the group enters by the
    tangent of its logarithm (model §6c): g M instead of K M exponential cones, still concave and
@@ -42,15 +42,15 @@ import numpy as np
 from tpc.algorithms.power import allocate_power, polish_power
 from tpc.algorithms.sca import (EXTRAPOLATION_MAX, block_objective, block_worst_residual, extrapolate,
                                 finish_loop, min_sep, rate_sca)
-from tpc.block import Block
-from tpc.observe import Observer
-from tpc.parallel import TaskRunner
-from tpc.records import IterationRecord, LoopResult, Outcome
-from tpc.scenario import Scenario
-from tpc.settings import Settings
+from tpc.model.block import Block
+from tpc.model.observe import Observer
+from tpc.run.parallel import TaskRunner
+from tpc.core.records import IterationRecord, LoopResult, Outcome
+from tpc.model.scenario import Scenario
+from tpc.model.settings import Settings
 from tpc.algorithms.pairs import largest_moves, working_rows
-from tpc.steps import FAST_ATTEMPT, SOLVE_ATTEMPTS, solve_working_set
-from tpc.subproblem import describe_rate_step, regroup
+from tpc.conic.steps import FAST_ATTEMPT, SOLVE_ATTEMPTS, solve_working_set
+from tpc.conic.subproblem import describe_rate_step, regroup
 
 #: Step lengths tried along the joint step, in order (step 3 of the module doc).
 JACOBI_STEPS = (1.0, 0.5, 0.25)
@@ -67,7 +67,7 @@ GROUP_FALLBACK = tuple(a for a in SOLVE_ATTEMPTS if a not in GROUP_ATTEMPTS)
 def group_attempts(settings: Settings) -> tuple[str, ...]:
     """The attempts of a group step: with ``parallel_fast_solve`` on the direct Clarabel backend,
     first Clarabel without iterative refinement and at tolerance max(1e-5, solver_tol)
-    (:data:`tpc.steps.FAST_ATTEMPT`), then :data:`GROUP_ATTEMPTS`. A direction needs no 1e-8
+    (:data:`tpc.conic.steps.FAST_ATTEMPT`), then :data:`GROUP_ATTEMPTS`. A direction needs no 1e-8
     solve: whatever a group returns, the joint point is kept only if it passes the exact checker
     and gains true objective (module doc). Not on the CVXPY backend: its program (the held
     variables pinned by equalities) ended in a Clarabel solver error without refinement at 1e-6 on
@@ -126,14 +126,14 @@ class GroupTask:
     p_bar: np.ndarray  # [K, M] and powers
     settings: Settings
     groups: tuple[np.ndarray, ...]  # each [G] UAV indices
-    attempts: tuple[str, ...]  # tpc.steps attempt names, in order
+    attempts: tuple[str, ...]  # tpc.conic.steps attempt names, in order
     rows: np.ndarray | None  # the working set of separation rows, None: every row
 
 
 def group_step(task: GroupTask) -> GroupStep:
     """One group's SCA step at the expansion point (module doc, step 2; ``task`` holds one group),
     on a working set of its separation rows when ``task.rows`` is given
-    (:func:`tpc.algorithms.pairs.working_rows`, :func:`tpc.steps.solve_working_set`: the result is
+    (:func:`tpc.algorithms.pairs.working_rows`, :func:`tpc.conic.steps.solve_working_set`: the result is
     the step with every row)."""
     (group,) = task.groups
     return _group_step(task.block, task.q_bar, task.p_bar, task.settings, group, task.attempts, task.rows, None)[0]
@@ -141,7 +141,7 @@ def group_step(task: GroupTask) -> GroupStep:
 
 def group_steps(task: GroupTask) -> list[GroupStep]:
     """Several groups' steps (:func:`group_step`) in one task: their description is computed once
-    and re-grouped (:func:`tpc.subproblem.regroup`, the same description)."""
+    and re-grouped (:func:`tpc.conic.subproblem.regroup`, the same description)."""
     out, base = [], None
     for g in task.groups:
         step, base = _group_step(task.block, task.q_bar, task.p_bar, task.settings, g, task.attempts, task.rows,
@@ -200,7 +200,7 @@ def _map_groups(runner: TaskRunner, block: Block, q: np.ndarray, p: np.ndarray, 
 
 
 def _runner(settings: Settings, recording: bool, n_groups: int) -> TaskRunner:
-    """The groups' runner: at most one local worker per group (tpc.parallel.capped_workers)."""
+    """The groups' runner: at most one local worker per group (tpc.run.parallel.capped_workers)."""
     return TaskRunner(settings.parallel_workers, settings.parallel_scheduler, setting="parallel_scheduler",
                       preload=("tpc.algorithms.jacobi",), recording=recording, tasks=n_groups)
 

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from tpc import model
-from tpc.scenario import Scenario
+from tpc.model import rates as model
+from tpc.model.scenario import Scenario
 
 #: A slot's step is accepted only if it raises that slot's sum rate by more than this (nats,
 #: relative), so rounding noise cannot pass for progress.

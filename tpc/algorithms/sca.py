@@ -11,16 +11,16 @@ import time
 
 import numpy as np
 
-from tpc import model
+from tpc.model import rates as model
 from tpc.algorithms.pairs import largest_moves, working_rows
 from tpc.algorithms.power import allocate_power, polish_power
 from tpc.algorithms.share import share_power
-from tpc.block import Block, SolveInfo
-from tpc.objective import average_rates_from_slots
-from tpc.observe import Observer
-from tpc.records import POWER_PASS, InfeasibleCause, IterationRecord, LoopResult, Outcome
-from tpc.settings import Settings
-from tpc.steps import reuse_solvers, solve_fpp_step, solve_rate_step
+from tpc.model.block import Block, SolveInfo
+from tpc.model.objective import average_rates_from_slots
+from tpc.model.observe import Observer
+from tpc.core.records import POWER_PASS, InfeasibleCause, IterationRecord, LoopResult, Outcome
+from tpc.model.settings import Settings
+from tpc.conic.steps import reuse_solvers, solve_fpp_step, solve_rate_step
 
 #: Slack, relative to the objective, by which an SCA step may lose true objective before it is
 #: rejected as a solver inaccuracy (the surrogate is a global minoriser: exact steps never lose).

@@ -36,13 +36,13 @@ from tpc.algorithms.jacobi import jacobi_sca
 from tpc.algorithms.pairs import prune_pairs
 from tpc.algorithms.power import allocate_power, polish_power
 from tpc.algorithms.sca import block_objective, block_worst_residual, finish_loop, min_sep, rate_sca
-from tpc.block import Block
-from tpc.errors import SettingsError
-from tpc.observe import Observer
-from tpc.parallel import TaskRunner
-from tpc.records import IterationRecord, LoopResult, Outcome
-from tpc.settings import Settings
-from tpc.steps import solve_rate_step
+from tpc.model.block import Block
+from tpc.core.errors import SettingsError
+from tpc.model.observe import Observer
+from tpc.run.parallel import TaskRunner
+from tpc.core.records import IterationRecord, LoopResult, Outcome
+from tpc.model.settings import Settings
+from tpc.conic.steps import solve_rate_step
 
 
 def segment_bounds(M: int, size: int, offset: int = 0) -> list[tuple[int, int]]:
@@ -135,7 +135,7 @@ def segment_step(task: SegmentTask) -> SegmentStep:
 
 def _runner(settings: Settings, recording: bool, n_segments: int) -> TaskRunner:
     """Where the red-black schedule solves one colour's segments (serial for "sweep"); at most
-    one local worker per segment (tpc.parallel.capped_workers)."""
+    one local worker per segment (tpc.run.parallel.capped_workers)."""
     if settings.segment_schedule != "red-black":
         return TaskRunner()
     return TaskRunner(settings.segment_workers, settings.segment_scheduler, setting="segment_scheduler",

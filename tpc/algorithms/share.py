@@ -26,8 +26,8 @@ import itertools
 import numpy as np
 import scipy.sparse as sp
 
-from tpc import model
-from tpc.block import Block
+from tpc.model import rates as model
+from tpc.model.block import Block
 
 #: Up to this many UAVs every on/off pattern is a candidate (2^K - 1 of them); above it the
 #: single-UAV patterns, all-on and every leave-one-out pattern.

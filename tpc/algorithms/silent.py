@@ -21,10 +21,10 @@ import dataclasses
 
 import numpy as np
 
-from tpc import model
+from tpc.model import rates as model
 from tpc.algorithms.power import allocate_power
-from tpc.block import Block
-from tpc.scenario import Scenario
+from tpc.model.block import Block
+from tpc.model.scenario import Scenario
 
 #: Relative margin by which a detour stays inside the speed and altitude limits (so the convex
 #: subproblems, which tighten the limits by Settings.margin, accept it as it is).

@@ -15,12 +15,12 @@ import numpy as np
 from tpc.algorithms.hover import find_hover_points
 from tpc.algorithms.initial import layer_altitudes_m, layered_path
 from tpc.algorithms.sca import block_worst_residual, fpp_sca
-from tpc.block import Block
-from tpc.errors import InfeasibleScenarioError
-from tpc.observe import Observer
-from tpc.records import BlockingPair, LegSource, LoopResult, Outcome, SlotAttempt, SlotSearchInfo, StageReport
-from tpc.scenario import Scenario
-from tpc.settings import Settings
+from tpc.model.block import Block
+from tpc.core.errors import InfeasibleScenarioError
+from tpc.model.observe import Observer
+from tpc.core.records import BlockingPair, LegSource, LoopResult, Outcome, SlotAttempt, SlotSearchInfo, StageReport
+from tpc.model.scenario import Scenario
+from tpc.model.settings import Settings
 
 
 def slots_needed(scenario: Scenario, q_h: np.ndarray) -> np.ndarray:
@@ -194,7 +194,7 @@ def fewest_slots(scenario: Scenario, q_h: np.ndarray, settings: Settings, observ
     -------
     SlotSearch
         m, m_L, the out leg's start, the return leg's start (V_A != V_D only) and stage
-        ``fewest_slots`` with a :class:`~tpc.records.SlotSearchInfo`.
+        ``fewest_slots`` with a :class:`~tpc.core.records.SlotSearchInfo`.
 
     Raises
     ------

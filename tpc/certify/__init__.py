@@ -2,7 +2,7 @@
 bound on the objective over every feasible trajectory.
 
 **Powers** (:func:`certify_powers`). With the positions fixed the sum rate (or a weighted sum,
-the separable kinds of :mod:`tpc.objective`) separates over slots; each slot is K-link power
+the separable kinds of :mod:`tpc.model.objective`) separates over slots; each slot is K-link power
 control with interference treated as noise over the box [0, P_max]^K. Its rate is of mixed
 monotonic form (Matthiesen, Hellings, Jorswieck, Utschick, "Mixed monotonic programming for fast
 global optimization", IEEE TSP 68, 2020, arXiv 1910.07853):

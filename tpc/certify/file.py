@@ -11,8 +11,8 @@ import numpy as np
 
 from tpc.certify.powers import PowerCertificate
 from tpc.certify.trajectories import SbarBound
-from tpc.errors import InputError
-from tpc.scenario import Scenario
+from tpc.core.errors import InputError
+from tpc.model.scenario import Scenario
 
 
 CERTIFICATE_JSON = "certificate.json"
@@ -34,8 +34,8 @@ def certificate_payload(scenario: Scenario, q: np.ndarray, p: np.ndarray, power:
                         bound: SbarBound | None, *, time_limit_s: float | None,
                         bound_time_limit_s: float | None) -> dict[str, Any]:
     """The content of ``certificate.json`` (plain JSON values)."""
-    from tpc.result_file import scenario_fingerprint
-    from tpc.storage import jsonable
+    from tpc.io.result_file import scenario_fingerprint
+    from tpc.core.storage import jsonable
 
     return jsonable({
         "kind": CERTIFICATE_KIND,
@@ -58,8 +58,8 @@ def write_certificate(folder: Path, payload: dict[str, Any]) -> Path:
     """Write ``folder/certificate.json`` atomically; an existing file there is replaced only when it
     is a certificate of this package (OutputError otherwise)."""
     import json
-    from tpc.errors import OutputError
-    from tpc.storage import read_json, write_text_atomic
+    from tpc.core.errors import OutputError
+    from tpc.core.storage import read_json, write_text_atomic
 
     path = Path(folder) / CERTIFICATE_JSON
     if os.path.lexists(path):
@@ -82,7 +82,7 @@ def write_certificate(folder: Path, payload: dict[str, Any]) -> Path:
 def read_certificate(npz: Path) -> dict[str, Any] | None:
     """``certificate.json`` beside ``npz`` (None when there is none); InputError if it cannot be read
     or is not a tpc certificate."""
-    from tpc.storage import read_json
+    from tpc.core.storage import read_json
 
     path = Path(npz).parent / CERTIFICATE_JSON
     if not path.is_file():

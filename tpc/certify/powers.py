@@ -8,12 +8,12 @@ from typing import Any
 
 import numpy as np
 
-from tpc import model
+from tpc.model import rates as model
 from tpc.certify.boxes import MAX_BOXES, slot_value_bits
 from tpc.certify.search import BnBResult, best_per_instance, branch_and_bound
-from tpc.errors import InputError
-from tpc.objective import SUM, Objective
-from tpc.scenario import Scenario
+from tpc.core.errors import InputError
+from tpc.model.objective import SUM, Objective
+from tpc.model.scenario import Scenario
 
 
 #: Objectives whose value is a sum over slots of one per-slot function.

@@ -9,13 +9,13 @@ from typing import Any
 
 import numpy as np
 
-from tpc import model
+from tpc.model import rates as model
 from tpc.certify.boxes import MAX_BOXES, MAX_OPEN, gain_bounds, slot_value_bits
 from tpc.certify.powers import separable_weights
 from tpc.certify.search import BnBResult, best_per_instance, branch_and_bound, dominance_anchors, dominance_roots
-from tpc.errors import InputError
-from tpc.objective import SUM, Objective
-from tpc.scenario import Scenario
+from tpc.core.errors import InputError
+from tpc.model.objective import SUM, Objective
+from tpc.model.scenario import Scenario
 
 
 def reach_sets(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -19,17 +19,17 @@ from pathlib import Path
 #: (layer, its modules), bottom to top. An entry ending in ".*" is a package and every module in
 #: it. The package root ``tpc`` (its lazy public names reach up to the schemes) is an entry point.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("foundation", ("tpc.errors", "tpc.exits", "tpc.units", "tpc.storage", "tpc.records", "tpc.outcome",
-                    "tpc.interrupt", "tpc.version")),
-    ("model", ("tpc.settings", "tpc.objective", "tpc.scenario", "tpc.model", "tpc.checker")),
-    ("neutral data", ("tpc.block", "tpc.solution", "tpc.observe")),
-    ("processes", ("tpc.parallel", "tpc.forkserver_preload")),
-    ("one convex step", ("tpc.subproblem", "tpc.clarabel_direct", "tpc.scs_direct", "tpc.convex", "tpc.steps")),
+    ("foundation", ("tpc.core.errors", "tpc.core.exits", "tpc.core.units", "tpc.core.storage", "tpc.core.records", "tpc.core.outcome",
+                    "tpc.core.interrupt", "tpc.core.version")),
+    ("model", ("tpc.model.settings", "tpc.model.objective", "tpc.model.scenario", "tpc.model.rates", "tpc.model.checker")),
+    ("neutral data", ("tpc.model.block", "tpc.model.solution", "tpc.model.observe")),
+    ("processes", ("tpc.run.parallel", "tpc.run.forkserver_preload")),
+    ("one convex step", ("tpc.conic.subproblem", "tpc.conic.clarabel_direct", "tpc.conic.scs_direct", "tpc.conic.convex", "tpc.conic.steps")),
     ("algorithms", ("tpc.algorithms.*",)),
-    ("I/O", ("tpc.result_file", "tpc.outputs", "tpc.results", "tpc.export")),
-    ("pictures", ("tpc.palette", "tpc.plots", "tpc.recording")),
-    ("schemes", ("tpc.schemes", "tpc.joint", "tpc.objective_stage", "tpc.pipeline", "tpc.baselines", "tpc.certify.*")),
-    ("sweeps", ("tpc.sweep.*", "tpc.sweep_preload")),
+    ("I/O", ("tpc.io.result_file", "tpc.io.outputs", "tpc.io.results", "tpc.io.export")),
+    ("pictures", ("tpc.viz.palette", "tpc.viz.plots", "tpc.viz.recording")),
+    ("schemes", ("tpc.schemes.registry", "tpc.schemes.joint", "tpc.schemes.objective_stage", "tpc.schemes.pipeline", "tpc.schemes.baselines", "tpc.certify.*")),
+    ("sweeps", ("tpc.sweep.*", "tpc.sweep.preload")),
     ("entry points", ("tpc", "tpc.__main__", "tpc.cli", "tpc.dev.*")),
 )
 

@@ -25,13 +25,13 @@ Sweep file (TOML)
     start_spacing_m = 30.0                  #   centred on the start grid; starts on a square grid
     # bs_center_m = [15.0, 15.0]            #   with this spacing (default 30 m) at altitude h_min
 
-    [settings]                              # optional: tpc.settings.Settings(**table), over the
+    [settings]                              # optional: tpc.model.settings.Settings(**table), over the
     sca_max_iter = 50                       #   base scenario file's own [settings], if it has one
 
 Every field, its unit and rule: docs/scenario-and-sweep-files.md (a test keeps that page and this
 parser in step). Every rule is checked at load, and a broken one is one :class:`SweepError` line naming the field
 (``sweep.draws``, ``grid.p_max_w``, ``settings.sca_tol``, ...). Every scenario of the sweep is then
-built with :class:`tpc.scenario.Scenario`, so each is validated before any task runs.
+built with :class:`tpc.model.scenario.Scenario`, so each is validated before any task runs.
 
 Layouts. Without ``[draw]`` every task uses the base scenario's starts and BSs (draw index 0,
 ``layout = "base"``). With ``[draw]``, draw ``d`` (0 <= d < draws) uses its own generator
@@ -44,28 +44,28 @@ K-point's first BSs are drawn from the same stream for every K. The slot length 
 the grid does not set ``slot_s``; otherwise the base's ``slot_s`` is kept.
 
 Task ids. Each (scenario, scheme) task has the id :func:`task_id`: 16 hex digits of
-:func:`tpc.storage.cache_key` over the sweep name, the scheme and the fields of the scenario and
+:func:`tpc.core.storage.cache_key` over the sweep name, the scheme and the fields of the scenario and
 of the settings that differ from their defaults (:func:`defining_fields`): stable across runs,
 machines and grid re-orderings, and unchanged when a scenario field or a setting is added with a
 default. Tables written before that rule are migrated by ``replication/migrate_task_ids.py``.
 
 Schemes (:data:`SCHEMES`)
 -------------------------
-Every scheme of the one registry, :data:`tpc.schemes.REGISTRY` (the same names ``tpc solve
---scheme`` takes; a record added there is a sweep scheme too, run through :func:`tpc.pipeline.solve`).
+Every scheme of the one registry, :data:`tpc.schemes.registry.REGISTRY` (the same names ``tpc solve
+--scheme`` takes; a record added there is a sweep scheme too, run through :func:`tpc.schemes.pipeline.solve`).
 
 ``pipeline``
-    :func:`tpc.pipeline.solve`, fly-hover-fly.
+    :func:`tpc.schemes.pipeline.solve`, fly-hover-fly.
 ``seed``
-    the pipeline exactly as the seed report describes it (:data:`tpc.pipeline.SEED_EXACT`).
+    the pipeline exactly as the seed report describes it (:data:`tpc.schemes.pipeline.SEED_EXACT`).
 ``joint``
-    :func:`tpc.pipeline.solve` with the default scheme (:mod:`tpc.joint`): hover candidates judged
+    :func:`tpc.schemes.pipeline.solve` with the default scheme (:mod:`tpc.schemes.joint`): hover candidates judged
     end to end, per-slot power, refinement. Its own solve; set ``candidate_workers = 1`` in the
     sweep's [settings] so that each task uses one core (results do not depend on it).
 ``trajectory-only``, ``power-only``
-    the ablations of :func:`tpc.pipeline.solve` (their own solve).
+    the ablations of :func:`tpc.schemes.pipeline.solve` (their own solve).
 ``full-horizon``
-    :func:`tpc.pipeline.solve_full_horizon` from the pipeline's SCA start ``sol.start_q/start_p``
+    :func:`tpc.schemes.pipeline.solve_full_horizon` from the pipeline's SCA start ``sol.start_q/start_p``
     (the seed's benchmark). Its wall time, solver time and iterations are those of the
     full-horizon SCA alone; the pipeline run that provides the start is not counted (it is in
     ``task_wall_time_s`` when it was computed in the task).
@@ -82,7 +82,7 @@ Every scheme of the one registry, :data:`tpc.schemes.REGISTRY` (the same names `
     trajectory; it is not a TDMA-optimised trajectory (a TDMA-aware trajectory would fly closer to
     each BS), so it lower-bounds optimised TDMA. Times and iterations are the pipeline's.
 ``ipopt``
-    :func:`tpc.baselines.solve_ipopt` (CasADi; the extra ``baselines``, a sweep file listing it
+    :func:`tpc.schemes.baselines.solve_ipopt` (CasADi; the extra ``baselines``, a sweep file listing it
     without the extra is refused) from the pipeline's SCA start; its own wall time; the row
     records the checker's verdict on IPOPT's point as it is, as for ``initial``.
 
@@ -117,7 +117,7 @@ on an external cluster until it finishes or times out; its result is simply not 
 Results
 -------
 ``DIR/results.parquet``: one row per task (columns: :data:`COLUMNS`). Each finished task's row is
-written at once as a one-row part file in ``DIR/.results-parts/`` (:func:`tpc.storage.write_atomic`:
+written at once as a one-row part file in ``DIR/.results-parts/`` (:func:`tpc.core.storage.write_atomic`:
 a temporary file, fsync, ``os.replace``, fsync of the folder), so a sweep killed at any instant
 loses no finished row and a row costs the same whatever the size of the table. The parts are
 merged into ``results.parquet`` in one streamed atomic rewrite every 64 rows (no sooner than ten
@@ -134,7 +134,7 @@ footer; only the columns resuming needs (:data:`RESUME_COLUMNS`) are read back, 
 A lock (``flock`` on ``DIR/.lock``, released by the kernel even on SIGKILL) refuses a second
 concurrent sweep on the same DIR.
 
-Exit codes of :func:`run` (:mod:`tpc.exits`): 0 every task of the sweep has an "ok" row; 1 the
+Exit codes of :func:`run` (:mod:`tpc.core.exits`): 0 every task of the sweep has an "ok" row; 1 the
 sweep completed but some rows are "failed" or "timeout" (they are in the table); 2 bad input
 (sweep file, scenario, settings, output folder, --workers beyond 4 per core, a scheduler address
 that is malformed, unreachable, silent for 10 s or not dask); 5 every row is "ok" but some are
@@ -176,7 +176,7 @@ from tpc.sweep.table import (COLUMN_NAMES, COLUMNS, LOCK_FILE, MAX_TABLE_ROWS, P
                              RESUME_COLUMNS, ResultTable, check_schema, read_table)
 from tpc.sweep.tasks import (CACHE_DIR, PipelinePrerequisiteError, PipelineRecord, error_line, execute,
                              pipeline_cache_key, source_hash, tdma_power)
-from tpc.settings import Settings  # the type of Sweep.settings, re-exported as before
+from tpc.model.settings import Settings  # the type of Sweep.settings, re-exported as before
 
 __all__ = ["CACHE_DIR", "COLUMNS", "COLUMN_NAMES", "CONNECT_TIMEOUT_S", "DEFAULT_START_SPACING_M", "DEFAULT_TIMEOUT_S",
            "DERIVED_SCHEMES", "DESCRIPTION", "DRAW_FIELDS", "EPILOG", "GRID_FIELDS", "LOCK_FILE", "MAX_DRAWS",

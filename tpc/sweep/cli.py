@@ -8,7 +8,7 @@ import sys
 import threading
 from pathlib import Path
 
-from tpc.exits import run_guarded
+from tpc.core.exits import run_guarded
 from tpc.sweep import driver
 
 #: The first line of ``--help``.
@@ -63,7 +63,7 @@ def _on_sigterm(signum, frame):  # pragma: no cover - exercised by hand
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the ``sweep`` subcommand from parsed arguments; returns the exit code (tpc.exits):
+    """Run the ``sweep`` subcommand from parsed arguments; returns the exit code (tpc.core.exits):
     TPCErrors are one line (exit 2), Ctrl-C / SIGTERM give 130 with every finished row kept, an
     unexpected error is one line and exit 70 (its traceback with --debug)."""
     if args.scheduler and args.workers is not None:

@@ -14,8 +14,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tpc import parallel
-from tpc.exits import DEGRADED, OK, VIOLATION, safe_text
+from tpc.run import parallel
+from tpc.core.exits import DEGRADED, OK, VIOLATION, safe_text
 from tpc.sweep.isolation import run_task, worker_probe
 from tpc.sweep.spec import DERIVED_SCHEMES, Sweep, SweepError, Task, load_sweep, one_line
 from tpc.sweep.table import COLUMN_NAMES, RESULTS_FILE, ResultTable
@@ -64,7 +64,7 @@ def max_workers() -> int:
 
 
 def probe_scheduler(address: str, timeout_s: float | None = None) -> None:
-    """:func:`tpc.parallel.probe_scheduler` for the ``--scheduler`` option: a :class:`SweepError`
+    """:func:`tpc.run.parallel.probe_scheduler` for the ``--scheduler`` option: a :class:`SweepError`
     (one line) if ``address`` is malformed, unreachable, silent or not a dask scheduler."""
     try:
         parallel.probe_scheduler(address, CONNECT_TIMEOUT_S if timeout_s is None else timeout_s)
@@ -84,10 +84,10 @@ def _connect(scheduler: str | None, workers: int, say=None):
         except (OSError, TimeoutError, ValueError, TypeError, MemoryError) as exc:
             raise SweepError(f"scheduler '{scheduler}': cannot connect ({one_line(str(exc))})") from None
         return client, None, f"the cluster at {scheduler}"
-    # preload: each worker process dies with this driver, even on SIGKILL (tpc.sweep_preload);
+    # preload: each worker process dies with this driver, even on SIGKILL (tpc.sweep.preload);
     # its task processes die with it in turn (_set_pdeathsig)
     cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=None, preload=["tpc.sweep_preload"])
+                                       dashboard_address=None, preload=["tpc.sweep.preload"])
     client = distributed.Client(cluster)
     return client, cluster, f"an embedded LocalCluster ({workers} workers x 1 thread)"
 
@@ -95,7 +95,7 @@ def _connect(scheduler: str | None, workers: int, say=None):
 def run_sweep(sweep_path: str | Path, out_dir: str | Path, *, scheduler: str | None = None, workers: int = 2,
               retry_failed: bool = False, stream=None) -> int:
     """Run (or resume) a sweep; returns the exit code (see the module docstring)."""
-    from tpc.results import git_commit
+    from tpc.io.results import git_commit
 
     stream = stream or sys.stdout
 

@@ -43,12 +43,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tpc.parallel import set_pdeathsig  # the one parent-death mechanism of every worker tpc starts
+from tpc.run.parallel import set_pdeathsig  # the one parent-death mechanism of every worker tpc starts
 from tpc.sweep.spec import one_line
 from tpc.sweep.tasks import error_line, execute
 
 #: What a warm process imports before it forks its first task: what every solving task imports.
-PRELOAD = ("tpc.sweep.tasks", "tpc.pipeline", "tpc.checker", "tpc.baselines")
+PRELOAD = ("tpc.sweep.tasks", "tpc.schemes.pipeline", "tpc.model.checker", "tpc.schemes.baselines")
 #: Seconds past a task's timeout that its warm process may take to report it; then it is killed.
 GRACE_S = 30.0
 #: Seconds a warm process may take to start (its imports) before the worker gives up on it.

@@ -4,7 +4,7 @@
 
 ``DIR`` is a sweep's output folder (its ``results.parquet`` and the parts not merged yet,
 :func:`tpc.sweep.read_table`) or a sweep table file itself. Written to ``FOLDER`` (default
-``DIR/report``), each file atomically through :class:`tpc.outputs.OutputFile`:
+``DIR/report``), each file atomically through :class:`tpc.io.outputs.OutputFile`:
 
     summary.csv                one row per (objective, scheme): :data:`SUMMARY_COLUMNS`
     sweep_sbar_cdf.png         CDF of S-bar over the layouts, per scheme
@@ -41,8 +41,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from tpc import schemes as registry  # noqa: E402  (report.schemes is a function here)
-from tpc.errors import InputError  # noqa: E402
+from tpc.schemes import registry  # noqa: E402  (report.schemes is a function here)
+from tpc.core.errors import InputError  # noqa: E402
 
 #: Scheme -> colour (matplotlib tab10), shared by every sweep figure.
 SCHEME_COLOURS = {
@@ -66,7 +66,7 @@ SCHEME_LABELS = {
     "joint": "joint (default scheme)",
 }
 ORDER = tuple(SCHEME_COLOURS)
-#: Schemes whose wall time is their own computation (the registry's, :func:`tpc.schemes.own_time`:
+#: Schemes whose wall time is their own computation (the registry's, :func:`tpc.schemes.registry.own_time`:
 #: initial and orthogonal reuse the pipeline's).
 OWN_TIME = registry.own_time()
 #: Columns a table needs for a report.
@@ -399,11 +399,11 @@ def write_report(source: str | Path, out: str | Path | None = None, reference: s
     """Read the sweep table of ``source`` (:func:`read_sweep_table`) and write ``summary.csv`` and
     the figures (module docstring) into ``out`` (default ``source/report``, or beside a table
     file), each checked before anything is drawn and written atomically
-    (:class:`tpc.outputs.OutputFile`: a regular file is replaced, nothing inside a result
+    (:class:`tpc.io.outputs.OutputFile`: a regular file is replaced, nothing inside a result
     folder). ``reference``: the scheme the gains are measured for (default
     :func:`default_reference`); one that has no row is an :class:`InputError`."""
-    from tpc.export import to_text
-    from tpc.outputs import OutputFile
+    from tpc.io.export import to_text
+    from tpc.io.outputs import OutputFile
 
     source = Path(source)
     df = read_sweep_table(source)

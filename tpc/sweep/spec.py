@@ -18,18 +18,18 @@ from typing import Any, Callable
 
 import numpy as np
 
-from tpc import schemes
-from tpc.errors import ScenarioError, SettingsError, TPCError, did_you_mean
-from tpc.scenario import FILE_PARTS, MAX_UAVS, Scenario, read_scenario_file, read_toml_bounded
-from tpc.settings import Settings, result_fields
-from tpc.storage import cache_key, jsonable
+from tpc.schemes import registry as schemes
+from tpc.core.errors import ScenarioError, SettingsError, TPCError, did_you_mean
+from tpc.model.scenario import FILE_PARTS, MAX_UAVS, Scenario, read_scenario_file, read_toml_bounded
+from tpc.model.settings import Settings, result_fields
+from tpc.core.storage import cache_key, jsonable
 
 
 class SweepError(TPCError, ValueError):
     """A sweep file or option is malformed or breaks a rule (one line naming the field)."""
 
-#: Schemes a sweep can run: every scheme of the registry (:data:`tpc.schemes.REGISTRY`, read
-#: when this module is imported; validation reads the live registry, :func:`tpc.schemes.names`).
+#: Schemes a sweep can run: every scheme of the registry (:data:`tpc.schemes.registry.REGISTRY`, read
+#: when this module is imported; validation reads the live registry, :func:`tpc.schemes.registry.names`).
 SCHEMES = schemes.names()
 #: Schemes that start from the pipeline's solution of the same scenario (shared through the
 #: pipeline cache of :mod:`tpc.sweep.tasks`).
@@ -72,7 +72,7 @@ class Task:
     grid: dict[str, Any]
     scenario: dict[str, Any]
     meta: dict[str, Any]
-    objective: str = "sum"  # an objective kind (tpc.objective.KINDS; model §10), unit weights
+    objective: str = "sum"  # an objective kind (tpc.model.objective.KINDS; model §10), unit weights
 
     def label(self) -> str:
         grid = " ".join(f"{k}={_fmt(v)}" for k, v in self.grid.items())
@@ -152,9 +152,9 @@ def defining_fields(obj: Any) -> dict[str, Any]:
 
 
 def task_id(sweep_name: str, scenario: Scenario, scheme: str, settings: Settings, objective: str = "sum") -> str:
-    """Stable id of a task: 16 hex digits of :func:`tpc.storage.cache_key` over the sweep name, the
+    """Stable id of a task: 16 hex digits of :func:`tpc.core.storage.cache_key` over the sweep name, the
     scheme, the :func:`defining_fields` of the scenario and of the settings (without the settings
-    that only choose where work runs, :data:`tpc.settings.WHERE_SETTINGS`: a worker count or a
+    that only choose where work runs, :data:`tpc.model.settings.WHERE_SETTINGS`: a worker count or a
     scheduler address changes no result), and the objective unless it is the sum. Adding a scenario field or a setting with a default leaves every existing id as it
     was, and so did the objective axis (a sum task keeps the id it had before the axis existed); the
     code that computes a row is not part of its id (a changed default is a code change, like any

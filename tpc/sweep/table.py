@@ -8,7 +8,7 @@ is one this package writes (its columns and their types, :data:`COLUMNS`; at mos
 (:class:`SweepError`, exit 2) and never rewritten.
 
 Each finished row is written at once as a one-row part file ``DIR/.results-parts/NNNNNNNNNNNN.parquet``
-(:func:`tpc.storage.write_atomic`), so a killed sweep loses no finished row, and costs the same
+(:func:`tpc.core.storage.write_atomic`), so a killed sweep loses no finished row, and costs the same
 whatever the size of the table. The parts are merged into ``results.parquet`` in one streamed,
 atomic rewrite (a reader sees the old table or the new one; memory bounded by
 :data:`MERGE_BATCH_ROWS` rows) every :data:`MERGE_EVERY_ROWS` rows, no sooner than
@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 from typing import Any, Iterator
 
-from tpc.storage import TEMP_SUFFIX, fsync_dir, write_atomic
+from tpc.core.storage import TEMP_SUFFIX, fsync_dir, write_atomic
 from tpc.sweep.spec import SweepError, one_line
 
 RESULTS_FILE = "results.parquet"
@@ -84,7 +84,7 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("task_wall_time_s", "float64"),  # the whole task process, prerequisites included
     ("stages_json", "string"),    # {stage: {outcome, iterations, wall_time_s, solver_time_s}}
     ("outcome", "string"),        # solving schemes and orthogonal (the pipeline's, whose trajectory it uses):
-                                  # "ok" or "degraded" (a stage's solver failed; tpc.outcome); initial: null
+                                  # "ok" or "degraded" (a stage's solver failed; tpc.core.outcome); initial: null
     ("m", "int64"),               # flying slots of the pipeline (pipeline-based schemes)
     ("m_L", "int64"),
     ("pipeline_source", "string"),  # derived schemes: "cache" or "computed"
@@ -93,9 +93,9 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("finished_at", "string"),    # UTC, ISO 8601
     ("git_commit", "string"),     # of the client's tpc tree
     ("objective", "string"),      # the task's objective kind ([sweep] objectives; model §10)
-    ("objective_value", "float64"),  # its exact value (tpc.objective.Objective.value; sum: S-bar)
+    ("objective_value", "float64"),  # its exact value (tpc.model.objective.Objective.value; sum: S-bar)
     ("min_rate_bps_hz", "float64"),  # the smallest UAV average rate, bit/s/Hz
-    ("silent_uavs", "int64"),     # UAVs with an average rate below tpc.checker.SILENT_RATE_BPS_HZ
+    ("silent_uavs", "int64"),     # UAVs with an average rate below tpc.model.checker.SILENT_RATE_BPS_HZ
 )
 COLUMN_NAMES = tuple(c for c, _ in COLUMNS)
 

@@ -4,7 +4,7 @@
 columns. The schemes ``full-horizon``, ``initial``, ``orthogonal`` and ``ipopt`` need the pipeline's
 solution of the same scenario and settings: it is read from, or written to, the cache folder
 ``DIR/.pipeline-cache/<key>.npz`` (:func:`pipeline_cache_key`, over the scenario, the settings and
-:func:`source_hash`), written with :func:`tpc.storage.write_atomic`.
+:func:`source_hash`), written with :func:`tpc.core.storage.write_atomic`.
 """
 
 from __future__ import annotations
@@ -19,13 +19,13 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from tpc import schemes
-from tpc.baselines import tdma_power
-from tpc.errors import TPCError
-from tpc.objective import Objective
-from tpc.scenario import Scenario
-from tpc.settings import Settings, result_fields
-from tpc.storage import cache_key, write_atomic
+from tpc.schemes import registry as schemes
+from tpc.schemes.baselines import tdma_power
+from tpc.core.errors import TPCError
+from tpc.model.objective import Objective
+from tpc.model.scenario import Scenario
+from tpc.model.settings import Settings, result_fields
+from tpc.core.storage import cache_key, write_atomic
 from tpc.sweep.spec import DERIVED_SCHEMES, SCHEME_MODULES_ENV, SCHEMES, SweepError, extra_schemes, one_line
 
 #: The pipeline cache's folder inside a sweep's output folder.
@@ -62,8 +62,8 @@ def _totals(stages: dict[str, dict[str, Any]]) -> dict[str, Any]:
 
 
 def _check_columns(report, objective: str = "sum") -> dict[str, Any]:
-    from tpc.checker import evaluate_objective
-    from tpc.objective import Objective
+    from tpc.model.checker import evaluate_objective
+    from tpc.model.objective import Objective
 
     ev = evaluate_objective(report, Objective(objective))
     return {"sbar_bps_hz": float(report.average_sum_rate_bps_hz), "check_ok": bool(report.ok),
@@ -83,16 +83,16 @@ def _solve_columns(sol, wall_s: float) -> dict[str, Any]:
 
 def source_hash() -> str:
     """SHA-256 (16 hex digits) over the solver's sources and this package: a cached pipeline
-    solution is reused only by the same code (:func:`tpc.results.solver_source_hash`)."""
-    from tpc.results import solver_source_hash
+    solution is reused only by the same code (:func:`tpc.io.results.solver_source_hash`)."""
+    from tpc.io.results import solver_source_hash
 
     return solver_source_hash(("sweep",))[:16]
 
 
 def pipeline_cache_key(spec: dict[str, Any]) -> str:
     """The pipeline cache's key of a task spec: its scenario and settings (every field but the
-    :data:`tpc.settings.WHERE_SETTINGS`, which change no result) and the source hash the driver
-    computed (:func:`tpc.storage.cache_key`, 16 hex digits)."""
+    :data:`tpc.model.settings.WHERE_SETTINGS`, which change no result) and the source hash the driver
+    computed (:func:`tpc.core.storage.cache_key`, 16 hex digits)."""
     return cache_key({"source": spec.get("source_hash") or "", "scenario": spec["scenario"], "scheme": "pipeline",
                       "settings": result_fields(spec["settings"])}, 16)
 
@@ -168,7 +168,7 @@ def _pipeline_record(sc: Scenario, settings: Settings, spec: dict[str, Any]) -> 
         raise PipelinePrerequisiteError(f"the pipeline failed on this scenario (cached): {hit}")
     if hit is not None:
         return hit, "cache"
-    from tpc.pipeline import solve
+    from tpc.schemes.pipeline import solve
 
     t0 = time.perf_counter()
     try:
@@ -188,11 +188,11 @@ class PipelinePrerequisiteError(TPCError):
 def execute(spec: dict[str, Any]) -> dict[str, Any]:
     """Run one task in THIS process and return its result columns (raises on failure).
 
-    The scheme is a record of :data:`tpc.schemes.REGISTRY` (or a plug-in's, :func:`extra_schemes`).
-    A scheme that does not start from the pipeline runs through :func:`tpc.pipeline.solve` (the
+    The scheme is a record of :data:`tpc.schemes.registry.REGISTRY` (or a plug-in's, :func:`extra_schemes`).
+    A scheme that does not start from the pipeline runs through :func:`tpc.schemes.pipeline.solve` (the
     objective stage on its sum answer, except an ablation's, valued as it is); ``full-horizon``,
     ``initial``, ``orthogonal`` and ``ipopt`` start from the pipeline's solution in the pipeline
-    cache; any other registry scheme runs through :func:`tpc.pipeline.solve` whole."""
+    cache; any other registry scheme runs through :func:`tpc.schemes.pipeline.solve` whole."""
     scheme = spec["scheme"]
     record = schemes.REGISTRY.get(scheme)
     if record is None:
@@ -201,14 +201,14 @@ def execute(spec: dict[str, Any]) -> dict[str, Any]:
             raise SweepError(f"unknown scheme '{scheme}' (known: {', '.join(schemes.names())}; more come only from "
                              f"the modules named by {SCHEME_MODULES_ENV})")
         return extra[scheme](spec)
-    from tpc.checker import check  # numpy only; tpc.pipeline (~1 s) only when solving
+    from tpc.model.checker import check  # numpy only; tpc.schemes.pipeline (~1 s) only when solving
 
     sc = Scenario(**spec["scenario"])
     settings = Settings(**spec["settings"])
     kind = spec.get("objective", "sum")
     objective = None if kind == "sum" else Objective(kind)
     if scheme not in _FROM_CACHE:
-        from tpc.pipeline import solve
+        from tpc.schemes.pipeline import solve
 
         key = pipeline_cache_key(spec)
         t0 = time.perf_counter()
@@ -231,7 +231,7 @@ def execute(spec: dict[str, Any]) -> dict[str, Any]:
     rec, source = _pipeline_record(sc, settings, spec)
     out: dict[str, Any] = {"pipeline_source": source, "m": rec.info.get("m"), "m_L": rec.info.get("m_L")}
     if scheme == "full-horizon":
-        from tpc.pipeline import solve_full_horizon
+        from tpc.schemes.pipeline import solve_full_horizon
 
         t0 = time.perf_counter()
         fh = solve_full_horizon(sc, rec.start_q, rec.start_p, settings, objective=objective,
@@ -241,7 +241,7 @@ def execute(spec: dict[str, Any]) -> dict[str, Any]:
         out["m"], out["m_L"] = rec.info.get("m"), rec.info.get("m_L")
         return out
     if scheme == "ipopt":  # its own wall time; a point that breaks a constraint is a row with check_ok false
-        from tpc.baselines import solve_ipopt
+        from tpc.schemes.baselines import solve_ipopt
 
         res = solve_ipopt(sc, rec.start_q, rec.start_p, objective=objective)
         stages = {"ipopt": {"outcome": res.status, "iterations": res.iterations, "wall_time_s": res.wall_time_s,
@@ -256,8 +256,8 @@ def execute(spec: dict[str, Any]) -> dict[str, Any]:
         report = check(sc, rec.q, p, tol=settings.check_tol)
         stages["tdma"] = {"outcome": "round-robin k = n mod K at P_max on the pipeline trajectory",
                           "iterations": 0, "wall_time_s": 0.0, "solver_time_s": 0.0}
-    else:  # orthogonal under another objective: the time split of tpc.baselines.solve_tdma (an LP)
-        from tpc.baselines import solve_tdma
+    else:  # orthogonal under another objective: the time split of tpc.schemes.baselines.solve_tdma (an LP)
+        from tpc.schemes.baselines import solve_tdma
 
         stages = dict(rec.info["stages"])
         tdma = solve_tdma(sc, rec.q, objective)

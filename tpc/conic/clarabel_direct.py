@@ -1,0 +1,648 @@
+"""The direct Clarabel backend: lays a subproblem description of :mod:`tpc.conic.subproblem` out as a
+cone program ``min c'x  s.t.  A x + slk = b,  slk in K`` and solves it, with no modelling layer.
+
+Every block of A is built with vectorised NumPy index arithmetic from the description's
+coefficients, so the Python cost per step is a few milliseconds, against ~70-100 ms of CVXPY
+compilation at seed-k4 size. The CVXPY backend (:mod:`tpc.conic.convex`) poses the same description
+as a readable ``cvxpy.Problem``; ``tests/test_subproblems.py`` checks that both agree.
+
+Cone order: zero | nonnegative | SOC3 (level speed, then interference) | SOC5 (epigraph of
+||x - x_bar||^2) | exponential (rate terms). Columns: the description's :class:`~tpc.conic.subproblem.Layout`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import contextvars
+import dataclasses
+import time
+
+import clarabel
+import numpy as np
+import scipy.sparse as sp
+
+from tpc.core.interrupt import native_call
+from tpc.conic.subproblem import CLARABEL_LINEAR_SOLVER, Attempt, AttemptOptions, Description, FppStep, RateStep, Scaled, Separation
+
+#: Clarabel's raw statuses in CVXPY's names, so :data:`tpc.conic.steps.STATUS_POLICY` applies to both.
+STATUS_NAMES = {
+    "Solved": "optimal",
+    "AlmostSolved": "optimal_inaccurate",
+    "PrimalInfeasible": "infeasible",
+    "AlmostPrimalInfeasible": "infeasible_inaccurate",
+    "DualInfeasible": "unbounded",
+    "AlmostDualInfeasible": "unbounded_inaccurate",
+    "MaxIterations": "user_limit",
+    "MaxTime": "user_limit",
+    "NumericalError": "solver_error",
+    "InsufficientProgress": "solver_error",
+    "Unsolved": "solver_error",
+}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ConeProgram:
+    """``min c'x + x'Px/2  s.t.  A x + slk = b,  slk in cones`` (Clarabel's standard form)."""
+
+    P: sp.csc_matrix  # [n, n] (zero: every subproblem here is a cone LP)
+    c: np.ndarray  # [n] cost vector
+    A: sp.csc_matrix  # [m, n]
+    b: np.ndarray  # [m]
+    cones: list  # Clarabel cone objects, in row order
+    dims: dict  # {"zero": rows, "nonneg": rows, "soc": [size of each cone], "exp": cones}
+    build_time_s: float
+    columns: np.ndarray | None = None  # a group step (restrict): the layout's columns the program keeps
+    held: np.ndarray | None = None  # [layout n_var] the held columns' values (the others are overwritten)
+    offset: float = 0.0  # cost of the held columns, c_held . held
+    # eliminated columns (eliminate()): (layout columns [u], rows [u, n] over this program's
+    # columns, b [u], alpha [u]); each one's value is (b - rows @ x) / alpha
+    eliminated: tuple | None = None
+
+    def full_x(self, x: np.ndarray) -> np.ndarray:
+        """The layout's whole vector from a solution ``x`` of this program."""
+        if self.columns is None:
+            return x
+        out = self.held.copy()
+        out[self.columns] = x
+        if self.eliminated is not None:
+            cols, rows, b, alpha = self.eliminated
+            out[cols] = (b - rows @ x) / alpha
+        return out
+
+
+class _Rows:
+    """Accumulates constraint rows of one cone family as COO triplets plus b."""
+
+    def __init__(self):
+        self.r: list[np.ndarray] = []
+        self.c: list[np.ndarray] = []
+        self.v: list[np.ndarray] = []
+        self.b: list[np.ndarray] = []
+        self.n = 0
+
+    def add(self, n_rows: int, b: np.ndarray, entries: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> int:
+        """Append n_rows rows; entries are (local row, column, value) arrays. Returns first row."""
+        first = self.n
+        for lr, col, val in entries:
+            lr, col, val = np.broadcast_arrays(np.asarray(lr), np.asarray(col), np.asarray(val, dtype=float))
+            self.r.append(first + lr.ravel())
+            self.c.append(col.ravel())
+            self.v.append(val.ravel())
+        self.b.append(np.broadcast_to(np.asarray(b, dtype=float), (n_rows,)).ravel())
+        self.n += n_rows
+        return first
+
+
+def _motion_rows(sd: Scaled, col_x, nonneg: _Rows, soc3: _Rows, uavs: np.ndarray | None = None) -> None:
+    """Altitude (1), vertical speed (2b) into ``nonneg``; level speed (2a) cones into ``soc3``
+    (3 rows per cone, in cone order). col_x[c] is the [K, M] array of column indices of
+    coordinate c. ``uavs``: only these UAVs' rows (a group step: the others' rows hold no
+    variable and :func:`restrict` would drop them), in their order. (Clarabel's slack is written
+    ``slk`` in the comments.)"""
+    M = sd.M
+    if uavs is not None:
+        col_x = tuple(col_x[c][uavs] for c in range(3))
+    left = sd.left if uavs is None else sd.left[:, uavs]
+    right = sd.right if uavs is None or sd.right is None else sd.right[:, uavs]
+    K = col_x[0].shape[0]
+    kk = np.arange(K)
+    # altitude: -z + slk = -z_lo ; z + slk = z_hi
+    zc = col_x[2].ravel()
+    n = zc.size
+    nonneg.add(n, -sd.z_lo, [(np.arange(n), zc, -1.0)])
+    nonneg.add(n, sd.z_hi, [(np.arange(n), zc, 1.0)])
+    # anchored sequences: seq slot 0 = left anchor, 1..M free, M+1 = right anchor (if any)
+    T = M + (1 if right is not None else 0)
+    t = np.arange(1, T + 1)  # transitions
+    # const part and variable part of diff[c][k, t] = X[c][k, t] - X[c][k, t-1]
+    consts, ents = [], []
+    for c in range(3):
+        const = np.zeros((K, T))
+        const[:, 0] -= left[c]  # seq slot 0 is the left anchor
+        if right is not None:
+            const[:, -1] += right[c]  # seq slot M+1
+        # variable entries: +1 on free slot t (seq t, t <= M), -1 on free slot t-1 (seq t-1 >= 1)
+        plus_t = t[t <= M]
+        minus_t = t[t - 1 >= 1]
+        ent = []
+        for k in kk:
+            ent.append((k, plus_t - 1, col_x[c][k, plus_t - 1], 1.0))
+            ent.append((k, minus_t - 1, col_x[c][k, minus_t - 2], -1.0))
+        consts.append(const)
+        ents.append(ent)
+    # vertical: dz <= up  ->  dz + slk = up ; -dz <= down -> -dz + slk = down
+    for sign, bound in ((1.0, sd.step_up), (-1.0, sd.step_down)):
+        rows = (np.arange(K)[:, None] * T + np.arange(T)[None, :])  # local row of (k, t)
+        b = (np.tile(bound, (K, 1)) - sign * consts[2]).ravel()
+        entries = [(rows[k, tt], col, sign * v) for k, tt, col, v in ents[2]]
+        nonneg.add(K * T, b, entries)
+    # level: cone (b_t, dx, dy): slk0 = b_t; slk1 = dx = const + coeffs x -> A = -coeffs, b = const
+    cone = np.arange(K)[:, None] * T + np.arange(T)[None, :]  # cone index of (k, t)
+    b = np.zeros((K * T, 3))
+    b[:, 0] = np.tile(sd.step_level, K)
+    b[:, 1] = consts[0].ravel()
+    b[:, 2] = consts[1].ravel()
+    entries = []
+    for c, off in ((0, 1), (1, 2)):
+        for k, tt, col, v in ents[c]:
+            entries.append((3 * cone[k, tt] + off, col, -v))
+    soc3.add(3 * K * T, b.ravel(), entries)
+
+
+def _separation_rows(sep: Separation, col_x, nonneg: _Rows, slack_cols=None) -> None:
+    """Linearised separation (eq. 17) over the description's pairs:
+    coeffs . x - ||db||^2 >= dmin2 (- slack)."""
+    P = sep.j.size
+    if P == 0:
+        return
+    j, k, db = sep.j, sep.k, sep.db  # [P], [P], [3, P, M]
+    b = -(sep.sq + sep.dmin2)
+    # the rows built, in (pair, slot) order: every row, or a working set's
+    pp, mm = np.nonzero(np.ones(sep.sq.shape, dtype=bool) if sep.rows is None else sep.rows)
+    rows = np.arange(pp.size)
+    entries = []
+    for c in range(3):
+        entries.append((rows, col_x[c][k[pp], mm], -2.0 * db[c][pp, mm]))
+        entries.append((rows, col_x[c][j[pp], mm], 2.0 * db[c][pp, mm]))
+    if slack_cols is not None:  # one slack column per row built: [P, M], or [n] in row order
+        entries.append((rows, slack_cols[pp, mm] if slack_cols.ndim == 2 else slack_cols, -1.0))
+    if pp.size:
+        nonneg.add(pp.size, b[pp, mm], entries)
+
+
+def _assemble(parts: list[tuple[str, _Rows]], n_var: int):
+    """Stack the row families in cone order; returns (A csc, b, cones, dims)."""
+    r, c, v, b, cones = [], [], [], [], []
+    dims = {"zero": 0, "nonneg": 0, "soc": [], "exp": 0}
+    base = 0
+    for kind, rows in parts:
+        if rows.n == 0:
+            continue
+        r += [x + base for x in rows.r]
+        c += rows.c
+        v += rows.v
+        b += rows.b
+        if kind == "zero":
+            cones.append(clarabel.ZeroConeT(rows.n))
+            dims["zero"] += rows.n
+        elif kind == "nonneg":
+            cones.append(clarabel.NonnegativeConeT(rows.n))
+            dims["nonneg"] += rows.n
+        elif kind.startswith("soc"):
+            dim = int(kind[3:])
+            cones += [clarabel.SecondOrderConeT(dim)] * (rows.n // dim)
+            dims["soc"] += [dim] * (rows.n // dim)
+        elif kind == "exp":
+            cones += [clarabel.ExponentialConeT()] * (rows.n // 3)
+            dims["exp"] += rows.n // 3
+        base += rows.n
+    A = sp.csc_matrix((np.concatenate(v), (np.concatenate(r), np.concatenate(c))), shape=(base, n_var))
+    return A, np.concatenate(b), cones, dims
+
+
+def rate_program(desc: RateStep) -> ConeProgram:
+    """Lay the rate step (problem 18) out for Clarabel.
+
+    Parameters
+    ----------
+    desc : RateStep
+        From :func:`tpc.conic.subproblem.describe_rate_step`.
+
+    Returns
+    -------
+    ConeProgram
+        Columns as ``desc.layout``; the optimal value is minus the description's maximised one.
+    """
+    t0 = time.perf_counter()
+    sd, lay = desc.scaled, desc.layout
+    K, M = sd.K, sd.M
+    KM = K * M
+    idx = np.arange(KM).reshape(K, M)
+    col_x, col_a, col_w, col_v, col_t = lay.x, lay.a, lay.w, lay.v, lay.t
+    x_bar = desc.x_bar
+    # a group step builds only its free UAVs' own rows (motion, amplitude bounds, W cones): the
+    # held UAVs' would hold no variable, and restrict() would drop them
+    uav = None if desc.free is None else np.flatnonzero(desc.free)
+    own = np.ones(K, dtype=bool) if desc.free is None else desc.free
+
+    zero, nonneg, soc3, soc5, expc = _Rows(), _Rows(), _Rows(), _Rows(), _Rows()
+    if desc.fix_trajectory:
+        for c in range(3):
+            zero.add(KM, x_bar[c].ravel(), [(np.arange(KM), col_x[c].ravel(), 1.0)])
+    else:
+        _motion_rows(sd, col_x, nonneg, soc3, uavs=uav)
+        if desc.separation is not None:
+            _separation_rows(desc.separation, col_x, nonneg)
+    if desc.fix_a is not None:
+        zero.add(KM, desc.fix_a.ravel(), [(np.arange(KM), col_a.ravel(), 1.0)])
+    else:
+        free_a = col_a[~desc.silent & own[:, None]]  # 0 <= a <= 1; a silent link's a = 0 (interference_scaling)
+        nonneg.add(free_a.size, 0.0, [(np.arange(free_a.size), free_a, -1.0)])
+        nonneg.add(free_a.size, 1.0, [(np.arange(free_a.size), free_a, 1.0)])
+        silent = desc.silent if desc.free is None else np.zeros_like(desc.silent)  # a group holds them (_held)
+        n_silent = int(silent.sum())
+        if n_silent:
+            zero.add(n_silent, 0.0, [(np.arange(n_silent), col_a[silent], 1.0)])
+
+    # W epigraph: (W+1, 2dx, 2dy, 2dz, W-1) in SOC5, cone index k*M+n (a group: its UAVs' only)
+    sel = idx if uav is None else idx[uav]
+    n5 = sel.size
+    cone = np.arange(n5)
+    b5 = np.zeros((n5, 5))
+    b5[:, 0] = 1.0
+    b5[:, 4] = -1.0
+    ent5 = [(5 * cone + 0, col_w.ravel()[sel.ravel()], -1.0), (5 * cone + 4, col_w.ravel()[sel.ravel()], -1.0)]
+    for c in range(3):
+        b5[:, 1 + c] = -2.0 * x_bar[c].ravel()[sel.ravel()]
+        ent5.append((5 * cone + 1 + c, col_x[c].ravel()[sel.ravel()], -2.0))
+    soc5.add(5 * n5, b5.ravel(), ent5)
+
+    # V: rotated cones (V_hat + l, 2 root a_j, V_hat - l), l = lconst + 2 gl.x, cone order
+    # (k, j != k, n); a silent transmitter's cones are replaced by the rows l >= 0 and V_hat = 0.
+    inter = desc.interference
+    if inter is not None:
+        jj, gl = inter.jj, inter.gl
+        # a group step: a held transmitter's terms are constants, which restrict() would drop
+        tx = np.ones(jj.shape + (1,), dtype=bool) if desc.free is None else desc.free[jj][:, :, None]
+        keep = inter.keep & tx
+        nk = int(keep.sum())
+        cone_v = np.arange(nk)  # kept cones, in (k, j, n) order
+        b3 = np.stack([inter.lconst[keep], np.zeros(nk), -inter.lconst[keep]], axis=-1)  # [nk, 3]
+        ent3 = [(3 * cone_v + 0, col_v[keep], -1.0), (3 * cone_v + 2, col_v[keep], -1.0),
+                (3 * cone_v + 1, col_a[jj, :][keep], -2.0 * inter.root[keep])]
+        for c in range(3):
+            ent3.append((3 * cone_v + 0, col_x[c][jj, :][keep], -2.0 * gl[c][keep]))
+            ent3.append((3 * cone_v + 2, col_x[c][jj, :][keep], 2.0 * gl[c][keep]))
+        soc3.add(3 * nk, b3.ravel(), ent3)
+        drop = ~inter.keep & tx
+        n_drop = int(drop.sum()) if inter.ell_floor else 0  # a group step: no rows (V_hat held at 0)
+        if n_drop:  # l >= 0 (-2 g.x + slk = lconst) and V = 0
+            rows = np.arange(n_drop)
+            nonneg.add(n_drop, inter.lconst[drop],
+                       [(rows, col_x[c][jj, :][drop], -2.0 * gl[c][drop]) for c in range(3)])
+            zero.add(n_drop, 0.0, [(rows, col_v[drop], 1.0)])
+
+    # exp cones (t - ln u_bar, 1, u / u_bar): t <= ln u (RateCones)
+    rc = desc.rates
+    cone_e = idx  # [k, n] -> k*M+n
+    be = np.zeros((K, M, 3))
+    be[:, :, 0] = -rc.log_u_bar
+    be[:, :, 1] = 1.0
+    be[:, :, 2] = rc.u0
+    ente = [(3 * cone_e + 0, col_t, -1.0)]
+    # for each (j, k, n): entries on row 3*cone_e[k, n] + 2; in a group step only the free
+    # transmitters j: a held one's terms at its held values (W = 0) are constants, folded into b
+    # here rather than built and then removed by restrict()
+    tx_e = np.arange(K)
+    z_bar = None if desc.free is None else _expansion_vector(desc)  # a group step's held values
+    if desc.free is not None:
+        tx_e = np.flatnonzero(desc.free)
+        out = np.flatnonzero(~desc.free)
+        be[:, :, 2] += np.sum(rc.ca[out] * z_bar[col_a[out]][:, None, :]
+                              - sum(rc.cx[c][out] * z_bar[col_x[c][out]][:, None, :] for c in range(3)), axis=0)
+    G = tx_e.size
+    rows_u = np.broadcast_to((3 * cone_e + 2)[None, :, :], (G, K, M))  # [j, k, M]
+    ente.append((rows_u, np.broadcast_to(col_a[tx_e][:, None, :], (G, K, M)), -rc.ca[tx_e]))
+    ente.append((rows_u, np.broadcast_to(col_w[tx_e][:, None, :], (G, K, M)), rc.cw[tx_e]))
+    for c in range(3):
+        ente.append((rows_u, np.broadcast_to(col_x[c][tx_e][:, None, :], (G, K, M)), rc.cx[c][tx_e]))
+    expc.add(3 * KM, be.ravel(), ente)
+
+    w, norm = desc.weights, desc.norm
+    cost = np.zeros(lay.n_var)
+    if desc.objective is None:
+        cost[col_t.ravel()] = -norm * np.tile(w, K)
+        if inter is not None:
+            cost[col_v.ravel()] = (norm * np.broadcast_to((w[None, :] * inter.coef)[:, None, :], (K, K - 1, M))).ravel()
+    else:
+        _objective_rows(desc, nonneg, expc, cost)
+    lin = _Rows()
+    if desc.linear_others:  # the rate cones of the BSs whose UAV is held: their tangent half-spaces
+        other = ~desc.free  # [K] BS k's own UAV held
+        expc = _linearise(expc, np.repeat(other, M), z_bar, lin)
+    A, b, cones, dims = _assemble([("zero", zero), ("nonneg", nonneg), ("nonneg", lin), ("soc3", soc3),
+                                   ("soc5", soc5), ("exp", expc)], lay.n_var)
+    prog = ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, dims, 0.0)
+    if desc.free is not None:
+        prog = restrict(prog, _held(desc), z_bar)
+    if desc.linear_others:  # each half-space row's own t sits at its bound: substituted
+        prog = eliminate(prog, np.sort(col_t[other].ravel()))
+    return dataclasses.replace(prog, build_time_s=time.perf_counter() - t0)
+
+
+def _objective_rows(desc: RateStep, nonneg: _Rows, expc: _Rows, cost: np.ndarray) -> None:
+    """The rows and cost of an :class:`~tpc.conic.subproblem.ObjectiveForm` (model §10) over the surrogate
+    average rates A_k = avg_t . t_k - avg_v . sum_j V_hat_kj + avg_const_k: max-min rows
+    A_k - w_k tau >= 0 (``slk = b - A x``), proportional exponential cones (s_k, 1, A_k),
+    minimum-rate rows A_k >= r_k, and the cost (minimised: minus the maximised objective)."""
+    form, lay = desc.objective, desc.layout
+    K, M = form.avg_t.shape
+    ws = float(np.sum(form.uav_w))
+    k_rows = np.arange(K)
+
+    def avg_entries(rows: np.ndarray, ks: np.ndarray) -> list:  # -(A_k - avg_const_k) of UAV ks[i] on rows[i]
+        ents = [(rows[:, None], lay.t[ks], -form.avg_t[ks])]
+        if lay.v is not None:
+            ents.append((rows[:, None, None], lay.v[ks], np.broadcast_to(form.avg_v[ks][:, None, :], lay.v[ks].shape)))
+        return ents
+
+    if form.kind in ("sum", "weighted"):
+        c = form.uav_w[:, None] / ws
+        cost[lay.t] = -c * form.avg_t
+        if lay.v is not None:
+            cost[lay.v] = np.broadcast_to((c * form.avg_v)[:, None, :], lay.v.shape)
+    elif form.kind == "max-min":  # A_k - w_k tau >= 0
+        tau = lay.extra[0]
+        nonneg.add(K, form.avg_const, avg_entries(k_rows, k_rows) + [(k_rows, tau, form.uav_w)])
+        cost[tau] = -1.0
+    else:  # proportional: (s_k, 1, A_k) in the exponential cone, i.e. s_k <= ln A_k
+        s_cols = lay.extra
+        b = np.zeros((K, 3))
+        b[:, 1] = 1.0
+        b[:, 2] = form.avg_const
+        expc.add(3 * K, b.ravel(), [(3 * k_rows, s_cols, -1.0)] + avg_entries(3 * k_rows + 2, k_rows))
+        cost[s_cols] = -form.uav_w / ws
+    if form.min_nats is not None:
+        ks = np.flatnonzero(form.min_nats > 0)
+        nonneg.add(ks.size, form.avg_const[ks] - form.min_nats[ks], avg_entries(np.arange(ks.size), ks))
+
+
+def _expansion_vector(desc: RateStep) -> np.ndarray:
+    """The layout's column vector at the expansion point [n_var]: x_bar, the amplitudes (0 for a
+    silent link), W = ||x - x_bar||^2 = 0, every V_hat at the value its cone forces (root^2
+    a_bar_j^2 / ell_jk(x_bar_j)) and t = ln u_bar, where every rate and interference cone is
+    tight."""
+    lay, inter = desc.layout, desc.interference
+    z = np.zeros(lay.n_var)
+    a_bar = desc.a_bar if desc.fix_a is None else desc.fix_a
+    for c in range(3):
+        z[lay.x[c]] = desc.x_bar[c]
+    z[lay.a] = np.where(desc.silent, 0.0, a_bar)
+    if inter is not None:
+        ell = inter.lconst + 2.0 * sum(inter.gl[c] * desc.x_bar[c][inter.jj, :] for c in range(3))
+        z[lay.v] = np.where(inter.keep, inter.root**2 * a_bar[inter.jj, :] ** 2 / np.where(inter.keep, ell, 1.0), 0.0)
+    z[lay.t] = desc.rates.log_u_bar
+    return z
+
+
+def _linearise(rows: _Rows, lin: np.ndarray, z: np.ndarray, out: _Rows) -> _Rows:
+    """Replace the cones ``lin`` [n_cones] bool of a family of exponential cones by their
+    supporting half-spaces at the slack s_bar = b - A z, a point on each cone's boundary:
+    h . s >= 0 with h = -grad(y e^(x/y) - z) at s_bar. The half-space contains the cone and
+    touches it at s_bar, so its row is the first-order expansion of the cone's constraint there
+    (for a rate cone (t - ln u_bar, 1, u / u_bar) at the expansion point, t <= ln u_bar +
+    u / u_bar - 1: the tangent of ln). The half-space rows are appended to ``out`` (nonnegative);
+    the remaining cones are returned as a new family, in their order."""
+    dim = 3
+    r, c, v = np.concatenate(rows.r), np.concatenate(rows.c), np.concatenate(rows.v)
+    b = np.concatenate(rows.b)
+    n_cones = rows.n // dim
+    S = (b - np.bincount(r, weights=v * z[c], minlength=b.size)).reshape(n_cones, dim)[lin]
+    ratio = S[:, 0] / S[:, 1]
+    e = np.exp(ratio)
+    h = -np.stack([e, e * (1.0 - ratio), -np.ones(len(S))], axis=1)
+    h = h / np.abs(h).max(axis=1, keepdims=True)  # rows of order one (|h_2| = 1 before scaling)
+    cone = r // dim
+    sel = lin[cone]
+    rank = np.cumsum(lin) - 1
+    B = b.reshape(n_cones, dim)
+    if lin.any():
+        out.add(int(lin.sum()), (h * B[lin]).sum(axis=1),
+                [(rank[cone[sel]], c[sel], h[rank[cone[sel]], r[sel] % dim] * v[sel])])
+    kept = _Rows()
+    n_kept = int((~lin).sum())
+    if n_kept:
+        keep_rank = np.cumsum(~lin) - 1
+        ks = ~sel
+        kept.add(dim * n_kept, B[~lin].ravel(), [(dim * keep_rank[cone[ks]] + r[ks] % dim, c[ks], v[ks])])
+    return kept
+
+
+def _held(desc: RateStep) -> np.ndarray:
+    """[n_var] bool, the columns a group step holds at their :func:`_expansion_vector` values: the
+    positions, amplitudes and W of the UAVs outside the group (W = ||x - x_bar||^2 = 0) and the
+    V_hat of their interference terms (at the value the cone then forces, root^2 a_bar_j^2 /
+    ell_jk(x_bar_j), 0 for a silent transmitter). A silent link's amplitude and its V_hat (both
+    0 at every optimum, :func:`tpc.conic.subproblem.interference_scaling`) are held at 0 too, so the
+    rows that fixed them go."""
+    lay, inter = desc.layout, desc.interference
+    out = ~desc.free  # [K]
+    held = np.zeros(lay.n_var, dtype=bool)
+    for c in range(3):
+        held[lay.x[c][out]] = True
+    held[lay.a[out]] = True
+    held[lay.a[desc.silent]] = True
+    held[lay.w[out]] = True
+    if inter is not None:
+        held[lay.v[out[inter.jj]]] = True  # transmitter j of (k, j) outside the group
+        held[lay.v[~inter.keep]] = True  # a silent transmitter's V_hat = 0
+    return held
+
+
+def _cones(dims: dict) -> list:
+    """Clarabel's cone list for ``dims`` (zero | nonnegative | second-order cones | exponential)."""
+    cones = ([clarabel.ZeroConeT(dims["zero"])] if dims["zero"] else []) + (
+        [clarabel.NonnegativeConeT(dims["nonneg"])] if dims["nonneg"] else [])
+    return cones + [clarabel.SecondOrderConeT(int(d)) for d in dims["soc"]] + [clarabel.ExponentialConeT()] * dims["exp"]
+
+
+def restrict(prog: ConeProgram, held: np.ndarray, values: np.ndarray) -> ConeProgram:
+    """``prog`` with the columns ``held`` [n] bool fixed at ``values`` [n]: their terms move into b,
+    and every constraint row (nonnegative, zero) or whole cone (SOC, exponential) left without a
+    variable is dropped (the held values satisfy it: they are a feasible point's). The result's
+    optimal value plus ``offset`` is ``prog``'s over the same point; :meth:`ConeProgram.full_x`
+    maps its solution back to ``prog``'s columns. Cone order as :func:`_assemble` writes it."""
+    A = prog.A.tocsc()
+    keep_cols = np.flatnonzero(~held)
+    A_free = A[:, keep_cols]
+    A_free.eliminate_zeros()  # a row whose only entries are exact zeros is constant: dropped below
+    b = prog.b - A[:, held] @ values[held]
+    live = np.diff(A_free.tocsr().indptr) > 0  # [rows] a row with a variable left
+    dims = prog.dims
+    z, nn = dims["zero"], dims["nonneg"]
+    sizes = np.array(list(dims["soc"]) + [3] * dims["exp"], dtype=np.intp)
+    starts = z + nn + np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.intp)
+    cone_live = np.add.reduceat(live.astype(np.intp), starts) > 0 if sizes.size else np.zeros(0, bool)
+    keep_rows = live.copy()
+    keep_rows[z + nn:] = np.repeat(cone_live, sizes)
+    new_dims = {"zero": int(keep_rows[:z].sum()), "nonneg": int(keep_rows[z:z + nn].sum()),
+                "soc": [int(s) for s in np.array(dims["soc"], dtype=np.intp)[cone_live[:len(dims["soc"])]]],
+                "exp": int(cone_live[len(dims["soc"]):].sum())}
+    n = keep_cols.size
+    return ConeProgram(sp.csc_matrix((n, n)), prog.c[keep_cols], sp.csc_matrix(A_free[keep_rows]), b[keep_rows],
+                       _cones(new_dims), new_dims, prog.build_time_s, columns=keep_cols, held=np.where(held, values, 0.0),
+                       offset=float(prog.c[held] @ values[held]))
+
+
+def eliminate(prog: ConeProgram, cols: np.ndarray) -> ConeProgram:
+    """``prog`` (restricted) without the layout columns ``cols``, each of which has one entry, in a
+    nonnegative row: the row reads alpha u <= b_r - a_r . x and the cost c_u u pushes u to that
+    bound (c_u / alpha <= 0; else the program would be unbounded and this raises), so u is
+    replaced by its bound in the cost (c -= (c_u / alpha) a_r, offset += (c_u / alpha) b_r) and
+    the row and column go. The optimal value and the other columns' optimum are unchanged;
+    :meth:`ConeProgram.full_x` recovers u."""
+    pos = np.searchsorted(prog.columns, cols)
+    if not np.array_equal(prog.columns[np.minimum(pos, prog.columns.size - 1)], cols):
+        raise ValueError("eliminate: a column to eliminate is not a column of the program")
+    A = prog.A.tocsc()
+    sub = A[:, pos]
+    if not np.all(np.diff(sub.indptr) == 1):
+        raise ValueError("eliminate: a column to eliminate has more than one entry")
+    rows, alpha = sub.indices, sub.data
+    z, nn = prog.dims["zero"], prog.dims["nonneg"]
+    if rows.min(initial=z) < z or rows.max(initial=z) >= z + nn or np.unique(rows).size != rows.size:
+        raise ValueError("eliminate: each column to eliminate needs a nonnegative row of its own")
+    wgt = prog.c[pos] / alpha
+    if np.any(wgt > 0.0):
+        raise ValueError("eliminate: a column's cost pushes it away from its only bound (unbounded program)")
+    Ar = A.tocsr()[rows]  # [u, n]
+    c = prog.c - Ar.T @ wgt
+    keep_cols = np.ones(A.shape[1], dtype=bool)
+    keep_cols[pos] = False
+    keep_rows = np.ones(A.shape[0], dtype=bool)
+    keep_rows[rows] = False
+    dims = dict(prog.dims, nonneg=nn - rows.size)
+    return dataclasses.replace(
+        prog, P=sp.csc_matrix((int(keep_cols.sum()),) * 2), c=c[keep_cols], A=sp.csc_matrix(A[keep_rows][:, keep_cols]),
+        b=prog.b[keep_rows], cones=_cones(dims), dims=dims, columns=prog.columns[keep_cols],
+        offset=prog.offset + float(wgt @ prog.b[rows]), eliminated=(cols, sp.csr_matrix(Ar[:, keep_cols]), prog.b[rows], alpha))
+
+
+def fpp_program(desc: FppStep) -> ConeProgram:
+    """Lay the FPP-SCA step (seed eq. 22) out for Clarabel.
+
+    Parameters
+    ----------
+    desc : FppStep
+        From :func:`tpc.conic.subproblem.describe_fpp_step`.
+
+    Returns
+    -------
+    ConeProgram
+        Columns as ``desc.layout``; cost sum(slack) / dmin2.
+    """
+    t0 = time.perf_counter()
+    lay = desc.layout
+    n_slack = lay.slack.size
+    nonneg, soc3 = _Rows(), _Rows()
+    _motion_rows(desc.scaled, lay.x, nonneg, soc3)
+    _separation_rows(desc.separation, lay.x, nonneg, slack_cols=lay.slack)
+    nonneg.add(n_slack, 0.0, [(np.arange(n_slack), lay.slack.ravel(), -1.0)])
+    A, b, cones, dims = _assemble([("nonneg", nonneg), ("soc3", soc3)], lay.n_var)
+    cost = np.zeros(lay.n_var)
+    cost[lay.slack.ravel()] = 1.0 / desc.scaled.dmin2
+    return ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, dims, time.perf_counter() - t0)
+
+
+def _clarabel_settings(opts: AttemptOptions, presolve: bool = True) -> object:
+    """Clarabel's settings for one attempt's tolerance, iteration cap and options."""
+    solver_opts = clarabel.DefaultSettings()
+    solver_opts.verbose = False
+    solver_opts.max_iter = opts.max_iter
+    solver_opts.tol_gap_abs = opts.tol
+    solver_opts.tol_gap_rel = opts.tol
+    solver_opts.tol_feas = opts.tol
+    solver_opts.equilibrate_enable = opts.equilibrate
+    solver_opts.iterative_refinement_enable = opts.refine
+    solver_opts.max_step_fraction = opts.step_fraction
+    solver_opts.direct_solve_method = CLARABEL_LINEAR_SOLVER
+    solver_opts.presolve_enable = presolve
+    return solver_opts
+
+
+#: The solvers kept for reuse inside a :func:`reuse_scope` (None outside one): pattern -> solver.
+_REUSE: contextvars.ContextVar[dict | None] = contextvars.ContextVar("tpc_clarabel_reuse", default=None)
+
+
+@contextlib.contextmanager
+def reuse_scope(enabled: bool = True):
+    """Within the scope (``settings.solver_reuse``: one rate SCA loop), a Clarabel attempt whose
+    program has the sparsity pattern (A's shape, column pointers and row indices, the cones) and
+    equilibration flag of an earlier one in the scope reuses that solver: ``DefaultSolver.update``
+    with the new c, A values, b and settings, the symbolic factorisation and the equilibration
+    scaling of the first kept (Clarabel does not re-equilibrate on update). Such solvers are built
+    with presolve off (an update is refused after presolve). Outside a scope, or not ``enabled``:
+    a new solver per attempt, as always."""
+    if not enabled:
+        yield
+        return
+    token = _REUSE.set({})
+    try:
+        yield
+    finally:
+        _REUSE.reset(token)
+
+
+def _pattern(prog: ConeProgram, opts: AttemptOptions) -> tuple:
+    A = prog.A
+    return (A.shape, opts.equilibrate, A.indptr.tobytes(), A.indices.tobytes(), repr(prog.dims))
+
+
+def _clarabel_solve(prog: ConeProgram, opts: AttemptOptions) -> object:
+    """Clarabel on ``prog`` with one attempt's tolerance and iteration cap (inside a
+    :func:`reuse_scope`: on a kept solver of the same pattern, when there is one)."""
+    kept = _REUSE.get()
+    with native_call() as stop:  # Ctrl-C / SIGTERM stop the solve after one IPM iteration
+        if kept is None:
+            solver = clarabel.DefaultSolver(prog.P, prog.c, prog.A, prog.b, prog.cones, _clarabel_settings(opts))
+        else:
+            key = _pattern(prog, opts)
+            solver = kept.get(key)
+            if solver is not None and solver.is_data_update_allowed():
+                solver.update(q=prog.c, A=prog.A, b=prog.b, settings=_clarabel_settings(opts, presolve=False))
+            else:
+                solver = clarabel.DefaultSolver(prog.P, prog.c, prog.A, prog.b, prog.cones,
+                                                _clarabel_settings(opts, presolve=False))
+                kept[key] = solver
+        if stop is not None:
+            solver.set_termination_callback(stop)
+        elif kept is not None:
+            solver.unset_termination_callback()
+        return solver.solve()
+
+
+def program(desc: Description) -> tuple[ConeProgram, float]:
+    """The description's standard form, built on first use and cached on it (every solver
+    interface reads this one program: Clarabel here, SCS in :mod:`tpc.conic.scs_direct`); the build
+    time in seconds when it was built now, else 0."""
+    prog = desc.cache.get("clarabel")
+    if prog is not None:
+        return prog, 0.0
+    prog = (rate_program if desc.kind == "rate" else fpp_program)(desc)
+    desc.cache["clarabel"] = prog
+    return prog, prog.build_time_s
+
+
+def solve_attempt(desc: Description, opts: AttemptOptions) -> Attempt:
+    """One Clarabel attempt on a description (the program is laid out once and cached on it).
+
+    Parameters
+    ----------
+    desc : RateStep or FppStep
+    opts : AttemptOptions
+        Tolerance and iteration cap (:func:`tpc.conic.steps.attempt_options`); ``opts.solver`` must be
+        "clarabel".
+
+    Returns
+    -------
+    Attempt
+        In solver units; ``objective`` in the description's sense (rate: maximised value; FPP:
+        sum(slack) / dmin2).
+    """
+    prog, build_s = program(desc)
+    sol = _clarabel_solve(prog, opts)
+    status = STATUS_NAMES.get(str(sol.status), "solver_error")
+    solve_s, iters = float(sol.solve_time), int(sol.iterations)
+    x = np.asarray(sol.x)
+    lay = desc.layout
+    n_cols = lay.n_var if prog.columns is None else prog.columns.size
+    if status not in ("optimal", "optimal_inaccurate") or x.size != n_cols or not np.all(np.isfinite(x)):
+        return Attempt(status, solve_time_s=solve_s, iterations=iters, compile_time_s=build_s)
+    x = prog.full_x(x)
+    obj_val = float(sol.obj_val) + prog.offset
+    xs = np.stack([x[lay.x[c]] for c in range(3)])
+    if desc.kind == "rate":
+        return Attempt(status, xs, a=x[lay.a], objective=-obj_val, solve_time_s=solve_s,
+                       iterations=iters, compile_time_s=build_s)
+    return Attempt(status, xs, slack=np.maximum(x[lay.slack], 0.0), objective=obj_val,
+                   solve_time_s=solve_s, iterations=iters, compile_time_s=build_s)

@@ -1,0 +1,504 @@
+"""Claiming and writing a result folder safely (issue 12, classes 3 and 4).
+
+Before any compute, :class:`OutputClaim` checks that the result folder (and a recording) can be
+written and takes an exclusive claim on it, so no solve is lost to a file-system error afterwards
+and two runs cannot both write the same folder:
+
+- the claim is an ``flock`` on ``PARENT/.NAME.lock``, created in the result's parent folder (which
+  also proves that the parent exists, is a folder and is writable); the kernel releases it when
+  the process dies, even by SIGKILL; a second run on the same folder is refused at once;
+- an existing path is replaced (``--overwrite``) only when it is recognisably a tpc result folder:
+  a folder holding ``summary.json`` with a ``schema_version`` and nothing but the files tpc
+  writes; a file, a symbolic link, or a folder with anything else in it is refused;
+- a recording may not lie inside the result folder (the folder is replaced as a whole), and an
+  existing one is replaced only when it is a Rerun file (``RRF`` magic) or empty;
+- the name must leave room for the temporary sibling ``.NAME.partial-PID-XXXX`` within the file
+  system's name limit; ``/``, ``.`` and ``..`` are refused;
+- stale temporaries ``.NAME.partial-*`` / ``.NAME.old-*`` left by a killed run (their PID is
+  dead, or, without one, they predate this process) are removed once the claim is held, and only
+  if they hold nothing but tpc's own files.
+
+The result itself is written into ``.NAME.partial-PID-XXXX`` and renamed into place
+(:meth:`OutputClaim.commit`, with :func:`tpc.core.storage.replace`), so readers see no result or a
+whole one; of the replaced folder only tpc's own regular files are deleted.
+
+A file a user names for ``tpc export`` or ``tpc plot`` is an :class:`OutputFile`: a new or
+regular file is written atomically, a FIFO or character device streamed into (never replaced),
+anything else and any path inside a result folder refused; standard output is written by
+:func:`write_stdout`, every byte or an error.
+"""
+
+from __future__ import annotations
+
+import errno
+import fcntl
+import os
+import re
+import shutil
+import stat
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable
+
+from tpc.core.errors import OutputError, OutputExistsError
+from tpc.core.storage import fsync_dir, fsync_file, read_json, replace, write_all, write_atomic, write_file
+
+#: The files a tpc result folder holds (tpc.io.results.write_result; meta.json: the replication cache
+#: key, replication/common.py; certificate.json: tpc certify, tpc.certify); a folder with anything
+#: else is never deleted.
+RESULT_FILES = frozenset({"result.npz", "summary.json", "meta.json", "certificate.json"})
+#: A Rerun recording starts with these bytes (RRF2 for rerun-sdk 0.41).
+RRD_MAGIC = b"RRF"
+_TEMP_KINDS = ("partial", "old")
+_PROCESS_START = time.time()
+
+
+def _oserror(what: str, path: Path, exc: OSError) -> OutputError:
+    return OutputError(f"{what} '{path}': {exc.strerror or exc}")
+
+
+def is_tpc_result(path: Path) -> tuple[bool, str]:
+    """(True, "") if ``path`` is a folder tpc wrote, else (False, why not).
+
+    It is one when it holds nothing but :data:`RESULT_FILES`, each a regular file (not a folder,
+    link or device of that name) with tpc's content: ``summary.json`` (required) a JSON object
+    with an integer ``schema_version``, ``meta.json`` and ``certificate.json`` JSON objects (read bounded,
+    :func:`tpc.core.storage.read_json`), ``result.npz`` a zip archive."""
+    from tpc.io.result_file import RESULT_NPZ, ZIP_MAGIC
+
+    if path.is_symlink():
+        return False, "is a symbolic link"
+    if not path.is_dir():
+        return False, "is not a folder"
+    try:
+        names = sorted(p.name for p in path.iterdir())
+    except OSError as exc:
+        return False, f"cannot be listed ({exc.strerror or exc})"
+    if "summary.json" not in names:
+        return False, "has no summary.json"
+    foreign = [n for n in names if n not in RESULT_FILES]
+    if foreign:
+        return False, f"holds files tpc did not write ({', '.join(foreign[:3])}{', ...' if len(foreign) > 3 else ''})"
+    for name in names:
+        try:
+            regular = stat.S_ISREG(os.lstat(path / name).st_mode)
+        except OSError as exc:
+            return False, f"has a {name} that cannot be read ({exc.strerror or exc})"
+        if not regular:
+            return False, f"has a {name} that is not a regular file (a folder, link or device)"
+    for name in ("summary.json", "meta.json", "certificate.json"):
+        if name not in names:
+            continue
+        try:
+            data = read_json(path / name)
+        except (OSError, ValueError) as exc:
+            return False, f"has a {name} that is not tpc's ({str(exc).splitlines()[0] if str(exc) else 'not JSON'})"
+        if not isinstance(data, dict):
+            return False, f"has a {name} that is not tpc's (not a JSON object)"
+        if name == "summary.json" and not isinstance(data.get("schema_version"), int):
+            return False, "has a summary.json without a schema_version"
+    if RESULT_NPZ in names:
+        try:
+            with open(path / RESULT_NPZ, "rb") as fh:
+                head = fh.read(4)
+        except OSError as exc:
+            return False, f"has a {RESULT_NPZ} that cannot be read ({exc.strerror or exc})"
+        if not head.startswith(ZIP_MAGIC):
+            return False, f"has a {RESULT_NPZ} that is not an npz archive"
+    return True, ""
+
+
+def _name_max(folder: Path) -> int:
+    try:
+        return int(os.pathconf(folder, "PC_NAME_MAX"))
+    except (OSError, ValueError):
+        return 255
+
+
+def _process_start(pid: int) -> float | None:
+    """When process ``pid`` started (Linux: its /proc entry), None if unknown."""
+    try:
+        return os.stat(f"/proc/{pid}").st_ctime
+    except OSError:
+        return None
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class OutputClaim:
+    """An exclusive claim on a result folder (and optionally a recording), from before the solve
+    until the result is committed. Use as a context manager; see the module docstring."""
+
+    def __init__(self, out_dir: str | Path, *, overwrite: bool = False, record: str | Path | None = None,
+                 overwrite_record: bool | None = None):
+        self.out = Path(os.path.abspath(os.fspath(out_dir)))
+        self.overwrite = overwrite
+        self.overwrite_record = overwrite if overwrite_record is None else overwrite_record
+        self.record = None if record is None else Path(os.path.abspath(os.fspath(record)))
+        self._lock_fd: int | None = None
+        self._lock_path: Path | None = None
+        self.removed_stale: list[str] = []
+        try:
+            self._check_and_lock()
+        except BaseException:
+            self.release()
+            raise
+
+    # ---- checks -------------------------------------------------------------------------------
+    def _check_and_lock(self) -> None:
+        out = self.out
+        if out.name in ("", ".", "..") or out == out.parent:
+            raise OutputError(f"output folder '{out}': is a root or relative marker, not a folder name")
+        name_bytes = len(os.fsencode(out.name))
+        parent = out.parent
+        self._make_parent(parent, "output folder", out)
+        room = _name_max(parent) - len(".partial-") - 1 - 24  # ".NAME.partial-PID-XXXXXXXX"
+        if name_bytes > room:
+            raise OutputError(f"output folder '{out}': the name is {name_bytes} bytes; at most {room} fit "
+                              f"(the file system allows {_name_max(parent)} per name, tpc adds a temporary suffix)")
+        self._lock(parent / f".{out.name}.lock")
+        self._check_existing()
+        if self.record is not None:
+            self._check_record()
+        self._clean_stale()
+
+    def _make_parent(self, parent: Path, what: str, path: Path) -> None:
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+        except FileExistsError:
+            raise OutputError(f"{what} '{path}': a part of the path is a file, not a folder") from None
+        except NotADirectoryError:
+            raise OutputError(f"{what} '{path}': a part of the path is a file, not a folder") from None
+        except OSError as exc:
+            raise _oserror(what, path, exc) from None
+        if not parent.is_dir():
+            raise OutputError(f"{what} '{path}': its parent '{parent}' is not a folder")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise OutputError(f"{what} '{path}': its parent folder '{parent}' is not writable")
+
+    def _lock(self, lock_path: Path) -> None:
+        for _ in range(5):
+            try:
+                fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+            except OSError as exc:
+                raise _oserror("output folder", self.out, exc) from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                os.close(fd)
+                if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                    raise OutputExistsError(f"output folder '{self.out}': another tpc run is writing it "
+                                            f"(lock {lock_path.name}); wait for it or choose another --out") from None
+                raise _oserror("output folder", self.out, exc) from None
+            try:  # the lock file may have been removed and recreated by a run that just finished
+                same = os.stat(lock_path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                self._lock_fd, self._lock_path = fd, lock_path
+                return
+            os.close(fd)
+        raise OutputError(f"output folder '{self.out}': could not take the lock {lock_path.name}")
+
+    def _check_existing(self) -> None:
+        out = self.out
+        if out.is_symlink():
+            raise OutputExistsError(f"output folder '{out}' is a symbolic link; tpc writes, and replaces, only "
+                                    "real folders: give the path it points to, or another --out")
+        if not out.exists():
+            return
+        if not self.overwrite:
+            raise OutputExistsError(f"output folder '{out}' exists; pass --overwrite to replace it")
+        ok, why = is_tpc_result(out)
+        if not ok:
+            raise OutputExistsError(f"output folder '{out}' exists and {why}, so it is not a tpc result "
+                                    "folder; --overwrite replaces only those: remove it yourself or choose "
+                                    "another --out")
+
+    def _check_record(self) -> None:
+        rec = self.record
+        if rec == self.out or self.out in rec.parents:
+            raise OutputError(f"recording '{rec}': lies inside the output folder '{self.out}', which is "
+                              "written as a whole; put it beside the folder")
+        if rec.name in ("", ".", ".."):
+            raise OutputError(f"recording '{rec}': is not a file name")
+        self._make_parent(rec.parent, "recording", rec)
+        if len(os.fsencode(rec.name)) > _name_max(rec.parent):
+            raise OutputError(f"recording '{rec}': the name is {len(os.fsencode(rec.name))} bytes, longer than "
+                              f"the file system allows ({_name_max(rec.parent)})")
+        if rec.is_symlink():
+            raise OutputError(f"recording '{rec}': is a symbolic link; give the file itself")
+        existed = rec.exists()
+        if existed:
+            if not self.overwrite_record:
+                raise OutputExistsError(f"recording '{rec}' exists (from an earlier or interrupted run); pass "
+                                        "--overwrite-record to replace it (the result folder is not touched)")
+            if not rec.is_file():
+                raise OutputExistsError(f"recording '{rec}' exists and is not a file; it is not replaced")
+            try:
+                with open(rec, "rb") as fh:
+                    head = fh.read(len(RRD_MAGIC))
+            except OSError as exc:
+                raise _oserror("recording", rec, exc) from None
+            if head and head != RRD_MAGIC:
+                raise OutputExistsError(f"recording '{rec}' exists and is not a Rerun recording; "
+                                        "--overwrite replaces only those")
+        try:  # a real probe: permission bits do not stop root, a read-only file system does
+            fd = os.open(rec, os.O_WRONLY | os.O_CREAT | os.O_APPEND | os.O_CLOEXEC, 0o644)
+            os.close(fd)
+            if not existed:
+                rec.unlink()
+        except OSError as exc:
+            raise _oserror("recording", rec, exc) from None
+
+    # ---- stale temporaries ----------------------------------------------------------------------
+    def _clean_stale(self) -> None:
+        pattern = re.compile(rf"^\.{re.escape(self.out.name)}\.({'|'.join(_TEMP_KINDS)})-(?:(\d+)-)?[^/]*$")
+        try:
+            entries = list(self.out.parent.iterdir())
+        except OSError:
+            return
+        for entry in entries:
+            m = pattern.match(entry.name)
+            if m is None or entry.is_symlink() or not entry.is_dir():
+                continue
+            pid = int(m.group(2)) if m.group(2) else None
+            if pid == os.getpid():
+                continue
+            try:
+                mtime = entry.stat().st_mtime
+            except OSError:
+                continue
+            if pid is None:
+                stale = mtime < _PROCESS_START
+            elif not _pid_alive(pid):
+                stale = True
+            else:  # alive: stale only if that PID now belongs to a process younger than the folder
+                started = _process_start(pid)
+                stale = started is not None and mtime < started - 1.0
+            if stale:
+                if _only_tpc_files(entry):
+                    shutil.rmtree(entry, ignore_errors=True)
+                    self.removed_stale.append(entry.name)
+
+    # ---- writing ----------------------------------------------------------------------------------
+    def commit(self, fill: Callable[[Path], None]) -> Path:
+        """Write the result: ``fill(tmp)`` fills a fresh temporary sibling, which then replaces the
+        result folder atomically (an existing one was checked to be a tpc result). Returns the
+        folder."""
+        out = self.out
+        if self._lock_fd is None:
+            raise OutputError(f"output folder '{out}': the claim was released")
+        try:
+            tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-{os.getpid()}-", dir=out.parent))
+        except OSError as exc:
+            raise _oserror("output folder", out, exc) from None
+        try:
+            fill(tmp)
+            for f in tmp.iterdir():
+                fsync_file(f)
+            fsync_dir(tmp)
+            if out.exists() or out.is_symlink():
+                self._check_existing()  # still a tpc result (it may have changed during the solve)
+                trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-{os.getpid()}-", dir=out.parent))
+                replace(out, trash / "old")
+                replace(tmp, out)
+                _remove_replaced(trash)
+            else:
+                replace(tmp, out)
+        except OSError as exc:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise _oserror("output folder", out, exc) from None
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        return out
+
+    def release(self) -> None:
+        """Drop the claim (and its lock file)."""
+        if self._lock_fd is not None:
+            try:
+                if self._lock_path is not None:
+                    self._lock_path.unlink(missing_ok=True)
+            except OSError:
+                pass
+            os.close(self._lock_fd)
+            self._lock_fd = None
+
+    def __enter__(self) -> "OutputClaim":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def _remove_replaced(trash: Path) -> None:
+    """Delete the replaced result ``trash/old``: only its regular files named in
+    :data:`RESULT_FILES`; anything else (put there after it was checked) stays, with the folder."""
+    old = trash / "old"
+    try:
+        for entry in old.iterdir():
+            if entry.name in RESULT_FILES and stat.S_ISREG(os.lstat(entry).st_mode):
+                entry.unlink()
+        old.rmdir()
+        trash.rmdir()
+    except OSError:
+        pass
+
+
+def _only_regular_result_files(folder: Path) -> bool:
+    """Every entry of ``folder`` is a regular file named in :data:`RESULT_FILES`."""
+    return all(entry.name in RESULT_FILES and stat.S_ISREG(os.lstat(entry).st_mode) for entry in folder.iterdir())
+
+
+def _only_tpc_files(folder: Path) -> bool:
+    """A temporary folder holds only result files (regular files named in
+    :data:`RESULT_FILES`), or an 'old' subfolder holding only those."""
+    try:
+        for entry in folder.iterdir():
+            mode = os.lstat(entry).st_mode
+            if stat.S_ISDIR(mode):
+                if entry.name != "old" or not _only_regular_result_files(entry):
+                    return False
+            elif entry.name not in RESULT_FILES or not stat.S_ISREG(mode):
+                return False
+    except OSError:
+        return False
+    return True
+
+
+# ---- files a user names: tpc export --out, tpc plot --out -----------------------------------------
+
+class OutputFile:
+    """One file a user named with ``--out`` (``tpc export``, ``tpc plot``), checked before
+    anything is computed and written by :meth:`write`. What the path is decides what happens:
+
+    - a new path: the file is created (and missing parent folders), atomically
+      (:func:`tpc.core.storage.write_atomic`: a full disk or a file-size limit leaves no file);
+    - an existing regular file (also through a symbolic link): replaced atomically by the new
+      content, at the path the link points to (the link stays);
+    - a FIFO or a character device (``/dev/stdout``, ``/dev/null``, a named pipe): the content
+      is streamed into it; it is never replaced, removed or created;
+    - anything else is refused (OutputError, exit 2): a folder, a block device, a socket, a
+      symbolic link to nothing, and a path inside a result folder (one holding a regular
+      ``result.npz`` or ``summary.json``, or a tpc result folder further up), which tpc reads,
+      and writes only as a whole; also the result file being read (``result``), wherever it is.
+
+    Every failure to write (a full disk, ``ulimit -f``, a read-only or pseudo file system such
+    as /sys or /proc, /dev/full) is one OutputError line naming the path; nothing half-written
+    is left."""
+
+    def __init__(self, path: str | Path, *, what: str = "output file", reading: tuple[Path, ...] = ()):
+        self.path = Path(path)
+        self.what = what
+        self.kind, self.target = self._classify()
+        self._check_not_in_a_result(tuple(Path(os.path.realpath(r)) for r in reading))
+
+    def _fail(self, why: str) -> OutputError:
+        return OutputError(f"{self.what} '{self.path}': {why}")
+
+    def _classify(self) -> tuple[str, Path]:
+        path = self.path
+        try:
+            mode = os.stat(path).st_mode
+        except FileNotFoundError:
+            if os.path.lexists(path):
+                raise self._fail("is a symbolic link to nothing; give the file itself") from None
+            return "new", Path(os.path.abspath(path))
+        except NotADirectoryError:
+            raise self._fail("a part of the path is a file, not a folder") from None
+        except OSError as exc:
+            raise self._fail(exc.strerror or str(exc)) from None
+        if stat.S_ISDIR(mode):
+            raise self._fail("is a folder")
+        if stat.S_ISREG(mode):
+            return "file", Path(os.path.realpath(path))
+        if stat.S_ISFIFO(mode) or stat.S_ISCHR(mode):
+            return "stream", path
+        kind = "a block device" if stat.S_ISBLK(mode) else "a socket" if stat.S_ISSOCK(mode) else "not a regular file"
+        raise self._fail(f"is {kind}; tpc writes a new file or replaces a regular one (or streams into a FIFO "
+                         "or character device), never anything else")
+
+    def _check_not_in_a_result(self, reading: tuple[Path, ...]) -> None:
+        if self.kind == "stream":
+            return
+        target = Path(os.path.realpath(self.target))
+        if target in reading:
+            raise self._fail("is the result file being read; write it elsewhere")
+        for level, folder in enumerate(target.parents):
+            if level == 0 and any(_is_regular(folder / name) for name in ("result.npz", "summary.json")):
+                held = True
+            else:
+                held = _is_regular(folder / "summary.json") and is_tpc_result(folder)[0]
+            if held:
+                raise self._fail(f"lies inside the result folder '{folder}', which tpc reads and writes only as "
+                                 "a whole; write it beside the folder")
+
+    def write(self, data: bytes) -> Path:
+        """Write ``data`` (see the class docstring); returns the path written (the one named)."""
+        try:
+            if self.kind == "stream":
+                self._stream(data)
+            else:
+                self.target.parent.mkdir(parents=True, exist_ok=True)
+                write_atomic(self.target, lambda tmp: write_file(tmp, data))
+        except (FileExistsError, NotADirectoryError):
+            raise self._fail("a part of the path is a file, not a folder") from None
+        except OSError as exc:
+            done = "what it received is incomplete" if self.kind == "stream" else "nothing was written"
+            raise self._fail(f"cannot be written ({exc.strerror or exc}); {done}") from None
+        return self.path
+
+    def _stream(self, data: bytes) -> None:
+        fd = os.open(self.path, os.O_WRONLY | os.O_NOCTTY | os.O_CLOEXEC)  # no O_CREAT, no O_TRUNC
+        try:
+            mode = os.fstat(fd).st_mode
+            if not (stat.S_ISFIFO(mode) or stat.S_ISCHR(mode)):
+                raise self._fail("changed into a regular file since it was checked; it is not written")
+            write_all(fd, data)
+        finally:
+            os.close(fd)
+
+
+def _is_regular(path: Path) -> bool:
+    try:
+        return stat.S_ISREG(os.lstat(path).st_mode)
+    except OSError:
+        return False
+
+
+def write_stdout(data: bytes) -> None:
+    """Write ``data`` to standard output, every byte (:func:`tpc.core.storage.write_all`): a reader
+    that went away is ``BrokenPipeError`` (exit 141), any other failure (a full disk, a file-size
+    limit) one OutputError line (exit 2), never a silently truncated table."""
+    if sys.stdout is None:  # started with standard output closed (`>&-`)
+        raise OutputError("standard output: is closed; pass --out FILE")
+    try:
+        sys.stdout.flush()
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # not a file (e.g. captured in-process)
+        sys.stdout.write(data.decode("utf-8"))
+        sys.stdout.flush()
+        return
+    try:
+        write_all(fd, data)
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        raise OutputError(f"standard output: cannot be written ({exc.strerror or exc}); what was written is "
+                          "incomplete") from None
+
+
+__all__ = ["OutputClaim", "OutputError", "OutputFile", "is_tpc_result", "RESULT_FILES", "RRD_MAGIC", "write_stdout"]

@@ -1,0 +1,596 @@
+"""The default scheme, ``joint``: the fly-hover-fly pipeline with exact per-slot power, hover
+points chosen jointly with the flight, hover candidates judged end to end, and a final
+refinement over the whole (symmetric) horizon.
+
+    hover candidates (step 1, several on/off patterns)
+      -> phase 1, for each, in parallel worker processes:
+           fewest flying slots m (step 2) -> flight SCA over slots 1..m with the hover slot m
+           free and weighted by its (N + 2 - 2m)/2 hover slots, a power pass before every step
+           -> assembly (Lemmas 1-2), exact check
+      -> pruning (candidate_prune, ``prune_candidates``): only the candidates within the
+         margin of the best S-bar so far go on; bit-identical flights are finished once
+      -> phase 2, for each survivor: silent-link detour rounds -> assembly -> refinement: SCA
+           over the half horizon 1..ceil(N/2) (Lemma 1) with the power pass, kept when better
+           -> exact check
+      -> the candidate with the best S-bar (ties: the earlier candidate)
+
+Why each part (issue 11):
+- positions fixed, the power problem separates over slots and is small (K variables in a box):
+  :func:`tpc.algorithms.power.allocate_power` solves it nearly exactly, where the sqrt(p)
+  surrogate can neither switch a link on nor off;
+- the hover slot free in the flight SCA: the hover point, the hover power and a silent UAV's
+  waiting place are chosen by the same objective as the flight (2 sum_{n<m} S[n] +
+  (N + 2 - 2m) S_h), not by the hover rate alone; a UAV silent at the hover has no endpoint;
+- several hover candidates: patterns with almost the same hover rate can differ in flight
+  length, which the hover rate alone does not see;
+- the refinement lets m and the hover points move (the fly-hover-fly form is not imposed).
+
+Results do not depend on the number of worker processes: each candidate is solved by the same
+deterministic code in its own process, the pruning waits for every candidate's phase 1 and
+decides by (S-bar, index), and so does the choice among the finished ones.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from tpc.algorithms.assembly import assemble, assemble_at_p_max, mirror_half
+from tpc.algorithms.hover import find_hover_points
+from tpc.algorithms.power import allocate_power
+from tpc.algorithms.sca import rate_sca
+from tpc.algorithms.segments import flight_sca
+from tpc.algorithms.slots import fewest_slots, leg_block, swapped_vertical
+from tpc.model.block import Block
+from tpc.model.checker import check, require_feasible
+from tpc.core.errors import InfeasibleScenarioError, TPCError
+from tpc.model.observe import Fanout, Observer
+from tpc.run.parallel import LocalPool, TaskRunner, progress_sink, usable_cores
+from tpc.core.records import (CandidateRow, CandidatesInfo, Detour, HoverPoints, JointFlightInfo, LoopResult, RefineInfo,
+                         StageReport)
+from tpc.model.scenario import Scenario
+from tpc.model.settings import Settings, hover_candidates_for
+from tpc.model.solution import Solution
+
+
+class Recorded(Observer):
+    """Buffers every observer event (picklable), to be replayed in the parent process in order
+    (:meth:`tpc.model.observe.Observer.replay`)."""
+
+    def __init__(self) -> None:
+        self.events: list[tuple[str, tuple]] = []
+
+    def stage_started(self, stage, info):
+        self.events.append(("stage_started", (stage, info)))
+
+    def iteration(self, stage, record, q, p):
+        self.events.append(("iteration", (stage, record, np.array(q), None if p is None else np.array(p))))
+
+    def stage_finished(self, stage, outcome, info):
+        self.events.append(("stage_finished", (stage, outcome, info)))
+
+
+class Forward(Observer):
+    """Sends each event, numbered in order, to ``sink`` as ``(index, seq, event, args)`` as it
+    happens (a hover candidate's progress; q and p are not sent)."""
+
+    def __init__(self, sink, index: int) -> None:
+        self.sink, self.index, self.seq = sink, index, 0
+
+    def _send(self, event: str, args: tuple) -> None:
+        self.sink((self.index, self.seq, event, args))
+        self.seq += 1
+
+    def stage_started(self, stage, info):
+        self._send("stage_started", (stage, info))
+
+    def iteration(self, stage, record, q, p):
+        self._send("iteration", (stage, record, None, None))
+
+    def stage_finished(self, stage, outcome, info):
+        self._send("stage_finished", (stage, outcome, info))
+
+
+def hover_block_weights(scenario: Scenario, m: int) -> np.ndarray:
+    """[m] objective weights of slots 1..m of the out leg: 1 per flight slot, (N + 2 - 2m)/2 for
+    the hover slot m (half of the hover slots; the other half of the objective is the mirror)."""
+    w = np.ones(m)
+    w[-1] = (scenario.slots + 2 - 2 * m) / 2.0
+    return w
+
+
+def half_horizon_weights(scenario: Scenario) -> np.ndarray:
+    """[c] weights of slots 1..c = ceil(N/2) under Lemma 1: 1 each, 1/2 for the middle slot of
+    an odd N (it is not mirrored)."""
+    c = scenario.half_slots
+    w = np.ones(c)
+    if scenario.slots % 2 == 1:
+        w[-1] = 0.5
+    return w
+
+
+@dataclasses.dataclass
+class CandidateResult:
+    """What one hover candidate gave (picklable: it crosses process boundaries)."""
+
+    index: int
+    label: str
+    ok: bool
+    error: str
+    q: np.ndarray | None = None  # [3, K, N+2]
+    p: np.ndarray | None = None  # [K, N+2]
+    sbar_bps_hz: float = -np.inf
+    m: int = 0
+    m_l: int = 0
+    stages: dict[str, StageReport] = dataclasses.field(default_factory=dict)
+    start_q: np.ndarray | None = None
+    start_p: np.ndarray | None = None
+    initial_q: np.ndarray | None = None
+    initial_p: np.ndarray | None = None
+    initial_sbar: float = float("nan")
+    start_sbar: float = float("nan")
+    refined: bool = False
+    events: list = dataclasses.field(default_factory=list)
+    exception: Exception | None = None  # why the candidate failed (re-raised when all fail)
+    #: S-bar (exact checker) of the assembly after the first flight loop: the pruning point
+    flight_sbar: float = -np.inf
+    #: S-bar of the fly-hover-fly assembly after the detour rounds, before the refinement
+    assembled_sbar: float = -np.inf
+    #: why the candidate was not finished ("" when it was): :func:`prune_candidates`
+    pruned: str = ""
+    #: seconds of its fewest-slots search, first flight loop, detour rounds and refinement
+    times_s: dict[str, float] = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass
+class FlightState:
+    """One hover candidate at the pruning point (after its first flight loop; picklable): what
+    :func:`_finish_steps` needs to run the detour rounds and the refinement."""
+
+    index: int
+    label: str
+    m: int
+    m_l: int
+    stages: dict[str, StageReport]
+    start_q: np.ndarray  # [3, K, N+2]
+    start_p: np.ndarray  # [K, N+2]
+    initial_q: np.ndarray
+    initial_p: np.ndarray
+    initial_sbar: float
+    start_sbar: float
+    q: np.ndarray  # [3, K, N+2] the assembly after the first flight loop
+    p: np.ndarray  # [K, N+2]
+    sbar_bps_hz: float  # its S-bar (exact checker), -inf when it fails the checker
+    flight_s: float  # time of the flight stage so far
+    loops: list[LoopResult]
+    block: Block | None = None  # the one-leg flight block (V_A = V_D, m > 1): detour rounds to run
+    res: LoopResult | None = None  # its last loop
+    hover_slot_free: bool = False
+    times_s: dict[str, float] = dataclasses.field(default_factory=dict)
+    events: list = dataclasses.field(default_factory=list)
+    seq: int = 0  # events sent live so far
+
+
+def _observers(index: int, record: bool, sink, seq: int = 0) -> tuple[Observer, Observer]:
+    """(the recorder, the observer to pass on): events recorded (``record``) and, as they happen,
+    sent to ``sink`` (:class:`Forward`, numbered from ``seq``; in a worker: the pool's progress
+    queue)."""
+    rec = Recorded() if record else Observer()
+    sink = sink or progress_sink()
+    if sink is None:
+        return rec, rec
+    fwd = Forward(sink, index)
+    fwd.seq = seq
+    return rec, Fanout(rec, fwd)
+
+
+def _sent(obs: Observer, seq: int) -> int:
+    """How many events ``obs`` (from :func:`_observers`) has sent live, counting from 0."""
+    for o in getattr(obs, "observers", ()):
+        if isinstance(o, Forward):
+            return o.seq
+    return seq
+
+
+def _solve_flight(scenario: Scenario, settings: Settings, hp: HoverPoints, index: int,
+                  record: bool, sink=None) -> FlightState | CandidateResult:
+    """Phase 1 of one hover candidate (:func:`_candidate_steps`); a failed candidate's
+    :class:`CandidateResult` (not ok) instead."""
+    rec, obs = _observers(index, record, sink)
+    try:
+        state = _candidate_steps(scenario, settings, hp, index, obs)
+    except TPCError as exc:  # this candidate failed (infeasible m, solver failure): the others may not
+        res = CandidateResult(index, hp.label, False, str(exc), exception=exc)
+        res.events = getattr(rec, "events", [])
+        return res
+    state.events, state.seq = getattr(rec, "events", []), _sent(obs, 0)
+    return state
+
+
+def _solve_finish(scenario: Scenario, settings: Settings, state: FlightState, record: bool,
+                  sink=None) -> CandidateResult:
+    """Phase 2 of one hover candidate (:func:`_finish_steps`), its events after phase 1's."""
+    rec, obs = _observers(state.index, record, sink, state.seq)
+    try:
+        res = _finish_steps(scenario, settings, state, obs)
+    except TPCError as exc:
+        res = CandidateResult(state.index, state.label, False, str(exc), exception=exc)
+    res.events = state.events + getattr(rec, "events", [])
+    return res
+
+
+def _solve_candidate(scenario: Scenario, settings: Settings, hp: HoverPoints, index: int,
+                     record: bool, sink=None) -> CandidateResult:
+    """Steps 2-3 and the refinement for one hover candidate, both phases in a row."""
+    state = _solve_flight(scenario, settings, hp, index, record, sink)
+    if isinstance(state, CandidateResult):
+        return state
+    return _solve_finish(scenario, settings, state, record, sink)
+
+
+def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, index: int,
+                     obs: Observer) -> FlightState:
+    """Phase 1 of one hover candidate: the fewest flying slots m (step 2) and the first flight
+    SCA loop (both legs when V_A != V_D), assembled and checked: the pruning point."""
+    tag = f"candidate-{index + 1}"
+    slots = fewest_slots(scenario, hp.q_h, settings, obs, stage_prefix=f"{tag}/")
+    m, m_l, out, back = slots.m, slots.m_l, slots.out, slots.back
+    stages: dict[str, StageReport] = {"fewest_slots": slots.report}
+    init_q, init_p = assemble_at_p_max(scenario, hp.q_h, m, out.layered_q, None if back is None else back.layered_q)
+    start_q, start_p = assemble_at_p_max(scenario, hp.q_h, m, out.q, None if back is None else back.q)
+    init_check = check(scenario, init_q, init_p, tol=settings.check_tol)
+    start_check = check(scenario, start_q, start_p, tol=settings.check_tol)
+    require_feasible(start_check, f"{tag} init")
+    K = scenario.K
+    t0 = time.perf_counter()
+    loops: list[LoopResult] = []
+    block = res = None
+    if m == 1:
+        q, p = start_q, start_p
+    elif back is None:  # V_A = V_D: one leg, the hover slot m free
+        block = Block(scenario=scenario, M=m, left=scenario.uav_start_m.T.copy(), right=None,
+                      weights=hover_block_weights(scenario, m))
+        q0 = np.concatenate([out.q, hp.q_h[:, :, None]], axis=2)
+        p0 = np.concatenate([np.full((K, m - 1), scenario.p_max_w), hp.p_h[:, None]], axis=1)
+        res = flight_sca(block, q0, p0, settings, stage=f"{tag}/flight", tol=settings.sca_tol,
+                         max_iter=settings.sca_max_iter, observer=obs, polish=True, power_pass=True)
+        loops.append(res)
+        q, p = assemble(scenario, res.q[:, :, :m - 1], res.p[:, :m - 1], res.q[:, :, m - 1], res.p[:, m - 1], m)
+    else:  # V_A != V_D: both legs must meet at the same hover point, which stays fixed
+        legs = {}
+        for name, sc, leg in (("flight", scenario, out), ("flight-back", swapped_vertical(scenario), back)):
+            res = flight_sca(leg_block(sc, hp.q_h, m), leg.q, np.full((K, m - 1), scenario.p_max_w), settings,
+                             stage=f"{tag}/{name}", tol=settings.sca_tol, max_iter=settings.sca_max_iter,
+                             observer=obs, polish=True, power_pass=True)
+            loops.append(res)
+            legs[name] = res
+        res = None
+        p_h = allocate_power(scenario, hp.q_h[:, :, None], hp.p_h[:, None])[:, 0]
+        q, p = assemble(scenario, legs["flight"].q, legs["flight"].p, hp.q_h, p_h, m,
+                        legs["flight-back"].q, legs["flight-back"].p)
+    report = check(scenario, q, p, tol=settings.check_tol)
+    times = {"fewest_slots": slots.report.wall_time_s, "first_flight": time.perf_counter() - t0}
+    return FlightState(index, hp.label, m, m_l, stages, start_q, start_p, init_q, init_p,
+                       init_check.average_sum_rate_bps_hz, start_check.average_sum_rate_bps_hz, q, p,
+                       report.average_sum_rate_bps_hz if report.ok else -np.inf, time.perf_counter() - t0,
+                       loops, block, res, hover_slot_free=back is None, times_s=times)
+
+
+def _finish_steps(scenario: Scenario, settings: Settings, st: FlightState, obs: Observer) -> CandidateResult:
+    """Phase 2 of one hover candidate: the silent-link detour rounds (one leg), the assembly
+    (Lemmas 1-2), exact check, and the refinement over the (half) horizon, kept when better."""
+    tag = f"candidate-{st.index + 1}"
+    t0 = time.perf_counter()
+    loops, detours = list(st.loops), []
+    q, p, m = st.q, st.p, st.m
+    if st.block is not None:
+        res, detours, extra_loops = _detour_rounds(st.block, st.res, settings, obs, tag)
+        loops.extend(extra_loops)
+        if extra_loops:  # else the first loop's assembly, as it is
+            q, p = assemble(scenario, res.q[:, :, :m - 1], res.p[:, :m - 1], res.q[:, :, m - 1], res.p[:, m - 1], m)
+    report = check(scenario, q, p, tol=settings.check_tol)
+    require_feasible(report, f"{tag} assembly")
+    assembled_sbar = report.average_sum_rate_bps_hz
+    times = {**st.times_s, "detours": time.perf_counter() - t0}
+    stages = dict(st.stages)
+    stages["flight_sca"] = StageReport("flight_sca", ",".join(lp.outcome.value for lp in loops) or "skipped",
+                                       st.flight_s + time.perf_counter() - t0, loops,
+                                       JointFlightInfo(reason="; ".join(lp.reason for lp in loops),
+                                                       hover_slot_free=st.hover_slot_free,
+                                                       detours=detours if st.hover_slot_free else []))
+    refined = False
+    if settings.joint_refine:
+        t0 = time.perf_counter()
+        N = scenario.slots
+        if scenario.symmetric:
+            c = scenario.half_slots
+            block = Block(scenario=scenario, M=c, left=scenario.uav_start_m.T.copy(), right=None,
+                          weights=half_horizon_weights(scenario))
+            res = flight_sca(block, q[:, :, 1:c + 1], p[:, 1:c + 1], settings, stage=f"{tag}/refine",
+                             tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=obs, polish=True,
+                             power_pass=True)
+            q2, p2 = mirror_half(scenario, res.q, res.p)
+        else:
+            start = scenario.uav_start_m.T.copy()
+            block = Block(scenario=scenario, M=N, left=start, right=start)
+            res = flight_sca(block, q[:, :, 1:N + 1], p[:, 1:N + 1], settings, stage=f"{tag}/refine",
+                             tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=obs, polish=True,
+                             power_pass=True)
+            q2, p2 = q.copy(), np.zeros_like(p)
+            q2[:, :, 1:N + 1], p2[:, 1:N + 1] = res.q, res.p
+        rep2 = check(scenario, q2, p2, tol=settings.check_tol)
+        refined = bool(rep2.ok and rep2.average_sum_rate_bps_hz > report.average_sum_rate_bps_hz)
+        if refined:
+            q, p, report = q2, p2, rep2
+        stages["refine"] = StageReport("refine", res.outcome.value, time.perf_counter() - t0, [res],
+                                       RefineInfo(reason=res.reason, kept=refined))
+        times["refine"] = stages["refine"].wall_time_s
+    return CandidateResult(st.index, st.label, True, "", q, p, report.average_sum_rate_bps_hz, st.m, st.m_l, stages,
+                           st.start_q, st.start_p, st.initial_q, st.initial_p, st.initial_sbar, st.start_sbar,
+                           refined, flight_sbar=st.sbar_bps_hz, assembled_sbar=assembled_sbar,
+                           times_s=times)
+
+
+def _detour_task(task: tuple):
+    """One silent UAV's best detour (:func:`tpc.algorithms.silent.best_detour`)."""
+    from tpc.algorithms.silent import best_detour
+
+    block, q, p, uav, current = task
+    return best_detour(block, q, p, uav, current)
+
+
+def _detour_runner(settings: Settings, recording: bool, n: int) -> TaskRunner:
+    """Where the silent UAVs' detour searches run: ``parallel_workers`` local processes (or the
+    dask cluster at ``parallel_scheduler``) for more than one search, else this process."""
+    if n < 2:
+        return TaskRunner()
+    return TaskRunner(settings.parallel_workers, settings.parallel_scheduler, setting="parallel_scheduler",
+                      preload=("tpc.schemes.joint",), recording=recording, tasks=n)
+
+
+def _detour_rounds(block: Block, res: LoopResult, settings: Settings, obs: Observer,
+                   tag: str) -> tuple[LoopResult, list[Detour], list[LoopResult]]:
+    """While a UAV silent at the hover slot has a detour that raises the objective
+    (:mod:`tpc.algorithms.silent`), take the best one and run the flight SCA again from there,
+    for at most ``settings.detour_rounds`` rounds; a round whose SCA does not end above the
+    iterate it started from ends the search. Returns the last loop, what was taken and the
+    loops run."""
+    from tpc.algorithms.sca import block_objective
+
+    taken: list[Detour] = []
+    loops: list[LoopResult] = []
+    sc = block.scenario
+    for _ in range(settings.detour_rounds):
+        f = block_objective(block, res.q, res.p)
+        silent = np.flatnonzero(res.p[:, -1] < 1e-3 * sc.p_max_w)
+        found = None
+        # each silent UAV's search is independent: on the parallel mode's workers when there are
+        # several (the same detours in the same order as one after the other)
+        with _detour_runner(settings, recording=type(obs) is not Observer, n=silent.size) as runner:
+            found_each = runner.map(_detour_task, [(block, res.q, res.p, int(k), f) for k in silent])
+        for d in found_each:
+            if d is not None and d.objective > f * (1.0 + settings.sca_tol) and (
+                    found is None or d.objective > found.objective):
+                found = d
+        if found is None:
+            break
+        nxt = flight_sca(block, found.q, found.p, settings, stage=f"{tag}/flight-detour-uav{found.uav + 1}",
+                       tol=settings.sca_tol, max_iter=settings.sca_max_iter, observer=obs, polish=True,
+                       power_pass=True)
+        loops.append(nxt)
+        f_new = block_objective(block, nxt.q, nxt.p)
+        taken.append(Detour(uav=found.uav + 1, depart_slot=found.depart_slot + 1,
+                            objective_before_bps_hz=2 * f / sc.slots, detour_bps_hz=2 * found.objective / sc.slots,
+                            after_sca_bps_hz=2 * f_new / sc.slots))
+        if f_new <= f:
+            break
+        res = nxt
+    return res, taken, loops
+
+
+def _flight_task(args) -> FlightState | CandidateResult:
+    return _solve_flight(*args)
+
+
+def _finish_task(args) -> CandidateResult:
+    return _solve_finish(*args)
+
+
+def _same_flight(a: FlightState, b: FlightState) -> bool:
+    """Phase 2 of ``a`` and ``b`` would be the same computation: the same m, the same assembly
+    and (one leg) the same last flight iterate, bit for bit."""
+    if a.m != b.m or (a.block is None) != (b.block is None) or a.hover_slot_free != b.hover_slot_free:
+        return False
+    if not (np.array_equal(a.q, b.q) and np.array_equal(a.p, b.p)):
+        return False
+    return a.res is None or (np.array_equal(a.res.q, b.res.q) and np.array_equal(a.res.p, b.res.p))
+
+
+def prune_candidates(flights: list, margin: float) -> dict[int, tuple[str, int | None]]:
+    """Which hover candidates are not finished, decided from their states at the pruning point
+    (:class:`FlightState`; failed candidates, :class:`CandidateResult`, are left out) by value
+    and index only, never by finishing order.
+
+    A candidate whose S-bar after its first flight loop is below ``(1 - margin)`` times the best
+    one's is dropped (``margin = inf``: none is); of candidates whose flights coincide bit for bit
+    (:func:`_same_flight`) only the first (lowest index) is finished, the others share its result.
+
+    Returns
+    -------
+    dict
+        candidate index -> (why, the index whose result it shares or None).
+    """
+    states = [f for f in flights if isinstance(f, FlightState)]
+    if not states:
+        return {}
+    best = max(states, key=lambda f: (f.sbar_bps_hz, -f.index))
+    out: dict[int, tuple[str, int | None]] = {}
+    if np.isfinite(margin) and np.isfinite(best.sbar_bps_hz):
+        bar = best.sbar_bps_hz - margin * abs(best.sbar_bps_hz)
+        for f in states:
+            if f.sbar_bps_hz < bar:
+                out[f.index] = (f"pruned after its first flight loop: S-bar {f.sbar_bps_hz:.6g} below candidate "
+                                f"{best.index + 1}'s {best.sbar_bps_hz:.6g} by more than candidate_prune = {margin:g}",
+                                None)
+    kept: list[FlightState] = []
+    for f in sorted(states, key=lambda f: f.index):
+        if f.index in out:
+            continue
+        twin = next((k for k in kept if _same_flight(k, f)), None)
+        if twin is None:
+            kept.append(f)
+        else:
+            out[f.index] = (f"same flight as candidate {twin.index + 1} after its first loop: shares its result",
+                            twin.index)
+    return out
+
+
+def _run_parallel(tasks: list, workers: int, record: bool, on_progress, finish) -> list[CandidateResult]:
+    """The candidates in ``workers`` local processes (:class:`tpc.run.parallel.LocalPool`: they leave
+    Ctrl-C to this process, die on SIGTERM and with this process): phase 1 of every candidate,
+    then ``finish(flights, run)`` with ``run(fn, tasks)`` mapping phase 2 on the same pool;
+    results in task order, each candidate's events reaching ``on_progress`` as they happen. On any
+    exception here (Ctrl-C, SIGTERM, a worker that died) the workers are killed at once, not
+    waited for."""
+    with LocalPool(workers, record=record, preload=("tpc.schemes.joint",), progress=on_progress is not None) as pool:
+        flights = pool.map(_flight_task, tasks, on_progress=on_progress)
+        return finish(flights, lambda fn, more: pool.map(fn, more, on_progress=on_progress))
+
+
+def _workers(settings: Settings, n: int) -> int:
+    """Worker processes for ``n`` candidates: ``candidate_workers``, or for 0 (auto) twice the
+    usable cores (:func:`tpc.run.parallel.usable_cores`), at most ``n``."""
+    w = settings.candidate_workers or 2 * usable_cores()
+    return max(1, min(w, n))
+
+
+def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> Solution:
+    """The ``joint`` scheme (module docstring). Every returned trajectory has passed the exact
+    checker; with no candidate solvable the first candidate's error is raised.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    settings : Settings
+        ``hover_candidates``, ``candidate_workers``, ``candidate_prune``, ``detour_rounds`` and
+        ``joint_refine`` are this scheme's own.
+    observer : Observer
+        Receives every iteration, candidate by candidate in candidate order (whatever the workers).
+
+    Returns
+    -------
+    Solution
+        Scheme ``joint``; stages ``hover``, the chosen candidate's ``fewest_slots``,
+        ``flight_sca`` and ``refine``, and ``candidates`` (a :class:`~tpc.core.records.CandidatesInfo`).
+
+    Raises
+    ------
+    TPCError
+        The first candidate's error, when no candidate is solvable.
+    """
+    t_start = time.perf_counter()
+    stages: dict[str, StageReport] = {}
+    n_candidates = hover_candidates_for(settings, scenario.K)  # 0 (auto): by K
+    hp, stages["hover"] = find_hover_points(scenario, settings, observer,
+                                            extra_patterns=max(0, n_candidates - 1))
+    cands = hp.candidates[:n_candidates]
+    record = type(observer) is not Observer
+    tasks = [(scenario, settings, c, i, record) for i, c in enumerate(cands)]
+    workers = _workers(settings, len(tasks))
+    t0 = time.perf_counter()
+    shown = [0] * len(tasks)  # per candidate: how many of its events reached observer.live
+
+    def live(item) -> None:
+        index, seq, event, args = item
+        shown[index] = seq + 1
+        observer.live(event, args)
+
+    on_progress = live if observer.shows_live else None
+    pruned: dict[int, tuple[str, int | None]] = {}
+
+    def finish(flights: list, run) -> list[CandidateResult]:
+        """Phase 2 of the candidates the rule keeps (``run(fn, tasks)``); the others' results."""
+        pruned.update(prune_candidates(flights, settings.candidate_prune))
+        todo = [f for f in flights if isinstance(f, FlightState) and f.index not in pruned]
+        done = dict(zip([f.index for f in todo], run(_finish_task, [(scenario, settings, f, record) for f in todo])))
+        if not any(r.ok for r in done.values()):  # every finished one failed: the dropped ones after all
+            late = [f for f in flights if isinstance(f, FlightState) and pruned.get(f.index, ("", 0))[1] is None]
+            for f in late:
+                del pruned[f.index]
+            done.update(zip([f.index for f in late], run(_finish_task, [(scenario, settings, f, record) for f in late])))
+        out = []
+        for f in flights:
+            if not isinstance(f, FlightState):
+                out.append(f)
+            elif f.index in done:
+                out.append(done[f.index])
+            else:  # not finished: its phase-1 events, no trajectory
+                out.append(CandidateResult(f.index, f.label, False, "", m=f.m, m_l=f.m_l, events=f.events,
+                                           flight_sbar=f.sbar_bps_hz, pruned=pruned[f.index][0],
+                                           times_s=f.times_s))
+        return out
+
+    if workers > 1:
+        results = _run_parallel(tasks, workers, record, on_progress, finish)
+    else:
+        results = finish([_solve_flight(*t, sink=on_progress) for t in tasks],
+                         lambda fn, more: [fn((*x, on_progress)) for x in more])
+    for r in results:  # replay in candidate order: the recording does not depend on the workers
+        for seq, (name, args) in enumerate(r.events):
+            observer.replay(name, args, shown_live=seq < shown[r.index])
+    good = [r for r in results if r.ok]
+    if not good:  # every candidate failed: the first one's error, with its type (exit code)
+        first = next((r for r in results if r.exception is not None), results[0])
+        raise first.exception or InfeasibleScenarioError(first.error)
+    best = max(good, key=lambda r: (r.sbar_bps_hz, -r.index))
+    report = check(scenario, best.q, best.p, tol=settings.check_tol)
+    require_feasible(report, "joint")
+    stages.update(best.stages)
+    dropped = sum(bool(r.pruned) for r in results)
+    stages["candidates"] = StageReport("candidates", f"best {best.index + 1} of {len(results)}"
+                                       + (f", {dropped} not finished (candidate_prune)" if dropped else ""),
+                                       time.perf_counter() - t0, [], CandidatesInfo(
+        workers=workers,
+        chosen=best.index + 1,
+        table=[CandidateRow(candidate=r.index + 1, label=r.label, on=list(cands[r.index].on_pattern),
+                            hover_sum_rate_bps_hz=cands[r.index].sum_rate_bps_hz, ok=r.ok, error=r.error,
+                            m=r.m, sbar_bps_hz=r.sbar_bps_hz if r.ok else None, refined=r.refined,
+                            solver_failed=r.exception is not None
+                            and not isinstance(r.exception, InfeasibleScenarioError),
+                            flight_sbar_bps_hz=r.flight_sbar if np.isfinite(r.flight_sbar) else None,
+                            assembled_sbar_bps_hz=r.assembled_sbar if np.isfinite(r.assembled_sbar) else None,
+                            pruned=r.pruned, times_s=dict(r.times_s))
+               for r in results],
+    ))
+    return Solution(scenario, settings, "joint", best.q, best.p, report, stages, m=best.m, m_l=best.m_l,
+                    hover=cands[best.index], initial_average_sum_rate_bps_hz=best.initial_sbar,
+                    sca_start_average_sum_rate_bps_hz=best.start_sbar, refined=best.refined,
+                    wall_time_s=time.perf_counter() - t_start, initial_q=best.initial_q, initial_p=best.initial_p,
+                    start_q=best.start_q, start_p=best.start_p)
+
+
+__all__ = ["solve_joint", "allocate_power_solution"]
+
+
+def allocate_power_solution(scenario: Scenario, q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The per-slot power allocation of a whole trajectory (slots 0 and N+1 stay 0).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    q : numpy.ndarray
+        [3, K, N+2] positions, metres.
+    p : numpy.ndarray
+        [K, N+2] powers, watts: the allocation's start.
+
+    Returns
+    -------
+    numpy.ndarray
+        [K, N+2] watts.
+    """
+    N = scenario.slots
+    out = np.zeros_like(p)
+    out[:, 1:N + 1] = allocate_power(scenario, q[:, :, 1:N + 1], p[:, 1:N + 1])
+    return out

@@ -1,0 +1,170 @@
+"""Solving for an objective other than the seed's sum (model §10): the ``objective`` stage.
+
+The method, for ``weighted``, ``max-min``, ``proportional`` and any objective with minimum rates:
+
+1. the scheme asked for (``joint`` by default) solves the seed's sum-rate problem: hover points,
+   fewest slots and flight phase give a feasible trajectory close to the BSs;
+2. on the half horizon 1..ceil(N/2) (Lemma 1 as a restriction: the mirror image of a feasible half
+   is feasible and has the same average rates, model §10) or on the whole horizon when V_A != V_D,
+   and, where Lemma 1 is not proved for the objective (max-min, proportional, minimum rates) and
+   N <= ``objective_whole_max_slots``, on the whole horizon too, each from the sum-rate start (the
+   better answer is kept): an SCA on the objective's cone form (:class:`tpc.conic.subproblem.ObjectiveForm`), each step preceded
+   by the time-sharing power pass (:func:`tpc.algorithms.share.share_power`), which is what lets
+   slots serve different UAVs;
+3. with minimum rates, a first phase maximises min_k R_bar_k / r_k until every rate is met (the
+   main phase then keeps them as constraints); for proportional fairness from a start where some
+   UAV is silent, a first max-min phase makes every average rate positive;
+4. the result is assembled (mirrored), checked exactly, and its objective and minimum rates are
+   evaluated exactly by :func:`tpc.model.checker.evaluate_objective`. When no point meeting the minimum
+   rates is found, :class:`tpc.core.errors.SolverError` says which UAV is short and by how much (exit 4,
+   nothing written); it is not a proof that none exists.
+
+Every iterate passes the exact checker, and the exact objective never decreases (both the power
+pass and the SCA step keep a point only if it gains).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from tpc.algorithms.assembly import mirror_half
+from tpc.algorithms.sca import block_average_rates, block_objective, rate_sca
+from tpc.model.block import Block
+from tpc.model.checker import check, evaluate_objective, require_feasible
+from tpc.core.errors import SolverError
+from tpc.schemes.joint import half_horizon_weights
+from tpc.model.objective import Objective
+from tpc.model.observe import Observer
+from tpc.core.records import LoopResult, ObjectiveInfo, StageReport
+from tpc.model.scenario import Scenario
+from tpc.model.settings import Settings
+from tpc.model.solution import Solution
+
+#: Proportional fairness starts with a max-min phase when some UAV's average rate is below this
+#: share of the largest (ln R_bar of a nearly silent UAV makes the first steps ill-conditioned).
+PROPORTIONAL_START = 1e-2
+
+
+def _blocks(scenario: Scenario, objective: Objective, settings: Settings) -> list[tuple[str, Block]]:
+    """The horizons the stage solves ``objective`` on, labelled ``half`` / ``whole``.
+
+    The half horizon (Lemma 1 as a restriction) when V_A = V_D; the whole horizon when V_A != V_D;
+    both when V_A = V_D, Lemma 1 is not proved for ``objective`` (max-min, proportional, any
+    minimum rates: a symmetric trajectory may lose, model §10) and N <=
+    ``settings.objective_whole_max_slots``, the better one kept.
+    """
+    start = scenario.uav_start_m.T.copy()
+    whole = ("whole", Block(scenario=scenario, M=scenario.slots, left=start, right=start, objective=objective))
+    if not scenario.symmetric:
+        return [whole]
+    half = ("half", Block(scenario=scenario, M=scenario.half_slots, left=start, right=None,
+                          weights=half_horizon_weights(scenario), objective=objective))
+    if objective.symmetric_optimum_proved or scenario.slots > settings.objective_whole_max_slots:
+        return [half]
+    return [half, whole]
+
+
+def _full(scenario: Scenario, start: Solution, label: str, q_b: np.ndarray,
+          p_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The full horizon [3, K, N+2] / [K, N+2] from the block's slots (mirrored for ``half``)."""
+    if label == "half":
+        return mirror_half(scenario, q_b, p_b)
+    q, p = start.q.copy(), np.zeros_like(start.p)
+    q[:, :, 1:scenario.slots + 1], p[:, 1:scenario.slots + 1] = q_b, p_b
+    return q, p
+
+
+def _phase(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings, stage: str,
+           observer: Observer) -> LoopResult:
+    return rate_sca(block, q, p, settings, stage=stage, tol=settings.sca_tol, max_iter=settings.sca_max_iter,
+                    observer=observer, power_pass=True)
+
+
+def _solve_block(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings, observer: Observer,
+                 prefix: str) -> tuple[np.ndarray, np.ndarray, list[LoopResult], list[str]]:
+    """Steps 3 and 2 of the module docstring on one block from its slots of the sum-rate start:
+    the final (q [3,K,M], p [K,M]), the loops run and their phase names."""
+    objective = block.objective
+    r = objective.min_rates(block.scenario.K)
+    loops: list[LoopResult] = []
+    phases: list[str] = []
+    if objective.min_rates_bps_hz is not None and not np.isfinite(block_objective(block, q, p)):
+        # phase 1: max-min of R_bar_k / r_k (UAVs without a minimum weighted by a small share)
+        w1 = np.where(r > 0, r, 1e-3 * float(r.max()))
+        b1 = dataclasses.replace(block, objective=Objective("max-min", weights=tuple(w1)))
+        res = _phase(b1, q, p, settings, prefix + "/min-rates", observer)
+        loops.append(res)
+        phases.append("min-rates")
+        q, p = res.q, res.p
+    avg = block_average_rates(block, q, p)
+    if objective.kind == "proportional" and np.min(avg) < PROPORTIONAL_START * np.max(avg):
+        b0 = dataclasses.replace(block, objective=Objective("max-min", weights=objective.weights,
+                                                            min_rates_bps_hz=objective.min_rates_bps_hz))
+        if np.isfinite(block_objective(b0, q, p)):
+            res = _phase(b0, q, p, settings, prefix + "/max-min", observer)
+            loops.append(res)
+            phases.append("max-min")
+            q, p = res.q, res.p
+    if np.isfinite(block_objective(block, q, p)):
+        res = _phase(block, q, p, settings, prefix, observer)
+        loops.append(res)
+        phases.append(objective.kind)
+        q, p = res.q, res.p
+    return q, p, loops, phases
+
+
+def solve_objective(scenario: Scenario, settings: Settings, observer: Observer, objective: Objective,
+                    start: Solution) -> Solution:
+    """The ``objective`` stage (module docstring) from the sum-rate solution ``start``.
+
+    Returns
+    -------
+    Solution
+        ``start``'s stages plus ``objective``; q, p checked feasible; ``objective`` set.
+
+    Raises
+    ------
+    SolverError
+        When no point meeting the minimum rates was found (which UAV, how far short).
+    """
+    t0 = time.perf_counter()
+    objective.check_size(scenario.K)
+    blocks = _blocks(scenario, objective, settings)
+    loops: list[LoopResult] = []
+    phases: list[str] = []
+    best = None
+    for label, block in blocks:
+        sl = slice(1, block.M + 1)
+        # the half (or only) horizon keeps the stage names "objective", "objective/max-min", ...
+        prefix = "objective" if label == blocks[0][0] else "objective/" + label
+        q, p, lps, names = _solve_block(block, start.q[:, :, sl].copy(), start.p[:, sl].copy(), settings,
+                                        observer, prefix)
+        loops += lps
+        phases += names if prefix == "objective" else [f"{label}:{n}" for n in names]
+        q_full, p_full = _full(scenario, start, label, q, p)
+        report = check(scenario, q_full, p_full, tol=settings.check_tol)
+        require_feasible(report, "objective")
+        value = evaluate_objective(report, objective)
+        key = (value.rates_met, value.value if value.rates_met else -float(value.shortfall_bps_hz.sum()))
+        if best is None or key > best[0]:
+            best = (key, label, q_full, p_full, report, value)
+    _, label, q_full, p_full, report, value = best
+    if not value.rates_met:
+        raise SolverError(f"objective: no trajectory meeting the minimum rates was found (not a proof that none "
+                          f"exists): {value.shortfall_text()}; lower objective.min_rates_bps_hz")
+    stages = dict(start.stages)
+    stages["objective"] = StageReport("objective", ",".join(lp.outcome.value for lp in loops) or "skipped",
+                                      time.perf_counter() - t0, loops,
+                                      ObjectiveInfo(objective=objective.name, phases=phases,
+                                                    start_value=evaluate_objective(start.check, objective).value,
+                                                    value=value.value, horizons=[lb for lb, _ in blocks],
+                                                    kept=label))
+    return dataclasses.replace(start, q=q_full, p=p_full, check=report, stages=stages, objective=objective,
+                               wall_time_s=None if start.wall_time_s is None
+                               else start.wall_time_s + time.perf_counter() - t0)
+
+
+__all__ = ["solve_objective"]

@@ -1,0 +1,640 @@
+"""Rerun recordings of every SCA iteration (issue 4): watch a run in the Rerun viewer, read it back
+in a test.
+
+:class:`RerunRecorder` is an :class:`~tpc.model.observe.Observer` that writes one ``.rrd`` file::
+
+    with RerunRecorder(scenario, "run.rrd") as rec:
+        sol = solve(scenario, settings, rec)          # or Fanout(ProgressPrinter(), rec)
+        rec.record_final(sol.q, sol.p, scenario.slot_s)
+
+then ``rerun run.rrd`` opens it (``tpc solve SCENARIO --out DIR --record run.rrd`` does the same).
+Nothing here is imported unless a recording is asked for: the solver's default observer is the
+no-op :class:`~tpc.model.observe.Observer`, so recording off costs nothing.
+
+Layout (``<stage>`` is the stage name made entity- and timeline-safe by :func:`stage_slug`, e.g.
+``fpp/m=101`` -> ``fpp_m101``; UAVs are numbered 1..K as in the figures, so ``uav/1`` is
+``q[:, 0]``; colours are :data:`tpc.viz.palette.UAV_COLOURS`, those of the figures):
+
+static (logged once)
+    ``world`` (view coordinates, z up), ``world/bs`` (labelled BSs), ``world/start`` (labelled
+    start points), ``world/altitude_band`` (two rectangles at h_min and h_max around the scene).
+timeline ``iter_<stage>`` (sequence = ``IterationRecord.iteration``), one row per observer call
+    ``world/<stage>/uav/<k>/trajectory`` (line strip through every column of the iterate, anchors
+    included), ``world/<stage>/slots`` (every slot position of every UAV), ``world/<stage>/anchors``
+    (the block's fixed first and last columns: the start and, for a leg, the hover point; in the
+    ``hover`` stage the hover point is the one free column), ``plots/<stage>/power/uav<k>`` (bar
+    chart of the per-slot power, rate stages only), scalars ``plots/<stage>/true_objective``,
+    ``surrogate_objective``, ``fpp_slack_m2``, ``min_separation_m``, ``solve_time_s``,
+    ``wall_time_s`` (a scalar whose record value is ``None`` or not finite is not logged at that
+    iteration), and the text log ``logs/<stage>``. For a rejected iterate the trajectory and power
+    are the previous accepted iterate (what the solver passes), the scalars are the record's.
+timeline ``time_s`` (duration, one step per slot), from :meth:`RerunRecorder.record_final`
+    ``world/final/uav/<k>/position`` (the UAV moving along), ``world/final/uav/<k>/path`` (static,
+    the whole path), ``plots/final/power/uav<k>``, ``plots/final/rate/uav<k>``,
+    ``plots/final/sum_rate_bps_hz`` and ``plots/final/average_rate_bps_hz`` (a bar per UAV: who is served).
+
+A stage that starts again under a name already recorded gets its own slug (``hover_2``, ...).
+Positions are stored as float32 (Rerun's ``Position3D``), scalars and powers as float64. A blueprint
+(one tab per stage: the 3-D view beside its plots, and a playback tab; time panel on
+``iter_flight``) is sent when the recorder closes, so the viewer opens on it. Logging runs in Rerun's strict mode, scoped to the recorder's own
+calls (:func:`_strict`): a logging mistake raises instead of warning.
+
+Batched (issue 27, item 7): the recorder keeps what the observer calls bring in memory, one
+column per entity and timeline (:class:`_Series`), and hands each column to Rerun in one
+``send_columns`` call when it writes (bar charts, which Rerun cannot take as columns, one ``log``
+each then), instead of one ``log`` call per entity per iteration. It writes when it closes, or
+earlier once ``buffer_bytes`` of data wait (:data:`BUFFER_BYTES`). Until it first writes, this
+module has not even imported the Rerun SDK: a solve's local workers (:mod:`tpc.run.parallel`,
+``start_method``) then still start by a cheap fork instead of a fork server (forking next to
+Rerun's threads can hang), which was most of what ``--record`` cost (README, "Costs"). The shape
+of every iterate is checked when it arrives, so a logging mistake still raises at its call. A
+process killed (SIGKILL) mid-solve leaves only what was written before (with a stream, Rerun
+had written part of the file); an interrupted solve's recorder is closed by ``tpc solve`` and
+its file keeps the iterations so far. The file is flushed with a finite timeout (:data:`FLUSH_TIMEOUT_S`): a file
+writer that stopped making progress makes :meth:`RerunRecorder.close` report a failed write
+instead of waiting forever.
+
+:func:`read_rrd` reads a recording back with ``rerun.chunk.RrdReader`` (no ``catalog`` extra
+needed), as rows per entity.
+
+With the replication cache (``replication/run_seed.py``): per-iteration iterates are not stored in a
+result folder, so a recording cannot be rebuilt from ``summary.json``; the recorder is attached to
+the pipeline's compute step, and when the result is cached but the recording is missing or was made
+for another cache key (the recording property ``tpc.cache_key``), the pipeline is solved again
+with the recorder attached (deterministic).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import math
+import os
+import re
+import uuid
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Iterator
+
+import numpy as np
+
+# The Rerun SDK's own log lines (Rust, on stderr) about a failed file write would repeat, in
+# several lines, what RerunRecorder.close reports in one (RerunRecorder.error); a RUST_LOG the
+# user set is kept. Read once, when the bindings are first imported (:func:`_rerun`).
+os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off,re_sdk=off")
+
+from tpc.model import rates as model  # noqa: E402
+from tpc.model.observe import Observer  # noqa: E402
+from tpc.viz.palette import UAV_COLOURS  # noqa: E402 (not tpc.viz.plots: no matplotlib)
+from tpc.model.scenario import Scenario  # noqa: E402
+
+if TYPE_CHECKING:  # pragma: no cover
+    import rerun.blueprint as rrb
+
+    from tpc.core.records import IterationRecord
+
+APPLICATION_ID = "tpc"
+FINAL_TIMELINE = "time_s"
+#: IterationRecord field -> scalar entity name under ``plots/<stage>/``.
+SCALARS = {
+    "true_objective": "true_objective",
+    "surrogate_objective": "surrogate_objective",
+    "slack_m2": "fpp_slack_m2",
+    "min_separation_m": "min_separation_m",
+    "solve_time_s": "solve_time_s",
+    "wall_time_s": "wall_time_s",
+}
+STATIC_ENTITIES = ("world", "world/bs", "world/start", "world/altitude_band")
+#: Bytes of iterate data the recorder keeps before it writes them out (the cookbook's solve holds
+#: about 2 MB; K = 16 with hundreds of slots and iterations can hold hundreds of MB).
+BUFFER_BYTES = 256 * 2**20
+#: Seconds :meth:`RerunRecorder.close` waits for the file writer to take everything; after that
+#: the write counts as failed (:attr:`RerunRecorder.error`) instead of waiting forever.
+FLUSH_TIMEOUT_S = 120.0
+#: Seconds close() then gives Rerun to close the file; a writer that is stuck is left behind.
+DISCONNECT_WAIT_S = 5.0
+#: point radii (Rerun's UI points are negative radii)
+TRAJECTORY_RADIUS, SLOT_RADIUS, ANCHOR_RADIUS, CUT_RADIUS = -1.5, -2.5, -5.0, -4.0
+
+
+def _rerun():
+    """The Rerun SDK, imported on first use (see the module docstring, "Batched")."""
+    import rerun
+
+    return rerun
+
+
+def stage_slug(stage: str) -> str:
+    """``"fpp/m=101"`` -> ``"fpp_m101"``, ``"flight-back"`` -> ``"flight_back"``: one entity-path
+    part and a timeline-name suffix."""
+    s = re.sub(r"[^0-9A-Za-z]+", "_", stage.replace("=", "")).strip("_")
+    return s or "stage"
+
+
+def timeline_of(slug: str) -> str:
+    return f"iter_{slug}"
+
+
+def uav_colour(k: int) -> tuple[int, int, int]:
+    return UAV_COLOURS[k % len(UAV_COLOURS)]
+
+
+def packed_colours(K: int) -> np.ndarray:
+    """[K] uint32 0xRRGGBBAA of UAVs 0..K-1: Rerun's fast path (no per-call colour parsing)."""
+    return np.array([(r << 24) | (g << 16) | (b << 8) | 0xFF for r, g, b in map(uav_colour, range(K))],
+                    dtype=np.uint32)
+
+
+@contextlib.contextmanager
+def _strict() -> Iterator[None]:
+    """Rerun's strict mode for this block only (thread-local): archetype construction and
+    logging errors raise instead of being turned into warnings; the global mode is untouched."""
+    from rerun.error_utils import catch_and_log_exceptions
+
+    with catch_and_log_exceptions(context="tpc.viz.recording", strict=True):
+        yield
+
+
+class _OpenFailed(RuntimeError):
+    """Rerun could not open the recording's file (its cause says why)."""
+
+
+@dataclasses.dataclass
+class _Series:
+    """The rows of one temporal entity on one timeline, kept until written: ``kind`` "strip" (one
+    line strip per row, [T, 3] float32), "points" ([n_i, 3] float32 and [n_i] uint32 colours per
+    row), "scalar" (float), "text" ((text, level)) or "bar" ((values float64, colour uint32))."""
+
+    kind: str
+    timeline: str
+    colour: int = 0  # uint32 0xRRGGBBAA: strips
+    radius: float = 0.0  # strips and points
+    sequence: list[int] = dataclasses.field(default_factory=list)
+    rows: list[Any] = dataclasses.field(default_factory=list)
+
+    def send(self, stream, entity: str) -> None:
+        """Hand the rows to ``stream``: one ``send_columns`` (bar charts: one ``log`` per row)."""
+        rr = _rerun()
+        n = len(self.rows)
+        index = [rr.TimeColumn(self.timeline, sequence=np.asarray(self.sequence, dtype=np.int64))]
+        if self.kind == "bar":
+            for seq, (values, colour) in zip(self.sequence, self.rows):
+                stream.reset_time()
+                stream.set_time(self.timeline, sequence=seq)
+                stream.log(entity, rr.BarChart(values, color=int(colour)), strict=True)
+            return
+        if self.kind == "strip":
+            columns = rr.LineStrips3D.columns(strips=self.rows, colors=np.full(n, self.colour, dtype=np.uint32),
+                                              radii=np.full(n, self.radius, dtype=np.float32))
+        elif self.kind == "points":
+            sizes = [len(pos) for pos, _ in self.rows]
+            columns = [*rr.Points3D.columns(positions=np.concatenate([pos for pos, _ in self.rows]).reshape(-1, 3),
+                                            colors=np.concatenate([c for _, c in self.rows])).partition(sizes),
+                       *rr.Points3D.columns(radii=np.full(n, self.radius, dtype=np.float32))]
+        elif self.kind == "scalar":
+            columns = rr.Scalars.columns(scalars=np.asarray(self.rows, dtype=np.float64))
+        else:  # text
+            columns = rr.TextLog.columns(text=[t for t, _ in self.rows], level=[lv for _, lv in self.rows])
+        stream.send_columns(entity, indexes=index, columns=columns, strict=True)
+
+
+@dataclasses.dataclass
+class _Stage:
+    name: str
+    slug: str
+    has_power: bool = False
+    has_slack: bool = False
+    has_segments: bool = False
+    has_step_size: bool = False
+    iterations: int = 0
+    last_iteration: int = 0
+    outcome: str | None = None
+
+
+class RerunRecorder(Observer):
+    """Records every stage and iteration of a solve to ``path`` (a Rerun ``.rrd`` file).
+
+    Keeps the iterates in memory and writes them in batches (module docstring, "Batched"): when
+    ``buffer_bytes`` of them wait, and when it closes. Call :meth:`close` (or use it as a
+    context manager) to write, send the blueprint and finalise the file. ``properties`` (str ->
+    str) are stored as the recording property ``tpc`` (see :func:`read_properties`).
+    ``flush_timeout_s``: how long close() waits for the file writer (:data:`FLUSH_TIMEOUT_S`).
+    """
+
+    def __init__(self, scenario: Scenario, path: str | Path, *, recording_id: str | None = None,
+                 properties: dict[str, Any] | None = None, buffer_bytes: int = BUFFER_BYTES,
+                 flush_timeout_s: float = FLUSH_TIMEOUT_S):
+        self.scenario = scenario
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.buffer_bytes = int(buffer_bytes)
+        self.flush_timeout_s = float(flush_timeout_s)
+        self._stages: dict[str, _Stage] = {}  # slug -> stage
+        self._current: dict[str, str] = {}  # stage name -> slug in use
+        self._final = False
+        self._closed = False
+        #: None, or one line saying why the file could not be written (set by :meth:`close`).
+        self.error: str | None = None
+        self._colours = packed_colours(scenario.K)
+        self._recording_id = recording_id or uuid.uuid4().hex
+        self._properties = {"scenario": scenario.name, **{k: str(v) for k, v in (properties or {}).items()}}
+        #: the Rerun stream, opened at the first write (None until then)
+        self.rec = None
+        self._series: dict[str, _Series] = {}  # entity -> its rows not yet written
+        self._final_data: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = None
+        self._held = 0  # bytes in self._series
+        self.writes = 0  # how many times the buffer was written out (close() included)
+
+    # ---- context manager ----------------------------------------------------------------------
+
+    def __enter__(self) -> "RerunRecorder":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Write what is held, send the blueprint, flush and finalise the file (idempotent).
+
+        A file that could not be written (a full disk, a file-size limit: Rerun's file writer
+        thread stops, and the flush reports it; a writer that has not taken everything within
+        ``flush_timeout_s``) does not raise: the partial file is removed and :attr:`error` says
+        what happened in one line, so that the caller keeps the solve's result (``tpc solve``
+        writes it and exits 5). A logging mistake still raises."""
+        if self._closed:
+            return
+        self._closed = True
+        mistake: BaseException | None = None
+        try:
+            self._write()
+            with _strict():
+                self.rec.send_blueprint(self.blueprint())
+        except _OpenFailed as exc:  # the file could not even be opened
+            self._failed(exc.__cause__ or exc)
+            return
+        except Exception as exc:  # noqa: BLE001 - re-raised below unless the file itself failed
+            mistake = exc
+        failure: BaseException | None = None
+        try:
+            self.rec.flush(timeout_sec=self.flush_timeout_s)
+        except Exception as exc:  # noqa: BLE001 - any failure of the sink is a failed write
+            failure = exc
+            if "timed out" in str(exc):
+                failure = RuntimeError(f"its file writer took not everything within {self.flush_timeout_s:g} s")
+        try:
+            self._disconnect(wait_s=None if failure is None else DISCONNECT_WAIT_S)
+        except Exception as exc:  # noqa: BLE001
+            failure = failure or exc
+        if failure is not None:
+            self._failed(failure)
+        elif mistake is not None:
+            raise mistake
+
+    def _disconnect(self, wait_s: float | None) -> None:
+        """Write the footer and close the file; after a failed flush in a thread of its own, given
+        ``wait_s`` seconds (a file writer that is stuck would block it, and this process, forever)."""
+        if wait_s is None:
+            self.rec.disconnect()
+            return
+        import threading
+
+        threading.Thread(target=self.rec.disconnect, name="tpc-recording-disconnect", daemon=True).start()
+        _STUCK.append(self.rec)  # never collected here: its destructor would wait for the writer
+        self.rec = None
+
+    def _failed(self, exc: BaseException) -> None:
+        """The file could not be written: remove what was written of it and set :attr:`error`."""
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        try:
+            free = os.statvfs(self.path.parent)
+            room = f"; {free.f_bavail * free.f_frsize} bytes free on its file system"
+        except OSError:
+            room = ""
+        try:
+            self.path.unlink(missing_ok=True)
+            removed = "the partial file was removed"
+        except OSError as err:
+            removed = f"the partial file could not be removed ({err.strerror or err})"
+        self.error = (f"recording '{self.path}' could not be written (Rerun: {reason}{room}; a full disk or "
+                      f"a file-size limit?); {removed}")
+
+    # ---- writing ------------------------------------------------------------------------------
+
+    def _open(self):
+        """The Rerun stream of ``path``, opened (with the scene's static entities) on first use."""
+        if self.rec is None:
+            rr = _rerun()
+            rec = rr.RecordingStream(application_id=APPLICATION_ID, recording_id=self._recording_id)
+            try:
+                rec.save(self.path)
+            except Exception as exc:  # noqa: BLE001 - any failure of the sink is a failed write
+                raise _OpenFailed(str(exc)) from exc
+            rec.set_log_time_enabled(False)  # only the stage timelines: no wall-clock index
+            self.rec = rec
+            with _strict():
+                rec.send_recording_name(f"tpc {self.scenario.name}")
+                rec.send_property("tpc", rr.AnyValues(**self._properties))
+                self._log_static()
+        return self.rec
+
+    def _write(self) -> None:
+        """Hand everything held to the stream: each entity's rows as columns, then the final
+        trajectory if it was recorded."""
+        rec = self._open()
+        series, self._series, self._held = self._series, {}, 0
+        self.writes += 1
+        with _strict():
+            for entity, s in series.items():
+                s.send(rec, entity)
+            if self._final_data is not None:
+                final, self._final_data = self._final_data, None
+                self._send_final(*final)
+
+    def _keep(self, entity: str, kind: str, timeline: str, sequence: int, row: Any, nbytes: int, **attrs) -> None:
+        s = self._series.get(entity)
+        if s is None:
+            s = self._series[entity] = _Series(kind, timeline, **attrs)
+        s.sequence.append(sequence)
+        s.rows.append(row)
+        self._held += nbytes
+
+    def _log(self, path: str, *archetypes, static: bool = False) -> None:
+        self.rec.log(path, *archetypes, static=static, strict=True)
+
+    def _log_static(self) -> None:
+        rr = _rerun()
+        sc = self.scenario
+        K = sc.K
+        colours = [uav_colour(k) for k in range(K)]
+        self._log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        self._log("world/bs", rr.Points3D(sc.bs_m, colors=colours, labels=[f"BS {k + 1}" for k in range(K)],
+                                          radii=rr.Radius.ui_points(6.0)), static=True)
+        self._log("world/start", rr.Points3D(sc.uav_start_m, colors=colours,
+                                             labels=[f"UAV {k + 1} start" for k in range(K)],
+                                             radii=rr.Radius.ui_points(5.0)), static=True)
+        pts = np.concatenate([sc.bs_m[:, :2], sc.uav_start_m[:, :2]], axis=0)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        pad = max(0.1 * float(np.max(hi - lo)), 2.0 * sc.d_min_m)
+        (x0, y0), (x1, y1) = lo - pad, hi + pad
+        strips = [[[x0, y0, h], [x1, y0, h], [x1, y1, h], [x0, y1, h], [x0, y0, h]]
+                  for h in (sc.h_min_m, sc.h_max_m)]
+        self._log("world/altitude_band", rr.LineStrips3D(
+            strips, colors=[(150, 150, 150)], radii=rr.Radius.ui_points(1.0),
+            labels=[f"h_min = {sc.h_min_m:g} m", f"h_max = {sc.h_max_m:g} m"]), static=True)
+
+    def _stage(self, stage: str) -> _Stage:
+        slug = self._current.get(stage)
+        if slug is None:
+            slug, n = stage_slug(stage), 2
+            while slug in self._stages:  # a repeated or colliding stage name gets its own timeline
+                slug, n = f"{stage_slug(stage)}_{n}", n + 1
+            self._stages[slug] = _Stage(stage, slug)
+            self._current[stage] = slug
+        return self._stages[slug]
+
+    def _text(self, st: _Stage, sequence: int, text: str, level: str = "INFO") -> None:
+        self._keep(f"logs/{st.slug}", "text", timeline_of(st.slug), sequence, (text, level), len(text) + 16)
+
+    # ---- Observer -----------------------------------------------------------------------------
+
+    def stage_started(self, stage: str, info: dict[str, Any]) -> None:
+        self._current.pop(stage, None)  # a stage that starts again is recorded apart
+        st = self._stage(stage)
+        extra = ", ".join(f"{k}={v}" for k, v in info.items())
+        self._text(st, 0, f"[{st.name}] start {extra}".rstrip())
+
+    def iteration(self, stage: str, record: "IterationRecord", q: np.ndarray, p: np.ndarray | None) -> None:
+        q = np.asarray(q)
+        if q.ndim != 3 or q.shape[0] != 3:
+            raise ValueError(f"recording stage '{stage}': q has shape {q.shape}, expected [3, K, T] (3-D points)")
+        K, T = q.shape[1], q.shape[2]
+        if p is not None:
+            p = np.asarray(p, dtype=np.float64)
+            if p.ndim != 2 or p.shape[0] != K:
+                raise ValueError(f"recording stage '{stage}': p has shape {p.shape}, expected [{K}, slots]")
+        st = self._stage(stage)
+        st.iterations += 1
+        st.last_iteration = seq = int(record.iteration)
+        slug = st.slug
+        tl = timeline_of(slug)
+        colours = self._colours if K == len(self._colours) else packed_colours(K)
+        pts = q.astype(np.float32)  # Rerun's Position3D
+        for k in range(K):
+            self._keep(f"world/{slug}/uav/{k + 1}/trajectory", "strip", tl, seq, np.ascontiguousarray(pts[:, k, :].T),
+                       12 * T, colour=int(colours[k]), radius=TRAJECTORY_RADIUS)
+        # every slot position of every UAV, [K*T, 3]
+        self._keep(f"world/{slug}/slots", "points", tl, seq, (pts.reshape(3, K * T).T, np.repeat(colours, T)),
+                   16 * K * T, radius=SLOT_RADIUS)
+        ends = np.concatenate([pts[:, :, 0].T, pts[:, :, -1].T], axis=0)  # [2K, 3]
+        self._keep(f"world/{slug}/anchors", "points", tl, seq, (ends, np.tile(colours, 2)), 32 * K,
+                   radius=ANCHOR_RADIUS)
+        if p is not None:
+            st.has_power = True
+            for k in range(K):
+                self._keep(f"plots/{slug}/power/uav{k + 1}", "bar", tl, seq, (p[k].copy(), colours[k]), 8 * p.shape[1])
+        for field, name in SCALARS.items():
+            value = getattr(record, field)
+            if value is None or not math.isfinite(value):
+                continue
+            if field == "slack_m2":
+                st.has_slack = True
+            self._keep(f"plots/{slug}/{name}", "scalar", tl, seq, float(value), 16)
+        if record.kept_pairs is not None:  # a segment sweep (tpc.algorithms.segments)
+            st.has_segments = True
+            self._keep(f"plots/{slug}/kept_pairs", "scalar", tl, seq, float(record.kept_pairs), 16)
+        if record.step_size is not None:  # a parallel (Jacobi) iteration (tpc.algorithms.jacobi)
+            st.has_step_size = True
+            self._keep(f"plots/{slug}/step_size", "scalar", tl, seq, float(record.step_size), 16)
+        if record.segment_cuts is not None:  # the anchors between segments: q[:, :, a] precedes free slot a
+            cuts = np.asarray(record.segment_cuts, dtype=int)
+            cut_pts = pts[:, :, cuts].reshape(3, K * cuts.size).T if cuts.size else np.zeros((0, 3), np.float32)
+            self._keep(f"world/{slug}/segment_anchors", "points", tl, seq, (cut_pts, np.repeat(colours, cuts.size)),
+                       16 * K * cuts.size, radius=CUT_RADIUS)
+        level = "INFO" if record.accepted else "WARN"
+        self._text(st, seq, f"[{stage}] it {record.iteration}: {record.describe()}", level)
+        if self._held >= self.buffer_bytes:
+            self._write()
+
+    def stage_finished(self, stage: str, outcome: str, info: dict[str, Any]) -> None:
+        st = self._stage(stage)
+        st.outcome = outcome
+        extra = ", ".join(f"{k}={v}" for k, v in info.items())
+        self._text(st, st.last_iteration, f"[{st.name}] {outcome} {extra}".rstrip(),
+                   level="INFO" if outcome in ("converged", "feasible", "max_iter") else "WARN")
+
+    # ---- the final trajectory -----------------------------------------------------------------
+
+    def record_final(self, q: np.ndarray, p: np.ndarray, slot_s: float) -> None:
+        """The assembled full-horizon solution, q [3, K, T] m and p [K, T] W (T = N+2 slots), on
+        the ``time_s`` timeline (slot n at n * slot_s seconds) for playback (written with the
+        rest, when the recorder closes)."""
+        q = np.array(q, dtype=np.float64)
+        p = np.array(p, dtype=np.float64)
+        if q.ndim != 3 or q.shape[0] != 3:
+            raise ValueError(f"record_final: q has shape {q.shape}, expected [3, K, T]")
+        K, T = q.shape[1], q.shape[2]
+        if p.shape != (K, T):
+            raise ValueError(f"record_final: p has shape {p.shape}, expected {(K, T)} to match q {q.shape}")
+        rates = model.rates_bps_hz(self.scenario, q, p)  # [K, T]
+        self._final = True
+        self._final_data = (q, p, rates, float(slot_s))
+
+    def _send_final(self, q: np.ndarray, p: np.ndarray, rates: np.ndarray, slot_s: float) -> None:
+        rr = _rerun()
+        K, T = q.shape[1], q.shape[2]
+        times = np.arange(T) * slot_s
+        index = [rr.TimeColumn(FINAL_TIMELINE, duration=times)]
+        self.rec.reset_time()
+        for k in range(K):
+            colour, label = uav_colour(k), f"UAV {k + 1}"
+            base = f"world/final/uav/{k + 1}"
+            self._log(f"{base}/path", rr.LineStrips3D([q[:, k, :].T], colors=[colour],
+                                                       radii=rr.Radius.ui_points(1.0)), static=True)
+            self._log(f"{base}/position", rr.Points3D.from_fields(colors=[colour], labels=[label],
+                                                                  radii=rr.Radius.ui_points(8.0)),
+                      static=True)
+            self.rec.send_columns(f"{base}/position", indexes=index,
+                                  columns=rr.Points3D.columns(positions=q[:, k, :].T), strict=True)
+            for kind, values in (("power", p[k]), ("rate", rates[k])):
+                self._log(f"plots/final/{kind}/uav{k + 1}", rr.SeriesLines(colors=[colour], names=[label]),
+                          static=True)
+                self.rec.send_columns(f"plots/final/{kind}/uav{k + 1}", indexes=index,
+                                      columns=rr.Scalars.columns(scalars=values), strict=True)
+        # who is served (model §10): each UAV's average rate over the decision slots 1..N
+        self._log("plots/final/average_rate_bps_hz",
+                  rr.BarChart(rates[:, 1:T - 1].mean(axis=1).astype(np.float64)), static=True)
+        self._log("plots/final/sum_rate_bps_hz", rr.SeriesLines(colors=[(0, 0, 0)], names=["sum rate"]),
+                  static=True)
+        self.rec.send_columns("plots/final/sum_rate_bps_hz", indexes=index,
+                              columns=rr.Scalars.columns(scalars=rates.sum(axis=0)), strict=True)
+
+    # ---- blueprint ----------------------------------------------------------------------------
+
+    @property
+    def stages(self) -> list[str]:
+        """Stage names in the order they were recorded (a repeated name appears again)."""
+        return [st.name for st in self._stages.values()]
+
+    def blueprint(self) -> "rrb.Blueprint":
+        """One tab per stage (3-D view | objective, slack, separation, timing, power, log) and a
+        playback tab for the final trajectory; opens on the flight SCA (else the last stage)."""
+        import rerun.blueprint as rrb
+
+        statics = ["+ $origin", "+ $origin/bs", "+ $origin/start", "+ $origin/altitude_band"]
+        tabs = []
+        for st in self._stages.values():
+            s = st.slug
+            plots = [rrb.TimeSeriesView(origin=f"plots/{s}", name="objective (bit/s/Hz, block sum)",
+                                        contents=["+ $origin/true_objective", "+ $origin/surrogate_objective"])]
+            if st.has_slack:
+                plots.append(rrb.TimeSeriesView(origin=f"plots/{s}", name="FPP slack sum (m^2)",
+                                                contents=["+ $origin/fpp_slack_m2"]))
+            plots.append(rrb.TimeSeriesView(origin=f"plots/{s}", name="min pairwise separation (m)",
+                                            contents=["+ $origin/min_separation_m"]))
+            plots.append(rrb.TimeSeriesView(origin=f"plots/{s}", name="solver / wall time (s)",
+                                            contents=["+ $origin/solve_time_s", "+ $origin/wall_time_s"]))
+            if st.has_segments:
+                plots.append(rrb.TimeSeriesView(origin=f"plots/{s}", name="separation pairs kept per sweep",
+                                                contents=["+ $origin/kept_pairs"]))
+            if st.has_step_size:
+                plots.append(rrb.TimeSeriesView(origin=f"plots/{s}", name="parallel mode: step length kept",
+                                                contents=["+ $origin/step_size"]))
+            if st.has_power:
+                plots.append(rrb.Horizontal(*[
+                    rrb.BarChartView(origin=f"plots/{s}/power/uav{k + 1}", name=f"UAV {k + 1} power (W)")
+                    for k in range(self.scenario.K)]))
+            plots.append(rrb.TextLogView(origin=f"logs/{s}", name="log"))
+            view3d = rrb.Spatial3DView(origin="world", name=f"{st.name} trajectories",
+                                       contents=statics + [f"+ $origin/{s}/**"])
+            tabs.append(rrb.Horizontal(view3d, rrb.Vertical(*plots), column_shares=[3, 2], name=st.name))
+        if self._final:
+            view3d = rrb.Spatial3DView(origin="world", name="final trajectory", contents=statics + ["+ $origin/final/**"])
+            plots = rrb.Vertical(
+                rrb.TimeSeriesView(origin="plots/final", name="sum rate (bit/s/Hz)", contents=["+ $origin/sum_rate_bps_hz"]),
+                rrb.TimeSeriesView(origin="plots/final/rate", name="rate per UAV (bit/s/Hz)"),
+                rrb.TimeSeriesView(origin="plots/final/power", name="power (W)"),
+                rrb.BarChartView(origin="plots/final/average_rate_bps_hz", name="average rate per UAV 1..K (bit/s/Hz)"),
+            )
+            tabs.append(rrb.Horizontal(view3d, plots, column_shares=[3, 2], name="final (playback)"))
+        if not tabs:
+            return rrb.Blueprint(rrb.Spatial3DView(origin="world", name="scenario"), collapse_panels=False)
+        names = [st.name for st in self._stages.values()]
+        active = names.index("flight") if "flight" in names else len(names) - 1 if names else 0
+        slugs = list(self._stages)
+        timeline = timeline_of(slugs[active]) if slugs else FINAL_TIMELINE
+        return rrb.Blueprint(rrb.Tabs(*tabs, active_tab=active), rrb.TimePanel(timeline=timeline),
+                             rrb.SelectionPanel(state="collapsed"))
+
+
+#: Streams whose file writer did not finish (:meth:`RerunRecorder._disconnect`): kept, so that
+#: their destructor, which would wait for that writer, does not run while this process works on.
+_STUCK: list = []
+
+
+# ---- reading back -----------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class Row:
+    """One logged row: its entity (no leading slash), whether it is static, its index values
+    (sequence number, or nanoseconds for a duration timeline) and its component values."""
+
+    entity: str
+    static: bool
+    times: dict[str, int]
+    data: dict[str, Any]
+    row_id: bytes
+
+
+def read_rrd(path: str | Path, *, blueprint: bool = False) -> list[Row]:
+    """Every row of the (first) recording store in ``path`` (or of its blueprint store), in
+    logging order (by row id)."""
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(path)
+    store = None
+    if blueprint:
+        stores = reader.blueprints()
+        if not stores:
+            return []
+        store = stores[0]
+    rows: list[Row] = []
+    for chunk in reader.stream(store=store):
+        rb = chunk.to_record_batch()
+        entity = chunk.entity_path.lstrip("/")
+        index, data, ids = {}, {}, None
+        for i, field in enumerate(rb.schema):
+            kind = (field.metadata or {}).get(b"rerun:kind", b"").decode()
+            col = rb.column(i)
+            if kind == "control":
+                ids = col.to_pylist()
+            elif kind == "index":
+                if pa.types.is_duration(col.type) or pa.types.is_timestamp(col.type):
+                    col = col.cast(pa.int64())
+                index[field.name] = col.to_pylist()
+            elif kind == "data":
+                data[field.name] = col.to_pylist()
+        for r in range(rb.num_rows):
+            rows.append(Row(entity, chunk.is_static,
+                            {t: v[r] for t, v in index.items() if v[r] is not None},
+                            {c: v[r] for c, v in data.items() if v[r] is not None},
+                            ids[r] if ids is not None else b""))
+    rows.sort(key=lambda row: row.row_id)
+    return rows
+
+
+def read_properties(path: str | Path, name: str = "tpc") -> dict[str, str]:
+    """The recording property ``name`` written by :class:`RerunRecorder` (``{}`` if absent)."""
+    out: dict[str, str] = {}
+    for row in read_rrd(path):
+        if row.entity == f"__properties/{name}":
+            out.update({k.split(":")[-1]: (v[0] if isinstance(v, list) and len(v) == 1 else v)
+                        for k, v in row.data.items()})
+    return out
+
+
+def blueprint_count(path: str | Path) -> int:
+    """How many blueprint stores ``path`` holds."""
+    from rerun.chunk import RrdReader
+
+    return len(RrdReader(path).blueprints())
