@@ -92,3 +92,70 @@ def test_the_result_file_module_breaks_the_old_checker_results_cycle():
     g = layers.graph()
     assert not {mod for _, mod in g["tpc.model.checker"]} & {"tpc.io.results", "tpc.io.result_file", "tpc.io.outputs"}
     assert {mod for _, mod in g["tpc.io.outputs"]} & {"tpc.model.checker"} == set()
+
+
+def test_every_module_but_the_entry_points_lives_in_its_layers_folder():
+    """Issue 28, item 1: the folders are the layers. Every LAYERS entry below the entry points is a
+    package (``tpc.x.*``), and each module of tpc/ but the entry points is in a subpackage that its
+    layer lists; no module of those layers sits flat in tpc/."""
+    entries = {layer: members for layer, members in LAYERS}
+    for layer, members in LAYERS[:-1]:
+        assert all(m.endswith(".*") and m.count(".") == 2 for m in members), (layer, members)
+    assert LAYERS[-1][0] == "entry points"
+    misplaced = []
+    for name in modules():
+        layer = layer_of(name)
+        if layer == "entry points":
+            continue
+        parts = name.split(".")
+        if len(parts) < 2 or f"tpc.{parts[1]}.*" not in entries[layer]:
+            misplaced.append((name, layer))
+    assert not misplaced, misplaced
+    flat = sorted(n for n in modules() if n.count(".") == 1 and (REPO_ROOT / "tpc" / f"{n.split('.')[1]}.py").is_file())
+    assert flat == ["tpc.__main__", "tpc.cli"], flat
+
+
+def test_no_folder_of_the_package_has_more_than_12_modules():
+    """Issue 28's target: no folder of tpc/ with more than 12 modules (``__init__.py`` not counted)."""
+    folders = {p.parent for p in (REPO_ROOT / "tpc").rglob("*.py")}
+    counts = {str(d.relative_to(REPO_ROOT)): len([f for f in d.glob("*.py") if f.name != "__init__.py"]) for d in folders}
+    assert counts and max(counts.values()) <= 12, {d: n for d, n in counts.items() if n > 12}
+
+
+#: The files the solver-source hash covered before the move (fd24e68: every tpc/**/*.py whose
+#: top-level part was not in the old NON_SOLVER_MODULES), by basename; the move renamed two.
+HASHED_BEFORE_THE_MOVE = (
+    ["__init__.py"] * 2  # tpc/__init__.py, tpc/algorithms/__init__.py
+    + ["assembly.py", "hover.py", "initial.py", "jacobi.py", "pairs.py", "power.py", "sca.py", "segments.py",
+       "share.py", "silent.py", "slots.py",  # tpc/algorithms/
+       "baselines.py", "block.py", "checker.py", "clarabel_direct.py", "convex.py", "errors.py",
+       "forkserver_preload.py", "interrupt.py", "joint.py", "model.py", "objective.py", "objective_stage.py",
+       "observe.py", "outcome.py", "parallel.py", "pipeline.py", "records.py", "result_file.py", "results.py",
+       "scenario.py", "schemes.py", "scs_direct.py", "settings.py", "solution.py", "steps.py", "subproblem.py",
+       "units.py", "version.py"])
+RENAMED_BY_THE_MOVE = {"model.py": "rates.py", "schemes.py": "registry.py"}
+#: The sweep's hash added tpc/sweep/ (and not tpc/sweep_preload.py, now tpc/sweep/preload.py).
+SWEEP_HASHED_BEFORE_THE_MOVE = ["__init__.py", "__main__.py", "cli.py", "driver.py", "isolation.py", "report.py",
+                                "spec.py", "table.py", "tasks.py"]
+
+
+def test_the_solver_hash_covers_the_same_files_as_before_the_move():
+    """tpc.io.results.NON_SOLVER_MODULES now names paths relative to tpc/; it selects the files the
+    old top-level rule selected, plus only the new layer packages' ``__init__.py``, which hold a
+    docstring and import nothing (so hashing them cannot change what a cached result means)."""
+    import ast
+
+    from tpc.io.results import solver_source_files
+
+    root = REPO_ROOT / "tpc"
+    new_inits = [root / p / "__init__.py" for p in ("conic", "core", "io", "model", "run", "schemes")]
+    for f in new_inits:
+        body = ast.parse(f.read_text()).body
+        assert len(body) == 1 and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant), f
+    solver = solver_source_files()
+    assert set(new_inits) <= set(solver)
+    expected = sorted(RENAMED_BY_THE_MOVE.get(n, n) for n in HASHED_BEFORE_THE_MOVE)
+    assert sorted(f.name for f in solver if f not in new_inits) == expected
+    sweep = sorted(f.name for f in set(solver_source_files(("sweep",))) - set(solver))
+    assert sweep == SWEEP_HASHED_BEFORE_THE_MOVE
+    assert root / "sweep" / "preload.py" not in solver_source_files(("sweep",))

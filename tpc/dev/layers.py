@@ -16,20 +16,19 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-#: (layer, its modules), bottom to top. An entry ending in ".*" is a package and every module in
-#: it. The package root ``tpc`` (its lazy public names reach up to the schemes) is an entry point.
+#: (layer, its packages), bottom to top. An entry ending in ".*" is a package and every module in
+#: it; each layer below the entry points is one or two folders of tpc/, so the folders are the
+#: layers. The package root ``tpc`` (its lazy public names reach up to the schemes) is an entry point.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("foundation", ("tpc.core.errors", "tpc.core.exits", "tpc.core.units", "tpc.core.storage", "tpc.core.records", "tpc.core.outcome",
-                    "tpc.core.interrupt", "tpc.core.version")),
-    ("model", ("tpc.model.settings", "tpc.model.objective", "tpc.model.scenario", "tpc.model.rates", "tpc.model.checker")),
-    ("neutral data", ("tpc.model.block", "tpc.model.solution", "tpc.model.observe")),
-    ("processes", ("tpc.run.parallel", "tpc.run.forkserver_preload")),
-    ("one convex step", ("tpc.conic.subproblem", "tpc.conic.clarabel_direct", "tpc.conic.scs_direct", "tpc.conic.convex", "tpc.conic.steps")),
+    ("foundation", ("tpc.core.*",)),
+    ("model", ("tpc.model.*",)),
+    ("processes", ("tpc.run.*",)),
+    ("one convex step", ("tpc.conic.*",)),
     ("algorithms", ("tpc.algorithms.*",)),
-    ("I/O", ("tpc.io.result_file", "tpc.io.outputs", "tpc.io.results", "tpc.io.export")),
-    ("pictures", ("tpc.viz.palette", "tpc.viz.plots", "tpc.viz.recording")),
-    ("schemes", ("tpc.schemes.registry", "tpc.schemes.joint", "tpc.schemes.objective_stage", "tpc.schemes.pipeline", "tpc.schemes.baselines", "tpc.certify.*")),
-    ("sweeps", ("tpc.sweep.*", "tpc.sweep.preload")),
+    ("I/O", ("tpc.io.*",)),
+    ("pictures", ("tpc.viz.*",)),
+    ("schemes", ("tpc.schemes.*", "tpc.certify.*")),
+    ("sweeps", ("tpc.sweep.*",)),
     ("entry points", ("tpc", "tpc.__main__", "tpc.cli", "tpc.dev.*")),
 )
 
