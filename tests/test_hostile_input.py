@@ -555,7 +555,8 @@ def test_scheduler_that_is_not_dask_fails_fast(reliability, tmp_path, capsys, mo
 @example(300, "q")
 def test_huge_coordinates_never_read_as_inf_ok(reliability, tmp_path_factory, exponent, how):
     """Property: a result scaled by 10^101..10^307 is refused in one line (squared distances
-    would overflow), never checked as 'continuous_clearance inf ok'."""
+    would overflow; a scaling that itself overflows leaves inf in the file, refused as not finite),
+    never checked as 'continuous_clearance inf ok'."""
     from tpc.schemes.pipeline import stay_at_start
 
     sc = SMALL
@@ -569,7 +570,7 @@ def test_huge_coordinates_never_read_as_inf_ok(reliability, tmp_path_factory, ex
         q[0:2] *= 10.0 ** exponent
     path = tmp_path_factory.mktemp("big") / "r.npz"
     np.savez(path, q=q, p=sol.p)
-    with pytest.raises(InputError, match="overflow"):
+    with pytest.raises(InputError, match="overflow|NaN/inf"):
         check_file(sc, path)
     reliability("[12.7] result coordinates scaled by 1e101-1e307", "one-line InputError (exit 2), never 'inf ok'")
 
