@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from replication.common import REPO
-from tpc import schemes
+from tpc.schemes import registry as schemes
 
 #: Relative S-bar difference within which two schemes tie: a win is by more than this, a loss too
 #: (the rule of every wins / ties / losses count here and of claims.TIE).
@@ -25,7 +25,7 @@ TABLE = REPO / "replication" / "sweep-results.parquet"
 MC, GRID, JOINT, FAIR, PRUNE = "monte-carlo-k4", "grid-k-pmax", "joint-vs-seed-k4", "fairness-k4", "prune-k4"
 #: The objectives of the fairness sweep, in the order REPLICATION.md lists them (model §10).
 FAIR_OBJECTIVES = ("sum", "max-min", "proportional")
-#: The baselines each method is compared with: the registry's (tpc.schemes), in its order; one the
+#: The baselines each method is compared with: the registry's (tpc.schemes.registry), in its order; one the
 #: table has no rows of (ipopt) is left out of every comparison.
 BASELINES = schemes.baselines()
 #: The widths at which the wins are also counted (claim 9's threshold perturbed: half and double).
@@ -127,7 +127,7 @@ def fairness(df) -> dict[str, Any] | None:
     Per (objective, scheme): the feasible rows, mean S-bar, the smallest average rate (mean and
     median over layouts), the rows whose outcome is ``degraded`` (a solver stage failed and the run
     went on from its last checked point: still checked feasible), the layouts with a silent UAV (average rate below
-    ``tpc.checker.SILENT_RATE_BPS_HZ``, counted by the sweep's checker columns) and, for the
+    ``tpc.model.checker.SILENT_RATE_BPS_HZ``, counted by the sweep's checker columns) and, for the
     default scheme, the S-bar given up against its own sum-rate answer on the same layout
     (median and largest; TDMA's against the default's sum-rate answer too). Then max-min and proportional fairness of the default against TDMA's
     under the same objective (its exact objective value, a tie within TIE), and the default's

@@ -16,20 +16,19 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-#: (layer, its modules), bottom to top. An entry ending in ".*" is a package and every module in
-#: it. The package root ``tpc`` (its lazy public names reach up to the schemes) is an entry point.
+#: (layer, its packages), bottom to top. An entry ending in ".*" is a package and every module in
+#: it; each layer below the entry points is one or two folders of tpc/, so the folders are the
+#: layers. The package root ``tpc`` (its lazy public names reach up to the schemes) is an entry point.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("foundation", ("tpc.errors", "tpc.exits", "tpc.units", "tpc.storage", "tpc.records", "tpc.outcome",
-                    "tpc.interrupt", "tpc.version")),
-    ("model", ("tpc.settings", "tpc.objective", "tpc.scenario", "tpc.model", "tpc.checker")),
-    ("neutral data", ("tpc.block", "tpc.solution", "tpc.observe")),
-    ("processes", ("tpc.parallel", "tpc.forkserver_preload")),
-    ("one convex step", ("tpc.subproblem", "tpc.clarabel_direct", "tpc.scs_direct", "tpc.convex", "tpc.steps")),
+    ("foundation", ("tpc.core.*",)),
+    ("model", ("tpc.model.*",)),
+    ("processes", ("tpc.run.*",)),
+    ("one convex step", ("tpc.conic.*",)),
     ("algorithms", ("tpc.algorithms.*",)),
-    ("I/O", ("tpc.result_file", "tpc.outputs", "tpc.results", "tpc.export")),
-    ("pictures", ("tpc.palette", "tpc.plots", "tpc.recording")),
-    ("schemes", ("tpc.schemes", "tpc.joint", "tpc.objective_stage", "tpc.pipeline", "tpc.baselines", "tpc.certify.*")),
-    ("sweeps", ("tpc.sweep.*", "tpc.sweep_preload")),
+    ("I/O", ("tpc.io.*",)),
+    ("pictures", ("tpc.viz.*",)),
+    ("schemes", ("tpc.schemes.*", "tpc.certify.*")),
+    ("sweeps", ("tpc.sweep.*",)),
     ("entry points", ("tpc", "tpc.__main__", "tpc.cli", "tpc.dev.*")),
 )
 
