@@ -12,6 +12,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from tests.helpers import REPO_ROOT, hover_at_start, objective, seed_k4, tiny
+from tpc.model import channel
 from tpc.model import rates as model
 from tpc.algorithms.initial import layered_path
 from tpc.algorithms.slots import lower_bound_m, slots_needed
@@ -81,7 +82,7 @@ def _printed_rates_nats(q, a, gamma0, bs_m, reading):
     """Eqs. (13c) and (14) as printed: R_k = ln(1 + g sum_j a[k,j]^2 / d_jk) - ln(1 + g sum_{j!=k}
     a[k,j]^2 / d_jk). ``reading`` "own": a[k,j] is UAV k's amplitude in the same slot (the index j
     dropped); "matrix": a[k,j] is element (k, j) of the amplitude matrix [K, T] (UAV k in slot j)."""
-    d = model.sq_distances_m2(q, bs_m)  # [j, k, T]
+    d = channel.sq_distances_m2(q, bs_m)  # [j, k, T]
     K, T = a.shape
     amp = np.empty((K, K, T))  # amp[j, k, t] = the printed a[k, j] in slot t
     for k in range(K):
@@ -113,7 +114,7 @@ def test_printed_interference_ignores_the_other_uavs(reading):
     assert printed_louder == printed  # the printed form does not see the interferers' powers
     assert true_louder < true * (1 - 1e-3)  # the true rate does
     # corrected (a_j): the printed structure with the right index is the true rate
-    d = model.sq_distances_m2(q, sc.bs_m)
+    d = channel.sq_distances_m2(q, sc.bs_m)
     off = ~np.eye(K, dtype=bool)[:, :, None]
     fixed = (np.log1p(sc.gamma0_per_w * np.sum((a**2)[:, None, :] / d, axis=0))
              - np.log1p(sc.gamma0_per_w * np.sum(np.where(off, (a**2)[:, None, :] / d, 0.0), axis=0)))
@@ -125,8 +126,8 @@ def _eq16(q, a, qb, ab, gamma0, bs_m, printed_first=False, printed_last=False):
     printed) in place of a_bar_j; ``printed_last``: its last term with the printed numerator
     a_[j,k,n] + 2 (q_bar_j - s_k)^T (q_j - q_bar_j), a_[j,k,n] read as a_j, in place of a_j^2.
     Both off: the corrected surrogate (model §4)."""
-    d_bar = model.sq_distances_m2(qb, bs_m)  # [j, k, T]
-    d = model.sq_distances_m2(q, bs_m)
+    d_bar = channel.sq_distances_m2(qb, bs_m)  # [j, k, T]
+    d = channel.sq_distances_m2(q, bs_m)
     K = q.shape[1]
     off = ~np.eye(K, dtype=bool)[:, :, None]
     w = np.broadcast_to(ab[None, :, :], d.shape) if printed_first else np.broadcast_to(ab[:, None, :], d.shape)
@@ -333,7 +334,7 @@ def test_printed_eq9_weight_is_not_the_full_horizon_objective():
     objective. With the hover point fixed, as in (11), S_h is a constant and the argmax agrees."""
     sc = _k1(5)
     N, m = sc.N, 2  # flight slot 1, hover slots 2..4, return slot 5
-    snr_per_w = sc.gamma0_per_w / float(model.sq_distances_m2(sc.uav_start_m.T[:, :, None], sc.bs_m)[0, 0, 0])
+    snr_per_w = sc.gamma0_per_w / float(channel.sq_distances_m2(sc.uav_start_m.T[:, :, None], sc.bs_m)[0, 0, 0])
 
     def fly_hover_fly(s_flight, s_hover):  # powers giving these rates at the start position
         q, p = hover_at_start(sc)

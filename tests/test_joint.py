@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from tests.helpers import tiny
+from tpc.model import channel
 from tpc.model import rates as model
 from tpc.algorithms.power import _patterns, allocate_power
 from tpc.algorithms.assembly import mirror_half
@@ -110,7 +111,7 @@ def test_greedy_on_off_search_makes_the_best_single_flip_each_round(seed, K):
     rng = np.random.default_rng(seed)
     sc = tiny(K=K, N=4, spacing=60.0)
     q = np.concatenate([rng.uniform(-300, 300, (2, K, 6)), rng.uniform(100, 120, (1, K, 6))])
-    g = sc.gamma0_per_w / model.sq_distances_m2(q, sc.bs_m)
+    g = channel.gains_per_w(sc, q)
     pm, T = sc.p_max_w, q.shape[2]
     on = np.ones((K, T))
     cur = slot_rates(g, on * pm)

@@ -139,6 +139,10 @@ SWEEP_HASHED_BEFORE_THE_MOVE = ["__init__.py", "__main__.py", "cli.py", "driver.
                                 "spec.py", "table.py", "tasks.py"]
 
 
+#: Solver modules added after the move (each is hashed like every other solver module).
+ADDED_SINCE_THE_MOVE = ("channel.py",)  # tpc/model/channel.py (issue 28 item 4)
+
+
 def test_the_solver_hash_covers_the_same_files_as_before_the_move():
     """tpc.io.results.NON_SOLVER_MODULES now names paths relative to tpc/; it selects the files the
     old top-level rule selected, plus only the new layer packages' ``__init__.py``, which hold a
@@ -154,7 +158,7 @@ def test_the_solver_hash_covers_the_same_files_as_before_the_move():
         assert len(body) == 1 and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant), f
     solver = solver_source_files()
     assert set(new_inits) <= set(solver)
-    expected = sorted(RENAMED_BY_THE_MOVE.get(n, n) for n in HASHED_BEFORE_THE_MOVE)
+    expected = sorted([RENAMED_BY_THE_MOVE.get(n, n) for n in HASHED_BEFORE_THE_MOVE] + list(ADDED_SINCE_THE_MOVE))
     assert sorted(f.name for f in solver if f not in new_inits) == expected
     sweep = sorted(f.name for f in set(solver_source_files(("sweep",))) - set(solver))
     assert sweep == SWEEP_HASHED_BEFORE_THE_MOVE

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from helpers import RTOL_SAME_FORMULA, hover_at_start, seed_k4, tiny
+from tpc.model import channel
 from tpc.model import rates as model
 from tpc.core import units
 
@@ -79,7 +80,7 @@ def test_single_uav_above_its_bs():
     q = np.array([0.0, 0.0, 100.0])[:, None, None].repeat(3, axis=2)  # [3, 1, 3]
     p = np.ones((1, 3))
     np.testing.assert_allclose(model.rates_bps_hz(sc, q, p), math.log2(1001.0), rtol=1e-13)
-    np.testing.assert_allclose(model.sq_distances_m2(q, sc.bs_m), 1e4, rtol=1e-15)
+    np.testing.assert_allclose(channel.sq_distances_m2(q, sc.bs_m), 1e4, rtol=1e-15)
 
 
 def test_rates_zero_power_and_interference_only():

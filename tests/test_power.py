@@ -10,12 +10,13 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from tests.helpers import tiny
+from tpc.model import channel
 from tpc.model import rates as model
 from tpc.algorithms.power import _gradient, polish_power
 
 
 def _gains(sc, q):
-    return sc.gamma0_per_w / model.sq_distances_m2(q, sc.bs_m)
+    return channel.gains_per_w(sc, q)
 
 
 def _slot_sum_rate_nats(sc, q, p):

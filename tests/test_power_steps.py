@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from tests.helpers import tiny
-from tpc.model import rates as model
+from tpc.model import channel
 from tpc.algorithms import power
 from tpc.algorithms.power import MIN_GAIN, _binary_candidates, slot_rates
 
@@ -32,7 +32,7 @@ def _plain_polish(sc, q, p, steps):
     """The polish as it stood before (commit 1b019af): every step gathers the moving slots' gains
     and recomputes the accepted slots' gradients from their powers."""
     p = np.clip(np.asarray(p, dtype=float), 0.0, sc.p_max_w)
-    g = sc.gamma0_per_w / model.sq_distances_m2(q, sc.bs_m)
+    g = channel.gains_per_w(sc, q)
     f = slot_rates(g, p)
     grad = _gradient(sc, g, p)
     step = sc.p_max_w / np.maximum(np.abs(grad).max(axis=0), 1e-300)
@@ -60,7 +60,7 @@ def _plain_allocate(sc, q, p, patterns=power.POLISHED_PATTERNS, steps=power.ALLO
     """allocate_power as it stood before, on :func:`_plain_polish` (positions broadcast per candidate)."""
     p = np.clip(np.asarray(p, dtype=float), 0.0, sc.p_max_w)
     K, T = p.shape
-    g = sc.gamma0_per_w / model.sq_distances_m2(q, sc.bs_m)
+    g = channel.gains_per_w(sc, q)
     on = _binary_candidates(sc, g, patterns)
     C = on.shape[1]
     flat = np.concatenate([p[:, None, :], on * sc.p_max_w], axis=1).reshape(K, (C + 1) * T)
@@ -105,7 +105,7 @@ def test_gradient_from_trial_snrs_is_the_gradient():
     """_gradient_rx (the gradient from a step's trial SNRs, fewer temporaries) and power._gradient
     are the plain gradient, bit for bit."""
     sc, q, p = _layout(5, 13, 21)
-    g = sc.gamma0_per_w / model.sq_distances_m2(q, sc.bs_m)
+    g = channel.gains_per_w(sc, q)
     rx = g * p[:, None, :]
     assert np.array_equal(power._gradient_rx(g, rx, ~np.eye(5, dtype=bool)), _gradient(sc, g, p))
     assert np.array_equal(power._gradient(sc, g, p), _gradient(sc, g, p))

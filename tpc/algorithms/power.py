@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from tpc.model import channel
 from tpc.model import rates as model
 from tpc.model.scenario import Scenario
 
@@ -59,7 +60,7 @@ def polish_power(scenario: Scenario, q: np.ndarray, p: np.ndarray, steps: int) -
     p = np.clip(np.asarray(p, dtype=float), 0.0, scenario.p_max_w)
     if steps <= 0 or p.size == 0:
         return p
-    g = scenario.gamma0_per_w / model.sq_distances_m2(q, scenario.bs_m)  # [j, k, T]
+    g = channel.gains_per_w(scenario, q)  # [j, k, T]
     return _polish(scenario, g, p, steps)[0]
 
 
@@ -115,7 +116,7 @@ def best_on_off(scenario: Scenario, q: np.ndarray) -> tuple[float, np.ndarray]:
     while it helps. For two links binary power control is the sum-rate optimum (Gjendemsjo et
     al., IEEE Trans. Wireless Commun. 7(5), 2008), which a full-power SCA start can miss."""
     K = scenario.K
-    g = scenario.gamma0_per_w / model.sq_distances_m2(q[:, :, :1], scenario.bs_m)  # [j, k, 1]
+    g = channel.gains_per_w(scenario, q[:, :, :1])  # [j, k, 1]
 
     def rate(on: np.ndarray) -> np.ndarray:  # on: [K, P] patterns -> [P] sum rates in nats
         return slot_rates(np.broadcast_to(g, (K, K, on.shape[1])), on * scenario.p_max_w)
@@ -218,7 +219,7 @@ def allocate_power(scenario: Scenario, q: np.ndarray, p: np.ndarray, *,
     K, T = p.shape
     if T == 0:
         return p
-    g = scenario.gamma0_per_w / model.sq_distances_m2(q, scenario.bs_m)  # [j, k, T]
+    g = channel.gains_per_w(scenario, q)  # [j, k, T]
     on = _binary_candidates(scenario, g, patterns)  # [K, C, T]
     C = on.shape[1]
     cand = np.concatenate([p[:, None, :], on * scenario.p_max_w], axis=1)  # [K, C + 1, T]
@@ -238,6 +239,6 @@ def top_on_off(scenario: Scenario, q: np.ndarray, n: int) -> list[np.ndarray]:
     K <= EXHAUSTIVE_ON_OFF_MAX_K; above it only the greedy pattern is returned."""
     if scenario.K > EXHAUSTIVE_ON_OFF_MAX_K or n <= 1:
         return [best_on_off(scenario, q)[1]]
-    g = scenario.gamma0_per_w / model.sq_distances_m2(q[:, :, :1], scenario.bs_m)  # [j, k, 1]
+    g = channel.gains_per_w(scenario, q[:, :, :1])  # [j, k, 1]
     on = _binary_candidates(scenario, g, n)  # [K, n, 1]
     return [on[:, i, :] * scenario.p_max_w for i in range(on.shape[1])]

@@ -26,7 +26,7 @@ import itertools
 import numpy as np
 import scipy.sparse as sp
 
-from tpc.model import rates as model
+from tpc.model import channel
 from tpc.model.block import Block
 
 #: Up to this many UAVs every on/off pattern is a candidate (2^K - 1 of them); above it the
@@ -49,7 +49,7 @@ def candidate_patterns(K: int) -> np.ndarray:
 
 def _slot_rates(scenario, q: np.ndarray, powers: np.ndarray) -> np.ndarray:
     """[M, C, K] bit/s/Hz of power vectors ``powers`` [M, C, K] W at positions q [3, K, M]."""
-    g = scenario.gamma0_per_w / model.sq_distances_m2(q, scenario.bs_m)  # [j, k, M]
+    g = channel.gains_per_w(scenario, q)  # [j, k, M]
     rx = np.einsum("mcj,jkm->mcjk", powers, g)  # [M, C, j, k] received power (noise units)
     sig = np.einsum("mckk->mck", rx)
     interf = rx.sum(axis=2) - sig

@@ -21,6 +21,7 @@ import dataclasses
 
 import numpy as np
 
+from tpc.model import channel
 from tpc.model import rates as model
 from tpc.algorithms.power import allocate_power
 from tpc.model.block import Block
@@ -80,7 +81,7 @@ def screen_power(scenario: Scenario, q: np.ndarray, p: np.ndarray, uav: int) -> 
     cand = np.concatenate([p, off, on], axis=1)  # [K, 3T]
     qq = np.concatenate([q, q, q], axis=2)
     pol = polish_power(scenario, qq, cand, SCREEN_STEPS)
-    g = scenario.gamma0_per_w / model.sq_distances_m2(qq, scenario.bs_m)
+    g = channel.gains_per_w(scenario, qq)
     r = slot_rates(g, pol).reshape(3, T)
     best = np.argmax(r, axis=0)  # ties keep the current powers
     return pol.reshape(K, 3, T)[:, best, np.arange(T)]

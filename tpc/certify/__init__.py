@@ -32,10 +32,11 @@ budget) cut the search (:attr:`BnBResult.limited_by`).
 """
 
 
-from tpc.certify.boxes import concave_bound, gain_bounds, rate_upper_bound, reduce_boxes, slot_value_bits
+from tpc.certify.boxes import concave_bound, rate_upper_bound, reduce_boxes, slot_value_bits
 from tpc.certify.file import CERTIFICATE_JSON, certificate_lines, certificate_payload, read_certificate, trajectory_fingerprint, write_certificate
 from tpc.certify.powers import PowerCertificate, SEPARABLE, certify_powers, separable_weights
 from tpc.certify.search import BnBResult, branch_and_bound
 from tpc.certify.trajectories import SbarBound, bound_slots, reach_sets, sbar_upper_bound
+from tpc.model.channel import gain_bounds
 
 __all__ = ["gain_bounds", "rate_upper_bound", "concave_bound", "reduce_boxes", "slot_value_bits", "branch_and_bound", "BnBResult", "PowerCertificate", "certify_powers", "reach_sets", "bound_slots", "SbarBound", "sbar_upper_bound", "separable_weights", "SEPARABLE", "CERTIFICATE_JSON", "certificate_payload", "write_certificate", "read_certificate", "certificate_lines", "trajectory_fingerprint"]

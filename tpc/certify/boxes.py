@@ -1,5 +1,6 @@
-"""The bounds of the branch and bound (:mod:`tpc.certify`): gains over a position box, the
-mixed-monotonic rate bound over a power box, its concave refinement and the box reductions."""
+"""The bounds of the branch and bound (:mod:`tpc.certify`): the mixed-monotonic rate bound over a
+power box, its concave refinement and the box reductions (the gains over a position box are the
+channel's: :func:`tpc.model.channel.gain_bounds`)."""
 
 from __future__ import annotations
 
@@ -18,34 +19,6 @@ MAX_OPEN = 400_000
 #: Default budget of boxes evaluated in one search.
 MAX_BOXES = 50_000_000
 
-
-
-def gain_bounds(xlo: np.ndarray, xhi: np.ndarray, bs_m: np.ndarray, gamma0_per_w: float
-                ) -> tuple[np.ndarray, np.ndarray]:
-    """Interval bounds of the channel gains over position boxes.
-
-    Parameters
-    ----------
-    xlo, xhi : numpy.ndarray
-        [B, 3, K] corners of each UAV's position box, metres.
-    bs_m : numpy.ndarray
-        [K, 3] BS positions, metres.
-    gamma0_per_w : float
-        gamma0 (1/W): the gain at 1 m over the noise power.
-
-    Returns
-    -------
-    g_up, g_lo : numpy.ndarray
-        [B, K_j, K_k] gamma0 / d^2 from the box point of UAV j nearest BS k (``g_up``) and from
-        the farthest (``g_lo``), per watt.
-    """
-    s = bs_m.T[None, :, None, :]  # [1, 3, 1, K_k]
-    lo, hi = xlo[:, :, :, None], xhi[:, :, :, None]  # [B, 3, K_j, 1]
-    near = np.maximum(np.maximum(lo - s, s - hi), 0.0)  # [B, 3, K_j, K_k]
-    far = np.maximum(np.abs(lo - s), np.abs(hi - s))
-    d_near = np.maximum(np.einsum("bijk,bijk->bjk", near, near), 1e-300)
-    d_far = np.maximum(np.einsum("bijk,bijk->bjk", far, far), 1e-300)
-    return gamma0_per_w / d_near, gamma0_per_w / d_far
 
 
 def slot_value_bits(g: np.ndarray, p: np.ndarray, w: np.ndarray) -> np.ndarray:

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from tpc.model import rates as model
+from tpc.model import channel
 from tpc.certify.boxes import MAX_BOXES, slot_value_bits
 from tpc.certify.search import BnBResult, best_per_instance, branch_and_bound
 from tpc.core.errors import InputError
@@ -126,7 +126,7 @@ def certify_powers(scenario: Scenario, q: np.ndarray, p: np.ndarray, objective: 
     inst_of_slot = rank[inv]  # [N]
     I = order.size
     x = qd[:, :, first[order]].transpose(2, 0, 1)  # [I, 3, K]
-    g_slot = (scenario.gamma0_per_w / model.sq_distances_m2(qd, scenario.bs_m)).transpose(2, 0, 1)  # [N, K, K]
+    g_slot = channel.gains_per_w(scenario, qd).transpose(2, 0, 1)  # [N, K, K]
     returned = slot_value_bits(g_slot, pd.T.copy(), w)  # [N]
     cands = [pd]
     if start and objective.kind == "sum":

@@ -8,7 +8,8 @@ import time
 
 import numpy as np
 
-from tpc.certify.boxes import (BATCH, MAX_BOXES, MAX_OPEN, concave_bound, gain_bounds, rate_upper_bound,
+from tpc.model.channel import gain_bounds
+from tpc.certify.boxes import (BATCH, MAX_BOXES, MAX_OPEN, concave_bound, rate_upper_bound,
                                reduce_boxes, slot_value_bits)
 
 

@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from tpc.model import rates as model
-from tpc.certify.boxes import MAX_BOXES, MAX_OPEN, gain_bounds, slot_value_bits
+from tpc.model import channel
+from tpc.certify.boxes import MAX_BOXES, MAX_OPEN, slot_value_bits
 from tpc.certify.powers import separable_weights
 from tpc.certify.search import BnBResult, best_per_instance, branch_and_bound, dominance_anchors, dominance_roots
 from tpc.core.errors import InputError
@@ -148,7 +148,7 @@ def sbar_upper_bound(scenario: Scenario, objective: Objective = SUM, *, q: np.nd
     achieved = None
     if q is not None and p is not None:
         qd, pd = np.asarray(q, float)[:, :, 1:N + 1], np.asarray(p, float)[:, 1:N + 1]
-        g = (scenario.gamma0_per_w / model.sq_distances_m2(qd, scenario.bs_m)).transpose(2, 0, 1)
+        g = channel.gains_per_w(scenario, qd).transpose(2, 0, 1)
         vals = slot_value_bits(g, pd.T.copy(), w)  # [N]
         achieved = float(vals.mean())
         inc_v = np.full(I, -np.inf)
@@ -166,7 +166,7 @@ def sbar_upper_bound(scenario: Scenario, objective: Objective = SUM, *, q: np.nd
     rep = np.arange(I)
     if K > 1:
         anchor = dominance_anchors(xlo, xhi, scenario.bs_m, ctr, r)
-        g_a = gain_bounds(anchor, anchor, scenario.bs_m, scenario.gamma0_per_w)[0]
+        g_a = channel.gain_bounds(anchor, anchor, scenario.bs_m, scenario.gamma0_per_w)[0]
         rho = g_a / g_a[:, np.arange(K), np.arange(K)][:, :, None]
         rlo, rhi = dominance_roots(xlo, xhi, scenario.bs_m, scenario.gamma0_per_w, rho, ctr, r)
         far_xy = np.maximum(np.abs(rlo[:, 0:2] - ctr), np.abs(rhi[:, 0:2] - ctr))  # [I, 2, K]

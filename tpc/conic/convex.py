@@ -53,7 +53,7 @@ def surrogate_rates_nats(
         [K, T] R_tilde in nats; NaN where the surrogate is outside its domain (first log argument
         <= 0 or some l_jk <= 0).
     """
-    from tpc.model.rates import sq_distances_m2
+    from tpc.model.channel import sq_distances_m2
 
     d_bar = sq_distances_m2(q_bar, bs_m)  # [j, k, T]
     d = sq_distances_m2(q, bs_m)

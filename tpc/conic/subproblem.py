@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from tpc.model import channel
 from tpc.model.block import Block
 from tpc.model.settings import Settings
 
@@ -84,7 +85,7 @@ class Scaled:
         level = 0.0 if sc.level_flight else 1.0
         z_margin = 0.0 if sc.level_flight else margin
         return cls(
-            L=L, K=sc.K, M=block.M, margin=margin, bs=sc.bs_m / L, gamma=sc.gamma0_per_w * sc.p_max_w / L**2,
+            L=L, K=sc.K, M=block.M, margin=margin, bs=sc.bs_m / L, gamma=channel.scaled_gain(sc, L),
             left=block.left / L, right=None if block.right is None else block.right / L,
             step_level=sc.v_level_mps * sc.slot_s * steps / L * (1.0 - margin),
             step_up=level * sc.v_ascend_mps * sc.slot_s * steps / L * (1.0 - margin),

@@ -10,19 +10,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tpc.model.scenario import Scenario
 from tpc.core.units import nats_to_bits
-
-
-def sq_distances_m2(q: np.ndarray, bs_m: np.ndarray) -> np.ndarray:
-    """d[j, k, t] = ||q[:, j, t] - s_k||^2 in m^2 (UAV j to BS k). q: [3, K, T], bs_m: [K, 3]."""
-    diff = q[:, :, None, :] - bs_m.T[:, None, :, None]  # [3, K_j, K_k, T]
-    return np.einsum("ijkt,ijkt->jkt", diff, diff)
+from tpc.model.channel import sq_distances_m2
+from tpc.model.scenario import Scenario
 
 
 def rates_nats(q: np.ndarray, p_w: np.ndarray, gamma0_per_w: float, bs_m: np.ndarray) -> np.ndarray:
     """R[k, t] in nat/s/Hz: ln(1 + gamma0 p_k/d_kk / (1 + gamma0 sum_{j!=k} p_j/d_jk)) (model §3)."""
-    d = sq_distances_m2(q, bs_m)  # [K_j, K_k, T]
+    d = sq_distances_m2(q, bs_m)  # [K_j, K_k, T] (tpc.model.channel)
+    # gamma0 p / d, in this order (not channel.gains_per_w * p, which rounds differently)
     return rates_from_received(gamma0_per_w * p_w[:, None, :] / d)
 
 

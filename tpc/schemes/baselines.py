@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 
+from tpc.model import channel
 from tpc.model.checker import CheckReport, check
 from tpc.core.errors import SolverError
 from tpc.model.objective import Objective
@@ -66,7 +67,7 @@ def solve_ipopt(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, *, max_iter:
         raise SolverError("baseline 'ipopt': casadi is not installed; pip install '.[baselines]'") from None
     sc = scenario
     K, N, L = sc.K, sc.slots, length_scale_m
-    gamma = sc.gamma0_per_w * sc.p_max_w / L**2
+    gamma = channel.scaled_gain(sc, L)
     bs = sc.bs_m / L
     start = sc.uav_start_m.T / L
     t0 = time.perf_counter()
