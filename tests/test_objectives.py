@@ -449,3 +449,57 @@ def test_step_known_optimum_one_uav(kind):
     want = {"weighted": 2 * r, "max-min": r, "proportional": np.log(r)}[kind]
     assert step.objective == pytest.approx(want, rel=1e-7)
     np.testing.assert_allclose(step.p, sc.p_max_w, rtol=1e-6)
+
+
+# --- the TDMA start of the max-min stage (setting objective_tdma_start) ---------------------------
+
+
+def _fairness_draw(draw: int):
+    """The scenario of one layout of the fairness-k4 sweep (replication/sweep-results.parquet)."""
+    import json
+
+    import pandas as pd
+
+    from replication.sweep_numbers import FAIR, TABLE
+    from tpc.model.scenario import Scenario
+
+    df = pd.read_parquet(TABLE)
+    row = df[(df["sweep"] == FAIR) & (df["draw"] == draw)].iloc[0]
+    return Scenario(**json.loads(row["scenario_json"]))
+
+
+@pytest.mark.slow
+def test_max_min_tdma_start_beats_the_sum_start_where_tdma_does():
+    """Draw 88 of the fairness sweep: from the default's sum-rate answer the max-min stage stays
+    below orthogonal TDMA on the seed's method's trajectory (the sweep's 5 of 100 layouts); with
+    the TDMA start (the default) it keeps the better answer, at least TDMA's, and says which start
+    won; with the setting off it is the sum start's answer."""
+    from tpc.schemes.baselines import solve_tdma
+
+    sc = _fairness_draw(88)
+    mm = Objective("max-min")
+    on = solve(sc, objective=mm)
+    off = solve(sc, Settings(objective_tdma_start=False), objective=mm)
+    info = on.stages["objective"].info
+    tdma = solve_tdma(sc, solve(sc, scheme="pipeline").q, mm)
+    v_on, v_off = (evaluate_objective(s.check, mm).value for s in (on, off))
+    v_tdma = evaluate_objective(tdma.check, mm).value
+    assert on.check.ok and off.check.ok
+    assert v_off < v_tdma <= v_on  # the sum start alone loses to TDMA; the TDMA start does not
+    assert info.start == "tdma" and info.start_values == {"sum": v_off, "tdma": v_on}
+    assert off.stages["objective"].info.start == "sum" and off.stages["objective"].info.start_values == {}
+    assert any(ph.startswith("tdma:") for ph in info.phases)
+
+
+def test_tdma_start_only_under_max_min_and_never_lowers_it():
+    """A small layout: the stage with the TDMA start is at least the stage without it (the better
+    answer is kept, ties the sum start's); other objectives run one start."""
+    sc = tiny()
+    mm = Objective("max-min")
+    fast = Settings(sca_max_iter=20, hover_max_iter=30)
+    on = solve(sc, fast, objective=mm)
+    off = solve(sc, fast.replace(objective_tdma_start=False), objective=mm)
+    assert evaluate_objective(on.check, mm).value >= evaluate_objective(off.check, mm).value
+    assert set(on.stages["objective"].info.start_values) == {"sum", "tdma"}
+    pf = solve(sc, fast, objective=Objective("proportional"))
+    assert pf.stages["objective"].info.start == "sum" and pf.stages["objective"].info.start_values == {}

@@ -37,6 +37,7 @@ BAD = {
     "candidate_prune": [-0.01, float("nan"), "0.01", True],
     "joint_refine": [1, "no"],
     "objective_whole_max_slots": [-1, 1_000_001, 2.0, True],
+    "objective_tdma_start": [1, "no"],
     "detour_rounds": [-1, 65, 1.0],
     "flight_mode": ["segment", 1],
     "segment_slots": [1, 0, 2.5, True],

@@ -284,7 +284,9 @@ class ObjectiveInfo(StageInfo):
     """The objective stage (model §10): the objective's name, the phases run (``min-rates``,
     ``max-min``, then the objective's kind; ``whole:...`` for the whole-horizon run beside the
     half), its exact value at the sum-rate start and at the end, the horizons solved (``half``,
-    ``whole``) and the one kept."""
+    ``whole``) and the one kept; with several starts (setting ``objective_tdma_start``) the start
+    kept (``sum``: the scheme's sum-rate answer; ``tdma``: TDMA on the seed's method's trajectory)
+    and each start's final value."""
 
     objective: str
     phases: list[str]
@@ -292,6 +294,8 @@ class ObjectiveInfo(StageInfo):
     value: float
     horizons: list[str] = dataclasses.field(default_factory=list)
     kept: str = ""
+    start: str = "sum"
+    start_values: dict[str, float] = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass

@@ -226,6 +226,13 @@ SPECS: dict[str, Spec] = {
         "start, when N is at most this, and keeps the better answer; 0 = never. A cost rule: "
         "BENCHMARKS.md's issue-24 block measures both horizons' gain and time side by side on "
         "seed-k4 (N = 321) and the N = 81 layouts.", 0, 1_000_000, unit="slots"),
+    "objective_tdma_start": Spec(
+        bool, "The objective stage under max-min fairness (with or without minimum rates) also "
+        "starts from orthogonal TDMA's time split (an LP, tpc.schemes.baselines.solve_tdma) on "
+        "the seed's method's (scheme pipeline's) trajectory, beside the scheme's own sum-rate "
+        "answer, and keeps the better answer: the sum-rate answer may leave a UAV the sum "
+        "silences far from its BS, a local optimum max-min's SCA does not leave (REPLICATION.md, "
+        "the price of fairness)."),
     "flight_mode": Spec(
         str, 'The flight-phase and refinement SCA: "whole" solves each step over all the block\'s '
         'slots at once; "segments" runs block coordinate ascent over segments of segment_slots slots '
@@ -339,6 +346,7 @@ class Settings:
     detour_rounds: int = 2
     joint_refine: bool = True
     objective_whole_max_slots: int = 161
+    objective_tdma_start: bool = True
     flight_mode: str = "auto"
     segment_slots: int = 20
     parallel_min_k: int = 16

@@ -14,7 +14,11 @@ The method, for ``weighted``, ``max-min``, ``proportional`` and any objective wi
 3. with minimum rates, a first phase maximises min_k R_bar_k / r_k until every rate is met (the
    main phase then keeps them as constraints); for proportional fairness from a start where some
    UAV is silent, a first max-min phase makes every average rate positive;
-4. the result is assembled (mirrored), checked exactly, and its objective and minimum rates are
+4. under max-min (setting ``objective_tdma_start``) steps 2-3 run a second time from orthogonal
+   TDMA's time split on the seed's method's trajectory (:func:`tpc.schemes.pipeline.solve` passes
+   it in ``extra_starts``), and the better answer is kept: the sum-rate answer may leave a UAV the
+   sum silences far from its BS, a local optimum max-min's SCA does not leave;
+5. the result is assembled (mirrored), checked exactly, and its objective and minimum rates are
    evaluated exactly by :func:`tpc.model.checker.evaluate_objective`. When no point meeting the minimum
    rates is found, :class:`tpc.core.errors.SolverError` says which UAV is short and by how much (exit 4,
    nothing written); it is not a proof that none exists.
@@ -117,8 +121,10 @@ def _solve_block(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings,
 
 
 def solve_objective(scenario: Scenario, settings: Settings, observer: Observer, objective: Objective,
-                    start: Solution) -> Solution:
-    """The ``objective`` stage (module docstring) from the sum-rate solution ``start``.
+                    start: Solution, extra_starts: dict[str, Solution] | None = None) -> Solution:
+    """The ``objective`` stage (module docstring) from the sum-rate solution ``start`` and, when
+    given, from each of ``extra_starts`` (name -> a checked feasible start, e.g. ``tdma``: setting
+    ``objective_tdma_start``), keeping the best answer (ties: the sum-rate start's).
 
     Returns
     -------
@@ -136,22 +142,28 @@ def solve_objective(scenario: Scenario, settings: Settings, observer: Observer, 
     loops: list[LoopResult] = []
     phases: list[str] = []
     best = None
-    for label, block in blocks:
-        sl = slice(1, block.M + 1)
-        # the half (or only) horizon keeps the stage names "objective", "objective/max-min", ...
-        prefix = "objective" if label == blocks[0][0] else "objective/" + label
-        q, p, lps, names = _solve_block(block, start.q[:, :, sl].copy(), start.p[:, sl].copy(), settings,
-                                        observer, prefix)
-        loops += lps
-        phases += names if prefix == "objective" else [f"{label}:{n}" for n in names]
-        q_full, p_full = _full(scenario, start, label, q, p)
-        report = check(scenario, q_full, p_full, tol=settings.check_tol)
-        require_feasible(report, "objective")
-        value = evaluate_objective(report, objective)
-        key = (value.rates_met, value.value if value.rates_met else -float(value.shortfall_bps_hz.sum()))
-        if best is None or key > best[0]:
-            best = (key, label, q_full, p_full, report, value)
-    _, label, q_full, p_full, report, value = best
+    starts = {"sum": start, **(extra_starts or {})}
+    finals: dict[str, float] = {}
+    for name, st in starts.items():
+        for label, block in blocks:
+            sl = slice(1, block.M + 1)
+            # the sum start's half (or only) horizon keeps the stage names "objective", "objective/max-min", ...
+            first = label == blocks[0][0]
+            prefix = ("objective" if name == "sum" else f"objective/{name}") + ("" if first else "/" + label)
+            q, p, lps, names = _solve_block(block, st.q[:, :, sl].copy(), st.p[:, sl].copy(), settings,
+                                            observer, prefix)
+            loops += lps
+            tag = "" if name == "sum" else f"{name}:"
+            phases += [tag + (n if first else f"{label}:{n}") for n in names]
+            q_full, p_full = _full(scenario, st, label, q, p)
+            report = check(scenario, q_full, p_full, tol=settings.check_tol)
+            require_feasible(report, "objective")
+            value = evaluate_objective(report, objective)
+            finals[name] = max(finals.get(name, -float("inf")), value.value)
+            key = (value.rates_met, value.value if value.rates_met else -float(value.shortfall_bps_hz.sum()))
+            if best is None or key > best[0]:
+                best = (key, label, name, q_full, p_full, report, value)
+    _, label, kept_start, q_full, p_full, report, value = best
     if not value.rates_met:
         raise SolverError(f"objective: no trajectory meeting the minimum rates was found (not a proof that none "
                           f"exists): {value.shortfall_text()}; lower objective.min_rates_bps_hz")
@@ -161,7 +173,8 @@ def solve_objective(scenario: Scenario, settings: Settings, observer: Observer, 
                                       ObjectiveInfo(objective=objective.name, phases=phases,
                                                     start_value=evaluate_objective(start.check, objective).value,
                                                     value=value.value, horizons=[lb for lb, _ in blocks],
-                                                    kept=label))
+                                                    kept=label, start=kept_start,
+                                                    start_values=finals if extra_starts else {}))
     return dataclasses.replace(start, q=q_full, p=p_full, check=report, stages=stages, objective=objective,
                                wall_time_s=None if start.wall_time_s is None
                                else start.wall_time_s + time.perf_counter() - t0)

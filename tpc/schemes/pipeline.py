@@ -167,7 +167,30 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
         sol = stay_at_start(scenario, settings, scheme, str(exc))
     if plain or (record.own_objective and sol.fallback_reason is None):
         return sol
-    return solve_objective(scenario, settings, observer, objective, sol)
+    return solve_objective(scenario, settings, observer, objective, sol,
+                           extra_starts=_objective_starts(scenario, settings, observer, objective, scheme, sol))
+
+
+def _objective_starts(scenario: Scenario, settings: Settings, observer: Observer, objective: Objective,
+                      scheme: str, sol: Solution) -> dict[str, Solution]:
+    """The objective stage's starts besides the scheme's sum-rate answer ``sol`` (setting
+    ``objective_tdma_start``): under max-min, ``tdma``: orthogonal TDMA's time split
+    (:func:`tpc.schemes.baselines.solve_tdma`) on the seed's method's trajectory (``sol``'s own
+    when the scheme is ``pipeline``; none when that solve falls back to staying at the start)."""
+    if not settings.objective_tdma_start or objective.kind != "max-min":
+        return {}
+    from tpc.schemes.baselines import solve_tdma
+
+    pipe = sol if scheme == "pipeline" else None
+    if pipe is None:
+        try:
+            pipe = schemes.get("pipeline").solver()(scenario, settings, observer, None)
+        except InfeasibleScenarioError:
+            return {}
+    if pipe.fallback_reason is not None:
+        return {}
+    tdma = solve_tdma(scenario, pipe.q, objective)
+    return {"tdma": dataclasses.replace(sol, q=tdma.q, p=tdma.p, check=tdma.check)}
 
 
 # ---- the registry's solve functions (tpc.schemes.registry): run(scenario, settings, observer, objective) ------
