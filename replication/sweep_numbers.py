@@ -232,8 +232,8 @@ def fairness_markdown(n: dict[str, Any]) -> str:
                      f"{r['layouts_with_silent']} | {r['degraded']} |")
     for v in f["vs_tdma"]:
         lines += ["", f"Under {v['objective']} the default's objective value is higher than TDMA's (under the same "
-                  f"objective) on {v['default_wins']} of {v['pairs']} layouts, ties on {v['ties']} and is lower on "
-                  f"{v['tdma_wins']} (a tie within {100 * TIE:g}%)."]
+                  f"objective) by more than {100 * TIE:g}% on {v['default_wins']} of {v['pairs']} layouts, within "
+                  f"{100 * TIE:g}% on {v['ties']} and lower by more than {100 * TIE:g}% on {v['tdma_wins']}."]
     s = f["sum_vs_joint_sweep"]
     if s["pairs"]:
         lines += ["", f"The default's sum-rate rows of this sweep against the joint-vs-seed-k4 sweep's on the same "

@@ -45,7 +45,7 @@ def test_fairness_counts_costs_and_wins():
     assert f["sum_vs_joint_sweep"]["largest_gain"] == pytest.approx(1 / 9)
     text = sweep_numbers.fairness_markdown({"available": True, "fairness": f})
     assert "| max-min | default | 3 | 9.000 | 10.0% / 10.0% | 3.000 / 3.000 | 0 | 0 |" in text
-    assert "higher than TDMA's (under the same objective) on 2 of 3 layouts, ties on 1" in text
+    assert "higher than TDMA's (under the same objective) by more than 0.1% on 2 of 3 layouts, within 0.1% on 1" in text
 
 
 def test_no_fairness_rows_says_not_run(tmp_path):
