@@ -100,7 +100,7 @@ def fairness_figure(df: pd.DataFrame, path: Path, sweep: str = "fairness-k4") ->
     if sub.empty:
         return None
     sub = sub.assign(objective=sub["objective"].fillna("sum"))
-    ok = sub[(sub["status"] == "ok") & sub["check_ok"].fillna(False).astype(bool)]
+    ok = usable(sub)
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     colours = {"sum": "tab:blue", "proportional": "tab:green", "max-min": "tab:red"}
     for scheme, objective, marker, label in FAIRNESS_SERIES:

@@ -136,8 +136,10 @@ def fairness(df) -> dict[str, Any] | None:
     fs = df[df["sweep"] == FAIR] if "sweep" in df.columns else df.iloc[:0]
     if fs.empty or "objective" not in fs.columns:
         return None
+    from tpc.sweep.report import usable
+
     fs = fs.assign(objective=fs["objective"].fillna("sum"))
-    ok = fs[(fs["status"] == "ok") & fs["check_ok"].fillna(False).astype(bool)]
+    ok = usable(fs)
     base = ok[(ok["scheme"] == "joint") & (ok["objective"] == "sum")].set_index("draw")["sbar_bps_hz"]
     rows = []
     for objective in FAIR_OBJECTIVES:
@@ -187,7 +189,9 @@ def prune(df) -> dict[str, Any] | None:
     largest loss and the draws that lose. None without prune-k4 rows."""
     if "sweep" not in df.columns:
         return None
-    ok = df[(df["status"] == "ok") & df["check_ok"].fillna(False).astype(bool)]
+    from tpc.sweep.report import usable
+
+    ok = usable(df)
     on = ok[(ok["sweep"] == PRUNE) & (ok["scheme"] == "joint")].set_index("draw")["sbar_bps_hz"]
     fair = ok[(ok["sweep"] == FAIR) & (ok["scheme"] == "joint")]
     if "objective" in fair.columns:
