@@ -19,7 +19,10 @@ Local workers (:class:`LocalPool`) and signals, processes:
   workers let go of its "alive" pipe (:func:`_release_fork_server`);
 - the process that waits on the workers polls (:data:`POLL_S`), so that its own SIGINT/SIGTERM
   handler runs even when the kernel delivered the signal to one of its helper threads (a lock
-  wait without a timeout is not interrupted then: the hang of issue 25, item 9);
+  wait without a timeout is not interrupted then: the hang of issue 25, item 9); while it waits,
+  the signals are only recorded and then raised between two polls, never inside
+  ``concurrent.futures.wait``, which takes the futures' locks one by one (a handler raising there
+  left one held, and the shutdown then waited for it forever);
 - a worker that dies mid-task breaks the pool (``concurrent.futures``' ``BrokenProcessPool``)
   instead of losing its task: :class:`WorkersInterrupted` (exit 130) when SIGTERM or SIGINT
   killed it, else :class:`WorkerLost` (a solver failure, exit 4);
@@ -240,11 +243,15 @@ class LocalPool:
         except broken:  # a worker died since the last map
             raise self._broken() from None
         try:
-            pending = set(futures)
-            while pending:  # polled: this process's own signal handlers run meanwhile
-                _, pending = concurrent.futures.wait(pending, timeout=POLL_S)
+            # polled, with SIGINT/SIGTERM only recorded meanwhile and raised between two polls: a
+            # handler that raised inside concurrent.futures.wait could leave a future's lock held
+            # (it takes them one by one), and the executor's shutdown would then wait forever
+            with deferred_signals() as stop:
+                pending = set(futures)
+                while pending and not (stop is not None and stop()):
+                    _, pending = concurrent.futures.wait(pending, timeout=POLL_S)
+                    self._drain(on_progress)
                 self._drain(on_progress)
-            self._drain(on_progress)
         except BaseException:  # Ctrl-C or SIGTERM here: the workers are killed, not waited for
             self.close(kill=True)
             raise
