@@ -15,7 +15,7 @@ from tpc.model import rates as model
 from tpc.algorithms.jacobi import GroupTask, group_step, jacobi_sca, uav_groups
 from tpc.algorithms.power import allocate_power
 from tpc.algorithms.sca import block_objective, block_worst_residual
-from tpc.algorithms.segments import flight_sca, use_parallel, use_segments
+from tpc.schemes.flight import flight_sca, use_parallel, use_segments
 from tpc.model.block import Block
 from tpc.conic.clarabel_direct import rate_program
 from tpc.model.observe import Observer

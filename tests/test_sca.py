@@ -9,7 +9,8 @@ from hypothesis import strategies as st
 from tests.helpers import tiny
 from tpc.model import rates as model
 from tpc.algorithms.initial import layered_path
-from tpc.algorithms.sca import MONOTONE_SLACK, block_worst_residual, fpp_sca, rate_sca
+from tpc.algorithms.loop import MONOTONE_SLACK
+from tpc.algorithms.sca import block_worst_residual, fpp_sca, rate_sca
 from tpc.algorithms.slots import leg_block, lower_bound_m
 from tpc.model.block import Block
 from tpc.model.observe import Observer

@@ -14,7 +14,8 @@ import pytest
 from tests.test_sca import CHECK_TOL, Collect, crossing_flight, crossing_scenario
 from tpc.conic import clarabel_direct, steps
 from tpc.algorithms import sca
-from tpc.algorithms.sca import (MONOTONE_SLACK, TOL_PER_CHANGE, block_worst_residual, rate_sca, step_tolerance)
+from tpc.algorithms.loop import MONOTONE_SLACK
+from tpc.algorithms.sca import (TOL_PER_CHANGE, block_worst_residual, rate_sca, step_tolerance)
 from tpc.core.errors import SettingsError
 from tpc.model.settings import PRESETS, Settings
 

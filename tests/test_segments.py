@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 from tests.helpers import assert_like_whole_flight, k4_flight, recorded_flight, tiny
 from tpc.algorithms.pairs import prune_pairs, slot_distance_bound_m
 from tpc.algorithms.sca import block_worst_residual
-from tpc.algorithms.segments import (SegmentTask, flight_sca, segment_bounds, segment_sca, segment_step, sub_block, use_parallel,
-                                     use_segments)
+from tpc.algorithms.segments import SegmentTask, segment_bounds, segment_sca, segment_step, sub_block
+from tpc.schemes.flight import flight_sca, use_parallel, use_segments
 from tpc.model.block import Block
 from tpc.model.observe import Observer
 from tpc.model.settings import Settings

@@ -39,6 +39,7 @@ import time
 
 import numpy as np
 
+from tpc.algorithms.loop import Point, Step, Stop, holds, iterate
 from tpc.algorithms.power import allocate_power, polish_power
 from tpc.algorithms.sca import (EXTRAPOLATION_MAX, block_objective, block_worst_residual, extrapolate,
                                 finish_loop, min_sep, rate_sca)
@@ -257,99 +258,99 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
     observer.stage_started(stage, {"free_slots": block.M, "slot_weight": float(np.sum(block.w())),
                                    "flight_mode": "parallel", "groups": len(groups)})
     observer.iteration(stage, hist[0], block.with_anchors(q), p)
-    outcome, reason = Outcome.MAX_ITER, f"reached {max_iter} iterations"
     last_change = np.inf
     prev: tuple[np.ndarray, np.ndarray] | None = None
     beta = 1.0
     runner = _runner(settings, recording=type(observer) is not Observer, n_groups=len(groups))
     attempts = group_attempts(settings)
     reach = None  # [K, M] m: how far each UAV moved near each slot in the last group steps (working_rows)
-    it = 0
-    try:
-        for it in range(1, max_iter + 1):
-            t0 = time.perf_counter()
-            q_it, p_it, f_it = q, p, f
-            if settings.extrapolate and prev is not None:  # as rate_sca: a better feasible base point
-                cand = extrapolate(block, q, p, prev, beta, False, False)
-                f_cand = -np.inf if cand is None else block_objective(block, *cand)
-                if f_cand > f:
-                    (q, p), f = cand, f_cand
-                    beta = min(2.0 * beta, EXTRAPOLATION_MAX)
-                else:
-                    beta = 1.0
-            p_exp = p
-            if power_pass:
-                p_exp = _power_pass(runner, sc, q, p)
-            elif polish and settings.power_polish_steps and last_change <= settings.power_polish_below:
-                p_exp = polish_power(sc, q, p, settings.power_polish_steps)
-            f_exp = block_objective(block, q, p_exp)
-            if not f_exp >= f:  # (cannot happen: both passes only accept gains per slot)
-                p_exp, f_exp = p, f
-            rows = working_rows(block, q, settings, reach) if settings.parallel_working_set else None
-            steps = _map_groups(runner, block, q, p_exp, settings, groups, attempts, rows)
-            if not any(s.q is not None for s in steps):  # none solved: the fallback attempts (SCS)
-                again = _map_groups(runner, block, q, p_exp, settings, groups, GROUP_FALLBACK, None)
-                steps = [dataclasses.replace(b, retries=a.retries + b.retries, solve_time_s=a.solve_time_s + b.solve_time_s,
-                                             wall_time_s=a.wall_time_s + b.wall_time_s) for a, b in zip(steps, again)]
-            a = np.sqrt(np.clip(p_exp / sc.p_max_w, 0.0, 1.0)) * np.sqrt(sc.p_max_w)  # sqrt(W)
-            q_new, p_new, f_new, taken, kept = q, p_exp, f_exp, None, "power pass only"
-            solved = [s for s in steps if s.q is not None]
-            if solved:
-                dq, da = _moved(q, a, steps)
-                reach = largest_moves(dq)
-                for g in JACOBI_STEPS:
-                    qc, pc = q + g * dq, np.clip(a + g * da, 0.0, None) ** 2
+
+    def step(it: int, cur: Point) -> Step:
+        nonlocal last_change, prev, beta, reach
+        q, p, f = cur.q, cur.p, cur.f
+        t0 = time.perf_counter()
+        q_it, p_it, f_it = q, p, f
+        if settings.extrapolate and prev is not None:  # as rate_sca: a better feasible base point
+            cand = extrapolate(block, q, p, prev, beta, False, False)
+            f_cand = -np.inf if cand is None else block_objective(block, *cand)
+            if f_cand > f:
+                (q, p), f = cand, f_cand
+                beta = min(2.0 * beta, EXTRAPOLATION_MAX)
+            else:
+                beta = 1.0
+        p_exp = p
+        if power_pass:
+            p_exp = _power_pass(runner, sc, q, p)
+        elif polish and settings.power_polish_steps and last_change <= settings.power_polish_below:
+            p_exp = polish_power(sc, q, p, settings.power_polish_steps)
+        f_exp = block_objective(block, q, p_exp)
+        if not f_exp >= f:  # (cannot happen: both passes only accept gains per slot)
+            p_exp, f_exp = p, f
+        rows = working_rows(block, q, settings, reach) if settings.parallel_working_set else None
+        steps = _map_groups(runner, block, q, p_exp, settings, groups, attempts, rows)
+        if not any(s.q is not None for s in steps):  # none solved: the fallback attempts (SCS)
+            again = _map_groups(runner, block, q, p_exp, settings, groups, GROUP_FALLBACK, None)
+            steps = [dataclasses.replace(b, retries=a.retries + b.retries, solve_time_s=a.solve_time_s + b.solve_time_s,
+                                         wall_time_s=a.wall_time_s + b.wall_time_s) for a, b in zip(steps, again)]
+        a = np.sqrt(np.clip(p_exp / sc.p_max_w, 0.0, 1.0)) * np.sqrt(sc.p_max_w)  # sqrt(W)
+        q_new, p_new, f_new, taken, kept = q, p_exp, f_exp, None, "power pass only"
+        solved = [s for s in steps if s.q is not None]
+        if solved:
+            dq, da = _moved(q, a, steps)
+            reach = largest_moves(dq)
+            for g in JACOBI_STEPS:
+                qc, pc = q + g * dq, np.clip(a + g * da, 0.0, None) ** 2
+                fc = block_objective(block, qc, pc)
+                if fc > f_exp and holds(block_worst_residual(block, qc, pc), settings):
+                    q_new, p_new, f_new, taken, kept = qc, pc, fc, g, f"joint step x {g:g}"
+                    break
+            if taken is None:  # the best single group's move (a minorise-maximise step)
+                for i, s in enumerate(steps):
+                    if s.q is None:
+                        continue
+                    dq1, da1 = _moved(q, a, steps, only=i)
+                    qc, pc = q + dq1, (a + da1) ** 2
                     fc = block_objective(block, qc, pc)
-                    if fc > f_exp and block_worst_residual(block, qc, pc) <= settings.check_tol:
-                        q_new, p_new, f_new, taken, kept = qc, pc, fc, g, f"joint step x {g:g}"
-                        break
-                if taken is None:  # the best single group's move (a minorise-maximise step)
-                    for i, s in enumerate(steps):
-                        if s.q is None:
-                            continue
-                        dq1, da1 = _moved(q, a, steps, only=i)
-                        qc, pc = q + dq1, (a + da1) ** 2
-                        fc = block_objective(block, qc, pc)
-                        if fc > f_new and block_worst_residual(block, qc, pc) <= settings.check_tol:
-                            q_new, p_new, f_new, kept = qc, pc, fc, f"group {i + 1} alone"
-            statuses = sorted({s.status for s in steps})
-            rec = IterationRecord(
-                iteration=it, true_objective=f_new, surrogate_objective=None, slack_m2=None,
-                min_separation_m=min_sep(q_new), solver_status="parallel:" + ",".join(statuses), accepted=True,
-                solve_time_s=float(sum(s.solve_time_s for s in steps)),
-                compile_time_s=float(sum(s.compile_time_s for s in steps)), wall_time_s=time.perf_counter() - t0,
-                solver_iterations=int(sum(s.solver_iterations or 0 for s in steps)), step_size=taken,
-                retries=[r for s in steps for r in s.retries],
-                groups=(f"iteration {it}: {len(groups)} groups of sizes {sorted({g.size for g in groups})} "
-                        f"({runner.where}), {len(solved)}/{len(steps)} solved, kept {kept}"
-                        + _rows_note(steps, rows)))
-            hist.append(rec)
-            change = abs(f_new - f_it) / max(abs(f_it), 1e-12)
-            last_change = change
-            prev = (q_it, p_it)
-            q, p, f = q_new, p_new, f_new
-            observer.iteration(stage, rec, block.with_anchors(q), p)
-            if not solved:
-                outcome, reason = Outcome.SOLVER_FAILED, f"iteration {it}: no group step solved ({', '.join(statuses)})"
-                break
-            if change <= tol:
-                outcome, reason = Outcome.CONVERGED, f"relative change {change:.2e} <= {tol:g} at iteration {it}"
-                break
-            if change <= settings.parallel_switch and it < max_iter:
-                finish = rate_sca(block, q, p, settings, stage=stage, tol=tol, max_iter=max_iter - it,
-                                  observer=Observer(), polish=polish, power_pass=power_pass)
-                for r in finish.history[1:]:  # renumbered after the Jacobi iterations, reported as they were
-                    rec = dataclasses.replace(r, iteration=it + r.iteration,
-                                              groups=f"whole-flight step (parallel_switch: change {change:.2e})")
-                    hist.append(rec)
-                    observer.iteration(stage, rec, block.with_anchors(finish.q), finish.p)
-                q, p = finish.q, finish.p
-                f = block_objective(block, q, p)
-                outcome, reason = finish.outcome, (f"{finish.outcome.value} after {it} parallel iterations and "
-                                                   f"{finish.iterations} whole-flight steps ({finish.reason})")
-                it += finish.iterations
-                power_pass = False  # rate_sca ended with its own power pass
-                break
+                    if fc > f_new and holds(block_worst_residual(block, qc, pc), settings):
+                        q_new, p_new, f_new, kept = qc, pc, fc, f"group {i + 1} alone"
+        statuses = sorted({s.status for s in steps})
+        rec = IterationRecord(
+            iteration=it, true_objective=f_new, surrogate_objective=None, slack_m2=None,
+            min_separation_m=min_sep(q_new), solver_status="parallel:" + ",".join(statuses), accepted=True,
+            solve_time_s=float(sum(s.solve_time_s for s in steps)),
+            compile_time_s=float(sum(s.compile_time_s for s in steps)), wall_time_s=time.perf_counter() - t0,
+            solver_iterations=int(sum(s.solver_iterations or 0 for s in steps)), step_size=taken,
+            retries=[r for s in steps for r in s.retries],
+            groups=(f"iteration {it}: {len(groups)} groups of sizes {sorted({g.size for g in groups})} "
+                    f"({runner.where}), {len(solved)}/{len(steps)} solved, kept {kept}"
+                    + _rows_note(steps, rows)))
+        change = abs(f_new - f_it) / max(abs(f_it), 1e-12)
+        last_change = change
+        prev = (q_it, p_it)
+        failed = None if solved else Stop(Outcome.SOLVER_FAILED,
+                                          f"iteration {it}: no group step solved ({', '.join(statuses)})")
+        return Step(rec, Point(q_new, p_new, f_new), change=change, stop=failed)
+
+    try:
+        end, it, stop = iterate(block, Point(q, p, f), step, hist, stage=stage, observer=observer, tol=tol,
+                                iterations=range(1, max_iter + 1),
+                                hand_over=lambda it, change: change <= settings.parallel_switch and it < max_iter)
+        q, p, f = end.q, end.p, end.f
+        if stop is None:  # the whole-flight SCA finishes (settings.parallel_switch)
+            change = last_change
+            finish = rate_sca(block, q, p, settings, stage=stage, tol=tol, max_iter=max_iter - it,
+                              observer=Observer(), polish=polish, power_pass=power_pass)
+            for r in finish.history[1:]:  # renumbered after the Jacobi iterations, reported as they were
+                rec = dataclasses.replace(r, iteration=it + r.iteration,
+                                          groups=f"whole-flight step (parallel_switch: change {change:.2e})")
+                hist.append(rec)
+                observer.iteration(stage, rec, block.with_anchors(finish.q), finish.p)
+            q, p = finish.q, finish.p
+            f = block_objective(block, q, p)
+            stop = Stop(finish.outcome, f"{finish.outcome.value} after {it} parallel iterations and "
+                                        f"{finish.iterations} whole-flight steps ({finish.reason})")
+            it += finish.iterations
+            power_pass = False  # rate_sca ended with its own power pass
     finally:
         runner.close()
-    return finish_loop(block, q, p, f, it, hist, stage, observer, outcome, reason, power_pass)
+    return finish_loop(block, q, p, f, it, hist, stage, observer, stop.outcome, stop.reason, power_pass)

@@ -13,6 +13,7 @@ import numpy as np
 
 from tpc.model import rates as model
 from tpc.algorithms.pairs import largest_moves, working_rows
+from tpc.algorithms.loop import Point, Step, Stop, holds, iterate, not_worse
 from tpc.algorithms.power import allocate_power, polish_power
 from tpc.algorithms.share import share_power
 from tpc.model.block import Block, SolveInfo
@@ -21,10 +22,6 @@ from tpc.model.observe import Observer
 from tpc.core.records import POWER_PASS, InfeasibleCause, IterationRecord, LoopResult, Outcome
 from tpc.model.settings import Settings
 from tpc.conic.steps import reuse_solvers, solve_fpp_step, solve_rate_step
-
-#: Slack, relative to the objective, by which an SCA step may lose true objective before it is
-#: rejected as a solver inaccuracy (the surrogate is a global minoriser: exact steps never lose).
-MONOTONE_SLACK = 1e-9
 
 
 def block_objective(block: Block, q: np.ndarray, p: np.ndarray) -> float:
@@ -166,9 +163,9 @@ def _step_holds(block: Block, step, f: float, settings: Settings, fix_power: boo
         return False
     qn = q.copy() if fix_trajectory else step.q
     pn = p0.copy() if fix_power else step.p
-    if not block_worst_residual(block, qn, pn) <= settings.check_tol:
+    if not holds(block_worst_residual(block, qn, pn), settings):
         return False
-    return not block_objective(block, qn, pn) < f - MONOTONE_SLACK * max(1.0, abs(f))
+    return not_worse(block_objective(block, qn, pn), f)
 
 
 def _merged(first: SolveInfo, second: SolveInfo, tol: float) -> SolveInfo:
@@ -252,12 +249,14 @@ def rate_sca(
 
 def _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_power, fix_trajectory, polish,
                power_pass, q, p, f, hist, plain) -> LoopResult:
-    """The steps of :func:`rate_sca` (inside its solver-reuse scope)."""
-    outcome, reason = Outcome.MAX_ITER, f"reached {max_iter} iterations"
+    """The steps of :func:`rate_sca` (inside its solver-reuse scope), in the loop skeleton."""
     prev: tuple[np.ndarray, np.ndarray] | None = None
     beta = 1.0
     last_change = np.inf
-    for it in range(1, max_iter + 1):
+
+    def step(it: int, cur: Point) -> Step:
+        nonlocal prev, beta, last_change
+        q, p, f = cur.q, cur.p, cur.f
         t0 = time.perf_counter()
         q_exp, p_exp = q, p
         if settings.extrapolate and prev is not None:
@@ -274,53 +273,46 @@ def _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_powe
             p_exp = polish_power(block.scenario, q_exp, p_exp, settings.power_polish_steps)
         step_tol = step_tolerance(settings, last_change)
         step_settings = settings if step_tol == settings.solver_tol else settings.replace(solver_tol=step_tol)
-        step = solve_rate_step(
+        solved = solve_rate_step(
             block, q_exp, p_exp, step_settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
         )
-        if step_tol != settings.solver_tol and not _step_holds(block, step, f, settings, fix_power, fix_trajectory,
+        if step_tol != settings.solver_tol and not _step_holds(block, solved, f, settings, fix_power, fix_trajectory,
                                                                q, p0):
             # an inexact step the loop would not accept: solved again at the tight tolerance
-            first = step.info
-            step = solve_rate_step(
+            first = solved.info
+            solved = solve_rate_step(
                 block, q_exp, p_exp, settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
             )
-            step = dataclasses.replace(step, info=_merged(first, step.info, step_tol))
-        qn, pn, info = step.q, step.p, step.info
+            solved = dataclasses.replace(solved, info=_merged(first, solved.info, step_tol))
+        qn, pn, info = solved.q, solved.p, solved.info
         wall = time.perf_counter() - t0
         if qn is None:
-            hist.append(_record(it, info, False, sur=info.objective, min_sep=min_sep(q), wall=wall))
-            observer.iteration(stage, hist[-1], block.with_anchors(q), p)
-            outcome = Outcome.SOLVER_FAILED
-            reason = f"iteration {it}: Clarabel status '{info.status}'"
-            break
+            return Step(_record(it, info, False, sur=info.objective, min_sep=min_sep(q), wall=wall), cur,
+                        stop=Stop(Outcome.SOLVER_FAILED, f"iteration {it}: Clarabel status '{info.status}'"))
         if fix_trajectory:
             qn = q.copy()
         if fix_power:
             pn = p0.copy()
         fn = block_objective(block, qn, pn)
         worst = block_worst_residual(block, qn, pn)
-        if not worst <= settings.check_tol:
-            hist.append(_record(it, info, False, true_obj=fn, sur=info.objective, min_sep=min_sep(qn), wall=wall))
-            observer.iteration(stage, hist[-1], block.with_anchors(q), p)
-            outcome = Outcome.REJECTED
-            reason = f"iteration {it}: solver point violates a constraint by {worst:.2e} (relative)"
-            break
-        if fn < f - MONOTONE_SLACK * max(1.0, abs(f)):
-            hist.append(_record(it, info, False, true_obj=fn, sur=info.objective, min_sep=min_sep(qn), wall=wall))
-            observer.iteration(stage, hist[-1], block.with_anchors(q), p)
-            outcome = Outcome.STALLED
-            reason = f"iteration {it}: true objective fell {f - fn:.3e} (solver inaccuracy); kept iteration {it - 1}"
-            break
-        hist.append(_record(it, info, True, true_obj=fn, sur=info.objective, min_sep=min_sep(qn), wall=wall))
+        kept = holds(worst, settings) and not_worse(fn, f)
+        record = _record(it, info, kept, true_obj=fn, sur=info.objective, min_sep=min_sep(qn), wall=wall)
+        if not holds(worst, settings):
+            return Step(record, cur, stop=Stop(
+                Outcome.REJECTED, f"iteration {it}: solver point violates a constraint by {worst:.2e} (relative)"))
+        if not kept:
+            return Step(record, cur, stop=Stop(
+                Outcome.STALLED,
+                f"iteration {it}: true objective fell {f - fn:.3e} (solver inaccuracy); kept iteration {it - 1}"))
         change = abs(fn - f) / max(abs(f), 1e-12)
         last_change = change
         prev = (q, p)
-        q, p, f = qn, pn, fn
-        observer.iteration(stage, hist[-1], block.with_anchors(q), p)
-        if change <= tol:
-            outcome, reason = Outcome.CONVERGED, f"relative change {change:.2e} <= {tol:g} at iteration {it}"
-            break
-    return finish_loop(block, q, p, f, it, hist, stage, observer, outcome, reason, power_pass and not fix_power)
+        return Step(record, Point(qn, pn, fn), change=change)
+
+    end, it, stop = iterate(block, Point(q, p, f), step, hist, stage=stage, observer=observer, tol=tol,
+                            iterations=range(1, max_iter + 1))
+    return finish_loop(block, end.q, end.p, end.f, it, hist, stage, observer, stop.outcome, stop.reason,
+                       power_pass and not fix_power)
 
 
 def symmetry_breaking_offsets(block: Block) -> np.ndarray:
@@ -394,44 +386,46 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
     if worst0 <= settings.check_tol:
         return LoopResult(stage, Outcome.FEASIBLE, q, None, hist, "initial point is already feasible")
     prev = np.inf
-    outcome, reason, slack = Outcome.INFEASIBLE, f"slack still positive after {settings.fpp_max_iter} iterations", None
-    cause: InfeasibleCause | None = InfeasibleCause.ITERATION_CAP
+    slack = None
     working_set = block.scenario.K >= settings.fpp_working_set_min_k
     reach = None  # [K, M] m, each UAV's largest moves in the last step (a working set of its rows)
-    for it in range(start_iteration + 1, start_iteration + settings.fpp_max_iter + 1):
+
+    def step(it: int, cur: Point) -> Step:
+        nonlocal prev, slack, reach
+        q = cur.q
         t0 = time.perf_counter()
         rows = working_rows(block, q, settings, reach) if working_set else None
-        step = solve_fpp_step(block, q, settings, rows)
-        qn, sn, info = step.q, step.slack, step.info
+        solved = solve_fpp_step(block, q, settings, rows)
+        qn, sn, info = solved.q, solved.slack, solved.info
         wall = time.perf_counter() - t0
         if qn is None:
-            hist.append(_record(it, info, False, min_sep=min_sep(q), wall=wall))
-            observer.iteration(stage, hist[-1], block.with_anchors(q), None)
+            record = _record(it, info, False, min_sep=min_sep(q), wall=wall)
             if info.status == "infeasible":  # no slack can help; not a proof for the scenario:
                 # the bounds are tightened by settings.margin, and the anchors are fixed
-                outcome, reason = (Outcome.INFEASIBLE, "the convex step is infeasible: the altitude and speed "
-                                   "limits, tightened by the solver margin, admit no path between the anchors")
-                cause = InfeasibleCause.STEP_INFEASIBLE
-            else:
-                outcome, reason = Outcome.SOLVER_FAILED, f"iteration {it}: Clarabel status '{info.status}'"
-                cause = None
-            break
+                return Step(record, cur, stop=Stop(
+                    Outcome.INFEASIBLE, "the convex step is infeasible: the altitude and speed limits, tightened "
+                    "by the solver margin, admit no path between the anchors", InfeasibleCause.STEP_INFEASIBLE))
+            return Step(record, cur, stop=Stop(Outcome.SOLVER_FAILED, f"iteration {it}: Clarabel status '{info.status}'"))
         total = float(sn.sum())
         reach = largest_moves(qn - q) if working_set else None
-        q, slack = qn, sn
-        hist.append(_record(it, info, True, slack=total, min_sep=min_sep(q), wall=wall))
-        observer.iteration(stage, hist[-1], block.with_anchors(q), None)
-        if total <= settings.fpp_slack_tol_m2 and block_worst_residual(block, q, None) <= settings.check_tol:
-            outcome, reason = Outcome.FEASIBLE, f"slack {total:.2e} m^2 <= delta at iteration {it}"
-            cause = None
-            break
+        slack = sn
+        point = Point(qn, None)
+        record = _record(it, info, True, slack=total, min_sep=min_sep(qn), wall=wall)
+        if total <= settings.fpp_slack_tol_m2 and holds(block_worst_residual(block, qn, None), settings):
+            return Step(record, point, stop=Stop(Outcome.FEASIBLE, f"slack {total:.2e} m^2 <= delta at iteration {it}"))
         if total > settings.fpp_slack_tol_m2 and prev < np.inf and (prev - total) <= settings.fpp_stall_tol * prev:
-            outcome, reason = Outcome.INFEASIBLE, f"slack stalled at {total:.3e} m^2 at iteration {it}"
-            cause = InfeasibleCause.SLACK_STALLED
-            break
+            return Step(record, point, stop=Stop(Outcome.INFEASIBLE, f"slack stalled at {total:.3e} m^2 at iteration {it}",
+                                                 InfeasibleCause.SLACK_STALLED))
         prev = total
+        return Step(record, point)
+
+    cap = Stop(Outcome.INFEASIBLE, f"slack still positive after {settings.fpp_max_iter} iterations",
+               InfeasibleCause.ITERATION_CAP)
+    end, _, stop = iterate(block, Point(q, None), step, hist, stage=stage, observer=observer, tol=0.0,
+                           iterations=range(start_iteration + 1, start_iteration + settings.fpp_max_iter + 1), at_cap=cap)
+    q, outcome, reason, cause = end.q, stop.outcome, stop.reason, stop.cause
     if outcome is Outcome.INFEASIBLE and cause is not InfeasibleCause.STEP_INFEASIBLE \
-            and block_worst_residual(block, q, None) <= settings.check_tol:
+            and holds(block_worst_residual(block, q, None), settings):
         # the last iterate is collision-free all the same: the slack sum above delta was the
         # solver's (a loose solver_tol leaves slack of its own size; issue 25, item 13)
         outcome, reason, cause = (Outcome.FEASIBLE, f"{reason}, but the iterate passes the exact checks", None)

@@ -28,19 +28,17 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Any
 
 import numpy as np
 
-from tpc.algorithms.jacobi import jacobi_sca
+from tpc.algorithms.loop import Point, Step, iterate
 from tpc.algorithms.pairs import prune_pairs
 from tpc.algorithms.power import allocate_power, polish_power
-from tpc.algorithms.sca import block_objective, block_worst_residual, finish_loop, min_sep, rate_sca
+from tpc.algorithms.sca import block_objective, block_worst_residual, finish_loop, min_sep
 from tpc.model.block import Block
-from tpc.core.errors import SettingsError
 from tpc.model.observe import Observer
 from tpc.run.parallel import TaskRunner
-from tpc.core.records import IterationRecord, LoopResult, Outcome
+from tpc.core.records import IterationRecord, LoopResult
 from tpc.model.settings import Settings
 from tpc.conic.steps import solve_rate_step
 
@@ -162,96 +160,60 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
                                    "flight_mode": "segments", "segment_slots": size,
                                    "schedule": settings.segment_schedule})
     observer.iteration(stage, hist[0], block.with_anchors(q), p)
-    outcome, reason = Outcome.MAX_ITER, f"reached {max_iter} sweeps"
     last_change = np.inf
     runner = _runner(settings, recording=type(observer) is not Observer,
                      n_segments=max(len(segment_bounds(block.M, size, o)) for o in (0, size // 2)))
     active = np.ones(block.M, dtype=bool)  # slots whose segment step gained more than tol last sweep
-    it = 0
+
+    def sweep(it: int, cur: Point) -> Step:
+        nonlocal last_change, active
+        q, p, f = cur.q, cur.p, cur.f  # updated in place, segment by segment
+        t0 = time.perf_counter()
+        offset = (size // 2) if it % 2 == 0 else 0
+        bounds = segment_bounds(block.M, size, offset)
+        polish_now = polish and last_change <= settings.power_polish_below
+        steps: list[SegmentStep] = []
+        changed = np.zeros(block.M, dtype=bool)
+        skipped = 0
+        for group in _groups(bounds, settings.segment_schedule):
+            todo = []
+            for a, b in group:  # quiet: nothing in the segment or at its anchors moved the objective
+                lo, hi = max(0, a - 1), min(block.M, b + 1)
+                if not settings.segment_skip_quiet or active[lo:hi].any() or changed[lo:hi].any():
+                    todo.append((a, b))
+                else:
+                    skipped += 1
+            tasks = [SegmentTask(sub_block(block, q, a, b), a, b, q[:, :, a:b].copy(), p[:, a:b].copy(), settings,
+                                 power_pass, polish_now) for a, b in todo]
+            for r in runner.map(segment_step, tasks):
+                q[:, :, r.a:r.b], p[:, r.a:r.b] = r.q, r.p
+                steps.append(r)
+                if r.after - r.before > tol * max(abs(r.before), 1e-12):
+                    changed[r.a:r.b] = True
+        active = changed
+        fn = block_objective(block, q, p)
+        statuses = sorted({r.status for r in steps})
+        rec = IterationRecord(
+            iteration=it, true_objective=fn, surrogate_objective=None, slack_m2=None,
+            min_separation_m=min_sep(q), solver_status="segments:" + (",".join(statuses) or "all quiet"), accepted=True,
+            solve_time_s=float(sum(r.solve_time_s for r in steps)),
+            compile_time_s=float(sum(r.compile_time_s for r in steps)),
+            wall_time_s=time.perf_counter() - t0,
+            solver_iterations=int(sum(r.solver_iterations or 0 for r in steps)),
+            kept_pairs=int(sum(r.kept_pairs for r in steps)),
+            pairs_total=int(sum(r.pairs_total for r in steps)),
+            segment_cuts=[int(a) for a, _ in bounds[1:]],
+            segments=(f"sweep {it}: {settings.segment_schedule}, {len(bounds)} segments of <= {size} slots, "
+                      f"cuts {[a for a, _ in bounds[1:]]}, {sum(r.step_kept for r in steps)}/{len(steps)} "
+                      f"steps kept, {skipped} quiet segments skipped ({runner.where})"))
+        change = abs(fn - f) / max(abs(f), 1e-12)
+        last_change = change
+        return Step(rec, Point(q, p, fn), change=change, settled=not active.any())
+
     try:
-        for it in range(1, max_iter + 1):
-            t0 = time.perf_counter()
-            offset = (size // 2) if it % 2 == 0 else 0
-            bounds = segment_bounds(block.M, size, offset)
-            polish_now = polish and last_change <= settings.power_polish_below
-            steps: list[SegmentStep] = []
-            changed = np.zeros(block.M, dtype=bool)
-            skipped = 0
-            for group in _groups(bounds, settings.segment_schedule):
-                todo = []
-                for a, b in group:  # quiet: nothing in the segment or at its anchors moved the objective
-                    lo, hi = max(0, a - 1), min(block.M, b + 1)
-                    if not settings.segment_skip_quiet or active[lo:hi].any() or changed[lo:hi].any():
-                        todo.append((a, b))
-                    else:
-                        skipped += 1
-                tasks = [SegmentTask(sub_block(block, q, a, b), a, b, q[:, :, a:b].copy(), p[:, a:b].copy(), settings,
-                                     power_pass, polish_now) for a, b in todo]
-                for r in runner.map(segment_step, tasks):
-                    q[:, :, r.a:r.b], p[:, r.a:r.b] = r.q, r.p
-                    steps.append(r)
-                    if r.after - r.before > tol * max(abs(r.before), 1e-12):
-                        changed[r.a:r.b] = True
-            active = changed
-            fn = block_objective(block, q, p)
-            statuses = sorted({r.status for r in steps})
-            rec = IterationRecord(
-                iteration=it, true_objective=fn, surrogate_objective=None, slack_m2=None,
-                min_separation_m=min_sep(q), solver_status="segments:" + (",".join(statuses) or "all quiet"), accepted=True,
-                solve_time_s=float(sum(r.solve_time_s for r in steps)),
-                compile_time_s=float(sum(r.compile_time_s for r in steps)),
-                wall_time_s=time.perf_counter() - t0,
-                solver_iterations=int(sum(r.solver_iterations or 0 for r in steps)),
-                kept_pairs=int(sum(r.kept_pairs for r in steps)),
-                pairs_total=int(sum(r.pairs_total for r in steps)),
-                segment_cuts=[int(a) for a, _ in bounds[1:]],
-                segments=(f"sweep {it}: {settings.segment_schedule}, {len(bounds)} segments of <= {size} slots, "
-                          f"cuts {[a for a, _ in bounds[1:]]}, {sum(r.step_kept for r in steps)}/{len(steps)} "
-                          f"steps kept, {skipped} quiet segments skipped ({runner.where})"))
-            hist.append(rec)
-            change = abs(fn - f) / max(abs(f), 1e-12)
-            last_change = change
-            f = fn
-            observer.iteration(stage, rec, block.with_anchors(q), p)
-            if change <= tol or not active.any():
-                outcome, reason = Outcome.CONVERGED, f"relative change {change:.2e} <= {tol:g} at sweep {it}"
-                break
+        end, it, stop = iterate(block, Point(q, p, f), sweep, hist, stage=stage, observer=observer, tol=tol,
+                                iterations=range(1, max_iter + 1), unit="sweep")
     finally:
         runner.close()
-    return finish_loop(block, q, p, f, it, hist, stage, observer, outcome, reason, power_pass)
-
-
-def use_segments(block: Block, settings: Settings) -> bool:
-    """Whether ``flight_sca`` runs the segment method on this block (settings.flight_mode)."""
-    if settings.flight_mode != "segments":
-        return False
-    return block.M > settings.segment_slots  # one segment: the whole-flight SCA is the same step
-
-
-def use_parallel(block: Block, settings: Settings) -> bool:
-    """Whether ``flight_sca`` runs the parallel (Jacobi) mode on this block (settings.flight_mode;
-    "auto" from K >= parallel_min_k)."""
-    K = block.scenario.K
-    if K < 2 or block.M == 0:
-        return False
-    return settings.flight_mode == "parallel" or (settings.flight_mode == "auto" and K >= settings.parallel_min_k)
-
-
-def flight_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings, *, stage: str, tol: float,
-               max_iter: int, observer: Observer, polish: bool = False, power_pass: bool = False,
-               **kwargs: Any) -> LoopResult:
-    """The flight / refinement SCA of a block in the mode ``settings.flight_mode`` selects:
-    :func:`segment_sca`, :func:`tpc.algorithms.jacobi.jacobi_sca` or the whole-block
-    :func:`tpc.algorithms.sca.rate_sca` (always for the fixed-power / fixed-trajectory ablations)."""
-    fix_power = kwargs.get("fix_power")
-    ablation = (fix_power is not None and fix_power is not False) or bool(kwargs.get("fix_trajectory"))
-    if not ablation and use_parallel(block, settings):
-        return jacobi_sca(block, q0, p0, settings, stage=stage, tol=tol, max_iter=max_iter, observer=observer,
-                          polish=polish, power_pass=power_pass)
-    if ablation or not use_segments(block, settings):
-        return rate_sca(block, q0, p0, settings, stage=stage, tol=tol, max_iter=max_iter, observer=observer,
-                        polish=polish, power_pass=power_pass, **kwargs)
-    if settings.segment_scheduler and settings.segment_schedule != "red-black":
-        raise SettingsError("setting 'segment_scheduler' needs segment_schedule = \"red-black\"")
-    return segment_sca(block, q0, p0, settings, stage=stage, tol=tol, max_iter=max_iter, observer=observer,
-                       polish=polish, power_pass=power_pass)
+    q, p, f = end.q, end.p, end.f
+    return finish_loop(block, q, p, f, it, hist, stage, observer, stop.outcome, stop.reason, power_pass)

@@ -41,7 +41,7 @@ from tpc.algorithms.assembly import assemble, assemble_at_p_max, mirror_half
 from tpc.algorithms.hover import find_hover_points
 from tpc.algorithms.power import allocate_power
 from tpc.algorithms.sca import rate_sca
-from tpc.algorithms.segments import flight_sca
+from tpc.schemes.flight import flight_sca
 from tpc.algorithms.slots import fewest_slots, leg_block, swapped_vertical
 from tpc.model.block import Block
 from tpc.model.checker import check, require_feasible

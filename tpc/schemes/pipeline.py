@@ -21,7 +21,7 @@ from tpc.algorithms.assembly import assemble, assemble_at_p_max
 from tpc.algorithms.hover import find_hover_points
 from tpc.algorithms.initial import layer_altitudes_m
 from tpc.algorithms.sca import rate_sca
-from tpc.algorithms.segments import flight_sca
+from tpc.schemes.flight import flight_sca
 from tpc.algorithms.slots import fewest_slots, leg_block, swapped_vertical
 from tpc.model.checker import check, require_feasible
 from tpc.model.block import Block
