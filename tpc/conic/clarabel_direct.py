@@ -70,7 +70,7 @@ class ConeProgram:
         return out
 
 
-class _Rows:
+class Rows:
     """Accumulates constraint rows of one cone family as COO triplets plus b."""
 
     def __init__(self):
@@ -93,7 +93,7 @@ class _Rows:
         return first
 
 
-def _motion_rows(sd: Scaled, col_x, nonneg: _Rows, soc3: _Rows, uavs: np.ndarray | None = None) -> None:
+def _motion_rows(sd: Scaled, col_x, nonneg: Rows, soc3: Rows, uavs: np.ndarray | None = None) -> None:
     """Altitude (1), vertical speed (2b) into ``nonneg``; level speed (2a) cones into ``soc3``
     (3 rows per cone, in cone order). col_x[c] is the [K, M] array of column indices of
     coordinate c. ``uavs``: only these UAVs' rows (a group step: the others' rows hold no
@@ -149,7 +149,7 @@ def _motion_rows(sd: Scaled, col_x, nonneg: _Rows, soc3: _Rows, uavs: np.ndarray
     soc3.add(3 * K * T, b.ravel(), entries)
 
 
-def _separation_rows(sep: Separation, col_x, nonneg: _Rows, slack_cols=None) -> None:
+def _separation_rows(sep: Separation, col_x, nonneg: Rows, slack_cols=None) -> None:
     """Linearised separation (eq. 17) over the description's pairs:
     coeffs . x - ||db||^2 >= dmin2 (- slack)."""
     P = sep.j.size
@@ -170,7 +170,7 @@ def _separation_rows(sep: Separation, col_x, nonneg: _Rows, slack_cols=None) -> 
         nonneg.add(pp.size, b[pp, mm], entries)
 
 
-def _assemble(parts: list[tuple[str, _Rows]], n_var: int):
+def assemble(parts: list[tuple[str, Rows]], n_var: int):
     """Stack the row families in cone order; returns (A csc, b, cones, dims)."""
     r, c, v, b, cones = [], [], [], [], []
     dims = {"zero": 0, "nonneg": 0, "soc": [], "exp": 0}
@@ -225,7 +225,7 @@ def rate_program(desc: RateStep) -> ConeProgram:
     uav = None if desc.free is None else np.flatnonzero(desc.free)
     own = np.ones(K, dtype=bool) if desc.free is None else desc.free
 
-    zero, nonneg, soc3, soc5, expc = _Rows(), _Rows(), _Rows(), _Rows(), _Rows()
+    zero, nonneg, soc3, soc5, expc = Rows(), Rows(), Rows(), Rows(), Rows()
     if desc.fix_trajectory:
         for c in range(3):
             zero.add(KM, x_bar[c].ravel(), [(np.arange(KM), col_x[c].ravel(), 1.0)])
@@ -316,11 +316,11 @@ def rate_program(desc: RateStep) -> ConeProgram:
             cost[col_v.ravel()] = (norm * np.broadcast_to((w[None, :] * inter.coef)[:, None, :], (K, K - 1, M))).ravel()
     else:
         _objective_rows(desc, nonneg, expc, cost)
-    lin = _Rows()
+    lin = Rows()
     if desc.linear_others:  # the rate cones of the BSs whose UAV is held: their tangent half-spaces
         other = ~desc.free  # [K] BS k's own UAV held
-        expc = _linearise(expc, np.repeat(other, M), z_bar, lin)
-    A, b, cones, dims = _assemble([("zero", zero), ("nonneg", nonneg), ("nonneg", lin), ("soc3", soc3),
+        expc = linearise(expc, np.repeat(other, M), z_bar, lin)
+    A, b, cones, dims = assemble([("zero", zero), ("nonneg", nonneg), ("nonneg", lin), ("soc3", soc3),
                                    ("soc5", soc5), ("exp", expc)], lay.n_var)
     prog = ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, dims, 0.0)
     if desc.free is not None:
@@ -330,7 +330,7 @@ def rate_program(desc: RateStep) -> ConeProgram:
     return dataclasses.replace(prog, build_time_s=time.perf_counter() - t0)
 
 
-def _objective_rows(desc: RateStep, nonneg: _Rows, expc: _Rows, cost: np.ndarray) -> None:
+def _objective_rows(desc: RateStep, nonneg: Rows, expc: Rows, cost: np.ndarray) -> None:
     """The rows and cost of an :class:`~tpc.conic.subproblem.ObjectiveForm` (model §10) over the surrogate
     average rates A_k = avg_t . t_k - avg_v . sum_j V_hat_kj + avg_const_k: max-min rows
     A_k - w_k tau >= 0 (``slk = b - A x``), proportional exponential cones (s_k, 1, A_k),
@@ -385,7 +385,7 @@ def _expansion_vector(desc: RateStep) -> np.ndarray:
     return z
 
 
-def _linearise(rows: _Rows, lin: np.ndarray, z: np.ndarray, out: _Rows) -> _Rows:
+def linearise(rows: Rows, lin: np.ndarray, z: np.ndarray, out: Rows) -> Rows:
     """Replace the cones ``lin`` [n_cones] bool of a family of exponential cones by their
     supporting half-spaces at the slack s_bar = b - A z, a point on each cone's boundary:
     h . s >= 0 with h = -grad(y e^(x/y) - z) at s_bar. The half-space contains the cone and
@@ -409,7 +409,7 @@ def _linearise(rows: _Rows, lin: np.ndarray, z: np.ndarray, out: _Rows) -> _Rows
     if lin.any():
         out.add(int(lin.sum()), (h * B[lin]).sum(axis=1),
                 [(rank[cone[sel]], c[sel], h[rank[cone[sel]], r[sel] % dim] * v[sel])])
-    kept = _Rows()
+    kept = Rows()
     n_kept = int((~lin).sum())
     if n_kept:
         keep_rank = np.cumsum(~lin) - 1
@@ -451,7 +451,7 @@ def restrict(prog: ConeProgram, held: np.ndarray, values: np.ndarray) -> ConePro
     and every constraint row (nonnegative, zero) or whole cone (SOC, exponential) left without a
     variable is dropped (the held values satisfy it: they are a feasible point's). The result's
     optimal value plus ``offset`` is ``prog``'s over the same point; :meth:`ConeProgram.full_x`
-    maps its solution back to ``prog``'s columns. Cone order as :func:`_assemble` writes it."""
+    maps its solution back to ``prog``'s columns. Cone order as :func:`assemble` writes it."""
     A = prog.A.tocsc()
     keep_cols = np.flatnonzero(~held)
     A_free = A[:, keep_cols]
@@ -524,11 +524,11 @@ def fpp_program(desc: FppStep) -> ConeProgram:
     t0 = time.perf_counter()
     lay = desc.layout
     n_slack = lay.slack.size
-    nonneg, soc3 = _Rows(), _Rows()
+    nonneg, soc3 = Rows(), Rows()
     _motion_rows(desc.scaled, lay.x, nonneg, soc3)
     _separation_rows(desc.separation, lay.x, nonneg, slack_cols=lay.slack)
     nonneg.add(n_slack, 0.0, [(np.arange(n_slack), lay.slack.ravel(), -1.0)])
-    A, b, cones, dims = _assemble([("nonneg", nonneg), ("soc3", soc3)], lay.n_var)
+    A, b, cones, dims = assemble([("nonneg", nonneg), ("soc3", soc3)], lay.n_var)
     cost = np.zeros(lay.n_var)
     cost[lay.slack.ravel()] = 1.0 / desc.scaled.dmin2
     return ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, dims, time.perf_counter() - t0)
