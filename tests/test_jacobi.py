@@ -361,13 +361,13 @@ def test_linearised_group_step_is_smaller_tight_and_an_ascent_direction(flight):
 
 
 def test_eliminate_substitutes_a_bounded_column_and_keeps_the_optimum():
-    """clarabel_direct.eliminate on a small LP: min -t - x/2 s.t. t <= 3 - x, 0 <= x <= 1 (columns
+    """standard_form.eliminate on a small LP: min -t - x/2 s.t. t <= 3 - x, 0 <= x <= 1 (columns
     x, t, u; u held). Substituting t's bound leaves min -(3 - x) - x/2: the same optimum (x = 0,
     value -3), t recovered by full_x; a column whose cost pushes it away from its bound is refused."""
     import clarabel
     import scipy.sparse as sp
 
-    from tpc.conic.clarabel_direct import ConeProgram, eliminate
+    from tpc.conic.standard_form import ConeProgram, eliminate
 
     # rows: t + x <= 3 ; -x <= 0 ; x <= 1   (A z + s = b, s >= 0), columns [x, t] of layout [x, u, t]
     A = sp.csc_matrix(np.array([[1.0, 1.0], [-1.0, 0.0], [1.0, 0.0]]))

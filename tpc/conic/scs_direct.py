@@ -1,5 +1,5 @@
 """SCS on the standard form: the last attempt of every step, on the very cone program the direct
-Clarabel backend built (:class:`tpc.conic.clarabel_direct.ConeProgram`, cached on the description).
+Clarabel backend built (:class:`tpc.conic.standard_form.ConeProgram`, cached on the description).
 
 The cvxpy pattern (``reductions/solvers/conic_solvers/scs_conif.py``): the interface receives
 standard-form data ``min c'x  s.t.  A x + s = b,  s in K``, maps the cones and the status, and
@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 import scs
 
-from tpc.conic.clarabel_direct import ConeProgram, program
+from tpc.conic.clarabel_direct import program
+from tpc.conic.standard_form import ConeProgram
 from tpc.conic.subproblem import Attempt, AttemptOptions, Description
 
 #: SCS's ``status_val`` in CVXPY's names, so :data:`tpc.conic.steps.STATUS_POLICY` applies.
