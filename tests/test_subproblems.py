@@ -390,7 +390,7 @@ def test_clarabel_always_uses_the_single_threaded_kkt_solver(monkeypatch):
 
     from tpc.conic import clarabel_direct, convex
     from tpc.conic.steps import attempt_options
-    from tpc.conic.subproblem import CLARABEL_LINEAR_SOLVER
+    from tpc.conic.attempt import CLARABEL_LINEAR_SOLVER
 
     assert CLARABEL_LINEAR_SOLVER == "qdldl"
     seen = []

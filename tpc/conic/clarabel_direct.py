@@ -25,7 +25,8 @@ import scipy.sparse as sp
 
 from tpc.core.interrupt import native_call
 from tpc.conic.standard_form import ConeProgram, Rows, assemble, eliminate, linearise, restrict
-from tpc.conic.subproblem import CLARABEL_LINEAR_SOLVER, Attempt, AttemptOptions, Description, FppStep, RateStep, Scaled, Separation
+from tpc.conic.attempt import CLARABEL_LINEAR_SOLVER, Attempt, AttemptOptions
+from tpc.conic.subproblem import Description, FppStep, RateStep, Scaled, Separation
 
 #: Clarabel's raw statuses in CVXPY's names, so :data:`tpc.conic.steps.STATUS_POLICY` applies to both.
 STATUS_NAMES = {

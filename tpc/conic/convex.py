@@ -24,7 +24,8 @@ import warnings
 import cvxpy as cp
 import numpy as np
 
-from tpc.conic.subproblem import CLARABEL_LINEAR_SOLVER, Attempt, AttemptOptions, Description, FppStep, RateStep, Scaled, Separation
+from tpc.conic.attempt import CLARABEL_LINEAR_SOLVER, Attempt, AttemptOptions
+from tpc.conic.subproblem import Description, FppStep, RateStep, Scaled, Separation
 
 
 # ---- NumPy reference of the surrogate (model §4), SI units ---------------------------------------

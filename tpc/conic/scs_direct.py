@@ -15,7 +15,8 @@ import scs
 
 from tpc.conic.clarabel_direct import program
 from tpc.conic.standard_form import ConeProgram
-from tpc.conic.subproblem import Attempt, AttemptOptions, Description
+from tpc.conic.attempt import Attempt, AttemptOptions
+from tpc.conic.subproblem import Description
 
 #: SCS's ``status_val`` in CVXPY's names, so :data:`tpc.conic.steps.STATUS_POLICY` applies.
 STATUS_NAMES = {

@@ -17,7 +17,8 @@ import numpy as np
 from tpc.conic import clarabel_direct, scs_direct
 from tpc.model.block import Block, SolveInfo
 from tpc.model.settings import Settings
-from tpc.conic.subproblem import Attempt, AttemptOptions, Description, describe_fpp_step, describe_rate_step
+from tpc.conic.attempt import Attempt, AttemptOptions
+from tpc.conic.subproblem import Description, describe_fpp_step, describe_rate_step
 
 #: What a stage does with each solver status (CVXPY's names for Clarabel's raw statuses:
 #: Solved -> optimal, AlmostSolved -> optimal_inaccurate, MaxIterations/MaxTime -> user_limit,
