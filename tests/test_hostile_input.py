@@ -219,7 +219,7 @@ def test_extreme_radio_values_solve_with_no_failed_stage(reliability, field, u, 
     """Property: with P_max up to 1e10 W, noise down to -250 dBm/Hz, bandwidth down to 1e-30 Hz,
     or a 0 dB gain at 1 m (SNRs up to 1e40), every stage's convex solves succeed (outcome "ok")
     and the result beats staying at the start; the interference terms are rescaled when they
-    would exceed what Clarabel's equilibration can balance (tpc.conic.subproblem.interference_scaling)."""
+    would exceed what Clarabel's equilibration can balance (tpc.conic.scaling.interference_scaling)."""
     from tpc.schemes.pipeline import solve, stay_at_start
 
     value = {"p_max_w": 10 ** (4 + 6 * u), "noise_psd_dbm_per_hz": -250.0 + 50.0 * u,

@@ -140,11 +140,11 @@ def test_direct_clarabel_assembly_matches_cvxpy(x, seed):
 @given(points(T=3), st.integers(0, 2**32 - 1), st.integers(0, 3))
 @settings(max_examples=15)
 def test_interference_rescaling_keeps_the_optimum(monkeypatch_module, x, seed, n_silent):
-    """Property: the rewritten rate step (tpc.conic.subproblem.interference_scaling, forced here on ordinary
+    """Property: the rewritten rate step (tpc.conic.scaling.interference_scaling, forced here on ordinary
     data by a threshold of 0: V_hat = coef V, silent links' a fixed to 0 and their cones replaced by
     ell >= 0) has the same optimal surrogate value and powers as the original program (1e-5
     relative), in the direct assembly and the CVXPY reference alike."""
-    import tpc.conic.subproblem as subproblem
+    import tpc.conic.scaling as scaling
 
     qb, ab = x
     rng = np.random.default_rng(seed)
@@ -158,7 +158,7 @@ def test_interference_rescaling_keeps_the_optimum(monkeypatch_module, x, seed, n
     ref = solve_rate_step(block, q_bar, p_bar, Settings())
     assert ref.ok, ref.info.status
     with monkeypatch_module.context() as m:
-        m.setattr(subproblem, "INTERFERENCE_COEF_MAX", 0.0)
+        m.setattr(scaling, "INTERFERENCE_COEF_MAX", 0.0)
         for backend in ("clarabel", "cvxpy"):
             step = solve_rate_step(block, q_bar, p_bar, Settings(backend=backend))
             p = step.p
@@ -177,7 +177,7 @@ def monkeypatch_module():
 def test_rescaling_is_off_for_ordinary_data():
     """gamma_hat = 1e3 for the seed's radio values: no interference coefficient reaches the
     threshold, so ordinary programs are the original ones, bit for bit."""
-    from tpc.conic.subproblem import INTERFERENCE_COEF_MAX, Scaled, interference_scaling
+    from tpc.conic.scaling import INTERFERENCE_COEF_MAX, Scaled, interference_scaling
 
     block = Block(scenario=SC, M=1, left=SC.uav_start_m.T.copy(), right=SC.uav_start_m.T.copy())
     s = Scaled.from_block(block, Settings())

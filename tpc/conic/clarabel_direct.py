@@ -26,7 +26,8 @@ import scipy.sparse as sp
 from tpc.core.interrupt import native_call
 from tpc.conic.standard_form import ConeProgram, Rows, assemble, eliminate, linearise, restrict
 from tpc.conic.attempt import CLARABEL_LINEAR_SOLVER, Attempt, AttemptOptions
-from tpc.conic.subproblem import Description, FppStep, RateStep, Scaled, Separation
+from tpc.conic.scaling import Scaled
+from tpc.conic.subproblem import Description, FppStep, RateStep, Separation
 
 #: Clarabel's raw statuses in CVXPY's names, so :data:`tpc.conic.steps.STATUS_POLICY` applies to both.
 STATUS_NAMES = {
@@ -311,7 +312,7 @@ def _held(desc: RateStep) -> np.ndarray:
     positions, amplitudes and W of the UAVs outside the group (W = ||x - x_bar||^2 = 0) and the
     V_hat of their interference terms (at the value the cone then forces, root^2 a_bar_j^2 /
     ell_jk(x_bar_j), 0 for a silent transmitter). A silent link's amplitude and its V_hat (both
-    0 at every optimum, :func:`tpc.conic.subproblem.interference_scaling`) are held at 0 too, so the
+    0 at every optimum, :func:`tpc.conic.scaling.interference_scaling`) are held at 0 too, so the
     rows that fixed them go."""
     lay, inter = desc.layout, desc.interference
     out = ~desc.free  # [K]

@@ -25,7 +25,8 @@ import cvxpy as cp
 import numpy as np
 
 from tpc.conic.attempt import CLARABEL_LINEAR_SOLVER, Attempt, AttemptOptions
-from tpc.conic.subproblem import Description, FppStep, RateStep, Scaled, Separation
+from tpc.conic.scaling import Scaled
+from tpc.conic.subproblem import Description, FppStep, RateStep, Separation
 
 
 # ---- NumPy reference of the surrogate (model §4), SI units ---------------------------------------
