@@ -174,10 +174,11 @@ def test_version_everywhere():
 
 def test_settings_command_lists_every_field_with_default_range_and_unit():
     """Item 1: ``tpc settings`` prints every Settings field, its default, range and unit (from
-    the one table tpc.model.settings.SPECS); ``--toml`` a [settings] table that loads as the defaults."""
+    the one table tpc.model.setting_specs.SPECS); ``--toml`` a [settings] table that loads as the defaults."""
     import tomllib
 
-    from tpc.model.settings import SPECS, Settings, defaults
+    from tpc.model.setting_specs import SPECS
+    from tpc.model.settings import Settings, defaults
 
     out = tpc("settings")
     assert out.returncode == 0, out.stderr

@@ -2,7 +2,7 @@
 `make help` lines up (item 11).
 
 The accepted sets come from the code: the Scenario dataclass and the scenario parser's field
-table, tpc.model.settings.SPECS, and the sweep parser's SWEEP_TABLES / SWEEP_FIELDS / GRID_FIELDS /
+table, tpc.model.setting_specs.SPECS, and the sweep parser's SWEEP_TABLES / SWEEP_FIELDS / GRID_FIELDS /
 DRAW_FIELDS. Documented fields are then used, all at once, in files that must load.
 """
 
@@ -19,7 +19,8 @@ from tests.helpers import REPO_ROOT, SEED_K4
 from tpc.model import scenario as scenario_module
 from tpc import sweep as sw
 from tpc.model.scenario import FILE_TABLES, Scenario, load_scenario, read_scenario_file
-from tpc.model.settings import SPECS, defaults, toml_value
+from tpc.model.setting_specs import SPECS
+from tpc.model.settings import defaults, toml_value
 
 DOC = REPO_ROOT / "docs" / "scenario-and-sweep-files.md"
 TEXT = DOC.read_text(encoding="utf-8")

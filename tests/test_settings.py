@@ -9,7 +9,8 @@ import math
 import pytest
 
 from tpc.core.errors import SettingsError
-from tpc.model.settings import SPECS, Settings, defaults, parse_assignment, settings_from_table, table_text
+from tpc.model.setting_specs import SPECS
+from tpc.model.settings import Settings, defaults, parse_assignment, settings_from_table, table_text
 
 BAD = {
     "sca_tol": [0.0, 1.0, -1e-4, float("nan"), "1e-4", True],

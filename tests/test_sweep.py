@@ -687,9 +687,9 @@ def _with_field(cls, name, default):
 
 
 def test_a_new_field_with_a_default_leaves_task_ids_unchanged(tmp_path, monkeypatch):
-    import tpc.model.settings
+    import tpc.model.setting_specs
 
-    monkeypatch.setitem(tpc.model.settings.SPECS, "dummy_tolerance", tpc.model.settings.SPECS["sca_tol"])  # its rule
+    monkeypatch.setitem(tpc.model.setting_specs.SPECS, "dummy_tolerance", tpc.model.setting_specs.SPECS["sca_tol"])  # its rule
     s = sw.load_sweep(write_sweep(tmp_path))
     task = s.tasks()[0]
     sc = Scenario(**task.scenario)

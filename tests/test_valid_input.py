@@ -20,7 +20,8 @@ from tpc.core.errors import ScenarioError, SettingsError
 from tpc.model.observe import Observer
 from tpc.core.records import LegSource
 from tpc.model.scenario import Scenario, scenario_from_dict
-from tpc.model.settings import SPECS, Settings
+from tpc.model.setting_specs import SPECS
+from tpc.model.settings import Settings
 
 SMALL = scenario_from_dict(tomllib.loads(small_toml("valid-small", slots=41))["scenario"])
 
