@@ -372,14 +372,14 @@ def test_a_failing_candidate_leaves_the_others_and_all_failing_keeps_the_error_t
     from tpc.core.errors import InfeasibleScenarioError, SolverError
 
     sc = _small(3, 3)
-    real = joint._candidate_steps
+    real = joint.candidate_steps
 
     def second_fails(scenario, settings, hp, index, obs):
         if index == 1:
             raise SolverError("injected: stage 'flight' failed")
         return real(scenario, settings, hp, index, obs)
 
-    monkeypatch.setattr(joint, "_candidate_steps", second_fails)
+    monkeypatch.setattr(joint, "candidate_steps", second_fails)
     sol = solve(sc, FAST.replace(candidate_workers=1))
     table = sol.stages["candidates"].info.table
     assert len(table) >= 2 and table[1].ok is False and "injected" in table[1].error
@@ -394,14 +394,14 @@ def test_a_failing_candidate_leaves_the_others_and_all_failing_keeps_the_error_t
         return real(scenario, settings, hp, index, obs)
 
     # ... while an infeasible candidate is a finding of the search, not a failure
-    monkeypatch.setattr(joint, "_candidate_steps", second_infeasible)
+    monkeypatch.setattr(joint, "candidate_steps", second_infeasible)
     sol = solve(sc, FAST.replace(candidate_workers=1))
     assert not sol.stages["candidates"].info.table[1].solver_failed and sol.outcome.outcome == "ok"
 
     def all_fail(scenario, settings, hp, index, obs):
         raise SolverError(f"injected: candidate {index + 1}")
 
-    monkeypatch.setattr(joint, "_candidate_steps", all_fail)
+    monkeypatch.setattr(joint, "candidate_steps", all_fail)
     with pytest.raises(SolverError, match="candidate 1"):
         solve(sc, FAST.replace(candidate_workers=1))
 
@@ -541,14 +541,14 @@ def test_dropped_candidates_are_finished_when_every_kept_one_fails(monkeypatch):
     sc = _small(3, 3)
     strict = FAST.replace(candidate_prune=0.0, candidate_workers=1)
     kept = next(r.candidate - 1 for r in solve(sc, strict).stages["candidates"].info.table if not r.pruned)
-    real = joint._finish_steps
+    real = joint.finish_steps
 
     def kept_fails(scenario, settings, st, obs):
         if st.index == kept:
             raise SolverError("injected: refinement failed")
         return real(scenario, settings, st, obs)
 
-    monkeypatch.setattr(joint, "_finish_steps", kept_fails)
+    monkeypatch.setattr(joint, "finish_steps", kept_fails)
     sol = solve(sc, strict)
     table = sol.stages["candidates"].info.table
     assert sol.check.ok and sol.stages["candidates"].info.chosen != kept + 1

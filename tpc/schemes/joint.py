@@ -147,7 +147,7 @@ class CandidateResult:
 @dataclasses.dataclass
 class FlightState:
     """One hover candidate at the pruning point (after its first flight loop; picklable): what
-    :func:`_finish_steps` needs to run the detour rounds and the refinement."""
+    :func:`finish_steps` needs to run the detour rounds and the refinement."""
 
     index: int
     label: str
@@ -196,11 +196,11 @@ def _sent(obs: Observer, seq: int) -> int:
 
 def _solve_flight(scenario: Scenario, settings: Settings, hp: HoverPoints, index: int,
                   record: bool, sink=None) -> FlightState | CandidateResult:
-    """Phase 1 of one hover candidate (:func:`_candidate_steps`); a failed candidate's
+    """Phase 1 of one hover candidate (:func:`candidate_steps`); a failed candidate's
     :class:`CandidateResult` (not ok) instead."""
     rec, obs = _observers(index, record, sink)
     try:
-        state = _candidate_steps(scenario, settings, hp, index, obs)
+        state = candidate_steps(scenario, settings, hp, index, obs)
     except TPCError as exc:  # this candidate failed (infeasible m, solver failure): the others may not
         res = CandidateResult(index, hp.label, False, str(exc), exception=exc)
         res.events = getattr(rec, "events", [])
@@ -211,10 +211,10 @@ def _solve_flight(scenario: Scenario, settings: Settings, hp: HoverPoints, index
 
 def _solve_finish(scenario: Scenario, settings: Settings, state: FlightState, record: bool,
                   sink=None) -> CandidateResult:
-    """Phase 2 of one hover candidate (:func:`_finish_steps`), its events after phase 1's."""
+    """Phase 2 of one hover candidate (:func:`finish_steps`), its events after phase 1's."""
     rec, obs = _observers(state.index, record, sink, state.seq)
     try:
-        res = _finish_steps(scenario, settings, state, obs)
+        res = finish_steps(scenario, settings, state, obs)
     except TPCError as exc:
         res = CandidateResult(state.index, state.label, False, str(exc), exception=exc)
     res.events = state.events + getattr(rec, "events", [])
@@ -230,7 +230,7 @@ def _solve_candidate(scenario: Scenario, settings: Settings, hp: HoverPoints, in
     return _solve_finish(scenario, settings, state, record, sink)
 
 
-def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, index: int,
+def candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, index: int,
                      obs: Observer) -> FlightState:
     """Phase 1 of one hover candidate: the fewest flying slots m (step 2) and the first flight
     SCA loop (both legs when V_A != V_D), assembled and checked: the pruning point."""
@@ -278,7 +278,7 @@ def _candidate_steps(scenario: Scenario, settings: Settings, hp: HoverPoints, in
                        loops, block, res, hover_slot_free=back is None, times_s=times)
 
 
-def _finish_steps(scenario: Scenario, settings: Settings, st: FlightState, obs: Observer) -> CandidateResult:
+def finish_steps(scenario: Scenario, settings: Settings, st: FlightState, obs: Observer) -> CandidateResult:
     """Phase 2 of one hover candidate: the silent-link detour rounds (one leg), the assembly
     (Lemmas 1-2), exact check, and the refinement over the (half) horizon, kept when better."""
     tag = f"candidate-{st.index + 1}"
