@@ -18,7 +18,7 @@ from tpc.model import channel
 from tpc.model import rates as model
 from tpc.algorithms.power import _patterns, allocate_power
 from tpc.algorithms.assembly import mirror_half
-from tpc.schemes.joint import half_horizon_weights, hover_block_weights
+from tpc.schemes.joint_candidate import half_horizon_weights, hover_block_weights
 from tpc.model.observe import Fanout, Observer
 from tpc.schemes.pipeline import DEFAULT_SCHEME, SCHEMES, solve
 from tpc.model.settings import Settings
@@ -305,9 +305,9 @@ def test_a_detour_is_feasible_and_better_or_none(K, seed):
 
 
 def test_detour_searches_on_workers_are_the_serial_ones():
-    """tpc.schemes.joint: with parallel_workers = 2 the silent UAVs' detour searches run on worker
+    """tpc.schemes.joint_candidate: with parallel_workers = 2 the silent UAVs' detour searches run on worker
     processes and return the same detours, in the same order, as one after the other."""
-    from tpc.schemes.joint import _detour_runner, _detour_task
+    from tpc.schemes.joint_candidate import _detour_runner, _detour_task
 
     K, seed = SMALL[-1]
     block, q, p, f = _solved_flight(K, seed)
@@ -424,10 +424,10 @@ def test_workers_fork_unless_rerun_is_loaded():
 
 def _flight_state(index: int, sbar: float, m: int = 4, shift: float = 0.0):
     """A phase-1 state of candidate ``index`` with S-bar ``sbar``; ``shift`` moves its flight."""
-    import tpc.schemes.joint as joint
+    import tpc.schemes.joint_candidate as joint_candidate
 
     q, p = np.full((3, 2, 8), shift), np.ones((2, 8))
-    return joint.FlightState(index, f"c{index}", m, 1, {}, q, p, q, p, 0.0, 0.0, q, p, sbar, 0.0, [])
+    return joint_candidate.FlightState(index, f"c{index}", m, 1, {}, q, p, q, p, 0.0, 0.0, q, p, sbar, 0.0, [])
 
 
 def test_prune_rule_is_by_value_and_index_never_by_order():
@@ -436,9 +436,10 @@ def test_prune_rule_is_by_value_and_index_never_by_order():
     depend on the order the states arrive in, and a bit-identical flight shares the first one's
     finish instead of running it again."""
     import tpc.schemes.joint as joint
+    import tpc.schemes.joint_candidate as joint_candidate
 
     states = [_flight_state(0, 10.0), _flight_state(1, 9.95, shift=1.0), _flight_state(2, 9.0, shift=2.0),
-              joint.CandidateResult(3, "failed", False, "injected")]
+              joint_candidate.CandidateResult(3, "failed", False, "injected")]
     assert set(joint.prune_candidates(states, 0.01)) == {2}
     assert joint.prune_candidates(states[::-1], 0.01) == joint.prune_candidates(states, 0.01)
     assert joint.prune_candidates(states, math.inf) == {}

@@ -142,7 +142,8 @@ SWEEP_HASHED_BEFORE_THE_MOVE = ["__init__.py", "__main__.py", "cli.py", "driver.
 #: Solver modules added after the move (each is hashed like every other solver module).
 ADDED_SINCE_THE_MOVE = ("channel.py",  # tpc/model/channel.py (issue 28 item 4)
                         "standard_form.py", "attempt.py", "scaling.py",  # tpc/conic/ (issue 28: modules under 500 lines)
-                        "setting_specs.py")  # tpc/model/ (the same)
+                        "setting_specs.py",  # tpc/model/ (the same)
+                        "joint_candidate.py")  # tpc/schemes/ (the same)
 
 
 def test_the_solver_hash_covers_the_same_files_as_before_the_move():

@@ -39,7 +39,7 @@ from tpc.algorithms.sca import block_average_rates, block_objective, rate_sca
 from tpc.model.block import Block
 from tpc.model.checker import check, evaluate_objective, require_feasible
 from tpc.core.errors import SolverError
-from tpc.schemes.joint import half_horizon_weights
+from tpc.schemes.joint_candidate import half_horizon_weights
 from tpc.model.objective import Objective
 from tpc.model.observe import Observer
 from tpc.core.records import LoopResult, ObjectiveInfo, StageReport
