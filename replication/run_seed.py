@@ -89,7 +89,7 @@ def asymmetric_starts(pipe, traj) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 
 def recording_key() -> str | None:
-    from tpc.viz.recording import read_properties
+    from tpc.viz.rrd_reader import read_properties
 
     try:
         return read_properties(RECORDING).get("cache_key") if RECORDING.is_file() else None

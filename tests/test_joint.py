@@ -349,7 +349,8 @@ def test_joint_on_degenerate_horizons(K, N):
 def test_joint_recording_has_every_candidate_stage(tmp_path):
     """A Rerun recording of the default scheme holds the hover stage and, replayed from the
     worker processes in candidate order, every candidate's flight and refinement."""
-    from tpc.viz.recording import RerunRecorder, read_rrd
+    from tpc.viz.recording import RerunRecorder
+    from tpc.viz.rrd_reader import read_rrd
 
     sc = _small(3, 3)
     path = tmp_path / "joint.rrd"

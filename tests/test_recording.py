@@ -21,10 +21,8 @@ from tpc.model.settings import Settings
 
 rr = pytest.importorskip("rerun")
 
-from tpc.viz.recording import (  # noqa: E402
-    SCALARS, STATIC_ENTITIES, RerunRecorder, blueprint_count, read_properties, read_rrd, stage_slug,
-    timeline_of,
-)
+from tpc.viz.recording import SCALARS, STATIC_ENTITIES, RerunRecorder, stage_slug, timeline_of  # noqa: E402
+from tpc.viz.rrd_reader import blueprint_count, read_properties, read_rrd  # noqa: E402
 
 FAST = Settings(sca_max_iter=10, hover_max_iter=20)
 SMALL_TOML = small_toml("rec-small")
@@ -330,7 +328,7 @@ def test_a_recorder_imports_rerun_only_when_it_writes_so_workers_still_fork():
     """Until the recording is written, the recorder holds the iterates and Rerun is not imported,
     so the solve's local workers fork (tpc.run.parallel.start_method) instead of waiting for a fork
     server; the file written at close holds every iteration, one column per entity."""
-    code = ("import sys, numpy as np; from tests.helpers import tiny; from tpc.viz.recording import RerunRecorder, read_rrd; "
+    code = ("import sys, numpy as np; from tests.helpers import tiny; from tpc.viz.recording import RerunRecorder; from tpc.viz.rrd_reader import read_rrd; "
             "from tpc.core.records import IterationRecord; from tpc.run.parallel import start_method; "
             "sc = tiny(K=2, N=4); path = sys.argv[1]; rec = RerunRecorder(sc, path); rec.stage_started('flight', {}); "
             "[rec.iteration('flight', IterationRecord(i, 1.0 + i, None, None, 10.0, 'ok', True, 0.0, 0.0, 0.0, None), "

@@ -34,7 +34,8 @@ def _timed(fn):
 
 def test_a_writing_recorder_costs_less_than_the_bound(benchmark, tmp_path):
     pytest.importorskip("rerun")
-    from tpc.viz.recording import RerunRecorder, read_rrd
+    from tpc.viz.recording import RerunRecorder
+    from tpc.viz.rrd_reader import read_rrd
 
     sc = tiny(K=3, N=21)  # ~0.25 s a solve: long enough that timer noise stays small
 
