@@ -63,7 +63,7 @@ def read_rrd(path: str | Path, *, blueprint: bool = False) -> list[Row]:
 
 
 def read_properties(path: str | Path, name: str = "tpc") -> dict[str, str]:
-    """The recording property ``name`` written by :class:`RerunRecorder` (``{}`` if absent)."""
+    """The recording property ``name`` written by :class:`tpc.viz.recording.RerunRecorder` (``{}`` if absent)."""
     out: dict[str, str] = {}
     for row in read_rrd(path):
         if row.entity == f"__properties/{name}":
