@@ -117,7 +117,8 @@ def recorded_flight(path: Path, **settings):
 
     from tests.benchmarks.test_bench_check import k4
     from tpc.schemes.pipeline import solve
-    from tpc.viz.recording import RerunRecorder, stage_slug
+    from tpc.viz.recording import RerunRecorder
+    from tpc.viz.rerun_layout import stage_slug
     from tpc.viz.rrd_reader import read_rrd
     from tpc.model.settings import Settings
 

@@ -21,7 +21,8 @@ from tpc.model.settings import Settings
 
 rr = pytest.importorskip("rerun")
 
-from tpc.viz.recording import SCALARS, STATIC_ENTITIES, RerunRecorder, stage_slug, timeline_of  # noqa: E402
+from tpc.viz.recording import RerunRecorder  # noqa: E402
+from tpc.viz.rerun_layout import SCALARS, STATIC_ENTITIES, stage_slug, timeline_of  # noqa: E402
 from tpc.viz.rrd_reader import blueprint_count, read_properties, read_rrd  # noqa: E402
 
 FAST = Settings(sca_max_iter=10, hover_max_iter=20)

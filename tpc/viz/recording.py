@@ -11,32 +11,8 @@ then ``rerun run.rrd`` opens it (``tpc solve SCENARIO --out DIR --record run.rrd
 Nothing here is imported unless a recording is asked for: the solver's default observer is the
 no-op :class:`~tpc.model.observe.Observer`, so recording off costs nothing.
 
-Layout (``<stage>`` is the stage name made entity- and timeline-safe by :func:`stage_slug`, e.g.
-``fpp/m=101`` -> ``fpp_m101``; UAVs are numbered 1..K as in the figures, so ``uav/1`` is
-``q[:, 0]``; colours are :data:`tpc.viz.palette.UAV_COLOURS`, those of the figures):
-
-static (logged once)
-    ``world`` (view coordinates, z up), ``world/bs`` (labelled BSs), ``world/start`` (labelled
-    start points), ``world/altitude_band`` (two rectangles at h_min and h_max around the scene).
-timeline ``iter_<stage>`` (sequence = ``IterationRecord.iteration``), one row per observer call
-    ``world/<stage>/uav/<k>/trajectory`` (line strip through every column of the iterate, anchors
-    included), ``world/<stage>/slots`` (every slot position of every UAV), ``world/<stage>/anchors``
-    (the block's fixed first and last columns: the start and, for a leg, the hover point; in the
-    ``hover`` stage the hover point is the one free column), ``plots/<stage>/power/uav<k>`` (bar
-    chart of the per-slot power, rate stages only), scalars ``plots/<stage>/true_objective``,
-    ``surrogate_objective``, ``fpp_slack_m2``, ``min_separation_m``, ``solve_time_s``,
-    ``wall_time_s`` (a scalar whose record value is ``None`` or not finite is not logged at that
-    iteration), and the text log ``logs/<stage>``. For a rejected iterate the trajectory and power
-    are the previous accepted iterate (what the solver passes), the scalars are the record's.
-timeline ``time_s`` (duration, one step per slot), from :meth:`RerunRecorder.record_final`
-    ``world/final/uav/<k>/position`` (the UAV moving along), ``world/final/uav/<k>/path`` (static,
-    the whole path), ``plots/final/power/uav<k>``, ``plots/final/rate/uav<k>``,
-    ``plots/final/sum_rate_bps_hz`` and ``plots/final/average_rate_bps_hz`` (a bar per UAV: who is served).
-
-A stage that starts again under a name already recorded gets its own slug (``hover_2``, ...).
-Positions are stored as float32 (Rerun's ``Position3D``), scalars and powers as float64. A blueprint
-(one tab per stage: the 3-D view beside its plots, and a playback tab; time panel on
-``iter_flight``) is sent when the recorder closes, so the viewer opens on it. Logging runs in Rerun's strict mode, scoped to the recorder's own
+The entities, timelines and the blueprint a recording is made of (its layout) are
+:mod:`tpc.viz.rerun_layout`. Logging runs in Rerun's strict mode, scoped to the recorder's own
 calls (:func:`_strict`): a logging mistake raises instead of warning.
 
 Batched (issue 27, item 7): the recorder keeps what the observer calls bring in memory, one
@@ -69,7 +45,6 @@ import contextlib
 import dataclasses
 import math
 import os
-import re
 import uuid
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterator
@@ -83,8 +58,11 @@ os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off,re_sdk=off")
 
 from tpc.model import rates as model  # noqa: E402
 from tpc.model.observe import Observer  # noqa: E402
-from tpc.viz.palette import UAV_COLOURS  # noqa: E402 (not tpc.viz.plots: no matplotlib)
 from tpc.model.scenario import Scenario  # noqa: E402
+from tpc.viz.rerun_layout import (  # noqa: E402
+    ANCHOR_RADIUS, CUT_RADIUS, FINAL_TIMELINE, SCALARS, SLOT_RADIUS, TRAJECTORY_RADIUS, build_blueprint, packed_colours,
+    stage_slug, timeline_of, uav_colour,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     import rerun.blueprint as rrb
@@ -92,17 +70,6 @@ if TYPE_CHECKING:  # pragma: no cover
     from tpc.core.records import IterationRecord
 
 APPLICATION_ID = "tpc"
-FINAL_TIMELINE = "time_s"
-#: IterationRecord field -> scalar entity name under ``plots/<stage>/``.
-SCALARS = {
-    "true_objective": "true_objective",
-    "surrogate_objective": "surrogate_objective",
-    "slack_m2": "fpp_slack_m2",
-    "min_separation_m": "min_separation_m",
-    "solve_time_s": "solve_time_s",
-    "wall_time_s": "wall_time_s",
-}
-STATIC_ENTITIES = ("world", "world/bs", "world/start", "world/altitude_band")
 #: Bytes of iterate data the recorder keeps before it writes them out (the cookbook's solve holds
 #: about 2 MB; K = 16 with hundreds of slots and iterations can hold hundreds of MB).
 BUFFER_BYTES = 256 * 2**20
@@ -111,8 +78,6 @@ BUFFER_BYTES = 256 * 2**20
 FLUSH_TIMEOUT_S = 120.0
 #: Seconds close() then gives Rerun to close the file; a writer that is stuck is left behind.
 DISCONNECT_WAIT_S = 5.0
-#: point radii (Rerun's UI points are negative radii)
-TRAJECTORY_RADIUS, SLOT_RADIUS, ANCHOR_RADIUS, CUT_RADIUS = -1.5, -2.5, -5.0, -4.0
 
 
 def _rerun():
@@ -120,27 +85,6 @@ def _rerun():
     import rerun
 
     return rerun
-
-
-def stage_slug(stage: str) -> str:
-    """``"fpp/m=101"`` -> ``"fpp_m101"``, ``"flight-back"`` -> ``"flight_back"``: one entity-path
-    part and a timeline-name suffix."""
-    s = re.sub(r"[^0-9A-Za-z]+", "_", stage.replace("=", "")).strip("_")
-    return s or "stage"
-
-
-def timeline_of(slug: str) -> str:
-    return f"iter_{slug}"
-
-
-def uav_colour(k: int) -> tuple[int, int, int]:
-    return UAV_COLOURS[k % len(UAV_COLOURS)]
-
-
-def packed_colours(K: int) -> np.ndarray:
-    """[K] uint32 0xRRGGBBAA of UAVs 0..K-1: Rerun's fast path (no per-call colour parsing)."""
-    return np.array([(r << 24) | (g << 16) | (b << 8) | 0xFF for r, g, b in map(uav_colour, range(K))],
-                    dtype=np.uint32)
 
 
 @contextlib.contextmanager
@@ -514,54 +458,9 @@ class RerunRecorder(Observer):
         return [st.name for st in self._stages.values()]
 
     def blueprint(self) -> "rrb.Blueprint":
-        """One tab per stage (3-D view | objective, slack, separation, timing, power, log) and a
-        playback tab for the final trajectory; opens on the flight SCA (else the last stage)."""
-        import rerun.blueprint as rrb
-
-        statics = ["+ $origin", "+ $origin/bs", "+ $origin/start", "+ $origin/altitude_band"]
-        tabs = []
-        for st in self._stages.values():
-            s = st.slug
-            plots = [rrb.TimeSeriesView(origin=f"plots/{s}", name="objective (bit/s/Hz, block sum)",
-                                        contents=["+ $origin/true_objective", "+ $origin/surrogate_objective"])]
-            if st.has_slack:
-                plots.append(rrb.TimeSeriesView(origin=f"plots/{s}", name="FPP slack sum (m^2)",
-                                                contents=["+ $origin/fpp_slack_m2"]))
-            plots.append(rrb.TimeSeriesView(origin=f"plots/{s}", name="min pairwise separation (m)",
-                                            contents=["+ $origin/min_separation_m"]))
-            plots.append(rrb.TimeSeriesView(origin=f"plots/{s}", name="solver / wall time (s)",
-                                            contents=["+ $origin/solve_time_s", "+ $origin/wall_time_s"]))
-            if st.has_segments:
-                plots.append(rrb.TimeSeriesView(origin=f"plots/{s}", name="separation pairs kept per sweep",
-                                                contents=["+ $origin/kept_pairs"]))
-            if st.has_step_size:
-                plots.append(rrb.TimeSeriesView(origin=f"plots/{s}", name="parallel mode: step length kept",
-                                                contents=["+ $origin/step_size"]))
-            if st.has_power:
-                plots.append(rrb.Horizontal(*[
-                    rrb.BarChartView(origin=f"plots/{s}/power/uav{k + 1}", name=f"UAV {k + 1} power (W)")
-                    for k in range(self.scenario.K)]))
-            plots.append(rrb.TextLogView(origin=f"logs/{s}", name="log"))
-            view3d = rrb.Spatial3DView(origin="world", name=f"{st.name} trajectories",
-                                       contents=statics + [f"+ $origin/{s}/**"])
-            tabs.append(rrb.Horizontal(view3d, rrb.Vertical(*plots), column_shares=[3, 2], name=st.name))
-        if self._final:
-            view3d = rrb.Spatial3DView(origin="world", name="final trajectory", contents=statics + ["+ $origin/final/**"])
-            plots = rrb.Vertical(
-                rrb.TimeSeriesView(origin="plots/final", name="sum rate (bit/s/Hz)", contents=["+ $origin/sum_rate_bps_hz"]),
-                rrb.TimeSeriesView(origin="plots/final/rate", name="rate per UAV (bit/s/Hz)"),
-                rrb.TimeSeriesView(origin="plots/final/power", name="power (W)"),
-                rrb.BarChartView(origin="plots/final/average_rate_bps_hz", name="average rate per UAV 1..K (bit/s/Hz)"),
-            )
-            tabs.append(rrb.Horizontal(view3d, plots, column_shares=[3, 2], name="final (playback)"))
-        if not tabs:
-            return rrb.Blueprint(rrb.Spatial3DView(origin="world", name="scenario"), collapse_panels=False)
-        names = [st.name for st in self._stages.values()]
-        active = names.index("flight") if "flight" in names else len(names) - 1 if names else 0
-        slugs = list(self._stages)
-        timeline = timeline_of(slugs[active]) if slugs else FINAL_TIMELINE
-        return rrb.Blueprint(rrb.Tabs(*tabs, active_tab=active), rrb.TimePanel(timeline=timeline),
-                             rrb.SelectionPanel(state="collapsed"))
+        """One tab per stage and a playback tab for the final trajectory
+        (:func:`tpc.viz.rerun_layout.build_blueprint`)."""
+        return build_blueprint(list(self._stages.values()), self._final, self.scenario.K)
 
 
 #: Streams whose file writer did not finish (:meth:`RerunRecorder._disconnect`): kept, so that
