@@ -122,6 +122,21 @@ def test_no_folder_of_the_package_has_more_than_12_modules():
     assert counts and max(counts.values()) <= 12, {d: n for d, n in counts.items() if n > 12}
 
 
+#: Modules of tpc/ still above issue 28's bound of 500 lines, each split by another task of the same
+#: session (the CLI package: tpc/cli.py, tpc/io/outputs.py; the coordinator: tpc/run/parallel.py).
+#: The list may only shrink: empty it once those splits are merged.
+STILL_ABOVE_500_LINES = {"cli.py", "io/outputs.py", "run/parallel.py"}
+
+
+def test_no_module_of_the_package_is_above_500_lines():
+    """Issue 28's target: no module of tpc/ above 500 lines (but the ones still being split,
+    :data:`STILL_ABOVE_500_LINES`)."""
+    root = REPO_ROOT / "tpc"
+    lines = {f.relative_to(root).as_posix(): len(f.read_text(encoding="utf-8").splitlines()) for f in root.rglob("*.py")}
+    above = {rel: n for rel, n in lines.items() if n > 500 and rel not in STILL_ABOVE_500_LINES}
+    assert not above, above
+
+
 #: The files the solver-source hash covered before the move (fd24e68: every tpc/**/*.py whose
 #: top-level part was not in the old NON_SOLVER_MODULES), by basename; the move renamed two.
 HASHED_BEFORE_THE_MOVE = (
