@@ -18,7 +18,7 @@ from tpc.model import channel
 from tpc.model import rates as model
 from tpc.algorithms.power import _patterns, allocate_power
 from tpc.algorithms.assembly import mirror_half
-from tpc.schemes.joint import half_horizon_weights, hover_block_weights
+from tpc.schemes.joint_candidate import half_horizon_weights, hover_block_weights
 from tpc.model.observe import Fanout, Observer
 from tpc.schemes.pipeline import DEFAULT_SCHEME, SCHEMES, solve
 from tpc.model.settings import Settings
@@ -305,9 +305,9 @@ def test_a_detour_is_feasible_and_better_or_none(K, seed):
 
 
 def test_detour_searches_on_workers_are_the_serial_ones():
-    """tpc.schemes.joint: with parallel_workers = 2 the silent UAVs' detour searches run on worker
+    """tpc.schemes.joint_candidate: with parallel_workers = 2 the silent UAVs' detour searches run on worker
     processes and return the same detours, in the same order, as one after the other."""
-    from tpc.schemes.joint import _detour_runner, _detour_task
+    from tpc.schemes.joint_candidate import _detour_runner, _detour_task
 
     K, seed = SMALL[-1]
     block, q, p, f = _solved_flight(K, seed)
@@ -349,7 +349,8 @@ def test_joint_on_degenerate_horizons(K, N):
 def test_joint_recording_has_every_candidate_stage(tmp_path):
     """A Rerun recording of the default scheme holds the hover stage and, replayed from the
     worker processes in candidate order, every candidate's flight and refinement."""
-    from tpc.viz.recording import RerunRecorder, read_rrd
+    from tpc.viz.recording import RerunRecorder
+    from tpc.viz.rrd_reader import read_rrd
 
     sc = _small(3, 3)
     path = tmp_path / "joint.rrd"
@@ -372,14 +373,14 @@ def test_a_failing_candidate_leaves_the_others_and_all_failing_keeps_the_error_t
     from tpc.core.errors import InfeasibleScenarioError, SolverError
 
     sc = _small(3, 3)
-    real = joint._candidate_steps
+    real = joint.candidate_steps
 
     def second_fails(scenario, settings, hp, index, obs):
         if index == 1:
             raise SolverError("injected: stage 'flight' failed")
         return real(scenario, settings, hp, index, obs)
 
-    monkeypatch.setattr(joint, "_candidate_steps", second_fails)
+    monkeypatch.setattr(joint, "candidate_steps", second_fails)
     sol = solve(sc, FAST.replace(candidate_workers=1))
     table = sol.stages["candidates"].info.table
     assert len(table) >= 2 and table[1].ok is False and "injected" in table[1].error
@@ -394,14 +395,14 @@ def test_a_failing_candidate_leaves_the_others_and_all_failing_keeps_the_error_t
         return real(scenario, settings, hp, index, obs)
 
     # ... while an infeasible candidate is a finding of the search, not a failure
-    monkeypatch.setattr(joint, "_candidate_steps", second_infeasible)
+    monkeypatch.setattr(joint, "candidate_steps", second_infeasible)
     sol = solve(sc, FAST.replace(candidate_workers=1))
     assert not sol.stages["candidates"].info.table[1].solver_failed and sol.outcome.outcome == "ok"
 
     def all_fail(scenario, settings, hp, index, obs):
         raise SolverError(f"injected: candidate {index + 1}")
 
-    monkeypatch.setattr(joint, "_candidate_steps", all_fail)
+    monkeypatch.setattr(joint, "candidate_steps", all_fail)
     with pytest.raises(SolverError, match="candidate 1"):
         solve(sc, FAST.replace(candidate_workers=1))
 
@@ -424,10 +425,10 @@ def test_workers_fork_unless_rerun_is_loaded():
 
 def _flight_state(index: int, sbar: float, m: int = 4, shift: float = 0.0):
     """A phase-1 state of candidate ``index`` with S-bar ``sbar``; ``shift`` moves its flight."""
-    import tpc.schemes.joint as joint
+    import tpc.schemes.joint_candidate as joint_candidate
 
     q, p = np.full((3, 2, 8), shift), np.ones((2, 8))
-    return joint.FlightState(index, f"c{index}", m, 1, {}, q, p, q, p, 0.0, 0.0, q, p, sbar, 0.0, [])
+    return joint_candidate.FlightState(index, f"c{index}", m, 1, {}, q, p, q, p, 0.0, 0.0, q, p, sbar, 0.0, [])
 
 
 def test_prune_rule_is_by_value_and_index_never_by_order():
@@ -436,9 +437,10 @@ def test_prune_rule_is_by_value_and_index_never_by_order():
     depend on the order the states arrive in, and a bit-identical flight shares the first one's
     finish instead of running it again."""
     import tpc.schemes.joint as joint
+    import tpc.schemes.joint_candidate as joint_candidate
 
     states = [_flight_state(0, 10.0), _flight_state(1, 9.95, shift=1.0), _flight_state(2, 9.0, shift=2.0),
-              joint.CandidateResult(3, "failed", False, "injected")]
+              joint_candidate.CandidateResult(3, "failed", False, "injected")]
     assert set(joint.prune_candidates(states, 0.01)) == {2}
     assert joint.prune_candidates(states[::-1], 0.01) == joint.prune_candidates(states, 0.01)
     assert joint.prune_candidates(states, math.inf) == {}
@@ -541,14 +543,14 @@ def test_dropped_candidates_are_finished_when_every_kept_one_fails(monkeypatch):
     sc = _small(3, 3)
     strict = FAST.replace(candidate_prune=0.0, candidate_workers=1)
     kept = next(r.candidate - 1 for r in solve(sc, strict).stages["candidates"].info.table if not r.pruned)
-    real = joint._finish_steps
+    real = joint.finish_steps
 
     def kept_fails(scenario, settings, st, obs):
         if st.index == kept:
             raise SolverError("injected: refinement failed")
         return real(scenario, settings, st, obs)
 
-    monkeypatch.setattr(joint, "_finish_steps", kept_fails)
+    monkeypatch.setattr(joint, "finish_steps", kept_fails)
     sol = solve(sc, strict)
     table = sol.stages["candidates"].info.table
     assert sol.check.ok and sol.stages["candidates"].info.chosen != kept + 1
