@@ -13,7 +13,7 @@ own session with a time budget, :data:`BUDGET_S`):
   band on one side of the starts), with the same K, N and square side.
 
 Each row records its wall, its CPU time (this process and its worker processes), S-bar, the checker's verdict, peak RSS, the load average before and
-after (``os.getloadavg``: the machine is shared), the usable cores (tpc.run.parallel.usable_cores)
+after (``os.getloadavg``: the machine is shared), the usable cores (tpc.run.cores.usable_cores)
 and the settings the default resolved to at that K (hover candidates, flight mode, workers),
 against the ``swarm`` preset's. The targets (issue 26): <= 60 s at K = 16, <= 120 s at K = 32,
 <= 15 min at K = 64, S-bar within 0.3 % of the large-swarm figures or higher; the large-swarm
@@ -82,8 +82,8 @@ def layout(family: str, K: int, slots: int, side_m: float) -> Scenario:
 
 def resolved(K: int, values: dict | None = None) -> dict:
     """What the settings ``values`` (None: the defaults) resolve to at K UAVs on this machine:
-    hover candidates, flight mode and the worker counts (tpc.run.parallel.usable_cores for 0)."""
-    from tpc.run.parallel import resolved_workers
+    hover candidates, flight mode and the worker counts (tpc.run.cores.usable_cores for 0)."""
+    from tpc.run.cores import resolved_workers
     from tpc.model.settings import Settings, hover_candidates_for
 
     st = Settings(**(values or {}))
@@ -96,7 +96,7 @@ def resolved(K: int, values: dict | None = None) -> dict:
 def run_here(family: str, K: int, slots: int, side_m: float) -> dict:
     """One end-to-end solve with the default settings, in this process."""
     from replication.bench_scale import _peak_rss_mib
-    from tpc.run.parallel import usable_cores
+    from tpc.run.cores import usable_cores
     from tpc.schemes.pipeline import solve
     from tpc.model.settings import Settings
 

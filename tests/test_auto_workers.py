@@ -1,4 +1,4 @@
-"""Issue 26, item 5 ("every core by default"): tpc.run.parallel.usable_cores (CPU affinity and cgroup
+"""Issue 26, item 5 ("every core by default"): tpc.run.cores.usable_cores (CPU affinity and cgroup
 quota, never the host's count), the worker settings' and hover_candidates' 0 (auto), results
 bit-identical for any worker count, the default equal to the swarm preset at K >= parallel_min_k,
 and settings that only choose where work runs kept out of cache keys and sweep task ids."""
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from tests.helpers import tiny
-from tpc.run import parallel
+from tpc.run import cores
 from tpc.schemes.pipeline import solve
 from tpc.model.settings import (PRESETS, WHERE_SETTINGS, Settings, hover_candidates_for, result_fields,
                           settings_from_table)
@@ -50,15 +50,15 @@ def _cgroup(tmp_path, files: dict[str, str], own: str = "0::/\n"):
 ])
 def test_usable_cores_reads_affinity_and_cgroup_quota(tmp_path, files, own, affinity, expected):
     root, proc = _cgroup(tmp_path, files, own)
-    assert parallel.usable_cores(affinity, root=root, proc_cgroup=proc) == expected
+    assert cores.usable_cores(affinity, root=root, proc_cgroup=proc) == expected
 
 
 def test_usable_cores_is_not_the_host_count(tmp_path, monkeypatch):
     """This process's own affinity (a fake one here) wins over os.cpu_count()."""
-    monkeypatch.setattr(parallel.os, "sched_getaffinity", lambda pid: {5})
-    monkeypatch.setattr(parallel.os, "cpu_count", lambda: 64)
+    monkeypatch.setattr(cores.os, "sched_getaffinity", lambda pid: {5})
+    monkeypatch.setattr(cores.os, "cpu_count", lambda: 64)
     root, proc = _cgroup(tmp_path, {})
-    assert parallel.usable_cores(root=root, proc_cgroup=proc) == 1
+    assert cores.usable_cores(root=root, proc_cgroup=proc) == 1
 
 
 def test_auto_worker_counts_follow_usable_cores(monkeypatch):
@@ -66,11 +66,11 @@ def test_auto_worker_counts_follow_usable_cores(monkeypatch):
     and twice it for the hover candidates (at most one per candidate)."""
     from tpc.schemes import joint
 
-    monkeypatch.setattr(parallel, "usable_cores", lambda *a, **k: 3)
+    monkeypatch.setattr(cores, "usable_cores", lambda *a, **k: 3)
     monkeypatch.setattr(joint, "usable_cores", lambda *a, **k: 3)
-    assert parallel.resolved_workers(0) == 3 and parallel.resolved_workers(5) == 5
-    assert parallel.capped_workers(0, 10) == 3 and parallel.capped_workers(0, 2) == 2
-    assert parallel.capped_workers(100) == 4 * 3
+    assert cores.resolved_workers(0) == 3 and cores.resolved_workers(5) == 5
+    assert cores.capped_workers(0, 10) == 3 and cores.capped_workers(0, 2) == 2
+    assert cores.capped_workers(100) == 4 * 3
     st = Settings()
     assert (st.candidate_workers, st.parallel_workers, st.segment_workers) == (0, 0, 0)
     assert joint._workers(st, 10) == 6 and joint._workers(st, 3) == 3

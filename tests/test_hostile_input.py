@@ -801,11 +801,11 @@ def test_library_solve_probes_the_scheduler_before_any_stage(reliability):
 
 def test_parallel_workers_are_capped_at_the_groups_and_the_results_unchanged(reliability):
     """parallel_workers = 256 for K = 8 (8 groups) starts at most 8 worker processes (and at most
-    tpc.run.parallel.MAX_WORKERS_PER_CORE per core), and gives the very numbers of 1 worker."""
+    tpc.run.cores.MAX_WORKERS_PER_CORE per core), and gives the very numbers of 1 worker."""
     import multiprocessing
 
     from tests.helpers import tiny
-    from tpc.run import parallel
+    from tpc.run import cores
     from tpc.model.observe import Observer
     from tpc.schemes.pipeline import solve
 
@@ -822,9 +822,9 @@ def test_parallel_workers_are_capped_at_the_groups_and_the_results_unchanged(rel
         runs[workers] = solve(sc, Settings(flight_mode="parallel", parallel_workers=workers, sca_max_iter=3), seen,
                               scheme="pipeline")
         runs[workers, "children"] = seen.most
-    cap = min(8, parallel.MAX_WORKERS_PER_CORE * parallel.usable_cores())
+    cap = min(8, cores.MAX_WORKERS_PER_CORE * cores.usable_cores())
     assert runs[1, "children"] == 0 and 2 <= runs[256, "children"] <= cap
     assert np.array_equal(runs[1].q, runs[256].q) and np.array_equal(runs[1].p, runs[256].p)
-    assert parallel.capped_workers(256, 8) == cap and parallel.capped_workers(3, 0) == 1
-    assert parallel.capped_workers(10**6) == parallel.MAX_WORKERS_PER_CORE * parallel.usable_cores()
+    assert cores.capped_workers(256, 8) == cap and cores.capped_workers(3, 0) == 1
+    assert cores.capped_workers(10**6) == cores.MAX_WORKERS_PER_CORE * cores.usable_cores()
     reliability("[25.18] parallel_workers = 256 with K = 8", "pool capped at the groups, same numbers")

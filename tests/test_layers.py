@@ -125,7 +125,7 @@ def test_no_folder_of_the_package_has_more_than_12_modules():
 #: Modules of tpc/ still above issue 28's bound of 500 lines, each split by another task of the same
 #: session (the CLI package: tpc/cli.py, tpc/io/outputs.py; the coordinator: tpc/run/parallel.py).
 #: The list may only shrink: empty it once those splits are merged.
-STILL_ABOVE_500_LINES = {"cli.py", "io/outputs.py", "run/parallel.py"}
+STILL_ABOVE_500_LINES = {"cli.py", "io/outputs.py"}
 
 
 def test_no_module_of_the_package_is_above_500_lines():
@@ -156,6 +156,7 @@ SWEEP_HASHED_BEFORE_THE_MOVE = ["__init__.py", "__main__.py", "cli.py", "driver.
 
 #: Solver modules added after the move (each is hashed like every other solver module).
 ADDED_SINCE_THE_MOVE = ("channel.py",  # tpc/model/channel.py (issue 28 item 4)
+                        "cores.py",  # tpc/run/cores.py (parallel.py under 500 lines)
                         "flight.py", "loop.py",  # tpc/schemes/flight.py, tpc/algorithms/loop.py (item 3)
                         "standard_form.py", "attempt.py", "scaling.py",  # tpc/conic/ (issue 28: modules under 500 lines)
                         "setting_specs.py",  # tpc/model/ (the same)

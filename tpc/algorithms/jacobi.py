@@ -201,7 +201,7 @@ def _map_groups(runner: TaskRunner, block: Block, q: np.ndarray, p: np.ndarray, 
 
 
 def _runner(settings: Settings, recording: bool, n_groups: int) -> TaskRunner:
-    """The groups' runner: at most one local worker per group (tpc.run.parallel.capped_workers)."""
+    """The groups' runner: at most one local worker per group (tpc.run.cores.capped_workers)."""
     return TaskRunner(settings.parallel_workers, settings.parallel_scheduler, setting="parallel_scheduler",
                       preload=("tpc.algorithms.jacobi",), recording=recording, tasks=n_groups)
 

@@ -133,7 +133,7 @@ def segment_step(task: SegmentTask) -> SegmentStep:
 
 def _runner(settings: Settings, recording: bool, n_segments: int) -> TaskRunner:
     """Where the red-black schedule solves one colour's segments (serial for "sweep"); at most
-    one local worker per segment (tpc.run.parallel.capped_workers)."""
+    one local worker per segment (tpc.run.cores.capped_workers)."""
     if settings.segment_schedule != "red-black":
         return TaskRunner()
     return TaskRunner(settings.segment_workers, settings.segment_scheduler, setting="segment_scheduler",

@@ -198,7 +198,7 @@ SPECS: dict[str, Spec] = {
         "table).", 0, 64, unit="candidates"),
     "candidate_workers": _int(
         "Scheme joint: worker processes for the hover candidates; 0 = auto: one per candidate, at "
-        "most twice the usable cores (tpc.run.parallel.usable_cores: CPU affinity and cgroup quota; "
+        "most twice the usable cores (tpc.run.cores.usable_cores: CPU affinity and cgroup quota; "
         "with 3 candidates on 2 cores that finishes in 1.5 candidate times instead of 2), 1 solves "
         "them in this process. Results are identical for every value.", 0, 256, unit="processes"),
     "candidate_prune": _float(
@@ -251,7 +251,7 @@ SPECS: dict[str, Spec] = {
         "depend on the worker count.", choices=("sweep", "red-black")),
     "segment_workers": _int(
         'Worker processes for the red-black schedule; 0 = auto: the usable cores '
-        "(tpc.run.parallel.usable_cores: CPU affinity and cgroup quota), 1: this process; inside a "
+        "(tpc.run.cores.usable_cores: CPU affinity and cgroup quota), 1: this process; inside a "
         "hover-candidate worker of scheme joint always this process.", 0, 256, unit="processes"),
     "segment_scheduler": Spec(
         str, 'Address of a running dask scheduler (e.g. "tcp://127.0.0.1:8786") on which the '
@@ -271,7 +271,7 @@ SPECS: dict[str, Spec] = {
     "parallel_workers": _int(
         'flight_mode "parallel": worker processes for the groups\' steps, and in any flight mode for '
         "scheme joint's silent-link detour searches; 0 = auto: the usable cores "
-        "(tpc.run.parallel.usable_cores: CPU affinity and cgroup quota), 1: this process; inside a "
+        "(tpc.run.cores.usable_cores: CPU affinity and cgroup quota), 1: this process; inside a "
         "hover-candidate worker of scheme joint always this process. Results do not depend on the "
         "worker count.", 0, 256, unit="processes"),
     "parallel_switch": _float(

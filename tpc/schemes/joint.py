@@ -45,7 +45,8 @@ from tpc.algorithms.sca import rate_sca
 from tpc.model.checker import check, require_feasible
 from tpc.core.errors import InfeasibleScenarioError, TPCError
 from tpc.model.observe import Fanout, Observer
-from tpc.run.parallel import LocalPool, progress_sink, usable_cores
+from tpc.run.cores import usable_cores
+from tpc.run.parallel import LocalPool, progress_sink
 from tpc.core.records import CandidateRow, CandidatesInfo, HoverPoints, StageReport
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings, hover_candidates_for
@@ -219,7 +220,7 @@ def _run_parallel(tasks: list, workers: int, record: bool, on_progress, finish) 
 
 def _workers(settings: Settings, n: int) -> int:
     """Worker processes for ``n`` candidates: ``candidate_workers``, or for 0 (auto) twice the
-    usable cores (:func:`tpc.run.parallel.usable_cores`), at most ``n``."""
+    usable cores (:func:`tpc.run.cores.usable_cores`), at most ``n``."""
     w = settings.candidate_workers or 2 * usable_cores()
     return max(1, min(w, n))
 
