@@ -307,11 +307,11 @@ def test_a_detour_is_feasible_and_better_or_none(K, seed):
 def test_detour_searches_on_workers_are_the_serial_ones():
     """tpc.schemes.joint_candidate: with parallel_workers = 2 the silent UAVs' detour searches run on worker
     processes and return the same detours, in the same order, as one after the other."""
-    from tpc.schemes.joint_candidate import _detour_runner, _detour_task
+    from tpc.schemes.joint_candidate import DetourTask, _detour_runner, _detour_task
 
     K, seed = SMALL[-1]
     block, q, p, f = _solved_flight(K, seed)
-    tasks = [(block, q, p, k, f) for k in range(K)]
+    tasks = [DetourTask(block, q, p, k, f) for k in range(K)]
     with _detour_runner(FAST.replace(parallel_workers=2), False, K) as runner:
         assert runner.pool is not None
         par = runner.map(_detour_task, tasks)

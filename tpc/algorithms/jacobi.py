@@ -206,9 +206,17 @@ def _runner(settings: Settings, recording: bool, n_groups: int) -> TaskRunner:
                       preload=("tpc.algorithms.jacobi",), recording=recording, tasks=n_groups)
 
 
-def _power_task(task: tuple) -> np.ndarray:
-    scenario, q, p = task
-    return allocate_power(scenario, q, p)
+@dataclasses.dataclass(frozen=True)
+class PowerTask:
+    """The power pass on one run of consecutive slots: q [3, K, T] m, p [K, T] W."""
+
+    scenario: Scenario
+    q: np.ndarray
+    p: np.ndarray
+
+
+def _power_task(task: PowerTask) -> np.ndarray:
+    return allocate_power(task.scenario, task.q, task.p)
 
 
 def _power_pass(runner: TaskRunner, scenario: Scenario, q: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -218,7 +226,7 @@ def _power_pass(runner: TaskRunner, scenario: Scenario, q: np.ndarray, p: np.nda
     runs = _runs(q.shape[2], runner.workers)
     if len(runs) < 2:
         return allocate_power(scenario, q, p)
-    parts = runner.map(_power_task, [(scenario, q[:, :, a:b], p[:, a:b]) for a, b in runs])
+    parts = runner.map(_power_task, [PowerTask(scenario, q[:, :, a:b], p[:, a:b]) for a, b in runs])
     return np.concatenate(parts, axis=1)
 
 

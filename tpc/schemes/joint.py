@@ -35,13 +35,14 @@ decides by (S-bar, index), and so does the choice among the finished ones.
 
 from __future__ import annotations
 
+import dataclasses
 import time
+from typing import Any, Callable
 
 import numpy as np
 
 from tpc.algorithms.hover import find_hover_points
 from tpc.algorithms.power import allocate_power
-from tpc.algorithms.sca import rate_sca
 from tpc.model.checker import check, require_feasible
 from tpc.core.errors import InfeasibleScenarioError, TPCError
 from tpc.model.observe import Fanout, Observer
@@ -149,12 +150,36 @@ def _solve_candidate(scenario: Scenario, settings: Settings, hp: HoverPoints, in
     return _solve_finish(scenario, settings, state, record, sink)
 
 
-def _flight_task(args) -> FlightState | CandidateResult:
-    return _solve_flight(*args)
+@dataclasses.dataclass(frozen=True)
+class FlightTask:
+    """Phase 1 of one hover candidate as a worker process receives it (``sink``: where its events
+    go live when it runs in this process; a worker sends them to :func:`progress_sink`)."""
+
+    scenario: Scenario
+    settings: Settings
+    hover: HoverPoints
+    index: int
+    record: bool
+    sink: Callable[[Any], None] | None = None
 
 
-def _finish_task(args) -> CandidateResult:
-    return _solve_finish(*args)
+@dataclasses.dataclass(frozen=True)
+class FinishTask:
+    """Phase 2 of one hover candidate from its phase-1 state (``sink`` as :class:`FlightTask`)."""
+
+    scenario: Scenario
+    settings: Settings
+    state: FlightState
+    record: bool
+    sink: Callable[[Any], None] | None = None
+
+
+def _flight_task(task: FlightTask) -> FlightState | CandidateResult:
+    return _solve_flight(task.scenario, task.settings, task.hover, task.index, task.record, task.sink)
+
+
+def _finish_task(task: FinishTask) -> CandidateResult:
+    return _solve_finish(task.scenario, task.settings, task.state, task.record, task.sink)
 
 
 def _same_flight(a: FlightState, b: FlightState) -> bool:
@@ -256,7 +281,7 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
                                             extra_patterns=max(0, n_candidates - 1))
     cands = hp.candidates[:n_candidates]
     record = type(observer) is not Observer
-    tasks = [(scenario, settings, c, i, record) for i, c in enumerate(cands)]
+    tasks = [FlightTask(scenario, settings, c, i, record) for i, c in enumerate(cands)]
     workers = _workers(settings, len(tasks))
     t0 = time.perf_counter()
     shown = [0] * len(tasks)  # per candidate: how many of its events reached observer.live
@@ -273,12 +298,12 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
         """Phase 2 of the candidates the rule keeps (``run(fn, tasks)``); the others' results."""
         pruned.update(prune_candidates(flights, settings.candidate_prune))
         todo = [f for f in flights if isinstance(f, FlightState) and f.index not in pruned]
-        done = dict(zip([f.index for f in todo], run(_finish_task, [(scenario, settings, f, record) for f in todo])))
+        done = dict(zip([f.index for f in todo], run(_finish_task, [FinishTask(scenario, settings, f, record) for f in todo])))
         if not any(r.ok for r in done.values()):  # every finished one failed: the dropped ones after all
             late = [f for f in flights if isinstance(f, FlightState) and pruned.get(f.index, ("", 0))[1] is None]
             for f in late:
                 del pruned[f.index]
-            done.update(zip([f.index for f in late], run(_finish_task, [(scenario, settings, f, record) for f in late])))
+            done.update(zip([f.index for f in late], run(_finish_task, [FinishTask(scenario, settings, f, record) for f in late])))
         out = []
         for f in flights:
             if not isinstance(f, FlightState):
@@ -294,8 +319,8 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
     if workers > 1:
         results = _run_parallel(tasks, workers, record, on_progress, finish)
     else:
-        results = finish([_solve_flight(*t, sink=on_progress) for t in tasks],
-                         lambda fn, more: [fn((*x, on_progress)) for x in more])
+        results = finish([_flight_task(dataclasses.replace(t, sink=on_progress)) for t in tasks],
+                         lambda fn, more: [fn(dataclasses.replace(x, sink=on_progress)) for x in more])
     for r in results:  # replay in candidate order: the recording does not depend on the workers
         for seq, (name, args) in enumerate(r.events):
             observer.replay(name, args, shown_live=seq < shown[r.index])

@@ -215,12 +215,23 @@ def finish_steps(scenario: Scenario, settings: Settings, st: FlightState, obs: O
                            times_s=times)
 
 
-def _detour_task(task: tuple):
+@dataclasses.dataclass(frozen=True)
+class DetourTask:
+    """One silent UAV's detour search from the iterate (q [3, K, M] m, p [K, M] W) of objective
+    ``current``."""
+
+    block: Block
+    q: np.ndarray
+    p: np.ndarray
+    uav: int
+    current: float
+
+
+def _detour_task(task: DetourTask):
     """One silent UAV's best detour (:func:`tpc.algorithms.silent.best_detour`)."""
     from tpc.algorithms.silent import best_detour
 
-    block, q, p, uav, current = task
-    return best_detour(block, q, p, uav, current)
+    return best_detour(task.block, task.q, task.p, task.uav, task.current)
 
 
 def _detour_runner(settings: Settings, recording: bool, n: int) -> TaskRunner:
@@ -251,7 +262,7 @@ def _detour_rounds(block: Block, res: LoopResult, settings: Settings, obs: Obser
         # each silent UAV's search is independent: on the parallel mode's workers when there are
         # several (the same detours in the same order as one after the other)
         with _detour_runner(settings, recording=type(obs) is not Observer, n=silent.size) as runner:
-            found_each = runner.map(_detour_task, [(block, res.q, res.p, int(k), f) for k in silent])
+            found_each = runner.map(_detour_task, [DetourTask(block, res.q, res.p, int(k), f) for k in silent])
         for d in found_each:
             if d is not None and d.objective > f * (1.0 + settings.sca_tol) and (
                     found is None or d.objective > found.objective):
