@@ -45,24 +45,24 @@ STATUS_NAMES = {
 }
 
 
-def _motion_rows(sd: Scaled, col_x, nonneg: Rows, soc3: Rows, uavs: np.ndarray | None = None) -> None:
+def _motion_rows(scaled: Scaled, col_x, nonneg: Rows, soc3: Rows, uavs: np.ndarray | None = None) -> None:
     """Altitude (1), vertical speed (2b) into ``nonneg``; level speed (2a) cones into ``soc3``
     (3 rows per cone, in cone order). col_x[c] is the [K, M] array of column indices of
     coordinate c. ``uavs``: only these UAVs' rows (a group step: the others' rows hold no
     variable and :func:`restrict` would drop them), in their order. (Clarabel's slack is written
     ``slk`` in the comments.)"""
-    M = sd.M
+    M = scaled.M
     if uavs is not None:
         col_x = tuple(col_x[c][uavs] for c in range(3))
-    left = sd.left if uavs is None else sd.left[:, uavs]
-    right = sd.right if uavs is None or sd.right is None else sd.right[:, uavs]
+    left = scaled.left if uavs is None else scaled.left[:, uavs]
+    right = scaled.right if uavs is None or scaled.right is None else scaled.right[:, uavs]
     K = col_x[0].shape[0]
     kk = np.arange(K)
     # altitude: -z + slk = -z_lo ; z + slk = z_hi
     zc = col_x[2].ravel()
     n = zc.size
-    nonneg.add(n, -sd.z_lo, [(np.arange(n), zc, -1.0)])
-    nonneg.add(n, sd.z_hi, [(np.arange(n), zc, 1.0)])
+    nonneg.add(n, -scaled.z_lo, [(np.arange(n), zc, -1.0)])
+    nonneg.add(n, scaled.z_hi, [(np.arange(n), zc, 1.0)])
     # anchored sequences: seq slot 0 = left anchor, 1..M free, M+1 = right anchor (if any)
     T = M + (1 if right is not None else 0)
     t = np.arange(1, T + 1)  # transitions
@@ -83,7 +83,7 @@ def _motion_rows(sd: Scaled, col_x, nonneg: Rows, soc3: Rows, uavs: np.ndarray |
         consts.append(const)
         ents.append(ent)
     # vertical: dz <= up  ->  dz + slk = up ; -dz <= down -> -dz + slk = down
-    for sign, bound in ((1.0, sd.step_up), (-1.0, sd.step_down)):
+    for sign, bound in ((1.0, scaled.step_up), (-1.0, scaled.step_down)):
         rows = (np.arange(K)[:, None] * T + np.arange(T)[None, :])  # local row of (k, t)
         b = (np.tile(bound, (K, 1)) - sign * consts[2]).ravel()
         entries = [(rows[k, tt], col, sign * v) for k, tt, col, v in ents[2]]
@@ -91,7 +91,7 @@ def _motion_rows(sd: Scaled, col_x, nonneg: Rows, soc3: Rows, uavs: np.ndarray |
     # level: cone (b_t, dx, dy): slk0 = b_t; slk1 = dx = const + coeffs x -> A = -coeffs, b = const
     cone = np.arange(K)[:, None] * T + np.arange(T)[None, :]  # cone index of (k, t)
     b = np.zeros((K * T, 3))
-    b[:, 0] = np.tile(sd.step_level, K)
+    b[:, 0] = np.tile(scaled.step_level, K)
     b[:, 1] = consts[0].ravel()
     b[:, 2] = consts[1].ravel()
     entries = []
@@ -136,11 +136,11 @@ def rate_program(desc: RateStep) -> ConeProgram:
         Columns as ``desc.layout``; the optimal value is minus the description's maximised one.
     """
     t0 = time.perf_counter()
-    sd, lay = desc.scaled, desc.layout
-    K, M = sd.K, sd.M
+    scaled, layout = desc.scaled, desc.layout
+    K, M = scaled.K, scaled.M
     KM = K * M
     idx = np.arange(KM).reshape(K, M)
-    col_x, col_a, col_w, col_v, col_t = lay.x, lay.a, lay.w, lay.v, lay.t
+    col_x, col_a, col_w, col_v, col_t = layout.x, layout.a, layout.w, layout.v, layout.t
     x_bar = desc.x_bar
     # a group step builds only its free UAVs' own rows (motion, amplitude bounds, W cones): the
     # held UAVs' would hold no variable, and restrict() would drop them
@@ -152,7 +152,7 @@ def rate_program(desc: RateStep) -> ConeProgram:
         for c in range(3):
             zero.add(KM, x_bar[c].ravel(), [(np.arange(KM), col_x[c].ravel(), 1.0)])
     else:
-        _motion_rows(sd, col_x, nonneg, soc3, uavs=uav)
+        _motion_rows(scaled, col_x, nonneg, soc3, uavs=uav)
         if desc.separation is not None:
             _separation_rows(desc.separation, col_x, nonneg)
     if desc.fix_a is not None:
@@ -168,16 +168,16 @@ def rate_program(desc: RateStep) -> ConeProgram:
 
     # W epigraph: (W+1, 2dx, 2dy, 2dz, W-1) in SOC5, cone index k*M+n (a group: its UAVs' only)
     sel = idx if uav is None else idx[uav]
-    n5 = sel.size
-    cone = np.arange(n5)
-    b5 = np.zeros((n5, 5))
-    b5[:, 0] = 1.0
-    b5[:, 4] = -1.0
-    ent5 = [(5 * cone + 0, col_w.ravel()[sel.ravel()], -1.0), (5 * cone + 4, col_w.ravel()[sel.ravel()], -1.0)]
+    n_w = sel.size
+    cone = np.arange(n_w)
+    w_rhs = np.zeros((n_w, 5))
+    w_rhs[:, 0] = 1.0
+    w_rhs[:, 4] = -1.0
+    w_entries = [(5 * cone + 0, col_w.ravel()[sel.ravel()], -1.0), (5 * cone + 4, col_w.ravel()[sel.ravel()], -1.0)]
     for c in range(3):
-        b5[:, 1 + c] = -2.0 * x_bar[c].ravel()[sel.ravel()]
-        ent5.append((5 * cone + 1 + c, col_x[c].ravel()[sel.ravel()], -2.0))
-    soc5.add(5 * n5, b5.ravel(), ent5)
+        w_rhs[:, 1 + c] = -2.0 * x_bar[c].ravel()[sel.ravel()]
+        w_entries.append((5 * cone + 1 + c, col_x[c].ravel()[sel.ravel()], -2.0))
+    soc5.add(5 * n_w, w_rhs.ravel(), w_entries)
 
     # V: rotated cones (V_hat + l, 2 root a_j, V_hat - l), l = lconst + 2 gl.x, cone order
     # (k, j != k, n); a silent transmitter's cones are replaced by the rows l >= 0 and V_hat = 0.
@@ -189,13 +189,13 @@ def rate_program(desc: RateStep) -> ConeProgram:
         keep = inter.keep & tx
         nk = int(keep.sum())
         cone_v = np.arange(nk)  # kept cones, in (k, j, n) order
-        b3 = np.stack([inter.lconst[keep], np.zeros(nk), -inter.lconst[keep]], axis=-1)  # [nk, 3]
-        ent3 = [(3 * cone_v + 0, col_v[keep], -1.0), (3 * cone_v + 2, col_v[keep], -1.0),
+        v_rhs = np.stack([inter.lconst[keep], np.zeros(nk), -inter.lconst[keep]], axis=-1)  # [nk, 3]
+        v_entries = [(3 * cone_v + 0, col_v[keep], -1.0), (3 * cone_v + 2, col_v[keep], -1.0),
                 (3 * cone_v + 1, col_a[jj, :][keep], -2.0 * inter.root[keep])]
         for c in range(3):
-            ent3.append((3 * cone_v + 0, col_x[c][jj, :][keep], -2.0 * gl[c][keep]))
-            ent3.append((3 * cone_v + 2, col_x[c][jj, :][keep], 2.0 * gl[c][keep]))
-        soc3.add(3 * nk, b3.ravel(), ent3)
+            v_entries.append((3 * cone_v + 0, col_x[c][jj, :][keep], -2.0 * gl[c][keep]))
+            v_entries.append((3 * cone_v + 2, col_x[c][jj, :][keep], 2.0 * gl[c][keep]))
+        soc3.add(3 * nk, v_rhs.ravel(), v_entries)
         drop = ~inter.keep & tx
         n_drop = int(drop.sum()) if inter.ell_floor else 0  # a group step: no rows (V_hat held at 0)
         if n_drop:  # l >= 0 (-2 g.x + slk = lconst) and V = 0
@@ -205,46 +205,48 @@ def rate_program(desc: RateStep) -> ConeProgram:
             zero.add(n_drop, 0.0, [(rows, col_v[drop], 1.0)])
 
     # exp cones (t - ln u_bar, 1, u / u_bar): t <= ln u (RateCones)
-    rc = desc.rates
+    rates = desc.rates
     cone_e = idx  # [k, n] -> k*M+n
-    be = np.zeros((K, M, 3))
-    be[:, :, 0] = -rc.log_u_bar
-    be[:, :, 1] = 1.0
-    be[:, :, 2] = rc.u0
-    ente = [(3 * cone_e + 0, col_t, -1.0)]
+    exp_rhs = np.zeros((K, M, 3))
+    exp_rhs[:, :, 0] = -rates.log_u_bar
+    exp_rhs[:, :, 1] = 1.0
+    exp_rhs[:, :, 2] = rates.u0
+    exp_entries = [(3 * cone_e + 0, col_t, -1.0)]
     # for each (j, k, n): entries on row 3*cone_e[k, n] + 2; in a group step only the free
-    # transmitters j: a held one's terms at its held values (W = 0) are constants, folded into b
-    # here rather than built and then removed by restrict()
-    tx_e = np.arange(K)
+    # transmitters j (``senders``): a held one's terms at its held values (W = 0) are constants,
+    # folded into b here rather than built and then removed by restrict()
+    senders = np.arange(K)
     z_bar = None if desc.free is None else _expansion_vector(desc)  # a group step's held values
     if desc.free is not None:
-        tx_e = np.flatnonzero(desc.free)
+        senders = np.flatnonzero(desc.free)
         out = np.flatnonzero(~desc.free)
-        be[:, :, 2] += np.sum(rc.ca[out] * z_bar[col_a[out]][:, None, :]
-                              - sum(rc.cx[c][out] * z_bar[col_x[c][out]][:, None, :] for c in range(3)), axis=0)
-    G = tx_e.size
+        exp_rhs[:, :, 2] += np.sum(rates.ca[out] * z_bar[col_a[out]][:, None, :]
+                                   - sum(rates.cx[c][out] * z_bar[col_x[c][out]][:, None, :] for c in range(3)),
+                                   axis=0)
+    G = senders.size
     rows_u = np.broadcast_to((3 * cone_e + 2)[None, :, :], (G, K, M))  # [j, k, M]
-    ente.append((rows_u, np.broadcast_to(col_a[tx_e][:, None, :], (G, K, M)), -rc.ca[tx_e]))
-    ente.append((rows_u, np.broadcast_to(col_w[tx_e][:, None, :], (G, K, M)), rc.cw[tx_e]))
+    exp_entries.append((rows_u, np.broadcast_to(col_a[senders][:, None, :], (G, K, M)), -rates.ca[senders]))
+    exp_entries.append((rows_u, np.broadcast_to(col_w[senders][:, None, :], (G, K, M)), rates.cw[senders]))
     for c in range(3):
-        ente.append((rows_u, np.broadcast_to(col_x[c][tx_e][:, None, :], (G, K, M)), rc.cx[c][tx_e]))
-    expc.add(3 * KM, be.ravel(), ente)
+        exp_entries.append((rows_u, np.broadcast_to(col_x[c][senders][:, None, :], (G, K, M)),
+                            rates.cx[c][senders]))
+    expc.add(3 * KM, exp_rhs.ravel(), exp_entries)
 
     w, norm = desc.weights, desc.norm
-    cost = np.zeros(lay.n_var)
+    cost = np.zeros(layout.n_var)
     if desc.objective is None:
         cost[col_t.ravel()] = -norm * np.tile(w, K)
         if inter is not None:
             cost[col_v.ravel()] = (norm * np.broadcast_to((w[None, :] * inter.coef)[:, None, :], (K, K - 1, M))).ravel()
     else:
         _objective_rows(desc, nonneg, expc, cost)
-    lin = Rows()
+    tangents = Rows()
     if desc.linear_others:  # the rate cones of the BSs whose UAV is held: their tangent half-spaces
         other = ~desc.free  # [K] BS k's own UAV held
-        expc = linearise(expc, np.repeat(other, M), z_bar, lin)
-    A, b, cones, dims = assemble([("zero", zero), ("nonneg", nonneg), ("nonneg", lin), ("soc3", soc3),
-                                   ("soc5", soc5), ("exp", expc)], lay.n_var)
-    prog = ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, dims, 0.0)
+        expc = linearise(expc, np.repeat(other, M), z_bar, tangents)
+    A, b, cones, dims = assemble([("zero", zero), ("nonneg", nonneg), ("nonneg", tangents), ("soc3", soc3),
+                                   ("soc5", soc5), ("exp", expc)], layout.n_var)
+    prog = ConeProgram(sp.csc_matrix((layout.n_var, layout.n_var)), cost, A, b, cones, dims, 0.0)
     if desc.free is not None:
         prog = restrict(prog, _held(desc), z_bar)
     if desc.linear_others:  # each half-space row's own t sits at its bound: substituted
@@ -257,28 +259,29 @@ def _objective_rows(desc: RateStep, nonneg: Rows, expc: Rows, cost: np.ndarray) 
     average rates A_k = avg_t . t_k - avg_v . sum_j V_hat_kj + avg_const_k: max-min rows
     A_k - w_k tau >= 0 (``slk = b - A x``), proportional exponential cones (s_k, 1, A_k),
     minimum-rate rows A_k >= r_k, and the cost (minimised: minus the maximised objective)."""
-    form, lay = desc.objective, desc.layout
+    form, layout = desc.objective, desc.layout
     K, M = form.avg_t.shape
     ws = float(np.sum(form.uav_w))
     k_rows = np.arange(K)
 
     def avg_entries(rows: np.ndarray, ks: np.ndarray) -> list:  # -(A_k - avg_const_k) of UAV ks[i] on rows[i]
-        ents = [(rows[:, None], lay.t[ks], -form.avg_t[ks])]
-        if lay.v is not None:
-            ents.append((rows[:, None, None], lay.v[ks], np.broadcast_to(form.avg_v[ks][:, None, :], lay.v[ks].shape)))
+        ents = [(rows[:, None], layout.t[ks], -form.avg_t[ks])]
+        if layout.v is not None:
+            ents.append((rows[:, None, None], layout.v[ks],
+                         np.broadcast_to(form.avg_v[ks][:, None, :], layout.v[ks].shape)))
         return ents
 
     if form.kind in ("sum", "weighted"):
         c = form.uav_w[:, None] / ws
-        cost[lay.t] = -c * form.avg_t
-        if lay.v is not None:
-            cost[lay.v] = np.broadcast_to((c * form.avg_v)[:, None, :], lay.v.shape)
+        cost[layout.t] = -c * form.avg_t
+        if layout.v is not None:
+            cost[layout.v] = np.broadcast_to((c * form.avg_v)[:, None, :], layout.v.shape)
     elif form.kind == "max-min":  # A_k - w_k tau >= 0
-        tau = lay.extra[0]
+        tau = layout.extra[0]
         nonneg.add(K, form.avg_const, avg_entries(k_rows, k_rows) + [(k_rows, tau, form.uav_w)])
         cost[tau] = -1.0
     else:  # proportional: (s_k, 1, A_k) in the exponential cone, i.e. s_k <= ln A_k
-        s_cols = lay.extra
+        s_cols = layout.extra
         b = np.zeros((K, 3))
         b[:, 1] = 1.0
         b[:, 2] = form.avg_const
@@ -294,16 +297,17 @@ def _expansion_vector(desc: RateStep) -> np.ndarray:
     silent link), W = ||x - x_bar||^2 = 0, every V_hat at the value its cone forces (root^2
     a_bar_j^2 / ell_jk(x_bar_j)) and t = ln u_bar, where every rate and interference cone is
     tight."""
-    lay, inter = desc.layout, desc.interference
-    z = np.zeros(lay.n_var)
+    layout, inter = desc.layout, desc.interference
+    z = np.zeros(layout.n_var)
     a_bar = desc.a_bar if desc.fix_a is None else desc.fix_a
     for c in range(3):
-        z[lay.x[c]] = desc.x_bar[c]
-    z[lay.a] = np.where(desc.silent, 0.0, a_bar)
+        z[layout.x[c]] = desc.x_bar[c]
+    z[layout.a] = np.where(desc.silent, 0.0, a_bar)
     if inter is not None:
         ell = inter.lconst + 2.0 * sum(inter.gl[c] * desc.x_bar[c][inter.jj, :] for c in range(3))
-        z[lay.v] = np.where(inter.keep, inter.root**2 * a_bar[inter.jj, :] ** 2 / np.where(inter.keep, ell, 1.0), 0.0)
-    z[lay.t] = desc.rates.log_u_bar
+        z[layout.v] = np.where(inter.keep, inter.root**2 * a_bar[inter.jj, :] ** 2 / np.where(inter.keep, ell, 1.0),
+                               0.0)
+    z[layout.t] = desc.rates.log_u_bar
     return z
 
 
@@ -314,17 +318,17 @@ def _held(desc: RateStep) -> np.ndarray:
     ell_jk(x_bar_j), 0 for a silent transmitter). A silent link's amplitude and its V_hat (both
     0 at every optimum, :func:`tpc.conic.scaling.interference_scaling`) are held at 0 too, so the
     rows that fixed them go."""
-    lay, inter = desc.layout, desc.interference
+    layout, inter = desc.layout, desc.interference
     out = ~desc.free  # [K]
-    held = np.zeros(lay.n_var, dtype=bool)
+    held = np.zeros(layout.n_var, dtype=bool)
     for c in range(3):
-        held[lay.x[c][out]] = True
-    held[lay.a[out]] = True
-    held[lay.a[desc.silent]] = True
-    held[lay.w[out]] = True
+        held[layout.x[c][out]] = True
+    held[layout.a[out]] = True
+    held[layout.a[desc.silent]] = True
+    held[layout.w[out]] = True
     if inter is not None:
-        held[lay.v[out[inter.jj]]] = True  # transmitter j of (k, j) outside the group
-        held[lay.v[~inter.keep]] = True  # a silent transmitter's V_hat = 0
+        held[layout.v[out[inter.jj]]] = True  # transmitter j of (k, j) outside the group
+        held[layout.v[~inter.keep]] = True  # a silent transmitter's V_hat = 0
     return held
 
 
@@ -342,16 +346,16 @@ def fpp_program(desc: FppStep) -> ConeProgram:
         Columns as ``desc.layout``; cost sum(slack) / dmin2.
     """
     t0 = time.perf_counter()
-    lay = desc.layout
-    n_slack = lay.slack.size
+    layout = desc.layout
+    n_slack = layout.slack.size
     nonneg, soc3 = Rows(), Rows()
-    _motion_rows(desc.scaled, lay.x, nonneg, soc3)
-    _separation_rows(desc.separation, lay.x, nonneg, slack_cols=lay.slack)
-    nonneg.add(n_slack, 0.0, [(np.arange(n_slack), lay.slack.ravel(), -1.0)])
-    A, b, cones, dims = assemble([("nonneg", nonneg), ("soc3", soc3)], lay.n_var)
-    cost = np.zeros(lay.n_var)
-    cost[lay.slack.ravel()] = 1.0 / desc.scaled.dmin2
-    return ConeProgram(sp.csc_matrix((lay.n_var, lay.n_var)), cost, A, b, cones, dims, time.perf_counter() - t0)
+    _motion_rows(desc.scaled, layout.x, nonneg, soc3)
+    _separation_rows(desc.separation, layout.x, nonneg, slack_cols=layout.slack)
+    nonneg.add(n_slack, 0.0, [(np.arange(n_slack), layout.slack.ravel(), -1.0)])
+    A, b, cones, dims = assemble([("nonneg", nonneg), ("soc3", soc3)], layout.n_var)
+    cost = np.zeros(layout.n_var)
+    cost[layout.slack.ravel()] = 1.0 / desc.scaled.dmin2
+    return ConeProgram(sp.csc_matrix((layout.n_var, layout.n_var)), cost, A, b, cones, dims, time.perf_counter() - t0)
 
 
 def _clarabel_settings(opts: AttemptOptions, presolve: bool = True) -> object:
@@ -440,7 +444,7 @@ def solve_attempt(desc: Description, opts: AttemptOptions) -> Attempt:
     ----------
     desc : RateStep or FppStep
     opts : AttemptOptions
-        Tolerance and iteration cap (:func:`tpc.conic.steps.attempt_options`); ``opts.solver`` must be
+        Tolerance and iteration cap (:func:`tpc.conic.steps.attempt_options`); ``opts.solver`` must exp_rhs
         "clarabel".
 
     Returns
@@ -454,15 +458,15 @@ def solve_attempt(desc: Description, opts: AttemptOptions) -> Attempt:
     status = STATUS_NAMES.get(str(sol.status), "solver_error")
     solve_s, iters = float(sol.solve_time), int(sol.iterations)
     x = np.asarray(sol.x)
-    lay = desc.layout
-    n_cols = lay.n_var if prog.columns is None else prog.columns.size
+    layout = desc.layout
+    n_cols = layout.n_var if prog.columns is None else prog.columns.size
     if status not in ("optimal", "optimal_inaccurate") or x.size != n_cols or not np.all(np.isfinite(x)):
         return Attempt(status, solve_time_s=solve_s, iterations=iters, compile_time_s=build_s)
     x = prog.full_x(x)
     obj_val = float(sol.obj_val) + prog.offset
-    xs = np.stack([x[lay.x[c]] for c in range(3)])
+    xs = np.stack([x[layout.x[c]] for c in range(3)])
     if desc.kind == "rate":
-        return Attempt(status, xs, a=x[lay.a], objective=-obj_val, solve_time_s=solve_s,
+        return Attempt(status, xs, a=x[layout.a], objective=-obj_val, solve_time_s=solve_s,
                        iterations=iters, compile_time_s=build_s)
-    return Attempt(status, xs, slack=np.maximum(x[lay.slack], 0.0), objective=obj_val,
+    return Attempt(status, xs, slack=np.maximum(x[layout.slack], 0.0), objective=obj_val,
                    solve_time_s=solve_s, iterations=iters, compile_time_s=build_s)
