@@ -65,9 +65,9 @@ REL_TIE = 1e-4
 
 def _measure(case: dict, settings: dict) -> dict:
     """One solve of ``case`` ({"scenario": "seed-k4"} or {"K", "seed"}) in this process, every
-    solver attempt counted (:func:`tpc.conic.steps._run_attempt` wrapped)."""
+    solver attempt counted (:func:`tpc.conic.step_solver._run_attempt` wrapped)."""
     import tpc
-    from tpc.conic import steps
+    from tpc.conic import step_solver
     from tpc.schemes.pipeline import solve
     from tpc.model.settings import Settings
 
@@ -81,7 +81,7 @@ def _measure(case: dict, settings: dict) -> dict:
 
         sc = random_scenario(case["K"], LAYOUT_SLOTS, case["seed"])
     counts = {"rate": [0, 0, 0.0], "fpp": [0, 0, 0.0]}  # attempts, IPM iterations, solve s
-    inner = steps._run_attempt
+    inner = step_solver._run_attempt
 
     def counted(desc, attempt):
         res = inner(desc, attempt)
@@ -91,7 +91,7 @@ def _measure(case: dict, settings: dict) -> dict:
         c[2] += float(res.solve_time_s)
         return res
 
-    steps._run_attempt = counted
+    step_solver._run_attempt = counted
     st = Settings(candidate_workers=1, **settings)
     t0 = time.perf_counter()
     sol = solve(sc, st)

@@ -345,10 +345,10 @@ def nonconcavity_witness(sc: Scenario, q: np.ndarray, p: np.ndarray, m: int) -> 
 
 
 def surrogate_tightness(sc: Scenario, q: np.ndarray, p: np.ndarray, q_other: np.ndarray, p_other: np.ndarray) -> dict[str, Any]:
-    """The concave surrogate of model §4 (tpc.conic.convex.surrogate_rates_nats) expanded at (q, p): its
+    """The concave surrogate of model §4 (tpc.conic.cvxpy_backend.surrogate_rates_nats) expanded at (q, p): its
     largest relative gap to the true rates at the expansion point itself (tight: 0) and, at another
     point (q_other, p_other), its largest excess over the true rates (a minoriser: at most 0)."""
-    from tpc.conic.convex import surrogate_rates_nats
+    from tpc.conic.cvxpy_backend import surrogate_rates_nats
 
     sl = slice(1, -1)
     a, a2 = np.sqrt(p[:, sl]), np.sqrt(p_other[:, sl])

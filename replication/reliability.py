@@ -24,7 +24,7 @@ def render(data: dict) -> str:
         "Every class below was tried by the test suite; the counts are inputs tried in the last `make test`",
         "(hypothesis runs derandomised, so they repeat). A run either returns a result that passed the",
         "exact checker or stops with a one-line error naming the field or stage; nothing half-written",
-        "is left behind. Solver statuses follow `tpc.conic.steps.STATUS_POLICY` (accept / retry / stop) and",
+        "is left behind. Solver statuses follow `tpc.conic.step_solver.STATUS_POLICY` (accept / retry / stop) and",
         "every retry is logged per iteration in `summary.json`. A returned result says how it was",
         "reached (`outcome` ok / degraded / fallback, on the last line and in `summary.json`), and every",
         "command follows the README's exit-code table. Rows marked [12.n] are issue 12's classes",

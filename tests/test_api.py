@@ -95,7 +95,7 @@ def test_no_lower_module_imports_an_upper_one():
     # the neutral data (block, records, solution) import no algorithm, step or backend
     for name in ("model/block.py", "core/records.py", "model/solution.py"):
         bad = {m for m in _tpc_imports(tpc_dir / name)
-               if m.startswith(("tpc.algorithms", "tpc.conic.steps", "tpc.conic.subproblem", "tpc.conic.convex", "tpc.conic.clarabel_direct"))}
+               if m.startswith(("tpc.algorithms", "tpc.conic.step_solver", "tpc.conic.subproblem", "tpc.conic.cvxpy_backend", "tpc.conic.clarabel_direct"))}
         assert not bad, (name, bad)
 
 

@@ -384,9 +384,9 @@ def test_exit_code_table(tmp_path, capsys, monkeypatch, solved, reliability, cod
         _raise(monkeypatch, tpc.schemes.pipeline, "solve", SolverError("stage 'flight': injected, nothing usable"))
     elif (code, command) == (5, "solve"):
         from tests.test_faults import FailStage
-        import tpc.conic.steps as steps
+        from tpc.conic import step_solver
 
-        monkeypatch.setattr(steps, "_run_attempt", FailStage("solver_error", "flight"))
+        monkeypatch.setattr(step_solver, "_run_attempt", FailStage("solver_error", "flight"))
     elif command == "sweep" and code in (0, 1, 5):
         _fake_sweep_rows(monkeypatch, {0: [("ok", "ok")], 1: [("ok", "ok"), ("failed", None)],
                                        5: [("ok", "ok"), ("ok", "degraded")]}[code])
@@ -425,7 +425,7 @@ import numpy as np
 from tpc.model.block import Block
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings
-from tpc.conic.steps import solve_rate_step
+from tpc.conic.step_solver import solve_rate_step
 K, M = 24, 40  # one rate step of ~5-10 s: 24 (24 - 1) 40 interference cones
 rng = np.random.default_rng(1)
 starts = [[30.0 * (k % 5), 30.0 * (k // 5), 100.0] for k in range(K)]

@@ -17,7 +17,7 @@ from tpc.model import rates as model
 from tpc.algorithms.initial import layered_path
 from tpc.algorithms.slots import lower_bound_m, slots_needed
 from tpc.model.checker import check
-from tpc.conic.convex import linearised_separation_m2, surrogate_rates_nats
+from tpc.conic.cvxpy_backend import linearised_separation_m2, surrogate_rates_nats
 from tpc.algorithms.assembly import mirror_better_half
 
 

@@ -12,7 +12,7 @@ import json
 
 import pytest
 
-import tpc.conic.steps as steps
+from tpc.conic import step_solver
 from tests.helpers import tiny
 from tpc.core.records import Outcome
 from tpc.model.checker import check
@@ -20,7 +20,7 @@ from tpc.schemes.pipeline import solve
 from tpc.model.settings import Settings
 
 FAST = Settings(sca_max_iter=8, hover_max_iter=8)
-BAD = [s for s, d in steps.STATUS_POLICY.items() if d != "accept"]
+BAD = [s for s, d in step_solver.STATUS_POLICY.items() if d != "accept"]
 
 
 def scenario():
@@ -36,21 +36,21 @@ class Injector:
         self.status, self.at, self.every, self.corrupt = status, at_call, every_attempt, corrupt
         self.calls = 0
         self.injected = 0
-        self.real = steps._run_attempt
+        self.real = step_solver._run_attempt
         self.hit = False
 
     def __call__(self, job, attempt):
-        if attempt == steps.SOLVE_ATTEMPTS[0]:
+        if attempt == step_solver.SOLVE_ATTEMPTS[0]:
             self.calls += 1
             self.hit = self.calls == self.at
-        if self.hit and (attempt == steps.SOLVE_ATTEMPTS[0] or self.every):
+        if self.hit and (attempt == step_solver.SOLVE_ATTEMPTS[0] or self.every):
             self.injected += 1
             if self.corrupt:  # a real solve whose point is then damaged, reported as inaccurate
                 res = self.real(job, attempt)
                 res.x = res.x + 5.0
                 res.status = "optimal_inaccurate"
                 return res
-            return steps.Attempt(self.status, detail="injected")
+            return step_solver.Attempt(self.status, detail="injected")
         return self.real(job, attempt)
 
 
@@ -59,7 +59,7 @@ def test_bad_status_is_retried_and_logged(monkeypatch, reliability, status):
     """A bad status on the first attempt of the 3rd subproblem is retried with the next attempt;
     the run succeeds, passes the checker, and the retry is logged in the stage history."""
     inj = Injector(status, at_call=3)
-    monkeypatch.setattr(steps, "_run_attempt", inj)
+    monkeypatch.setattr(step_solver, "_run_attempt", inj)
     sol = solve(scenario(), FAST, scheme="pipeline")
     assert inj.injected == 1
     assert check(sol.scenario, sol.q, sol.p).ok
@@ -76,13 +76,13 @@ def test_failure_on_every_attempt_keeps_the_last_feasible_iterate(monkeypatch, r
     clean = solve(sc, FAST, scheme="pipeline")
     calls_before_flight = sum(lp.iterations for name in ("hover", "fewest_slots") for lp in clean.stages[name].loops)
     inj = Injector(status, at_call=calls_before_flight + 2, every_attempt=True)
-    monkeypatch.setattr(steps, "_run_attempt", inj)
+    monkeypatch.setattr(step_solver, "_run_attempt", inj)
     sol = solve(sc, FAST, scheme="pipeline")
     flight = sol.stages["flight_sca"].loops[0]
     assert flight.outcome is Outcome.SOLVER_FAILED
     assert status in flight.reason and "iteration 2" in flight.reason
     assert flight.iterations == 2 and flight.history[-1].accepted is False
-    assert len(flight.history[-1].retries) == len(steps.SOLVE_ATTEMPTS)
+    assert len(flight.history[-1].retries) == len(step_solver.SOLVE_ATTEMPTS)
     assert check(sc, sol.q, sol.p).ok
     # the kept iterate is iteration 1's (the last accepted one), not the failed step's
     from tpc.algorithms.sca import block_objective
@@ -99,7 +99,7 @@ def test_inaccurate_point_that_breaks_a_constraint_is_rejected(monkeypatch, reli
     clean = solve(sc, FAST, scheme="pipeline")
     calls_before_flight = sum(lp.iterations for name in ("hover", "fewest_slots") for lp in clean.stages[name].loops)
     inj = Injector("optimal_inaccurate", at_call=calls_before_flight + 1, corrupt=True)
-    monkeypatch.setattr(steps, "_run_attempt", inj)
+    monkeypatch.setattr(step_solver, "_run_attempt", inj)
     sol = solve(sc, FAST, scheme="pipeline")
     flight = sol.stages["flight_sca"].loops[0]
     assert flight.outcome is Outcome.REJECTED
@@ -116,13 +116,13 @@ class FailStage:
 
     def __init__(self, status: str, stage: str):
         self.status, self.stage = status, stage
-        self.real = steps._run_attempt
+        self.real = step_solver._run_attempt
         self.injected = 0
 
     def __call__(self, job, attempt):
         if job.kind == "rate" and (job.block.M == 1) == (self.stage == "hover"):
             self.injected += 1
-            return steps.Attempt(self.status, detail="injected")
+            return step_solver.Attempt(self.status, detail="injected")
         return self.real(job, attempt)
 
 
@@ -138,11 +138,11 @@ def test_degraded_solve_says_so_in_summary_last_line_and_exit_code(monkeypatch, 
     scen = tmp_path / "s.toml"
     scen.write_text(scenario().to_toml())
     inj = FailStage(status, stage)
-    monkeypatch.setattr(steps, "_run_attempt", inj)
+    monkeypatch.setattr(step_solver, "_run_attempt", inj)
     code = main(["solve", str(scen), "--out", str(tmp_path / "out"), "--quiet", "--scheme", "pipeline",
                  "--max-iter", "8"])
     out = capsys.readouterr().out.strip().splitlines()
-    assert inj.injected >= len(steps.SOLVE_ATTEMPTS)
+    assert inj.injected >= len(step_solver.SOLVE_ATTEMPTS)
     assert code == 5, out
     assert "outcome DEGRADED" in out[-1] and stage_key in out[-1]
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
@@ -174,7 +174,7 @@ def test_rejected_iterate_makes_the_library_solution_degraded(monkeypatch, relia
     clean = solve(sc, FAST, scheme="pipeline")
     assert clean.outcome.outcome == "ok"
     calls_before_flight = sum(lp.iterations for name in ("hover", "fewest_slots") for lp in clean.stages[name].loops)
-    monkeypatch.setattr(steps, "_run_attempt", Injector("optimal_inaccurate", at_call=calls_before_flight + 1,
+    monkeypatch.setattr(step_solver, "_run_attempt", Injector("optimal_inaccurate", at_call=calls_before_flight + 1,
                                                          corrupt=True))
     sol = solve(sc, FAST, scheme="pipeline")
     assert sol.outcome.outcome == "degraded" and sol.outcome.failed_stages == ["flight_sca"]

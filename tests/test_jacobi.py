@@ -20,8 +20,8 @@ from tpc.model.block import Block
 from tpc.conic.clarabel_direct import rate_program
 from tpc.model.observe import Observer
 from tpc.model.settings import Settings
-from tpc.conic import steps as steps_mod
-from tpc.conic.steps import SOLVE_ATTEMPTS, Attempt, solve_step
+from tpc.conic import solve as steps_mod
+from tpc.conic.step_solver import SOLVE_ATTEMPTS, Attempt, solve_step
 from tpc.conic.subproblem import describe_rate_step
 
 
@@ -124,7 +124,7 @@ def test_a_working_set_step_adds_the_violated_rows_and_solves_the_whole_step():
     unconstrained step would run the UAVs into each other) solves again with the rows its solution
     violated, ends with a point that satisfies every row and the surrogate optimum of the step
     with every row (up to the solver's tolerance), and builds fewer rows."""
-    from tpc.conic.steps import solve_step as solve
+    from tpc.conic.step_solver import solve_step as solve
 
     block, q, p = _colliding(3)
     K, M = block.scenario.K, block.M
@@ -261,7 +261,7 @@ def test_fast_group_attempt_reaches_the_default_attempts_optimum(flight):
     tolerance; it is used on the direct Clarabel backend only."""
     from tpc.conic import clarabel_direct
     from tpc.algorithms.jacobi import GROUP_ATTEMPTS, group_attempts
-    from tpc.conic.steps import FAST_ATTEMPT, FAST_TOL, attempt_options
+    from tpc.conic.step_solver import FAST_ATTEMPT, FAST_TOL, attempt_options
 
     block, q0, p0 = flight
     st_ = Settings()
@@ -285,7 +285,7 @@ def test_group_steps_try_the_fast_attempt_first_and_fall_back(flight, monkeypatc
     the default attempts (the iterates stay monotone and feasible); without it the fast attempt is
     never run."""
     from tpc.algorithms.jacobi import GROUP_ATTEMPTS, group_attempts
-    from tpc.conic.steps import FAST_ATTEMPT
+    from tpc.conic.step_solver import FAST_ATTEMPT
 
     block, q0, p0 = flight
     st_ = Settings(flight_mode="parallel", parallel_fast_solve=fast, parallel_workers=1)  # patched here, not in workers

@@ -148,7 +148,8 @@ HASHED_BEFORE_THE_MOVE = (
        "observe.py", "outcome.py", "parallel.py", "pipeline.py", "records.py", "result_file.py", "results.py",
        "scenario.py", "schemes.py", "scs_direct.py", "settings.py", "solution.py", "steps.py", "subproblem.py",
        "units.py", "version.py"])
-RENAMED_BY_THE_MOVE = {"model.py": "rates.py", "schemes.py": "registry.py"}
+RENAMED_BY_THE_MOVE = {"model.py": "rates.py", "schemes.py": "registry.py",
+                       "steps.py": "step_solver.py", "convex.py": "cvxpy_backend.py"}  # (and issue 28 item 6)
 #: The sweep's hash added tpc/sweep/ (and not tpc/sweep_preload.py, now tpc/sweep/preload.py).
 SWEEP_HASHED_BEFORE_THE_MOVE = ["__init__.py", "__main__.py", "cli.py", "driver.py", "isolation.py", "report.py",
                                 "spec.py", "table.py", "tasks.py"]

@@ -20,13 +20,13 @@ from tpc.algorithms.sca import block_average_rates, block_objective, rate_sca
 from tpc.algorithms.share import share_power
 from tpc.model.block import Block
 from tpc.model.checker import check, evaluate_objective
-from tpc.conic.convex import surrogate_rates_nats
+from tpc.conic.cvxpy_backend import surrogate_rates_nats
 from tpc.core.errors import ScenarioError, SolverError
 from tpc.model.objective import Objective, objective_from_table
 from tpc.model.observe import Observer
 from tpc.schemes.pipeline import solve
 from tpc.model.settings import Settings
-from tpc.conic.steps import solve_rate_step
+from tpc.conic.step_solver import solve_rate_step
 
 OBJECTIVES = [Objective("sum"), Objective("weighted", weights=(1.0, 2.5, 0.5)), Objective("max-min"),
               Objective("max-min", weights=(1.0, 2.0, 3.0)), Objective("proportional", weights=(2.0, 1.0, 1.0))]

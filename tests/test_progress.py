@@ -9,7 +9,7 @@ import re
 
 import pytest
 
-from tpc.conic import steps
+from tpc.conic import step_solver
 from tpc.model.observe import ProgressPrinter, remaining_steps, stage_kind
 from tpc.core.records import POWER_PASS, IterationRecord
 
@@ -238,7 +238,7 @@ def test_k8_solve_never_goes_5_s_without_a_progress_line(monkeypatch):
     printer = ProgressPrinter(stream, budgets={"hover": (st.hover_tol, st.hover_max_iter),
                                                "sca": (st.sca_tol, st.sca_max_iter)}, clock=clock,
                               heartbeat_s=HEARTBEAT_S)
-    real = steps._run_attempt
+    real = step_solver._run_attempt
 
     def slowed(desc, attempt):
         for _ in range(round(FAKE_ATTEMPT_S / TICK_S)):
@@ -246,7 +246,7 @@ def test_k8_solve_never_goes_5_s_without_a_progress_line(monkeypatch):
             printer.beat()
         return real(desc, attempt)
 
-    monkeypatch.setattr(steps, "_run_attempt", slowed)
+    monkeypatch.setattr(step_solver, "_run_attempt", slowed)
     sol = solve(random_scenario(8, 201, 9017), st, printer)
     assert sol.check.ok
     stamps = [0.0] + stream.times + [clock()]

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from tests.test_sca import CHECK_TOL, Collect, crossing_flight, crossing_scenario
-from tpc.conic import clarabel_direct, steps
+from tpc.conic import clarabel_direct, step_solver
 from tpc.algorithms import sca
 from tpc.algorithms.loop import MONOTONE_SLACK
 from tpc.algorithms.sca import (TOL_PER_CHANGE, block_worst_residual, rate_sca, step_tolerance)
@@ -48,13 +48,13 @@ def _run(settings, monkeypatch, power_pass=False, patch=None):
     if patch is not None:
         patch()
     tols = []
-    inner = steps._run_attempt
+    inner = step_solver._run_attempt
 
     def spy(desc, attempt):
-        tols.append(steps.attempt_options(attempt, desc.settings).tol)
+        tols.append(step_solver.attempt_options(attempt, desc.settings).tol)
         return inner(desc, attempt)
 
-    monkeypatch.setattr(steps, "_run_attempt", spy)
+    monkeypatch.setattr(step_solver, "_run_attempt", spy)
     obs = Collect()
     res = rate_sca(block, q0, p0, settings, stage="flight", tol=1e-6, max_iter=12, observer=obs,
                    power_pass=power_pass)
@@ -89,7 +89,7 @@ def test_inexact_early_steps_are_loose_first_tight_near_convergence(monkeypatch)
 def test_a_rejected_inexact_step_is_solved_again_at_solver_tol(monkeypatch):
     """An inexact step whose point fails the exact checks is not the loop's end: the step is solved
     again at solver_tol, the record counts both solves and names the inexact one among its retries."""
-    inner = steps.solve_step
+    inner = step_solver.solve_step
     spoiled = []
 
     def spoil(desc, **kw):
@@ -100,7 +100,7 @@ def test_a_rejected_inexact_step_is_solved_again_at_solver_tol(monkeypatch):
         return out
 
     block, res, obs, tols = _run(Settings(solver_tol_early=1e-5), monkeypatch,
-                                 patch=lambda: monkeypatch.setattr(steps, "solve_step", spoil))
+                                 patch=lambda: monkeypatch.setattr(step_solver, "solve_step", spoil))
     assert spoiled
     first = res.history[1]
     assert first.accepted

@@ -1,5 +1,5 @@
 """A catalogue of convex steps, in the style of cvxpy's ``solver_test_helpers``: each case is one
-backend-neutral description (tpc.conic.subproblem) solved by both backends (tpc.conic.steps.solve_step with
+backend-neutral description (tpc.conic.subproblem) solved by both backends (tpc.conic.step_solver.solve_step with
 the direct Clarabel assembly, and with CVXPY + Clarabel); their objective, positions and powers
 must agree to the stated tolerances, and every returned point must satisfy the block's
 constraints exactly (model.residuals).
@@ -26,7 +26,7 @@ from tpc.model.block import Block, all_pairs
 from tpc.algorithms.hover import hover_block
 from tpc.model.objective import Objective
 from tpc.model.settings import Settings
-from tpc.conic.steps import solve_rate_step, solve_step
+from tpc.conic.step_solver import solve_rate_step, solve_step
 from tpc.conic.subproblem import FppStep, RateStep, describe_fpp_step, describe_rate_step
 
 TIGHT = Settings(solver_tol=1e-11, solver_max_iter=500)
@@ -229,13 +229,13 @@ def test_both_backends_pose_the_same_cone_program(case):
     cone sizes (so neither backend has a cone or row family the other lacks)."""
     import cvxpy as cp
 
-    from tpc.conic import clarabel_direct, convex
+    from tpc.conic import clarabel_direct, cvxpy_backend
 
     desc = case.build(TIGHT)
     if getattr(desc, "free", None) is not None:
         pytest.skip("a group step: CVXPY pins the held variables by equalities, the direct assembly "
                     "removes their columns (their optima agree: test_both_backends_agree)")
-    cvx = (convex.rate_problem if desc.kind == "rate" else convex.fpp_problem)(desc).problem
+    cvx = (cvxpy_backend.rate_problem if desc.kind == "rate" else cvxpy_backend.fpp_problem)(desc).problem
     data, _, _ = cvx.get_problem_data(cp.CLARABEL)
     direct = (clarabel_direct.rate_program if desc.kind == "rate" else clarabel_direct.fpp_program)(desc)
     assert data["A"].shape == direct.A.shape
@@ -364,16 +364,16 @@ def test_no_pairs_builds_no_separation_rows(backend):
 
 @pytest.mark.parametrize("backend", ["clarabel", "cvxpy"])
 def test_unequilibrated_attempt_reaches_the_same_optimum(backend):
-    """The second attempt of the policy (Clarabel without equilibration, tpc.conic.steps) is the same
+    """The second attempt of the policy (Clarabel without equilibration, tpc.conic.step_solver) is the same
     program: on flight-k4 and a group step of it, both backends agree with the first attempt."""
-    from tpc.conic import clarabel_direct, convex
-    from tpc.conic.steps import SOLVE_ATTEMPTS, attempt_options
+    from tpc.conic import clarabel_direct, cvxpy_backend
+    from tpc.conic.step_solver import SOLVE_ATTEMPTS, attempt_options
 
     ST = Settings()
     assert SOLVE_ATTEMPTS[1] == "clarabel-unequilibrated"
     opts = attempt_options("clarabel-unequilibrated", ST)
     assert not opts.equilibrate and attempt_options("clarabel", ST).equilibrate
-    solve = (clarabel_direct if backend == "clarabel" else convex).solve_attempt
+    solve = (clarabel_direct if backend == "clarabel" else cvxpy_backend).solve_attempt
     base = _flight(4, ST, M=4)
     for desc in (base, describe_rate_step(base.block, base.x_bar * base.scaled.L, np.full((4, 4), 0.5), ST,
                                           free_uavs=np.array([True, False, False, True]))):
@@ -388,8 +388,8 @@ def test_clarabel_always_uses_the_single_threaded_kkt_solver(monkeypatch):
     worker forked after that deadlocks in its first large factorisation; both backends pin QDLDL."""
     import clarabel
 
-    from tpc.conic import clarabel_direct, convex
-    from tpc.conic.steps import attempt_options
+    from tpc.conic import clarabel_direct, cvxpy_backend
+    from tpc.conic.step_solver import attempt_options
     from tpc.conic.attempt import CLARABEL_LINEAR_SOLVER
 
     assert CLARABEL_LINEAR_SOLVER == "qdldl"
@@ -403,17 +403,17 @@ def test_clarabel_always_uses_the_single_threaded_kkt_solver(monkeypatch):
     monkeypatch.setattr(clarabel, "DefaultSolver", spy)
     desc = _flight(2, Settings(), M=3)
     assert clarabel_direct.solve_attempt(desc, attempt_options("clarabel", Settings())).status == "optimal"
-    assert convex.solve_attempt(dataclasses.replace(desc, cache={}), attempt_options("clarabel", Settings())).status \
+    assert cvxpy_backend.solve_attempt(dataclasses.replace(desc, cache={}), attempt_options("clarabel", Settings())).status \
         == "optimal"
     assert seen and set(seen) == {"qdldl"}, seen
 
 
 def test_fpp_step_on_a_working_set_is_the_whole_step():
-    """tpc.conic.steps.solve_fpp_step from an empty working set: the relaxation's first solution
+    """tpc.conic.step_solver.solve_fpp_step from an empty working set: the relaxation's first solution
     violates the close pair's rows, which join the set; the answer has the whole step's slack
     sum, its slack in the whole [P, M] shape (0 for the rows left out), and satisfies every
     row (with its slack)."""
-    from tpc.conic.steps import solve_fpp_step, solve_working_set
+    from tpc.conic.step_solver import solve_fpp_step, solve_working_set
 
     st_ = TIGHT
     full_desc = _fpp_k3(st_)
@@ -437,15 +437,15 @@ def test_scs_solves_the_standard_form_built_once(case, monkeypatch):
     (tpc.conic.scs_direct; the cvxpy pattern: an interface maps cones and statuses, never re-poses a
     row): one build for both attempts, and the same optimum to SCS's accuracy (objective 1e-4
     relative)."""
-    from tpc.conic import clarabel_direct, steps
+    from tpc.conic import clarabel_direct, step_solver
 
     builds = []
     for name in ("rate_program", "fpp_program"):
         real = getattr(clarabel_direct, name)
         monkeypatch.setattr(clarabel_direct, name, lambda d, real=real: builds.append(d) or real(d))
     desc = case.build(Settings())
-    ipm = steps.solve_step(desc, attempts=("clarabel",))
-    first = steps.solve_step(desc, attempts=("scs",))
+    ipm = step_solver.solve_step(desc, attempts=("clarabel",))
+    first = step_solver.solve_step(desc, attempts=("scs",))
     assert len(builds) == 1, "the SCS attempt built its own program"
     assert ipm.ok and first.ok and first.info.solver == "scs"
     assert first.objective == pytest.approx(ipm.objective, rel=1e-4, abs=1e-6)
@@ -453,11 +453,11 @@ def test_scs_solves_the_standard_form_built_once(case, monkeypatch):
 
 def test_cautious_attempt_comes_before_scs_and_reaches_the_same_optimum():
     """The fourth attempt (Clarabel with interior steps of at most CAUTIOUS_STEP_FRACTION of the way
-    to the boundary, tpc.conic.steps) runs before SCS and is the same program: on the flight case and an
+    to the boundary, tpc.conic.step_solver) runs before SCS and is the same program: on the flight case and an
     objective's case it agrees with the first attempt; group steps do not use it."""
     from tpc.conic import clarabel_direct
     from tpc.algorithms.jacobi import GROUP_ATTEMPTS
-    from tpc.conic.steps import CAUTIOUS_STEP_FRACTION, SOLVE_ATTEMPTS, attempt_options
+    from tpc.conic.step_solver import CAUTIOUS_STEP_FRACTION, SOLVE_ATTEMPTS, attempt_options
 
     ST = Settings()
     assert SOLVE_ATTEMPTS.index("clarabel-cautious") == SOLVE_ATTEMPTS.index("scs") - 1

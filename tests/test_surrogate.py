@@ -10,9 +10,9 @@ from hypothesis import strategies as st
 from tests.helpers import seed_k4
 from tpc.model import rates as model
 from tpc.model.block import Block
-from tpc.conic.convex import linearised_separation_m2, surrogate_rates_nats
+from tpc.conic.cvxpy_backend import linearised_separation_m2, surrogate_rates_nats
 from tpc.model.settings import Settings
-from tpc.conic.steps import solve_rate_step
+from tpc.conic.step_solver import solve_rate_step
 
 SC = seed_k4()
 G0 = SC.gamma0_per_w

@@ -792,7 +792,7 @@ def test_source_hash_covers_every_module_a_solve_imports(what):
     assert out.returncode == 0, out.stderr[-2000:]
     imported = {Path(f).resolve() for f in json.loads(out.stdout.strip().splitlines()[-1])}
     root = REPO / "tpc"
-    # the default backend (Clarabel, direct); CVXPY (convex.py, hashed too) is imported only for backend="cvxpy"
+    # the default backend (Clarabel, direct); CVXPY (cvxpy_backend.py, hashed too) is imported only for backend="cvxpy"
     assert {f.relative_to(root).parts[0] for f in imported} >= {"schemes", "conic", "algorithms"}
     assert {root / "schemes" / "pipeline.py", root / "conic" / "clarabel_direct.py"} <= imported
     hashed = set(solver_source_files(("sweep",) if what == "sweep task" else ()))

@@ -236,7 +236,7 @@ def test_fpp_sca_trusts_the_exact_check_over_a_loose_solvers_slack(monkeypatch):
     from tpc.algorithms import sca
     from tpc.algorithms.hover import hover_block
     from tpc.model.block import SolveInfo
-    from tpc.conic.steps import StepResult
+    from tpc.conic.step_solver import StepResult
 
     block = hover_block(SMALL)
     starts = block.left[:, :, None].copy()  # [3, K, 1]: feasible hover points

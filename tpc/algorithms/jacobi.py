@@ -7,7 +7,7 @@ One iteration, from a feasible iterate (q, p):
    every flight step of the default scheme: the expansion point (q, p_bar);
 2. for each group G of UAVs (:func:`uav_groups`), the SCA step of problem (18) in G's positions
    and amplitudes alone, the other UAVs held at the expansion point
-   (:func:`tpc.conic.steps.solve_rate_step` with ``free_uavs``). The groups' steps are independent
+   (:func:`tpc.conic.step_solver.solve_rate_step` with ``free_uavs``). The groups' steps are independent
    convex problems given the expansion point, solved in parallel worker processes or on a dask
    cluster (:class:`tpc.run.parallel.TaskRunner`); a separation pair across two groups is split in
    halves, so all the groups' steps taken at once still satisfy the linearised (3). With
@@ -50,7 +50,7 @@ from tpc.core.records import IterationRecord, LoopResult, Outcome
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings
 from tpc.algorithms.pairs import largest_moves, working_rows
-from tpc.conic.steps import FAST_ATTEMPT, SOLVE_ATTEMPTS, solve_working_set
+from tpc.conic.step_solver import FAST_ATTEMPT, SOLVE_ATTEMPTS, solve_working_set
 from tpc.conic.subproblem import describe_rate_step, regroup
 
 #: Step lengths tried along the joint step, in order (step 3 of the module doc).
@@ -68,7 +68,7 @@ GROUP_FALLBACK = tuple(a for a in SOLVE_ATTEMPTS if a not in GROUP_ATTEMPTS)
 def group_attempts(settings: Settings) -> tuple[str, ...]:
     """The attempts of a group step: with ``parallel_fast_solve`` on the direct Clarabel backend,
     first Clarabel without iterative refinement and at tolerance max(1e-5, solver_tol)
-    (:data:`tpc.conic.steps.FAST_ATTEMPT`), then :data:`GROUP_ATTEMPTS`. A direction needs no 1e-8
+    (:data:`tpc.conic.step_solver.FAST_ATTEMPT`), then :data:`GROUP_ATTEMPTS`. A direction needs no 1e-8
     solve: whatever a group returns, the joint point is kept only if it passes the exact checker
     and gains true objective (module doc). Not on the CVXPY backend: its program (the held
     variables pinned by equalities) ended in a Clarabel solver error without refinement at 1e-6 on
@@ -127,14 +127,14 @@ class GroupTask:
     p_bar: np.ndarray  # [K, M] and powers
     settings: Settings
     groups: tuple[np.ndarray, ...]  # each [G] UAV indices
-    attempts: tuple[str, ...]  # tpc.conic.steps attempt names, in order
+    attempts: tuple[str, ...]  # tpc.conic.step_solver attempt names, in order
     rows: np.ndarray | None  # the working set of separation rows, None: every row
 
 
 def group_step(task: GroupTask) -> GroupStep:
     """One group's SCA step at the expansion point (module doc, step 2; ``task`` holds one group),
     on a working set of its separation rows when ``task.rows`` is given
-    (:func:`tpc.algorithms.pairs.working_rows`, :func:`tpc.conic.steps.solve_working_set`: the result is
+    (:func:`tpc.algorithms.pairs.working_rows`, :func:`tpc.conic.step_solver.solve_working_set`: the result is
     the step with every row)."""
     (group,) = task.groups
     return _group_step(task.block, task.q_bar, task.p_bar, task.settings, group, task.attempts, task.rows, None)[0]

@@ -19,7 +19,7 @@ the block, no such step can bring the pair within d_min, and the pair's rows are
 wrong bound could only cost a rejected step, never an infeasible iterate.
 
 Working sets (:func:`working_rows`) are the other way to build fewer rows: a guess of the rows a
-step needs, from the previous step's moves, made exact by :func:`tpc.conic.steps.solve_working_set`,
+step needs, from the previous step's moves, made exact by :func:`tpc.conic.step_solver.solve_working_set`,
 which adds every row the solution violates and solves again (model §6c).
 """
 
@@ -98,7 +98,7 @@ def working_rows(block: Block, q_bar: np.ndarray, settings: Settings, reach: np.
     rows a step expanded at q_bar [3, K, M] starts with, those of the (pair, slot)s at most
     d_min (1 + margin) + WORKING_SET_SAFETY (reach_j + reach_k) apart, ``reach`` [K, M] m being
     how far each UAV moved near that slot in the previous step (:func:`largest_moves`); None
-    (every row) without a previous step. A guess only: :func:`tpc.conic.steps.solve_working_set` adds
+    (every row) without a previous step. A guess only: :func:`tpc.conic.step_solver.solve_working_set` adds
     every row the solution violates and solves again."""
     if reach is None:
         return None

@@ -21,7 +21,7 @@ from tpc.model.objective import average_rates_from_slots
 from tpc.model.observe import Observer
 from tpc.core.records import POWER_PASS, InfeasibleCause, IterationRecord, LoopResult, Outcome
 from tpc.model.settings import Settings
-from tpc.conic.steps import reuse_solvers, solve_fpp_step, solve_rate_step
+from tpc.conic.step_solver import reuse_solvers, solve_fpp_step, solve_rate_step
 
 
 def block_objective(block: Block, q: np.ndarray, p: np.ndarray) -> float:

@@ -40,7 +40,7 @@ from tpc.model.observe import Observer
 from tpc.run.parallel import TaskRunner
 from tpc.core.records import IterationRecord, LoopResult
 from tpc.model.settings import Settings
-from tpc.conic.steps import solve_rate_step
+from tpc.conic.step_solver import solve_rate_step
 
 
 def segment_bounds(M: int, size: int, offset: int = 0) -> list[tuple[int, int]]:

@@ -1,7 +1,7 @@
 """What a solver interface is asked and answers for one attempt on a description: the options
 (:class:`AttemptOptions`: tolerance, iteration cap, Clarabel's switches, the KKT solver
 :data:`CLARABEL_LINEAR_SOLVER`) and the answer in solver units (:class:`Attempt`). Which attempts
-run, and what their statuses mean, is :mod:`tpc.conic.steps`; the descriptions are
+run, and what their statuses mean, is :mod:`tpc.conic.step_solver`; the descriptions are
 :mod:`tpc.conic.subproblem`.
 """
 

@@ -3,7 +3,7 @@ cone program ``min c'x  s.t.  A x + slk = b,  slk in K`` and solves it, with no 
 
 Every block of A is built with vectorised NumPy index arithmetic from the description's
 coefficients, so the Python cost per step is a few milliseconds, against ~70-100 ms of CVXPY
-compilation at seed-k4 size. The CVXPY backend (:mod:`tpc.conic.convex`) poses the same description
+compilation at seed-k4 size. The CVXPY backend (:mod:`tpc.conic.cvxpy_backend`) poses the same description
 as a readable ``cvxpy.Problem``; ``tests/test_subproblems.py`` checks that both agree.
 
 Cone order: zero | nonnegative | SOC3 (level speed, then interference) | SOC5 (epigraph of
@@ -29,7 +29,7 @@ from tpc.conic.attempt import CLARABEL_LINEAR_SOLVER, Attempt, AttemptOptions
 from tpc.conic.scaling import Scaled
 from tpc.conic.subproblem import Description, FppStep, RateStep, Separation
 
-#: Clarabel's raw statuses in CVXPY's names, so :data:`tpc.conic.steps.STATUS_POLICY` applies to both.
+#: Clarabel's raw statuses in CVXPY's names, so :data:`tpc.conic.step_solver.STATUS_POLICY` applies to both.
 STATUS_NAMES = {
     "Solved": "optimal",
     "AlmostSolved": "optimal_inaccurate",
@@ -444,7 +444,7 @@ def solve_attempt(desc: Description, opts: AttemptOptions) -> Attempt:
     ----------
     desc : RateStep or FppStep
     opts : AttemptOptions
-        Tolerance and iteration cap (:func:`tpc.conic.steps.attempt_options`); ``opts.solver`` must exp_rhs
+        Tolerance and iteration cap (:func:`tpc.conic.step_solver.attempt_options`); ``opts.solver`` must exp_rhs
         "clarabel".
 
     Returns

@@ -54,7 +54,7 @@ class Scaled:
         margin = settings.margin
         steps = block.steps()
         # level flight (Scenario.level_flight): every altitude held at its anchor's (dz = 0 rows,
-        # the band untightened; tpc.conic.steps.solve_step sets the answer's z to the anchors' exactly)
+        # the band untightened; tpc.conic.step_solver.solve_step sets the answer's z to the anchors' exactly)
         level = 0.0 if sc.level_flight else 1.0
         z_margin = 0.0 if sc.level_flight else margin
         return cls(

@@ -18,7 +18,7 @@ from tpc.conic.standard_form import ConeProgram
 from tpc.conic.attempt import Attempt, AttemptOptions
 from tpc.conic.subproblem import Description
 
-#: SCS's ``status_val`` in CVXPY's names, so :data:`tpc.conic.steps.STATUS_POLICY` applies.
+#: SCS's ``status_val`` in CVXPY's names, so :data:`tpc.conic.step_solver.STATUS_POLICY` applies.
 STATUS_NAMES = {
     1: "optimal",
     2: "optimal_inaccurate",

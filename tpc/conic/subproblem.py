@@ -5,10 +5,10 @@ solver units (:class:`Scaled`: lengths / L, powers / P_max), the variable layout
 constraint family its coefficients and cone kind, with every rescaling already applied (the
 exponential cones see u / u_bar, the interference terms V_hat = s V of
 :func:`interference_scaling`; both in :mod:`tpc.conic.scaling`). Both backends consume the same object: :mod:`tpc.conic.clarabel_direct`
-lays it out as ``min c'x  s.t.  A x + slk = b,  slk in K`` for Clarabel, :mod:`tpc.conic.convex` writes it
+lays it out as ``min c'x  s.t.  A x + slk = b,  slk in K`` for Clarabel, :mod:`tpc.conic.cvxpy_backend` writes it
 as a readable ``cvxpy.Problem`` (and hands that to Clarabel or SCS). So the two are one cone
 program, and a catalogue test (``tests/test_subproblems.py``) checks that they agree. Which
-attempts run, and what their statuses mean, is :mod:`tpc.conic.steps`; what an attempt is asked and
+attempts run, and what their statuses mean, is :mod:`tpc.conic.step_solver`; what an attempt is asked and
 answers, :mod:`tpc.conic.attempt`.
 
 Subproblem kinds:
@@ -253,7 +253,7 @@ def _separation(sd: Scaled, block: Block, x_bar: np.ndarray, free: np.ndarray | 
                 rows: np.ndarray | None = None) -> Separation:
     """The block's pairs; with a group ``free`` [K] bool, only the pairs with a UAV in the group,
     and a pair with exactly one UAV in it split in halves (model §6c). ``rows`` [P_block, M] bool:
-    only those rows are built (a working set, :func:`tpc.conic.steps.solve_working_set`).
+    only those rows are built (a working set, :func:`tpc.conic.step_solver.solve_working_set`).
 
     In the displacements D = x - x_bar the linearised (3) reads 2 db.(D_k - D_j) >= dmin2 - sq. A
     split pair asks each side for half: 2 db.D_k >= (dmin2 - sq) / 2 in k's group and
@@ -438,7 +438,7 @@ def describe_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings,
         Length scale, margin, solver tolerances and backend.
     separation_rows : np.ndarray or None
         [P, M] bool over the block's pairs and slots: only these rows, each with its slack, are
-        built (None: all); a relaxation, see :func:`tpc.conic.steps.solve_working_set`.
+        built (None: all); a relaxation, see :func:`tpc.conic.step_solver.solve_working_set`.
 
     Returns
     -------

@@ -112,7 +112,7 @@ class Block:
 class SolveInfo:
     """What one convex step cost and returned.
 
-    status: the last attempt's status in CVXPY's names (``tpc.conic.steps.STATUS_POLICY``);
+    status: the last attempt's status in CVXPY's names (``tpc.conic.step_solver.STATUS_POLICY``);
     objective: the step's optimal value in the caller's units (rate step: sum_n w_n sum_k R_tilde
     in bit/s/Hz; FPP step: slack sum in m^2), None without a usable point; times in seconds;
     retries: every failed attempt before the used one (attempt, status, detail, decision);

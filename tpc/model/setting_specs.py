@@ -280,7 +280,7 @@ SPECS: dict[str, Spec] = {
         "end).", 0.0, 1.0, unit="relative", lo_open=False),
     "parallel_fast_solve": Spec(
         bool, 'flight_mode "parallel": solve each group step first with Clarabel\'s iterative '
-        "refinement off and tolerances of at least 1e-5 (tpc.conic.steps.FAST_ATTEMPT), then as configured "
+        "refinement off and tolerances of at least 1e-5 (tpc.conic.step_solver.FAST_ATTEMPT), then as configured "
         "if that fails; every joint point is still checked exactly and kept only if it gains."),
     "parallel_group_step": Spec(
         str, 'flight_mode "parallel": the program of a group\'s step (model §6c). "surrogate": every '

@@ -363,13 +363,13 @@ def probe_schedulers(settings: Any) -> None:
 
 class TaskRunner:
     """Maps a function over independent tasks: in this process, in ``workers`` local processes (0:
-    :func:`usable_cores`), or
+    :func:`tpc.run.cores.usable_cores`), or
     on the dask cluster at ``scheduler`` (an address; "" = local). Results come back in task order
     and do not depend on where they ran. ``setting`` names the setting that gave the address, for
     the one-line error when it is not a scheduler; ``preload`` lists modules a fork server
     imports once (the module of the mapped function). ``tasks`` is the most tasks one map will
     run (the groups, the segments of a colour, ...): the local pool is capped by
-    :func:`capped_workers`. Inside a local worker (a hover-candidate
+    :func:`tpc.run.cores.capped_workers`. Inside a local worker (a hover-candidate
     worker of tpc.schemes.joint may not start processes) the tasks run serially. Close it (or use it as a
     context manager) to stop the workers (killed at once when it exits on an exception).
     Local workers are a :class:`LocalPool`, with its signal handling."""

@@ -291,7 +291,7 @@ def solve_attempt(desc: Description, opts: AttemptOptions) -> Attempt:
     desc : RateStep or FppStep
     opts : AttemptOptions
         The solver ("clarabel" or "scs"), tolerance and iteration cap of the attempt
-        (:func:`tpc.conic.steps.attempt_options`).
+        (:func:`tpc.conic.step_solver.attempt_options`).
 
     Returns
     -------

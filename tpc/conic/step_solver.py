@@ -3,7 +3,7 @@ typed result. This is the one place that policy lives; both backends only run th
 are given.
 
 Import order (no module imports an upper one): :mod:`tpc.model.block` <- :mod:`tpc.conic.subproblem` (the
-descriptions) <- :mod:`tpc.conic.clarabel_direct`, :mod:`tpc.conic.convex` (the backends) <- this module <-
+descriptions) <- :mod:`tpc.conic.clarabel_direct`, :mod:`tpc.conic.cvxpy_backend` (the backends) <- this module <-
 :mod:`tpc.algorithms.sca`.
 """
 
@@ -131,9 +131,9 @@ def _run_attempt(desc: Description, attempt: str) -> Attempt:
         if opts.solver == "clarabel":
             return clarabel_direct.solve_attempt(desc, opts)
         return scs_direct.solve_attempt(desc, opts)
-    from tpc.conic import convex  # CVXPY (~0.6 s to import) only when the CVXPY backend is chosen
+    from tpc.conic import cvxpy_backend  # CVXPY (~0.6 s to import) only when the CVXPY backend is chosen
 
-    return convex.solve_attempt(desc, opts)
+    return cvxpy_backend.solve_attempt(desc, opts)
 
 
 def _attempts(desc: Description, *, stop_on_infeasible: bool,
