@@ -20,7 +20,7 @@ from tpc.model.block import Block
 from tpc.conic.clarabel_direct import rate_program
 from tpc.model.observe import Observer
 from tpc.model.settings import Settings
-from tpc.conic import solve as steps_mod
+from tpc.conic import step_solver
 from tpc.conic.step_solver import SOLVE_ATTEMPTS, Attempt, solve_step
 from tpc.conic.subproblem import describe_rate_step
 
@@ -230,7 +230,7 @@ def test_a_failed_group_sits_out_without_scs_unless_every_group_failed(flight, m
     UAVs at the expansion point for that iteration and SCS is not called; only when no group is
     solved are the groups retried with SCS. Either way the iterates stay feasible and monotone."""
     block, q0, p0 = flight
-    real, calls = steps_mod._run_attempt, []
+    real, calls = step_solver._run_attempt, []
 
     def patched(desc, attempt):
         group = None if desc.free is None else tuple(np.flatnonzero(desc.free).tolist())
@@ -239,7 +239,7 @@ def test_a_failed_group_sits_out_without_scs_unless_every_group_failed(flight, m
             return Attempt("solver_error")
         return real(desc, attempt)
 
-    monkeypatch.setattr(steps_mod, "_run_attempt", patched)
+    monkeypatch.setattr(step_solver, "_run_attempt", patched)
     obs = Iterates()
     # parallel_workers = 1: the patched attempts (and their calls) in this process, not in workers
     res = jacobi_sca(block, q0, p0, Settings(flight_mode="parallel", parallel_workers=1), stage="par", tol=1e-12,
@@ -290,7 +290,7 @@ def test_group_steps_try_the_fast_attempt_first_and_fall_back(flight, monkeypatc
     block, q0, p0 = flight
     st_ = Settings(flight_mode="parallel", parallel_fast_solve=fast, parallel_workers=1)  # patched here, not in workers
     assert group_attempts(st_) == ((FAST_ATTEMPT,) if fast else ()) + GROUP_ATTEMPTS
-    real, calls = steps_mod._run_attempt, []
+    real, calls = step_solver._run_attempt, []
 
     def patched(desc, attempt):
         group = None if desc.free is None else tuple(np.flatnonzero(desc.free).tolist())
@@ -299,7 +299,7 @@ def test_group_steps_try_the_fast_attempt_first_and_fall_back(flight, monkeypatc
             return Attempt("solver_error")
         return real(desc, attempt)
 
-    monkeypatch.setattr(steps_mod, "_run_attempt", patched)
+    monkeypatch.setattr(step_solver, "_run_attempt", patched)
     obs = Iterates()
     res = jacobi_sca(block, q0, p0, st_, stage="par", tol=1e-12, max_iter=2, observer=obs, power_pass=True)
     f = res.objective_history()
@@ -408,13 +408,13 @@ def test_linearised_group_step_uses_the_surrogate_under_scs(flight, monkeypatch)
     linearised one."""
     block, q0, p0 = flight
     seen = []
-    real = steps_mod._run_attempt
+    real = step_solver._run_attempt
 
     def patched(desc, attempt):
         seen.append((attempt, desc.linear_others))
         return real(desc, attempt) if attempt != "scs" else Attempt("solver_error")  # (SCS: not its point)
 
-    monkeypatch.setattr(steps_mod, "_run_attempt", patched)
+    monkeypatch.setattr(step_solver, "_run_attempt", patched)
     st_ = Settings(flight_mode="parallel", parallel_group_step="linearised")
     p = allocate_power(block.scenario, q0, p0)
     g = np.array([1])

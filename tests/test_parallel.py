@@ -3,13 +3,16 @@
 
 from __future__ import annotations
 
-import concurrent.futures
+import multiprocessing.connection
+import os
 import signal
+import struct
 import time
 
 import pytest
 
-from tpc.run.parallel import LocalPool
+from tpc.run import parallel
+from tpc.run.parallel import LocalPool, WorkerLost
 
 
 def _nap(seconds: float) -> float:
@@ -17,18 +20,17 @@ def _nap(seconds: float) -> float:
     return seconds
 
 
-def test_a_signal_while_the_pool_waits_is_raised_between_polls_not_inside_concurrent_futures(monkeypatch):
+def test_a_signal_while_the_pool_waits_is_raised_between_polls_not_inside_the_wait(monkeypatch):
     """A SIGINT that arrives while :meth:`LocalPool.map` waits is raised after the wait returned,
-    never inside ``concurrent.futures.wait`` (which takes the futures' locks one by one: a
-    KeyboardInterrupt between two of them leaves a lock held, and the shutdown that follows waits
-    for it forever: a KeyboardInterrupt injected there made the old code's map hang for good; that
-    this is the rare hang of test_signals' random trials is our explanation, not a proof); the
-    signal is not lost, and the workers are stopped."""
-    real_wait = concurrent.futures.wait
+    never inside it (a handler raising inside library code can leave a lock or a half-read
+    message behind: ``concurrent.futures.wait``, which the pool used before, takes the futures'
+    locks one by one, and a KeyboardInterrupt between two of them left one held for the
+    shutdown to wait on forever); the signal is not lost, and the workers are stopped."""
+    real_wait = multiprocessing.connection.wait
     raised_inside: list[bool] = []
     calls: list[int] = []
 
-    def wait_with_a_signal(fs, timeout=None, return_when=concurrent.futures.ALL_COMPLETED):
+    def wait_with_a_signal(objects, timeout=None):
         if not calls:
             calls.append(1)
             try:
@@ -36,16 +38,51 @@ def test_a_signal_while_the_pool_waits_is_raised_between_polls_not_inside_concur
             except KeyboardInterrupt:
                 raised_inside.append(True)
                 raise
-        return real_wait(fs, timeout=timeout, return_when=return_when)
+        return real_wait(objects, timeout=timeout)
 
-    monkeypatch.setattr(concurrent.futures, "wait", wait_with_a_signal)
+    monkeypatch.setattr(multiprocessing.connection, "wait", wait_with_a_signal)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     pool = LocalPool(1)
+    t0 = time.monotonic()
     with pytest.raises(KeyboardInterrupt):
         pool.map(_nap, [0.5, 30.0])
     assert calls and not raised_inside
-    assert pool._executor is None  # closed: the workers were killed, not waited for (30 s)
+    assert pool.closed and time.monotonic() - t0 < 30.0  # the workers were killed, not waited for
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def _half_a_message(_task) -> None:
+    """Write the start of a 1 MB message up this worker's pipe, then die: a worker killed while it
+    sends (the out-of-memory killer, the pool's own kill after a signal)."""
+    conn = parallel._progress_conn
+    os.write(conn.fileno(), struct.pack("!i", 1 << 20) + b"x" * 100)
+    os._exit(3)
+
+
+def test_a_worker_that_dies_mid_message_ends_the_map_with_worker_lost_not_a_hang():
+    """The reader of a worker's pipe gets an end of file when the worker dies half-way through a
+    message, because no other process holds the worker's end: WorkerLost, at once. (The pool
+    used before shared one result pipe whose write end the parent held too: there the reader
+    waited for the rest of the message forever, the hang of a SIGINT at a random moment of
+    ``tpc solve``, about one in a hundred; tests/test_signals.py.)"""
+    pool = LocalPool(2, progress=True)
+    t0 = time.monotonic()
+    with pytest.raises(WorkerLost, match="exited with code 3"):
+        pool.map(_half_a_message, [0, 1])
+    assert pool.closed and time.monotonic() - t0 < parallel.EXIT_WAIT_S * 3
+
+
+def test_a_task_error_is_raised_in_task_order_and_the_pool_serves_on():
+    with LocalPool(2) as pool:
+        with pytest.raises(ValueError, match="task 1"):
+            pool.map(_fail_odd, [0, 1, 2, 3])
+        assert pool.map(_nap, [0.0, 0.0]) == [0.0, 0.0]
+
+
+def _fail_odd(i: int) -> int:
+    if i % 2:
+        raise ValueError(f"task {i}")
+    return i
 
 
 def test_a_map_without_signals_returns_in_task_order():

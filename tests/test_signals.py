@@ -360,7 +360,9 @@ def test_workers_die_with_a_sigkilled_solve(scenarios, tmp_path, reliability, va
     _wait_for_workers(proc, WORKERS[variant], tmp_path / "stderr")
     _wait_for_computing(proc, tmp_path / "stderr")
     seen, semaphores = _session(proc.pid), _watch(proc, 0.0)
-    assert semaphores or variant == "candidates"  # a fork server's pool has named semaphores
+    # the workers talk over pipes only: no named semaphore to leave behind (the ProcessPoolExecutor
+    # the pool used before had them, with a fork server); none may be left either way
+    assert not semaphores, semaphores
     proc.kill()
     proc.wait()
     left = _leftovers(proc.pid)

@@ -17,15 +17,18 @@ Local workers (:class:`LocalPool`) and signals, processes:
   fork server's worker has the fork server as its parent, which dies with the process that
   started it in the same way (:mod:`tpc.run.forkserver_preload`), and in any case ends once the
   workers let go of its "alive" pipe (:func:`_release_fork_server`);
-- the process that waits on the workers polls (:data:`POLL_S`), so that its own SIGINT/SIGTERM
-  handler runs even when the kernel delivered the signal to one of its helper threads (a lock
-  wait without a timeout is not interrupted then: the hang of issue 25, item 9); while it waits,
-  the signals are only recorded and then raised between two polls, never inside
-  ``concurrent.futures.wait``, which takes the futures' locks one by one (a handler raising there
-  left one held, and the shutdown then waited for it forever);
-- a worker that dies mid-task breaks the pool (``concurrent.futures``' ``BrokenProcessPool``)
-  instead of losing its task: :class:`WorkersInterrupted` (exit 130) when SIGTERM or SIGINT
-  killed it, else :class:`WorkerLost` (a solver failure, exit 4);
+- each worker has a pipe of its own to the process that started it, which holds no copy of the
+  worker's end: tasks go down it, results and progress come up it, so a worker that dies while it
+  writes (killed, out of memory) ends the pipe, and the reader gets an end of file instead of
+  waiting for the rest of the message. (``concurrent.futures.ProcessPoolExecutor``, used before,
+  shares one result pipe whose write end the parent holds as well: a worker killed while it sent
+  a large result left the executor's reading thread waiting for the rest forever, and its
+  shutdown with it, about one SIGINT in a hundred at a random moment of a run);
+- the process that waits on the workers polls (:data:`POLL_S`) with SIGINT/SIGTERM only recorded
+  meanwhile, and raises a recorded signal between two polls; it starts no thread;
+- a worker that dies mid-task breaks the pool instead of losing its task:
+  :class:`WorkersInterrupted` (exit 130) when SIGTERM or SIGINT killed it, else
+  :class:`WorkerLost` (a solver failure, exit 4);
 - on any exception in the waiting process (Ctrl-C, SIGTERM, a lost worker) the workers are
   killed at once, not waited for; signals that arrive while the pool is being started or shut
   down are held and raised afterwards (:func:`tpc.core.interrupt.deferred_signals`), never lost.
@@ -33,8 +36,8 @@ Local workers (:class:`LocalPool`) and signals, processes:
 
 from __future__ import annotations
 
-import concurrent.futures
 import multiprocessing
+import multiprocessing.connection
 import os
 import signal
 import socket
@@ -90,8 +93,11 @@ _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 #: True in a local worker process of :class:`LocalPool` (which may not start workers of its own).
 _in_worker = False
-#: In a worker of a :class:`LocalPool` made with ``progress=True``: the queue its progress goes to.
-_progress_queue = None
+#: In a worker of a :class:`LocalPool` made with ``progress=True``: its pipe to the parent.
+_progress_conn = None
+#: Seconds a worker gets to exit after the pool asked it to (a clean close), and to be reaped
+#: after it was killed; then it is killed (again) and left to the kernel.
+EXIT_WAIT_S = 5.0
 
 
 class WorkerLost(SolverError):
@@ -123,16 +129,16 @@ def set_pdeathsig() -> None:
 def progress_sink() -> Callable[[Any], None] | None:
     """In a worker of a :class:`LocalPool` made with ``progress=True``: a function that sends one
     picklable item to the parent as it happens (:meth:`LocalPool.map`'s ``on_progress``); else None."""
-    return None if _progress_queue is None else _progress_queue.put
+    conn = _progress_conn
+    return None if conn is None else (lambda item: conn.send(("progress", None, item)))
 
 
-def _worker_start(parent_pid: int | None, initializer: Callable[[], object] | None, progress=None) -> None:
+def _worker_start(parent_pid: int | None, initializer: Callable[[], object] | None) -> None:
     """First thing in every local worker: its signal dispositions (SIGINT ignored, SIGTERM the
     default), then the signals unblocked (they were blocked when it was started), the death
     signal armed and its parent checked; then ``initializer``."""
-    global _in_worker, _progress_queue
+    global _in_worker
     _in_worker = True
-    _progress_queue = progress
     forget()  # a signal this worker's parent held while forking it is the parent's
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -143,6 +149,32 @@ def _worker_start(parent_pid: int | None, initializer: Callable[[], object] | No
         os._exit(1)  # the parent died before the death signal was armed: do not run as an orphan
     if initializer is not None:
         initializer()
+
+
+def _worker_main(conn, parent_pid: int | None, initializer: Callable[[], object] | None, progress: bool) -> None:
+    """A local worker: set up (:func:`_worker_start`), then run the tasks that come down ``conn``
+    (``(index, fn, task)``; None: exit) and send each answer up it, ``("ok", index, value)`` or
+    ``("error", index, exception)``."""
+    global _progress_conn
+    _worker_start(parent_pid, initializer)
+    _progress_conn = conn if progress else None
+    while True:
+        try:
+            message = conn.recv()
+        except (EOFError, OSError):  # the parent is gone
+            return
+        if message is None:
+            return
+        index, fn, task = message
+        try:
+            answer = ("ok", index, fn(task))
+        except BaseException as exc:  # noqa: BLE001 - the task's error is the parent's to raise
+            answer = ("error", index, exc)
+        try:
+            conn.send(answer)
+        except Exception as exc:  # noqa: BLE001 - the answer cannot be pickled: say so instead
+            conn.send(("error", index, RuntimeError(f"a local worker could not send its answer back: "
+                                                    f"{type(exc).__name__}: {exc}")))
 
 
 def _release_fork_server() -> None:
@@ -185,114 +217,157 @@ def _how_died(code: int | None) -> str:
     return f"exited with code {code}"
 
 
+class _Worker:
+    """One local worker process and this process's end of its pipe."""
+
+    def __init__(self, process, conn):
+        self.process, self.conn = process, conn
+        self.task: int | None = None  # the index of the task it runs, in the current map
+
+
 class LocalPool:
-    """``workers`` local worker processes (a ``concurrent.futures.ProcessPoolExecutor``) that map
-    a function over tasks, results in task order; signals and worker deaths as the module
-    docstring says. ``record``: a recording is open (the workers then come from a fork server,
-    :func:`start_method`), whose ``preload`` modules it imports once; ``initializer`` runs in
-    each worker after its own set-up; ``progress``: the workers may send items to this process as
-    they happen (:func:`progress_sink`; a ``SimpleQueue``, whose ``put`` writes straight to its
+    """``workers`` local worker processes that map a function over tasks, results in task order;
+    signals and worker deaths as the module docstring says. The workers start at the first map
+    (no more than it has tasks) and serve every later one. ``record``: a recording is open (the
+    workers then come from a fork server, :func:`start_method`), whose ``preload`` modules it
+    imports once; ``initializer`` runs in each worker after its own set-up; ``progress``: the
+    workers may send items to this process as they happen (:func:`progress_sink`, on their own
     pipe, so nothing is left unsent when a worker ends). Close it (or use it as a context manager)
     to stop the workers: cleanly after a map, killed after an exception."""
 
     def __init__(self, workers: int, *, record: bool = False, preload: tuple[str, ...] = (),
                  initializer: Callable[[], object] | None = None, progress: bool = False):
         method = start_method(record)
-        ctx = multiprocessing.get_context(method)
-        parent: int | None = os.getpid()
-        self.workers = workers
-        self._processes: list = []
-        self._progress = ctx.SimpleQueue() if progress else None
+        self._ctx = multiprocessing.get_context(method)
+        self._parent: int | None = os.getpid()
+        self.workers = max(1, int(workers))
+        self._initializer, self._progress = initializer, progress
+        self._workers: list[_Worker] = []
+        self.closed = False
         with deferred_signals():
-            if ctx.get_start_method() == "forkserver":
+            if self._ctx.get_start_method() == "forkserver":
                 from multiprocessing import forkserver, resource_tracker
 
                 # first the fork server's own death signal (tpc.run.forkserver_preload), then the modules
-                ctx.set_forkserver_preload(["tpc.run.forkserver_preload", *preload])
+                self._ctx.set_forkserver_preload(["tpc.run.forkserver_preload", *preload])
                 resource_tracker.ensure_running()  # before the mask: it unblocks the signals itself
                 with _SignalsBlocked():  # the fork server's children inherit its mask
                     forkserver.ensure_running()
-                parent = getattr(getattr(forkserver, "_forkserver", None), "_forkserver_pid", None)
-            self._executor = concurrent.futures.ProcessPoolExecutor(
-                workers, mp_context=ctx, initializer=_worker_start, initargs=(parent, initializer, self._progress))
+                self._parent = getattr(getattr(forkserver, "_forkserver", None), "_forkserver_pid", None)
 
-    def _drain(self, on_progress: Callable[[Any], None] | None) -> None:
-        q = self._progress
-        while q is not None and not q.empty():
-            item = q.get()
-            if on_progress is not None:
-                on_progress(item)
+    def _start(self, n: int) -> None:
+        """Up to ``n`` workers running (started with the signals blocked, so that a fork never
+        runs this process's handlers; a signal meanwhile is raised afterwards)."""
+        with deferred_signals(), _SignalsBlocked():
+            while len(self._workers) < min(n, self.workers):
+                mine, theirs = self._ctx.Pipe(duplex=True)
+                proc = self._ctx.Process(target=_worker_main, daemon=True,
+                                         args=(theirs, self._parent, self._initializer, self._progress))
+                proc.start()
+                theirs.close()  # the worker's end lives in the worker only: its death ends the pipe
+                self._workers.append(_Worker(proc, mine))
 
     def map(self, fn: Callable[[Any], Any], tasks: list, on_progress: Callable[[Any], None] | None = None) -> list:
         """``[fn(t) for t in tasks]`` on the workers. Raises what a task raised (the first in task
         order), :class:`WorkerLost` or :class:`WorkersInterrupted`. With ``progress``, every item a
-        worker sent reaches ``on_progress`` in this process while it waits (every :data:`POLL_S`)
-        and before this returns."""
-        ex = self._executor
-        if ex is None:
+        worker sent reaches ``on_progress`` in this process as it comes."""
+        if self.closed:
             raise RuntimeError("LocalPool is closed")
-        broken = concurrent.futures.process.BrokenProcessPool
+        if not tasks:
+            return []
+        dead = [w for w in self._workers if w.process.exitcode is not None]
+        if dead:  # a worker died since the last map
+            raise self._broken(dead[0])
+        answers: dict[int, tuple[str, Any]] = {}
         try:
-            with deferred_signals(), _SignalsBlocked():  # forked workers start with the signals blocked
-                futures = [ex.submit(fn, t) for t in tasks]
-                self._processes = list(getattr(ex, "_processes", {}).values()) or self._processes
-        except broken:  # a worker died since the last map
-            raise self._broken() from None
-        try:
-            # polled, with SIGINT/SIGTERM only recorded meanwhile and raised between two polls: a
-            # handler that raised inside concurrent.futures.wait could leave a future's lock held
-            # (it takes them one by one), and the executor's shutdown would then wait forever
+            self._start(len(tasks))
+            # polled, with SIGINT/SIGTERM only recorded meanwhile and raised between two polls
             with deferred_signals() as stop:
-                pending = set(futures)
-                while pending and not (stop is not None and stop()):
-                    _, pending = concurrent.futures.wait(pending, timeout=POLL_S)
-                    self._drain(on_progress)
-                self._drain(on_progress)
-        except BaseException:  # Ctrl-C or SIGTERM here: the workers are killed, not waited for
+                queue = list(range(len(tasks)))[::-1]
+                for w in self._workers:
+                    self._give(w, fn, tasks, queue)
+                while len(answers) < len(tasks) and not (stop is not None and stop()):
+                    busy = [w for w in self._workers if w.task is not None]
+                    ready = multiprocessing.connection.wait([w.conn for w in busy], timeout=POLL_S)
+                    for w in busy:
+                        if w.conn in ready:
+                            self._read(w, answers, on_progress)
+                            if w.task is None:
+                                self._give(w, fn, tasks, queue)
+                        elif w.process.exitcode is not None:  # died with nothing (more) to read
+                            raise self._broken(w)
+        except BaseException:  # Ctrl-C or SIGTERM here, a lost worker: the workers are killed, not waited for
             self.close(kill=True)
             raise
-        try:
-            return [f.result() for f in futures]
-        except broken:
-            raise self._broken() from None
+        for i in range(len(tasks)):
+            kind, value = answers[i]
+            if kind == "error":
+                raise value
+        return [answers[i][1] for i in range(len(tasks))]
 
-    def _broken(self) -> BaseException:
-        """The pool broke: why (:meth:`_lost`), with the workers killed."""
-        known = getattr(self._executor, "_processes", None)  # also when it broke during the submits
-        if known:
-            self._processes = list(known.values())
-        lost = self._lost()
+    def _give(self, w: _Worker, fn: Callable[[Any], Any], tasks: list, queue: list[int]) -> None:
+        """The next task of ``queue`` to ``w`` (a worker that died meanwhile breaks the pool)."""
+        if queue:
+            w.task = queue.pop()
+            try:
+                w.conn.send((w.task, fn, tasks[w.task]))
+            except OSError:  # its pipe is broken: it died
+                raise self._broken(w) from None
+
+    def _read(self, w: _Worker, answers: dict[int, tuple[str, Any]], on_progress) -> None:
+        """Every message ``w`` has sent so far (one at least): progress items to ``on_progress``,
+        its answer into ``answers``. The end of its pipe (it died, maybe mid-message) breaks the pool."""
+        while True:
+            try:
+                kind, index, value = w.conn.recv()
+            except (EOFError, OSError):
+                raise self._broken(w) from None
+            if kind == "progress":
+                if on_progress is not None:
+                    on_progress(value)
+            else:
+                answers[index] = (kind, value)
+                w.task = None
+            if not w.conn.poll():
+                return
+
+    def _broken(self, w: _Worker) -> BaseException:
+        """Worker ``w`` died: why (its exit code), with every worker killed."""
+        w.process.join(timeout=EXIT_WAIT_S)
+        code = w.process.exitcode
         self.close(kill=True)
-        return lost
-
-    def _lost(self) -> BaseException:
-        """Why the pool broke: the first worker death that was not the executor's own SIGTERM to
-        the workers left over (it terminates them once one died)."""
-        for p in self._processes:
-            p.join(timeout=5.0)
-        codes = [p.exitcode for p in self._processes]
-        other = [c for c in codes if c is not None and c != -signal.SIGTERM]
-        if not other and -signal.SIGTERM in codes:
-            return WorkersInterrupted("a worker process was stopped by SIGTERM")
-        if -signal.SIGINT in other:
-            return WorkersInterrupted("a worker process was stopped by SIGINT")
-        how = _how_died(other[0] if other else None)
+        if code in (-signal.SIGTERM, -signal.SIGINT):
+            return WorkersInterrupted(f"a worker process was stopped by {signal.Signals(-code).name}")
+        how = _how_died(code)
         return WorkerLost(f"a local worker process {how}" + (" (out of memory?)" if "SIGKILL" in how else "")
                           + "; its task is lost, so the run stops (nothing was written)")
 
     def close(self, kill: bool = False) -> None:
-        """Stop the workers: let them finish and exit (after a map), or ``kill`` them at once."""
-        ex, self._executor = self._executor, None
-        if ex is None:
+        """Stop the workers: ask them to exit (after a map), or ``kill`` them at once; either
+        way none is left running (a worker that does not exit within EXIT_WAIT_S is killed)."""
+        if self.closed:
             return
+        self.closed = True
+        workers, self._workers = self._workers, []
         with deferred_signals():  # a signal now is raised once the workers are gone
-            if kill:
-                for p in list(getattr(ex, "_processes", {}).values()):
-                    try:
-                        p.kill()
-                    except (OSError, ValueError):  # already gone
-                        pass
-            ex.shutdown(wait=True, cancel_futures=True)
+            for w in workers:
+                try:
+                    if kill:
+                        w.process.kill()
+                    else:
+                        w.conn.send(None)
+                except (OSError, ValueError):  # already gone
+                    pass
+            for w in workers:
+                w.process.join(timeout=EXIT_WAIT_S)
+                if w.process.exitcode is None:
+                    w.process.kill()
+                    w.process.join(timeout=EXIT_WAIT_S)
+                w.conn.close()
+                try:
+                    w.process.close()
+                except ValueError:  # still running after all: the kernel reaps it with us
+                    pass
 
     def __enter__(self) -> "LocalPool":
         return self
