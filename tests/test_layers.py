@@ -112,7 +112,7 @@ def test_every_module_but_the_entry_points_lives_in_its_layers_folder():
             misplaced.append((name, layer))
     assert not misplaced, misplaced
     flat = sorted(n for n in modules() if n.count(".") == 1 and (REPO_ROOT / "tpc" / f"{n.split('.')[1]}.py").is_file())
-    assert flat == ["tpc.__main__", "tpc.cli"], flat
+    assert flat == ["tpc.__main__"], flat  # tpc/cli.py is the package tpc/cli/ (issue 28)
 
 
 def test_no_folder_of_the_package_has_more_than_12_modules():

@@ -29,7 +29,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("pictures", ("tpc.viz.*",)),
     ("schemes", ("tpc.schemes.*", "tpc.certify.*")),
     ("sweeps", ("tpc.sweep.*",)),
-    ("entry points", ("tpc", "tpc.__main__", "tpc.cli", "tpc.dev.*")),
+    ("entry points", ("tpc", "tpc.__main__", "tpc.cli.*", "tpc.dev.*")),
 )
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]

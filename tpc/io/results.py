@@ -68,7 +68,7 @@ def git_commit(path: Path | None = None) -> str | None:
 #: relative to tpc/ (a folder stands for every file under it). Every other file under tpc/ is
 #: hashed, so a new module counts as solver code until it is listed here (tests/test_sweep.py
 #: checks that a solve imports no module left out).
-NON_SOLVER_MODULES = ("__main__.py", "certify", "cli.py", "core/exits.py", "core/storage.py", "dev", "io/export.py",
+NON_SOLVER_MODULES = ("__main__.py", "certify", "cli", "core/exits.py", "core/storage.py", "dev", "io/export.py",
                       "io/outputs.py", "sweep", "sweep/preload.py", "viz")
 
 

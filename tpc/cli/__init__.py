@@ -730,6 +730,3 @@ def _dispatch(args) -> int:
     return {"solve": _cmd_solve, "compare": _cmd_compare, "check": _cmd_check, "certify": _cmd_certify, "export": _cmd_export,
             "plot": _cmd_plot, "settings": _cmd_settings, "sweep-report": _cmd_sweep_report}[args.command](args)
 
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
