@@ -172,6 +172,44 @@ def test_version_everywhere():
     assert tpc("--help", module="tpc").stdout == tpc("--help").stdout
 
 
+#: Importing every module of the package tpc.cli in a fresh interpreter, then ``tpc --version``:
+#: the tpc modules and whether NumPy is loaded, after each.
+_CLI_IMPORTS = """
+import json, pkgutil, importlib, sys
+import tpc.cli
+names = [m.name for m in pkgutil.iter_modules(tpc.cli.__path__)]
+for name in names:
+    importlib.import_module("tpc.cli." + name)
+after_import = (sorted(m for m in sys.modules if m.startswith("tpc")), "numpy" in sys.modules)
+try:
+    tpc.cli.main(["--version"])
+except SystemExit:
+    pass
+after_version = sorted(m for m in sys.modules if m.startswith("tpc") or m in ("clarabel", "cvxpy", "scs"))
+print(json.dumps([names, after_import, after_version]))
+"""
+
+
+def test_the_cli_package_imports_no_numpy_and_no_solver_before_a_command_runs():
+    """Issue 28: tpc/cli/ is a package, one module per command. Importing every one of its modules
+    loads no NumPy and no tpc module but the command line's own and tpc.core's errors and exit codes
+    (so the SIGTERM handler, installed first in main, comes before any heavy import: test_signals);
+    ``tpc --version`` then imports no solver module (tpc.conic, tpc.algorithms, the schemes that
+    solve, Clarabel, CVXPY, SCS)."""
+    out = subprocess.run([sys.executable, "-c", _CLI_IMPORTS], capture_output=True, text=True, cwd=REPO_ROOT,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    names, (imported, numpy_loaded), after_version = json.loads(out.stdout.splitlines()[-1])
+    assert {"__main__", "solve", "compare", "check", "export", "plot", "settings"} <= set(names), names
+    assert not numpy_loaded
+    assert {m for m in imported if not m.startswith("tpc.cli")} == {"tpc", "tpc.core", "tpc.core.errors",
+                                                                    "tpc.core.exits"}, imported
+    solver = [m for m in after_version if m in ("clarabel", "cvxpy", "scs")
+              or m.startswith(("tpc.conic", "tpc.algorithms", "tpc.schemes.pipeline", "tpc.schemes.joint",
+                               "tpc.schemes.objective_stage"))]
+    assert not solver, solver
+
+
 def test_settings_command_lists_every_field_with_default_range_and_unit():
     """Item 1: ``tpc settings`` prints every Settings field, its default, range and unit (from
     the one table tpc.model.settings.SPECS); ``--toml`` a [settings] table that loads as the defaults."""
