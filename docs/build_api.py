@@ -3,7 +3,7 @@
     python docs/build_api.py [--out build/api]
 
 Every module of the package is rendered (``docformat="numpy"``; the Sphinx roles the docstrings
-use, ``:func:`x```, ``:class:`tpc.io.outputs.OutputFile```, become links). The build fails (exit 1,
+use, ``:func:`x```, ``:class:`tpc.io.output_file.OutputFile```, become links). The build fails (exit 1,
 one line per problem on stderr) on any warning pdoc gives (a module that cannot be imported, a
 docstring that cannot be parsed, ...) and on any missing reference: a role naming a ``tpc``
 object that the reference does not document (pdoc itself leaves such a name as plain text,

@@ -34,7 +34,7 @@ def test_the_reference_builds_without_warnings_or_missing_references(tmp_path):
                    "tpc/sweep/table"):
         assert (api / f"{module}.html").is_file(), module
     plots = (api / "tpc" / "viz" / "plots.html").read_text()
-    assert 'href="../io/outputs.html#OutputFile"' in plots  # :class:`tpc.io.outputs.OutputFile`
+    assert 'href="../io/output_file.html#OutputFile"' in plots  # :class:`tpc.io.output_file.OutputFile`
     assert "Parameters" in plots and "hover_points" in plots
 
 

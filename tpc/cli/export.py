@@ -12,7 +12,7 @@ from tpc.core.errors import InputError
 def cmd_export(args) -> int:
     from tpc.io.export import (csv_metadata_path, export_format, provenance, table_bytes, trajectory_table,
                             uav_table, write_table)
-    from tpc.io.outputs import OutputFile, write_stdout
+    from tpc.io.output_file import OutputFile, write_stdout
     from tpc.io.results import load_result
     from tpc.model.scenario import load_scenario
 

@@ -11,7 +11,7 @@ from tpc.core.errors import InputError
 
 def cmd_plot(args) -> int:
     from tpc.model.checker import check
-    from tpc.io.outputs import OutputFile
+    from tpc.io.output_file import OutputFile
     from tpc.viz.plots import animation_gif, image_format, result_figure
     from tpc.io.results import load_result
     from tpc.model.scenario import load_scenario

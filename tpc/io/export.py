@@ -36,9 +36,9 @@ the W3C's CSV on the Web metadata uses), so that the CSV stays plain for every r
 comment would break ``pd.read_csv(FILE)`` as written (it needs ``comment="#"``), R's ``read.csv``
 and spreadsheets. JSON and standard output carry no metadata.
 
-``--out FILE`` is written by :class:`tpc.io.outputs.OutputFile` (a new or regular file atomically, a
+``--out FILE`` is written by :class:`tpc.io.output_file.OutputFile` (a new or regular file atomically, a
 FIFO or character device streamed into, never replaced; never inside a result folder); standard
-output by :func:`tpc.io.outputs.write_stdout` (every byte, or an error).
+output by :func:`tpc.io.output_file.write_stdout` (every byte, or an error).
 """
 
 from __future__ import annotations
@@ -167,11 +167,11 @@ def provenance(result, table: str = "trajectory") -> dict:
 def write_table(df, path: str | Path, fmt: str | None = None, *, reading: tuple[Path, ...] = (),
                 metadata: dict | None = None) -> Path:
     """Write ``df`` as ``fmt`` (one of :data:`FORMATS`; None: from the suffix, :func:`export_format`)
-    to ``path`` (:class:`tpc.io.outputs.OutputFile`: atomically, or streamed into a FIFO or device;
+    to ``path`` (:class:`tpc.io.output_file.OutputFile`: atomically, or streamed into a FIFO or device;
     never into a result folder or over a file in ``reading``), with ``metadata`` (e.g.
     :func:`provenance`) in a Parquet file's schema, or, for a CSV written to a file, in its
     sidecar :func:`csv_metadata_path` (atomically too); returns ``path``."""
-    from tpc.io.outputs import OutputFile
+    from tpc.io.output_file import OutputFile
 
     fmt = export_format(path, fmt)
     out = OutputFile(path, reading=reading)

@@ -22,10 +22,7 @@ The result itself is written into ``.NAME.partial-PID-XXXX`` and renamed into pl
 (:meth:`OutputClaim.commit`, with :func:`tpc.core.storage.replace`), so readers see no result or a
 whole one; of the replaced folder only tpc's own regular files are deleted.
 
-A file a user names for ``tpc export`` or ``tpc plot`` is an :class:`OutputFile`: a new or
-regular file is written atomically, a FIFO or character device streamed into (never replaced),
-anything else and any path inside a result folder refused; standard output is written by
-:func:`write_stdout`, every byte or an error.
+A file a user names for ``tpc export`` or ``tpc plot`` is written by :mod:`tpc.io.output_file`.
 """
 
 from __future__ import annotations
@@ -36,14 +33,13 @@ import os
 import re
 import shutil
 import stat
-import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Callable
 
 from tpc.core.errors import OutputError, OutputExistsError
-from tpc.core.storage import fsync_dir, fsync_file, read_json, replace, write_all, write_atomic, write_file
+from tpc.core.storage import fsync_dir, fsync_file, read_json, replace
 
 #: The files a tpc result folder holds (tpc.io.results.write_result; meta.json: the replication cache
 #: key, replication/common.py; certificate.json: tpc certify, tpc.certify); a folder with anything
@@ -379,126 +375,4 @@ def _only_tpc_files(folder: Path) -> bool:
     return True
 
 
-# ---- files a user names: tpc export --out, tpc plot --out -----------------------------------------
-
-class OutputFile:
-    """One file a user named with ``--out`` (``tpc export``, ``tpc plot``), checked before
-    anything is computed and written by :meth:`write`. What the path is decides what happens:
-
-    - a new path: the file is created (and missing parent folders), atomically
-      (:func:`tpc.core.storage.write_atomic`: a full disk or a file-size limit leaves no file);
-    - an existing regular file (also through a symbolic link): replaced atomically by the new
-      content, at the path the link points to (the link stays);
-    - a FIFO or a character device (``/dev/stdout``, ``/dev/null``, a named pipe): the content
-      is streamed into it; it is never replaced, removed or created;
-    - anything else is refused (OutputError, exit 2): a folder, a block device, a socket, a
-      symbolic link to nothing, and a path inside a result folder (one holding a regular
-      ``result.npz`` or ``summary.json``, or a tpc result folder further up), which tpc reads,
-      and writes only as a whole; also the result file being read (``result``), wherever it is.
-
-    Every failure to write (a full disk, ``ulimit -f``, a read-only or pseudo file system such
-    as /sys or /proc, /dev/full) is one OutputError line naming the path; nothing half-written
-    is left."""
-
-    def __init__(self, path: str | Path, *, what: str = "output file", reading: tuple[Path, ...] = ()):
-        self.path = Path(path)
-        self.what = what
-        self.kind, self.target = self._classify()
-        self._check_not_in_a_result(tuple(Path(os.path.realpath(r)) for r in reading))
-
-    def _fail(self, why: str) -> OutputError:
-        return OutputError(f"{self.what} '{self.path}': {why}")
-
-    def _classify(self) -> tuple[str, Path]:
-        path = self.path
-        try:
-            mode = os.stat(path).st_mode
-        except FileNotFoundError:
-            if os.path.lexists(path):
-                raise self._fail("is a symbolic link to nothing; give the file itself") from None
-            return "new", Path(os.path.abspath(path))
-        except NotADirectoryError:
-            raise self._fail("a part of the path is a file, not a folder") from None
-        except OSError as exc:
-            raise self._fail(exc.strerror or str(exc)) from None
-        if stat.S_ISDIR(mode):
-            raise self._fail("is a folder")
-        if stat.S_ISREG(mode):
-            return "file", Path(os.path.realpath(path))
-        if stat.S_ISFIFO(mode) or stat.S_ISCHR(mode):
-            return "stream", path
-        kind = "a block device" if stat.S_ISBLK(mode) else "a socket" if stat.S_ISSOCK(mode) else "not a regular file"
-        raise self._fail(f"is {kind}; tpc writes a new file or replaces a regular one (or streams into a FIFO "
-                         "or character device), never anything else")
-
-    def _check_not_in_a_result(self, reading: tuple[Path, ...]) -> None:
-        if self.kind == "stream":
-            return
-        target = Path(os.path.realpath(self.target))
-        if target in reading:
-            raise self._fail("is the result file being read; write it elsewhere")
-        for level, folder in enumerate(target.parents):
-            if level == 0 and any(_is_regular(folder / name) for name in ("result.npz", "summary.json")):
-                held = True
-            else:
-                held = _is_regular(folder / "summary.json") and is_tpc_result(folder)[0]
-            if held:
-                raise self._fail(f"lies inside the result folder '{folder}', which tpc reads and writes only as "
-                                 "a whole; write it beside the folder")
-
-    def write(self, data: bytes) -> Path:
-        """Write ``data`` (see the class docstring); returns the path written (the one named)."""
-        try:
-            if self.kind == "stream":
-                self._stream(data)
-            else:
-                self.target.parent.mkdir(parents=True, exist_ok=True)
-                write_atomic(self.target, lambda tmp: write_file(tmp, data))
-        except (FileExistsError, NotADirectoryError):
-            raise self._fail("a part of the path is a file, not a folder") from None
-        except OSError as exc:
-            done = "what it received is incomplete" if self.kind == "stream" else "nothing was written"
-            raise self._fail(f"cannot be written ({exc.strerror or exc}); {done}") from None
-        return self.path
-
-    def _stream(self, data: bytes) -> None:
-        fd = os.open(self.path, os.O_WRONLY | os.O_NOCTTY | os.O_CLOEXEC)  # no O_CREAT, no O_TRUNC
-        try:
-            mode = os.fstat(fd).st_mode
-            if not (stat.S_ISFIFO(mode) or stat.S_ISCHR(mode)):
-                raise self._fail("changed into a regular file since it was checked; it is not written")
-            write_all(fd, data)
-        finally:
-            os.close(fd)
-
-
-def _is_regular(path: Path) -> bool:
-    try:
-        return stat.S_ISREG(os.lstat(path).st_mode)
-    except OSError:
-        return False
-
-
-def write_stdout(data: bytes) -> None:
-    """Write ``data`` to standard output, every byte (:func:`tpc.core.storage.write_all`): a reader
-    that went away is ``BrokenPipeError`` (exit 141), any other failure (a full disk, a file-size
-    limit) one OutputError line (exit 2), never a silently truncated table."""
-    if sys.stdout is None:  # started with standard output closed (`>&-`)
-        raise OutputError("standard output: is closed; pass --out FILE")
-    try:
-        sys.stdout.flush()
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):  # not a file (e.g. captured in-process)
-        sys.stdout.write(data.decode("utf-8"))
-        sys.stdout.flush()
-        return
-    try:
-        write_all(fd, data)
-    except BrokenPipeError:
-        raise
-    except OSError as exc:
-        raise OutputError(f"standard output: cannot be written ({exc.strerror or exc}); what was written is "
-                          "incomplete") from None
-
-
-__all__ = ["OutputClaim", "OutputError", "OutputFile", "is_tpc_result", "RESULT_FILES", "RRD_MAGIC", "write_stdout"]
+__all__ = ["OutputClaim", "OutputError", "is_tpc_result", "RESULT_FILES", "RRD_MAGIC"]

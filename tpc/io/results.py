@@ -69,7 +69,7 @@ def git_commit(path: Path | None = None) -> str | None:
 #: hashed, so a new module counts as solver code until it is listed here (tests/test_sweep.py
 #: checks that a solve imports no module left out).
 NON_SOLVER_MODULES = ("__main__.py", "certify", "cli", "core/exits.py", "core/storage.py", "dev", "io/export.py",
-                      "io/outputs.py", "sweep", "sweep/preload.py", "viz")
+                      "io/output_file.py", "io/outputs.py", "sweep", "sweep/preload.py", "viz")
 
 
 def solver_source_files(extra_modules: tuple[str, ...] = ()) -> list[Path]:

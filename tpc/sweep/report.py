@@ -4,7 +4,7 @@
 
 ``DIR`` is a sweep's output folder (its ``results.parquet`` and the parts not merged yet,
 :func:`tpc.sweep.read_table`) or a sweep table file itself. Written to ``FOLDER`` (default
-``DIR/report``), each file atomically through :class:`tpc.io.outputs.OutputFile`:
+``DIR/report``), each file atomically through :class:`tpc.io.output_file.OutputFile`:
 
     summary.csv                one row per (objective, scheme): :data:`SUMMARY_COLUMNS`
     sweep_sbar_cdf.png         CDF of S-bar over the layouts, per scheme
@@ -399,11 +399,11 @@ def write_report(source: str | Path, out: str | Path | None = None, reference: s
     """Read the sweep table of ``source`` (:func:`read_sweep_table`) and write ``summary.csv`` and
     the figures (module docstring) into ``out`` (default ``source/report``, or beside a table
     file), each checked before anything is drawn and written atomically
-    (:class:`tpc.io.outputs.OutputFile`: a regular file is replaced, nothing inside a result
+    (:class:`tpc.io.output_file.OutputFile`: a regular file is replaced, nothing inside a result
     folder). ``reference``: the scheme the gains are measured for (default
     :func:`default_reference`); one that has no row is an :class:`InputError`."""
     from tpc.io.export import to_text
-    from tpc.io.outputs import OutputFile
+    from tpc.io.output_file import OutputFile
 
     source = Path(source)
     df = read_sweep_table(source)

@@ -10,7 +10,7 @@ the hover points off a trajectory. Each takes a :class:`~tpc.model.scenario.Scen
 units and an output path, and returns the path. The image format follows the path's suffix
 (:func:`image_format`: ``.png``, ``.pdf``, ``.svg`` or another that matplotlib writes; a path
 without one is refused); the image is drawn in memory and written by
-:class:`tpc.io.outputs.OutputFile` (atomically through :func:`tpc.core.storage.write_atomic`: a full disk
+:class:`tpc.io.output_file.OutputFile` (atomically through :func:`tpc.core.storage.write_atomic`: a full disk
 leaves no 0-byte image; never into a result folder).
 """
 
@@ -57,9 +57,9 @@ def image_format(path: str | Path, what: str = "output file") -> str:
 
 
 def _save(fig, path: Path, *, reading: tuple[Path, ...] = ()) -> Path:
-    """Draw ``fig`` in the format of ``path``'s suffix and write it (tpc.io.outputs.OutputFile); the
+    """Draw ``fig`` in the format of ``path``'s suffix and write it (tpc.io.output_file.OutputFile); the
     output location is checked before the figure is drawn. Returns ``path``."""
-    from tpc.io.outputs import OutputFile
+    from tpc.io.output_file import OutputFile
 
     try:
         fmt = image_format(path)
@@ -318,7 +318,7 @@ def animation_gif(scenario: Scenario, q: np.ndarray, p: np.ndarray, title: str, 
     filled circle while it transmits, hollow while silent), the BSs and hover points; beside
     it the altitude and the sum rate with a cursor at the frame's time. The static page is drawn
     once and each frame redraws only what moves (matplotlib blitting); Pillow (a matplotlib
-    dependency) encodes the GIF in memory, and :class:`tpc.io.outputs.OutputFile` writes it
+    dependency) encodes the GIF in memory, and :class:`tpc.io.output_file.OutputFile` writes it
     (atomically; never into a result folder).
 
     Parameters
@@ -347,7 +347,7 @@ def animation_gif(scenario: Scenario, q: np.ndarray, p: np.ndarray, title: str, 
     """
     from PIL import Image  # Pillow: a dependency of matplotlib
 
-    from tpc.io.outputs import OutputFile
+    from tpc.io.output_file import OutputFile
 
     if Path(path).suffix.lower() != ".gif":
         raise InputError(f"animation file '{path}': must end in .gif (the animation is a GIF)")
