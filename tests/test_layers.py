@@ -112,7 +112,7 @@ def test_every_module_but_the_entry_points_lives_in_its_layers_folder():
             misplaced.append((name, layer))
     assert not misplaced, misplaced
     flat = sorted(n for n in modules() if n.count(".") == 1 and (REPO_ROOT / "tpc" / f"{n.split('.')[1]}.py").is_file())
-    assert flat == ["tpc.__main__", "tpc.cli"], flat
+    assert flat == ["tpc.__main__"], flat  # tpc/cli.py is the package tpc/cli/ (issue 28)
 
 
 def test_no_folder_of_the_package_has_more_than_12_modules():
@@ -122,19 +122,17 @@ def test_no_folder_of_the_package_has_more_than_12_modules():
     assert counts and max(counts.values()) <= 12, {d: n for d, n in counts.items() if n > 12}
 
 
-#: Modules of tpc/ still above issue 28's bound of 500 lines, each split by another task of the same
-#: session (the CLI package: tpc/cli.py, tpc/io/outputs.py; the coordinator: tpc/run/parallel.py).
-#: The list may only shrink: empty it once those splits are merged.
-STILL_ABOVE_500_LINES = {"cli.py", "io/outputs.py"}
+#: The most lines a module of tpc/ may have (issue 28).
+MAX_LINES = 500
 
 
 def test_no_module_of_the_package_is_above_500_lines():
-    """Issue 28's target: no module of tpc/ above 500 lines (but the ones still being split,
-    :data:`STILL_ABOVE_500_LINES`)."""
+    """Issue 28's target: no module of tpc/ above 500 lines (the command line is a package)."""
     root = REPO_ROOT / "tpc"
     lines = {f.relative_to(root).as_posix(): len(f.read_text(encoding="utf-8").splitlines()) for f in root.rglob("*.py")}
-    above = {rel: n for rel, n in lines.items() if n > 500 and rel not in STILL_ABOVE_500_LINES}
-    assert not above, above
+    assert "cli/__init__.py" in lines and "cli.py" not in lines
+    above = {rel: n for rel, n in lines.items() if n > MAX_LINES}
+    assert not above, f"above {MAX_LINES} lines: {above}; split them (issue 28)"
 
 
 #: The files the solver-source hash covered before the move (fd24e68: every tpc/**/*.py whose
