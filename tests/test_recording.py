@@ -400,3 +400,34 @@ def test_close_gives_up_on_a_file_writer_that_takes_nothing(tmp_path):
         if fd is not None:
             threading.Thread(target=lambda: [None for _ in iter(lambda: os.read(fd, 1 << 16), b"")],
                              daemon=True).start()
+
+
+def test_close_is_bounded_when_rerun_flush_ignores_its_own_timeout(tmp_path, monkeypatch):
+    """Rerun 0.41's flush(timeout_sec=...) can block past its timeout when its file writer died
+    (seen about 1 run in 16 of test_recording_that_cannot_be_written_keeps_the_result: stuck in
+    FileSink::flush_blocking for good). close() waits a bounded time all the same, reports a
+    failed write in one line, removes the file, and takes Rerun's exit handler (which would
+    flush that stream again at exit, and hang) off."""
+    import threading
+    import time
+
+    import rerun
+
+    unregistered: list[bool] = []
+    monkeypatch.setattr(rerun, "unregister_shutdown", lambda: unregistered.append(True))
+    sc = tiny(K=2, N=40)
+    path = tmp_path / "run.rrd"
+    rec = RerunRecorder(sc, path, flush_timeout_s=0.5)
+    from tpc.core.records import IterationRecord
+
+    rec.iteration("flight", IterationRecord(0, 1.0, None, None, 10.0, "ok", True, 0.0, 0.0, 0.0, None),
+                  np.zeros((3, sc.K, 42)), np.ones((sc.K, 42)))
+    stream = rec._open()
+    never = threading.Event()
+    monkeypatch.setattr(stream, "flush", lambda **kw: never.wait(), raising=False)
+    t0 = time.monotonic()
+    rec.close()
+    waited = time.monotonic() - t0
+    assert rec.error is not None and "within 0.5 s" in rec.error and "removed" in rec.error, rec.error
+    assert unregistered and not path.exists()
+    assert waited < 30  # the flush's 0.5 s and the join's margin, not forever

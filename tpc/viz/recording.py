@@ -216,13 +216,7 @@ class RerunRecorder(Observer):
             return
         except Exception as exc:  # noqa: BLE001 - re-raised below unless the file itself failed
             mistake = exc
-        failure: BaseException | None = None
-        try:
-            self.rec.flush(timeout_sec=self.flush_timeout_s)
-        except Exception as exc:  # noqa: BLE001 - any failure of the sink is a failed write
-            failure = exc
-            if "timed out" in str(exc):
-                failure = RuntimeError(f"its file writer took not everything within {self.flush_timeout_s:g} s")
+        failure = self._flush()
         try:
             self._disconnect(wait_s=None if failure is None else DISCONNECT_WAIT_S)
         except Exception as exc:  # noqa: BLE001
@@ -231,6 +225,33 @@ class RerunRecorder(Observer):
             self._failed(failure)
         elif mistake is not None:
             raise mistake
+
+    def _flush(self) -> BaseException | None:
+        """Flush the stream within ``flush_timeout_s``; what went wrong, or None. In a thread of
+        its own, joined with a bounded wait: Rerun 0.41's flush can block past its own timeout
+        when the file writer died (a file-size limit; about 1 run in 16 of
+        test_recording_that_cannot_be_written_keeps_the_result), and would hold this process
+        forever. A flush still blocked then also keeps Rerun's exit handler, which flushes every
+        stream again, from running (:func:`rerun.unregister_shutdown`)."""
+        import threading
+
+        outcome: list[BaseException | None] = []
+
+        def flush() -> None:
+            try:
+                self.rec.flush(timeout_sec=self.flush_timeout_s)
+                outcome.append(None)
+            except Exception as exc:  # noqa: BLE001 - any failure of the sink is a failed write
+                outcome.append(exc)
+
+        worker = threading.Thread(target=flush, name="tpc-recording-flush", daemon=True)
+        worker.start()
+        worker.join(self.flush_timeout_s + DISCONNECT_WAIT_S)
+        if worker.is_alive() or "timed out" in str(outcome[0] if outcome else ""):
+            if worker.is_alive():
+                _rerun().unregister_shutdown()
+            return RuntimeError(f"its file writer took not everything within {self.flush_timeout_s:g} s")
+        return outcome[0]
 
     def _disconnect(self, wait_s: float | None) -> None:
         """Write the footer and close the file; after a failed flush in a thread of its own, given
