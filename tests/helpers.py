@@ -151,3 +151,28 @@ def assert_like_whole_flight(loop, block, q0, p0, settings, *, max_iter: int, re
     hist = res.objective_history()
     assert all(b >= a for a, b in zip(hist, hist[1:])), hist
     return res
+
+
+def solve_help() -> str:
+    """``tpc solve --help`` as a user sees it (the public face of the parser: no argparse internals)."""
+    import contextlib
+    import io
+
+    from tpc.cli import main
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        try:
+            main(["solve", "--help"])
+        except SystemExit:
+            pass
+    return out.getvalue()
+
+
+def cli_scheme_choices() -> tuple[str, ...]:
+    """The choices of ``tpc solve --scheme``, read off its --help."""
+    import re
+
+    found = re.search(r"--scheme \{([^}]*)\}", solve_help())
+    assert found, "tpc solve --help names no --scheme choices"
+    return tuple(found.group(1).split(","))

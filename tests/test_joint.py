@@ -149,12 +149,12 @@ def test_weights_and_mirror_follow_lemmas_1_and_2():
 
 
 def test_schemes_and_cli_choices_agree():
-    from tpc.cli import _parser
+    """`tpc solve --help` offers the registry's schemes, joint the default (read off the help
+    text a user sees, not the parser's internals)."""
+    from tests.helpers import cli_scheme_choices, solve_help
 
-    ap = _parser()
-    solve_parser = ap._subparsers._group_actions[0].choices["solve"]
-    action = next(a for a in solve_parser._actions if a.dest == "scheme")
-    assert tuple(action.choices) == SCHEMES and action.default == DEFAULT_SCHEME == "joint"
+    assert cli_scheme_choices() == SCHEMES and DEFAULT_SCHEME == "joint"
+    assert "joint (the default" in " ".join(solve_help().split())
 
 
 # ---- the joint scheme end to end -----------------------------------------------------------------

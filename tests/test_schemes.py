@@ -164,7 +164,7 @@ def test_the_sweep_schemes_are_the_registrys(scenario_file, tmp_path):
 def test_a_scheme_added_to_the_registry_reaches_the_cli_the_api_and_the_sweep(scenario_file, tmp_path, monkeypatch,
                                                                               capsys):
     import tpc
-    from tpc.cli import _parser
+    from tests.helpers import cli_scheme_choices, solve_help
     from tpc.schemes.pipeline import stay_at_start
     from tpc.sweep import execute, load_sweep
 
@@ -172,9 +172,7 @@ def test_a_scheme_added_to_the_registry_reaches_the_cli_the_api_and_the_sweep(sc
         return stay_at_start(scenario, settings, "stay", "by design")
 
     monkeypatch.setitem(schemes.REGISTRY, "stay", schemes.Scheme("stay", "stays at the start", stay, baseline=True))
-    solve_parser = _parser()._subparsers._group_actions[0].choices["solve"]
-    action = next(a for a in solve_parser._actions if a.dest == "scheme")
-    assert "stay" in action.choices and "stays at the start" in action.help
+    assert "stay" in cli_scheme_choices() and "stays at the start" in " ".join(solve_help().split())
     sol = tpc.solve(tpc.load_scenario(scenario_file), scheme="stay")
     assert sol.scheme == "stay" and sol.check.ok and sol.outcome.outcome == "fallback"
     assert main(["solve", str(scenario_file), "--out", str(tmp_path / "o"), "--scheme", "stay", "--quiet"]) == 3
