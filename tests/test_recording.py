@@ -368,13 +368,20 @@ def test_a_small_buffer_writes_as_it_goes_and_loses_nothing(tmp_path):
     assert rows["held"] == rows["streamed"] and len(rows["held"]) > 50
 
 
-def test_close_gives_up_on_a_file_writer_that_takes_nothing(tmp_path):
+def test_close_gives_up_on_a_file_writer_that_takes_nothing(tmp_path, monkeypatch):
     """A recording whose file takes no data (a FIFO that nobody reads: the writer blocks, as on
     a stuck network file system) used to hang close() in Rerun's flush forever: the flush now has
-    a timeout and close() reports a failed write in one line."""
+    a timeout and close() reports a failed write in one line; Rerun's exit handler, which would
+    wait for that writer at exit (a `tpc solve` that printed its last line and never ended), is
+    taken off."""
     import os
     import threading
     import time
+
+    import rerun
+
+    unregistered: list[bool] = []
+    monkeypatch.setattr(rerun, "unregister_shutdown", lambda: unregistered.append(True))
 
     fifo = tmp_path / "stuck.rrd"
     os.mkfifo(fifo)
@@ -393,6 +400,7 @@ def test_close_gives_up_on_a_file_writer_that_takes_nothing(tmp_path):
     waited = time.monotonic() - t0
     try:
         assert rec.error is not None and "within 1 s" in rec.error and "removed" in rec.error, rec.error
+        assert unregistered
         assert "\n" not in rec.error
         assert waited < 60  # bounded (the flush's 1 s and the disconnect's wait), not forever
     finally:  # let the writer finish, so that nothing of it outlives the test

@@ -231,8 +231,7 @@ class RerunRecorder(Observer):
         its own, joined with a bounded wait: Rerun 0.41's flush can block past its own timeout
         when the file writer died (a file-size limit; about 1 run in 16 of
         test_recording_that_cannot_be_written_keeps_the_result), and would hold this process
-        forever. A flush still blocked then also keeps Rerun's exit handler, which flushes every
-        stream again, from running (:func:`rerun.unregister_shutdown`)."""
+        forever."""
         import threading
 
         outcome: list[BaseException | None] = []
@@ -248,14 +247,13 @@ class RerunRecorder(Observer):
         worker.start()
         worker.join(self.flush_timeout_s + DISCONNECT_WAIT_S)
         if worker.is_alive() or "timed out" in str(outcome[0] if outcome else ""):
-            if worker.is_alive():
-                _rerun().unregister_shutdown()
             return RuntimeError(f"its file writer took not everything within {self.flush_timeout_s:g} s")
         return outcome[0]
 
     def _disconnect(self, wait_s: float | None) -> None:
         """Write the footer and close the file; after a failed flush in a thread of its own, given
-        ``wait_s`` seconds (a file writer that is stuck would block it, and this process, forever)."""
+        ``wait_s`` seconds (a file writer that is stuck would block it, and this process, forever),
+        and with Rerun's exit handler taken off (:func:`rerun.unregister_shutdown`)."""
         if wait_s is None:
             self.rec.disconnect()
             return
@@ -264,6 +262,9 @@ class RerunRecorder(Observer):
         threading.Thread(target=self.rec.disconnect, name="tpc-recording-disconnect", daemon=True).start()
         _STUCK.append(self.rec)  # never collected here: its destructor would wait for the writer
         self.rec = None
+        # nor flushed again at exit: Rerun's exit handler flushes and disconnects every stream, and
+        # waited there for this one's writer for good (seen after a file-size limit)
+        _rerun().unregister_shutdown()
 
     def _failed(self, exc: BaseException) -> None:
         """The file could not be written: remove what was written of it and set :attr:`error`."""
