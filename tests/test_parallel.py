@@ -41,14 +41,19 @@ def test_a_signal_while_the_pool_waits_is_raised_between_polls_not_inside_the_wa
         return real_wait(objects, timeout=timeout)
 
     monkeypatch.setattr(multiprocessing.connection, "wait", wait_with_a_signal)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    pool = LocalPool(1)
-    t0 = time.monotonic()
-    with pytest.raises(KeyboardInterrupt):
-        pool.map(_nap, [0.5, 30.0])
-    assert calls and not raised_inside
-    assert pool.closed and time.monotonic() - t0 < 30.0  # the workers were killed, not waited for
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    # Ctrl-C's own handler, whatever this process was started with (a background job, as a CI
+    # runner or `nohup make test` starts it, has SIGINT ignored)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        pool = LocalPool(1)
+        t0 = time.monotonic()
+        with pytest.raises(KeyboardInterrupt):
+            pool.map(_nap, [0.5, 30.0])
+        assert calls and not raised_inside
+        assert pool.closed and time.monotonic() - t0 < 30.0  # the workers were killed, not waited for
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the pool's swap undone
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _half_a_message(_task) -> None:
