@@ -463,3 +463,36 @@ def test_a_worker_that_died_between_maps_is_reported_not_waited_for(sig, error):
     finally:
         runner.close()
     assert not [p for p in pids if _stat(p) is not None and _stat(p)[0] != "Z"]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_inside_an_import_is_raised_after_it_not_swallowed(tmp_path, monkeypatch, sig):
+    """A SIGTERM or SIGINT that arrives while a module is imported is raised once the import is
+    done: code that a C extension runs while it is imported may clear an exception it did not
+    expect (here a module that swallows every exception stands in for it), and the signal was
+    then lost: a `tpc solve` ran to its end, exit 0, after a SIGINT during its imports (one trial
+    of test_signals_at_random_moments_never_hang_and_exit_130 in a clean clone)."""
+    import importlib
+
+    from tpc.cli import _Interrupted, _on_sigint, _on_sigterm, _Terminated
+
+    name = f"swallows_{sig.name.lower()}"
+    (tmp_path / f"{name}.py").write_text(
+        "import os, signal, time\n"
+        "try:\n"
+        f"    os.kill(os.getpid(), signal.{sig.name})\n"
+        "    t0 = time.monotonic()\n"
+        "    while time.monotonic() - t0 < 0.5:  # the handler runs in here (Python code)\n"
+        "        pass\n"
+        "except BaseException:\n"
+        "    pass\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    previous = signal.signal(sig, _on_sigterm if sig == signal.SIGTERM else _on_sigint)
+    try:
+        with pytest.raises(_Terminated if sig == signal.SIGTERM else _Interrupted):
+            importlib.import_module(name)
+            time.sleep(5.0)  # the signal comes again once the import is done
+        assert name in sys.modules  # the import itself ran to its end
+    finally:
+        signal.signal(sig, previous)
+        sys.modules.pop(name, None)

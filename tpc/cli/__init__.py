@@ -53,8 +53,39 @@ class _Terminated(BaseException):
     """Raised from the SIGTERM handler so cleanup code runs as for Ctrl-C."""
 
 
+#: Seconds after which a signal that arrived inside an import is sent again (:func:`_deferred_if_importing`).
+IMPORT_RETRY_S = 0.05
+
+
+def _importing(frame) -> bool:
+    """Whether ``frame`` runs inside an import (importlib's frames below it)."""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _deferred_if_importing(signum: int, frame) -> bool:
+    """A signal that arrives while a module is imported is sent to this process again a moment
+    later instead of raising there: code that a C extension runs while it is imported may clear
+    an exception it did not expect, and the Ctrl-C or SIGTERM was then lost (a `tpc solve` that
+    ran to its end, exit 0, after a SIGINT during its solver imports: test_signals, once in a
+    clean clone). True when it was deferred."""
+    if not _importing(frame):
+        return False
+    import os
+    import threading
+
+    again = threading.Timer(IMPORT_RETRY_S, os.kill, (os.getpid(), signum))
+    again.daemon = True
+    again.start()
+    return True
+
+
 def _on_sigterm(signum, frame):  # pragma: no cover - exercised by a subprocess test
-    raise _Terminated()
+    if not _deferred_if_importing(signum, frame):
+        raise _Terminated()
 
 
 class _Interrupted(KeyboardInterrupt):
@@ -64,7 +95,8 @@ class _Interrupted(KeyboardInterrupt):
 
 
 def _on_sigint(signum, frame):  # pragma: no cover - exercised by a subprocess test
-    raise _Interrupted()
+    if not _deferred_if_importing(signum, frame):
+        raise _Interrupted()
 
 
 def _parser() -> argparse.ArgumentParser:
