@@ -16,7 +16,9 @@ Sections (each keeps the other's numbers already in the JSON):
 - layouts: 20 random layouts (K in {2, 3, 4, 6, 8}, 4 each, N = LAYOUT_SLOTS, seeds 24001-24020,
   used nowhere else): max-min, weighted (random weights in [0.5, 2]) and proportional, and the sum
   with minimum rates at 80% of the layout's max-min value; the default (the objective stage from
-  the ``joint`` sum-rate answer) against IPOPT from the default's SCA start under the same objective.
+  the ``joint`` sum-rate answer and, under max-min, TDMA's time split: as ``tpc solve --objective``
+  runs it) against IPOPT from the default's SCA start under the same objective; and max-min with
+  ``objective_patience = PATIENCE_VARIANT`` beside it, against the same IPOPT rows.
 
 Every trajectory is checked by the exact checker and every objective evaluated from its rates
 (:func:`tpc.model.checker.evaluate_objective`); an IPOPT point that fails the checker loses.
@@ -53,6 +55,9 @@ SEED_K4_WALL_S = 10.0
 WINS_NEEDED = 19
 TIME_SHARE = 0.2
 REL_TIE = 1e-6
+#: The max-min variant measured beside the default (setting objective_patience; the default is 1).
+PATIENCE_VARIANT = 3
+PATIENCE_LABEL = f"max-min, objective_patience = {PATIENCE_VARIANT}"
 
 
 def _timed(fn, *args, **kwargs):
@@ -154,7 +159,7 @@ def _previous_ipopt(data: dict) -> dict:
     for row in data.get("layouts", []):
         mm = next((r["default"].get("value") for r in row.get("runs", []) if r["objective"] == "max-min"), None)
         for run in row.get("runs", []):
-            if "error" in run["ipopt"]:
+            if "error" in run["ipopt"] or "same_as" in run["ipopt"]:
                 continue
             ip = {**run["ipopt"], "measured_at": run["ipopt"].get("measured_at", code)}
             if "objective_spec" in run:
@@ -182,7 +187,7 @@ def layouts(save=None, previous: dict | None = None) -> list[dict]:
     from tpc.model.objective import Objective
     from tpc.schemes.objective_stage import solve_objective
     from tpc.model.observe import Observer
-    from tpc.schemes.pipeline import solve
+    from tpc.schemes.pipeline import objective_starts, solve
     from tpc.model.settings import Settings
 
     rows = []
@@ -196,26 +201,37 @@ def layouts(save=None, previous: dict | None = None) -> list[dict]:
             rows.append(row)
             continue
         row["start_wall_s"] = t_start
-        objs = _objectives(K, seed)
+        # max-min's second start, as tpc.schemes.pipeline.solve makes it (setting objective_tdma_start):
+        # once per layout, its time counted in every max-min row
+        (extra, t_extra) = _timed(objective_starts, sc, Settings(), Observer(), Objective("max-min"), "joint", start)
+        row["extra_starts_wall_s"] = t_extra
+        cases = [(o, Settings(), o.name) for o in _objectives(K, seed)]
+        cases.insert(1, (Objective("max-min"), Settings(objective_patience=PATIENCE_VARIANT), PATIENCE_LABEL))
         mm_value = None
-        for obj in objs + ["min-rates"]:
+        mm_ipopt = None
+        for obj, settings, label in cases + [("min-rates", Settings(), None)]:
             if obj == "min-rates":
                 if mm_value is None:
                     continue
                 obj = Objective("sum", min_rates_bps_hz=(MIN_RATE_SHARE * mm_value,) * K)
+                label = obj.name
             spec = {**obj.to_dict(), "start_q_sum": float(np.sum(start.start_q)),
                     "start_p_sum": float(np.sum(start.start_p))}
-            run = {"objective": obj.name, "weights": obj.weights, "objective_spec": spec}
+            run = {"objective": label, "weights": obj.weights, "objective_spec": spec}
+            starts = extra if obj.kind == "max-min" else {}
+            t_pre = t_start + (t_extra if obj.kind == "max-min" else 0.0)
             try:
-                sol, t = _timed(solve_objective, sc, Settings(), Observer(), obj, start)
-                run["default"] = _row(sol.check, obj, t_start + t, stage_s=t)
-                if obj.kind == "max-min":
+                sol, t = _timed(solve_objective, sc, settings, Observer(), obj, start, extra_starts=starts)
+                run["default"] = _row(sol.check, obj, t_pre + t, stage_s=t)
+                if label == "max-min":
                     mm_value = run["default"]["value"]
             except Exception as exc:  # noqa: BLE001
                 run["default"] = _error(exc)
             prev = previous or {}
             kept = prev.get(_key(seed, spec)) or prev.get(_key(seed, spec, with_start=False))
-            if kept is not None:
+            if label == PATIENCE_LABEL and mm_ipopt is not None:
+                run["ipopt"] = {**mm_ipopt, "same_as": "max-min"}  # the same IPOPT problem as the max-min row
+            elif kept is not None:
                 run["ipopt"] = kept
             else:
                 try:
@@ -224,6 +240,8 @@ def layouts(save=None, previous: dict | None = None) -> list[dict]:
                     run["ipopt"] = _row(r.check, obj, t, status=r.status, iterations=r.iterations)
                 except Exception as exc:  # noqa: BLE001
                     run["ipopt"] = _error(exc)
+            if label == "max-min":
+                mm_ipopt = run["ipopt"]
             row["runs"].append(run)
             if save is not None:
                 save(rows + [row])
@@ -337,21 +355,27 @@ def render_block(data: dict) -> list[str]:
                                  f"time {'met' if ratio <= TIME_SHARE else 'NOT met'}"])
             lines.append(f"| {name} | {wins}/{len(runs)} | {wd:.0f} s / {wi:.0f} s = {ratio:.2f} | "
                          f"{bad} | {met} | {verdict} |")
-        reused = sorted({r["ipopt"]["measured_at"] for row in L for r in row["runs"] if "measured_at" in r["ipopt"]})
-        n_reused = sum("measured_at" in r["ipopt"] for row in L for r in row["runs"])
-        n_legacy = sum(bool(r["ipopt"].get("matched_without_start")) for row in L for r in row["runs"])
+        own = [r for row in L for r in row["runs"] if "same_as" not in r["ipopt"]]  # a variant's copy is not a row
+        reused = sorted({r["ipopt"]["measured_at"] for r in own if "measured_at" in r["ipopt"]})
+        n_reused = sum("measured_at" in r["ipopt"] for r in own)
+        n_legacy = sum(bool(r["ipopt"].get("matched_without_start")) for r in own)
         if reused:
             at = ", ".join("an earlier run (its commit not recorded)" if c == "not recorded" else f"the run at {c[:12]}"
                            for c in reused)
-            lines += ["", f"{n_reused} of {sum(len(row['runs']) for row in L)} IPOPT rows were reused from {at} "
+            lines += ["", f"{n_reused} of {len(own)} IPOPT rows were reused from {at} "
                       "(`--keep-ipopt`: same layout, objective and start; "
                       "their walls were measured in that run, at its load"
                       + (f"; {n_legacy} of them from a run that did not record its start, matched by layout and "
                          "objective only" if n_legacy else "") + ")."]
         lines += ["", f"Targets: default >= IPOPT on >= {WINS_NEEDED}/20 per objective (for the minimum rates: the "
-                  "sum rate, each constraint met), at <= 1/5 of IPOPT's total time. The default's wall includes "
-                  "the joint sum-rate solve it starts from (run once per layout, counted in every objective's "
-                  "row). Per layout: results/bench/objectives.json.", ""]
+                  "sum rate, each constraint met), at <= 1/5 of IPOPT's total time. The default is the objective "
+                  "stage as `tpc solve --objective` runs it: from the joint sum-rate answer and, under max-min, "
+                  "also from TDMA's time split on the seed's method's trajectory (setting `objective_tdma_start`). "
+                  "Its wall includes the joint sum-rate solve it starts from (run once per layout, counted in "
+                  "every objective's row) and, under max-min, the seed's method's solve and the TDMA split. "
+                  f"The row `{PATIENCE_LABEL}` is the default with that setting (converged only after "
+                  f"{PATIENCE_VARIANT} steps in a row within sca_tol), against the same IPOPT rows as max-min. "
+                  "Per layout: results/bench/objectives.json.", ""]
     lines.append(END)
     return lines
 

@@ -53,6 +53,19 @@ def test_converges_at_the_first_change_within_tol():
     assert stop.reason == "relative change 1.00e-04 <= 0.001 at iteration 3"
 
 
+@pytest.mark.parametrize("patience, ends_at", [(1, 2), (2, 5), (3, 6)])
+def test_patience_needs_that_many_calm_steps_in_a_row(patience, ends_at):
+    """A calm step (change <= tol) that a larger step follows does not count towards patience:
+    the run of calm steps starts again (a max-min SCA that slows down and speeds up again)."""
+    end, it, stop = _run(_scripted([1.0, 1e-5, 1.0, 1e-5, 1e-5, 1e-5, 1e-5, 1e-5]), n=8, patience=patience)
+    assert (it, stop.outcome, float(end.q[0])) == (ends_at, Outcome.CONVERGED, float(ends_at))
+
+
+def test_settled_ends_the_loop_whatever_the_patience():
+    _, it, stop = _run(_scripted([1.0, 1.0, 1.0, 1.0, 1.0], settled_at=2), patience=4)
+    assert (it, stop.outcome) == (2, Outcome.CONVERGED)
+
+
 def test_a_step_stop_wins_over_convergence_and_the_cap():
     _, it, stop = _run(_scripted([1.0, 1e-9, 1.0, 1.0, 1.0], stop_at=2))
     assert (it, stop.outcome, stop.reason) == (2, Outcome.SOLVER_FAILED, "failed at 2")

@@ -254,6 +254,27 @@ def test_objective_stage_improves_its_objective_and_stays_feasible(k3_start, obj
     assert sol.stages["objective"].info.value == pytest.approx(rep.value)
 
 
+def test_objective_patience_only_lengthens_the_stage_loops(k3_start):
+    """Setting objective_patience: each of the stage's loops follows the same path as with the
+    default rule (1) up to where that one converged, and goes on from there (a longer or equal
+    history); the kept answer passes the checker."""
+    from tpc.schemes.objective_stage import solve_objective
+
+    sc, start = k3_start
+    obj = Objective("max-min")
+    runs = [solve_objective(sc, Settings(objective_patience=n), Observer(), obj, start) for n in (1, 3)]
+    one, three = ([lp for lp in r.stages["objective"].loops] for r in runs)
+    assert [lp.stage for lp in one] == [lp.stage for lp in three]
+    longer = 0
+    for a, b in zip(one, three):
+        fa = [h.true_objective for h in a.history if h.accepted]
+        fb = [h.true_objective for h in b.history if h.accepted]
+        assert len(fb) >= len(fa) and fb[:len(fa)] == fa
+        longer += len(fb) > len(fa)
+    assert longer >= 1  # the rule did something on this layout
+    assert runs[1].check.ok
+
+
 def test_stage_keeps_the_better_horizon_where_lemma1_is_not_proved(k3_start, monkeypatch):
     """V_A = V_D: weighted (Lemma 1 holds) is solved on the half horizon only; max-min on the half
     and on the whole horizon, each from the sum-rate start, and the kept answer is the better of

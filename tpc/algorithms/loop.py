@@ -9,8 +9,9 @@ them: the iteration count and cap, the history, the observer's events, and the s
 this order after every step:
 
 1. the step said stop (a solver failure, a rejected point, a feasible or infeasible FPP end);
-2. the step settled the loop (nothing left to move) or its relative change of the true
-   objective is at most ``tol``: converged;
+2. the step settled the loop (nothing left to move) or the relative change of the true
+   objective has been at most ``tol`` for ``patience`` steps in a row (default 1: this step's):
+   converged;
 3. ``hand_over`` says another loop finishes from here (the parallel mode's switch to the
    whole-flight SCA): the skeleton ends without an outcome and the caller goes on;
 4. else the next iteration, up to the cap (then the ``at_cap`` outcome).
@@ -84,7 +85,8 @@ def converged(change: float, tol: float, it: int, unit: str) -> Stop:
 def iterate(block: Block, start: Point, step: Callable[[int, Point], Step], history: list[IterationRecord], *,
             stage: str, observer: Observer, tol: float, iterations: range, unit: str = "iteration",
             at_cap: Stop | None = None,
-            hand_over: Callable[[int, float], bool] | None = None) -> tuple[Point, int, Stop | None]:
+            hand_over: Callable[[int, float], bool] | None = None,
+            patience: int = 1) -> tuple[Point, int, Stop | None]:
     """Run ``step`` for the iteration numbers of ``iterations`` from ``start`` (module doc).
 
     Parameters
@@ -109,6 +111,10 @@ def iterate(block: Block, start: Point, step: Callable[[int, Point], Step], hist
         The end when the last iteration passed without a stop (default: MAX_ITER).
     hand_over : callable, optional
         ``hand_over(it, change)``: True when another loop is to finish from this iterate.
+    patience : int
+        How many steps in a row must change the true objective by at most ``tol`` before the loop
+        has converged (1: the first such step ends it). A max-min SCA can pass through a stretch
+        of tiny steps and then speed up again (model §10).
 
     Returns
     -------
@@ -119,6 +125,7 @@ def iterate(block: Block, start: Point, step: Callable[[int, Point], Step], hist
     point = start
     end = at_cap or Stop(Outcome.MAX_ITER, f"reached {len(iterations)} {unit}s")
     it = iterations.start - 1
+    calm = 0  # steps in a row whose change was at most tol
     for it in iterations:
         done = step(it, point)
         history.append(done.record)
@@ -126,7 +133,8 @@ def iterate(block: Block, start: Point, step: Callable[[int, Point], Step], hist
         observer.iteration(stage, done.record, block.with_anchors(point.q), point.p)
         if done.stop is not None:
             return point, it, done.stop
-        if done.change is not None and (done.settled or done.change <= tol):
+        calm = calm + 1 if done.change is not None and done.change <= tol else 0
+        if done.change is not None and (done.settled or calm >= patience):
             return point, it, converged(done.change, tol, it, unit)
         if hand_over is not None and done.change is not None and hand_over(it, done.change):
             return point, it, None

@@ -194,6 +194,7 @@ def rate_sca(
     fix_trajectory: bool = False,
     polish: bool = False,
     power_pass: bool = False,
+    patience: int = 1,
 ) -> LoopResult:
     """Seed Algorithm 1 on a block from a feasible (q0 [3,K,M], p0 [K,M]).
 
@@ -229,6 +230,9 @@ def rate_sca(
         Allow the tail power polish (see above).
     power_pass : bool
         Precede every step, and follow the last, by the per-slot power allocation.
+    patience : int
+        Converged once ``patience`` steps in a row changed the true objective by at most ``tol``
+        (:func:`tpc.algorithms.loop.iterate`).
 
     Returns
     -------
@@ -244,11 +248,11 @@ def rate_sca(
     observer.iteration(stage, hist[0], block.with_anchors(q), p)
     with reuse_solvers(settings):
         return _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_power, fix_trajectory,
-                          polish, power_pass, q, p, f, hist, plain)
+                          polish, power_pass, q, p, f, hist, plain, patience)
 
 
 def _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_power, fix_trajectory, polish,
-               power_pass, q, p, f, hist, plain) -> LoopResult:
+               power_pass, q, p, f, hist, plain, patience) -> LoopResult:
     """The steps of :func:`rate_sca` (inside its solver-reuse scope), in the loop skeleton."""
     prev: tuple[np.ndarray, np.ndarray] | None = None
     beta = 1.0
@@ -310,7 +314,7 @@ def _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_powe
         return Step(record, Point(qn, pn, fn), change=change)
 
     end, it, stop = iterate(block, Point(q, p, f), step, hist, stage=stage, observer=observer, tol=tol,
-                            iterations=range(1, max_iter + 1))
+                            iterations=range(1, max_iter + 1), patience=patience)
     return finish_loop(block, end.q, end.p, end.f, it, hist, stage, observer, stop.outcome, stop.reason,
                        power_pass and not fix_power)
 

@@ -231,6 +231,12 @@ SPECS: dict[str, Spec] = {
         "answer, and keeps the better answer: the sum-rate answer may leave a UAV the sum "
         "silences far from its BS, a local optimum max-min's SCA does not leave (REPLICATION.md, "
         "the price of fairness)."),
+    "objective_patience": _int(
+        "The objective stage's SCA (max-min, proportional fairness, minimum rates) converges once "
+        "this many steps in a row changed the true objective by at most sca_tol; 1 = the first "
+        "such step (the sum-rate stages' rule). A max-min SCA can pass through a stretch of tiny "
+        "steps and then speed up again (model §10); BENCHMARKS.md's issue-24 block measures 3 "
+        "against 1 on the 20 layouts, value and time.", 1, 100, unit="steps"),
     "flight_mode": Spec(
         str, 'The flight-phase and refinement SCA: "whole" solves each step over all the block\'s '
         'slots at once; "segments" runs block coordinate ascent over segments of segment_slots slots '

@@ -66,6 +66,7 @@ class Settings:
     joint_refine: bool = True
     objective_whole_max_slots: int = 161
     objective_tdma_start: bool = True
+    objective_patience: int = 1
     flight_mode: str = "auto"
     segment_slots: int = 20
     parallel_min_k: int = 16

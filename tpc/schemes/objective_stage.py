@@ -84,7 +84,8 @@ def _full(scenario: Scenario, start: Solution, label: str, q_b: np.ndarray,
 def _phase(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings, stage: str,
            observer: Observer) -> LoopResult:
     return rate_sca(block, q, p, settings, stage=stage, tol=settings.sca_tol, max_iter=settings.sca_max_iter,
-                    observer=observer, power_pass=True)
+                    observer=observer, power_pass=True,
+                    patience=settings.objective_patience)
 
 
 def _solve_block(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings, observer: Observer,

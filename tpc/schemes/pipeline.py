@@ -168,10 +168,10 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
     if plain or (record.own_objective and sol.fallback_reason is None):
         return sol
     return solve_objective(scenario, settings, observer, objective, sol,
-                           extra_starts=_objective_starts(scenario, settings, observer, objective, scheme, sol))
+                           extra_starts=objective_starts(scenario, settings, observer, objective, scheme, sol))
 
 
-def _objective_starts(scenario: Scenario, settings: Settings, observer: Observer, objective: Objective,
+def objective_starts(scenario: Scenario, settings: Settings, observer: Observer, objective: Objective,
                       scheme: str, sol: Solution) -> dict[str, Solution]:
     """The objective stage's starts besides the scheme's sum-rate answer ``sol`` (setting
     ``objective_tdma_start``): under max-min, ``tdma``: orthogonal TDMA's time split
@@ -428,6 +428,6 @@ def solve_full_horizon(scenario: Scenario, q0: np.ndarray, p0: np.ndarray, setti
                     initial_average_sum_rate_bps_hz=sbar0, sca_start_average_sum_rate_bps_hz=sbar0,
                     **({} if plain else {"objective": objective}))
 
-__all__ = ["solve", "solve_full_horizon", "stay_at_start", "SCHEMES", "DEFAULT_SCHEME", "SEED_EXACT",
+__all__ = ["solve", "solve_full_horizon", "objective_starts", "stay_at_start", "SCHEMES", "DEFAULT_SCHEME", "SEED_EXACT",
            "Solution", "StageReport", "HoverPoints", "run_full_horizon", "run_initial", "run_ipopt", "run_joint",
            "run_orthogonal", "run_pipeline", "run_power_only", "run_seed", "run_trajectory_only"]
