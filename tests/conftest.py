@@ -48,3 +48,38 @@ def pytest_sessionfinish(session, exitstatus):
     from tpc.core.storage import write_text_atomic
 
     write_text_atomic(out / "reliability.json", json.dumps(data, indent=2, sort_keys=True) + "\n")
+
+
+# ---- the command line's small solves, shared by the tests of its commands (tests/test_cli*.py) -----------
+
+#: The small K = 2 scenario of the command-line tests (tests.helpers.small_toml).
+CLI_SMALL = "cli-small"
+
+
+@pytest.fixture(scope="session")
+def solved(tmp_path_factory):
+    """The small scenario solved once by ``tpc solve`` (in this process): (scenario file, result folder)."""
+    from tests.helpers import small_toml
+    from tpc.cli import main
+
+    SMALL = small_toml(CLI_SMALL)
+    d = tmp_path_factory.mktemp("cli")
+    scen = d / "small.toml"
+    scen.write_text(SMALL)
+    assert main(["solve", str(scen), "--out", str(d / "out"), "--quiet", "--max-iter", "10"]) == 0
+    return scen, d / "out"
+
+
+@pytest.fixture(scope="session")
+def settings_run(tmp_path_factory):
+    """One solve with a [settings] table in the scenario and a --set on top (the cheap scheme)."""
+    from tests.helpers import small_toml, tpc
+
+    SMALL = small_toml(CLI_SMALL)
+    d = tmp_path_factory.mktemp("settings-run")
+    scen = d / "s.toml"
+    scen.write_text(SMALL + "\n[settings]\nsca_max_iter = 1\nhover_max_iter = 3\nextrapolate = false\n")
+    proc = tpc("solve", scen, "--out", d / "out", "--scheme", "pipeline", "--set", "hover_max_iter=4",
+               "--set", "power_polish_below=inf")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return scen, d / "out", proc

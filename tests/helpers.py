@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -176,3 +178,19 @@ def cli_scheme_choices() -> tuple[str, ...]:
     found = re.search(r"--scheme \{([^}]*)\}", solve_help())
     assert found, "tpc solve --help names no --scheme choices"
     return tuple(found.group(1).split(","))
+
+
+def tpc(*args: str, cwd=REPO_ROOT, timeout: float = 300, module: str = "tpc.cli") -> subprocess.CompletedProcess:
+    """``python -m tpc.cli ARGS`` (or ``-m tpc``) in the repository, as a user types it."""
+    return subprocess.run([sys.executable, "-m", module, *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, timeout=timeout)
+
+
+def one_line_error(proc: subprocess.CompletedProcess, code: int, *needles: str) -> str:
+    """The one stderr line of a command that exited with ``code``, containing every needle."""
+    err = proc.stderr.strip()
+    assert proc.returncode == code, (proc.returncode, proc.stdout[-500:], err[-2000:])
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    for needle in needles:
+        assert needle in err, err
+    return err

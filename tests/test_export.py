@@ -11,8 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tests.helpers import RTOL_SAME_FORMULA, small_toml
-from tests.test_cli import one_line_error, tpc
+from tests.helpers import RTOL_SAME_FORMULA, one_line_error, small_toml, tpc
 from tpc.model import rates as model
 from tpc.io.export import COLUMNS, trajectory_table
 from tpc.model.scenario import load_scenario
