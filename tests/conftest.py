@@ -83,3 +83,12 @@ def settings_run(tmp_path_factory):
                "--set", "power_polish_below=inf")
     assert proc.returncode == 0, proc.stderr[-3000:]
     return scen, d / "out", proc
+
+
+@pytest.fixture
+def test_schemes(monkeypatch):
+    """Lets a sweep use the failure-injecting schemes of tests/sweep_faults.py (``_test-raise`` etc.)."""
+    from tests import sweep_faults
+    from tpc import sweep as sw
+
+    monkeypatch.setenv(sw.SCHEME_MODULES_ENV, sweep_faults.MODULE)

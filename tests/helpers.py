@@ -194,3 +194,81 @@ def one_line_error(proc: subprocess.CompletedProcess, code: int, *needles: str) 
     for needle in needles:
         assert needle in err, err
     return err
+
+
+# ---- sweeps (tests/test_spec.py, test_tasks.py, test_isolation.py, test_table.py, test_driver.py, ...) ------
+
+#: The base scenario of the small test sweeps (K = 2, N = 21).
+SWEEP_BASE = small_toml("tiny-base", 21, "[[0.0, 0.0, 100.0], [30.0, 0.0, 100.0]]", "[[40.0, 60.0, 0.0], [70.0, 60.0, 0.0]]")
+
+#: The [settings] table of the small test sweeps.
+SWEEP_SETTINGS = """\
+[settings]
+sca_max_iter = 5
+hover_max_iter = 10
+"""
+
+
+def write_sweep(folder: Path, *, name="t", schemes=("pipeline", "initial", "orthogonal"), draws=3,
+                grid='p_max_w = [0.1, 1.0]', draw='bs_square_m = 160.0\nstart_spacing_m = 30.0',
+                timeout_s=120.0, extra_sweep="", settings=SWEEP_SETTINGS, file="sweep.toml") -> Path:
+    """A small sweep (K = 2, N = 21, BSs within ~80 m of the starts) next to its base scenario."""
+    (folder / "base.toml").write_text(SWEEP_BASE)
+    parts = ["[sweep]", f'name = "{name}"', 'base = "base.toml"',
+             "schemes = [" + ", ".join(f'"{s}"' for s in schemes) + "]",
+             f"draws = {draws}", "seed = 11", f"timeout_s = {timeout_s}", extra_sweep, ""]
+    if grid is not None:
+        parts += ["[grid]", grid, ""]
+    if draw is not None:
+        parts += ["[draw]", draw, ""]
+    parts.append(settings)
+    path = folder / file
+    path.write_text("\n".join(parts))
+    return path
+
+
+def tiny_fields(K: int, N: int) -> dict:
+    """Scenario fields of K UAVs 30 m apart at h_min, their BSs 50 m away, N slots, P_max = 0.5 W."""
+    return dict(name="t", slots=N, h_min_m=100.0, h_max_m=200.0, v_level_mps=20.0, v_ascend_mps=5.0,
+                v_descend_mps=5.0, d_min_m=20.0, p_max_w=0.5, bandwidth_hz=1e7, noise_psd_dbm_per_hz=-160.0,
+                gain_1m_db=-50.0, uav_start_m=[[30.0 * k, 0.0, 100.0] for k in range(K)],
+                bs_m=[[30.0 * k, 50.0, 0.0] for k in range(K)])
+
+
+def sweep_task_spec(scheme: str, timeout_s: float = 60.0, **over) -> dict:
+    """The spec of one sweep task of ``scheme`` on tiny_fields(2, 21) (a few SCA steps); ``over`` replaces keys."""
+    from tpc import sweep as sw
+
+    spec = {"task_id": "x", "scheme": scheme, "scenario": Scenario(**tiny_fields(2, 21)).to_dict(),
+            "settings": sw.Settings(sca_max_iter=8, hover_max_iter=15).to_dict(), "timeout_s": timeout_s,
+            "cache_dir": None}
+    spec.update(over)
+    return spec
+
+
+def descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (read from /proc)."""
+    import os
+
+    children: dict[int, list[int]] = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                ppid = int(open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()[1])
+            except (OSError, ValueError, IndexError):
+                continue
+            children.setdefault(ppid, []).append(int(d))
+    out, todo = [], [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            out.append(c)
+            todo.append(c)
+    return out
+
+
+def alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (exists and is no zombie)."""
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False

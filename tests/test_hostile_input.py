@@ -1,5 +1,6 @@
-"""Hostile input (issue 7): malformed and out-of-range scenario TOML and result files never raise
-an unhandled exception: always a one-line TPCError, and a non-zero exit from the CLI.
+"""Hostile input (issue 7): malformed and out-of-range scenario TOML never raises an unhandled
+exception: always a one-line TPCError, and a non-zero exit from the CLI. (Malformed result files:
+tests/test_result_file.py; sweep --workers and --scheduler: tests/test_driver.py.)
 
 Each test class is tallied by the ``reliability`` fixture (tests/conftest.py) into
 results/reliability.json, from which RELIABILITY.md's table is generated.
@@ -15,9 +16,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tests.helpers import SEED_K4
-from tpc.io.result_file import check_file
 from tpc.cli import main
-from tpc.core.errors import InputError, ScenarioError
+from tpc.core.errors import ScenarioError
 from tpc.model.scenario import load_scenario, scenario_from_dict
 
 BASE = tomllib.loads(SEED_K4.read_text())["scenario"]
@@ -135,62 +135,11 @@ def _to_toml(table) -> str:
     return "\n".join(lines) + "\n"
 
 
-arrays = st.one_of(
-    st.integers(0, 4).flatmap(lambda nd: st.lists(st.integers(0, 6), min_size=nd, max_size=nd)).map(
-        lambda shape: np.zeros(shape)),
-    st.just(np.full((3, 4, 323), np.nan)),
-    st.just(np.full((4, 323), np.inf)),
-    st.just(np.array(["a", "b"])),
-)
-
-
-@settings(max_examples=60)
-@given(st.dictionaries(st.sampled_from(["q", "p", "x"]), arrays, max_size=3))
-def test_malformed_result_files(reliability, tmp_path_factory, content):
-    """Property: `tpc check` on malformed npz content (wrong shapes, NaN, inf, strings, missing
-    keys) raises InputError in one line or reports a violation; the CLI exits 1 or 2."""
-    d = tmp_path_factory.mktemp("npz")
-    path = d / "r.npz"
-    np.savez(path, **content)
-    sc = load_scenario(SEED_K4)
-    try:
-        report = check_file(sc, path)
-    except InputError as exc:
-        assert _one_line(exc)
-        outcome = "one-line InputError (exit 2)"
-    else:
-        assert not report.ok
-        outcome = "violations reported (exit 1)"
-    code = main(["check", str(SEED_K4), str(path)])
-    assert code in (1, 2)
-    reliability("result file: wrong shapes, NaN/inf, strings, missing keys", outcome)
-
-
-def test_non_npz_and_pickled_result_files(reliability, tmp_path):
-    sc = load_scenario(SEED_K4)
-    bad = tmp_path / "not.npz"
-    bad.write_bytes(b"not a zip")
-    obj = tmp_path / "obj.npz"
-    np.savez(obj, q=np.array([object()], dtype=object), p=np.zeros((4, 323)))
-    for path in (bad, obj, tmp_path / "missing.npz"):
-        try:
-            check_file(sc, path)
-        except InputError as exc:
-            assert _one_line(exc)
-            reliability("result file: not a zip, pickled objects, missing file", "one-line InputError (exit 2)")
-        else:  # pragma: no cover
-            raise AssertionError(path)
-
-
 # ---- issue 12 ----------------------------------------------------------------------------------------------
 # Each class of the issue, with several inputs (hypothesis where it fits), tallied for RELIABILITY.md.
 
 import io  # noqa: E402
 import json  # noqa: E402
-import os  # noqa: E402
-import struct  # noqa: E402
-import time  # noqa: E402
-import zipfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402
@@ -388,67 +337,6 @@ def test_unexpected_errors_are_one_line_exit_70_traceback_with_debug(monkeypatch
                 "exit 70 (not 1), one line; traceback only with --debug")
 
 
-def _npy_header(shape, descr="<f8") -> bytes:
-    header = repr({"descr": descr, "fortran_order": False, "shape": tuple(shape)}).encode("latin1")
-    pad = 64 - (10 + len(header) + 1) % 64
-    header += b" " * pad + b"\n"
-    return b"\x93NUMPY\x01\x00" + struct.pack("<H", len(header)) + header
-
-
-def _zip(path, members: dict[str, bytes], compression=zipfile.ZIP_STORED):
-    with zipfile.ZipFile(path, "w", compression=compression) as zf:
-        for name, data in members.items():
-            zf.writestr(name, data)
-
-
-@settings(max_examples=25, deadline=None)
-@given(st.lists(st.integers(0, 10**15), min_size=0, max_size=5), st.sampled_from(["<f8", "<i8", "|b1", "<U10", "|O"]),
-       st.sampled_from(["q", "p"]))
-@example([3, 4, 2 * 10**12], "<f8", "q")  # 48 TB declared: _ArrayMemoryError before
-def test_npy_headers_declaring_any_shape_are_refused_before_allocation(reliability, tmp_path_factory, shape, descr, key):
-    """Property: a result whose q or p header declares any other shape or dtype (up to 1e15 per
-    axis) is one InputError before anything is allocated."""
-    sc = load_scenario(SEED_K4)
-    good = {"q": (3, sc.K, sc.N + 2), "p": (sc.K, sc.N + 2)}
-    if tuple(shape) == good[key] and descr in ("<f8", "<i8"):
-        shape = list(shape) + [1]
-    d = tmp_path_factory.mktemp("hdr")
-    path = d / "r.npz"
-    other = "p" if key == "q" else "q"
-    _zip(path, {f"{key}.npy": _npy_header(shape, descr) + b"\x00" * 64,
-                f"{other}.npy": _npy_header(good[other]) + b"\x00" * (8 * int(np.prod(good[other])))})
-    with pytest.raises(InputError) as info:
-        check_file(sc, path)
-    assert _one_line(info.value)
-    reliability("[12.6] npy headers declaring any shape/dtype (up to 1e15 per axis, 48 TB)",
-                "one-line InputError before allocating (exit 2)")
-
-
-def test_deflate_bomb_is_refused_from_its_header_without_inflating(reliability, tmp_path):
-    """A 200 MB array of zeros compressed to a few hundred kB: the declared shape is checked
-    before inflating (peak Python allocation stays small)."""
-    import tracemalloc
-
-    sc = load_scenario(SEED_K4)
-    path = tmp_path / "bomb.npz"
-    n = 25_000_000  # 200 MB of float64
-    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        with zf.open("q.npy", "w", force_zip64=True) as fh:
-            fh.write(_npy_header((3, sc.K, n // (3 * sc.K))))
-            chunk = b"\x00" * 2**22
-            for _ in range(n * 8 // len(chunk)):
-                fh.write(chunk)
-        zf.writestr("p.npy", _npy_header((sc.K, sc.N + 2)) + b"\x00" * (8 * sc.K * (sc.N + 2)))
-    assert path.stat().st_size < 2**20
-    tracemalloc.start()
-    with pytest.raises(InputError, match="shape"):
-        check_file(sc, path)
-    peak = tracemalloc.get_traced_memory()[1]
-    tracemalloc.stop()
-    assert peak < 16 * 2**20, peak
-    reliability("[12.6] deflate bomb npz (200 MB in < 1 MB)", "refused from its header, nothing inflated (exit 2)")
-
-
 @pytest.mark.parametrize("what", ["scenario", "sweep-base", "sweep-file", "result"])
 def test_endless_or_huge_input_files_are_refused_by_size(reliability, tmp_path, capsys, what):
     """/dev/zero (endless) or a file over the size limit as any input: exit 2 after reading at
@@ -475,104 +363,7 @@ def test_endless_or_huge_input_files_are_refused_by_size(reliability, tmp_path, 
     reliability("[12.6] /dev/zero or an 8 GiB file as scenario, sweep, sweep base, result", "refused by size (exit 2)")
 
 
-@pytest.mark.parametrize("workers", [0, -3, 10**3, 10**6])
-def test_sweep_workers_beyond_a_sane_multiple_of_the_cores_are_refused(reliability, tmp_path, capsys, workers):
-    from tpc.cli import main
-
-    (tmp_path / "s.toml").write_text(SEED_K4.read_text())
-    (tmp_path / "w.toml").write_text('[sweep]\nname = "w"\nbase = "s.toml"\nschemes = ["pipeline"]\n')
-    assert main(["sweep", str(tmp_path / "w.toml"), "--out", str(tmp_path / "o"), "--workers", str(workers)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "--workers" in err and len(err.splitlines()) == 1
-    assert not (tmp_path / "o").exists()
-    reliability("[12.6] sweep --workers 0, negative, 1000, 1e6", "refused (exit 2), no process started")
-
-
-class _Listener:
-    """A TCP listener on loopback that accepts and then is silent, or answers like an HTTP server."""
-
-    def __init__(self, kind: str):
-        import socket
-        import threading
-
-        self.kind = kind
-        self.sock = socket.socket()
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.listen(8)
-        self.port = self.sock.getsockname()[1]
-        self.conns = []
-        threading.Thread(target=self._serve, daemon=True).start()
-
-    def _serve(self):
-        while True:
-            try:
-                c, _ = self.sock.accept()
-            except OSError:
-                return
-            self.conns.append(c)
-            if self.kind == "http":
-                c.sendall(b"HTTP/1.1 200 OK\r\nContent-Length: 2\r\n\r\nhi")
-            elif self.kind == "close":
-                c.close()
-
-    def close(self):
-        for c in self.conns:
-            c.close()
-        self.sock.close()
-
-
-@pytest.mark.parametrize("kind", ["silent", "http", "close", "garbage", "unreachable", "no port"])
-def test_scheduler_that_is_not_dask_fails_fast(reliability, tmp_path, capsys, monkeypatch, kind):
-    """--scheduler at a silent listener, an HTTP server, a closing one, a malformed or unreachable
-    address: one line, exit 2, within the connect timeout (1 s here), never a hang or a
-    multi-exabyte allocation."""
-    from tpc import sweep as sw
-    from tpc.cli import main
-
-    monkeypatch.setattr(sw.driver, "CONNECT_TIMEOUT_S", 1.0)
-    listener = _Listener(kind) if kind in ("silent", "http", "close") else None
-    address = {"garbage": "garbage", "no port": "tcp://127.0.0.1", "unreachable": "tcp://127.0.0.1:1"}.get(
-        kind, f"tcp://127.0.0.1:{listener.port if listener else 0}")
-    (tmp_path / "s.toml").write_text(SEED_K4.read_text())
-    (tmp_path / "w.toml").write_text('[sweep]\nname = "w"\nbase = "s.toml"\nschemes = ["pipeline"]\n')
-    t0 = time.perf_counter()
-    try:
-        code = main(["sweep", str(tmp_path / "w.toml"), "--out", str(tmp_path / "o"), "--scheduler", address])
-    finally:
-        if listener:
-            listener.close()
-    elapsed = time.perf_counter() - t0
-    err = capsys.readouterr().err.strip()
-    assert code == 2 and len(err.splitlines()) == 1 and "scheduler" in err, err
-    assert elapsed < 30.0  # a generous bound: it used to hang until killed
-    reliability("[12.6] --scheduler silent, HTTP, closing, garbage, unreachable", "exit 2 within the connect timeout")
-
-
 # class 7: output that lies
-
-@settings(max_examples=20, deadline=None)
-@given(st.integers(101, 307), st.sampled_from(["q", "q-one-uav", "q-xy"]))
-@example(300, "q")
-def test_huge_coordinates_never_read_as_inf_ok(reliability, tmp_path_factory, exponent, how):
-    """Property: a result scaled by 10^101..10^307 is refused in one line (squared distances
-    would overflow; a scaling that itself overflows leaves inf in the file, refused as not finite),
-    never checked as 'continuous_clearance inf ok'."""
-    from tpc.schemes.pipeline import stay_at_start
-
-    sc = SMALL
-    sol = stay_at_start(sc, Settings(), "pipeline", "")
-    q = sol.q.copy()
-    if how == "q":
-        q *= 10.0 ** exponent
-    elif how == "q-one-uav":
-        q[:, 1, 5] = 10.0 ** exponent
-    else:
-        q[0:2] *= 10.0 ** exponent
-    path = tmp_path_factory.mktemp("big") / "r.npz"
-    np.savez(path, q=q, p=sol.p)
-    with pytest.raises(InputError, match="overflow|NaN/inf"):
-        check_file(sc, path)
-    reliability("[12.7] result coordinates scaled by 1e101-1e307", "one-line InputError (exit 2), never 'inf ok'")
 
 
 @pytest.mark.parametrize("name", ["\x1b[31mred\x1b[0m", "\x1b]0;owned\x07title", "back\rover", "bell\x07\x9bc1"])
@@ -589,35 +380,6 @@ def test_control_characters_in_names_are_never_printed_raw(reliability, tmp_path
         assert not any(ord(c) < 0x20 and c not in "\n\t" or 0x7F <= ord(c) < 0xA0 for c in text), repr(text[-300:])
     assert "\\x1b" in cap.out or "\\r" in cap.out or "\\x07" in cap.out
     reliability("[12.7] terminal escapes in the scenario name", "printed escaped, never raw")
-
-
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(st.sampled_from(["bs_m", "uav_start_m", "p_max_w", "noise_psd_dbm_per_hz", "name", None]))
-def test_checking_against_another_scenario_warns(reliability, tmp_path_factory, capsys, field):
-    """Property: `tpc check` of a result against a scenario that differs from the one it was
-    computed for (other BS positions, P_max, ...) warns on stderr naming the fields; the same
-    scenario gives no warning. The verdict itself is still the checker's."""
-    from tpc.cli import main
-    from tpc.schemes.pipeline import stay_at_start
-    from tpc.io.results import write_result
-
-    d = tmp_path_factory.mktemp("fp")
-    sc = SMALL
-    write_result(d / "r", stay_at_start(sc, Settings(), "pipeline", "test"))
-    other = {"bs_m": dict(bs_m=[[300.0, 0.0, 0.0], [-40.0, 80.0, 0.0]]),
-             "uav_start_m": dict(uav_start_m=[[0.0, 0.0, 100.0], [40.0, 0.0, 100.0]]),
-             "p_max_w": dict(p_max_w=2.0), "noise_psd_dbm_per_hz": dict(noise_psd_dbm_per_hz=-150.0),
-             "name": dict(name="renamed"), None: {}}[field]
-    (d / "s.toml").write_text(sc.replace(**other).to_toml())
-    main(["check", str(d / "s.toml"), str(d / "r" / "result.npz")])
-    err = capsys.readouterr().err
-    if field is None:
-        assert "warning" not in err
-        outcome = "same scenario: no warning"
-    else:
-        assert "computed for another scenario" in err and field in err and len(err.strip().splitlines()) == 1
-        outcome = "warning naming the differing fields"
-    reliability("[12.7] tpc check against a scenario other than the result's (BS, starts, P_max, ...)", outcome)
 
 
 # ---- issue 25: results read back by export and plot -----------------------------------------------------
