@@ -70,3 +70,29 @@ def test_compare_reports_a_failed_scheme_and_goes_on(scenario_file, monkeypatch,
     out = capsys.readouterr().out
     assert "broken" in out and "FAILED" in out and "SolverError: stage 'x': injected failure" in out
     assert any(ln.startswith("pipeline") and "feasible" in ln for ln in out.splitlines())
+
+
+def test_compare_table_has_a_row_per_scheme_with_its_numbers_or_its_failure():
+    """tpc.cli.compare.compare_table on two solutions and a failure (no solve: the hover-at-start
+    trajectory of a tiny layout, UAV 2 silent)."""
+    from tests.helpers import hover_at_start, tiny
+    from tpc.cli.compare import compare_table
+    from tpc.model.checker import check
+    from tpc.model.settings import Settings
+    from tpc.model.solution import Solution
+
+    sc = tiny(K=2, N=5)
+    q, p = hover_at_start(sc, power_w=1.0)
+    p[1] = 0.0
+    sol = Solution(scenario=sc, settings=Settings(), scheme="pipeline", q=q, p=p, check=check(sc, q, p), stages={})
+    lines = compare_table([("pipeline", sol, "runs/cmp/pipeline", 2.25), ("initial", sol, None, 0.5),
+                           ("broken", None, "SolverError: stage 'x': injected", 1.5)])
+    head, rule, first, second, failed, legend = lines
+    assert head.split()[:2] == ["scheme", "S-bar"] and set(rule) == {"-"} and len(rule) == len(head)
+    cells = first.split()
+    rates = sol.objective_report.average_rates_bps_hz
+    assert cells[:6] == ["pipeline", f"{sol.average_sum_rate_bps_hz:.4f}", f"{rates[0]:.3f}", "0.000", "2", "2.2"]
+    assert cells[6:] == ["feasible", "ok", "->", "runs/cmp/pipeline"]
+    assert second.split()[0] == "initial" and "->" not in second
+    assert failed.split()[:2] == ["broken", "-"] and "FAILED after 1.5 s: SolverError: stage 'x': injected" in failed
+    assert legend.startswith("S-bar: average sum rate")

@@ -50,3 +50,41 @@ tasks are tests/sweep_faults.py's ``_test-hang``."""
         os.kill(p, signal.SIGKILL)
     assert not left, left
     reliability("[12.6] SIGKILL of a sweep driver while its workers start or run", "no worker or task process outlives it")
+
+
+_PRELOAD_IN_A_FRESH_PROCESS = """
+import ctypes, json, signal
+import tpc.sweep.isolation as isolation
+from tpc.sweep.preload import dask_setup
+
+started = []
+def failing_prestart():
+    started.append(True)
+    raise RuntimeError("the warm process could not start")
+
+isolation.prestart = failing_prestart
+libc = ctypes.CDLL(None, use_errno=True)
+before = ctypes.c_int(-1)
+libc.prctl(2, ctypes.byref(before), 0, 0, 0)  # PR_GET_PDEATHSIG
+dask_setup(worker=None)
+after = ctypes.c_int(-1)
+libc.prctl(2, ctypes.byref(after), 0, 0, 0)
+print(json.dumps([before.value, after.value, int(signal.SIGKILL), started]))
+"""
+
+
+def test_the_preload_sets_the_parent_death_signal_and_survives_a_warm_process_that_fails():
+    """dask_setup (what distributed calls in a new worker) gives the process PR_SET_PDEATHSIG =
+    SIGKILL, and a warm process that cannot start does not stop the worker (its first task then
+    starts one). Run in a fresh interpreter: the signal would otherwise stay on the test process."""
+    import json
+    import subprocess
+    import sys
+
+    from tests.helpers import REPO_ROOT
+
+    out = subprocess.run([sys.executable, "-c", _PRELOAD_IN_A_FRESH_PROCESS], cwd=REPO_ROOT, capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    before, after, sigkill, started = json.loads(out.stdout.strip().splitlines()[-1])
+    assert before == 0 and after == sigkill and started == [True]
