@@ -1,6 +1,6 @@
 """RELIABILITY.md from the tallies the test run wrote (results/reliability.json): every failure
-class tried by tests/test_hostile_input.py, tests/test_faults.py and tests/test_cli.py, how many
-inputs of each, and the outcome.
+class a test tried through the ``tally`` fixture of tests/conftest.py (the hostile-input, fault,
+signal, CLI and output tests: ``grep -l tally tests/``), how many inputs of each, and the outcome.
 
 `make test` never writes a tracked file: after the whole suite has passed it keeps that run's
 tallies as results/reliability-full.json and says whether RELIABILITY.md still matches them.
