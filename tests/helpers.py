@@ -272,3 +272,32 @@ def alive(pid: int) -> bool:
         return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
     except (OSError, IndexError):
         return False
+
+
+# ---- objectives (model §10): the shared layouts of the objective tests -----------------------
+
+
+def _objectives():
+    from tpc.model.objective import Objective
+
+    return [Objective("sum"), Objective("weighted", weights=(1.0, 2.5, 0.5)), Objective("max-min"),
+            Objective("max-min", weights=(1.0, 2.0, 3.0)), Objective("proportional", weights=(2.0, 1.0, 1.0))]
+
+
+OBJECTIVES = _objectives()
+
+
+def line3(N: int = 9):
+    """Three UAVs on a line, each BS 150 m away diagonally (interference between neighbours)."""
+    starts = [[60.0 * k, 0.0, 150.0] for k in range(3)]
+    bss = [[60.0 * k + 150.0 * (-1) ** k, 150.0, 0.0] for k in range(3)]
+    return tiny(K=3, N=N, uav_start_m=starts, bs_m=bss)
+
+
+def objective_block(sc, obj, M=None):
+    """A whole-horizon block of scenario ``sc`` under objective ``obj`` (its M slots; default N)."""
+    from tpc.model.block import Block
+
+    M = M or sc.N
+    start = sc.uav_start_m.T.copy()
+    return Block(scenario=sc, M=M, left=start, right=start, objective=obj)

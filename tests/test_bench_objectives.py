@@ -1,0 +1,29 @@
+"""replication.bench_objectives: the BENCHMARKS.md block renders its verdicts from the stored
+numbers and is carried when its JSON is missing."""
+
+from __future__ import annotations
+
+
+def test_bench_block_renders_its_verdicts_and_is_carried():
+    """BENCHMARKS.md's issue-24 block from stored numbers: the seed-k4 target lines and one table
+    row per objective with the win count; re-rendering replaces the block, the others' text stays."""
+    from replication import bench_objectives as bo
+
+    def r(value, wall, ok=True, met=True, sbar=10.0):
+        return {"ok": ok, "value": value, "rates": [value, value], "min_rate": value, "sbar": sbar,
+                "rates_met": met, "wall_s": wall}
+
+    data = {"date": "2026-12-20", "seed_k4": {"max-min": {"joint": r(2.7, 12.0), "pipeline": r(2.6, 7.0),
+                                                         "ipopt": r(2.3, 300.0)}},
+            "layouts": [{"K": 2, "seed": 1, "runs": [{"objective": "max-min", "default": r(1.0, 5.0),
+                                                       "ipopt": r(1.1, 50.0)},
+                                                      {"objective": "sum+min-rate", "default": r(0.9, 5.0, sbar=3.0),
+                                                       "ipopt": r(0.9, 50.0, met=False, sbar=4.0)}]}]}
+    text = "\n".join(bo.render_block(data))
+    assert "joint start): every UAV served met; min_k R_bar_k >= IPOPT's best met" in text
+    assert "end to end <= 10 s NOT met (12.0 s)" in text and "end to end <= 10 s met (7.0 s)" in text
+    assert "| max-min | 0/1 | 5 s / 50 s = 0.10 | 0 | - | wins NOT met; time met |" in text
+    assert "| sum+min-rate | 1/1 |" in text and "1/1 / 0/1 | wins met; time met |" in text
+    doc = "# Benchmarks\n\nother text\n\n" + text + "\n\ntail\n"
+    assert bo.strip(doc).count("other text") == 1 and bo.BEGIN not in bo.strip(doc)
+    assert bo.carried_block(doc)[1] == bo.BEGIN
