@@ -176,3 +176,28 @@ def cli_scheme_choices() -> tuple[str, ...]:
     found = re.search(r"--scheme \{([^}]*)\}", solve_help())
     assert found, "tpc solve --help names no --scheme choices"
     return tuple(found.group(1).split(","))
+
+
+def package_identifiers() -> set[str]:
+    """Every name the package's code spells (variables, attributes, parameters, keywords, dataclass
+    fields, functions, classes, modules imported), read from tpc/**/*.py with ``ast``; comments and
+    strings are not names. For the naming rules of issue 28 (one name per meaning)."""
+    import ast
+
+    found: set[str] = set()
+    for path in sorted((REPO_ROOT / "tpc").rglob("*.py")):
+        found.add(path.stem)
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Name):
+                found.add(node.id)
+            elif isinstance(node, ast.Attribute):
+                found.add(node.attr)
+            elif isinstance(node, (ast.arg, ast.keyword)) and node.arg:
+                found.add(node.arg)
+            elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                found.add(node.name)
+            elif isinstance(node, (ast.Import, ast.ImportFrom)):
+                found.update(part for a in node.names for part in a.name.split("."))
+                if isinstance(node, ast.ImportFrom) and node.module:
+                    found.update(node.module.split("."))
+    return found

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tests.helpers import Iterates, assert_like_whole_flight, k4_flight, recorded_flight, tiny
+from tests.helpers import Iterates, assert_like_whole_flight, k4_flight, package_identifiers, recorded_flight, tiny
 from tpc.model import rates as model
 from tpc.algorithms.jacobi import GroupTask, group_step, jacobi_sca, uav_groups
 from tpc.algorithms.power import allocate_power
@@ -163,9 +163,9 @@ def test_regroup_is_describe_for_the_other_group(flight):
     for free in (np.array([False, True, False, False]), np.array([True, False, True, False])):
         for r in (None, rows):
             for lin in (False, True):
-                a = rate_program(regroup(base, free, separation_rows=r, linearise_others=lin))
+                a = rate_program(regroup(base, free, separation_rows=r, linearised_others=lin))
                 b = rate_program(describe_rate_step(block, q0, p, st_, free_uavs=free, separation_rows=r,
-                                                    linearise_others=lin))
+                                                    linearised_others=lin))
                 assert (a.A != b.A).nnz == 0 and np.array_equal(a.b, b.b) and np.array_equal(a.c, b.c)
                 assert a.dims == b.dims and a.offset == b.offset
     with pytest.raises(ValueError, match="free_uavs"):
@@ -334,7 +334,7 @@ def test_linearised_group_step_is_smaller_tight_and_an_ascent_direction(flight):
         free = np.zeros(sc.K, dtype=bool)
         free[k] = True
         full = describe_rate_step(block, q0, p, st_, free_uavs=free)
-        lin = describe_rate_step(block, q0, p, st_, free_uavs=free, linearise_others=True)
+        lin = describe_rate_step(block, q0, p, st_, free_uavs=free, linearised_others=True)
         P_full, P_lin = rate_program(full), rate_program(lin)
         assert P_lin.dims["exp"] <= block.M < P_full.dims["exp"]
         z = _expansion_vector(lin)
@@ -353,11 +353,11 @@ def test_linearised_group_step_is_smaller_tight_and_an_ascent_direction(flight):
         dq, da = step.q - q0, a1 - a
         gains.append(max(block_objective(block, q0 + g * dq, np.clip(a + g * da, 0, None) ** 2) for g in (1e-2, 1e-3)) - f0)
     assert min(gains) >= -1e-9 * abs(f0) and max(gains) > 0.0, gains
-    with pytest.raises(ValueError, match="linearise_others"):
-        describe_rate_step(block, q0, p, st_, linearise_others=True)
+    with pytest.raises(ValueError, match="linearised_others"):
+        describe_rate_step(block, q0, p, st_, linearised_others=True)
     with pytest.raises(ValueError, match="parallel_group_step"):
         solve_step(describe_rate_step(block, q0, p, st_, free_uavs=np.array([True, False, False, False]),
-                                      linearise_others=True), backend="cvxpy")
+                                      linearised_others=True), backend="cvxpy")
 
 
 def test_eliminate_substitutes_a_bounded_column_and_keeps_the_optimum():
@@ -403,6 +403,22 @@ def test_surrogate_parallel_mode_reaches_the_whole_flight_objective_monotone_and
     assert par.history[1].groups and "4 groups" in par.history[1].groups
 
 
+def test_the_linearised_group_step_switch_has_one_name():
+    """Issue 28, names: the switch behind ``parallel_group_step = "linearised"`` is spelled
+    ``linearised_others`` everywhere in the code (the description's field, the keyword of
+    describe_rate_step, regroup and solve_rate_step), not also linear_others / linearise_others."""
+    import inspect
+
+    from tpc.conic.step_solver import solve_rate_step
+    from tpc.conic.subproblem import RateStep, regroup
+
+    assert not {"linear_others", "linearise_others"} & package_identifiers()
+    assert "linearised_others" in {f.name for f in dataclasses.fields(RateStep)}
+    for fn in (describe_rate_step, regroup, solve_rate_step):
+        assert "linearised_others" in inspect.signature(fn).parameters, fn.__name__
+    assert Settings().parallel_group_step == "linearised"  # the user's setting and its value stay
+
+
 def test_linearised_group_step_uses_the_surrogate_under_scs(flight, monkeypatch):
     """The SCS fallback (and the CVXPY backend) solve the surrogate group step, never the
     linearised one."""
@@ -411,7 +427,7 @@ def test_linearised_group_step_uses_the_surrogate_under_scs(flight, monkeypatch)
     real = step_solver._run_attempt
 
     def patched(desc, attempt):
-        seen.append((attempt, desc.linear_others))
+        seen.append((attempt, desc.linearised_others))
         return real(desc, attempt) if attempt != "scs" else Attempt("solver_error")  # (SCS: not its point)
 
     monkeypatch.setattr(step_solver, "_run_attempt", patched)

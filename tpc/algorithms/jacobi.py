@@ -158,15 +158,16 @@ def _group_step(block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Se
     t0 = time.perf_counter()
     free = np.zeros(block.scenario.K, dtype=bool)
     free[group] = True
-    linear = settings.parallel_group_step == "linearised" and settings.backend == "clarabel" and "scs" not in attempts
-    linear = linear and not free.all()
+    # the user setting parallel_group_step = "linearised" is the descriptions' linearised_others switch
+    linearised_others = (settings.parallel_group_step == "linearised" and settings.backend == "clarabel"
+                         and "scs" not in attempts and not free.all())
 
     def describe(r):
         nonlocal base
         if base is not None and not free.all():
-            return regroup(base, free, separation_rows=r, linearise_others=linear)
+            return regroup(base, free, separation_rows=r, linearised_others=linearised_others)
         desc = describe_rate_step(block, q_bar, p_bar, settings, free_uavs=free, separation_rows=r,
-                                  linearise_others=linear)
+                                  linearised_others=linearised_others)
         base = desc if desc.free is not None else None
         return desc
 

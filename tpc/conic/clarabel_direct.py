@@ -241,7 +241,7 @@ def rate_program(desc: RateStep) -> ConeProgram:
     else:
         _objective_rows(desc, nonneg, expc, cost)
     tangents = Rows()
-    if desc.linear_others:  # the rate cones of the BSs whose UAV is held: their tangent half-spaces
+    if desc.linearised_others:  # the rate cones of the BSs whose UAV is held: their tangent half-spaces
         other = ~desc.free  # [K] BS k's own UAV held
         expc = linearise(expc, np.repeat(other, M), z_bar, tangents)
     A, b, cones, dims = assemble([("zero", zero), ("nonneg", nonneg), ("nonneg", tangents), ("soc3", soc3),
@@ -249,7 +249,7 @@ def rate_program(desc: RateStep) -> ConeProgram:
     prog = ConeProgram(sp.csc_matrix((layout.n_var, layout.n_var)), cost, A, b, cones, dims, 0.0)
     if desc.free is not None:
         prog = restrict(prog, _held(desc), z_bar)
-    if desc.linear_others:  # each half-space row's own t sits at its bound: substituted
+    if desc.linearised_others:  # each half-space row's own t sits at its bound: substituted
         prog = eliminate(prog, np.sort(col_t[other].ravel()))
     return dataclasses.replace(prog, build_time_s=time.perf_counter() - t0)
 

@@ -298,8 +298,8 @@ def solve_attempt(desc: Description, opts: AttemptOptions) -> Attempt:
     Attempt
         In solver units; ``objective`` in the description's sense.
     """
-    if getattr(desc, "linear_others", False):
-        raise ValueError("linearise_others: the CVXPY backend has no linearised group step; "
+    if getattr(desc, "linearised_others", False):
+        raise ValueError("linearised_others: the CVXPY backend has no linearised group step; "
                          "use backend = \"clarabel\" or parallel_group_step = \"surrogate\"")
     build_s = 0.0
     prog = desc.cache.get("cvxpy")

@@ -219,7 +219,7 @@ def _level(desc: Description, q: np.ndarray) -> np.ndarray:
 def solve_rate_step(
     block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
     fix_trajectory: bool = False, free_uavs: np.ndarray | None = None, attempts: tuple[str, ...] = SOLVE_ATTEMPTS,
-    linearise_others: bool = False,
+    linearised_others: bool = False,
 ) -> StepResult:
     """One SCA step of problem (18) on a block, expanded at (q_bar, p_bar).
 
@@ -243,7 +243,7 @@ def solve_rate_step(
         with them split (:func:`tpc.conic.subproblem.describe_rate_step`); None = every UAV.
     attempts : tuple of str
         The solve attempts, in order (default: all of :data:`SOLVE_ATTEMPTS`).
-    linearise_others : bool
+    linearised_others : bool
         With ``free_uavs``: the rates of the BSs outside the group enter by the tangent of ln
         (:func:`tpc.conic.subproblem.describe_rate_step`); direct Clarabel attempts only.
 
@@ -255,7 +255,7 @@ def solve_rate_step(
     """
     return solve_step(describe_rate_step(block, q_bar, p_bar, settings, fix_power=fix_power,
                                          fix_trajectory=fix_trajectory, free_uavs=free_uavs,
-                                         linearise_others=linearise_others), attempts=attempts)
+                                         linearised_others=linearised_others), attempts=attempts)
 
 
 #: Solves with a working set of separation rows before one with every row (solve_working_set).

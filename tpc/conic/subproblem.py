@@ -199,7 +199,7 @@ class RateStep:
     fix_trajectory: bool
     silent: np.ndarray  # [K, M] bool, amplitudes fixed to 0 (interference_scaling)
     free: np.ndarray | None  # [K] bool, the UAVs whose variables are free (None: all); others held at the expansion point
-    linear_others: bool  # the linearised group step (describe_rate_step, linearise_others)
+    linearised_others: bool  # the linearised group step (the setting parallel_group_step = "linearised")
     separation: Separation | None  # None when fix_trajectory or K = 1
     interference: Interference | None  # None when K = 1
     rates: RateCones
@@ -284,7 +284,7 @@ def _check_point(name: str, x: np.ndarray, shape: tuple[int, ...]) -> None:
 
 def describe_rate_step(
     block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
-    fix_trajectory: bool = False, free_uavs: np.ndarray | None = None, linearise_others: bool = False,
+    fix_trajectory: bool = False, free_uavs: np.ndarray | None = None, linearised_others: bool = False,
     separation_rows: np.ndarray | None = None,
 ) -> RateStep:
     """The rate step (problem 18) on ``block``, linearised at (q_bar, p_bar).
@@ -306,8 +306,9 @@ def describe_rate_step(
     free_uavs : np.ndarray or None
         [K] bool: only these UAVs' positions and amplitudes are variables, the others are held at
         (q_bar, p_bar), and split separation rows (:func:`_separation`); None = every UAV.
-    linearise_others : bool
-        With ``free_uavs``: the linearised group step of model §6c. The rate term of every BS
+    linearised_others : bool
+        With ``free_uavs``: the linearised group step of model §6c (the setting
+        ``parallel_group_step = "linearised"``). The rate term of every BS
         whose own UAV is held (its exponential cone, t <= ln u) enters by the tangent of ln at
         the expansion point, t <= ln u_bar + u / u_bar - 1, instead of the cone; everything else is
         the group step. The program keeps the group's own BSs' exponential cones only (g M of
@@ -338,8 +339,8 @@ def describe_rate_step(
             raise ValueError("free_uavs: at least one UAV must be free")
         if free.all():
             free = None
-    if linearise_others and free is None:
-        raise ValueError("linearise_others: only for a group step (free_uavs with at least one UAV held)")
+    if linearised_others and free is None:
+        raise ValueError("linearised_others: only for a group step (free_uavs with at least one UAV held)")
     sd = Scaled.from_block(block, settings)
     x_bar = q_bar / sd.L
     a_bar = np.sqrt(np.clip(p_bar / sc.p_max_w, 0.0, 1.0))  # [K, M]
@@ -398,7 +399,7 @@ def describe_rate_step(
     return RateStep(
         block=block, settings=settings, scaled=sd, x_bar=x_bar, a_bar=a_bar, weights=w, layout=layout, fix_a=fix_a,
         fix_trajectory=fix_trajectory, silent=scaling.silent, free=free,
-        linear_others=bool(linearise_others), separation=separation, interference=interference,
+        linearised_others=bool(linearised_others), separation=separation, interference=interference,
         rates=rates, norm=1.0 / (K * float(np.sum(w))),
         const=float(np.sum(w[None, :] * (-np.log1p(i_bar) + i_bar / (1.0 + i_bar)))), scaling=scaling,
         objective=form, build_time_s=time.perf_counter() - t0,
@@ -406,7 +407,7 @@ def describe_rate_step(
 
 
 def regroup(desc: RateStep, free_uavs: np.ndarray, *, separation_rows: np.ndarray | None = None,
-            linearise_others: bool = False) -> RateStep:
+            linearised_others: bool = False) -> RateStep:
     """``desc``, a group step's description, for the group ``free_uavs`` [K] bool at the same
     expansion point: what :func:`describe_rate_step` returns for it (the parallel mode describes
     a worker's groups this way), without recomputing the terms of every UAV and BS, which do not
@@ -420,7 +421,7 @@ def regroup(desc: RateStep, free_uavs: np.ndarray, *, separation_rows: np.ndarra
         raise ValueError("free_uavs: a group step frees at least one UAV and holds at least one")
     t0 = time.perf_counter()
     sep = None if desc.separation is None else _separation(desc.scaled, desc.block, desc.x_bar, free, separation_rows)
-    return dataclasses.replace(desc, free=free, separation=sep, linear_others=bool(linearise_others), cache={},
+    return dataclasses.replace(desc, free=free, separation=sep, linearised_others=bool(linearised_others), cache={},
                                build_time_s=time.perf_counter() - t0)
 
 
