@@ -85,14 +85,14 @@ def scheme_numbers(run: Run) -> dict[str, Any]:
     s_init, s_start, s_fin = M.slot_rates(sc, iq, ip), M.slot_rates(sc, sq, sp), M.slot_rates(sc, run.q, run.p)
     hover_q, hover_p = run.q[:, :, m:m + 1], run.p[:, m:m + 1]
     flight = S["stages"]["flight_sca"]
-    layered_res = model.residuals(sc, iq, None, free=slice(1, sc.slots + 1))
+    layered_res = model.residuals(sc, iq, None, free_slots=slice(1, sc.slots + 1))
     q_fin = M.qualitative(sc, run.q, run.p, m)
     # the seed's text read literally (every UAV first ascends; tpc.algorithms.initial.LAYER_READINGS):
     # the same construction from the same hover points, layers d_min higher
     q_h = iq[:, :, m]
     aq, ap = M.ascend_initial(sc, iq, m)
     s_asc = M.slot_rates(sc, aq, ap)
-    asc_res = model.residuals(sc, aq, None, free=slice(1, sc.slots + 1))
+    asc_res = model.residuals(sc, aq, None, free_slots=slice(1, sc.slots + 1))
     q_asc = M.qualitative(sc, aq, ap, m, run.p)
     return {
         "m_L": S["m_L"], "m": m, "N": sc.slots, "slot_s": sc.slot_s, "h_min_m": sc.h_min_m, "p_max_w": sc.p_max_w,

@@ -186,7 +186,7 @@ def test_objective_bound_is_never_below_a_random_feasible_trajectory(seed, K):
     q, p = _random_feasible(sc, rng)
     from tpc.model import rates as model
 
-    res = model.residuals(sc, q, p, free=slice(1, sc.N + 1))
+    res = model.residuals(sc, q, p, free_slots=slice(1, sc.N + 1))
     assert res.speed_level <= 0 and res.speed_vertical <= 0 and res.altitude <= 0 and res.power <= 0
     bound = certify.sbar_upper_bound(sc, q=q, p=p, time_limit_s=None, max_boxes=4_000)
     vals = _slot_values(sc, q, p)

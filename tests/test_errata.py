@@ -64,7 +64,7 @@ def test_closed_form_m_l_is_the_relaxed_minimum(target):
     m = int(slots_needed(sc, q_h)[0])
     assert lower_bound_m(sc, q_h) == m
     path = layered_path(sc, q_h, m, None)
-    res = model.residuals(sc, path, None, free=slice(1, m))
+    res = model.residuals(sc, path, None, free_slots=slice(1, m))
     assert max(res.speed_level, res.speed_vertical, res.altitude) <= 1e-9
     if m > 1:
         ts = sc.slot_s

@@ -51,31 +51,31 @@ def test_group_step_holds_the_other_uavs_and_both_backends_agree(flight):
     block, q0, p0 = flight
     st_ = Settings()
     p = allocate_power(block.scenario, q0, p0)
-    free = np.array([True, False, True, False])
-    desc = describe_rate_step(block, q0, p, st_, free_uavs=free)
+    moving = np.array([True, False, True, False])
+    desc = describe_rate_step(block, q0, p, st_, moving_uavs=moving)
     whole = rate_program(describe_rate_step(block, q0, p, st_))
     part = rate_program(desc)
     assert part.A.shape[1] < whole.A.shape[1] and len(part.cones) < len(whole.cones)
     a = solve_step(desc)
     b = solve_step(desc, backend="cvxpy")
     assert a.q is not None and b.q is not None
-    assert np.array_equal(a.q[:, ~free], q0[:, ~free]) and np.allclose(a.p[~free], p[~free], rtol=0, atol=1e-12)
+    assert np.array_equal(a.q[:, ~moving], q0[:, ~moving]) and np.allclose(a.p[~moving], p[~moving], rtol=0, atol=1e-12)
     assert abs(a.objective - b.objective) <= 1e-5 * max(1.0, abs(a.objective)), (a.objective, b.objective)
     # a minorise-maximise step in the group's variables: the surrogate is tight at the expansion point
     assert block_objective(block, a.q, a.p) >= block_objective(block, q0, p) - 1e-9
 
 
-def test_free_uavs_all_is_the_whole_step(flight):
+def test_moving_uavs_all_is_the_whole_step(flight):
     block, q0, p0 = flight
     st_ = Settings()
-    d_all = describe_rate_step(block, q0, p0, st_, free_uavs=np.ones(4, dtype=bool))
+    d_all = describe_rate_step(block, q0, p0, st_, moving_uavs=np.ones(4, dtype=bool))
     d = describe_rate_step(block, q0, p0, st_)
-    assert d_all.free is None
+    assert d_all.moving_uavs is None
     assert np.array_equal(rate_program(d_all).A.toarray(), rate_program(d).A.toarray())
-    with pytest.raises(ValueError, match="free_uavs"):
-        describe_rate_step(block, q0, p0, st_, free_uavs=np.zeros(4, dtype=bool))
-    with pytest.raises(ValueError, match="free_uavs"):
-        describe_rate_step(block, q0, p0, st_, free_uavs=np.ones(3, dtype=bool))
+    with pytest.raises(ValueError, match="moving_uavs"):
+        describe_rate_step(block, q0, p0, st_, moving_uavs=np.zeros(4, dtype=bool))
+    with pytest.raises(ValueError, match="moving_uavs"):
+        describe_rate_step(block, q0, p0, st_, moving_uavs=np.ones(3, dtype=bool))
 
 
 def _colliding(seed: int):
@@ -130,8 +130,8 @@ def test_a_working_set_step_adds_the_violated_rows_and_solves_the_whole_step():
     K, M = block.scenario.K, block.M
     st_ = Settings()
     g = np.array([0, 3])
-    free = np.isin(np.arange(K), g)
-    full = describe_rate_step(block, q, p, st_, free_uavs=free)
+    moving = np.isin(np.arange(K), g)
+    full = describe_rate_step(block, q, p, st_, moving_uavs=moving)
     ref = solve(full)
     step = group_step(GroupTask(block, q, p, st_, (g,), SOLVE_ATTEMPTS, np.zeros((K * (K - 1) // 2, M), dtype=bool)))
     assert step.rounds >= 2 and step.separation_rows < full.separation.sq.size
@@ -144,7 +144,7 @@ def test_a_working_set_step_adds_the_violated_rows_and_solves_the_whole_step():
     assert ref.ok
     assert block_objective(block, qn, pn) == pytest.approx(block_objective(block, ref.q, ref.p), rel=1e-5)
     with pytest.raises(ValueError, match="separation_rows"):
-        describe_rate_step(block, q, p, st_, free_uavs=free, separation_rows=np.zeros((2, M), dtype=bool))
+        describe_rate_step(block, q, p, st_, moving_uavs=moving, separation_rows=np.zeros((2, M), dtype=bool))
 
 
 def test_regroup_is_describe_for_the_other_group(flight):
@@ -159,16 +159,16 @@ def test_regroup_is_describe_for_the_other_group(flight):
     p = allocate_power(sc, q0, p0)
     p[2, ::3] = 0.0
     rows = np.random.default_rng(0).random((6, block.M)) < 0.5
-    base = describe_rate_step(block, q0, p, st_, free_uavs=np.array([True, False, False, False]))
-    for free in (np.array([False, True, False, False]), np.array([True, False, True, False])):
+    base = describe_rate_step(block, q0, p, st_, moving_uavs=np.array([True, False, False, False]))
+    for moving in (np.array([False, True, False, False]), np.array([True, False, True, False])):
         for r in (None, rows):
             for lin in (False, True):
-                a = rate_program(regroup(base, free, separation_rows=r, linearised_others=lin))
-                b = rate_program(describe_rate_step(block, q0, p, st_, free_uavs=free, separation_rows=r,
+                a = rate_program(regroup(base, moving, separation_rows=r, linearised_others=lin))
+                b = rate_program(describe_rate_step(block, q0, p, st_, moving_uavs=moving, separation_rows=r,
                                                     linearised_others=lin))
                 assert (a.A != b.A).nnz == 0 and np.array_equal(a.b, b.b) and np.array_equal(a.c, b.c)
                 assert a.dims == b.dims and a.offset == b.offset
-    with pytest.raises(ValueError, match="free_uavs"):
+    with pytest.raises(ValueError, match="moving_uavs"):
         regroup(base, np.ones(4, dtype=bool))
     groups = uav_groups(sc, 0)
     one = [group_step(GroupTask(block, q0, p, st_, (g,), SOLVE_ATTEMPTS, rows)) for g in groups]
@@ -199,12 +199,12 @@ def test_group_step_marks_silent_links_and_keeps_the_optimum(flight):
     p = allocate_power(sc, q0, p0)
     p[1, ::2] = 0.0  # UAV 1 silent in every other slot, UAV 2 throughout
     p[2, :] = 0.0
-    free = np.array([True, True, True, False])
-    desc = describe_rate_step(block, q0, p, st_, free_uavs=free)
+    moving = np.array([True, True, True, False])
+    desc = describe_rate_step(block, q0, p, st_, moving_uavs=moving)
     assert np.array_equal(desc.silent, p == 0.0) and not desc.interference.ell_floor
     jj = desc.interference.jj
     assert np.array_equal(desc.interference.keep, ~(p == 0.0)[jj, :])
-    # the same step without the marks: every amplitude free, every interference cone built
+    # the same step without the marks: every amplitude a variable, every interference cone built
     keep_all = dataclasses.replace(desc.interference, keep=np.ones_like(desc.interference.keep))
     plain = dataclasses.replace(desc, silent=np.zeros_like(desc.silent), interference=keep_all, cache={})
     P_mark, P_plain = rate_program(desc), rate_program(plain)
@@ -233,7 +233,7 @@ def test_a_failed_group_sits_out_without_scs_unless_every_group_failed(flight, m
     real, calls = step_solver._run_attempt, []
 
     def patched(desc, attempt):
-        group = None if desc.free is None else tuple(np.flatnonzero(desc.free).tolist())
+        group = None if desc.moving_uavs is None else tuple(np.flatnonzero(desc.moving_uavs).tolist())
         calls.append((group, attempt))
         if group is not None and attempt != "scs" and (failing == "all" or 0 in group):
             return Attempt("solver_error")
@@ -269,7 +269,7 @@ def test_fast_group_attempt_reaches_the_default_attempts_optimum(flight):
     assert not fast.refine and base.refine and fast.tol == max(FAST_TOL, st_.solver_tol) > base.tol
     assert attempt_options(FAST_ATTEMPT, st_.replace(solver_tol=1e-4)).tol == 1e-4  # never tighter than asked
     p = allocate_power(block.scenario, q0, p0)
-    desc = describe_rate_step(block, q0, p, st_, free_uavs=np.array([False, True, True, False]))
+    desc = describe_rate_step(block, q0, p, st_, moving_uavs=np.array([False, True, True, False]))
     a = clarabel_direct.solve_attempt(dataclasses.replace(desc, cache={}), base)
     b = clarabel_direct.solve_attempt(dataclasses.replace(desc, cache={}), fast)
     assert a.status == "optimal" and b.status in ("optimal", "optimal_inaccurate"), (a.status, b.status)
@@ -293,7 +293,7 @@ def test_group_steps_try_the_fast_attempt_first_and_fall_back(flight, monkeypatc
     real, calls = step_solver._run_attempt, []
 
     def patched(desc, attempt):
-        group = None if desc.free is None else tuple(np.flatnonzero(desc.free).tolist())
+        group = None if desc.moving_uavs is None else tuple(np.flatnonzero(desc.moving_uavs).tolist())
         calls.append((group, attempt))
         if group == (0,) and attempt == FAST_ATTEMPT:
             return Attempt("solver_error")
@@ -331,10 +331,10 @@ def test_linearised_group_step_is_smaller_tight_and_an_ascent_direction(flight):
     f0 = block_objective(block, q0, p)
     gains = []
     for k in range(sc.K):
-        free = np.zeros(sc.K, dtype=bool)
-        free[k] = True
-        full = describe_rate_step(block, q0, p, st_, free_uavs=free)
-        lin = describe_rate_step(block, q0, p, st_, free_uavs=free, linearised_others=True)
+        moving = np.zeros(sc.K, dtype=bool)
+        moving[k] = True
+        full = describe_rate_step(block, q0, p, st_, moving_uavs=moving)
+        lin = describe_rate_step(block, q0, p, st_, moving_uavs=moving, linearised_others=True)
         P_full, P_lin = rate_program(full), rate_program(lin)
         assert P_lin.dims["exp"] <= block.M < P_full.dims["exp"]
         z = _expansion_vector(lin)
@@ -348,7 +348,7 @@ def test_linearised_group_step_is_smaller_tight_and_an_ascent_direction(flight):
         assert values[1] == pytest.approx(values[0], rel=1e-10, abs=1e-10)
         step = solve_step(lin)
         assert step.ok
-        assert np.array_equal(step.q[:, ~free], q0[:, ~free]) and np.allclose(step.p[~free], p[~free], rtol=0, atol=1e-12)
+        assert np.array_equal(step.q[:, ~moving], q0[:, ~moving]) and np.allclose(step.p[~moving], p[~moving], rtol=0, atol=1e-12)
         a, a1 = np.sqrt(p), np.sqrt(step.p)
         dq, da = step.q - q0, a1 - a
         gains.append(max(block_objective(block, q0 + g * dq, np.clip(a + g * da, 0, None) ** 2) for g in (1e-2, 1e-3)) - f0)
@@ -356,7 +356,7 @@ def test_linearised_group_step_is_smaller_tight_and_an_ascent_direction(flight):
     with pytest.raises(ValueError, match="linearised_others"):
         describe_rate_step(block, q0, p, st_, linearised_others=True)
     with pytest.raises(ValueError, match="parallel_group_step"):
-        solve_step(describe_rate_step(block, q0, p, st_, free_uavs=np.array([True, False, False, False]),
+        solve_step(describe_rate_step(block, q0, p, st_, moving_uavs=np.array([True, False, False, False]),
                                       linearised_others=True), backend="cvxpy")
 
 
@@ -417,6 +417,21 @@ def test_the_linearised_group_step_switch_has_one_name():
     for fn in (describe_rate_step, regroup, solve_rate_step):
         assert "linearised_others" in inspect.signature(fn).parameters, fn.__name__
     assert Settings().parallel_group_step == "linearised"  # the user's setting and its value stay
+
+
+def test_the_uavs_a_group_step_moves_are_not_called_free():
+    """Issue 28, names: "free" means the slots that move (``Block.free_slice``, ``residuals``'
+    ``free_slots``); the UAVs a group step moves are ``moving_uavs`` (the keyword and the
+    description's field), no bare ``free`` / ``free_uavs`` left in the code."""
+    import inspect
+
+    from tpc.conic.step_solver import solve_rate_step
+    from tpc.conic.subproblem import RateStep, regroup
+
+    assert not {"free", "free_uavs"} & package_identifiers()
+    assert "moving_uavs" in {f.name for f in dataclasses.fields(RateStep)}
+    for fn in (describe_rate_step, regroup, solve_rate_step):
+        assert "moving_uavs" in inspect.signature(fn).parameters, fn.__name__
 
 
 def test_linearised_group_step_uses_the_surrogate_under_scs(flight, monkeypatch):

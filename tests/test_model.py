@@ -131,12 +131,24 @@ def test_w_round_trip(power_w):
 
 # ---- residual scaling --------------------------------------------------------------------------
 
+def test_residuals_name_the_free_slots_they_check():
+    """Issue 28, names: residuals' keyword for the decision slots is ``free_slots`` ("free" is
+    always slots; the UAVs a group step moves are ``moving_uavs``); the fixed end slots are out."""
+    sc = tiny(K=2, N=2)
+    q, p = hover_at_start(sc)
+    q[2, :, 0] = sc.h_max_m + 50.0  # the start slot above the ceiling: not a decision slot
+    assert model.residuals(sc, q, p, free_slots=slice(1, sc.N + 1)).altitude < 0.0
+    assert model.residuals(sc, q, p).altitude > 0.0
+    with pytest.raises(TypeError):
+        model.residuals(sc, q, p, free=slice(1, sc.N + 1))
+
+
 def test_residuals_are_relative():
     sc = tiny(K=2, N=2)
     q, p = hover_at_start(sc)
     q[0, 0, 1] += 2.0 * sc.v_level_mps * sc.slot_s  # level step twice the limit, out and back
     p[1, 2] = 1.5 * sc.p_max_w
-    r = model.residuals(sc, q, p, free=slice(1, sc.N + 1))
+    r = model.residuals(sc, q, p, free_slots=slice(1, sc.N + 1))
     assert r.speed_level == pytest.approx(1.0, rel=1e-12)
     assert r.power == pytest.approx(0.5, rel=1e-12)
     assert r.altitude == pytest.approx(-50.0 / 200.0, rel=1e-12)

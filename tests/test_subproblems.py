@@ -138,7 +138,7 @@ def _group_working_set(settings: Settings) -> RateStep:
     rows = np.zeros((6, 4), dtype=bool)
     rows[0] = True  # (0, 1), triu order
     rows[5, 1] = True  # (2, 3)
-    return describe_rate_step(d.block, d.x_bar * d.scaled.L, p, settings, free_uavs=np.array([True, False, True, False]),
+    return describe_rate_step(d.block, d.x_bar * d.scaled.L, p, settings, moving_uavs=np.array([True, False, True, False]),
                               separation_rows=rows)
 
 
@@ -232,7 +232,7 @@ def test_both_backends_pose_the_same_cone_program(case):
     from tpc.conic import clarabel_direct, cvxpy_backend
 
     desc = case.build(TIGHT)
-    if getattr(desc, "free", None) is not None:
+    if getattr(desc, "moving_uavs", None) is not None:
         pytest.skip("a group step: CVXPY pins the held variables by equalities, the direct assembly "
                     "removes their columns (their optima agree: test_both_backends_agree)")
     cvx = (cvxpy_backend.rate_problem if desc.kind == "rate" else cvxpy_backend.fpp_problem)(desc).problem
@@ -376,7 +376,7 @@ def test_unequilibrated_attempt_reaches_the_same_optimum(backend):
     solve = (clarabel_direct if backend == "clarabel" else cvxpy_backend).solve_attempt
     base = _flight(4, ST, M=4)
     for desc in (base, describe_rate_step(base.block, base.x_bar * base.scaled.L, np.full((4, 4), 0.5), ST,
-                                          free_uavs=np.array([True, False, False, True]))):
+                                          moving_uavs=np.array([True, False, False, True]))):
         a = solve(dataclasses.replace(desc, cache={}), attempt_options("clarabel", ST))
         b = solve(dataclasses.replace(desc, cache={}), opts)
         assert a.status == "optimal" and b.status == "optimal", (a.status, b.status)

@@ -7,7 +7,7 @@ One iteration, from a feasible iterate (q, p):
    every flight step of the default scheme: the expansion point (q, p_bar);
 2. for each group G of UAVs (:func:`uav_groups`), the SCA step of problem (18) in G's positions
    and amplitudes alone, the other UAVs held at the expansion point
-   (:func:`tpc.conic.step_solver.solve_rate_step` with ``free_uavs``). The groups' steps are independent
+   (:func:`tpc.conic.step_solver.solve_rate_step` with ``moving_uavs``). The groups' steps are independent
    convex problems given the expansion point, solved in parallel worker processes or on a dask
    cluster (:class:`tpc.run.parallel.TaskRunner`); a separation pair across two groups is split in
    halves, so all the groups' steps taken at once still satisfy the linearised (3). With
@@ -156,19 +156,19 @@ def _group_step(block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Se
     """:func:`group_step`, its description re-grouped from ``base`` (a group step's description at
     the same point) when given; returns the step and a description to re-group from."""
     t0 = time.perf_counter()
-    free = np.zeros(block.scenario.K, dtype=bool)
-    free[group] = True
+    moving = np.zeros(block.scenario.K, dtype=bool)
+    moving[group] = True
     # the user setting parallel_group_step = "linearised" is the descriptions' linearised_others switch
     linearised_others = (settings.parallel_group_step == "linearised" and settings.backend == "clarabel"
-                         and "scs" not in attempts and not free.all())
+                         and "scs" not in attempts and not moving.all())
 
     def describe(r):
         nonlocal base
-        if base is not None and not free.all():
-            return regroup(base, free, separation_rows=r, linearised_others=linearised_others)
-        desc = describe_rate_step(block, q_bar, p_bar, settings, free_uavs=free, separation_rows=r,
+        if base is not None and not moving.all():
+            return regroup(base, moving, separation_rows=r, linearised_others=linearised_others)
+        desc = describe_rate_step(block, q_bar, p_bar, settings, moving_uavs=moving, separation_rows=r,
                                   linearised_others=linearised_others)
-        base = desc if desc.free is not None else None
+        base = desc if desc.moving_uavs is not None else None
         return desc
 
     step, rounds, n_rows = solve_working_set(describe, rows, attempts)

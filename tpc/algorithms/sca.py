@@ -60,7 +60,7 @@ def block_worst_residual(block: Block, q: np.ndarray, p: np.ndarray | None) -> f
     if p is not None:
         pad = [np.zeros((p.shape[0], 1)), p] + ([np.zeros((p.shape[0], 1))] if block.right is not None else [])
         pf = np.concatenate(pad, axis=1)
-    return model.residuals(block.scenario, full, pf, free=block.free_slice(), steps=block.steps()).worst()
+    return model.residuals(block.scenario, full, pf, free_slots=block.free_slice(), steps=block.steps()).worst()
 
 
 def min_sep(q: np.ndarray) -> float:

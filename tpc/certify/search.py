@@ -103,11 +103,11 @@ def branch_and_bound(xlo: np.ndarray, xhi: np.ndarray, bs_m: np.ndarray, gamma0_
     second_order : bool
         Also bound each box by :func:`concave_bound` (the smaller bound is kept).
     strong : bool
-        With free positions, split the dimension whose worse child has the smallest bound
+        When positions are searched too, split the dimension whose worse child has the smallest bound
         (strong branching); otherwise (and always for a pure power problem) the widest, powers
         measured in t = ln(1 + c p) / ln(1 + c P_max) and positions relative to the root box.
     dominance : bool
-        With free positions (K >= 2), drop boxes in which a UAV's position is dominated by the
+        When positions are searched too (K >= 2), drop boxes in which a UAV's position is dominated by the
         domain's point nearest its BS (``_dominated``; its power scaled down to keep its own
         signal, no interference rises): the maximum is attained outside them.
 

@@ -142,10 +142,10 @@ def rate_program(desc: RateStep) -> ConeProgram:
     idx = np.arange(KM).reshape(K, M)
     col_x, col_a, col_w, col_v, col_t = layout.x, layout.a, layout.w, layout.v, layout.t
     x_bar = desc.x_bar
-    # a group step builds only its free UAVs' own rows (motion, amplitude bounds, W cones): the
+    # a group step builds only its moving UAVs' own rows (motion, amplitude bounds, W cones): the
     # held UAVs' would hold no variable, and restrict() would drop them
-    uav = None if desc.free is None else np.flatnonzero(desc.free)
-    own = np.ones(K, dtype=bool) if desc.free is None else desc.free
+    uav = None if desc.moving_uavs is None else np.flatnonzero(desc.moving_uavs)
+    own = np.ones(K, dtype=bool) if desc.moving_uavs is None else desc.moving_uavs
 
     zero, nonneg, soc3, soc5, expc = Rows(), Rows(), Rows(), Rows(), Rows()
     if desc.fix_trajectory:
@@ -161,7 +161,7 @@ def rate_program(desc: RateStep) -> ConeProgram:
         free_a = col_a[~desc.silent & own[:, None]]  # 0 <= a <= 1; a silent link's a = 0 (interference_scaling)
         nonneg.add(free_a.size, 0.0, [(np.arange(free_a.size), free_a, -1.0)])
         nonneg.add(free_a.size, 1.0, [(np.arange(free_a.size), free_a, 1.0)])
-        silent = desc.silent if desc.free is None else np.zeros_like(desc.silent)  # a group holds them (_held)
+        silent = desc.silent if desc.moving_uavs is None else np.zeros_like(desc.silent)  # a group holds them (_held)
         n_silent = int(silent.sum())
         if n_silent:
             zero.add(n_silent, 0.0, [(np.arange(n_silent), col_a[silent], 1.0)])
@@ -185,7 +185,7 @@ def rate_program(desc: RateStep) -> ConeProgram:
     if inter is not None:
         jj, gl = inter.jj, inter.gl
         # a group step: a held transmitter's terms are constants, which restrict() would drop
-        tx = np.ones(jj.shape + (1,), dtype=bool) if desc.free is None else desc.free[jj][:, :, None]
+        tx = np.ones(jj.shape + (1,), dtype=bool) if desc.moving_uavs is None else desc.moving_uavs[jj][:, :, None]
         keep = inter.keep & tx
         nk = int(keep.sum())
         cone_v = np.arange(nk)  # kept cones, in (k, j, n) order
@@ -212,14 +212,14 @@ def rate_program(desc: RateStep) -> ConeProgram:
     exp_rhs[:, :, 1] = 1.0
     exp_rhs[:, :, 2] = rates.u0
     exp_entries = [(3 * cone_e + 0, col_t, -1.0)]
-    # for each (j, k, n): entries on row 3*cone_e[k, n] + 2; in a group step only the free
+    # for each (j, k, n): entries on row 3*cone_e[k, n] + 2; in a group step only the moving
     # transmitters j (``senders``): a held one's terms at its held values (W = 0) are constants,
     # folded into b here rather than built and then removed by restrict()
     senders = np.arange(K)
-    z_bar = None if desc.free is None else _expansion_vector(desc)  # a group step's held values
-    if desc.free is not None:
-        senders = np.flatnonzero(desc.free)
-        out = np.flatnonzero(~desc.free)
+    z_bar = None if desc.moving_uavs is None else _expansion_vector(desc)  # a group step's held values
+    if desc.moving_uavs is not None:
+        senders = np.flatnonzero(desc.moving_uavs)
+        out = np.flatnonzero(~desc.moving_uavs)
         exp_rhs[:, :, 2] += np.sum(rates.ca[out] * z_bar[col_a[out]][:, None, :]
                                    - sum(rates.cx[c][out] * z_bar[col_x[c][out]][:, None, :] for c in range(3)),
                                    axis=0)
@@ -242,12 +242,12 @@ def rate_program(desc: RateStep) -> ConeProgram:
         _objective_rows(desc, nonneg, expc, cost)
     tangents = Rows()
     if desc.linearised_others:  # the rate cones of the BSs whose UAV is held: their tangent half-spaces
-        other = ~desc.free  # [K] BS k's own UAV held
+        other = ~desc.moving_uavs  # [K] BS k's own UAV held
         expc = linearise(expc, np.repeat(other, M), z_bar, tangents)
     A, b, cones, dims = assemble([("zero", zero), ("nonneg", nonneg), ("nonneg", tangents), ("soc3", soc3),
                                    ("soc5", soc5), ("exp", expc)], layout.n_var)
     prog = ConeProgram(sp.csc_matrix((layout.n_var, layout.n_var)), cost, A, b, cones, dims, 0.0)
-    if desc.free is not None:
+    if desc.moving_uavs is not None:
         prog = restrict(prog, _held(desc), z_bar)
     if desc.linearised_others:  # each half-space row's own t sits at its bound: substituted
         prog = eliminate(prog, np.sort(col_t[other].ravel()))
@@ -319,7 +319,7 @@ def _held(desc: RateStep) -> np.ndarray:
     0 at every optimum, :func:`tpc.conic.scaling.interference_scaling`) are held at 0 too, so the
     rows that fixed them go."""
     layout, inter = desc.layout, desc.interference
-    out = ~desc.free  # [K]
+    out = ~desc.moving_uavs  # [K]
     held = np.zeros(layout.n_var, dtype=bool)
     for c in range(3):
         held[layout.x[c][out]] = True

@@ -181,13 +181,13 @@ def rate_problem(desc: RateStep) -> CvxpyProgram:
     if desc.fix_a is not None:
         cons.append(A == desc.fix_a)
     else:
-        free = np.flatnonzero(~desc.silent.ravel())  # (k, n) row-major
+        not_silent = np.flatnonzero(~desc.silent.ravel())  # (k, n) row-major
         a_flat = cp.vec(A, order="C")
-        cons += [a_flat[free] >= 0.0, a_flat[free] <= 1.0]
+        cons += [a_flat[not_silent] >= 0.0, a_flat[not_silent] <= 1.0]
         if desc.silent.any():
             cons.append(a_flat[np.flatnonzero(desc.silent.ravel())] == 0.0)
-    if desc.free is not None:  # a group step: the other UAVs held at the expansion point
-        out = np.flatnonzero(~desc.free)
+    if desc.moving_uavs is not None:  # a group step: the other UAVs held at the expansion point
+        out = np.flatnonzero(~desc.moving_uavs)
         cons += [X[c][out, :] == x_bar[c][out, :] for c in range(3)]
         if desc.fix_a is None:
             cons.append(A[out, :] == np.where(desc.silent, 0.0, desc.a_bar)[out, :])

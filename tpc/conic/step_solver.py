@@ -218,7 +218,7 @@ def _level(desc: Description, q: np.ndarray) -> np.ndarray:
 
 def solve_rate_step(
     block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
-    fix_trajectory: bool = False, free_uavs: np.ndarray | None = None, attempts: tuple[str, ...] = SOLVE_ATTEMPTS,
+    fix_trajectory: bool = False, moving_uavs: np.ndarray | None = None, attempts: tuple[str, ...] = SOLVE_ATTEMPTS,
     linearised_others: bool = False,
 ) -> StepResult:
     """One SCA step of problem (18) on a block, expanded at (q_bar, p_bar).
@@ -238,13 +238,13 @@ def solve_rate_step(
         [K, M] W held fixed (trajectory-only ablation).
     fix_trajectory : bool
         Hold the positions at q_bar (power-only ablation).
-    free_uavs : np.ndarray or None
+    moving_uavs : np.ndarray or None
         [K] bool: a group step, the other UAVs held at (q_bar, p_bar) and the separation rows
         with them split (:func:`tpc.conic.subproblem.describe_rate_step`); None = every UAV.
     attempts : tuple of str
         The solve attempts, in order (default: all of :data:`SOLVE_ATTEMPTS`).
     linearised_others : bool
-        With ``free_uavs``: the rates of the BSs outside the group enter by the tangent of ln
+        With ``moving_uavs``: the rates of the BSs outside the group enter by the tangent of ln
         (:func:`tpc.conic.subproblem.describe_rate_step`); direct Clarabel attempts only.
 
     Returns
@@ -254,7 +254,7 @@ def solve_rate_step(
         R_tilde in bit/s/Hz), info; q and p are None when no attempt returned a solution.
     """
     return solve_step(describe_rate_step(block, q_bar, p_bar, settings, fix_power=fix_power,
-                                         fix_trajectory=fix_trajectory, free_uavs=free_uavs,
+                                         fix_trajectory=fix_trajectory, moving_uavs=moving_uavs,
                                          linearised_others=linearised_others), attempts=attempts)
 
 

@@ -19,7 +19,7 @@ Subproblem kinds:
 - :class:`FppStep`, the FPP-SCA step (seed eq. 22): minimise the slack of the linearised
   separation subject to (1), (2a), (2b).
 
-A rate step may free only a group of UAVs (``free_uavs``, the parallel flight mode of
+A rate step may move only a group of UAVs (``moving_uavs``, the parallel flight mode of
 :mod:`tpc.algorithms.jacobi`, model §6c): the other UAVs' positions and amplitudes are held at the
 expansion point, so their terms of the surrogate are constants, and the separation rows of a pair
 with one UAV in the group are split (:func:`_separation`) so that the groups' steps, taken at
@@ -198,7 +198,7 @@ class RateStep:
     fix_a: np.ndarray | None  # [K, M] amplitudes held fixed, or None
     fix_trajectory: bool
     silent: np.ndarray  # [K, M] bool, amplitudes fixed to 0 (interference_scaling)
-    free: np.ndarray | None  # [K] bool, the UAVs whose variables are free (None: all); others held at the expansion point
+    moving_uavs: np.ndarray | None  # [K] bool, the UAVs whose variables move (None: all); others held at the expansion point
     linearised_others: bool  # the linearised group step (the setting parallel_group_step = "linearised")
     separation: Separation | None  # None when fix_trajectory or K = 1
     interference: Interference | None  # None when K = 1
@@ -249,9 +249,9 @@ class FppStep:
         return out
 
 
-def _separation(sd: Scaled, block: Block, x_bar: np.ndarray, free: np.ndarray | None = None,
+def _separation(sd: Scaled, block: Block, x_bar: np.ndarray, moving_uavs: np.ndarray | None = None,
                 rows: np.ndarray | None = None) -> Separation:
-    """The block's pairs; with a group ``free`` [K] bool, only the pairs with a UAV in the group,
+    """The block's pairs; with a group ``moving_uavs`` [K] bool, only the pairs with a UAV in the group,
     and a pair with exactly one UAV in it split in halves (model §6c). ``rows`` [P_block, M] bool:
     only those rows are built (a working set, :func:`tpc.conic.step_solver.solve_working_set`).
 
@@ -264,13 +264,13 @@ def _separation(sd: Scaled, block: Block, x_bar: np.ndarray, free: np.ndarray | 
     if rows is not None:
         _check_point("separation_rows", rows, (j.size, block.M))
     pair = np.arange(j.size)
-    if free is not None:
-        touch = free[j] | free[k]
+    if moving_uavs is not None:
+        touch = moving_uavs[j] | moving_uavs[k]
         j, k, pair = j[touch], k[touch], pair[touch]
     db = x_bar[:, k, :] - x_bar[:, j, :]  # [3, P, M]
     sq = np.einsum("cpm,cpm->pm", db, db)
-    if free is not None:
-        split = free[j] != free[k]
+    if moving_uavs is not None:
+        split = moving_uavs[j] != moving_uavs[k]
         sq = np.where(split[:, None], 1.5 * sq - 0.5 * sd.dmin2, sq)
     return Separation(j=j, k=k, db=db, sq=sq, dmin2=sd.dmin2, pair=pair,
                       rows=None if rows is None else np.asarray(rows, dtype=bool)[pair])
@@ -284,7 +284,7 @@ def _check_point(name: str, x: np.ndarray, shape: tuple[int, ...]) -> None:
 
 def describe_rate_step(
     block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
-    fix_trajectory: bool = False, free_uavs: np.ndarray | None = None, linearised_others: bool = False,
+    fix_trajectory: bool = False, moving_uavs: np.ndarray | None = None, linearised_others: bool = False,
     separation_rows: np.ndarray | None = None,
 ) -> RateStep:
     """The rate step (problem 18) on ``block``, linearised at (q_bar, p_bar).
@@ -303,11 +303,11 @@ def describe_rate_step(
         [K, M] powers in W held fixed (trajectory-only variant).
     fix_trajectory : bool
         Hold the positions at q_bar (power-only variant).
-    free_uavs : np.ndarray or None
+    moving_uavs : np.ndarray or None
         [K] bool: only these UAVs' positions and amplitudes are variables, the others are held at
         (q_bar, p_bar), and split separation rows (:func:`_separation`); None = every UAV.
     linearised_others : bool
-        With ``free_uavs``: the linearised group step of model §6c (the setting
+        With ``moving_uavs``: the linearised group step of model §6c (the setting
         ``parallel_group_step = "linearised"``). The rate term of every BS
         whose own UAV is held (its exponential cone, t <= ln u) enters by the tangent of ln at
         the expansion point, t <= ln u_bar + u / u_bar - 1, instead of the cone; everything else is
@@ -331,16 +331,16 @@ def describe_rate_step(
     _check_point("p_bar", p_bar, (K, M))
     if fix_power is not None:
         _check_point("fix_power", fix_power, (K, M))
-    free = None
-    if free_uavs is not None:
-        _check_point("free_uavs", free_uavs, (K,))
-        free = np.asarray(free_uavs, dtype=bool)
-        if not free.any():
-            raise ValueError("free_uavs: at least one UAV must be free")
-        if free.all():
-            free = None
-    if linearised_others and free is None:
-        raise ValueError("linearised_others: only for a group step (free_uavs with at least one UAV held)")
+    moving = None
+    if moving_uavs is not None:
+        _check_point("moving_uavs", moving_uavs, (K,))
+        moving = np.asarray(moving_uavs, dtype=bool)
+        if not moving.any():
+            raise ValueError("moving_uavs: at least one UAV must move")
+        if moving.all():
+            moving = None
+    if linearised_others and moving is None:
+        raise ValueError("linearised_others: only for a group step (moving_uavs with at least one UAV held)")
     sd = Scaled.from_block(block, settings)
     x_bar = q_bar / sd.L
     a_bar = np.sqrt(np.clip(p_bar / sc.p_max_w, 0.0, 1.0))  # [K, M]
@@ -351,8 +351,8 @@ def describe_rate_step(
     idx = np.arange(KM).reshape(K, M)
     nV = K * (K - 1) * M
     objective = block.objective if block.objective is not None and not block.objective.is_plain_sum else None
-    if objective is not None and (free is not None or fix_power is not None):
-        raise ValueError(f"objective '{objective.name}': only whole steps with free powers (not a group step "
+    if objective is not None and (moving is not None or fix_power is not None):
+        raise ValueError(f"objective '{objective.name}': only whole steps with every power a variable (not a group step "
                          "or the trajectory-only ablation)")
     n_extra = 0 if objective is None else {"max-min": 1, "proportional": K}.get(objective.kind, 0)
     layout = Layout(
@@ -360,8 +360,8 @@ def describe_rate_step(
         v=(np.arange(nV) + 5 * KM).reshape(K, K - 1, M) if K > 1 else None, t=idx + 5 * KM + nV,
         extra=np.arange(n_extra) + 6 * KM + nV if objective is not None else None,
     )
-    separation = _separation(sd, block, x_bar, free, separation_rows) if (not fix_trajectory and K > 1) else None
-    scaling = interference_scaling(sd, x_bar, a_bar, fix_power=fix_a is not None, mark_silent=free is not None)
+    separation = _separation(sd, block, x_bar, moving, separation_rows) if (not fix_trajectory and K > 1) else None
+    scaling = interference_scaling(sd, x_bar, a_bar, fix_power=fix_a is not None, mark_silent=moving is not None)
 
     g = x_bar[:, :, None, :] - sd.bs.T[:, None, :, None]  # [3, j, k, M]
     d_bar = np.einsum("cjkm,cjkm->jkm", g, g)  # [j, k, M]
@@ -379,7 +379,7 @@ def describe_rate_step(
         interference = Interference(
             jj=jj, lconst=(d_bar - 2.0 * gx)[jj, kk, :], gl=tuple(g[c][jj, kk, :] for c in range(3)), keep=keep,
             root=np.broadcast_to(np.sqrt(scaling.scale)[:, None, :], keep.shape),
-            coef=sd.gamma / (1.0 + i_bar) / scaling.scale, ell_floor=free is None,
+            coef=sd.gamma / (1.0 + i_bar) / scaling.scale, ell_floor=moving is None,
         )
 
     # u / u_bar: u_bar = 1 + gamma sum_j a_bar_j^2 / d_bar_jk is u at the expansion point (1 +
@@ -398,7 +398,7 @@ def describe_rate_step(
                               None if interference is None else interference.coef)
     return RateStep(
         block=block, settings=settings, scaled=sd, x_bar=x_bar, a_bar=a_bar, weights=w, layout=layout, fix_a=fix_a,
-        fix_trajectory=fix_trajectory, silent=scaling.silent, free=free,
+        fix_trajectory=fix_trajectory, silent=scaling.silent, moving_uavs=moving,
         linearised_others=bool(linearised_others), separation=separation, interference=interference,
         rates=rates, norm=1.0 / (K * float(np.sum(w))),
         const=float(np.sum(w[None, :] * (-np.log1p(i_bar) + i_bar / (1.0 + i_bar)))), scaling=scaling,
@@ -406,22 +406,22 @@ def describe_rate_step(
     )
 
 
-def regroup(desc: RateStep, free_uavs: np.ndarray, *, separation_rows: np.ndarray | None = None,
+def regroup(desc: RateStep, moving_uavs: np.ndarray, *, separation_rows: np.ndarray | None = None,
             linearised_others: bool = False) -> RateStep:
-    """``desc``, a group step's description, for the group ``free_uavs`` [K] bool at the same
+    """``desc``, a group step's description, for the group ``moving_uavs`` [K] bool at the same
     expansion point: what :func:`describe_rate_step` returns for it (the parallel mode describes
     a worker's groups this way), without recomputing the terms of every UAV and BS, which do not
     depend on the group; only the separation rows do."""
-    if desc.free is None:
-        raise ValueError("regroup: desc must describe a group step (free_uavs with at least one UAV held)")
+    if desc.moving_uavs is None:
+        raise ValueError("regroup: desc must describe a group step (moving_uavs with at least one UAV held)")
     K, M = desc.scaled.K, desc.scaled.M
-    _check_point("free_uavs", free_uavs, (K,))
-    free = np.asarray(free_uavs, dtype=bool)
-    if not free.any() or free.all():
-        raise ValueError("free_uavs: a group step frees at least one UAV and holds at least one")
+    _check_point("moving_uavs", moving_uavs, (K,))
+    moving = np.asarray(moving_uavs, dtype=bool)
+    if not moving.any() or moving.all():
+        raise ValueError("moving_uavs: a group step moves at least one UAV and holds at least one")
     t0 = time.perf_counter()
-    sep = None if desc.separation is None else _separation(desc.scaled, desc.block, desc.x_bar, free, separation_rows)
-    return dataclasses.replace(desc, free=free, separation=sep, linearised_others=bool(linearised_others), cache={},
+    sep = None if desc.separation is None else _separation(desc.scaled, desc.block, desc.x_bar, moving, separation_rows)
+    return dataclasses.replace(desc, moving_uavs=moving, separation=sep, linearised_others=bool(linearised_others), cache={},
                                build_time_s=time.perf_counter() - t0)
 
 

@@ -203,7 +203,7 @@ def check(scenario: Scenario, q: np.ndarray, p_w: np.ndarray, *, tol: float = 1e
     K, N = scenario.K, scenario.N
     decision = slice(1, N + 1)
 
-    res = model.residuals(scenario, q, p_w, free=decision).as_dict()
+    res = model.residuals(scenario, q, p_w, free_slots=decision).as_dict()
     starts = scenario.uav_start_m.T  # [3, K]
     gap0 = np.linalg.norm(q[:, :, 0] - starts, axis=0)  # [K]
     gap1 = np.linalg.norm(q[:, :, N + 1] - starts, axis=0)  # [K]

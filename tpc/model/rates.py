@@ -99,19 +99,19 @@ def residuals(
     q: np.ndarray,
     p_w: np.ndarray | None,
     *,
-    free: slice = slice(None),
+    free_slots: slice = slice(None),
     steps: np.ndarray | None = None,
 ) -> Residuals:
     """Relative residuals of constraints (1)-(4) on a run of slots.
 
-    q: [3, K, T]; p_w: [K, T] or None (power not checked). ``free`` selects the decision slots
+    q: [3, K, T]; p_w: [K, T] or None (power not checked). ``free_slots`` selects the decision slots
     (altitude, separation, power apply there; model §2 exempts the fixed start and end slots).
     Speed constraints apply to every transition t -> t+1; ``steps[t]`` (shape [T-1], default 1)
     is how many slots that transition may take (used for hover-point reachability).
     """
     T = q.shape[2]
     steps = np.ones(T - 1) if steps is None else np.asarray(steps, dtype=float)
-    qf = q[:, :, free]
+    qf = q[:, :, free_slots]
     z = qf[2]
     alt = np.maximum(scenario.h_min_m - z, z - scenario.h_max_m) / scenario.h_max_m
     dxy = np.linalg.norm(np.diff(q[0:2], axis=2), axis=0)  # [K, T-1]
@@ -126,7 +126,7 @@ def residuals(
     if p_w is None:
         pw = -np.inf
     else:
-        pf = p_w[:, free]
+        pf = p_w[:, free_slots]
         pw = _worst(np.maximum(pf - scenario.p_max_w, -pf) / scenario.p_max_w)
     return Residuals(
         altitude=_worst(alt),

@@ -270,8 +270,8 @@ class RerunRecorder(Observer):
         """The file could not be written: remove what was written of it and set :attr:`error`."""
         reason = " ".join(str(exc).split()) or type(exc).__name__
         try:
-            free = os.statvfs(self.path.parent)
-            room = f"; {free.f_bavail * free.f_frsize} bytes free on its file system"
+            fs = os.statvfs(self.path.parent)
+            room = f"; {fs.f_bavail * fs.f_frsize} bytes free on its file system"
         except OSError:
             room = ""
         try:
