@@ -250,7 +250,7 @@ def child(case: str, scheme: str, t_launch: float) -> dict:
 
 def run_case(case: str) -> dict:
     """Both schemes on ``case``, each in a fresh child process (it dies with this one)."""
-    from tpc.run.parallel import set_pdeathsig
+    from tpc.run.pool import set_pdeathsig
 
     rows = {}
     for scheme in SCHEMES:

@@ -194,7 +194,7 @@ def render(data: dict[str, Any]) -> list[str]:
         f"comes), and imports "
         f"Rerun only then, so the joint scheme's candidate workers still start by a fork. (With Rerun "
         f"already loaded, e.g. by your own script, they start from a fork server instead, because forking "
-        f"next to Rerun's threads can hang: `tpc/run/parallel.py`, `start_method`.) Without `--quiet` "
+        f"next to Rerun's threads can hang: `tpc/run/pool.py`, `start_method`.) Without `--quiet` "
         f"(progress printed) the same solve takes {_med(rec['progress']['wall_s']):.1f} s "
         f"({_span(rec['progress']['wall_s'])}).",
         f"- a sweep task runs in a process of its own (for its timeout and isolation), forked from its "

@@ -180,7 +180,7 @@ def test_power_pass_split_over_slots_is_the_power_pass(flight):
     """jacobi._power_pass: the power pass with its slots split between workers is bit-identical
     to one call over every slot."""
     from tpc.algorithms.jacobi import _power_pass
-    from tpc.run.parallel import TaskRunner
+    from tpc.run.pool import TaskRunner
 
     block, q0, p0 = flight
     sc = block.scenario
@@ -475,10 +475,10 @@ def _blas_threads(_=None) -> list[int]:
 
 
 def test_local_workers_and_their_parent_run_one_blas_thread():
-    """tpc.run.parallel.limit_blas_threads: each local worker, and the process that started them
+    """tpc.run.pool.limit_blas_threads: each local worker, and the process that started them
     while they run, uses one BLAS thread (OpenBLAS's own threads contended with the workers for
     the cores); the parent's limit is restored when the runner closes."""
-    from tpc.run.parallel import TaskRunner
+    from tpc.run.pool import TaskRunner
 
     before = _blas_threads()
     assert before, "NumPy's BLAS is not visible to threadpoolctl"

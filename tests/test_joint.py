@@ -414,7 +414,7 @@ def test_workers_fork_unless_rerun_is_loaded():
     import subprocess
     import sys
 
-    code = ("import sys; from tpc.run.parallel import start_method; a = start_method(True); b = start_method(False); "
+    code = ("import sys; from tpc.run.pool import start_method; a = start_method(True); b = start_method(False); "
             "import rerun; print(a, b, start_method(True), start_method(False))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     assert out.stdout.split() == ["fork", "fork", "forkserver", "fork"]

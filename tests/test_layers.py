@@ -147,7 +147,8 @@ HASHED_BEFORE_THE_MOVE = (
        "scenario.py", "schemes.py", "scs_direct.py", "settings.py", "solution.py", "steps.py", "subproblem.py",
        "units.py", "version.py"])
 RENAMED_BY_THE_MOVE = {"model.py": "rates.py", "schemes.py": "registry.py",
-                       "steps.py": "step_solver.py", "convex.py": "cvxpy_backend.py"}  # (and issue 28 item 6)
+                       "steps.py": "step_solver.py", "convex.py": "cvxpy_backend.py",  # (and issue 28 item 6)
+                       "parallel.py": "pool.py"}  # tpc/run/pool.py: "parallel" is the flight mode (item 6)
 #: The sweep's hash added tpc/sweep/ (and not tpc/sweep_preload.py, now tpc/sweep/preload.py).
 SWEEP_HASHED_BEFORE_THE_MOVE = ["__init__.py", "__main__.py", "cli.py", "driver.py", "isolation.py", "report.py",
                                 "spec.py", "table.py", "tasks.py"]
@@ -155,7 +156,7 @@ SWEEP_HASHED_BEFORE_THE_MOVE = ["__init__.py", "__main__.py", "cli.py", "driver.
 
 #: Solver modules added after the move (each is hashed like every other solver module).
 ADDED_SINCE_THE_MOVE = ("channel.py",  # tpc/model/channel.py (issue 28 item 4)
-                        "cores.py",  # tpc/run/cores.py (parallel.py under 500 lines)
+                        "cores.py",  # tpc/run/cores.py (pool.py, then parallel.py, under 500 lines)
                         "flight.py", "loop.py",  # tpc/schemes/flight.py, tpc/algorithms/loop.py (item 3)
                         "standard_form.py", "attempt.py", "scaling.py",  # tpc/conic/ (issue 28: modules under 500 lines)
                         "setting_specs.py",  # tpc/model/ (the same)

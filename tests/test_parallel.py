@@ -1,4 +1,4 @@
-"""tpc.run.parallel: the local worker pool and signals (in-process; the end-to-end signal runs of
+"""tpc.run.pool: the local worker pool and signals (in-process; the end-to-end signal runs of
 ``tpc solve`` are in tests/test_signals.py)."""
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ import time
 
 import pytest
 
-from tpc.run import parallel
-from tpc.run.parallel import LocalPool, WorkerLost
+from tpc.run import pool as run_pool
+from tpc.run.pool import LocalPool, WorkerLost
 
 
 def _nap(seconds: float) -> float:
@@ -59,7 +59,7 @@ def test_a_signal_while_the_pool_waits_is_raised_between_polls_not_inside_the_wa
 def _half_a_message(_task) -> None:
     """Write the start of a 1 MB message up this worker's pipe, then die: a worker killed while it
     sends (the out-of-memory killer, the pool's own kill after a signal)."""
-    conn = parallel._progress_conn
+    conn = run_pool._progress_conn
     os.write(conn.fileno(), struct.pack("!i", 1 << 20) + b"x" * 100)
     os._exit(3)
 
@@ -74,7 +74,7 @@ def test_a_worker_that_dies_mid_message_ends_the_map_with_worker_lost_not_a_hang
     t0 = time.monotonic()
     with pytest.raises(WorkerLost, match="exited with code 3"):
         pool.map(_half_a_message, [0, 1])
-    assert pool.closed and time.monotonic() - t0 < parallel.EXIT_WAIT_S * 3
+    assert pool.closed and time.monotonic() - t0 < run_pool.EXIT_WAIT_S * 3
 
 
 def test_a_task_error_is_raised_in_task_order_and_the_pool_serves_on():

@@ -327,10 +327,10 @@ def test_a_logging_mistake_still_raises_at_close(tmp_path, monkeypatch):
 
 def test_a_recorder_imports_rerun_only_when_it_writes_so_workers_still_fork():
     """Until the recording is written, the recorder holds the iterates and Rerun is not imported,
-    so the solve's local workers fork (tpc.run.parallel.start_method) instead of waiting for a fork
+    so the solve's local workers fork (tpc.run.pool.start_method) instead of waiting for a fork
     server; the file written at close holds every iteration, one column per entity."""
     code = ("import sys, numpy as np; from tests.helpers import tiny; from tpc.viz.recording import RerunRecorder; from tpc.viz.rrd_reader import read_rrd; "
-            "from tpc.core.records import IterationRecord; from tpc.run.parallel import start_method; "
+            "from tpc.core.records import IterationRecord; from tpc.run.pool import start_method; "
             "sc = tiny(K=2, N=4); path = sys.argv[1]; rec = RerunRecorder(sc, path); rec.stage_started('flight', {}); "
             "[rec.iteration('flight', IterationRecord(i, 1.0 + i, None, None, 10.0, 'ok', True, 0.0, 0.0, 0.0, None), "
             "np.full((3, 2, 6), float(i)), np.full((2, 6), 0.1 * i)) for i in range(5)]; "

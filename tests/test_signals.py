@@ -416,11 +416,11 @@ def test_sigterm_right_after_start_exits_130(scenarios, tmp_path, reliability):
     assert early, "the SIGTERM handler was installed only after NumPy was imported"
 
 
-# ---- tpc.run.parallel.LocalPool in this process ------------------------------------------------------
+# ---- tpc.run.pool.LocalPool in this process ------------------------------------------------------
 
 
 def _worker_state(_task) -> tuple:
-    from tpc.run.parallel import TaskRunner
+    from tpc.run.pool import TaskRunner
 
     with TaskRunner(2) as nested:
         where = nested.where
@@ -434,7 +434,7 @@ def test_local_workers_leave_ctrl_c_to_the_parent_and_start_no_workers():
     """A local worker ignores SIGINT, has SIGTERM at its default, neither blocked (whatever the
     handlers of the process that started it, here pytest's), and runs a TaskRunner's tasks
     serially (it may not start processes of its own)."""
-    from tpc.run.parallel import LocalPool
+    from tpc.run.pool import LocalPool
 
     with LocalPool(2) as pool:
         states = pool.map(_worker_state, [0, 1, 2])
@@ -447,10 +447,10 @@ def test_a_worker_that_died_between_maps_is_reported_not_waited_for(sig, error):
     """A TaskRunner's pool is reused across maps: a worker killed between two of them makes the
     next map raise (WorkerLost, a SolverError: exit 4; WorkersInterrupted, a KeyboardInterrupt:
     exit 130), with the other workers killed; never a wait for a lost task."""
-    from tpc.run import parallel
+    from tpc.run import pool
     from tpc.core.errors import SolverError
 
-    runner = parallel.TaskRunner(2)
+    runner = pool.TaskRunner(2)
     try:
         pids = {s[0] for s in runner.map(_worker_state, [0, 1])}
         os.kill(next(iter(pids)), sig)

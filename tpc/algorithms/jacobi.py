@@ -9,7 +9,7 @@ One iteration, from a feasible iterate (q, p):
    and amplitudes alone, the other UAVs held at the expansion point
    (:func:`tpc.conic.step_solver.solve_rate_step` with ``moving_uavs``). The groups' steps are independent
    convex problems given the expansion point, solved in parallel worker processes or on a dask
-   cluster (:class:`tpc.run.parallel.TaskRunner`); a separation pair across two groups is split in
+   cluster (:class:`tpc.run.pool.TaskRunner`); a separation pair across two groups is split in
    halves, so all the groups' steps taken at once still satisfy the linearised (3). With
    ``parallel_group_step = "linearised"`` the rate of every BS outside the group enters by the
    tangent of its logarithm (model §6c): g M instead of K M exponential cones, still concave and
@@ -45,7 +45,7 @@ from tpc.algorithms.sca import (EXTRAPOLATION_MAX, block_objective, block_worst_
                                 finish_loop, min_sep, rate_sca)
 from tpc.model.block import Block
 from tpc.model.observe import Observer
-from tpc.run.parallel import TaskRunner
+from tpc.run.pool import TaskRunner
 from tpc.core.records import IterationRecord, LoopResult, Outcome
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings

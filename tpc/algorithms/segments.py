@@ -37,7 +37,7 @@ from tpc.algorithms.power import allocate_power, polish_power
 from tpc.algorithms.sca import block_objective, block_worst_residual, finish_loop, min_sep
 from tpc.model.block import Block
 from tpc.model.observe import Observer
-from tpc.run.parallel import TaskRunner
+from tpc.run.pool import TaskRunner
 from tpc.core.records import IterationRecord, LoopResult
 from tpc.model.settings import Settings
 from tpc.conic.step_solver import solve_rate_step

@@ -10,12 +10,12 @@ the signal to the one that was installed (``KeyboardInterrupt`` for SIGINT, the 
 handler). So the stop comes one interior-point iteration after the signal, not one solve.
 
 A signal whose disposition is not a Python handler (ignored, or the default action, as in the
-local worker processes of :mod:`tpc.run.parallel`) is left alone: it is either ignored or ends the
+local worker processes of :mod:`tpc.run.pool`) is left alone: it is either ignored or ends the
 process at once. Outside the main thread nothing is swapped (Python delivers signals to the main
 thread only).
 
 :func:`deferred_signals` is the same context for code that must not be interrupted half-way but
-ends soon on its own (starting and stopping worker processes, :class:`tpc.run.parallel.LocalPool`):
+ends soon on its own (starting and stopping worker processes, :class:`tpc.run.pool.LocalPool`):
 a signal that arrives inside it is raised when it ends, not lost.
 """
 

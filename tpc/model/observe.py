@@ -179,7 +179,7 @@ class ProgressPrinter(Observer):
     def start(self) -> "ProgressPrinter":
         """Start the heartbeat thread (with ``heartbeat_s``); returns self."""
         if self.heartbeat_s and self._thread is None:
-            # a worker forked meanwhile (tpc.run.parallel) must not inherit a stream lock this thread holds:
+            # a worker forked meanwhile (tpc.run.pool) must not inherit a stream lock this thread holds:
             # every line is written under self._lock, held across the fork
             os.register_at_fork(before=self._lock.acquire, after_in_parent=self._lock.release,
                                 after_in_child=self._lock.release)

@@ -47,7 +47,7 @@ from tpc.model.checker import check, require_feasible
 from tpc.core.errors import InfeasibleScenarioError, TPCError
 from tpc.model.observe import Fanout, Observer
 from tpc.run.cores import usable_cores
-from tpc.run.parallel import LocalPool, progress_sink
+from tpc.run.pool import LocalPool, progress_sink
 from tpc.core.records import CandidateRow, CandidatesInfo, HoverPoints, StageReport
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings, hover_candidates_for
@@ -232,7 +232,7 @@ def prune_candidates(flights: list, margin: float) -> dict[int, tuple[str, int |
 
 
 def _run_parallel(tasks: list, workers: int, record: bool, on_progress, finish) -> list[CandidateResult]:
-    """The candidates in ``workers`` local processes (:class:`tpc.run.parallel.LocalPool`: they leave
+    """The candidates in ``workers`` local processes (:class:`tpc.run.pool.LocalPool`: they leave
     Ctrl-C to this process, die on SIGTERM and with this process): phase 1 of every candidate,
     then ``finish(flights, run)`` with ``run(fn, tasks)`` mapping phase 2 on the same pool;
     results in task order, each candidate's events reaching ``on_progress`` as they happen. On any

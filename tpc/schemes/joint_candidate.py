@@ -26,7 +26,7 @@ from tpc.algorithms.slots import fewest_slots, leg_block, swapped_vertical
 from tpc.model.block import Block
 from tpc.model.checker import check, require_feasible
 from tpc.model.observe import Observer
-from tpc.run.parallel import TaskRunner
+from tpc.run.pool import TaskRunner
 from tpc.core.records import Detour, HoverPoints, JointFlightInfo, LoopResult, RefineInfo, StageReport
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings

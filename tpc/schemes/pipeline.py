@@ -30,7 +30,7 @@ from tpc.schemes.joint import solve_joint
 from tpc.model.objective import Objective
 from tpc.schemes.objective_stage import solve_objective
 from tpc.model.observe import Observer
-from tpc.run.parallel import probe_schedulers
+from tpc.run.pool import probe_schedulers
 from tpc.core.records import AssemblyInfo, FallbackInfo, HoverPoints, InitInfo, ReasonInfo, StageReport
 from tpc.model.scenario import Scenario
 from tpc.model.settings import PRESETS, Settings, settings_for

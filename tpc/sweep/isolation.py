@@ -43,7 +43,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tpc.run.parallel import set_pdeathsig  # the one parent-death mechanism of every worker tpc starts
+from tpc.run.pool import set_pdeathsig  # the one parent-death mechanism of every worker tpc starts
 from tpc.sweep.spec import one_line
 from tpc.sweep.tasks import error_line, execute
 

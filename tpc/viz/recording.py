@@ -20,7 +20,7 @@ column per entity and timeline (:class:`_Series`), and hands each column to Reru
 ``send_columns`` call when it writes (bar charts, which Rerun cannot take as columns, one ``log``
 each then), instead of one ``log`` call per entity per iteration. It writes when it closes, or
 earlier once ``buffer_bytes`` of data wait (:data:`BUFFER_BYTES`). Until it first writes, this
-module has not even imported the Rerun SDK: a solve's local workers (:mod:`tpc.run.parallel`,
+module has not even imported the Rerun SDK: a solve's local workers (:mod:`tpc.run.pool`,
 ``start_method``) then still start by a cheap fork instead of a fork server (forking next to
 Rerun's threads can hang), which was most of what ``--record`` cost (README, "Costs"). The shape
 of every iterate is checked when it arrives, so a logging mistake still raises at its call. A
