@@ -15,7 +15,7 @@ from tpc.model import rates as model
 from tpc.algorithms.jacobi import GroupTask, group_step, jacobi_sca, uav_groups
 from tpc.algorithms.power import allocate_power
 from tpc.algorithms.sca import block_objective, block_worst_residual
-from tpc.schemes.flight import flight_sca, use_parallel, use_segments
+from tpc.schemes.flight import flight_sca, use_jacobi, use_segments
 from tpc.model.block import Block
 from tpc.conic.clarabel_direct import rate_program
 from tpc.model.observe import Observer
@@ -516,8 +516,8 @@ def test_unreachable_parallel_scheduler_is_a_one_line_settings_error(flight):
 def test_flight_mode_parallel_selection(flight):
     block, q0, p0 = flight
     par = Settings(flight_mode="parallel")
-    assert use_parallel(block, par) and not use_segments(block, par)
-    assert not use_parallel(block, Settings()) and not use_parallel(block, Settings(flight_mode="auto"))
+    assert use_jacobi(block, par) and not use_segments(block, par)
+    assert not use_jacobi(block, Settings()) and not use_jacobi(block, Settings(flight_mode="auto"))
     res = flight_sca(block, q0, p0, par, stage="x", tol=1e-3, max_iter=2, observer=Observer(), power_pass=True)
     assert res.history[1].groups is not None
     ablation = flight_sca(block, q0, p0, par, stage="x", tol=1e-3, max_iter=2, observer=Observer(), fix_power=True)

@@ -94,3 +94,25 @@ def test_a_map_without_signals_returns_in_task_order():
     with LocalPool(2) as pool:
         assert pool.map(_nap, [0.2, 0.0, 0.1]) == [0.2, 0.0, 0.1]
         assert pool.map(_nap, [0.0]) == [0.0]  # a second map on the same workers
+
+
+def test_parallel_names_only_the_flight_mode_and_its_settings():
+    """Issue 28, names: "parallel" meant three things. The worker-process pool is tpc.run.pool
+    (no tpc.run.parallel), the helpers are named for what they run (the joint scheme's
+    ``_run_candidates_in_workers``, the flight choice's ``use_jacobi``), and every name in the
+    code that still says "parallel" is a user setting of the flight mode (tpc.model.setting_specs,
+    kept for users' scenario files and sweep task ids); docs/architecture.md says which is which."""
+    import importlib.util
+
+    from tests.helpers import REPO_ROOT, package_identifiers
+    from tpc.model.setting_specs import SPECS
+    from tpc.schemes import flight, joint
+
+    assert importlib.util.find_spec("tpc.run.parallel") is None
+    assert callable(joint._run_candidates_in_workers) and callable(flight.use_jacobi)
+    said = sorted(n for n in package_identifiers() if "parallel" in n.lower())
+    assert said and all(n in SPECS for n in said), [n for n in said if n not in SPECS]
+    doc = (REPO_ROOT / "docs" / "architecture.md").read_text()
+    glossary = doc.split('## Which "parallel" is which', 1)[1].split("\n## ", 1)[0]
+    for name in ('flight_mode = "parallel"', "parallel_workers", "tpc/run/pool.py", "_run_candidates_in_workers"):
+        assert name in glossary, name

@@ -13,7 +13,7 @@ from tests.helpers import assert_like_whole_flight, k4_flight, recorded_flight, 
 from tpc.algorithms.pairs import prune_pairs, slot_distance_bound_m
 from tpc.algorithms.sca import block_worst_residual
 from tpc.algorithms.segments import SegmentTask, segment_bounds, segment_sca, segment_step, sub_block
-from tpc.schemes.flight import flight_sca, use_parallel, use_segments
+from tpc.schemes.flight import flight_sca, use_jacobi, use_segments
 from tpc.model.block import Block
 from tpc.model.observe import Observer
 from tpc.model.settings import Settings
@@ -73,13 +73,13 @@ def test_flight_mode_selection():
     sc16, sc8 = tiny(K=16, N=101, spacing=30.0), tiny(K=8, N=101)
     blk = lambda sc, M: Block(scenario=sc, M=M, left=sc.uav_start_m.T.copy(), right=None)  # noqa: E731
     auto = Settings(flight_mode="auto", parallel_min_k=16)
-    assert use_parallel(blk(sc16, 60), auto) and not use_parallel(blk(sc8, 60), auto)
-    assert use_parallel(blk(sc8, 60), auto.replace(parallel_min_k=8))
+    assert use_jacobi(blk(sc16, 60), auto) and not use_jacobi(blk(sc8, 60), auto)
+    assert use_jacobi(blk(sc8, 60), auto.replace(parallel_min_k=8))
     assert not use_segments(blk(sc16, 60), auto)  # auto never picks the segment method
     assert use_segments(blk(sc8, 60), Settings(flight_mode="segments"))
     assert not use_segments(blk(sc8, 20), Settings(flight_mode="segments"))  # one segment: the whole step
     assert not use_segments(blk(sc8, 60), Settings(flight_mode="whole"))
-    assert not use_parallel(blk(sc16, 60), Settings(flight_mode="whole"))
+    assert not use_jacobi(blk(sc16, 60), Settings(flight_mode="whole"))
 
 
 def test_segments_min_k_is_removed_with_a_pointer():

@@ -85,8 +85,8 @@ def limit_blas_threads():
     return threadpool_limits(limits=1, user_api="blas")
 
 
-#: seconds between two looks at the workers' results: the latency of a SIGINT/SIGTERM that the
-#: kernel delivered to a helper thread of the waiting process (see the module docstring).
+#: seconds between two looks at the workers' results: the latency of a SIGINT/SIGTERM that arrived
+#: meanwhile, which the waiting process records and raises between two polls (see the module docstring).
 POLL_S = 0.2
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)

@@ -26,9 +26,9 @@ def use_segments(block: Block, settings: Settings) -> bool:
     return block.M > settings.segment_slots  # one segment: the whole-flight SCA is the same step
 
 
-def use_parallel(block: Block, settings: Settings) -> bool:
-    """Whether ``flight_sca`` runs the parallel (Jacobi) mode on this block (settings.flight_mode;
-    "auto" from K >= parallel_min_k)."""
+def use_jacobi(block: Block, settings: Settings) -> bool:
+    """Whether ``flight_sca`` runs the Jacobi group iterations (:mod:`tpc.algorithms.jacobi`, the
+    flight mode "parallel") on this block (settings.flight_mode; "auto" from K >= parallel_min_k)."""
     K = block.scenario.K
     if K < 2 or block.M == 0:
         return False
@@ -43,7 +43,7 @@ def flight_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
     whole-block :func:`tpc.algorithms.sca.rate_sca` (always for the ablations: ``fix_power`` holds
     the powers at ``p0``, ``fix_trajectory`` the positions at ``q0``)."""
     ablation = fix_power or fix_trajectory
-    if not ablation and use_parallel(block, settings):
+    if not ablation and use_jacobi(block, settings):
         return jacobi_sca(block, q0, p0, settings, stage=stage, tol=tol, max_iter=max_iter, observer=observer,
                           polish=polish, power_pass=power_pass)
     if ablation or not use_segments(block, settings):
@@ -55,4 +55,4 @@ def flight_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
                        polish=polish, power_pass=power_pass)
 
 
-__all__ = ["flight_sca", "use_parallel", "use_segments"]
+__all__ = ["flight_sca", "use_jacobi", "use_segments"]

@@ -231,7 +231,7 @@ def prune_candidates(flights: list, margin: float) -> dict[int, tuple[str, int |
     return out
 
 
-def _run_parallel(tasks: list, workers: int, record: bool, on_progress, finish) -> list[CandidateResult]:
+def _run_candidates_in_workers(tasks: list, workers: int, record: bool, on_progress, finish) -> list[CandidateResult]:
     """The candidates in ``workers`` local processes (:class:`tpc.run.pool.LocalPool`: they leave
     Ctrl-C to this process, die on SIGTERM and with this process): phase 1 of every candidate,
     then ``finish(flights, run)`` with ``run(fn, tasks)`` mapping phase 2 on the same pool;
@@ -317,7 +317,7 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
         return out
 
     if workers > 1:
-        results = _run_parallel(tasks, workers, record, on_progress, finish)
+        results = _run_candidates_in_workers(tasks, workers, record, on_progress, finish)
     else:
         results = finish([_flight_task(dataclasses.replace(t, sink=on_progress)) for t in tasks],
                          lambda fn, more: [fn(dataclasses.replace(x, sink=on_progress)) for x in more])
