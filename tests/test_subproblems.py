@@ -62,10 +62,10 @@ def _flight(K: int, settings: Settings, M: int = 5) -> RateStep:
     return describe_rate_step(block, q_bar, np.full((K, M), sc.p_max_w), settings)
 
 
-def _fix_power(settings: Settings) -> RateStep:
+def _held_power(settings: Settings) -> RateStep:
     d = _flight(2, settings, M=3)
     p = np.array([[1.0, 0.4, 0.7], [0.2, 0.9, 0.5]]) * d.block.scenario.p_max_w
-    return describe_rate_step(d.block, d.x_bar * d.scaled.L, p, settings, fix_power=p)
+    return describe_rate_step(d.block, d.x_bar * d.scaled.L, p, settings, held_power=p)
 
 
 def _fix_trajectory(settings: Settings) -> RateStep:
@@ -174,7 +174,7 @@ CATALOGUE = [
     Case("flight-k1-m5", lambda settings: _flight(1, settings)),
     Case("flight-k2-m5", lambda settings: _flight(2, settings)),
     Case("flight-k4-m4", lambda settings: _flight(4, settings, M=4)),
-    Case("fix-power-k2", _fix_power),
+    Case("fix-power-k2", _held_power),
     Case("fix-trajectory-k4", _fix_trajectory),
     Case("fpp-k2", _fpp),
     Case("pairs-subset-k4", _pairs_subset),
@@ -469,3 +469,31 @@ def test_cautious_attempt_comes_before_scs_and_reaches_the_same_optimum():
         b = clarabel_direct.solve_attempt(dataclasses.replace(desc, cache={}), opts)
         assert a.status == "optimal" and b.status == "optimal", (a.status, b.status)
         assert b.objective == pytest.approx(a.objective, rel=OBJ_RTOL_DEFAULT, abs=1e-9)
+
+
+def test_held_powers_are_an_array_and_fix_power_a_flag_in_every_layer():
+    """Issue 28, item 3: no parameter changes type between layers. The conic layer takes the held
+    powers as ``held_power`` ([K, M] W), the loops' and the flight choice's ``fix_power`` is a
+    bool; no function of tpc/ annotates ``fix_power`` as anything but bool, and the held step
+    keeps exactly those powers."""
+    import ast
+    import inspect
+
+    from tests.helpers import REPO_ROOT
+
+    for fn in (describe_rate_step, solve_rate_step):
+        params = inspect.signature(fn).parameters
+        assert "held_power" in params and "fix_power" not in params, fn.__name__
+    seen = set()
+    for path in sorted((REPO_ROOT / "tpc").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                for a in node.args.args + node.args.kwonlyargs:
+                    if a.arg in ("fix_power", "held_power") and a.annotation is not None:
+                        seen.add((a.arg, ast.unparse(a.annotation)))
+    assert {t for n, t in seen if n == "fix_power"} == {"bool"}, seen
+    assert {t for n, t in seen if n == "held_power"} == {"np.ndarray | None"}, seen
+    desc = _held_power(TIGHT)
+    step = solve_step(desc)
+    p = np.array([[1.0, 0.4, 0.7], [0.2, 0.9, 0.5]]) * desc.block.scenario.p_max_w
+    np.testing.assert_allclose(step.p, p, rtol=1e-12)

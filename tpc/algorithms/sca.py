@@ -274,14 +274,14 @@ def _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_powe
         step_tol = step_tolerance(settings, last_change)
         step_settings = settings if step_tol == settings.solver_tol else settings.replace(solver_tol=step_tol)
         solved = solve_rate_step(
-            block, q_exp, p_exp, step_settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
+            block, q_exp, p_exp, step_settings, held_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
         )
         if step_tol != settings.solver_tol and not _step_holds(block, solved, f, settings, fix_power, fix_trajectory,
                                                                q, p0):
             # an inexact step the loop would not accept: solved again at the tight tolerance
             first = solved.info
             solved = solve_rate_step(
-                block, q_exp, p_exp, settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
+                block, q_exp, p_exp, settings, held_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
             )
             solved = dataclasses.replace(solved, info=_merged(first, solved.info, step_tol))
         qn, pn, info = solved.q, solved.p, solved.info

@@ -217,7 +217,7 @@ def _level(desc: Description, q: np.ndarray) -> np.ndarray:
 
 
 def solve_rate_step(
-    block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
+    block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, held_power: np.ndarray | None = None,
     fix_trajectory: bool = False, moving_uavs: np.ndarray | None = None, attempts: tuple[str, ...] = SOLVE_ATTEMPTS,
     linearised_others: bool = False,
 ) -> StepResult:
@@ -234,8 +234,8 @@ def solve_rate_step(
     p_bar : np.ndarray
         [K, M] expansion powers in W.
     settings : Settings
-    fix_power : np.ndarray or None
-        [K, M] W held fixed (trajectory-only ablation).
+    held_power : np.ndarray or None
+        [K, M] W held fixed (trajectory-only ablation; the loops' flag ``fix_power``).
     fix_trajectory : bool
         Hold the positions at q_bar (power-only ablation).
     moving_uavs : np.ndarray or None
@@ -253,7 +253,7 @@ def solve_rate_step(
         q [3, K, M] m, p [K, M] W, objective (the surrogate's optimal value, sum_n w_n sum_k
         R_tilde in bit/s/Hz), info; q and p are None when no attempt returned a solution.
     """
-    return solve_step(describe_rate_step(block, q_bar, p_bar, settings, fix_power=fix_power,
+    return solve_step(describe_rate_step(block, q_bar, p_bar, settings, held_power=held_power,
                                          fix_trajectory=fix_trajectory, moving_uavs=moving_uavs,
                                          linearised_others=linearised_others), attempts=attempts)
 

@@ -14,8 +14,8 @@ answers, :mod:`tpc.conic.attempt`.
 Subproblem kinds:
 
 - :class:`RateStep`, problem (18) linearised at (q_bar, p_bar): maximise sum_n w_n sum_k R_tilde
-  subject to (1), (2a), (2b), (4) and the linearised (3); ``fix_power`` and ``fix_trajectory``
-  give the trajectory-only and power-only variants.
+  subject to (1), (2a), (2b), (4) and the linearised (3); ``held_power`` (the powers held) and
+  ``fix_trajectory`` give the trajectory-only and power-only variants.
 - :class:`FppStep`, the FPP-SCA step (seed eq. 22): minimise the slack of the linearised
   separation subject to (1), (2a), (2b).
 
@@ -283,7 +283,7 @@ def _check_point(name: str, x: np.ndarray, shape: tuple[int, ...]) -> None:
 
 
 def describe_rate_step(
-    block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
+    block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, held_power: np.ndarray | None = None,
     fix_trajectory: bool = False, moving_uavs: np.ndarray | None = None, linearised_others: bool = False,
     separation_rows: np.ndarray | None = None,
 ) -> RateStep:
@@ -299,8 +299,8 @@ def describe_rate_step(
         [K, M] expansion powers in W.
     settings : Settings
         Length scale, margin, solver tolerances and backend.
-    fix_power : np.ndarray or None
-        [K, M] powers in W held fixed (trajectory-only variant).
+    held_power : np.ndarray or None
+        [K, M] powers in W held fixed (trajectory-only variant; the loops' flag ``fix_power``).
     fix_trajectory : bool
         Hold the positions at q_bar (power-only variant).
     moving_uavs : np.ndarray or None
@@ -329,8 +329,8 @@ def describe_rate_step(
     K, M = sc.K, block.M
     _check_point("q_bar", q_bar, (3, K, M))
     _check_point("p_bar", p_bar, (K, M))
-    if fix_power is not None:
-        _check_point("fix_power", fix_power, (K, M))
+    if held_power is not None:
+        _check_point("held_power", held_power, (K, M))
     moving = None
     if moving_uavs is not None:
         _check_point("moving_uavs", moving_uavs, (K,))
@@ -344,14 +344,14 @@ def describe_rate_step(
     sd = Scaled.from_block(block, settings)
     x_bar = q_bar / sd.L
     a_bar = np.sqrt(np.clip(p_bar / sc.p_max_w, 0.0, 1.0))  # [K, M]
-    fix_a = None if fix_power is None else np.sqrt(np.clip(fix_power / sc.p_max_w, 0.0, 1.0))
+    fix_a = None if held_power is None else np.sqrt(np.clip(held_power / sc.p_max_w, 0.0, 1.0))
     w = block.w()
 
     KM = K * M
     idx = np.arange(KM).reshape(K, M)
     nV = K * (K - 1) * M
     objective = block.objective if block.objective is not None and not block.objective.is_plain_sum else None
-    if objective is not None and (moving is not None or fix_power is not None):
+    if objective is not None and (moving is not None or held_power is not None):
         raise ValueError(f"objective '{objective.name}': only whole steps with every power a variable (not a group step "
                          "or the trajectory-only ablation)")
     n_extra = 0 if objective is None else {"max-min": 1, "proportional": K}.get(objective.kind, 0)
