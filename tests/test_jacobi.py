@@ -475,7 +475,7 @@ def _blas_threads(_=None) -> list[int]:
 
 
 def test_local_workers_and_their_parent_run_one_blas_thread():
-    """tpc.run.pool.limit_blas_threads: each local worker, and the process that started them
+    """tpc.run.cores.limit_blas_threads: each local worker, and the process that started them
     while they run, uses one BLAS thread (OpenBLAS's own threads contended with the workers for
     the cores); the parent's limit is restored when the runner closes."""
     from tpc.run.pool import TaskRunner

@@ -116,3 +116,33 @@ def test_parallel_names_only_the_flight_mode_and_its_settings():
     glossary = doc.split('## Which "parallel" is which', 1)[1].split("\n## ", 1)[0]
     for name in ('flight_mode = "parallel"', "parallel_workers", "tpc/run/pool.py", "_run_candidates_in_workers"):
         assert name in glossary, name
+
+
+def _blas_threads(_=None) -> list[int]:
+    from threadpoolctl import threadpool_info
+
+    return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+
+
+def test_every_local_pool_worker_and_its_parent_run_one_blas_thread(monkeypatch):
+    """Issue 28 item 5, one BLAS-thread policy: a LocalPool's workers run one BLAS thread whoever
+    made the pool (the joint scheme's candidates make it directly, with no initializer; before,
+    only TaskRunner's workers were limited), the process that started them runs one while the
+    pool is open and gets its own limit back when it closes; the sweep's task processes get the
+    same policy through their environment (tpc.run.cores.one_blas_thread_env)."""
+    from tpc.run.cores import BLAS_THREAD_VARS
+    from tpc.sweep import isolation
+
+    before = _blas_threads()
+    assert before, "NumPy's BLAS is not visible to threadpoolctl"
+    with LocalPool(2) as pool:
+        inside = pool.map(_blas_threads, [0, 1, 2])
+        here = _blas_threads()
+    assert inside == [[1] * len(before)] * 3 and here == [1] * len(before)
+    assert _blas_threads() == before
+    for var in BLAS_THREAD_VARS:
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("MKL_NUM_THREADS", "3")  # a value the user set is theirs
+    env = isolation._child_env()
+    assert {v: env[v] for v in BLAS_THREAD_VARS} == {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+                                                            "MKL_NUM_THREADS": "3"}

@@ -1,6 +1,8 @@
 """The cores this process may use and what a worker setting means: :func:`usable_cores` (CPU
 affinity and the cgroup CPU quota, never the host's core count), a worker setting's 0 (auto)
-(:func:`resolved_workers`), and the cap on local worker processes (:func:`capped_workers`).
+(:func:`resolved_workers`), the cap on local worker processes (:func:`capped_workers`), and the
+one BLAS-thread policy of every process tpc starts: one thread (:func:`limit_blas_threads` in
+a local worker and its parent, :func:`one_blas_thread_env` for a fresh process).
 Imports no other tpc module.
 """
 
@@ -113,5 +115,33 @@ def capped_workers(workers: int, tasks: int | None = None) -> int:
     return max(1, min(workers, cap))
 
 
-__all__ = ["CGROUP_ROOT", "MAX_WORKERS_PER_CORE", "capped_workers", "cgroup_cpu_quota", "resolved_workers",
-           "usable_cores"]
+#: The environment variables that set a fresh process's BLAS threads (OpenMP, OpenBLAS, MKL):
+#: "1" in a process tpc starts from scratch (:func:`one_blas_thread_env`; the sweep's task processes).
+BLAS_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def one_blas_thread_env(env: dict[str, str]) -> dict[str, str]:
+    """``env`` with every :data:`BLAS_THREAD_VARS` it does not set at "1" (a process started with it
+    runs one BLAS thread, as dask's nanny sets for its workers; a value the user set is kept)."""
+    for var in BLAS_THREAD_VARS:
+        env.setdefault(var, "1")
+    return env
+
+
+def limit_blas_threads():
+    """One BLAS thread in this process, now (returns the limit, to restore): every local worker of
+    a :class:`tpc.run.pool.LocalPool` runs it first thing, and the process that started them while they run
+    (the pool restores its limit when it closes). NumPy's OpenBLAS starts one thread per core in
+    every process, and its threads spin for a while after each call, so two workers on two cores
+    contended with four or six such threads: one K = 32 parallel flight iteration (32 one-UAV
+    group steps on 2 workers) took 2.0-2.3 s with OpenBLAS's default threads and 1.2-1.35 s with
+    OPENBLAS_NUM_THREADS=1 (2026-12-15, scratch measurement; BENCHMARKS.md, issue 16). A dask
+    cluster's workers already start with OPENBLAS_NUM_THREADS=1 (distributed's default
+    pre-spawn environment)."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+__all__ = ["BLAS_THREAD_VARS", "CGROUP_ROOT", "MAX_WORKERS_PER_CORE", "capped_workers", "cgroup_cpu_quota",
+           "limit_blas_threads", "one_blas_thread_env", "resolved_workers", "usable_cores"]

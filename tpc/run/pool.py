@@ -4,13 +4,17 @@ parallel flight mode (:mod:`tpc.algorithms.jacobi`) and the sweeps (:mod:`tpc.sw
 workers are started, a check that an address is a dask scheduler before distributed waits on it,
 and :class:`TaskRunner`, which maps independent subproblems in this process, in local worker
 processes or on a dask cluster, and :class:`LocalPool`, the local worker processes themselves.
-Imports no other tpc module but the errors and :mod:`tpc.core.interrupt`.
+Imports no other tpc module but the errors, :mod:`tpc.core.interrupt` and :mod:`tpc.run.cores`.
 
 Local workers (:class:`LocalPool`) and signals, processes:
 
 - a worker leaves Ctrl-C (SIGINT) to the process that started it and dies on SIGTERM; it is
   started with both signals blocked, and sets these dispositions before it unblocks them, so it
   never runs the parent's handlers (no worker tracebacks, nothing printed at shutdown);
+- every worker runs one BLAS thread, and so does the process that started the workers while they
+  run (:func:`tpc.run.cores.limit_blas_threads`: the one BLAS-thread policy of every process tpc
+  starts: the candidates, detours, segments and groups here, the sweep's task processes by their
+  environment, :func:`tpc.run.cores.one_blas_thread_env`);
 - a worker dies with its parent, even on SIGKILL: Linux's parent-death signal
   (:func:`set_pdeathsig`, the sweep's mechanism), armed first thing, and then a check that the
   parent is still the one that started it (it could have died before the signal was armed). A
@@ -46,7 +50,7 @@ from typing import Any, Callable
 
 from tpc.core.errors import SettingsError, SolverError, TPCError
 from tpc.core.interrupt import deferred_signals, forget
-from tpc.run.cores import capped_workers
+from tpc.run.cores import capped_workers, limit_blas_threads
 
 #: seconds to wait for a scheduler's TCP connection and its first dask frame.
 CONNECT_TIMEOUT_S = 10.0
@@ -69,20 +73,6 @@ def start_method(record: bool) -> str | None:
     if not (record and "rerun" in sys.modules) and "fork" in methods:
         return "fork"
     return "forkserver" if "forkserver" in methods else None
-
-
-def limit_blas_threads():
-    """A local worker's initializer: one BLAS thread (returns the limit, to restore); the process that started the workers keeps
-    one too while they run (:class:`TaskRunner`). NumPy's OpenBLAS starts one thread per core in
-    every process, and its threads spin for a while after each call, so two workers on two cores
-    contended with four or six such threads: one K = 32 parallel flight iteration (32 one-UAV
-    group steps on 2 workers) took 2.0-2.3 s with OpenBLAS's default threads and 1.2-1.35 s with
-    OPENBLAS_NUM_THREADS=1 (2026-12-15, scratch measurement; BENCHMARKS.md, issue 16). A dask
-    cluster's workers already start with OPENBLAS_NUM_THREADS=1 (distributed's default
-    pre-spawn environment)."""
-    from threadpoolctl import threadpool_limits
-
-    return threadpool_limits(limits=1, user_api="blas")
 
 
 #: seconds between two looks at the workers' results: the latency of a SIGINT/SIGTERM that arrived
@@ -136,7 +126,8 @@ def progress_sink() -> Callable[[Any], None] | None:
 def _worker_start(parent_pid: int | None, initializer: Callable[[], object] | None) -> None:
     """First thing in every local worker: its signal dispositions (SIGINT ignored, SIGTERM the
     default), then the signals unblocked (they were blocked when it was started), the death
-    signal armed and its parent checked; then ``initializer``."""
+    signal armed and its parent checked; one BLAS thread (:func:`limit_blas_threads`); then
+    ``initializer``."""
     global _in_worker
     _in_worker = True
     forget()  # a signal this worker's parent held while forking it is the parent's
@@ -147,6 +138,7 @@ def _worker_start(parent_pid: int | None, initializer: Callable[[], object] | No
     _release_fork_server()
     if parent_pid is not None and os.getppid() != parent_pid:
         os._exit(1)  # the parent died before the death signal was armed: do not run as an orphan
+    limit_blas_threads()
     if initializer is not None:
         initializer()
 
@@ -232,8 +224,9 @@ class LocalPool:
     workers then come from a fork server, :func:`start_method`), whose ``preload`` modules it
     imports once; ``initializer`` runs in each worker after its own set-up; ``progress``: the
     workers may send items to this process as they happen (:func:`progress_sink`, on their own
-    pipe, so nothing is left unsent when a worker ends). Close it (or use it as a context manager)
-    to stop the workers: cleanly after a map, killed after an exception."""
+    pipe, so nothing is left unsent when a worker ends). Every worker, and this process until the
+    pool closes, runs one BLAS thread (:func:`limit_blas_threads`). Close it (or use it as a context
+    manager) to stop the workers: cleanly after a map, killed after an exception."""
 
     def __init__(self, workers: int, *, record: bool = False, preload: tuple[str, ...] = (),
                  initializer: Callable[[], object] | None = None, progress: bool = False):
@@ -254,6 +247,7 @@ class LocalPool:
                 with _SignalsBlocked():  # the fork server's children inherit its mask
                     forkserver.ensure_running()
                 self._parent = getattr(getattr(forkserver, "_forkserver", None), "_forkserver_pid", None)
+        self._blas = limit_blas_threads()  # in this process while the workers run (restored by close)
 
     def _start(self, n: int) -> None:
         """Up to ``n`` workers running (started with the signals blocked, so that a fork never
@@ -349,6 +343,13 @@ class LocalPool:
             return
         self.closed = True
         workers, self._workers = self._workers, []
+        try:
+            self._stop(workers, kill)
+        finally:
+            self._blas.restore_original_limits()
+
+    @staticmethod
+    def _stop(workers: list[_Worker], kill: bool) -> None:
         with deferred_signals():  # a signal now is raised once the workers are gone
             for w in workers:
                 try:
@@ -468,9 +469,8 @@ class TaskRunner:
             self.workers = max(1, sum(self.client.nthreads().values()))
         elif workers > 1 and not in_worker():
             # while a recording is open, a fork server, not fork (start_method)
-            self.pool = LocalPool(workers, record=recording, preload=preload, initializer=limit_blas_threads)
+            self.pool = LocalPool(workers, record=recording, preload=preload)  # one BLAS thread, here too
             self.workers = workers
-            self._blas = limit_blas_threads()  # and in this process while the workers run
             self.where = f"{workers} processes"
 
     def map(self, fn: Callable[[Any], Any], tasks: list) -> list:
@@ -484,10 +484,7 @@ class TaskRunner:
         """Stop the workers: cleanly, or ``kill`` them at once (after an exception)."""
         if self.pool is not None:
             pool, self.pool = self.pool, None
-            try:
-                pool.close(kill=kill)
-            finally:
-                self._blas.restore_original_limits()
+            pool.close(kill=kill)
         if self.client is not None:
             self.client.close()
             self.client = None

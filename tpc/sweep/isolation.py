@@ -43,6 +43,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from tpc.run.cores import one_blas_thread_env  # the one BLAS-thread policy of every process tpc starts
 from tpc.run.pool import set_pdeathsig  # the one parent-death mechanism of every worker tpc starts
 from tpc.sweep.spec import one_line
 from tpc.sweep.tasks import error_line, execute
@@ -98,9 +99,7 @@ def _child_env() -> dict[str, str]:
     env[_PARENT_ENV] = str(os.getpid())
     root = str(Path(__file__).resolve().parents[2])  # the folder holding this tpc package
     env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        env.setdefault(var, "1")  # one core per task, as dask's nanny sets for its workers
-    return env
+    return one_blas_thread_env(env)  # one core per task: the local workers' policy
 
 
 def _tail(data: bytes, limit: int = 300) -> str:
