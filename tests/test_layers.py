@@ -183,3 +183,11 @@ def test_the_solver_hash_covers_the_same_files_as_before_the_move():
     sweep = sorted(f.name for f in set(solver_source_files(("sweep",))) - set(solver))
     assert sweep == SWEEP_HASHED_BEFORE_THE_MOVE
     assert root / "sweep" / "preload.py" not in solver_source_files(("sweep",))
+
+
+def test_the_package_is_pyflakes_clean():
+    """Issue 28, names: no unused import, variable or ``nonlocal`` in tpc/ (pyflakes, pinned in the
+    test extra); an unused name reads as a dependency or a meaning that is not there."""
+    run = subprocess.run([sys.executable, "-m", "pyflakes", "tpc"], capture_output=True, text=True, timeout=120,
+                         cwd=REPO_ROOT)
+    assert run.returncode == 0 and not run.stdout.strip(), run.stdout + run.stderr

@@ -200,7 +200,6 @@ def branch_and_bound(xlo: np.ndarray, xhi: np.ndarray, bs_m: np.ndarray, gamma0_
             best_x = np.asarray(incumbent_x, dtype=float).copy()
 
     def improve(inst_rows, value, p, x):
-        nonlocal best
         ii, rows = best_per_instance(inst_rows, value, I)
         better = value[rows] > best[ii]
         ii, rows = ii[better], rows[better]

@@ -414,7 +414,7 @@ def regroup(desc: RateStep, moving_uavs: np.ndarray, *, separation_rows: np.ndar
     depend on the group; only the separation rows do."""
     if desc.moving_uavs is None:
         raise ValueError("regroup: desc must describe a group step (moving_uavs with at least one UAV held)")
-    K, M = desc.scaled.K, desc.scaled.M
+    K = desc.scaled.K
     _check_point("moving_uavs", moving_uavs, (K,))
     moving = np.asarray(moving_uavs, dtype=bool)
     if not moving.any() or moving.all():

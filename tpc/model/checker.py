@@ -14,12 +14,8 @@ slots are numbered as the arrays hold them (0 = start, 1..N decisions, N+1 = end
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import os
-import zipfile
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np

@@ -26,7 +26,7 @@ from tpc.model.objective import Objective
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings, result_fields
 from tpc.core.storage import cache_key, write_atomic
-from tpc.sweep.spec import DERIVED_SCHEMES, SCHEME_MODULES_ENV, SCHEMES, SweepError, extra_schemes, one_line
+from tpc.sweep.spec import SCHEME_MODULES_ENV, SweepError, extra_schemes, one_line
 
 #: The pipeline cache's folder inside a sweep's output folder.
 CACHE_DIR = ".pipeline-cache"
