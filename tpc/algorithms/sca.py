@@ -60,7 +60,7 @@ def block_worst_residual(block: Block, q: np.ndarray, p: np.ndarray | None) -> f
     if p is not None:
         pad = [np.zeros((p.shape[0], 1)), p] + ([np.zeros((p.shape[0], 1))] if block.right is not None else [])
         pf = np.concatenate(pad, axis=1)
-    return model.residuals(block.scenario, full, pf, free=block.free_slice(), steps=block.steps()).worst()
+    return model.residuals(block.scenario, full, pf, free_slots=block.free_slice(), steps=block.steps()).worst()
 
 
 def min_sep(q: np.ndarray) -> float:
@@ -278,14 +278,14 @@ def _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_powe
         step_tol = step_tolerance(settings, last_change)
         step_settings = settings if step_tol == settings.solver_tol else settings.replace(solver_tol=step_tol)
         solved = solve_rate_step(
-            block, q_exp, p_exp, step_settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
+            block, q_exp, p_exp, step_settings, held_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
         )
         if step_tol != settings.solver_tol and not _step_holds(block, solved, f, settings, fix_power, fix_trajectory,
                                                                q, p0):
             # an inexact step the loop would not accept: solved again at the tight tolerance
             first = solved.info
             solved = solve_rate_step(
-                block, q_exp, p_exp, settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
+                block, q_exp, p_exp, settings, held_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
             )
             solved = dataclasses.replace(solved, info=_merged(first, solved.info, step_tol))
         qn, pn, info = solved.q, solved.p, solved.info

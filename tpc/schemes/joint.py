@@ -47,7 +47,7 @@ from tpc.model.checker import check, require_feasible
 from tpc.core.errors import InfeasibleScenarioError, TPCError
 from tpc.model.observe import Fanout, Observer
 from tpc.run.cores import usable_cores
-from tpc.run.parallel import LocalPool, progress_sink
+from tpc.run.pool import LocalPool, progress_sink
 from tpc.core.records import CandidateRow, CandidatesInfo, HoverPoints, StageReport
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings, hover_candidates_for
@@ -231,8 +231,8 @@ def prune_candidates(flights: list, margin: float) -> dict[int, tuple[str, int |
     return out
 
 
-def _run_parallel(tasks: list, workers: int, record: bool, on_progress, finish) -> list[CandidateResult]:
-    """The candidates in ``workers`` local processes (:class:`tpc.run.parallel.LocalPool`: they leave
+def _run_candidates_in_workers(tasks: list, workers: int, record: bool, on_progress, finish) -> list[CandidateResult]:
+    """The candidates in ``workers`` local processes (:class:`tpc.run.pool.LocalPool`: they leave
     Ctrl-C to this process, die on SIGTERM and with this process): phase 1 of every candidate,
     then ``finish(flights, run)`` with ``run(fn, tasks)`` mapping phase 2 on the same pool;
     results in task order, each candidate's events reaching ``on_progress`` as they happen. On any
@@ -317,7 +317,7 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
         return out
 
     if workers > 1:
-        results = _run_parallel(tasks, workers, record, on_progress, finish)
+        results = _run_candidates_in_workers(tasks, workers, record, on_progress, finish)
     else:
         results = finish([_flight_task(dataclasses.replace(t, sink=on_progress)) for t in tasks],
                          lambda fn, more: [fn(dataclasses.replace(x, sink=on_progress)) for x in more])
