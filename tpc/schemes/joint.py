@@ -45,9 +45,10 @@ from tpc.algorithms.hover import find_hover_points
 from tpc.algorithms.power import allocate_power
 from tpc.model.checker import check, require_feasible
 from tpc.core.errors import InfeasibleScenarioError, TPCError
-from tpc.model.observe import Fanout, Observer
+from tpc.model.observe import Observer
 from tpc.run.cores import usable_cores
-from tpc.run.pool import LocalPool, progress_sink
+from tpc.run.pool import LocalPool
+from tpc.run.worker_events import sent_live, worker_observers
 from tpc.core.records import CandidateRow, CandidatesInfo, HoverPoints, StageReport
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings, hover_candidates_for
@@ -55,84 +56,25 @@ from tpc.model.solution import Solution
 from tpc.schemes.joint_candidate import CandidateResult, FlightState, candidate_steps, finish_steps
 
 
-class Recorded(Observer):
-    """Buffers every observer event (picklable), to be replayed in the parent process in order
-    (:meth:`tpc.model.observe.Observer.replay`)."""
-
-    def __init__(self) -> None:
-        self.events: list[tuple[str, tuple]] = []
-
-    def stage_started(self, stage, info):
-        self.events.append(("stage_started", (stage, info)))
-
-    def iteration(self, stage, record, q, p):
-        self.events.append(("iteration", (stage, record, np.array(q), None if p is None else np.array(p))))
-
-    def stage_finished(self, stage, outcome, info):
-        self.events.append(("stage_finished", (stage, outcome, info)))
-
-
-class Forward(Observer):
-    """Sends each event, numbered in order, to ``sink`` as ``(index, seq, event, args)`` as it
-    happens (a hover candidate's progress; q and p are not sent)."""
-
-    def __init__(self, sink, index: int) -> None:
-        self.sink, self.index, self.seq = sink, index, 0
-
-    def _send(self, event: str, args: tuple) -> None:
-        self.sink((self.index, self.seq, event, args))
-        self.seq += 1
-
-    def stage_started(self, stage, info):
-        self._send("stage_started", (stage, info))
-
-    def iteration(self, stage, record, q, p):
-        self._send("iteration", (stage, record, None, None))
-
-    def stage_finished(self, stage, outcome, info):
-        self._send("stage_finished", (stage, outcome, info))
-
-
-def _observers(index: int, record: bool, sink, seq: int = 0) -> tuple[Observer, Observer]:
-    """(the recorder, the observer to pass on): events recorded (``record``) and, as they happen,
-    sent to ``sink`` (:class:`Forward`, numbered from ``seq``; in a worker: the pool's progress
-    queue)."""
-    rec = Recorded() if record else Observer()
-    sink = sink or progress_sink()
-    if sink is None:
-        return rec, rec
-    fwd = Forward(sink, index)
-    fwd.seq = seq
-    return rec, Fanout(rec, fwd)
-
-
-def _sent(obs: Observer, seq: int) -> int:
-    """How many events ``obs`` (from :func:`_observers`) has sent live, counting from 0."""
-    for o in getattr(obs, "observers", ()):
-        if isinstance(o, Forward):
-            return o.seq
-    return seq
-
-
 def _solve_flight(scenario: Scenario, settings: Settings, hp: HoverPoints, index: int,
                   record: bool, sink=None) -> FlightState | CandidateResult:
     """Phase 1 of one hover candidate (:func:`candidate_steps`); a failed candidate's
     :class:`CandidateResult` (not ok) instead."""
-    rec, obs = _observers(index, record, sink)
+    rec, obs = worker_observers(index, record, sink)
     try:
         state = candidate_steps(scenario, settings, hp, index, obs)
     except TPCError as exc:  # this candidate failed (infeasible m, solver failure): the others may not
         res = CandidateResult(index, hp.label, False, str(exc), exception=exc)
         res.events = getattr(rec, "events", [])
         return res
-    state.events, state.seq = getattr(rec, "events", []), _sent(obs, 0)
+    state.events, state.seq = getattr(rec, "events", []), sent_live(obs, 0)
     return state
 
 
 def _solve_finish(scenario: Scenario, settings: Settings, state: FlightState, record: bool,
                   sink=None) -> CandidateResult:
     """Phase 2 of one hover candidate (:func:`finish_steps`), its events after phase 1's."""
-    rec, obs = _observers(state.index, record, sink, state.seq)
+    rec, obs = worker_observers(state.index, record, sink, state.seq)
     try:
         res = finish_steps(scenario, settings, state, obs)
     except TPCError as exc:
