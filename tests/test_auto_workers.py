@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from tests.helpers import tiny
+from tpc.model.observe import Observer
 from tpc.run import cores
 from tpc.schemes.pipeline import solve
 from tpc.model.settings import (PRESETS, WHERE_SETTINGS, Settings, hover_candidates_for, result_fields,
@@ -109,6 +110,40 @@ def test_results_are_bit_identical_for_any_worker_count(setting, base):
     assert _same(runs[1], runs[2]) and _same(runs[1], runs[0])
 
 
+def test_objective_stage_runs_are_bit_identical_for_any_worker_count():
+    """objective_workers at 1, 2 and 0 (auto) under max-min (two starts, two horizons: four runs):
+    the same q and p bit for bit, the same stage records but for times, the same events in the
+    same order; auto is one worker per run, at most twice the usable cores."""
+    from tpc.model.objective import Objective
+    from tpc.schemes.objective_stage import run_workers
+
+    class Events(Observer):
+        def __init__(self):
+            self.seen = []
+
+        def stage_started(self, stage, info):
+            self.seen.append(("started", stage))
+
+        def iteration(self, stage, record, q, p):
+            self.seen.append(("iteration", stage, record.iteration, record.true_objective, float(np.sum(q))))
+
+        def stage_finished(self, stage, outcome, info):
+            self.seen.append(("finished", stage, outcome))
+
+    sc = _small(3, 5, N=21)
+    runs, seen = {}, {}
+    for w in (1, 2, 0):
+        obs = Events()
+        runs[w] = solve(sc, Settings(**FAST, candidate_workers=1, objective_workers=w), obs, objective=Objective("max-min"))
+        seen[w] = obs.seen
+    assert all(r.check.ok for r in runs.values())
+    assert _same(runs[1], runs[2]) and _same(runs[1], runs[0])
+    assert seen[1] == seen[2] == seen[0] and any(e[1].startswith("objective/tdma") for e in seen[1])
+    info = [r.stages["objective"].info for r in runs.values()]
+    assert all(i == info[0] for i in info) and info[0].horizons == ["half", "whole"]
+    assert run_workers(Settings(), 4) == min(4, 2 * cores.usable_cores()) and run_workers(Settings(objective_workers=1), 4) == 1
+
+
 def test_default_equals_the_swarm_preset_from_parallel_min_k_and_three_candidates_below():
     """At K >= parallel_min_k the default resolves to the swarm preset (parallel mode, one
     candidate; the worker count changes nothing): the same q and p. Below it, auto is exactly
@@ -126,7 +161,7 @@ def test_default_equals_the_swarm_preset_from_parallel_min_k_and_three_candidate
 
 
 #: One changed value per setting that only chooses where work runs.
-WHERE_CHANGES = {"candidate_workers": 1, "parallel_workers": 2, "segment_workers": 3,
+WHERE_CHANGES = {"candidate_workers": 1, "parallel_workers": 2, "segment_workers": 3, "objective_workers": 2,
                  "segment_scheduler": "tcp://127.0.0.1:8786", "parallel_scheduler": "tcp://127.0.0.1:8787"}
 
 

@@ -237,6 +237,11 @@ SPECS: dict[str, Spec] = {
         "such step (the sum-rate stages' rule). A max-min SCA can pass through a stretch of tiny "
         "steps and then speed up again (model §10); BENCHMARKS.md's issue-24 block measures 3 "
         "against 1 on the 20 layouts, value and time.", 1, 100, unit="steps"),
+    "objective_workers": _int(
+        "The objective stage: worker processes for its runs (each start on each horizon: up to 4 "
+        "under max-min); 0 = auto: one per run, at most twice the usable cores "
+        "(tpc.run.cores.usable_cores), 1 runs them in this process. Results are identical for "
+        "every value.", 0, 256, unit="processes"),
     "flight_mode": Spec(
         str, 'The flight-phase and refinement SCA: "whole" solves each step over all the block\'s '
         'slots at once; "segments" runs block coordinate ascent over segments of segment_slots slots '

@@ -67,6 +67,7 @@ class Settings:
     objective_whole_max_slots: int = 161
     objective_tdma_start: bool = True
     objective_patience: int = 1
+    objective_workers: int = 0
     flight_mode: str = "auto"
     segment_slots: int = 20
     parallel_min_k: int = 16
@@ -98,7 +99,7 @@ class Settings:
 #: computed: results are bit-identical for every value, so they are left out of result cache keys
 #: and sweep task ids (:func:`result_fields`).
 WHERE_SETTINGS = ("candidate_workers", "segment_workers", "parallel_workers", "segment_scheduler",
-                  "parallel_scheduler")
+                  "parallel_scheduler", "objective_workers")
 #: hover_candidates = 0 (auto): this many candidates below parallel_min_k UAVs, and from it on
 #: :data:`AUTO_HOVER_CANDIDATES_LARGE`.
 AUTO_HOVER_CANDIDATES_SMALL = 3

@@ -18,7 +18,9 @@ The method, for ``weighted``, ``max-min``, ``proportional`` and any objective wi
    TDMA's time split on the seed's method's trajectory (:func:`tpc.schemes.pipeline.solve` passes
    it in ``extra_starts``), and the better answer is kept: the sum-rate answer may leave a UAV the
    sum silences far from its BS, a local optimum max-min's SCA does not leave;
-5. the result is assembled (mirrored), checked exactly, and its objective and minimum rates are
+5. the runs of steps 2-4 (each start on each horizon) are independent and run in local worker
+   processes (setting ``objective_workers``; results and events as with one);
+6. the result is assembled (mirrored), checked exactly, and its objective and minimum rates are
    evaluated exactly by :func:`tpc.model.checker.evaluate_objective`. When no point meeting the minimum
    rates is found, :class:`tpc.core.errors.SolverError` says which UAV is short and by how much (exit 4,
    nothing written); it is not a proof that none exists.
@@ -31,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from typing import Any
 
 import numpy as np
 
@@ -46,6 +49,9 @@ from tpc.core.records import LoopResult, ObjectiveInfo, StageReport
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings
 from tpc.model.solution import Solution
+from tpc.run.cores import usable_cores
+from tpc.run.pool import LocalPool
+from tpc.run.worker_events import worker_observers
 
 #: Proportional fairness starts with a max-min phase when some UAV's average rate is below this
 #: share of the largest (ln R_bar of a nearly silent UAV makes the first steps ill-conditioned).
@@ -121,6 +127,73 @@ def _solve_block(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings,
     return q, p, loops, phases
 
 
+@dataclasses.dataclass(frozen=True)
+class RunTask:
+    """One run of the stage (one start on one horizon), as a worker process receives it: the
+    block, its slots of the start (q [3,K,M], p [K,M]), the stage-name prefix of its loops."""
+
+    index: int
+    block: Block
+    q: np.ndarray
+    p: np.ndarray
+    settings: Settings
+    prefix: str
+    record: bool
+    sink: Any = None
+
+
+@dataclasses.dataclass
+class RunResult:
+    """What one run gives back: the block's final (q, p), its loops and phase names, and (from a
+    worker) its observer events, to be replayed in run order."""
+
+    q: np.ndarray
+    p: np.ndarray
+    loops: list[LoopResult]
+    phases: list[str]
+    events: list = dataclasses.field(default_factory=list)
+
+
+def _run_task(task: RunTask) -> RunResult:
+    """A run in a worker process: its events recorded (``task.record``) and forwarded live."""
+    rec, obs = worker_observers(task.index, task.record, task.sink)
+    q, p, loops, phases = _solve_block(task.block, task.q, task.p, task.settings, obs, task.prefix)
+    return RunResult(q, p, loops, phases, getattr(rec, "events", []))
+
+
+def run_workers(settings: Settings, n: int) -> int:
+    """Worker processes for ``n`` runs of the stage: ``objective_workers``, or for 0 (auto) twice
+    the usable cores (:func:`tpc.run.cores.usable_cores`), at most ``n``; 1 runs them here."""
+    w = settings.objective_workers or 2 * usable_cores()
+    return max(1, min(w, n))
+
+
+def _run_all(tasks: list[RunTask], settings: Settings, observer: Observer) -> list[RunResult]:
+    """Every run, in task order: in this process (one worker), or in local worker processes
+    (:class:`tpc.run.pool.LocalPool`) with their events replayed to ``observer`` in task order
+    (those already shown live are not shown again), so the recording and the results do not
+    depend on the worker count."""
+    workers = run_workers(settings, len(tasks))
+    if workers == 1:
+        return [RunResult(*_solve_block(t.block, t.q, t.p, t.settings, observer, t.prefix)) for t in tasks]
+    shown = [0] * len(tasks)
+
+    def live(item) -> None:
+        index, seq, event, args = item
+        shown[index] = seq + 1
+        observer.live(event, args)
+
+    on_progress = live if observer.shows_live else None
+    record = tasks[0].record
+    with LocalPool(workers, record=record, preload=("tpc.schemes.objective_stage",),
+                   progress=on_progress is not None) as pool:
+        results = pool.map(_run_task, tasks, on_progress=on_progress)
+    for i, r in enumerate(results):
+        for seq, (name, args) in enumerate(r.events):
+            observer.replay(name, args, shown_live=seq < shown[i])
+    return results
+
+
 def solve_objective(scenario: Scenario, settings: Settings, observer: Observer, objective: Objective,
                     start: Solution, extra_starts: dict[str, Solution] | None = None) -> Solution:
     """The ``objective`` stage (module docstring) from the sum-rate solution ``start`` and, when
@@ -145,25 +218,29 @@ def solve_objective(scenario: Scenario, settings: Settings, observer: Observer, 
     best = None
     starts = {"sum": start, **(extra_starts or {})}
     finals: dict[str, float] = {}
+    runs, tasks = [], []
+    record = type(observer) is not Observer
     for name, st in starts.items():
         for label, block in blocks:
             sl = slice(1, block.M + 1)
             # the sum start's half (or only) horizon keeps the stage names "objective", "objective/max-min", ...
             first = label == blocks[0][0]
             prefix = ("objective" if name == "sum" else f"objective/{name}") + ("" if first else "/" + label)
-            q, p, lps, names = _solve_block(block, st.q[:, :, sl].copy(), st.p[:, sl].copy(), settings,
-                                            observer, prefix)
-            loops += lps
-            tag = "" if name == "sum" else f"{name}:"
-            phases += [tag + (n if first else f"{label}:{n}") for n in names]
-            q_full, p_full = _full(scenario, st, label, q, p)
-            report = check(scenario, q_full, p_full, tol=settings.check_tol)
-            require_feasible(report, "objective")
-            value = evaluate_objective(report, objective)
-            finals[name] = max(finals.get(name, -float("inf")), value.value)
-            key = (value.rates_met, value.value if value.rates_met else -float(value.shortfall_bps_hz.sum()))
-            if best is None or key > best[0]:
-                best = (key, label, name, q_full, p_full, report, value)
+            runs.append((name, st, label, first))
+            tasks.append(RunTask(len(tasks), block, st.q[:, :, sl].copy(), st.p[:, sl].copy(), settings, prefix,
+                                 record))
+    for (name, st, label, first), done in zip(runs, _run_all(tasks, settings, observer)):
+        loops += done.loops
+        tag = "" if name == "sum" else f"{name}:"
+        phases += [tag + (n if first else f"{label}:{n}") for n in done.phases]
+        q_full, p_full = _full(scenario, st, label, done.q, done.p)
+        report = check(scenario, q_full, p_full, tol=settings.check_tol)
+        require_feasible(report, "objective")
+        value = evaluate_objective(report, objective)
+        finals[name] = max(finals.get(name, -float("inf")), value.value)
+        key = (value.rates_met, value.value if value.rates_met else -float(value.shortfall_bps_hz.sum()))
+        if best is None or key > best[0]:
+            best = (key, label, name, q_full, p_full, report, value)
     _, label, kept_start, q_full, p_full, report, value = best
     if not value.rates_met:
         raise SolverError(f"objective: no trajectory meeting the minimum rates was found (not a proof that none "
