@@ -4,6 +4,7 @@ iteration budget and the measured step times, tested with a fake clock; and no g
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import re
 
@@ -255,3 +256,54 @@ def test_k8_solve_never_goes_5_s_without_a_progress_line(monkeypatch):
     assert clock() / FAKE_ATTEMPT_S > 100  # the solver ran (and moved the clock) over 100 times
     assert any(line.startswith("[status] ") for line in lines)  # the heartbeat spoke: steps are longer
     assert max(gaps) <= GAP_TARGET_S, (max(gaps), lines[max(0, gaps.index(max(gaps)) - 2):][:4])
+
+
+def test_stage_payloads_are_typed_and_read_as_the_mappings_of_before():
+    """Issue 28 item 5: stage_started / stage_finished get typed records (StageStart, StageEnd)
+    whose set fields also read as a mapping in field order (None fields left out), so an observer
+    written against the dicts of earlier versions (``info.items()``, ``info.get``) still works;
+    the progress line is built from them; they pickle (worker processes send them)."""
+    import pickle
+
+    from tpc.model.observe import StageEnd, StageStart
+
+    start = StageStart(41, slot_weight=40.5, flight_mode="segments", segment_slots=20, schedule="alternate")
+    assert start.free_slots == 41 and start.objective is None and start.groups is None
+    assert list(start.items()) == [("free_slots", 41), ("slot_weight", 40.5), ("flight_mode", "segments"),
+                                   ("segment_slots", 20), ("schedule", "alternate")]
+    assert start.get("objective") is None and start["slot_weight"] == 40.5 and len(start) == 5
+    assert dict(StageEnd(7)) == {"iterations": 7}
+    assert pickle.loads(pickle.dumps(start)) == start
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        start.free_slots = 3
+    out = io.StringIO()
+    pp = ProgressPrinter(out)
+    pp.stage_started("flight", StageStart(41, objective="max-min"))
+    pp.stage_finished("flight", "converged", StageEnd(7, 1.5))
+    lines = out.getvalue().splitlines()
+    assert lines[-2].endswith("[flight] start free_slots=41, objective=max-min")
+    assert lines[-1].endswith("[flight] converged iterations=7, objective=1.5")
+
+
+def test_every_loop_reports_typed_stage_payloads():
+    """The solver's own loops send StageStart / StageEnd, never bare dicts (a tiny solve under
+    each objective kind, every event seen)."""
+    from tests.helpers import tiny
+    from tpc.model.objective import Objective
+    from tpc.model.observe import Observer, StageEnd, StageStart
+    from tpc.model.settings import Settings
+    from tpc.schemes.pipeline import solve
+
+    seen = []
+
+    class Types(Observer):
+        def stage_started(self, stage, info):
+            seen.append(type(info))
+
+        def stage_finished(self, stage, outcome, info):
+            seen.append(type(info))
+
+    sc = tiny(K=2, N=7)
+    solve(sc, Settings(sca_max_iter=3, hover_max_iter=10, hover_candidates=1, candidate_workers=1,
+                       objective_workers=1), Types(), objective=Objective("max-min"))
+    assert seen and set(seen) == {StageStart, StageEnd}

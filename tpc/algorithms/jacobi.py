@@ -44,7 +44,7 @@ from tpc.algorithms.power import allocate_power, polish_power
 from tpc.algorithms.sca import (EXTRAPOLATION_MAX, block_objective, block_worst_residual, extrapolate,
                                 finish_loop, min_sep, rate_sca)
 from tpc.model.block import Block
-from tpc.model.observe import Observer
+from tpc.model.observe import Observer, StageStart
 from tpc.run.pool import TaskRunner
 from tpc.core.records import IterationRecord, LoopResult, Outcome
 from tpc.model.scenario import Scenario
@@ -264,8 +264,8 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
     f = block_objective(block, q, p)
     groups = uav_groups(sc, settings.uav_groups)
     hist = [IterationRecord(0, f, None, None, min_sep(q), "initial", True, 0.0, 0.0, 0.0, None)]
-    observer.stage_started(stage, {"free_slots": block.M, "slot_weight": float(np.sum(block.w())),
-                                   "flight_mode": "parallel", "groups": len(groups)})
+    observer.stage_started(stage, StageStart(block.M, slot_weight=float(np.sum(block.w())), flight_mode="parallel",
+                                             groups=len(groups)))
     observer.iteration(stage, hist[0], block.with_anchors(q), p)
     last_change = np.inf
     prev: tuple[np.ndarray, np.ndarray] | None = None

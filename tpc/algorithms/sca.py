@@ -18,7 +18,7 @@ from tpc.algorithms.power import allocate_power, polish_power
 from tpc.algorithms.share import share_power
 from tpc.model.block import Block, SolveInfo
 from tpc.model.objective import average_rates_from_slots
-from tpc.model.observe import Observer
+from tpc.model.observe import Observer, StageEnd, StageStart
 from tpc.core.records import POWER_PASS, InfeasibleCause, IterationRecord, LoopResult, Outcome
 from tpc.model.settings import Settings
 from tpc.conic.step_solver import reuse_solvers, solve_fpp_step, solve_rate_step
@@ -108,7 +108,7 @@ def finish_loop(block: Block, q: np.ndarray, p: np.ndarray | None, f: float, it:
     if power_pass:
         p, f = final_power_pass(block, q, p, f, it, hist, stage, observer)
     result = LoopResult(stage=stage, outcome=outcome, q=q, p=p, history=hist, reason=reason)
-    observer.stage_finished(stage, outcome.value, {"iterations": result.iterations, "objective": round(f, 6)})
+    observer.stage_finished(stage, outcome.value, StageEnd(result.iterations, round(f, 6)))
     return result
 
 
@@ -243,8 +243,8 @@ def rate_sca(
     f = block_objective(block, q, p)
     hist = [_record(0, None, True, true_obj=f, min_sep=min_sep(q))]
     plain = block.objective is None or block.objective.is_plain_sum  # an objective's value is not per slot
-    observer.stage_started(stage, {"free_slots": block.M, "slot_weight": float(np.sum(block.w()))} if plain
-                           else {"free_slots": block.M, "objective": block.objective.name})
+    observer.stage_started(stage, StageStart(block.M, slot_weight=float(np.sum(block.w()))) if plain
+                           else StageStart(block.M, objective=block.objective.name))
     observer.iteration(stage, hist[0], block.with_anchors(q), p)
     with reuse_solvers(settings):
         return _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_power, fix_trajectory,
@@ -364,7 +364,7 @@ def fpp_sca(block: Block, q0: np.ndarray, settings: Settings, *, stage: str, obs
         Outcome FEASIBLE (q collision-free), INFEASIBLE (with ``infeasible_cause``) or
         SOLVER_FAILED; ``slack`` [pairs, M] m^2 of the last step.
     """
-    observer.stage_started(stage, {"free_slots": block.M})
+    observer.stage_started(stage, StageStart(block.M))
     first = _fpp_run(block, q0, settings, stage, observer, start_iteration=0)
     result = first
     if first.outcome is Outcome.INFEASIBLE and block.M > 0 \
@@ -377,7 +377,7 @@ def fpp_sca(block: Block, q0: np.ndarray, settings: Settings, *, stage: str, obs
         else:
             second.reason = f"{second.reason} (after a retry from a symmetry-broken start)"
         result = second
-    observer.stage_finished(stage, result.outcome.value, {"iterations": result.iterations})
+    observer.stage_finished(stage, result.outcome.value, StageEnd(result.iterations))
     return result
 
 

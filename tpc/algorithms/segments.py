@@ -36,7 +36,7 @@ from tpc.algorithms.pairs import prune_pairs
 from tpc.algorithms.power import allocate_power, polish_power
 from tpc.algorithms.sca import block_objective, block_worst_residual, finish_loop, min_sep
 from tpc.model.block import Block
-from tpc.model.observe import Observer
+from tpc.model.observe import Observer, StageStart
 from tpc.run.pool import TaskRunner
 from tpc.core.records import IterationRecord, LoopResult
 from tpc.model.settings import Settings
@@ -156,9 +156,8 @@ def segment_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings
     f = block_objective(block, q, p)
     size = settings.segment_slots
     hist = [IterationRecord(0, f, None, None, min_sep(q), "initial", True, 0.0, 0.0, 0.0, None)]
-    observer.stage_started(stage, {"free_slots": block.M, "slot_weight": float(np.sum(block.w())),
-                                   "flight_mode": "segments", "segment_slots": size,
-                                   "schedule": settings.segment_schedule})
+    observer.stage_started(stage, StageStart(block.M, slot_weight=float(np.sum(block.w())), flight_mode="segments",
+                                             segment_slots=size, schedule=settings.segment_schedule))
     observer.iteration(stage, hist[0], block.with_anchors(q), p)
     last_change = np.inf
     runner = _runner(settings, recording=type(observer) is not Observer,

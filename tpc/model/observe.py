@@ -7,18 +7,59 @@ shows; a Rerun recorder implements the same three methods.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import statistics
 import sys
 import threading
 import time
+from collections.abc import Iterator, Mapping
 from typing import TYPE_CHECKING, Any, Callable, TextIO
 
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
     from tpc.core.records import IterationRecord
+
+
+class _Payload(Mapping):
+    """A typed event payload that also reads as the mapping of its set fields (None fields left
+    out), in field order: ``info.free_slots``, and ``info.get("slot_weight")``, ``info.items()`` as
+    with the dicts of earlier versions."""
+
+    def _set(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if getattr(self, f.name) is not None}
+
+    def __getitem__(self, key: str) -> Any:
+        return self._set()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._set())
+
+    def __len__(self) -> int:
+        return len(self._set())
+
+
+@dataclasses.dataclass(frozen=True, eq=True)
+class StageStart(_Payload):
+    """What :meth:`Observer.stage_started` is told about a loop that begins."""
+
+    free_slots: int  # the decision slots the loop moves
+    slot_weight: float | None = None  # their total slot weight (progress shows objective / weight); sum rate only
+    objective: str | None = None  # the objective's name, when it is not the sum rate
+    flight_mode: str | None = None  # "parallel" or "segments" (tpc.algorithms.jacobi, segments)
+    groups: int | None = None  # flight mode "parallel": the UAV groups
+    segment_slots: int | None = None  # flight mode "segments": the slots of a segment
+    schedule: str | None = None  # flight mode "segments": the segment schedule
+
+
+@dataclasses.dataclass(frozen=True, eq=True)
+class StageEnd(_Payload):
+    """What :meth:`Observer.stage_finished` is told about a loop that ended."""
+
+    iterations: int
+    objective: float | None = None  # the loop's last true objective (rounded to 6 decimals); rate loops
 
 
 class Observer:
@@ -43,14 +84,14 @@ class Observer:
         if not (shown_live and self.shows_live):
             getattr(self, event)(*args)
 
-    def stage_started(self, stage: str, info: dict[str, Any]) -> None:
+    def stage_started(self, stage: str, info: StageStart) -> None:
         """A stage (e.g. ``"hover"``, ``"fpp/m=42"``, ``"flight"``) begins."""
 
     def iteration(self, stage: str, record: "IterationRecord", q: np.ndarray, p: np.ndarray | None) -> None:
         """An iteration of ``stage`` finished; q [3, K, T] and p [K, T] are its iterate with anchors
         (metres, watts; p is None for FPP-SCA, which has no power)."""
 
-    def stage_finished(self, stage: str, outcome: str, info: dict[str, Any]) -> None:
+    def stage_finished(self, stage: str, outcome: str, info: StageEnd) -> None:
         """A stage ended with ``outcome`` (e.g. ``"converged"``, ``"feasible"``)."""
 
 
@@ -213,7 +254,7 @@ class ProgressPrinter(Observer):
             self._emit(f"[status] {_duration(now - self._last_line)} since the last line; {what}", self._last_stage)
             return True
 
-    def stage_started(self, stage: str, info: dict[str, Any]) -> None:
+    def stage_started(self, stage: str, info: StageStart) -> None:
         with self._lock:
             self._stage_started(stage, info)
 
@@ -221,11 +262,11 @@ class ProgressPrinter(Observer):
         with self._lock:
             self._iteration(stage, record)
 
-    def stage_finished(self, stage: str, outcome: str, info: dict[str, Any]) -> None:
+    def stage_finished(self, stage: str, outcome: str, info: StageEnd) -> None:
         with self._lock:
             self._stage_finished(stage, outcome, info)
 
-    def _stage_started(self, stage: str, info: dict[str, Any]) -> None:
+    def _stage_started(self, stage: str, info: StageStart) -> None:
         if not self._explained:
             self._emit("progress: S/slot = a stage's objective over its slots' total weight, in bit/s/Hz "
                        "(an S-bar over the slots it optimises); change = from the last accepted iterate", stage)
@@ -280,7 +321,7 @@ class ProgressPrinter(Observer):
         return (f", {'<=' if bound else '~'}{_duration(steps * step)} left in stage "
                 f"({steps} {'budget ' if bound else ''}step{'' if steps == 1 else 's'} x {step:.2f} s)")
 
-    def _stage_finished(self, stage: str, outcome: str, info: dict[str, Any]) -> None:
+    def _stage_finished(self, stage: str, outcome: str, info: StageEnd) -> None:
         self._loops.pop(stage, None)
         weight = self._weight.get(stage)
         parts = []
