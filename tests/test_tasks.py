@@ -63,3 +63,25 @@ def test_infeasible_scenario_is_a_failed_row_and_its_error_is_cached(tmp_path):
     derived = sw.run_isolated({**spec, "scheme": "orthogonal"}, 60)
     assert derived["status"] == "failed"
     assert derived["error"] == f"PipelinePrerequisiteError: the pipeline failed on this scenario (cached): {out['error']}"
+
+
+def test_pipeline_cache_record_is_typed_and_its_file_format_unchanged(tmp_path):
+    """Issue 28 item 5: a cached pipeline solution's record is a PipelineInfo (typed fields), written
+    as the same JSON keys as before (key, stages, wall_time_s, m, m_L, outcome), so a cache file of
+    an earlier version is read back; a file whose record lacks a field is a miss, not an error."""
+    from tpc.sweep import tasks
+
+    arrays = {k: np.full((3, 2, 4) if k.endswith("q") else (2, 4), float(i)) for i, k in
+              enumerate(("q", "p", "start_q", "start_p", "initial_q", "initial_p"))}
+    info = tasks.PipelineInfo(key="abc", stages={"hover": {"outcome": "converged"}}, wall_time_s=1.5, m=7, m_L=5,
+                              outcome="ok")
+    tasks._cache_store(str(tmp_path), "abc", tasks.PipelineRecord(info=info, **arrays))
+    with np.load(tmp_path / "abc.npz") as z:
+        assert json.loads(str(z["info"])) == {"key": "abc", "stages": {"hover": {"outcome": "converged"}},
+                                              "wall_time_s": 1.5, "m": 7, "m_L": 5, "outcome": "ok"}
+    back = tasks._cache_load(str(tmp_path), "abc")
+    assert back.info == info and all(np.array_equal(getattr(back, k), v) for k, v in arrays.items())
+    old = dict(json.loads(str(np.load(tmp_path / "abc.npz")["info"])))
+    del old["stages"]
+    np.savez(tmp_path / "bad.npz", info=np.array(json.dumps({**old, "key": "bad"})), **arrays)
+    assert tasks._cache_load(str(tmp_path), "bad") is None

@@ -97,6 +97,27 @@ def pipeline_cache_key(spec: dict[str, Any]) -> str:
                       "settings": result_fields(spec["settings"])}, 16)
 
 
+@dataclasses.dataclass(frozen=True)
+class PipelineInfo:
+    """What a cached pipeline solution records besides its arrays (stored as JSON in its .npz)."""
+
+    key: str  # the cache key (pipeline_cache_key)
+    stages: dict[str, Any]  # the stage summary (summary.json's stages)
+    wall_time_s: float
+    m: int | None
+    m_L: int | None
+    outcome: str | None  # ok / degraded / fallback
+
+    def to_json(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> "PipelineInfo":
+        """The record of a cache file's JSON (KeyError: not a record of this form)."""
+        return cls(key=data["key"], stages=data["stages"], wall_time_s=data["wall_time_s"], m=data.get("m"),
+                   m_L=data.get("m_L"), outcome=data.get("outcome"))
+
+
 @dataclasses.dataclass
 class PipelineRecord:
     """What the derived schemes need of a pipeline solution (cached as one .npz)."""
@@ -107,13 +128,12 @@ class PipelineRecord:
     start_p: np.ndarray
     initial_q: np.ndarray
     initial_p: np.ndarray
-    info: dict[str, Any]  # stages (summary), wall_time_s, m, m_L, key
+    info: PipelineInfo
 
     @classmethod
     def of(cls, sol, wall_s: float, key: str) -> "PipelineRecord":
-        stages = _stage_summary(sol.stages)
-        info = {"key": key, "stages": stages, "wall_time_s": wall_s, "m": sol.m,
-                "m_L": sol.m_l, "outcome": sol.outcome.outcome}
+        info = PipelineInfo(key=key, stages=_stage_summary(sol.stages), wall_time_s=wall_s, m=sol.m, m_L=sol.m_l,
+                            outcome=sol.outcome.outcome)
         return cls(sol.q, sol.p, sol.start_q, sol.start_p, sol.initial_q, sol.initial_p, info)
 
 
@@ -134,16 +154,17 @@ def _cache_load(cache_dir: str | None, key: str) -> PipelineRecord | str | None:
             if "error" in info:
                 return str(info["error"])
             arrays = {k: z[k] for k in ("q", "p", "start_q", "start_p", "initial_q", "initial_p")}
+            record = PipelineInfo.from_json(info)
     except Exception:  # noqa: BLE001 - best-effort cache: anything unreadable is a miss
         return None
-    return PipelineRecord(info=info, **arrays)
+    return PipelineRecord(info=record, **arrays)
 
 
 def _cache_store(cache_dir: str | None, key: str, record: PipelineRecord | None, error: str | None = None) -> None:
     path = _cache_path(cache_dir, key)
     if path is None:
         return
-    info = {"key": key, "error": error} if record is None else record.info
+    info = {"key": key, "error": error} if record is None else record.info.to_json()
     arrays = {"info": np.array(json.dumps(info))}
     if record is not None:
         arrays.update(q=record.q, p=record.p, start_q=record.start_q, start_p=record.start_p,
@@ -229,7 +250,7 @@ def execute(spec: dict[str, Any]) -> dict[str, Any]:
             out.update(_check_columns(sol.check, kind))
         return out
     rec, source = _pipeline_record(sc, settings, spec)
-    out: dict[str, Any] = {"pipeline_source": source, "m": rec.info.get("m"), "m_L": rec.info.get("m_L")}
+    out: dict[str, Any] = {"pipeline_source": source, "m": rec.info.m, "m_L": rec.info.m_L}
     if scheme == "full-horizon":
         from tpc.schemes.pipeline import solve_full_horizon
 
@@ -238,7 +259,7 @@ def execute(spec: dict[str, Any]) -> dict[str, Any]:
                                 power_pass=objective is not None)
         wall = time.perf_counter() - t0
         out.update(_solve_columns(fh, wall))
-        out["m"], out["m_L"] = rec.info.get("m"), rec.info.get("m_L")
+        out["m"], out["m_L"] = rec.info.m, rec.info.m_L
         return out
     if scheme == "ipopt":  # its own wall time; a point that breaks a constraint is a row with check_ok false
         from tpc.schemes.baselines import solve_ipopt
@@ -248,10 +269,10 @@ def execute(spec: dict[str, Any]) -> dict[str, Any]:
                             "solver_time_s": res.wall_time_s}}
         report = check(sc, res.q, res.p, tol=settings.check_tol)
     elif scheme == "initial":
-        stages = {k: v for k, v in rec.info["stages"].items() if k in ("hover", "fewest_slots", "init")}
+        stages = {k: v for k, v in rec.info.stages.items() if k in ("hover", "fewest_slots", "init")}
         report = check(sc, rec.initial_q, rec.initial_p, tol=settings.check_tol)
     elif objective is None:  # orthogonal
-        stages = dict(rec.info["stages"])
+        stages = dict(rec.info.stages)
         p = tdma_power(sc)
         report = check(sc, rec.q, p, tol=settings.check_tol)
         stages["tdma"] = {"outcome": "round-robin k = n mod K at P_max on the pipeline trajectory",
@@ -259,16 +280,16 @@ def execute(spec: dict[str, Any]) -> dict[str, Any]:
     else:  # orthogonal under another objective: the time split of tpc.schemes.baselines.solve_tdma (an LP)
         from tpc.schemes.baselines import solve_tdma
 
-        stages = dict(rec.info["stages"])
+        stages = dict(rec.info.stages)
         tdma = solve_tdma(sc, rec.q, objective)
         report = tdma.check
         stages["tdma"] = {"outcome": f"time split maximising {kind} (LP) at P_max on the pipeline trajectory",
                           "iterations": 0, "wall_time_s": tdma.wall_time_s, "solver_time_s": 0.0}
     out.update(_check_columns(report, kind), **_totals(stages), stages_json=json.dumps(stages, sort_keys=True))
     if scheme == "orthogonal":
-        out["wall_time_s"] = float(rec.info["wall_time_s"])
+        out["wall_time_s"] = float(rec.info.wall_time_s)
         # its trajectory is the pipeline's: a degraded pipeline makes a degraded TDMA row
-        out["outcome"] = rec.info.get("outcome")
+        out["outcome"] = rec.info.outcome
     return out
 
 
