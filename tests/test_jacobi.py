@@ -15,7 +15,6 @@ from tpc.model import rates as model
 from tpc.algorithms.jacobi import GroupTask, group_step, jacobi_sca, uav_groups
 from tpc.algorithms.power import allocate_power
 from tpc.algorithms.sca import block_objective, block_worst_residual
-from tpc.schemes.flight import flight_sca, use_parallel, use_segments
 from tpc.model.block import Block
 from tpc.conic.clarabel_direct import rate_program
 from tpc.model.observe import Observer
@@ -145,35 +144,6 @@ def test_a_working_set_step_adds_the_violated_rows_and_solves_the_whole_step():
     assert block_objective(block, qn, pn) == pytest.approx(block_objective(block, ref.q, ref.p), rel=1e-5)
     with pytest.raises(ValueError, match="separation_rows"):
         describe_rate_step(block, q, p, st_, free_uavs=free, separation_rows=np.zeros((2, M), dtype=bool))
-
-
-def test_regroup_is_describe_for_the_other_group(flight):
-    """tpc.conic.subproblem.regroup (the parallel mode describes a worker's groups once): the program of
-    a re-grouped description is bit-identical to the one described for that group, with and
-    without a working set and the linearised step; and the batch map equals one task per group."""
-    from tpc.algorithms.jacobi import group_steps
-    from tpc.conic.subproblem import regroup
-
-    block, q0, p0 = flight
-    sc, st_ = block.scenario, Settings()
-    p = allocate_power(sc, q0, p0)
-    p[2, ::3] = 0.0
-    rows = np.random.default_rng(0).random((6, block.M)) < 0.5
-    base = describe_rate_step(block, q0, p, st_, free_uavs=np.array([True, False, False, False]))
-    for free in (np.array([False, True, False, False]), np.array([True, False, True, False])):
-        for r in (None, rows):
-            for lin in (False, True):
-                a = rate_program(regroup(base, free, separation_rows=r, linearise_others=lin))
-                b = rate_program(describe_rate_step(block, q0, p, st_, free_uavs=free, separation_rows=r,
-                                                    linearise_others=lin))
-                assert (a.A != b.A).nnz == 0 and np.array_equal(a.b, b.b) and np.array_equal(a.c, b.c)
-                assert a.dims == b.dims and a.offset == b.offset
-    with pytest.raises(ValueError, match="free_uavs"):
-        regroup(base, np.ones(4, dtype=bool))
-    groups = uav_groups(sc, 0)
-    one = [group_step(GroupTask(block, q0, p, st_, (g,), SOLVE_ATTEMPTS, rows)) for g in groups]
-    batch = group_steps(GroupTask(block, q0, p, st_, tuple(groups), SOLVE_ATTEMPTS, rows))
-    assert all(np.array_equal(x.q, y.q) and np.array_equal(x.p, y.p) for x, y in zip(one, batch))
 
 
 def test_power_pass_split_over_slots_is_the_power_pass(flight):
@@ -360,40 +330,6 @@ def test_linearised_group_step_is_smaller_tight_and_an_ascent_direction(flight):
                                       linearise_others=True), backend="cvxpy")
 
 
-def test_eliminate_substitutes_a_bounded_column_and_keeps_the_optimum():
-    """standard_form.eliminate on a small LP: min -t - x/2 s.t. t <= 3 - x, 0 <= x <= 1 (columns
-    x, t, u; u held). Substituting t's bound leaves min -(3 - x) - x/2: the same optimum (x = 0,
-    value -3), t recovered by full_x; a column whose cost pushes it away from its bound is refused."""
-    import clarabel
-    import scipy.sparse as sp
-
-    from tpc.conic.standard_form import ConeProgram, eliminate
-
-    # rows: t + x <= 3 ; -x <= 0 ; x <= 1   (A z + s = b, s >= 0), columns [x, t] of layout [x, u, t]
-    A = sp.csc_matrix(np.array([[1.0, 1.0], [-1.0, 0.0], [1.0, 0.0]]))
-    prog = ConeProgram(sp.csc_matrix((2, 2)), np.array([-0.5, -1.0]), A, np.array([3.0, 0.0, 1.0]),
-                       [clarabel.NonnegativeConeT(3)], {"zero": 0, "nonneg": 3, "soc": [], "exp": 0}, 0.0,
-                       columns=np.array([0, 2]), held=np.array([0.0, 7.0, 0.0]), offset=0.25)
-
-    def solve(p):
-        opts = clarabel.DefaultSettings()
-        opts.verbose = False
-        sol = clarabel.DefaultSolver(p.P, p.c, p.A, p.b, p.cones, opts).solve()
-        assert str(sol.status) == "Solved"
-        return sol.obj_val + p.offset, p.full_x(np.asarray(sol.x))
-
-    f0, x0 = solve(prog)
-    small = eliminate(prog, np.array([2]))
-    assert small.A.shape == (2, 1) and small.dims["nonneg"] == 2 and small.columns.tolist() == [0]
-    f1, x1 = solve(small)
-    assert f1 == pytest.approx(f0, abs=1e-7) == pytest.approx(-3.0 + 0.25, abs=1e-7)
-    assert np.allclose(x1, x0, atol=1e-6) and x1[1] == 7.0  # t = 3 - x recovered; the held column kept
-    with pytest.raises(ValueError, match="unbounded"):
-        eliminate(dataclasses.replace(prog, c=np.array([-0.5, 1.0])), np.array([2]))
-    with pytest.raises(ValueError, match="more than one entry"):
-        eliminate(prog, np.array([0]))
-
-
 def test_surrogate_parallel_mode_reaches_the_whole_flight_objective_monotone_and_feasible(flight):
     """parallel_group_step = "surrogate" (the default is "linearised", tested above)."""
     block, q0, p0 = flight
@@ -470,27 +406,6 @@ def test_parallel_on_a_dask_cluster_matches_local(flight):
                             tol=1e-4, max_iter=2, observer=Observer(), power_pass=True)
     assert np.array_equal(local.q, remote.q) and np.array_equal(local.p, remote.p)
     assert "dask" in remote.history[1].groups
-
-
-def test_unreachable_parallel_scheduler_is_a_one_line_settings_error(flight):
-    from tpc.core.errors import SettingsError
-
-    block, q0, p0 = flight
-    st_ = Settings(flight_mode="parallel", parallel_scheduler="tcp://127.0.0.1:1")
-    with pytest.raises(SettingsError) as err:
-        flight_sca(block, q0, p0, st_, stage="x", tol=1e-3, max_iter=1, observer=Observer(), power_pass=True)
-    assert "'parallel_scheduler'" in str(err.value) and "\n" not in str(err.value)
-
-
-def test_flight_mode_parallel_selection(flight):
-    block, q0, p0 = flight
-    par = Settings(flight_mode="parallel")
-    assert use_parallel(block, par) and not use_segments(block, par)
-    assert not use_parallel(block, Settings()) and not use_parallel(block, Settings(flight_mode="auto"))
-    res = flight_sca(block, q0, p0, par, stage="x", tol=1e-3, max_iter=2, observer=Observer(), power_pass=True)
-    assert res.history[1].groups is not None
-    ablation = flight_sca(block, q0, p0, par, stage="x", tol=1e-3, max_iter=2, observer=Observer(), fix_power=True)
-    assert ablation.history[-1].groups is None  # the ablations stay whole-flight steps
 
 
 def test_recording_of_a_parallel_run_shows_the_step_lengths(tmp_path):

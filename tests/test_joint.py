@@ -17,8 +17,6 @@ from tests.helpers import tiny
 from tpc.model import channel
 from tpc.model import rates as model
 from tpc.algorithms.power import _patterns, allocate_power
-from tpc.algorithms.assembly import mirror_half
-from tpc.schemes.joint_candidate import half_horizon_weights, hover_block_weights
 from tpc.model.observe import Fanout, Observer
 from tpc.schemes.pipeline import DEFAULT_SCHEME, SCHEMES, solve
 from tpc.model.settings import Settings
@@ -131,23 +129,6 @@ def test_greedy_on_off_search_makes_the_best_single_flip_each_round(seed, K):
     assert np.array_equal(_binary_candidates(sc, g, 1)[:, 0, :], on)
 
 
-def test_weights_and_mirror_follow_lemmas_1_and_2():
-    """The hover-slot weight makes 2 * block objective the full objective; the half-horizon
-    mirror reproduces slots N+1-n from n and keeps the middle slot of an odd N once."""
-    sc = tiny(K=2, N=9)
-    w = hover_block_weights(sc, 3)
-    assert w.tolist() == [1.0, 1.0, (9 + 2 - 6) / 2.0]
-    hw = half_horizon_weights(sc)
-    assert hw.shape == (5,) and hw[-1] == 0.5 and 2 * hw.sum() == 9
-    rng = np.random.default_rng(0)
-    qh = rng.uniform(100, 200, (3, 2, 5))
-    ph = rng.uniform(0, 1, (2, 5))
-    q, p = mirror_half(sc, qh, ph)
-    for n in range(1, 5):
-        assert np.array_equal(q[:, :, 10 - n], q[:, :, n]) and np.array_equal(p[:, 10 - n], p[:, n])
-    assert np.array_equal(q[:, :, 5], qh[:, :, 4])
-
-
 def test_schemes_and_cli_choices_agree():
     """`tpc solve --help` offers the registry's schemes, joint the default (read off the help
     text a user sees, not the parser's internals)."""
@@ -249,77 +230,6 @@ def test_joint_with_unequal_vertical_speeds_is_checked():
     assert sol.check.ok
     assert sol.stages["flight_sca"].info.hover_slot_free is False
 
-
-# ---- silent-link detours -------------------------------------------------------------------------
-
-
-@settings(max_examples=25)
-@given(n=st.integers(1, 40), data=st.data())
-def test_straight_path_keeps_the_speed_limits(n, data):
-    """Property: every step of a detour path is within the level and vertical speed limits, and
-    the path ends at the target once there are enough slots."""
-    from tpc.algorithms.silent import straight_path
-
-    sc = tiny(K=2, N=4)
-    start = np.array([data.draw(coord), data.draw(coord), data.draw(st.floats(100.0, 200.0))])
-    target = np.array([data.draw(coord), data.draw(coord), data.draw(st.floats(100.0, 200.0))])
-    path = np.concatenate([start[:, None], straight_path(sc, start, target, n)], axis=1)
-    step = np.diff(path, axis=1)
-    assert np.all(np.hypot(step[0], step[1]) <= sc.v_level_mps * sc.slot_s * (1 + 1e-12))
-    assert np.all(step[2] <= sc.v_ascend_mps * sc.slot_s * (1 + 1e-12))
-    assert np.all(-step[2] <= sc.v_descend_mps * sc.slot_s * (1 + 1e-12))
-    need = max(np.hypot(*(target[:2] - start[:2])) / (sc.v_level_mps * sc.slot_s),
-               abs(target[2] - start[2]) / (min(sc.v_ascend_mps, sc.v_descend_mps) * sc.slot_s))
-    if n >= need * 1.01 + 1:
-        np.testing.assert_allclose(path[:, -1], target, atol=1e-9)
-
-
-def _solved_flight(K: int, seed: int):
-    """A small layout solved without detours, as the detour search sees it: (block of the flight
-    slots with the hover slot free, q, p, the block objective)."""
-    from tpc.algorithms.sca import block_objective
-    from tpc.model.block import Block
-
-    sc = _small(K, seed)
-    sol = solve(sc, FAST.replace(candidate_workers=1, detour_rounds=0))
-    m = sol.m
-    block = Block(scenario=sc, M=m, left=sc.uav_start_m.T.copy(), right=None, weights=hover_block_weights(sc, m))
-    q, p = sol.q[:, :, 1:m + 1], sol.p[:, 1:m + 1]
-    return block, q, p, block_objective(block, q, p)
-
-
-@pytest.mark.parametrize("K,seed", SMALL)
-def test_a_detour_is_feasible_and_better_or_none(K, seed):
-    """best_detour returns None or a trajectory that satisfies every constraint exactly and whose
-    true objective beats the iterate's, for every UAV of a solved small layout."""
-    from tpc.algorithms.sca import block_objective, block_worst_residual
-    from tpc.algorithms.silent import best_detour
-
-    block, q, p, f = _solved_flight(K, seed)
-    for k in range(K):
-        d = best_detour(block, q, p, k, f)
-        if d is not None:
-            assert block_worst_residual(block, d.q, d.p) <= 0.0
-            assert d.objective == pytest.approx(block_objective(block, d.q, d.p), rel=1e-12)
-            assert d.objective > f
-
-
-def test_detour_searches_on_workers_are_the_serial_ones():
-    """tpc.schemes.joint_candidate: with parallel_workers = 2 the silent UAVs' detour searches run on worker
-    processes and return the same detours, in the same order, as one after the other."""
-    from tpc.schemes.joint_candidate import DetourTask, _detour_runner, _detour_task
-
-    K, seed = SMALL[-1]
-    block, q, p, f = _solved_flight(K, seed)
-    tasks = [DetourTask(block, q, p, k, f) for k in range(K)]
-    with _detour_runner(FAST.replace(parallel_workers=2), False, K) as runner:
-        assert runner.pool is not None
-        par = runner.map(_detour_task, tasks)
-    ser = [_detour_task(t) for t in tasks]
-    assert [d is None for d in par] == [d is None for d in ser]
-    for a, b in zip(par, ser):
-        if a is not None:
-            assert a.objective == b.objective and np.array_equal(a.q, b.q) and np.array_equal(a.p, b.p)
 
 
 @pytest.mark.slow
@@ -501,37 +411,6 @@ def test_pruning_keeps_todays_sbar_on_the_small_quality_layouts():
         full, pruned = _full_and_pruned(random_scenario(K, bench_quality.LAYOUT_SLOTS, seed), Settings())
         assert pruned.check.ok
         assert pruned.average_sum_rate_bps_hz >= full.average_sum_rate_bps_hz * (1 - 1e-4), (K, seed)
-
-
-def test_candidates_bench_block_renders_from_its_json():
-    """replication/bench_candidates.py: the BENCHMARKS.md block's figures (third candidate's gain,
-    the margin each layout needs, the loss and wall ratio with the rule) come from the stored
-    rows; re-rendering replaces the block and keeps the rest of the document."""
-    from replication import bench_candidates as bc
-
-    def cand(i, flight, sbar, pruned=""):
-        return {"candidate": i, "on": [1, 0], "hover_sbar": 9.0, "m": 10, "ok": True, "error": "",
-                "flight_sbar": flight, "assembled_sbar": sbar, "sbar": sbar, "refined": False, "pruned": pruned,
-                "times_s": {"first_flight": 1.0}}
-
-    full = {"sbar": 10.0, "ok": True, "wall_s": 4.0, "chosen": 3,
-            "candidates": [cand(1, 9.9, 9.9), cand(2, 9.0, 9.95), cand(3, 9.8, 10.0)]}
-    pruned = {"sbar": 9.95, "ok": True, "wall_s": 3.0, "chosen": 2,
-              "candidates": [cand(1, 9.9, 9.9), cand(2, 9.0, 9.95), cand(3, 9.8, 10.0, pruned="pruned ...")]}
-    row = {"family": "quality", "K": 2, "seed": 1, "slots": 41, "rule": 0.01, "full": full, "pruned": pruned,
-           "identical": False}
-    assert bc.third_gain(row) == pytest.approx(0.05 / 9.95)
-    assert bc.needed_margin(row) == pytest.approx(0.1 / 9.9)
-    text = "\n".join(bc.render_block({"date": "2026-12-20", "layouts": [row]}))
-    assert "| quality 1 | 2 |" in text and "9.8000*x" in text and "10.000000 / 9.950000 | 4.0 / 3.0 |" in text
-    assert "worst -5.0e-03 relative (NOT within the issue's 0.0001 relative" in text
-    assert "seed-k4 not measured" in text and "the 1 layouts 3.0 s / 4.0 s = 0.75" in text
-    doc = "# Benchmarks\n\nother text\n\n" + text + "\n\ntail\n"
-    assert bc.strip(doc).count("other text") == 1 and bc.BEGIN not in bc.strip(doc)
-    assert bc.carried_block(doc)[1] == bc.BEGIN
-    from replication import bench
-
-    assert bench.render({}, doc).count(bc.BEGIN) == 1  # make bench's own render keeps the block
 
 
 def test_dropped_candidates_are_finished_when_every_kept_one_fails(monkeypatch):

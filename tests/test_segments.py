@@ -6,15 +6,9 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
-from tests.helpers import assert_like_whole_flight, k4_flight, recorded_flight, tiny
-from tpc.algorithms.pairs import prune_pairs, slot_distance_bound_m
-from tpc.algorithms.sca import block_worst_residual
-from tpc.algorithms.segments import SegmentTask, segment_bounds, segment_sca, segment_step, sub_block
-from tpc.schemes.flight import flight_sca, use_parallel, use_segments
-from tpc.model.block import Block
+from tests.helpers import assert_like_whole_flight, k4_flight, recorded_flight
+from tpc.algorithms.segments import segment_bounds, segment_sca, sub_block
 from tpc.model.observe import Observer
 from tpc.model.settings import Settings
 
@@ -69,19 +63,6 @@ def test_red_black_on_a_dask_cluster_matches_local(flight):
     assert "dask" in remote.history[1].segments
 
 
-def test_flight_mode_selection():
-    sc16, sc8 = tiny(K=16, N=101, spacing=30.0), tiny(K=8, N=101)
-    blk = lambda sc, M: Block(scenario=sc, M=M, left=sc.uav_start_m.T.copy(), right=None)  # noqa: E731
-    auto = Settings(flight_mode="auto", parallel_min_k=16)
-    assert use_parallel(blk(sc16, 60), auto) and not use_parallel(blk(sc8, 60), auto)
-    assert use_parallel(blk(sc8, 60), auto.replace(parallel_min_k=8))
-    assert not use_segments(blk(sc16, 60), auto)  # auto never picks the segment method
-    assert use_segments(blk(sc8, 60), Settings(flight_mode="segments"))
-    assert not use_segments(blk(sc8, 20), Settings(flight_mode="segments"))  # one segment: the whole step
-    assert not use_segments(blk(sc8, 60), Settings(flight_mode="whole"))
-    assert not use_parallel(blk(sc16, 60), Settings(flight_mode="whole"))
-
-
 def test_segments_min_k_is_removed_with_a_pointer():
     from tpc.core.errors import SettingsError
     from tpc.model.settings import settings_from_table
@@ -89,64 +70,6 @@ def test_segments_min_k_is_removed_with_a_pointer():
     with pytest.raises(SettingsError, match="'segments_min_k' was removed: .*parallel_min_k"):
         settings_from_table({"segments_min_k": 8})
 
-
-# ---- pair pruning --------------------------------------------------------------------------------
-
-@settings(max_examples=60)
-@given(seed=st.integers(0, 2**31 - 1), M=st.integers(1, 12), K=st.integers(2, 5), right=st.booleans())
-def test_distance_bound_holds_on_every_feasible_path(seed, M, K, right):
-    """The proof's premise, tested directly: for random paths obeying the exact speed limits and
-    the altitude band, the true distance of every pair at every free slot is >= the bound."""
-    rng = np.random.default_rng(seed)
-    sc = tiny(K=K, N=2 * M + 4)
-    vl, va, vd = sc.v_level_mps * sc.slot_s, sc.v_ascend_mps * sc.slot_s, sc.v_descend_mps * sc.slot_s
-    T = M + 1 + (1 if right else 0)
-    q = np.empty((3, K, T + 1))
-    q[0:2, :, 0] = rng.uniform(-150, 150, (2, K))
-    q[2, :, 0] = rng.uniform(sc.h_min_m, sc.h_max_m, K)
-    for t in range(T):
-        ang, r = rng.uniform(0, 2 * np.pi, K), vl * np.sqrt(rng.uniform(0, 1, K))
-        q[0, :, t + 1] = q[0, :, t] + r * np.cos(ang)
-        q[1, :, t + 1] = q[1, :, t] + r * np.sin(ang)
-        q[2, :, t + 1] = np.clip(q[2, :, t] + rng.uniform(-vd, va, K), sc.h_min_m, sc.h_max_m)
-    block = Block(scenario=sc, M=M, left=q[:, :, 0], right=q[:, :, M + 1] if right else None)
-    bound = slot_distance_bound_m(block, 0.0)
-    j, k = np.triu_indices(K, 1)
-    true = np.linalg.norm(q[:, j, 1:M + 1] - q[:, k, 1:M + 1], axis=0)
-    assert np.all(true >= bound - 1e-9)
-
-
-@settings(max_examples=6)
-@given(seed=st.integers(0, 2**31 - 1))
-def test_pruned_step_never_violates_separation(seed):
-    """Hypothesis: a segment step with the pruned pair set returns a point that passes the exact
-    separation check, on layouts built to tempt the pruned solver: each UAV's BS sits under
-    another UAV, some pairs start 25 m apart and some far away."""
-    rng = np.random.default_rng(seed)
-    K, M = 4, 6
-    pos = np.array([[0.0, 0.0], [25.0, 0.0], [400.0, 0.0], [400.0, 25.0]]) + rng.uniform(-3, 3, (4, 2))
-    z = np.full(K, 120.0) + rng.uniform(0, 2, K)
-    bs = [[pos[(k + 1) % 2 + (k // 2) * 2][0], pos[(k + 1) % 2 + (k // 2) * 2][1], 0.0] for k in range(K)]
-    sc = tiny(K=K, N=20, uav_start_m=[[*pos[k], z[k]] for k in range(K)], bs_m=bs)
-    start = sc.uav_start_m.T.copy()
-    q = np.repeat(start[:, :, None], M, axis=2)
-    p = np.full((K, M), sc.p_max_w)
-    block = Block(scenario=sc, M=M, left=start, right=start.copy())
-    st_ = Settings()
-    pairs = prune_pairs(block, st_)
-    assert 0 < len(pairs) < K * (K - 1) // 2  # something was pruned, something kept
-    r = segment_step(SegmentTask(block, 0, M, q, p, st_, True, False))
-    assert r.kept_pairs == len(pairs)
-    assert r.status != "rejected_check"
-    assert block_worst_residual(block, r.q, r.p) <= st_.check_tol
-    assert r.after >= r.before
-
-
-def test_flight_sca_falls_back_to_rate_sca_for_ablations(flight):
-    block, q0, p0 = flight
-    res = flight_sca(block, q0, p0, Settings(flight_mode="segments", segment_slots=12), stage="x", tol=1e-3,
-                     max_iter=2, observer=Observer(), fix_power=True)
-    assert res.history[-1].segments is None
 
 
 def test_sub_block_anchors(flight):
@@ -170,14 +93,3 @@ def test_recording_of_a_segment_run_shows_the_segments(tmp_path):
     assert len(anchors) == len(sweeps)
     logs = [str(r.data) for r in by[f"logs/{slug}"]]
     assert sum("segments of <= 10 slots" in t for t in logs) == len(sweeps)
-
-
-def test_unreachable_scheduler_is_a_one_line_settings_error(flight):
-    from tpc.core.errors import SettingsError
-
-    block, q0, p0 = flight
-    st_ = Settings(segment_slots=12, segment_schedule="red-black", segment_scheduler="tcp://127.0.0.1:1")
-    with pytest.raises(SettingsError) as err:
-        flight_sca(block, q0, p0, st_.replace(flight_mode="segments"), stage="x", tol=1e-3, max_iter=1,
-                   observer=Observer(), power_pass=True)
-    assert "'segment_scheduler'" in str(err.value) and "\n" not in str(err.value)

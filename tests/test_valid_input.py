@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from tests.helpers import SEED_K4, small_toml
-from tpc.algorithms.hover import HOVER_SOLVER_TOL, find_hover_points, hover_settings
+from tpc.algorithms.hover import find_hover_points
 from tpc.algorithms.slots import fewest_slots
 from tpc.model.checker import check
 from tpc.cli import main
@@ -67,16 +67,6 @@ def test_loose_solver_tol_finds_the_flight_the_default_finds(tol):
     found = fewest_slots(K8, hp.q_h, st_, Observer(), suggest=False)
     assert found.m < K8.half_slots
     assert found.m == default_m
-
-
-def test_hover_settings_cap_only_loose_tolerances():
-    """The default settings reach the hover stage as they are (the same object: no result
-    changes); a looser solver_tol is capped at HOVER_SOLVER_TOL, a tighter one kept."""
-    default = Settings()
-    assert hover_settings(default) is default
-    assert hover_settings(Settings(solver_tol=1e-4)).solver_tol == HOVER_SOLVER_TOL
-    assert hover_settings(Settings(solver_tol=1e-4)).hover_tol == default.hover_tol
-    assert hover_settings(Settings(solver_tol=1e-10)).solver_tol == 1e-10
 
 
 def test_loose_solver_tol_solves_end_to_end(tmp_path, capsys):

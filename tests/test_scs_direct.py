@@ -1,0 +1,30 @@
+"""tpc.conic.scs_direct: SCS on the standard form the direct assembly built."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.test_subproblems import CATALOGUE
+from tpc.model.settings import Settings
+
+
+@pytest.mark.parametrize("case", [c for c in CATALOGUE if c.name in
+                                  ("hover-k4", "flight-k4-m4", "fpp-k2", "rewritten-k3", "max-min-k4", "proportional-k4",
+                                   "sum-min-rate-k4", "group-working-set-k4")], ids=lambda c: c.name)
+def test_scs_solves_the_standard_form_built_once(case, monkeypatch):
+    """SCS, the last attempt, reads the standard form the direct assembly built for Clarabel
+    (tpc.conic.scs_direct; the cvxpy pattern: an interface maps cones and statuses, never re-poses a
+    row): one build for both attempts, and the same optimum to SCS's accuracy (objective 1e-4
+    relative)."""
+    from tpc.conic import clarabel_direct, step_solver
+
+    builds = []
+    for name in ("rate_program", "fpp_program"):
+        real = getattr(clarabel_direct, name)
+        monkeypatch.setattr(clarabel_direct, name, lambda d, real=real: builds.append(d) or real(d))
+    desc = case.build(Settings())
+    ipm = step_solver.solve_step(desc, attempts=("clarabel",))
+    first = step_solver.solve_step(desc, attempts=("scs",))
+    assert len(builds) == 1, "the SCS attempt built its own program"
+    assert ipm.ok and first.ok and first.info.solver == "scs"
+    assert first.objective == pytest.approx(ipm.objective, rel=1e-4, abs=1e-6)
