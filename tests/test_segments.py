@@ -1,4 +1,5 @@
-"""Issue 16: the segment-by-segment flight SCA, pair pruning and the red-black parallel schedule."""
+"""Issue 16: the segment-by-segment flight SCA (tpc.algorithms.segments) and the red-black parallel
+schedule. Pair pruning is tested in tests/test_pairs.py, the flight-mode choice in tests/test_flight.py."""
 
 from __future__ import annotations
 
