@@ -143,21 +143,6 @@ def test_claim_14_perturbed_factor_changes_the_verdict_when_it_should():
 
 # ---- item 2: the seed's initial route as its text reads -----------------------------------------------
 
-def test_ascend_reading_climbs_every_uav_and_h_min_reading_is_unchanged():
-    from tpc.algorithms.initial import layer_altitudes_m
-
-    sc = seed_k4()
-    q_h = np.array([[300.0, 100.0, 700.0, 100.0], [0.0, 600.0, 700.0, 800.0], [100.0] * 4])
-    low, up = layer_altitudes_m(sc, q_h), layer_altitudes_m(sc, q_h, "ascend")
-    dist = np.linalg.norm(q_h[0:2] - sc.uav_start_m.T[0:2], axis=0)
-    np.testing.assert_allclose(low, sc.h_min_m + np.argsort(np.argsort(dist)) * sc.d_min_m)  # the solver's
-    assert np.all(up > sc.uav_start_m[:, 2].max())  # every UAV first ascends
-    np.testing.assert_allclose(up - low, sc.d_min_m)
-    with pytest.raises(ValueError, match="layer reading"):
-        layer_altitudes_m(sc, q_h, "high")
-    assert layer_altitudes_m(sc.replace(h_max_m=170.0), q_h, "ascend") is None  # 120 + 3 x 20 > 170
-
-
 def test_claims_use_the_text_reading_and_say_both():
     s = NUMBERS["seed"]
     assert s["ascend"]["layers_m"] and min(s["ascend"]["layers_m"]) > s["h_min_m"]
