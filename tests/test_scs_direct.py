@@ -28,3 +28,20 @@ def test_scs_solves_the_standard_form_built_once(case, monkeypatch):
     assert len(builds) == 1, "the SCS attempt built its own program"
     assert ipm.ok and first.ok and first.info.solver == "scs"
     assert first.objective == pytest.approx(ipm.objective, rel=1e-4, abs=1e-6)
+
+
+def test_scs_reads_the_cone_dimensions_and_every_status_has_a_policy():
+    """scs_cones gives SCS's keys for the program's cones; every SCS status value maps to a status
+    that tpc.conic.step_solver.STATUS_POLICY knows."""
+    from tests.test_subproblems import _flight
+    from tpc.conic import clarabel_direct, scs_direct
+    from tpc.conic.step_solver import STATUS_POLICY
+
+    prog = clarabel_direct.rate_program(_flight(2, Settings(), M=3))
+    cones = scs_direct.scs_cones(prog)
+    assert cones == {"z": prog.dims["zero"], "l": prog.dims["nonneg"], "q": list(prog.dims["soc"]),
+                     "ep": prog.dims["exp"]}
+    assert cones["z"] + cones["l"] + sum(cones["q"]) + 3 * cones["ep"] == prog.A.shape[0]
+    assert set(scs_direct.STATUS_NAMES) == {1, 2, 0, -1, -2, -3, -4, -5, -6, -7}
+    assert set(scs_direct.STATUS_NAMES.values()) <= set(STATUS_POLICY)
+    assert scs_direct.STATUS_NAMES[1] == "optimal" and scs_direct.STATUS_NAMES[-2] == "infeasible"

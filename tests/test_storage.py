@@ -48,3 +48,54 @@ def test_one_rename_helper_and_one_cache_key():
     assert a == storage.cache_key({"scheme": "pipeline", "scenario": {"y": [1, 2], "x": 1.0}})
     assert a != storage.cache_key({"scheme": "joint", "scenario": {"y": [1, 2], "x": 1.0}})
     assert len(a) == 64 and storage.cache_key({"a": 1}, 16) == storage.cache_key({"a": 1})[:16]
+
+
+def test_read_json_is_bounded_and_says_why_in_one_line(tmp_path):
+    """read_json: the value; ValueError for a file above the limit (before reading it), a FIFO
+    (without blocking), bad UTF-8, bad JSON and nesting past the parser's recursion."""
+    import os
+
+    from tpc.core import storage
+
+    good = tmp_path / "a.json"
+    good.write_text('{"x": [1, 2.5, null]}')
+    assert storage.read_json(good) == {"x": [1, 2.5, None]}
+    with pytest.raises(ValueError, match="more than the 10 read"):
+        storage.read_json(good, limit=10)
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    with pytest.raises(ValueError, match="not a regular file"):
+        storage.read_json(fifo)
+    cases = {"latin.json": b'{"x": "\xe9"}', "bad.json": b"{x: 1}", "deep.json": b"[" * 100_000 + b"]" * 100_000}
+    for name, data in cases.items():
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(ValueError) as err:
+            storage.read_json(tmp_path / name)
+        assert "\n" not in str(err.value).strip()
+    with pytest.raises(OSError):
+        storage.read_json(tmp_path / "missing.json")
+
+
+def test_jsonable_and_canonical_json_give_plain_sorted_values():
+    import json
+    import math
+
+    import numpy as np
+
+    from tpc.core import storage
+
+    value = {"a": np.float64(0.5), 2: np.int64(3), "arr": np.array([[1.0, np.inf]]), "flag": np.bool_(True),
+             "nan": math.nan, "neg": -math.inf, "t": (1, "x")}
+    plain = storage.jsonable(value)
+    assert plain == {"a": 0.5, "2": 3, "arr": [[1.0, "inf"]], "flag": True, "nan": "nan", "neg": "-inf", "t": [1, "x"]}
+    assert type(plain["2"]) is int and type(plain["flag"]) is bool
+    text = storage.canonical_json(value)
+    assert json.loads(text) == plain and list(json.loads(text)) == sorted(plain)
+
+
+def test_write_file_writes_every_byte(tmp_path):
+    from tpc.core import storage
+
+    data = bytes(range(256)) * 5000  # more than one write() may take
+    storage.write_file(tmp_path / "blob", data)
+    assert (tmp_path / "blob").read_bytes() == data
