@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 
+import pytest
+
 from tests.test_subproblems import _flight
+from tpc.conic import clarabel_direct
 from tpc.model.settings import Settings
 
 
@@ -31,3 +34,28 @@ def test_clarabel_always_uses_the_single_threaded_kkt_solver(monkeypatch):
     assert cvxpy_backend.solve_attempt(dataclasses.replace(desc, cache={}), attempt_options("clarabel", Settings())).status \
         == "optimal"
     assert seen and set(seen) == {"qdldl"}, seen
+
+
+@pytest.mark.parametrize("K, M, right", [(1, 3, False), (2, 3, False), (3, 2, False), (2, 2, True), (3, 1, True)])
+def test_the_rate_program_has_the_documented_cones(K, M, right):
+    """Per slot: K exponential cones (one log per link), K second-order cones of size 5 (one
+    epigraph of ||q_j - q_bar_j||^2 per UAV), K(K-1) cones of size 3 (the interference
+    quad-over-lin terms), and one size-3 cone per UAV and transition for the level speed (M
+    transitions after the left anchor, one more into a right anchor); no equality rows."""
+    import numpy as np
+
+    from tpc.conic.subproblem import describe_rate_step
+    from tpc.model.block import Block
+
+    desc = _flight(K, Settings(), M=M)
+    if right:
+        block = desc.block
+        block = Block(scenario=block.scenario, M=M, left=block.left, right=block.left.copy())
+        desc = describe_rate_step(block, desc.x_bar * desc.scaled.L, np.full((K, M), block.scenario.p_max_w),
+                                  Settings())
+    prog = clarabel_direct.rate_program(desc)
+    transitions = M + (1 if right else 0)
+    assert prog.dims["exp"] == K * M and prog.dims["zero"] == 0
+    assert sorted(prog.dims["soc"]) == sorted([5] * (K * M) + [3] * (K * (K - 1) * M + K * transitions))
+    assert prog.A.shape[1] == desc.layout.n_var and prog.A.shape[0] == prog.b.size
+    assert prog.A.shape[0] == prog.dims["nonneg"] + sum(prog.dims["soc"]) + 3 * prog.dims["exp"]
