@@ -7,11 +7,13 @@ import numpy as np
 import pytest
 
 from tests.helpers import k4_flight
+from tests.test_subproblems import _line
 from tpc.algorithms.jacobi import GroupTask, group_step, uav_groups
 from tpc.algorithms.power import allocate_power
 from tpc.conic.clarabel_direct import rate_program
 from tpc.conic.step_solver import SOLVE_ATTEMPTS
 from tpc.conic.subproblem import describe_rate_step
+from tpc.model.block import Block
 from tpc.model.settings import Settings
 
 
@@ -48,3 +50,10 @@ def test_regroup_is_describe_for_the_other_group(flight):
     one = [group_step(GroupTask(block, q0, p, st_, (g,), SOLVE_ATTEMPTS, rows)) for g in groups]
     batch = group_steps(GroupTask(block, q0, p, st_, tuple(groups), SOLVE_ATTEMPTS, rows))
     assert all(np.array_equal(x.q, y.q) and np.array_equal(x.p, y.p) for x, y in zip(one, batch))
+
+
+def test_a_wrong_expansion_shape_names_the_argument():
+    sc = _line(2)
+    block = Block(scenario=sc, M=2, left=sc.uav_start_m.T.copy(), right=None)
+    with pytest.raises(ValueError, match="q_bar"):
+        describe_rate_step(block, np.zeros((3, 2, 3)), np.ones((2, 2)), Settings())

@@ -340,13 +340,6 @@ def test_bad_pairs_are_refused_with_the_field_name(pairs, message):
     assert message in str(err.value)
 
 
-def test_a_wrong_expansion_shape_names_the_argument():
-    sc = _line(2)
-    block = Block(scenario=sc, M=2, left=sc.uav_start_m.T.copy(), right=None)
-    with pytest.raises(ValueError, match="q_bar"):
-        describe_rate_step(block, np.zeros((3, 2, 3)), np.ones((2, 2)), Settings())
-
-
 @pytest.mark.parametrize("backend", ["clarabel", "cvxpy"])
 def test_no_pairs_builds_no_separation_rows(backend):
     """pairs = an empty [0, 2] array: no separation rows; the FPP step has no slack (objective 0)
