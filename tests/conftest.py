@@ -21,6 +21,15 @@ def seed_solution():
     return solve(seed_k4(), scheme="pipeline")
 
 
+@pytest.fixture(scope="session")
+def k4_flight_121():
+    """tests.helpers.k4_flight(121), built once per session (about half a second); each module's
+    ``flight`` fixture takes a deep copy of its own, so no module sees another's changes."""
+    from tests.helpers import k4_flight
+
+    return k4_flight(121)
+
+
 _RELIABILITY: dict[str, dict[str, int]] = {}
 
 

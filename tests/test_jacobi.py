@@ -3,6 +3,7 @@ the split separation rows, the monotone acceptance rule, worker and dask indepen
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tests.helpers import Iterates, assert_like_whole_flight, k4_flight, recorded_flight, tiny
+from tests.helpers import Iterates, assert_like_whole_flight, recorded_flight, tiny
 from tpc.model import rates as model
 from tpc.algorithms.jacobi import GroupTask, group_step, jacobi_sca, uav_groups
 from tpc.algorithms.power import allocate_power
@@ -25,9 +26,10 @@ from tpc.conic.subproblem import describe_rate_step
 
 
 @pytest.fixture(scope="module")
-def flight():
-    """The flight block of a K = 4, N = 121 layout, its straight-line start and full power."""
-    return k4_flight(121)
+def flight(k4_flight_121):
+    """The flight block of a K = 4, N = 121 layout, its straight-line start and full power (this
+    module's own copy of the session's k4_flight(121))."""
+    return copy.deepcopy(k4_flight_121)
 
 
 @pytest.mark.parametrize("K,n", [(1, 0), (4, 0), (4, 2), (5, 2), (7, 3), (16, 4), (6, 9)])

@@ -3,21 +3,23 @@ schedule. Pair pruning is tested in tests/test_pairs.py, the flight-mode choice 
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import numpy as np
 import pytest
 
-from tests.helpers import assert_like_whole_flight, k4_flight, recorded_flight
+from tests.helpers import assert_like_whole_flight, recorded_flight
 from tpc.algorithms.segments import segment_bounds, segment_sca, sub_block
 from tpc.model.observe import Observer
 from tpc.model.settings import Settings
 
 
 @pytest.fixture(scope="module")
-def flight():
-    """The flight block of a K = 4, N = 121 layout, its straight-line start and full power."""
-    return k4_flight(121)
+def flight(k4_flight_121):
+    """The flight block of a K = 4, N = 121 layout, its straight-line start and full power (this
+    module's own copy of the session's k4_flight(121))."""
+    return copy.deepcopy(k4_flight_121)
 
 
 @pytest.mark.parametrize("M,size,offset", [(1, 5, 0), (7, 3, 0), (40, 20, 10), (41, 20, 10), (20, 20, 0), (9, 4, 2)])

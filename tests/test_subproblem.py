@@ -3,10 +3,11 @@ backends solve is tests/test_subproblems.py)."""
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 
-from tests.helpers import k4_flight
 from tests.test_subproblems import _line
 from tpc.algorithms.jacobi import GroupTask, group_step, uav_groups
 from tpc.algorithms.power import allocate_power
@@ -18,9 +19,10 @@ from tpc.model.settings import Settings
 
 
 @pytest.fixture(scope="module")
-def flight():
-    """The flight block of a K = 4, N = 121 layout, its straight-line start and full power."""
-    return k4_flight(121)
+def flight(k4_flight_121):
+    """The flight block of a K = 4, N = 121 layout, its straight-line start and full power (this
+    module's own copy of the session's k4_flight(121))."""
+    return copy.deepcopy(k4_flight_121)
 
 
 def test_regroup_is_describe_for_the_other_group(flight):
