@@ -70,8 +70,8 @@ def test_scs_through_cvxpy_reaches_clarabel_s_optimum():
 def test_a_linearised_group_step_is_refused_in_one_line():
     desc = _flight(2, Settings(), M=3)
     group = describe_rate_step(desc.block, desc.x_bar * desc.scaled.L, np.full((2, 3), 1.0), Settings(),
-                               free_uavs=np.array([True, False]), linearise_others=True)
+                               moving_uavs=np.array([True, False]), linearised_others=True)
     with pytest.raises(ValueError) as err:
         cvxpy_backend.solve_attempt(group, CLARABEL)
-    assert "linearise_others" in str(err.value) and 'backend = "clarabel"' in str(err.value)
+    assert "linearised_others" in str(err.value) and 'backend = "clarabel"' in str(err.value)
     assert "\n" not in str(err.value)

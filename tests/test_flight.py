@@ -11,7 +11,7 @@ from tests.helpers import tiny
 from tpc.model.block import Block
 from tpc.model.observe import Observer
 from tpc.model.settings import Settings
-from tpc.schemes.flight import flight_sca, use_parallel, use_segments
+from tpc.schemes.flight import flight_sca, use_jacobi, use_segments
 
 
 @pytest.fixture(scope="module")
@@ -25,13 +25,13 @@ def test_flight_mode_selection():
     sc16, sc8 = tiny(K=16, N=101, spacing=30.0), tiny(K=8, N=101)
     blk = lambda sc, M: Block(scenario=sc, M=M, left=sc.uav_start_m.T.copy(), right=None)  # noqa: E731
     auto = Settings(flight_mode="auto", parallel_min_k=16)
-    assert use_parallel(blk(sc16, 60), auto) and not use_parallel(blk(sc8, 60), auto)
-    assert use_parallel(blk(sc8, 60), auto.replace(parallel_min_k=8))
+    assert use_jacobi(blk(sc16, 60), auto) and not use_jacobi(blk(sc8, 60), auto)
+    assert use_jacobi(blk(sc8, 60), auto.replace(parallel_min_k=8))
     assert not use_segments(blk(sc16, 60), auto)  # auto never picks the segment method
     assert use_segments(blk(sc8, 60), Settings(flight_mode="segments"))
     assert not use_segments(blk(sc8, 20), Settings(flight_mode="segments"))  # one segment: the whole step
     assert not use_segments(blk(sc8, 60), Settings(flight_mode="whole"))
-    assert not use_parallel(blk(sc16, 60), Settings(flight_mode="whole"))
+    assert not use_jacobi(blk(sc16, 60), Settings(flight_mode="whole"))
 
 
 def test_flight_sca_falls_back_to_rate_sca_for_ablations(flight):
@@ -65,8 +65,8 @@ def test_unreachable_parallel_scheduler_is_a_one_line_settings_error(flight):
 def test_flight_mode_parallel_selection(flight):
     block, q0, p0 = flight
     par = Settings(flight_mode="parallel")
-    assert use_parallel(block, par) and not use_segments(block, par)
-    assert not use_parallel(block, Settings()) and not use_parallel(block, Settings(flight_mode="auto"))
+    assert use_jacobi(block, par) and not use_segments(block, par)
+    assert not use_jacobi(block, Settings()) and not use_jacobi(block, Settings(flight_mode="auto"))
     res = flight_sca(block, q0, p0, par, stage="x", tol=1e-3, max_iter=2, observer=Observer(), power_pass=True)
     assert res.history[1].groups is not None
     ablation = flight_sca(block, q0, p0, par, stage="x", tol=1e-3, max_iter=2, observer=Observer(), fix_power=True)

@@ -37,16 +37,16 @@ def test_regroup_is_describe_for_the_other_group(flight):
     p = allocate_power(sc, q0, p0)
     p[2, ::3] = 0.0
     rows = np.random.default_rng(0).random((6, block.M)) < 0.5
-    base = describe_rate_step(block, q0, p, st_, free_uavs=np.array([True, False, False, False]))
-    for free in (np.array([False, True, False, False]), np.array([True, False, True, False])):
+    base = describe_rate_step(block, q0, p, st_, moving_uavs=np.array([True, False, False, False]))
+    for moving in (np.array([False, True, False, False]), np.array([True, False, True, False])):
         for r in (None, rows):
             for lin in (False, True):
-                a = rate_program(regroup(base, free, separation_rows=r, linearise_others=lin))
-                b = rate_program(describe_rate_step(block, q0, p, st_, free_uavs=free, separation_rows=r,
-                                                    linearise_others=lin))
+                a = rate_program(regroup(base, moving, separation_rows=r, linearised_others=lin))
+                b = rate_program(describe_rate_step(block, q0, p, st_, moving_uavs=moving, separation_rows=r,
+                                                    linearised_others=lin))
                 assert (a.A != b.A).nnz == 0 and np.array_equal(a.b, b.b) and np.array_equal(a.c, b.c)
                 assert a.dims == b.dims and a.offset == b.offset
-    with pytest.raises(ValueError, match="free_uavs"):
+    with pytest.raises(ValueError, match="moving_uavs"):
         regroup(base, np.ones(4, dtype=bool))
     groups = uav_groups(sc, 0)
     one = [group_step(GroupTask(block, q0, p, st_, (g,), SOLVE_ATTEMPTS, rows)) for g in groups]

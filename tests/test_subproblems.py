@@ -62,10 +62,10 @@ def _flight(K: int, settings: Settings, M: int = 5) -> RateStep:
     return describe_rate_step(block, q_bar, np.full((K, M), sc.p_max_w), settings)
 
 
-def _fix_power(settings: Settings) -> RateStep:
+def _held_power(settings: Settings) -> RateStep:
     d = _flight(2, settings, M=3)
     p = np.array([[1.0, 0.4, 0.7], [0.2, 0.9, 0.5]]) * d.block.scenario.p_max_w
-    return describe_rate_step(d.block, d.x_bar * d.scaled.L, p, settings, fix_power=p)
+    return describe_rate_step(d.block, d.x_bar * d.scaled.L, p, settings, held_power=p)
 
 
 def _fix_trajectory(settings: Settings) -> RateStep:
@@ -138,7 +138,7 @@ def _group_working_set(settings: Settings) -> RateStep:
     rows = np.zeros((6, 4), dtype=bool)
     rows[0] = True  # (0, 1), triu order
     rows[5, 1] = True  # (2, 3)
-    return describe_rate_step(d.block, d.x_bar * d.scaled.L, p, settings, free_uavs=np.array([True, False, True, False]),
+    return describe_rate_step(d.block, d.x_bar * d.scaled.L, p, settings, moving_uavs=np.array([True, False, True, False]),
                               separation_rows=rows)
 
 
@@ -174,7 +174,7 @@ CATALOGUE = [
     Case("flight-k1-m5", lambda settings: _flight(1, settings)),
     Case("flight-k2-m5", lambda settings: _flight(2, settings)),
     Case("flight-k4-m4", lambda settings: _flight(4, settings, M=4)),
-    Case("fix-power-k2", _fix_power),
+    Case("fix-power-k2", _held_power),
     Case("fix-trajectory-k4", _fix_trajectory),
     Case("fpp-k2", _fpp),
     Case("pairs-subset-k4", _pairs_subset),
@@ -232,7 +232,7 @@ def test_both_backends_pose_the_same_cone_program(case):
     from tpc.conic import clarabel_direct, cvxpy_backend
 
     desc = case.build(TIGHT)
-    if getattr(desc, "free", None) is not None:
+    if getattr(desc, "moving_uavs", None) is not None:
         pytest.skip("a group step: CVXPY pins the held variables by equalities, the direct assembly "
                     "removes their columns (their optima agree: test_both_backends_agree)")
     cvx = (cvxpy_backend.rate_problem if desc.kind == "rate" else cvxpy_backend.fpp_problem)(desc).problem
@@ -369,8 +369,36 @@ def test_unequilibrated_attempt_reaches_the_same_optimum(backend):
     solve = (clarabel_direct if backend == "clarabel" else cvxpy_backend).solve_attempt
     base = _flight(4, ST, M=4)
     for desc in (base, describe_rate_step(base.block, base.x_bar * base.scaled.L, np.full((4, 4), 0.5), ST,
-                                          free_uavs=np.array([True, False, False, True]))):
+                                          moving_uavs=np.array([True, False, False, True]))):
         a = solve(dataclasses.replace(desc, cache={}), attempt_options("clarabel", ST))
         b = solve(dataclasses.replace(desc, cache={}), opts)
         assert a.status == "optimal" and b.status == "optimal", (a.status, b.status)
         assert b.objective == pytest.approx(a.objective, rel=OBJ_RTOL_DEFAULT, abs=1e-9)
+
+
+def test_held_powers_are_an_array_and_fix_power_a_flag_in_every_layer():
+    """Issue 28, item 3: no parameter changes type between layers. The conic layer takes the held
+    powers as ``held_power`` ([K, M] W), the loops' and the flight choice's ``fix_power`` is a
+    bool; no function of tpc/ annotates ``fix_power`` as anything but bool, and the held step
+    keeps exactly those powers."""
+    import ast
+    import inspect
+
+    from tests.helpers import REPO_ROOT
+
+    for fn in (describe_rate_step, solve_rate_step):
+        params = inspect.signature(fn).parameters
+        assert "held_power" in params and "fix_power" not in params, fn.__name__
+    seen = set()
+    for path in sorted((REPO_ROOT / "tpc").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                for a in node.args.args + node.args.kwonlyargs:
+                    if a.arg in ("fix_power", "held_power") and a.annotation is not None:
+                        seen.add((a.arg, ast.unparse(a.annotation)))
+    assert {t for n, t in seen if n == "fix_power"} == {"bool"}, seen
+    assert {t for n, t in seen if n == "held_power"} == {"np.ndarray | None"}, seen
+    desc = _held_power(TIGHT)
+    step = solve_step(desc)
+    p = np.array([[1.0, 0.4, 0.7], [0.2, 0.9, 0.5]]) * desc.block.scenario.p_max_w
+    np.testing.assert_allclose(step.p, p, rtol=1e-12)

@@ -60,7 +60,7 @@ def block_worst_residual(block: Block, q: np.ndarray, p: np.ndarray | None) -> f
     if p is not None:
         pad = [np.zeros((p.shape[0], 1)), p] + ([np.zeros((p.shape[0], 1))] if block.right is not None else [])
         pf = np.concatenate(pad, axis=1)
-    return model.residuals(block.scenario, full, pf, free=block.free_slice(), steps=block.steps()).worst()
+    return model.residuals(block.scenario, full, pf, free_slots=block.free_slice(), steps=block.steps()).worst()
 
 
 def min_sep(q: np.ndarray) -> float:
@@ -194,6 +194,7 @@ def rate_sca(
     fix_trajectory: bool = False,
     polish: bool = False,
     power_pass: bool = False,
+    patience: int = 1,
 ) -> LoopResult:
     """Seed Algorithm 1 on a block from a feasible (q0 [3,K,M], p0 [K,M]).
 
@@ -229,6 +230,9 @@ def rate_sca(
         Allow the tail power polish (see above).
     power_pass : bool
         Precede every step, and follow the last, by the per-slot power allocation.
+    patience : int
+        Converged once ``patience`` steps in a row changed the true objective by at most ``tol``
+        (:func:`tpc.algorithms.loop.iterate`).
 
     Returns
     -------
@@ -244,11 +248,11 @@ def rate_sca(
     observer.iteration(stage, hist[0], block.with_anchors(q), p)
     with reuse_solvers(settings):
         return _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_power, fix_trajectory,
-                          polish, power_pass, q, p, f, hist, plain)
+                          polish, power_pass, q, p, f, hist, plain, patience)
 
 
 def _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_power, fix_trajectory, polish,
-               power_pass, q, p, f, hist, plain) -> LoopResult:
+               power_pass, q, p, f, hist, plain, patience) -> LoopResult:
     """The steps of :func:`rate_sca` (inside its solver-reuse scope), in the loop skeleton."""
     prev: tuple[np.ndarray, np.ndarray] | None = None
     beta = 1.0
@@ -274,14 +278,14 @@ def _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_powe
         step_tol = step_tolerance(settings, last_change)
         step_settings = settings if step_tol == settings.solver_tol else settings.replace(solver_tol=step_tol)
         solved = solve_rate_step(
-            block, q_exp, p_exp, step_settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
+            block, q_exp, p_exp, step_settings, held_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
         )
         if step_tol != settings.solver_tol and not _step_holds(block, solved, f, settings, fix_power, fix_trajectory,
                                                                q, p0):
             # an inexact step the loop would not accept: solved again at the tight tolerance
             first = solved.info
             solved = solve_rate_step(
-                block, q_exp, p_exp, settings, fix_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
+                block, q_exp, p_exp, settings, held_power=p0 if fix_power else None, fix_trajectory=fix_trajectory
             )
             solved = dataclasses.replace(solved, info=_merged(first, solved.info, step_tol))
         qn, pn, info = solved.q, solved.p, solved.info
@@ -310,7 +314,7 @@ def _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_powe
         return Step(record, Point(qn, pn, fn), change=change)
 
     end, it, stop = iterate(block, Point(q, p, f), step, hist, stage=stage, observer=observer, tol=tol,
-                            iterations=range(1, max_iter + 1))
+                            iterations=range(1, max_iter + 1), patience=patience)
     return finish_loop(block, end.q, end.p, end.f, it, hist, stage, observer, stop.outcome, stop.reason,
                        power_pass and not fix_power)
 

@@ -217,9 +217,9 @@ def _level(desc: Description, q: np.ndarray) -> np.ndarray:
 
 
 def solve_rate_step(
-    block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, fix_power: np.ndarray | None = None,
-    fix_trajectory: bool = False, free_uavs: np.ndarray | None = None, attempts: tuple[str, ...] = SOLVE_ATTEMPTS,
-    linearise_others: bool = False,
+    block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Settings, *, held_power: np.ndarray | None = None,
+    fix_trajectory: bool = False, moving_uavs: np.ndarray | None = None, attempts: tuple[str, ...] = SOLVE_ATTEMPTS,
+    linearised_others: bool = False,
 ) -> StepResult:
     """One SCA step of problem (18) on a block, expanded at (q_bar, p_bar).
 
@@ -234,17 +234,17 @@ def solve_rate_step(
     p_bar : np.ndarray
         [K, M] expansion powers in W.
     settings : Settings
-    fix_power : np.ndarray or None
-        [K, M] W held fixed (trajectory-only ablation).
+    held_power : np.ndarray or None
+        [K, M] W held fixed (trajectory-only ablation; the loops' flag ``fix_power``).
     fix_trajectory : bool
         Hold the positions at q_bar (power-only ablation).
-    free_uavs : np.ndarray or None
+    moving_uavs : np.ndarray or None
         [K] bool: a group step, the other UAVs held at (q_bar, p_bar) and the separation rows
         with them split (:func:`tpc.conic.subproblem.describe_rate_step`); None = every UAV.
     attempts : tuple of str
         The solve attempts, in order (default: all of :data:`SOLVE_ATTEMPTS`).
-    linearise_others : bool
-        With ``free_uavs``: the rates of the BSs outside the group enter by the tangent of ln
+    linearised_others : bool
+        With ``moving_uavs``: the rates of the BSs outside the group enter by the tangent of ln
         (:func:`tpc.conic.subproblem.describe_rate_step`); direct Clarabel attempts only.
 
     Returns
@@ -253,9 +253,9 @@ def solve_rate_step(
         q [3, K, M] m, p [K, M] W, objective (the surrogate's optimal value, sum_n w_n sum_k
         R_tilde in bit/s/Hz), info; q and p are None when no attempt returned a solution.
     """
-    return solve_step(describe_rate_step(block, q_bar, p_bar, settings, fix_power=fix_power,
-                                         fix_trajectory=fix_trajectory, free_uavs=free_uavs,
-                                         linearise_others=linearise_others), attempts=attempts)
+    return solve_step(describe_rate_step(block, q_bar, p_bar, settings, held_power=held_power,
+                                         fix_trajectory=fix_trajectory, moving_uavs=moving_uavs,
+                                         linearised_others=linearised_others), attempts=attempts)
 
 
 #: Solves with a working set of separation rows before one with every row (solve_working_set).

@@ -14,12 +14,8 @@ slots are numbered as the arrays hold them (0 = start, 1..N decisions, N+1 = end
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import os
-import zipfile
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -203,7 +199,7 @@ def check(scenario: Scenario, q: np.ndarray, p_w: np.ndarray, *, tol: float = 1e
     K, N = scenario.K, scenario.N
     decision = slice(1, N + 1)
 
-    res = model.residuals(scenario, q, p_w, free=decision).as_dict()
+    res = model.residuals(scenario, q, p_w, free_slots=decision).as_dict()
     starts = scenario.uav_start_m.T  # [3, K]
     gap0 = np.linalg.norm(q[:, :, 0] - starts, axis=0)  # [K]
     gap1 = np.linalg.norm(q[:, :, N + 1] - starts, axis=0)  # [K]
