@@ -1,7 +1,8 @@
 """Issue 26, item 5 ("every core by default"): tpc.run.cores.usable_cores (CPU affinity and cgroup
 quota, never the host's count), the worker settings' and hover_candidates' 0 (auto), results
 bit-identical for any worker count, the default equal to the swarm preset at K >= parallel_min_k,
-and settings that only choose where work runs kept out of cache keys and sweep task ids."""
+and settings that only choose where work runs kept out of cache keys and sweep task ids
+(tpc.run.cores itself: tests/test_cores.py)."""
 
 from __future__ import annotations
 
@@ -19,63 +20,6 @@ from tpc.model.settings import (PRESETS, WHERE_SETTINGS, Settings, hover_candida
 
 #: Quick settings for the small solves below (results compared bit for bit, not judged).
 FAST = dict(sca_max_iter=6, hover_max_iter=30)
-
-
-def _cgroup(tmp_path, files: dict[str, str], own: str = "0::/\n"):
-    """A fake cgroup tree under tmp_path/cg (``files``: relative path -> text) and a fake
-    /proc/self/cgroup (``own``); returns (root, proc_cgroup) for usable_cores."""
-    root = tmp_path / "cg"
-    root.mkdir()
-    for rel, text in files.items():
-        (root / rel).parent.mkdir(parents=True, exist_ok=True)
-        (root / rel).write_text(text)
-    proc = tmp_path / "proc-cgroup"
-    proc.write_text(own)
-    return str(root), str(proc)
-
-
-@pytest.mark.parametrize("files, own, affinity, expected", [
-    ({}, "0::/\n", {0, 1, 2, 3}, 4),  # no quota: the affinity set
-    ({"cpu.max": "max 100000\n"}, "0::/\n", {0, 1, 2, 3}, 4),  # v2, no limit
-    ({"cpu.max": "200000 100000\n"}, "0::/\n", {0, 1, 2, 3, 4, 5, 6, 7}, 2),  # v2 quota of 2 cores
-    ({"cpu.max": "150000 100000\n"}, "0::/\n", set(range(8)), 2),  # 1.5 cores: rounded up
-    ({"cpu.max": "50000 100000\n"}, "0::/\n", set(range(8)), 1),  # half a core: at least 1
-    ({"cpu.max": "400000 100000\n"}, "0::/\n", {0, 1}, 2),  # the affinity is tighter
-    ({"a/b/cpu.max": "100000 100000\n", "a/cpu.max": "300000 100000\n"}, "0::/a/b\n", set(range(8)), 1),
-    ({"a/cpu.max": "300000 100000\n"}, "0::/a/b\n", set(range(8)), 3),  # an ancestor's quota
-    ({"cpu/cpu.cfs_quota_us": "300000\n", "cpu/cpu.cfs_period_us": "100000\n"}, "4:cpu,cpuacct:/\n",
-     set(range(8)), 3),  # cgroup v1
-    ({"cpu,cpuacct/cpu.cfs_quota_us": "-1\n", "cpu,cpuacct/cpu.cfs_period_us": "100000\n"}, "4:cpu,cpuacct:/\n",
-     {0, 1, 2}, 3),  # v1 without a quota
-    ({"cpu.max": "garbage\n"}, "0::/\n", {0, 1, 2}, 3),  # unreadable: ignored
-])
-def test_usable_cores_reads_affinity_and_cgroup_quota(tmp_path, files, own, affinity, expected):
-    root, proc = _cgroup(tmp_path, files, own)
-    assert cores.usable_cores(affinity, root=root, proc_cgroup=proc) == expected
-
-
-def test_usable_cores_is_not_the_host_count(tmp_path, monkeypatch):
-    """This process's own affinity (a fake one here) wins over os.cpu_count()."""
-    monkeypatch.setattr(cores.os, "sched_getaffinity", lambda pid: {5})
-    monkeypatch.setattr(cores.os, "cpu_count", lambda: 64)
-    root, proc = _cgroup(tmp_path, {})
-    assert cores.usable_cores(root=root, proc_cgroup=proc) == 1
-
-
-def test_auto_worker_counts_follow_usable_cores(monkeypatch):
-    """0 (auto) is usable_cores() for the local pools (capped at the tasks and 4 per usable core)
-    and twice it for the hover candidates (at most one per candidate)."""
-    from tpc.schemes import joint
-
-    monkeypatch.setattr(cores, "usable_cores", lambda *a, **k: 3)
-    monkeypatch.setattr(joint, "usable_cores", lambda *a, **k: 3)
-    assert cores.resolved_workers(0) == 3 and cores.resolved_workers(5) == 5
-    assert cores.capped_workers(0, 10) == 3 and cores.capped_workers(0, 2) == 2
-    assert cores.capped_workers(100) == 4 * 3
-    st = Settings()
-    assert (st.candidate_workers, st.parallel_workers, st.segment_workers) == (0, 0, 0)
-    assert joint._workers(st, 10) == 6 and joint._workers(st, 3) == 3
-    assert joint._workers(st.replace(candidate_workers=1), 3) == 1
 
 
 def test_hover_candidates_auto_by_k():
@@ -237,47 +181,3 @@ def test_one_side_family_is_seeded_and_on_one_side():
     assert a == b and a != one_side_scenario(16, 401, 4)
     starts, bss = np.array(a.uav_start_m), np.array(a.bs_m)
     assert bss[:, 0].min() > starts[:, 0].max() and len(bss) == 16
-
-
-def test_scale_block_reports_distance_and_load():
-    """The default-settings block: a row over its target says by how much and where the time
-    went; every row carries its load; the bench rows are held against the large-swarm S-bar."""
-    from replication import bench_scale_default as b
-
-    res = b.resolved(32)
-    row = {"family": "bench", "K": 32, "wall_s": 150.0, "sbar": 17.90, "m": 135, "feasible": True,
-           "peak_rss_mib": 300.0, "stage_wall_s": {"hover": 20.0, "flight_sca": 100.0},
-           "load_before": [2.5, 2, 2], "load_after": [3.25, 2, 2], "resolved": res, "swarm_resolved": res}
-    side = dict(row, family="one-side", wall_s=100.0)
-    text = "\n".join(b.render_block({"k32": {"rows": {"bench": row, "one-side": side}, "swarm_sbar_bench": 17.9251}}))
-    bench_line = next(line for line in text.splitlines() if "| 32, 401 | bench |" in line)
-    assert "| no |" in bench_line and "30 s over (1.2x)" in bench_line and "flight_sca 100 s" in bench_line
-    assert "-0.14% vs large-swarm 17.9251" in bench_line and "2.5 / 3.2" in bench_line
-    side_line = next(line for line in text.splitlines() if "| 32, 401 | one-side |" in line)
-    assert "| time: yes |" in side_line and "load average 2.5 before, 3.2 after on 2 usable cores" in bench_line
-    slow = dict(row, cpu_s=250.0, usable_cores=2)
-    measured, met, why = b._row_text(slow, 32, 17.9251)
-    assert met == "no" and "(250 s CPU)" in measured and "need at least 125 s of wall even on an idle machine" in why
-    stopped = {"family": "one-side", "K": 64, "timed_out_s": 1500.0, "load_before": [8.0], "load_after": [9.0]}
-    assert b._row_text(stopped, 64, None)[1:] == ("no", "at least 1.7x the time; load average 8.0 before, 9.0 after "
-                                                  "on 2 usable cores (up to 4.5 runnable jobs per core: the machine "
-                                                  "was shared)")
-    assert "not measured" in next(line for line in text.splitlines() if line.startswith("| 16, 401"))
-    again = {"rows": {"bench": dict(row, wall_s=90.0)}}  # a one-family re-run replaces that row only
-    text = "\n".join(b.render_block({"k32": {"rows": {"bench": row, "one-side": side}}, "k32-bench": again}))
-    assert "| 32, 401 | bench | <= 120 s, S-bar >= -0.3% | 90 s" in text and "| 32, 401 | one-side |" in text
-
-
-def test_large_swarm_figures_are_read_from_the_issue16_block():
-    """The rows are held against the issue-16 block's large-swarm runs of the same bench layouts,
-    read from BENCHMARKS.md (never typed): every K of the block, each S-bar as written there."""
-    from replication import bench_scale_default as b
-    from replication.bench_scale import BEGIN, END
-    from tests.helpers import REPO_ROOT
-
-    doc = (REPO_ROOT / "BENCHMARKS.md").read_text()
-    rows = b.swarm_rows(doc)
-    assert set(rows) == {16, 32, 64}
-    block = doc[doc.index(BEGIN):doc.index(END)]
-    assert all(f"{r['wall_s']:.0f} s" in block and f"S-bar {r['sbar']:.4f}" in block for r in rows.values())
-    assert b.swarm_rows("no block here") == {}

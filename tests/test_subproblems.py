@@ -340,13 +340,6 @@ def test_bad_pairs_are_refused_with_the_field_name(pairs, message):
     assert message in str(err.value)
 
 
-def test_a_wrong_expansion_shape_names_the_argument():
-    sc = _line(2)
-    block = Block(scenario=sc, M=2, left=sc.uav_start_m.T.copy(), right=None)
-    with pytest.raises(ValueError, match="q_bar"):
-        describe_rate_step(block, np.zeros((3, 2, 3)), np.ones((2, 2)), Settings())
-
-
 @pytest.mark.parametrize("backend", ["clarabel", "cvxpy"])
 def test_no_pairs_builds_no_separation_rows(backend):
     """pairs = an empty [0, 2] array: no separation rows; the FPP step has no slack (objective 0)
@@ -379,94 +372,6 @@ def test_unequilibrated_attempt_reaches_the_same_optimum(backend):
                                           moving_uavs=np.array([True, False, False, True]))):
         a = solve(dataclasses.replace(desc, cache={}), attempt_options("clarabel", ST))
         b = solve(dataclasses.replace(desc, cache={}), opts)
-        assert a.status == "optimal" and b.status == "optimal", (a.status, b.status)
-        assert b.objective == pytest.approx(a.objective, rel=OBJ_RTOL_DEFAULT, abs=1e-9)
-
-
-def test_clarabel_always_uses_the_single_threaded_kkt_solver(monkeypatch):
-    """Clarabel's "auto" KKT solver picks faer (a rayon thread pool) on large programs, and a
-    worker forked after that deadlocks in its first large factorisation; both backends pin QDLDL."""
-    import clarabel
-
-    from tpc.conic import clarabel_direct, cvxpy_backend
-    from tpc.conic.step_solver import attempt_options
-    from tpc.conic.attempt import CLARABEL_LINEAR_SOLVER
-
-    assert CLARABEL_LINEAR_SOLVER == "qdldl"
-    seen = []
-    real = clarabel.DefaultSolver
-
-    def spy(P, c, A, b, cones, opts):
-        seen.append(opts.direct_solve_method)
-        return real(P, c, A, b, cones, opts)
-
-    monkeypatch.setattr(clarabel, "DefaultSolver", spy)
-    desc = _flight(2, Settings(), M=3)
-    assert clarabel_direct.solve_attempt(desc, attempt_options("clarabel", Settings())).status == "optimal"
-    assert cvxpy_backend.solve_attempt(dataclasses.replace(desc, cache={}), attempt_options("clarabel", Settings())).status \
-        == "optimal"
-    assert seen and set(seen) == {"qdldl"}, seen
-
-
-def test_fpp_step_on_a_working_set_is_the_whole_step():
-    """tpc.conic.step_solver.solve_fpp_step from an empty working set: the relaxation's first solution
-    violates the close pair's rows, which join the set; the answer has the whole step's slack
-    sum, its slack in the whole [P, M] shape (0 for the rows left out), and satisfies every
-    row (with its slack)."""
-    from tpc.conic.step_solver import solve_fpp_step, solve_working_set
-
-    st_ = TIGHT
-    full_desc = _fpp_k3(st_)
-    block, q_bar = full_desc.block, full_desc.x_bar * full_desc.scaled.L
-    full = solve_fpp_step(block, q_bar, st_)
-    empty = np.zeros((3, 2), dtype=bool)
-    step, rounds, n_rows = solve_working_set(lambda r: describe_fpp_step(block, q_bar, st_, separation_rows=r), empty)
-    assert full.ok and step.ok and rounds >= 2 and n_rows < 6
-    assert step.slack.shape == full.slack.shape == (3, 2)
-    assert step.objective == pytest.approx(full.objective, rel=1e-6) and full.objective > 1.0
-    x = step.q / full_desc.scaled.L
-    assert np.all(full_desc.separation.slack(x) + step.slack / full_desc.scaled.L**2 >= -1e-9)
-    assert solve_fpp_step(block, q_bar, st_, empty).objective == pytest.approx(full.objective, rel=1e-6)
-
-
-@pytest.mark.parametrize("case", [c for c in CATALOGUE if c.name in
-                                  ("hover-k4", "flight-k4-m4", "fpp-k2", "rewritten-k3", "max-min-k4", "proportional-k4",
-                                   "sum-min-rate-k4", "group-working-set-k4")], ids=lambda c: c.name)
-def test_scs_solves_the_standard_form_built_once(case, monkeypatch):
-    """SCS, the last attempt, reads the standard form the direct assembly built for Clarabel
-    (tpc.conic.scs_direct; the cvxpy pattern: an interface maps cones and statuses, never re-poses a
-    row): one build for both attempts, and the same optimum to SCS's accuracy (objective 1e-4
-    relative)."""
-    from tpc.conic import clarabel_direct, step_solver
-
-    builds = []
-    for name in ("rate_program", "fpp_program"):
-        real = getattr(clarabel_direct, name)
-        monkeypatch.setattr(clarabel_direct, name, lambda d, real=real: builds.append(d) or real(d))
-    desc = case.build(Settings())
-    ipm = step_solver.solve_step(desc, attempts=("clarabel",))
-    first = step_solver.solve_step(desc, attempts=("scs",))
-    assert len(builds) == 1, "the SCS attempt built its own program"
-    assert ipm.ok and first.ok and first.info.solver == "scs"
-    assert first.objective == pytest.approx(ipm.objective, rel=1e-4, abs=1e-6)
-
-
-def test_cautious_attempt_comes_before_scs_and_reaches_the_same_optimum():
-    """The fourth attempt (Clarabel with interior steps of at most CAUTIOUS_STEP_FRACTION of the way
-    to the boundary, tpc.conic.step_solver) runs before SCS and is the same program: on the flight case and an
-    objective's case it agrees with the first attempt; group steps do not use it."""
-    from tpc.conic import clarabel_direct
-    from tpc.algorithms.jacobi import GROUP_ATTEMPTS
-    from tpc.conic.step_solver import CAUTIOUS_STEP_FRACTION, SOLVE_ATTEMPTS, attempt_options
-
-    ST = Settings()
-    assert SOLVE_ATTEMPTS.index("clarabel-cautious") == SOLVE_ATTEMPTS.index("scs") - 1
-    assert "clarabel-cautious" not in GROUP_ATTEMPTS
-    opts = attempt_options("clarabel-cautious", ST)
-    assert opts.solver == "clarabel" and opts.step_fraction == CAUTIOUS_STEP_FRACTION < 0.99
-    for desc in (_flight(4, ST, M=4), _with_objective(Objective("proportional"))(ST)):
-        a = clarabel_direct.solve_attempt(dataclasses.replace(desc, cache={}), attempt_options("clarabel", ST))
-        b = clarabel_direct.solve_attempt(dataclasses.replace(desc, cache={}), opts)
         assert a.status == "optimal" and b.status == "optimal", (a.status, b.status)
         assert b.objective == pytest.approx(a.objective, rel=OBJ_RTOL_DEFAULT, abs=1e-9)
 

@@ -1,5 +1,4 @@
-"""Units (tpc.core.units): known values and round trips. (The rates of model §3 and the residual
-scaling: tests/test_rates.py.)"""
+"""tpc.core.units: dB, dBm and nats to SI values and back."""
 
 from __future__ import annotations
 
@@ -12,8 +11,6 @@ from hypothesis import strategies as st
 
 from tpc.core import units
 
-
-# ---- units -------------------------------------------------------------------------------------
 
 def test_units_known_values():
     assert units.dbm_to_w(30.0) == pytest.approx(1.0, rel=1e-15)
