@@ -192,3 +192,18 @@ def test_the_package_is_pyflakes_clean():
     run = subprocess.run([sys.executable, "-m", "pyflakes", "tpc"], capture_output=True, text=True, timeout=120,
                          cwd=REPO_ROOT)
     assert run.returncode == 0 and not run.stdout.strip(), run.stdout + run.stderr
+
+
+def _module_test_files(module) -> tuple[str, str]:
+    """The two names a module's own test file may have: tests/test_<module>.py, or
+    tests/test_<package>_<module>.py (where the base name is not unique, and for the CLI's commands)."""
+    return f"test_{module.stem}.py", f"test_{module.parent.name}_{module.stem}.py"
+
+
+def test_every_module_has_a_test_file_of_its_own():
+    """Issue 28 item 7: tests by module. Every module of tpc/ but the package and entry files
+    (``__init__``, ``__main__``) has a test file named for it in tests/ (no allow-list)."""
+    tests = {p.name for p in (REPO_ROOT / "tests").glob("test_*.py")}
+    missing = [str(m.relative_to(REPO_ROOT)) for m in sorted((REPO_ROOT / "tpc").rglob("*.py"))
+               if m.stem not in ("__init__", "__main__") and not set(_module_test_files(m)) & tests]
+    assert not missing, f"modules without tests/test_<module>.py (or test_<package>_<module>.py): {missing}"
