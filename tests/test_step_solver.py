@@ -112,6 +112,8 @@ def test_a_bad_status_is_retried_with_the_next_attempt_and_logged(monkeypatch):
         ("clarabel", "solver_error"), ("clarabel-unequilibrated", "optimal"),  # "optimal" with no point: not used
         ("clarabel-relaxed", "a status nobody knows")]
     assert res.info.retries[0]["decision"] == res.info.retries[2]["decision"] == "retry"  # unknown: retried
+    # an accepted status without a point is logged as what happened: retried, and why
+    assert res.info.retries[1]["decision"] == "retry" and res.info.retries[1]["detail"].endswith("no point returned")
 
 
 def test_when_every_attempt_fails_there_is_no_point_and_each_failure_is_logged(monkeypatch):

@@ -155,7 +155,10 @@ def _attempts(desc: Description, *, stop_on_infeasible: bool,
         if decision == "accept" and res.x is not None:
             used = attempt
             break
-        retries.append({"attempt": attempt, "status": res.status, "detail": res.detail, "decision": decision})
+        detail = res.detail
+        if decision == "accept":  # an accepted status without a point: not used, the next attempt runs
+            decision, detail = "retry", (detail + "; " if detail else "") + "no point returned"
+        retries.append({"attempt": attempt, "status": res.status, "detail": detail, "decision": decision})
         if decision == "stop":
             break
     info = SolveInfo(status=last.status, objective=None, solve_time_s=solve_t, compile_time_s=comp_t,

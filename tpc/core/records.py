@@ -401,5 +401,5 @@ class HoverPoints:
 
     @property
     def on_pattern(self) -> tuple[int, ...]:
-        """1 for each link on at the hover (power above 1e-3 P_max), else 0."""
+        """1 for each link on at the hover (power above 1e-3 of the largest hover power), else 0."""
         return tuple(int(x) for x in (self.p_h > 1e-3 * float(np.max(self.p_h, initial=0.0) or 1.0)))
