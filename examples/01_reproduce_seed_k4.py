@@ -49,7 +49,7 @@ if (cached / "meta.json").is_file():
     from replication.common import cache_key
 
     if json.loads((cached / "meta.json").read_text()).get("key") == cache_key(scenario, settings, "pipeline"):
-        from tpc.io.results import load_result
+        from tpc.io.result_folder import load_result
 
         result = load_result(cached)
         q, p, m = result.q, result.p, result.summary["m"]

@@ -275,7 +275,7 @@ def run_case(case: str) -> dict:
 def _section(case: str):
     def run(previous: dict | None = None) -> dict:
         """This commit's run of ``case`` added to (or replacing) its entry in the runs by commit."""
-        from tpc.io.results import git_commit, solver_source_hash
+        from tpc.io.result_folder import git_commit, solver_source_hash
 
         code = git_commit() or "unknown"
         runs = dict(previous or {})

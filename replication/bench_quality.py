@@ -175,7 +175,7 @@ def layouts() -> list[dict]:
 def quality() -> dict:
     import os
 
-    from tpc.io.results import git_commit
+    from tpc.io.result_folder import git_commit
 
     out = {"date": date.today().isoformat(), "load_average_before": os.getloadavg(), "code_before": git_commit()}
     out["seed_k4"] = seed_k4()

@@ -51,7 +51,7 @@ from tpc.model.observe import Observer
 from tpc.algorithms.hover import find_hover_points
 from tpc.algorithms.slots import fewest_slots, leg_block
 from tpc.schemes.pipeline import solve
-from tpc.io.results import versions
+from tpc.io.result_folder import versions
 from tpc.core.storage import jsonable, write_text_atomic
 from tpc.model.settings import PRESETS, Settings
 

@@ -69,7 +69,7 @@ def run_sections(prog: str, path: Path, sections: dict[str, Callable[..., Any]],
     after each section (and whenever a section calls ``save`` itself, e.g. after every layout) it
     is rewritten with the section's value, the commit it was measured at, the date and the load.
     ``call(name, fn, save)`` runs one section (default ``fn()``). Then ``write_document(data)``."""
-    from tpc.io.results import git_commit, jsonable
+    from tpc.io.result_folder import git_commit, jsonable
 
     path.parent.mkdir(parents=True, exist_ok=True)
     data = json.loads(path.read_text()) if path.is_file() else {}

@@ -4,7 +4,7 @@ Every solve is cached in ``results/<name>/`` (``result.npz``, ``summary.json`` a
 scenario, settings, scheme, versions, git commit and a hash of the ``tpc`` sources). Plot scripts
 only read these folders, so re-plotting never re-solves; a cached run is reused only when its
 key (scenario, settings, scheme, solver source hash; :func:`tpc.core.storage.cache_key`) matches. A
-folder and its ``meta.json`` are written in one atomic step (:func:`tpc.io.results.write_result`).
+folder and its ``meta.json`` are written in one atomic step (:func:`tpc.io.result_folder.write_result`).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 
 from tpc.core import storage
 from tpc.model.solution import Solution
-from tpc.io.results import git_commit, solver_source_hash, versions, write_result
+from tpc.io.result_folder import git_commit, solver_source_hash, versions, write_result
 from tpc.core.storage import jsonable
 from tpc.model.scenario import Scenario, load_scenario
 from tpc.model.settings import Settings, result_fields
@@ -35,7 +35,7 @@ def seed_scenario() -> Scenario:
 
 
 def source_hash() -> str:
-    """The solver's source hash (:func:`tpc.io.results.solver_source_hash`): a cached result is
+    """The solver's source hash (:func:`tpc.io.result_folder.solver_source_hash`): a cached result is
     stale when the solver changed."""
     return solver_source_hash()
 

@@ -146,7 +146,7 @@ def measure_rerun_import(runs: int) -> list[float]:
 
 
 def measure() -> dict[str, Any]:
-    from tpc.io.results import git_commit
+    from tpc.io.result_folder import git_commit
 
     runs = n_runs()
     load0 = os.getloadavg()

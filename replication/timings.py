@@ -8,7 +8,7 @@ more efficient than the benchmark") is decided here for both schemes, by the rul
 :func:`verdict`. Writes ``results/timings.json``, a copy in ``replication/timings.json`` and
 ``TIMINGS.md`` (from ``replication/TIMINGS.md.in``); ``tests/test_replication_doc.py`` checks that
 TIMINGS.md is the rendering of that copy, and that it was measured on the solver code of the
-checkout (the solver-source hash :func:`tpc.io.results.solver_source_hash` recorded in timings.json).
+checkout (the solver-source hash :func:`tpc.io.result_folder.solver_source_hash` recorded in timings.json).
 
 The benchmark is timed twice, as the schemes are: with the package's accelerations (extrapolated
 expansion points and the tail power polish, :data:`replication.run_seed.SETTINGS`) and bare
@@ -29,7 +29,7 @@ from typing import Any, Callable
 from replication.common import REPO, RESULTS, seed_scenario
 from replication.run_seed import BARE, SETTINGS
 from tpc.schemes.pipeline import solve, solve_full_horizon
-from tpc.io.results import git_commit, solver_source_hash, versions
+from tpc.io.result_folder import git_commit, solver_source_hash, versions
 from tpc.core.storage import jsonable
 
 TEMPLATE = REPO / "replication" / "TIMINGS.md.in"
@@ -210,7 +210,7 @@ def main() -> None:
 
 def measured_on_this_code(copy: Path = COPY) -> bool:
     """True when ``copy`` (timings.json) records the solver-source hash of the code in this
-    checkout (:func:`tpc.io.results.solver_source_hash`): the times were measured on this solver."""
+    checkout (:func:`tpc.io.result_folder.solver_source_hash`): the times were measured on this solver."""
     return json.loads(copy.read_text()).get("solver_source_hash") == solver_source_hash()
 
 

@@ -13,7 +13,7 @@ import tpc
 from tests.helpers import REPO_ROOT, small_toml
 
 PUBLIC = {"load_scenario": "tpc.model.scenario", "solve": "tpc.schemes.pipeline", "Settings": "tpc.model.settings",
-          "check": "tpc.model.checker", "write_result": "tpc.io.results"}
+          "check": "tpc.model.checker", "write_result": "tpc.io.result_folder"}
 
 
 def test_public_names_are_the_modules_own():
@@ -86,7 +86,7 @@ def test_no_lower_module_imports_an_upper_one():
     the joint scheme does not import the pipeline."""
     tpc_dir = REPO_ROOT / "tpc"
     assert _tpc_imports(tpc_dir / "core" / "records.py") == set()
-    upper = {"tpc.model.solution", "tpc.schemes.joint", "tpc.schemes.pipeline", "tpc.io.results", "tpc.cli", "tpc.sweep"}
+    upper = {"tpc.model.solution", "tpc.schemes.joint", "tpc.schemes.pipeline", "tpc.io.result_folder", "tpc.cli", "tpc.sweep"}
     lower = sorted((tpc_dir / "algorithms").glob("*.py")) + [tpc_dir / "model" / "observe.py", tpc_dir / "viz" / "recording.py"]
     for path in lower:
         assert not (_tpc_imports(path) & upper), (path.name, _tpc_imports(path) & upper)

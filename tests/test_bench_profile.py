@@ -58,15 +58,15 @@ def test_a_failed_run_is_one_cell_not_a_crash():
 
 
 def test_runs_are_kept_by_commit_and_a_rerun_replaces_its_own(monkeypatch):
-    import tpc.io.results
+    import tpc.io.result_folder
 
     calls = iter([11.0, 12.0, 13.0])
     monkeypatch.setattr(bp, "run_case", lambda case: {"joint": {"serial_wall_s": next(calls)}})
-    monkeypatch.setattr(tpc.io.results, "git_commit", lambda: "before")
-    monkeypatch.setattr(tpc.io.results, "solver_source_hash", lambda: "h1")
+    monkeypatch.setattr(tpc.io.result_folder, "git_commit", lambda: "before")
+    monkeypatch.setattr(tpc.io.result_folder, "solver_source_hash", lambda: "h1")
     first = bp.SECTIONS["k8"](None)
-    monkeypatch.setattr(tpc.io.results, "git_commit", lambda: "after")
-    monkeypatch.setattr(tpc.io.results, "solver_source_hash", lambda: "h2")
+    monkeypatch.setattr(tpc.io.result_folder, "git_commit", lambda: "after")
+    monkeypatch.setattr(tpc.io.result_folder, "solver_source_hash", lambda: "h2")
     second = bp.SECTIONS["k8"](first)
     third = bp.SECTIONS["k8"](second)  # the same commit again: its entry replaced, the order kept
     assert list(third) == ["before", "after"]

@@ -225,7 +225,7 @@ def solved(tmp_path_factory):
 
 
 def test_objective_bound_is_never_below_the_packages_own_result(solved):
-    from tpc.io.results import load_result
+    from tpc.io.result_folder import load_result
     from tpc.model.scenario import load_scenario
 
     scen, out = solved

@@ -32,7 +32,7 @@ def test_plot_and_export_refuse_to_write_over_what_they_read(tmp_path, capsys):
 
     from tests.helpers import small_toml
     from tpc.cli import main
-    from tpc.io.results import write_result
+    from tpc.io.result_folder import write_result
     from tpc.model.scenario import scenario_from_dict
     from tpc.model.settings import Settings
     from tpc.schemes.pipeline import stay_at_start

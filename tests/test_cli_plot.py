@@ -19,7 +19,7 @@ def _tpc(*args) -> subprocess.CompletedProcess:
 def stay(tmp_path_factory):
     """(scenario file, result folder) of a K = 2, N = 20 stay-at-start result (instant)."""
     from tpc.schemes.pipeline import stay_at_start
-    from tpc.io.results import write_result
+    from tpc.io.result_folder import write_result
     from tpc.model.scenario import read_scenario_file
     from tpc.model.settings import Settings
 

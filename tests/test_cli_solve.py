@@ -145,7 +145,7 @@ def test_recording_has_its_own_overwrite_rule(tmp_path):
     scen = tmp_path / "s.toml"
     scen.write_text(SMALL)
     rrd = tmp_path / "run.rrd"
-    rrd.write_bytes(b"RRF2 left over by an interrupted run")  # a Rerun file's magic (tpc.io.outputs)
+    rrd.write_bytes(b"RRF2 left over by an interrupted run")  # a Rerun file's magic (tpc.io.output_claim)
     common = ("--quiet", "--scheme", "pipeline", "--set", "sca_max_iter=2", "--record", rrd)
     one_line_error(tpc("solve", scen, "--out", tmp_path / "a", *common), 2, "--overwrite-record")
     assert not (tmp_path / "a").exists()

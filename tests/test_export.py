@@ -119,7 +119,7 @@ from tests.helpers import REPO_ROOT  # noqa: E402
 def _stay_result(folder, slots: int):
     """A result folder of the stay-at-start trajectory (no solve: instant) and its scenario file."""
     from tpc.schemes.pipeline import stay_at_start
-    from tpc.io.results import write_result
+    from tpc.io.result_folder import write_result
     from tpc.model.scenario import read_scenario_file
     from tpc.model.settings import Settings
 

@@ -387,7 +387,7 @@ def test_control_characters_in_names_are_never_printed_raw(reliability, tmp_path
 def _stay_folder(d: Path, scenario=SMALL) -> tuple[Path, Path]:
     """(scenario file, result folder) of the stay-at-start trajectory of ``scenario`` (no solve)."""
     from tpc.schemes.pipeline import stay_at_start
-    from tpc.io.results import write_result
+    from tpc.io.result_folder import write_result
 
     (d / "s.toml").write_text(scenario.to_toml())
     return d / "s.toml", write_result(d / "r", stay_at_start(scenario, Settings(), "pipeline", "test"))

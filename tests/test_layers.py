@@ -90,8 +90,8 @@ def test_the_result_file_module_breaks_the_old_checker_results_cycle():
     """Issue 28: checker.py no longer reads result files (tpc.io.result_file does), so the exact
     checker imports no I/O module at any level."""
     g = layers.graph()
-    assert not {mod for _, mod in g["tpc.model.checker"]} & {"tpc.io.results", "tpc.io.result_file", "tpc.io.outputs"}
-    assert {mod for _, mod in g["tpc.io.outputs"]} & {"tpc.model.checker"} == set()
+    assert not {mod for _, mod in g["tpc.model.checker"]} & {"tpc.io.result_folder", "tpc.io.result_file", "tpc.io.output_claim"}
+    assert {mod for _, mod in g["tpc.io.output_claim"]} & {"tpc.model.checker"} == set()
 
 
 def test_every_module_but_the_entry_points_lives_in_its_layers_folder():
@@ -148,7 +148,8 @@ HASHED_BEFORE_THE_MOVE = (
        "units.py", "version.py"])
 RENAMED_BY_THE_MOVE = {"model.py": "rates.py", "schemes.py": "registry.py",
                        "steps.py": "step_solver.py", "convex.py": "cvxpy_backend.py",  # (and issue 28 item 6)
-                       "parallel.py": "pool.py"}  # tpc/run/pool.py: "parallel" is the flight mode (item 6)
+                       "parallel.py": "pool.py",  # tpc/run/pool.py: "parallel" is the flight mode (item 6)
+                       "results.py": "result_folder.py"}  # tpc/io/: beside result_file.py (item 6, I/O names)
 #: The sweep's hash added tpc/sweep/ (and not tpc/sweep_preload.py, now tpc/sweep/preload.py).
 SWEEP_HASHED_BEFORE_THE_MOVE = ["__init__.py", "__main__.py", "cli.py", "driver.py", "isolation.py", "report.py",
                                 "spec.py", "table.py", "tasks.py"]
@@ -165,12 +166,12 @@ ADDED_SINCE_THE_MOVE = ("channel.py",  # tpc/model/channel.py (issue 28 item 4)
 
 
 def test_the_solver_hash_covers_the_same_files_as_before_the_move():
-    """tpc.io.results.NON_SOLVER_MODULES now names paths relative to tpc/; it selects the files the
+    """tpc.io.result_folder.NON_SOLVER_MODULES now names paths relative to tpc/; it selects the files the
     old top-level rule selected, plus only the new layer packages' ``__init__.py``, which hold a
     docstring and import nothing (so hashing them cannot change what a cached result means)."""
     import ast
 
-    from tpc.io.results import solver_source_files
+    from tpc.io.result_folder import solver_source_files
 
     root = REPO_ROOT / "tpc"
     new_inits = [root / p / "__init__.py" for p in ("conic", "core", "io", "model", "run", "schemes")]

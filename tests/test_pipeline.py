@@ -11,7 +11,7 @@ from tests.helpers import seed_k4, tiny
 from tpc.model.checker import check
 from tpc.io.result_file import check_file
 from tpc.schemes.pipeline import solve, solve_full_horizon
-from tpc.io.results import write_result
+from tpc.io.result_folder import write_result
 from tpc.model.settings import Settings
 
 
@@ -49,7 +49,7 @@ def test_typed_results_are_what_summary_json_carries(small_solution):
     import dataclasses
 
     from tpc.core.records import HoverInfo, InitInfo, LegSource, SlotAttempt, SlotSearchInfo
-    from tpc.io.results import summary_of
+    from tpc.io.result_folder import summary_of
 
     sol = small_solution
     assert not hasattr(sol, "extra")

@@ -16,7 +16,7 @@ import pytest
 
 from tests.helpers import small_toml, tiny
 from tpc.schemes.pipeline import solve
-from tpc.io.results import write_result
+from tpc.io.result_folder import write_result
 from tpc.model.settings import Settings
 
 rr = pytest.importorskip("rerun")
@@ -263,7 +263,7 @@ def test_cli_solve_record_with_benchmark(tmp_path):
 
 def test_recording_off_never_imports_rerun():
     """Zero cost when off: the solver, the CLI and the result writer do not even import rerun."""
-    code = ("import sys, tpc.schemes.pipeline, tpc.cli, tpc.io.results, tpc.model.observe; "
+    code = ("import sys, tpc.schemes.pipeline, tpc.cli, tpc.io.result_folder, tpc.model.observe; "
             "sys.exit(1 if 'rerun' in sys.modules or 'tpc.viz.recording' in sys.modules else 0)")
     assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0
 

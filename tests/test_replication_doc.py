@@ -165,7 +165,7 @@ def test_timings_were_measured_on_this_solver_code():
     solver-source hash recorded in replication/timings.json is that of tpc/ as it is. Code that
     changes the solver (a merge included) makes the times stale until `make timings` runs again."""
     from replication import timings
-    from tpc.io.results import solver_source_hash
+    from tpc.io.result_folder import solver_source_hash
 
     recorded = json.loads((REPO_ROOT / "replication" / "timings.json").read_text()).get("solver_source_hash")
     assert timings.measured_on_this_code(), (
@@ -176,7 +176,7 @@ def test_timings_were_measured_on_this_solver_code():
 def test_stale_timings_are_caught(tmp_path):
     """The check above fails for timings recorded with another solver-source hash, or with none."""
     from replication import timings
-    from tpc.io.results import solver_source_hash
+    from tpc.io.result_folder import solver_source_hash
 
     copy = tmp_path / "timings.json"
     copy.write_text(json.dumps({"solver_source_hash": solver_source_hash()}))

@@ -169,7 +169,7 @@ def test_checking_against_another_scenario_warns(reliability, tmp_path_factory, 
     scenario gives no warning. The verdict itself is still the checker's."""
     from tpc.cli import main
     from tpc.schemes.pipeline import stay_at_start
-    from tpc.io.results import write_result
+    from tpc.io.result_folder import write_result
 
     d = tmp_path_factory.mktemp("fp")
     sc = SMALL

@@ -130,11 +130,11 @@ SWEEP_TASK_NOT_HASHED = {"core/storage.py": "atomic writes of the pipeline cache
 @pytest.mark.parametrize("what", ["solve", "sweep task"])
 def test_source_hash_covers_every_module_a_solve_imports(what):
     """A solve (every scheme; in a fresh interpreter) imports only modules in
-    tpc.io.results.solver_source_files, the replication cache's hash; a sweep task only modules in
+    tpc.io.result_folder.solver_source_files, the replication cache's hash; a sweep task only modules in
     the sweep's hash (solver + tpc/sweep/) or the short list above. A new module is hashed unless
-    it is named in tpc.io.results.NON_SOLVER_MODULES, so this fails when a solver module is listed
+    it is named in tpc.io.result_folder.NON_SOLVER_MODULES, so this fails when a solver module is listed
     there (or when a solve starts to import output code)."""
-    from tpc.io.results import solver_source_files
+    from tpc.io.result_folder import solver_source_files
 
     fields = _tiny_fields(2, 9)
     out = subprocess.run([sys.executable, "-c", _IMPORTS_OF_A_SOLVE, json.dumps(fields),

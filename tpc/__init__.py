@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs; at run time see __getattr__
     from tpc.model.checker import check
     from tpc.schemes.pipeline import solve
-    from tpc.io.results import write_result
+    from tpc.io.result_folder import write_result
     from tpc.model.scenario import load_scenario
     from tpc.model.settings import Settings
 
@@ -38,7 +38,7 @@ _PUBLIC = {
     "solve": "tpc.schemes.pipeline",
     "Settings": "tpc.model.settings",
     "check": "tpc.model.checker",
-    "write_result": "tpc.io.results",
+    "write_result": "tpc.io.result_folder",
 }
 
 

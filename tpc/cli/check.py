@@ -65,8 +65,8 @@ def cmd_certify(args) -> int:
                              sbar_upper_bound, separable_weights, write_certificate)
     from tpc.model.checker import check
     from tpc.model.objective import Objective
-    from tpc.io.outputs import OutputClaim
-    from tpc.io.results import load_result, write_result
+    from tpc.io.output_claim import OutputClaim
+    from tpc.io.result_folder import load_result, write_result
     from tpc.model.scenario import read_scenario_parts
 
     _positive("--tol", args.tol, allow_none=False)

@@ -18,6 +18,6 @@ def warn(command: str, warnings) -> None:
 
 def reading(result) -> tuple[Path, ...]:
     """The files a command reads of a result: its npz and the summary.json beside it."""
-    from tpc.io.results import SUMMARY_JSON
+    from tpc.io.result_folder import SUMMARY_JSON
 
     return (result.npz, result.npz.parent / SUMMARY_JSON)

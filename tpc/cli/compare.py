@@ -38,9 +38,9 @@ def cmd_compare(args) -> int:
     import contextlib
 
     from tpc.model.observe import Observer, ProgressPrinter
-    from tpc.io.outputs import OutputClaim
+    from tpc.io.output_claim import OutputClaim
     from tpc.schemes.pipeline import solve
-    from tpc.io.results import write_result
+    from tpc.io.result_folder import write_result
     from tpc.model.scenario import load_scenario
 
     names = _compare_schemes(args.schemes)

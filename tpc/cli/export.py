@@ -13,7 +13,7 @@ def cmd_export(args) -> int:
     from tpc.io.export import (csv_metadata_path, export_format, provenance, table_bytes, trajectory_table,
                             uav_table, write_table)
     from tpc.io.output_file import OutputFile, write_stdout
-    from tpc.io.results import load_result
+    from tpc.io.result_folder import load_result
     from tpc.model.scenario import load_scenario
 
     fmt = export_format(args.out, args.format)

@@ -13,7 +13,7 @@ def cmd_plot(args) -> int:
     from tpc.model.checker import check
     from tpc.io.output_file import OutputFile
     from tpc.viz.plots import animation_gif, image_format, result_figure
-    from tpc.io.results import load_result
+    from tpc.io.result_folder import load_result
     from tpc.model.scenario import load_scenario
 
     if args.out is None and args.animate is None:

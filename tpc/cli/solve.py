@@ -14,7 +14,7 @@ from tpc.core.errors import InputError
 
 def cmd_solve(args) -> int:
     from tpc.schemes import registry as schemes
-    from tpc.io.outputs import OutputClaim
+    from tpc.io.output_claim import OutputClaim
     from tpc.model.scenario import load_scenario
 
     try:
@@ -34,7 +34,7 @@ def _solve_into(args, scenario, settings, claim) -> int:
     from tpc.model.observe import HEARTBEAT_S, Observer, ProgressPrinter
     from tpc.core.outcome import assess
     from tpc.schemes.pipeline import solve, solve_full_horizon
-    from tpc.io.results import write_result
+    from tpc.io.result_folder import write_result
 
     # each rate stage's ETA from its iteration budget and measured step times (tpc.model.observe)
     budgets = {"hover": (settings.hover_tol, settings.hover_max_iter), "sca": (settings.sca_tol, settings.sca_max_iter)}

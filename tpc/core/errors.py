@@ -43,7 +43,7 @@ class OutputExistsError(TPCError):
 
 class OutputError(TPCError, ValueError):
     """The result folder or recording cannot, or must not, be written (one line: the path and why);
-    checked before any compute (:mod:`tpc.io.outputs`)."""
+    checked before any compute (:mod:`tpc.io.output_claim`)."""
 
 
 class ScenarioWarning(UserWarning):

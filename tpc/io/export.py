@@ -141,7 +141,7 @@ def provenance(result, table: str = "trajectory") -> dict:
     bare npz) the scheme, objective (kind, weights, minimum rates), settings, outcome, git commit
     and the versions it was solved with; ``tpc_version`` is the exporting package's.
 
-    ``result``: a :class:`tpc.io.results.LoadedResult`."""
+    ``result``: a :class:`tpc.io.result_folder.LoadedResult`."""
     from tpc.io.result_file import scenario_fingerprint
     from tpc.core.version import package_version
 

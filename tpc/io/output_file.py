@@ -3,7 +3,7 @@ standard output (issue 25: outputs that never destroy or lie).
 
 A file a user names is an :class:`OutputFile`: a new or regular file is written atomically, a
 FIFO or character device streamed into (never replaced), anything else and any path inside a
-result folder (:func:`tpc.io.outputs.is_tpc_result`) refused; standard output is written by
+result folder (:func:`tpc.io.output_claim.is_tpc_result`) refused; standard output is written by
 :func:`write_stdout`, every byte or an error.
 """
 
@@ -16,7 +16,7 @@ from pathlib import Path
 
 from tpc.core.errors import OutputError
 from tpc.core.storage import write_all, write_atomic, write_file
-from tpc.io.outputs import is_tpc_result
+from tpc.io.output_claim import is_tpc_result
 
 
 class OutputFile:

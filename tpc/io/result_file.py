@@ -5,7 +5,7 @@ reader (:func:`read_result_arrays`: never unpickling, every array's header check
 is inflated), the file name (:data:`RESULT_NPZ`), the scenario record a result carries
 (:func:`scenario_json`, :func:`scenario_fingerprint`) and what a mismatch with it means, and
 :func:`check_file` (read, then the exact checker). ``summary.json`` and the result folder are
-:mod:`tpc.io.results`'s.
+:mod:`tpc.io.result_folder`'s.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def save_npz_deterministic(path: Path, arrays: dict[str, np.ndarray]) -> None:
                 np.lib.format.write_array(fh, np.ascontiguousarray(arrays[name]), allow_pickle=False)
 
 
-#: File name of the arrays in a result folder (:func:`tpc.io.results.write_result`).
+#: File name of the arrays in a result folder (:func:`tpc.io.result_folder.write_result`).
 RESULT_NPZ = "result.npz"
 #: The first bytes of a zip archive (an .npz): one with members; an empty one.
 ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")

@@ -95,7 +95,7 @@ def _connect(scheduler: str | None, workers: int, say=None):
 def run_sweep(sweep_path: str | Path, out_dir: str | Path, *, scheduler: str | None = None, workers: int = 2,
               retry_failed: bool = False, stream=None) -> int:
     """Run (or resume) a sweep; returns the exit code (see the module docstring)."""
-    from tpc.io.results import git_commit
+    from tpc.io.result_folder import git_commit
 
     stream = stream or sys.stdout
 

@@ -83,8 +83,8 @@ def _solve_columns(sol, wall_s: float) -> dict[str, Any]:
 
 def source_hash() -> str:
     """SHA-256 (16 hex digits) over the solver's sources and this package: a cached pipeline
-    solution is reused only by the same code (:func:`tpc.io.results.solver_source_hash`)."""
-    from tpc.io.results import solver_source_hash
+    solution is reused only by the same code (:func:`tpc.io.result_folder.solver_source_hash`)."""
+    from tpc.io.result_folder import solver_source_hash
 
     return solver_source_hash(("sweep",))[:16]
 

@@ -2,7 +2,7 @@
 
 A folder is written into a temporary sibling and renamed into place, so an interrupted run leaves
 no half-written result; an existing folder is refused unless ``overwrite=True``, and then replaced
-only when it is a tpc result folder (:mod:`tpc.io.outputs`, which also claims it exclusively before
+only when it is a tpc result folder (:mod:`tpc.io.output_claim`, which also claims it exclusively before
 the solve). The folder and its files get the usual permissions of the process's umask (0755 and
 0644 under umask 022), not the private 0700 of a temporary folder. ``result.npz`` also carries the
 scenario it was computed for (``scenario_json``, and its ``scenario_fingerprint``), so ``tpc
@@ -69,7 +69,7 @@ def git_commit(path: Path | None = None) -> str | None:
 #: hashed, so a new module counts as solver code until it is listed here (tests/test_sweep.py
 #: checks that a solve imports no module left out).
 NON_SOLVER_MODULES = ("__main__.py", "certify", "cli", "core/exits.py", "core/storage.py", "dev", "io/export.py",
-                      "io/output_file.py", "io/outputs.py", "sweep", "sweep/preload.py", "viz")
+                      "io/output_file.py", "io/output_claim.py", "sweep", "sweep/preload.py", "viz")
 
 
 def solver_source_files(extra_modules: tuple[str, ...] = ()) -> list[Path]:
@@ -157,13 +157,13 @@ def write_result(out_dir: str | Path, solution: "Solution", *, overwrite: bool =
         Replace an existing tpc result folder (anything else there is refused).
     extra : dict, optional
         More top-level summary.json entries (e.g. the CLI's ``benchmark``).
-    claim : tpc.io.outputs.OutputClaim, optional
+    claim : tpc.io.output_claim.OutputClaim, optional
         The folder claimed before the solve (the CLI does); without one it is claimed here.
     outcome : tpc.core.outcome.RunOutcome, optional
         The run's outcome when it differs from the solution's own (e.g. with a benchmark run).
     files : dict of str to str, optional
         More text files of the folder, name -> content, written in the same atomic step (names
-        from :data:`tpc.io.outputs.RESULT_FILES`, e.g. the replication cache's ``meta.json``).
+        from :data:`tpc.io.output_claim.RESULT_FILES`, e.g. the replication cache's ``meta.json``).
 
     Returns
     -------
@@ -171,7 +171,7 @@ def write_result(out_dir: str | Path, solution: "Solution", *, overwrite: bool =
         The folder written: ``result.npz`` (q, p, the initial and start trajectories, the
         scenario) and ``summary.json`` (:func:`summary_of`).
     """
-    from tpc.io.outputs import RESULT_FILES, OutputClaim
+    from tpc.io.output_claim import RESULT_FILES, OutputClaim
 
     own = claim is None
     if own:

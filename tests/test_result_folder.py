@@ -1,4 +1,4 @@
-"""Result folders (tpc.io.results): written and read back whole (q, p, the scenario, summary.json),
+"""Result folders (tpc.io.result_folder): written and read back whole (q, p, the scenario, summary.json),
 the scenario taken from summary.json or given, a bad summary refused in one line, and permissions
 that follow the umask."""
 
@@ -15,7 +15,7 @@ import pytest
 
 from tests.helpers import REPO_ROOT, small_toml
 from tpc.core.errors import InputError, OutputExistsError
-from tpc.io.results import SCHEMA_VERSION, SUMMARY_JSON, load_result, read_summary, write_result
+from tpc.io.result_folder import SCHEMA_VERSION, SUMMARY_JSON, load_result, read_summary, write_result
 from tpc.model.scenario import scenario_from_dict
 from tpc.model.settings import Settings
 

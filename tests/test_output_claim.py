@@ -1,4 +1,4 @@
-"""Claiming and replacing result folders (tpc.io.outputs): only tpc's own files are ever replaced,
+"""Claiming and replacing result folders (tpc.io.output_claim): only tpc's own files are ever replaced,
 output races and file-system errors are refused before any compute (issue 12, classes 3 and 4)."""
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ SMALL = small_toml("cli-small")
 
 def _stay_folder(path, scen):
     from tpc.schemes.pipeline import stay_at_start
-    from tpc.io.results import write_result
+    from tpc.io.result_folder import write_result
     from tpc.model.scenario import read_scenario_file
     from tpc.model.settings import Settings
 
@@ -29,8 +29,8 @@ def test_overwrite_never_deletes_what_only_looks_like_a_tpc_result(tmp_path, cap
     a FIFO, a non-zip result.npz, a meta.json that is not JSON) is not a tpc result: --overwrite
     refuses it (exit 2) and every file in it stays; a genuine one is replaced, and a file put into
     it after the check is never deleted with the old result."""
-    import tpc.io.outputs as outputs
-    from tpc.io.outputs import is_tpc_result
+    import tpc.io.output_claim as outputs
+    from tpc.io.output_claim import is_tpc_result
 
     scen = tmp_path / "s.toml"
     scen.write_text(SMALL.replace("slots = 41", "slots = 11"))
@@ -212,7 +212,7 @@ def test_existing_non_recording_is_not_overwritten(tmp_path, small_scenario_file
 
 def test_a_second_concurrent_claim_is_refused(tmp_path, reliability):
     from tpc.core.errors import OutputExistsError
-    from tpc.io.outputs import OutputClaim
+    from tpc.io.output_claim import OutputClaim
 
     with OutputClaim(tmp_path / "r", overwrite=True):
         for overwrite in (False, True):

@@ -41,7 +41,7 @@ from typing import Callable
 from tpc.core.errors import OutputError, OutputExistsError
 from tpc.core.storage import fsync_dir, fsync_file, read_json, replace
 
-#: The files a tpc result folder holds (tpc.io.results.write_result; meta.json: the replication cache
+#: The files a tpc result folder holds (tpc.io.result_folder.write_result; meta.json: the replication cache
 #: key, replication/common.py; certificate.json: tpc certify, tpc.certify); a folder with anything
 #: else is never deleted.
 RESULT_FILES = frozenset({"result.npz", "summary.json", "meta.json", "certificate.json"})
