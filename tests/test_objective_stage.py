@@ -76,8 +76,6 @@ def test_stage_keeps_the_better_horizon_where_lemma1_is_not_proved(k3_start, mon
     assert any(lp.stage == "objective/whole" for lp in both.stages["objective"].loops)
     blocks = stage._blocks(sc, mm, Settings())
     assert [lb for lb, _ in stage._blocks(sc, mm, Settings(objective_whole_max_slots=sc.slots - 1))] == ["half"]
-    assert [lb for lb, _ in stage._blocks(sc, mm, Settings(parallel_min_k=sc.K))] == ["half"]  # the swarm regime
-    assert [lb for lb, _ in stage._blocks(sc, mm, Settings(parallel_min_k=sc.K + 1))] == ["half", "whole"]
     alone = {}
     for label, block in blocks:
         monkeypatch.setattr(stage, "_blocks", lambda *_a, _b=(label, block): [_b])

@@ -221,8 +221,7 @@ SPECS: dict[str, Spec] = {
     "objective_whole_max_slots": _int(
         "The objective stage (max-min, proportional fairness, any minimum rates: Lemma 1 not "
         "proved, model §10) solves the whole horizon beside the half one, from the sum-rate "
-        "start, when N is at most this (and K below parallel_min_k), and keeps the better answer; "
-        "0 = never. A cost rule: "
+        "start, when N is at most this, and keeps the better answer; 0 = never. A cost rule: "
         "BENCHMARKS.md's issue-24 block measures both horizons' gain and time side by side on "
         "seed-k4 (N = 321) and the N = 81 layouts.", 0, 1_000_000, unit="slots"),
     "objective_tdma_start": Spec(

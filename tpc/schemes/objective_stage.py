@@ -7,7 +7,7 @@ The method, for ``weighted``, ``max-min``, ``proportional`` and any objective wi
 2. on the half horizon 1..ceil(N/2) (Lemma 1 as a restriction: the mirror image of a feasible half
    is feasible and has the same average rates, model §10) or on the whole horizon when V_A != V_D,
    and, where Lemma 1 is not proved for the objective (max-min, proportional, minimum rates) and
-   N <= ``objective_whole_max_slots`` and K < ``parallel_min_k``, on the whole horizon too, each from the sum-rate start (the
+   N <= ``objective_whole_max_slots``, on the whole horizon too, each from the sum-rate start (the
    better answer is kept): an SCA on the objective's cone form (:class:`tpc.conic.subproblem.ObjectiveForm`), each step preceded
    by the time-sharing power pass (:func:`tpc.algorithms.share.share_power`), which is what lets
    slots serve different UAVs;
@@ -63,9 +63,8 @@ def _blocks(scenario: Scenario, objective: Objective, settings: Settings) -> lis
 
     The half horizon (Lemma 1 as a restriction) when V_A = V_D; the whole horizon when V_A != V_D;
     both when V_A = V_D, Lemma 1 is not proved for ``objective`` (max-min, proportional, any
-    minimum rates: a symmetric trajectory may lose, model §10), N <=
-    ``settings.objective_whole_max_slots`` and K < ``settings.parallel_min_k`` (the swarm regime), the
-    better one kept.
+    minimum rates: a symmetric trajectory may lose, model §10) and N <=
+    ``settings.objective_whole_max_slots``, the better one kept.
     """
     start = scenario.uav_start_m.T.copy()
     whole = ("whole", Block(scenario=scenario, M=scenario.slots, left=start, right=start, objective=objective))
@@ -73,8 +72,7 @@ def _blocks(scenario: Scenario, objective: Objective, settings: Settings) -> lis
         return [whole]
     half = ("half", Block(scenario=scenario, M=scenario.half_slots, left=start, right=None,
                           weights=half_horizon_weights(scenario), objective=objective))
-    if (objective.symmetric_optimum_proved or scenario.slots > settings.objective_whole_max_slots
-            or scenario.K >= settings.parallel_min_k):  # a swarm: a whole-horizon step costs far more (model §10)
+    if objective.symmetric_optimum_proved or scenario.slots > settings.objective_whole_max_slots:
         return [half]
     return [half, whole]
 
