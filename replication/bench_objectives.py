@@ -280,11 +280,18 @@ def _codes(data: dict) -> str:
                      if name in codes else f"{name} not recorded" for name in SECTIONS if name in data)
 
 
+def _peaks(data: dict) -> str:
+    """``; the highest 1-minute load at a save: layouts 5.2, ...`` for the sections that recorded one."""
+    peaks = {n: v for n, v in data.get("peak_load", {}).items() if n in data}
+    return ("; the highest 1-minute load at a save: " + ", ".join(f"{n} {v:g}" for n, v in peaks.items())
+            if peaks else "")
+
+
 def render_block(data: dict) -> list[str]:
     lines = [BEGIN, "## Issue 24: objectives (max-min, weighted, proportional, minimum rates)", "",
              f"Measured {data.get('date', '?')} on 2 shared cores by `python -m replication.bench_objectives` "
              f"(results/bench/objectives.json); code: {_codes(data)}; load average "
-             f"{data.get('load', '?')}. Values are exact "
+             f"{data.get('load', '?')} at the end{_peaks(data)}. Values are exact "
              "(the checker's rates); IPOPT (CasADi) starts from the default's SCA start, "
              f"at most {IPOPT_MAX_ITER} iterations on seed-k4 and {IPOPT_LAYOUT_MAX_ITER} on the random layouts "
              "(proportional fairness with a limited-memory Hessian: the exact one is dense).", ""]

@@ -67,7 +67,9 @@ def run_sections(prog: str, path: Path, sections: dict[str, Callable[..., Any]],
     """A measurement module's command line: ``argv`` names sections of ``sections`` to run (all
     without arguments; ``render`` only re-renders). The JSON at ``path`` keeps every other section;
     after each section (and whenever a section calls ``save`` itself, e.g. after every layout) it
-    is rewritten with the section's value, the commit it was measured at, the date and the load.
+    is rewritten with the section's value, the commit it was measured at, the date and the load
+    (``load``: at the last save; ``peak_load[section]``: the highest 1-minute load average at any
+    save of that section in its run).
     ``call(name, fn, save)`` runs one section (default ``fn()``). Then ``write_document(data)``."""
     from tpc.io.result_folder import git_commit, jsonable
 
@@ -78,12 +80,16 @@ def run_sections(prog: str, path: Path, sections: dict[str, Callable[..., Any]],
         if unknown:
             sys.exit(f"{prog}: unknown section(s) {', '.join(unknown)}; known: render, {', '.join(sections)}")
         code = git_commit()
+        started: set[str] = set()  # sections this run has saved (their peak load restarts)
 
         def save(name: str, value: Any) -> None:  # a long run keeps what it measured
             data[name] = value
             data.setdefault("code", {})[name] = code
             data["date"] = date.today().isoformat()
             data["load"] = [round(v, 2) for v in os.getloadavg()]
+            peaks = data.setdefault("peak_load", {})  # the highest 1-minute load at any save of the section
+            peaks[name] = max(peaks.get(name, 0.0) if name in started else 0.0, data["load"][0])
+            started.add(name)
             path.write_text(json.dumps(jsonable(data), indent=2) + "\n")
 
         for name, fn in sections.items():
