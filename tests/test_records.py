@@ -97,3 +97,23 @@ def test_enum_values_are_distinct_strings():
 def test_hover_on_pattern(p_h, pattern):
     hp = HoverPoints(np.zeros((3, len(p_h))), np.array(p_h), 1.0, 1.0)
     assert hp.on_pattern == pattern and hp.candidates == [] and hp.label == "sca"
+
+
+def test_a_retry_is_typed_and_written_as_before():
+    """Issue 28 item 5: a solver retry is a Retry record (attempt, status, detail, decision, and a
+    group step's group), which reads as the mapping of its set fields; an iteration's dict and its
+    loop's retries list give the same keys as the dicts of earlier versions (no group: no key)."""
+    import dataclasses
+
+    from tpc.core.records import Retry
+
+    r = Retry("clarabel", "solver_error", "NumericalError", "retry")
+    assert (r.attempt, r["status"], r.get("group")) == ("clarabel", "solver_error", None)
+    assert dict(r) == {"attempt": "clarabel", "status": "solver_error", "detail": "NumericalError",
+                       "decision": "retry"}
+    g = dataclasses.replace(r, group="[0, 2]")
+    assert list(g) == ["attempt", "status", "detail", "decision", "group"]
+    rec = _rec(2, 3.0, retries=[r, g])
+    assert rec.to_dict()["retries"] == [dict(r), dict(g)]
+    assert json.loads(json.dumps(rec.to_dict()["retries"]))[1]["group"] == "[0, 2]"
+    assert "retries: clarabel -> solver_error; clarabel -> solver_error" in rec.describe()

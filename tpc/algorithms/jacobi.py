@@ -46,7 +46,7 @@ from tpc.algorithms.sca import (EXTRAPOLATION_MAX, block_objective, block_worst_
 from tpc.model.block import Block
 from tpc.model.observe import Observer, StageStart
 from tpc.run.pool import TaskRunner
-from tpc.core.records import IterationRecord, LoopResult, Outcome
+from tpc.core.records import IterationRecord, LoopResult, Outcome, Retry
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings
 from tpc.algorithms.pairs import largest_moves, working_rows
@@ -113,7 +113,7 @@ class GroupStep:
     compile_time_s: float
     solver_iterations: int | None
     wall_time_s: float
-    retries: list = dataclasses.field(default_factory=list)  # failed attempts before the used one
+    retries: list[Retry] = dataclasses.field(default_factory=list)  # failed attempts before the used one
     rounds: int = 1  # solves of the working-set loop (group_step)
     separation_rows: int | None = None  # separation rows of the last solve
 
@@ -176,7 +176,7 @@ def _group_step(block: Block, q_bar: np.ndarray, p_bar: np.ndarray, settings: Se
     q = None if step.q is None else step.q[:, group, :]
     p = None if step.p is None else step.p[group, :]
     return GroupStep(group, q, p, info.status, info.solve_time_s, info.compile_time_s, info.solver_iterations,
-                     time.perf_counter() - t0, [dict(r, group=str(group.tolist())) for r in info.retries],
+                     time.perf_counter() - t0, [dataclasses.replace(r, group=str(group.tolist())) for r in info.retries],
                      rounds=rounds, separation_rows=n_rows), base
 
 

@@ -19,7 +19,7 @@ from tpc.algorithms.share import share_power
 from tpc.model.block import Block, SolveInfo
 from tpc.model.objective import average_rates_from_slots
 from tpc.model.observe import Observer, StageEnd, StageStart
-from tpc.core.records import POWER_PASS, InfeasibleCause, IterationRecord, LoopResult, Outcome
+from tpc.core.records import POWER_PASS, InfeasibleCause, IterationRecord, LoopResult, Outcome, Retry
 from tpc.model.settings import Settings
 from tpc.conic.step_solver import reuse_solvers, solve_fpp_step, solve_rate_step
 
@@ -172,8 +172,8 @@ def _merged(first: SolveInfo, second: SolveInfo, tol: float) -> SolveInfo:
     """``second``'s info with ``first``'s (the inexact solve at ``tol`` that was not kept) counted
     in: times and interior-point iterations summed, and a retry entry for it."""
     iters = None if second.solver_iterations is None else second.solver_iterations + (first.solver_iterations or 0)
-    retry = {"attempt": f"inexact (tol {tol:.0e})", "status": first.status,
-             "detail": "the point failed the exact checks or lost objective", "decision": "retry"}
+    retry = Retry(f"inexact (tol {tol:.0e})", first.status, "the point failed the exact checks or lost objective",
+                  "retry")
     return dataclasses.replace(second, solve_time_s=first.solve_time_s + second.solve_time_s,
                                compile_time_s=first.compile_time_s + second.compile_time_s,
                                wall_time_s=first.wall_time_s + second.wall_time_s, solver_iterations=iters,

@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from tpc.conic import clarabel_direct, scs_direct
+from tpc.core.records import Retry
 from tpc.model.block import Block, SolveInfo
 from tpc.model.settings import Settings
 from tpc.conic.attempt import Attempt, AttemptOptions
@@ -142,7 +143,7 @@ def _attempts(desc: Description, *, stop_on_infeasible: bool,
     ``info.retries`` lists every failed one. The description's own build time counts as compile
     time (and wall time) of the step."""
     t0 = time.perf_counter() - desc.build_time_s
-    retries: list[dict[str, str]] = []
+    retries: list[Retry] = []
     solve_t, comp_t, used, last = 0.0, desc.build_time_s, None, None
     for attempt in attempts:
         res = _run_attempt(desc, attempt)
@@ -158,7 +159,7 @@ def _attempts(desc: Description, *, stop_on_infeasible: bool,
         detail = res.detail
         if decision == "accept":  # an accepted status without a point: not used, the next attempt runs
             decision, detail = "retry", (detail + "; " if detail else "") + "no point returned"
-        retries.append({"attempt": attempt, "status": res.status, "detail": detail, "decision": decision})
+        retries.append(Retry(attempt, res.status, detail, decision))
         if decision == "stop":
             break
     info = SolveInfo(status=last.status, objective=None, solve_time_s=solve_t, compile_time_s=comp_t,

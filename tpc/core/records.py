@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+from collections.abc import Iterator, Mapping
 from typing import Any, ClassVar
 
 import numpy as np
@@ -62,6 +63,37 @@ def _plain(value: Any) -> Any:
     return value
 
 
+class FieldMapping(Mapping):
+    """A typed record that also reads as the mapping of its set fields (None fields left out), in
+    field order: ``r.status``, and ``r["status"]``, ``r.get("group")``, ``dict(r)``, ``{**r}`` as
+    with the dicts of earlier versions (solver retries here; the observer's stage payloads,
+    :mod:`tpc.model.observe`)."""
+
+    def _set(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if getattr(self, f.name) is not None}
+
+    def __getitem__(self, key: str) -> Any:
+        return self._set()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._set())
+
+    def __len__(self) -> int:
+        return len(self._set())
+
+
+@dataclasses.dataclass(frozen=True)
+class Retry(FieldMapping):
+    """One solver attempt of a convex step that was not used (:mod:`tpc.conic.step_solver`):
+    which attempt, its status, why, and what the attempt policy decided."""
+
+    attempt: str  # e.g. "clarabel", "clarabel-relaxed", "scs", "inexact (tol 1e-05)"
+    status: str  # CVXPY's status names
+    detail: str
+    decision: str  # "retry" or "stop" (tpc.conic.step_solver.STATUS_POLICY)
+    group: str | None = None  # the parallel flight mode's group step: its UAVs
+
+
 @dataclasses.dataclass
 class IterationRecord:
     """One iteration. Objectives are sums over the block's slots in bit/s/Hz (slack in m^2)."""
@@ -77,7 +109,7 @@ class IterationRecord:
     compile_time_s: float
     wall_time_s: float
     solver_iterations: int | None
-    retries: list = dataclasses.field(default_factory=list)  # failed solve attempts before this point
+    retries: list[Retry] = dataclasses.field(default_factory=list)  # failed solve attempts before this point
     kept_pairs: int | None = None  # segment runs (tpc.algorithms.segments): pair rows built this sweep
     pairs_total: int | None = None  # ... and the rows an unpruned sweep would build
     segments: str | None = None  # segment runs: the sweep (schedule, segments, cuts)
@@ -118,7 +150,9 @@ class IterationRecord:
         return ", ".join(parts)
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        out = dataclasses.asdict(self)
+        out["retries"] = [dict(r) for r in self.retries]  # a Retry's set fields, as in summary.json before
+        return out
 
 
 @dataclasses.dataclass

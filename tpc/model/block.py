@@ -10,6 +10,7 @@ import dataclasses
 
 import numpy as np
 
+from tpc.core.records import Retry
 from tpc.model.objective import Objective
 from tpc.model.scenario import Scenario
 
@@ -125,5 +126,5 @@ class SolveInfo:
     compile_time_s: float
     wall_time_s: float
     solver_iterations: int | None
-    retries: list[dict[str, str]] = dataclasses.field(default_factory=list)
+    retries: list[Retry] = dataclasses.field(default_factory=list)
     solver: str | None = None

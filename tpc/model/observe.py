@@ -14,35 +14,18 @@ import statistics
 import sys
 import threading
 import time
-from collections.abc import Iterator, Mapping
 from typing import TYPE_CHECKING, Any, Callable, TextIO
 
 import numpy as np
+
+from tpc.core.records import FieldMapping
 
 if TYPE_CHECKING:  # pragma: no cover
     from tpc.core.records import IterationRecord
 
 
-class _Payload(Mapping):
-    """A typed event payload that also reads as the mapping of its set fields (None fields left
-    out), in field order: ``info.free_slots``, and ``info.get("slot_weight")``, ``info.items()`` as
-    with the dicts of earlier versions."""
-
-    def _set(self) -> dict[str, Any]:
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if getattr(self, f.name) is not None}
-
-    def __getitem__(self, key: str) -> Any:
-        return self._set()[key]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._set())
-
-    def __len__(self) -> int:
-        return len(self._set())
-
-
 @dataclasses.dataclass(frozen=True, eq=True)
-class StageStart(_Payload):
+class StageStart(FieldMapping):
     """What :meth:`Observer.stage_started` is told about a loop that begins."""
 
     free_slots: int  # the decision slots the loop moves
@@ -55,7 +38,7 @@ class StageStart(_Payload):
 
 
 @dataclasses.dataclass(frozen=True, eq=True)
-class StageEnd(_Payload):
+class StageEnd(FieldMapping):
     """What :meth:`Observer.stage_finished` is told about a loop that ended."""
 
     iterations: int
