@@ -70,4 +70,25 @@ def sent_live(obs: Observer, seq: int) -> int:
     return seq
 
 
-__all__ = ["Forward", "Recorded", "sent_live", "worker_observers"]
+class LiveReplay:
+    """The parent's side of :class:`Forward` and :class:`Recorded` for ``n`` tasks: ``live`` (the
+    pool's ``on_progress`` when ``observer.shows_live``, else None) shows each worker event as it
+    comes and counts, per task, how many were shown; :meth:`replay` then gives ``observer`` a
+    task's recorded events in order, sparing it those it was already shown."""
+
+    def __init__(self, observer: Observer, n: int) -> None:
+        self.observer = observer
+        self.shown = [0] * n  # per task: how many of its events reached observer.live
+        self.on_progress = self._live if observer.shows_live else None
+
+    def _live(self, item) -> None:
+        index, seq, event, args = item
+        self.shown[index] = seq + 1
+        self.observer.live(event, args)
+
+    def replay(self, index: int, events: list[tuple[str, tuple]]) -> None:
+        for seq, (name, args) in enumerate(events):
+            self.observer.replay(name, args, shown_live=seq < self.shown[index])
+
+
+__all__ = ["Forward", "LiveReplay", "Recorded", "sent_live", "worker_observers"]

@@ -48,7 +48,7 @@ from tpc.core.errors import InfeasibleScenarioError, TPCError
 from tpc.model.observe import Observer
 from tpc.run.cores import usable_cores
 from tpc.run.pool import LocalPool
-from tpc.run.worker_events import sent_live, worker_observers
+from tpc.run.worker_events import LiveReplay, sent_live, worker_observers
 from tpc.core.records import CandidateRow, CandidatesInfo, HoverPoints, StageReport
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings, hover_candidates_for
@@ -226,14 +226,8 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
     tasks = [FlightTask(scenario, settings, c, i, record) for i, c in enumerate(cands)]
     workers = _workers(settings, len(tasks))
     t0 = time.perf_counter()
-    shown = [0] * len(tasks)  # per candidate: how many of its events reached observer.live
-
-    def live(item) -> None:
-        index, seq, event, args = item
-        shown[index] = seq + 1
-        observer.live(event, args)
-
-    on_progress = live if observer.shows_live else None
+    shown = LiveReplay(observer, len(tasks))
+    on_progress = shown.on_progress
     pruned: dict[int, tuple[str, int | None]] = {}
 
     def finish(flights: list, run) -> list[CandidateResult]:
@@ -264,8 +258,7 @@ def solve_joint(scenario: Scenario, settings: Settings, observer: Observer) -> S
         results = finish([_flight_task(dataclasses.replace(t, sink=on_progress)) for t in tasks],
                          lambda fn, more: [fn(dataclasses.replace(x, sink=on_progress)) for x in more])
     for r in results:  # replay in candidate order: the recording does not depend on the workers
-        for seq, (name, args) in enumerate(r.events):
-            observer.replay(name, args, shown_live=seq < shown[r.index])
+        shown.replay(r.index, r.events)
     good = [r for r in results if r.ok]
     if not good:  # every candidate failed: the first one's error, with its type (exit code)
         first = next((r for r in results if r.exception is not None), results[0])

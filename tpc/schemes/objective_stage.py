@@ -51,7 +51,7 @@ from tpc.model.settings import Settings
 from tpc.model.solution import Solution
 from tpc.run.cores import usable_cores
 from tpc.run.pool import LocalPool
-from tpc.run.worker_events import worker_observers
+from tpc.run.worker_events import LiveReplay, worker_observers
 
 #: Proportional fairness starts with a max-min phase when some UAV's average rate is below this
 #: share of the largest (ln R_bar of a nearly silent UAV makes the first steps ill-conditioned).
@@ -176,21 +176,14 @@ def _run_all(tasks: list[RunTask], settings: Settings, observer: Observer) -> li
     workers = run_workers(settings, len(tasks))
     if workers == 1:
         return [RunResult(*_solve_block(t.block, t.q, t.p, t.settings, observer, t.prefix)) for t in tasks]
-    shown = [0] * len(tasks)
-
-    def live(item) -> None:
-        index, seq, event, args = item
-        shown[index] = seq + 1
-        observer.live(event, args)
-
-    on_progress = live if observer.shows_live else None
+    shown = LiveReplay(observer, len(tasks))
+    on_progress = shown.on_progress
     record = tasks[0].record
     with LocalPool(workers, record=record, preload=("tpc.schemes.objective_stage",),
                    progress=on_progress is not None) as pool:
         results = pool.map(_run_task, tasks, on_progress=on_progress)
     for i, r in enumerate(results):
-        for seq, (name, args) in enumerate(r.events):
-            observer.replay(name, args, shown_live=seq < shown[i])
+        shown.replay(i, r.events)
     return results
 
 
