@@ -36,7 +36,7 @@ from tpc.model.observe import Observer
 from tpc.algorithms.slots import leg_block
 from tpc.schemes.pipeline import solve, solve_full_horizon
 from tpc.io.result_folder import versions
-from tpc.core.storage import jsonable
+from tpc.core.durable import jsonable
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings
 

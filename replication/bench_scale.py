@@ -52,7 +52,7 @@ from tpc.algorithms.hover import find_hover_points
 from tpc.algorithms.slots import fewest_slots, leg_block
 from tpc.schemes.pipeline import solve
 from tpc.io.result_folder import versions
-from tpc.core.storage import jsonable, write_text_atomic
+from tpc.core.durable import jsonable, write_text_atomic
 from tpc.model.settings import PRESETS, Settings
 
 FILE = OUT / "issue16.json"

@@ -123,7 +123,7 @@ def _budgeted(family: str, K: int, slots: int, side_m: float) -> dict:
     import signal
 
     args = json.dumps([family, K, slots, side_m])
-    cmd = [sys.executable, "-c", "import json, sys, replication.bench_scale_default as b; from tpc.core.storage import "
+    cmd = [sys.executable, "-c", "import json, sys, replication.bench_scale_default as b; from tpc.core.durable import "
            f"jsonable; print(json.dumps(jsonable(b.run_here(*json.loads(sys.argv[1])))))", args]
     load0 = [round(v, 2) for v in os.getloadavg()]
     child = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, text=True, start_new_session=True)

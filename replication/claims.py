@@ -25,7 +25,7 @@ from replication.run_sensitivity import joint_name, runs as sensitivity_runs
 from replication.sweep_numbers import TIE
 from tpc.model import rates as model
 from tpc.algorithms.initial import layer_altitudes_m
-from tpc.core.storage import jsonable
+from tpc.core.durable import jsonable
 
 #: Significant digits kept of every float in numbers.json.
 SIGNIFICANT = 10

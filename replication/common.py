@@ -3,7 +3,7 @@
 Every solve is cached in ``results/<name>/`` (``result.npz``, ``summary.json`` and ``meta.json``:
 scenario, settings, scheme, versions, git commit and a hash of the ``tpc`` sources). Plot scripts
 only read these folders, so re-plotting never re-solves; a cached run is reused only when its
-key (scenario, settings, scheme, solver source hash; :func:`tpc.core.storage.cache_key`) matches. A
+key (scenario, settings, scheme, solver source hash; :func:`tpc.core.durable.cache_key`) matches. A
 folder and its ``meta.json`` are written in one atomic step (:func:`tpc.io.result_folder.write_result`).
 """
 
@@ -16,10 +16,10 @@ from typing import Callable
 
 import numpy as np
 
-from tpc.core import storage
+from tpc.core import durable
 from tpc.model.solution import Solution
 from tpc.io.result_folder import git_commit, solver_source_hash, versions, write_result
-from tpc.core.storage import jsonable
+from tpc.core.durable import jsonable
 from tpc.model.scenario import Scenario, load_scenario
 from tpc.model.settings import Settings, result_fields
 
@@ -41,9 +41,9 @@ def source_hash() -> str:
 
 
 def cache_key(scenario: Scenario, settings: Settings, scheme: str) -> str:
-    """The key of a cached run (:func:`tpc.core.storage.cache_key`): scenario, settings (but the
+    """The key of a cached run (:func:`tpc.core.durable.cache_key`): scenario, settings (but the
     :data:`tpc.model.settings.WHERE_SETTINGS`, which change no result), scheme and the solver's source hash."""
-    return storage.cache_key({"scenario": scenario.to_dict(), "settings": result_fields(settings.to_dict()),
+    return durable.cache_key({"scenario": scenario.to_dict(), "settings": result_fields(settings.to_dict()),
                               "scheme": scheme, "source": source_hash()})
 
 
@@ -95,9 +95,9 @@ def cached(name: str, scenario: Scenario, settings: Settings, scheme: str,
             shutil.rmtree(tmp, ignore_errors=True)
             shutil.copytree(other.parent, tmp)
             for f in tmp.iterdir():
-                storage.fsync_file(f)
+                durable.fsync_file(f)
             shutil.rmtree(folder, ignore_errors=True)
-            storage.replace(tmp, folder)
+            durable.replace(tmp, folder)
             print(f"  {name}: same computation as {other.parent.relative_to(RESULTS)}, reused")
             COUNTS["cached"] += 1
             return Run(folder)

@@ -32,7 +32,7 @@ from pathlib import Path
 from replication.common import REPO, RESULTS
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings
-from tpc.core.storage import cache_key, jsonable, write_atomic
+from tpc.core.durable import cache_key, jsonable, write_atomic
 from tpc.sweep import RESULTS_FILE, defining_fields, task_id
 
 TABLES = (REPO / "replication" / "sweep-results.parquet", RESULTS / "sweep" / RESULTS_FILE)

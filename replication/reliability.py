@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 
 from replication.common import REPO, RESULTS
-from tpc.core.storage import write_text_atomic
+from tpc.core.durable import write_text_atomic
 
 
 def render(data: dict) -> str:

@@ -22,7 +22,7 @@ from replication.common import RECORDINGS, cache_key, cached, seed_scenario
 from tpc.model.objective import Objective
 from tpc.schemes.pipeline import solve, solve_full_horizon
 from tpc.model.settings import Settings
-from tpc.core.storage import write_atomic
+from tpc.core.durable import write_atomic
 
 SETTINGS = Settings()
 #: The seed's algorithm with none of this package's additions: hover SCA from P_max only, flight
@@ -47,7 +47,7 @@ FAIR_OBJECTIVES = ("max-min", "proportional")
 
 def record_pipeline(sc, key: str):
     """Solve the pipeline with a RerunRecorder attached; the file appears only when complete
-    (:func:`tpc.core.storage.write_atomic`)."""
+    (:func:`tpc.core.durable.write_atomic`)."""
     from tpc.viz.recording import RerunRecorder
 
     solved = []

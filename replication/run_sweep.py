@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         import shutil
 
         from replication.sweep_numbers import TABLE
-        from tpc.core.storage import write_atomic
+        from tpc.core.durable import write_atomic
 
         write_atomic(TABLE, lambda tmp: shutil.copyfile(OUT / RESULTS_FILE, tmp))
         print(f"run_sweep: cached the table as {TABLE.relative_to(REPO)}")

@@ -30,7 +30,7 @@ from replication.common import REPO, RESULTS, seed_scenario
 from replication.run_seed import BARE, SETTINGS
 from tpc.schemes.pipeline import solve, solve_full_horizon
 from tpc.io.result_folder import git_commit, solver_source_hash, versions
-from tpc.core.storage import jsonable
+from tpc.core.durable import jsonable
 
 TEMPLATE = REPO / "replication" / "TIMINGS.md.in"
 COPY = REPO / "replication" / "timings.json"

@@ -54,7 +54,7 @@ def pytest_sessionfinish(session, exitstatus):
     out = Path(__file__).resolve().parents[1] / "results"
     out.mkdir(exist_ok=True)
     data = {"exit_status": int(exitstatus), "classes": _RELIABILITY}
-    from tpc.core.storage import write_text_atomic
+    from tpc.core.durable import write_text_atomic
 
     write_text_atomic(out / "reliability.json", json.dumps(data, indent=2, sort_keys=True) + "\n")
 

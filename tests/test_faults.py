@@ -1,6 +1,6 @@
 """Fault injection: every bad solver status at a chosen iteration ends in a correct result or a
 clear error, never a silent wrong answer (issue 7); a run with a failed stage says so (issue 12,
-class 1); the one I/O layer's atomic writes (tpc.core.storage). Output races, replacing what is not
+class 1); the one I/O layer's atomic writes (tpc.core.durable). Output races, replacing what is not
 a tpc result and file-system errors before the compute (issue 12, classes 3 and 4) are tested in
 tests/test_output_claim.py, a sweep driver's SIGKILL in tests/test_preload.py.
 

@@ -459,10 +459,10 @@ def _commands_reading(scen: Path, r: Path, tmp: Path) -> dict[str, list[str]]:
 @pytest.mark.parametrize("how", ["deep", "huge"])
 def test_summary_json_is_read_bounded_and_deep_nesting_is_bad_input(reliability, tmp_path, capsys, how):
     """Issue 25.17: a summary.json nested 100,000 deep, or larger than the bound
-    (tpc.core.storage.MAX_JSON_BYTES, the one is_tpc_result uses; a sparse file, nothing is read):
+    (tpc.core.durable.MAX_JSON_BYTES, the one is_tpc_result uses; a sparse file, nothing is read):
     export, plot and solve --overwrite exit 2 with one line (RecursionError was exit 70, 3 GiB
     were read whole); check, which does not need it, still checks."""
-    from tpc.core.storage import MAX_JSON_BYTES
+    from tpc.core.durable import MAX_JSON_BYTES
 
     scen, r = _stay_folder(tmp_path)
     if how == "deep":

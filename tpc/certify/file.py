@@ -35,7 +35,7 @@ def certificate_payload(scenario: Scenario, q: np.ndarray, p: np.ndarray, power:
                         bound_time_limit_s: float | None) -> dict[str, Any]:
     """The content of ``certificate.json`` (plain JSON values)."""
     from tpc.io.result_file import scenario_fingerprint
-    from tpc.core.storage import jsonable
+    from tpc.core.durable import jsonable
 
     return jsonable({
         "kind": CERTIFICATE_KIND,
@@ -59,7 +59,7 @@ def write_certificate(folder: Path, payload: dict[str, Any]) -> Path:
     is a certificate of this package (OutputError otherwise)."""
     import json
     from tpc.core.errors import OutputError
-    from tpc.core.storage import read_json, write_text_atomic
+    from tpc.core.durable import read_json, write_text_atomic
 
     path = Path(folder) / CERTIFICATE_JSON
     if os.path.lexists(path):
@@ -82,7 +82,7 @@ def write_certificate(folder: Path, payload: dict[str, Any]) -> Path:
 def read_certificate(npz: Path) -> dict[str, Any] | None:
     """``certificate.json`` beside ``npz`` (None when there is none); InputError if it cannot be read
     or is not a tpc certificate."""
-    from tpc.core.storage import read_json
+    from tpc.core.durable import read_json
 
     path = Path(npz).parent / CERTIFICATE_JSON
     if not path.is_file():

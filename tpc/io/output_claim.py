@@ -19,7 +19,7 @@ and two runs cannot both write the same folder:
   if they hold nothing but tpc's own files.
 
 The result itself is written into ``.NAME.partial-PID-XXXX`` and renamed into place
-(:meth:`OutputClaim.commit`, with :func:`tpc.core.storage.replace`), so readers see no result or a
+(:meth:`OutputClaim.commit`, with :func:`tpc.core.durable.replace`), so readers see no result or a
 whole one; of the replaced folder only tpc's own regular files are deleted.
 
 A file a user names for ``tpc export`` or ``tpc plot`` is written by :mod:`tpc.io.output_file`.
@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Callable
 
 from tpc.core.errors import OutputError, OutputExistsError
-from tpc.core.storage import fsync_dir, fsync_file, read_json, replace
+from tpc.core.durable import fsync_dir, fsync_file, read_json, replace
 
 #: The files a tpc result folder holds (tpc.io.result_folder.write_result; meta.json: the replication cache
 #: key, replication/common.py; certificate.json: tpc certify, tpc.certify); a folder with anything
@@ -61,7 +61,7 @@ def is_tpc_result(path: Path) -> tuple[bool, str]:
     It is one when it holds nothing but :data:`RESULT_FILES`, each a regular file (not a folder,
     link or device of that name) with tpc's content: ``summary.json`` (required) a JSON object
     with an integer ``schema_version``, ``meta.json`` and ``certificate.json`` JSON objects (read bounded,
-    :func:`tpc.core.storage.read_json`), ``result.npz`` a zip archive."""
+    :func:`tpc.core.durable.read_json`), ``result.npz`` a zip archive."""
     from tpc.io.result_file import RESULT_NPZ, ZIP_MAGIC
 
     if path.is_symlink():

@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 from tpc.core.errors import OutputError
-from tpc.core.storage import write_all, write_atomic, write_file
+from tpc.core.durable import write_all, write_atomic, write_file
 from tpc.io.output_claim import is_tpc_result
 
 
@@ -24,7 +24,7 @@ class OutputFile:
     anything is computed and written by :meth:`write`. What the path is decides what happens:
 
     - a new path: the file is created (and missing parent folders), atomically
-      (:func:`tpc.core.storage.write_atomic`: a full disk or a file-size limit leaves no file);
+      (:func:`tpc.core.durable.write_atomic`: a full disk or a file-size limit leaves no file);
     - an existing regular file (also through a symbolic link): replaced atomically by the new
       content, at the path the link points to (the link stays);
     - a FIFO or a character device (``/dev/stdout``, ``/dev/null``, a named pipe): the content
@@ -118,7 +118,7 @@ def _is_regular(path: Path) -> bool:
 
 
 def write_stdout(data: bytes) -> None:
-    """Write ``data`` to standard output, every byte (:func:`tpc.core.storage.write_all`): a reader
+    """Write ``data`` to standard output, every byte (:func:`tpc.core.durable.write_all`): a reader
     that went away is ``BrokenPipeError`` (exit 141), any other failure (a full disk, a file-size
     limit) one OutputError line (exit 2), never a silently truncated table."""
     if sys.stdout is None:  # started with standard output closed (`>&-`)

@@ -21,7 +21,7 @@ import numpy as np
 from tpc.model.checker import CheckReport, check
 from tpc.core.errors import InputError
 from tpc.model.scenario import Scenario
-from tpc.core.storage import jsonable
+from tpc.core.durable import jsonable
 
 
 def scenario_json(scenario: Scenario) -> str:
@@ -229,7 +229,7 @@ def scenario_mismatch(scenario: Scenario, recorded: np.ndarray | None) -> list[s
 
 def _recorded_scenario(recorded: np.ndarray) -> dict | str:
     """The recorded scenario as a dict, or a warning saying why it cannot be read."""
-    from tpc.core.storage import parse_json
+    from tpc.core.durable import parse_json
 
     text = str(recorded.ravel()[0]) if recorded.size else ""
     try:

@@ -28,7 +28,7 @@ from tpc.core.errors import InputError, ScenarioError
 from tpc.io.result_file import (RESULT_NPZ, read_result_with_record, recorded_scenario_differs, result_npz_path,
                              save_npz_deterministic, scenario_fingerprint, scenario_json, scenario_mismatch)
 from tpc.model.scenario import Scenario
-from tpc.core.storage import MAX_JSON_BYTES, current_umask, jsonable, read_json
+from tpc.core.durable import MAX_JSON_BYTES, current_umask, jsonable, read_json
 
 if TYPE_CHECKING:  # pragma: no cover - the solver is not needed to read or write a folder
     from tpc.model.solution import Solution
@@ -68,7 +68,7 @@ def git_commit(path: Path | None = None) -> str | None:
 #: relative to tpc/ (a folder stands for every file under it). Every other file under tpc/ is
 #: hashed, so a new module counts as solver code until it is listed here (tests/test_sweep.py
 #: checks that a solve imports no module left out).
-NON_SOLVER_MODULES = ("__main__.py", "certify", "cli", "core/exits.py", "core/storage.py", "dev", "io/export.py",
+NON_SOLVER_MODULES = ("__main__.py", "certify", "cli", "core/exits.py", "core/durable.py", "dev", "io/export.py",
                       "io/output_file.py", "io/output_claim.py", "sweep", "sweep/preload.py", "viz")
 
 
@@ -221,8 +221,8 @@ class LoadedResult:
 
 def read_summary(npz: Path) -> dict[str, Any] | None:
     """``summary.json`` beside ``npz`` (None when there is none); InputError if it is unreadable,
-    larger than :data:`tpc.core.storage.MAX_JSON_BYTES`, not a JSON object or nested too deeply
-    (:func:`tpc.core.storage.read_json`)."""
+    larger than :data:`tpc.core.durable.MAX_JSON_BYTES`, not a JSON object or nested too deeply
+    (:func:`tpc.core.durable.read_json`)."""
     path = Path(npz).parent / SUMMARY_JSON
     if not path.is_file():
         return None

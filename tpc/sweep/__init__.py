@@ -44,7 +44,7 @@ K-point's first BSs are drawn from the same stream for every K. The slot length 
 the grid does not set ``slot_s``; otherwise the base's ``slot_s`` is kept.
 
 Task ids. Each (scenario, scheme) task has the id :func:`task_id`: 16 hex digits of
-:func:`tpc.core.storage.cache_key` over the sweep name, the scheme and the fields of the scenario and
+:func:`tpc.core.durable.cache_key` over the sweep name, the scheme and the fields of the scenario and
 of the settings that differ from their defaults (:func:`defining_fields`): stable across runs,
 machines and grid re-orderings, and unchanged when a scenario field or a setting is added with a
 default. Tables written before that rule are migrated by ``replication/migrate_task_ids.py``.
@@ -117,7 +117,7 @@ on an external cluster until it finishes or times out; its result is simply not 
 Results
 -------
 ``DIR/results.parquet``: one row per task (columns: :data:`COLUMNS`). Each finished task's row is
-written at once as a one-row part file in ``DIR/.results-parts/`` (:func:`tpc.core.storage.write_atomic`:
+written at once as a one-row part file in ``DIR/.results-parts/`` (:func:`tpc.core.durable.write_atomic`:
 a temporary file, fsync, ``os.replace``, fsync of the folder), so a sweep killed at any instant
 loses no finished row and a row costs the same whatever the size of the table. The parts are
 merged into ``results.parquet`` in one streamed atomic rewrite every 64 rows (no sooner than ten

@@ -22,7 +22,7 @@ from tpc.schemes import registry as schemes
 from tpc.core.errors import ScenarioError, SettingsError, TPCError, did_you_mean
 from tpc.model.scenario import FILE_PARTS, MAX_UAVS, Scenario, read_scenario_file, read_toml_bounded
 from tpc.model.settings import Settings, result_fields
-from tpc.core.storage import cache_key, jsonable
+from tpc.core.durable import cache_key, jsonable
 
 
 class SweepError(TPCError, ValueError):
@@ -152,7 +152,7 @@ def defining_fields(obj: Any) -> dict[str, Any]:
 
 
 def task_id(sweep_name: str, scenario: Scenario, scheme: str, settings: Settings, objective: str = "sum") -> str:
-    """Stable id of a task: 16 hex digits of :func:`tpc.core.storage.cache_key` over the sweep name, the
+    """Stable id of a task: 16 hex digits of :func:`tpc.core.durable.cache_key` over the sweep name, the
     scheme, the :func:`defining_fields` of the scenario and of the settings (without the settings
     that only choose where work runs, :data:`tpc.model.settings.WHERE_SETTINGS`: a worker count or a
     scheduler address changes no result), and the objective unless it is the sum. Adding a scenario field or a setting with a default leaves every existing id as it

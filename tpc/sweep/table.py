@@ -8,7 +8,7 @@ is one this package writes (its columns and their types, :data:`COLUMNS`; at mos
 (:class:`SweepError`, exit 2) and never rewritten.
 
 Each finished row is written at once as a one-row part file ``DIR/.results-parts/NNNNNNNNNNNN.parquet``
-(:func:`tpc.core.storage.write_atomic`), so a killed sweep loses no finished row, and costs the same
+(:func:`tpc.core.durable.write_atomic`), so a killed sweep loses no finished row, and costs the same
 whatever the size of the table. The parts are merged into ``results.parquet`` in one streamed,
 atomic rewrite (a reader sees the old table or the new one; memory bounded by
 :data:`MERGE_BATCH_ROWS` rows) every :data:`MERGE_EVERY_ROWS` rows, no sooner than
@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 from typing import Any, Iterator
 
-from tpc.core.storage import TEMP_SUFFIX, fsync_dir, write_atomic
+from tpc.core.durable import TEMP_SUFFIX, fsync_dir, write_atomic
 from tpc.sweep.spec import SweepError, one_line
 
 RESULTS_FILE = "results.parquet"

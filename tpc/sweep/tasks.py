@@ -4,7 +4,7 @@
 columns. The schemes ``full-horizon``, ``initial``, ``orthogonal`` and ``ipopt`` need the pipeline's
 solution of the same scenario and settings: it is read from, or written to, the cache folder
 ``DIR/.pipeline-cache/<key>.npz`` (:func:`pipeline_cache_key`, over the scenario, the settings and
-:func:`source_hash`), written with :func:`tpc.core.storage.write_atomic`.
+:func:`source_hash`), written with :func:`tpc.core.durable.write_atomic`.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from tpc.core.errors import TPCError
 from tpc.model.objective import Objective
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings, result_fields
-from tpc.core.storage import cache_key, write_atomic
+from tpc.core.durable import cache_key, write_atomic
 from tpc.sweep.spec import SCHEME_MODULES_ENV, SweepError, extra_schemes, one_line
 
 #: The pipeline cache's folder inside a sweep's output folder.
@@ -92,7 +92,7 @@ def source_hash() -> str:
 def pipeline_cache_key(spec: dict[str, Any]) -> str:
     """The pipeline cache's key of a task spec: its scenario and settings (every field but the
     :data:`tpc.model.settings.WHERE_SETTINGS`, which change no result) and the source hash the driver
-    computed (:func:`tpc.core.storage.cache_key`, 16 hex digits)."""
+    computed (:func:`tpc.core.durable.cache_key`, 16 hex digits)."""
     return cache_key({"source": spec.get("source_hash") or "", "scenario": spec["scenario"], "scheme": "pipeline",
                       "settings": result_fields(spec["settings"])}, 16)
 

@@ -10,7 +10,7 @@ the hover points off a trajectory. Each takes a :class:`~tpc.model.scenario.Scen
 units and an output path, and returns the path. The image format follows the path's suffix
 (:func:`image_format`: ``.png``, ``.pdf``, ``.svg`` or another that matplotlib writes; a path
 without one is refused); the image is drawn in memory and written by
-:class:`tpc.io.output_file.OutputFile` (atomically through :func:`tpc.core.storage.write_atomic`: a full disk
+:class:`tpc.io.output_file.OutputFile` (atomically through :func:`tpc.core.durable.write_atomic`: a full disk
 leaves no 0-byte image; never into a result folder).
 """
 

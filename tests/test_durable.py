@@ -1,4 +1,4 @@
-"""tpc.core.storage: atomic writes, the one rename helper, cache keys and bounded reads."""
+"""tpc.core.durable: atomic writes, the one rename helper, cache keys and bounded reads."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ def test_atomic_write_leaves_the_old_file_or_the_new_one(tmp_path):
     whole write replaces it with a file of the usual permissions."""
     import os
 
-    from tpc.core import storage
+    from tpc.core import durable
 
     path = tmp_path / "table.parquet"
     path.write_bytes(b"old")
@@ -20,11 +20,11 @@ def test_atomic_write_leaves_the_old_file_or_the_new_one(tmp_path):
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        storage.write_atomic(path, half)
+        durable.write_atomic(path, half)
     assert path.read_bytes() == b"old" and sorted(p.name for p in tmp_path.iterdir()) == ["table.parquet"]
     old = os.umask(0o022)
     try:
-        storage.write_bytes_atomic(path, b"new")
+        durable.write_bytes_atomic(path, b"new")
     finally:
         os.umask(old)
     assert path.read_bytes() == b"new" and (path.stat().st_mode & 0o777) == 0o644
@@ -32,22 +32,22 @@ def test_atomic_write_leaves_the_old_file_or_the_new_one(tmp_path):
 
 
 def test_one_rename_helper_and_one_cache_key():
-    """Every atomic rename of tpc/ and replication/ goes through tpc.core.storage.replace (one
+    """Every atomic rename of tpc/ and replication/ goes through tpc.core.durable.replace (one
     os.replace in the code), and cache_key does not depend on key order."""
     import re
 
     from tests.helpers import REPO_ROOT
-    from tpc.core import storage
+    from tpc.core import durable
 
     files = [f for folder in ("tpc", "replication") for f in sorted((REPO_ROOT / folder).rglob("*.py"))]
     calls = [(str(f.relative_to(REPO_ROOT)), n) for f in files + [REPO_ROOT / "tests" / "conftest.py"]
-             for n in re.findall(r"\bos\.(?:replace|rename)\(|(?<!storage)\.(?:replace|rename)\(tmp"
+             for n in re.findall(r"\bos\.(?:replace|rename)\(|(?<!durable)\.(?:replace|rename)\(tmp"
                                  r"|\btmp\w*\.(?:replace|rename)\(", f.read_text())]
-    assert calls == [("tpc/core/storage.py", "os.replace(")], calls
-    a = storage.cache_key({"scenario": {"x": 1.0, "y": [1, 2]}, "scheme": "pipeline"})
-    assert a == storage.cache_key({"scheme": "pipeline", "scenario": {"y": [1, 2], "x": 1.0}})
-    assert a != storage.cache_key({"scheme": "joint", "scenario": {"y": [1, 2], "x": 1.0}})
-    assert len(a) == 64 and storage.cache_key({"a": 1}, 16) == storage.cache_key({"a": 1})[:16]
+    assert calls == [("tpc/core/durable.py", "os.replace(")], calls
+    a = durable.cache_key({"scenario": {"x": 1.0, "y": [1, 2]}, "scheme": "pipeline"})
+    assert a == durable.cache_key({"scheme": "pipeline", "scenario": {"y": [1, 2], "x": 1.0}})
+    assert a != durable.cache_key({"scheme": "joint", "scenario": {"y": [1, 2], "x": 1.0}})
+    assert len(a) == 64 and durable.cache_key({"a": 1}, 16) == durable.cache_key({"a": 1})[:16]
 
 
 def test_read_json_is_bounded_and_says_why_in_one_line(tmp_path):
@@ -55,25 +55,25 @@ def test_read_json_is_bounded_and_says_why_in_one_line(tmp_path):
     (without blocking), bad UTF-8, bad JSON and nesting past the parser's recursion."""
     import os
 
-    from tpc.core import storage
+    from tpc.core import durable
 
     good = tmp_path / "a.json"
     good.write_text('{"x": [1, 2.5, null]}')
-    assert storage.read_json(good) == {"x": [1, 2.5, None]}
+    assert durable.read_json(good) == {"x": [1, 2.5, None]}
     with pytest.raises(ValueError, match="more than the 10 read"):
-        storage.read_json(good, limit=10)
+        durable.read_json(good, limit=10)
     fifo = tmp_path / "fifo"
     os.mkfifo(fifo)
     with pytest.raises(ValueError, match="not a regular file"):
-        storage.read_json(fifo)
+        durable.read_json(fifo)
     cases = {"latin.json": b'{"x": "\xe9"}', "bad.json": b"{x: 1}", "deep.json": b"[" * 100_000 + b"]" * 100_000}
     for name, data in cases.items():
         (tmp_path / name).write_bytes(data)
         with pytest.raises(ValueError) as err:
-            storage.read_json(tmp_path / name)
+            durable.read_json(tmp_path / name)
         assert "\n" not in str(err.value).strip()
     with pytest.raises(OSError):
-        storage.read_json(tmp_path / "missing.json")
+        durable.read_json(tmp_path / "missing.json")
 
 
 def test_jsonable_and_canonical_json_give_plain_sorted_values():
@@ -82,20 +82,20 @@ def test_jsonable_and_canonical_json_give_plain_sorted_values():
 
     import numpy as np
 
-    from tpc.core import storage
+    from tpc.core import durable
 
     value = {"a": np.float64(0.5), 2: np.int64(3), "arr": np.array([[1.0, np.inf]]), "flag": np.bool_(True),
              "nan": math.nan, "neg": -math.inf, "t": (1, "x")}
-    plain = storage.jsonable(value)
+    plain = durable.jsonable(value)
     assert plain == {"a": 0.5, "2": 3, "arr": [[1.0, "inf"]], "flag": True, "nan": "nan", "neg": "-inf", "t": [1, "x"]}
     assert type(plain["2"]) is int and type(plain["flag"]) is bool
-    text = storage.canonical_json(value)
+    text = durable.canonical_json(value)
     assert json.loads(text) == plain and list(json.loads(text)) == sorted(plain)
 
 
 def test_write_file_writes_every_byte(tmp_path):
-    from tpc.core import storage
+    from tpc.core import durable
 
     data = bytes(range(256)) * 5000  # more than one write() may take
-    storage.write_file(tmp_path / "blob", data)
+    durable.write_file(tmp_path / "blob", data)
     assert (tmp_path / "blob").read_bytes() == data
