@@ -15,7 +15,7 @@ import pytest
 
 from tpc.conic import step_solver
 from tests.helpers import tiny
-from tpc.core.records import Outcome
+from tpc.core.records import LoopOutcome
 from tpc.model.checker import check
 from tpc.schemes.pipeline import solve
 from tpc.model.settings import Settings
@@ -80,7 +80,7 @@ def test_failure_on_every_attempt_keeps_the_last_feasible_iterate(monkeypatch, r
     monkeypatch.setattr(step_solver, "_run_attempt", inj)
     sol = solve(sc, FAST, scheme="pipeline")
     flight = sol.stages["flight_sca"].loops[0]
-    assert flight.outcome is Outcome.SOLVER_FAILED
+    assert flight.outcome is LoopOutcome.SOLVER_FAILED
     assert status in flight.reason and "iteration 2" in flight.reason
     assert flight.iterations == 2 and flight.history[-1].accepted is False
     assert len(flight.history[-1].retries) == len(step_solver.SOLVE_ATTEMPTS)
@@ -103,7 +103,7 @@ def test_inaccurate_point_that_breaks_a_constraint_is_rejected(monkeypatch, reli
     monkeypatch.setattr(step_solver, "_run_attempt", inj)
     sol = solve(sc, FAST, scheme="pipeline")
     flight = sol.stages["flight_sca"].loops[0]
-    assert flight.outcome is Outcome.REJECTED
+    assert flight.outcome is LoopOutcome.REJECTED
     assert check(sc, sol.q, sol.p).ok
     reliability("'optimal_inaccurate' with a constraint-violating point", "rejected by the exact check, previous iterate kept")
 

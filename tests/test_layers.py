@@ -6,6 +6,7 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 from tests.helpers import REPO_ROOT
 from tpc.dev import layers
@@ -149,7 +150,8 @@ HASHED_BEFORE_THE_MOVE = (
 RENAMED_BY_THE_MOVE = {"model.py": "rates.py", "schemes.py": "registry.py",
                        "steps.py": "step_solver.py", "convex.py": "cvxpy_backend.py",  # (and issue 28 item 6)
                        "parallel.py": "pool.py",  # tpc/run/pool.py: "parallel" is the flight mode (item 6)
-                       "results.py": "result_folder.py"}  # tpc/io/: beside result_file.py (item 6, I/O names)
+                       "results.py": "result_folder.py",  # tpc/io/: beside result_file.py (item 6, I/O names)
+                       "outcome.py": "run_outcome.py"}  # tpc/core/: a run's outcome, not a loop's (item 6)
 #: The sweep's hash added tpc/sweep/ (and not tpc/sweep_preload.py, now tpc/sweep/preload.py).
 SWEEP_HASHED_BEFORE_THE_MOVE = ["__init__.py", "__main__.py", "cli.py", "driver.py", "isolation.py", "report.py",
                                 "spec.py", "table.py", "tasks.py"]
@@ -208,3 +210,37 @@ def test_every_module_has_a_test_file_of_its_own():
     missing = [str(m.relative_to(REPO_ROOT)) for m in sorted((REPO_ROOT / "tpc").rglob("*.py"))
                if m.stem not in ("__init__", "__main__") and not set(_module_test_files(m)) & tests]
     assert not missing, f"modules without tests/test_<module>.py (or test_<package>_<module>.py): {missing}"
+
+
+#: Names issue 28 item 6 retired, old -> new: the module files, and the identifiers no code of
+#: tpc/ may spell again (an I/O or outcome module named for what it is, one enum per meaning).
+RETIRED_MODULES = {"tpc/core/storage.py": "tpc/core/durable.py", "tpc/core/outcome.py": "tpc/core/run_outcome.py"}
+RETIRED_IDENTIFIERS = {"Outcome": "LoopOutcome", "storage": "durable"}
+#: The old spellings in text: a dotted module, its path, ``from tpc.core import ...``, the bare enum.
+RETIRED_TEXT = re.compile(r"\btpc\.core\.(?:storage|outcome)\b|\bcore/(?:storage|outcome)\.py\b"
+                          r"|\bfrom tpc\.core import (?:storage|outcome)\b|\bOutcome\b")
+
+
+def test_the_retired_io_and_outcome_names_do_not_come_back():
+    """Issue 28 item 6, the I/O and outcome near-synonyms: ``tpc.core.storage`` is
+    ``tpc.core.durable`` (durable writes, bounded JSON reads, cache keys), the loop's enum
+    ``records.Outcome`` is ``records.LoopOutcome`` and the run's ``tpc.core.outcome`` is
+    ``tpc.core.run_outcome`` (``RunOutcome``). No file of an old name, no old identifier in tpc/
+    (tests.helpers.package_identifiers), and no old spelling in the code, the tests, the
+    replication scripts or the documents."""
+    from tests.helpers import package_identifiers
+    from tpc.core import durable, records, run_outcome
+
+    assert not any((REPO_ROOT / old).exists() for old in RETIRED_MODULES)
+    assert all((REPO_ROOT / new).is_file() for new in RETIRED_MODULES.values())
+    assert not set(RETIRED_IDENTIFIERS) & package_identifiers()
+    assert hasattr(records, "LoopOutcome") and not hasattr(records, "Outcome")
+    assert durable.cache_key({"a": 1}) and run_outcome.RunOutcome("ok").outcome == "ok"
+    assert records.LoopOutcome.CONVERGED.value == "converged"  # summary.json's strings stay
+    this = Path(__file__).resolve()
+    texts = [f for folder in ("tpc", "tests", "replication", "docs", "examples") for f in (REPO_ROOT / folder).rglob("*")
+             if f.suffix in (".py", ".md", ".in", ".toml") and f.resolve() != this]
+    texts += sorted(REPO_ROOT.glob("*.md")) + sorted(REPO_ROOT.glob("*.toml"))
+    found = [(str(f.relative_to(REPO_ROOT)), m.group()) for f in texts
+             for m in RETIRED_TEXT.finditer(f.read_text(encoding="utf-8"))]
+    assert not found, f"old names (issue 28 item 6; use {RETIRED_MODULES}, {RETIRED_IDENTIFIERS}): {found}"

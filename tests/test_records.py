@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tpc.core.records import (POWER_PASS, BlockingPair, HoverPoints, InfeasibleCause, IterationRecord, LegSource,
-                              LoopResult, Outcome, SlotAttempt, SlotSearchInfo, StageReport)
+                              LoopOutcome, LoopResult, SlotAttempt, SlotSearchInfo, StageReport)
 
 
 def _rec(i: int, f: float | None, accepted: bool = True, status: str = "optimal", **kw) -> IterationRecord:
@@ -26,7 +26,7 @@ def _loop(p=np.ones((2, 3))) -> LoopResult:
                _rec(3, None, accepted=False, status="solver_error"),
                _rec(4, 2.5),
                _rec(5, 2.75, status=POWER_PASS)]
-    return LoopResult("flight", Outcome.CONVERGED, np.zeros((3, 2, 3)), p, history, "relative change 1e-9")
+    return LoopResult("flight", LoopOutcome.CONVERGED, np.zeros((3, 2, 3)), p, history, "relative change 1e-9")
 
 
 def test_iterations_count_the_convex_solves_only():
@@ -52,7 +52,7 @@ def test_loop_to_dict_is_json_and_lists_every_retry_with_its_iteration():
 
 
 def test_stage_to_dict_sums_its_loops_and_writes_the_info_fields_under_their_keys():
-    fpp = LoopResult("fpp/m=4", Outcome.INFEASIBLE, np.zeros((3, 2, 3)), None, [_rec(0, None), _rec(1, None)],
+    fpp = LoopResult("fpp/m=4", LoopOutcome.INFEASIBLE, np.zeros((3, 2, 3)), None, [_rec(0, None), _rec(1, None)],
                      infeasible_cause=InfeasibleCause.SLACK_STALLED)
     info = SlotSearchInfo(m_l=3, m=4, m_k=[3, 2], attempts=[
         SlotAttempt(3, False, None, 1, [BlockingPair([0, 1], 12.5, [1, 2])]),
@@ -87,7 +87,7 @@ def test_describe_without_weights_and_a_rejected_step():
 
 
 def test_enum_values_are_distinct_strings():
-    for enum in (Outcome, InfeasibleCause, LegSource):
+    for enum in (LoopOutcome, InfeasibleCause, LegSource):
         values = [e.value for e in enum]
         assert len(set(values)) == len(values) and all(isinstance(e, str) and e == e.value for e in enum)
 

@@ -14,7 +14,7 @@ from tpc.algorithms.sca import block_worst_residual, fpp_sca, rate_sca
 from tpc.algorithms.slots import leg_block, lower_bound_m
 from tpc.model.block import Block
 from tpc.model.observe import Observer
-from tpc.core.records import Outcome
+from tpc.core.records import LoopOutcome
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings
 
@@ -48,7 +48,7 @@ def crossing_flight(sc: Scenario, q_h: np.ndarray) -> tuple:
     q0 = layered_path(sc, q_h, m, None)[:, :, 1:m]
     if block_worst_residual(block, q0, None) > CHECK_TOL:
         fix = fpp_sca(block, q0, Settings(), stage="fpp", observer=Observer())
-        assert fix.outcome is Outcome.FEASIBLE, fix.reason
+        assert fix.outcome is LoopOutcome.FEASIBLE, fix.reason
         q0 = fix.q
     return block, q0, np.full((sc.K, m - 1), sc.p_max_w)
 
@@ -88,7 +88,7 @@ def test_fpp_sca_repairs_an_infeasible_start():
     q0 = layered_path(sc, q_h, m, None)[:, :, 1:m]
     assert np.min(model.min_separation_m(q0)) < sc.d_min_m  # really infeasible
     res = fpp_sca(block, q0, Settings(), stage="fpp", observer=Observer())
-    assert res.outcome is Outcome.FEASIBLE, res.reason
+    assert res.outcome is LoopOutcome.FEASIBLE, res.reason
     assert np.min(model.min_separation_m(res.q)) >= sc.d_min_m * (1 - 1e-9)
     assert block_worst_residual(block, res.q, None) <= CHECK_TOL
 
@@ -103,8 +103,8 @@ def test_fpp_sca_reports_infeasible_when_no_room():
     block = Block(scenario=sc, M=m - 1, left=sc.uav_start_m.T.copy(), right=q_h)
     q0 = layered_path(sc, q_h, m, None)[:, :, 1:m]
     res = fpp_sca(block, q0, Settings(), stage="fpp", observer=Observer())
-    assert res.outcome in (Outcome.INFEASIBLE, Outcome.SOLVER_FAILED)
-    assert res.outcome is not Outcome.FEASIBLE
+    assert res.outcome in (LoopOutcome.INFEASIBLE, LoopOutcome.SOLVER_FAILED)
+    assert res.outcome is not LoopOutcome.FEASIBLE
 
 
 def test_fpp_sca_retries_a_stalled_run_but_not_a_capped_one():
@@ -120,8 +120,8 @@ def test_fpp_sca_retries_a_stalled_run_but_not_a_capped_one():
     block = Block(scenario=sc, M=m - 1, left=sc.uav_start_m.T.copy(), right=q_h)
     q0 = layered_path(sc, q_h, m, None)[:, :, 1:m]
     retried = fpp_sca(block, q0, Settings(), stage="fpp", observer=Observer())
-    assert retried.outcome is Outcome.FEASIBLE and retried.infeasible_cause is None
+    assert retried.outcome is LoopOutcome.FEASIBLE and retried.infeasible_cause is None
     assert sum(1 for r in retried.history if r.solver_status == "initial") == 2  # two runs
     capped = fpp_sca(block, q0, Settings(fpp_max_iter=1), stage="fpp", observer=Observer())
-    assert capped.outcome is Outcome.INFEASIBLE and capped.infeasible_cause is InfeasibleCause.ITERATION_CAP
+    assert capped.outcome is LoopOutcome.INFEASIBLE and capped.infeasible_cause is InfeasibleCause.ITERATION_CAP
     assert len(capped.history) == 2  # the initial point and one step: no retry

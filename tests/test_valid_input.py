@@ -236,6 +236,6 @@ def test_fpp_sca_trusts_the_exact_check_over_a_loose_solvers_slack(monkeypatch):
     noisy = StepResult(starts.copy(), None, np.full((1, 1), 1e-3), 1e-3, info)
     monkeypatch.setattr(sca, "solve_fpp_step", lambda *a, **k: noisy)
     res = sca.fpp_sca(block, q0, Settings(), stage="t", observer=Observer())
-    assert res.outcome is sca.Outcome.FEASIBLE, res.reason
+    assert res.outcome is sca.LoopOutcome.FEASIBLE, res.reason
     assert np.array_equal(res.q, starts)
     assert sca.block_worst_residual(block, res.q, None) <= Settings().check_tol

@@ -17,7 +17,7 @@ from tpc.algorithms.power import top_on_off
 from tpc.algorithms.sca import block_worst_residual, fpp_sca, rate_sca
 from tpc.model.block import Block
 from tpc.model.observe import Observer
-from tpc.core.records import HoverCandidateRow, HoverInfo, HoverPoints, LoopResult, Outcome, StageReport
+from tpc.core.records import HoverCandidateRow, HoverInfo, HoverPoints, LoopOutcome, LoopResult, StageReport
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings
 
@@ -129,7 +129,7 @@ def find_hover_points(scenario: Scenario, settings: Settings, observer: Observer
         loops.append(fix)
         # the starts are always feasible hover points (validated d_min apart, in the band, and
         # reached in no time): a guess FPP-SCA cannot separate is no verdict on the scenario
-        q0 = fix.q if fix.outcome is Outcome.FEASIBLE else block.left[:, :, None].copy()
+        q0 = fix.q if fix.outcome is LoopOutcome.FEASIBLE else block.left[:, :, None].copy()
     p0 = np.full((scenario.K, 1), scenario.p_max_w)
     res = rate_sca(block, q0, p0, settings, stage="hover", tol=settings.hover_tol,
                    max_iter=settings.hover_max_iter, observer=observer, power_pass=power_pass,

@@ -46,7 +46,7 @@ from tpc.algorithms.sca import (EXTRAPOLATION_MAX, block_objective, block_worst_
 from tpc.model.block import Block
 from tpc.model.observe import Observer, StageStart
 from tpc.run.pool import TaskRunner
-from tpc.core.records import IterationRecord, LoopResult, Outcome, Retry
+from tpc.core.records import IterationRecord, LoopOutcome, LoopResult, Retry
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings
 from tpc.algorithms.pairs import largest_moves, working_rows
@@ -336,7 +336,7 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
         change = abs(f_new - f_it) / max(abs(f_it), 1e-12)
         last_change = change
         prev = (q_it, p_it)
-        failed = None if solved else Stop(Outcome.SOLVER_FAILED,
+        failed = None if solved else Stop(LoopOutcome.SOLVER_FAILED,
                                           f"iteration {it}: no group step solved ({', '.join(statuses)})")
         return Step(rec, Point(q_new, p_new, f_new), change=change, stop=failed)
 

@@ -24,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from tpc.core.records import InfeasibleCause, IterationRecord, Outcome
+from tpc.core.records import InfeasibleCause, IterationRecord, LoopOutcome
 from tpc.model.block import Block
 from tpc.model.observe import Observer
 from tpc.model.settings import Settings
@@ -48,7 +48,7 @@ class Point:
 class Stop:
     """Why a loop ends: its outcome, one line, and for an infeasible FPP end the cause."""
 
-    outcome: Outcome
+    outcome: LoopOutcome
     reason: str
     cause: InfeasibleCause | None = None
 
@@ -79,7 +79,7 @@ def holds(worst_residual: float, settings: Settings) -> bool:
 
 
 def converged(change: float, tol: float, it: int, unit: str) -> Stop:
-    return Stop(Outcome.CONVERGED, f"relative change {change:.2e} <= {tol:g} at {unit} {it}")
+    return Stop(LoopOutcome.CONVERGED, f"relative change {change:.2e} <= {tol:g} at {unit} {it}")
 
 
 def iterate(block: Block, start: Point, step: Callable[[int, Point], Step], history: list[IterationRecord], *,
@@ -123,7 +123,7 @@ def iterate(block: Block, start: Point, step: Callable[[int, Point], Step], hist
         none), and why the loop ended (None: handed over).
     """
     point = start
-    end = at_cap or Stop(Outcome.MAX_ITER, f"reached {len(iterations)} {unit}s")
+    end = at_cap or Stop(LoopOutcome.MAX_ITER, f"reached {len(iterations)} {unit}s")
     it = iterations.start - 1
     calm = 0  # steps in a row whose change was at most tol
     for it in iterations:

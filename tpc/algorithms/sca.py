@@ -19,7 +19,7 @@ from tpc.algorithms.share import share_power
 from tpc.model.block import Block, SolveInfo
 from tpc.model.objective import average_rates_from_slots
 from tpc.model.observe import Observer, StageEnd, StageStart
-from tpc.core.records import POWER_PASS, InfeasibleCause, IterationRecord, LoopResult, Outcome, Retry
+from tpc.core.records import POWER_PASS, InfeasibleCause, IterationRecord, LoopOutcome, LoopResult, Retry
 from tpc.model.settings import Settings
 from tpc.conic.step_solver import reuse_solvers, solve_fpp_step, solve_rate_step
 
@@ -102,7 +102,7 @@ def final_power_pass(block: Block, q: np.ndarray, p: np.ndarray, f: float, it: i
 
 
 def finish_loop(block: Block, q: np.ndarray, p: np.ndarray | None, f: float, it: int, hist: list[IterationRecord],
-                stage: str, observer: Observer, outcome: Outcome, reason: str, power_pass: bool) -> LoopResult:
+                stage: str, observer: Observer, outcome: LoopOutcome, reason: str, power_pass: bool) -> LoopResult:
     """The end every rate loop shares: the final power pass (with ``power_pass``), the
     LoopResult and the observer's stage_finished."""
     if power_pass:
@@ -292,7 +292,7 @@ def _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_powe
         wall = time.perf_counter() - t0
         if qn is None:
             return Step(_record(it, info, False, sur=info.objective, min_sep=min_sep(q), wall=wall), cur,
-                        stop=Stop(Outcome.SOLVER_FAILED, f"iteration {it}: Clarabel status '{info.status}'"))
+                        stop=Stop(LoopOutcome.SOLVER_FAILED, f"iteration {it}: Clarabel status '{info.status}'"))
         if fix_trajectory:
             qn = q.copy()
         if fix_power:
@@ -303,10 +303,10 @@ def _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_powe
         record = _record(it, info, kept, true_obj=fn, sur=info.objective, min_sep=min_sep(qn), wall=wall)
         if not holds(worst, settings):
             return Step(record, cur, stop=Stop(
-                Outcome.REJECTED, f"iteration {it}: solver point violates a constraint by {worst:.2e} (relative)"))
+                LoopOutcome.REJECTED, f"iteration {it}: solver point violates a constraint by {worst:.2e} (relative)"))
         if not kept:
             return Step(record, cur, stop=Stop(
-                Outcome.STALLED,
+                LoopOutcome.STALLED,
                 f"iteration {it}: true objective fell {f - fn:.3e} (solver inaccuracy); kept iteration {it - 1}"))
         change = abs(fn - f) / max(abs(f), 1e-12)
         last_change = change
@@ -361,18 +361,18 @@ def fpp_sca(block: Block, q0: np.ndarray, settings: Settings, *, stage: str, obs
     Returns
     -------
     LoopResult
-        Outcome FEASIBLE (q collision-free), INFEASIBLE (with ``infeasible_cause``) or
+        LoopOutcome FEASIBLE (q collision-free), INFEASIBLE (with ``infeasible_cause``) or
         SOLVER_FAILED; ``slack`` [pairs, M] m^2 of the last step.
     """
     observer.stage_started(stage, StageStart(block.M))
     first = _fpp_run(block, q0, settings, stage, observer, start_iteration=0)
     result = first
-    if first.outcome is Outcome.INFEASIBLE and block.M > 0 \
+    if first.outcome is LoopOutcome.INFEASIBLE and block.M > 0 \
             and first.infeasible_cause is InfeasibleCause.SLACK_STALLED:
         q1 = q0 + symmetry_breaking_offsets(block)
         second = _fpp_run(block, q1, settings, stage, observer, start_iteration=len(first.history))
         second.history = first.history + second.history
-        if second.outcome is not Outcome.FEASIBLE:
+        if second.outcome is not LoopOutcome.FEASIBLE:
             second.reason = f"{first.reason}; retry from a symmetry-broken start: {second.reason}"
         else:
             second.reason = f"{second.reason} (after a retry from a symmetry-broken start)"
@@ -388,7 +388,7 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
     hist = [_record(start_iteration, None, True, min_sep=min_sep(q))]
     observer.iteration(stage, hist[0], block.with_anchors(q), None)
     if worst0 <= settings.check_tol:
-        return LoopResult(stage, Outcome.FEASIBLE, q, None, hist, "initial point is already feasible")
+        return LoopResult(stage, LoopOutcome.FEASIBLE, q, None, hist, "initial point is already feasible")
     prev = np.inf
     slack = None
     working_set = block.scenario.K >= settings.fpp_working_set_min_k
@@ -407,30 +407,30 @@ def _fpp_run(block: Block, q0: np.ndarray, settings: Settings, stage: str, obser
             if info.status == "infeasible":  # no slack can help; not a proof for the scenario:
                 # the bounds are tightened by settings.margin, and the anchors are fixed
                 return Step(record, cur, stop=Stop(
-                    Outcome.INFEASIBLE, "the convex step is infeasible: the altitude and speed limits, tightened "
+                    LoopOutcome.INFEASIBLE, "the convex step is infeasible: the altitude and speed limits, tightened "
                     "by the solver margin, admit no path between the anchors", InfeasibleCause.STEP_INFEASIBLE))
-            return Step(record, cur, stop=Stop(Outcome.SOLVER_FAILED, f"iteration {it}: Clarabel status '{info.status}'"))
+            return Step(record, cur, stop=Stop(LoopOutcome.SOLVER_FAILED, f"iteration {it}: Clarabel status '{info.status}'"))
         total = float(sn.sum())
         reach = largest_moves(qn - q) if working_set else None
         slack = sn
         point = Point(qn, None)
         record = _record(it, info, True, slack=total, min_sep=min_sep(qn), wall=wall)
         if total <= settings.fpp_slack_tol_m2 and holds(block_worst_residual(block, qn, None), settings):
-            return Step(record, point, stop=Stop(Outcome.FEASIBLE, f"slack {total:.2e} m^2 <= delta at iteration {it}"))
+            return Step(record, point, stop=Stop(LoopOutcome.FEASIBLE, f"slack {total:.2e} m^2 <= delta at iteration {it}"))
         if total > settings.fpp_slack_tol_m2 and prev < np.inf and (prev - total) <= settings.fpp_stall_tol * prev:
-            return Step(record, point, stop=Stop(Outcome.INFEASIBLE, f"slack stalled at {total:.3e} m^2 at iteration {it}",
+            return Step(record, point, stop=Stop(LoopOutcome.INFEASIBLE, f"slack stalled at {total:.3e} m^2 at iteration {it}",
                                                  InfeasibleCause.SLACK_STALLED))
         prev = total
         return Step(record, point)
 
-    cap = Stop(Outcome.INFEASIBLE, f"slack still positive after {settings.fpp_max_iter} iterations",
+    cap = Stop(LoopOutcome.INFEASIBLE, f"slack still positive after {settings.fpp_max_iter} iterations",
                InfeasibleCause.ITERATION_CAP)
     end, _, stop = iterate(block, Point(q, None), step, hist, stage=stage, observer=observer, tol=0.0,
                            iterations=range(start_iteration + 1, start_iteration + settings.fpp_max_iter + 1), at_cap=cap)
     q, outcome, reason, cause = end.q, stop.outcome, stop.reason, stop.cause
-    if outcome is Outcome.INFEASIBLE and cause is not InfeasibleCause.STEP_INFEASIBLE \
+    if outcome is LoopOutcome.INFEASIBLE and cause is not InfeasibleCause.STEP_INFEASIBLE \
             and holds(block_worst_residual(block, q, None), settings):
         # the last iterate is collision-free all the same: the slack sum above delta was the
         # solver's (a loose solver_tol leaves slack of its own size; issue 25, item 13)
-        outcome, reason, cause = (Outcome.FEASIBLE, f"{reason}, but the iterate passes the exact checks", None)
+        outcome, reason, cause = (LoopOutcome.FEASIBLE, f"{reason}, but the iterate passes the exact checks", None)
     return LoopResult(stage, outcome, q, None, hist, reason, slack=slack, infeasible_cause=cause)

@@ -18,7 +18,7 @@ from tpc.algorithms.sca import block_worst_residual, fpp_sca
 from tpc.model.block import Block
 from tpc.core.errors import InfeasibleScenarioError
 from tpc.model.observe import Observer
-from tpc.core.records import BlockingPair, LegSource, LoopResult, Outcome, SlotAttempt, SlotSearchInfo, StageReport
+from tpc.core.records import BlockingPair, LegSource, LoopOutcome, LoopResult, SlotAttempt, SlotSearchInfo, StageReport
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings
 
@@ -133,7 +133,7 @@ def _leg_start(scenario: Scenario, q_h: np.ndarray, m: int, settings: Settings, 
     if scenario.K == 1 or block_worst_residual(block, path, None) <= settings.check_tol:
         return LegStart(path, path, LegSource.LAYERED, None), None
     loop = fpp_sca(block, path, settings, stage=stage, observer=observer)
-    if loop.outcome is Outcome.FEASIBLE:
+    if loop.outcome is LoopOutcome.FEASIBLE:
         return LegStart(loop.q, path, LegSource.FPP_SCA, loop), loop
     return None, loop
 

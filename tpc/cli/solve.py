@@ -32,7 +32,7 @@ def cmd_solve(args) -> int:
 
 def _solve_into(args, scenario, settings, claim) -> int:
     from tpc.model.observe import HEARTBEAT_S, Observer, ProgressPrinter
-    from tpc.core.outcome import assess
+    from tpc.core.run_outcome import assess
     from tpc.schemes.pipeline import solve, solve_full_horizon
     from tpc.io.result_folder import write_result
 

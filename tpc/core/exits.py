@@ -163,5 +163,5 @@ __all__ = ["OK", "VIOLATION", "BAD_INPUT", "NO_FLIGHT", "SOLVER_FAILURE", "DEGRA
 
 
 def code_of_outcome(outcome: str) -> int:
-    """The exit code of a ``solve`` that wrote a result with this tpc.core.outcome outcome."""
+    """The exit code of a ``solve`` that wrote a result with this tpc.core.run_outcome outcome."""
     return {"ok": OK, "degraded": DEGRADED, "fallback": NO_FLIGHT}[outcome]

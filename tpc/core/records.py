@@ -22,7 +22,7 @@ import numpy as np
 POWER_PASS = "power_pass"
 
 
-class Outcome(str, enum.Enum):
+class LoopOutcome(str, enum.Enum):
     """How an SCA or FPP-SCA loop ended. "Did not converge" is never reported as "infeasible"."""
 
     CONVERGED = "converged"  # relative change of the true objective <= tolerance
@@ -36,7 +36,7 @@ class Outcome(str, enum.Enum):
 
 
 class InfeasibleCause(str, enum.Enum):
-    """Why an FPP-SCA run ended :attr:`Outcome.INFEASIBLE` (``LoopResult.infeasible_cause``)."""
+    """Why an FPP-SCA run ended :attr:`LoopOutcome.INFEASIBLE` (``LoopResult.infeasible_cause``)."""
 
     SLACK_STALLED = "slack_stalled"  # the slack sum stopped decreasing above delta
     ITERATION_CAP = "iteration_cap"  # fpp_max_iter iterations, slack still above delta
@@ -160,7 +160,7 @@ class LoopResult:
     """The outcome, the final (feasible) iterate and the history of one loop."""
 
     stage: str
-    outcome: Outcome
+    outcome: LoopOutcome
     q: np.ndarray  # [3, K, M] metres (free slots only)
     p: np.ndarray | None  # [K, M] watts
     history: list[IterationRecord]
@@ -375,7 +375,7 @@ class CandidatesInfo(StageInfo):
     table: list[CandidateRow]
 
     def failures(self) -> list[dict[str, str]]:
-        """The candidates that stopped on a solver failure, as :func:`tpc.core.outcome.assess`
+        """The candidates that stopped on a solver failure, as :func:`tpc.core.run_outcome.assess`
         failure entries (an unchosen candidate's failure degrades the run too)."""
         return [{"stage": "candidates", "loop": f"candidate-{r.candidate}", "outcome": "solver_failed",
                  "reason": r.error} for r in self.table if r.solver_failed]
@@ -414,7 +414,7 @@ class StageReport:
         }
 
 
-__all__ = ["POWER_PASS", "Outcome", "InfeasibleCause", "LegSource", "IterationRecord", "LoopResult",
+__all__ = ["POWER_PASS", "LoopOutcome", "InfeasibleCause", "LegSource", "IterationRecord", "LoopResult",
            "StageInfo", "HoverCandidateRow", "HoverInfo", "BlockingPair", "SlotAttempt", "SlotSearchInfo",
            "InitInfo", "ReasonInfo", "Detour", "JointFlightInfo", "RefineInfo", "ObjectiveInfo", "AssemblyInfo", "CandidateRow",
            "CandidatesInfo", "FallbackInfo", "StageReport"]

@@ -104,7 +104,7 @@ def summary_of(solution: "Solution", outcome=None) -> dict[str, Any]:
     Parameters
     ----------
     solution : Solution
-    outcome : tpc.core.outcome.RunOutcome, optional
+    outcome : tpc.core.run_outcome.RunOutcome, optional
         The run's outcome; default the solution's own (``solution.outcome``).
 
     Returns
@@ -159,7 +159,7 @@ def write_result(out_dir: str | Path, solution: "Solution", *, overwrite: bool =
         More top-level summary.json entries (e.g. the CLI's ``benchmark``).
     claim : tpc.io.output_claim.OutputClaim, optional
         The folder claimed before the solve (the CLI does); without one it is claimed here.
-    outcome : tpc.core.outcome.RunOutcome, optional
+    outcome : tpc.core.run_outcome.RunOutcome, optional
         The run's outcome when it differs from the solution's own (e.g. with a benchmark run).
     files : dict of str to str, optional
         More text files of the folder, name -> content, written in the same atomic step (names

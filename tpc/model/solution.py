@@ -8,7 +8,7 @@ import numpy as np
 
 from tpc.model.checker import CheckReport, ObjectiveReport, evaluate_objective
 from tpc.model.objective import SUM, Objective
-from tpc.core.outcome import RunOutcome, assess
+from tpc.core.run_outcome import RunOutcome, assess
 from tpc.core.records import HoverPoints, StageReport
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings
@@ -87,7 +87,7 @@ class Solution:
 
     @property
     def outcome(self) -> RunOutcome:
-        """The run's :class:`tpc.core.outcome.RunOutcome`: ok, degraded (a stage failed on the way) or
+        """The run's :class:`tpc.core.run_outcome.RunOutcome`: ok, degraded (a stage failed on the way) or
         fallback (no flight found; the stay-at-start trajectory)."""
         return assess(self.stages, self.fallback_reason)
 

@@ -84,7 +84,7 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("task_wall_time_s", "float64"),  # the whole task process, prerequisites included
     ("stages_json", "string"),    # {stage: {outcome, iterations, wall_time_s, solver_time_s}}
     ("outcome", "string"),        # solving schemes and orthogonal (the pipeline's, whose trajectory it uses):
-                                  # "ok" or "degraded" (a stage's solver failed; tpc.core.outcome); initial: null
+                                  # "ok" or "degraded" (a stage's solver failed; tpc.core.run_outcome); initial: null
     ("m", "int64"),               # flying slots of the pipeline (pipeline-based schemes)
     ("m_L", "int64"),
     ("pipeline_source", "string"),  # derived schemes: "cache" or "computed"

@@ -1,4 +1,4 @@
-"""tpc.core.outcome: a run's outcome (ok / degraded / fallback) from its stage reports."""
+"""tpc.core.run_outcome: a run's outcome (ok / degraded / fallback) from its stage reports."""
 
 from __future__ import annotations
 
@@ -6,33 +6,33 @@ import json
 
 import numpy as np
 
-from tpc.core.outcome import DEGRADED, FAILED_LOOP_OUTCOMES, FALLBACK, OK, RunOutcome, assess
-from tpc.core.records import CandidateRow, CandidatesInfo, LoopResult, Outcome, StageReport
+from tpc.core.run_outcome import DEGRADED, FAILED_LOOP_OUTCOMES, FALLBACK, OK, RunOutcome, assess
+from tpc.core.records import CandidateRow, CandidatesInfo, LoopOutcome, LoopResult, StageReport
 
 
-def _loop(stage: str, how: Outcome, reason: str = "") -> LoopResult:
+def _loop(stage: str, how: LoopOutcome, reason: str = "") -> LoopResult:
     return LoopResult(stage, how, np.zeros((3, 1, 1)), np.zeros((1, 1)), [], reason)
 
 
-def _stage(name: str, *outcomes: Outcome) -> StageReport:
+def _stage(name: str, *outcomes: LoopOutcome) -> StageReport:
     return StageReport(name, "done", 0.0, [_loop(f"{name}/{i}", o, f"why {i}") for i, o in enumerate(outcomes)])
 
 
 def test_the_failed_loop_outcomes_are_loop_outcomes():
-    values = {o.value for o in Outcome}
-    assert set(FAILED_LOOP_OUTCOMES) == {Outcome.SOLVER_FAILED.value, Outcome.REJECTED.value} <= values
+    values = {o.value for o in LoopOutcome}
+    assert set(FAILED_LOOP_OUTCOMES) == {LoopOutcome.SOLVER_FAILED.value, LoopOutcome.REJECTED.value} <= values
 
 
 def test_loops_that_ended_as_designed_are_ok():
-    ended = [o for o in Outcome if o.value not in FAILED_LOOP_OUTCOMES]
-    assert Outcome.STALLED in ended and Outcome.INFEASIBLE in ended  # neither is a failure of the run
+    ended = [o for o in LoopOutcome if o.value not in FAILED_LOOP_OUTCOMES]
+    assert LoopOutcome.STALLED in ended and LoopOutcome.INFEASIBLE in ended  # neither is a failure of the run
     run = assess({"hover": _stage("hover", *ended), "empty": StageReport("empty", "skipped", 0.0)})
     assert run == RunOutcome(OK) and run.line() == "outcome ok" and run.failed_stages == []
 
 
 def test_a_failed_loop_makes_the_run_degraded_and_names_it():
-    stages = {"hover": _stage("hover", Outcome.CONVERGED, Outcome.SOLVER_FAILED),
-              "flight_sca": _stage("flight_sca", Outcome.REJECTED, Outcome.MAX_ITER, Outcome.SOLVER_FAILED)}
+    stages = {"hover": _stage("hover", LoopOutcome.CONVERGED, LoopOutcome.SOLVER_FAILED),
+              "flight_sca": _stage("flight_sca", LoopOutcome.REJECTED, LoopOutcome.MAX_ITER, LoopOutcome.SOLVER_FAILED)}
     run = assess(stages)
     assert run.outcome == DEGRADED
     assert run.failures == ({"stage": "hover", "loop": "hover/1", "outcome": "solver_failed", "reason": "why 1"},
@@ -49,12 +49,12 @@ def test_a_failed_loop_makes_the_run_degraded_and_names_it():
 
 
 def test_the_last_line_names_four_failures_and_counts_the_rest():
-    run = assess({"flight_sca": _stage("flight_sca", *[Outcome.SOLVER_FAILED] * 6)})
+    run = assess({"flight_sca": _stage("flight_sca", *[LoopOutcome.SOLVER_FAILED] * 6)})
     assert run.line().count("solver_failed") == 4 and "; +2 more; see summary.json)" in run.line()
 
 
 def test_a_fallback_is_a_fallback_whatever_failed_on_the_way():
-    run = assess({"hover": _stage("hover", Outcome.SOLVER_FAILED)}, fallback_reason="no m fits")
+    run = assess({"hover": _stage("hover", LoopOutcome.SOLVER_FAILED)}, fallback_reason="no m fits")
     assert run.outcome == FALLBACK and len(run.failures) == 1
     assert run.line() == "outcome FALLBACK (no flight found, stayed at the start: no m fits)"
     assert run.to_dict()["fallback_reason"] == "no m fits"

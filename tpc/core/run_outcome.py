@@ -22,7 +22,7 @@ import dataclasses
 from typing import Any, Iterable, Mapping
 
 OK, DEGRADED, FALLBACK = "ok", "degraded", "fallback"
-#: Loop outcomes (tpc.algorithms.sca.Outcome values) that make a run degraded.
+#: Loop outcomes (tpc.core.records.LoopOutcome values) that make a run degraded.
 FAILED_LOOP_OUTCOMES = ("solver_failed", "rejected_iterate")
 
 
