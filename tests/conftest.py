@@ -95,6 +95,17 @@ def settings_run(tmp_path_factory):
 
 
 @pytest.fixture
+def scenario_file(tmp_path):
+    """A K = 2, N = 21 scenario file (tests.helpers.small_toml) for the scheme runs of the command line
+    (tests/test_schemes.py, tests/test_cli_compare.py; with tests.helpers.CLI_FAST)."""
+    from tests.helpers import small_toml
+
+    path = tmp_path / "s.toml"
+    path.write_text(small_toml(slots=21))
+    return path
+
+
+@pytest.fixture
 def test_schemes(monkeypatch):
     """Lets a sweep use the failure-injecting schemes of tests/sweep_faults.py (``_test-raise`` etc.)."""
     from tests import sweep_faults

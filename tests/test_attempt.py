@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import scs
 
-from tests.test_subproblems import _flight
+from tests.helpers import flight_step as _flight
 from tpc.conic import clarabel_direct, cvxpy_backend, scs_direct
 from tpc.conic.attempt import CLARABEL_LINEAR_SOLVER, Attempt, AttemptOptions
 from tpc.model.settings import Settings

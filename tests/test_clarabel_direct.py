@@ -6,7 +6,7 @@ import dataclasses
 
 import pytest
 
-from tests.test_subproblems import _flight
+from tests.helpers import flight_step as _flight
 from tpc.conic import clarabel_direct
 from tpc.model.settings import Settings
 

@@ -147,7 +147,7 @@ def test_exit_code_table(tmp_path, capsys, monkeypatch, solved, reliability, cod
     elif code == 4:
         _raise(monkeypatch, tpc.schemes.pipeline, "solve", SolverError("stage 'flight': injected, nothing usable"))
     elif (code, command) == (5, "solve"):
-        from tests.test_faults import FailStage
+        from tests.helpers import FailStage
         from tpc.conic import step_solver
 
         monkeypatch.setattr(step_solver, "_run_attempt", FailStage("solver_error", "flight"))

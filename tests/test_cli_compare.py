@@ -3,28 +3,12 @@ scheme as a FAILED row."""
 
 from __future__ import annotations
 
-import json
-
 import pytest
 
-from tests.helpers import small_toml
+from tests.helpers import CLI_FAST as FAST
+from tests.helpers import read_summary as _summary
 from tpc.cli import main
 from tpc.schemes import registry as schemes
-
-
-#: Fast settings for a K = 2, N = 21 layout (every scheme in about a second).
-FAST = ("--set", "sca_max_iter=10", "--set", "hover_candidates=1", "--set", "candidate_workers=1")
-
-
-@pytest.fixture
-def scenario_file(tmp_path):
-    path = tmp_path / "s.toml"
-    path.write_text(small_toml(slots=21))
-    return path
-
-
-def _summary(folder) -> dict:
-    return json.loads((folder / "summary.json").read_text())
 
 
 def test_compare_prints_the_table_and_writes_each_folder(scenario_file, tmp_path, capsys):

@@ -11,7 +11,8 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from tests.test_subproblems import _flight, _fpp_k3
+from tests.helpers import flight_step as _flight
+from tests.helpers import fpp_k3_step as _fpp_k3
 from tpc.conic import clarabel_direct, cvxpy_backend
 from tpc.conic.attempt import AttemptOptions
 from tpc.conic.subproblem import describe_rate_step

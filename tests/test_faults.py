@@ -14,7 +14,7 @@ import json
 import pytest
 
 from tpc.conic import step_solver
-from tests.helpers import tiny
+from tests.helpers import FailStage, tiny
 from tpc.core.records import LoopOutcome
 from tpc.model.checker import check
 from tpc.schemes.pipeline import solve
@@ -109,22 +109,6 @@ def test_inaccurate_point_that_breaks_a_constraint_is_rejected(monkeypatch, reli
 
 
 # ---- issue 12, class 1: a degraded solve is never reported as a success ---------------------------------
-
-
-class FailStage:
-    """Every attempt of every rate step of one stage returns ``status``: 'hover' (one free slot)
-    or 'flight' (more); FPP-SCA steps and the other stage run for real."""
-
-    def __init__(self, status: str, stage: str):
-        self.status, self.stage = status, stage
-        self.real = step_solver._run_attempt
-        self.injected = 0
-
-    def __call__(self, job, attempt):
-        if job.kind == "rate" and (job.block.M == 1) == (self.stage == "hover"):
-            self.injected += 1
-            return step_solver.Attempt(self.status, detail="injected")
-        return self.real(job, attempt)
 
 
 @pytest.mark.parametrize("stage, stage_key", [("hover", "hover"), ("flight", "flight_sca")])

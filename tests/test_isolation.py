@@ -12,6 +12,8 @@ from pathlib import Path
 
 from tests import sweep_faults
 from tests.helpers import REPO_ROOT as REPO
+from tests.helpers import children as _children
+from tests.helpers import cmdline as _cmdline
 from tests.helpers import sweep_task_spec as _spec
 from tests.helpers import write_sweep
 from tpc import sweep as sw
@@ -64,16 +66,6 @@ def test_tasks_fork_from_one_warm_process_each_in_a_process_of_its_own(test_sche
     assert fresh["status"] == "ok" and fresh["ppid"] == os.getpid() and not fresh["preloaded"]
 
 
-def _children(pid: int) -> list[int]:
-    out = []
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        try:
-            out += [int(c) for c in (task / "children").read_text().split()]
-        except OSError:
-            pass
-    return out
-
-
 def test_a_killed_worker_takes_its_warm_process_and_task_along(tmp_path):
     """SIGKILL of the process that runs tasks (a dask worker) while a task hangs: its warm
     process and that task's process are gone soon after (each has the parent-death signal)."""
@@ -107,13 +99,6 @@ def test_a_killed_worker_takes_its_warm_process_and_task_along(tmp_path):
     for p in left:
         os.kill(p, signal.SIGKILL)
     assert not left
-
-
-def _cmdline(pid: int) -> str:
-    try:
-        return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")
-    except OSError:
-        return ""
 
 
 def test_sigterm_of_a_sweep_ends_its_workers_warm_processes_and_tasks(tmp_path):

@@ -13,6 +13,10 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from tests.helpers import JOINT_FAST as FAST
+from tests.helpers import JOINT_LAYOUTS as SMALL
+from tests.helpers import coord_m as coord
+from tests.helpers import joint_layout as _small
 from tests.helpers import tiny
 from tpc.model import channel
 from tpc.model import rates as model
@@ -24,7 +28,6 @@ from tpc.model.settings import Settings
 #: Relative tolerance of the power pass against a dense grid of the power box (issue 11).
 RTOL_GRID = 1e-6
 
-coord = st.floats(-300.0, 300.0, allow_nan=False)
 frac = st.floats(0.0, 1.0, allow_nan=False)
 
 
@@ -140,19 +143,6 @@ def test_schemes_and_cli_choices_agree():
 
 # ---- the joint scheme end to end -----------------------------------------------------------------
 
-FAST = Settings(sca_max_iter=30, hover_max_iter=40)
-
-
-def _small(K, seed, N=41):
-    """A fixed small instance: starts on a 30 m grid at 100 m, BSs uniform in a 240 m square."""
-    rng = np.random.default_rng(seed)
-    starts = [[30.0 * (k % 2), 30.0 * (k // 2), 100.0] for k in range(K)]
-    bss = np.column_stack([rng.uniform(-60, 180, K), rng.uniform(-60, 180, K), np.zeros(K)]).tolist()
-    return tiny(K=K, N=N, uav_start_m=starts, bs_m=bss, name=f"joint-k{K}-s{seed}")
-
-
-SMALL = [(2, 1), (2, 2), (3, 3), (3, 4)]
-
 
 @pytest.mark.parametrize("K,seed", SMALL)
 def test_joint_is_never_below_the_seed_scheme(K, seed):
@@ -229,7 +219,6 @@ def test_joint_with_unequal_vertical_speeds_is_checked():
     sol = solve(sc, FAST.replace(candidate_workers=1))
     assert sol.check.ok
     assert sol.stages["flight_sca"].info.hover_slot_free is False
-
 
 
 @pytest.mark.slow

@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from tests.helpers import tiny
-from tests.test_joint import FAST, SMALL
-from tests.test_silent import _solved_flight
+from tests.helpers import JOINT_FAST as FAST
+from tests.helpers import JOINT_LAYOUTS as SMALL
+from tests.helpers import solved_flight as _solved_flight
 from tpc.algorithms.assembly import mirror_half
 from tpc.schemes.joint_candidate import half_horizon_weights, hover_block_weights
 

@@ -244,3 +244,24 @@ def test_the_retired_io_and_outcome_names_do_not_come_back():
     found = [(str(f.relative_to(REPO_ROOT)), m.group()) for f in texts
              for m in RETIRED_TEXT.finditer(f.read_text(encoding="utf-8"))]
     assert not found, f"old names (issue 28 item 6; use {RETIRED_MODULES}, {RETIRED_IDENTIFIERS}): {found}"
+
+
+#: A test module importing another test module (``tests.test_x``), in code or in a subprocess's code.
+TEST_MODULE_IMPORT = re.compile(r"\b(?:from|import)\s+tests\.test_\w+|\bfrom\s+tests\s+import\s+(?:\w+\s*,\s*)*test_\w+")
+
+
+def test_no_test_module_imports_another_test_module():
+    """Issue 28 item 7: helpers that several test files use live in tests/helpers.py (fixtures in
+    tests/conftest.py), not in one test module that the others import (importing a test module
+    also collects its tests twice and ties the files together). Every ``tests/**/*.py`` is read as
+    text, so an import inside a function or in a subprocess's code counts too."""
+    from tests import helpers
+    from tpc.model.settings import Settings
+
+    found = [(str(f.relative_to(REPO_ROOT)), m.group()) for f in sorted((REPO_ROOT / "tests").rglob("*.py"))
+             for m in TEST_MODULE_IMPORT.finditer(f.read_text(encoding="utf-8"))]
+    assert not found, f"import shared helpers from tests.helpers (or use a conftest fixture): {found}"
+    assert TEST_MODULE_IMPORT.search("    from tests." + "test_faults import FailStage")  # the rule can fail
+    assert TEST_MODULE_IMPORT.search("from tests import " + "helpers, test_joint")
+    assert not TEST_MODULE_IMPORT.search("from tests.helpers import tiny")
+    assert helpers.CHECK_TOL == Settings().check_tol  # the moved loops' check (crossing_flight) kept its tolerance

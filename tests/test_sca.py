@@ -6,51 +6,21 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tests.helpers import tiny
+from tests.helpers import Collect, crossing_flight, crossing_scenario, tiny
 from tpc.model import rates as model
 from tpc.algorithms.initial import layered_path
 from tpc.algorithms.loop import MONOTONE_SLACK
 from tpc.algorithms.sca import block_worst_residual, fpp_sca, rate_sca
-from tpc.algorithms.slots import leg_block, lower_bound_m
+from tpc.algorithms.slots import leg_block
 from tpc.model.block import Block
 from tpc.model.observe import Observer
 from tpc.core.records import LoopOutcome
-from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings
 
 CHECK_TOL = Settings().check_tol
 
 
-class Collect(Observer):
-    def __init__(self):
-        self.iterates = []
-
-    def iteration(self, stage, record, q, p):
-        self.iterates.append((record, q.copy(), None if p is None else p.copy()))
-
-
-def crossing_scenario(K: int, bs_xy: list[tuple[float, float]], N: int = 41) -> Scenario:
-    """K UAVs on a line 25 m apart whose BSs ask them to cross each other's paths."""
-    starts = [[25.0 * k, 0.0, 100.0] for k in range(K)]
-    bss = [[x, y, 0.0] for x, y in bs_xy]
-    return tiny(K=K, N=N, uav_start_m=starts, bs_m=bss, name="crossing")
-
-
 bs_coord = st.floats(-120.0, 120.0, allow_nan=False)
-
-
-def crossing_flight(sc: Scenario, q_h: np.ndarray) -> tuple:
-    """The flight leg of ``sc`` to the hover points ``q_h`` [3, K] in lower_bound_m + 2 slots: its
-    block, an exactly feasible start q0 [3, K, M] (the layered path, repaired by FPP-SCA when it
-    breaks a constraint) and full power p0 [K, M]."""
-    m = lower_bound_m(sc, q_h) + 2
-    block = leg_block(sc, q_h, m)
-    q0 = layered_path(sc, q_h, m, None)[:, :, 1:m]
-    if block_worst_residual(block, q0, None) > CHECK_TOL:
-        fix = fpp_sca(block, q0, Settings(), stage="fpp", observer=Observer())
-        assert fix.outcome is LoopOutcome.FEASIBLE, fix.reason
-        q0 = fix.q
-    return block, q0, np.full((sc.K, m - 1), sc.p_max_w)
 
 
 @settings(max_examples=6)

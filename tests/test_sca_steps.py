@@ -11,7 +11,7 @@ import clarabel
 import numpy as np
 import pytest
 
-from tests.test_sca import CHECK_TOL, Collect, crossing_flight, crossing_scenario
+from tests.helpers import CHECK_TOL, Collect, crossing_flight, crossing_scenario
 from tpc.conic import clarabel_direct, step_solver
 from tpc.algorithms import sca
 from tpc.algorithms.loop import MONOTONE_SLACK

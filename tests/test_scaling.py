@@ -7,10 +7,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tests.test_surrogate import K, SC, points
+from tests.helpers import SEED_K4_SCENARIO as SC
+from tests.helpers import box_points as points
 from tpc.conic.step_solver import solve_rate_step
 from tpc.model.block import Block
 from tpc.model.settings import Settings
+
+K = SC.K
 
 
 @given(points(T=3), st.integers(0, 2**32 - 1), st.integers(0, 3))

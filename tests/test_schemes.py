@@ -10,24 +10,13 @@ import math
 import numpy as np
 import pytest
 
-from tests.helpers import REPO_ROOT, small_toml
+from tests.helpers import CLI_FAST as FAST
+from tests.helpers import REPO_ROOT
+from tests.helpers import read_summary as _summary
 from tpc.schemes import registry as schemes
 from tpc.cli import main
 
-#: Fast settings for a K = 2, N = 21 layout (every scheme in about a second).
-FAST = ("--set", "sca_max_iter=10", "--set", "hover_candidates=1", "--set", "candidate_workers=1")
 SCHEMES_ALL = schemes.names()
-
-
-@pytest.fixture
-def scenario_file(tmp_path):
-    path = tmp_path / "s.toml"
-    path.write_text(small_toml(slots=21))
-    return path
-
-
-def _summary(folder) -> dict:
-    return json.loads((folder / "summary.json").read_text())
 
 
 @pytest.mark.parametrize("name", SCHEMES_ALL)

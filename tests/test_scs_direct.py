@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.test_subproblems import CATALOGUE
+from tests.helpers import CATALOGUE
 from tpc.model.settings import Settings
 
 
@@ -33,7 +33,7 @@ def test_scs_solves_the_standard_form_built_once(case, monkeypatch):
 def test_scs_reads_the_cone_dimensions_and_every_status_has_a_policy():
     """scs_cones gives SCS's keys for the program's cones; every SCS status value maps to a status
     that tpc.conic.step_solver.STATUS_POLICY knows."""
-    from tests.test_subproblems import _flight
+    from tests.helpers import flight_step as _flight
     from tpc.conic import clarabel_direct, scs_direct
     from tpc.conic.step_solver import STATUS_POLICY
 

@@ -9,23 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tests.helpers import tiny
-from tests.test_joint import FAST, SMALL, _small, coord
-from tpc.schemes.joint_candidate import hover_block_weights
-from tpc.schemes.pipeline import solve
-
-
-def _solved_flight(K: int, seed: int):
-    """A small layout solved without detours, as the detour search sees it: (block of the flight
-    slots with the hover slot free, q, p, the block objective)."""
-    from tpc.algorithms.sca import block_objective
-    from tpc.model.block import Block
-
-    sc = _small(K, seed)
-    sol = solve(sc, FAST.replace(candidate_workers=1, detour_rounds=0))
-    m = sol.m
-    block = Block(scenario=sc, M=m, left=sc.uav_start_m.T.copy(), right=None, weights=hover_block_weights(sc, m))
-    q, p = sol.q[:, :, 1:m + 1], sol.p[:, 1:m + 1]
-    return block, q, p, block_objective(block, q, p)
+from tests.helpers import JOINT_LAYOUTS as SMALL
+from tests.helpers import coord_m as coord
+from tests.helpers import solved_flight as _solved_flight
 
 
 @settings(max_examples=25)

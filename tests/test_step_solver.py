@@ -7,7 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from tests.test_subproblems import OBJ_RTOL_DEFAULT, TIGHT, _flight, _fpp_k3, _with_objective
+from tests.helpers import OBJ_RTOL_DEFAULT, TIGHT
+from tests.helpers import flight_step as _flight
+from tests.helpers import fpp_k3_step as _fpp_k3
+from tests.helpers import objective_step as _with_objective
 from tpc.conic.subproblem import describe_fpp_step
 from tpc.model.objective import Objective
 from tpc.model.settings import Settings

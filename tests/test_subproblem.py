@@ -8,7 +8,7 @@ import copy
 import numpy as np
 import pytest
 
-from tests.test_subproblems import _line
+from tests.helpers import line_layout as _line
 from tpc.algorithms.jacobi import GroupTask, group_step, uav_groups
 from tpc.algorithms.power import allocate_power
 from tpc.conic.clarabel_direct import rate_program

@@ -14,180 +14,25 @@ the objectives agree to 2e-6 relative (measured worst: 2e-7).
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
 
 import numpy as np
 import pytest
 
-from tests.helpers import seed_k4, tiny
+from tests.helpers import CATALOGUE, OBJ_RTOL_DEFAULT, TIGHT
+from tests.helpers import flight_step as _flight
+from tests.helpers import held_power_step as _held_power
+from tests.helpers import line_layout as _line
 from tpc.model import rates as model
 from tpc.algorithms.sca import block_worst_residual
 from tpc.model.block import Block, all_pairs
-from tpc.algorithms.hover import hover_block
-from tpc.model.objective import Objective
 from tpc.model.settings import Settings
 from tpc.conic.step_solver import solve_rate_step, solve_step
-from tpc.conic.subproblem import FppStep, RateStep, describe_fpp_step, describe_rate_step
+from tpc.conic.subproblem import describe_fpp_step, describe_rate_step
 
-TIGHT = Settings(solver_tol=1e-11, solver_max_iter=500)
 OBJ_RTOL = 1e-8
 Q_ATOL_M = 2e-3
 P_ATOL_REL = 1e-5  # of P_max
-OBJ_RTOL_DEFAULT = 2e-6  # at Settings()'s solver_tol
 CHECK_TOL = Settings().check_tol
-
-
-def _line(K: int, spacing: float = 60.0, **overrides):
-    """K UAVs on a line, each BS 150 m away diagonally (so every link wants to move)."""
-    starts = [[spacing * k, 0.0, 150.0] for k in range(K)]
-    bss = [[spacing * k + 150.0 * (-1) ** k, 150.0, 0.0] for k in range(K)]
-    return tiny(K=K, N=21, uav_start_m=starts, bs_m=bss, **overrides)
-
-
-def _hover(K: int, settings: Settings) -> RateStep:
-    """One free slot reachable from the start and back (the hover stage), K = 1, 2 or 4."""
-    sc = seed_k4() if K == 4 else _line(K)
-    block = hover_block(sc)
-    start = sc.uav_start_m.T[:, :, None].copy()
-    return describe_rate_step(block, start, np.full((K, 1), 0.5 * sc.p_max_w), settings)
-
-
-def _flight(K: int, settings: Settings, M: int = 5) -> RateStep:
-    """M free slots after the start, no right anchor, expanded at the start: every UAV flies toward
-    its far BS, so the level-speed rows bind."""
-    sc = _line(K)
-    start = sc.uav_start_m.T.copy()
-    block = Block(scenario=sc, M=M, left=start, right=None)
-    q_bar = np.repeat(start[:, :, None], M, axis=2)
-    return describe_rate_step(block, q_bar, np.full((K, M), sc.p_max_w), settings)
-
-
-def _held_power(settings: Settings) -> RateStep:
-    d = _flight(2, settings, M=3)
-    p = np.array([[1.0, 0.4, 0.7], [0.2, 0.9, 0.5]]) * d.block.scenario.p_max_w
-    return describe_rate_step(d.block, d.x_bar * d.scaled.L, p, settings, held_power=p)
-
-
-def _fix_trajectory(settings: Settings) -> RateStep:
-    d = _flight(4, settings, M=3)
-    q_bar = d.x_bar * d.scaled.L
-    q_bar[0] += np.array([1.0, 2.0, 3.0])[None, :]  # a move within the speed limits
-    return describe_rate_step(d.block, q_bar, np.full((4, 3), 0.3), settings, fix_trajectory=True)
-
-
-def _fpp(settings: Settings) -> FppStep:
-    """Two UAVs 25 m apart, d_min = 20 m, one free slot between fixed anchors and 0.1 s slots,
-    linearised at a point where they are 5.4 m apart: the linearised separation cannot be reached,
-    so the slack is positive and the optimal point is unique (each UAV at the far edge of its
-    reachable set along the pair direction, z at a bound)."""
-    sc = tiny(K=2, N=3, slot_s=0.1, uav_start_m=[[0.0, 0.0, 150.0], [25.0, 0.0, 150.0]],
-              bs_m=[[50.0, 50.0, 0.0], [-50.0, 50.0, 0.0]])
-    start = sc.uav_start_m.T.copy()
-    block = Block(scenario=sc, M=1, left=start, right=start)
-    q_bar = np.array([[0.0, 0.0, 150.0], [5.0, 0.0, 152.0]]).T[:, :, None]  # [3, K, 1] m
-    return describe_fpp_step(block, q_bar, settings)
-
-
-def _pairs_subset(settings: Settings) -> RateStep:
-    """K = 4 where only the close pair (0, 1) has separation rows; the others are far apart."""
-    starts = [[0.0, 0.0, 150.0], [22.0, 0.0, 150.0], [400.0, 0.0, 150.0], [800.0, 0.0, 150.0]]
-    bss = [[-100.0, 80.0, 0.0], [120.0, 80.0, 0.0], [450.0, -90.0, 0.0], [700.0, 90.0, 0.0]]
-    sc = tiny(K=4, N=21, uav_start_m=starts, bs_m=bss)
-    start = sc.uav_start_m.T.copy()
-    M = 3
-    block = Block(scenario=sc, M=M, left=start, right=None, pairs=np.array([[0, 1]]))
-    return describe_rate_step(block, np.repeat(start[:, :, None], M, axis=2), np.full((4, M), 0.8), settings)
-
-
-def _rewritten(settings: Settings) -> RateStep:
-    """P_max = 1e10 W and UAVs 0 and 2 silent at the expansion point: link 1 sees no
-    interference, its coefficient gamma_hat is far above INTERFERENCE_COEF_MAX, so the terms are
-    rewritten (V_hat = coef V) and the silent UAVs' amplitudes are fixed to 0, their cones
-    replaced by ell >= 0."""
-    sc = _line(3, p_max_w=1e10)
-    start = sc.uav_start_m.T.copy()
-    M = 2
-    p_bar = np.zeros((3, M))
-    p_bar[1] = 0.5 * sc.p_max_w
-    block = Block(scenario=sc, M=M, left=start, right=None)
-    desc = describe_rate_step(block, np.repeat(start[:, :, None], M, axis=2), p_bar, settings)
-    assert desc.scaling.rewritten and desc.silent[[0, 2]].all() and not desc.silent[1].any()
-    return desc
-
-
-def _fpp_k3(settings: Settings, rows: np.ndarray | None = None) -> FppStep:
-    """Three UAVs 21-22 m apart on a line (d_min = 20 m), two free slots between fixed anchors,
-    linearised at a point where the first two are 8 m apart: positive slack for the pair (0, 1).
-    ``rows``: a working set of the separation rows."""
-    sc = tiny(K=3, N=5, slot_s=0.1, uav_start_m=[[0.0, 0.0, 150.0], [21.0, 0.0, 150.0], [43.0, 0.0, 150.0]],
-              bs_m=[[50.0, 50.0, 0.0], [-50.0, 50.0, 0.0], [0.0, -50.0, 0.0]])
-    start = sc.uav_start_m.T.copy()
-    block = Block(scenario=sc, M=2, left=start, right=start)
-    q_bar = np.repeat(start[:, :, None], 2, axis=2)
-    q_bar[0, 1, :] -= 13.0  # UAV 1 linearised 8 m from UAV 0
-    return describe_fpp_step(block, q_bar, settings, separation_rows=rows)
-
-
-def _group_working_set(settings: Settings) -> RateStep:
-    """A group step of UAVs 0 and 2 of the K = 4 flight case, UAV 2 silent in slot 0 (its
-    amplitude held at 0, no interference cones), with a working set of the separation rows: the
-    pair (0, 1) in every slot and (2, 3) in slot 1 only."""
-    d = _flight(4, settings, M=4)
-    p = np.full((4, 4), d.block.scenario.p_max_w)
-    p[2, 0] = 0.0
-    rows = np.zeros((6, 4), dtype=bool)
-    rows[0] = True  # (0, 1), triu order
-    rows[5, 1] = True  # (2, 3)
-    return describe_rate_step(d.block, d.x_bar * d.scaled.L, p, settings, moving_uavs=np.array([True, False, True, False]),
-                              separation_rows=rows)
-
-
-def _with_objective(objective: Objective, K: int = 4, M: int = 4, min_share: float | None = None):
-    """The flight case with ``objective`` (model §10), expanded at the start with mixed powers (some
-    links weak, so the objectives disagree). ``min_share``: minimum rates at that share of the
-    expansion point's own average rates (feasible at it, binding nearby)."""
-
-    def build(settings: Settings) -> RateStep:
-        d = _flight(K, settings, M=M)
-        sc = d.block.scenario
-        p = sc.p_max_w * (0.15 + 0.85 * (np.arange(K * M).reshape(K, M) % 3) / 2.0)
-        q = d.x_bar * d.scaled.L
-        obj = objective
-        if min_share is not None:
-            avg = model.rates_bps_hz(sc, q, p).mean(axis=1)
-            obj = dataclasses.replace(objective, min_rates_bps_hz=tuple(min_share * avg))
-        return describe_rate_step(dataclasses.replace(d.block, objective=obj), q, p, settings)
-
-    return build
-
-
-@dataclasses.dataclass(frozen=True)
-class Case:
-    name: str
-    build: Callable[[Settings], RateStep | FppStep]
-
-
-CATALOGUE = [
-    Case("hover-k1", lambda settings: _hover(1, settings)),
-    Case("hover-k2", lambda settings: _hover(2, settings)),
-    Case("hover-k4", lambda settings: _hover(4, settings)),
-    Case("flight-k1-m5", lambda settings: _flight(1, settings)),
-    Case("flight-k2-m5", lambda settings: _flight(2, settings)),
-    Case("flight-k4-m4", lambda settings: _flight(4, settings, M=4)),
-    Case("fix-power-k2", _held_power),
-    Case("fix-trajectory-k4", _fix_trajectory),
-    Case("fpp-k2", _fpp),
-    Case("pairs-subset-k4", _pairs_subset),
-    Case("rewritten-k3", _rewritten),
-    Case("fpp-k3-working-set", lambda settings: _fpp_k3(settings, np.array([[True, False], [False, False], [True, True]]))),
-    Case("group-working-set-k4", _group_working_set),
-    Case("weighted-k4", _with_objective(Objective("weighted", weights=(1.0, 3.0, 0.5, 2.0)))),
-    Case("max-min-k4", _with_objective(Objective("max-min"))),
-    Case("max-min-weighted-k2", _with_objective(Objective("max-min", weights=(2.0, 1.0)), K=2, M=5)),
-    Case("proportional-k4", _with_objective(Objective("proportional", weights=(1.0, 2.0, 1.0, 1.0)))),
-    Case("sum-min-rate-k4", _with_objective(Objective("sum"), min_share=1.05)),
-    Case("max-min-min-rate-k2", _with_objective(Objective("max-min"), K=2, M=5, min_share=0.9)),
-]
 
 
 @pytest.fixture(scope="module")

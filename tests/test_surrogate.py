@@ -7,30 +7,17 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from tests.helpers import seed_k4
+from tests.helpers import SEED_K4_SCENARIO as SC
+from tests.helpers import box_points as points
 from tpc.model import rates as model
 from tpc.model.block import Block
 from tpc.conic.cvxpy_backend import linearised_separation_m2, surrogate_rates_nats
 from tpc.model.settings import Settings
 from tpc.conic.step_solver import solve_rate_step
 
-SC = seed_k4()
 G0 = SC.gamma0_per_w
 BS = SC.bs_m
 K = SC.K
-
-coord = st.floats(-300.0, 1000.0, allow_nan=False)
-alt = st.floats(100.0, 200.0, allow_nan=False)
-amp = st.floats(0.0, 1.0, allow_nan=False)
-
-
-@st.composite
-def points(draw, T=2):
-    """(q [3, K, T] metres, a [K, T] sqrt(W)) anywhere in the flight box."""
-    xy = np.array(draw(st.lists(coord, min_size=2 * K * T, max_size=2 * K * T))).reshape(2, K, T)
-    z = np.array(draw(st.lists(alt, min_size=K * T, max_size=K * T))).reshape(1, K, T)
-    a = np.array(draw(st.lists(amp, min_size=K * T, max_size=K * T))).reshape(K, T)
-    return np.concatenate([xy, z]), a
 
 
 def true_nats(q, a):
