@@ -30,6 +30,15 @@ def k4_flight_121():
     return k4_flight(121)
 
 
+@pytest.fixture(scope="module")
+def flight(k4_flight_121):
+    """The flight block of a K = 4, N = 121 layout, its straight-line start and full power (this
+    module's own copy of the session's k4_flight(121))."""
+    import copy
+
+    return copy.deepcopy(k4_flight_121)
+
+
 _RELIABILITY: dict[str, dict[str, int]] = {}
 
 
@@ -61,17 +70,12 @@ def pytest_sessionfinish(session, exitstatus):
 
 # ---- the command line's small solves, shared by the tests of its commands (tests/test_cli*.py) -----------
 
-#: The small K = 2 scenario of the command-line tests (tests.helpers.small_toml).
-CLI_SMALL = "cli-small"
-
-
 @pytest.fixture(scope="session")
 def solved(tmp_path_factory):
     """The small scenario solved once by ``tpc solve`` (in this process): (scenario file, result folder)."""
-    from tests.helpers import small_toml
+    from tests.helpers import CLI_SMALL_TOML as SMALL
     from tpc.cli import main
 
-    SMALL = small_toml(CLI_SMALL)
     d = tmp_path_factory.mktemp("cli")
     scen = d / "small.toml"
     scen.write_text(SMALL)
@@ -82,9 +86,9 @@ def solved(tmp_path_factory):
 @pytest.fixture(scope="session")
 def settings_run(tmp_path_factory):
     """One solve with a [settings] table in the scenario and a --set on top (the cheap scheme)."""
-    from tests.helpers import small_toml, tpc
+    from tests.helpers import CLI_SMALL_TOML as SMALL
+    from tests.helpers import tpc
 
-    SMALL = small_toml(CLI_SMALL)
     d = tmp_path_factory.mktemp("settings-run")
     scen = d / "s.toml"
     scen.write_text(SMALL + "\n[settings]\nsca_max_iter = 1\nhover_max_iter = 3\nextrapolate = false\n")

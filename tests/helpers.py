@@ -6,6 +6,7 @@ import dataclasses
 import json
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 from typing import Callable
 
@@ -17,7 +18,7 @@ from tpc.model import rates as model
 from tpc.model.block import Block
 from tpc.model.objective import Objective
 from tpc.model.observe import Observer
-from tpc.model.scenario import Scenario, load_scenario
+from tpc.model.scenario import Scenario, load_scenario, scenario_from_dict
 from tpc.model.settings import Settings
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -88,6 +89,20 @@ gain_1m_db = -50.0
 uav_start_m = {uav_start_m}
 bs_m = {bs_m}
 """
+
+
+#: The name of the command-line tests' small K = 2 scenario, and its file's text (tests/conftest.py
+#: solves it once per session: ``solved``, ``settings_run``).
+CLI_SMALL = "cli-small"
+CLI_SMALL_TOML = small_toml(CLI_SMALL)
+#: The hostile-input and result-file tests' small scenario (41 slots).
+HOSTILE_SMALL = scenario_from_dict(tomllib.loads(small_toml("hostile-small", slots=41))["scenario"])
+
+
+def one_line(exc: BaseException) -> bool:
+    """Whether an error's message is one non-empty line (the package's rule for bad input)."""
+    text = str(exc)
+    return bool(text) and "\n" not in text
 
 
 class Iterates(Observer):
@@ -273,6 +288,14 @@ def descendants(pid: int) -> list[int]:
             out.append(c)
             todo.append(c)
     return out
+
+
+def blas_threads(_=None) -> list[int]:
+    """The thread counts of the BLAS libraries loaded in this process (threadpoolctl); the unused
+    argument lets a worker pool map it."""
+    from threadpoolctl import threadpool_info
+
+    return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
 
 
 def alive(pid: int) -> bool:
@@ -526,8 +549,10 @@ CATALOGUE = [
 # ---- the joint scheme's small layouts (test_joint, test_silent, test_joint_candidate) ---------------
 
 
-#: A horizontal coordinate (m) of the joint and detour properties (hypothesis).
+#: A horizontal coordinate (m) and a fraction of P_max, for the power-pass, joint and detour properties
+#: (hypothesis strategies).
 coord_m = st.floats(-300.0, 300.0, allow_nan=False)
+fraction = st.floats(0.0, 1.0, allow_nan=False)
 #: Settings of the small joint solves.
 JOINT_FAST = Settings(sca_max_iter=30, hover_max_iter=40)
 

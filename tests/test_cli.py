@@ -12,10 +12,9 @@ import sys
 import numpy as np
 import pytest
 
-from tests.helpers import REPO_ROOT, small_toml, tpc
+from tests.helpers import CLI_SMALL_TOML as SMALL
+from tests.helpers import REPO_ROOT, tpc
 from tpc.cli import main
-
-SMALL = small_toml("cli-small")
 
 
 def test_help_shows_examples():

@@ -6,10 +6,9 @@ import re
 
 import numpy as np
 
-from tests.helpers import small_toml, tpc
+from tests.helpers import CLI_SMALL_TOML as SMALL
+from tests.helpers import tpc
 from tpc.cli import main
-
-SMALL = small_toml("cli-small")
 
 
 def test_check_reports_a_violation_with_exit_1(solved, tmp_path, capsys):

@@ -5,9 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from tests.helpers import one_line_error, small_toml, tpc
-
-SMALL = small_toml("cli-small")
+from tests.helpers import CLI_SMALL_TOML as SMALL
+from tests.helpers import one_line_error, tpc
 
 
 @pytest.mark.parametrize("args, needles", [

@@ -12,10 +12,9 @@ import sys
 import numpy as np
 import pytest
 
-from tests.helpers import REPO_ROOT, SEED_K4, one_line_error, small_toml, tpc
+from tests.helpers import CLI_SMALL_TOML as SMALL
+from tests.helpers import REPO_ROOT, SEED_K4, one_line_error, tpc
 from tpc.cli import main
-
-SMALL = small_toml("cli-small")
 
 
 def test_solve_writes_a_checked_result(solved, capsys):

@@ -3,8 +3,6 @@ dispatcher flight_sca."""
 
 from __future__ import annotations
 
-import copy
-
 import pytest
 
 from tests.helpers import tiny
@@ -12,13 +10,6 @@ from tpc.model.block import Block
 from tpc.model.observe import Observer
 from tpc.model.settings import Settings
 from tpc.schemes.flight import flight_sca, use_jacobi, use_segments
-
-
-@pytest.fixture(scope="module")
-def flight(k4_flight_121):
-    """The flight block of a K = 4, N = 121 layout, its straight-line start and full power (this
-    module's own copy of the session's k4_flight(121))."""
-    return copy.deepcopy(k4_flight_121)
 
 
 def test_flight_mode_selection():

@@ -16,6 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tests.helpers import SEED_K4
+from tests.helpers import one_line as _one_line
 from tpc.cli import main
 from tpc.core.errors import ScenarioError
 from tpc.model.scenario import load_scenario, scenario_from_dict
@@ -55,11 +56,6 @@ def mutated_tables(draw):
         else:
             table["bs_m"] = (table.get("bs_m") or [])[:-1] if isinstance(table.get("bs_m"), list) else []
     return table
-
-
-def _one_line(exc: BaseException) -> bool:
-    text = str(exc)
-    return bool(text) and "\n" not in text
 
 
 @settings(max_examples=300, suppress_health_check=[HealthCheck.too_slow])
@@ -145,10 +141,9 @@ from pathlib import Path  # noqa: E402
 import pytest  # noqa: E402
 from hypothesis import example  # noqa: E402
 
+from tests.helpers import HOSTILE_SMALL as SMALL  # noqa: E402
 from tests.helpers import small_toml  # noqa: E402
 from tpc.model.settings import Settings  # noqa: E402
-
-SMALL = scenario_from_dict(tomllib.loads(small_toml("hostile-small", slots=41))["scenario"])
 
 
 def _last_line(text: str) -> str:

@@ -3,7 +3,6 @@ the split separation rows, the monotone acceptance rule, worker and dask indepen
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 
 import numpy as np
@@ -11,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.helpers import blas_threads as _blas_threads
 from tests.helpers import Iterates, assert_like_whole_flight, package_identifiers, recorded_flight, tiny
 from tpc.model import rates as model
 from tpc.algorithms.jacobi import GroupTask, group_step, jacobi_sca, uav_groups
@@ -23,13 +23,6 @@ from tpc.model.settings import Settings
 from tpc.conic import step_solver
 from tpc.conic.step_solver import SOLVE_ATTEMPTS, Attempt, solve_step
 from tpc.conic.subproblem import describe_rate_step
-
-
-@pytest.fixture(scope="module")
-def flight(k4_flight_121):
-    """The flight block of a K = 4, N = 121 layout, its straight-line start and full power (this
-    module's own copy of the session's k4_flight(121))."""
-    return copy.deepcopy(k4_flight_121)
 
 
 @pytest.mark.parametrize("K,n", [(1, 0), (4, 0), (4, 2), (5, 2), (7, 3), (16, 4), (6, 9)])
@@ -404,12 +397,6 @@ def test_parallel_bit_identical_for_1_and_2_workers(flight, group_step_kind):
     assert np.array_equal(out[0].q, out[1].q) and np.array_equal(out[0].p, out[1].p)
     assert out[0].objective_history() == out[1].objective_history()
     assert "2 processes" in out[1].history[1].groups and "serial" in out[0].history[1].groups
-
-
-def _blas_threads(_=None) -> list[int]:
-    from threadpoolctl import threadpool_info
-
-    return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
 
 
 def test_local_workers_and_their_parent_run_one_blas_thread():

@@ -16,6 +16,7 @@ from hypothesis.extra.numpy import arrays
 from tests.helpers import JOINT_FAST as FAST
 from tests.helpers import JOINT_LAYOUTS as SMALL
 from tests.helpers import coord_m as coord
+from tests.helpers import fraction as frac
 from tests.helpers import joint_layout as _small
 from tests.helpers import tiny
 from tpc.model import channel
@@ -27,8 +28,6 @@ from tpc.model.settings import Settings
 
 #: Relative tolerance of the power pass against a dense grid of the power box (issue 11).
 RTOL_GRID = 1e-6
-
-frac = st.floats(0.0, 1.0, allow_nan=False)
 
 
 def _positions(data, K, T):

@@ -9,10 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.helpers import small_toml
+from tests.helpers import CLI_SMALL_TOML as SMALL
 from tpc.cli import main
-
-SMALL = small_toml("cli-small")
 
 
 def _stay_folder(path, scen):

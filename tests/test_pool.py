@@ -11,6 +11,7 @@ import time
 
 import pytest
 
+from tests.helpers import blas_threads as _blas_threads
 from tpc.run import pool as run_pool
 from tpc.run.pool import LocalPool, WorkerLost
 
@@ -116,12 +117,6 @@ def test_parallel_names_only_the_flight_mode_and_its_settings():
     glossary = doc.split('## Which "parallel" is which', 1)[1].split("\n## ", 1)[0]
     for name in ('flight_mode = "parallel"', "parallel_workers", "tpc/run/pool.py", "_run_candidates_in_workers"):
         assert name in glossary, name
-
-
-def _blas_threads(_=None) -> list[int]:
-    from threadpoolctl import threadpool_info
-
-    return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
 
 
 def test_every_local_pool_worker_and_its_parent_run_one_blas_thread(monkeypatch):

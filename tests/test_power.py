@@ -9,6 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from tests.helpers import coord_m as coord
+from tests.helpers import fraction as frac
 from tests.helpers import tiny
 from tpc.model import channel
 from tpc.model import rates as model
@@ -21,10 +23,6 @@ def _gains(sc, q):
 
 def _slot_sum_rate_nats(sc, q, p):
     return model.rates_nats(q, p, sc.gamma0_per_w, sc.bs_m).sum(axis=0)
-
-
-coord = st.floats(-300.0, 300.0, allow_nan=False)
-frac = st.floats(0.0, 1.0, allow_nan=False)
 
 
 @settings(max_examples=25)

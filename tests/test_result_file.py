@@ -5,7 +5,6 @@ and ``tpc check`` warns when the result was computed for another scenario."""
 from __future__ import annotations
 
 import struct
-import tomllib
 import zipfile
 
 import numpy as np
@@ -13,19 +12,14 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from tests.helpers import SEED_K4, small_toml
+from tests.helpers import HOSTILE_SMALL as SMALL
+from tests.helpers import SEED_K4
+from tests.helpers import one_line as _one_line
 from tpc.cli import main
 from tpc.core.errors import InputError
 from tpc.io.result_file import check_file
-from tpc.model.scenario import load_scenario, scenario_from_dict
+from tpc.model.scenario import load_scenario
 from tpc.model.settings import Settings
-
-SMALL = scenario_from_dict(tomllib.loads(small_toml("hostile-small", slots=41))["scenario"])
-
-
-def _one_line(exc: BaseException) -> bool:
-    text = str(exc)
-    return bool(text) and "\n" not in text
 
 
 arrays = st.one_of(

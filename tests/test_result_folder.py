@@ -13,13 +13,12 @@ import sys
 import numpy as np
 import pytest
 
+from tests.helpers import CLI_SMALL_TOML as SMALL
 from tests.helpers import REPO_ROOT, small_toml
 from tpc.core.errors import InputError, OutputExistsError
 from tpc.io.result_folder import SCHEMA_VERSION, SUMMARY_JSON, load_result, read_summary, write_result
 from tpc.model.scenario import scenario_from_dict
 from tpc.model.settings import Settings
-
-SMALL = small_toml("cli-small")
 
 
 def test_result_folder_follows_the_umask(settings_run):

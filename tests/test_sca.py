@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tests.helpers import Collect, crossing_flight, crossing_scenario, tiny
+from tests.helpers import CHECK_TOL, Collect, crossing_flight, crossing_scenario, tiny
 from tpc.model import rates as model
 from tpc.algorithms.initial import layered_path
 from tpc.algorithms.loop import MONOTONE_SLACK
@@ -16,8 +16,6 @@ from tpc.model.block import Block
 from tpc.model.observe import Observer
 from tpc.core.records import LoopOutcome
 from tpc.model.settings import Settings
-
-CHECK_TOL = Settings().check_tol
 
 
 bs_coord = st.floats(-120.0, 120.0, allow_nan=False)

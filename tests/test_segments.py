@@ -3,7 +3,6 @@ schedule. Pair pruning is tested in tests/test_pairs.py, the flight-mode choice 
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 
 import numpy as np
@@ -13,13 +12,6 @@ from tests.helpers import assert_like_whole_flight, recorded_flight
 from tpc.algorithms.segments import segment_bounds, segment_sca, sub_block
 from tpc.model.observe import Observer
 from tpc.model.settings import Settings
-
-
-@pytest.fixture(scope="module")
-def flight(k4_flight_121):
-    """The flight block of a K = 4, N = 121 layout, its straight-line start and full power (this
-    module's own copy of the session's k4_flight(121))."""
-    return copy.deepcopy(k4_flight_121)
 
 
 @pytest.mark.parametrize("M,size,offset", [(1, 5, 0), (7, 3, 0), (40, 20, 10), (41, 20, 10), (20, 20, 0), (9, 4, 2)])
@@ -72,7 +64,6 @@ def test_segments_min_k_is_removed_with_a_pointer():
 
     with pytest.raises(SettingsError, match="'segments_min_k' was removed: .*parallel_min_k"):
         settings_from_table({"segments_min_k": 8})
-
 
 
 def test_sub_block_anchors(flight):

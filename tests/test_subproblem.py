@@ -3,8 +3,6 @@ backends solve is tests/test_subproblems.py)."""
 
 from __future__ import annotations
 
-import copy
-
 import numpy as np
 import pytest
 
@@ -16,13 +14,6 @@ from tpc.conic.step_solver import SOLVE_ATTEMPTS
 from tpc.conic.subproblem import describe_rate_step
 from tpc.model.block import Block
 from tpc.model.settings import Settings
-
-
-@pytest.fixture(scope="module")
-def flight(k4_flight_121):
-    """The flight block of a K = 4, N = 121 layout, its straight-line start and full power (this
-    module's own copy of the session's k4_flight(121))."""
-    return copy.deepcopy(k4_flight_121)
 
 
 def test_regroup_is_describe_for_the_other_group(flight):

@@ -18,7 +18,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from tests.helpers import CATALOGUE, OBJ_RTOL_DEFAULT, TIGHT
+from tests.helpers import CATALOGUE, CHECK_TOL, OBJ_RTOL_DEFAULT, TIGHT
 from tests.helpers import flight_step as _flight
 from tests.helpers import held_power_step as _held_power
 from tests.helpers import line_layout as _line
@@ -32,7 +32,6 @@ from tpc.conic.subproblem import describe_fpp_step, describe_rate_step
 OBJ_RTOL = 1e-8
 Q_ATOL_M = 2e-3
 P_ATOL_REL = 1e-5  # of P_max
-CHECK_TOL = Settings().check_tol
 
 
 @pytest.fixture(scope="module")
