@@ -55,8 +55,9 @@ SEED_K4_WALL_S = 10.0
 WINS_NEEDED = 19
 TIME_SHARE = 0.2
 REL_TIE = 1e-6
-#: The max-min variant measured beside the default (setting objective_patience; the default is 1).
-PATIENCE_VARIANT = 3
+#: The max-min variant measured beside the default (setting objective_patience; the default is 3):
+#: the sum-rate stages' rule, the stage's default before.
+PATIENCE_VARIANT = 1
 PATIENCE_LABEL = f"max-min, objective_patience = {PATIENCE_VARIANT}"
 
 
@@ -381,7 +382,7 @@ def render_block(data: dict) -> list[str]:
                   "Its wall includes the joint sum-rate solve it starts from (run once per layout, counted in "
                   "every objective's row) and, under max-min, the seed's method's solve and the TDMA split. "
                   f"The row `{PATIENCE_LABEL}` is the default with that setting (converged only after "
-                  f"{PATIENCE_VARIANT} steps in a row within sca_tol), against the same IPOPT rows as max-min. "
+                  f"{PATIENCE_VARIANT} step(s) in a row within sca_tol), against the same IPOPT rows as max-min. "
                   "Per layout: results/bench/objectives.json.", ""]
     lines.append(END)
     return lines
