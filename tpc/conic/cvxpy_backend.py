@@ -101,23 +101,23 @@ def linearised_separation_m2(q: np.ndarray, q_bar: np.ndarray) -> np.ndarray:
 # ---- CVXPY backend ------------------------------------------------------------------------------
 
 
-def _motion_constraints(sd: Scaled, X: list[cp.Variable]) -> list[cp.Constraint]:
+def _motion_constraints(scaled: Scaled, X: list[cp.Variable]) -> list[cp.Constraint]:
     """Altitude (1), level speed (2a) and vertical speed (2b) on free slots and anchors."""
-    cons: list[cp.Constraint] = [X[2] >= sd.z_lo, X[2] <= sd.z_hi]
+    cons: list[cp.Constraint] = [X[2] >= scaled.z_lo, X[2] <= scaled.z_hi]
     seq = []
     for c in range(3):
-        parts = [sd.left[c][:, None], X[c]]
-        if sd.right is not None:
-            parts.append(sd.right[c][:, None])
+        parts = [scaled.left[c][:, None], X[c]]
+        if scaled.right is not None:
+            parts.append(scaled.right[c][:, None])
         seq.append(cp.hstack(parts))
     diffs = [seq[c][:, 1:] - seq[c][:, :-1] for c in range(3)]  # [K, transitions]
-    bound = np.tile(sd.step_level, (sd.K, 1))  # [K, transitions]
+    bound = np.tile(scaled.step_level, (scaled.K, 1))  # [K, transitions]
     cons.append(
         cp.SOC(cp.vec(bound, order="F"),
                cp.vstack([cp.vec(diffs[0], order="F"), cp.vec(diffs[1], order="F")]), axis=0)
     )
-    cons.append(diffs[2] <= np.tile(sd.step_up, (sd.K, 1)))
-    cons.append(diffs[2] >= -np.tile(sd.step_down, (sd.K, 1)))
+    cons.append(diffs[2] <= np.tile(scaled.step_up, (scaled.K, 1)))
+    cons.append(diffs[2] >= -np.tile(scaled.step_down, (scaled.K, 1)))
     return cons
 
 
@@ -164,8 +164,8 @@ def rate_problem(desc: RateStep) -> CvxpyProgram:
     CvxpyProgram
     """
     t0 = time.perf_counter()
-    sd, x_bar = desc.scaled, desc.x_bar
-    K, M = sd.K, sd.M
+    scaled, x_bar = desc.scaled, desc.x_bar
+    K, M = scaled.K, scaled.M
     w = desc.weights
     X = [cp.Variable((K, M), name=f"x{c}") for c in range(3)]
     A = cp.Variable((K, M), name="a")
@@ -173,7 +173,7 @@ def rate_problem(desc: RateStep) -> CvxpyProgram:
     if desc.fix_trajectory:
         cons += [X[c] == x_bar[c] for c in range(3)]
     else:
-        cons += _motion_constraints(sd, X)
+        cons += _motion_constraints(scaled, X)
         if desc.separation is not None:
             built = _built_separation(desc.separation, X)
             if built is not None:
@@ -271,9 +271,9 @@ def fpp_problem(desc: FppStep) -> CvxpyProgram:
     CvxpyProgram
     """
     t0 = time.perf_counter()
-    sd, sep = desc.scaled, desc.separation
-    X = [cp.Variable((sd.K, sd.M), name=f"x{c}") for c in range(3)]
-    cons = _motion_constraints(sd, X)
+    scaled, sep = desc.scaled, desc.separation
+    X = [cp.Variable((scaled.K, scaled.M), name=f"x{c}") for c in range(3)]
+    cons = _motion_constraints(scaled, X)
     slack = cp.Variable(desc.layout.slack.shape, name="slack", nonneg=True)
     built = _built_separation(sep, X)
     if built is not None:  # one slack per row built

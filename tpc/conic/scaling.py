@@ -92,7 +92,7 @@ class InterferenceScaling:
     silent: np.ndarray  # [K, M] bool
 
 
-def interference_scaling(sd: Scaled, x_bar: np.ndarray, a_bar: np.ndarray,
+def interference_scaling(scaled: Scaled, x_bar: np.ndarray, a_bar: np.ndarray,
                          fix_power: bool = False, mark_silent: bool = False) -> InterferenceScaling:
     """Pose the interference terms of a rate step so the cone program stays well scaled; the
     mathematics (optimal value, and an optimal point of the original program) is unchanged.
@@ -117,7 +117,7 @@ def interference_scaling(sd: Scaled, x_bar: np.ndarray, a_bar: np.ndarray,
 
     Parameters
     ----------
-    sd : Scaled
+    scaled : Scaled
         The block in solver units.
     x_bar : np.ndarray
         [3, K, M] expansion point, scaled positions.
@@ -137,11 +137,11 @@ def interference_scaling(sd: Scaled, x_bar: np.ndarray, a_bar: np.ndarray,
     if K < 2:
         return InterferenceScaling(False, ones, none)
     silent = none if fix_power else (a_bar == 0.0)
-    g = x_bar[:, :, None, :] - sd.bs.T[:, None, :, None]  # [3, j, k, M]
+    g = x_bar[:, :, None, :] - scaled.bs.T[:, None, :, None]  # [3, j, k, M]
     d_bar = np.einsum("cjkm,cjkm->jkm", g, g)  # [j, k, M]
     off = ~np.eye(K, dtype=bool)[:, :, None]
-    i_bar = sd.gamma * np.sum(np.where(off, a_bar[:, None, :] ** 2 / d_bar, 0.0), axis=0)  # [k, M]
-    coef = sd.gamma / (1.0 + i_bar)  # [k, M]
+    i_bar = scaled.gamma * np.sum(np.where(off, a_bar[:, None, :] ** 2 / d_bar, 0.0), axis=0)  # [k, M]
+    coef = scaled.gamma / (1.0 + i_bar)  # [k, M]
     if not coef.max() > INTERFERENCE_COEF_MAX:
         return InterferenceScaling(False, ones, silent if mark_silent else none)
     return InterferenceScaling(True, coef, silent)

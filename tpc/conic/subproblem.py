@@ -249,7 +249,7 @@ class FppStep:
         return out
 
 
-def _separation(sd: Scaled, block: Block, x_bar: np.ndarray, moving_uavs: np.ndarray | None = None,
+def _separation(scaled: Scaled, block: Block, x_bar: np.ndarray, moving_uavs: np.ndarray | None = None,
                 rows: np.ndarray | None = None) -> Separation:
     """The block's pairs; with a group ``moving_uavs`` [K] bool, only the pairs with a UAV in the group,
     and a pair with exactly one UAV in it split in halves (model §6c). ``rows`` [P_block, M] bool:
@@ -271,8 +271,8 @@ def _separation(sd: Scaled, block: Block, x_bar: np.ndarray, moving_uavs: np.nda
     sq = np.einsum("cpm,cpm->pm", db, db)
     if moving_uavs is not None:
         split = moving_uavs[j] != moving_uavs[k]
-        sq = np.where(split[:, None], 1.5 * sq - 0.5 * sd.dmin2, sq)
-    return Separation(j=j, k=k, db=db, sq=sq, dmin2=sd.dmin2, pair=pair,
+        sq = np.where(split[:, None], 1.5 * sq - 0.5 * scaled.dmin2, sq)
+    return Separation(j=j, k=k, db=db, sq=sq, dmin2=scaled.dmin2, pair=pair,
                       rows=None if rows is None else np.asarray(rows, dtype=bool)[pair])
 
 
@@ -341,8 +341,8 @@ def describe_rate_step(
             moving = None
     if linearised_others and moving is None:
         raise ValueError("linearised_others: only for a group step (moving_uavs with at least one UAV held)")
-    sd = Scaled.from_block(block, settings)
-    x_bar = q_bar / sd.L
+    scaled = Scaled.from_block(block, settings)
+    x_bar = q_bar / scaled.L
     a_bar = np.sqrt(np.clip(p_bar / sc.p_max_w, 0.0, 1.0))  # [K, M]
     fix_a = None if held_power is None else np.sqrt(np.clip(held_power / sc.p_max_w, 0.0, 1.0))
     w = block.w()
@@ -360,15 +360,15 @@ def describe_rate_step(
         v=(np.arange(nV) + 5 * KM).reshape(K, K - 1, M) if K > 1 else None, t=idx + 5 * KM + nV,
         extra=np.arange(n_extra) + 6 * KM + nV if objective is not None else None,
     )
-    separation = _separation(sd, block, x_bar, moving, separation_rows) if (not fix_trajectory and K > 1) else None
-    scaling = interference_scaling(sd, x_bar, a_bar, fix_power=fix_a is not None, mark_silent=moving is not None)
+    separation = _separation(scaled, block, x_bar, moving, separation_rows) if (not fix_trajectory and K > 1) else None
+    scaling = interference_scaling(scaled, x_bar, a_bar, fix_power=fix_a is not None, mark_silent=moving is not None)
 
-    g = x_bar[:, :, None, :] - sd.bs.T[:, None, :, None]  # [3, j, k, M]
+    g = x_bar[:, :, None, :] - scaled.bs.T[:, None, :, None]  # [3, j, k, M]
     d_bar = np.einsum("cjkm,cjkm->jkm", g, g)  # [j, k, M]
     off = ~np.eye(K, dtype=bool)
-    i_bar = sd.gamma * np.sum(np.where(off[:, :, None], a_bar[:, None, :] ** 2 / d_bar, 0.0), axis=0)  # [k, M]
-    c1 = 2.0 * sd.gamma * a_bar[:, None, :] / d_bar  # [j, k, M]
-    c2 = sd.gamma * a_bar[:, None, :] ** 2 / d_bar**2  # [j, k, M]
+    i_bar = scaled.gamma * np.sum(np.where(off[:, :, None], a_bar[:, None, :] ** 2 / d_bar, 0.0), axis=0)  # [k, M]
+    c1 = 2.0 * scaled.gamma * a_bar[:, None, :] / d_bar  # [j, k, M]
+    c2 = scaled.gamma * a_bar[:, None, :] ** 2 / d_bar**2  # [j, k, M]
     gx = np.einsum("cjkm,cjm->jkm", g, x_bar)  # g . x_bar_j  [j, k, M]
 
     interference = None
@@ -379,14 +379,14 @@ def describe_rate_step(
         interference = Interference(
             jj=jj, lconst=(d_bar - 2.0 * gx)[jj, kk, :], gl=tuple(g[c][jj, kk, :] for c in range(3)), keep=keep,
             root=np.broadcast_to(np.sqrt(scaling.scale)[:, None, :], keep.shape),
-            coef=sd.gamma / (1.0 + i_bar) / scaling.scale, ell_floor=moving is None,
+            coef=scaled.gamma / (1.0 + i_bar) / scaling.scale, ell_floor=moving is None,
         )
 
     # u / u_bar: u_bar = 1 + gamma sum_j a_bar_j^2 / d_bar_jk is u at the expansion point (1 +
     # SNR-like, up to ~1e3), so the cone sees u / u_bar ~ 1: the same feasible set, better
     # conditioned (Clarabel's equilibration scales a whole exp cone by one factor, so it cannot do
     # this per entry); about 20% fewer interior-point iterations.
-    u_bar = 1.0 + sd.gamma * np.sum(a_bar[:, None, :] ** 2 / d_bar, axis=0)  # [k, M]
+    u_bar = 1.0 + scaled.gamma * np.sum(a_bar[:, None, :] ** 2 / d_bar, axis=0)  # [k, M]
     inv = (1.0 / u_bar)[None, :, :]  # [1, k, M]
     rates = RateCones(
         u_bar=u_bar, log_u_bar=np.log(u_bar), u0=(1.0 + np.sum(2.0 * c2 * gx - c2 * d_bar, axis=0)) / u_bar,
@@ -397,7 +397,7 @@ def describe_rate_step(
         form = objective_form(objective, w, -np.log1p(i_bar) + i_bar / (1.0 + i_bar),
                               None if interference is None else interference.coef)
     return RateStep(
-        block=block, settings=settings, scaled=sd, x_bar=x_bar, a_bar=a_bar, weights=w, layout=layout, fix_a=fix_a,
+        block=block, settings=settings, scaled=scaled, x_bar=x_bar, a_bar=a_bar, weights=w, layout=layout, fix_a=fix_a,
         fix_trajectory=fix_trajectory, silent=scaling.silent, moving_uavs=moving,
         linearised_others=bool(linearised_others), separation=separation, interference=interference,
         rates=rates, norm=1.0 / (K * float(np.sum(w))),
@@ -448,9 +448,9 @@ def describe_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings,
     t0 = time.perf_counter()
     K, M = block.scenario.K, block.M
     _check_point("q_bar", q_bar, (3, K, M))
-    sd = Scaled.from_block(block, settings)
-    x_bar = q_bar / sd.L
-    separation = _separation(sd, block, x_bar, rows=separation_rows)
+    scaled = Scaled.from_block(block, settings)
+    x_bar = q_bar / scaled.L
+    separation = _separation(scaled, block, x_bar, rows=separation_rows)
     KM = K * M
     idx = np.arange(KM).reshape(K, M)
     P = separation.j.size
@@ -458,7 +458,7 @@ def describe_fpp_step(block: Block, q_bar: np.ndarray, settings: Settings,
     slack = np.arange(n_slack) + 3 * KM  # [P, M], or [n] for the rows of a working set in (pair, slot) order
     layout = Layout(n_var=3 * KM + n_slack, x=tuple(idx + c * KM for c in range(3)),
                     slack=slack.reshape(P, M) if separation.rows is None else slack)
-    return FppStep(block=block, settings=settings, scaled=sd, x_bar=x_bar, layout=layout, separation=separation,
+    return FppStep(block=block, settings=settings, scaled=scaled, x_bar=x_bar, layout=layout, separation=separation,
                    build_time_s=time.perf_counter() - t0)
 
 
