@@ -169,3 +169,23 @@ def test_the_package_ships_py_typed():
     assert importlib.resources.files("tpc").joinpath("py.typed").is_file()
     project = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())
     assert "py.typed" in project["tool"]["setuptools"]["package-data"]["tpc"]
+
+
+def test_public_functions_have_numpy_style_docstrings():
+    """Every function of the public API (``tpc.__all__``) documents its parameters, what it
+    returns and, where it raises on bad input, what it raises, in NumPy style (issue 28 item 6)."""
+    import inspect
+    import re
+
+    import tpc
+
+    functions = [n for n in tpc.__all__ if inspect.isfunction(getattr(tpc, n))]
+    assert {"solve", "check", "load_scenario", "write_result"} <= set(functions)
+    for name in functions:
+        doc = inspect.getdoc(getattr(tpc, name)) or ""
+        sections = set(re.findall(r"^(\w[\w ]*)\n-{3,}$", doc, flags=re.M))
+        assert {"Parameters", "Returns"} <= sections, (name, sections)
+        params = [p for p in inspect.signature(getattr(tpc, name)).parameters]
+        documented = {w for line in re.findall(r"^([\w, ]+?) ?:", doc, flags=re.M) for w in line.split(", ")}
+        missing = [p for p in params if p not in documented]
+        assert not missing, f"{name}: parameters not in its docstring: {missing}"

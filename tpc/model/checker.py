@@ -188,8 +188,28 @@ def check(scenario: Scenario, q: np.ndarray, p_w: np.ndarray, *, tol: float = 1e
     """Check a full-horizon trajectory against constraints (1)-(4), the fixed endpoints and the
     continuous-time clearance (model §2, §7); compute its rates (model §3).
 
-    q: [3, K, N+2] metres, p_w: [K, N+2] watts (power at slots 0 and N+1 is not checked: those
-    slots are not decisions). ``tol`` is relative, as the residuals are.
+    Parameters
+    ----------
+    scenario : Scenario
+    q : numpy.ndarray
+        [3, K, N+2] positions, metres (slots 0 and N+1 are the fixed endpoints).
+    p_w : numpy.ndarray
+        [K, N+2] transmit powers, watts (the power at slots 0 and N+1 is not checked: those slots
+        are not decisions).
+    tol : float
+        Relative tolerance, as the residuals are.
+
+    Returns
+    -------
+    CheckReport
+        ``ok``, the worst relative violation per constraint and overall, where it occurs, the
+        rates per UAV and slot and their average sum (S-bar).
+
+    Raises
+    ------
+    InputError
+        When ``tol`` is not a finite number >= 0, or q / p_w have the wrong shape or are not
+        finite (one line naming the array).
     """
     if isinstance(tol, bool) or not isinstance(tol, (int, float, np.integer, np.floating)) \
             or not 0.0 <= tol < math.inf:

@@ -492,9 +492,27 @@ def read_scenario_parts(path: str | Path) -> tuple[Scenario, dict[str, Any], Obj
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario TOML file: its ``[scenario]`` table, and its optional
-    ``[settings]`` and ``[objective]`` tables, kept on the scenario as :attr:`Scenario.settings`
-    and :attr:`Scenario.objective` (None when absent). ``tpc.solve(scenario)`` then runs with them,
-    as ``tpc solve FILE`` does; ``tpc.solve(scenario, settings)`` or ``objective=`` replaces
-    them. Every failure is one :class:`ScenarioError` line naming the file."""
+    """Read and validate a scenario TOML file.
+
+    Its ``[scenario]`` table, and its optional ``[settings]`` and ``[objective]`` tables, kept on
+    the scenario as :attr:`Scenario.settings` and :attr:`Scenario.objective` (None when absent).
+    ``tpc.solve(scenario)`` then runs with them, as ``tpc solve FILE`` does;
+    ``tpc.solve(scenario, settings)`` or ``objective=`` replaces them.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The TOML file (docs/scenario-and-sweep-files.md).
+
+    Returns
+    -------
+    Scenario
+        The validated scenario, its ``settings`` and ``objective`` attached.
+
+    Raises
+    ------
+    ScenarioError
+        On any failure (unreadable, malformed, a field out of range): one line naming the file
+        and the field.
+    """
     return read_scenario_parts(path)[0]
