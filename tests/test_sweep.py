@@ -124,7 +124,7 @@ print(json.dumps(sorted(m.__file__ for n, m in list(sys.modules.items())
 """
 
 #: Modules a sweep task imports that cannot change its numbers (so they are not in its hash).
-SWEEP_TASK_NOT_HASHED = {"core/durable.py": "atomic writes of the pipeline cache", "core/exits.py": "exit codes, CLI text"}
+SWEEP_TASK_NOT_HASHED = {"core/exits.py": "exit codes, CLI text"}
 
 
 @pytest.mark.parametrize("what", ["solve", "sweep task"])

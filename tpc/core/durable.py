@@ -14,7 +14,8 @@ losing the rest silently.
 Every JSON file tpc reads back (``summary.json``, ``meta.json``) is read by :func:`read_json`,
 bounded by :data:`MAX_JSON_BYTES`; any JSON text it parses (also a result's ``scenario_json``)
 goes through :func:`parse_json`, so nesting too deep for the parser is a ``ValueError`` like any
-other malformed JSON, never a ``RecursionError``.
+other malformed JSON, never a ``RecursionError``. Every TOML file it reads (scenario and sweep
+files) is read by :func:`read_toml_bounded`, bounded by :data:`MAX_TOML_BYTES`.
 
 Every cache key (the replication cache's ``meta.json`` key, the sweep's task ids and pipeline
 cache) is :func:`cache_key`: SHA-256 over the canonical JSON of a mapping.
@@ -29,6 +30,7 @@ import math
 import os
 import stat
 import tempfile
+import tomllib
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -38,6 +40,9 @@ import numpy as np
 TEMP_SUFFIX = ".tmp"
 #: Largest JSON file :func:`read_json` reads (bytes): far above any summary.json tpc writes.
 MAX_JSON_BYTES = 64 * 2**20
+#: Largest TOML file read (scenario and sweep files; a K = 64 scenario is about 10 kB): /dev/zero
+#: or a huge file is refused after this many bytes instead of filling the memory.
+MAX_TOML_BYTES = 4 * 2**20
 
 
 def fsync_dir(path: str | Path) -> None:
@@ -165,6 +170,31 @@ def read_json(path: str | Path, limit: int = MAX_JSON_BYTES) -> Any:
     if len(data) > limit:
         raise ValueError(f"more than the {limit} bytes read")
     return parse_json(data.decode("utf-8"))
+
+
+def read_toml_bounded(path: Path, what: str, error: type[Exception], limit: int = MAX_TOML_BYTES) -> dict[str, Any]:
+    """A TOML file as a dict, read at most ``limit`` bytes (a larger file, or an endless one like
+    /dev/zero, is refused), nesting-bounded (tomllib recurses: a 5,000-deep array is refused); a
+    UTF-8 byte-order mark (some Windows editors write one) is accepted. Every failure is one
+    ``error(...)`` line naming ``what`` and the path."""
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read(limit + 1)
+    except OSError as exc:
+        raise error(f"{what} '{path}': cannot be read ({exc.strerror or exc})") from None
+    if len(raw) > limit:
+        raise error(f"{what} '{path}': is larger than {limit} bytes; not a {what.split()[0]} file")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise error(f"{what} '{path}': is not UTF-8 text") from None
+    text = text.removeprefix("\ufeff")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{what} '{path}': invalid TOML ({exc})".replace("\n", " ")) from None
+    except RecursionError:
+        raise error(f"{what} '{path}': arrays or tables nested too deeply to read") from None
 
 
 def jsonable(value: Any) -> Any:

@@ -68,7 +68,7 @@ def git_commit(path: Path | None = None) -> str | None:
 #: relative to tpc/ (a folder stands for every file under it). Every other file under tpc/ is
 #: hashed, so a new module counts as solver code until it is listed here (tests/test_sweep.py
 #: checks that a solve imports no module left out).
-NON_SOLVER_MODULES = ("__main__.py", "certify", "cli", "core/exits.py", "core/durable.py", "dev", "io/export.py",
+NON_SOLVER_MODULES = ("__main__.py", "certify", "cli", "core/exits.py", "dev", "io/export.py",
                       "io/output_file.py", "io/output_claim.py", "sweep", "sweep/preload.py", "viz")
 
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 import warnings
 from pathlib import Path
 from typing import Any
@@ -22,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from tpc.core import units
+from tpc.core.durable import read_toml_bounded
 from tpc.core.errors import ScenarioError, ScenarioWarning, SettingsError, did_you_mean
 from tpc.model.objective import Objective, objective_from_table
 from tpc.model.settings import Settings, settings_from_table
@@ -52,9 +52,6 @@ FILE_PARTS = ("settings", "objective")
 MAX_UAVS = 64
 #: Largest N accepted (keeps a typo like 3e9 from allocating the machine away).
 MAX_SLOTS = 100_000
-#: Largest scenario file read (a K = 64 scenario is about 10 kB): /dev/zero or a huge file is
-#: refused after this many bytes instead of filling the memory.
-MAX_FILE_BYTES = 4 * 2**20
 #: Vertical step of one slot, and horizontal reach of half the horizon, relative to h_max, at or
 #: below which the solver flies level (:attr:`Scenario.level_flight`) or stays at the starts
 #: (:attr:`Scenario.stationary`); 1e-6 is the exact checker's default altitude tolerance.
@@ -420,31 +417,6 @@ def unit_slips(scenario: Scenario) -> list[str]:
 
 #: The tables a scenario file may hold.
 FILE_TABLES = ("scenario", "settings", "objective")
-
-
-def read_toml_bounded(path: Path, what: str, error: type[Exception], limit: int = MAX_FILE_BYTES) -> dict[str, Any]:
-    """A TOML file as a dict, read at most ``limit`` bytes (a larger file, or an endless one like
-    /dev/zero, is refused), nesting-bounded (tomllib recurses: a 5,000-deep array is refused); a
-    UTF-8 byte-order mark (some Windows editors write one) is accepted. Every failure is one
-    ``error(...)`` line naming ``what`` and the path."""
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read(limit + 1)
-    except OSError as exc:
-        raise error(f"{what} '{path}': cannot be read ({exc.strerror or exc})") from None
-    if len(raw) > limit:
-        raise error(f"{what} '{path}': is larger than {limit} bytes; not a {what.split()[0]} file")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise error(f"{what} '{path}': is not UTF-8 text") from None
-    text = text.removeprefix("\ufeff")
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"{what} '{path}': invalid TOML ({exc})".replace("\n", " ")) from None
-    except RecursionError:
-        raise error(f"{what} '{path}': arrays or tables nested too deeply to read") from None
 
 
 def read_scenario_file(path: str | Path) -> tuple[Scenario, dict[str, Any]]:

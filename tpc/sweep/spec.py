@@ -20,9 +20,9 @@ import numpy as np
 
 from tpc.schemes import registry as schemes
 from tpc.core.errors import ScenarioError, SettingsError, TPCError, did_you_mean
-from tpc.model.scenario import FILE_PARTS, MAX_UAVS, Scenario, read_scenario_file, read_toml_bounded
+from tpc.model.scenario import FILE_PARTS, MAX_UAVS, Scenario, read_scenario_file
 from tpc.model.settings import Settings, result_fields
-from tpc.core.durable import cache_key, jsonable
+from tpc.core.durable import cache_key, jsonable, read_toml_bounded
 
 
 class SweepError(TPCError, ValueError):
