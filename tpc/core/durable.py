@@ -227,6 +227,6 @@ def cache_key(payload: Mapping[str, Any], length: int | None = None) -> str:
     return digest if length is None else digest[:length]
 
 
-__all__ = ["MAX_JSON_BYTES", "TEMP_SUFFIX", "cache_key", "canonical_json", "current_umask", "fsync_dir", "fsync_file",
-           "jsonable", "parse_json", "read_json", "replace", "write_all", "write_atomic", "write_bytes_atomic",
+__all__ = ["MAX_JSON_BYTES", "MAX_TOML_BYTES", "TEMP_SUFFIX", "cache_key", "canonical_json", "current_umask", "fsync_dir", "fsync_file",
+           "jsonable", "parse_json", "read_json", "read_toml_bounded", "replace", "write_all", "write_atomic", "write_bytes_atomic",
            "write_file", "write_text_atomic"]
