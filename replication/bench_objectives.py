@@ -18,7 +18,8 @@ Sections (each keeps the other's numbers already in the JSON):
   with minimum rates at 80% of the layout's max-min value; the default (the objective stage from
   the ``joint`` sum-rate answer and, under max-min, TDMA's time split: as ``tpc solve --objective``
   runs it) against IPOPT from the default's SCA start under the same objective; and max-min with
-  ``objective_patience = PATIENCE_VARIANT`` beside it, against the same IPOPT rows.
+  ``objective_patience = PATIENCE_VARIANT`` and the minimum rates with ``objective_met_start =
+  false`` beside the default, against the same IPOPT rows.
 
 Every trajectory is checked by the exact checker and every objective evaluated from its rates
 (:func:`tpc.model.checker.evaluate_objective`); an IPOPT point that fails the checker loses.
@@ -59,6 +60,9 @@ REL_TIE = 1e-6
 #: the sum-rate stages' rule, the stage's default before.
 PATIENCE_VARIANT = 1
 PATIENCE_LABEL = f"max-min, objective_patience = {PATIENCE_VARIANT}"
+#: The minimum-rate variant measured beside the default: without the run whose minimum-rate phase
+#: stops once the rates are met (setting objective_met_start), the stage's method before.
+MET_LABEL = "sum+min-rate, objective_met_start = false"
 
 
 def _timed(fn, *args, **kwargs):
@@ -90,7 +94,7 @@ def _objectives(K: int, seed: int) -> list:
 
 def seed_k4() -> dict:
     from tpc.schemes.baselines import solve_ipopt
-    from tpc.model.checker import check, evaluate_objective
+    from tpc.model.checker import check
     from tpc.model.objective import Objective
     from tpc.schemes.pipeline import solve
 
@@ -209,13 +213,14 @@ def layouts(save=None, previous: dict | None = None) -> list[dict]:
         cases = [(o, Settings(), o.name) for o in _objectives(K, seed)]
         cases.insert(1, (Objective("max-min"), Settings(objective_patience=PATIENCE_VARIANT), PATIENCE_LABEL))
         mm_value = None
-        mm_ipopt = None
-        for obj, settings, label in cases + [("min-rates", Settings(), None)]:
+        mm_ipopt = mr_ipopt = None
+        for obj, settings, label in cases + [("min-rates", Settings(), None),
+                                             ("min-rates", Settings(objective_met_start=False), MET_LABEL)]:
             if obj == "min-rates":
                 if mm_value is None:
                     continue
                 obj = Objective("sum", min_rates_bps_hz=(MIN_RATE_SHARE * mm_value,) * K)
-                label = obj.name
+                label = label or obj.name
             spec = {**obj.to_dict(), "start_q_sum": float(np.sum(start.start_q)),
                     "start_p_sum": float(np.sum(start.start_p))}
             run = {"objective": label, "weights": obj.weights, "objective_spec": spec}
@@ -232,6 +237,8 @@ def layouts(save=None, previous: dict | None = None) -> list[dict]:
             kept = prev.get(_key(seed, spec)) or prev.get(_key(seed, spec, with_start=False))
             if label == PATIENCE_LABEL and mm_ipopt is not None:
                 run["ipopt"] = {**mm_ipopt, "same_as": "max-min"}  # the same IPOPT problem as the max-min row
+            elif label == MET_LABEL and mr_ipopt is not None:
+                run["ipopt"] = {**mr_ipopt, "same_as": "sum+min-rate"}
             elif kept is not None:
                 run["ipopt"] = kept
             else:
@@ -243,6 +250,8 @@ def layouts(save=None, previous: dict | None = None) -> list[dict]:
                     run["ipopt"] = _error(exc)
             if label == "max-min":
                 mm_ipopt = run["ipopt"]
+            elif label == obj.name and obj.min_rates_bps_hz is not None:
+                mr_ipopt = run["ipopt"]
             row["runs"].append(run)
             if save is not None:
                 save(rows + [row])
@@ -345,7 +354,7 @@ def render_block(data: dict) -> list[str]:
         for name in names:
             runs = [run for row in L for run in row["runs"] if run["objective"] == name]
             wins = sum(_ge(r["default"].get("value"), r["ipopt"].get("value")) for r in runs)
-            if name.endswith("+min-rate"):
+            if "+min-rate" in name:
                 wins = sum(_ge(r["default"].get("sbar") if r["default"].get("rates_met") else None,
                                r["ipopt"].get("sbar") if r["ipopt"].get("rates_met") and r["ipopt"].get("ok") else None)
                            for r in runs)
@@ -354,7 +363,7 @@ def render_block(data: dict) -> list[str]:
             bad = sum(not r["ipopt"].get("ok", False) for r in runs)
             met = (f"{sum(bool(r['default'].get('rates_met')) for r in runs)}/{len(runs)} / "
                    f"{sum(bool(r['ipopt'].get('rates_met')) and bool(r['ipopt'].get('ok')) for r in runs)}/{len(runs)}"
-                   if name.endswith("+min-rate") else "-")
+                   if "+min-rate" in name else "-")
             ratio = wd / max(wi, 1e-9)
             need = math.ceil(WINS_NEEDED / 20 * len(runs))  # 19 of 20, in proportion for a partial run
             mixed = any("measured_at" in r["ipopt"] for r in runs)  # IPOPT's walls from another run
@@ -382,10 +391,34 @@ def render_block(data: dict) -> list[str]:
                   "Its wall includes the joint sum-rate solve it starts from (run once per layout, counted in "
                   "every objective's row) and, under max-min, the seed's method's solve and the TDMA split. "
                   f"The row `{PATIENCE_LABEL}` is the default with that setting (converged only after "
-                  f"{PATIENCE_VARIANT} step(s) in a row within sca_tol), against the same IPOPT rows as max-min. "
+                  f"{PATIENCE_VARIANT} step(s) in a row within sca_tol), against the same IPOPT rows as max-min; "
+                  f"the row `{MET_LABEL}` is the default without the second run whose minimum-rate phase stops "
+                  "once the rates are met, against the same IPOPT rows as sum+min-rate. "
                   "Per layout: results/bench/objectives.json.", ""]
+        lines += _met_lines(L)
     lines.append(END)
     return lines
+
+
+def _met_lines(L: list) -> list[str]:
+    """What setting objective_met_start does on the layouts measured both ways: sum rate (both
+    meeting every minimum rate) and wall, per layout, from the stored rows."""
+    pairs = []
+    for row in L:
+        by = {r["objective"]: r["default"] for r in row["runs"]}
+        on, off = by.get("sum+min-rate", {}), by.get(MET_LABEL, {})
+        if on.get("rates_met") and off.get("rates_met") and on.get("sbar") and off.get("sbar"):
+            pairs.append((row["seed"], on["sbar"] / off["sbar"] - 1.0, on.get("stage_s", 0.0), off.get("stage_s", 0.0)))
+    if not pairs:
+        return []
+    gains = [(seed, g) for seed, g, _, _ in pairs if g > REL_TIE]
+    losses = [(seed, g) for seed, g, _, _ in pairs if g < -REL_TIE]
+    best = max(pairs, key=lambda x: x[1])
+    ton, toff = sum(x[2] for x in pairs), sum(x[3] for x in pairs)
+    return [f"`objective_met_start` (on by default) on the {len(pairs)} layouts measured both ways, every minimum "
+            f"rate met in both: S-bar higher on {len(gains)} (largest {best[1]:+.2%}, seed {best[0]}), lower on "
+            f"{len(losses)}, equal on the rest; the stage's time {ton:.0f} s against {toff:.0f} s ({ton / max(toff, 1e-9):.2f}x).",
+            ""]
 
 
 BLOCK = blocks.MarkedBlock(BEGIN, END, render_block)

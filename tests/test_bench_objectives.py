@@ -18,12 +18,17 @@ def test_bench_block_renders_its_verdicts_and_is_carried():
             "layouts": [{"K": 2, "seed": 1, "runs": [{"objective": "max-min", "default": r(1.0, 5.0),
                                                        "ipopt": r(1.1, 50.0)},
                                                       {"objective": "sum+min-rate", "default": r(0.9, 5.0, sbar=3.0),
-                                                       "ipopt": r(0.9, 50.0, met=False, sbar=4.0)}]}]}
+                                                       "ipopt": r(0.9, 50.0, met=False, sbar=4.0)},
+                                                      {"objective": bo.MET_LABEL, "default": r(0.9, 4.0, sbar=2.5),
+                                                       "ipopt": {**r(0.9, 50.0, met=False, sbar=4.0),
+                                                                 "same_as": "sum+min-rate"}}]}]}
     text = "\n".join(bo.render_block(data))
     assert "joint start): every UAV served met; min_k R_bar_k >= IPOPT's best met" in text
     assert "end to end <= 10 s NOT met (12.0 s)" in text and "end to end <= 10 s met (7.0 s)" in text
     assert "| max-min | 0/1 | 5 s / 50 s = 0.10 | 0 | - | wins NOT met; time met |" in text
     assert "| sum+min-rate | 1/1 |" in text and "1/1 / 0/1 | wins met; time met |" in text
+    assert f"| {bo.MET_LABEL} | 1/1 | 4 s / 50 s = 0.08 |" in text
+    assert "on the 1 layouts measured both ways, every minimum rate met in both: S-bar higher on 1 (largest +20.00%, seed 1)" in text
     doc = "# Benchmarks\n\nother text\n\n" + text + "\n\ntail\n"
     assert bo.strip(doc).count("other text") == 1 and bo.BEGIN not in bo.strip(doc)
     assert bo.carried_block(doc)[1] == bo.BEGIN

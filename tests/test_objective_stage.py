@@ -105,6 +105,31 @@ def test_min_rates_are_met_or_reported(k3_start):
         solve_objective(sc, Settings(), Observer(), Objective("sum", min_rates_bps_hz=(50.0, 50.0, 50.0)), start)
 
 
+def test_min_rates_also_run_with_the_first_phase_stopped_once_met(k3_start):
+    """Setting objective_met_start (default on): with minimum rates the sum-rate start misses, each
+    horizon is also solved with phase 1 stopped at its first point meeting them (runs ``met``,
+    ``met/whole``); the kept answer is the better, so it is at least the value with the setting off,
+    whose runs are the default's own (same loops, same values)."""
+    from tpc.schemes.objective_stage import solve_objective
+
+    sc, start = k3_start
+    mm = solve_objective(sc, Settings(), Observer(), Objective("max-min"), start).objective_report.value
+    obj = Objective("sum", min_rates_bps_hz=(0.8 * mm,) * 3)
+    on = solve_objective(sc, Settings(), Observer(), obj, start)
+    off = solve_objective(sc, Settings(objective_met_start=False), Observer(), obj, start)
+    info_on, info_off = on.stages["objective"].info, off.stages["objective"].info
+    assert set(info_on.start_values) == {"sum", "met"} and info_off.start_values == {}
+    assert on.objective_report.rates_met and on.check.ok
+    assert on.objective_report.value >= off.objective_report.value
+    assert on.objective_report.value == pytest.approx(max(info_on.start_values.values()), rel=1e-12)
+    assert info_on.start_values["sum"] == pytest.approx(off.objective_report.value, rel=1e-12)
+    loops = {lp.stage: lp for lp in on.stages["objective"].loops}
+    early, full = loops["objective/met/min-rates"], loops["objective/min-rates"]
+    assert early.reason.endswith("every minimum rate met") and early.iterations < full.iterations
+    assert [lp.stage for lp in off.stages["objective"].loops] == [
+        lp.stage for lp in on.stages["objective"].loops if "/met" not in lp.stage]
+
+
 def _fairness_draw(draw: int):
     """The scenario of one layout of the fairness-k4 sweep (replication/sweep-results.parquet)."""
     import json

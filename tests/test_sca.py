@@ -93,3 +93,30 @@ def test_fpp_sca_retries_a_stalled_run_but_not_a_capped_one():
     capped = fpp_sca(block, q0, Settings(fpp_max_iter=1), stage="fpp", observer=Observer())
     assert capped.outcome is LoopOutcome.INFEASIBLE and capped.infeasible_cause is InfeasibleCause.ITERATION_CAP
     assert len(capped.history) == 2  # the initial point and one step: no retry
+
+
+def test_stop_when_ends_the_rate_loop_at_the_first_point_that_meets_it():
+    """rate_sca's stop_when: the loop ends converged at the first accepted step whose point meets
+    the test, with the test's reason, and without the final power pass; the same loop without it
+    goes on past that step along the same path."""
+    from tpc.algorithms.sca import StopWhen
+
+    bs_xy = [(-60.0, 40.0), (70.0, -30.0)]
+    sc = crossing_scenario(2, bs_xy, N=41)
+    q_h = np.array([[x, y, 100.0] for x, y in bs_xy]).T
+    q_h[2] = 100.0 + 20.0 * np.arange(sc.K)
+    block, q0, p0 = crossing_flight(sc, q_h)
+    free = Settings()
+    full = rate_sca(block, q0, p0, free, stage="flight", tol=1e-9, max_iter=6, observer=Observer(), power_pass=True)
+    seen = []
+
+    def second_step(q, p):
+        seen.append(1)
+        return len(seen) == 2
+
+    cut = rate_sca(block, q0, p0, free, stage="flight", tol=1e-9, max_iter=6, observer=Observer(), power_pass=True,
+                   stop_when=StopWhen(second_step, "the second step"))
+    assert cut.outcome is LoopOutcome.CONVERGED and cut.reason == "iteration 2: the second step"
+    assert cut.iterations == 2 < full.iterations
+    assert [h.true_objective for h in cut.history] == [h.true_objective for h in full.history][:3]
+    assert all(h.solver_status != "power_pass" for h in cut.history)

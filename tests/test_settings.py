@@ -38,6 +38,7 @@ BAD = {
     "joint_refine": [1, "no"],
     "objective_whole_max_slots": [-1, 1_000_001, 2.0, True],
     "objective_tdma_start": [1, "no"],
+    "objective_met_start": [1, "no"],
     "objective_patience": [0, 101, 2.5, True],
     "objective_workers": [-1, 257, 1.5],
     "detour_rounds": [-1, 65, 1.0],

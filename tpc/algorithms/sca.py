@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from typing import Callable
 
 import numpy as np
 
@@ -22,6 +23,16 @@ from tpc.model.observe import Observer, StageEnd, StageStart
 from tpc.core.records import POWER_PASS, InfeasibleCause, IterationRecord, LoopOutcome, LoopResult, Retry
 from tpc.model.settings import Settings
 from tpc.conic.step_solver import reuse_solvers, solve_fpp_step, solve_rate_step
+
+
+@dataclasses.dataclass(frozen=True)
+class StopWhen:
+    """An early end of a rate loop: after an accepted step whose point (q [3,K,M], p [K,M])
+    makes ``test`` True the loop ends, converged, with ``reason``, and without the final power
+    pass (which optimises the loop's objective and could undo what ``test`` saw)."""
+
+    test: Callable[[np.ndarray, np.ndarray], bool]
+    reason: str
 
 
 def block_objective(block: Block, q: np.ndarray, p: np.ndarray) -> float:
@@ -195,6 +206,7 @@ def rate_sca(
     polish: bool = False,
     power_pass: bool = False,
     patience: int = 1,
+    stop_when: StopWhen | None = None,
 ) -> LoopResult:
     """Seed Algorithm 1 on a block from a feasible (q0 [3,K,M], p0 [K,M]).
 
@@ -233,6 +245,9 @@ def rate_sca(
     patience : int
         Converged once ``patience`` steps in a row changed the true objective by at most ``tol``
         (:func:`tpc.algorithms.loop.iterate`).
+    stop_when : StopWhen, optional
+        Ends the loop at the first accepted point that meets it (the objective stage's minimum-rate
+        phase, model §10).
 
     Returns
     -------
@@ -248,18 +263,19 @@ def rate_sca(
     observer.iteration(stage, hist[0], block.with_anchors(q), p)
     with reuse_solvers(settings):
         return _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_power, fix_trajectory,
-                          polish, power_pass, q, p, f, hist, plain, patience)
+                          polish, power_pass, q, p, f, hist, plain, patience, stop_when)
 
 
 def _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_power, fix_trajectory, polish,
-               power_pass, q, p, f, hist, plain, patience) -> LoopResult:
+               power_pass, q, p, f, hist, plain, patience, stop_when) -> LoopResult:
     """The steps of :func:`rate_sca` (inside its solver-reuse scope), in the loop skeleton."""
     prev: tuple[np.ndarray, np.ndarray] | None = None
     beta = 1.0
     last_change = np.inf
+    met = False  # ended by stop_when
 
     def step(it: int, cur: Point) -> Step:
-        nonlocal prev, beta, last_change
+        nonlocal prev, beta, last_change, met
         q, p, f = cur.q, cur.p, cur.f
         t0 = time.perf_counter()
         q_exp, p_exp = q, p
@@ -311,12 +327,16 @@ def _rate_loop(block, q0, p0, settings, stage, tol, max_iter, observer, fix_powe
         change = abs(fn - f) / max(abs(f), 1e-12)
         last_change = change
         prev = (q, p)
+        if stop_when is not None and stop_when.test(qn, pn):
+            met = True
+            return Step(record, Point(qn, pn, fn), change=change,
+                        stop=Stop(LoopOutcome.CONVERGED, f"iteration {it}: {stop_when.reason}"))
         return Step(record, Point(qn, pn, fn), change=change)
 
     end, it, stop = iterate(block, Point(q, p, f), step, hist, stage=stage, observer=observer, tol=tol,
                             iterations=range(1, max_iter + 1), patience=patience)
     return finish_loop(block, end.q, end.p, end.f, it, hist, stage, observer, stop.outcome, stop.reason,
-                       power_pass and not fix_power)
+                       power_pass and not fix_power and not met)
 
 
 def symmetry_breaking_offsets(block: Block) -> np.ndarray:

@@ -231,6 +231,11 @@ SPECS: dict[str, Spec] = {
         "answer, and keeps the better answer: the sum-rate answer may leave a UAV the sum "
         "silences far from its BS, a local optimum max-min's SCA does not leave (REPLICATION.md, "
         "the price of fairness)."),
+    "objective_met_start": Spec(
+        bool, "The objective stage with minimum rates that its start does not meet: besides the run "
+        "whose first phase maximises min_k R_bar_k / r_k to convergence, a second run from the same "
+        "start stops that phase at its first point meeting every minimum rate (nearer the start's own "
+        "allocation), and the better answer is kept (model §10; BENCHMARKS.md's issue-24 block)."),
     "objective_patience": _int(
         "The objective stage's SCA (max-min, proportional fairness, minimum rates) converges once "
         "this many steps in a row changed the true objective by at most sca_tol; 1 = the first "

@@ -66,6 +66,7 @@ class Settings:
     joint_refine: bool = True
     objective_whole_max_slots: int = 161
     objective_tdma_start: bool = True
+    objective_met_start: bool = True
     objective_patience: int = 3
     objective_workers: int = 0
     flight_mode: str = "auto"

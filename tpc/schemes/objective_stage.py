@@ -11,9 +11,11 @@ The method, for ``weighted``, ``max-min``, ``proportional`` and any objective wi
    better answer is kept): an SCA on the objective's cone form (:class:`tpc.conic.subproblem.ObjectiveForm`), each step preceded
    by the time-sharing power pass (:func:`tpc.algorithms.share.share_power`), which is what lets
    slots serve different UAVs;
-3. with minimum rates, a first phase maximises min_k R_bar_k / r_k until every rate is met (the
-   main phase then keeps them as constraints); for proportional fairness from a start where some
-   UAV is silent, a first max-min phase makes every average rate positive;
+3. with minimum rates, a first phase maximises min_k R_bar_k / r_k to convergence (the main phase
+   then keeps them as constraints) and, as a second run from the same start (setting
+   ``objective_met_start``), only until every rate is met, so the main phase starts nearer the
+   start's own allocation; the better answer is kept. For proportional fairness from a start where
+   some UAV is silent, a first max-min phase makes every average rate positive;
 4. under max-min (setting ``objective_tdma_start``) steps 2-3 run a second time from orthogonal
    TDMA's time split on the seed's method's trajectory (:func:`tpc.schemes.pipeline.solve` passes
    it in ``extra_starts``), and the better answer is kept: the sum-rate answer may leave a UAV the
@@ -38,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from tpc.algorithms.assembly import mirror_half
-from tpc.algorithms.sca import block_average_rates, block_objective, rate_sca
+from tpc.algorithms.sca import StopWhen, block_average_rates, block_objective, rate_sca
 from tpc.model.block import Block
 from tpc.model.checker import check, evaluate_objective, require_feasible
 from tpc.core.errors import SolverError
@@ -88,25 +90,32 @@ def _full(scenario: Scenario, start: Solution, label: str, q_b: np.ndarray,
 
 
 def _phase(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings, stage: str,
-           observer: Observer) -> LoopResult:
+           observer: Observer, stop_when: StopWhen | None = None) -> LoopResult:
     return rate_sca(block, q, p, settings, stage=stage, tol=settings.sca_tol, max_iter=settings.sca_max_iter,
                     observer=observer, power_pass=True,
-                    patience=settings.objective_patience)
+                    patience=settings.objective_patience, stop_when=stop_when)
+
+
+def _rates_unmet(block: Block, q: np.ndarray, p: np.ndarray) -> bool:
+    """True when the block's objective has minimum rates that (q, p) does not meet (phase 1 runs)."""
+    return block.objective.min_rates_bps_hz is not None and not np.isfinite(block_objective(block, q, p))
 
 
 def _solve_block(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings, observer: Observer,
-                 prefix: str) -> tuple[np.ndarray, np.ndarray, list[LoopResult], list[str]]:
+                 prefix: str, until_met: bool = False) -> tuple[np.ndarray, np.ndarray, list[LoopResult], list[str]]:
     """Steps 3 and 2 of the module docstring on one block from its slots of the sum-rate start:
-    the final (q [3,K,M], p [K,M]), the loops run and their phase names."""
+    the final (q [3,K,M], p [K,M]), the loops run and their phase names. ``until_met``: phase 1
+    ends at its first point that meets every minimum rate (setting ``objective_met_start``)."""
     objective = block.objective
     r = objective.min_rates(block.scenario.K)
     loops: list[LoopResult] = []
     phases: list[str] = []
-    if objective.min_rates_bps_hz is not None and not np.isfinite(block_objective(block, q, p)):
+    if _rates_unmet(block, q, p):
         # phase 1: max-min of R_bar_k / r_k (UAVs without a minimum weighted by a small share)
         w1 = np.where(r > 0, r, 1e-3 * float(r.max()))
         b1 = dataclasses.replace(block, objective=Objective("max-min", weights=tuple(w1)))
-        res = _phase(b1, q, p, settings, prefix + "/min-rates", observer)
+        met = StopWhen(lambda qn, pn: not _rates_unmet(block, qn, pn), "every minimum rate met") if until_met else None
+        res = _phase(b1, q, p, settings, prefix + "/min-rates", observer, stop_when=met)
         loops.append(res)
         phases.append("min-rates")
         q, p = res.q, res.p
@@ -130,7 +139,8 @@ def _solve_block(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings,
 @dataclasses.dataclass(frozen=True)
 class RunTask:
     """One run of the stage (one start on one horizon), as a worker process receives it: the
-    block, its slots of the start (q [3,K,M], p [K,M]), the stage-name prefix of its loops."""
+    block, its slots of the start (q [3,K,M], p [K,M]), the stage-name prefix of its loops, and
+    whether its minimum-rate phase stops once they are met."""
 
     index: int
     block: Block
@@ -140,6 +150,7 @@ class RunTask:
     prefix: str
     record: bool
     sink: Any = None
+    until_met: bool = False
 
 
 @dataclasses.dataclass
@@ -157,7 +168,7 @@ class RunResult:
 def _run_task(task: RunTask) -> RunResult:
     """A run in a worker process: its events recorded (``task.record``) and forwarded live."""
     rec, obs = worker_observers(task.index, task.record, task.sink)
-    q, p, loops, phases = _solve_block(task.block, task.q, task.p, task.settings, obs, task.prefix)
+    q, p, loops, phases = _solve_block(task.block, task.q, task.p, task.settings, obs, task.prefix, task.until_met)
     return RunResult(q, p, loops, phases, getattr(rec, "events", []))
 
 
@@ -175,7 +186,8 @@ def _run_all(tasks: list[RunTask], settings: Settings, observer: Observer) -> li
     depend on the worker count."""
     workers = run_workers(settings, len(tasks))
     if workers == 1:
-        return [RunResult(*_solve_block(t.block, t.q, t.p, t.settings, observer, t.prefix)) for t in tasks]
+        return [RunResult(*_solve_block(t.block, t.q, t.p, t.settings, observer, t.prefix, t.until_met))
+                for t in tasks]
     shown = LiveReplay(observer, len(tasks))
     on_progress = shown.on_progress
     record = tasks[0].record
@@ -191,7 +203,9 @@ def solve_objective(scenario: Scenario, settings: Settings, observer: Observer, 
                     start: Solution, extra_starts: dict[str, Solution] | None = None) -> Solution:
     """The ``objective`` stage (module docstring) from the sum-rate solution ``start`` and, when
     given, from each of ``extra_starts`` (name -> a checked feasible start, e.g. ``tdma``: setting
-    ``objective_tdma_start``), keeping the best answer (ties: the sum-rate start's).
+    ``objective_tdma_start``), keeping the best answer (ties: the sum-rate start's). With minimum
+    rates a start whose slots miss them is also run with its minimum-rate phase stopped once
+    they are met (setting ``objective_met_start``; the run is named ``met``, or ``tdma-met``).
 
     Returns
     -------
@@ -216,12 +230,16 @@ def solve_objective(scenario: Scenario, settings: Settings, observer: Observer, 
     for name, st in starts.items():
         for label, block in blocks:
             sl = slice(1, block.M + 1)
+            q0, p0 = st.q[:, :, sl].copy(), st.p[:, sl].copy()
             # the sum start's half (or only) horizon keeps the stage names "objective", "objective/max-min", ...
             first = label == blocks[0][0]
-            prefix = ("objective" if name == "sum" else f"objective/{name}") + ("" if first else "/" + label)
-            runs.append((name, st, label, first))
-            tasks.append(RunTask(len(tasks), block, st.q[:, :, sl].copy(), st.p[:, sl].copy(), settings, prefix,
-                                 record))
+            variants = [(name, False)]
+            if settings.objective_met_start and _rates_unmet(block, q0, p0):
+                variants.append(("met" if name == "sum" else f"{name}-met", True))
+            for run_name, until_met in variants:
+                prefix = ("objective" if run_name == "sum" else f"objective/{run_name}") + ("" if first else "/" + label)
+                runs.append((run_name, st, label, first))
+                tasks.append(RunTask(len(tasks), block, q0, p0, settings, prefix, record, until_met=until_met))
     for (name, st, label, first), done in zip(runs, _run_all(tasks, settings, observer)):
         loops += done.loops
         tag = "" if name == "sum" else f"{name}:"
@@ -245,7 +263,7 @@ def solve_objective(scenario: Scenario, settings: Settings, observer: Observer, 
                                                     start_value=evaluate_objective(start.check, objective).value,
                                                     value=value.value, horizons=[lb for lb, _ in blocks],
                                                     kept=label, start=kept_start,
-                                                    start_values=finals if extra_starts else {}))
+                                                    start_values=finals if len(finals) > 1 else {}))
     return dataclasses.replace(start, q=q_full, p=p_full, check=report, stages=stages, objective=objective,
                                wall_time_s=None if start.wall_time_s is None
                                else start.wall_time_s + time.perf_counter() - t0)
