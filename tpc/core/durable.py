@@ -1,4 +1,4 @@
-"""One I/O layer: durable atomic writes and cache keys.
+"""One I/O layer: durable atomic writes, bounded JSON and TOML reads, and cache keys.
 
 Every file or folder tpc writes for others to read (result folders, the replication cache and its
 recording, exports, the sweep's Parquet table and pipeline cache) goes through :func:`replace`: the
