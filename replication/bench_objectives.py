@@ -56,9 +56,9 @@ SEED_K4_WALL_S = 10.0
 WINS_NEEDED = 19
 TIME_SHARE = 0.2
 REL_TIE = 1e-6
-#: The max-min variant measured beside the default (setting objective_patience; the default is 10,
-#: chosen on held-out layouts by replication/bench_patience.py): the stage's default before.
-PATIENCE_VARIANT = 3
+#: The max-min variant measured beside the default (setting objective_patience; the default is 3):
+#: the sum-rate stages' rule, the stage's default before.
+PATIENCE_VARIANT = 1
 PATIENCE_LABEL = f"max-min, objective_patience = {PATIENCE_VARIANT}"
 #: The minimum-rate variant measured beside the default: without the run whose minimum-rate phase
 #: stops once the rates are met (setting objective_met_start), the stage's method before.

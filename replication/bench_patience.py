@@ -120,8 +120,8 @@ def render_block(data: dict) -> list[str]:
                      f"{sum(c[2] for c in cut.values())} | {sum(gains.values()) / len(gains):+.3%} | "
                      f"{gains[top]:+.3%} ({top}) | {len(up)}{': ' + ', '.join(map(str, up)) if up else ''} |")
     lines += ["", "A loop can creep through steps within sca_tol for a while and then speed up again, so a "
-              "longer patience keeps gaining on a few layouts at a time; the objectives bench above measures the "
-              "default chosen from this table against IPOPT on its own 20 layouts.", END]
+              "longer patience keeps gaining on a few layouts at a time. BENCHMARKS.md's issue-24 objectives block measures the "
+              "default of the code it names against IPOPT on its own 20 layouts.", END]
     return lines
 
 

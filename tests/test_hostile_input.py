@@ -279,7 +279,7 @@ def test_deeply_nested_toml_is_one_line_bad_input(reliability, tmp_path_factory,
         argv = ["check", str(scen), str(d / "r.npz")]
     else:
         sweep = d / "w.toml"
-        body = f'[sweep]\nname = "deep"\nbase = "s.toml"\nschemes = ["pipeline"]\n'
+        body = '[sweep]\nname = "deep"\nbase = "s.toml"\nschemes = ["pipeline"]\n'
         if command == "sweep-file":
             (d / "s.toml").write_text(SEED_K4.read_text())
             body += f"[grid]\np_max_w = {_nested(depth)}\n"

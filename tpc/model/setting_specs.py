@@ -240,9 +240,8 @@ SPECS: dict[str, Spec] = {
         "The objective stage's SCA (max-min, proportional fairness, minimum rates) converges once "
         "this many steps in a row changed the true objective by at most sca_tol; 1 = the first "
         "such step (the sum-rate stages' rule). A max-min SCA can pass through a stretch of tiny "
-        "steps and then speed up again (model §10). The default 10 was chosen on held-out layouts "
-        "(BENCHMARKS.md's issue-24 patience block); the issue-24 objectives block measures 3 beside "
-        "it on its 20 layouts, value and time.", 1, 100, unit="steps"),
+        "steps and then speed up again (model §10); BENCHMARKS.md's issue-24 block measures 1 "
+        "beside the default 3 on the 20 layouts, value and time.", 1, 100, unit="steps"),
     "objective_workers": _int(
         "The objective stage: worker processes for its runs (each start on each horizon: up to 4 "
         "under max-min); 0 = auto: one per run, at most twice the usable cores "

@@ -67,7 +67,7 @@ class Settings:
     objective_whole_max_slots: int = 161
     objective_tdma_start: bool = True
     objective_met_start: bool = True
-    objective_patience: int = 10
+    objective_patience: int = 3
     objective_workers: int = 0
     flight_mode: str = "auto"
     segment_slots: int = 20
