@@ -21,7 +21,8 @@ settings) is brought to it by ``python -m replication.migrate_task_ids results/s
 so that it resumes instead of rerunning.
 
 Exit code 0 when every sweep completed (tasks that failed or timed out are rows of the table, and
-the figures count them), 2 on bad input, 130 when interrupted.
+the figures count them), 2 on bad input, 130 when interrupted (Ctrl-C or SIGTERM; the finished rows are
+kept, and a rerun resumes from them).
 """
 
 from __future__ import annotations
@@ -42,6 +43,19 @@ OUT = RESULTS / "sweep"
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The command line above; Ctrl-C and SIGTERM (:func:`tpc.core.exits.sigterm_raises`) end it
+    with 130 and one line, every finished row kept."""
+    from tpc.core.exits import INTERRUPTED, Terminated, sigterm_raises
+
+    try:
+        with sigterm_raises():
+            return _main(argv)
+    except (KeyboardInterrupt, Terminated):
+        print("run_sweep: interrupted; finished rows are kept, rerun to resume", file=sys.stderr)
+        return INTERRUPTED
+
+
+def _main(argv: list[str] | None) -> int:
     from tpc.sweep import RESULTS_FILE, run_sweep
 
     ap = argparse.ArgumentParser(prog="python -m replication.run_sweep", description=__doc__.splitlines()[0])
@@ -62,9 +76,6 @@ def main(argv: list[str] | None = None) -> int:
     except TPCError as exc:
         print(f"run_sweep: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("run_sweep: interrupted; finished rows are kept, rerun to resume", file=sys.stderr)
-        return 130
     if failed:
         print(f"run_sweep: {failed} sweep(s) have failed or timed-out rows (kept in the table, counted "
               "in the figures)")

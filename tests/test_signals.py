@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -22,7 +23,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.helpers import REPO_ROOT, small_toml
+from tests.helpers import REPO_ROOT, small_toml, write_sweep
 
 #: a bounded wait for a child that should end (a hang fails the test instead of blocking it)
 HANG_S = 120.0
@@ -414,6 +415,39 @@ def test_sigterm_right_after_start_exits_130(scenarios, tmp_path, reliability):
         if early >= 2:
             break
     assert early, "the SIGTERM handler was installed only after NumPy was imported"
+
+
+#: the two ways to run a sweep file: `tpc sweep` and `make sweep`'s module (which lacked a SIGTERM
+#: handler: it died by the signal's default action, 143 and no line)
+SWEEP_ENTRIES = {"tpc-sweep": ["-m", "tpc.cli", "sweep", "{sweep}", "--out", "{out}"],
+                 "make-sweep": ["-m", "replication.run_sweep", "--sweep", "{sweep}", "--out", "{out}", "--no-figures"]}
+
+
+@pytest.mark.parametrize("entry", sorted(SWEEP_ENTRIES))
+def test_sigterm_to_a_running_sweep_exits_130_and_keeps_its_finished_rows(tmp_path, entry):
+    """A SIGTERM to a sweep once its first row is in: 130 and its one line, no traceback from the
+    package's code, no process of its session left (the embedded cluster's workers), and every
+    row it reported is in the table. (dask's own workers may log a closed connection as they are
+    shut down, a traceback of distributed's code: not asserted on.)"""
+    from tpc.sweep import read_table
+
+    sweep = write_sweep(tmp_path, schemes=("joint",), draws=60, grid=None)
+    out = tmp_path / "out"
+    args = [a.format(sweep=sweep, out=out) for a in SWEEP_ENTRIES[entry]]
+    proc = _start([sys.executable, *args], tmp_path)
+    deadline = time.monotonic() + HANG_S
+    while "[1/60]" not in (tmp_path / "stdout").read_text():
+        assert proc.poll() is None and time.monotonic() < deadline, (tmp_path / "stderr").read_text()
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    code = _finish(proc)
+    err, printed = (tmp_path / "stderr").read_text(), (tmp_path / "stdout").read_text()
+    assert code == 130, (code, err)
+    assert "interrupted; finished rows are kept" in err and "Terminated" not in err, err
+    assert not re.search(r'File ".*/(tpc|replication)/', err), err
+    assert "/60] ok" in printed and "60/60]" not in printed  # stopped mid-run
+    assert not _leftovers(proc.pid)
+    assert len(read_table(out)) >= printed.count("/60] ok")
 
 
 # ---- tpc.run.pool.LocalPool in this process ------------------------------------------------------

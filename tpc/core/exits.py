@@ -31,7 +31,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import signal
 import sys
+import threading
 import traceback
 import warnings
 from typing import Callable, Iterator
@@ -153,13 +155,38 @@ def run_guarded(command: Callable[[], int], *, prog: str = "tpc", debug: bool = 
         return INTERNAL_ERROR
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised inside :func:`sigterm_raises`; caught where Ctrl-C's KeyboardInterrupt is
+    (exit 130, INTERRUPTED)."""
+
+
+def _raise_terminated(signum, frame):  # pragma: no cover - exercised by subprocess tests
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def sigterm_raises() -> Iterator[None]:
+    """Context: a SIGTERM inside it raises :class:`Terminated` in the main thread, so that the
+    code it interrupts unwinds (a sweep's cluster closes, its finished rows stay) instead of the
+    process dying at once by the signal's default action; the previous handler is back afterwards.
+    Outside the main thread (where Python cannot install a handler) nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def _say(prog: str, kind: str, exc: BaseException) -> None:
     print(f"{prog}: {kind}: {one_line(exc)}", file=sys.stderr)
 
 
 __all__ = ["OK", "VIOLATION", "BAD_INPUT", "NO_FLIGHT", "SOLVER_FAILURE", "DEGRADED", "INTERNAL_ERROR",
-           "INTERRUPTED", "BROKEN_PIPE", "TABLE", "epilog_lines", "add_debug_flag", "safe_text", "one_line", "run_guarded",
-           "warning_lines"]
+           "INTERRUPTED", "BROKEN_PIPE", "TABLE", "Terminated", "epilog_lines", "add_debug_flag", "safe_text", "one_line",
+           "run_guarded", "sigterm_raises", "warning_lines"]
 
 
 def code_of_outcome(outcome: str) -> int:

@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
 from pathlib import Path
 
-from tpc.core.exits import run_guarded
+from tpc.core.exits import Terminated, run_guarded, sigterm_raises
 from tpc.sweep import driver
 
 #: The first line of ``--help``.
@@ -54,14 +52,6 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="on an unexpected error (exit 70) also print its traceback")
 
 
-class _Terminated(BaseException):
-    pass
-
-
-def _on_sigterm(signum, frame):  # pragma: no cover - exercised by hand
-    raise _Terminated()
-
-
 def run(args: argparse.Namespace) -> int:
     """Run the ``sweep`` subcommand from parsed arguments; returns the exit code (tpc.core.exits):
     TPCErrors are one line (exit 2), Ctrl-C / SIGTERM give 130 with every finished row kept, an
@@ -70,18 +60,12 @@ def run(args: argparse.Namespace) -> int:
         print("tpc sweep: error: --workers applies to the embedded LocalCluster only, not with --scheduler",
               file=sys.stderr)
         return 2
-    previous = None
-    if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
-    try:
+    with sigterm_raises():
         return run_guarded(
             lambda: driver.run_sweep(args.sweep, args.out, scheduler=args.scheduler,
                                      workers=2 if args.workers is None else args.workers, retry_failed=args.retry_failed),
-            prog="tpc sweep", debug=getattr(args, "debug", False), interrupts=(KeyboardInterrupt, _Terminated),
+            prog="tpc sweep", debug=getattr(args, "debug", False), interrupts=(KeyboardInterrupt, Terminated),
             interrupted_text="interrupted; finished rows are kept, rerun the same command to resume")
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
 
 
 def main(argv: list[str] | None = None) -> int:
