@@ -24,15 +24,15 @@ import sys
 import time
 
 from replication import blocks
+from replication.bench_objectives import LAYOUT_KS, LAYOUT_SLOTS
 from replication.common import REPO
 
 OUT = REPO / "results" / "bench"
 JSON = OUT / "patience.json"
 BEGIN = "<!-- issue-24 patience: begin -->"
 END = "<!-- issue-24 patience: end -->"
-LAYOUT_KS = (2, 3, 4, 6, 8)
+#: K and N as in the objectives bench (replication/bench_objectives.py), 3 layouts per K, other seeds.
 LAYOUTS = tuple((K, 25001 + 3 * i + j) for i, K in enumerate(LAYOUT_KS) for j in range(3))
-LAYOUT_SLOTS = 81
 PATIENCE_MAX = 12
 #: The patiences the block shows.
 SHOWN = (1, 2, 3, 4, 5, 6, 8, 10, 12)
@@ -120,8 +120,8 @@ def render_block(data: dict) -> list[str]:
                      f"{sum(c[2] for c in cut.values())} | {sum(gains.values()) / len(gains):+.3%} | "
                      f"{gains[top]:+.3%} ({top}) | {len(up)}{': ' + ', '.join(map(str, up)) if up else ''} |")
     lines += ["", "A loop can creep through steps within sca_tol for a while and then speed up again, so a "
-              "longer patience keeps gaining on a few layouts at a time. BENCHMARKS.md's issue-24 objectives block measures the "
-              "default of the code it names against IPOPT on its own 20 layouts.", END]
+              "longer patience keeps gaining on a few layouts at a time. BENCHMARKS.md's issue-24 objectives "
+              "block measures the default of the code it names against IPOPT on its own 20 layouts.", END]
     return lines
 
 
