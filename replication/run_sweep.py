@@ -2,7 +2,7 @@
 their figures.
 
     .venv/bin/python -m replication.run_sweep [--out results/sweep] [--workers 2 | --scheduler ADDR]
-                                              [--sweep FILE ...] [--no-figures]
+                                              [--sweep FILE ...] [--no-figures] [--rerun-stale]
 
 Runs, in order, ``replication/sweeps/monte-carlo-k4.toml`` (100 random K = 4 layouts x 6 schemes)
 and ``replication/sweeps/grid-k-pmax.toml`` (K in {2, 3, 4, 6} x P_max in {0.1, 1, 10} W, 4 layouts
@@ -18,7 +18,9 @@ docstring says what each scheme's times mean.
 
 Task ids follow :func:`tpc.sweep.task_id`; a table written before issue 14 (ids over the full
 settings) is brought to it by ``python -m replication.migrate_task_ids results/sweep/results.parquet``,
-so that it resumes instead of rerunning.
+so that it resumes instead of rerunning. A row computed under other settings than today's (say
+an older default: task ids leave a setting at its default out, so the row keeps its id) is named
+in a note line when the sweep resumes and kept; ``--rerun-stale`` re-solves such rows.
 
 Exit code 0 when every sweep completed (tasks that failed or timed out are rows of the table, and
 the figures count them), 2 on bad input, 130 when interrupted (Ctrl-C or SIGTERM; the finished rows are
@@ -65,13 +67,16 @@ def _main(argv: list[str] | None) -> int:
     ap.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
     ap.add_argument("--scheduler", default=None, help="use an existing dask scheduler instead")
     ap.add_argument("--no-figures", action="store_true", help="only run the sweeps")
+    ap.add_argument("--rerun-stale", action="store_true",
+                    help="also re-solve rows computed with other settings than today's (e.g. an older default)")
     ap.add_argument("--figures", type=Path, default=FIGURES, help="figure folder (default figures/)")
     args = ap.parse_args(argv)
     sweeps = args.sweep or list(SWEEPS)
     failed = 0
     try:
         for path in sweeps:
-            rc = run_sweep(path, args.out, scheduler=args.scheduler, workers=args.workers)
+            rc = run_sweep(path, args.out, scheduler=args.scheduler, workers=args.workers,
+                           rerun_stale=args.rerun_stale)
             failed += rc != 0
     except TPCError as exc:
         print(f"run_sweep: error: {exc}", file=sys.stderr)

@@ -63,6 +63,54 @@ def test_local_cluster_sweep_records_rows_verdicts_and_failures(tmp_path, test_s
     pd.testing.assert_frame_equal(after[ok.reindex(after.index)], before[ok], check_like=True)
 
 
+def test_stale_settings_are_the_result_settings_both_know_that_differ():
+    from tpc.model.settings import Settings
+    from tpc.sweep.driver import stale_settings
+
+    now = json.loads(json.dumps(Settings().to_dict()))
+    old = {**now, "sca_tol": 1e-3, "candidate_workers": 7, "a_removed_setting": 1}
+    del old["objective_met_start"]  # a setting the row predates
+    assert stale_settings(json.dumps(old), now) == ["sca_tol"]  # workers choose where, not what
+    assert stale_settings(json.dumps(now), now) == [] and stale_settings(None, now) == []
+    three = json.dumps({**now, "hover_candidates": 3})  # before the auto default, 3 was written out
+    big = now["parallel_min_k"]
+    assert stale_settings(three, now, K=4) == [] and stale_settings(three, now, K=big) == ["hover_candidates"]
+    assert stale_settings(three, now) == ["hover_candidates"]  # without K: as written
+
+
+def test_a_resumed_sweep_names_rows_of_other_settings_and_reruns_them_on_request(tmp_path):
+    """A row whose recorded settings differ from the sweep's today keeps its task id (an older
+    default: ids leave defaults out); resuming names it in a note and keeps it, --rerun-stale
+    re-solves it and replaces its row, and the next resume says nothing."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    path = write_sweep(tmp_path, schemes=("pipeline",), draws=2, grid="p_max_w = [1.0]")
+    out = tmp_path / "out"
+    assert sw.run_sweep(path, out, workers=1, stream=io.StringIO()) == 0
+    table = pq.read_table(out / sw.RESULTS_FILE)
+    settings = table.column("settings_json").to_pylist()
+    older = json.loads(settings[0])
+    older["sca_tol"] = older["sca_tol"] * 10  # as if computed under another default
+    settings[0] = json.dumps(older, sort_keys=True)
+    i = table.schema.get_field_index("settings_json")
+    pq.write_table(table.set_column(i, table.schema.field(i), pa.array(settings, pa.string())), out / sw.RESULTS_FILE)
+
+    log = io.StringIO()
+    assert sw.run_sweep(path, out, workers=1, stream=log) == 0
+    assert "2 already in" in log.getvalue() and "0 to run" in log.getvalue()
+    assert "note: 1 of the rows were computed with other settings than this sweep runs today (sca_tol" in log.getvalue()
+    assert "kept; --rerun-stale re-solves them" in log.getvalue()
+    log = io.StringIO()
+    assert sw.run_sweep(path, out, workers=1, rerun_stale=True, stream=log) == 0
+    assert "1 already in" in log.getvalue() and "1 to run" in log.getvalue() and "rerunning them" in log.getvalue()
+    df = sw.read_table(out)
+    assert len(df) == 2 and df.settings_json.nunique() == 1 and df.task_id.is_unique
+    log = io.StringIO()
+    assert sw.run_sweep(path, out, workers=1, stream=log) == 0
+    assert "note:" not in log.getvalue() and "0 to run" in log.getvalue()
+
+
 def _sweep_cmd(path: Path, out: Path) -> list[str]:
     return [sys.executable, "-m", "tpc.sweep", str(path), "--out", str(out), "--workers", "2"]
 

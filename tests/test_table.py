@@ -30,7 +30,7 @@ def test_result_table_is_locked_atomic_and_resumable(tmp_path):
         assert len(list((out / sw.PARTS_DIR).glob("*.parquet"))) == 3
         seen = sw.read_table(out)  # a reader sees the finished rows while the sweep runs
         assert seen.task_id.tolist() == ["a", "b"] and seen.sbar_bps_hz.tolist() == [1.5, 2.0]
-        assert table.row("b") == {"task_id": "b", "status": "ok", "outcome": None}
+        assert table.row("b") == {"task_id": "b", "status": "ok", "outcome": None, "settings_json": None}
     assert not list((out / sw.PARTS_DIR).iterdir())  # merged when the table closed
     df = sw.read_table(out)
     assert list(df.columns) == list(sw.COLUMN_NAMES)
@@ -123,7 +123,7 @@ def test_an_older_table_without_some_columns_is_resumed_and_kept(tmp_path):
     pd.DataFrame({"task_id": ["a", "b"], "status": ["ok", "failed"], "sbar_bps_hz": [1.0, None]}).to_parquet(
         out / sw.RESULTS_FILE, index=False)
     with sw.ResultTable(out) as table:
-        assert table.row("a") == {"task_id": "a", "status": "ok", "outcome": None}
+        assert table.row("a") == {"task_id": "a", "status": "ok", "outcome": None, "settings_json": None}
         table.put({"task_id": "b", "status": "ok", "sbar_bps_hz": 2.0})
     df = sw.read_table(out)
     assert list(df.columns) == list(sw.COLUMN_NAMES)

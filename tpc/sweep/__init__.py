@@ -1,6 +1,6 @@
 """Sweeps at scale (issue 6): many (scenario, scheme) tasks on dask.distributed, one Parquet table.
 
-    tpc sweep SWEEP.toml --out DIR [--scheduler ADDRESS] [--workers N] [--retry-failed]
+    tpc sweep SWEEP.toml --out DIR [--scheduler ADDRESS] [--workers N] [--retry-failed] [--rerun-stale]
     python -m tpc.sweep SWEEP.toml --out DIR ...            (the same, without the tpc CLI)
 
 Sweep file (TOML)
@@ -125,7 +125,10 @@ times the last merge took), when the sweep ends or is interrupted, and when a fo
 killed sweep left is opened; readers of ``results.parquet`` see the old or the new table, never a
 torn one, and :func:`read_table` includes the parts not merged yet. Rerunning the
 same command resumes: tasks whose id already has a row are skipped (``--retry-failed`` reruns the
-failed and timed-out ones and replaces their rows, in place). Rows of other sweeps in the same DIR are kept.
+failed and timed-out ones and replaces their rows, in place). A kept row computed with other
+settings than the sweep runs today (an older default: an id leaves a setting at its default out,
+so such a row keeps its id; :func:`tpc.sweep.driver.stale_settings`) is named in one note line,
+and ``--rerun-stale`` re-solves it and replaces it. Rows of other sweeps in the same DIR are kept.
 An existing table is checked when it is opened, before any task runs: a ``results.parquet`` this
 package did not write (a column that is not one of :data:`COLUMNS`, a column of another type, no
 ``task_id`` or ``status``, a repeated task id, not a regular file) is refused (exit 2) and never

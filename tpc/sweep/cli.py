@@ -48,6 +48,9 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="worker processes of the embedded LocalCluster (default 2)")
     p.add_argument("--retry-failed", action="store_true",
                    help="also rerun tasks whose row is 'failed' or 'timeout' (their rows are replaced)")
+    p.add_argument("--rerun-stale", action="store_true",
+                   help="also rerun tasks whose row was computed with other settings than the sweep runs "
+                   "today, e.g. under an older default (their rows are replaced; a resume names them either way)")
     p.add_argument("--debug", action="store_true",
                    help="on an unexpected error (exit 70) also print its traceback")
 
@@ -63,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
     with sigterm_raises():
         return run_guarded(
             lambda: driver.run_sweep(args.sweep, args.out, scheduler=args.scheduler,
-                                     workers=2 if args.workers is None else args.workers, retry_failed=args.retry_failed),
+                                     workers=2 if args.workers is None else args.workers, retry_failed=args.retry_failed,
+                                     rerun_stale=args.rerun_stale),
             prog="tpc sweep", debug=getattr(args, "debug", False), interrupts=(KeyboardInterrupt, Terminated),
             interrupted_text="interrupted; finished rows are kept, rerun the same command to resume")
 

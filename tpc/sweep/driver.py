@@ -8,6 +8,7 @@ code; :func:`run_tasks` submits the tasks still to do and writes their rows as t
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import os
 import sys
 import time
@@ -41,6 +42,42 @@ def _row(task: Task, result: dict[str, Any], commit: str | None) -> dict[str, An
     if row["status"] == "ok":
         row["error"] = None
     return row
+
+
+def stale_settings(settings_json: str | None, current: dict[str, Any], K: int | None = None) -> list[str]:
+    """The settings a row was computed with (its ``settings_json``) that differ from ``current``
+    (the sweep's settings today, as JSON values): setting names, sorted. Only the settings that
+    choose a result count (:func:`tpc.model.settings.result_fields`), and only those both know:
+    a setting the row predates is left out, as task ids leave it out. With the row's ``K``,
+    ``hover_candidates`` is compared as scheme joint resolves it (0, auto, is 3 below
+    ``parallel_min_k`` UAVs: :func:`tpc.model.settings.hover_candidates_for`); every other value as
+    written. A task id omits every setting at its default, so a row computed under an older
+    default keeps its id; this is how a resumed sweep tells such rows apart."""
+    from tpc.model.settings import result_fields
+
+    if not settings_json:
+        return []
+    try:
+        old = json.loads(settings_json)
+    except ValueError:
+        return []
+    if not isinstance(old, dict):
+        return []
+    now = _as_run(result_fields(current), K)
+    old = _as_run(result_fields(old), K)
+    return sorted(k for k, v in old.items() if k in now and now[k] != v)
+
+
+def _as_run(values: dict[str, Any], K: int | None) -> dict[str, Any]:
+    """``values`` with ``hover_candidates`` resolved for ``K`` UAVs (unchanged without K)."""
+    from types import SimpleNamespace
+
+    from tpc.model.settings import hover_candidates_for
+
+    hc, pm = values.get("hover_candidates"), values.get("parallel_min_k")
+    if K is None or not isinstance(hc, int) or not isinstance(pm, int):
+        return values
+    return {**values, "hover_candidates": hover_candidates_for(SimpleNamespace(hover_candidates=hc, parallel_min_k=pm), K)}
 
 
 def _duration(seconds: float) -> str:
@@ -93,8 +130,10 @@ def _connect(scheduler: str | None, workers: int, say=None):
 
 
 def run_sweep(sweep_path: str | Path, out_dir: str | Path, *, scheduler: str | None = None, workers: int = 2,
-              retry_failed: bool = False, stream=None) -> int:
-    """Run (or resume) a sweep; returns the exit code (see the module docstring)."""
+              retry_failed: bool = False, rerun_stale: bool = False, stream=None) -> int:
+    """Run (or resume) a sweep; returns the exit code (see the module docstring). A kept row
+    computed with other settings than the sweep runs today (:func:`stale_settings`, e.g. an older
+    default) is named in one note line; ``rerun_stale`` re-solves those rows and replaces them."""
     from tpc.io.result_folder import git_commit
 
     stream = stream or sys.stdout
@@ -107,12 +146,29 @@ def run_sweep(sweep_path: str | Path, out_dir: str | Path, *, scheduler: str | N
                          f"({MAX_WORKERS_PER_CORE} per CPU core on this machine)")
     sweep = load_sweep(sweep_path)
     tasks = sweep.tasks()
+    current = json.loads(json.dumps(sweep.settings.to_dict()))
     with ResultTable(out_dir) as table:
+        differ: dict[tuple, list[str]] = {}  # (settings_json, K) -> the settings it differs in
+        stale = set()
+        for t in tasks:
+            row = table.row(t.task_id)
+            if row is not None:
+                key = (row["settings_json"], t.meta.get("K"))
+                if key not in differ:
+                    differ[key] = stale_settings(*key[:1], current, key[1])
+                if differ[key]:
+                    stale.add(t.task_id)
         todo = [t for t in tasks if table.row(t.task_id) is None
-                or (retry_failed and table.row(t.task_id)["status"] != "ok")]
+                or (retry_failed and table.row(t.task_id)["status"] != "ok")
+                or (rerun_stale and t.task_id in stale)]
         skipped = len(tasks) - len(todo)
         say(f"sweep '{sweep.name}': {len(tasks)} tasks ({len(sweep.scenarios)} scenarios x "
             f"{len(sweep.schemes)} schemes), {skipped} already in {table.path}, {len(todo)} to run")
+        if stale:
+            names = sorted({n for names in differ.values() for n in names})
+            say(f"note: {len(stale)} of the rows were computed with other settings than this sweep runs today "
+                f"({', '.join(names)}; an older default?): "
+                + ("rerunning them (--rerun-stale)" if rerun_stale else "kept; --rerun-stale re-solves them"))
         if todo:
             run_tasks(sweep, todo, table, scheduler, workers, len(tasks), skipped, git_commit(), say)
         statuses = [table.row(t.task_id)["status"] for t in tasks]
@@ -188,4 +244,5 @@ def run_tasks(sweep: Sweep, todo: list[Task], table: ResultTable, scheduler: str
             cluster.close()
 
 
-__all__ = ["CONNECT_TIMEOUT_S", "MAX_WORKERS_PER_CORE", "max_workers", "probe_scheduler", "run_sweep", "run_tasks"]
+__all__ = ["CONNECT_TIMEOUT_S", "MAX_WORKERS_PER_CORE", "max_workers", "probe_scheduler", "run_sweep", "run_tasks",
+           "stale_settings"]

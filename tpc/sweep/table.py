@@ -34,8 +34,11 @@ PARTS_DIR = ".results-parts"
 #: A results table with more rows than this is refused (start a new --out): five sweeps of
 #: tpc.sweep.MAX_TASKS tasks. Resuming keeps about 100 bytes per row in memory.
 MAX_TABLE_ROWS = 1_000_000
-#: The columns read back when a table is opened (the rest stay on disk).
-RESUME_COLUMNS = ("task_id", "status", "outcome")
+#: The columns read back when a table is opened (the rest stay on disk). ``settings_json`` says
+#: which settings a row was computed with (a resumed sweep compares it with its own, so that rows
+#: of an older default are not kept silently: :func:`tpc.sweep.driver.run_sweep`); a sweep has few
+#: distinct values, each held once.
+RESUME_COLUMNS = ("task_id", "status", "outcome", "settings_json")
 #: The parts are merged into results.parquet every this many finished rows (and at close).
 MERGE_EVERY_ROWS = 64
 #: ... and no sooner after the last merge than this many times as long as it took (a merge of a
@@ -175,6 +178,12 @@ def _read_part(path: Path) -> list[dict[str, Any]]:
     return _conform(table).to_pylist()
 
 
+def _decoded(column) -> list:
+    """A dictionary-encoded column as a list of its values, each distinct value one object."""
+    values = column.dictionary.to_pylist()
+    return [None if i is None else values[i] for i in column.indices.to_pylist()]
+
+
 def _parts_rows(parts_dir: Path) -> dict[str, dict[str, Any]]:
     """task id -> row of the part files (a later part wins)."""
     rows: dict[str, dict[str, Any]] = {}
@@ -241,7 +250,7 @@ class ResultTable:
             raise SweepError(f"output folder '{self.dir}': another sweep is writing to it (lock {LOCK_FILE})") from None
         self.path = self.dir / RESULTS_FILE
         self.parts_dir = self.dir / PARTS_DIR
-        self._index: dict[str, tuple[str | None, str | None]] = {}  # task id -> (status, outcome)
+        self._index: dict[str, tuple[str | None, str | None, str | None]] = {}  # task id -> (status, outcome, settings_json)
         self._pairs: dict[tuple, tuple] = {}
         self._pending = 0  # parts written since the last merge
         self._next = 0  # the next part's number
@@ -269,7 +278,7 @@ class ResultTable:
         try:
             for part in parts:
                 for row in _read_part(part):
-                    self._index[row["task_id"]] = self._pair(row["status"], row["outcome"])
+                    self._index[row["task_id"]] = self._pair(row["status"], row["outcome"], row.get("settings_json"))
         except SweepError:
             raise
         except Exception as exc:  # noqa: BLE001 - never merge parts we cannot read
@@ -292,11 +301,14 @@ class ResultTable:
                     raise SweepError(f"results table '{self.path}': {rows} rows, more than the {MAX_TABLE_ROWS} a "
                                      "sweep resumes; start a new --out (the table is not touched)")
                 columns = [c for c in RESUME_COLUMNS if c in f.schema_arrow.names]
+            # settings_json read as a dictionary: its few distinct values once, an index per row
+            with pq.ParquetFile(self.path, read_dictionary=[c for c in columns if c == "settings_json"]) as f:
                 for batch in f.iter_batches(batch_size=65536, columns=columns):
                     ids = batch.column("task_id").to_pylist()
                     status = batch.column("status").to_pylist()
                     outcome = batch.column("outcome").to_pylist() if "outcome" in columns else [None] * len(ids)
-                    for tid, st, oc in zip(ids, status, outcome):
+                    settings = _decoded(batch.column("settings_json")) if "settings_json" in columns else [None] * len(ids)
+                    for tid, st, oc, sj in zip(ids, status, outcome, settings):
                         if not isinstance(tid, str) or not tid:
                             raise SweepError(f"results table '{self.path}': a row has no task_id; not a results "
                                              "table of tpc sweep, it is not rewritten: move it away or pick another --out")
@@ -304,16 +316,18 @@ class ResultTable:
                             raise SweepError(f"results table '{self.path}': task_id {tid[:40]!r} appears twice; not "
                                              "a results table of tpc sweep, it is not rewritten: move it away or "
                                              "pick another --out")
-                        self._index[tid] = self._pair(st, oc)
+                        self._index[tid] = self._pair(st, oc, sj)
         except SweepError:
             raise
         except Exception as exc:  # noqa: BLE001 - never overwrite a table we cannot read
             raise SweepError(f"results table '{self.path}': cannot be read ({one_line(exc)}); "
                              "move it away to start afresh") from None
 
-    def _pair(self, status: str | None, outcome: str | None) -> tuple[str | None, str | None]:
-        """One shared (status, outcome) tuple per distinct pair (a million rows resume in about 100 MB)."""
-        key = (status, outcome)
+    def _pair(self, status: str | None, outcome: str | None,
+              settings_json: str | None) -> tuple[str | None, str | None, str | None]:
+        """One shared (status, outcome, settings_json) tuple per distinct triple (a million rows
+        resume in about 100 MB)."""
+        key = (status, outcome, settings_json)
         return self._pairs.setdefault(key, key)
 
     def __len__(self) -> int:
@@ -322,7 +336,7 @@ class ResultTable:
     def row(self, tid: str) -> dict[str, Any] | None:
         """The resume columns (:data:`RESUME_COLUMNS`) of task ``tid``'s row, or None if it has none."""
         got = self._index.get(tid)
-        return None if got is None else {"task_id": tid, "status": got[0], "outcome": got[1]}
+        return None if got is None else {"task_id": tid, "status": got[0], "outcome": got[1], "settings_json": got[2]}
 
     def put(self, row: dict[str, Any]) -> None:
         """Add (or replace, same task id) one row: written at once as a part file; the parts are
@@ -341,7 +355,7 @@ class ResultTable:
                              f"({exc.strerror or exc}); the rows before it are kept") from None
         self._next += 1
         self._pending += 1
-        self._index[row["task_id"]] = self._pair(row["status"], row["outcome"])
+        self._index[row["task_id"]] = self._pair(row["status"], row["outcome"], row.get("settings_json"))
         if self._pending >= MERGE_EVERY_ROWS and time.monotonic() - self._merged_at >= MERGE_TIME_FACTOR * self._merge_s:
             self.merge()
 
