@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import os
 import random
-import re
 import signal
 import subprocess
 import sys
@@ -425,10 +424,10 @@ SWEEP_ENTRIES = {"tpc-sweep": ["-m", "tpc.cli", "sweep", "{sweep}", "--out", "{o
 
 @pytest.mark.parametrize("entry", sorted(SWEEP_ENTRIES))
 def test_sigterm_to_a_running_sweep_exits_130_and_keeps_its_finished_rows(tmp_path, entry):
-    """A SIGTERM to a sweep once its first row is in: 130 and its one line, no traceback from the
-    package's code, no process of its session left (the embedded cluster's workers), and every
-    row it reported is in the table. (dask's own workers may log a closed connection as they are
-    shut down, a traceback of distributed's code: not asserted on.)"""
+    """A SIGTERM to a sweep once its first row is in: 130 and its one line, nothing else on stderr
+    (dask's own logs of the cancelled tasks and closed connections are silenced as the embedded
+    cluster shuts down), no process of its session left (the cluster's workers), and every row
+    it reported is in the table."""
     from tpc.sweep import read_table
 
     sweep = write_sweep(tmp_path, schemes=("joint",), draws=60, grid=None)
@@ -443,8 +442,8 @@ def test_sigterm_to_a_running_sweep_exits_130_and_keeps_its_finished_rows(tmp_pa
     code = _finish(proc)
     err, printed = (tmp_path / "stderr").read_text(), (tmp_path / "stdout").read_text()
     assert code == 130, (code, err)
-    assert "interrupted; finished rows are kept" in err and "Terminated" not in err, err
-    assert not re.search(r'File ".*/(tpc|replication)/', err), err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "interrupted; finished rows are kept" in lines[0], err
     assert "/60] ok" in printed and "60/60]" not in printed  # stopped mid-run
     assert not _leftovers(proc.pid)
     assert len(read_table(out)) >= printed.count("/60] ok")

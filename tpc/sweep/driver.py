@@ -238,10 +238,31 @@ def run_tasks(sweep: Sweep, todo: list[Task], table: ResultTable, scheduler: str
             say(f"[{skipped + done}/{total}] {row['status']:<7} {task.label()}: {what} | "
                 f"{counts['failed']} failed, {counts['timeout']} timeout | elapsed {_duration(elapsed)}, "
                 f"ETA {_duration(eta)}")
+    except BaseException:
+        if cluster is not None:  # interrupted: the embedded cluster's shutdown says nothing
+            _quiet(client)
+        raise
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _silence_distributed() -> None:
+    import logging
+
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+
+
+def _quiet(client) -> None:
+    """Silence dask's own logs in this process and the embedded cluster's workers before an
+    interrupted sweep shuts it down (cancelled tasks and closed connections are dask's noise
+    then, not the sweep's news: the sweep says "interrupted" in one line)."""
+    _silence_distributed()
+    try:
+        client.run(_silence_distributed)
+    except Exception:  # noqa: BLE001 - best effort: the workers may be going already
+        pass
 
 
 __all__ = ["CONNECT_TIMEOUT_S", "MAX_WORKERS_PER_CORE", "max_workers", "probe_scheduler", "run_sweep", "run_tasks",
