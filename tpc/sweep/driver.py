@@ -49,9 +49,8 @@ def stale_settings(settings_json: str | None, current: dict[str, Any], K: int | 
     (the sweep's settings today, as JSON values): setting names, sorted. Only the settings that
     choose a result count (:func:`tpc.model.settings.result_fields`), and only those both know:
     a setting the row predates is left out, as task ids leave it out. With the row's ``K``,
-    ``hover_candidates`` is compared as scheme joint resolves it (0, auto, is 3 below
-    ``parallel_min_k`` UAVs: :func:`tpc.model.settings.hover_candidates_for`); every other value as
-    written. A task id omits every setting at its default, so a row computed under an older
+    ``hover_candidates`` is compared as scheme joint resolves it for K (0 is auto:
+    :func:`tpc.model.settings.hover_candidates_for`); every other value as written. A task id omits every setting at its default, so a row computed under an older
     default keeps its id; this is how a resumed sweep tells such rows apart."""
     from tpc.model.settings import result_fields
 
@@ -155,7 +154,7 @@ def run_sweep(sweep_path: str | Path, out_dir: str | Path, *, scheduler: str | N
             if row is not None:
                 key = (row["settings_json"], t.meta.get("K"))
                 if key not in differ:
-                    differ[key] = stale_settings(*key[:1], current, key[1])
+                    differ[key] = stale_settings(key[0], current, key[1])
                 if differ[key]:
                     stale.add(t.task_id)
         todo = [t for t in tasks if table.row(t.task_id) is None
