@@ -330,7 +330,9 @@ def render_block(data: dict) -> list[str]:
                              f"{'met' if r['min_rate'] > 0 else 'NOT met'}; min_k R_bar_k >= IPOPT's best "
                              f"{'met' if _ge(r['value'], best_ipopt) else 'NOT met'} ({_f(r['value'])} against "
                              f"{_f(best_ipopt)}); end to end <= {SEED_K4_WALL_S:g} s "
-                             f"{'met' if r['wall_s'] <= SEED_K4_WALL_S else 'NOT met'} ({r['wall_s']:.1f} s); "
+                             f"{'met' if r['wall_s'] <= SEED_K4_WALL_S else 'NOT met'} ({r['wall_s']:.1f} s"
+                             + (f", of it the objective stage {r['stage_s']:.1f} s and the start solves before it "
+                                f"{r['wall_s'] - r['stage_s']:.1f} s" if "stage_s" in r else "") + "); "
                              f"sum-rate cost: S-bar {r['sbar']:.4f}.")
         lines.append("")
     hz = data.get("seed_k4_horizons")
@@ -396,8 +398,48 @@ def render_block(data: dict) -> list[str]:
                   "once the rates are met, against the same IPOPT rows as sum+min-rate. "
                   "Per layout: results/bench/objectives.json.", ""]
         lines += _met_lines(L)
+        lines += _time_parts_lines(L)
     lines.append(END)
     return lines
+
+
+def _time_parts_lines(L: list) -> list[str]:
+    """Where each objective's wall goes on the layouts, from the stored rows: the start solves (the
+    joint sum-rate answer; under max-min also the seed's method's solve and TDMA's split) and the
+    objective stage, each against IPOPT's total, and the wall the time target allows. A start
+    solve's share at or above the target means no objective stage could meet it."""
+    names = [n for n in dict.fromkeys(run["objective"] for row in L for run in row["runs"])
+             if n in ("max-min", "weighted", "proportional") or n.endswith("+min-rate")]
+    out = []
+    for name in names:
+        pre = stage = ipopt = 0.0
+        n = 0
+        for row in L:
+            run = next((r for r in row["runs"] if r["objective"] == name), None)
+            if run is None or "stage_s" not in run["default"] or "wall_s" not in run["ipopt"]:
+                continue
+            n += 1
+            pre += row.get("start_wall_s", 0.0) + (row.get("extra_starts_wall_s", 0.0) if name == "max-min" else 0.0)
+            stage += run["default"]["stage_s"]
+            ipopt += run["ipopt"]["wall_s"]
+        if n and ipopt > 0:
+            allowed = TIME_SHARE * ipopt
+            if pre >= allowed:
+                why = "the start solves alone exceed it: no objective stage after them can meet the target"
+            elif stage <= allowed - pre:
+                why = "within it"
+            else:
+                why = f"the stage would need <= {allowed - pre:.0f} s ({stage / (allowed - pre):.1f}x less)"
+            out.append(f"| {name} | {n} | {pre:.0f} s ({pre / ipopt:.2f}) | {stage:.0f} s ({stage / ipopt:.2f}) | "
+                       f"{ipopt:.0f} s | {allowed:.0f} s: {why} |")
+    if not out:
+        return []
+    return ["Where the default's wall goes, per objective (sums over the layouts; in brackets: the share of "
+            "IPOPT's total wall, whose walls may come from another run as above). The start solves are the joint "
+            "sum-rate solve every objective starts from and, under max-min, the seed's method's solve for TDMA's "
+            "start (`objective_starts`); the objective stage is `solve_objective` alone.", "",
+            f"| objective | layouts | start solves | objective stage | IPOPT | allowed by the 1/{1 / TIME_SHARE:g} target |",
+            "|---|---|---|---|---|---|", *out, ""]
 
 
 def _met_lines(L: list) -> list[str]:

@@ -13,18 +13,31 @@ def test_bench_block_renders_its_verdicts_and_is_carried():
         return {"ok": ok, "value": value, "rates": [value, value], "min_rate": value, "sbar": sbar,
                 "rates_met": met, "wall_s": wall}
 
-    data = {"date": "2026-12-20", "seed_k4": {"max-min": {"joint": r(2.7, 12.0), "pipeline": r(2.6, 7.0),
+    data = {"date": "2026-12-20", "seed_k4": {"max-min": {"joint": {**r(2.7, 12.0), "stage_s": 9.0},
+                                                         "pipeline": r(2.6, 7.0),
                                                          "ipopt": r(2.3, 300.0)}},
-            "layouts": [{"K": 2, "seed": 1, "runs": [{"objective": "max-min", "default": r(1.0, 5.0),
-                                                       "ipopt": r(1.1, 50.0)},
-                                                      {"objective": "sum+min-rate", "default": r(0.9, 5.0, sbar=3.0),
+            "layouts": [{"K": 2, "seed": 1, "start_wall_s": 1.5, "extra_starts_wall_s": 1.0,
+                         "runs": [{"objective": "max-min", "default": {**r(1.0, 5.0), "stage_s": 2.5},
+                                   "ipopt": r(1.1, 50.0)},
+                                                      {"objective": "sum+min-rate",
+                                                       "default": {**r(0.9, 5.0, sbar=3.0), "stage_s": 3.5},
                                                        "ipopt": r(0.9, 50.0, met=False, sbar=4.0)},
                                                       {"objective": bo.MET_LABEL, "default": r(0.9, 4.0, sbar=2.5),
                                                        "ipopt": {**r(0.9, 50.0, met=False, sbar=4.0),
                                                                  "same_as": "sum+min-rate"}}]}]}
     text = "\n".join(bo.render_block(data))
     assert "joint start): every UAV served met; min_k R_bar_k >= IPOPT's best met" in text
-    assert "end to end <= 10 s NOT met (12.0 s)" in text and "end to end <= 10 s met (7.0 s)" in text
+    assert "end to end <= 10 s NOT met (12.0 s, of it the objective stage 9.0 s and the start solves before it 3.0 s)" in text
+    assert "end to end <= 10 s met (7.0 s)" in text
+    # where the wall goes: max-min's starts 1.5 + 1.0 s against 1/5 of IPOPT's 50 s; the minimum rates' 1.5 s
+    assert "| max-min | 1 | 2 s (0.05) | 2 s (0.05) | 50 s | 10 s: within it |" in text
+    assert "| sum+min-rate | 1 | 2 s (0.03) | 4 s (0.07) | 50 s | 10 s: within it |" in text
+    slow = bo._time_parts_lines([{"start_wall_s": 3.0, "runs": [
+        {"objective": "proportional", "default": {**r(1.0, 30.0), "stage_s": 27.0}, "ipopt": r(1.0, 100.0)},
+        {"objective": "weighted", "default": {**r(1.0, 30.0), "stage_s": 27.0}, "ipopt": r(1.0, 10.0)}]}])
+    assert "| proportional | 1 | 3 s (0.03) | 27 s (0.27) | 100 s | 20 s: the stage would need <= 17 s (1.6x less) |" in slow
+    assert ("| weighted | 1 | 3 s (0.30) | 27 s (2.70) | 10 s | 2 s: the start solves alone exceed it: no objective "
+            "stage after them can meet the target |") in slow
     assert "| max-min | 0/1 | 5 s / 50 s = 0.10 | 0 | - | wins NOT met; time met |" in text
     assert "| sum+min-rate | 1/1 |" in text and "1/1 / 0/1 | wins met; time met |" in text
     assert f"| {bo.MET_LABEL} | 1/1 | 4 s / 50 s = 0.08 |" in text
