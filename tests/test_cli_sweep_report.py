@@ -64,6 +64,15 @@ def test_sweep_report_writes_the_table_and_figures_for_any_reference(tmp_path, c
     for name in names[1:]:
         assert (folder / "report" / name).read_bytes().startswith(b"\x89PNG")
     assert "reference joint" in err
+    # its files are outputs too: a second report into the same folder needs --overwrite
+    before = (folder / "report" / report.SUMMARY_CSV).read_bytes()
+    assert main(["sweep-report", str(folder), "--reference", "pipeline"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "summary.csv" in err and "--overwrite" in err, err
+    assert (folder / "report" / report.SUMMARY_CSV).read_bytes() == before
+    assert main(["sweep-report", str(folder), "--reference", "pipeline", "--overwrite"]) == 0
+    capsys.readouterr()
+    assert (folder / "report" / report.SUMMARY_CSV).read_bytes() != before
     # the default reference is the pipeline; a table file works as well as its folder
     assert main(["sweep-report", str(folder / sw.RESULTS_FILE), "--out", str(tmp_path / "r2")]) == 0
     capsys.readouterr()

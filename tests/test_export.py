@@ -260,11 +260,50 @@ def test_unwritable_outputs_are_exit_2_and_leave_nothing(stay, tmp_path, reliabi
     old = tmp_path / "old.table"  # a suffix that names no format: --format decides
     old.write_text("kept\n")
     for fmt in ("csv", "parquet"):
-        _err_line(_run("export", r, "--format", fmt, "--out", old, fsize=1024), 2, "File too large")
+        _err_line(_run("export", r, "--format", fmt, "--out", old, "--overwrite", fsize=1024), 2, "File too large")
     _err_line(_run("plot", scen, r, "--out", tmp_path / "fig.png", fsize=4096), 2, "File too large")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["old.table"] and old.read_text() == "kept\n"
     reliability("[25.19] export / plot to /sys, /proc, /dev/full, under ulimit -f",
                 "exit 2, one line; no file, no temporary, an old file kept")
+
+
+def test_an_existing_file_is_replaced_only_with_overwrite(stay, tmp_path, reliability):
+    """The house rule (an output path never replaces a file that is not tpc's own): export, plot
+    and sweep-report refuse a file with content at their output unless --overwrite is given (exit
+    2, one line, the file intact), write a new path (never over a file that appeared after the
+    check) or an empty file, and with --overwrite replace the file."""
+    from tpc.core.errors import OutputError
+    from tpc.io.output_file import OutputFile
+
+    (scen, r), _ = stay
+    mine = tmp_path / "mine.csv"
+    for args in (("export", r, "--out", mine), ("export", r, "--out", tmp_path / "mine.parquet"),
+                 ("plot", scen, r, "--out", tmp_path / "mine.png"), ("plot", scen, r, "--animate", tmp_path / "mine.gif")):
+        target = args[-1]
+        target.write_text("someone's data\n")
+        _err_line(_run(*args), 2, str(target), "exists", "--overwrite")
+        assert target.read_text() == "someone's data\n"
+        reliability("[out] export / plot onto an existing file, no --overwrite", "refused (exit 2), the file kept")
+        proc = _run(*args, "--overwrite")
+        assert proc.returncode == 0 and target.read_bytes() != b"someone's data\n", proc.stderr
+        target.unlink()
+    # a CSV's metadata sidecar is an output too; an empty file has nothing to lose
+    side = tmp_path / "side.csv"
+    (tmp_path / "side.csv-metadata.json").write_text("{}\n")
+    _err_line(_run("export", r, "--out", side), 2, "side.csv-metadata.json", "exists")
+    assert not side.exists() and (tmp_path / "side.csv-metadata.json").read_text() == "{}\n"
+    empty = tmp_path / "empty.csv"
+    empty.touch()
+    assert _run("export", r, "--out", empty).returncode == 0 and empty.read_text().startswith("uav,slot")
+    # a file that appears between the check and the write is not replaced
+    late = tmp_path / "late.csv"
+    out = OutputFile(late, overwrite=False)
+    late.write_text("arrived meanwhile\n")
+    with pytest.raises(OutputError, match="appeared since it was checked"):
+        out.write(b"tpc's table\n")
+    assert late.read_text() == "arrived meanwhile\n"
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+    reliability("[out] an output file that appears between the check and the write", "not replaced (OutputError)")
 
 
 def test_plot_needs_an_image_suffix_and_says_what_it_wrote(stay, tmp_path, reliability):

@@ -200,9 +200,11 @@ def _parser() -> argparse.ArgumentParser:
                    help="default: the suffix of --out (.csv, .parquet or .pq, .json), else csv; a --format that "
                         "contradicts the suffix is refused")
     e.add_argument("--out", type=Path, default=None, metavar="FILE",
-                   help="file to write: a new or regular file (replaced atomically), or a FIFO or character "
-                        "device (streamed into, never replaced); never inside a result folder; default: "
-                        "standard output (csv, json)")
+                   help="file to write: a new file (an existing one only with --overwrite; replaced "
+                        "atomically), or a FIFO or character device (streamed into, never replaced); never inside a "
+                        "result folder; default: standard output (csv, json)")
+    e.add_argument("--overwrite", action="store_true",
+                   help="replace --out (and a CSV's metadata sidecar) if it exists and is not empty")
     e.add_argument("--scenario", type=Path, default=None, metavar="FILE.toml",
                    help="the scenario of the result; needed for an npz without summary.json beside it")
     e.add_argument("--per-uav", action="store_true",
@@ -216,12 +218,15 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("scenario", type=Path, help="scenario TOML file of the result")
     pl.add_argument("result", type=Path, help="result folder of `tpc solve` (or an npz with q and p)")
     pl.add_argument("--out", type=Path, default=None, metavar="FIG.png",
-                    help="image to write (replaced atomically if it exists; never inside a result folder); "
-                         "the format follows the suffix (png, pdf, svg, jpg, ...), a name without one is refused")
+                    help="image to write (a new file; an existing one only with --overwrite, replaced atomically; "
+                         "never inside a result folder); the format follows the suffix (png, pdf, svg, jpg, ...), a "
+                         "name without one is refused")
     pl.add_argument("--animate", type=Path, default=None, metavar="RUN.gif",
                     help="also (or instead) write an animated GIF of the flight, one frame per slot (at most 100; "
                          "same rules as --out)")
     pl.add_argument("--title", default=None, help="figure title (default: the scenario name and S-bar)")
+    pl.add_argument("--overwrite", action="store_true",
+                    help="replace --out / --animate if it exists and is not empty")
     se = sub.add_parser("settings", help="list every solver setting with its default, range and unit",
                         formatter_class=argparse.RawDescriptionHelpFormatter,
                         epilog="set them in a scenario file's [settings] table, a sweep file's [settings]\n"
@@ -249,8 +254,10 @@ def _parser() -> argparse.ArgumentParser:
                     help="the scheme whose gain over every other scheme is measured (default pipeline if the "
                          "table has it, else joint)")
     sr.add_argument("--out", type=Path, default=None, metavar="FOLDER",
-                    help="folder for summary.csv and the figures (default DIR/report; files in it are replaced "
-                         "atomically)")
+                    help="folder for summary.csv and the figures (default DIR/report); its files are new, or "
+                         "replaced atomically with --overwrite")
+    sr.add_argument("--overwrite", action="store_true",
+                    help="replace the report's files (summary.csv and the figures) if they exist and are not empty")
     for parser in sub.choices.values():  # --debug on every subcommand (sweep adds its own)
         if "--debug" not in parser._option_string_actions:
             exits.add_debug_flag(parser)

@@ -21,13 +21,13 @@ def cmd_export(args) -> int:
         raise InputError("export --format parquet: Parquet is binary; pass --out FILE.parquet")
     scenario = None if args.scenario is None else load_scenario(args.scenario)
     result = load_result(args.result, scenario)
-    out = None if args.out is None else OutputFile(args.out, reading=reading(result))  # checked before compute
+    out = None if args.out is None else OutputFile(args.out, reading=reading(result), overwrite=args.overwrite)
     warn("export", result.warnings)
     df = (uav_table if args.per_uav else trajectory_table)(result.scenario, result.q, result.p)
     if out is None:
         write_stdout(table_bytes(df, fmt))
         return 0
-    written = write_table(df, args.out, fmt, reading=reading(result),
+    written = write_table(df, args.out, fmt, reading=reading(result), overwrite=args.overwrite,
                           metadata=provenance(result, "per-uav" if args.per_uav else "trajectory"))
     shape = "one per UAV" if args.per_uav else f"K = {result.scenario.K} UAVs x {result.scenario.N + 2} slots"
     side = f" and its metadata {csv_metadata_path(written)}" if fmt == "csv" and out.kind != "stream" else ""

@@ -25,7 +25,7 @@ def cmd_plot(args) -> int:
     result = load_result(args.result, load_scenario(args.scenario))
     for path, what in ((args.out, "output file"), (args.animate, "animation file")):
         if path is not None:  # checked before drawing; written by result_figure / animation_gif
-            OutputFile(path, what=what, reading=reading(result))
+            OutputFile(path, what=what, reading=reading(result), overwrite=args.overwrite)
     warn("plot", result.warnings)
     summary = result.summary or {}
     sc = result.scenario
@@ -34,9 +34,11 @@ def cmd_plot(args) -> int:
     sbar = check(sc, result.q, result.p).average_sum_rate_bps_hz
     title = args.title or f"{sc.name}: K = {sc.K}, N = {sc.N}, S-bar {sbar:.4f} bit/s/Hz"
     if args.out is not None:
-        written = result_figure(sc, result.q, result.p, title, args.out, m=m, reading=reading(result))
+        written = result_figure(sc, result.q, result.p, title, args.out, m=m, reading=reading(result),
+                                overwrite=args.overwrite)
         print(exits.safe_text(f"wrote {written}"), file=sys.stderr)
     if args.animate is not None:
-        written = animation_gif(sc, result.q, result.p, title, args.animate, m=m, reading=reading(result))
+        written = animation_gif(sc, result.q, result.p, title, args.animate, m=m, reading=reading(result),
+                                overwrite=args.overwrite)
         print(exits.safe_text(f"wrote {written}"), file=sys.stderr)
     return 0

@@ -10,7 +10,7 @@ from tpc.core import exits
 def cmd_sweep_report(args) -> int:
     from tpc.sweep.report import format_summary, write_report
 
-    report = write_report(args.sweep_dir, args.out, args.reference)
+    report = write_report(args.sweep_dir, args.out, args.reference, overwrite=args.overwrite)
     for line in format_summary(report.summary, report.reference).splitlines():
         print(exits.safe_text(line))
     print(exits.safe_text(f"wrote {len(report.files)} files from {report.rows} rows (reference {report.reference}): "

@@ -86,14 +86,16 @@ def current_umask() -> int:
     return mask
 
 
-def write_atomic(path: str | Path, fill: Callable[[Path], None]) -> Path:
+def write_atomic(path: str | Path, fill: Callable[[Path], None], *, exclusive: bool = False) -> Path:
     """Write the file ``path`` atomically and durably; returns it.
 
     ``fill(tmp)`` writes the whole content to ``tmp``, an empty temporary file
     ``.NAME.XXXXXXXX.tmp`` in the same folder (``fill`` may also replace it, e.g. a writer that
     creates its own file). Then ``tmp`` is fsynced, given the permissions a new file gets under
     the umask (0644 under 022), renamed onto ``path`` and the folder is fsynced. If ``fill`` or
-    any step fails, the temporary file is removed and ``path`` is untouched."""
+    any step fails, the temporary file is removed and ``path`` is untouched. ``exclusive``: ``path``
+    must not exist: it is linked into place (``link(2)`` never replaces), FileExistsError if
+    something appeared there meanwhile."""
     path = Path(path)
     fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TEMP_SUFFIX, dir=path.parent)
     os.close(fd)
@@ -102,7 +104,12 @@ def write_atomic(path: str | Path, fill: Callable[[Path], None]) -> Path:
         fill(tmp)
         fsync_file(tmp)
         os.chmod(tmp, 0o666 & ~current_umask())  # mkstemp made it 0600
-        replace(tmp, path)
+        if exclusive:
+            os.link(tmp, path)
+            tmp.unlink()
+            fsync_dir(path.parent)
+        else:
+            replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise

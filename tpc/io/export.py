@@ -165,19 +165,20 @@ def provenance(result, table: str = "trajectory") -> dict:
 
 
 def write_table(df, path: str | Path, fmt: str | None = None, *, reading: tuple[Path, ...] = (),
-                metadata: dict | None = None) -> Path:
+                metadata: dict | None = None, overwrite: bool = True) -> Path:
     """Write ``df`` as ``fmt`` (one of :data:`FORMATS`; None: from the suffix, :func:`export_format`)
     to ``path`` (:class:`tpc.io.output_file.OutputFile`: atomically, or streamed into a FIFO or device;
     never into a result folder or over a file in ``reading``), with ``metadata`` (e.g.
     :func:`provenance`) in a Parquet file's schema, or, for a CSV written to a file, in its
-    sidecar :func:`csv_metadata_path` (atomically too); returns ``path``."""
+    sidecar :func:`csv_metadata_path` (atomically too); returns ``path``. ``overwrite``: existing
+    files with content may be replaced (``tpc export`` passes its ``--overwrite``)."""
     from tpc.io.output_file import OutputFile
 
     fmt = export_format(path, fmt)
-    out = OutputFile(path, reading=reading)
+    out = OutputFile(path, reading=reading, overwrite=overwrite)
     sidecar = None
     if metadata is not None and fmt == "csv" and out.kind != "stream":
-        sidecar = OutputFile(csv_metadata_path(path), what="metadata file", reading=reading)
+        sidecar = OutputFile(csv_metadata_path(path), what="metadata file", reading=reading, overwrite=overwrite)
     written = out.write(table_bytes(df, fmt, metadata=metadata))
     if sidecar is not None:
         sidecar.write((json.dumps(metadata, indent=2, allow_nan=False) + "\n").encode("utf-8"))

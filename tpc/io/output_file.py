@@ -26,7 +26,11 @@ class OutputFile:
     - a new path: the file is created (and missing parent folders), atomically
       (:func:`tpc.core.durable.write_atomic`: a full disk or a file-size limit leaves no file);
     - an existing regular file (also through a symbolic link): replaced atomically by the new
-      content, at the path the link points to (the link stays);
+      content, at the path the link points to (the link stays), when ``overwrite`` (the library's
+      default) or when it is empty; without ``overwrite`` (the command line without
+      ``--overwrite``) a file with content is refused, so that no one's file is lost to a
+      mistyped path, and a new path is created without ever replacing a file that appears there
+      meanwhile;
     - a FIFO or a character device (``/dev/stdout``, ``/dev/null``, a named pipe): the content
       is streamed into it; it is never replaced, removed or created;
     - anything else is refused (OutputError, exit 2): a folder, a block device, a socket, a
@@ -38,11 +42,15 @@ class OutputFile:
     as /sys or /proc, /dev/full) is one OutputError line naming the path; nothing half-written
     is left."""
 
-    def __init__(self, path: str | Path, *, what: str = "output file", reading: tuple[Path, ...] = ()):
+    def __init__(self, path: str | Path, *, what: str = "output file", reading: tuple[Path, ...] = (),
+                 overwrite: bool = True):
         self.path = Path(path)
         self.what = what
+        self.overwrite = overwrite
         self.kind, self.target = self._classify()
         self._check_not_in_a_result(tuple(Path(os.path.realpath(r)) for r in reading))
+        if self.kind == "file" and not overwrite and _has_content(self.target):
+            raise self._fail("exists; pass --overwrite to replace it, or give a new path")
 
     def _fail(self, why: str) -> OutputError:
         return OutputError(f"{self.what} '{self.path}': {why}")
@@ -91,8 +99,15 @@ class OutputFile:
                 self._stream(data)
             else:
                 self.target.parent.mkdir(parents=True, exist_ok=True)
-                write_atomic(self.target, lambda tmp: write_file(tmp, data))
-        except (FileExistsError, NotADirectoryError):
+                if not self.overwrite and self.kind == "file" and _has_content(self.target):
+                    raise self._fail("was written to since it was checked; it is not replaced")
+                write_atomic(self.target, lambda tmp: write_file(tmp, data),
+                             exclusive=not self.overwrite and self.kind == "new")
+        except FileExistsError:
+            if not self.overwrite and self.kind == "new" and os.path.lexists(self.target):
+                raise self._fail("appeared since it was checked; it is not replaced") from None
+            raise self._fail("a part of the path is a file, not a folder") from None
+        except NotADirectoryError:
             raise self._fail("a part of the path is a file, not a folder") from None
         except OSError as exc:
             done = "what it received is incomplete" if self.kind == "stream" else "nothing was written"
@@ -108,6 +123,14 @@ class OutputFile:
             write_all(fd, data)
         finally:
             os.close(fd)
+
+
+def _has_content(path: Path) -> bool:
+    """True unless ``path`` is an empty file (or gone): what replacing it would lose."""
+    try:
+        return os.stat(path).st_size > 0
+    except FileNotFoundError:
+        return False
 
 
 def _is_regular(path: Path) -> bool:

@@ -395,12 +395,14 @@ def read_sweep_table(source: str | Path) -> pd.DataFrame:
     return df
 
 
-def write_report(source: str | Path, out: str | Path | None = None, reference: str | None = None) -> Report:
+def write_report(source: str | Path, out: str | Path | None = None, reference: str | None = None, *,
+                 overwrite: bool = True) -> Report:
     """Read the sweep table of ``source`` (:func:`read_sweep_table`) and write ``summary.csv`` and
     the figures (module docstring) into ``out`` (default ``source/report``, or beside a table
     file), each checked before anything is drawn and written atomically
     (:class:`tpc.io.output_file.OutputFile`: a regular file is replaced, nothing inside a result
-    folder). ``reference``: the scheme the gains are measured for (default
+    folder; ``overwrite``: a file with content may be replaced, as ``tpc sweep-report --overwrite``).
+    ``reference``: the scheme the gains are measured for (default
     :func:`default_reference`); one that has no row is an :class:`InputError`."""
     from tpc.io.export import to_text
     from tpc.io.output_file import OutputFile
@@ -426,7 +428,7 @@ def write_report(source: str | Path, out: str | Path | None = None, reference: s
             figures.append(("sweep_runtime_vs_k.png", lambda: runtime_figure(drawn)))
     if folder.exists() and not folder.is_dir():
         raise InputError(f"report folder '{folder}': is not a folder")
-    targets = [OutputFile(folder / name, what="report file") for name in [SUMMARY_CSV] + [n for n, _ in figures]]
+    targets = [OutputFile(folder / name, what="report file", overwrite=overwrite) for name in [SUMMARY_CSV] + [n for n, _ in figures]]
     summary = summary_table(df, reference)
     written = [targets[0].write(to_text(summary, "csv").encode("utf-8"))]
     for target, (_, draw) in zip(targets[1:], figures):

@@ -56,14 +56,15 @@ def image_format(path: str | Path, what: str = "output file") -> str:
     return suffix
 
 
-def _save(fig, path: Path, *, reading: tuple[Path, ...] = ()) -> Path:
-    """Draw ``fig`` in the format of ``path``'s suffix and write it (tpc.io.output_file.OutputFile); the
-    output location is checked before the figure is drawn. Returns ``path``."""
+def _save(fig, path: Path, *, reading: tuple[Path, ...] = (), overwrite: bool = True) -> Path:
+    """Draw ``fig`` in the format of ``path``'s suffix and write it (tpc.io.output_file.OutputFile;
+    ``overwrite``: an existing file with content may be replaced); the output location is checked
+    before the figure is drawn. Returns ``path``."""
     from tpc.io.output_file import OutputFile
 
     try:
         fmt = image_format(path)
-        out = OutputFile(path, what="output file", reading=reading)
+        out = OutputFile(path, what="output file", reading=reading, overwrite=overwrite)
         buf = io.BytesIO()
         try:
             meta = _metadata(fmt)
@@ -160,7 +161,7 @@ def hover_points(scenario: Scenario, q: np.ndarray, m: int | None = None) -> np.
 
 def result_figure(scenario: Scenario, q: np.ndarray, p: np.ndarray, title: str, path: Path,
                   m: int | None = None, *, hover: np.ndarray | None = None,
-                  reading: tuple[Path, ...] = ()) -> Path:
+                  reading: tuple[Path, ...] = (), overwrite: bool = True) -> Path:
     """One result on one page (what ``tpc plot`` draws), readable to K = 16 UAVs.
 
     Left, the top-down x-y view at equal aspect: each UAV's path, its BS (triangle), its start =
@@ -193,7 +194,7 @@ def result_figure(scenario: Scenario, q: np.ndarray, p: np.ndarray, title: str, 
         The path written.
     """
     fig = _result_page(scenario, q, p, title, m, hover)
-    return _save(fig, path, reading=reading)
+    return _save(fig, path, reading=reading, overwrite=overwrite)
 
 
 def _result_page(scenario: Scenario, q: np.ndarray, p: np.ndarray, title: str, m: int | None,
@@ -311,7 +312,7 @@ def _draw_uav_rates(ax, scenario: Scenario, q: np.ndarray, p: np.ndarray) -> tup
 
 def animation_gif(scenario: Scenario, q: np.ndarray, p: np.ndarray, title: str, path: Path, *,
                   hover: np.ndarray | None = None, m: int | None = None, fps: int = 8, max_frames: int = 100,
-                  reading: tuple[Path, ...] = ()) -> Path:
+                  reading: tuple[Path, ...] = (), overwrite: bool = True) -> Path:
     """An animated GIF of the flight (``tpc plot --animate``), for readers without a display.
 
     Each frame is one slot: the top-down view with every UAV's path so far, its position (a
@@ -351,7 +352,7 @@ def animation_gif(scenario: Scenario, q: np.ndarray, p: np.ndarray, title: str, 
 
     if Path(path).suffix.lower() != ".gif":
         raise InputError(f"animation file '{path}': must end in .gif (the animation is a GIF)")
-    out = OutputFile(path, what="animation file", reading=reading)
+    out = OutputFile(path, what="animation file", reading=reading, overwrite=overwrite)
     hover = hover_points(scenario, q, m) if hover is None else np.asarray(hover, dtype=float)
     K, n_slots = scenario.K, q.shape[2]
     step = max(1, int(np.ceil(n_slots / max(2, max_frames))))
