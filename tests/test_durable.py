@@ -99,3 +99,28 @@ def test_write_file_writes_every_byte(tmp_path):
     data = bytes(range(256)) * 5000  # more than one write() may take
     durable.write_file(tmp_path / "blob", data)
     assert (tmp_path / "blob").read_bytes() == data
+
+
+@pytest.mark.parametrize("links", [True, False])
+def test_an_exclusive_atomic_write_never_replaces(tmp_path, monkeypatch, links):
+    """write_atomic(exclusive=True) creates a new file whole, and never replaces one that is there
+    (FileExistsError, the file and its folder as they were), with hard links and, where the file
+    system has none (link(2) fails with EPERM), by claiming the name with O_EXCL."""
+    import errno
+    import os
+
+    from tpc.core.durable import write_atomic, write_file
+
+    if not links:
+        def no_link(src, dst, **kw):
+            raise OSError(errno.EPERM, "Operation not permitted")
+        monkeypatch.setattr(os, "link", no_link)
+    new = tmp_path / "new.csv"
+    write_atomic(new, lambda tmp: write_file(tmp, b"whole\n"), exclusive=True)
+    assert new.read_bytes() == b"whole\n"
+    theirs = tmp_path / "theirs.csv"
+    theirs.write_bytes(b"someone's\n")
+    with pytest.raises(FileExistsError):
+        write_atomic(theirs, lambda tmp: write_file(tmp, b"tpc's\n"), exclusive=True)
+    assert theirs.read_bytes() == b"someone's\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["new.csv", "theirs.csv"]

@@ -105,15 +105,29 @@ def write_atomic(path: str | Path, fill: Callable[[Path], None], *, exclusive: b
         fsync_file(tmp)
         os.chmod(tmp, 0o666 & ~current_umask())  # mkstemp made it 0600
         if exclusive:
-            os.link(tmp, path)
-            tmp.unlink()
-            fsync_dir(path.parent)
+            _link_into_place(tmp, path)
         else:
             replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
     return path
+
+
+def _link_into_place(tmp: Path, path: Path) -> None:
+    """``tmp`` at ``path``, which must not exist (FileExistsError otherwise): a hard link, or where
+    the file system has none (EPERM, ENOTSUP) the name claimed with an empty file (``O_EXCL``)
+    and ``tmp`` renamed onto it."""
+    try:
+        os.link(tmp, path)
+    except OSError as exc:
+        if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP):
+            raise
+        os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+        replace(tmp, path)
+        return
+    tmp.unlink()
+    fsync_dir(path.parent)
 
 
 def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
