@@ -54,6 +54,20 @@ def test_results_are_bit_identical_for_any_worker_count(setting, base):
     assert _same(runs[1], runs[2]) and _same(runs[1], runs[0])
 
 
+class _Events(Observer):
+    def __init__(self):
+        self.seen = []
+
+    def stage_started(self, stage, info):
+        self.seen.append(("started", stage))
+
+    def iteration(self, stage, record, q, p):
+        self.seen.append(("iteration", stage, record.iteration, record.true_objective, float(np.sum(q))))
+
+    def stage_finished(self, stage, outcome, info):
+        self.seen.append(("finished", stage, outcome))
+
+
 def test_objective_stage_runs_are_bit_identical_for_any_worker_count():
     """objective_workers at 1, 2 and 0 (auto) under max-min (two starts, two horizons: four runs):
     the same q and p bit for bit, the same stage records but for times, the same events in the
@@ -61,23 +75,10 @@ def test_objective_stage_runs_are_bit_identical_for_any_worker_count():
     from tpc.model.objective import Objective
     from tpc.schemes.objective_stage import run_workers
 
-    class Events(Observer):
-        def __init__(self):
-            self.seen = []
-
-        def stage_started(self, stage, info):
-            self.seen.append(("started", stage))
-
-        def iteration(self, stage, record, q, p):
-            self.seen.append(("iteration", stage, record.iteration, record.true_objective, float(np.sum(q))))
-
-        def stage_finished(self, stage, outcome, info):
-            self.seen.append(("finished", stage, outcome))
-
     sc = _small(3, 5, N=21)
     runs, seen = {}, {}
     for w in (1, 2, 0):
-        obs = Events()
+        obs = _Events()
         runs[w] = solve(sc, Settings(**FAST, candidate_workers=1, objective_workers=w), obs, objective=Objective("max-min"))
         seen[w] = obs.seen
     assert all(r.check.ok for r in runs.values())
@@ -86,6 +87,59 @@ def test_objective_stage_runs_are_bit_identical_for_any_worker_count():
     info = [r.stages["objective"].info for r in runs.values()]
     assert all(i == info[0] for i in info) and info[0].horizons == ["half", "whole"]
     assert run_workers(Settings(), 4) == min(4, 2 * cores.usable_cores()) and run_workers(Settings(objective_workers=1), 4) == 1
+
+
+def test_the_tdma_branch_beside_the_scheme_gives_the_same_answer_and_events(monkeypatch):
+    """Max-min on one horizon with workers: the TDMA start's branch (the seed's method's solve,
+    the split, its run) runs in a worker beside the scheme's solve and its run
+    (tpc.schemes.objective_stage.solve_objective_beside); with one worker, in sequence. The same q
+    and p bit for bit, the same stage records but for times, the same events in the same order,
+    with the scheme's own candidate workers too; the branch is taken exactly where it applies."""
+    from tpc.model.objective import Objective
+    from tpc.schemes import objective_stage, pipeline
+
+    taken = []
+    real = objective_stage.solve_objective_beside
+    monkeypatch.setattr(pipeline, "solve_objective_beside", lambda *a, **k: taken.append(1) or real(*a, **k))
+    sc = _small(3, 5, N=21)
+    one = dict(FAST, objective_whole_max_slots=0)  # the half horizon only: one run per start
+    runs, seen, used = {}, {}, {}
+    for w, cw in ((1, 1), (2, 1), (0, 2)):
+        obs = _Events()
+        taken.clear()
+        runs[w] = solve(sc, Settings(**one, candidate_workers=cw, objective_workers=w, hover_candidates=2), obs,
+                        objective=Objective("max-min"))
+        seen[w], used[w] = obs.seen, bool(taken)
+    assert used == {1: False, 2: True, 0: True}
+    assert all(r.check.ok for r in runs.values())
+    assert _same(runs[1], runs[2]) and _same(runs[1], runs[0])
+    assert seen[1] == seen[2] == seen[0]
+    stages = [e[1] for e in seen[1] if e[0] == "started"]
+    assert "objective" in stages and "objective/tdma" in stages and stages.index("objective") < stages.index("objective/tdma")
+    info = [r.stages["objective"].info for r in runs.values()]
+    assert all(i == info[0] for i in info) and info[0].horizons == ["half"] and set(info[0].start_values) == {"sum", "tdma"}
+    # a live display (tpc solve's progress) is shown every event once, the branch's as they happen
+    class Live(_Events):
+        shows_live = True
+
+        def iteration(self, stage, record, q, p):
+            self.seen.append(("iteration", stage, record.iteration, record.true_objective))
+
+    shown = {}
+    for w in (1, 2):
+        obs = Live()
+        solve(sc, Settings(**one, candidate_workers=1, objective_workers=w, hover_candidates=2), obs,
+              objective=Objective("max-min"))
+        shown[w] = obs.seen
+    assert sorted(shown[1], key=repr) == sorted(shown[2], key=repr) and len(shown[1]) == len(seen[1])
+    # where it does not apply: two horizons, minimum rates, another objective, the parallel flight mode
+    st = Settings(**one, objective_workers=2)
+    assert objective_stage.beside_applies(sc, st, Objective("max-min"))
+    assert not objective_stage.beside_applies(sc, Settings(**FAST, objective_workers=2), Objective("max-min"))
+    assert not objective_stage.beside_applies(sc, st, Objective("max-min", min_rates_bps_hz=(0.1, 0.1, 0.1)))
+    assert not objective_stage.beside_applies(sc, st, Objective("proportional"))
+    assert not objective_stage.beside_applies(sc, st.replace(flight_mode="parallel"), Objective("max-min"))
+    assert not objective_stage.beside_applies(sc, st.replace(objective_tdma_start=False), Objective("max-min"))
 
 
 def test_default_equals_the_swarm_preset_from_parallel_min_k_and_three_candidates_below():

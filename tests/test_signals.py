@@ -46,8 +46,12 @@ VARIANTS = {
     "large-swarm": ("k3", ["--quiet", "--set", "flight_mode=parallel", "--set", "hover_candidates=1",
                            "--set", "parallel_workers=2"]),
     "recording": ("k3", ["--set", "candidate_workers=4", "--record", "{tmp}/run.rrd"]),
+    # max-min on one horizon: the TDMA start's branch in a worker from the start, beside the
+    # scheme's solve and its candidate workers (tpc.schemes.objective_stage.solve_objective_beside)
+    "max-min-beside": ("k3", ["--objective", "max-min", "--set", "objective_whole_max_slots=0",
+                              "--set", "candidate_workers=4"]),
 }
-WORKERS = {"candidates": 3, "large-swarm": 2, "recording": 4}
+WORKERS = {"candidates": 3, "large-swarm": 2, "recording": 4, "max-min-beside": 1}
 #: variants whose command line runs in a process that imported these modules first (as a script
 #: that imported Rerun and then calls tpc would)
 PRELOAD = {"recording": "rerun"}

@@ -245,8 +245,9 @@ SPECS: dict[str, Spec] = {
     "objective_workers": _int(
         "The objective stage: worker processes for its runs (each start on each horizon: up to 4 "
         "under max-min); 0 = auto: one per run, at most twice the usable cores "
-        "(tpc.run.cores.usable_cores), 1 runs them in this process. Results are identical for "
-        "every value.", 0, 256, unit="processes"),
+        "(tpc.run.cores.usable_cores), 1 runs them in this process; with more than one, under "
+        "max-min on one horizon the TDMA start's branch runs beside the scheme's solve from the "
+        "start (model §10). Results are identical for every value.", 0, 256, unit="processes"),
     "flight_mode": Spec(
         str, 'The flight-phase and refinement SCA: "whole" solves each step over all the block\'s '
         'slots at once; "segments" runs block coordinate ascent over segments of segment_slots slots '

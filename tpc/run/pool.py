@@ -1,10 +1,10 @@
 """Worker processes and dask clusters, shared by the joint scheme's hover candidates
 (:mod:`tpc.schemes.joint`), the segment method's red-black schedule (:mod:`tpc.algorithms.segments`), the
 parallel flight mode (:mod:`tpc.algorithms.jacobi`) and the sweeps (:mod:`tpc.sweep`): how local
-workers are started, a check that an address is a dask scheduler before distributed waits on it,
-and :class:`TaskRunner`, which maps independent subproblems in this process, in local worker
+workers are started, and :class:`TaskRunner`, which maps independent subproblems in this process, in local worker
 processes or on a dask cluster, and :class:`LocalPool`, the local worker processes themselves.
-Imports no other tpc module but the errors, :mod:`tpc.core.interrupt` and :mod:`tpc.run.cores`.
+Imports no other tpc module but the errors, :mod:`tpc.core.interrupt`, :mod:`tpc.run.cores` and
+:mod:`tpc.run.schedulers` (the check that an address is a dask scheduler).
 
 Local workers (:class:`LocalPool`) and signals, processes:
 
@@ -40,27 +40,18 @@ Local workers (:class:`LocalPool`) and signals, processes:
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 import multiprocessing.connection
 import os
 import signal
-import socket
 import sys
 from typing import Any, Callable
 
-from tpc.core.errors import SettingsError, SolverError, TPCError
+from tpc.core.errors import SettingsError, SolverError
 from tpc.core.interrupt import deferred_signals, forget
 from tpc.run.cores import capped_workers, limit_blas_threads
-
-#: seconds to wait for a scheduler's TCP connection and its first dask frame.
-CONNECT_TIMEOUT_S = 10.0
-#: The settings that name a dask scheduler, probed by :func:`probe_schedulers` before a solve.
-SCHEDULER_SETTINGS = ("parallel_scheduler", "segment_scheduler")
-
-
-class SchedulerError(TPCError, ValueError):
-    """An address is malformed, unreachable, silent or not a dask scheduler (one line)."""
-
+from tpc.run.schedulers import probe_scheduler
 
 def start_method(record: bool) -> str | None:
     """"fork" (cheap), except while a recording may be open (``record``: an observer listens, and
@@ -217,6 +208,17 @@ class _Worker:
         self.task: int | None = None  # the index of the task it runs, in the current map
 
 
+@dataclasses.dataclass
+class _Job:
+    """A submitted map (:meth:`LocalPool.submit`): the function, its tasks, the indices not yet
+    handed out (last first) and the answers so far (index -> ("ok" | "error", value))."""
+
+    fn: Callable[[Any], Any]
+    tasks: list
+    queue: list[int]
+    answers: dict[int, tuple[str, Any]]
+
+
 class LocalPool:
     """``workers`` local worker processes that map a function over tasks, results in task order;
     signals and worker deaths as the module docstring says. The workers start at the first map
@@ -236,6 +238,7 @@ class LocalPool:
         self.workers = max(1, int(workers))
         self._initializer, self._progress = initializer, progress
         self._workers: list[_Worker] = []
+        self._job: _Job | None = None
         self.closed = False
         with deferred_signals():
             if self._ctx.get_start_method() == "forkserver":
@@ -265,39 +268,84 @@ class LocalPool:
         """``[fn(t) for t in tasks]`` on the workers. Raises what a task raised (the first in task
         order), :class:`WorkerLost` or :class:`WorkersInterrupted`. With ``progress``, every item a
         worker sent reaches ``on_progress`` in this process as it comes."""
+        if not tasks:
+            if self.closed:
+                raise RuntimeError("LocalPool is closed")
+            return []
+        self.submit(fn, tasks)
+        return self.collect(on_progress)
+
+    def submit(self, fn: Callable[[Any], Any], tasks: list) -> None:
+        """Give ``tasks`` to the workers and return at once, so that this process can go on with
+        other work meanwhile (one job at a time): :meth:`poll` hands over what the workers have
+        sent so far without waiting, :meth:`collect` waits for the answers (:meth:`map` is the
+        two in a row). Any exception here kills the workers."""
         if self.closed:
             raise RuntimeError("LocalPool is closed")
-        if not tasks:
-            return []
+        if self._job is not None:
+            raise RuntimeError("LocalPool: a job is still running; collect it first")
         dead = [w for w in self._workers if w.process.exitcode is not None]
         if dead:  # a worker died since the last map
             raise self._broken(dead[0])
-        answers: dict[int, tuple[str, Any]] = {}
         try:
             self._start(len(tasks))
+            job = _Job(fn, tasks, list(range(len(tasks)))[::-1], {})
+            with deferred_signals():
+                for w in self._workers:
+                    self._give(w, fn, tasks, job.queue)
+            self._job = job
+        except BaseException:  # Ctrl-C or SIGTERM here, a lost worker: the workers are killed, not waited for
+            self.close(kill=True)
+            raise
+
+    def poll(self, on_progress: Callable[[Any], None] | None = None) -> None:
+        """Read what the workers of the submitted job have sent so far, without waiting: progress
+        items to ``on_progress``, answers kept for :meth:`collect` (and the next tasks handed
+        out). A dead worker breaks the pool (:meth:`collect`'s errors); no job: nothing."""
+        job = self._job
+        if job is None or self.closed:
+            return
+        try:
+            for w in [w for w in self._workers if w.task is not None]:
+                if w.conn.poll():
+                    self._read(w, job.answers, on_progress)
+                    if w.task is None:
+                        self._give(w, job.fn, job.tasks, job.queue)
+                elif w.process.exitcode is not None:
+                    raise self._broken(w)
+        except BaseException:
+            self.close(kill=True)
+            raise
+
+    def collect(self, on_progress: Callable[[Any], None] | None = None) -> list:
+        """Wait for every answer of the submitted job (:meth:`submit`), in task order; raises as
+        :meth:`map` does."""
+        job = self._job
+        if job is None:
+            raise RuntimeError("LocalPool: no job was submitted")
+        answers = job.answers
+        try:
             # polled, with SIGINT/SIGTERM only recorded meanwhile and raised between two polls
             with deferred_signals() as stop:
-                queue = list(range(len(tasks)))[::-1]
-                for w in self._workers:
-                    self._give(w, fn, tasks, queue)
-                while len(answers) < len(tasks) and not (stop is not None and stop()):
+                while len(answers) < len(job.tasks) and not (stop is not None and stop()):
                     busy = [w for w in self._workers if w.task is not None]
                     ready = multiprocessing.connection.wait([w.conn for w in busy], timeout=POLL_S)
                     for w in busy:
                         if w.conn in ready:
                             self._read(w, answers, on_progress)
                             if w.task is None:
-                                self._give(w, fn, tasks, queue)
+                                self._give(w, job.fn, job.tasks, job.queue)
                         elif w.process.exitcode is not None:  # died with nothing (more) to read
                             raise self._broken(w)
         except BaseException:  # Ctrl-C or SIGTERM here, a lost worker: the workers are killed, not waited for
             self.close(kill=True)
             raise
-        for i in range(len(tasks)):
+        self._job = None
+        for i in range(len(job.tasks)):
             kind, value = answers[i]
             if kind == "error":
                 raise value
-        return [answers[i][1] for i in range(len(tasks))]
+        return [answers[i][1] for i in range(len(job.tasks))]
 
     def _give(self, w: _Worker, fn: Callable[[Any], Any], tasks: list, queue: list[int]) -> None:
         """The next task of ``queue`` to ``w`` (a worker that died meanwhile breaks the pool)."""
@@ -342,6 +390,7 @@ class LocalPool:
         if self.closed:
             return
         self.closed = True
+        self._job = None
         workers, self._workers = self._workers, []
         try:
             self._stop(workers, kill)
@@ -375,66 +424,6 @@ class LocalPool:
 
     def __exit__(self, exc_type, *exc: object) -> None:
         self.close(kill=exc_type is not None)
-
-
-def _one_line(text: object) -> str:
-    return " ".join(str(text).split())
-
-
-def probe_scheduler(address: str, timeout_s: float | None = None, *, what: str = "option '--scheduler'") -> None:
-    """Check that ``address`` is a dask scheduler before handing it to distributed, whose client
-    waits forever on a listener that never answers and allocates whatever an HTTP server's first
-    bytes read as a frame length. For tcp://: connect, then read the scheduler's first frame
-    header (dask speaks first, a little-endian uint64 byte count); tls://: connect only.
-    :class:`SchedulerError` (one line; ``what`` names the option or setting) if it is malformed, unreachable, silent or not dask."""
-    from distributed.comm import parse_address, parse_host_port
-
-    timeout_s = CONNECT_TIMEOUT_S if timeout_s is None else timeout_s
-    try:
-        scheme, loc = parse_address(address)
-        host, port = parse_host_port(loc) if scheme in ("tcp", "tls") else (None, None)
-    except (ValueError, TypeError) as exc:
-        raise SchedulerError(f"{what} = {address!r}: not a scheduler address like "
-                         f"tcp://HOST:PORT ({_one_line(str(exc))})") from None
-    if scheme not in ("tcp", "tls"):
-        return
-    try:
-        with socket.create_connection((host, port), timeout=timeout_s) as sock:
-            if scheme == "tls":
-                return
-            sock.settimeout(timeout_s)
-            head = b""
-            while len(head) < 8:
-                chunk = sock.recv(8 - len(head))
-                if not chunk:
-                    raise SchedulerError(f"scheduler '{address}': closed the connection without a dask handshake")
-                head += chunk
-    except socket.timeout:
-        raise SchedulerError(f"scheduler '{address}': no dask handshake within {timeout_s:g} s "
-                         "(is it a dask scheduler?)") from None
-    except OSError as exc:
-        raise SchedulerError(f"scheduler '{address}': cannot connect ({exc.strerror or exc})") from None
-    n = int.from_bytes(head, "little")
-    if not 0 < n < 64 * 2**20:
-        raise SchedulerError(f"scheduler '{address}': does not speak the dask protocol (first bytes {head!r})")
-
-
-def probe_schedulers(settings: Any) -> None:
-    """Probe every scheduler a ``tpc.model.settings.Settings`` names (:data:`SCHEDULER_SETTINGS`) with
-    :func:`probe_scheduler`, so that an address that is not a reachable dask scheduler is a
-    :class:`SettingsError` (exit 2) when the solve starts, not when its flight stage does
-    (``tpc.schemes.pipeline.solve`` calls this first). Every non-empty address is probed, whether or not
-    the run reaches a stage that uses it."""
-    for name in SCHEDULER_SETTINGS:
-        address = getattr(settings, name, "")
-        if address:
-            try:
-                probe_scheduler(address, what=f"setting '{name}'")
-            except SchedulerError as exc:
-                text = str(exc)
-                if not text.startswith(f"setting '{name}'"):
-                    text = f"setting '{name}' = {address!r}: {text}"
-                raise SettingsError(text) from None
 
 
 class TaskRunner:

@@ -21,7 +21,9 @@ The method, for ``weighted``, ``max-min``, ``proportional`` and any objective wi
    it in ``extra_starts``), and the better answer is kept: the sum-rate answer may leave a UAV the
    sum silences far from its BS, a local optimum max-min's SCA does not leave;
 5. the runs of steps 2-4 (each start on each horizon) are independent and run in local worker
-   processes (setting ``objective_workers``; results and events as with one);
+   processes (setting ``objective_workers``; results and events as with one); under max-min on
+   one horizon the TDMA start's whole branch runs in a worker from the beginning, beside the
+   scheme's solve (:func:`solve_objective_beside`, called by :func:`tpc.schemes.pipeline.solve`);
 6. the result is assembled (mirrored), checked exactly, and its objective and minimum rates are
    evaluated exactly by :func:`tpc.model.checker.evaluate_objective`. When no point meeting the minimum
    rates is found, :class:`tpc.core.errors.SolverError` says which UAV is short and by how much (exit 4,
@@ -35,7 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -79,12 +81,13 @@ def _blocks(scenario: Scenario, objective: Objective, settings: Settings) -> lis
     return [half, whole]
 
 
-def _full(scenario: Scenario, start: Solution, label: str, q_b: np.ndarray,
+def _full(scenario: Scenario, start_q: np.ndarray, label: str, q_b: np.ndarray,
           p_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The full horizon [3, K, N+2] / [K, N+2] from the block's slots (mirrored for ``half``)."""
+    """The full horizon [3, K, N+2] / [K, N+2] from the block's slots (mirrored for ``half``; else
+    slots 0 and N+1 from the start's ``start_q``)."""
     if label == "half":
         return mirror_half(scenario, q_b, p_b)
-    q, p = start.q.copy(), np.zeros_like(start.p)
+    q, p = start_q.copy(), np.zeros(start_q.shape[1:])
     q[:, :, 1:scenario.slots + 1], p[:, 1:scenario.slots + 1] = q_b, p_b
     return q, p
 
@@ -199,34 +202,25 @@ def _run_all(tasks: list[RunTask], settings: Settings, observer: Observer) -> li
     return results
 
 
-def solve_objective(scenario: Scenario, settings: Settings, observer: Observer, objective: Objective,
-                    start: Solution, extra_starts: dict[str, Solution] | None = None) -> Solution:
-    """The ``objective`` stage (module docstring) from the sum-rate solution ``start`` and, when
-    given, from each of ``extra_starts`` (name -> a checked feasible start, e.g. ``tdma``: setting
-    ``objective_tdma_start``), keeping the best answer (ties: the sum-rate start's). With minimum
-    rates a start whose slots miss them is also run with its minimum-rate phase stopped once
-    they are met (setting ``objective_met_start``; the run is named ``met``, or ``tdma-met``).
+@dataclasses.dataclass(frozen=True)
+class _Run:
+    """One run's place in the stage: its start's name, the start (q [3,K,N+2], whose slots 0 and
+    N+1 anchor a whole-horizon run), its horizon's label, whether that is the first horizon, and
+    the task that solves it."""
 
-    Returns
-    -------
-    Solution
-        ``start``'s stages plus ``objective``; q, p checked feasible; ``objective`` set.
+    name: str
+    start_q: np.ndarray
+    label: str
+    first: bool
+    task: RunTask
 
-    Raises
-    ------
-    SolverError
-        When no point meeting the minimum rates was found (which UAV, how far short).
-    """
-    t0 = time.perf_counter()
-    objective.check_size(scenario.K)
-    blocks = _blocks(scenario, objective, settings)
-    loops: list[LoopResult] = []
-    phases: list[str] = []
-    best = None
-    starts = {"sum": start, **(extra_starts or {})}
-    finals: dict[str, float] = {}
-    runs, tasks = [], []
-    record = type(observer) is not Observer
+
+def _plan(blocks: list[tuple[str, Block]], settings: Settings, starts: dict[str, Any], record: bool,
+          first_index: int = 0) -> list[_Run]:
+    """The runs of the stage from ``starts`` (name -> an object with q [3,K,N+2] and p [K,N+2]),
+    in the stage's order: each start on each horizon, with minimum rates a start whose slots miss
+    them also with its minimum-rate phase stopped once they are met (``objective_met_start``)."""
+    runs: list[_Run] = []
     for name, st in starts.items():
         for label, block in blocks:
             sl = slice(1, block.M + 1)
@@ -238,13 +232,24 @@ def solve_objective(scenario: Scenario, settings: Settings, observer: Observer, 
                 variants.append(("met" if name == "sum" else f"{name}-met", True))
             for run_name, until_met in variants:
                 prefix = ("objective" if run_name == "sum" else f"objective/{run_name}") + ("" if first else "/" + label)
-                runs.append((run_name, st, label, first))
-                tasks.append(RunTask(len(tasks), block, q0, p0, settings, prefix, record, until_met=until_met))
-    for (name, st, label, first), done in zip(runs, _run_all(tasks, settings, observer)):
+                task = RunTask(first_index + len(runs), block, q0, p0, settings, prefix, record, until_met=until_met)
+                runs.append(_Run(run_name, st.q, label, first, task))
+    return runs
+
+
+def _select(scenario: Scenario, settings: Settings, objective: Objective, start: Solution,
+            blocks: list[tuple[str, Block]], runs: list[_Run], results: list[RunResult], t0: float) -> Solution:
+    """The best run's answer (steps 5-6 of the module docstring), as :func:`solve_objective` returns it."""
+    loops: list[LoopResult] = []
+    phases: list[str] = []
+    best = None
+    finals: dict[str, float] = {}
+    for run, done in zip(runs, results):
+        name, label, first = run.name, run.label, run.first
         loops += done.loops
         tag = "" if name == "sum" else f"{name}:"
         phases += [tag + (n if first else f"{label}:{n}") for n in done.phases]
-        q_full, p_full = _full(scenario, st, label, done.q, done.p)
+        q_full, p_full = _full(scenario, run.start_q, label, done.q, done.p)
         report = check(scenario, q_full, p_full, tol=settings.check_tol)
         require_feasible(report, "objective")
         value = evaluate_objective(report, objective)
@@ -269,4 +274,159 @@ def solve_objective(scenario: Scenario, settings: Settings, observer: Observer, 
                                else start.wall_time_s + time.perf_counter() - t0)
 
 
-__all__ = ["solve_objective"]
+def solve_objective(scenario: Scenario, settings: Settings, observer: Observer, objective: Objective,
+                    start: Solution, extra_starts: dict[str, Solution] | None = None) -> Solution:
+    """The ``objective`` stage (module docstring) from the sum-rate solution ``start`` and, when
+    given, from each of ``extra_starts`` (name -> a checked feasible start, e.g. ``tdma``: setting
+    ``objective_tdma_start``), keeping the best answer (ties: the sum-rate start's). With minimum
+    rates a start whose slots miss them is also run with its minimum-rate phase stopped once
+    they are met (setting ``objective_met_start``; the run is named ``met``, or ``tdma-met``).
+
+    Returns
+    -------
+    Solution
+        ``start``'s stages plus ``objective``; q, p checked feasible; ``objective`` set.
+
+    Raises
+    ------
+    SolverError
+        When no point meeting the minimum rates was found (which UAV, how far short).
+    """
+    t0 = time.perf_counter()
+    objective.check_size(scenario.K)
+    blocks = _blocks(scenario, objective, settings)
+    runs = _plan(blocks, settings, {"sum": start, **(extra_starts or {})}, type(observer) is not Observer)
+    results = _run_all([r.task for r in runs], settings, observer)
+    return _select(scenario, settings, objective, start, blocks, runs, results, t0)
+
+
+# ---- the second start beside the first (one horizon, several workers) --------------------------------
+
+
+def beside_applies(scenario: Scenario, settings: Settings, objective: Objective) -> bool:
+    """Whether :func:`solve_objective_beside` runs this stage: max-min without minimum rates and
+    with its TDMA start (``objective_tdma_start``) on one horizon, with more than one worker for
+    its runs (``objective_workers``), and a flight mode that solves in one process (the whole-block
+    SCA: not "segments", and "auto" below ``parallel_min_k`` UAVs; in a worker the parallel modes
+    would run their groups one after the other). The TDMA start's whole branch (the seed's
+    method's solve, the split, its run) needs nothing of the scheme's own solve, so it can run
+    beside it from the start."""
+    one_process = settings.flight_mode == "whole" or (settings.flight_mode == "auto"
+                                                      and scenario.K < settings.parallel_min_k)
+    return (objective.kind == "max-min" and objective.min_rates_bps_hz is None and settings.objective_tdma_start
+            and one_process and len(_blocks(scenario, objective, settings)) == 1 and run_workers(settings, 2) > 1)
+
+
+@dataclasses.dataclass(frozen=True)
+class BesideTask:
+    """The TDMA start's branch as its worker process receives it: ``tdma_start(scenario,
+    settings, observer, objective)`` (a module-level function) gives that start, an object with
+    q [3,K,N+2], p [K,N+2] and check, or None when there is none."""
+
+    scenario: Scenario
+    settings: Settings
+    objective: Objective
+    tdma_start: Any
+    record: bool
+
+
+@dataclasses.dataclass
+class BesideResult:
+    """What the branch gives back: its start's events (the seed's method's solve), the start
+    (None when there is none) and its run's result, with its events."""
+
+    start_events: list
+    start: Any
+    results: list[RunResult]
+
+
+#: Live indices of :func:`solve_objective_beside`'s events: the branch's start, this process's
+#: run from the scheme's answer, the branch's run (the order they are replayed in).
+_BRANCH_START, _MINE, _BRANCH_RUN = 0, 1, 2
+
+
+def _beside_task(task: BesideTask) -> BesideResult:
+    """The TDMA start's branch in its worker: the start, then its run, each with its events
+    recorded and forwarded live."""
+    rec, obs = worker_observers(_BRANCH_START, task.record, None)
+    st = task.tdma_start(task.scenario, task.settings, obs, task.objective)
+    events = getattr(rec, "events", [])
+    if st is None:
+        return BesideResult(events, None, [])
+    blocks = _blocks(task.scenario, task.objective, task.settings)
+    (run,) = _plan(blocks, task.settings, {"tdma": st}, task.record, _BRANCH_RUN)
+    return BesideResult(events, st, [_run_task(run.task)])
+
+
+class _Draining(Observer):
+    """``observer`` that first calls ``drain`` (the branch's progress so far, :meth:`tpc.run.pool.LocalPool.poll`)
+    on each of its events: the branch's lines come among this process's as they happen, and its
+    pipe never fills while this process solves."""
+
+    def __init__(self, observer: Observer, drain) -> None:
+        self.observer, self.drain = observer, drain
+        self.shows_live = observer.shows_live
+
+    def live(self, event, args):
+        self.drain()
+        self.observer.live(event, args)
+
+    def replay(self, event, args, shown_live):
+        self.drain()
+        self.observer.replay(event, args, shown_live)
+
+    def stage_started(self, stage, info):
+        self.drain()
+        self.observer.stage_started(stage, info)
+
+    def iteration(self, stage, record, q, p):
+        self.drain()
+        self.observer.iteration(stage, record, q, p)
+
+    def stage_finished(self, stage, outcome, info):
+        self.drain()
+        self.observer.stage_finished(stage, outcome, info)
+
+
+def solve_objective_beside(scenario: Scenario, settings: Settings, observer: Observer, objective: Objective,
+                           solve_start: Callable[[Observer], Solution], tdma_start) -> Solution:
+    """The scheme's solve ``solve_start(observer)`` followed by :func:`solve_objective` from it and
+    from the TDMA start (``tdma_start``, :class:`BesideTask`), with that start's whole branch in a
+    worker process from the beginning, beside the scheme's solve and its run in this process
+    (when :func:`beside_applies`; the scheme's own workers run as always). The same runs, results
+    and events in the same order as the sequence: the branch's events are replayed after the
+    scheme's solve (those shown live are not shown again), and the results are taken in run order.
+    (The scheme's answer's wall time and its stages are this process's; the stage's wall runs from
+    the end of the scheme's solve.)"""
+    objective.check_size(scenario.K)
+    record = type(observer) is not Observer
+    blocks = _blocks(scenario, objective, settings)
+    shown = LiveReplay(observer, 3)
+    live = shown.on_progress
+    with LocalPool(1, record=record, preload=("tpc.schemes.objective_stage", "tpc.schemes.pipeline"),
+                   progress=live is not None) as pool:
+        def drain() -> None:
+            pool.poll(live)
+
+        def sink(item) -> None:  # this process's run: the branch's lines first, then its own
+            drain()
+            live(item)
+
+        pool.submit(_beside_task, [BesideTask(scenario, settings, objective, tdma_start, record)])
+        start = solve_start(_Draining(observer, drain) if live is not None else observer)
+        t0 = time.perf_counter()
+        (mine,) = _plan(blocks, settings, {"sum": start}, record, _MINE)
+        result = _run_task(dataclasses.replace(mine.task, sink=sink if live is not None else None))
+        (branch,) = pool.collect(live)
+    shown.replay(_BRANCH_START, branch.start_events)
+    shown.replay(_MINE, result.events)
+    runs, results = [mine], [result]
+    if branch.start is not None:
+        (theirs,) = _plan(blocks, settings, {"tdma": branch.start}, record, _BRANCH_RUN)
+        shown.replay(_BRANCH_RUN, branch.results[0].events)
+        runs.append(theirs)
+        results += branch.results
+    return _select(scenario, settings, objective, start, blocks, runs, results, t0)
+
+
+__all__ = ["BesideResult", "BesideTask", "beside_applies", "solve_objective", "solve_objective_beside"]

@@ -28,9 +28,9 @@ from tpc.model.block import Block
 from tpc.core.errors import InfeasibleScenarioError
 from tpc.schemes.joint import solve_joint
 from tpc.model.objective import Objective
-from tpc.schemes.objective_stage import solve_objective
+from tpc.schemes.objective_stage import beside_applies, solve_objective, solve_objective_beside
 from tpc.model.observe import Observer
-from tpc.run.pool import probe_schedulers
+from tpc.run.schedulers import probe_schedulers
 from tpc.core.records import AssemblyInfo, FallbackInfo, HoverPoints, InitInfo, ReasonInfo, StageReport
 from tpc.model.scenario import Scenario
 from tpc.model.settings import PRESETS, Settings, settings_for
@@ -159,12 +159,19 @@ def solve(scenario: Scenario, settings: Settings | None = None, observer: Observ
         objective.check_size(scenario.K)
     plain = objective is None or objective.is_plain_sum
     probe_schedulers(settings)  # a scheduler setting that is not a dask scheduler: before any solving
-    try:
-        sol = record.solver()(scenario, settings, observer, None if plain or not record.own_objective else objective)
-    except InfeasibleScenarioError as exc:
-        if not fallback:
-            raise
-        sol = stay_at_start(scenario, settings, scheme, str(exc))
+
+    def scheme_solve(obs: Observer) -> Solution:
+        try:
+            return record.solver()(scenario, settings, obs, None if plain or not record.own_objective else objective)
+        except InfeasibleScenarioError as exc:
+            if not fallback:
+                raise
+            return stay_at_start(scenario, settings, scheme, str(exc))
+
+    if not plain and not record.own_objective and scheme != "pipeline" and beside_applies(scenario, settings, objective):
+        # the TDMA start's branch needs nothing of the scheme's solve: it runs beside it, same results
+        return solve_objective_beside(scenario, settings, observer, objective, scheme_solve, tdma_start)
+    sol = scheme_solve(observer)
     if plain or (record.own_objective and sol.fallback_reason is None):
         return sol
     return solve_objective(scenario, settings, observer, objective, sol,
@@ -179,18 +186,25 @@ def objective_starts(scenario: Scenario, settings: Settings, observer: Observer,
     when the scheme is ``pipeline``; none when that solve falls back to staying at the start)."""
     if not settings.objective_tdma_start or objective.kind != "max-min":
         return {}
+    tdma = tdma_start(scenario, settings, observer, objective, sol if scheme == "pipeline" else None)
+    return {} if tdma is None else {"tdma": dataclasses.replace(sol, q=tdma.q, p=tdma.p, check=tdma.check)}
+
+
+def tdma_start(scenario: Scenario, settings: Settings, observer: Observer, objective: Objective,
+               pipe: Solution | None = None):
+    """Orthogonal TDMA's time split under ``objective`` (:func:`tpc.schemes.baselines.solve_tdma`: q,
+    p and check) on the seed's method's trajectory, ``pipe`` or solved here; None when that solve
+    finds no flight or falls back to staying at the start."""
     from tpc.schemes.baselines import solve_tdma
 
-    pipe = sol if scheme == "pipeline" else None
     if pipe is None:
         try:
             pipe = schemes.get("pipeline").solver()(scenario, settings, observer, None)
         except InfeasibleScenarioError:
-            return {}
+            return None
     if pipe.fallback_reason is not None:
-        return {}
-    tdma = solve_tdma(scenario, pipe.q, objective)
-    return {"tdma": dataclasses.replace(sol, q=tdma.q, p=tdma.p, check=tdma.check)}
+        return None
+    return solve_tdma(scenario, pipe.q, objective)
 
 
 # ---- the registry's solve functions (tpc.schemes.registry): run(scenario, settings, observer, objective) ------

@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tpc.run import pool
+from tpc.run import schedulers
 from tpc.core.exits import DEGRADED, OK, VIOLATION, safe_text
 from tpc.sweep.isolation import run_task, worker_probe
 from tpc.sweep.spec import DERIVED_SCHEMES, Sweep, SweepError, Task, load_sweep, one_line
@@ -100,11 +100,11 @@ def max_workers() -> int:
 
 
 def probe_scheduler(address: str, timeout_s: float | None = None) -> None:
-    """:func:`tpc.run.pool.probe_scheduler` for the ``--scheduler`` option: a :class:`SweepError`
+    """:func:`tpc.run.schedulers.probe_scheduler` for the ``--scheduler`` option: a :class:`SweepError`
     (one line) if ``address`` is malformed, unreachable, silent or not a dask scheduler."""
     try:
-        pool.probe_scheduler(address, CONNECT_TIMEOUT_S if timeout_s is None else timeout_s)
-    except pool.SchedulerError as exc:
+        schedulers.probe_scheduler(address, CONNECT_TIMEOUT_S if timeout_s is None else timeout_s)
+    except schedulers.SchedulerError as exc:
         raise SweepError(str(exc)) from None
 
 def _connect(scheduler: str | None, workers: int, say=None):
