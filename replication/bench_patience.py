@@ -121,8 +121,61 @@ def render_block(data: dict) -> list[str]:
                      f"{gains[top]:+.3%} ({top}) | {len(up)}{': ' + ', '.join(map(str, up)) if up else ''} |")
     lines += ["", "A loop can creep through steps within sca_tol for a while and then speed up again, so a "
               "longer patience keeps gaining on a few layouts at a time. BENCHMARKS.md's issue-24 objectives "
-              "block measures the default of the code it names against IPOPT on its own 20 layouts.", END]
-    return lines
+              "block measures the default of the code it names against IPOPT on its own 20 layouts.", ""]
+    lines += run_lines(rows, default, tol)
+    return lines + [END]
+
+
+#: The stage's max-min runs by loop name: (start, horizon).
+RUNS = {"objective": ("the sum-rate answer", "half"), "objective/whole": ("the sum-rate answer", "whole"),
+        "objective/tdma": ("TDMA's split", "half"), "objective/tdma/whole": ("TDMA's split", "whole")}
+
+
+def run_lines(rows: list[dict], patience: int, tol: float) -> list[str]:
+    """Which of the stage's runs (each start on each horizon) wins at ``patience``, what share of
+    the loops' wall each takes, and what the stage would lose without it (or without both runs of a
+    start or of a horizon), from the stored loops cut as :func:`at_patience` cuts them."""
+    per = []  # per layout: {run: (value, prorated wall)}
+    for r in rows:
+        out = {}
+        for lp in r["loops"]:
+            if lp["stage"] in RUNS:
+                i = stop_index(lp["history"], patience, tol)
+                out[lp["stage"]] = (lp["history"][i], lp["wall_s"] * i / max(len(lp["history"]) - 1, 1))
+        if set(out) == set(RUNS):
+            per.append((r["seed"], out))
+    if not per:
+        return []
+    wall = sum(w for _, out in per for _, w in out.values())
+    drops = [(f"{RUNS[n][0]}, {RUNS[n][1]} horizon", (n,)) for n in RUNS]
+    drops += [(f"both runs from {start}", tuple(n for n in RUNS if RUNS[n][0] == start))
+              for start in dict.fromkeys(v[0] for v in RUNS.values())]
+    drops += [(f"both {h}-horizon runs", tuple(n for n in RUNS if RUNS[n][1] == h)) for h in ("half", "whole")]
+    lines = [f"Which of the stage's runs wins at the default patience ({patience}), on the {len(per)} layouts: each "
+             "start on each horizon, the best kept (ties: the first in the table's order). Dropping a run loses what "
+             "it alone found; its wall is its share of the loops'.", "",
+             f"| runs dropped | best on (layouts) | share of the loops' wall | mean loss | worst loss (seed) | "
+             f"layouts losing > {GAIN:.1%} |", "|---|---|---|---|---|---|"]
+    never, cheap = [], []
+    for label, names in drops:
+        wins = sum(1 for _, out in per if max(out, key=lambda n: out[n][0]) in names) if len(names) == 1 else None
+        share = sum(out[n][1] for _, out in per for n in names) / max(wall, 1e-12)
+        loss = {seed: max(v for n, (v, _) in out.items() if n not in names) / max(v for v, _ in out.values()) - 1.0
+                for seed, out in per}
+        worst = min(loss, key=loss.get)
+        bad = sum(1 for g in loss.values() if g < -GAIN)
+        mean = sum(loss.values()) / len(loss)
+        never += [label] if wins == 0 else []
+        cheap += [f"{label} ({mean:+.3%} mean at {share:.0%} of the wall)"] if bad == 0 and len(names) > 1 else []
+        lines.append(f"| {label} | {'-' if wins is None else wins} | {share:.0%} | {mean:+.3%} | "
+                     f"{loss[worst]:+.3%} ({worst}) | {bad} |")
+    summary = [f"no layout has its best from the run{'s' if len(never) > 1 else ''} {'; '.join(never)}" if never
+               else "each run is the best on some layout",
+               ("no layout loses more than " f"{GAIN:.1%} without " + "; without ".join(cheap)) if cheap else
+               "every pair of runs is worth more than that somewhere"]
+    return lines + ["", f"On these {len(per)} held-out layouts {summary[0]}; {summary[1]}. They are the only layouts "
+                    "whose runs' histories are stored, so no run is dropped on this evidence alone (the objectives "
+                    "bench's 20 layouts are the test set)."]
 
 
 BLOCK = blocks.MarkedBlock(BEGIN, END, render_block)

@@ -71,3 +71,28 @@ def test_patience_block_renders_gains_against_the_default_and_is_carried():
     assert bp.carried_block(doc)[1] == bp.BEGIN
     assert bench.render({}, doc).count(bp.BEGIN) == 1
     assert bp.render_block({})[-1] == bp.END  # not measured yet
+
+
+def test_run_table_counts_wins_and_what_dropping_runs_would_lose():
+    """Per run of the max-min stage (each start on each horizon), at a patience: on how many
+    layouts it is the best, its share of the loops' wall, and the loss without it (or without both
+    runs of a start or a horizon); the closing line is computed from the same numbers."""
+    from replication.bench_patience import RUNS, run_lines
+
+    def loop(stage, value, wall):  # a loop that stops at once (patience 1: one calm step)
+        return {"stage": stage, "history": [value, value, value], "wall_s": wall}
+
+    values = {"objective": (1.0, 1.0), "objective/whole": (1.02, 1.0), "objective/tdma": (0.99, 1.01),
+              "objective/tdma/whole": (1.0, 1.03)}  # run -> (layout 1, layout 2)
+    rows = [{"seed": seed, "loops": [loop(n, values[n][i], 2.0 if "whole" in n else 1.0) for n in RUNS]}
+            for i, seed in enumerate((7, 8))]
+    text = "\n".join(run_lines(rows, 1, 1e-4))
+    # seed 7: the sum-rate answer's whole run wins 1.02, the next best 1.0 (-1.961%); seed 8: TDMA's
+    # whole run 1.03, then 1.01 (-1.942%), and 1.0 without both TDMA runs (-2.913%)
+    assert "| the sum-rate answer, whole horizon | 1 | 33% | -0.980% | -1.961% (7) | 1 |" in text
+    assert "| TDMA's split, whole horizon | 1 | 33% | -0.971% | -1.942% (8) | 1 |" in text
+    assert "| both runs from TDMA's split | - | 50% | -1.456% | -2.913% (8) | 1 |" in text
+    assert "| both whole-horizon runs | - | 67% | -1.951% | -1.961% (7) | 2 |" in text
+    assert "| both half-horizon runs | - | 33% | +0.000% | +0.000% (7) | 0 |" in text
+    assert ("no layout has its best from the runs the sum-rate answer, half horizon; TDMA's split, half horizon"
+            in text and "without both half-horizon runs (+0.000% mean at 33% of the wall)" in text)
