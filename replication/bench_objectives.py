@@ -331,8 +331,8 @@ def render_block(data: dict) -> list[str]:
                              f"{'met' if _ge(r['value'], best_ipopt) else 'NOT met'} ({_f(r['value'])} against "
                              f"{_f(best_ipopt)}); end to end <= {SEED_K4_WALL_S:g} s "
                              f"{'met' if r['wall_s'] <= SEED_K4_WALL_S else 'NOT met'} ({r['wall_s']:.1f} s"
-                             + (f", of it the objective stage {r['stage_s']:.1f} s and the start solves before it "
-                                f"{r['wall_s'] - r['stage_s']:.1f} s" if "stage_s" in r else "") + "); "
+                             + (f", of it {r['stage_s']:.1f} s in the objective stage after the scheme's solve"
+                                if "stage_s" in r else "") + "); "
                              f"sum-rate cost: S-bar {r['sbar']:.4f}.")
         lines.append("")
     hz = data.get("seed_k4_horizons")

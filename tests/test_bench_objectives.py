@@ -27,7 +27,7 @@ def test_bench_block_renders_its_verdicts_and_is_carried():
                                                                  "same_as": "sum+min-rate"}}]}]}
     text = "\n".join(bo.render_block(data))
     assert "joint start): every UAV served met; min_k R_bar_k >= IPOPT's best met" in text
-    assert "end to end <= 10 s NOT met (12.0 s, of it the objective stage 9.0 s and the start solves before it 3.0 s)" in text
+    assert "end to end <= 10 s NOT met (12.0 s, of it 9.0 s in the objective stage after the scheme's solve)" in text
     assert "end to end <= 10 s met (7.0 s)" in text
     # where the wall goes: max-min's starts 1.5 + 1.0 s against 1/5 of IPOPT's 50 s; the minimum rates' 1.5 s
     assert "| max-min | 1 | 2 s (0.05) | 2 s (0.05) | 50 s | 10 s: within it |" in text

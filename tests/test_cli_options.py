@@ -86,8 +86,8 @@ def test_the_objective_is_the_files_with_the_flags_on_top():
     (("--objective", "fairest"), "option '--objective fairest': not an objective (known: "),
     (("--weights", "1,2,3"), "option '--weights 1,2,3': expected 2 comma-separated numbers (one per UAV), got 3"),
     (("--min-rates", "1,x"), "option '--min-rates 1,x': expected 2 comma-separated numbers"),
-    (("--objective", "weighted", "--weights", "1,-1"), "objective: "),
-    (("--weights", "1,3"), "objective: objective.weights: 'sum' takes no weights"),
+    (("--objective", "weighted", "--weights", "1,-1"), "objective.weights: every weight must be > 0"),
+    (("--weights", "1,3"), "objective.weights: 'sum' takes no weights"),
 ])
 def test_a_bad_objective_option_is_one_line_naming_it(argv, needle):
     from tpc.cli.options import objective

@@ -96,5 +96,5 @@ def objective(args, file_objective, K: int):
         obj = Objective(**fields)
         obj.check_size(K)
     except TPCError as exc:
-        raise InputError(f"objective: {exc}") from None
+        raise InputError(str(exc)) from None  # it names the field (objective.kind, objective.weights, ...)
     return obj
