@@ -307,12 +307,7 @@ class LocalPool:
             return
         try:
             for w in [w for w in self._workers if w.task is not None]:
-                if w.conn.poll():
-                    self._read(w, job.answers, on_progress)
-                    if w.task is None:
-                        self._give(w, job.fn, job.tasks, job.queue)
-                elif w.process.exitcode is not None:
-                    raise self._broken(w)
+                self._serve(w, job, w.conn.poll(), on_progress)
         except BaseException:
             self.close(kill=True)
             raise
@@ -331,12 +326,7 @@ class LocalPool:
                     busy = [w for w in self._workers if w.task is not None]
                     ready = multiprocessing.connection.wait([w.conn for w in busy], timeout=POLL_S)
                     for w in busy:
-                        if w.conn in ready:
-                            self._read(w, answers, on_progress)
-                            if w.task is None:
-                                self._give(w, job.fn, job.tasks, job.queue)
-                        elif w.process.exitcode is not None:  # died with nothing (more) to read
-                            raise self._broken(w)
+                        self._serve(w, job, w.conn in ready, on_progress)
         except BaseException:  # Ctrl-C or SIGTERM here, a lost worker: the workers are killed, not waited for
             self.close(kill=True)
             raise
@@ -346,6 +336,16 @@ class LocalPool:
             if kind == "error":
                 raise value
         return [answers[i][1] for i in range(len(job.tasks))]
+
+    def _serve(self, w: _Worker, job: _Job, ready: bool, on_progress) -> None:
+        """One busy worker of ``job``: what it sent (``ready``) read, and its next task given once it
+        answered; one that died with nothing (more) to read breaks the pool."""
+        if ready:
+            self._read(w, job.answers, on_progress)
+            if w.task is None:
+                self._give(w, job.fn, job.tasks, job.queue)
+        elif w.process.exitcode is not None:
+            raise self._broken(w)
 
     def _give(self, w: _Worker, fn: Callable[[Any], Any], tasks: list, queue: list[int]) -> None:
         """The next task of ``queue`` to ``w`` (a worker that died meanwhile breaks the pool)."""

@@ -48,7 +48,7 @@ from tpc.model.checker import check, evaluate_objective, require_feasible
 from tpc.core.errors import SolverError
 from tpc.schemes.joint_candidate import half_horizon_weights
 from tpc.model.objective import Objective
-from tpc.model.observe import Observer
+from tpc.model.observe import Fanout, Observer
 from tpc.core.records import LoopResult, ObjectiveInfo, StageReport
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings
@@ -358,34 +358,25 @@ def _beside_task(task: BesideTask) -> BesideResult:
     return BesideResult(events, st, [_run_task(run.task)])
 
 
-class _Draining(Observer):
-    """``observer`` that first calls ``drain`` (the branch's progress so far, :meth:`tpc.run.pool.LocalPool.poll`)
-    on each of its events: the branch's lines come among this process's as they happen, and its
-    pipe never fills while this process solves."""
+class _Drain(Observer):
+    """Calls ``drain`` (the branch's progress so far, :meth:`tpc.run.pool.LocalPool.poll`) on every
+    event it is given; put before the real observer in a :class:`tpc.model.observe.Fanout`, the
+    branch's lines come among this process's as they happen, and its pipe never fills while this
+    process solves."""
 
-    def __init__(self, observer: Observer, drain) -> None:
-        self.observer, self.drain = observer, drain
-        self.shows_live = observer.shows_live
+    shows_live = True
 
-    def live(self, event, args):
-        self.drain()
-        self.observer.live(event, args)
-
-    def replay(self, event, args, shown_live):
-        self.drain()
-        self.observer.replay(event, args, shown_live)
+    def __init__(self, drain) -> None:
+        self.drain = drain
 
     def stage_started(self, stage, info):
         self.drain()
-        self.observer.stage_started(stage, info)
 
     def iteration(self, stage, record, q, p):
         self.drain()
-        self.observer.iteration(stage, record, q, p)
 
     def stage_finished(self, stage, outcome, info):
         self.drain()
-        self.observer.stage_finished(stage, outcome, info)
 
 
 def solve_objective_beside(scenario: Scenario, settings: Settings, observer: Observer, objective: Objective,
@@ -413,7 +404,7 @@ def solve_objective_beside(scenario: Scenario, settings: Settings, observer: Obs
             live(item)
 
         pool.submit(_beside_task, [BesideTask(scenario, settings, objective, tdma_start, record)])
-        start = solve_start(_Draining(observer, drain) if live is not None else observer)
+        start = solve_start(Fanout(_Drain(drain), observer) if live is not None else observer)
         t0 = time.perf_counter()
         (mine,) = _plan(blocks, settings, {"sum": start}, record, _MINE)
         result = _run_task(dataclasses.replace(mine.task, sink=sink if live is not None else None))
