@@ -62,5 +62,6 @@ lock: ## re-pin requirements.lock from a fresh resolve of pyproject.toml
 	.lock-venv/bin/pip install --quiet '.[test,baselines,docs]' setuptools wheel
 	.lock-venv/bin/pip freeze --all --exclude tpc --exclude pip > requirements.lock && rm -rf .lock-venv
 
-clean: ## remove the venv and build outputs (keeps committed figures)
-	rm -rf $(VENV) results recordings build *.egg-info
+clean: ## remove the venv and build outputs (keeps committed figures and results/bench/, the benchmarks' data)
+	rm -rf $(VENV) recordings build *.egg-info
+	find results -mindepth 1 -maxdepth 1 ! -name bench -exec rm -rf {} + 2>/dev/null || true

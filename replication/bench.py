@@ -30,7 +30,7 @@ from datetime import date
 import numpy as np
 
 from replication import bench_quality
-from replication.common import REPO, RESULTS, seed_scenario
+from replication.common import REPO, seed_scenario
 from tpc.algorithms.sca import rate_sca
 from tpc.model.observe import Observer
 from tpc.algorithms.slots import leg_block
@@ -40,7 +40,7 @@ from tpc.core.durable import jsonable
 from tpc.model.scenario import Scenario
 from tpc.model.settings import Settings
 
-OUT = RESULTS / "bench"
+OUT = bench_quality.JSON.parent
 
 
 def random_scenario(K: int, slots: int, seed: int, side_m: float = 800.0, name: str | None = None) -> Scenario:
@@ -247,7 +247,7 @@ def profile() -> dict:
 
 
 #: The sections the issue-5 part of BENCHMARKS.md needs (all of them, or that part is left out).
-ISSUE5 = ("overhead", "pipeline_vs_full", "scaling", "k16")
+ISSUE5 = bench_quality.ISSUE5
 
 
 def render(data: dict, previous: str | None = None) -> str:

@@ -27,7 +27,7 @@ import numpy as np
 from replication import blocks
 from replication.common import REPO, seed_scenario
 
-OUT = REPO / "results" / "bench"
+OUT = blocks.DATA
 JSON = OUT / "candidates.json"
 BEGIN = "<!-- issue-26 candidates: begin -->"
 END = "<!-- issue-26 candidates: end -->"

@@ -28,7 +28,7 @@ from replication import blocks
 from replication.bench_objectives import LAYOUT_SLOTS, LAYOUTS
 from replication.common import REPO, seed_scenario
 
-OUT = REPO / "results" / "bench"
+OUT = blocks.DATA
 JSON = OUT / "certify.json"
 BEGIN = "<!-- issue-30 certify: begin -->"
 END = "<!-- issue-30 certify: end -->"

@@ -38,7 +38,7 @@ import numpy as np
 from replication import blocks
 from replication.common import REPO, seed_scenario
 
-OUT = REPO / "results" / "bench"
+OUT = blocks.DATA
 JSON = OUT / "objectives.json"
 ANCHOR = REPO.parent / "shared" / "anchors" / "seed-k4-ipopt-maxmin.npz"
 BEGIN = "<!-- issue-24 objectives: begin -->"

@@ -27,7 +27,7 @@ from replication import blocks
 from replication.bench_objectives import LAYOUT_KS, LAYOUT_SLOTS
 from replication.common import REPO
 
-OUT = REPO / "results" / "bench"
+OUT = blocks.DATA
 JSON = OUT / "patience.json"
 BEGIN = "<!-- issue-24 patience: begin -->"
 END = "<!-- issue-24 patience: end -->"

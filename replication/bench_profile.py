@@ -45,7 +45,7 @@ from pathlib import Path  # noqa: E402
 from replication import blocks  # noqa: E402 - stdlib only
 
 REPO = Path(__file__).resolve().parents[1]
-OUT = REPO / "results" / "bench"
+OUT = blocks.DATA
 JSON = OUT / "profile.json"
 BEGIN = "<!-- issue-26 profile: begin (replication/bench_profile.py) -->"
 END = "<!-- issue-26 profile: end -->"

@@ -20,6 +20,7 @@ from datetime import date
 
 import numpy as np
 
+from replication import blocks
 from replication.common import REPO, seed_scenario
 
 #: The reference IPOPT answer on seed-k4 (not in this repository; the row is skipped when missing).
@@ -39,6 +40,13 @@ REL_TIE = 1e-6
 
 BEGIN = "<!-- issue-11 quality: begin -->"
 END = "<!-- issue-11 quality: end -->"
+
+#: The file this section is stored in (``quality``, beside the issue-5 sections of replication/bench.py).
+JSON = blocks.DATA / "bench.json"
+
+#: The issue-5 sections of that file (replication/bench.py); without them the rest of BENCHMARKS.md
+#: is carried over and the quality block says so.
+ISSUE5 = ("overhead", "pipeline_vs_full", "scaling", "k16")
 
 
 def _timed(fn, *args, **kwargs):
@@ -413,3 +421,11 @@ def strip_block(text: str) -> str:
     head, rest = text.split(BEGIN, 1)
     tail = rest.split(END, 1)[1] if END in rest else ""
     return head.rstrip() + "\n" + tail.lstrip("\n")
+
+
+def _render_stored(data: dict) -> list[str]:
+    """The quality block as replication/bench.py renders it from its whole file ``data``."""
+    return render_quality(data["quality"], carried=not all(key in data for key in ISSUE5))
+
+
+BLOCK = blocks.MarkedBlock(BEGIN, END, _render_stored)

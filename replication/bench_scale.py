@@ -55,7 +55,7 @@ from tpc.io.result_folder import versions
 from tpc.core.durable import jsonable, write_text_atomic
 from tpc.model.settings import PRESETS, Settings
 
-FILE = OUT / "issue16.json"
+FILE = JSON = OUT / "issue16.json"
 BEGIN, END = "<!-- issue-16 scale: begin (replication/bench_scale.py) -->", "<!-- issue-16 scale: end -->"
 
 

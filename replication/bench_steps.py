@@ -37,7 +37,7 @@ if __package__ in (None, ""):  # run as a file (a worker of another tree's code)
 from replication import blocks  # noqa: E402
 from replication.common import REPO  # noqa: E402
 
-OUT = REPO / "results" / "bench"
+OUT = blocks.DATA
 JSON = OUT / "steps.json"
 BEGIN = "<!-- issue-26 steps: begin -->"
 END = "<!-- issue-26 steps: end -->"

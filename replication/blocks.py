@@ -14,6 +14,23 @@ from typing import Any, Callable
 #: The document the measurement modules' blocks live in.
 BENCHMARKS = Path(__file__).resolve().parents[1] / "BENCHMARKS.md"
 
+#: Where the measurement modules keep their data (one JSON each): tracked in git, so that every
+#: block of BENCHMARKS.md can be rendered again from a clone (tests/test_bench_data.py checks that
+#: each block with its data stored is that data's render).
+DATA = Path(__file__).resolve().parents[1] / "results" / "bench"
+
+#: The modules (``replication.<name>``) that own a block of BENCHMARKS.md; each has ``JSON`` (its
+#: data file under :data:`DATA`) and ``BLOCK`` (a :class:`MarkedBlock` with its renderer).
+OWNERS = ("bench_quality", "bench_scale", "bench_certify", "bench_steps", "bench_candidates",
+          "bench_scale_default", "bench_profile", "bench_objectives", "bench_patience")
+
+#: The blocks whose data is not stored: results/bench/ was not tracked until 2026-12-21, and a
+#: fresh checkout of that day had none of it. Each stays as it was rendered then until its module
+#: measures it again (``python -m replication.<name>``; it then leaves this list, which the tests
+#: check both ways).
+UNBACKED = frozenset({"bench_quality", "bench_scale", "bench_certify", "bench_steps", "bench_candidates", "bench_scale_default",
+                      "bench_profile", "bench_objectives", "bench_patience"})
+
 
 def strip(doc: str, begin: str, end: str) -> str:
     """``doc`` without the block between ``begin`` and ``end`` (inclusive)."""

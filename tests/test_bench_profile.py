@@ -108,16 +108,3 @@ def test_make_bench_runs_the_profile():
     text = (REPO_ROOT / "Makefile").read_text()
     bench = re.search(r"^bench:.*?(?=^\S)", text, re.S | re.M).group(0)
     assert "python -m replication.bench_profile" in bench
-
-
-def test_benchmarks_md_block_is_the_render_of_the_stored_runs():
-    """BENCHMARKS.md's issue-26 block is what its JSON renders to (when the JSON is on this machine:
-    results/bench/ is not tracked)."""
-    import json
-
-    import pytest
-
-    if not bp.JSON.is_file():
-        pytest.skip("results/bench/profile.json not on this machine (python -m replication.bench_profile)")
-    doc = (REPO_ROOT / "BENCHMARKS.md").read_text()
-    assert bp.carried_block(doc)[1:] == bp.render_block(json.loads(bp.JSON.read_text()))
