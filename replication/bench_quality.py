@@ -68,7 +68,8 @@ def _candidates(sol) -> dict:
     if st is None:
         return {}
     det = st.info
-    return {"workers": det.workers, "chosen": det.chosen, "count": len(det.table)}
+    return {"workers": det.workers, "chosen": det.chosen, "count": len(det.table),
+            "pruned": sum(1 for r in det.table if r.pruned)}
 
 
 def _gap_decomposition(sc, q_j, p_j, q_a, p_a) -> dict:
@@ -277,6 +278,37 @@ def _seed_k4_rows(s: dict) -> tuple[list[str], list[str]]:
     return rows, extra
 
 
+#: Issue 26: no layout's default wall above this multiple of its pipeline wall (same run).
+PIPELINE_WALL_TARGET = 2.0
+
+
+def _pipeline_wall_rows(L: list[dict]) -> list:
+    """Issue 26's per-layout time target: the default's wall against the pipeline's, same run;
+    the layouts above it with their ratio and how many hover candidates the default solved."""
+    both = [r for r in L if "wall_s" in r["joint"] and "wall_s" in r["pipeline"]]
+    if not both:
+        return []
+    ratio = {id(r): r["joint"]["wall_s"] / r["pipeline"]["wall_s"] for r in both}
+    over = sorted((r for r in both if ratio[id(r)] > PIPELINE_WALL_TARGET), key=lambda r: -ratio[id(r)])
+    worst = max(both, key=lambda r: ratio[id(r)])
+    tj, tp = sum(r["joint"]["wall_s"] for r in both), sum(r["pipeline"]["wall_s"] for r in both)
+    def cands(r) -> str:
+        c = r["joint"].get("candidates", {})
+        if not c.get("count"):
+            return ""
+        return f" ({c['count']} hover candidates" + (f", {c['pruned']} pruned" if "pruned" in c else "") + ")"
+
+    several = sum(1 for r in over if r["joint"].get("candidates", {}).get("count", 0) > 1)
+    why = (f"{len(over)} layouts above: " + ", ".join(f"K={r['K']} seed {r['seed']} {ratio[id(r)]:.1f}x{cands(r)}"
+                                                        for r in over)
+           + f"; {several} of them have more than one hover candidate: each runs its fewest-slots search and "
+           "first flight loop (a power pass before every step), and the ones not pruned after it their "
+           "detours and refinement, where the pipeline solves one flight (the issue-26 profile block)")
+    return [(f"random layouts (issue 26): no layout's default wall above {PIPELINE_WALL_TARGET:g}x its pipeline wall "
+             "(same run)", f"{len(over)} of {len(both)} above; largest {ratio[id(worst)]:.2f}x (K={worst['K']} seed "
+             f"{worst['seed']}); in total {tj / tp:.2f}x ({tj:.1f} s vs {tp:.1f} s)", not over, why)]
+
+
 def _layout_rows(L: list[dict]) -> tuple[list, list[str]]:
     n = len(L)
     ok = lambda v: "sbar" in v  # noqa: E731
@@ -363,6 +395,7 @@ def _layout_rows(L: list[dict]) -> tuple[list, list[str]]:
                   f"{tj / tp:.1f}x the pipeline's" if tp else ""))
         rows.append((f"random layouts: total default wall <= 1/{1 / TIME_RATIO_TARGET:.0f} of total IPOPT wall",
                      f"{ratio:.3f} ({tj:.1f} s vs {ti:.1f} s over {len(both)} layouts)", ratio <= TIME_RATIO_TARGET, why))
+    rows += _pipeline_wall_rows(L)
     table = ["| K | seed | S-bar default | S-bar seed scheme | S-bar IPOPT | wall default (s) | wall seed scheme (s) | "
              "wall IPOPT (s) | IPOPT status |", "|---|---|---|---|---|---|---|---|---|"]
     for r in L:
