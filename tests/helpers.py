@@ -495,10 +495,12 @@ def group_working_set_step(settings: Settings) -> RateStep:
                               separation_rows=rows)
 
 
-def objective_step(objective: Objective, K: int = 4, M: int = 4, min_share: float | None = None):
+def objective_step(objective: Objective, K: int = 4, M: int = 4, min_share: float | None = None,
+                   moving: tuple[bool, ...] | None = None):
     """The flight case with ``objective`` (model §10), expanded at the start with mixed powers (some
     links weak, so the objectives disagree). ``min_share``: minimum rates at that share of the
-    expansion point's own average rates (feasible at it, binding nearby)."""
+    expansion point's own average rates (feasible at it, binding nearby); ``moving``: a group step
+    of those UAVs (the parallel mode's, model §6c)."""
 
     def build(settings: Settings) -> RateStep:
         d = flight_step(K, settings, M=M)
@@ -509,7 +511,8 @@ def objective_step(objective: Objective, K: int = 4, M: int = 4, min_share: floa
         if min_share is not None:
             avg = model.rates_bps_hz(sc, q, p).mean(axis=1)
             obj = dataclasses.replace(objective, min_rates_bps_hz=tuple(min_share * avg))
-        return describe_rate_step(dataclasses.replace(d.block, objective=obj), q, p, settings)
+        return describe_rate_step(dataclasses.replace(d.block, objective=obj), q, p, settings,
+                                  moving_uavs=None if moving is None else np.array(moving))
 
     return build
 
@@ -543,6 +546,11 @@ CATALOGUE = [
     StepCase("proportional-k4", objective_step(Objective("proportional", weights=(1.0, 2.0, 1.0, 1.0)))),
     StepCase("sum-min-rate-k4", objective_step(Objective("sum"), min_share=1.05)),
     StepCase("max-min-min-rate-k2", objective_step(Objective("max-min"), K=2, M=5, min_share=0.9)),
+    StepCase("group-weighted-k4", objective_step(Objective("weighted", weights=(1.0, 3.0, 0.5, 2.0)),
+                                                 moving=(True, False, True, False))),
+    StepCase("group-proportional-min-rate-k4", objective_step(Objective("proportional", weights=(1.0, 2.0, 1.0, 1.0)),
+                                                              min_share=0.95, moving=(False, True, False, False))),
+    StepCase("group-max-min-k4", objective_step(Objective("max-min"), moving=(True, True, False, False))),
 ]
 
 

@@ -15,7 +15,8 @@ from tests.helpers import Iterates, assert_like_whole_flight, package_identifier
 from tpc.model import rates as model
 from tpc.algorithms.jacobi import GroupTask, group_step, jacobi_sca, uav_groups
 from tpc.algorithms.power import allocate_power
-from tpc.algorithms.sca import block_objective, block_worst_residual
+from tpc.algorithms.sca import block_objective, block_worst_residual, rate_sca
+from tpc.model.objective import Objective
 from tpc.model.block import Block
 from tpc.conic.clarabel_direct import rate_program
 from tpc.model.observe import Observer
@@ -457,3 +458,48 @@ def test_parallel_switch_finishes_with_whole_flight_steps(flight):
     for record, q, p in obs.seen:
         assert block_worst_residual(block, q[:, :, 1:1 + block.M], p) <= st_.check_tol
     assert "parallel iterations and" in res.reason and "whole-flight steps" in res.reason
+
+
+@pytest.mark.parametrize("obj", [Objective("weighted", weights=(1.0, 3.0, 0.5, 2.0)), Objective("proportional")],
+                         ids=lambda o: o.kind)
+def test_parallel_mode_under_a_smooth_objective_is_monotone_feasible_and_near_the_whole_block(flight, obj):
+    """The Jacobi loop on an objective other than the sum (model §10; the objective stage's loop from
+    parallel_min_k UAVs on): the groups' steps pose the objective's cone form with the held UAVs'
+    rates in it, the power pass is the objective's time-sharing pass, every iterate passes the
+    exact checks, the exact objective never falls, and it gains at least 90% of what the
+    whole-block SCA gains from the same start."""
+    block, q0, p0 = flight
+    block = dataclasses.replace(block, objective=obj)
+    st_ = Settings(flight_mode="parallel")
+    f0 = block_objective(block, q0, p0)
+    whole = rate_sca(block, q0, p0, st_, stage="whole", tol=1e-4, max_iter=60, observer=Observer(), power_pass=True)
+    obs = Iterates()
+    res = jacobi_sca(block, q0, p0, st_, stage="loop", tol=1e-4, max_iter=60, observer=obs, power_pass=True)
+    fw, fj = block_objective(block, whole.q, whole.p), block_objective(block, res.q, res.p)
+    assert np.isfinite(f0) and fj - f0 >= 0.9 * (fw - f0) > 0, (f0, fj, fw)
+    for _, q, p in obs.seen:
+        assert block_worst_residual(block, q[:, :, 1:1 + block.M], p) <= st_.check_tol
+    hist = res.objective_history()
+    assert all(b >= a for a, b in zip(hist, hist[1:])), hist
+    assert res.history[1].groups and "4 groups" in res.history[1].groups
+
+
+@pytest.mark.parametrize("obj", [Objective("max-min"), Objective("sum", min_rates_bps_hz=(0.5, 0.5, 0.5, 0.5))],
+                         ids=lambda o: o.name)
+def test_group_steps_fall_short_under_max_min_and_with_minimum_rates(flight, obj):
+    """Why the objective stage keeps max-min and minimum rates on whole-block steps
+    (tpc.schemes.objective_stage.group_steps_apply, model §10): from the same start on the same
+    block, the Jacobi loop stops with less than 90% of the whole-block SCA's gain (max-min: a
+    group that cannot lift the bottleneck UAV has a degenerate step; minimum rates: the linearised
+    step overestimates the held UAVs' rates, so joint points that miss one are refused). Still
+    feasible and monotone."""
+    block, q0, p0 = flight
+    block = dataclasses.replace(block, objective=obj)
+    st_ = Settings(flight_mode="parallel")
+    f0 = block_objective(block, q0, p0)
+    whole = rate_sca(block, q0, p0, st_, stage="whole", tol=1e-4, max_iter=60, observer=Observer(), power_pass=True)
+    res = jacobi_sca(block, q0, p0, st_, stage="loop", tol=1e-4, max_iter=60, observer=Observer(), power_pass=True)
+    fw, fj = block_objective(block, whole.q, whole.p), block_objective(block, res.q, res.p)
+    assert f0 <= fj < f0 + 0.9 * (fw - f0), (f0, fj, fw)
+    hist = res.objective_history()
+    assert all(b >= a for a, b in zip(hist, hist[1:])), hist

@@ -179,3 +179,24 @@ def test_tdma_start_only_under_max_min_and_never_lowers_it():
     assert set(on.stages["objective"].info.start_values) == {"sum", "tdma"}
     pf = solve(sc, fast, objective=Objective("proportional"))
     assert pf.stages["objective"].info.start == "sum" and pf.stages["objective"].info.start_values == {}
+
+
+def test_the_stage_takes_group_steps_in_the_parallel_mode_only_for_smooth_objectives(k3_start):
+    """Under flight_mode = "parallel" (the default from parallel_min_k UAVs on) the stage's weighted
+    and proportional loops are the Jacobi loop (their records name the groups) and still gain,
+    while max-min and any phase or objective with minimum rates take whole-block steps (model §10)."""
+    from tpc.schemes.objective_stage import group_steps_apply, solve_objective
+
+    assert group_steps_apply(Objective("weighted", weights=(1.0, 2.0, 1.0))) and group_steps_apply(Objective("proportional"))
+    assert not group_steps_apply(Objective("max-min"))
+    assert not group_steps_apply(Objective("proportional", min_rates_bps_hz=(0.1, 0.1, 0.1)))
+    sc, start = k3_start
+    par = Settings(flight_mode="parallel", objective_workers=1)
+    for obj, grouped in [(Objective("proportional"), True), (Objective("max-min"), False),
+                         (Objective("weighted", weights=(1.0, 4.0, 1.0), min_rates_bps_hz=(0.2, 0.2, 0.2)), False)]:
+        sol = solve_objective(sc, par, Observer(), obj, start)
+        assert sol.check.ok and sol.objective_report.value >= evaluate_objective(start.check, obj).value - 1e-9
+        for loop in sol.stages["objective"].loops:
+            steps = [r for r in loop.history[1:] if r.solver_status != "power_pass"]
+            main = not loop.stage.endswith(("/max-min", "/min-rates"))
+            assert steps and all(bool(r.groups) == (grouped and main) for r in steps), (obj.name, loop.stage)

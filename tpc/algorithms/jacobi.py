@@ -41,8 +41,8 @@ import numpy as np
 
 from tpc.algorithms.loop import Point, Step, Stop, holds, iterate
 from tpc.algorithms.power import allocate_power, polish_power
-from tpc.algorithms.sca import (EXTRAPOLATION_MAX, block_objective, block_worst_residual, extrapolate,
-                                finish_loop, min_sep, rate_sca)
+from tpc.algorithms.sca import (EXTRAPOLATION_MAX, StopWhen, block_objective, block_power_pass,
+                                block_worst_residual, extrapolate, finish_loop, min_sep, rate_sca)
 from tpc.model.block import Block
 from tpc.model.observe import Observer, StageStart
 from tpc.run.pool import TaskRunner
@@ -254,7 +254,8 @@ def _moved(q, a, steps: list[GroupStep], only: int | None = None):
 
 
 def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings, *, stage: str, tol: float,
-               max_iter: int, observer: Observer, polish: bool = False, power_pass: bool = False) -> LoopResult:
+               max_iter: int, observer: Observer, polish: bool = False, power_pass: bool = False,
+               patience: int = 1, stop_when: StopWhen | None = None) -> LoopResult:
     """The parallel flight SCA (module doc) on ``block`` from a feasible (q0 [3, K, M], p0 [K, M]),
     over ``settings.uav_groups`` groups solved on ``settings.parallel_workers`` processes (or the
     dask cluster at ``settings.parallel_scheduler``). Every iterate is exactly feasible and the
@@ -272,10 +273,12 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
     beta = 1.0
     runner = _runner(settings, recording=type(observer) is not Observer, n_groups=len(groups))
     attempts = group_attempts(settings)
+    plain = block.objective is None or block.objective.is_plain_sum
+    met = False  # ended by stop_when
     reach = None  # [K, M] m: how far each UAV moved near each slot in the last group steps (working_rows)
 
     def step(it: int, cur: Point) -> Step:
-        nonlocal last_change, prev, beta, reach
+        nonlocal last_change, prev, beta, reach, met
         q, p, f = cur.q, cur.p, cur.f
         t0 = time.perf_counter()
         q_it, p_it, f_it = q, p, f
@@ -288,8 +291,10 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
             else:
                 beta = 1.0
         p_exp = p
-        if power_pass:
+        if power_pass and plain:
             p_exp = _power_pass(runner, sc, q, p)
+        elif power_pass:  # an objective's pass couples the slots (time sharing): one call
+            p_exp = block_power_pass(block, q, p)
         elif polish and settings.power_polish_steps and last_change <= settings.power_polish_below:
             p_exp = polish_power(sc, q, p, settings.power_polish_steps)
         f_exp = block_objective(block, q, p_exp)
@@ -338,17 +343,22 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
         prev = (q_it, p_it)
         failed = None if solved else Stop(LoopOutcome.SOLVER_FAILED,
                                           f"iteration {it}: no group step solved ({', '.join(statuses)})")
+        if failed is None and stop_when is not None and stop_when.test(q_new, p_new):
+            met = True
+            failed = Stop(LoopOutcome.CONVERGED, f"iteration {it}: {stop_when.reason}")
         return Step(rec, Point(q_new, p_new, f_new), change=change, stop=failed)
 
     try:
         end, it, stop = iterate(block, Point(q, p, f), step, hist, stage=stage, observer=observer, tol=tol,
                                 iterations=range(1, max_iter + 1),
-                                hand_over=lambda it, change: change <= settings.parallel_switch and it < max_iter)
+                                hand_over=lambda it, change: change <= settings.parallel_switch and it < max_iter,
+                                patience=patience)
         q, p, f = end.q, end.p, end.f
         if stop is None:  # the whole-flight SCA finishes (settings.parallel_switch)
             change = last_change
             finish = rate_sca(block, q, p, settings, stage=stage, tol=tol, max_iter=max_iter - it,
-                              observer=Observer(), polish=polish, power_pass=power_pass)
+                              observer=Observer(), polish=polish, power_pass=power_pass, patience=patience,
+                              stop_when=stop_when)
             for r in finish.history[1:]:  # renumbered after the Jacobi iterations, reported as they were
                 rec = dataclasses.replace(r, iteration=it + r.iteration,
                                           groups=f"whole-flight step (parallel_switch: change {change:.2e})")
@@ -362,4 +372,4 @@ def jacobi_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
             power_pass = False  # rate_sca ended with its own power pass
     finally:
         runner.close()
-    return finish_loop(block, q, p, f, it, hist, stage, observer, stop.outcome, stop.reason, power_pass)
+    return finish_loop(block, q, p, f, it, hist, stage, observer, stop.outcome, stop.reason, power_pass and not met)

@@ -243,13 +243,15 @@ def rate_program(desc: RateStep) -> ConeProgram:
     tangents = Rows()
     if desc.linearised_others:  # the rate cones of the BSs whose UAV is held: their tangent half-spaces
         other = ~desc.moving_uavs  # [K] BS k's own UAV held
-        expc = linearise(expc, np.repeat(other, M), z_bar, tangents)
+        lin = np.zeros(expc.n // 3, dtype=bool)  # the rate cones come first (an objective's own cones after them)
+        lin[:KM] = np.repeat(other, M)
+        expc = linearise(expc, lin, z_bar, tangents)
     A, b, cones, dims = assemble([("zero", zero), ("nonneg", nonneg), ("nonneg", tangents), ("soc3", soc3),
                                    ("soc5", soc5), ("exp", expc)], layout.n_var)
     prog = ConeProgram(sp.csc_matrix((layout.n_var, layout.n_var)), cost, A, b, cones, dims, 0.0)
     if desc.moving_uavs is not None:
         prog = restrict(prog, _held(desc), z_bar)
-    if desc.linearised_others:  # each half-space row's own t sits at its bound: substituted
+    if desc.linearised_others and desc.objective is None:  # each half-space row's own t sits at its bound: substituted
         prog = eliminate(prog, np.sort(col_t[other].ravel()))
     return dataclasses.replace(prog, build_time_s=time.perf_counter() - t0)
 

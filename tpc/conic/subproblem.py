@@ -351,9 +351,9 @@ def describe_rate_step(
     idx = np.arange(KM).reshape(K, M)
     nV = K * (K - 1) * M
     objective = block.objective if block.objective is not None and not block.objective.is_plain_sum else None
-    if objective is not None and (moving is not None or held_power is not None):
-        raise ValueError(f"objective '{objective.name}': only whole steps with every power a variable (not a group step "
-                         "or the trajectory-only ablation)")
+    if objective is not None and held_power is not None:
+        raise ValueError(f"objective '{objective.name}': only steps with every power a variable (not the "
+                         "trajectory-only ablation)")
     n_extra = 0 if objective is None else {"max-min": 1, "proportional": K}.get(objective.kind, 0)
     layout = Layout(
         n_var=6 * KM + nV + n_extra, x=tuple(idx + c * KM for c in range(3)), a=idx + 3 * KM, w=idx + 4 * KM,

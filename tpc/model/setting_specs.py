@@ -254,8 +254,9 @@ SPECS: dict[str, Spec] = {
         "(tpc.algorithms.segments, model §6b; every iterate feasible, objective monotone, cost per "
         'sweep linear in slots); "parallel" splits each step across groups of UAVs (uav_groups), '
         "solved in parallel, with a monotone acceptance rule (tpc.algorithms.jacobi, model §6c); "
-        '"auto" uses parallel when K >= parallel_min_k, else whole. See BENCHMARKS.md, issue 16, '
-        "for where each wins.",
+        '"auto" uses parallel when K >= parallel_min_k, else whole. The objective stage follows it '
+        "under weighted and proportional without minimum rates, and takes whole steps otherwise "
+        "(model §10). See BENCHMARKS.md, issue 16, for where each wins.",
         choices=("auto", "whole", "segments", "parallel")),
     "segment_slots": _int("Segment length of the segment method, in free slots.", 2, 100000, unit="slots"),
     "parallel_min_k": _int(

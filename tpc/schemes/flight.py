@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from tpc.algorithms.jacobi import jacobi_sca
-from tpc.algorithms.sca import rate_sca
+from tpc.algorithms.sca import StopWhen, rate_sca
 from tpc.algorithms.segments import segment_sca
 from tpc.core.errors import SettingsError
 from tpc.core.records import LoopResult
@@ -37,7 +37,8 @@ def use_jacobi(block: Block, settings: Settings) -> bool:
 
 def flight_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings, *, stage: str, tol: float,
                max_iter: int, observer: Observer, polish: bool = False, power_pass: bool = False,
-               fix_power: bool = False, fix_trajectory: bool = False) -> LoopResult:
+               fix_power: bool = False, fix_trajectory: bool = False, patience: int = 1,
+               stop_when: StopWhen | None = None) -> LoopResult:
     """The flight / refinement SCA of a block in the mode ``settings.flight_mode`` selects:
     :func:`tpc.algorithms.segments.segment_sca`, :func:`tpc.algorithms.jacobi.jacobi_sca` or the
     whole-block :func:`tpc.algorithms.sca.rate_sca` (always for the ablations: ``fix_power`` holds
@@ -45,10 +46,12 @@ def flight_sca(block: Block, q0: np.ndarray, p0: np.ndarray, settings: Settings,
     ablation = fix_power or fix_trajectory
     if not ablation and use_jacobi(block, settings):
         return jacobi_sca(block, q0, p0, settings, stage=stage, tol=tol, max_iter=max_iter, observer=observer,
-                          polish=polish, power_pass=power_pass)
-    if ablation or not use_segments(block, settings):
+                          polish=polish, power_pass=power_pass, patience=patience, stop_when=stop_when)
+    plain = block.objective is None or block.objective.is_plain_sum
+    if ablation or not plain or not use_segments(block, settings):
         return rate_sca(block, q0, p0, settings, stage=stage, tol=tol, max_iter=max_iter, observer=observer,
-                        polish=polish, power_pass=power_pass, fix_power=fix_power, fix_trajectory=fix_trajectory)
+                        polish=polish, power_pass=power_pass, fix_power=fix_power, fix_trajectory=fix_trajectory,
+                        patience=patience, stop_when=stop_when)
     if settings.segment_scheduler and settings.segment_schedule != "red-black":
         raise SettingsError("setting 'segment_scheduler' needs segment_schedule = \"red-black\"")
     return segment_sca(block, q0, p0, settings, stage=stage, tol=tol, max_iter=max_iter, observer=observer,

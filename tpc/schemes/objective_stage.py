@@ -43,6 +43,7 @@ import numpy as np
 
 from tpc.algorithms.assembly import mirror_half
 from tpc.algorithms.sca import StopWhen, block_average_rates, block_objective, rate_sca
+from tpc.schemes.flight import flight_sca
 from tpc.model.block import Block
 from tpc.model.checker import check, evaluate_objective, require_feasible
 from tpc.core.errors import SolverError
@@ -92,11 +93,25 @@ def _full(scenario: Scenario, start_q: np.ndarray, label: str, q_b: np.ndarray,
     return q, p
 
 
+def group_steps_apply(objective: Objective) -> bool:
+    """Whether the stage's loop for ``objective`` runs in the flight mode the settings choose
+    (:func:`tpc.schemes.flight.flight_sca`: the parallel mode's group steps from ``parallel_min_k``
+    UAVs on): for ``weighted`` and ``proportional`` without minimum rates. Every other phase (max-min,
+    the minimum-rate phases, any objective with minimum rates) takes whole-block steps
+    (:func:`tpc.algorithms.sca.rate_sca`): under max-min a group that cannot lift the bottleneck
+    UAV's rate has a degenerate step and the joint step fails, and with minimum rates the linearised
+    group step overestimates the held UAVs' rates, so joint points that miss a rate are refused
+    (model §10)."""
+    return objective.kind in ("weighted", "proportional") and objective.min_rates_bps_hz is None
+
+
 def _phase(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings, stage: str,
            observer: Observer, stop_when: StopWhen | None = None) -> LoopResult:
-    return rate_sca(block, q, p, settings, stage=stage, tol=settings.sca_tol, max_iter=settings.sca_max_iter,
-                    observer=observer, power_pass=True,
-                    patience=settings.objective_patience, stop_when=stop_when)
+    """One phase's SCA loop on ``block`` (:func:`group_steps_apply`; the segment mode solves whole
+    blocks here)."""
+    loop = flight_sca if group_steps_apply(block.objective) else rate_sca
+    return loop(block, q, p, settings, stage=stage, tol=settings.sca_tol, max_iter=settings.sca_max_iter,
+                observer=observer, power_pass=True, patience=settings.objective_patience, stop_when=stop_when)
 
 
 def _rates_unmet(block: Block, q: np.ndarray, p: np.ndarray) -> bool:
@@ -420,4 +435,5 @@ def solve_objective_beside(scenario: Scenario, settings: Settings, observer: Obs
     return _select(scenario, settings, objective, start, blocks, runs, results, t0)
 
 
-__all__ = ["BesideResult", "BesideTask", "beside_applies", "solve_objective", "solve_objective_beside"]
+__all__ = ["BesideResult", "BesideTask", "beside_applies", "group_steps_apply", "solve_objective",
+           "solve_objective_beside"]
