@@ -8,11 +8,15 @@ written to results/bench/objectives-swarm.json and rendered into BENCHMARKS.md's
 
 Section ``k16``: two K = 16 layouts (replication/bench_scale_default.py's two families, N =
 :data:`SLOTS`, seed 3): the default scheme's sum-rate answer once, then the objective stage under
-``weighted`` (weights drawn from the layout's seed) and ``proportional`` twice from it, with
-``flight_mode = "whole"`` (every loop by whole-block steps, the stage before group steps) and
-with the default settings (``auto``: group steps from ``parallel_min_k`` UAVs, where
-:func:`tpc.schemes.objective_stage.group_steps_apply` allows them); the order alternates per
-layout. Value, smallest average rate, S-bar, the checker's verdict, each loop's steps and wall.
+``weighted`` (weights drawn from the layout's seed) from it in each way of :data:`WAYS`: with
+``flight_mode = "whole"`` (every loop by whole-block steps, the stage before group steps), with
+the default settings (``auto``: group steps from ``parallel_min_k`` UAVs, where
+:func:`tpc.schemes.objective_stage.group_steps_apply` allows them), and with the group steps
+handing over to whole-block steps (``parallel_switch``); the order alternates per layout. Value,
+smallest average rate, S-bar, the checker's verdict, each loop's steps and wall. Proportional
+fairness is not in it: from these sum-rate answers its runs begin with a max-min phase by
+whole-block steps (model §10), which on the bench layout ran for more than 15 minutes in both
+ways alike (seen once on 2026-12-21, not stored).
 """
 
 from __future__ import annotations
@@ -33,8 +37,10 @@ END = "<!-- issue-24 objectives at K = 16: end -->"
 
 #: K, slots, seed and square side of the layouts (the half horizon has 51 slots).
 K, SLOTS, SEED, SIDE_M = 16, 101, 3, 1200.0
-#: The stage's two ways: every loop by whole-block steps, and the default.
-WAYS = {"whole-block steps": {"flight_mode": "whole"}, "default (group steps)": {}}
+#: The stage's ways: every loop by whole-block steps, the default, and group steps handing over
+#: to whole-block steps once a Jacobi iteration changes the objective by at most 1e-3.
+WAYS = {"whole-block steps": {"flight_mode": "whole"}, "default (group steps)": {},
+        "group steps, then whole (parallel_switch 1e-3)": {"parallel_switch": 1e-3}}
 
 
 def _layouts():
@@ -45,7 +51,7 @@ def _objectives():
     from tpc.model.objective import Objective
 
     w = np.random.default_rng(SEED).uniform(0.5, 2.0, K)
-    return {"weighted": Objective("weighted", weights=tuple(float(x) for x in w)), "proportional": Objective("proportional")}
+    return {"weighted": Objective("weighted", weights=tuple(float(x) for x in w))}
 
 
 def _stage(sc, settings, objective, start) -> dict:
@@ -72,7 +78,7 @@ def k16() -> dict:
         start = solve(sc, Settings())
         row = {"start_wall_s": time.perf_counter() - t0, "start_sbar": float(start.average_sum_rate_bps_hz),
                "load_before": [round(v, 2) for v in os.getloadavg()], "objectives": {}}
-        ways = list(WAYS) if i % 2 == 0 else list(WAYS)[::-1]
+        ways = list(WAYS) if i % 2 == 0 else list(WAYS)[::-1]  # the order alternates per layout
         for name, obj in _objectives().items():
             row["objectives"][name] = {way: _stage(sc, Settings(**WAYS[way]), obj, start) for way in ways}
             print(f"  {family} {name}: " + "; ".join(f"{w} {r['value']:.4f} in {r['wall_s']:.0f} s"
@@ -109,13 +115,14 @@ def render_block(data: dict) -> list[str]:
             for way, r in ways.items():
                 L.append(f"| {family} | {name} | {way} | {r['value']:.4f} | {r['min_rate']:.4f} | {r['sbar']:.4f} | "
                          f"{r['wall_s']:.0f} | {_loops_text(r)} | {'pass' if r['feasible'] else 'FAIL'} |")
-            w, d = ways.get("whole-block steps"), ways.get("default (group steps)")
-            if w and d:
-                summary.append(f"{family} {name}: value {d['value'] - w['value']:+.4f}, stage wall "
-                               f"{d['wall_s'] / w['wall_s']:.2f}x")
+            w = ways.get("whole-block steps")
+            for way, d in ways.items():
+                if w and d is not w:
+                    summary.append(f"{family} {name}, {way}: value {d['value'] - w['value']:+.4f} "
+                                   f"({100 * (d['value'] / w['value'] - 1):+.2f}%), stage wall {d['wall_s'] / w['wall_s']:.2f}x")
     if rows:
-        L += ["", "Default against whole-block steps (value difference in the objective's units; "
-              "proportional: sum of ln of bit/s/Hz): " + "; ".join(summary) + ". The sum-rate start: "
+        L += ["", "Against whole-block steps (value difference in bit/s/Hz): " + "; ".join(summary)
+              + ". The sum-rate start: "
               + "; ".join(f"{f} S-bar {r['start_sbar']:.4f} in {r['start_wall_s']:.0f} s" for f, r in rows.items())
               + "."]
     else:

@@ -20,7 +20,7 @@ def test_the_block_shows_both_ways_and_their_difference_from_the_json():
     assert lines[0] == bo.BEGIN and lines[-1] == bo.END
     rows = [ln for ln in lines if ln.startswith("| bench |")]
     assert len(rows) == 2 and "main (groups) 20 steps 25 s" in rows[1] and "(groups)" not in rows[0]
-    assert "bench proportional: value -0.1000, stage wall 0.25x" in "\n".join(lines)
+    assert "bench proportional, default (group steps): value -0.1000 (+0.77%), stage wall 0.25x" in "\n".join(lines)
 
 
 def test_the_block_says_when_nothing_was_measured():
