@@ -8,9 +8,9 @@ written to results/bench/objectives-swarm.json and rendered into BENCHMARKS.md's
 
 Section ``k16``: two K = 16 layouts (replication/bench_scale_default.py's two families, N =
 :data:`SLOTS`, seed 3): the default scheme's sum-rate answer once, then the objective stage under
-``weighted`` (weights drawn from the layout's seed) from it in each way of :data:`WAYS`: with
-``flight_mode = "whole"`` (every loop by whole-block steps, the stage before group steps), with
-the default settings (``auto``: group steps from ``parallel_min_k`` UAVs, where
+``weighted`` (weights drawn from the layout's seed) from it in each way of :data:`WAYS`: the
+default (every loop by whole-block steps), with ``objective_group_steps`` (the parallel mode's
+group steps, which ``flight_mode = "auto"`` picks from ``parallel_min_k`` UAVs, where
 :func:`tpc.schemes.objective_stage.group_steps_apply` allows them), and with the group steps
 handing over to whole-block steps (``parallel_switch``); the order alternates per layout. Value,
 smallest average rate, S-bar, the checker's verdict, each loop's steps and wall. Proportional
@@ -39,8 +39,9 @@ END = "<!-- issue-24 objectives at K = 16: end -->"
 K, SLOTS, SEED, SIDE_M = 16, 101, 3, 1200.0
 #: The stage's ways: every loop by whole-block steps, the default, and group steps handing over
 #: to whole-block steps once a Jacobi iteration changes the objective by at most 1e-3.
-WAYS = {"whole-block steps": {"flight_mode": "whole"}, "default (group steps)": {},
-        "group steps, then whole (parallel_switch 1e-3)": {"parallel_switch": 1e-3}}
+WAYS = {"default (whole-block steps)": {}, "objective_group_steps": {"objective_group_steps": True},
+        "objective_group_steps, then whole (parallel_switch 1e-3)": {"objective_group_steps": True,
+                                                                     "parallel_switch": 1e-3}}
 
 
 def _layouts():
@@ -103,9 +104,10 @@ def render_block(data: dict) -> list[str]:
          f"(results/bench/objectives-swarm.json); code {(data.get('code') or {}).get('k16', '?')}; load average "
          f"{data.get('load', '?')} at the end. Two K = {K}, N = {SLOTS} layouts (`bench`: BSs uniform in a square "
          "at the starts' corner; `one-side`: the BSs in a band on one side of the starts; seed 3). The objective "
-         "stage from the default's sum-rate answer, twice from the same start: every loop by whole-block steps "
-         "(`flight_mode = \"whole\"`, the stage before group steps) and the default (group steps of the "
-         "parallel mode where `group_steps_apply` allows them, model §10). Exact values (the checker's rates).", "",
+         "stage under `weighted` from the default's sum-rate answer, in each way from the same start: the default "
+         "(every loop by whole-block steps), with `objective_group_steps` (the parallel mode's group steps, model "
+         "§10), and with them handing over to whole-block steps at a change of 1e-3 (`parallel_switch`). "
+         "Exact values (the checker's rates).", "",
          "| layout | objective | way | value | smallest average rate | S-bar | stage wall (s) | loops | checker |",
          "|---|---|---|---|---|---|---|---|---|"]
     rows = (data.get("k16") or {}).get("rows", {})
@@ -115,13 +117,13 @@ def render_block(data: dict) -> list[str]:
             for way, r in ways.items():
                 L.append(f"| {family} | {name} | {way} | {r['value']:.4f} | {r['min_rate']:.4f} | {r['sbar']:.4f} | "
                          f"{r['wall_s']:.0f} | {_loops_text(r)} | {'pass' if r['feasible'] else 'FAIL'} |")
-            w = ways.get("whole-block steps")
+            w = ways.get("default (whole-block steps)")
             for way, d in ways.items():
                 if w and d is not w:
                     summary.append(f"{family} {name}, {way}: value {d['value'] - w['value']:+.4f} "
                                    f"({100 * (d['value'] / w['value'] - 1):+.2f}%), stage wall {d['wall_s'] / w['wall_s']:.2f}x")
     if rows:
-        L += ["", "Against whole-block steps (value difference in bit/s/Hz): " + "; ".join(summary)
+        L += ["", "Against the default (value difference in bit/s/Hz): " + "; ".join(summary)
               + ". The sum-rate start: "
               + "; ".join(f"{f} S-bar {r['start_sbar']:.4f} in {r['start_wall_s']:.0f} s" for f, r in rows.items())
               + "."]

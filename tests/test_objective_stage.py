@@ -181,17 +181,23 @@ def test_tdma_start_only_under_max_min_and_never_lowers_it():
     assert pf.stages["objective"].info.start == "sum" and pf.stages["objective"].info.start_values == {}
 
 
-def test_the_stage_takes_group_steps_in_the_parallel_mode_only_for_smooth_objectives(k3_start):
-    """Under flight_mode = "parallel" (the default from parallel_min_k UAVs on) the stage's weighted
-    and proportional loops are the Jacobi loop (their records name the groups) and still gain,
-    while max-min and any phase or objective with minimum rates take whole-block steps (model §10)."""
+def test_the_stage_takes_group_steps_in_the_parallel_mode_only_when_asked_and_for_smooth_objectives(k3_start):
+    """With objective_group_steps (off by default) under flight_mode = "parallel" (the default from
+    parallel_min_k UAVs on) the stage's weighted and proportional loops are the Jacobi loop (their
+    records name the groups) and still gain, while max-min and any phase or objective with minimum
+    rates take whole-block steps (model §10); without the setting every loop takes whole steps."""
     from tpc.schemes.objective_stage import group_steps_apply, solve_objective
 
-    assert group_steps_apply(Objective("weighted", weights=(1.0, 2.0, 1.0))) and group_steps_apply(Objective("proportional"))
-    assert not group_steps_apply(Objective("max-min"))
-    assert not group_steps_apply(Objective("proportional", min_rates_bps_hz=(0.1, 0.1, 0.1)))
+    on = Settings(objective_group_steps=True)
+    assert group_steps_apply(Objective("weighted", weights=(1.0, 2.0, 1.0)), on)
+    assert group_steps_apply(Objective("proportional"), on) and not group_steps_apply(Objective("proportional"), Settings())
+    assert not group_steps_apply(Objective("max-min"), on)
+    assert not group_steps_apply(Objective("proportional", min_rates_bps_hz=(0.1, 0.1, 0.1)), on)
     sc, start = k3_start
-    par = Settings(flight_mode="parallel", objective_workers=1)
+    off = solve_objective(sc, Settings(flight_mode="parallel", objective_workers=1), Observer(),
+                          Objective("proportional"), start)
+    assert not any(r.groups for lp in off.stages["objective"].loops for r in lp.history)
+    par = Settings(flight_mode="parallel", objective_workers=1, objective_group_steps=True)
     for obj, grouped in [(Objective("proportional"), True), (Objective("max-min"), False),
                          (Objective("weighted", weights=(1.0, 4.0, 1.0), min_rates_bps_hz=(0.2, 0.2, 0.2)), False)]:
         sol = solve_objective(sc, par, Observer(), obj, start)

@@ -41,6 +41,7 @@ BAD = {
     "objective_met_start": [1, "no"],
     "objective_patience": [0, 101, 2.5, True],
     "objective_workers": [-1, 257, 1.5],
+    "objective_group_steps": [1, "no"],
     "detour_rounds": [-1, 65, 1.0],
     "flight_mode": ["segment", 1],
     "segment_slots": [1, 0, 2.5, True],

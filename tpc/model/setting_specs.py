@@ -248,15 +248,19 @@ SPECS: dict[str, Spec] = {
         "(tpc.run.cores.usable_cores), 1 runs them in this process; with more than one, under "
         "max-min on one horizon the TDMA start's branch runs beside the scheme's solve from the "
         "start (model §10). Results are identical for every value.", 0, 256, unit="processes"),
+    "objective_group_steps": Spec(
+        bool, "The objective stage under weighted and proportional fairness without minimum rates: "
+        "its loops follow flight_mode (the parallel mode's group steps from parallel_min_k UAVs on) "
+        "instead of whole-block steps; max-min and minimum rates keep whole-block steps (model §10). "
+        "Off by default: it trades value for time (BENCHMARKS.md's issue-24 block at K = 16)."),
     "flight_mode": Spec(
         str, 'The flight-phase and refinement SCA: "whole" solves each step over all the block\'s '
         'slots at once; "segments" runs block coordinate ascent over segments of segment_slots slots '
         "(tpc.algorithms.segments, model §6b; every iterate feasible, objective monotone, cost per "
         'sweep linear in slots); "parallel" splits each step across groups of UAVs (uav_groups), '
         "solved in parallel, with a monotone acceptance rule (tpc.algorithms.jacobi, model §6c); "
-        '"auto" uses parallel when K >= parallel_min_k, else whole. The objective stage follows it '
-        "under weighted and proportional without minimum rates, and takes whole steps otherwise "
-        "(model §10). See BENCHMARKS.md, issue 16, for where each wins.",
+        '"auto" uses parallel when K >= parallel_min_k, else whole. The objective stage takes whole '
+        "steps unless objective_group_steps (model §10). See BENCHMARKS.md, issue 16, for where each wins.",
         choices=("auto", "whole", "segments", "parallel")),
     "segment_slots": _int("Segment length of the segment method, in free slots.", 2, 100000, unit="slots"),
     "parallel_min_k": _int(

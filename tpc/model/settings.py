@@ -69,6 +69,7 @@ class Settings:
     objective_met_start: bool = True
     objective_patience: int = 3
     objective_workers: int = 0
+    objective_group_steps: bool = False
     flight_mode: str = "auto"
     segment_slots: int = 20
     parallel_min_k: int = 16

@@ -93,23 +93,25 @@ def _full(scenario: Scenario, start_q: np.ndarray, label: str, q_b: np.ndarray,
     return q, p
 
 
-def group_steps_apply(objective: Objective) -> bool:
+def group_steps_apply(objective: Objective, settings: Settings) -> bool:
     """Whether the stage's loop for ``objective`` runs in the flight mode the settings choose
     (:func:`tpc.schemes.flight.flight_sca`: the parallel mode's group steps from ``parallel_min_k``
-    UAVs on): for ``weighted`` and ``proportional`` without minimum rates. Every other phase (max-min,
+    UAVs on): with the setting ``objective_group_steps`` (off by default), for ``weighted`` and
+    ``proportional`` without minimum rates. Every other phase (max-min,
     the minimum-rate phases, any objective with minimum rates) takes whole-block steps
     (:func:`tpc.algorithms.sca.rate_sca`): under max-min a group that cannot lift the bottleneck
     UAV's rate has a degenerate step and the joint step fails, and with minimum rates the linearised
     group step overestimates the held UAVs' rates, so joint points that miss a rate are refused
     (model §10)."""
-    return objective.kind in ("weighted", "proportional") and objective.min_rates_bps_hz is None
+    return (settings.objective_group_steps and objective.kind in ("weighted", "proportional")
+            and objective.min_rates_bps_hz is None)
 
 
 def _phase(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings, stage: str,
            observer: Observer, stop_when: StopWhen | None = None) -> LoopResult:
     """One phase's SCA loop on ``block`` (:func:`group_steps_apply`; the segment mode solves whole
     blocks here)."""
-    loop = flight_sca if group_steps_apply(block.objective) else rate_sca
+    loop = flight_sca if group_steps_apply(block.objective, settings) else rate_sca
     return loop(block, q, p, settings, stage=stage, tol=settings.sca_tol, max_iter=settings.sca_max_iter,
                 observer=observer, power_pass=True, patience=settings.objective_patience, stop_when=stop_when)
 
