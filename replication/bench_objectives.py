@@ -85,6 +85,13 @@ def _row(report, objective, wall_s: float, **extra) -> dict:
             "sbar": float(report.average_sum_rate_bps_hz), "rates_met": bool(ev.rates_met), "wall_s": wall_s, **extra}
 
 
+def _kept(sol) -> dict:
+    """Which of the objective stage's runs the answer came from (its ObjectiveInfo): the horizon and
+    start kept and each start's final value, so that a later analysis can tell what each run is worth."""
+    info = sol.stages["objective"].info
+    return {"kept": info.kept, "start": info.start, "start_values": dict(info.start_values)}
+
+
 def _objectives(K: int, seed: int) -> list:
     from tpc.model.objective import Objective
 
@@ -228,7 +235,7 @@ def layouts(save=None, previous: dict | None = None) -> list[dict]:
             t_pre = t_start + (t_extra if obj.kind == "max-min" else 0.0)
             try:
                 sol, t = _timed(solve_objective, sc, settings, Observer(), obj, start, extra_starts=starts)
-                run["default"] = _row(sol.check, obj, t_pre + t, stage_s=t)
+                run["default"] = _row(sol.check, obj, t_pre + t, stage_s=t, **_kept(sol))
                 if label == "max-min":
                     mm_value = run["default"]["value"]
             except Exception as exc:  # noqa: BLE001
