@@ -124,3 +124,25 @@ def test_an_exclusive_atomic_write_never_replaces(tmp_path, monkeypatch, links):
         write_atomic(theirs, lambda tmp: write_file(tmp, b"tpc's\n"), exclusive=True)
     assert theirs.read_bytes() == b"someone's\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["new.csv", "theirs.csv"]
+
+
+def test_an_exclusive_write_without_links_leaves_no_empty_claim_when_the_rename_fails(tmp_path, monkeypatch):
+    """Without hard links the name is claimed with an empty file (O_EXCL) and the data renamed
+    onto it; when that rename fails (here: EIO) the error is raised and neither the empty claim
+    nor the temporary file is left in the folder."""
+    import errno
+    import os
+
+    from tpc.core import durable
+
+    def no_link(src, dst, **kw):
+        raise OSError(errno.EPERM, "Operation not permitted")
+
+    def broken_replace(src, dst):
+        raise OSError(errno.EIO, "Input/output error")
+
+    monkeypatch.setattr(os, "link", no_link)
+    monkeypatch.setattr(durable, "replace", broken_replace)
+    with pytest.raises(OSError, match="Input/output"):
+        durable.write_atomic(tmp_path / "out.csv", lambda tmp: durable.write_file(tmp, b"data\n"), exclusive=True)
+    assert list(tmp_path.iterdir()) == []

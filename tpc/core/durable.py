@@ -117,14 +117,19 @@ def write_atomic(path: str | Path, fill: Callable[[Path], None], *, exclusive: b
 def _link_into_place(tmp: Path, path: Path) -> None:
     """``tmp`` at ``path``, which must not exist (FileExistsError otherwise): a hard link, or where
     the file system has none (EPERM, ENOTSUP) the name claimed with an empty file (``O_EXCL``)
-    and ``tmp`` renamed onto it."""
+    and ``tmp`` renamed onto it; if that rename fails, the empty claim is removed again, so that no
+    empty file is left where the caller's file was to be."""
     try:
         os.link(tmp, path)
     except OSError as exc:
         if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP):
             raise
         os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
-        replace(tmp, path)
+        try:
+            replace(tmp, path)
+        except BaseException:
+            path.unlink(missing_ok=True)  # our own empty claim: O_EXCL created it just now
+            raise
         return
     tmp.unlink()
     fsync_dir(path.parent)
