@@ -41,6 +41,19 @@ def test_gain_bounds_hold_every_point_of_the_box(seed):
     np.testing.assert_allclose(up, low, rtol=1e-12)
 
 
+def test_gain_bound_of_a_box_that_reaches_the_bs_is_infinite_without_a_warning():
+    """A box containing its BS has no finite upper gain bound: g_up is inf (a valid bound), with no
+    overflow warning, and the lower bound stays finite and positive."""
+    import warnings
+
+    bs = np.array([[0.0, 0.0, 0.0]])
+    lo, hi = np.full((1, 3, 1), -10.0), np.full((1, 3, 1), 10.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        g_up, g_lo = channel.gain_bounds(lo, hi, bs, 2.5e9)
+    assert np.isposinf(g_up).all() and np.isfinite(g_lo).all() and (g_lo > 0).all()
+
+
 def test_no_other_module_computes_the_gain():
     """Outside tpc/model/channel.py no module of tpc/ divides gamma0 by a distance or scales it by
     P_max / L^2 (the exact rates keep their own gamma0 p / d order, in tpc/model/rates.py)."""

@@ -60,7 +60,8 @@ def gain_bounds(xlo: np.ndarray, xhi: np.ndarray, bs_m: np.ndarray, gamma0_per_w
     far = np.maximum(np.abs(lo - s), np.abs(hi - s))
     d_near = np.maximum(np.einsum("bijk,bijk->bjk", near, near), 1e-300)
     d_far = np.maximum(np.einsum("bijk,bijk->bjk", far, far), 1e-300)
-    return gamma0_per_w / d_near, gamma0_per_w / d_far
+    with np.errstate(over="ignore"):  # a box that reaches its BS: no finite upper bound, g_up = inf
+        return gamma0_per_w / d_near, gamma0_per_w / d_far
 
 
 __all__ = ["sq_distances_m2", "gains_per_w", "scaled_gain", "gain_bounds"]
