@@ -404,6 +404,8 @@ def render_block(data: dict) -> list[str]:
                   f"the row `{MET_LABEL}` is the default without the second run whose minimum-rate phase stops "
                   "once the rates are met, against the same IPOPT rows as sum+min-rate. "
                   "Per layout: results/bench/objectives.json.", ""]
+        lines += _losses_lines(L)
+        lines += _kept_lines(L)
         lines += _met_lines(L)
         lines += _time_parts_lines(L)
     lines.append(END)
@@ -447,6 +449,46 @@ def _time_parts_lines(L: list) -> list[str]:
             "start (`objective_starts`); the objective stage is `solve_objective` alone.", "",
             f"| objective | layouts | start solves | objective stage | IPOPT | allowed by the 1/{1 / TIME_SHARE:g} target |",
             "|---|---|---|---|---|---|", *out, ""]
+
+
+def _losses_lines(L: list) -> list[str]:
+    """The layouts where the default ends below IPOPT (as the table counts them), with the gap."""
+    out = []
+    for name in dict.fromkeys(run["objective"] for row in L for run in row["runs"]):
+        key = "sbar" if "+min-rate" in name else "value"
+        lost = []
+        for row in L:
+            for r in row["runs"]:
+                if r["objective"] != name:
+                    continue
+                d = r["default"].get(key) if (key == "value" or r["default"].get("rates_met")) else None
+                i = r["ipopt"].get(key) if (key == "value" or (r["ipopt"].get("rates_met") and r["ipopt"].get("ok"))) else None
+                if not _ge(d, i):
+                    lost.append(f"K={row['K']} seed {row['seed']} "
+                                + (f"{(d - i) / abs(i):+.2%}" if d is not None and i else "(default failed)"))
+        if lost:
+            out.append(f"{name}: {', '.join(lost)}")
+    return (["Where the default ends below IPOPT (relative gap in the table's measure: the objective's value, "
+             "or the sum rate under minimum rates): " + "; ".join(out) + ".", ""] if out else [])
+
+
+def _kept_lines(L: list) -> list[str]:
+    """Which of the objective stage's runs each answer came from (start and horizon kept, recorded
+    since 2026-12-21), counted per objective over the layouts that recorded it."""
+    out = []
+    for name in dict.fromkeys(run["objective"] for row in L for run in row["runs"]):
+        kept = [r["default"] for row in L for r in row["runs"] if r["objective"] == name and "kept" in r["default"]]
+        if not kept:
+            continue
+        counts: dict[str, int] = {}
+        for d in kept:
+            label = f"{d['start']}/{d['kept']}"
+            counts[label] = counts.get(label, 0) + 1
+        out.append(f"{name}: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+    return (["Which run each answer came from (start / horizon kept; starts: `sum` the joint sum-rate answer, "
+             "`tdma` TDMA's split on the seed's method's trajectory, `met` / `tdma-met` the minimum-rate phase "
+             "stopped once met; horizons: `half` by Lemma 1, `whole` beside it where N <= "
+             "`objective_whole_max_slots`): " + "; ".join(out) + ".", ""] if out else [])
 
 
 def _met_lines(L: list) -> list[str]:

@@ -42,6 +42,12 @@ def test_bench_block_renders_its_verdicts_and_is_carried():
     assert "| sum+min-rate | 1/1 |" in text and "1/1 / 0/1 | wins met; time met |" in text
     assert f"| {bo.MET_LABEL} | 1/1 | 4 s / 50 s = 0.08 |" in text
     assert "on the 1 layouts measured both ways, every minimum rate met in both: S-bar higher on 1 (largest +20.00%, seed 1)" in text
+    assert "Where the default ends below IPOPT" in text and "max-min: K=2 seed 1 -9.09%" in text
+    kept = bo._kept_lines([{"runs": [{"objective": "max-min", "default": {"kept": "whole", "start": "tdma"}},
+                                     {"objective": "max-min", "default": {"kept": "half", "start": "sum"}}]},
+                           {"runs": [{"objective": "max-min", "default": {"kept": "whole", "start": "tdma"}},
+                                     {"objective": "weighted", "default": {}}]}])
+    assert "max-min: sum/half 1, tdma/whole 2." in kept[0] and "weighted" not in kept[0]
     doc = "# Benchmarks\n\nother text\n\n" + text + "\n\ntail\n"
     assert bo.strip(doc).count("other text") == 1 and bo.BEGIN not in bo.strip(doc)
     assert bo.carried_block(doc)[1] == bo.BEGIN
