@@ -29,7 +29,7 @@ OWNERS = ("bench_quality", "bench_scale", "bench_certify", "bench_steps", "bench
 #: measures it again (``python -m replication.<name>``; it then leaves this list, which the tests
 #: check both ways).
 UNBACKED = frozenset({"bench_scale", "bench_steps", "bench_candidates", "bench_scale_default",
-                      "bench_profile", "bench_objectives", "bench_patience"})
+                      "bench_profile", "bench_patience"})
 
 
 def strip(doc: str, begin: str, end: str) -> str:
