@@ -2,7 +2,7 @@
 end with ``Settings()`` (no ``--set``, no preset), written to results/bench/issue26-scale.json and
 rendered into BENCHMARKS.md's "Issue 26: scale at default settings" block.
 
-    python -m replication.bench_scale_default [SECTION ...]   # all sections without arguments
+    python -m replication.bench_scale_default [SECTION ...]   # without arguments: every size, not the re-runs
     python -m replication.bench_scale_default render          # re-render the block from the JSON
 
 Sections (each keeps the others' numbers already in the JSON; each run in a child process of its
@@ -299,8 +299,24 @@ BLOCK = blocks.MarkedBlock(BEGIN, END, render_block)
 carried_block, write_document = BLOCK.carried, BLOCK.write_document
 
 
+#: What a run without arguments measures: each size (both families) and the large-swarm figures; the
+#: one-family sections are re-runs, measured only when named.
+DEFAULT_SECTIONS = (*SIZES, "large_swarm")
+
+
+def _call(name: str, fn, save):
+    """Run section ``name``; a size measured whole supersedes its older one-family re-runs (their
+    entries are cleared, so that the block renders the new rows)."""
+    value = fn()
+    if name in SIZES:
+        for fam in FAMILIES:
+            save(f"{name}-{fam}", None)
+    return value
+
+
 def main() -> None:
-    blocks.run_sections("bench_scale_default", JSON, SECTIONS, write_document, sys.argv[1:])
+    blocks.run_sections("bench_scale_default", JSON, SECTIONS, write_document,
+                        sys.argv[1:] or list(DEFAULT_SECTIONS), _call)
     print("bench_scale_default: wrote results/bench/issue26-scale.json and BENCHMARKS.md")
 
 

@@ -47,3 +47,30 @@ def test_large_swarm_figures_are_read_from_the_issue16_block():
     block = doc[doc.index(BEGIN):doc.index(END)]
     assert all(f"{r['wall_s']:.0f} s" in block and f"S-bar {r['sbar']:.4f}" in block for r in rows.values())
     assert b.swarm_rows("no block here") == {}
+
+
+def test_a_run_without_arguments_measures_each_size_once_and_supersedes_its_re_runs(tmp_path, monkeypatch):
+    """Without arguments the module measures the sizes and the large-swarm figures, not the
+    one-family re-runs as well; a size measured whole clears its older re-runs, so the block renders
+    the new rows and not a re-run's older ones."""
+    import json
+
+    from replication import bench_scale_default as bsd
+
+    assert set(bsd.DEFAULT_SECTIONS) == set(bsd.SIZES) | {"large_swarm"}
+    path = tmp_path / "issue26-scale.json"
+    old_row = {"rows": {"bench": {"old": True}}}
+    path.write_text(json.dumps({"k16-bench": old_row, "k32-bench": old_row}))
+    ran = []
+    sections = {name: (lambda name=name: ran.append(name) or {"rows": {}}) for name in bsd.SECTIONS}
+    monkeypatch.setattr(bsd, "SECTIONS", sections)
+    monkeypatch.setattr(bsd, "JSON", path)
+    monkeypatch.setattr(bsd, "write_document", lambda data: None)
+    monkeypatch.setattr("sys.argv", ["bench_scale_default", "k16"])
+    bsd.main()
+    data = json.loads(path.read_text())
+    assert ran == ["k16"] and data["k16-bench"] is None and data["k32-bench"] == old_row
+    ran.clear()
+    monkeypatch.setattr("sys.argv", ["bench_scale_default"])
+    bsd.main()
+    assert ran == list(bsd.DEFAULT_SECTIONS)
