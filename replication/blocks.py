@@ -28,7 +28,7 @@ OWNERS = ("bench_quality", "bench_scale", "bench_certify", "bench_steps", "bench
 #: fresh checkout of that day had none of it. Each stays as it was rendered then until its module
 #: measures it again (``python -m replication.<name>``; it then leaves this list, which the tests
 #: check both ways).
-UNBACKED = frozenset({"bench_scale", "bench_steps", "bench_candidates", "bench_scale_default",
+UNBACKED = frozenset({"bench_scale", "bench_steps", "bench_candidates",
                       "bench_profile", "bench_patience"})
 
 
