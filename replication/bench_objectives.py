@@ -27,6 +27,7 @@ Every trajectory is checked by the exact checker and every objective evaluated f
 
 from __future__ import annotations
 
+import collections
 import json
 import math
 import sys
@@ -465,7 +466,7 @@ def _losses_lines(L: list) -> list[str]:
                 i = r["ipopt"].get(key) if (key == "value" or (r["ipopt"].get("rates_met") and r["ipopt"].get("ok"))) else None
                 if not _ge(d, i):
                     lost.append(f"K={row['K']} seed {row['seed']} "
-                                + (f"{(d - i) / abs(i):+.2%}" if d is not None and i else "(default failed)"))
+                                + (f"{(d - i) / max(abs(i), 1e-12):+.2%}" if d is not None else "(default failed)"))
         if lost:
             out.append(f"{name}: {', '.join(lost)}")
     return (["Where the default ends below IPOPT (relative gap in the table's measure: the objective's value, "
@@ -480,10 +481,7 @@ def _kept_lines(L: list) -> list[str]:
         kept = [r["default"] for row in L for r in row["runs"] if r["objective"] == name and "kept" in r["default"]]
         if not kept:
             continue
-        counts: dict[str, int] = {}
-        for d in kept:
-            label = f"{d['start']}/{d['kept']}"
-            counts[label] = counts.get(label, 0) + 1
+        counts = collections.Counter(f"{d['start']}/{d['kept']}" for d in kept)
         out.append(f"{name}: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
     return (["Which run each answer came from (start / horizon kept; starts: `sum` the joint sum-rate answer, "
              "`tdma` TDMA's split on the seed's method's trajectory, `met` / `tdma-met` the minimum-rate phase "
