@@ -285,6 +285,17 @@ def _ge(a, b) -> bool:
     return a >= b - REL_TIE * max(abs(a), abs(b), 1e-12)
 
 
+def _compared(name: str, run: dict) -> tuple:
+    """(default, IPOPT) in the measure the table compares for objective row ``name``: the objective's
+    value; under minimum rates the sum rate, counted only where every rate is met (and IPOPT's
+    answer passed the checker). None: no value to count."""
+    d, i = run["default"], run["ipopt"]
+    if "+min-rate" in name:
+        return (d.get("sbar") if d.get("rates_met") else None,
+                i.get("sbar") if i.get("rates_met") and i.get("ok") else None)
+    return d.get("value"), i.get("value")
+
+
 def _f(v, spec=".4f") -> str:
     if not isinstance(v, (int, float)) or not np.isfinite(v):  # None, or NaN as stored (JSON has no NaN)
         return "-"
@@ -363,11 +374,7 @@ def render_block(data: dict) -> list[str]:
         names = list(dict.fromkeys(run["objective"] for row in L for run in row["runs"]))
         for name in names:
             runs = [run for row in L for run in row["runs"] if run["objective"] == name]
-            wins = sum(_ge(r["default"].get("value"), r["ipopt"].get("value")) for r in runs)
-            if "+min-rate" in name:
-                wins = sum(_ge(r["default"].get("sbar") if r["default"].get("rates_met") else None,
-                               r["ipopt"].get("sbar") if r["ipopt"].get("rates_met") and r["ipopt"].get("ok") else None)
-                           for r in runs)
+            wins = sum(_ge(*_compared(name, r)) for r in runs)
             wd = sum(r["default"].get("wall_s", 0.0) for r in runs)
             wi = sum(r["ipopt"].get("wall_s", 0.0) for r in runs)
             bad = sum(not r["ipopt"].get("ok", False) for r in runs)
@@ -456,14 +463,12 @@ def _losses_lines(L: list) -> list[str]:
     """The layouts where the default ends below IPOPT (as the table counts them), with the gap."""
     out = []
     for name in dict.fromkeys(run["objective"] for row in L for run in row["runs"]):
-        key = "sbar" if "+min-rate" in name else "value"
         lost = []
         for row in L:
             for r in row["runs"]:
                 if r["objective"] != name:
                     continue
-                d = r["default"].get(key) if (key == "value" or r["default"].get("rates_met")) else None
-                i = r["ipopt"].get(key) if (key == "value" or (r["ipopt"].get("rates_met") and r["ipopt"].get("ok"))) else None
+                d, i = _compared(name, r)
                 if not _ge(d, i):
                     lost.append(f"K={row['K']} seed {row['seed']} "
                                 + (f"{(d - i) / max(abs(i), 1e-12):+.2%}" if d is not None else "(default failed)"))
