@@ -19,7 +19,7 @@ Sections (each keeps the other's numbers already in the JSON):
   the ``joint`` sum-rate answer and, under max-min, TDMA's time split: as ``tpc solve --objective``
   runs it) against IPOPT from the default's SCA start under the same objective; and max-min with
   ``objective_patience = PATIENCE_VARIANT`` and the minimum rates with ``objective_met_start =
-  false`` beside the default, against the same IPOPT rows.
+  false`` and with ``objective_penalty_start = 0`` beside the default, against the same IPOPT rows.
 
 Every trajectory is checked by the exact checker and every objective evaluated from its rates
 (:func:`tpc.model.checker.evaluate_objective`); an IPOPT point that fails the checker loses.
@@ -38,6 +38,7 @@ import numpy as np
 
 from replication import blocks
 from replication.common import REPO, seed_scenario
+from tpc.model.settings import Settings
 
 OUT = blocks.DATA
 JSON = OUT / "objectives.json"
@@ -64,6 +65,8 @@ PATIENCE_LABEL = f"max-min, objective_patience = {PATIENCE_VARIANT}"
 #: The minimum-rate variant measured beside the default: without the run whose minimum-rate phase
 #: stops once the rates are met (setting objective_met_start), the stage's method before.
 MET_LABEL = "sum+min-rate, objective_met_start = false"
+#: And without the run whose first phase penalises the shortfall (setting objective_penalty_start).
+PENALTY_LABEL = "sum+min-rate, objective_penalty_start = 0"
 
 
 def _timed(fn, *args, **kwargs):
@@ -145,7 +148,6 @@ def seed_k4_horizons() -> dict:
     from tpc.schemes.objective_stage import solve_objective
     from tpc.model.observe import Observer
     from tpc.schemes.pipeline import solve
-    from tpc.model.settings import Settings
 
     sc = seed_scenario()
     start = solve(sc)
@@ -201,7 +203,6 @@ def layouts(save=None, previous: dict | None = None) -> list[dict]:
     from tpc.schemes.objective_stage import solve_objective
     from tpc.model.observe import Observer
     from tpc.schemes.pipeline import objective_starts, solve
-    from tpc.model.settings import Settings
 
     rows = []
     for K, seed in LAYOUTS:
@@ -223,7 +224,8 @@ def layouts(save=None, previous: dict | None = None) -> list[dict]:
         mm_value = None
         mm_ipopt = mr_ipopt = None
         for obj, settings, label in cases + [("min-rates", Settings(), None),
-                                             ("min-rates", Settings(objective_met_start=False), MET_LABEL)]:
+                                             ("min-rates", Settings(objective_met_start=False), MET_LABEL),
+                                             ("min-rates", Settings(objective_penalty_start=0.0), PENALTY_LABEL)]:
             if obj == "min-rates":
                 if mm_value is None:
                     continue
@@ -245,7 +247,7 @@ def layouts(save=None, previous: dict | None = None) -> list[dict]:
             kept = prev.get(_key(seed, spec)) or prev.get(_key(seed, spec, with_start=False))
             if label == PATIENCE_LABEL and mm_ipopt is not None:
                 run["ipopt"] = {**mm_ipopt, "same_as": "max-min"}  # the same IPOPT problem as the max-min row
-            elif label == MET_LABEL and mr_ipopt is not None:
+            elif label in (MET_LABEL, PENALTY_LABEL) and mr_ipopt is not None:
                 run["ipopt"] = {**mr_ipopt, "same_as": "sum+min-rate"}
             elif kept is not None:
                 run["ipopt"] = kept
@@ -410,11 +412,14 @@ def render_block(data: dict) -> list[str]:
                   f"The row `{PATIENCE_LABEL}` is the default with that setting (converged only after "
                   f"{PATIENCE_VARIANT} step(s) in a row within sca_tol), against the same IPOPT rows as max-min; "
                   f"the row `{MET_LABEL}` is the default without the second run whose minimum-rate phase stops "
-                  "once the rates are met, against the same IPOPT rows as sum+min-rate. "
+                  f"once the rates are met, and the row `{PENALTY_LABEL}` the default without the run whose first "
+                  "phase penalises the shortfall, both against the same IPOPT rows as sum+min-rate. "
                   "Per layout: results/bench/objectives.json.", ""]
         lines += _losses_lines(L)
         lines += _kept_lines(L)
-        lines += _met_lines(L)
+        lines += _variant_lines(L, MET_LABEL, "`objective_met_start` (on by default)")
+        lines += _variant_lines(L, PENALTY_LABEL,
+                                f"`objective_penalty_start` ({Settings().objective_penalty_start:g} by default)")
         lines += _time_parts_lines(L)
     lines.append(END)
     return lines
@@ -490,17 +495,18 @@ def _kept_lines(L: list) -> list[str]:
         out.append(f"{name}: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
     return (["Which run each answer came from (start / horizon kept; starts: `sum` the joint sum-rate answer, "
              "`tdma` TDMA's split on the seed's method's trajectory, `met` / `tdma-met` the minimum-rate phase "
-             "stopped once met; horizons: `half` by Lemma 1, `whole` beside it where N <= "
+             "stopped once met, `penalty` a first phase that penalises the shortfall; horizons: `half` by Lemma 1, `whole` beside it where N <= "
              "`objective_whole_max_slots`): " + "; ".join(out) + ".", ""] if out else [])
 
 
-def _met_lines(L: list) -> list[str]:
-    """What setting objective_met_start does on the layouts measured both ways: sum rate (both
-    meeting every minimum rate) and wall, per layout, from the stored rows."""
+def _variant_lines(L: list, label: str, setting: str) -> list[str]:
+    """What a setting does on the layouts measured both ways (the default's sum+min-rate rows
+    against the variant rows ``label``, without it): sum rate (both meeting every minimum rate) and
+    the stage's time, per layout, from the stored rows."""
     pairs = []
     for row in L:
         by = {r["objective"]: r["default"] for r in row["runs"]}
-        on, off = by.get("sum+min-rate", {}), by.get(MET_LABEL, {})
+        on, off = by.get("sum+min-rate", {}), by.get(label, {})
         if on.get("rates_met") and off.get("rates_met") and on.get("sbar") and off.get("sbar"):
             pairs.append((row["seed"], on["sbar"] / off["sbar"] - 1.0, on.get("stage_s", 0.0), off.get("stage_s", 0.0)))
     if not pairs:
@@ -509,7 +515,7 @@ def _met_lines(L: list) -> list[str]:
     losses = [(seed, g) for seed, g, _, _ in pairs if g < -REL_TIE]
     best = max(pairs, key=lambda x: x[1])
     ton, toff = sum(x[2] for x in pairs), sum(x[3] for x in pairs)
-    return [f"`objective_met_start` (on by default) on the {len(pairs)} layouts measured both ways, every minimum "
+    return [f"{setting} on the {len(pairs)} layouts measured both ways, every minimum "
             f"rate met in both: S-bar higher on {len(gains)} (largest {best[1]:+.2%}, seed {best[0]}), lower on "
             f"{len(losses)}, equal on the rest; the stage's time {ton:.0f} s against {toff:.0f} s ({ton / max(toff, 1e-9):.2f}x).",
             ""]

@@ -332,7 +332,8 @@ def _objectives():
     from tpc.model.objective import Objective
 
     return [Objective("sum"), Objective("weighted", weights=(1.0, 2.5, 0.5)), Objective("max-min"),
-            Objective("max-min", weights=(1.0, 2.0, 3.0)), Objective("proportional", weights=(2.0, 1.0, 1.0))]
+            Objective("max-min", weights=(1.0, 2.0, 3.0)), Objective("proportional", weights=(2.0, 1.0, 1.0)),
+            Objective("weighted", weights=(1.0, 2.5, 0.5), min_rates_bps_hz=(0.0, 3.0, 1.0), penalty=4.0)]
 
 
 OBJECTIVES = _objectives()
@@ -496,11 +497,11 @@ def group_working_set_step(settings: Settings) -> RateStep:
 
 
 def objective_step(objective: Objective, K: int = 4, M: int = 4, min_share: float | None = None,
-                   moving: tuple[bool, ...] | None = None):
+                   moving: tuple[bool, ...] | None = None, penalty: float | None = None):
     """The flight case with ``objective`` (model §10), expanded at the start with mixed powers (some
     links weak, so the objectives disagree). ``min_share``: minimum rates at that share of the
     expansion point's own average rates (feasible at it, binding nearby); ``moving``: a group step
-    of those UAVs (the parallel mode's, model §6c)."""
+    of those UAVs (the parallel mode's, model §6c); ``penalty``: the minimum rates soft, at that cost."""
 
     def build(settings: Settings) -> RateStep:
         d = flight_step(K, settings, M=M)
@@ -510,7 +511,7 @@ def objective_step(objective: Objective, K: int = 4, M: int = 4, min_share: floa
         obj = objective
         if min_share is not None:
             avg = model.rates_bps_hz(sc, q, p).mean(axis=1)
-            obj = dataclasses.replace(objective, min_rates_bps_hz=tuple(min_share * avg))
+            obj = dataclasses.replace(objective, min_rates_bps_hz=tuple(min_share * avg), penalty=penalty)
         return describe_rate_step(dataclasses.replace(d.block, objective=obj), q, p, settings,
                                   moving_uavs=None if moving is None else np.array(moving))
 
@@ -546,6 +547,9 @@ CATALOGUE = [
     StepCase("proportional-k4", objective_step(Objective("proportional", weights=(1.0, 2.0, 1.0, 1.0)))),
     StepCase("sum-min-rate-k4", objective_step(Objective("sum"), min_share=1.05)),
     StepCase("max-min-min-rate-k2", objective_step(Objective("max-min"), K=2, M=5, min_share=0.9)),
+    StepCase("sum-penalty-k4", objective_step(Objective("sum"), min_share=1.3, penalty=4.0)),
+    StepCase("weighted-penalty-k2", objective_step(Objective("weighted", weights=(2.0, 1.0)), K=2, M=5,
+                                                   min_share=2.5, penalty=1.5)),
     StepCase("group-weighted-k4", objective_step(Objective("weighted", weights=(1.0, 3.0, 0.5, 2.0)),
                                                  moving=(True, False, True, False))),
     StepCase("group-proportional-min-rate-k4", objective_step(Objective("proportional", weights=(1.0, 2.0, 1.0, 1.0)),

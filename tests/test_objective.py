@@ -20,6 +20,19 @@ def test_values_follow_their_definitions():
     assert Objective("proportional", weights=w).value(avg) == pytest.approx(2 * np.log(4.0) + 4 * np.log(2.0))
     assert Objective("proportional").value(np.array([0.0, 1.0, 1.0])) == -np.inf
     np.testing.assert_allclose(Objective(min_rates_bps_hz=(0.0, 5.0, 1.0)).shortfall(avg), [0.0, 1.0, 0.0])
+    # soft minimum rates (the stage's penalty phase): the value minus the penalty times the total shortfall
+    soft = Objective("weighted", weights=w, min_rates_bps_hz=(3.0, 5.0, 1.0), penalty=10.0)
+    assert soft.value(avg) == pytest.approx(17.0 - 10.0 * (2.0 + 1.0))
+    assert soft.name == "weighted+soft-min-rate"
+
+
+@pytest.mark.parametrize("fields", [{"kind": "max-min", "min_rates_bps_hz": (1.0, 1.0)}, {"kind": "sum"},
+                                    {"kind": "sum", "min_rates_bps_hz": (1.0, 1.0), "penalty": 0.0},
+                                    {"kind": "sum", "min_rates_bps_hz": (1.0, 1.0), "penalty": float("inf")}])
+def test_a_penalty_needs_a_sum_with_minimum_rates(fields):
+    """A penalty is for sum or weighted sum with minimum rates, finite and positive: else one line."""
+    with pytest.raises(ScenarioError, match="objective.penalty"):
+        Objective(**{"penalty": 5.0, **fields})
 
 
 def test_objective_table_errors_name_the_field():

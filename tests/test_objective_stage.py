@@ -109,14 +109,15 @@ def test_min_rates_also_run_with_the_first_phase_stopped_once_met(k3_start):
     """Setting objective_met_start (default on): with minimum rates the sum-rate start misses, each
     horizon is also solved with phase 1 stopped at its first point meeting them (runs ``met``,
     ``met/whole``); the kept answer is the better, so it is at least the value with the setting off,
-    whose runs are the default's own (same loops, same values)."""
+    whose runs are the default's own (same loops, same values). (Without the penalty run, tested
+    next.)"""
     from tpc.schemes.objective_stage import solve_objective
 
     sc, start = k3_start
     mm = solve_objective(sc, Settings(), Observer(), Objective("max-min"), start).objective_report.value
     obj = Objective("sum", min_rates_bps_hz=(0.8 * mm,) * 3)
-    on = solve_objective(sc, Settings(), Observer(), obj, start)
-    off = solve_objective(sc, Settings(objective_met_start=False), Observer(), obj, start)
+    on = solve_objective(sc, Settings(objective_penalty_start=0.0), Observer(), obj, start)
+    off = solve_objective(sc, Settings(objective_met_start=False, objective_penalty_start=0.0), Observer(), obj, start)
     info_on, info_off = on.stages["objective"].info, off.stages["objective"].info
     assert set(info_on.start_values) == {"sum", "met"} and info_off.start_values == {}
     assert on.objective_report.rates_met and on.check.ok
@@ -128,6 +129,33 @@ def test_min_rates_also_run_with_the_first_phase_stopped_once_met(k3_start):
     assert early.reason.endswith("every minimum rate met") and early.iterations < full.iterations
     assert [lp.stage for lp in off.stages["objective"].loops] == [
         lp.stage for lp in on.stages["objective"].loops if "/met" not in lp.stage]
+
+
+def test_min_rates_also_run_from_a_penalised_first_phase(k3_start):
+    """Setting objective_penalty_start (default 20): under sum (or weighted sum) with minimum rates
+    the sum-rate start misses, each horizon is also solved with a first phase on the objective minus
+    the penalty times the total shortfall (run ``penalty``), whose answer meets the rates here; the
+    kept answer is the best, so at least the value with the setting off, whose runs are the
+    default's own; under max-min there is no such run."""
+    from tpc.schemes.objective_stage import solve_objective
+
+    sc, start = k3_start
+    mm = solve_objective(sc, Settings(), Observer(), Objective("max-min"), start).objective_report.value
+    obj = Objective("sum", min_rates_bps_hz=(0.8 * mm,) * 3)
+    on = solve_objective(sc, Settings(), Observer(), obj, start)
+    off = solve_objective(sc, Settings(objective_penalty_start=0.0), Observer(), obj, start)
+    info_on, info_off = on.stages["objective"].info, off.stages["objective"].info
+    assert set(info_on.start_values) == {"sum", "met", "penalty"} and "penalty" not in info_off.start_values
+    assert on.objective_report.rates_met and on.check.ok
+    assert on.objective_report.value >= off.objective_report.value
+    assert on.objective_report.value == pytest.approx(max(info_on.start_values.values()), rel=1e-12)
+    assert info_on.start_values["sum"] == pytest.approx(info_off.start_values["sum"], rel=1e-12)
+    loops = {lp.stage: lp for lp in on.stages["objective"].loops}
+    assert "objective/penalty/penalty" in loops and "objective/penalty/whole/penalty" in loops
+    assert [lp.stage for lp in off.stages["objective"].loops] == [
+        lp.stage for lp in on.stages["objective"].loops if not lp.stage.startswith("objective/penalty")]
+    mm_rates = Objective("max-min", min_rates_bps_hz=(0.8 * mm,) * 3)
+    assert "penalty" not in solve_objective(sc, Settings(), Observer(), mm_rates, start).stages["objective"].info.start_values
 
 
 def _fairness_draw(draw: int):

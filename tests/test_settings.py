@@ -39,6 +39,7 @@ BAD = {
     "objective_whole_max_slots": [-1, 1_000_001, 2.0, True],
     "objective_tdma_start": [1, "no"],
     "objective_met_start": [1, "no"],
+    "objective_penalty_start": [-1.0, "high", math.nan],
     "objective_patience": [0, 101, 2.5, True],
     "objective_workers": [-1, 257, 1.5],
     "objective_group_steps": [1, "no"],

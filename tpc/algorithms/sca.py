@@ -38,12 +38,13 @@ class StopWhen:
 def block_objective(block: Block, q: np.ndarray, p: np.ndarray) -> float:
     """True objective over the block's free slots: sum_n w_n S[n] (bit/s/Hz) for the seed's
     objective; else ``block.objective`` at the UAVs' weighted average rates over the slots, and
-    -inf where a minimum rate is missed (model §10), so that such a point is never accepted."""
+    -inf where a minimum rate is missed (model §10), so that such a point is never accepted (a
+    ``penalty`` objective's soft minimum rates: the penalised value)."""
     obj = block.objective
     if obj is None or obj.is_plain_sum:
         return float(np.dot(block.w(), model.sum_rate_bps_hz(block.scenario, q, p)))
     avg = block_average_rates(block, q, p)
-    if obj.shortfall(avg).any():
+    if obj.penalty is None and obj.shortfall(avg).any():
         return -np.inf
     return obj.value(avg)
 

@@ -12,7 +12,8 @@ the resulting average rates: an integer programme whose linear relaxation
     max  F(A)   over   x[n, c] >= 0,  sum_c x[n, c] = 1,  A_k = sum_{n,c} s_n x[n, c] r[n, c, k]
 
 (s_n = w_n / sum w, F linear for sum and weighted, the epigraph of min_k A_k / w_k for max-min,
-tangent cuts of sum_k w_k ln A_k for proportional fairness, plus A_k >= r_k for minimum rates) is
+tangent cuts of sum_k w_k ln A_k for proportional fairness, plus A_k >= r_k for minimum rates, or
+A_k + s_k >= r_k with s_k >= 0 at a cost ``penalty`` each for soft ones) is
 solved to a vertex by HiGHS' dual simplex. A vertex has at most as many fractional slots as the
 problem has rows besides the M convexity rows (K + 1 for max-min), so rounding each slot to its
 largest x loses little; the rounded point is kept only if its exact objective beats the current
@@ -78,12 +79,18 @@ def share_power(block: Block, q: np.ndarray, p: np.ndarray, value, patterns: np.
     a_eq = sp.csr_matrix((np.ones(nx), (np.repeat(np.arange(M), C), np.arange(nx))), shape=(M, nx))
     rows, b_ub = [], []
     rmin = obj.min_rates(K)
+    soft = obj.penalty is not None  # soft minimum rates: -A_k - s_k <= -r_k, s_k >= 0 in the extra columns 1..K
     for k in np.flatnonzero(rmin > 0):  # -A_k <= -r_k
-        rows.append(np.concatenate([-coef[:, k], np.zeros(K + 1)]))
+        e = np.zeros(K + 1)
+        e[1 + k] = -1.0 if soft else 0.0
+        rows.append(np.concatenate([-coef[:, k], e]))
         b_ub.append(-rmin[k])
     n_extra = 0
     if obj.kind in ("sum", "weighted"):
         c = np.concatenate([-(coef @ uw), np.zeros(K + 1)])
+        if soft:
+            n_extra = K + 1
+            c[nx + 1:] = obj.penalty
     elif obj.kind == "max-min":  # tau <= A_k / w_k:  w_k tau - A_k <= 0
         n_extra = 1
         for k in range(K):
@@ -111,6 +118,8 @@ def share_power(block: Block, q: np.ndarray, p: np.ndarray, value, patterns: np.
     bounds = [(0.0, None)] * nx + [(None, None)] * (K + 1)
     if n_extra == 0:
         bounds[nx:] = [(0.0, 0.0)] * (K + 1)
+    elif soft:
+        bounds[nx:] = [(0.0, 0.0)] + [(0.0, None)] * K
     import scipy.optimize  # HiGHS; imported here: only the objective stage needs it (~0.3 s)
 
     res = scipy.optimize.linprog(c, A_ub=np.array(rows) if rows else None, b_ub=np.array(b_ub) if rows else None,

@@ -260,7 +260,8 @@ def _objective_rows(desc: RateStep, nonneg: Rows, expc: Rows, cost: np.ndarray) 
     """The rows and cost of an :class:`~tpc.conic.subproblem.ObjectiveForm` (model §10) over the surrogate
     average rates A_k = avg_t . t_k - avg_v . sum_j V_hat_kj + avg_const_k: max-min rows
     A_k - w_k tau >= 0 (``slk = b - A x``), proportional exponential cones (s_k, 1, A_k),
-    minimum-rate rows A_k >= r_k, and the cost (minimised: minus the maximised objective)."""
+    minimum-rate rows A_k >= r_k (a penalty's: A_k + s_k >= r_k and s_k >= 0), and the cost
+    (minimised: minus the maximised objective)."""
     form, layout = desc.objective, desc.layout
     K, M = form.avg_t.shape
     ws = float(np.sum(form.uav_w))
@@ -289,7 +290,14 @@ def _objective_rows(desc: RateStep, nonneg: Rows, expc: Rows, cost: np.ndarray) 
         b[:, 2] = form.avg_const
         expc.add(3 * K, b.ravel(), [(3 * k_rows, s_cols, -1.0)] + avg_entries(3 * k_rows + 2, k_rows))
         cost[s_cols] = -form.uav_w / ws
-    if form.min_nats is not None:
+    if form.penalty is not None:  # A_k + s_k >= r_k, s_k >= 0; cost + penalty s_k / ws
+        s_cols = layout.extra
+        ks = np.flatnonzero(form.min_nats > 0)
+        rows = np.arange(ks.size)
+        nonneg.add(ks.size, form.avg_const[ks] - form.min_nats[ks], avg_entries(rows, ks) + [(rows, s_cols[ks], -1.0)])
+        nonneg.add(K, np.zeros(K), [(k_rows, s_cols, -1.0)])
+        cost[s_cols] = form.penalty / ws
+    elif form.min_nats is not None:
         ks = np.flatnonzero(form.min_nats > 0)
         nonneg.add(ks.size, form.avg_const[ks] - form.min_nats[ks], avg_entries(np.arange(ks.size), ks))
 

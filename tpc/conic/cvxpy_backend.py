@@ -238,7 +238,8 @@ def _objective(form, logs: list, V, cons: list) -> cp.Expression:
     """An :class:`~tpc.conic.subproblem.ObjectiveForm` written with CVXPY atoms (model §10), the readable
     form of :func:`tpc.conic.clarabel_direct._objective_rows`: the surrogate average rate of UAV k is
     A_k = avg_t_k . ln u_k - avg_v_k . sum_j V_hat_kj + avg_const_k; the objective is the form's
-    concave function of them, and each minimum rate a constraint A_k >= r_k. Appends to ``cons``."""
+    concave function of them, and each minimum rate a constraint A_k >= r_k (with a penalty, soft:
+    A_k + s_k >= r_k, s_k >= 0, penalised). Appends to ``cons``."""
     K = len(logs)
     avg = []
     for k in range(K):
@@ -248,11 +249,17 @@ def _objective(form, logs: list, V, cons: list) -> cp.Expression:
         avg.append(a_k)
     A = cp.hstack(avg)
     ws = float(np.sum(form.uav_w))
-    if form.min_nats is not None:
+    soft = 0.0
+    if form.penalty is not None:  # soft minimum rates: A_k + s_k >= r_k, s_k >= 0, penalised
+        ks = np.flatnonzero(form.min_nats > 0)
+        s = cp.Variable(K, nonneg=True)
+        cons.append(A[ks] + s[ks] >= form.min_nats[ks])
+        soft = form.penalty * cp.sum(s) / ws
+    elif form.min_nats is not None:
         ks = np.flatnonzero(form.min_nats > 0)
         cons.append(A[ks] >= form.min_nats[ks])
     if form.kind in ("sum", "weighted"):
-        return form.uav_w @ (A - form.avg_const) / ws
+        return form.uav_w @ (A - form.avg_const) / ws - soft
     if form.kind == "max-min":
         return cp.min(cp.multiply(1.0 / form.uav_w, A))
     return form.uav_w @ cp.log(A) / ws

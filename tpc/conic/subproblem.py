@@ -136,7 +136,9 @@ class ObjectiveForm:
     - ``max-min``: one column tau, rows A_k >= uav_w_k tau, maximise tau;
     - ``proportional``: K columns s_k, exponential cones s_k <= ln A_k, maximise
       sum_k uav_w_k s_k / sum_k uav_w_k;
-    - with ``min_nats``: rows A_k >= min_nats_k for every UAV with a minimum rate.
+    - with ``min_nats``: rows A_k >= min_nats_k for every UAV with a minimum rate;
+    - with a ``penalty`` (``sum`` / ``weighted``, soft minimum rates): instead, K columns s_k >= 0,
+      rows A_k + s_k >= min_nats_k, and ``penalty * sum_k s_k / sum_k uav_w_k`` subtracted.
 
     Each is concave and nondecreasing in every A_k, so it is a lower bound of the objective at the
     true average rates, tight at the expansion point: a minorise-maximise step (tested)."""
@@ -147,6 +149,7 @@ class ObjectiveForm:
     avg_v: np.ndarray  # [K, M] coefficient of each V_hat_kjn (j != k) in A_k, with the minus sign taken out
     avg_const: np.ndarray  # [K] nats
     min_nats: np.ndarray | None  # [K] nats (0: no constraint), with the solver margin added
+    penalty: float | None = None  # soft minimum rates: the cost of a shortfall (bit/s/Hz per bit/s/Hz)
 
     def value_bps_hz(self, raw: float) -> float:
         """The step's optimal (maximised) value in the objective's units (bit/s/Hz; ``proportional``:
@@ -177,7 +180,7 @@ def objective_form(objective, weights: np.ndarray, rate_const: np.ndarray, coef:
     if objective.min_rates_bps_hz is not None:
         min_nats = np.where(r > 0, r * (1.0 + MIN_RATE_MARGIN[0]) + MIN_RATE_MARGIN[1], 0.0)
     return ObjectiveForm(kind=objective.kind, uav_w=objective.uav_weights(K), avg_t=avg_t, avg_v=avg_v,
-                         avg_const=rate_const @ share, min_nats=min_nats)
+                         avg_const=rate_const @ share, min_nats=min_nats, penalty=objective.penalty)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -354,7 +357,8 @@ def describe_rate_step(
     if objective is not None and held_power is not None:
         raise ValueError(f"objective '{objective.name}': only steps with every power a variable (not the "
                          "trajectory-only ablation)")
-    n_extra = 0 if objective is None else {"max-min": 1, "proportional": K}.get(objective.kind, 0)
+    n_extra = 0 if objective is None else {"max-min": 1, "proportional": K}.get(
+        objective.kind, K if objective.penalty is not None else 0)
     layout = Layout(
         n_var=6 * KM + nV + n_extra, x=tuple(idx + c * KM for c in range(3)), a=idx + 3 * KM, w=idx + 4 * KM,
         v=(np.arange(nV) + 5 * KM).reshape(K, K - 1, M) if K > 1 else None, t=idx + 5 * KM + nV,

@@ -315,13 +315,14 @@ class RefineInfo(StageInfo):
 
 @dataclasses.dataclass
 class ObjectiveInfo(StageInfo):
-    """The objective stage (model §10): the objective's name, the phases run (``min-rates``,
-    ``max-min``, then the objective's kind; ``whole:...`` for the whole-horizon run beside the
-    half), its exact value at the sum-rate start and at the end, the horizons solved (``half``,
-    ``whole``) and the one kept; with several starts (settings ``objective_tdma_start``,
-    ``objective_met_start``) the start kept (``sum``: the scheme's sum-rate answer; ``tdma``: TDMA
-    on the seed's method's trajectory; ``met`` / ``tdma-met``: the same start with the minimum-rate
-    phase stopped once the rates are met) and each start's final value."""
+    """The objective stage (model §10): the objective's name, the phases run (``penalty``,
+    ``min-rates``, ``max-min``, then the objective's kind; ``whole:...`` for the whole-horizon run
+    beside the half), its exact value at the sum-rate start and at the end, the horizons solved
+    (``half``, ``whole``) and the one kept; with several starts (settings ``objective_tdma_start``,
+    ``objective_met_start``, ``objective_penalty_start``) the start kept (``sum``: the scheme's
+    sum-rate answer; ``tdma``: TDMA on the seed's method's trajectory; ``met`` / ``tdma-met``: the
+    same start with the minimum-rate phase stopped once the rates are met; ``penalty``: the sum-rate
+    answer with a first phase penalising the shortfall) and each start's final value."""
 
     objective: str
     phases: list[str]

@@ -48,11 +48,17 @@ class Objective:
     min_rates_bps_hz : tuple of float or None
         [K] minimum average rates r_k >= 0 in bit/s/Hz (0 = no constraint for that UAV); None =
         no constraint.
+    penalty : float or None
+        Soft minimum rates (``sum`` / ``weighted`` only, the objective stage's penalty phase,
+        model §10): the value is the objective minus ``penalty`` times the total shortfall
+        sum_k max(r_k - R_bar_k, 0), and a shortfall is allowed. None (the scenario file's only
+        choice): the minimum rates are constraints.
     """
 
     kind: str = "sum"
     weights: tuple[float, ...] | None = None
     min_rates_bps_hz: tuple[float, ...] | None = None
+    penalty: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -76,6 +82,10 @@ class Objective:
             raise ScenarioError("objective.weights: 'sum' takes no weights (use kind = \"weighted\")")
         if self.min_rates_bps_hz is not None and not any(self.min_rates_bps_hz):
             object.__setattr__(self, "min_rates_bps_hz", None)
+        if self.penalty is not None and not (self.kind in ("sum", "weighted") and self.min_rates_bps_hz is not None
+                                             and math.isfinite(self.penalty) and self.penalty > 0):
+            raise ScenarioError(f"objective.penalty: a finite penalty > 0 on 'sum' or 'weighted' with minimum "
+                                f"rates only, got {self.penalty!r} on {self.kind}")
 
     # ---- what it is -------------------------------------------------------------------------
 
@@ -93,7 +103,9 @@ class Objective:
     @property
     def name(self) -> str:
         """Short label for messages and tables, e.g. ``max-min`` or ``weighted+min-rate``."""
-        return self.kind + ("+min-rate" if self.min_rates_bps_hz is not None else "")
+        if self.min_rates_bps_hz is None:
+            return self.kind
+        return self.kind + ("+soft-min-rate" if self.penalty is not None else "+min-rate")
 
     def check_size(self, K: int) -> None:
         """Raise a one-line :class:`ScenarioError` unless every per-UAV list has K entries."""
@@ -113,15 +125,17 @@ class Objective:
     # ---- exact evaluation -----------------------------------------------------------------------
 
     def value(self, avg_bps_hz: np.ndarray) -> float:
-        """The objective at average rates ``avg_bps_hz`` [K] (bit/s/Hz; ``proportional``: ln of it).
+        """The objective at average rates ``avg_bps_hz`` [K] (bit/s/Hz; ``proportional``: ln of it;
+        with a ``penalty``, minus it times the total shortfall).
 
         Exact: the rates come from :func:`tpc.model.rates.rates_bps_hz`, not from a solver."""
         avg = np.asarray(avg_bps_hz, dtype=float)
         w = self.uav_weights(avg.size)
+        soft = 0.0 if self.penalty is None else self.penalty * float(np.sum(self.shortfall(avg)))
         if self.kind == "sum":
-            return float(np.sum(avg))
+            return float(np.sum(avg)) - soft
         if self.kind == "weighted":
-            return float(np.dot(w, avg))
+            return float(np.dot(w, avg)) - soft
         if self.kind == "max-min":
             return float(np.min(avg / w))
         with np.errstate(divide="ignore"):

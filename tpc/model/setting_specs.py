@@ -236,6 +236,14 @@ SPECS: dict[str, Spec] = {
         "whose first phase maximises min_k R_bar_k / r_k to convergence, a second run from the same "
         "start stops that phase at its first point meeting every minimum rate (nearer the start's own "
         "allocation), and the better answer is kept (model §10; BENCHMARKS.md's issue-24 block)."),
+    "objective_penalty_start": _float(
+        "The objective stage for sum or weighted sum with minimum rates that its start does not "
+        "meet: one more run from the same start whose first phase maximises the objective minus "
+        "this times the total shortfall sum_k max(r_k - R_bar_k, 0) (soft minimum rates; bit/s/Hz "
+        "of objective per bit/s/Hz short), so it moves from the sum-rate answer without "
+        "equalising the UAVs, and goes on as the other runs from where it ends; the "
+        "better answer is kept (model §10; BENCHMARKS.md's issue-24 block); 0 = no such run.",
+        0.0, math.inf, lo_open=False, hi_open=True),
     "objective_patience": _int(
         "The objective stage's SCA (max-min, proportional fairness, minimum rates) converges once "
         "this many steps in a row changed the true objective by at most sca_tol; 1 = the first "

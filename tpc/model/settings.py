@@ -67,6 +67,7 @@ class Settings:
     objective_whole_max_slots: int = 161
     objective_tdma_start: bool = True
     objective_met_start: bool = True
+    objective_penalty_start: float = 20.0
     objective_patience: int = 3
     objective_workers: int = 0
     objective_group_steps: bool = False

@@ -14,7 +14,10 @@ The method, for ``weighted``, ``max-min``, ``proportional`` and any objective wi
 3. with minimum rates, a first phase maximises min_k R_bar_k / r_k to convergence (the main phase
    then keeps them as constraints) and, as a second run from the same start (setting
    ``objective_met_start``), only until every rate is met, so the main phase starts nearer the
-   start's own allocation; the better answer is kept. For proportional fairness from a start where
+   start's own allocation; for sum and weighted sum, a third run (setting
+   ``objective_penalty_start``) first maximises the objective minus a penalty on the total
+   shortfall (soft minimum rates), moving from the start without equalising the UAVs, and goes on
+   as above from where it ends; the best answer is kept. For proportional fairness from a start where
    some UAV is silent, a first max-min phase makes every average rate positive;
 4. under max-min (setting ``objective_tdma_start``) steps 2-3 run a second time from orthogonal
    TDMA's time split on the seed's method's trajectory (:func:`tpc.schemes.pipeline.solve` passes
@@ -122,14 +125,23 @@ def _rates_unmet(block: Block, q: np.ndarray, p: np.ndarray) -> bool:
 
 
 def _solve_block(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings, observer: Observer,
-                 prefix: str, until_met: bool = False) -> tuple[np.ndarray, np.ndarray, list[LoopResult], list[str]]:
+                 prefix: str, until_met: bool = False,
+                 penalty: float | None = None) -> tuple[np.ndarray, np.ndarray, list[LoopResult], list[str]]:
     """Steps 3 and 2 of the module docstring on one block from its slots of the sum-rate start:
     the final (q [3,K,M], p [K,M]), the loops run and their phase names. ``until_met``: phase 1
-    ends at its first point that meets every minimum rate (setting ``objective_met_start``)."""
+    ends at its first point that meets every minimum rate (setting ``objective_met_start``).
+    ``penalty``: first a phase on the objective with soft minimum rates at that cost per bit/s/Hz
+    of shortfall (setting ``objective_penalty_start``)."""
     objective = block.objective
     r = objective.min_rates(block.scenario.K)
     loops: list[LoopResult] = []
     phases: list[str] = []
+    if penalty is not None and _rates_unmet(block, q, p):
+        bp = dataclasses.replace(block, objective=dataclasses.replace(objective, penalty=penalty))
+        res = _phase(bp, q, p, settings, prefix + "/penalty", observer)
+        loops.append(res)
+        phases.append("penalty")
+        q, p = res.q, res.p
     if _rates_unmet(block, q, p):
         # phase 1: max-min of R_bar_k / r_k (UAVs without a minimum weighted by a small share)
         w1 = np.where(r > 0, r, 1e-3 * float(r.max()))
@@ -159,8 +171,9 @@ def _solve_block(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings,
 @dataclasses.dataclass(frozen=True)
 class RunTask:
     """One run of the stage (one start on one horizon), as a worker process receives it: the
-    block, its slots of the start (q [3,K,M], p [K,M]), the stage-name prefix of its loops, and
-    whether its minimum-rate phase stops once they are met."""
+    block, its slots of the start (q [3,K,M], p [K,M]), the stage-name prefix of its loops,
+    whether its minimum-rate phase stops once they are met, and the penalty of its first phase
+    (None: no such phase)."""
 
     index: int
     block: Block
@@ -171,6 +184,7 @@ class RunTask:
     record: bool
     sink: Any = None
     until_met: bool = False
+    penalty: float | None = None
 
 
 @dataclasses.dataclass
@@ -188,7 +202,8 @@ class RunResult:
 def _run_task(task: RunTask) -> RunResult:
     """A run in a worker process: its events recorded (``task.record``) and forwarded live."""
     rec, obs = worker_observers(task.index, task.record, task.sink)
-    q, p, loops, phases = _solve_block(task.block, task.q, task.p, task.settings, obs, task.prefix, task.until_met)
+    q, p, loops, phases = _solve_block(task.block, task.q, task.p, task.settings, obs, task.prefix, task.until_met,
+                                       task.penalty)
     return RunResult(q, p, loops, phases, getattr(rec, "events", []))
 
 
@@ -206,7 +221,7 @@ def _run_all(tasks: list[RunTask], settings: Settings, observer: Observer) -> li
     depend on the worker count."""
     workers = run_workers(settings, len(tasks))
     if workers == 1:
-        return [RunResult(*_solve_block(t.block, t.q, t.p, t.settings, observer, t.prefix, t.until_met))
+        return [RunResult(*_solve_block(t.block, t.q, t.p, t.settings, observer, t.prefix, t.until_met, t.penalty))
                 for t in tasks]
     shown = LiveReplay(observer, len(tasks))
     on_progress = shown.on_progress
@@ -236,7 +251,9 @@ def _plan(blocks: list[tuple[str, Block]], settings: Settings, starts: dict[str,
           first_index: int = 0) -> list[_Run]:
     """The runs of the stage from ``starts`` (name -> an object with q [3,K,N+2] and p [K,N+2]),
     in the stage's order: each start on each horizon, with minimum rates a start whose slots miss
-    them also with its minimum-rate phase stopped once they are met (``objective_met_start``)."""
+    them also with its minimum-rate phase stopped once they are met (``objective_met_start``) and,
+    under sum or weighted sum, with a first phase on the penalised objective
+    (``objective_penalty_start``)."""
     runs: list[_Run] = []
     for name, st in starts.items():
         for label, block in blocks:
@@ -244,12 +261,17 @@ def _plan(blocks: list[tuple[str, Block]], settings: Settings, starts: dict[str,
             q0, p0 = st.q[:, :, sl].copy(), st.p[:, sl].copy()
             # the sum start's half (or only) horizon keeps the stage names "objective", "objective/max-min", ...
             first = label == blocks[0][0]
-            variants = [(name, False)]
-            if settings.objective_met_start and _rates_unmet(block, q0, p0):
-                variants.append(("met" if name == "sum" else f"{name}-met", True))
-            for run_name, until_met in variants:
+            variants = [(name, False, None)]
+            unmet = _rates_unmet(block, q0, p0)
+            if settings.objective_met_start and unmet:
+                variants.append(("met" if name == "sum" else f"{name}-met", True, None))
+            if settings.objective_penalty_start > 0 and unmet and block.objective.kind in ("sum", "weighted"):
+                variants.append(("penalty" if name == "sum" else f"{name}-penalty", False,
+                                 settings.objective_penalty_start))
+            for run_name, until_met, penalty in variants:
                 prefix = ("objective" if run_name == "sum" else f"objective/{run_name}") + ("" if first else "/" + label)
-                task = RunTask(first_index + len(runs), block, q0, p0, settings, prefix, record, until_met=until_met)
+                task = RunTask(first_index + len(runs), block, q0, p0, settings, prefix, record, until_met=until_met,
+                               penalty=penalty)
                 runs.append(_Run(run_name, st.q, label, first, task))
     return runs
 
@@ -297,7 +319,9 @@ def solve_objective(scenario: Scenario, settings: Settings, observer: Observer, 
     given, from each of ``extra_starts`` (name -> a checked feasible start, e.g. ``tdma``: setting
     ``objective_tdma_start``), keeping the best answer (ties: the sum-rate start's). With minimum
     rates a start whose slots miss them is also run with its minimum-rate phase stopped once
-    they are met (setting ``objective_met_start``; the run is named ``met``, or ``tdma-met``).
+    they are met (setting ``objective_met_start``; the run is named ``met``, or ``tdma-met``) and,
+    under sum or weighted sum, with a first phase penalising the shortfall (setting
+    ``objective_penalty_start``; the run is named ``penalty``).
 
     Returns
     -------
