@@ -513,11 +513,12 @@ def _variant_lines(L: list, label: str, setting: str) -> list[str]:
         return []
     gains = [(seed, g) for seed, g, _, _ in pairs if g > REL_TIE]
     losses = [(seed, g) for seed, g, _, _ in pairs if g < -REL_TIE]
-    best = max(pairs, key=lambda x: x[1])
+    best, worst = max(pairs, key=lambda x: x[1]), min(pairs, key=lambda x: x[1])
     ton, toff = sum(x[2] for x in pairs), sum(x[3] for x in pairs)
+    up = f" (largest {best[1]:+.2%}, seed {best[0]})" if gains else ""
+    down = f" (largest {worst[1]:+.2%}, seed {worst[0]})" if losses else ""
     return [f"{setting} on the {len(pairs)} layouts measured both ways, every minimum "
-            f"rate met in both: S-bar higher on {len(gains)} (largest {best[1]:+.2%}, seed {best[0]}), lower on "
-            f"{len(losses)}, equal on the rest; the stage's time {ton:.0f} s against {toff:.0f} s ({ton / max(toff, 1e-9):.2f}x).",
+            f"rate met in both: S-bar higher on {len(gains)}{up}, lower on {len(losses)}{down}, equal on the rest; the stage's time {ton:.0f} s against {toff:.0f} s ({ton / max(toff, 1e-9):.2f}x).",
             ""]
 
 

@@ -24,6 +24,10 @@ def test_bench_block_renders_its_verdicts_and_is_carried():
                                                        "ipopt": r(0.9, 50.0, met=False, sbar=4.0)},
                                                       {"objective": bo.MET_LABEL, "default": r(0.9, 4.0, sbar=2.5),
                                                        "ipopt": {**r(0.9, 50.0, met=False, sbar=4.0),
+                                                                 "same_as": "sum+min-rate"}},
+                                                      {"objective": bo.PENALTY_LABEL,
+                                                       "default": {**r(0.9, 4.0, sbar=3.3), "stage_s": 2.0},
+                                                       "ipopt": {**r(0.9, 50.0, met=False, sbar=4.0),
                                                                  "same_as": "sum+min-rate"}}]}]}
     text = "\n".join(bo.render_block(data))
     assert "joint start): every UAV served met; min_k R_bar_k >= IPOPT's best met" in text
@@ -41,7 +45,12 @@ def test_bench_block_renders_its_verdicts_and_is_carried():
     assert "| max-min | 0/1 | 5 s / 50 s = 0.10 | 0 | - | wins NOT met; time met |" in text
     assert "| sum+min-rate | 1/1 |" in text and "1/1 / 0/1 | wins met; time met |" in text
     assert f"| {bo.MET_LABEL} | 1/1 | 4 s / 50 s = 0.08 |" in text
-    assert "on the 1 layouts measured both ways, every minimum rate met in both: S-bar higher on 1 (largest +20.00%, seed 1)" in text
+    assert ("`objective_met_start` (on by default) on the 1 layouts measured both ways, every minimum rate met in "
+            "both: S-bar higher on 1 (largest +20.00%, seed 1)") in text
+    # the penalty run: the default's 3.0 against 3.3 without it, the stage's 3.5 s against 2.0 s
+    assert ("`objective_penalty_start` (20 by default) on the 1 layouts measured both ways, every minimum rate met in "
+            "both: S-bar higher on 0, lower on 1 (largest -9.09%, seed 1), equal on the rest; the stage's time 4 s "
+            "against 2 s (1.75x)") in text
     assert "Where the default ends below IPOPT" in text and "max-min: K=2 seed 1 -9.09%" in text
     kept = bo._kept_lines([{"runs": [{"objective": "max-min", "default": {"kept": "whole", "start": "tdma"}},
                                      {"objective": "max-min", "default": {"kept": "half", "start": "sum"}}]},
