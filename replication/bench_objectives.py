@@ -58,6 +58,9 @@ SEED_K4_WALL_S = 10.0
 WINS_NEEDED = 19
 TIME_SHARE = 0.2
 REL_TIE = 1e-6
+#: IPOPT's answer meets a minimum rate when short of it by at most this (relative): the margin the
+#: default's own steps add (tpc.conic.subproblem.MIN_RATE_MARGIN[0], tested equal).
+RATES_MET_RTOL = 1e-6
 #: The max-min variant measured beside the default (setting objective_patience; the default is 3):
 #: the sum-rate stages' rule, the stage's default before.
 PATIENCE_VARIANT = 1
@@ -287,14 +290,26 @@ def _ge(a, b) -> bool:
     return a >= b - REL_TIE * max(abs(a), abs(b), 1e-12)
 
 
+def _ipopt_met(run: dict) -> bool:
+    """IPOPT's answer passed the checker and meets every minimum rate up to ``RATES_MET_RTOL``
+    relative (its constraint tolerance leaves a bound it holds as active short by ~1e-8; the
+    default's own steps add such a margin, so its rows are met exactly)."""
+    i = run["ipopt"]
+    if not i.get("ok") or "rates" not in i:
+        return False
+    r = run.get("objective_spec", {}).get("min_rates_bps_hz")
+    if i.get("rates_met", False) or not r:  # no stored minimum rates: as the checker said
+        return bool(i.get("rates_met", False))
+    return all(x >= m * (1.0 - RATES_MET_RTOL) for x, m in zip(i["rates"], r))
+
+
 def _compared(name: str, run: dict) -> tuple:
     """(default, IPOPT) in the measure the table compares for objective row ``name``: the objective's
-    value; under minimum rates the sum rate, counted only where every rate is met (and IPOPT's
-    answer passed the checker). None: no value to count."""
+    value; under minimum rates the sum rate, counted only where every rate is met (IPOPT's answer:
+    passed the checker, rates met as :func:`_ipopt_met`). None: no value to count."""
     d, i = run["default"], run["ipopt"]
     if "+min-rate" in name:
-        return (d.get("sbar") if d.get("rates_met") else None,
-                i.get("sbar") if i.get("rates_met") and i.get("ok") else None)
+        return (d.get("sbar") if d.get("rates_met") else None, i.get("sbar") if _ipopt_met(run) else None)
     return d.get("value"), i.get("value")
 
 
@@ -381,7 +396,7 @@ def render_block(data: dict) -> list[str]:
             wi = sum(r["ipopt"].get("wall_s", 0.0) for r in runs)
             bad = sum(not r["ipopt"].get("ok", False) for r in runs)
             met = (f"{sum(bool(r['default'].get('rates_met')) for r in runs)}/{len(runs)} / "
-                   f"{sum(bool(r['ipopt'].get('rates_met')) and bool(r['ipopt'].get('ok')) for r in runs)}/{len(runs)}"
+                   f"{sum(_ipopt_met(r) for r in runs)}/{len(runs)}"
                    if "+min-rate" in name else "-")
             ratio = wd / max(wi, 1e-9)
             need = math.ceil(WINS_NEEDED / 20 * len(runs))  # 19 of 20, in proportion for a partial run
@@ -404,7 +419,8 @@ def render_block(data: dict) -> list[str]:
                       + (f"; {n_legacy} of them from a run that did not record its start, matched by layout and "
                          "objective only" if n_legacy else "") + ")."]
         lines += ["", f"Targets: default >= IPOPT on >= {WINS_NEEDED}/20 per objective (for the minimum rates: the "
-                  "sum rate, each constraint met), at <= 1/5 of IPOPT's total time. The default is the objective "
+                  f"sum rate, each constraint met; IPOPT's when short by at most {RATES_MET_RTOL:g} relative, its "
+                  "constraint tolerance), at <= 1/5 of IPOPT's total time. The default is the objective "
                   "stage as `tpc solve --objective` runs it: from the joint sum-rate answer and, under max-min, "
                   "also from TDMA's time split on the seed's method's trajectory (setting `objective_tdma_start`). "
                   "Its wall includes the joint sum-rate solve it starts from (run once per layout, counted in "

@@ -60,3 +60,21 @@ def test_bench_block_renders_its_verdicts_and_is_carried():
     doc = "# Benchmarks\n\nother text\n\n" + text + "\n\ntail\n"
     assert bo.strip(doc).count("other text") == 1 and bo.BEGIN not in bo.strip(doc)
     assert bo.carried_block(doc)[1] == bo.BEGIN
+
+
+def test_ipopt_meets_a_minimum_rate_up_to_its_tolerance():
+    """IPOPT's answer counts as meeting a minimum rate short by at most RATES_MET_RTOL relative (the
+    margin the default's steps add), not by more, and never when it failed the checker."""
+    from replication import bench_objectives as bo
+    from tpc.conic.subproblem import MIN_RATE_MARGIN
+
+    assert bo.RATES_MET_RTOL == MIN_RATE_MARGIN[0]
+
+    def run(rates, ok=True):
+        return {"objective_spec": {"min_rates_bps_hz": [1.0, 1.0]},
+                "default": {"rates_met": True, "sbar": 3.0},
+                "ipopt": {"ok": ok, "rates": rates, "rates_met": False, "sbar": 3.5}}
+
+    assert bo._ipopt_met(run([1.0 - 1e-8, 2.5])) and bo._compared("sum+min-rate", run([1.0 - 1e-8, 2.5])) == (3.0, 3.5)
+    assert not bo._ipopt_met(run([1.0 - 1e-5, 2.5])) and bo._compared("sum+min-rate", run([0.99, 2.5]))[1] is None
+    assert not bo._ipopt_met(run([1.0, 2.5], ok=False))
