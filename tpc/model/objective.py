@@ -82,7 +82,7 @@ class Objective:
             raise ScenarioError("objective.weights: 'sum' takes no weights (use kind = \"weighted\")")
         if self.min_rates_bps_hz is not None and not any(self.min_rates_bps_hz):
             object.__setattr__(self, "min_rates_bps_hz", None)
-        if self.penalty is not None and not (self.kind in ("sum", "weighted") and self.min_rates_bps_hz is not None
+        if self.penalty is not None and not (self.separable and self.min_rates_bps_hz is not None
                                              and math.isfinite(self.penalty) and self.penalty > 0):
             raise ScenarioError(f"objective.penalty: a finite penalty > 0 on 'sum' or 'weighted' with minimum "
                                 f"rates only, got {self.penalty!r} on {self.kind}")
@@ -95,10 +95,16 @@ class Objective:
         return self.kind == "sum" and self.min_rates_bps_hz is None
 
     @property
+    def separable(self) -> bool:
+        """Sum or weighted sum: one per-slot function summed over the slots (model §10), the
+        objectives that Lemmas 1-2 and the penalised first phase apply to."""
+        return self.kind in ("sum", "weighted")
+
+    @property
     def symmetric_optimum_proved(self) -> bool:
         """Lemma 1 holds (model §10): a separable objective (sum or weighted) without minimum rates,
         so some best trajectory is symmetric and the half horizon loses nothing."""
-        return self.kind in ("sum", "weighted") and self.min_rates_bps_hz is None
+        return self.separable and self.min_rates_bps_hz is None
 
     @property
     def name(self) -> str:

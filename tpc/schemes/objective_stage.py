@@ -265,7 +265,7 @@ def _plan(blocks: list[tuple[str, Block]], settings: Settings, starts: dict[str,
             unmet = _rates_unmet(block, q0, p0)
             if settings.objective_met_start and unmet:
                 variants.append(("met" if name == "sum" else f"{name}-met", True, None))
-            if settings.objective_penalty_start > 0 and unmet and block.objective.kind in ("sum", "weighted"):
+            if settings.objective_penalty_start > 0 and unmet and block.objective.separable:
                 variants.append(("penalty" if name == "sum" else f"{name}-penalty", False,
                                  settings.objective_penalty_start))
             for run_name, until_met, penalty in variants:
