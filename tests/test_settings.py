@@ -40,6 +40,7 @@ BAD = {
     "objective_tdma_start": [1, "no"],
     "objective_met_start": [1, "no"],
     "objective_penalty_start": [-1.0, "high", math.nan],
+    "objective_jump": [-0.01, 1.5, math.inf, "0.02"],
     "objective_patience": [0, 101, 2.5, True],
     "objective_workers": [-1, 257, 1.5],
     "objective_group_steps": [1, "no"],

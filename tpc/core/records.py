@@ -322,7 +322,8 @@ class ObjectiveInfo(StageInfo):
     ``objective_met_start``, ``objective_penalty_start``) the start kept (``sum``: the scheme's
     sum-rate answer; ``tdma``: TDMA on the seed's method's trajectory; ``met`` / ``tdma-met``: the
     same start with the minimum-rate phase stopped once the rates are met; ``penalty``: the sum-rate
-    answer with a first phase penalising the shortfall) and each start's final value."""
+    answer with a first phase penalising the shortfall; ``jump``: the max-min jump from the best of
+    those, setting ``objective_jump``) and each start's final value."""
 
     objective: str
     phases: list[str]

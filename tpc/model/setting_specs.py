@@ -244,6 +244,12 @@ SPECS: dict[str, Spec] = {
         "equalising the UAVs, and goes on as the other runs from where it ends; the "
         "better answer is kept (model §10; BENCHMARKS.md's issue-24 block); 0 = no such run.",
         0.0, math.inf, lo_open=False, hi_open=True),
+    "objective_jump": _float(
+        "The objective stage under max-min fairness without minimum rates: after its runs, one "
+        "more run from the best answer whose first phase maximises the sum rate minus a penalty "
+        "on every UAV's shortfall below (1 + this) times the answer's max-min value, then max-min "
+        "again; the better answer is kept (tpc.schemes.objective_jump, model §10); 0 = no jump.",
+        0.0, 1.0, lo_open=False, hi_open=False),
     "objective_patience": _int(
         "The objective stage's SCA (max-min, proportional fairness, minimum rates) converges once "
         "this many steps in a row changed the true objective by at most sca_tol; 1 = the first "

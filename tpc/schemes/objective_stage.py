@@ -27,7 +27,10 @@ The method, for ``weighted``, ``max-min``, ``proportional`` and any objective wi
    processes (setting ``objective_workers``; results and events as with one); under max-min on
    one horizon the TDMA start's whole branch runs in a worker from the beginning, beside the
    scheme's solve (:func:`solve_objective_beside`, called by :func:`tpc.schemes.pipeline.solve`);
-6. the result is assembled (mirrored), checked exactly, and its objective and minimum rates are
+6. under max-min without minimum rates (setting ``objective_jump``, off by default) one more run
+   from the best answer: a soft sum-rate phase towards targets a little above its bottleneck, then
+   max-min again, kept when higher (:mod:`tpc.schemes.objective_jump`);
+7. the result is assembled (mirrored), checked exactly, and its objective and minimum rates are
    evaluated exactly by :func:`tpc.model.checker.evaluate_objective`. When no point meeting the minimum
    rates is found, :class:`tpc.core.errors.SolverError` says which UAV is short and by how much (exit 4,
    nothing written); it is not a proof that none exists.
@@ -51,6 +54,7 @@ from tpc.model.block import Block
 from tpc.model.checker import check, evaluate_objective, require_feasible
 from tpc.core.errors import SolverError
 from tpc.schemes.joint_candidate import half_horizon_weights
+from tpc.schemes.objective_jump import jump
 from tpc.model.objective import Objective
 from tpc.model.observe import Fanout, Observer
 from tpc.core.records import LoopResult, ObjectiveInfo, StageReport
@@ -338,7 +342,8 @@ def solve_objective(scenario: Scenario, settings: Settings, observer: Observer, 
     blocks = _blocks(scenario, objective, settings)
     runs = _plan(blocks, settings, {"sum": start, **(extra_starts or {})}, type(observer) is not Observer)
     results = _run_all([r.task for r in runs], settings, observer)
-    return _select(scenario, settings, objective, start, blocks, runs, results, t0)
+    return jump(scenario, settings, observer, objective, blocks,
+                _select(scenario, settings, objective, start, blocks, runs, results, t0))
 
 
 # ---- the second start beside the first (one horizon, several workers) --------------------------------
@@ -458,7 +463,8 @@ def solve_objective_beside(scenario: Scenario, settings: Settings, observer: Obs
         shown.replay(_BRANCH_RUN, branch.results[0].events)
         runs.append(theirs)
         results += branch.results
-    return _select(scenario, settings, objective, start, blocks, runs, results, t0)
+    return jump(scenario, settings, observer, objective, blocks,
+                _select(scenario, settings, objective, start, blocks, runs, results, t0))
 
 
 __all__ = ["BesideResult", "BesideTask", "beside_applies", "group_steps_apply", "solve_objective",
