@@ -267,15 +267,14 @@ def render(data: dict, previous: str | None = None) -> str:
         carried = False
     if quality:
         lines += [""] + bench_quality.render_quality(quality, carried=carried)
-    if not carried:  # the issue-16, issue-24 and issue-26 blocks (bench_scale.py, bench_objectives.py,
-        # bench_patience.py, bench_steps.py, bench_candidates.py, bench_scale_default.py) are kept as they stand
-        from replication import bench_candidates, bench_objectives, bench_patience, bench_scale_default, bench_steps
-        from replication.bench_scale import carried_block
+    if not carried:  # every other module's block (replication.blocks.OWNERS) is kept as it stands
+        import importlib
 
-        lines += (carried_block(previous) + bench_objectives.carried_block(previous)
-                  + bench_patience.carried_block(previous)
-                  + bench_steps.carried_block(previous) + bench_candidates.carried_block(previous)
-                  + bench_scale_default.carried_block(previous))
+        from replication import blocks
+
+        for name in blocks.OWNERS:
+            if name != "bench_quality":
+                lines += importlib.import_module(f"replication.{name}").BLOCK.carried(previous)
     return "\n".join(lines).rstrip("\n") + "\n"
 
 

@@ -61,3 +61,20 @@ def test_the_render_check_fails_on_a_changed_number(tmp_path):
     block.write_document({"v": 1.0}, doc)
     assert block.carried(doc.read_text())[1:] == block.render({"v": 1.0})
     assert block.carried(doc.read_text())[1:] != block.render({"v": 1.0001})
+
+
+def test_make_bench_render_keeps_every_other_modules_block(monkeypatch):
+    """replication/bench.py re-rendering its own issue-5 sections keeps every other owner's block
+    (replication.blocks.OWNERS) exactly as it stands in BENCHMARKS.md (the issue-5 render itself
+    replaced by a stand-in: its data is not stored)."""
+    from replication import bench
+
+    monkeypatch.setattr(bench, "_render_issue5", lambda data: ["# Benchmarks (stand-in)"])
+    doc = blocks.BENCHMARKS.read_text()
+    out = bench.render({key: {} for key in bench.ISSUE5}, doc)
+    assert out.startswith("# Benchmarks (stand-in)")
+    for name in blocks.OWNERS:
+        if name != "bench_quality":
+            block = _owner(name).BLOCK
+            assert out.count(block.begin) == 1, name
+            assert block.carried(out) == block.carried(doc), name
