@@ -45,11 +45,12 @@ bench-scaling: $(STAMP) ## the scaling grid, the K=16 run and the speed-up table
 	mkdir -p results/bench && $(BIN)/python -m pytest -p no:cacheprovider -m scaling tests/benchmarks --benchmark-enable --benchmark-json results/bench/pytest-scaling.json
 	$(BIN)/python -m replication.bench_scale
 
-bench: $(STAMP) ## the timing asserts (pytest -m bench), then the full benchmarks (overhead, pipeline vs full horizon, scaling, K=16, objectives, the objective stage's patience, objectives at K = 16, certificates, the issue-26 profile, candidate pruning): results/bench/, BENCHMARKS.md
+bench: $(STAMP) ## the timing asserts (pytest -m bench), then the full benchmarks (overhead, pipeline vs full horizon, scaling, K=16, objectives, the objective stage's patience and its max-min jump, objectives at K = 16, certificates, the issue-26 profile, candidate pruning): results/bench/, BENCHMARKS.md
 	$(BIN)/python -m pytest -p no:cacheprovider -m bench tests/benchmarks
 	$(BIN)/python -m replication.bench
 	$(BIN)/python -m replication.bench_objectives
 	$(BIN)/python -m replication.bench_patience
+	$(BIN)/python -m replication.bench_jump
 	$(BIN)/python -m replication.bench_objectives_swarm
 	$(BIN)/python -m replication.bench_certify
 	$(BIN)/python -m replication.bench_profile

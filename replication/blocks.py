@@ -22,7 +22,8 @@ DATA = Path(__file__).resolve().parents[1] / "results" / "bench"
 #: The modules (``replication.<name>``) that own a block of BENCHMARKS.md; each has ``JSON`` (its
 #: data file under :data:`DATA`) and ``BLOCK`` (a :class:`MarkedBlock` with its renderer).
 OWNERS = ("bench_quality", "bench_scale", "bench_certify", "bench_steps", "bench_candidates",
-          "bench_scale_default", "bench_profile", "bench_objectives", "bench_patience", "bench_objectives_swarm")
+          "bench_scale_default", "bench_profile", "bench_objectives", "bench_patience", "bench_objectives_swarm",
+          "bench_jump")
 
 #: The blocks whose data is not stored: results/bench/ was not tracked until 2026-12-21, and a
 #: fresh checkout of that day had none of it. Each stays as it was rendered then until its module

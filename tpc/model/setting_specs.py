@@ -248,7 +248,8 @@ SPECS: dict[str, Spec] = {
         "The objective stage under max-min fairness without minimum rates: after its runs, one "
         "more run from the best answer whose first phase maximises the sum rate minus a penalty "
         "on every UAV's shortfall below (1 + this) times the answer's max-min value, then max-min "
-        "again; the better answer is kept (tpc.schemes.objective_jump, model §10); 0 = no jump.",
+        "again; the better answer is kept (tpc.schemes.objective_jump, model §10; BENCHMARKS.md's "
+        "max-min jump block measures 0.005, 0.02 and 0.05 on held-out layouts); 0 = no jump.",
         0.0, 1.0, lo_open=False, hi_open=False),
     "objective_patience": _int(
         "The objective stage's SCA (max-min, proportional fairness, minimum rates) converges once "
