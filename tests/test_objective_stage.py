@@ -187,6 +187,16 @@ def test_max_min_jumps_from_the_stage_best_answer(k3_start):
     soft = on.stages["objective"].loops[-2]
     assert soft.objective_history()[0] < sum(off.objective_report.average_rates_bps_hz) - 1e-9
     assert JUMP_PENALTY > 0
+    # an answer with a silent UAV (max-min value 0) has no targets to jump towards: returned as it is
+    import dataclasses
+
+    from tpc.schemes.objective_jump import jump
+    from tpc.schemes.objective_stage import _blocks
+
+    report = off.stages["objective"]
+    silent = dataclasses.replace(off, stages={**off.stages, "objective": dataclasses.replace(
+        report, info=dataclasses.replace(report.info, value=0.0))})
+    assert jump(sc, Settings(objective_jump=0.02), Observer(), obj, _blocks(sc, obj, Settings()), silent) is silent
     for other in (Objective("proportional"), Objective("max-min", min_rates_bps_hz=(0.1,) * 3)):
         sol = solve_objective(sc, Settings(objective_jump=0.02), Observer(), other, start)
         assert not any("jump" in lp.stage for lp in sol.stages["objective"].loops)

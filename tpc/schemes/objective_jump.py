@@ -37,7 +37,8 @@ JUMP_PENALTY = 20.0
 
 
 def jump_applies(objective: Objective, settings: Settings) -> bool:
-    """Whether the stage jumps: max-min without minimum rates, ``objective_jump > 0``."""
+    """Whether the stage jumps: max-min without minimum rates, ``objective_jump > 0`` (and, in
+    :func:`jump`, an answer whose max-min value is > 0: targets of 0 would be no targets)."""
     return settings.objective_jump > 0 and objective.kind == "max-min" and objective.min_rates_bps_hz is None
 
 
@@ -46,7 +47,7 @@ def jump(scenario: Scenario, settings: Settings, observer: Observer, objective: 
     """``solution`` (the stage's best answer, checked) or, when higher, the jump's answer from it
     (module docstring), with the jump's loops and phases (``jump:penalty``, ``jump:max-min``; on
     the whole horizon beside the half ``jump:whole:...``) added to its objective stage."""
-    if not jump_applies(objective, settings):
+    if not jump_applies(objective, settings) or not solution.stages["objective"].info.value > 0:
         return solution
     from tpc.schemes.objective_stage import _full, _phase  # the stage imports this module
 
