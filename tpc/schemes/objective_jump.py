@@ -21,7 +21,6 @@ from __future__ import annotations
 import dataclasses
 import time
 
-import numpy as np
 
 from tpc.model.block import Block
 from tpc.model.checker import check, evaluate_objective, require_feasible
