@@ -75,9 +75,9 @@ def measure() -> dict:
         block = dict(blocks_)[info.kept]
         sl = slice(1, block.M + 1)
         t0 = time.perf_counter()
-        ctl = stage._phase(block, sol.q[:, :, sl].copy(), sol.p[:, sl].copy(),
+        ctl = stage.run_phase(block, sol.q[:, :, sl].copy(), sol.p[:, sl].copy(),
                            dataclasses.replace(base, objective_patience=CONTROL_PATIENCE), "control", Observer())
-        q, p = stage._full(sc, sol.q, info.kept, ctl.q, ctl.p)
+        q, p = stage.full_horizon(sc, sol.q, info.kept, ctl.q, ctl.p)
         report = check(sc, q, p, tol=base.check_tol)
         require_feasible(report, "control")
         row["control"] = {"value": evaluate_objective(report, obj).value, "wall_s": time.perf_counter() - t0}

@@ -166,7 +166,8 @@ ADDED_SINCE_THE_MOVE = ("channel.py",  # tpc/model/channel.py (issue 28 item 4)
                         "joint_candidate.py",  # tpc/schemes/ (the same)
                         "worker_events.py",  # tpc/run/ (observer events of workers, from joint.py)
                         "durable.py",  # tpc/core/ (was storage.py, not hashed): scenario files are read by its read_toml_bounded
-                        "schedulers.py")  # tpc/run/ (the dask-scheduler probe, from pool.py: under 500 lines)
+                        "schedulers.py",  # tpc/run/ (the dask-scheduler probe, from pool.py: under 500 lines)
+                        "objective_jump.py")  # tpc/schemes/ (the objective stage's max-min jump, issue 24)
 
 
 def test_the_solver_hash_covers_the_same_files_as_before_the_move():

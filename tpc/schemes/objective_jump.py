@@ -48,7 +48,7 @@ def jump(scenario: Scenario, settings: Settings, observer: Observer, objective: 
     the whole horizon beside the half ``jump:whole:...``) added to its objective stage."""
     if not jump_applies(objective, settings) or not solution.stages["objective"].info.value > 0:
         return solution
-    from tpc.schemes.objective_stage import _full, _phase  # the stage imports this module
+    from tpc.schemes.objective_stage import full_horizon, run_phase  # the stage imports this module
 
     t0 = time.perf_counter()
     report = solution.stages["objective"]
@@ -61,9 +61,9 @@ def jump(scenario: Scenario, settings: Settings, observer: Observer, objective: 
     soft = dataclasses.replace(block, objective=Objective("sum", min_rates_bps_hz=tuple(targets),
                                                           penalty=JUMP_PENALTY))
     prefix = "objective/jump" + ("" if first else "/" + label)
-    r1 = _phase(soft, solution.q[:, :, sl].copy(), solution.p[:, sl].copy(), settings, prefix + "/penalty", observer)
-    r2 = _phase(block, r1.q, r1.p, settings, prefix, observer)
-    q_full, p_full = _full(scenario, solution.q, label, r2.q, r2.p)
+    r1 = run_phase(soft, solution.q[:, :, sl].copy(), solution.p[:, sl].copy(), settings, prefix + "/penalty", observer)
+    r2 = run_phase(block, r1.q, r1.p, settings, prefix, observer)
+    q_full, p_full = full_horizon(scenario, solution.q, label, r2.q, r2.p)
     checked = check(scenario, q_full, p_full, tol=settings.check_tol)
     require_feasible(checked, "objective jump")
     value = evaluate_objective(checked, objective)

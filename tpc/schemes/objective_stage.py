@@ -89,7 +89,7 @@ def _blocks(scenario: Scenario, objective: Objective, settings: Settings) -> lis
     return [half, whole]
 
 
-def _full(scenario: Scenario, start_q: np.ndarray, label: str, q_b: np.ndarray,
+def full_horizon(scenario: Scenario, start_q: np.ndarray, label: str, q_b: np.ndarray,
           p_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The full horizon [3, K, N+2] / [K, N+2] from the block's slots (mirrored for ``half``; else
     slots 0 and N+1 from the start's ``start_q``)."""
@@ -114,7 +114,7 @@ def group_steps_apply(objective: Objective, settings: Settings) -> bool:
             and objective.min_rates_bps_hz is None)
 
 
-def _phase(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings, stage: str,
+def run_phase(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings, stage: str,
            observer: Observer, stop_when: StopWhen | None = None) -> LoopResult:
     """One phase's SCA loop on ``block`` (:func:`group_steps_apply`; the segment mode solves whole
     blocks here)."""
@@ -142,7 +142,7 @@ def _solve_block(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings,
     phases: list[str] = []
     if penalty is not None and _rates_unmet(block, q, p):
         bp = dataclasses.replace(block, objective=dataclasses.replace(objective, penalty=penalty))
-        res = _phase(bp, q, p, settings, prefix + "/penalty", observer)
+        res = run_phase(bp, q, p, settings, prefix + "/penalty", observer)
         loops.append(res)
         phases.append("penalty")
         q, p = res.q, res.p
@@ -151,7 +151,7 @@ def _solve_block(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings,
         w1 = np.where(r > 0, r, 1e-3 * float(r.max()))
         b1 = dataclasses.replace(block, objective=Objective("max-min", weights=tuple(w1)))
         met = StopWhen(lambda qn, pn: not _rates_unmet(block, qn, pn), "every minimum rate met") if until_met else None
-        res = _phase(b1, q, p, settings, prefix + "/min-rates", observer, stop_when=met)
+        res = run_phase(b1, q, p, settings, prefix + "/min-rates", observer, stop_when=met)
         loops.append(res)
         phases.append("min-rates")
         q, p = res.q, res.p
@@ -160,12 +160,12 @@ def _solve_block(block: Block, q: np.ndarray, p: np.ndarray, settings: Settings,
         b0 = dataclasses.replace(block, objective=Objective("max-min", weights=objective.weights,
                                                             min_rates_bps_hz=objective.min_rates_bps_hz))
         if np.isfinite(block_objective(b0, q, p)):
-            res = _phase(b0, q, p, settings, prefix + "/max-min", observer)
+            res = run_phase(b0, q, p, settings, prefix + "/max-min", observer)
             loops.append(res)
             phases.append("max-min")
             q, p = res.q, res.p
     if np.isfinite(block_objective(block, q, p)):
-        res = _phase(block, q, p, settings, prefix, observer)
+        res = run_phase(block, q, p, settings, prefix, observer)
         loops.append(res)
         phases.append(objective.kind)
         q, p = res.q, res.p
@@ -292,7 +292,7 @@ def _select(scenario: Scenario, settings: Settings, objective: Objective, start:
         loops += done.loops
         tag = "" if name == "sum" else f"{name}:"
         phases += [tag + (n if first else f"{label}:{n}") for n in done.phases]
-        q_full, p_full = _full(scenario, run.start_q, label, done.q, done.p)
+        q_full, p_full = full_horizon(scenario, run.start_q, label, done.q, done.p)
         report = check(scenario, q_full, p_full, tol=settings.check_tol)
         require_feasible(report, "objective")
         value = evaluate_objective(report, objective)
@@ -467,5 +467,5 @@ def solve_objective_beside(scenario: Scenario, settings: Settings, observer: Obs
                 _select(scenario, settings, objective, start, blocks, runs, results, t0))
 
 
-__all__ = ["BesideResult", "BesideTask", "beside_applies", "group_steps_apply", "solve_objective",
-           "solve_objective_beside"]
+__all__ = ["BesideResult", "BesideTask", "beside_applies", "full_horizon", "group_steps_apply", "run_phase",
+           "solve_objective", "solve_objective_beside"]
