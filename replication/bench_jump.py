@@ -152,7 +152,7 @@ def losses_lines(m: dict, code: str = "?") -> list[str]:
             f"{r['jumps'][k]['wall_s']:.0f} s)" for k in keys) + " |")
     counts = [f"delta = {k}: {m['wins'] + sum(1 for r in rows if _ge(r['jumps'][k]['kept'], r['ipopt']))}/{m['layouts']}"
               for k in keys]
-    return lines + ["", "With the jump (`objective_jump = delta`; the default has it off), at or above IPOPT: "
+    return lines + ["", "With the jump (`objective_jump = delta`, from the stage's answer at `objective_jump = 0`), at or above IPOPT: "
                     + "; ".join(counts) + "."]
 
 

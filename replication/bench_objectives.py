@@ -15,11 +15,12 @@ Sections (each keeps the other's numbers already in the JSON):
   horizon too, from one joint start, side by side (what ``objective_whole_max_slots`` weighs);
 - layouts: 20 random layouts (K in {2, 3, 4, 6, 8}, 4 each, N = LAYOUT_SLOTS, seeds 24001-24020,
   used nowhere else): max-min, weighted (random weights in [0.5, 2]) and proportional, and the sum
-  with minimum rates at 80% of the layout's max-min value; the default (the objective stage from
+  with minimum rates at 80% of the layout's max-min value (the stage's without the jump); the default (the objective stage from
   the ``joint`` sum-rate answer and, under max-min, TDMA's time split: as ``tpc solve --objective``
   runs it) against IPOPT from the default's SCA start under the same objective; and max-min with
-  ``objective_patience = PATIENCE_VARIANT`` and the minimum rates with ``objective_met_start =
-  false`` and with ``objective_penalty_start = 0`` beside the default, against the same IPOPT rows.
+  ``objective_patience = PATIENCE_VARIANT`` and with ``objective_jump = 0`` (whose value sets the
+  minimum rates), and the minimum rates with ``objective_met_start = false`` and with
+  ``objective_penalty_start = 0`` beside the default, against the same IPOPT rows.
 
 Every trajectory is checked by the exact checker and every objective evaluated from its rates
 (:func:`tpc.model.checker.evaluate_objective`); an IPOPT point that fails the checker loses.
@@ -70,6 +71,11 @@ PATIENCE_LABEL = f"max-min, objective_patience = {PATIENCE_VARIANT}"
 MET_LABEL = "sum+min-rate, objective_met_start = false"
 #: And without the run whose first phase penalises the shortfall (setting objective_penalty_start).
 PENALTY_LABEL = "sum+min-rate, objective_penalty_start = 0"
+#: The max-min variant without the jump from the stage's answer (setting objective_jump, 0.02 by
+#: default since 2026-12-22): the stage's method before. The minimum rates of the sum+min-rate rows
+#: are set from this row's value, so that the jump's default leaves those problems (and their IPOPT
+#: rows) as they were.
+JUMP_LABEL = "max-min, objective_jump = 0"
 
 
 def _timed(fn, *args, **kwargs):
@@ -224,6 +230,7 @@ def layouts(save=None, previous: dict | None = None) -> list[dict]:
         row["extra_starts_wall_s"] = t_extra
         cases = [(o, Settings(), o.name) for o in _objectives(K, seed)]
         cases.insert(1, (Objective("max-min"), Settings(objective_patience=PATIENCE_VARIANT), PATIENCE_LABEL))
+        cases.insert(2, (Objective("max-min"), Settings(objective_jump=0.0), JUMP_LABEL))
         mm_value = None
         mm_ipopt = mr_ipopt = None
         for obj, settings, label in cases + [("min-rates", Settings(), None),
@@ -242,13 +249,13 @@ def layouts(save=None, previous: dict | None = None) -> list[dict]:
             try:
                 sol, t = _timed(solve_objective, sc, settings, Observer(), obj, start, extra_starts=starts)
                 run["default"] = _row(sol.check, obj, t_pre + t, stage_s=t, **_kept(sol))
-                if label == "max-min":
+                if label == JUMP_LABEL:
                     mm_value = run["default"]["value"]
             except Exception as exc:  # noqa: BLE001
                 run["default"] = _error(exc)
             prev = previous or {}
             kept = prev.get(_key(seed, spec)) or prev.get(_key(seed, spec, with_start=False))
-            if label == PATIENCE_LABEL and mm_ipopt is not None:
+            if label in (PATIENCE_LABEL, JUMP_LABEL) and mm_ipopt is not None:
                 run["ipopt"] = {**mm_ipopt, "same_as": "max-min"}  # the same IPOPT problem as the max-min row
             elif label in (MET_LABEL, PENALTY_LABEL) and mr_ipopt is not None:
                 run["ipopt"] = {**mr_ipopt, "same_as": "sum+min-rate"}
@@ -426,13 +433,17 @@ def render_block(data: dict) -> list[str]:
                   "Its wall includes the joint sum-rate solve it starts from (run once per layout, counted in "
                   "every objective's row) and, under max-min, the seed's method's solve and the TDMA split. "
                   f"The row `{PATIENCE_LABEL}` is the default with that setting (converged only after "
-                  f"{PATIENCE_VARIANT} step(s) in a row within sca_tol), against the same IPOPT rows as max-min; "
+                  f"{PATIENCE_VARIANT} step(s) in a row within sca_tol), and the row `{JUMP_LABEL}` the default without "
+                  "the jump from the stage's answer, both against the same IPOPT rows as max-min (the minimum rates "
+                  f"below are {MIN_RATE_SHARE:.0%} of that row's value); "
                   f"the row `{MET_LABEL}` is the default without the second run whose minimum-rate phase stops "
                   f"once the rates are met, and the row `{PENALTY_LABEL}` the default without the run whose first "
                   "phase penalises the shortfall, both against the same IPOPT rows as sum+min-rate. "
                   "Per layout: results/bench/objectives.json.", ""]
         lines += _losses_lines(L)
         lines += _kept_lines(L)
+        lines += _variant_lines(L, JUMP_LABEL, f"`objective_jump` ({Settings().objective_jump:g} by default)",
+                                base="max-min", measure="value", met=False)
         lines += _variant_lines(L, MET_LABEL, "`objective_met_start` (on by default)")
         lines += _variant_lines(L, PENALTY_LABEL,
                                 f"`objective_penalty_start` ({Settings().objective_penalty_start:g} by default)")
@@ -515,16 +526,18 @@ def _kept_lines(L: list) -> list[str]:
              "`objective_whole_max_slots`): " + "; ".join(out) + ".", ""] if out else [])
 
 
-def _variant_lines(L: list, label: str, setting: str) -> list[str]:
-    """What a setting does on the layouts measured both ways (the default's sum+min-rate rows
-    against the variant rows ``label``, without it): sum rate (both meeting every minimum rate) and
-    the stage's time, per layout, from the stored rows."""
+def _variant_lines(L: list, label: str, setting: str, base: str = "sum+min-rate", measure: str = "sbar",
+                   met: bool = True) -> list[str]:
+    """What a setting does on the layouts measured both ways (the default's ``base`` rows against
+    the variant rows ``label``, without it): ``measure`` (the sum rate, or the objective's value;
+    with ``met``, only where both meet every minimum rate) and the stage's time, per layout, from
+    the stored rows."""
     pairs = []
     for row in L:
         by = {r["objective"]: r["default"] for r in row["runs"]}
-        on, off = by.get("sum+min-rate", {}), by.get(label, {})
-        if on.get("rates_met") and off.get("rates_met") and on.get("sbar") and off.get("sbar"):
-            pairs.append((row["seed"], on["sbar"] / off["sbar"] - 1.0, on.get("stage_s", 0.0), off.get("stage_s", 0.0)))
+        on, off = by.get(base, {}), by.get(label, {})
+        if (not met or (on.get("rates_met") and off.get("rates_met"))) and on.get(measure) and off.get(measure):
+            pairs.append((row["seed"], on[measure] / off[measure] - 1.0, on.get("stage_s", 0.0), off.get("stage_s", 0.0)))
     if not pairs:
         return []
     gains = [(seed, g) for seed, g, _, _ in pairs if g > REL_TIE]
@@ -533,8 +546,9 @@ def _variant_lines(L: list, label: str, setting: str) -> list[str]:
     ton, toff = sum(x[2] for x in pairs), sum(x[3] for x in pairs)
     up = f" (largest {best[1]:+.2%}, seed {best[0]})" if gains else ""
     down = f" (largest {worst[1]:+.2%}, seed {worst[0]})" if losses else ""
-    return [f"{setting} on the {len(pairs)} layouts measured both ways, every minimum "
-            f"rate met in both: S-bar higher on {len(gains)}{up}, lower on {len(losses)}{down}, equal on the rest; the stage's time {ton:.0f} s against {toff:.0f} s ({ton / max(toff, 1e-9):.2f}x).",
+    what = "S-bar" if measure == "sbar" else "the objective's value"
+    return [f"{setting} on the {len(pairs)} layouts measured both ways"
+            + (", every minimum rate met in both" if met else "") + f": {what} higher on {len(gains)}{up}, lower on {len(losses)}{down}, equal on the rest; the stage's time {ton:.0f} s against {toff:.0f} s ({ton / max(toff, 1e-9):.2f}x).",
             ""]
 
 

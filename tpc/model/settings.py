@@ -68,7 +68,7 @@ class Settings:
     objective_tdma_start: bool = True
     objective_met_start: bool = True
     objective_penalty_start: float = 20.0
-    objective_jump: float = 0.0
+    objective_jump: float = 0.02
     objective_patience: int = 3
     objective_workers: int = 0
     objective_group_steps: bool = False

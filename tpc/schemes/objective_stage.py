@@ -27,7 +27,7 @@ The method, for ``weighted``, ``max-min``, ``proportional`` and any objective wi
    processes (setting ``objective_workers``; results and events as with one); under max-min on
    one horizon the TDMA start's whole branch runs in a worker from the beginning, beside the
    scheme's solve (:func:`solve_objective_beside`, called by :func:`tpc.schemes.pipeline.solve`);
-6. under max-min without minimum rates (setting ``objective_jump``, off by default) one more run
+6. under max-min without minimum rates (setting ``objective_jump``, 0.02 by default) one more run
    from the best answer: a soft sum-rate phase towards targets a little above its bottleneck, then
    max-min again, kept when higher (:mod:`tpc.schemes.objective_jump`);
 7. the result is assembled (mirrored), checked exactly, and its objective and minimum rates are
