@@ -10,6 +10,7 @@ only what a re-run reproduces); :func:`timing` gives them to TIMINGS.md (`make t
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import numpy as np
@@ -175,11 +176,30 @@ def fairness(df) -> dict[str, Any] | None:
                         "tdma_wins": int((d < -TIE * scale).sum())})
     old = df[(df["sweep"] == JOINT) & (df["scheme"] == "joint") & (df["status"] == "ok")].set_index("draw")["sbar_bps_hz"]
     same = base.index.intersection(old.index)
+    mm = ok[(ok["objective"] == "max-min") & (ok["scheme"] == "joint")]
     rel = (base.loc[same] - old.loc[same]) / old.loc[same]
     return {"rows": int(len(fs)), "layouts": int(fs["draw"].nunique()), "table": rows, "vs_tdma": vs_tdma,
             "sum_vs_joint_sweep": {"pairs": int(len(same)), "within_1e-4": int((rel.abs() <= 1e-4).sum()),
                                    "largest_drop": float(-rel.min()) if len(same) else float("nan"),
-                                   "largest_gain": float(rel.max()) if len(same) else float("nan")}}
+                                   "largest_gain": float(rel.max()) if len(same) else float("nan")},
+            "max_min_jump": _with_setting(mm, "objective_jump")}
+
+
+def _with_setting(rows, name: str) -> dict[str, Any]:
+    """How many of ``rows`` ran with setting ``name`` at today's default (their ``settings_json``),
+    how many with another value and how many predate the setting (it is not in their settings)."""
+    from tpc.model.settings import Settings
+
+    now = getattr(Settings(), name)
+    counts = {"rows": int(len(rows)), "at_default": 0, "other": 0, "predate": 0, "default": now}
+    for text in rows["settings_json"] if "settings_json" in rows.columns else [None] * len(rows):
+        try:
+            old = json.loads(text) if text else {}
+        except ValueError:
+            old = {}
+        key = "predate" if name not in old else ("at_default" if old[name] == now else "other")
+        counts[key] += 1
+    return counts
 
 
 def prune(df) -> dict[str, Any] | None:
@@ -243,6 +263,13 @@ def fairness_markdown(n: dict[str, Any]) -> str:
         lines += ["", f"The default's sum-rate rows of this sweep against the joint-vs-seed-k4 sweep's on the same "
                   f"{s['pairs']} draws (older code): equal within 1e-4 relative on {s['within_1e-4']}; largest drop "
                   f"{100 * s['largest_drop']:.3f}%, largest gain {100 * s['largest_gain']:.3f}%."]
+    j = f.get("max_min_jump")
+    if j and j["rows"]:
+        lines += ["", f"Of the default's {j['rows']} max-min rows, {j['at_default']} ran with the max-min jump at "
+                  f"today's default (`objective_jump` = {j['default']:g}, docs/tpc-model.md §10), {j['other']} with "
+                  f"another value and {j['predate']} before the setting existed (without the jump; a resumed `make "
+                  "sweep` keeps such rows); the seed-k4 row above and BENCHMARKS.md's issue-24 block measure the "
+                  "default with it."]
     return "\n".join(lines)
 
 

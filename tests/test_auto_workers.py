@@ -117,7 +117,9 @@ def test_the_tdma_branch_beside_the_scheme_gives_the_same_answer_and_events(monk
     stages = [e[1] for e in seen[1] if e[0] == "started"]
     assert "objective" in stages and "objective/tdma" in stages and stages.index("objective") < stages.index("objective/tdma")
     info = [r.stages["objective"].info for r in runs.values()]
-    assert all(i == info[0] for i in info) and info[0].horizons == ["half"] and set(info[0].start_values) == {"sum", "tdma"}
+    assert all(i == info[0] for i in info) and info[0].horizons == ["half"]
+    assert set(info[0].start_values) == {"sum", "tdma", "jump"}  # the jump (objective_jump) after both runs
+    assert stages.index("objective/tdma") < stages.index("objective/jump")
     # a live display (tpc solve's progress) is shown every event once, the branch's as they happen
     class Live(_Events):
         shows_live = True

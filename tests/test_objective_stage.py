@@ -46,7 +46,9 @@ def test_objective_patience_only_lengthens_the_stage_loops(k3_start):
 
     sc, start = k3_start
     obj = Objective("max-min")
-    runs = [solve_objective(sc, Settings(objective_patience=n), Observer(), obj, start) for n in (1, 3)]
+    # without the jump (objective_jump), whose own loops start from each run's different answer
+    runs = [solve_objective(sc, Settings(objective_patience=n, objective_jump=0.0), Observer(), obj, start)
+            for n in (1, 3)]
     one, three = ([lp for lp in r.stages["objective"].loops] for r in runs)
     assert [lp.stage for lp in one] == [lp.stage for lp in three]
     longer = 0
@@ -177,13 +179,15 @@ def test_max_min_tdma_start_beats_the_sum_start_where_tdma_does():
     """Draw 88 of the fairness sweep: from the default's sum-rate answer the max-min stage stays
     below orthogonal TDMA on the seed's method's trajectory (the sweep's 5 of 100 layouts); with
     the TDMA start (the default) it keeps the better answer, at least TDMA's, and says which start
-    won; with the setting off it is the sum start's answer."""
+    won; with the setting off it is the sum start's answer. (Both without the jump from the answer,
+    objective_jump, which on this draw lifts the sum start's answer above TDMA's too: below.)"""
     from tpc.schemes.baselines import solve_tdma
 
     sc = _fairness_draw(88)
     mm = Objective("max-min")
-    on = solve(sc, objective=mm)
-    off = solve(sc, Settings(objective_tdma_start=False), objective=mm)
+    no_jump = Settings(objective_jump=0.0)
+    on = solve(sc, no_jump, objective=mm)
+    off = solve(sc, no_jump.replace(objective_tdma_start=False), objective=mm)
     info = on.stages["objective"].info
     tdma = solve_tdma(sc, solve(sc, scheme="pipeline").q, mm)
     v_on, v_off = (evaluate_objective(s.check, mm).value for s in (on, off))
@@ -193,6 +197,10 @@ def test_max_min_tdma_start_beats_the_sum_start_where_tdma_does():
     assert info.start == "tdma" and info.start_values == {"sum": v_off, "tdma": v_on}
     assert off.stages["objective"].info.start == "sum" and off.stages["objective"].info.start_values == {}
     assert any(ph.startswith("tdma:") for ph in info.phases)
+    # with the jump (the default) and without the TDMA start, the sum start's answer reaches TDMA's
+    jumped = solve(sc, Settings(objective_tdma_start=False), objective=mm)
+    assert jumped.check.ok and jumped.stages["objective"].info.start == "jump"
+    assert evaluate_objective(jumped.check, mm).value >= v_tdma
 
 
 def test_tdma_start_only_under_max_min_and_never_lowers_it():
@@ -204,7 +212,7 @@ def test_tdma_start_only_under_max_min_and_never_lowers_it():
     on = solve(sc, fast, objective=mm)
     off = solve(sc, fast.replace(objective_tdma_start=False), objective=mm)
     assert evaluate_objective(on.check, mm).value >= evaluate_objective(off.check, mm).value
-    assert set(on.stages["objective"].info.start_values) == {"sum", "tdma"}
+    assert set(on.stages["objective"].info.start_values) - {"jump"} == {"sum", "tdma"}
     pf = solve(sc, fast, objective=Objective("proportional"))
     assert pf.stages["objective"].info.start == "sum" and pf.stages["objective"].info.start_values == {}
 

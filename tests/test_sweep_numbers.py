@@ -48,6 +48,25 @@ def test_fairness_counts_costs_and_wins():
     assert "higher than TDMA's (under the same objective) by more than 0.1% on 2 of 3 layouts, within 0.1% on 1" in text
 
 
+def test_max_min_rows_say_whether_they_ran_with_the_jump():
+    """The fairness table counts the default's max-min rows by the objective_jump they ran with
+    (settings_json): today's default, another value, or none (rows older than the setting)."""
+    import json
+
+    from tpc.model.settings import Settings
+
+    df = _table()
+    now = Settings().objective_jump
+    jumps = {0: {"objective_jump": now}, 1: {"objective_jump": now + 0.01}, 2: {}}
+    df["settings_json"] = [json.dumps(jumps.get(r.draw, {})) if (r.objective, r.scheme) == ("max-min", "joint")
+                           else "{}" for r in df.itertuples()]
+    j = sweep_numbers.fairness(df)["max_min_jump"]
+    assert j == {"rows": 3, "at_default": 1, "other": 1, "predate": 1, "default": now}  # the failed row is not used
+    text = sweep_numbers.fairness_markdown({"available": True, "fairness": sweep_numbers.fairness(df)})
+    assert f"Of the default's 3 max-min rows, 1 ran with the max-min jump at today's default (`objective_jump` = {now:g}" in text
+    assert sweep_numbers.fairness(_table())["max_min_jump"]["predate"] == 3  # no settings recorded at all
+
+
 def test_no_fairness_rows_says_not_run(tmp_path):
     df = _table()
     df = df[df["sweep"] != "fairness-k4"]
