@@ -78,6 +78,57 @@ def test_stale_settings_are_the_result_settings_both_know_that_differ():
     assert stale_settings(three, now) == ["hover_candidates"]  # without K: as written
 
 
+def test_a_row_older_than_a_setting_ran_at_its_former_default_where_it_acts():
+    """tpc.model.settings.FORMER_DEFAULTS: a row that predates objective_jump (on by default since
+    2026-12-22, acting under max-min in the objective stage) ran without the jump, so today's
+    default makes it stale, but only for a max-min row of a scheme that runs the objective stage;
+    a row that states the setting is compared as written."""
+    from tpc.model.settings import FORMER_DEFAULTS, Settings
+    from tpc.sweep.driver import stale_settings
+
+    now = json.loads(json.dumps(Settings().to_dict()))
+    former, objectives = FORMER_DEFAULTS["objective_jump"]
+    assert now["objective_jump"] != former and objectives == ("max-min",)
+    old = json.dumps({k: v for k, v in now.items() if k != "objective_jump"})
+    assert stale_settings(old, now, 4, "max-min", "joint") == ["objective_jump"]
+    assert stale_settings(old, now, 4, "max-min", "pipeline") == ["objective_jump"]  # its answer goes on to the stage
+    assert stale_settings(old, now, 4, "sum", "joint") == []  # the jump does not act under the sum
+    assert stale_settings(old, now, 4, "max-min", "orthogonal") == []  # TDMA poses max-min itself: no stage
+    assert stale_settings(old, now) == []  # without the row's objective and scheme: left out, as before
+    assert stale_settings(json.dumps(now), now, 4, "max-min", "joint") == []
+
+
+def test_a_resumed_sweep_reruns_rows_older_than_a_former_default_with_rerun_stale(tmp_path):
+    """A kept max-min row of the default scheme without objective_jump in its settings_json (a
+    row older than the setting) is named stale and, with --rerun-stale, re-solved; the sum row and
+    TDMA's max-min row beside it are kept as they are."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    path = write_sweep(tmp_path, schemes=("joint", "orthogonal"), draws=1, grid="p_max_w = [1.0]",
+                       extra_sweep='objectives = ["sum", "max-min"]')
+    out = tmp_path / "out"
+    assert sw.run_sweep(path, out, workers=1, stream=io.StringIO()) == 0
+    table = pq.read_table(out / sw.RESULTS_FILE)
+    settings = [json.dumps({k: v for k, v in json.loads(t).items() if k != "objective_jump"}, sort_keys=True)
+                for t in table.column("settings_json").to_pylist()]  # every row as if older than the setting
+    i = table.schema.get_field_index("settings_json")
+    pq.write_table(table.set_column(i, table.schema.field(i), pa.array(settings, pa.string())), out / sw.RESULTS_FILE)
+    before = sw.read_table(out).set_index("task_id")
+
+    log = io.StringIO()
+    assert sw.run_sweep(path, out, workers=1, stream=log) == 0
+    assert "note: 1 of the rows were computed with other settings than this sweep runs today (objective_jump" in log.getvalue()
+    log = io.StringIO()
+    assert sw.run_sweep(path, out, workers=1, rerun_stale=True, stream=log) == 0
+    assert "3 already in" in log.getvalue() and "1 to run" in log.getvalue()
+    after = sw.read_table(out).set_index("task_id")
+    rerun = after.index[(after.scheme == "joint") & (after.objective == "max-min")]
+    assert len(rerun) == 1 and "objective_jump" in json.loads(after.loc[rerun[0], "settings_json"])
+    kept = after.index.difference(rerun)
+    assert (after.loc[kept, "settings_json"] == before.loc[kept, "settings_json"]).all()
+
+
 def test_a_resumed_sweep_names_rows_of_other_settings_and_reruns_them_on_request(tmp_path):
     """A row whose recorded settings differ from the sweep's today keeps its task id (an older
     default: ids leave defaults out); resuming names it in a note and keeps it, --rerun-stale

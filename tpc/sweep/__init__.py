@@ -127,7 +127,8 @@ torn one, and :func:`read_table` includes the parts not merged yet. Rerunning th
 same command resumes: tasks whose id already has a row are skipped (``--retry-failed`` reruns the
 failed and timed-out ones and replaces their rows, in place). A kept row computed with other
 settings than the sweep runs today (an older default: an id leaves a setting at its default out,
-so such a row keeps its id; :func:`tpc.sweep.driver.stale_settings`) is named in one note line,
+so such a row keeps its id; a row older than a setting of
+:data:`tpc.model.settings.FORMER_DEFAULTS` ran at its former value; :func:`tpc.sweep.driver.stale_settings`) is named in one note line,
 and ``--rerun-stale`` re-solves it and replaces it. Rows of other sweeps in the same DIR are kept.
 An existing table is checked when it is opened, before any task runs: a ``results.parquet`` this
 package did not write (a column that is not one of :data:`COLUMNS`, a column of another type, no

@@ -44,11 +44,15 @@ def _row(task: Task, result: dict[str, Any], commit: str | None) -> dict[str, An
     return row
 
 
-def stale_settings(settings_json: str | None, current: dict[str, Any], K: int | None = None) -> list[str]:
+def stale_settings(settings_json: str | None, current: dict[str, Any], K: int | None = None,
+                   objective: str | None = None, scheme: str | None = None) -> list[str]:
     """The settings a row was computed with (its ``settings_json``) that differ from ``current``
     (the sweep's settings today, as JSON values): setting names, sorted. Only the settings that
     choose a result count (:func:`tpc.model.settings.result_fields`), and only those both know:
-    a setting the row predates is left out, as task ids leave it out. With the row's ``K``,
+    a setting the row predates is left out, as task ids leave it out, unless it is one of
+    :data:`tpc.model.settings.FORMER_DEFAULTS` and acts on the row (its ``objective`` one of the
+    setting's, its ``scheme`` one that runs the objective stage; both given): then the row ran at
+    the setting's former value. With the row's ``K``,
     ``hover_candidates`` is compared as scheme joint resolves it for K (0 is auto:
     :func:`tpc.model.settings.hover_candidates_for`); every other value as written. A task id omits every setting at its default, so a row computed under an older
     default keeps its id; this is how a resumed sweep tells such rows apart."""
@@ -62,9 +66,21 @@ def stale_settings(settings_json: str | None, current: dict[str, Any], K: int | 
         return []
     if not isinstance(old, dict):
         return []
+    old = {**_former(old, objective, scheme), **old}
     now = _as_run(result_fields(current), K)
     old = _as_run(result_fields(old), K)
     return sorted(k for k, v in old.items() if k in now and now[k] != v)
+
+
+def _former(old: dict[str, Any], objective: str | None, scheme: str | None) -> dict[str, Any]:
+    """The former values (:data:`tpc.model.settings.FORMER_DEFAULTS`) of the settings a row's
+    ``old`` settings predate and that act on its objective under its scheme."""
+    from tpc.model.settings import FORMER_DEFAULTS
+    from tpc.schemes import registry
+
+    if objective is None or scheme is None or scheme not in registry.REGISTRY or registry.get(scheme).own_objective:
+        return {}
+    return {k: v for k, (v, objectives) in FORMER_DEFAULTS.items() if k not in old and objective in objectives}
 
 
 def _as_run(values: dict[str, Any], K: int | None) -> dict[str, Any]:
@@ -152,9 +168,9 @@ def run_sweep(sweep_path: str | Path, out_dir: str | Path, *, scheduler: str | N
         for t in tasks:
             row = table.row(t.task_id)
             if row is not None:
-                key = (row["settings_json"], t.meta.get("K"))
+                key = (row["settings_json"], t.meta.get("K"), t.objective, t.scheme)
                 if key not in differ:
-                    differ[key] = stale_settings(key[0], current, key[1])
+                    differ[key] = stale_settings(key[0], current, *key[1:])
                 if differ[key]:
                     stale.add(t.task_id)
         todo = [t for t in tasks if table.row(t.task_id) is None
