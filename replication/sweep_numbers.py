@@ -267,8 +267,8 @@ def fairness_markdown(n: dict[str, Any]) -> str:
     if j and j["rows"]:
         lines += ["", f"Of the default's {j['rows']} max-min rows, {j['at_default']} ran with the max-min jump at "
                   f"today's default (`objective_jump` = {j['default']:g}, docs/tpc-model.md §10), {j['other']} with "
-                  f"another value and {j['predate']} before the setting existed (without the jump; a resumed `make "
-                  "sweep` keeps such rows); the seed-k4 row above and BENCHMARKS.md's issue-24 block measure the "
+                  f"another value and {j['predate']} before the setting existed (without the jump: a resumed `make "
+                  "sweep` names such rows stale and `--rerun-stale` re-solves them); the seed-k4 row above and BENCHMARKS.md's issue-24 block measure the "
                   "default with it."]
     return "\n".join(lines)
 
