@@ -102,13 +102,13 @@ class Settings:
 #: Settings that only choose where work runs (worker processes, dask schedulers), never what is
 #: computed: results are bit-identical for every value, so they are left out of result cache keys
 #: and sweep task ids (:func:`result_fields`).
+WHERE_SETTINGS = ("candidate_workers", "segment_workers", "parallel_workers", "segment_scheduler",
+                  "parallel_scheduler", "objective_workers")
 #: Settings added with a default that is not the behaviour of the code before them: setting ->
 #: (the value that behaves as that code did, the objectives it acts on). A sweep row older than the
 #: setting ran at that value (:func:`tpc.sweep.driver.stale_settings`), where the setting acts: its
 #: objective one of these and its scheme one that runs the objective stage.
 FORMER_DEFAULTS: dict[str, tuple[Any, tuple[str, ...]]] = {"objective_jump": (0.0, ("max-min",))}
-WHERE_SETTINGS = ("candidate_workers", "segment_workers", "parallel_workers", "segment_scheduler",
-                  "parallel_scheduler", "objective_workers")
 #: hover_candidates = 0 (auto): this many candidates below parallel_min_k UAVs, and from it on
 #: :data:`AUTO_HOVER_CANDIDATES_LARGE`.
 AUTO_HOVER_CANDIDATES_SMALL = 3
